@@ -1,0 +1,299 @@
+//! `fovservo eval SCENARIO|PRESET [--hessian]`: a scriptable interface.
+//!
+//! Reads JSON Lines on stdin, one object a line — `{"x": [x1, x2]}` (a world
+//! point) or `{"y": [y1, ...]}` (an image point) — and writes one JSON object
+//! a line with the camera map, the NF and its gradients there. Numbers are
+//! printed round-trip exact. Fields that do not apply are `null` and `error`
+//! says why. A line that is not valid input gets an `error` object and the
+//! run goes on; the exit code is 1 if any line was not valid input.
+
+use std::io::{self, BufRead, Write};
+use std::process::ExitCode;
+
+use fovservo::{MatN, NavigationFunction, Pullback, Real, Vec2, VecN};
+use fovservo_sim::scenario::ChainModel;
+use fovservo_sim::{Model, Scenario};
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::output::{fail, write_stdout, EXIT_INVALID};
+
+/// Arguments of `fovservo eval`.
+#[derive(clap::Args)]
+#[command(after_help = "Input, one JSON object a line on stdin:\n  \
+    {\"x\": [x1, x2]}     a world point [m]\n  \
+    {\"y\": [y1, y2]}     an image point (normalised; n numbers for a chain NF without a rig)\n\
+Output fields: x, y, visible, dc, det_dc, triangulated, depths, phi, grad_phi_image,\n\
+grad_phi_task, boundary_distance, [hess_phi_image, hess_phi_task], error.\n\
+Exit code: 0, or 1 if any line was not valid input, 2 for an invalid scenario.\n\
+Example:\n  echo '{\"x\": [0.3, 3.0]}' | fovservo eval paper-case1")]
+pub struct Args {
+    /// A scenario file or a built-in preset (see `fovservo scenarios`).
+    scenario: String,
+    /// Also print the Hessians of φ̃ (image) and φ (task).
+    #[arg(long)]
+    hessian: bool,
+}
+
+/// One output line.
+#[derive(Serialize, Default)]
+struct EvalOut {
+    x: Option<Vec<Real>>,
+    y: Option<Vec<Real>>,
+    visible: Option<bool>,
+    dc: Option<Vec<Vec<Real>>>,
+    det_dc: Option<Real>,
+    triangulated: Option<Vec<Real>>,
+    depths: Option<Vec<Real>>,
+    phi: Option<Real>,
+    grad_phi_image: Option<Vec<Real>>,
+    grad_phi_task: Option<Vec<Real>>,
+    boundary_distance: Option<Real>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    hess_phi_image: Option<Option<Vec<Vec<Real>>>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    hess_phi_task: Option<Option<Vec<Vec<Real>>>>,
+    error: Option<String>,
+}
+
+impl EvalOut {
+    fn note(&mut self, message: impl std::fmt::Display) {
+        let m = message.to_string();
+        self.error = Some(match self.error.take() {
+            Some(prev) => format!("{prev}; {m}"),
+            None => m,
+        });
+    }
+}
+
+enum Input {
+    Point(Vec2),
+    Image(Vec<Real>),
+}
+
+fn finite(v: Real) -> Option<Real> {
+    v.is_finite().then_some(v)
+}
+
+fn vec_out(v: &[Real]) -> Option<Vec<Real>> {
+    v.iter().all(|c| c.is_finite()).then(|| v.to_vec())
+}
+
+fn mat_out<const N: usize>(m: &MatN<N>) -> Option<Vec<Vec<Real>>> {
+    m.iter()
+        .all(|c| c.is_finite())
+        .then(|| (0..N).map(|r| (0..N).map(|c| m[(r, c)]).collect()).collect())
+}
+
+/// Parses one input line.
+fn parse(line: &str) -> Result<Input, String> {
+    let v: Value = serde_json::from_str(line).map_err(|e| format!("not valid JSON: {e}"))?;
+    let obj = v
+        .as_object()
+        .ok_or("expected a JSON object such as {\"x\": [x1, x2]} or {\"y\": [y1, y2]}")?;
+    let numbers = |key: &str, arr: &Value| -> Result<Vec<Real>, String> {
+        let a = arr.as_array().ok_or(format!("\"{key}\" must be an array of numbers"))?;
+        a.iter()
+            .map(|n| n.as_f64().ok_or(format!("\"{key}\" must contain only numbers, got {n}")))
+            .collect()
+    };
+    if let Some(unknown) = obj.keys().find(|k| *k != "x" && *k != "y") {
+        return Err(format!("unknown key \"{unknown}\"; give \"x\" (world point) or \"y\" (image point)"));
+    }
+    match (obj.get("x"), obj.get("y")) {
+        (Some(x), None) => {
+            let x = numbers("x", x)?;
+            match x.as_slice() {
+                [a, b] => Ok(Input::Point(Vec2::new(*a, *b))),
+                _ => Err(format!("\"x\" must have 2 numbers [x1, x2], got {}", x.len())),
+            }
+        }
+        (None, Some(y)) => Ok(Input::Image(numbers("y", y)?)),
+        (Some(_), Some(_)) => Err("give either \"x\" or \"y\", not both".into()),
+        (None, None) => Err("expected {\"x\": [x1, x2]} or {\"y\": [y1, y2]}".into()),
+    }
+}
+
+/// Evaluates a rig scenario at a world point or an image point.
+fn eval_rig<F: NavigationFunction<2>>(phi: &Pullback<F>, input: Input, hessian: bool) -> EvalOut {
+    let rig = phi.rig();
+    let mut out = EvalOut::default();
+    if hessian {
+        out.hess_phi_image = Some(None);
+        out.hess_phi_task = Some(None);
+    }
+    let (x, y_given) = match input {
+        Input::Point(x) => (Some(x), None),
+        Input::Image(y) => {
+            if y.len() != 2 {
+                out.note(format!("\"y\" must have 2 numbers [y1, y2] for a rig, got {}", y.len()));
+                return out;
+            }
+            let y = Vec2::new(y[0], y[1]);
+            out.y = vec_out(y.as_slice());
+            match rig.triangulate(y) {
+                Ok(x) => {
+                    out.triangulated = vec_out(x.as_slice());
+                    (Some(x), Some(y))
+                }
+                Err(e) => {
+                    out.note(format!("cannot triangulate: {e}"));
+                    (None, Some(y))
+                }
+            }
+        }
+    };
+    let mut y = y_given;
+    if let Some(x) = x {
+        out.x = vec_out(x.as_slice());
+        out.depths = vec_out(rig.depths(x).as_slice());
+        out.visible = Some(rig.visibility(x).is_ok());
+        if let Err(u) = rig.visibility(x) {
+            out.note(u);
+        }
+        match rig.image(x) {
+            Ok(yx) => {
+                if y.is_none() {
+                    y = Some(yx);
+                    out.y = vec_out(yx.as_slice());
+                    out.triangulated = rig.triangulate(yx).ok().and_then(|t| vec_out(t.as_slice()));
+                }
+            }
+            Err(_) => {
+                // Already noted by visibility (behind a camera).
+            }
+        }
+        if let Ok(dc) = rig.jacobian(x) {
+            out.dc = mat_out(&dc);
+            out.det_dc = finite(dc.determinant());
+        }
+    } else if let Some(yv) = y {
+        out.visible = Some(rig.check_image(yv).is_ok());
+    }
+    let Some(y) = y else { return out };
+    let nf = phi.image_nf();
+    out.boundary_distance = finite(nf.boundary_distance(&y));
+    match nf.value_and_gradient(&y) {
+        Ok((v, g)) => {
+            out.phi = finite(v);
+            out.grad_phi_image = vec_out(g.as_slice());
+            if let Some(x) = x {
+                if let Ok(dc) = rig.jacobian(x) {
+                    out.grad_phi_task = vec_out((dc.transpose() * g).as_slice());
+                }
+            }
+        }
+        Err(e) => out.note(e),
+    }
+    if hessian {
+        if let Ok(h) = nf.hessian(&y) {
+            out.hess_phi_image = Some(mat_out(&h));
+        }
+        if let Some(x) = x {
+            if let Ok(h) = phi.hessian(x) {
+                out.hess_phi_task = Some(mat_out::<2>(&h));
+            }
+        }
+    }
+    out
+}
+
+/// Evaluates an image-space chain NF.
+fn eval_chain<const N: usize, F: NavigationFunction<N>>(nf: &F, input: Input, hessian: bool) -> EvalOut {
+    let mut out = EvalOut::default();
+    if hessian {
+        out.hess_phi_image = Some(None);
+        out.hess_phi_task = Some(None);
+    }
+    let y = match input {
+        Input::Point(x) => {
+            out.x = vec_out(x.as_slice());
+            out.note("this scenario has no [rig], so world points cannot be imaged; give \"y\"");
+            return out;
+        }
+        Input::Image(y) => y,
+    };
+    if y.len() != N {
+        out.note(format!("\"y\" must have {N} numbers for this chain NF, got {}", y.len()));
+        return out;
+    }
+    let y = VecN::<N>::from_column_slice(&y);
+    out.y = vec_out(y.as_slice());
+    out.boundary_distance = finite(nf.boundary_distance(&y));
+    match nf.value_and_gradient(&y) {
+        Ok((v, g)) => {
+            out.phi = finite(v);
+            out.grad_phi_image = vec_out(g.as_slice());
+        }
+        Err(e) => out.note(e),
+    }
+    if hessian {
+        if let Ok(h) = nf.hessian(&y) {
+            out.hess_phi_image = Some(mat_out(&h));
+        }
+    }
+    out
+}
+
+fn evaluate(model: &Model, input: Input, hessian: bool) -> EvalOut {
+    match model {
+        Model::ParallelChain(p) => eval_rig(p, input, hessian),
+        Model::RigBox(p) => eval_rig(p, input, hessian),
+        Model::ImageChain(c) => match c {
+            ChainModel::N1(nf) => eval_chain(nf, input, hessian),
+            ChainModel::N2(nf) => eval_chain(nf, input, hessian),
+            ChainModel::N3(nf) => eval_chain(nf, input, hessian),
+            ChainModel::N4(nf) => eval_chain(nf, input, hessian),
+            ChainModel::N5(nf) => eval_chain(nf, input, hessian),
+            ChainModel::N6(nf) => eval_chain(nf, input, hessian),
+        },
+    }
+}
+
+/// Runs `fovservo eval`.
+pub fn run(args: Args) -> ExitCode {
+    let scenario = match Scenario::load(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let stdin = io::stdin().lock();
+    let mut out = io::BufWriter::new(io::stdout().lock());
+    let mut any_invalid = false;
+    for (number, line) in stdin.lines().enumerate() {
+        let line = match line {
+            Ok(l) => l,
+            Err(e) => return fail(format!("reading stdin: {e}"), 1),
+        };
+        if line.trim().is_empty() {
+            continue;
+        }
+        let result = match parse(&line) {
+            Ok(input) => evaluate(&scenario.model, input, args.hessian),
+            Err(message) => {
+                any_invalid = true;
+                EvalOut {
+                    error: Some(format!("line {}: {message}", number + 1)),
+                    ..EvalOut::default()
+                }
+            }
+        };
+        let mut text = serde_json::to_string(&result).expect("EvalOut has only finite numbers and strings");
+        text.push('\n');
+        match write_stdout(&mut out, &text) {
+            Ok(true) => {}
+            Ok(false) => return ExitCode::SUCCESS,
+            Err(e) => return fail(e, 1),
+        }
+    }
+    if let Err(e) = out.flush() {
+        if e.kind() != io::ErrorKind::BrokenPipe {
+            return fail(e, 1);
+        }
+    }
+    if any_invalid {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+

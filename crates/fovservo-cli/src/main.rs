@@ -1,0 +1,35 @@
+//! `fovservo`: visual servoing that never loses sight of its target.
+//!
+//! Subcommands are in `cmd/`; each returns an exit code.
+
+mod cmd;
+mod output;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Binocular visual servoing with navigation functions that keep the feature
+/// point inside both cameras' fields of view.
+#[derive(Parser)]
+#[command(name = "fovservo", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Evaluate the camera map, NF and gradients at points read from stdin (JSON Lines).
+    Eval(cmd::eval::Args),
+    /// List the built-in scenarios, or print one as TOML to copy and edit.
+    Scenarios(cmd::scenarios::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Eval(a) => cmd::eval::run(a),
+        Command::Scenarios(a) => cmd::scenarios::run(a),
+    }
+}

@@ -1,0 +1,162 @@
+//! Scenario files: parse, validate, build the core objects.
+//!
+//! A scenario is TOML (every key in `docs/scenario.md`). [`Scenario::from_toml`]
+//! parses it strictly (unknown keys and wrong types are errors with line and
+//! column) and validates every value into a [`Model`]; an invalid value is a
+//! [`ScenarioError`] that names the key, the value, what is allowed, and the
+//! line it is on.
+
+mod file;
+mod model;
+pub mod presets;
+
+pub use file::{CameraSection, GoalSection, NavSection, PoseSection, RigSection, ScenarioFile};
+pub use model::{ChainModel, Model};
+
+use std::fmt;
+
+/// A validated scenario: the file as written and the objects built from it.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// The file as parsed (for echoing into reports).
+    pub file: ScenarioFile,
+    /// The rig, NF and goal, validated.
+    pub model: Model,
+}
+
+/// What is wrong with a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioError {
+    /// The key, as `table.key` (empty for a syntax error).
+    pub key: String,
+    /// What is wrong and what is allowed.
+    pub message: String,
+    /// The 1-based line of the key in the file, when known.
+    pub line: Option<usize>,
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.key.is_empty() {
+            write!(f, "{}", self.message)
+        } else {
+            write!(f, "{}: {}", self.key, self.message)?;
+            if let Some(line) = self.line {
+                write!(f, " (line {line})")?;
+            }
+            Ok(())
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+impl ScenarioError {
+    pub(crate) fn new(key: &str, message: impl Into<String>) -> Self {
+        Self {
+            key: key.to_string(),
+            message: message.into(),
+            line: None,
+        }
+    }
+}
+
+impl Scenario {
+    /// Parses and validates a scenario.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] for a syntax error, an unknown key, a wrong type
+    /// or an invalid value.
+    pub fn from_toml(source: &str) -> Result<Self, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(source).map_err(|e| ScenarioError {
+            key: String::new(),
+            message: format!("invalid scenario file: {e}"),
+            line: None,
+        })?;
+        let model = Model::build(&file).map_err(|mut e| {
+            e.line = locate(source, &e.key);
+            e
+        })?;
+        Ok(Self { file, model })
+    }
+
+    /// A built-in preset by name, or a file path.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] when the file cannot be read, or as
+    /// [`Scenario::from_toml`].
+    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
+        if let Some(source) = presets::get(name_or_path) {
+            return Self::from_toml(source).map_err(|e| ScenarioError {
+                message: format!("built-in preset {name_or_path}: {}", e.message),
+                ..e
+            });
+        }
+        let source = std::fs::read_to_string(name_or_path).map_err(|e| {
+            ScenarioError::new(
+                "",
+                format!(
+                    "cannot read scenario {name_or_path:?}: {e}; give a file path or one of the presets: {}",
+                    presets::names().join(", ")
+                ),
+            )
+        })?;
+        Self::from_toml(&source).map_err(|e| ScenarioError {
+            message: if e.key.is_empty() {
+                format!("{name_or_path}: {}", e.message)
+            } else {
+                e.message
+            },
+            ..e
+        })
+    }
+}
+
+/// The 1-based line where `table.key` is set: the first `key =` line after
+/// the table's header (or inline in `[[table]]` arrays).
+fn locate(source: &str, dotted: &str) -> Option<usize> {
+    let (table, key) = dotted.rsplit_once('.')?;
+    let key = key.split('[').next()?;
+    let mut in_table = false;
+    for (i, line) in source.lines().enumerate() {
+        let t = line.trim();
+        if t.starts_with('[') {
+            let name = t.trim_matches(|c| c == '[' || c == ']').trim();
+            in_table = name == table || name.starts_with(&format!("{table}."));
+            continue;
+        }
+        if in_table {
+            if let Some((lhs, _)) = t.split_once('=') {
+                if lhs.trim() == key {
+                    return Some(i + 1);
+                }
+            }
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_preset_validates() {
+        for name in presets::names() {
+            let s = Scenario::load(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(s.file.name.as_deref(), Some(name));
+        }
+    }
+
+    #[test]
+    fn errors_name_key_value_and_line() {
+        let src = presets::get("paper-case1").unwrap().replace("k = 4.0", "k = 3.0");
+        let e = Scenario::from_toml(&src).unwrap_err();
+        assert_eq!(e.key, "nav.k");
+        assert!(e.message.contains("3"), "{e}");
+        assert!(e.line.is_some(), "{e}");
+        let src = presets::get("paper-case1").unwrap().replace("collar = 0.1", "collr = 0.1");
+        let e = Scenario::from_toml(&src).unwrap_err();
+        assert!(e.to_string().contains("collr"), "{e}");
+    }
+}

@@ -1,0 +1,131 @@
+//! First-order NF controller for a kinematic plant `ẋ = u` (§4).
+//!
+//! ```text
+//! u = −g M(x) ∇φ(x),   ∇φ = Dcᵀ ∇φ̃          M positive definite
+//! M = I                 gradient flow in task space
+//! M = (Dcᵀ Dc)⁻¹        u = −g Dc⁻¹ ∇φ̃: the image follows ẏ = −g ∇φ̃(y)
+//! ```
+//!
+//! `dφ/dt = −g ∇φᵀ M ∇φ ≤ 0` for every positive definite M, so φ never rises
+//! and the point never reaches the level set φ = 1, the FOV boundary. A speed
+//! limit scales `u` by a positive factor, which keeps this.
+
+use crate::control::saturate;
+use crate::error::{self, Error};
+use crate::math::{Mat2, Real, Vec2};
+use crate::nav::{NavigationFunction, Pullback, PulledBack};
+
+/// The metric `M(x)` of the first-order law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Metric {
+    /// `M = I`: task-space gradient flow.
+    Identity,
+    /// `M = (Dcᵀ Dc)⁻¹`: the image follows the image-space gradient flow.
+    Image,
+    /// A constant symmetric positive definite matrix.
+    Matrix(Mat2),
+}
+
+/// `u = −g M(x) ∇φ(x)`, with an optional speed limit.
+///
+/// # Example
+/// ```
+/// use approx::assert_relative_eq;
+/// use fovservo::{ChainNf, FirstOrder, Fov, Metric, Pullback, Rig, Vec2};
+/// let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5)?)?;
+/// let nf = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15))?;
+/// let phi = Pullback::new(rig, nf)?;
+/// let x = Vec2::new(0.3, 3.0);
+/// let image_law = FirstOrder::new(2.0, Metric::Image, None)?;
+/// let u = image_law.command(&phi, x)?;
+/// let at = phi.evaluate(x)?;
+/// assert_relative_eq!(at.dc * u, -2.0 * at.grad_image, epsilon = 1e-12);
+/// # Ok::<(), fovservo::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FirstOrder {
+    gain: Real,
+    metric: Metric,
+    speed_limit: Option<Real>,
+}
+
+impl FirstOrder {
+    /// The law with gain `g > 0` [1/s in image units], a metric and an
+    /// optional speed limit [m/s].
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a gain or limit ≤ 0,
+    /// [`Error::NotPositiveDefinite`] for a metric matrix that is not SPD.
+    pub fn new(gain: Real, metric: Metric, speed_limit: Option<Real>) -> Result<Self, Error> {
+        error::positive("gain", gain)?;
+        if let Some(l) = speed_limit {
+            error::positive("speed limit", l)?;
+        }
+        if let Metric::Matrix(m) = metric {
+            for &v in m.iter() {
+                error::finite("metric", v)?;
+            }
+            let asymmetry = (m[(0, 1)] - m[(1, 0)]).abs();
+            if asymmetry > 1e-12 * m.norm() {
+                return Err(Error::NotSymmetric {
+                    name: "metric",
+                    asymmetry,
+                });
+            }
+            let e = m.symmetric_eigen().eigenvalues.min();
+            if e <= 0.0 {
+                return Err(Error::NotPositiveDefinite {
+                    name: "metric",
+                    value: e,
+                });
+            }
+        }
+        Ok(Self {
+            gain,
+            metric,
+            speed_limit,
+        })
+    }
+
+    /// The gain g.
+    pub fn gain(&self) -> Real {
+        self.gain
+    }
+
+    /// The metric.
+    pub fn metric(&self) -> Metric {
+        self.metric
+    }
+
+    /// The speed limit.
+    pub fn speed_limit(&self) -> Option<Real> {
+        self.speed_limit
+    }
+
+    /// The command from quantities already evaluated at the point.
+    ///
+    /// # Errors
+    /// [`Error::Singular`] for the image metric where `Dc` is singular.
+    pub fn command_from(&self, at: &PulledBack) -> Result<Vec2, Error> {
+        let direction = match self.metric {
+            Metric::Identity => at.grad_task,
+            Metric::Matrix(m) => m * at.grad_task,
+            Metric::Image => at.dc.lu().solve(&at.grad_image).ok_or(Error::Singular {
+                det: at.dc.determinant(),
+            })?,
+        };
+        Ok(saturate::norm(-direction * self.gain, self.speed_limit))
+    }
+
+    /// `u = −g M(x) ∇φ(x)` at the world point `x`.
+    ///
+    /// # Errors
+    /// As [`Pullback::evaluate`] and [`FirstOrder::command_from`].
+    pub fn command<F: NavigationFunction<2>>(
+        &self,
+        phi: &Pullback<F>,
+        point_in_world: Vec2,
+    ) -> Result<Vec2, Error> {
+        self.command_from(&phi.evaluate(point_in_world)?)
+    }
+}

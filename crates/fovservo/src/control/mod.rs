@@ -1,0 +1,22 @@
+//! Controllers (paper §4 and eq. 1.1).
+//!
+//! | law | equation | guarantee |
+//! |---|---|---|
+//! | [`FirstOrder`] | `u = −g M(x) ∇φ(x)` (kinematic plant `ẋ = u`) | φ never rises, so the point never leaves the safe set |
+//! | [`SecondOrder`] | `τ = −α ∇_q φ − B q̇ + g(q)` | `E = αφ + ½ q̇ᵀMq̇` never rises; safe when `E(0) < α` ([`Certificate`]) |
+//! | [`Classical`] | `u = −λ J⁺ (y − y*)` (eq. 1.1) | none near the FOV boundary; the baseline users compare against |
+//!
+//! Laws are immutable values; they keep no state between calls, so any
+//! memory (latency buffers, filters) lives with the caller. Command limits
+//! scale the vector and never turn it ([`saturate`]).
+
+mod first_order;
+mod ibvs;
+mod mechanism;
+pub mod saturate;
+mod second_order;
+
+pub use first_order::{FirstOrder, Metric};
+pub use ibvs::{Classical, ClassicalJacobian};
+pub use mechanism::{Mechanism, PointMass};
+pub use second_order::{Certificate, SecondOrder};

@@ -1,0 +1,197 @@
+//! Second-order NF controller for a fully actuated Lagrangian plant, and its
+//! energy certificate (§4, footnote 1).
+//!
+//! ```text
+//! plant   M(q) q̈ + C(q, q̇) q̇ + g(q) = τ
+//! law     τ = −α ∇_q φ(q) − B q̇ + g(q),      ∇_q φ = J_fkᵀ Dcᵀ ∇φ̃
+//! energy  E = α φ(q) + ½ q̇ᵀ M(q) q̇,         dE/dt = −q̇ᵀ B q̇ ≤ 0   (Ṁ − 2C skew)
+//! ```
+//!
+//! Since φ ≤ E/α along the motion, **a start with `E(0) < α` can never reach
+//! the FOV boundary φ = 1**. The largest safe start speed in a direction `d`
+//! (unit) is `sqrt(2 α (1 − φ(q)) / dᵀ M d)`.
+//!
+//! A torque limit scales the whole torque (gravity compensation included);
+//! the energy argument then no longer holds exactly, which the simulator
+//! reports.
+
+use crate::control::saturate;
+use crate::control::Mechanism;
+use crate::error::{self, Error};
+use crate::math::{Mat2, Real, Vec2};
+use crate::nav::{NavigationFunction, Pullback};
+
+/// `τ = −α ∇_q φ − B q̇ + g(q)`.
+///
+/// # Example
+/// ```
+/// use fovservo::{BoxNf, Fov, Mat2, PointMass, Pullback, Rig, SecondOrder, Vec2};
+/// let rig = Rig::orthogonal(1.0, Fov::new(-0.5, 0.5)?)?;
+/// let nf = BoxNf::new([-0.5, -0.5], [0.5, 0.5], Mat2::identity(), Vec2::new(0.1, -0.2))?;
+/// let phi = Pullback::new(rig, nf)?;
+/// let law = SecondOrder::new(1.0, Mat2::identity(), None)?;
+/// let mass = PointMass::new(1.0, Vec2::zeros())?;
+/// let q = Vec2::new(0.2, 0.7);
+/// let cert = law.certificate(&phi, &mass, q, Vec2::new(0.1, 0.0))?;
+/// assert!(cert.holds());
+/// let vmax = law.max_safe_speed(&phi, &mass, q, Vec2::new(1.0, 0.0))?;
+/// assert!(!law.certificate(&phi, &mass, q, Vec2::new(1.01 * vmax, 0.0))?.holds());
+/// # Ok::<(), fovservo::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SecondOrder {
+    alpha: Real,
+    damping: Mat2,
+    torque_limit: Option<Vec2>,
+}
+
+/// The energy certificate of a start `(q, q̇)`: safe when `E < α`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Certificate {
+    /// `φ(q)`.
+    pub phi: Real,
+    /// `E = α φ + ½ q̇ᵀ M q̇`.
+    pub energy: Real,
+    /// The level `α` that E must stay below.
+    pub level: Real,
+}
+
+impl Certificate {
+    /// Whether `E < α`.
+    pub fn holds(&self) -> bool {
+        self.energy < self.level
+    }
+
+    /// `α − E` (positive when it holds).
+    pub fn margin(&self) -> Real {
+        self.level - self.energy
+    }
+}
+
+impl SecondOrder {
+    /// The law with NF gain `α > 0`, damping B (symmetric positive definite)
+    /// and optional per-axis torque limits.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`], [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`].
+    pub fn new(alpha: Real, damping: Mat2, torque_limit: Option<Vec2>) -> Result<Self, Error> {
+        error::positive("alpha", alpha)?;
+        for &v in damping.iter() {
+            error::finite("damping", v)?;
+        }
+        let asymmetry = (damping[(0, 1)] - damping[(1, 0)]).abs();
+        if asymmetry > 1e-12 * damping.norm() {
+            return Err(Error::NotSymmetric {
+                name: "damping",
+                asymmetry,
+            });
+        }
+        let e = damping.symmetric_eigen().eigenvalues.min();
+        if e <= 0.0 {
+            return Err(Error::NotPositiveDefinite {
+                name: "damping",
+                value: e,
+            });
+        }
+        if let Some(l) = torque_limit {
+            error::positive("torque limit", l[0])?;
+            error::positive("torque limit", l[1])?;
+        }
+        Ok(Self {
+            alpha,
+            damping,
+            torque_limit,
+        })
+    }
+
+    /// α.
+    pub fn alpha(&self) -> Real {
+        self.alpha
+    }
+
+    /// B.
+    pub fn damping(&self) -> Mat2 {
+        self.damping
+    }
+
+    /// The torque limits.
+    pub fn torque_limit(&self) -> Option<Vec2> {
+        self.torque_limit
+    }
+
+    /// `∇_q φ(q) = J_fkᵀ ∇_x φ` and `φ(q)`.
+    ///
+    /// # Errors
+    /// As [`Pullback::evaluate`].
+    pub fn joint_gradient<F: NavigationFunction<2>, M: Mechanism>(
+        phi: &Pullback<F>,
+        mechanism: &M,
+        q: Vec2,
+    ) -> Result<(Real, Vec2), Error> {
+        let at = phi.evaluate(mechanism.feature_point(q))?;
+        Ok((at.phi, mechanism.feature_jacobian(q).transpose() * at.grad_task))
+    }
+
+    /// `τ = −α ∇_q φ − B q̇ + g(q)`, scaled to the torque limits.
+    ///
+    /// # Errors
+    /// As [`Pullback::evaluate`].
+    pub fn torque<F: NavigationFunction<2>, M: Mechanism>(
+        &self,
+        phi: &Pullback<F>,
+        mechanism: &M,
+        q: Vec2,
+        q_dot: Vec2,
+    ) -> Result<Vec2, Error> {
+        let (_, grad_q) = Self::joint_gradient(phi, mechanism, q)?;
+        Ok(self.torque_from(grad_q, q_dot, mechanism.gravity(q)))
+    }
+
+    /// The torque from a precomputed `∇_q φ` and gravity force.
+    pub fn torque_from(&self, grad_q: Vec2, q_dot: Vec2, gravity: Vec2) -> Vec2 {
+        saturate::per_axis(
+            -grad_q * self.alpha - self.damping * q_dot + gravity,
+            self.torque_limit,
+        )
+    }
+
+    /// The energy certificate of a start `(q, q̇)`.
+    ///
+    /// # Errors
+    /// As [`Pullback::evaluate`] (a start outside the safe set has none).
+    pub fn certificate<F: NavigationFunction<2>, M: Mechanism>(
+        &self,
+        phi: &Pullback<F>,
+        mechanism: &M,
+        q: Vec2,
+        q_dot: Vec2,
+    ) -> Result<Certificate, Error> {
+        let value = phi.value(mechanism.feature_point(q))?;
+        let kinetic = 0.5 * q_dot.dot(&(mechanism.mass_matrix(q) * q_dot));
+        Ok(Certificate {
+            phi: value,
+            energy: self.alpha * value + kinetic,
+            level: self.alpha,
+        })
+    }
+
+    /// The largest start speed along `direction` for which the certificate
+    /// holds: `sqrt(2α(1 − φ)/dᵀMd)` with `d` the unit direction.
+    ///
+    /// # Errors
+    /// As [`Pullback::evaluate`]; [`Error::NotPositive`] for a zero direction.
+    pub fn max_safe_speed<F: NavigationFunction<2>, M: Mechanism>(
+        &self,
+        phi: &Pullback<F>,
+        mechanism: &M,
+        q: Vec2,
+        direction: Vec2,
+    ) -> Result<Real, Error> {
+        let n = direction.norm();
+        error::positive("direction length", n)?;
+        let d = direction / n;
+        let value = phi.value(mechanism.feature_point(q))?;
+        let inertia = d.dot(&(mechanism.mass_matrix(q) * d));
+        Ok((2.0 * self.alpha * (1.0 - value) / inertia).max(0.0).sqrt())
+    }
+}

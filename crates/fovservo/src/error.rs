@@ -1,0 +1,231 @@
+//! Errors of the core: what is wrong, with the numbers.
+//!
+//! Construction validates every parameter once and returns [`Error`]; after
+//! that, evaluation can only fail because a point lies outside the domain
+//! ([`Error::OutsideDomain`]) or outside a camera's view ([`Unseen`]).
+
+use core::fmt;
+
+use crate::math::Real;
+
+/// Why a camera does not see a point (eq. 2.8: `x ∉ V`).
+///
+/// Cameras are numbered from 1, as in the paper (camera 1 gives `y1`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum Unseen {
+    /// The point is behind the camera or on its pinhole plane: depth `b ≤ 0`.
+    BehindCamera {
+        /// Camera number (1 or 2).
+        camera: usize,
+        /// The depth `b` of the point in that camera [m].
+        depth: Real,
+    },
+    /// The image coordinate is below the lower FOV limit (`y < y_min`).
+    LeftOfFov {
+        /// Camera number (1 or 2).
+        camera: usize,
+        /// The normalised image coordinate.
+        y: Real,
+        /// The limit `y_min`.
+        limit: Real,
+    },
+    /// The image coordinate is above the upper FOV limit (`y > y_max`).
+    RightOfFov {
+        /// Camera number (1 or 2).
+        camera: usize,
+        /// The normalised image coordinate.
+        y: Real,
+        /// The limit `y_max`.
+        limit: Real,
+    },
+}
+
+impl fmt::Display for Unseen {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Unseen::BehindCamera { camera, depth } => {
+                write!(f, "the point is behind camera {camera} (depth {depth} ≤ 0)")
+            }
+            Unseen::LeftOfFov { camera, y, limit } => write!(
+                f,
+                "the point is left of camera {camera}'s field of view (y{camera} = {y} < y_min = {limit})"
+            ),
+            Unseen::RightOfFov { camera, y, limit } => write!(
+                f,
+                "the point is right of camera {camera}'s field of view (y{camera} = {y} > y_max = {limit})"
+            ),
+        }
+    }
+}
+
+/// Everything that can go wrong in the core.
+///
+/// Field names are `&'static str` so that the error is `Copy` and costs
+/// nothing to return from a control loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum Error {
+    /// A parameter is NaN or infinite.
+    NonFinite {
+        /// The parameter's name.
+        name: &'static str,
+        /// Its value.
+        value: Real,
+    },
+    /// A parameter must be strictly positive.
+    NotPositive {
+        /// The parameter's name.
+        name: &'static str,
+        /// Its value.
+        value: Real,
+    },
+    /// A range `[lower, upper]` is empty or a single point.
+    EmptyRange {
+        /// The range's name.
+        name: &'static str,
+        /// Lower end.
+        lower: Real,
+        /// Upper end.
+        upper: Real,
+    },
+    /// The chain NF exponent is too small (Prop. 2.1 needs `k > (2n + 3)/2`).
+    ExponentTooSmall {
+        /// The exponent given.
+        k: Real,
+        /// The bound it must exceed.
+        min: Real,
+    },
+    /// A gain matrix is not symmetric positive definite.
+    NotPositiveDefinite {
+        /// The matrix's name.
+        name: &'static str,
+        /// Its smallest eigenvalue (or the asymmetry, when not symmetric).
+        value: Real,
+    },
+    /// A gain matrix is not symmetric.
+    NotSymmetric {
+        /// The matrix's name.
+        name: &'static str,
+        /// `|K12 − K21|`.
+        asymmetry: Real,
+    },
+    /// The goal is not strictly inside the navigation function's domain.
+    GoalNotInside {
+        /// Index of the violated constraint (see the domain's documentation).
+        constraint: usize,
+        /// Its slack at the goal (≤ 0).
+        slack: Real,
+    },
+    /// A point is outside the domain of the navigation function.
+    OutsideDomain {
+        /// Index of the violated constraint (see the domain's documentation).
+        constraint: usize,
+        /// Its slack at the point (< 0, or = 0 on an open boundary).
+        slack: Real,
+    },
+    /// A camera does not see the point.
+    Unseen(Unseen),
+    /// Triangulation failed: the two rays are parallel (the point is on the
+    /// line at infinity, or on the line through both pinholes).
+    Singular {
+        /// The determinant of the triangulation system.
+        det: Real,
+    },
+    /// A result could not be represented in floating point (overflow), for
+    /// instance a Hessian evaluated within 1e-150 of the boundary.
+    NotRepresentable {
+        /// What was being computed.
+        what: &'static str,
+    },
+    /// The dimension of the input does not match.
+    WrongDimension {
+        /// What was given.
+        given: usize,
+        /// What is needed.
+        expected: usize,
+    },
+}
+
+impl From<Unseen> for Error {
+    fn from(u: Unseen) -> Self {
+        Error::Unseen(u)
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Error::NonFinite { name, value } => write!(f, "{name} = {value} is not a finite number"),
+            Error::NotPositive { name, value } => write!(f, "{name} = {value} must be > 0"),
+            Error::EmptyRange { name, lower, upper } => write!(
+                f,
+                "{name} = [{lower}, {upper}] is empty: the lower end must be strictly below the upper end"
+            ),
+            Error::ExponentTooSmall { k, min } => write!(
+                f,
+                "k = {k} is too small: Prop. 2.1 needs k > (2n + 3)/2 = {min}"
+            ),
+            Error::NotPositiveDefinite { name, value } => write!(
+                f,
+                "{name} is not positive definite (smallest eigenvalue {value}); use a symmetric matrix with positive eigenvalues"
+            ),
+            Error::NotSymmetric { name, asymmetry } => write!(
+                f,
+                "{name} is not symmetric (|off-diagonal difference| = {asymmetry})"
+            ),
+            Error::GoalNotInside { constraint, slack } => write!(
+                f,
+                "the goal is not strictly inside the safe set (constraint {constraint} has slack {slack} ≤ 0)"
+            ),
+            Error::OutsideDomain { constraint, slack } => write!(
+                f,
+                "the point is outside the navigation function's domain (constraint {constraint} has slack {slack})"
+            ),
+            Error::Unseen(u) => u.fmt(f),
+            Error::Singular { det } => write!(
+                f,
+                "cannot triangulate: the two rays are parallel (determinant {det})"
+            ),
+            Error::NotRepresentable { what } => {
+                write!(f, "{what} overflows floating point at this point")
+            }
+            Error::WrongDimension { given, expected } => {
+                write!(f, "expected {expected} numbers, got {given}")
+            }
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+impl std::error::Error for Unseen {}
+
+/// Checks that `value` is finite.
+pub(crate) fn finite(name: &'static str, value: Real) -> Result<Real, Error> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(Error::NonFinite { name, value })
+    }
+}
+
+/// Checks that `value` is finite and strictly positive.
+pub(crate) fn positive(name: &'static str, value: Real) -> Result<Real, Error> {
+    finite(name, value)?;
+    if value > 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::NotPositive { name, value })
+    }
+}
+
+/// Checks that `[lower, upper]` is a finite non-empty range.
+pub(crate) fn range(name: &'static str, lower: Real, upper: Real) -> Result<(), Error> {
+    finite(name, lower)?;
+    finite(name, upper)?;
+    if lower < upper {
+        Ok(())
+    } else {
+        Err(Error::EmptyRange { name, lower, upper })
+    }
+}

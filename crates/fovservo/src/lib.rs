@@ -1,0 +1,57 @@
+//! # fovservo — binocular visual servoing that keeps the feature in view
+//!
+//! The core of fovservo: camera maps, navigation functions and controllers
+//! for moving a feature point to a goal given only as an image, while the
+//! point provably stays inside both cameras' fields of view.
+//!
+//! The paper: N. J. Cowan, *Binocular Visual Servoing with a Limited Field of
+//! View* (cited below as "the paper"; equation numbers in brackets).
+//!
+//! ```text
+//! image measurement y ──► NF gradient ∇φ̃(y) ──► pulled back ∇φ = Dcᵀ∇φ̃ ──► command u / τ
+//!        ▲                                                                         │
+//!        └──────────────────── camera c(x) ◄──── plant (point, mass, arm) ◄───────┘
+//! ```
+//!
+//! | module | what | paper |
+//! |---|---|---|
+//! | [`math`] | `Real`, `Vec2`, `Mat2`, `Pose2` | |
+//! | [`camera`] | planar pinhole camera, FOV, intrinsics | §2, (2.3) |
+//! | [`rig`] | camera map `c`, `Dc`, triangulation, visible set | (2.6)–(2.20), §2.3 |
+//! | [`nav`] | navigation functions: chain, box, 1-D; pullback | Prop. 2.1, (2.14)–(2.21), §4 |
+//! | [`control`] | first order, second order + energy certificate, classical IBVS | §4, (1.1) |
+//!
+//! Nothing in this crate allocates or does I/O: every type is fixed-size and
+//! `Copy`, so it can run inside a real-time control loop.
+//!
+//! # Example
+//! ```
+//! use fovservo::{ChainNf, FirstOrder, Fov, Metric, Pullback, Rig, Vec2};
+//! /* Rig */
+//! let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5)?)?;
+//! /* Goal */
+//! let nf = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15))?;
+//! let phi = Pullback::new(rig, nf)?;
+//! /* Controller */
+//! let law = FirstOrder::new(1.0, Metric::Identity, None)?;
+//! let u = law.command(&phi, Vec2::new(0.3, 3.0))?;
+//! assert!(u.norm() > 0.0);
+//! # Ok::<(), fovservo::Error>(())
+//! ```
+
+pub mod camera;
+pub mod control;
+pub mod error;
+pub mod math;
+pub mod nav;
+pub mod rig;
+
+pub use camera::{Fov, Intrinsics, PlanarCamera};
+pub use control::{
+    saturate, Certificate, Classical, ClassicalJacobian, FirstOrder, Mechanism, Metric, PointMass,
+    SecondOrder,
+};
+pub use error::{Error, Unseen};
+pub use math::{Mat2, MatN, Pose2, Real, Vec2, VecN};
+pub use nav::{BoxNf, ChainNf, IntervalNf, NavigationFunction, Pullback, PulledBack};
+pub use rig::{Rig, RigKind, VisibleSet};

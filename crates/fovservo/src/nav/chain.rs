@@ -1,0 +1,437 @@
+//! Chain navigation function on the safe image set (Prop. 2.1, eq. 2.16–2.17).
+//!
+//! ```text
+//! domain  I = {y ∈ ℝⁿ : y_{i+1} − y_i ≥ ρ_i, i = 0..n},  y_0 = lower, y_{n+1} = upper
+//! γ(y)  = ‖y − y*‖²
+//! g_i   = (y_{i+1} − y_i)² − ρ_i²  = s_i (s_i + 2ρ_i),   s_i = y_{i+1} − y_i − ρ_i
+//! β(y)  = Π_{i=0..n} g_i
+//! φ̄     = γ^k / β,       φ̃ = (φ̄ / (1 + φ̄))^{1/k} = γ / (γ^k + β)^{1/k}
+//! ∇φ̃    = (γ^k + β)^{−1−1/k} (β ∇γ − (γ/k) ∇β)          valid for k > (2n + 3)/2
+//! ```
+//!
+//! Case 1 (parallel rig, eq. 2.17) is n = 2 with `lower = y_min`,
+//! `upper = y_max`, `ρ = (0, ρ, 0)`: `β = (y1 − y_min)² ((y2 − y1)² − ρ²) (y_max − y2)²`.
+//!
+//! # Numerics
+//! The Rimon–Koditschek form `γ / (γ^k + β)^{1/k}` is used instead of
+//! `(φ̄/(1+φ̄))^{1/k}`: it has no 0/0 at the goal (γ = 0 gives 0) and no ∞/∞ on
+//! the boundary (β = 0 gives exactly 1). The gradient multiplies `∇β`, built
+//! by the product rule without dividing by any `g_i`, so it is finite on the
+//! boundary too. `g_i` is evaluated as `s_i (s_i + 2ρ_i)` so that it keeps full
+//! relative precision as the slack `s_i → 0`.
+//!
+//! # Note
+//! Prop. 2.1 is printed without brackets, `Π (y_{i+1} − y_i)² − ρ_i²`; the
+//! product is over the bracket `[(y_{i+1} − y_i)² − ρ_i²]`, as (2.17) shows.
+//!
+//! | paper | code | meaning |
+//! |---|---|---|
+//! | y_min, y_max | `lower`, `upper` | the chain's end values y_0, y_{n+1} |
+//! | ρ_i | `collars[i]` | minimum gap between y_i and y_{i+1} |
+//! | y* | `goal` | goal image |
+//! | k | `k` | exponent, k > (2n + 3)/2 |
+
+use crate::error::{self, Error};
+use crate::math::{MatN, Real, VecN};
+use crate::nav::{check_finite, finish_hessian, NavigationFunction};
+
+/// The largest chain dimension supported (the work arrays live on the stack).
+pub const CHAIN_MAX: usize = 15;
+
+/// The chain NF of Prop. 2.1 on `{y_{i+1} − y_i ≥ ρ_i}` in ℝᴺ.
+///
+/// Constraint `i` (0..=N) of [`Error::OutsideDomain`] is `y_{i+1} − y_i ≥ ρ_i`.
+///
+/// # Example
+/// Case 1 (eq. 2.17):
+/// ```
+/// use approx::assert_relative_eq;
+/// use fovservo::{ChainNf, NavigationFunction, Vec2};
+/// let nf = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15))?;
+/// assert_eq!(nf.value(&Vec2::new(-0.1, 0.15))?, 0.0);
+/// let v = nf.value(&Vec2::new(0.1, 0.35))?;
+/// assert!(v > 0.0 && v < 1.0);
+/// assert_relative_eq!(nf.value(&Vec2::new(-0.5, 0.3))?, 1.0); // on y1 = y_min
+/// # Ok::<(), fovservo::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainNf<const N: usize> {
+    lower: Real,
+    upper: Real,
+    /// ρ_0..ρ_N; only the first N + 1 entries are used.
+    collars: [Real; CHAIN_MAX + 1],
+    k: Real,
+    goal: VecN<N>,
+}
+
+impl<const N: usize> ChainNf<N> {
+    /// The chain NF with end values `lower`, `upper`, collars `ρ_0..ρ_N`
+    /// (`N + 1` numbers, each ≥ 0), exponent `k > (2N + 3)/2` and goal `y*`
+    /// strictly inside the domain.
+    ///
+    /// # Errors
+    /// [`Error::WrongDimension`] (collar count, or N outside 1..=[`CHAIN_MAX`]),
+    /// [`Error::EmptyRange`] for `lower ≥ upper` or collars that leave no room,
+    /// [`Error::NotPositive`] for a negative collar, [`Error::ExponentTooSmall`],
+    /// [`Error::GoalNotInside`], [`Error::NonFinite`].
+    pub fn new(lower: Real, upper: Real, collars: &[Real], k: Real, goal: VecN<N>) -> Result<Self, Error> {
+        if N == 0 || N > CHAIN_MAX {
+            return Err(Error::WrongDimension {
+                given: N,
+                expected: CHAIN_MAX,
+            });
+        }
+        if collars.len() != N + 1 {
+            return Err(Error::WrongDimension {
+                given: collars.len(),
+                expected: N + 1,
+            });
+        }
+        error::range("[lower, upper]", lower, upper)?;
+        let mut stored = [0.0; CHAIN_MAX + 1];
+        for (slot, &rho) in stored.iter_mut().zip(collars) {
+            error::finite("collar", rho)?;
+            if rho < 0.0 {
+                return Err(Error::NotPositive {
+                    name: "collar",
+                    value: rho,
+                });
+            }
+            *slot = rho;
+        }
+        let total: Real = collars.iter().sum();
+        if total >= upper - lower {
+            return Err(Error::EmptyRange {
+                name: "[lower + Σ collars, upper]",
+                lower: lower + total,
+                upper,
+            });
+        }
+        error::finite("k", k)?;
+        let min = (2.0 * N as Real + 3.0) / 2.0;
+        if k <= min {
+            return Err(Error::ExponentTooSmall { k, min });
+        }
+        check_finite(&goal)?;
+        let nf = Self {
+            lower,
+            upper,
+            collars: stored,
+            k,
+            goal,
+        };
+        let (i, s) = nf.min_slack(&goal);
+        if s <= 0.0 {
+            return Err(Error::GoalNotInside {
+                constraint: i,
+                slack: s,
+            });
+        }
+        Ok(nf)
+    }
+
+    /// The end values `(y_0, y_{N+1})`.
+    pub fn ends(&self) -> (Real, Real) {
+        (self.lower, self.upper)
+    }
+
+    /// The collars ρ_0..ρ_N.
+    pub fn collars(&self) -> &[Real] {
+        &self.collars[..=N]
+    }
+
+    /// The exponent k.
+    pub fn k(&self) -> Real {
+        self.k
+    }
+
+    /// `y_i` of the extended chain (`y_0 = lower`, `y_{N+1} = upper`).
+    fn extended(&self, y: &VecN<N>, i: usize) -> Real {
+        if i == 0 {
+            self.lower
+        } else if i == N + 1 {
+            self.upper
+        } else {
+            y[i - 1]
+        }
+    }
+
+    /// The slack `s_i = y_{i+1} − y_i − ρ_i` of constraint i.
+    pub fn slack(&self, y: &VecN<N>, i: usize) -> Real {
+        self.extended(y, i + 1) - self.extended(y, i) - self.collars[i]
+    }
+
+    /// The constraint with the smallest slack, and that slack.
+    fn min_slack(&self, y: &VecN<N>) -> (usize, Real) {
+        (0..=N)
+            .map(|i| (i, self.slack(y, i)))
+            .fold((0, Real::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
+    }
+
+    /// The factors g_i, the gaps d_i, and β; with `prod_except(i)` = Π_{l≠i} g_l.
+    fn factors(&self, y: &VecN<N>) -> Factors {
+        let mut f = Factors {
+            g: [0.0; CHAIN_MAX + 1],
+            d: [0.0; CHAIN_MAX + 1],
+            n: N + 1,
+        };
+        for i in 0..=N {
+            let s = self.slack(y, i);
+            f.g[i] = s * (s + 2.0 * self.collars[i]);
+            f.d[i] = s + self.collars[i];
+        }
+        f
+    }
+}
+
+/// Work arrays of the factors `g_i` of β and the gaps `d_i = y_{i+1} − y_i`.
+struct Factors {
+    g: [Real; CHAIN_MAX + 1],
+    d: [Real; CHAIN_MAX + 1],
+    n: usize,
+}
+
+impl Factors {
+    fn beta(&self) -> Real {
+        self.g[..self.n].iter().product()
+    }
+
+    /// Π_{l ∉ {i, j}} g_l (pass `i == j` to exclude one index).
+    fn prod_except(&self, i: usize, j: usize) -> Real {
+        (0..self.n)
+            .filter(|&l| l != i && l != j)
+            .map(|l| self.g[l])
+            .product()
+    }
+
+    /// ∇g_i as (coefficient, y-index) pairs: +2d_i at y_{i+1}, −2d_i at y_i,
+    /// dropping the constant ends y_0 and y_{N+1}.
+    fn grad_g<const N: usize>(&self, i: usize) -> VecN<N> {
+        let mut v = VecN::<N>::zeros();
+        if i < N {
+            v[i] += 2.0 * self.d[i];
+        }
+        if i >= 1 {
+            v[i - 1] -= 2.0 * self.d[i];
+        }
+        v
+    }
+
+    /// ∇²g_i = 2 (e_{i+1} − e_i)(e_{i+1} − e_i)ᵀ.
+    fn hess_g<const N: usize>(i: usize) -> MatN<N> {
+        let mut e = VecN::<N>::zeros();
+        if i < N {
+            e[i] = 1.0;
+        }
+        if i >= 1 {
+            e[i - 1] = -1.0;
+        }
+        e * e.transpose() * 2.0
+    }
+
+    fn grad_beta<const N: usize>(&self) -> VecN<N> {
+        (0..self.n).fold(VecN::<N>::zeros(), |acc, i| {
+            acc + self.grad_g::<N>(i) * self.prod_except(i, i)
+        })
+    }
+
+    fn hess_beta<const N: usize>(&self) -> MatN<N> {
+        let mut h = MatN::<N>::zeros();
+        for i in 0..self.n {
+            h += Self::hess_g::<N>(i) * self.prod_except(i, i);
+            for j in 0..self.n {
+                if j != i {
+                    h += self.grad_g::<N>(i) * self.grad_g::<N>(j).transpose() * self.prod_except(i, j);
+                }
+            }
+        }
+        h
+    }
+}
+
+impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
+    fn goal(&self) -> VecN<N> {
+        self.goal
+    }
+
+    fn boundary_distance(&self, y: &VecN<N>) -> Real {
+        (0..=N)
+            .map(|i| {
+                // Facets 0 and N involve one coordinate; the others two.
+                let norm = if i == 0 || i == N {
+                    1.0
+                } else {
+                    core::f64::consts::SQRT_2
+                };
+                self.slack(y, i) / norm
+            })
+            .fold(Real::INFINITY, Real::min)
+    }
+
+    fn check(&self, y: &VecN<N>) -> Result<(), Error> {
+        check_finite(y)?;
+        let (constraint, slack) = self.min_slack(y);
+        if slack < 0.0 {
+            return Err(Error::OutsideDomain { constraint, slack });
+        }
+        Ok(())
+    }
+
+    fn value_and_gradient(&self, y: &VecN<N>) -> Result<(Real, VecN<N>), Error> {
+        self.check(y)?;
+        let e = y - self.goal;
+        let gamma = e.norm_squared();
+        let f = self.factors(y);
+        let beta = f.beta();
+        let k = self.k;
+        let s = gamma.powf(k) + beta;
+        if gamma == 0.0 {
+            return Ok((0.0, VecN::<N>::zeros()));
+        }
+        let value = (gamma / s.powf(1.0 / k)).min(1.0);
+        let grad_gamma = e * 2.0;
+        let grad = (grad_gamma * beta - f.grad_beta::<N>() * (gamma / k)) * s.powf(-1.0 - 1.0 / k);
+        if !value.is_finite() || !grad.iter().all(|v| v.is_finite()) {
+            return Err(Error::NotRepresentable { what: "the chain NF" });
+        }
+        Ok((value, grad))
+    }
+
+    fn hessian(&self, y: &VecN<N>) -> Result<MatN<N>, Error> {
+        self.check(y)?;
+        let e = y - self.goal;
+        let gamma = e.norm_squared();
+        let f = self.factors(y);
+        let beta = f.beta();
+        let k = self.k;
+        let s = gamma.powf(k) + beta;
+        let p = -1.0 - 1.0 / k;
+        let grad_gamma = e * 2.0;
+        let grad_beta = f.grad_beta::<N>();
+        // w = β∇γ − (γ/k)∇β,  ∇S = kγ^{k−1}∇γ + ∇β,
+        // Dw = ∇γ∇βᵀ + 2β I − (1/k)∇β∇γᵀ − (γ/k)∇²β,
+        // ∇²φ̃ = S^p (Dw + (p/S) w ∇Sᵀ).
+        let w = grad_gamma * beta - grad_beta * (gamma / k);
+        let grad_s = grad_gamma * (k * gamma.powf(k - 1.0)) + grad_beta;
+        let dw = grad_gamma * grad_beta.transpose() + MatN::<N>::identity() * (2.0 * beta)
+            - grad_beta * grad_gamma.transpose() / k
+            - f.hess_beta::<N>() * (gamma / k);
+        finish_hessian((dw + w * grad_s.transpose() * (p / s)) * s.powf(p))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Vec2;
+    use crate::nav::testing;
+
+    fn case1() -> ChainNf<2> {
+        ChainNf::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap()
+    }
+
+    fn grid(n: usize, lo: Real, hi: Real) -> Vec<Vec2> {
+        let mut v = Vec::new();
+        for i in 0..=n {
+            for j in 0..=n {
+                let a = lo + (hi - lo) * i as Real / n as Real;
+                let b = lo + (hi - lo) * j as Real / n as Real;
+                v.push(Vec2::new(a, b));
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn case1_conforms() {
+        testing::check(&case1(), &grid(60, -0.5, 0.5));
+    }
+
+    #[test]
+    fn chain3_conforms() {
+        let nf = ChainNf::<3>::new(
+            -1.0,
+            1.0,
+            &[0.05, 0.1, 0.1, 0.05],
+            5.0,
+            VecN::<3>::new(-0.5, 0.0, 0.4),
+        )
+        .unwrap();
+        let mut samples = Vec::new();
+        for i in 0..12 {
+            for j in 0..12 {
+                for l in 0..12 {
+                    samples.push(VecN::<3>::new(
+                        -1.0 + i as Real / 6.0,
+                        -1.0 + j as Real / 6.0,
+                        -1.0 + l as Real / 6.0,
+                    ));
+                }
+            }
+        }
+        testing::check(&nf, &samples);
+    }
+
+    #[test]
+    fn value_is_one_on_every_boundary_piece() {
+        let nf = case1();
+        for y in [Vec2::new(-0.5, 0.2), Vec2::new(0.0, 0.1), Vec2::new(-0.3, 0.5)] {
+            assert!((nf.value(&y).unwrap() - 1.0).abs() < 1e-15);
+            assert!(nf.gradient(&y).unwrap().iter().all(|v| v.is_finite()));
+        }
+        // Approaching the collar from inside tends to 1.
+        let near = nf.value(&Vec2::new(0.0, 0.1 + 1e-12)).unwrap();
+        assert!(near > 0.999 && near <= 1.0);
+    }
+
+    #[test]
+    fn invalid_parameters_are_errors() {
+        let g = Vec2::new(-0.1, 0.15);
+        assert!(matches!(
+            ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 3.5, g),
+            Err(Error::ExponentTooSmall { .. })
+        ));
+        assert!(matches!(
+            ChainNf::<2>::new(0.5, -0.5, &[0.0, 0.1, 0.0], 4.0, g),
+            Err(Error::EmptyRange { .. })
+        ));
+        assert!(matches!(
+            ChainNf::<2>::new(-0.5, 0.5, &[0.0, -0.1, 0.0], 4.0, g),
+            Err(Error::NotPositive { .. })
+        ));
+        assert!(matches!(
+            ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1], 4.0, g),
+            Err(Error::WrongDimension { .. })
+        ));
+        assert!(matches!(
+            ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(0.1, 0.15)),
+            Err(Error::GoalNotInside { constraint: 1, .. })
+        ));
+        assert!(matches!(
+            ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], Real::NAN, g),
+            Err(Error::NonFinite { .. })
+        ));
+        let nf = case1();
+        assert!(matches!(
+            nf.value(&Vec2::new(0.2, 0.25)),
+            Err(Error::OutsideDomain { constraint: 1, .. })
+        ));
+        assert!(matches!(
+            nf.value(&Vec2::new(Real::NAN, 0.25)),
+            Err(Error::NonFinite { .. })
+        ));
+    }
+
+    #[test]
+    fn tiny_distances_stay_finite() {
+        let nf = case1();
+        for eps in [1e-15, 1e-100, 1e-300, 5e-324] {
+            let y = Vec2::new(-0.5 + eps, 0.3);
+            let (v, g) = nf.value_and_gradient(&y).unwrap();
+            assert!(v.is_finite() && g.iter().all(|c| c.is_finite()));
+            let y = Vec2::new(-0.1 + eps, 0.15);
+            let (v, g) = nf.value_and_gradient(&y).unwrap();
+            assert!(v.is_finite() && v >= 0.0 && g.iter().all(|c| c.is_finite()));
+        }
+    }
+}

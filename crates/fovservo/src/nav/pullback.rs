@@ -1,0 +1,125 @@
+//! The navigation function pulled back to task space (eq. 2.14, §4.4).
+//!
+//! ```text
+//! φ(x)   = φ̃(c(x))
+//! ∇φ(x)  = Dc(x)ᵀ ∇φ̃(c(x))                                   (2.14)
+//! ∇²φ(x) = Dcᵀ ∇²φ̃ Dc + Σ_i ∂φ̃/∂y_i ∇²c_i(x)
+//! ```
+//!
+//! At the goal `∇φ̃ = 0`, so `∇²φ(x*) = Dcᵀ ∇²φ̃(y*) Dc`, positive definite
+//! because `Dc(x*)` is non-singular.
+
+use crate::error::Error;
+use crate::math::{Mat2, Real, Vec2};
+use crate::nav::NavigationFunction;
+use crate::rig::Rig;
+
+/// Everything the controllers need at one task-space point, computed once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PulledBack {
+    /// The image `y = c(x)`.
+    pub y: Vec2,
+    /// The Jacobian `Dc(x)`.
+    pub dc: Mat2,
+    /// `φ(x) = φ̃(y)`.
+    pub phi: Real,
+    /// `∇φ̃(y)`, in raw normalised image coordinates.
+    pub grad_image: Vec2,
+    /// `∇φ(x) = Dcᵀ ∇φ̃(y)`.
+    pub grad_task: Vec2,
+}
+
+/// An image-space NF composed with a rig's camera map: an NF on task space.
+///
+/// # Example
+/// ```
+/// use approx::assert_relative_eq;
+/// use fovservo::{ChainNf, Fov, Pullback, Rig, Vec2};
+/// let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5)?)?;
+/// let nf = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15))?;
+/// let phi = Pullback::new(rig, nf)?;
+/// assert_relative_eq!(phi.goal_point(), Vec2::new(0.1, 4.0), epsilon = 1e-14);
+/// let at = phi.evaluate(Vec2::new(0.3, 3.0))?;
+/// assert_relative_eq!(at.grad_task, at.dc.transpose() * at.grad_image);
+/// # Ok::<(), fovservo::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pullback<F> {
+    rig: Rig,
+    nf: F,
+    goal_point: Vec2,
+}
+
+impl<F: NavigationFunction<2>> Pullback<F> {
+    /// `φ = φ̃ ∘ c`; the goal image must triangulate in front of both cameras.
+    ///
+    /// # Errors
+    /// [`Error::Singular`] or [`Error::Unseen`] when the goal image does not
+    /// triangulate to a visible point.
+    pub fn new(rig: Rig, nf: F) -> Result<Self, Error> {
+        let goal_point = rig.triangulate(nf.goal())?;
+        rig.visibility(goal_point)?;
+        Ok(Self { rig, nf, goal_point })
+    }
+
+    /// The rig.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+
+    /// The image-space NF.
+    pub fn image_nf(&self) -> &F {
+        &self.nf
+    }
+
+    /// The goal in task space, `x* = c⁻¹(y*)`.
+    pub fn goal_point(&self) -> Vec2 {
+        self.goal_point
+    }
+
+    /// `y`, `Dc`, `φ`, `∇φ̃` and `∇φ` at a task-space point.
+    ///
+    /// # Errors
+    /// [`Error::Unseen`] when a camera has the point behind it,
+    /// [`Error::OutsideDomain`] when its image is outside the NF's domain.
+    pub fn evaluate(&self, point_in_world: Vec2) -> Result<PulledBack, Error> {
+        let y = self.rig.image(point_in_world)?;
+        let dc = self.rig.jacobian(point_in_world)?;
+        let (phi, grad_image) = self.nf.value_and_gradient(&y)?;
+        Ok(PulledBack {
+            y,
+            dc,
+            phi,
+            grad_image,
+            grad_task: dc.transpose() * grad_image,
+        })
+    }
+
+    /// `φ(x)`.
+    ///
+    /// # Errors
+    /// As [`Pullback::evaluate`].
+    pub fn value(&self, point_in_world: Vec2) -> Result<Real, Error> {
+        Ok(self.evaluate(point_in_world)?.phi)
+    }
+
+    /// `∇φ(x) = Dcᵀ ∇φ̃` (eq. 2.14).
+    ///
+    /// # Errors
+    /// As [`Pullback::evaluate`].
+    pub fn gradient(&self, point_in_world: Vec2) -> Result<Vec2, Error> {
+        Ok(self.evaluate(point_in_world)?.grad_task)
+    }
+
+    /// `∇²φ(x) = Dcᵀ ∇²φ̃ Dc + Σ_i ∂φ̃/∂y_i ∇²c_i`.
+    ///
+    /// # Errors
+    /// As [`Pullback::evaluate`], and [`Error::NotRepresentable`].
+    pub fn hessian(&self, point_in_world: Vec2) -> Result<Mat2, Error> {
+        let at = self.evaluate(point_in_world)?;
+        let h_image = self.nf.hessian(&at.y)?;
+        let [h1, h2] = self.rig.image_hessians(point_in_world)?;
+        let h = at.dc.transpose() * h_image * at.dc + h1 * at.grad_image[0] + h2 * at.grad_image[1];
+        Ok((h + h.transpose()) * 0.5)
+    }
+}
