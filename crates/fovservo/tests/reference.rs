@@ -36,7 +36,8 @@ struct Checker {
 impl Checker {
     fn scalar(&mut self, id: &str, what: &str, got: Real, want: Real) {
         self.compared += 1;
-        if !((got - want).abs() <= REL_TOL * want.abs() + ABS_TOL) {
+        let ok = (got - want).abs() <= REL_TOL * want.abs() + ABS_TOL;
+        if !ok {
             self.failures
                 .push(format!("{id} {what}: got {got:e}, want {want:e}"));
         }

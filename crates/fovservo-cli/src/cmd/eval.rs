@@ -92,13 +92,20 @@ fn parse(line: &str) -> Result<Input, String> {
         .as_object()
         .ok_or("expected a JSON object such as {\"x\": [x1, x2]} or {\"y\": [y1, y2]}")?;
     let numbers = |key: &str, arr: &Value| -> Result<Vec<Real>, String> {
-        let a = arr.as_array().ok_or(format!("\"{key}\" must be an array of numbers"))?;
+        let a = arr
+            .as_array()
+            .ok_or(format!("\"{key}\" must be an array of numbers"))?;
         a.iter()
-            .map(|n| n.as_f64().ok_or(format!("\"{key}\" must contain only numbers, got {n}")))
+            .map(|n| {
+                n.as_f64()
+                    .ok_or(format!("\"{key}\" must contain only numbers, got {n}"))
+            })
             .collect()
     };
     if let Some(unknown) = obj.keys().find(|k| *k != "x" && *k != "y") {
-        return Err(format!("unknown key \"{unknown}\"; give \"x\" (world point) or \"y\" (image point)"));
+        return Err(format!(
+            "unknown key \"{unknown}\"; give \"x\" (world point) or \"y\" (image point)"
+        ));
     }
     match (obj.get("x"), obj.get("y")) {
         (Some(x), None) => {
@@ -126,7 +133,10 @@ fn eval_rig<F: NavigationFunction<2>>(phi: &Pullback<F>, input: Input, hessian: 
         Input::Point(x) => (Some(x), None),
         Input::Image(y) => {
             if y.len() != 2 {
-                out.note(format!("\"y\" must have 2 numbers [y1, y2] for a rig, got {}", y.len()));
+                out.note(format!(
+                    "\"y\" must have 2 numbers [y1, y2] for a rig, got {}",
+                    y.len()
+                ));
                 return out;
             }
             let y = Vec2::new(y[0], y[1]);
@@ -214,7 +224,10 @@ fn eval_chain<const N: usize, F: NavigationFunction<N>>(nf: &F, input: Input, he
         Input::Image(y) => y,
     };
     if y.len() != N {
-        out.note(format!("\"y\" must have {N} numbers for this chain NF, got {}", y.len()));
+        out.note(format!(
+            "\"y\" must have {N} numbers for this chain NF, got {}",
+            y.len()
+        ));
         return out;
     }
     let y = VecN::<N>::from_column_slice(&y);
@@ -296,4 +309,3 @@ pub fn run(args: Args) -> ExitCode {
         ExitCode::SUCCESS
     }
 }
-

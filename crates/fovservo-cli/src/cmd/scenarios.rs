@@ -38,7 +38,10 @@ pub fn run(args: Args) -> ExitCode {
             Some(src) => src.to_string(),
             None => {
                 return fail(
-                    format!("no preset named {name:?}; the presets are: {}", presets::names().join(", ")),
+                    format!(
+                        "no preset named {name:?}; the presets are: {}",
+                        presets::names().join(", ")
+                    ),
                     EXIT_INVALID,
                 )
             }

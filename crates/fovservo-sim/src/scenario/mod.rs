@@ -155,7 +155,9 @@ mod tests {
         assert_eq!(e.key, "nav.k");
         assert!(e.message.contains("3"), "{e}");
         assert!(e.line.is_some(), "{e}");
-        let src = presets::get("paper-case1").unwrap().replace("collar = 0.1", "collr = 0.1");
+        let src = presets::get("paper-case1")
+            .unwrap()
+            .replace("collar = 0.1", "collr = 0.1");
         let e = Scenario::from_toml(&src).unwrap_err();
         assert!(e.to_string().contains("collr"), "{e}");
     }

@@ -176,7 +176,10 @@ fn goal_image(g: &GoalSection, rig: Option<&Rig>) -> Result<Vec<f64>, ScenarioEr
         )),
         (Some(y), None, _) => {
             if let Some(bad) = y.iter().find(|v| !v.is_finite()) {
-                return Err(ScenarioError::new("goal.image", format!("{bad} is not a finite number")));
+                return Err(ScenarioError::new(
+                    "goal.image",
+                    format!("{bad} is not a finite number"),
+                ));
             }
             Ok(y.clone())
         }
@@ -189,7 +192,9 @@ fn goal_image(g: &GoalSection, rig: Option<&Rig>) -> Result<Vec<f64>, ScenarioEr
             let x = Vec2::new(x1, x2);
             rig.visibility(x)
                 .map_err(|u| ScenarioError::new("goal.point", format!("{p:?} is not visible: {u}")))?;
-            let y = rig.image(x).map_err(|u| ScenarioError::new("goal.point", format!("{p:?}: {u}")))?;
+            let y = rig
+                .image(x)
+                .map_err(|u| ScenarioError::new("goal.point", format!("{p:?}: {u}")))?;
             Ok(vec![y[0], y[1]])
         }
         (None, None, _) => Err(ScenarioError::new(
@@ -210,10 +215,23 @@ fn unused(key: &str, present: bool, why: &str) -> Result<(), ScenarioError> {
 fn build_rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, ScenarioError> {
     let [g1, g2] = pair("goal.image", goal, "[y1, y2] for a rig")?;
     let goal = Vec2::new(g1, g2);
-    unused("nav.lower", nav.lower.is_some(), "with a [rig] (the FOV gives the limits)")?;
-    unused("nav.upper", nav.upper.is_some(), "with a [rig] (the FOV gives the limits)")?;
-    unused("nav.collars", nav.collars.is_some(), "with a [rig]; use nav.collar")?;
-    let goal_err = |e: fovservo::Error| ScenarioError::new("goal.image", format!("{:?} is not allowed: {e}", [g1, g2]));
+    unused(
+        "nav.lower",
+        nav.lower.is_some(),
+        "with a [rig] (the FOV gives the limits)",
+    )?;
+    unused(
+        "nav.upper",
+        nav.upper.is_some(),
+        "with a [rig] (the FOV gives the limits)",
+    )?;
+    unused(
+        "nav.collars",
+        nav.collars.is_some(),
+        "with a [rig]; use nav.collar",
+    )?;
+    let goal_err =
+        |e: fovservo::Error| ScenarioError::new("goal.image", format!("{:?} is not allowed: {e}", [g1, g2]));
     match (nav.kind.as_str(), rig.kind()) {
         ("chain", RigKind::Parallel { .. }) => {
             unused("nav.gain", nav.gain.is_some(), "by the chain NF")?;
@@ -226,17 +244,19 @@ fn build_rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, Scen
             if !(collar.is_finite() && collar > 0.0) {
                 return Err(ScenarioError::new(
                     "nav.collar",
-                    format!("{collar} is not allowed: the collar must be > 0, or the safe set is not compact"),
+                    format!(
+                        "{collar} is not allowed: the collar must be > 0, or the safe set is not compact"
+                    ),
                 ));
             }
             let f = rig.camera(0).fov;
-            let nf = ChainNf::<2>::new(f.min(), f.max(), &[0.0, collar, 0.0], k, goal).map_err(|e| match e {
-                fovservo::Error::ExponentTooSmall { .. } | fovservo::Error::NonFinite { name: "k", .. } => {
-                    core_err("nav.k", k, e)
-                }
-                fovservo::Error::GoalNotInside { .. } => goal_err(e),
-                _ => core_err("nav.collar", collar, e),
-            })?;
+            let nf =
+                ChainNf::<2>::new(f.min(), f.max(), &[0.0, collar, 0.0], k, goal).map_err(|e| match e {
+                    fovservo::Error::ExponentTooSmall { .. }
+                    | fovservo::Error::NonFinite { name: "k", .. } => core_err("nav.k", k, e),
+                    fovservo::Error::GoalNotInside { .. } => goal_err(e),
+                    _ => core_err("nav.collar", collar, e),
+                })?;
             Pullback::new(rig, nf).map(Model::ParallelChain).map_err(goal_err)
         }
         ("chain", _) => Err(ScenarioError::new(
@@ -259,7 +279,8 @@ fn build_rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, Scen
                     failed.push("the visible set is not compact");
                 }
                 if !hyp.ray_corner_quadrilateral {
-                    failed.push("its corners are not the four crossings of a camera-1 ray with a camera-2 ray");
+                    failed
+                        .push("its corners are not the four crossings of a camera-1 ray with a camera-2 ray");
                 }
                 if !hyp.baseline_misses {
                     failed.push("the line through both pinholes meets it");
@@ -276,10 +297,11 @@ fn build_rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, Scen
             let k = nav.gain.unwrap_or([[1.0, 0.0], [0.0, 1.0]]);
             let gain = Mat2::new(k[0][0], k[0][1], k[1][0], k[1][1]);
             let [f1, f2] = rig.fovs();
-            let nf = BoxNf::new([f1.min(), f2.min()], [f1.max(), f2.max()], gain, goal).map_err(|e| match e {
-                fovservo::Error::GoalNotInside { .. } => goal_err(e),
-                _ => core_err("nav.gain", format!("{k:?}"), e),
-            })?;
+            let nf =
+                BoxNf::new([f1.min(), f2.min()], [f1.max(), f2.max()], gain, goal).map_err(|e| match e {
+                    fovservo::Error::GoalNotInside { .. } => goal_err(e),
+                    _ => core_err("nav.gain", format!("{k:?}"), e),
+                })?;
             Pullback::new(rig, nf).map(Model::RigBox).map_err(goal_err)
         }
         (other, _) => Err(ScenarioError::new(
@@ -300,7 +322,11 @@ fn build_image_chain(nav: &NavSection, goal: &[f64]) -> Result<Model, ScenarioEr
             ),
         ));
     }
-    unused("nav.collar", nav.collar.is_some(), "without a [rig]; give nav.collars = [ρ_0, ..., ρ_n]")?;
+    unused(
+        "nav.collar",
+        nav.collar.is_some(),
+        "without a [rig]; give nav.collars = [ρ_0, ..., ρ_n]",
+    )?;
     unused("nav.gain", nav.gain.is_some(), "by the chain NF")?;
     let lower = required("nav.lower", nav.lower, "y_0, the chain's lower end")?;
     let upper = required("nav.upper", nav.upper, "y_{n+1}, the chain's upper end")?;
@@ -338,7 +364,10 @@ fn build_image_chain(nav: &NavSection, goal: &[f64]) -> Result<Model, ScenarioEr
                 fovservo::Error::ExponentTooSmall { .. } => "nav.k",
                 fovservo::Error::GoalNotInside { .. } => "goal.image",
                 fovservo::Error::NotPositive { .. } => "nav.collars",
-                fovservo::Error::EmptyRange { name: "[lower, upper]", .. } => "nav.lower",
+                fovservo::Error::EmptyRange {
+                    name: "[lower, upper]",
+                    ..
+                } => "nav.lower",
                 fovservo::Error::EmptyRange { .. } => "nav.collars",
                 _ => "nav",
             };
