@@ -4,6 +4,12 @@
 //! files (TOML, validated with errors that name the key, the value and what
 //! is allowed) and built-in presets.
 
+pub mod closed_loop;
+pub mod noise;
+pub mod ode;
+pub mod plant;
 pub mod scenario;
 
-pub use scenario::{presets, Model, Scenario, ScenarioError};
+pub use closed_loop::{ClosedLoop, Law, Outcome, RunResult, Sample, Settings, Start};
+pub use plant::{Arm2, Plant};
+pub use scenario::{presets, AnyLoop, Model, Scenario, ScenarioError, Simulation};

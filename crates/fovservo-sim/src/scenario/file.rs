@@ -20,6 +20,226 @@ pub struct ScenarioFile {
     pub nav: NavSection,
     /// The goal.
     pub goal: GoalSection,
+    /// The plant (simulation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<PlantSection>,
+    /// The controller (simulation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller: Option<ControllerSection>,
+    /// The camera model; absent = continuous and exact.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraModelSection>,
+    /// The start(s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<StartSection>,
+    /// Simulation settings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sim: Option<SimSection>,
+}
+
+/// A number, or a 2×2 matrix (for gains such as damping).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum ScalarOrMatrix {
+    /// `b` meaning `b I`.
+    Scalar(f64),
+    /// A full matrix.
+    Matrix([[f64; 2]; 2]),
+}
+
+/// A number for both axes, or one per axis.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum ScalarOrPair {
+    /// The same for both axes.
+    Scalar(f64),
+    /// One per axis.
+    Pair([f64; 2]),
+}
+
+/// `[plant]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSection {
+    /// `"kinematic" | "point-mass" | "arm2"`.
+    pub kind: String,
+    /// Point mass m [kg].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mass: Option<f64>,
+    /// Point mass viscous friction [N s/m].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f64>,
+    /// Gravity acceleration in the plane [m/s²].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<[f64; 2]>,
+    /// Arm: link lengths [m].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub links: Option<[f64; 2]>,
+    /// Arm: link masses [kg].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub masses: Option<[f64; 2]>,
+    /// Arm: centre-of-mass distances from each joint [m] (default: mid-link).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub com: Option<[f64; 2]>,
+    /// Arm: link inertias about their centres of mass [kg m²] (default: slender rods).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia: Option<[f64; 2]>,
+    /// Arm: joint 1 in the world and the base orientation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base: Option<BaseSection>,
+    /// Arm: `"positive" | "negative"`, the sign of q2 on the branch used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elbow: Option<String>,
+    /// Arm: `[[q1_min, q1_max], [q2_min, q2_max]]` [rad].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_limits: Option<[[f64; 2]; 2]>,
+}
+
+/// `base = { x, y, theta }`.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BaseSection {
+    /// Joint 1, x1 [m].
+    pub x: f64,
+    /// Joint 1, x2 [m].
+    pub y: f64,
+    /// Orientation [rad] (default 0).
+    #[serde(default)]
+    pub theta: f64,
+}
+
+/// `[controller]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerSection {
+    /// `"nf" | "classical"`.
+    pub kind: String,
+    /// 1 or 2.
+    pub order: u8,
+    /// First-order gain g, or the classical λ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gain: Option<f64>,
+    /// Second-order NF gain α.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<f64>,
+    /// Second-order damping B.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping: Option<ScalarOrMatrix>,
+    /// NF first order: `"identity" | "image"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub metric: Option<String>,
+    /// Classical: `"current" | "goal" | "mean" | "transpose"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jacobian: Option<String>,
+    /// First order: ‖u‖ limit [m/s].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_limit: Option<f64>,
+    /// Second order: per-axis |τ| limit [N or N m].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torque_limit: Option<ScalarOrPair>,
+}
+
+/// `[camera]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CameraModelSection {
+    /// Frame rate [Hz]; absent = continuous.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate: Option<f64>,
+    /// Latency [frames].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latency: Option<u32>,
+    /// Gaussian pixel noise σ [px].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<f64>,
+    /// Round measurements to whole pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quantize: Option<bool>,
+    /// Pixel intrinsics of both cameras.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intrinsics: Option<IntrinsicsSection>,
+    /// What the controller believes, when it differs from the truth.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationSection>,
+}
+
+/// `intrinsics = { focal, principal, width }` [px].
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct IntrinsicsSection {
+    /// Focal length [px].
+    pub focal: f64,
+    /// Principal point [px] (default width/2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub principal: Option<f64>,
+    /// Image width [px].
+    pub width: f64,
+}
+
+/// `[camera.calibration]`: relative and absolute calibration errors.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationSection {
+    /// Relative baseline error (parallel, orthogonal): believed δ = (1 + e) δ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baseline_error: Option<f64>,
+    /// Relative focal length error: believed f = (1 + e) f.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub focal_error: Option<f64>,
+    /// An error added to camera 2's pose `{ theta, tx, ty }`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose_error: Option<PoseSection>,
+}
+
+/// `[start]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StartSection {
+    /// One start point [m].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point: Option<Vec<f64>>,
+    /// Several start points [m].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub points: Option<Vec<Vec<f64>>>,
+    /// The feature's start velocity [m/s] (every start; default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<Vec<f64>>,
+    /// Run second-order NF starts whose energy certificate fails.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub allow_uncertified: Option<bool>,
+}
+
+/// `[sim]`.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SimSection {
+    /// End time [s].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t_end: Option<f64>,
+    /// Trace sampling period [s].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sample_dt: Option<f64>,
+    /// Stop at the goal (default true).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_on_goal: Option<bool>,
+    /// Image error that counts as converged.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goal_tolerance: Option<f64>,
+    /// Feature speed that counts as at rest [m/s].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_tolerance: Option<f64>,
+    /// Integrator relative tolerance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rtol: Option<f64>,
+    /// Integrator absolute tolerance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub atol: Option<f64>,
+    /// Largest integration step [s].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_step: Option<f64>,
+    /// Noise seed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
 }
 
 /// `[rig]`.

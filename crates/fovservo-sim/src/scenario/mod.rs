@@ -9,9 +9,15 @@
 mod file;
 mod model;
 pub mod presets;
+mod sim;
 
+pub use file::{
+    BaseSection, CalibrationSection, CameraModelSection, ControllerSection, IntrinsicsSection, PlantSection,
+    ScalarOrMatrix, ScalarOrPair, SimSection, StartSection,
+};
 pub use file::{CameraSection, GoalSection, NavSection, PoseSection, RigSection, ScenarioFile};
 pub use model::{ChainModel, Model};
+pub use sim::{AnyLoop, Simulation};
 
 use std::fmt;
 
@@ -22,6 +28,8 @@ pub struct Scenario {
     pub file: ScenarioFile,
     /// The rig, NF and goal, validated.
     pub model: Model,
+    /// The source text (for locating keys in errors).
+    source: String,
 }
 
 /// What is wrong with a scenario.
@@ -77,7 +85,28 @@ impl Scenario {
             e.line = locate(source, &e.key);
             e
         })?;
-        Ok(Self { file, model })
+        Ok(Self {
+            file,
+            model,
+            source: source.to_string(),
+        })
+    }
+
+    /// The simulation tables, validated: plant, controller, camera, starts,
+    /// settings.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the key.
+    pub fn simulation(&self) -> Result<Simulation, ScenarioError> {
+        sim::build(&self.file, &self.model).map_err(|mut e| {
+            e.line = locate(&self.source, &e.key);
+            e
+        })
+    }
+
+    /// The TOML source.
+    pub fn source(&self) -> &str {
+        &self.source
     }
 
     /// A built-in preset by name, or a file path.

@@ -57,7 +57,8 @@ impl Model {
     }
 
     pub(crate) fn build(file: &ScenarioFile) -> Result<Self, ScenarioError> {
-        let rig = file.rig.as_ref().map(build_rig).transpose()?;
+        let from_pixels = super::sim::intrinsics(file.camera.as_ref())?.map(|k| Fov::from_intrinsics(&k));
+        let rig = file.rig.as_ref().map(|r| build_rig(r, from_pixels)).transpose()?;
         let goal = goal_image(&file.goal, rig.as_ref())?;
         match rig {
             Some(rig) => build_rig_nav(rig, &file.nav, &goal),
@@ -89,7 +90,7 @@ fn required<T: Copy>(key: &str, v: Option<T>, what: &str) -> Result<T, ScenarioE
     v.ok_or_else(|| ScenarioError::new(key, format!("is missing: {what}")))
 }
 
-fn build_rig(r: &RigSection) -> Result<Rig, ScenarioError> {
+fn build_rig(r: &RigSection, from_pixels: Option<Fov>) -> Result<Rig, ScenarioError> {
     let only = |key: &str, present: bool, kind: &str| {
         if present {
             Err(ScenarioError::new(
@@ -108,11 +109,26 @@ fn build_rig(r: &RigSection) -> Result<Rig, ScenarioError> {
                 r.baseline,
                 "the distance δ between the pinholes [m], a number > 0",
             )?;
-            let fov_v = r
-                .fov
-                .as_deref()
-                .ok_or_else(|| ScenarioError::new("rig.fov", "is missing: [y_min, y_max] of both cameras"))?;
+            let pixel_fov = from_pixels.map(|f| vec![f.min(), f.max()]);
+            let fov_v = r.fov.as_deref().or(pixel_fov.as_deref()).ok_or_else(|| {
+                ScenarioError::new(
+                    "rig.fov",
+                    "is missing: [y_min, y_max] of both cameras (or give camera.intrinsics, from which it follows)",
+                )
+            })?;
             let f = fov("rig.fov", fov_v)?;
+            if let (Some(p), Some(_)) = (from_pixels, &r.fov) {
+                if (p.min() - f.min()).abs() > 1e-9 || (p.max() - f.max()).abs() > 1e-9 {
+                    return Err(ScenarioError::new(
+                        "rig.fov",
+                        format!(
+                            "{fov_v:?} disagrees with camera.intrinsics, which give [{}, {}]; remove rig.fov or make them agree",
+                            p.min(),
+                            p.max()
+                        ),
+                    ));
+                }
+            }
             let rig = if r.kind == "parallel" {
                 Rig::parallel(baseline, f)
             } else {

@@ -1,0 +1,840 @@
+//! Validation of the simulation tables: `[plant]`, `[controller]`,
+//! `[camera]`, `[start]`, `[sim]`.
+
+use fovservo::{
+    Classical, ClassicalJacobian, FirstOrder, Intrinsics, Mat2, Metric, NavigationFunction, PlanarCamera,
+    Pose2, Pullback, Rig, SecondOrder, Vec2,
+};
+
+use super::file::{
+    CameraModelSection, ControllerSection, PlantSection, ScalarOrMatrix, ScalarOrPair, ScenarioFile,
+};
+use super::{Model, ScenarioError};
+use crate::closed_loop::{CameraModel, ClosedLoop, Law, Sampling, Settings, Start};
+use crate::ode::Tolerances;
+use crate::plant::{Arm2, Plant};
+
+/// A validated simulation: everything a run needs.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    /// The true geometry and NF.
+    pub model: Model,
+    /// The controller's (calibrated) geometry with the same NF.
+    pub controller_model: Model,
+    /// The plant.
+    pub plant: Plant,
+    /// The law.
+    pub law: Law,
+    /// The camera.
+    pub camera: CameraModel,
+    /// Settings.
+    pub settings: Settings,
+    /// The starts.
+    pub starts: Vec<Start>,
+}
+
+/// A closed loop for either NF kind.
+#[derive(Debug, Clone, Copy)]
+pub enum AnyLoop {
+    /// Parallel rig with the chain NF.
+    Chain(ClosedLoop<fovservo::ChainNf<2>>),
+    /// Box NF rig.
+    Box(ClosedLoop<fovservo::BoxNf>),
+}
+
+impl AnyLoop {
+    /// Runs one start.
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::run`].
+    pub fn run(
+        &self,
+        start: Start,
+        observer: &mut impl crate::closed_loop::Observer,
+    ) -> Result<crate::closed_loop::RunResult, crate::closed_loop::RunError> {
+        match self {
+            AnyLoop::Chain(l) => l.run(start, observer),
+            AnyLoop::Box(l) => l.run(start, observer),
+        }
+    }
+
+    /// The true rig.
+    pub fn rig(&self) -> &Rig {
+        match self {
+            AnyLoop::Chain(l) => l.truth.rig(),
+            AnyLoop::Box(l) => l.truth.rig(),
+        }
+    }
+}
+
+impl Simulation {
+    /// The closed loop.
+    pub fn closed_loop(&self) -> AnyLoop {
+        let (plant, law, camera, settings) = (self.plant, self.law, self.camera, self.settings);
+        match (self.model, self.controller_model) {
+            (Model::ParallelChain(truth), Model::ParallelChain(controller)) => AnyLoop::Chain(ClosedLoop {
+                truth,
+                controller,
+                plant,
+                law,
+                camera,
+                settings,
+            }),
+            (Model::RigBox(truth), Model::RigBox(controller)) => AnyLoop::Box(ClosedLoop {
+                truth,
+                controller,
+                plant,
+                law,
+                camera,
+                settings,
+            }),
+            _ => unreachable!("the calibrated model is built from the true one"),
+        }
+    }
+}
+
+fn err(key: &str, m: impl Into<String>) -> ScenarioError {
+    ScenarioError::new(key, m)
+}
+
+fn positive(key: &str, v: f64) -> Result<f64, ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(err(key, format!("{v} is not allowed: it must be a number > 0")))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<f64, ScenarioError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(err(key, format!("{v} is not allowed: it must be a number ≥ 0")))
+    }
+}
+
+fn finite_pair(key: &str, v: &[f64]) -> Result<Vec2, ScenarioError> {
+    match v {
+        [a, b] if a.is_finite() && b.is_finite() => Ok(Vec2::new(*a, *b)),
+        _ => Err(err(
+            key,
+            format!("{v:?} is not allowed: it must be two finite numbers [x1, x2]"),
+        )),
+    }
+}
+
+/// Pixel intrinsics from `[camera]`, if given.
+pub(crate) fn intrinsics(c: Option<&CameraModelSection>) -> Result<Option<Intrinsics>, ScenarioError> {
+    let Some(i) = c.and_then(|c| c.intrinsics) else {
+        return Ok(None);
+    };
+    let principal = i.principal.unwrap_or(0.5 * i.width);
+    Intrinsics::new(i.focal, principal, i.width)
+        .map(Some)
+        .map_err(|e| {
+            err(
+                "camera.intrinsics",
+                format!(
+                    "{{ focal = {}, principal = {principal}, width = {} }} is not allowed: {e}",
+                    i.focal, i.width
+                ),
+            )
+        })
+}
+
+fn build_plant(p: Option<&PlantSection>, order: u8) -> Result<Plant, ScenarioError> {
+    let Some(p) = p else {
+        return Ok(if order == 1 {
+            Plant::Kinematic
+        } else {
+            Plant::PointMass {
+                mass: 1.0,
+                friction: 0.0,
+                gravity: Vec2::zeros(),
+            }
+        });
+    };
+    let arm_only = [
+        ("plant.links", p.links.is_some()),
+        ("plant.masses", p.masses.is_some()),
+        ("plant.com", p.com.is_some()),
+        ("plant.inertia", p.inertia.is_some()),
+        ("plant.base", p.base.is_some()),
+        ("plant.elbow", p.elbow.is_some()),
+        ("plant.joint_limits", p.joint_limits.is_some()),
+    ];
+    let reject = |keys: &[(&str, bool)], kind: &str| -> Result<(), ScenarioError> {
+        match keys.iter().find(|(_, present)| *present) {
+            Some((k, _)) => Err(err(
+                k,
+                format!("is not used by plant kind = \"{kind}\"; remove it"),
+            )),
+            None => Ok(()),
+        }
+    };
+    let plant = match p.kind.as_str() {
+        "kinematic" => {
+            reject(&arm_only, "kinematic")?;
+            reject(
+                &[
+                    ("plant.mass", p.mass.is_some()),
+                    ("plant.friction", p.friction.is_some()),
+                    ("plant.gravity", p.gravity.is_some()),
+                ],
+                "kinematic",
+            )?;
+            Plant::Kinematic
+        }
+        "point-mass" => {
+            reject(&arm_only, "point-mass")?;
+            let gravity = p.gravity.unwrap_or([0.0, 0.0]);
+            Plant::PointMass {
+                mass: positive("plant.mass", p.mass.unwrap_or(1.0))?,
+                friction: non_negative("plant.friction", p.friction.unwrap_or(0.0))?,
+                gravity: finite_pair("plant.gravity", &gravity)?,
+            }
+        }
+        "arm2" => {
+            reject(
+                &[
+                    ("plant.mass", p.mass.is_some()),
+                    ("plant.friction", p.friction.is_some()),
+                ],
+                "arm2",
+            )?;
+            let links = p
+                .links
+                .ok_or_else(|| err("plant.links", "is missing: [l1, l2], the link lengths [m]"))?;
+            let masses = p
+                .masses
+                .ok_or_else(|| err("plant.masses", "is missing: [m1, m2], the link masses [kg]"))?;
+            for (i, &l) in links.iter().enumerate() {
+                positive(&format!("plant.links[{i}]"), l)?;
+            }
+            for (i, &m) in masses.iter().enumerate() {
+                positive(&format!("plant.masses[{i}]"), m)?;
+            }
+            let com = p.com.unwrap_or([0.5 * links[0], 0.5 * links[1]]);
+            for (i, &c) in com.iter().enumerate() {
+                non_negative(&format!("plant.com[{i}]"), c)?;
+            }
+            let inertia = p.inertia.unwrap_or([
+                masses[0] * links[0].powi(2) / 12.0,
+                masses[1] * links[1].powi(2) / 12.0,
+            ]);
+            for (i, &c) in inertia.iter().enumerate() {
+                non_negative(&format!("plant.inertia[{i}]"), c)?;
+            }
+            let base = p
+                .base
+                .ok_or_else(|| err("plant.base", "is missing: { x, y, theta }, joint 1 in the world"))?;
+            for (n, v) in [("x", base.x), ("y", base.y), ("theta", base.theta)] {
+                if !v.is_finite() {
+                    return Err(err("plant.base", format!("{n} = {v} must be a finite number")));
+                }
+            }
+            let elbow = match p.elbow.as_deref().unwrap_or("positive") {
+                "positive" => 1.0,
+                "negative" => -1.0,
+                other => {
+                    return Err(err(
+                        "plant.elbow",
+                        format!(
+                            "\"{other}\" is not allowed: use \"positive\" or \"negative\" (the sign of q2)"
+                        ),
+                    ))
+                }
+            };
+            if let Some(l) = p.joint_limits {
+                for (i, r) in l.iter().enumerate() {
+                    if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
+                        return Err(err(
+                            "plant.joint_limits",
+                            format!(
+                                "joint {}: {r:?} is not allowed: it must be [min, max] with min < max",
+                                i + 1
+                            ),
+                        ));
+                    }
+                }
+            }
+            Plant::Arm(Arm2 {
+                links,
+                masses,
+                com,
+                inertia,
+                gravity: finite_pair("plant.gravity", &p.gravity.unwrap_or([0.0, 0.0]))?,
+                base: Pose2::new(base.theta, base.x, base.y),
+                elbow,
+                joint_limits: p.joint_limits,
+            })
+        }
+        other => {
+            return Err(err(
+                "plant.kind",
+                format!("\"{other}\" is not a plant kind; use \"kinematic\", \"point-mass\" or \"arm2\""),
+            ))
+        }
+    };
+    match (order, plant.order()) {
+        (1, 2) => Err(err(
+            "controller.order",
+            format!("1 (a velocity law) cannot drive plant kind = \"{}\"; use order = 2, or plant kind = \"kinematic\"", p.kind),
+        )),
+        (2, 1) => Err(err(
+            "controller.order",
+            "2 (a force law) needs a mechanical plant; use plant kind = \"point-mass\" or \"arm2\", or order = 1",
+        )),
+        _ => Ok(plant),
+    }
+}
+
+fn matrix(key: &str, v: ScalarOrMatrix) -> Result<Mat2, ScenarioError> {
+    let m = match v {
+        ScalarOrMatrix::Scalar(b) => Mat2::identity() * b,
+        ScalarOrMatrix::Matrix(m) => Mat2::new(m[0][0], m[0][1], m[1][0], m[1][1]),
+    };
+    if !m.iter().all(|v| v.is_finite()) {
+        return Err(err(key, "must contain only finite numbers"));
+    }
+    Ok(m)
+}
+
+fn build_law<F: NavigationFunction<2>>(
+    c: &ControllerSection,
+    phi: &Pullback<F>,
+    plant: &Plant,
+) -> Result<Law, ScenarioError> {
+    let unused = |key: &str, present: bool, why: &str| {
+        if present {
+            Err(err(key, format!("is not used {why}; remove it")))
+        } else {
+            Ok(())
+        }
+    };
+    let torque_limit = match c.torque_limit {
+        None => None,
+        Some(ScalarOrPair::Scalar(v)) => Some(Vec2::new(positive("controller.torque_limit", v)?, v)),
+        Some(ScalarOrPair::Pair([a, b])) => Some(Vec2::new(
+            positive("controller.torque_limit", a)?,
+            positive("controller.torque_limit", b)?,
+        )),
+    };
+    let core =
+        |key: &str, shown: String, e: fovservo::Error| err(key, format!("{shown} is not allowed: {e}"));
+    match (c.kind.as_str(), c.order) {
+        ("nf", 1) => {
+            unused(
+                "controller.jacobian",
+                c.jacobian.is_some(),
+                "by the NF controller",
+            )?;
+            unused(
+                "controller.alpha",
+                c.alpha.is_some(),
+                "by a first-order law (use gain)",
+            )?;
+            unused("controller.damping", c.damping.is_some(), "by a first-order law")?;
+            unused(
+                "controller.torque_limit",
+                torque_limit.is_some(),
+                "by a first-order law (use speed_limit)",
+            )?;
+            let metric = match c.metric.as_deref().unwrap_or("identity") {
+                "identity" => Metric::Identity,
+                "image" => Metric::Image,
+                other => {
+                    return Err(err(
+                        "controller.metric",
+                        format!("\"{other}\" is not allowed: use \"identity\" or \"image\""),
+                    ))
+                }
+            };
+            let gain = c.gain.unwrap_or(1.0);
+            FirstOrder::new(gain, metric, c.speed_limit)
+                .map(Law::NfFirst)
+                .map_err(|e| {
+                    core(
+                        "controller.gain",
+                        format!("gain = {gain}, speed_limit = {:?}", c.speed_limit),
+                        e,
+                    )
+                })
+        }
+        ("nf", 2) => {
+            unused(
+                "controller.jacobian",
+                c.jacobian.is_some(),
+                "by the NF controller",
+            )?;
+            unused("controller.metric", c.metric.is_some(), "by a second-order law")?;
+            unused(
+                "controller.gain",
+                c.gain.is_some(),
+                "by the second-order NF law (use alpha)",
+            )?;
+            unused(
+                "controller.speed_limit",
+                c.speed_limit.is_some(),
+                "by a second-order law (use torque_limit)",
+            )?;
+            let alpha = c.alpha.unwrap_or(1.0);
+            let damping = matrix(
+                "controller.damping",
+                c.damping.unwrap_or(ScalarOrMatrix::Scalar(1.0)),
+            )?;
+            SecondOrder::new(alpha, damping, torque_limit)
+                .map(Law::NfSecond)
+                .map_err(|e| {
+                    let key = if matches!(e, fovservo::Error::NotPositive { name: "alpha", .. }) {
+                        "controller.alpha"
+                    } else {
+                        "controller.damping"
+                    };
+                    core(key, format!("alpha = {alpha}, damping = {damping:?}"), e)
+                })
+        }
+        ("classical", order @ (1 | 2)) => {
+            unused("controller.metric", c.metric.is_some(), "by the classical law")?;
+            unused(
+                "controller.alpha",
+                c.alpha.is_some(),
+                "by the classical law (use gain, the λ of eq. 1.1)",
+            )?;
+            let jacobian = match c.jacobian.as_deref().unwrap_or("current") {
+                "current" => ClassicalJacobian::Current,
+                "goal" => ClassicalJacobian::Goal,
+                "mean" => ClassicalJacobian::Mean,
+                "transpose" => ClassicalJacobian::Transpose,
+                other => {
+                    return Err(err(
+                        "controller.jacobian",
+                        format!(
+                        "\"{other}\" is not allowed: use \"current\", \"goal\", \"mean\" or \"transpose\""
+                    ),
+                    ))
+                }
+            };
+            let gain = c.gain.unwrap_or(1.0);
+            let goal_point = phi.goal_point();
+            let q_goal = plant
+                .configuration(goal_point)
+                .ok_or_else(|| err("goal.image", "the arm cannot reach the goal point"))?;
+            let goal_jacobian = phi
+                .rig()
+                .jacobian(goal_point)
+                .map_err(|u| err("goal.image", u.to_string()))?
+                * plant.feature_jacobian(q_goal);
+            let speed_limit = if order == 1 { c.speed_limit } else { None };
+            if order == 2 {
+                unused(
+                    "controller.speed_limit",
+                    c.speed_limit.is_some(),
+                    "by a second-order law (use torque_limit)",
+                )?;
+            } else {
+                unused("controller.damping", c.damping.is_some(), "by a first-order law")?;
+                unused(
+                    "controller.torque_limit",
+                    torque_limit.is_some(),
+                    "by a first-order law (use speed_limit)",
+                )?;
+            }
+            let law = Classical::new(gain, jacobian, phi.image_nf().goal(), goal_jacobian, speed_limit)
+                .map_err(|e| core("controller.gain", format!("{gain}"), e))?;
+            if order == 1 {
+                Ok(Law::ClassicalFirst(law))
+            } else {
+                let damping = matrix(
+                    "controller.damping",
+                    c.damping.unwrap_or(ScalarOrMatrix::Scalar(1.0)),
+                )?;
+                // Reuse the core's validation of B.
+                SecondOrder::new(1.0, damping, None)
+                    .map_err(|e| core("controller.damping", format!("{damping:?}"), e))?;
+                Ok(Law::ClassicalSecond {
+                    law,
+                    damping,
+                    torque_limit,
+                })
+            }
+        }
+        ("nf" | "classical", o) => Err(err("controller.order", format!("{o} is not allowed: use 1 or 2"))),
+        (other, _) => Err(err(
+            "controller.kind",
+            format!("\"{other}\" is not a controller kind; use \"nf\" or \"classical\""),
+        )),
+    }
+}
+
+/// The controller's believed rig: translations scaled by `1 + baseline_error`,
+/// camera 2's pose offset by `pose_error`.
+fn calibrated_rig(rig: &Rig, cal: &super::file::CalibrationSection) -> Result<Rig, ScenarioError> {
+    let scale = 1.0 + cal.baseline_error.unwrap_or(0.0);
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(err(
+            "camera.calibration.baseline_error",
+            "must be a finite number > −1",
+        ));
+    }
+    let mut cams = *rig.cameras();
+    for (i, cam) in cams.iter_mut().enumerate() {
+        let p = cam.cam_from_world;
+        let mut theta = p.angle();
+        let mut t = p.translation() * scale;
+        if i == 1 {
+            if let Some(e) = cal.pose_error {
+                if !(e.theta.is_finite() && e.tx.is_finite() && e.ty.is_finite()) {
+                    return Err(err(
+                        "camera.calibration.pose_error",
+                        "must contain finite numbers",
+                    ));
+                }
+                theta += e.theta;
+                t += Vec2::new(e.tx, e.ty);
+            }
+        }
+        let pose = if i == 1 && cal.pose_error.is_some() {
+            Pose2::new(theta, t[0], t[1])
+        } else {
+            // Keep the exact rotation of the special rigs.
+            let r = p.rotation();
+            Pose2::from_cos_sin(r[(0, 0)], r[(1, 0)], t[0], t[1])
+        };
+        *cam = PlanarCamera::new(pose, cam.fov);
+    }
+    if cal.baseline_error.is_none() && cal.pose_error.is_none() {
+        return Ok(*rig);
+    }
+    Rig::general(cams[0], cams[1]).map_err(|e| err("camera.calibration", e.to_string()))
+}
+
+fn calibrated_model(model: &Model, cal: &super::file::CalibrationSection) -> Result<Model, ScenarioError> {
+    let wrap = |e: fovservo::Error| {
+        err(
+            "camera.calibration",
+            format!("the believed rig cannot see the goal: {e}"),
+        )
+    };
+    Ok(match model {
+        Model::ParallelChain(p) => {
+            Model::ParallelChain(Pullback::new(calibrated_rig(p.rig(), cal)?, *p.image_nf()).map_err(wrap)?)
+        }
+        Model::RigBox(p) => {
+            Model::RigBox(Pullback::new(calibrated_rig(p.rig(), cal)?, *p.image_nf()).map_err(wrap)?)
+        }
+        Model::ImageChain(_) => *model,
+    })
+}
+
+fn build_camera(c: Option<&CameraModelSection>) -> Result<CameraModel, ScenarioError> {
+    let Some(c) = c else {
+        return Ok(CameraModel::default());
+    };
+    let intrinsics = intrinsics(Some(c))?;
+    let focal_error = c.calibration.and_then(|k| k.focal_error).unwrap_or(0.0);
+    let focal_scale = 1.0 + focal_error;
+    if !(focal_scale.is_finite() && focal_scale > 0.0) {
+        return Err(err(
+            "camera.calibration.focal_error",
+            format!("{focal_error} must be a finite number > −1"),
+        ));
+    }
+    let sampling =
+        match c.rate {
+            None => {
+                for (k, present) in [
+                    ("camera.latency", c.latency.is_some()),
+                    ("camera.noise", c.noise.is_some()),
+                    ("camera.quantize", c.quantize.is_some()),
+                ] {
+                    if present {
+                        return Err(err(k, "needs a sampled camera: set camera.rate [Hz]"));
+                    }
+                }
+                None
+            }
+            Some(rate) => {
+                let rate = positive("camera.rate", rate)?;
+                let noise = non_negative("camera.noise", c.noise.unwrap_or(0.0))?;
+                let quantize = c.quantize.unwrap_or(false);
+                if (noise > 0.0 || quantize) && intrinsics.is_none() {
+                    return Err(err(
+                    if quantize { "camera.quantize" } else { "camera.noise" },
+                    "pixel noise and quantization need camera.intrinsics = { focal, principal, width } [px]",
+                ));
+                }
+                Some(Sampling {
+                    rate,
+                    latency: c.latency.unwrap_or(0) as usize,
+                    noise_px: noise,
+                    quantize,
+                })
+            }
+        };
+    Ok(CameraModel {
+        sampling,
+        intrinsics,
+        focal_scale,
+    })
+}
+
+fn build_settings(file: &ScenarioFile) -> Result<Settings, ScenarioError> {
+    let d = Settings::default();
+    let Some(s) = file.sim else { return Ok(d) };
+    let t_end = positive("sim.t_end", s.t_end.unwrap_or(d.t_end))?;
+    let sample_dt = positive("sim.sample_dt", s.sample_dt.unwrap_or(d.sample_dt))?;
+    if t_end / sample_dt > 1e7 {
+        return Err(err(
+            "sim.sample_dt",
+            format!("{sample_dt} gives more than 10⁷ trace rows up to t_end = {t_end}; use a larger one"),
+        ));
+    }
+    let max_step = positive("sim.max_step", s.max_step.unwrap_or(d.ode.h_max))?;
+    Ok(Settings {
+        t_end,
+        sample_dt,
+        stop_on_goal: s.stop_on_goal.unwrap_or(d.stop_on_goal),
+        goal_tolerance: positive("sim.goal_tolerance", s.goal_tolerance.unwrap_or(d.goal_tolerance))?,
+        speed_tolerance: positive(
+            "sim.speed_tolerance",
+            s.speed_tolerance.unwrap_or(d.speed_tolerance),
+        )?,
+        ode: Tolerances {
+            rtol: positive("sim.rtol", s.rtol.unwrap_or(d.ode.rtol))?,
+            atol: positive("sim.atol", s.atol.unwrap_or(d.ode.atol))?,
+            h_max: max_step,
+        },
+        seed: s.seed.unwrap_or(d.seed),
+    })
+}
+
+/// The task-space safe set's boundary polygon (for the arm check): the image
+/// domain's corners triangulated, edges sampled.
+fn safe_set_samples(model: &Model, n: usize) -> Vec<Vec2> {
+    let mut out = Vec::new();
+    match model {
+        Model::ParallelChain(p) => {
+            let (lo, hi) = p.image_nf().ends();
+            let rho = p.image_nf().collars()[1];
+            for i in 0..=n {
+                for j in 0..=n {
+                    let y1 = lo + (hi - rho - lo) * i as f64 / n as f64;
+                    let y2 = y1 + rho + (hi - y1 - rho) * j as f64 / n as f64;
+                    if let Ok(x) = p.rig().triangulate(Vec2::new(y1, y2)) {
+                        out.push(x);
+                    }
+                }
+            }
+        }
+        Model::RigBox(p) => {
+            let (lo, hi) = (p.image_nf().lower(), p.image_nf().upper());
+            for i in 0..=n {
+                for j in 0..=n {
+                    let y = Vec2::new(
+                        lo[0] + (hi[0] - lo[0]) * i as f64 / n as f64,
+                        lo[1] + (hi[1] - lo[1]) * j as f64 / n as f64,
+                    );
+                    if let Ok(x) = p.rig().triangulate(y) {
+                        out.push(x);
+                    }
+                }
+            }
+        }
+        Model::ImageChain(_) => {}
+    }
+    out
+}
+
+/// Refuses an arm whose elbow branch does not cover the safe set away from
+/// its singularities (q2 = 0, π) and within its joint limits (DESIGN: the
+/// forward kinematics must be a diffeomorphism onto the safe set).
+fn check_arm(arm: &Arm2, model: &Model) -> Result<(), ScenarioError> {
+    // Distance from the base to the safe set, min and max, over a dense sample.
+    let samples = safe_set_samples(model, 40);
+    let [l1, l2] = arm.links;
+    let inner = (l1 - l2).abs();
+    let outer = l1 + l2;
+    let mut dmin = f64::INFINITY;
+    for x in &samples {
+        let d = (x - arm.base_point()).norm();
+        dmin = dmin.min(d);
+        let q = arm.inverse(*x).ok_or_else(|| {
+            err("plant.links", format!(
+                "the arm cannot reach the safe-set point ({:.3}, {:.3}): reach is [{inner:.3}, {outer:.3}] m from the base",
+                x[0], x[1]
+            ))
+        })?;
+        if q[1].sin().abs() < 0.05 {
+            return Err(err(
+                "plant.links",
+                format!(
+                    "the arm passes a singularity (q2 = {:.3} rad, elbow straight or folded) at the safe-set point ({:.3}, {:.3}); \
+                     move plant.base or change the link lengths so that the safe set lies well inside the annulus \
+                     {inner:.3} < r < {outer:.3} m around the base",
+                    q[1], x[0], x[1]
+                ),
+            ));
+        }
+        if !arm.within_limits(q) {
+            return Err(err(
+                "plant.joint_limits",
+                format!("the safe-set point ({:.3}, {:.3}) needs q = ({:.3}, {:.3}) rad, outside the joint limits", x[0], x[1], q[0], q[1]),
+            ));
+        }
+    }
+    // The base itself must be outside the safe set, or the inner circle of the
+    // annulus (where the map folds) is inside it.
+    if dmin <= inner {
+        return Err(err("plant.base", format!("the safe set comes within {dmin:.3} m of the base, inside the arm's inner reach {inner:.3} m")));
+    }
+    Ok(())
+}
+
+/// Builds the simulation part of a scenario.
+pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, ScenarioError> {
+    let controller = file.controller.as_ref().ok_or_else(|| {
+        err(
+            "controller",
+            "is missing: add a [controller] table with kind = \"nf\" | \"classical\" and order = 1 | 2",
+        )
+    })?;
+    let plant = build_plant(file.plant.as_ref(), controller.order)?;
+    let camera = build_camera(file.camera.as_ref())?;
+    let cal = file
+        .camera
+        .as_ref()
+        .and_then(|c| c.calibration)
+        .unwrap_or_default();
+    let controller_model = calibrated_model(model, &cal)?;
+    let law = match model {
+        Model::ParallelChain(p) => build_law(controller, p, &plant)?,
+        Model::RigBox(p) => build_law(controller, p, &plant)?,
+        Model::ImageChain(_) => {
+            return Err(err(
+                "rig",
+                "is missing: a simulation needs a [rig] (the cameras) as well as the NF",
+            ))
+        }
+    };
+    if let Plant::Arm(arm) = &plant {
+        check_arm(arm, model)?;
+    }
+    let settings = build_settings(file)?;
+    let start = file.start.as_ref().ok_or_else(|| {
+        err(
+            "start",
+            "is missing: add [start] with point = [x1, x2] or points = [[x1, x2], ...]",
+        )
+    })?;
+    let points: Vec<Vec2> = match (&start.point, &start.points) {
+        (Some(p), None) => vec![finite_pair("start.point", p)?],
+        (None, Some(ps)) if !ps.is_empty() => ps
+            .iter()
+            .map(|p| finite_pair("start.points", p))
+            .collect::<Result<_, _>>()?,
+        (None, Some(_)) => return Err(err("start.points", "is empty: give at least one [x1, x2]")),
+        (Some(_), Some(_)) => {
+            return Err(err(
+                "start.points",
+                "give either start.point or start.points, not both",
+            ))
+        }
+        (None, None) => {
+            return Err(err(
+                "start.point",
+                "is missing: give point = [x1, x2] or points = [[x1, x2], ...]",
+            ))
+        }
+    };
+    let velocity = finite_pair("start.velocity", start.velocity.as_deref().unwrap_or(&[0.0, 0.0]))?;
+    if controller.order == 1 && velocity != Vec2::zeros() {
+        return Err(err(
+            "start.velocity",
+            "a first-order (kinematic) plant has no start velocity; remove it or use order = 2",
+        ));
+    }
+    let allow_uncertified = start.allow_uncertified.unwrap_or(false);
+    let key = if start.point.is_some() {
+        "start.point"
+    } else {
+        "start.points"
+    };
+    for (i, x) in points.iter().enumerate() {
+        let which = if points.len() > 1 {
+            format!("start {} ", i + 1)
+        } else {
+            String::new()
+        };
+        let rig = model.rig().expect("simulations have a rig");
+        rig.visibility(*x)
+            .map_err(|u| err(key, format!("{which}[{}, {}] is not visible: {u}", x[0], x[1])))?;
+        let nf_ok = match model {
+            Model::ParallelChain(p) => p.value(*x).map(|_| ()),
+            Model::RigBox(p) => p.value(*x).map(|_| ()),
+            Model::ImageChain(_) => Ok(()),
+        };
+        if let Err(e) = nf_ok {
+            if controller.kind == "nf" {
+                return Err(err(
+                    key,
+                    format!("{which}[{}, {}] is outside the safe set: {e}", x[0], x[1]),
+                ));
+            }
+        }
+        if let (Law::NfSecond(l), Some(q)) = (law, plant.configuration(*x)) {
+            let qd = plant
+                .configuration_velocity(q, velocity)
+                .unwrap_or_else(Vec2::zeros);
+            let cert = match model {
+                Model::ParallelChain(p) => l.certificate(p, &plant, q, qd),
+                Model::RigBox(p) => l.certificate(p, &plant, q, qd),
+                Model::ImageChain(_) => unreachable!(),
+            }
+            .map_err(|e| err(key, e.to_string()))?;
+            if !cert.holds() && !allow_uncertified {
+                let dir_q = plant.configuration_velocity(q, velocity).unwrap_or(velocity);
+                let vmax_q = match model {
+                    Model::ParallelChain(p) => l.max_safe_speed(p, &plant, q, dir_q),
+                    Model::RigBox(p) => l.max_safe_speed(p, &plant, q, dir_q),
+                    Model::ImageChain(_) => unreachable!(),
+                }
+                .unwrap_or(0.0);
+                let vmax = vmax_q * (plant.feature_jacobian(q) * dir_q.normalize()).norm();
+                return Err(err(
+                    "start.velocity",
+                    format!(
+                        "{which}the energy certificate fails: E(0) = αφ + ½q̇ᵀMq̇ = {:.6} ≥ α = {:.6}, so the point \
+                         is not guaranteed to stay in view. In this direction the largest certified start speed \
+                         is {vmax:.6} m/s (given {:.6}); lower the speed, raise alpha, or set \
+                         start.allow_uncertified = true to run it anyway",
+                        cert.energy,
+                        cert.level,
+                        velocity.norm()
+                    ),
+                ));
+            }
+        }
+        if let Plant::Arm(_) = plant {
+            if plant.configuration(*x).is_none() {
+                return Err(err(
+                    key,
+                    format!("{which}the arm cannot reach [{}, {}]", x[0], x[1]),
+                ));
+            }
+        }
+    }
+    let starts = points
+        .into_iter()
+        .map(|point| Start { point, velocity })
+        .collect();
+    Ok(Simulation {
+        model: *model,
+        controller_model,
+        plant,
+        law,
+        camera,
+        settings,
+        starts,
+    })
+}

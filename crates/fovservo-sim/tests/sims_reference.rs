@@ -1,0 +1,150 @@
+//! The reference closed loops (scipy DOP853, rtol 1e-11) reproduced by the
+//! simulator: states at t = 1, 5, T and FOV exit times.
+
+use fovservo_sim::{Sample, Scenario};
+use serde_json::Value;
+
+/// Asked of states by the issue (the reference's own error is ≤ 1e-10).
+const STATE_TOL: f64 = 1e-6;
+/// Asked of event times.
+const EXIT_TOL: f64 = 1e-5;
+
+fn reference() -> Value {
+    serde_json::from_str(include_str!("../../fovservo/tests/data/sims_public.json")).unwrap()
+}
+
+/// A scenario file for a reference run.
+pub fn scenario_for(run: &Value) -> String {
+    let p = &run["params"];
+    let case = run["case"].as_str().unwrap();
+    let (rig, nav) = if case == "case1" {
+        (
+            format!(
+                "kind = \"parallel\"\nbaseline = {}\nfov = [{}, {}]",
+                p["delta"], p["ymin"], p["ymax"]
+            ),
+            // The classical runs carry no NF parameters; any valid chain NF serves for metrics.
+            format!(
+                "kind = \"chain\"\nk = {}\ncollar = {}",
+                p.get("k").cloned().unwrap_or(Value::from(4.0)),
+                p.get("rho").cloned().unwrap_or(Value::from(0.05))
+            ),
+        )
+    } else {
+        (
+            format!(
+                "kind = \"orthogonal\"\nbaseline = {}\nfov = [{}, {}]",
+                p["delta"], p["ymin"], p["ymax"]
+            ),
+            format!("kind = \"box\"\ngain = {}", p["K"]),
+        )
+    };
+    let law = run["law"].as_str().unwrap();
+    let (plant, controller) = match law {
+        "nf_first_order" => (
+            "kind = \"kinematic\"".to_string(),
+            "kind = \"nf\"\norder = 1\ngain = 1.0\nmetric = \"identity\"".to_string(),
+        ),
+        "nf_second_order" => (
+            format!("kind = \"point-mass\"\nmass = {}", run["m"]),
+            format!(
+                "kind = \"nf\"\norder = 2\nalpha = {}\ndamping = {}",
+                run["alpha"], run["b"]
+            ),
+        ),
+        "classical_pinv" => (
+            "kind = \"kinematic\"".into(),
+            format!(
+                "kind = \"classical\"\norder = 1\ngain = {}\njacobian = \"current\"",
+                run["lambda"]
+            ),
+        ),
+        "classical_transpose" => (
+            "kind = \"kinematic\"".into(),
+            format!(
+                "kind = \"classical\"\norder = 1\ngain = {}\njacobian = \"transpose\"",
+                run["lambda"]
+            ),
+        ),
+        "classical_pinv_second_order" => (
+            format!("kind = \"point-mass\"\nmass = {}", run["m"]),
+            format!(
+                "kind = \"classical\"\norder = 2\ngain = {}\njacobian = \"current\"\ndamping = {}",
+                run["lambda"], run["b"]
+            ),
+        ),
+        other => panic!("unknown law {other}"),
+    };
+    format!(
+        "[rig]\n{rig}\n[nav]\n{nav}\n[goal]\nimage = {}\n[plant]\n{plant}\n[controller]\n{controller}\n[start]\npoint = {}\n[sim]\nt_end = {}\nsample_dt = 0.5\nstop_on_goal = false\n",
+        p["goal_y"], run["x0"], run["T"]
+    )
+}
+
+fn num(v: &Value) -> f64 {
+    v.as_f64().unwrap()
+}
+
+fn check_run(run: &Value, failures: &mut Vec<String>) {
+    let id = run["id"].as_str().unwrap();
+    let scenario = Scenario::from_toml(&scenario_for(run)).unwrap_or_else(|e| panic!("{id}: {e}"));
+    let sim = scenario.simulation().unwrap_or_else(|e| panic!("{id}: {e}"));
+    let mut trace: Vec<Sample> = Vec::new();
+    let result = sim.closed_loop().run(sim.starts[0], &mut trace).unwrap();
+    for (key, state) in run["states"].as_object().unwrap() {
+        let t = num(&state["t"]);
+        let Some(s) = trace.iter().find(|s| (s.t - t).abs() < 1e-9) else {
+            failures.push(format!("{id}: no trace row at t = {t} ({key})"));
+            continue;
+        };
+        for i in 0..2 {
+            let want = num(&state["x"][i]);
+            if (s.x[i] - want).abs() > STATE_TOL {
+                failures.push(format!("{id} {key} x[{i}]: got {} want {want}", s.x[i]));
+            }
+            if let Some(v) = state.get("v") {
+                let want = num(&v[i]);
+                if (s.v[i] - want).abs() > STATE_TOL {
+                    failures.push(format!("{id} {key} v[{i}]: got {} want {want}", s.v[i]));
+                }
+            }
+        }
+    }
+    let left = run.get("left_fov").and_then(Value::as_bool).unwrap_or(false);
+    match (&result.exit, left) {
+        (Some(e), true) => {
+            let want = num(&run["exit"]["t"]);
+            if (e.t - want).abs() > EXIT_TOL {
+                failures.push(format!("{id}: exit at {} want {want}", e.t));
+            }
+            if e.limit != run["exit"]["which"].as_str().unwrap() {
+                failures.push(format!(
+                    "{id}: exit limit {} want {}",
+                    e.limit, run["exit"]["which"]
+                ));
+            }
+        }
+        (None, false) => {}
+        (e, _) => failures.push(format!("{id}: exit {e:?}, reference left_fov = {left}")),
+    }
+}
+
+#[test]
+fn nf_runs_match_the_reference() {
+    let data = reference();
+    let mut failures = Vec::new();
+    for run in data["nf_runs"].as_array().unwrap() {
+        check_run(run, &mut failures);
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn classical_runs_match_the_reference() {
+    let data = reference();
+    let mut failures = Vec::new();
+    for run in data["classical_runs"].as_array().unwrap() {
+        check_run(run, &mut failures);
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
