@@ -4,6 +4,8 @@
 
 mod cmd;
 mod output;
+mod plot;
+mod report;
 
 use std::process::ExitCode;
 
@@ -20,16 +22,22 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the paper's Case 1 with the NF controller and the classical law side by side.
+    Demo(cmd::demo::Args),
     /// Evaluate the camera map, NF and gradients at points read from stdin (JSON Lines).
     Eval(cmd::eval::Args),
     /// List the built-in scenarios, or print one as TOML to copy and edit.
     Scenarios(cmd::scenarios::Args),
+    /// Simulate a scenario: trace.csv, summary.json and plots.
+    Simulate(cmd::simulate::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::Scenarios(a) => cmd::scenarios::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
     }
 }

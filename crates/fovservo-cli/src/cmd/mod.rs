@@ -1,4 +1,6 @@
 //! One module per subcommand.
 
+pub mod demo;
 pub mod eval;
 pub mod scenarios;
+pub mod simulate;

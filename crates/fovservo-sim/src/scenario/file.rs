@@ -37,14 +37,16 @@ pub struct ScenarioFile {
     pub sim: Option<SimSection>,
 }
 
-/// A number, or a 2×2 matrix (for gains such as damping).
-#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+/// A number, a 2×2 matrix, or `"critical"` (for the damping B).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(untagged)]
 pub enum ScalarOrMatrix {
     /// `b` meaning `b I`.
     Scalar(f64),
     /// A full matrix.
     Matrix([[f64; 2]; 2]),
+    /// `"critical"`: critical damping of the linearisation at the goal.
+    Named(String),
 }
 
 /// A number for both axes, or one per axis.

@@ -68,6 +68,15 @@ impl AnyLoop {
 }
 
 impl Simulation {
+    /// The goal image y*.
+    pub fn goal_image(&self) -> Vec2 {
+        match &self.model {
+            Model::ParallelChain(p) => p.image_nf().goal(),
+            Model::RigBox(p) => p.image_nf().goal(),
+            Model::ImageChain(_) => unreachable!("simulations have a rig"),
+        }
+    }
+
     /// The closed loop.
     pub fn closed_loop(&self) -> AnyLoop {
         let (plant, law, camera, settings) = (self.plant, self.law, self.camera, self.settings);
@@ -289,10 +298,51 @@ fn build_plant(p: Option<&PlantSection>, order: u8) -> Result<Plant, ScenarioErr
     }
 }
 
-fn matrix(key: &str, v: ScalarOrMatrix) -> Result<Mat2, ScenarioError> {
+/// The symmetric square root of a symmetric positive semi-definite matrix.
+fn sqrtm(m: Mat2) -> Mat2 {
+    let e = m.symmetric_eigen();
+    let d = Mat2::from_diagonal(&e.eigenvalues.map(|v| v.max(0.0).sqrt()));
+    e.eigenvectors * d * e.eigenvectors.transpose()
+}
+
+/// Critical damping of `M q̈ + B q̇ + K q = 0` at the goal, `K = α ∇²_q φ(q*)`:
+/// `B = 2 M^{1/2} (M^{−1/2} K M^{−1/2})^{1/2} M^{1/2}` (every mode ζ = 1).
+fn critical_damping<F: NavigationFunction<2>>(
+    phi: &Pullback<F>,
+    plant: &Plant,
+    alpha: f64,
+) -> Result<Mat2, ScenarioError> {
+    let goal = phi.goal_point();
+    let q = plant
+        .configuration(goal)
+        .ok_or_else(|| err("goal.image", "the arm cannot reach the goal point"))?;
+    let j = plant.feature_jacobian(q);
+    let h = phi
+        .hessian(goal)
+        .map_err(|e| err("controller.damping", format!("\"critical\": {e}")))?;
+    let k = j.transpose() * h * j * alpha;
+    let m_half = sqrtm(plant.mass_matrix(q));
+    let m_half_inv = m_half
+        .try_inverse()
+        .ok_or_else(|| err("plant", "the mass matrix is singular at the goal"))?;
+    Ok(m_half * sqrtm(m_half_inv * k * m_half_inv) * m_half * 2.0)
+}
+
+fn matrix(
+    key: &str,
+    v: &ScalarOrMatrix,
+    critical: impl FnOnce() -> Result<Mat2, ScenarioError>,
+) -> Result<Mat2, ScenarioError> {
     let m = match v {
-        ScalarOrMatrix::Scalar(b) => Mat2::identity() * b,
+        ScalarOrMatrix::Scalar(b) => Mat2::identity() * *b,
         ScalarOrMatrix::Matrix(m) => Mat2::new(m[0][0], m[0][1], m[1][0], m[1][1]),
+        ScalarOrMatrix::Named(n) if n == "critical" => critical()?,
+        ScalarOrMatrix::Named(n) => {
+            return Err(err(
+                key,
+                format!("\"{n}\" is not allowed: give a number, a 2×2 matrix, or \"critical\""),
+            ))
+        }
     };
     if !m.iter().all(|v| v.is_finite()) {
         return Err(err(key, "must contain only finite numbers"));
@@ -381,7 +431,8 @@ fn build_law<F: NavigationFunction<2>>(
             let alpha = c.alpha.unwrap_or(1.0);
             let damping = matrix(
                 "controller.damping",
-                c.damping.unwrap_or(ScalarOrMatrix::Scalar(1.0)),
+                c.damping.as_ref().unwrap_or(&ScalarOrMatrix::Scalar(1.0)),
+                || critical_damping(phi, plant, alpha),
             )?;
             SecondOrder::new(alpha, damping, torque_limit)
                 .map(Law::NfSecond)
@@ -447,7 +498,8 @@ fn build_law<F: NavigationFunction<2>>(
             } else {
                 let damping = matrix(
                     "controller.damping",
-                    c.damping.unwrap_or(ScalarOrMatrix::Scalar(1.0)),
+                    c.damping.as_ref().unwrap_or(&ScalarOrMatrix::Scalar(1.0)),
+                    || critical_damping(phi, plant, gain),
                 )?;
                 // Reuse the core's validation of B.
                 SecondOrder::new(1.0, damping, None)
@@ -762,7 +814,7 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
     };
     for (i, x) in points.iter().enumerate() {
         let which = if points.len() > 1 {
-            format!("start {} ", i + 1)
+            format!("start {}: ", i + 1)
         } else {
             String::new()
         };
@@ -793,6 +845,16 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
             }
             .map_err(|e| err(key, e.to_string()))?;
             if !cert.holds() && !allow_uncertified {
+                if velocity.norm() == 0.0 {
+                    return Err(err(
+                        key,
+                        format!(
+                            "{which}[{}, {}] has φ = {:.6}: at rest E(0) = αφ must be < α, so the start must lie \
+                             strictly inside the safe set, off its boundary",
+                            x[0], x[1], cert.phi
+                        ),
+                    ));
+                }
                 let dir_q = plant.configuration_velocity(q, velocity).unwrap_or(velocity);
                 let vmax_q = match model {
                     Model::ParallelChain(p) => l.max_safe_speed(p, &plant, q, dir_q),

@@ -1,0 +1,135 @@
+//! `fovservo demo`: the paper's Case 1, NF against classical IBVS.
+//!
+//! Both second-order laws drive the same point mass from the same moving
+//! starts. The classical law (`τ = −λ Dc⁻¹ (y − y*) − B ẋ`) is tuned to the
+//! NF's slowest local rate at the goal (`λ = α λ_min(∇²φ(x*))`, both
+//! critically damped), so both settle on the same time scale; the NF's
+//! energy certificate keeps its point in view, the classical law's point is
+//! carried out of view by its own momentum.
+
+use std::io::{self, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use fovservo_sim::{Law, Model};
+
+use crate::cmd::simulate::{draw, load_with_overrides, run_all};
+use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::report::{self, Run};
+
+/// The demo's start velocity [m/s] (every start; within the NF certificate).
+const START_VELOCITY: &str = "[1.5, 0.0]";
+
+/// Arguments of `fovservo demo`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Output folder.
+    #[arg(long, default_value = "fovservo-out/demo")]
+    out: PathBuf,
+}
+
+/// Runs the demo.
+pub fn run(args: Args) -> ExitCode {
+    let velocity = format!("start.velocity={START_VELOCITY}");
+    let nf = match load_with_overrides("paper-case1", std::slice::from_ref(&velocity)) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let nf_sim = match nf.simulation() {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    // λ = α λ_min(∇²φ(x*)): the NF's slowest local stiffness.
+    let (alpha, stiffness) = match (&nf_sim.law, &nf_sim.model) {
+        (Law::NfSecond(l), Model::ParallelChain(p)) => match p.hessian(p.goal_point()) {
+            Ok(h) => (l.alpha(), l.alpha() * h.symmetric_eigen().eigenvalues.min()),
+            Err(e) => return fail(e, 1),
+        },
+        _ => {
+            return fail(
+                "the paper-case1 preset must be a parallel rig with a second-order NF law",
+                1,
+            )
+        }
+    };
+    let classical = match load_with_overrides(
+        "paper-case1",
+        &[
+            velocity,
+            "controller.kind=\"classical\"".into(),
+            "controller.alpha=".into(),
+            format!("controller.gain={stiffness}"),
+            "controller.jacobian=\"current\"".into(),
+            format!("controller.damping={}", 2.0 * stiffness.sqrt()),
+        ],
+    ) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let classical_sim = match classical.simulation() {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let mut runs: Vec<Run> = Vec::new();
+    for sim in [&nf_sim, &classical_sim] {
+        match run_all(sim, false) {
+            Ok(r) => runs.extend(r),
+            Err(e) => return fail(e, 1),
+        }
+    }
+    if let Err(e) = std::fs::create_dir_all(&args.out) {
+        return fail(format!("cannot create {}: {e}", args.out.display()), 1);
+    }
+    let mut written = Vec::new();
+    let trace = args.out.join("trace.csv");
+    if let Err(e) = report::write_atomic(&trace, report::trace_csv(&runs).as_bytes()) {
+        return fail(format!("{}: {e}", trace.display()), 1);
+    }
+    written.push(trace);
+    let summary = serde_json::json!({
+        "fovservo": env!("CARGO_PKG_VERSION"),
+        "what": "paper-case1: NF second order against classical IBVS used as a force, same moving starts",
+        "tuning": { "alpha": alpha, "classical_gain": stiffness, "classical_damping": 2.0 * stiffness.sqrt() },
+        "runs": runs.iter().map(|r| {
+            let sim = if r.controller == nf_sim.law.name() { &nf_sim } else { &classical_sim };
+            report::run_json(r, sim)
+        }).collect::<Vec<_>>(),
+    });
+    let path = args.out.join("summary.json");
+    let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
+    if let Err(e) = report::write_atomic(&path, text.as_bytes()) {
+        return fail(format!("{}: {e}", path.display()), 1);
+    }
+    written.push(path);
+    match draw(&args.out, &nf, &nf_sim, &runs) {
+        Ok(w) => written.extend(w),
+        Err(e) => return fail(e, 1),
+    }
+    let nf_ok = runs
+        .iter()
+        .filter(|r| r.controller == "nf-second-order" && r.result.outcome.as_str() == "converged")
+        .count();
+    let cl_out = runs
+        .iter()
+        .filter(|r| r.controller == "classical-pd" && r.result.exit.is_some())
+        .count();
+    let n = nf_sim.starts.len();
+    let mut text = format!(
+        "fovservo demo — the paper's Case 1 (parallel cameras 1 m apart, FOV y ∈ [−0.5, 0.5]), point mass,\n\
+         {n} starts moving at {START_VELOCITY} m/s. NF: α = {alpha}, critically damped. Classical: λ = {stiffness:.4}\n\
+         (the NF's slowest local stiffness), critically damped.\n\n"
+    );
+    text.push_str(&report::table(&runs, &nf_sim));
+    text.push_str(&format!(
+        "\nNF: {nf_ok} of {n} converged, none left the view. Classical: {cl_out} of {n} left the view.\n\nwrote:\n"
+    ));
+    for w in &written {
+        text.push_str(&format!("  {}\n", w.display()));
+    }
+    let mut out = io::stdout().lock();
+    match write_stdout(&mut out, &text).and_then(|_| out.flush()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(e) => fail(e, 1),
+    }
+}

@@ -1,0 +1,559 @@
+//! Plots, SVG and PNG, with an embedded font so they render on a machine
+//! without system fonts: task space, image space and time series.
+
+pub mod geometry;
+
+use std::error::Error;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use fovservo::Vec2;
+use fovservo_sim::closed_loop::{Outcome, Sample};
+use fovservo_sim::Model;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::report::temp_path;
+
+/// The font family every plot uses (DejaVu Sans, embedded).
+const FONT: &str = "sans-serif";
+
+/// Registers the embedded font once, before any drawing.
+fn fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The bytes are a valid TrueType font shipped by the dejavu crate.
+        let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font(FONT, FontStyle::Bold, dejavu::sans::bold());
+    });
+}
+
+/// One trajectory to draw.
+pub struct Trajectory<'a> {
+    /// Legend label.
+    pub label: String,
+    /// Colour.
+    pub color: RGBColor,
+    /// Samples.
+    pub samples: &'a [Sample],
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Goal image (for the error panel).
+    pub goal_image: Vec2,
+    /// `α` for the energy panel (NF second order).
+    pub alpha: Option<f64>,
+}
+
+/// Colour for controller `i`: NF blue, classical vermilion, then others
+/// (a colour-blind-safe palette).
+pub fn color_for(name: &str, index: usize) -> RGBColor {
+    if name.starts_with("nf") {
+        [RGBColor(0, 114, 178), RGBColor(0, 158, 115)][index % 2]
+    } else {
+        [RGBColor(213, 94, 0), RGBColor(204, 121, 167)][index % 2]
+    }
+}
+
+type Res = Result<(), Box<dyn Error>>;
+
+/// Draws with both backends: `<stem>.svg` and `<stem>.png`, atomically.
+fn both(
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+    draw: &dyn Fn(DrawingArea<SVGBackend, Shift>) -> Res,
+    draw_png: &dyn Fn(DrawingArea<BitMapBackend, Shift>) -> Res,
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    fonts();
+    let svg = dir.join(format!("{stem}.svg"));
+    let png = dir.join(format!("{stem}.png"));
+    let tmp_svg = temp_path(&svg);
+    let tmp_png = temp_path(&png);
+    {
+        let root = SVGBackend::new(&tmp_svg, size).into_drawing_area();
+        draw(root)?;
+    }
+    {
+        let root = BitMapBackend::new(&tmp_png, size).into_drawing_area();
+        draw_png(root)?;
+    }
+    std::fs::rename(&tmp_svg, &svg)?;
+    std::fs::rename(&tmp_png, &png)?;
+    Ok(vec![svg, png])
+}
+
+fn bounds(points: impl Iterator<Item = Vec2>) -> (Vec2, Vec2) {
+    let mut lo = Vec2::new(f64::INFINITY, f64::INFINITY);
+    let mut hi = -lo;
+    for p in points {
+        if p.iter().all(|v| v.is_finite()) {
+            lo = lo.inf(&p);
+            hi = hi.sup(&p);
+        }
+    }
+    (lo, hi)
+}
+
+/// Pads `[lo, hi]` by 8% and widens it to the aspect ratio `w/h` (equal
+/// scales on both axes).
+fn equal_aspect(lo: Vec2, hi: Vec2, w: f64, h: f64) -> (Vec2, Vec2) {
+    let c = (lo + hi) * 0.5;
+    let mut half = (hi - lo) * 0.54;
+    half = half.sup(&Vec2::new(1e-3, 1e-3));
+    let ratio = w / h;
+    if half[0] / half[1] < ratio {
+        half[0] = half[1] * ratio;
+    } else {
+        half[1] = half[0] / ratio;
+    }
+    (c - half, c + half)
+}
+
+fn marker<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    p: Vec2,
+    outcome: Outcome,
+    color: RGBColor,
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    let at = (p[0], p[1]);
+    match outcome {
+        Outcome::Converged => {
+            chart.draw_series(std::iter::once(Circle::new(at, 4, color.filled())))?;
+        }
+        _ => {
+            chart.draw_series(std::iter::once(Cross::new(at, 7, color.stroke_width(3))))?;
+        }
+    }
+    Ok(())
+}
+
+/// Task space: pinholes, FOV wedges, visible set, safe set, NF level sets,
+/// goal, trajectories.
+pub fn task_space(
+    dir: &Path,
+    stem: &str,
+    model: &Model,
+    title: &str,
+    trajectories: &[Trajectory],
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    let size = (900u32, 760u32);
+    both(
+        dir,
+        stem,
+        size,
+        &|r| draw_task(r, model, title, trajectories, size),
+        &|r| draw_task(r, model, title, trajectories, size),
+    )
+}
+
+fn draw_task<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    model: &Model,
+    title: &str,
+    trajectories: &[Trajectory],
+    size: (u32, u32),
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let Some(rig) = model.rig() else { return Ok(()) };
+    let safe = geometry::safe_set(model);
+    let pinholes = [rig.camera(0).pinhole(), rig.camera(1).pinhole()];
+    let (lo, hi) = bounds(
+        safe.iter()
+            .copied()
+            .chain(pinholes)
+            .chain(trajectories.iter().flat_map(|t| t.samples.iter().map(|s| s.x))),
+    );
+    let (lo, hi) = equal_aspect(lo, hi, f64::from(size.0 - 90), f64::from(size.1 - 110));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(lo[0]..hi[0], lo[1]..hi[1])?;
+    chart
+        .configure_mesh()
+        .x_desc("x1 [m]")
+        .y_desc("x2 [m]")
+        .label_style((FONT, 15))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    // Visible set V, lightly shaded.
+    let vis = geometry::visible_polygon(rig, lo, hi);
+    if !vis.is_empty() {
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                vis.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(),
+                RGBColor(200, 220, 240).mix(0.45).filled(),
+            )))?
+            .label("visible set V")
+            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], RGBColor(200, 220, 240).filled()));
+    }
+    // FOV wedges.
+    let reach = 3.0 * (hi - lo).norm();
+    for (i, cam) in rig.cameras().iter().enumerate() {
+        let p = cam.pinhole();
+        let color = [RGBColor(80, 80, 80), RGBColor(120, 120, 120)][i];
+        for (k, y) in [cam.fov.min(), cam.fov.max()].into_iter().enumerate() {
+            let d = cam.ray_direction(y).normalize() * reach;
+            let Some((a, b)) = geometry::clip_segment(p, p + d, lo, hi) else {
+                continue;
+            };
+            let s = chart.draw_series(LineSeries::new(
+                [(a[0], a[1]), (b[0], b[1])],
+                ShapeStyle::from(color.mix(0.8)).stroke_width(1),
+            ))?;
+            if i == 0 && k == 0 {
+                s.label("FOV boundary rays")
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+            }
+        }
+        chart.draw_series(std::iter::once(TriangleMarker::new(
+            (p[0], p[1]),
+            8,
+            BLACK.filled(),
+        )))?;
+        // Label each pinhole on the side away from the other one.
+        let other = rig.camera(1 - i).pinhole();
+        let side = if p[0] >= other[0] { 1.0 } else { -1.0 };
+        let span = hi - lo;
+        let at = (
+            p[0] + side * 0.015 * span[0] - if side < 0.0 { 0.09 * span[0] } else { 0.0 },
+            p[1] + 0.035 * span[1],
+        );
+        chart.draw_series(std::iter::once(Text::new(
+            format!("camera {}", i + 1),
+            at,
+            (FONT, 15).into_font().color(&BLACK),
+        )))?;
+    }
+    // NF level sets in task space.
+    let f = |x: Vec2| geometry::phi_task(model, x);
+    for level in [0.1, 0.3, 0.5, 0.7, 0.9, 0.99] {
+        let segs = geometry::contour(&f, lo, hi, 160, level);
+        chart.draw_series(segs.into_iter().map(|(a, b)| {
+            PathElement::new(
+                vec![(a[0], a[1]), (b[0], b[1])],
+                ShapeStyle::from(RGBColor(150, 150, 150)).stroke_width(1),
+            )
+        }))?;
+    }
+    // Safe set boundary.
+    if !safe.is_empty() {
+        let mut ring: Vec<(f64, f64)> = safe.iter().map(|p| (p[0], p[1])).collect();
+        ring.push(ring[0]);
+        chart
+            .draw_series(LineSeries::new(ring, ShapeStyle::from(BLACK).stroke_width(2)))?
+            .label("safe set D (φ = 1)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
+    }
+    draw_paths(&mut chart, trajectories, |s| s.x)?;
+    if let Some(g) = geometry::goal_point(model) {
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (g[0], g[1]),
+                7,
+                BLACK.stroke_width(2),
+            )))?
+            .label("goal")
+            .legend(|(x, y)| Circle::new((x + 9, y), 5, BLACK.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn draw_paths<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    trajectories: &[Trajectory],
+    pick: impl Fn(&Sample) -> Vec2,
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    let mut labelled = std::collections::HashSet::new();
+    for t in trajectories {
+        let pts: Vec<(f64, f64)> = t
+            .samples
+            .iter()
+            .map(&pick)
+            .filter(|p| p.iter().all(|v| v.is_finite()))
+            .map(|p| (p[0], p[1]))
+            .collect();
+        if pts.is_empty() {
+            continue;
+        }
+        let color = t.color;
+        let s = chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?;
+        if labelled.insert(t.label.clone()) {
+            s.label(t.label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+        }
+        chart.draw_series(std::iter::once(Circle::new(pts[0], 3, color.stroke_width(1))))?;
+        let last = *pts.last().expect("non-empty");
+        marker(chart, Vec2::new(last.0, last.1), t.outcome, color)?;
+    }
+    Ok(())
+}
+
+/// Image space: J, the safe set with its collar, NF level sets, image paths.
+pub fn image_space(
+    dir: &Path,
+    stem: &str,
+    model: &Model,
+    title: &str,
+    trajectories: &[Trajectory],
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    let size = (820u32, 760u32);
+    both(
+        dir,
+        stem,
+        size,
+        &|r| draw_image(r, model, title, trajectories, size),
+        &|r| draw_image(r, model, title, trajectories, size),
+    )
+}
+
+fn draw_image<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    model: &Model,
+    title: &str,
+    trajectories: &[Trajectory],
+    size: (u32, u32),
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (domain, outer) = geometry::image_domain(model);
+    let (lo, hi) = bounds(
+        domain
+            .iter()
+            .copied()
+            .chain(outer.iter().flatten().copied())
+            .chain(trajectories.iter().flat_map(|t| t.samples.iter().map(|s| s.y))),
+    );
+    let (lo, hi) = equal_aspect(lo, hi, f64::from(size.0 - 90), f64::from(size.1 - 110));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(lo[0]..hi[0], lo[1]..hi[1])?;
+    chart
+        .configure_mesh()
+        .x_desc("y1 (camera 1, normalised)")
+        .y_desc("y2 (camera 2, normalised)")
+        .label_style((FONT, 15))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    if let Some(outer) = &outer {
+        let mut ring: Vec<(f64, f64)> = outer.iter().map(|p| (p[0], p[1])).collect();
+        ring.push(ring[0]);
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                ring.clone(),
+                RGBColor(250, 225, 200).mix(0.6).filled(),
+            )))?
+            .label("J = c(V) (collar shaded)")
+            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], RGBColor(250, 225, 200).filled()));
+    }
+    if !domain.is_empty() {
+        let ring: Vec<(f64, f64)> = domain.iter().map(|p| (p[0], p[1])).collect();
+        chart.draw_series(std::iter::once(Polygon::new(
+            ring.clone(),
+            RGBColor(200, 220, 240).mix(0.5).filled(),
+        )))?;
+        let mut closed = ring.clone();
+        closed.push(ring[0]);
+        chart
+            .draw_series(LineSeries::new(closed, BLACK.stroke_width(2)))?
+            .label("safe image set (NF = 1 on its boundary)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
+    }
+    let f = |y: Vec2| geometry::phi_image(model, y);
+    for level in [0.1, 0.3, 0.5, 0.7, 0.9, 0.99] {
+        let segs = geometry::contour(&f, lo, hi, 200, level);
+        let s = chart.draw_series(segs.into_iter().map(|(a, b)| {
+            PathElement::new(
+                vec![(a[0], a[1]), (b[0], b[1])],
+                ShapeStyle::from(RGBColor(150, 150, 150)).stroke_width(1),
+            )
+        }))?;
+        if (level - 0.1).abs() < 1e-12 {
+            s.label("NF level sets 0.1, 0.3, …, 0.9, 0.99")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RGBColor(150, 150, 150)));
+        }
+    }
+    draw_paths(&mut chart, trajectories, |s| s.y)?;
+    if let Some(g) = geometry::goal_image(model) {
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (g[0], g[1]),
+                7,
+                BLACK.stroke_width(2),
+            )))?
+            .label("goal y*")
+            .legend(|(x, y)| Circle::new((x + 9, y), 5, BLACK.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// Time series: image error, φ (and E/α), FOV margin, command magnitude.
+pub fn time_series(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    trajectories: &[Trajectory],
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    let size = (900u32, 1000u32);
+    both(dir, stem, size, &|r| draw_time(r, title, trajectories), &|r| {
+        draw_time(r, title, trajectories)
+    })
+}
+
+fn draw_time<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    trajectories: &[Trajectory],
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = root.titled(title, (FONT, 22))?;
+    let panels = root.split_evenly((4, 1));
+    let t_max = trajectories
+        .iter()
+        .flat_map(|t| t.samples.last().map(|s| s.t))
+        .fold(1e-9, f64::max);
+    type Series<'a> = (
+        &'a str,
+        Box<dyn Fn(&Trajectory, &Sample) -> Option<f64> + 'a>,
+        bool,
+    );
+    let series: [Series; 4] = [
+        (
+            "image error ‖y − y*‖",
+            Box::new(|t: &Trajectory, s: &Sample| Some((s.y - t.goal_image).norm())),
+            true,
+        ),
+        (
+            "φ (solid), E/α (dashed)",
+            Box::new(|_t: &Trajectory, s: &Sample| s.phi),
+            false,
+        ),
+        (
+            "smallest FOV margin (normalised)",
+            Box::new(|_t: &Trajectory, s: &Sample| Some(s.margin)),
+            false,
+        ),
+        (
+            "‖command‖ (speed [m/s] or force [N])",
+            Box::new(|_t: &Trajectory, s: &Sample| Some(s.command.norm())),
+            true,
+        ),
+    ];
+    for (panel, (name, f, log)) in panels.iter().zip(series.iter()) {
+        let values: Vec<f64> = trajectories
+            .iter()
+            .flat_map(|t| t.samples.iter().filter_map(|s| f(t, s)))
+            .filter(|v| v.is_finite())
+            .collect();
+        let (mut vmin, mut vmax) = values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        if !vmin.is_finite() {
+            (vmin, vmax) = (0.0, 1.0);
+        }
+        let mut builder = ChartBuilder::on(panel);
+        builder.margin(10).x_label_area_size(36).y_label_area_size(70);
+        if *log {
+            let lo = vmin.max(1e-12).max(vmax * 1e-12);
+            let hi = vmax.max(lo * 10.0) * 2.0;
+            let mut chart = builder.build_cartesian_2d(0.0..t_max, (lo..hi).log_scale())?;
+            chart
+                .configure_mesh()
+                .x_desc("t [s]")
+                .y_desc(*name)
+                .label_style((FONT, 13))
+                .draw()?;
+            let mut labelled = std::collections::HashSet::new();
+            for t in trajectories {
+                let color = t.color;
+                let pts = t.samples.iter().filter_map(|s| f(t, s).map(|v| (s.t, v.max(lo))));
+                let drawn = chart.draw_series(LineSeries::new(pts, color.stroke_width(2)))?;
+                if labelled.insert(t.label.clone()) {
+                    drawn.label(t.label.clone()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                    });
+                }
+            }
+            if name.starts_with("image") {
+                chart
+                    .configure_series_labels()
+                    .label_font((FONT, 13))
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()?;
+            }
+        } else {
+            let pad = 0.05 * (vmax - vmin).max(1e-9);
+            let mut chart = builder.build_cartesian_2d(0.0..t_max, (vmin - pad)..(vmax + pad))?;
+            chart
+                .configure_mesh()
+                .x_desc("t [s]")
+                .y_desc(*name)
+                .label_style((FONT, 13))
+                .draw()?;
+            for t in trajectories {
+                let pts = t.samples.iter().filter_map(|s| f(t, s).map(|v| (s.t, v)));
+                chart.draw_series(LineSeries::new(pts, t.color.stroke_width(2)))?;
+                if name.starts_with('φ') {
+                    if let Some(alpha) = t.alpha {
+                        let pts: Vec<(f64, f64)> = t
+                            .samples
+                            .iter()
+                            .filter_map(|s| s.energy.map(|e| (s.t, e / alpha)))
+                            .collect();
+                        chart.draw_series(DashedLineSeries::new(pts, 6, 4, t.color.stroke_width(1)))?;
+                    }
+                }
+            }
+            if name.starts_with("smallest") {
+                chart.draw_series(LineSeries::new([(0.0, 0.0), (t_max, 0.0)], BLACK.stroke_width(1)))?;
+            }
+        }
+    }
+    root.present()?;
+    Ok(())
+}

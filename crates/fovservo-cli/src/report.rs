@@ -1,0 +1,176 @@
+//! Results on disk: `trace.csv`, `summary.json`, written atomically
+//! (temporary file in the same folder, then rename), and the summary table.
+
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use fovservo::Vec2;
+use fovservo_sim::closed_loop::{Metrics, RunResult, Sample};
+use fovservo_sim::{Scenario, Simulation};
+use serde_json::{json, Value};
+
+/// One simulated start: its label, result and trace.
+pub struct Run {
+    /// Controller name (`nf-second-order`, …).
+    pub controller: String,
+    /// Index of the start within its controller.
+    pub start: usize,
+    /// The result.
+    pub result: RunResult,
+    /// The trace.
+    pub trace: Vec<Sample>,
+}
+
+/// Writes `bytes` to `path` via a temporary file and a rename, so that an
+/// interrupted run never leaves a half-written file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = temp_path(path);
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+/// A hidden temporary name beside `path` that keeps its extension (plot
+/// backends choose the format from it).
+pub fn temp_path(path: &Path) -> PathBuf {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let (stem, ext) = name.rsplit_once('.').unwrap_or((name, "tmp"));
+    path.with_file_name(format!(".{stem}.{}.tmp.{ext}", std::process::id()))
+}
+
+fn v2(v: Vec2) -> Value {
+    json!([finite(v[0]), finite(v[1])])
+}
+
+fn finite(x: f64) -> Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        Value::Null
+    }
+}
+
+/// The CSV trace of all runs.
+pub fn trace_csv(runs: &[Run]) -> String {
+    let mut s = String::from("run,controller,t,x1,x2,v1,v2,y1,y2,phi,margin,u1,u2,energy,q1,q2\n");
+    for (i, r) in runs.iter().enumerate() {
+        for p in &r.trace {
+            let opt = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
+            let _ = writeln!(
+                s,
+                "{i},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                r.controller,
+                p.t,
+                p.x[0],
+                p.x[1],
+                p.v[0],
+                p.v[1],
+                p.y[0],
+                p.y[1],
+                opt(p.phi),
+                p.margin,
+                p.command[0],
+                p.command[1],
+                opt(p.energy),
+                p.q[0],
+                p.q[1]
+            );
+        }
+    }
+    s
+}
+
+fn metrics_json(m: &Metrics, focal_px: Option<f64>) -> Value {
+    let names = ["y1_min", "y1_max", "y2_min", "y2_max"];
+    let mut margins = serde_json::Map::new();
+    let mut margins_px = serde_json::Map::new();
+    for (n, v) in names.iter().zip(m.min_margins) {
+        margins.insert(n.to_string(), finite(v));
+        margins_px.insert(n.to_string(), focal_px.map_or(Value::Null, |f| finite(v * f)));
+    }
+    json!({
+        "time_to_converge": m.time_to_converge,
+        "min_fov_margin": margins,
+        "min_fov_margin_px": margins_px,
+        "min_one_minus_phi": m.min_one_minus_phi.and_then(|v| v.is_finite().then_some(v)),
+        "path_length": finite(m.path_length),
+        "path_ratio": finite(m.path_ratio),
+        "peak_speed": finite(m.peak_speed),
+        "peak_command": finite(m.peak_command),
+        "certificate": m.certificate.map(|c| json!({
+            "held": c.holds(), "energy": c.energy, "level": c.level, "margin": c.margin(), "phi": c.phi
+        })),
+        "max_energy_rise": m.max_energy_rise,
+        "dropped_frames": m.dropped_frames,
+        "steps": m.steps,
+    })
+}
+
+/// One run as a JSON object (the `runs` entries of `summary.json`).
+pub fn run_json(run: &Run, sim: &Simulation) -> Value {
+    let r = &run.result;
+    let start = sim.starts[run.start];
+    let goal_image = sim.goal_image();
+    json!({
+        "controller": run.controller,
+        "start": { "point": v2(start.point), "velocity": v2(start.velocity) },
+        "outcome": r.outcome.as_str(),
+        "exit": r.exit.map(|e| json!({ "t": e.t, "x": v2(e.x), "y": v2(e.y), "limit": e.limit })),
+        "final": {
+            "t": r.last.t, "x": v2(r.last.x), "v": v2(r.last.v), "y": v2(r.last.y),
+            "phi": r.last.phi.map(finite),
+        },
+        "final_image_error": finite((r.last.y - goal_image).norm()),
+        "final_task_error": finite((r.last.x - r.goal_point).norm()),
+        "goal_point": v2(r.goal_point),
+        "metrics": metrics_json(&r.metrics, sim.camera.intrinsics.map(|k| k.focal)),
+    })
+}
+
+/// `summary.json`.
+pub fn summary_json(scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> Value {
+    json!({
+        "fovservo": env!("CARGO_PKG_VERSION"),
+        "scenario": serde_json::to_value(&scenario.file).unwrap_or(Value::Null),
+        "runs": runs.iter().map(|r| run_json(r, sim)).collect::<Vec<_>>(),
+    })
+}
+
+/// The summary table printed after a run.
+pub fn table(runs: &[Run], sim: &Simulation) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<20} {:>5} {:<14} {:>10} {:>12} {:>10} {:>10} {:>11}",
+        "controller",
+        "start",
+        "outcome",
+        "t_end [s]",
+        "converge [s]",
+        "min margin",
+        "path ratio",
+        "final error"
+    );
+    let goal = sim.goal_image();
+    for r in runs {
+        let m = &r.result.metrics;
+        let margin = m.min_margins.iter().copied().fold(f64::INFINITY, f64::min);
+        let _ = writeln!(
+            s,
+            "{:<20} {:>5} {:<14} {:>10.3} {:>12} {:>10.4} {:>10.3} {:>11.2e}",
+            r.controller,
+            r.start + 1,
+            r.result.outcome.as_str(),
+            r.result.last.t,
+            m.time_to_converge.map_or("-".into(), |t| format!("{t:.3}")),
+            margin + 0.0, // no "-0.0000" for a located crossing
+            m.path_ratio,
+            (r.result.last.y - goal).norm()
+        );
+    }
+    s
+}
