@@ -159,6 +159,8 @@ pub fn table(runs: &[Run], sim: &Simulation) -> String {
     for r in runs {
         let m = &r.result.metrics;
         let margin = m.min_margins.iter().copied().fold(f64::INFINITY, f64::min);
+        // A located crossing has margin ±1e-12: print it as 0.
+        let margin = if margin.abs() < 1e-9 { 0.0 } else { margin };
         let _ = writeln!(
             s,
             "{:<20} {:>5} {:<14} {:>10.3} {:>12} {:>10.4} {:>10.3} {:>11.2e}",
@@ -167,7 +169,7 @@ pub fn table(runs: &[Run], sim: &Simulation) -> String {
             r.result.outcome.as_str(),
             r.result.last.t,
             m.time_to_converge.map_or("-".into(), |t| format!("{t:.3}")),
-            margin + 0.0, // no "-0.0000" for a located crossing
+            margin,
             m.path_ratio,
             (r.result.last.y - goal).norm()
         );

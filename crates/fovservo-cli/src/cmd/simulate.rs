@@ -189,11 +189,16 @@ pub fn draw(dir: &Path, scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> 
         .collect();
     let mut out = Vec::new();
     let e = |e: Box<dyn std::error::Error>| format!("plotting: {e}");
+    let arm = match &sim.plant {
+        fovservo_sim::Plant::Arm(a) => Some(a),
+        _ => None,
+    };
     out.extend(
         plot::task_space(
             dir,
             "task",
             &sim.model,
+            arm,
             &format!("{name}: task space"),
             &trajectories,
         )

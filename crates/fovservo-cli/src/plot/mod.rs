@@ -9,7 +9,7 @@ use std::sync::Once;
 
 use fovservo::Vec2;
 use fovservo_sim::closed_loop::{Outcome, Sample};
-use fovservo_sim::Model;
+use fovservo_sim::{Arm2, Model};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -140,6 +140,7 @@ pub fn task_space(
     dir: &Path,
     stem: &str,
     model: &Model,
+    arm: Option<&Arm2>,
     title: &str,
     trajectories: &[Trajectory],
 ) -> Result<Vec<PathBuf>, Box<dyn Error>> {
@@ -148,14 +149,15 @@ pub fn task_space(
         dir,
         stem,
         size,
-        &|r| draw_task(r, model, title, trajectories, size),
-        &|r| draw_task(r, model, title, trajectories, size),
+        &|r| draw_task(r, model, arm, title, trajectories, size),
+        &|r| draw_task(r, model, arm, title, trajectories, size),
     )
 }
 
 fn draw_task<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     model: &Model,
+    arm: Option<&Arm2>,
     title: &str,
     trajectories: &[Trajectory],
     size: (u32, u32),
@@ -171,6 +173,17 @@ where
         safe.iter()
             .copied()
             .chain(pinholes)
+            .chain(arm.map(|a| a.base_point()))
+            .chain(arm.into_iter().flat_map(|a| {
+                trajectories
+                    .iter()
+                    .flat_map(|t| t.samples.first().into_iter().chain(t.samples.last()))
+                    .map(move |s| {
+                        a.base_point()
+                            + a.base.rotation()
+                                * Vec2::new(a.links[0] * s.q[0].cos(), a.links[0] * s.q[0].sin())
+                    })
+            }))
             .chain(trajectories.iter().flat_map(|t| t.samples.iter().map(|s| s.x))),
     );
     let (lo, hi) = equal_aspect(lo, hi, f64::from(size.0 - 90), f64::from(size.1 - 110));
@@ -256,6 +269,9 @@ where
             .label("safe set D (φ = 1)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
     }
+    if let Some(arm) = arm {
+        draw_arm(&mut chart, arm, trajectories, lo, hi)?;
+    }
     draw_paths(&mut chart, trajectories, |s| s.x)?;
     if let Some(g) = geometry::goal_point(model) {
         chart
@@ -275,6 +291,51 @@ where
         .border_style(BLACK)
         .draw()?;
     root.present()?;
+    Ok(())
+}
+
+/// The arm at each start (light grey) and at the end of the first run (dark).
+fn draw_arm<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    arm: &Arm2,
+    trajectories: &[Trajectory],
+    lo: Vec2,
+    hi: Vec2,
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    use fovservo::Mechanism;
+    let links = |q: Vec2| {
+        let r = arm.base.rotation();
+        let base = arm.base_point();
+        let elbow = base + r * Vec2::new(arm.links[0] * q[0].cos(), arm.links[0] * q[0].sin());
+        let tip = arm.feature_point(q);
+        vec![(base[0], base[1]), (elbow[0], elbow[1]), (tip[0], tip[1])]
+    };
+    let light = RGBColor(170, 170, 170);
+    let dark = RGBColor(60, 60, 60);
+    for t in trajectories {
+        if let Some(s0) = t.samples.first() {
+            chart.draw_series(LineSeries::new(links(s0.q), light.stroke_width(3)))?;
+        }
+    }
+    if let Some(s1) = trajectories.first().and_then(|t| t.samples.last()) {
+        chart
+            .draw_series(LineSeries::new(links(s1.q), dark.stroke_width(3)))?
+            .label("arm at the starts (light), at the end (dark)")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], dark.stroke_width(3)));
+    }
+    let b = arm.base_point();
+    let d = (hi - lo) * 0.012;
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(b[0] - d[0], b[1] - d[1]), (b[0] + d[0], b[1] + d[1])],
+        BLACK.filled(),
+    )))?;
     Ok(())
 }
 

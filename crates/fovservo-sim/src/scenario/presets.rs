@@ -5,6 +5,11 @@ const PRESETS: &[(&str, &str)] = &[
     ("paper-case1", include_str!("../../presets/paper-case1.toml")),
     ("paper-case2", include_str!("../../presets/paper-case2.toml")),
     ("general-quad", include_str!("../../presets/general-quad.toml")),
+    ("arm-case1", include_str!("../../presets/arm-case1.toml")),
+    (
+        "classical-escape",
+        include_str!("../../presets/classical-escape.toml"),
+    ),
 ];
 
 /// The names of all presets.
