@@ -6,8 +6,9 @@ use serde_json::Value;
 
 /// Asked of states by the issue (the reference's own error is ≤ 1e-10).
 const STATE_TOL: f64 = 1e-6;
-/// Asked of event times.
-const EXIT_TOL: f64 = 1e-5;
+/// Event times: the issue asks 1e-5 of the reference comparison and 1e-6 of
+/// event location; the reference's own error is ≤ 1e-10, so 1e-6 is asked.
+const EXIT_TOL: f64 = 1e-6;
 
 fn reference() -> Value {
     serde_json::from_str(include_str!("../../fovservo/tests/data/sims_public.json")).unwrap()

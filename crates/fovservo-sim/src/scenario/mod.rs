@@ -151,6 +151,10 @@ fn locate(source: &str, dotted: &str) -> Option<usize> {
         let t = line.trim();
         if t.starts_with('[') {
             let name = t.trim_matches(|c| c == '[' || c == ']').trim();
+            if name == dotted {
+                // A sub-table or an array of tables, `[[rig.camera]]`.
+                return Some(i + 1);
+            }
             in_table = name == table || name.starts_with(&format!("{table}."));
             continue;
         }

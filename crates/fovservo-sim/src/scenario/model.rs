@@ -56,6 +56,25 @@ impl Model {
         }
     }
 
+    /// Says in words which constraint of the safe set an
+    /// [`fovservo::Error::OutsideDomain`] names; other errors as they are.
+    pub fn explain(&self, e: &fovservo::Error) -> String {
+        let fovservo::Error::OutsideDomain { constraint, slack } = *e else {
+            return e.to_string();
+        };
+        let what = match (self, constraint) {
+            (Model::ParallelChain(_), 0) => "y1 ≥ y_min (inside camera 1's view)",
+            (Model::ParallelChain(_), 1) => "y2 − y1 ≥ collar (not farther than baseline/collar)",
+            (Model::ParallelChain(_), 2) => "y2 ≤ y_max (inside camera 2's view)",
+            (Model::RigBox(_), 0) => "y1 ≥ y_min of camera 1",
+            (Model::RigBox(_), 1) => "y1 ≤ y_max of camera 1",
+            (Model::RigBox(_), 2) => "y2 ≥ y_min of camera 2",
+            (Model::RigBox(_), 3) => "y2 ≤ y_max of camera 2",
+            _ => return e.to_string(),
+        };
+        format!("it violates {what} by {}", -slack)
+    }
+
     pub(crate) fn build(file: &ScenarioFile) -> Result<Self, ScenarioError> {
         let from_pixels = super::sim::intrinsics(file.camera.as_ref())?.map(|k| Fov::from_intrinsics(&k));
         let rig = file.rig.as_ref().map(|r| build_rig(r, from_pixels)).transpose()?;

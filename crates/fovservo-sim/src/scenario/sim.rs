@@ -819,8 +819,12 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
             String::new()
         };
         let rig = model.rig().expect("simulations have a rig");
-        rig.visibility(*x)
-            .map_err(|u| err(key, format!("{which}[{}, {}] is not visible: {u}", x[0], x[1])))?;
+        rig.visibility(*x).map_err(|u| {
+            err(
+                key,
+                format!("{which}[{:?}, {:?}] is not visible: {u}", x[0], x[1]),
+            )
+        })?;
         let nf_ok = match model {
             Model::ParallelChain(p) => p.value(*x).map(|_| ()),
             Model::RigBox(p) => p.value(*x).map(|_| ()),
@@ -830,7 +834,12 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
             if controller.kind == "nf" {
                 return Err(err(
                     key,
-                    format!("{which}[{}, {}] is outside the safe set: {e}", x[0], x[1]),
+                    format!(
+                        "{which}[{:?}, {:?}] is outside the safe set: {}",
+                        x[0],
+                        x[1],
+                        model.explain(&e)
+                    ),
                 ));
             }
         }

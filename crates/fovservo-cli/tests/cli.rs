@@ -1,0 +1,179 @@
+//! The command line as a user runs it: simulate, demo, scenarios, errors.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn fovservo(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fovservo"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fovservo-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn simulate_writes_trace_summary_and_plots() {
+    let dir = scratch("simulate");
+    let out = fovservo(&["simulate", "paper-case2", "--out", "o"], &dir);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in [
+        "trace.csv",
+        "summary.json",
+        "task.svg",
+        "task.png",
+        "image.svg",
+        "image.png",
+        "time.svg",
+        "time.png",
+    ] {
+        assert!(dir.join("o").join(f).is_file(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(dir.join("o/trace.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "run", "t", "x1", "x2", "v1", "v2", "y1", "y2", "phi", "margin", "u1", "u2", "energy",
+    ] {
+        assert!(
+            header.split(',').any(|c| c == col),
+            "column {col} missing: {header}"
+        );
+    }
+    // One row every sample_dt from t = 0 (plus the final time).
+    let t: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .filter(|l| l.starts_with("0,"))
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    assert!(t[0].abs() < 1e-15 && (t[1] - 0.05).abs() < 1e-12);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("o/summary.json")).unwrap()).unwrap();
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 4);
+    for r in runs {
+        assert_eq!(r["outcome"], "converged");
+        assert!(r["exit"].is_null());
+        for k in ["t", "x", "v", "y", "phi"] {
+            assert!(!r["final"][k].is_null(), "final.{k}");
+        }
+    }
+    // No temporary files left behind.
+    assert!(std::fs::read_dir(dir.join("o")).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .starts_with('.')));
+    // The PNGs have text (the embedded font works): dark pixels in the title band.
+    for f in ["task.png", "image.png", "time.png"] {
+        let img = image::open(dir.join("o").join(f)).unwrap().to_rgb8();
+        let dark = (0..img.width())
+            .flat_map(|x| (0..30).map(move |y| (x, y)))
+            .filter(|&(x, y)| img.get_pixel(x, y).0.iter().all(|&c| c < 100))
+            .count();
+        assert!(dark > 100, "{f}: only {dark} dark pixels in the title band");
+    }
+}
+
+#[test]
+fn invalid_scenario_exits_2_and_writes_nothing() {
+    let dir = scratch("invalid");
+    let src = fovservo_sim::presets::get("paper-case1")
+        .unwrap()
+        .replace("k = 4.0", "k = 2.0");
+    std::fs::write(dir.join("bad.toml"), src).unwrap();
+    let out = fovservo(&["simulate", "bad.toml", "--out", "o"], &dir);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("nav.k") && err.contains("2") && err.contains("line"),
+        "{err}"
+    );
+    assert!(!dir.join("o").exists());
+    let out = fovservo(
+        &[
+            "simulate",
+            "paper-case1",
+            "--set",
+            "controller.alpha=-1",
+            "--out",
+            "o",
+        ],
+        &dir,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("controller.alpha"));
+    assert!(!dir.join("o").exists());
+}
+
+#[test]
+fn presets_round_trip_through_scenarios_show() {
+    let dir = scratch("presets");
+    let list = fovservo(&["scenarios"], &dir);
+    assert!(list.status.success());
+    let listing = String::from_utf8(list.stdout).unwrap();
+    for name in fovservo_sim::presets::names() {
+        assert!(listing.contains(name));
+        let out = fovservo(&["scenarios", "show", name], &dir);
+        let text = String::from_utf8(out.stdout).unwrap();
+        assert_eq!(text, fovservo_sim::presets::get(name).unwrap());
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, &text).unwrap();
+        let a = fovservo_sim::Scenario::load(path.to_str().unwrap()).unwrap();
+        let b = fovservo_sim::Scenario::load(name).unwrap();
+        assert_eq!(a.file, b.file);
+    }
+    assert_eq!(
+        fovservo(&["scenarios", "show", "nope"], &dir).status.code(),
+        Some(2)
+    );
+}
+
+#[test]
+fn demo_runs_with_no_arguments() {
+    let dir = scratch("demo");
+    let out = fovservo(&["demo"], &dir);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("nf-second-order") && text.contains("classical-pd"),
+        "{text}"
+    );
+    assert!(dir.join("fovservo-out/demo/summary.json").is_file());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("fovservo-out/demo/summary.json")).unwrap())
+            .unwrap();
+    for r in summary["runs"].as_array().unwrap() {
+        if r["controller"] == "nf-second-order" {
+            assert_eq!(r["outcome"], "converged");
+        }
+    }
+}
+
+#[test]
+fn json_summary_on_stdout_and_a_closed_pipe_is_not_a_panic() {
+    let dir = scratch("json");
+    let out = fovservo(
+        &["simulate", "general-quad", "--json", "--no-plots", "--out", "o"],
+        &dir,
+    );
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["runs"].as_array().unwrap().len(), 4);
+    // `fovservo scenarios show … | head -1`.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fovservo"))
+        .args(["scenarios", "show", "paper-case1"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let status = child.wait_with_output().unwrap();
+    assert!(!String::from_utf8_lossy(&status.stderr).contains("panicked"));
+}
