@@ -26,6 +26,8 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Evaluate the camera map, NF and gradients at points read from stdin (JSON Lines).
     Eval(cmd::eval::Args),
+    /// Redraw the paper's Figure 1 (Case 1) or 2 (Case 2) with level sets and flows.
+    Figure(cmd::figure::Args),
     /// List the built-in scenarios, or print one as TOML to copy and edit.
     Scenarios(cmd::scenarios::Args),
     /// Simulate a scenario: trace.csv, summary.json and plots.
@@ -37,6 +39,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Figure(a) => cmd::figure::run(a),
         Command::Scenarios(a) => cmd::scenarios::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
     }

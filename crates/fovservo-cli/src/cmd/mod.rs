@@ -2,5 +2,6 @@
 
 pub mod demo;
 pub mod eval;
+pub mod figure;
 pub mod scenarios;
 pub mod simulate;

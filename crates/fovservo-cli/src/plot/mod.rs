@@ -127,7 +127,14 @@ where
         Outcome::Converged => {
             chart.draw_series(std::iter::once(Circle::new(at, 4, color.filled())))?;
         }
-        _ => {
+        Outcome::TimeLimit => {
+            // Still on its way at t_end: a hollow square.
+            chart.draw_series(std::iter::once(
+                EmptyElement::at(at)
+                    + plotters::element::Rectangle::new([(-5, -5), (5, 5)], color.stroke_width(2)),
+            ))?;
+        }
+        Outcome::LeftFov | Outcome::BehindCamera => {
             chart.draw_series(std::iter::once(Cross::new(at, 7, color.stroke_width(3))))?;
         }
     }
