@@ -65,14 +65,23 @@ fn random_rig(t1: Real, t2: Real, a: Real, b: Real, c: Real) -> Rig {
     Rig::general(cam1, cam2).unwrap()
 }
 
+/// A world point in front of camera 1 at depth `depth`, lateral `lateral · depth`.
+fn in_front_of_camera1(rig: &Rig, lateral: Real, depth: Real) -> Vec2 {
+    rig.camera(0)
+        .cam_from_world
+        .inverse_apply(Vec2::new(lateral * depth, depth))
+}
+
 proptest! {
+    #![proptest_config(ProptestConfig { max_global_rejects: 100_000, ..ProptestConfig::default() })]
+
     #[test]
     fn rig_jacobian_and_hessians_match_finite_differences(
         t1 in -3.0..3.0f64, t2 in -3.0..3.0f64, a in -1.0..1.0f64, b in -1.0..1.0f64, c in -1.0..1.0f64,
-        x1 in -3.0..3.0f64, x2 in -3.0..3.0f64,
+        lateral in -1.0..1.0f64, depth in 0.3..3.0f64,
     ) {
         let rig = random_rig(t1, t2, a, b, c);
-        let x = Vec2::new(x1, x2);
+        let x = in_front_of_camera1(&rig, lateral, depth);
         let d = rig.depths(x);
         prop_assume!(d[0] > 0.2 && d[1] > 0.2);
         let dc = rig.jacobian(x).unwrap();
@@ -96,10 +105,10 @@ proptest! {
     #[test]
     fn triangulation_inverts_the_camera_map(
         t1 in -3.0..3.0f64, t2 in -3.0..3.0f64, a in -1.0..1.0f64, b in -1.0..1.0f64, c in -1.0..1.0f64,
-        x1 in -3.0..3.0f64, x2 in -3.0..3.0f64,
+        lateral in -1.0..1.0f64, depth in 0.3..3.0f64,
     ) {
         let rig = random_rig(t1, t2, a, b, c);
-        let x = Vec2::new(x1, x2);
+        let x = in_front_of_camera1(&rig, lateral, depth);
         let d = rig.depths(x);
         prop_assume!(d[0] > 0.2 && d[1] > 0.2);
         prop_assume!(rig.det_jacobian(x).unwrap().abs() > 1e-3);
