@@ -49,7 +49,9 @@ fn nf_presets_never_leave_the_view_and_never_gain_energy() {
     for name in presets::names() {
         let s = Scenario::load(name).unwrap();
         let sim = s.simulation().unwrap();
-        if !matches!(sim.law, Law::NfFirst(_) | Law::NfSecond(_)) {
+        // The guarantee is the paper's: continuous time, exact measurement.
+        // Sampled cameras are where it can fail (`sampled-case1` shows it).
+        if !matches!(sim.law, Law::NfFirst(_) | Law::NfSecond(_)) || sim.camera.sampling.is_some() {
             continue;
         }
         for start in &sim.starts {

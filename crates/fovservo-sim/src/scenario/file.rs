@@ -16,8 +16,10 @@ pub struct ScenarioFile {
     /// The camera rig; absent for a pure image-space NF.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rig: Option<RigSection>,
-    /// The navigation function.
-    pub nav: NavSection,
+    /// The navigation function; may be omitted for a classical controller
+    /// (a default NF then serves only the φ metrics).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nav: Option<NavSection>,
     /// The goal.
     pub goal: GoalSection,
     /// The plant (simulation).

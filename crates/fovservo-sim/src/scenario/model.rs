@@ -80,10 +80,66 @@ impl Model {
         let rig = file.rig.as_ref().map(|r| build_rig(r, from_pixels)).transpose()?;
         let goal = goal_image(&file.goal, rig.as_ref())?;
         match rig {
-            Some(rig) => build_rig_nav(rig, &file.nav, &goal),
-            None => build_image_chain(&file.nav, &goal),
+            Some(rig) => {
+                let nav = match &file.nav {
+                    Some(n) => n.clone(),
+                    None => default_nav(file, &rig, &goal)?,
+                };
+                build_rig_nav(rig, &nav, &goal)
+            }
+            None => {
+                let nav = file.nav.as_ref().ok_or_else(|| {
+                    ScenarioError::new(
+                        "nav",
+                        "is missing: add a [nav] table (kind = \"chain\" with lower, upper, collars, k)",
+                    )
+                })?;
+                build_image_chain(nav, &goal)
+            }
         }
     }
+}
+
+/// The NF used for metrics when a classical scenario has no `[nav]`: the
+/// chain NF with k = 4 and a collar of 5% of the FOV width (at most half the
+/// goal's disparity) on a parallel rig, the box NF with K = I otherwise.
+fn default_nav(file: &ScenarioFile, rig: &Rig, goal: &[f64]) -> Result<NavSection, ScenarioError> {
+    let classical = file.controller.as_ref().is_some_and(|c| c.kind == "classical");
+    if !classical {
+        return Err(ScenarioError::new(
+            "nav",
+            "is missing: add a [nav] table (kind = \"chain\" with k and collar for a parallel rig, kind = \"box\" otherwise); \
+             only a classical controller may omit it",
+        ));
+    }
+    let empty = NavSection {
+        kind: String::new(),
+        k: None,
+        collar: None,
+        lower: None,
+        upper: None,
+        collars: None,
+        gain: None,
+    };
+    Ok(match rig.kind() {
+        RigKind::Parallel { .. } => {
+            let f = rig.camera(0).fov;
+            let disparity = match goal {
+                [a, b] => b - a,
+                _ => f.width(),
+            };
+            NavSection {
+                kind: "chain".into(),
+                k: Some(4.0),
+                collar: Some((0.05 * f.width()).min(0.5 * disparity).max(f64::MIN_POSITIVE)),
+                ..empty
+            }
+        }
+        _ => NavSection {
+            kind: "box".into(),
+            ..empty
+        },
+    })
 }
 
 fn core_err(key: &str, shown: impl std::fmt::Display, e: fovservo::Error) -> ScenarioError {

@@ -10,6 +10,7 @@ const PRESETS: &[(&str, &str)] = &[
         "classical-escape",
         include_str!("../../presets/classical-escape.toml"),
     ),
+    ("sampled-case1", include_str!("../../presets/sampled-case1.toml")),
 ];
 
 /// The names of all presets.
