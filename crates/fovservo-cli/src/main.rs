@@ -32,6 +32,10 @@ enum Command {
     Scenarios(cmd::scenarios::Args),
     /// Simulate a scenario: trace.csv, summary.json and plots.
     Simulate(cmd::simulate::Args),
+    /// Basin-of-attraction sweep: many starts over the safe set, in parallel.
+    Sweep(cmd::sweep::Args),
+    /// Combine sweep shards into one result.
+    Merge(cmd::merge::Args),
 }
 
 fn main() -> ExitCode {
@@ -42,5 +46,7 @@ fn main() -> ExitCode {
         Command::Figure(a) => cmd::figure::run(a),
         Command::Scenarios(a) => cmd::scenarios::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Sweep(a) => cmd::sweep::run(a),
+        Command::Merge(a) => cmd::merge::run(a),
     }
 }

@@ -9,6 +9,7 @@ pub mod noise;
 pub mod ode;
 pub mod plant;
 pub mod scenario;
+pub mod sweep;
 
 pub use closed_loop::{ClosedLoop, Law, Outcome, RunResult, Sample, Settings, Start};
 pub use plant::{Arm2, Plant};

@@ -1,6 +1,7 @@
 //! Plots, SVG and PNG, with an embedded font so they render on a machine
 //! without system fonts: task space, image space and time series.
 
+pub mod basin;
 pub mod geometry;
 
 use std::error::Error;

@@ -10,6 +10,10 @@ const PRESETS: &[(&str, &str)] = &[
         "classical-escape",
         include_str!("../../presets/classical-escape.toml"),
     ),
+    (
+        "case1-kinematic",
+        include_str!("../../presets/case1-kinematic.toml"),
+    ),
     ("sampled-case1", include_str!("../../presets/sampled-case1.toml")),
 ];
 

@@ -1,0 +1,374 @@
+//! `fovservo sweep`: basin-of-attraction sweeps, sharded if need be.
+//!
+//! Rows stream to `starts.csv` (a temporary file renamed at the end, so an
+//! interrupted sweep leaves a whole file of what was done); the summary is a
+//! fold over the rows; only a bounded sample of rows is kept for the plots,
+//! so memory stays flat in the number of starts.
+
+use std::io::{self, BufWriter, IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary};
+use fovservo_sim::Scenario;
+use serde_json::{json, Value};
+
+use crate::cmd::simulate::load_with_overrides;
+use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::plot::basin::{self, ColorBy};
+use crate::report::{temp_path, write_atomic};
+
+/// Rows kept for the basin plots at most.
+pub const PLOT_ROWS: usize = 20_000;
+/// Exit code of an interrupted sweep.
+const EXIT_INTERRUPTED: u8 = 130;
+
+/// Arguments of `fovservo sweep`.
+#[derive(clap::Args)]
+#[command(
+    after_help = "Writes starts.csv (one row a start), summary.json and basin maps to DIR.\n\
+Starts: random:N (N uniform starts) or grid:N (a ⌈√N⌉² lattice over the safe set's box, outside points dropped).\n\
+Shards: --shard I/N runs the I-th of N contiguous slices (I from 1); `fovservo merge DIR...` combines them.\n\
+Examples:\n  fovservo sweep paper-case2 --starts random:10000\n  fovservo sweep paper-case1 --starts grid:2500 --space image --max-speed 0.5"
+)]
+pub struct Args {
+    /// A scenario file or a built-in preset.
+    pub scenario: String,
+    /// `random:N` or `grid:N`.
+    #[arg(long, default_value = "random:1000")]
+    pub starts: String,
+    /// Seed of the random starts and velocities.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Uniform in `task` space or in `image` space (triangulated).
+    #[arg(long, default_value = "task", value_parser = ["task", "image"])]
+    pub space: String,
+    /// Give each start a random velocity up to this speed [m/s] (second-order plants).
+    #[arg(long, default_value_t = 0.0)]
+    pub max_speed: f64,
+    /// Run the I-th of N slices, `I/N` with 1 ≤ I ≤ N.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Output folder [default: fovservo-out/<scenario>-sweep].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a scenario key (TOML value), as for `simulate`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print nothing but errors.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print summary.json on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Skip the basin maps.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("--shard {s:?}: expected I/N with 1 ≤ I ≤ N, e.g. --shard 3/8");
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (i.parse().map_err(|_| bad())?, n.parse().map_err(|_| bad())?);
+    if n == 0 || i == 0 || i > n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// The index range of shard `i` of `n` over `count` candidates.
+pub fn shard_range(count: usize, i: usize, n: usize) -> std::ops::Range<usize> {
+    (count * (i - 1) / n)..(count * i / n)
+}
+
+/// `summary.json` from a fold over rows.
+pub fn summary_json(s: &Summary, meta: &Value) -> Value {
+    let names = ["converged", "left_fov", "behind_camera", "time_limit"];
+    let total = s.total.max(1) as f64;
+    let q = |h: &sweep::Histogram| {
+        json!({
+            "min": h.min(), "p50": h.quantile(0.5), "p90": h.quantile(0.9),
+            "p95": h.quantile(0.95), "p99": h.quantile(0.99), "max": h.max(), "count": h.len(),
+        })
+    };
+    let mut outcomes = serde_json::Map::new();
+    let mut fractions = serde_json::Map::new();
+    let mut worst = serde_json::Map::new();
+    for (k, name) in names.iter().enumerate() {
+        outcomes.insert(name.to_string(), json!(s.outcomes[k]));
+        fractions.insert(name.to_string(), json!(s.outcomes[k] as f64 / total));
+        worst.insert(
+            name.to_string(),
+            s.worst[k].map_or(Value::Null, |w| {
+                let r = w.row;
+                json!({
+                    "index": r.index, "start": [r.start.point[0], r.start.point[1]],
+                    "velocity": [r.start.velocity[0], r.start.velocity[1]], "image": [r.image[0], r.image[1]],
+                    "t_end": r.t_end, "time_to_converge": r.time_to_converge, "exit_limit": r.exit_limit,
+                    "final_image_error": r.final_image_error, "min_margin": r.min_margin,
+                })
+            }),
+        );
+    }
+    json!({
+        "fovservo": env!("CARGO_PKG_VERSION"),
+        "sweep": meta,
+        "total": s.total,
+        "outcomes": outcomes,
+        "fractions": fractions,
+        "time_to_converge": q(&s.time_to_converge),
+        "min_fov_margin": q(&s.min_margin),
+        "worst_fov_margin": s.worst_margin,
+        "min_one_minus_phi": q(&s.min_one_minus_phi),
+        "path_ratio": q(&s.path_ratio),
+        "certificate": { "held": s.certified[0], "failed": s.certified[1], "exits_among_certified": s.certified_exits },
+        "worst": worst,
+        "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
+    })
+}
+
+/// The basin maps of a set of rows.
+pub fn plots(dir: &Path, scenario: &Scenario, rows: &[Row], name: &str) -> Result<Vec<PathBuf>, String> {
+    let e = |e: Box<dyn std::error::Error>| format!("plotting: {e}");
+    let mut out = Vec::new();
+    let n = rows.len();
+    for (image, space) in [(false, "task"), (true, "image")] {
+        out.extend(
+            basin::basin(
+                dir,
+                &format!("basin_{space}"),
+                &scenario.model,
+                rows,
+                image,
+                ColorBy::Outcome,
+                &format!("{name}: outcome of {n} starts ({space} space)"),
+            )
+            .map_err(e)?,
+        );
+        out.extend(
+            basin::basin(
+                dir,
+                &format!("basin_time_{space}"),
+                &scenario.model,
+                rows,
+                image,
+                ColorBy::Time,
+                &format!("{name}: time to converge ({space} space)"),
+            )
+            .map_err(e)?,
+        );
+    }
+    Ok(out)
+}
+
+/// Prints the short report of a summary.
+pub fn report(summary: &Value, written: &[PathBuf]) -> String {
+    let mut s = String::new();
+    let total = summary["total"].as_u64().unwrap_or(0);
+    s.push_str(&format!("{total} starts:"));
+    for k in ["converged", "left_fov", "behind_camera", "time_limit"] {
+        let n = summary["outcomes"][k].as_u64().unwrap_or(0);
+        s.push_str(&format!(
+            "  {k} {n} ({:.2}%)",
+            100.0 * n as f64 / total.max(1) as f64
+        ));
+    }
+    s.push('\n');
+    let t = &summary["time_to_converge"];
+    if let (Some(p50), Some(p95)) = (t["p50"].as_f64(), t["p95"].as_f64()) {
+        s.push_str(&format!(
+            "time to converge: median {p50:.3} s, 95th percentile {p95:.3} s, max {:.3} s\n",
+            t["max"].as_f64().unwrap_or(0.0)
+        ));
+    }
+    if let Some(m) = summary["worst_fov_margin"].as_f64() {
+        s.push_str(&format!(
+            "worst FOV margin of the starts that stayed in view: {m:.3e}\n"
+        ));
+    }
+    if summary["interrupted"].as_bool() == Some(true) {
+        s.push_str("INTERRUPTED: the files hold the starts done so far.\n");
+    }
+    s.push_str("wrote:\n");
+    for w in written {
+        s.push_str(&format!("  {}\n", w.display()));
+    }
+    s
+}
+
+/// Runs `fovservo sweep`.
+pub fn run(args: Args) -> ExitCode {
+    let layout = match sweep::parse_layout(&args.starts) {
+        Ok(l) => l,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    if !(args.max_speed.is_finite() && args.max_speed >= 0.0) {
+        return fail(
+            format!("--max-speed {}: must be a number ≥ 0 [m/s]", args.max_speed),
+            EXIT_INVALID,
+        );
+    }
+    let shard = match args.shard.as_deref().map(parse_shard).transpose() {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let scenario = match load_with_overrides(&args.scenario, &args.set) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let sim = match scenario.simulation() {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    if args.max_speed > 0.0 && sim.law.order() == 1 {
+        return fail(
+            "--max-speed needs a second-order plant: a kinematic plant has no start velocity",
+            EXIT_INVALID,
+        );
+    }
+    let spec = StartSpec {
+        layout,
+        space: if args.space == "image" {
+            Space::Image
+        } else {
+            Space::Task
+        },
+        seed: args.seed,
+        max_speed: args.max_speed,
+    };
+    let starts = Starts::new(&sim.model, spec);
+    let count = starts.count();
+    let (si, sn) = shard.unwrap_or((1, 1));
+    let range = shard_range(count, si, sn);
+    let name = scenario.file.name.clone().unwrap_or_else(|| "scenario".into());
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-sweep")));
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        return fail(format!("cannot create {}: {e}", dir.display()), 1);
+    }
+    let resolved = toml::to_string(&scenario.file).unwrap_or_default();
+    let meta = json!({
+        "scenario": name,
+        "scenario_toml": resolved,
+        "controller": sim.law.name(),
+        "starts": args.starts,
+        "layout": match layout { Layout::Grid(n) => json!({"grid": n}), Layout::Random(n) => json!({"random": n}) },
+        "space": args.space,
+        "seed": args.seed,
+        "max_speed": args.max_speed,
+        "candidates": count,
+        "shard": { "index": si, "of": sn, "range": [range.start, range.end] },
+    });
+
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        // Only one handler per process; a second sweep in-process keeps the first.
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
+    }
+    let csv_path = dir.join("starts.csv");
+    let tmp = temp_path(&csv_path);
+    let file = match std::fs::File::create(&tmp) {
+        Ok(f) => f,
+        Err(e) => return fail(format!("{}: {e}", tmp.display()), 1),
+    };
+    let mut csv = BufWriter::new(file);
+    if let Err(e) = writeln!(csv, "{}", Row::HEADER) {
+        return fail(e, 1);
+    }
+    let bar = (!args.quiet && io::stderr().is_terminal()).then(|| {
+        let b = indicatif::ProgressBar::new((range.end - range.start) as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} starts  {per_sec}  ETA {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let stride = (range.end - range.start).div_ceil(PLOT_ROWS).max(1);
+    let mut summary = Summary::default();
+    let mut kept: Vec<Row> = Vec::new();
+    let mut write_error: Option<io::Error> = None;
+    let started = Instant::now();
+    let lp = sim.closed_loop();
+    let result = sweep::run(
+        &lp,
+        &starts,
+        range.clone(),
+        sim.goal_image(),
+        &stop,
+        |rows, done| {
+            for r in rows {
+                summary.add(r);
+                if (r.index - range.start) % stride == 0 {
+                    kept.push(*r);
+                }
+                if write_error.is_none() {
+                    if let Err(e) = writeln!(csv, "{}", r.to_csv()) {
+                        write_error = Some(e);
+                    }
+                }
+            }
+            if let Some(b) = &bar {
+                b.inc(done as u64);
+            }
+        },
+    );
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let interrupted = match result {
+        Ok(i) => i,
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            return fail(e, 1);
+        }
+    };
+    if let Some(e) = write_error {
+        let _ = std::fs::remove_file(&tmp);
+        return fail(format!("{}: {e}", csv_path.display()), 1);
+    }
+    if let Err(e) = csv
+        .flush()
+        .and_then(|_| csv.get_ref().sync_all())
+        .and_then(|_| std::fs::rename(&tmp, &csv_path))
+    {
+        return fail(format!("{}: {e}", csv_path.display()), 1);
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    let mut out = summary_json(&summary, &meta);
+    out["interrupted"] = json!(interrupted);
+    out["elapsed_s"] = json!(elapsed);
+    out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
+    let mut written = vec![csv_path];
+    let summary_path = dir.join("summary.json");
+    let text = serde_json::to_string_pretty(&out).unwrap_or_default();
+    if let Err(e) = write_atomic(&summary_path, text.as_bytes()) {
+        return fail(format!("{}: {e}", summary_path.display()), 1);
+    }
+    written.push(summary_path);
+    if !args.no_plots {
+        match plots(&dir, &scenario, &kept, &name) {
+            Ok(w) => written.extend(w),
+            Err(e) => return fail(e, 1),
+        }
+    }
+    let text = if args.json {
+        format!("{text}\n")
+    } else if args.quiet {
+        String::new()
+    } else {
+        report(&out, &written)
+    };
+    let mut stdout = io::stdout().lock();
+    let _ = write_stdout(&mut stdout, &text).and_then(|_| stdout.flush());
+    if interrupted {
+        ExitCode::from(EXIT_INTERRUPTED)
+    } else {
+        ExitCode::SUCCESS
+    }
+}

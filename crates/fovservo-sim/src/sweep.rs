@@ -1,0 +1,666 @@
+//! Basin-of-attraction sweeps: many starts over the safe set, each run to
+//! its end, summarised without keeping the runs.
+//!
+//! Starts are a pure function of their index (and the seed), so a sweep can
+//! be cut into shards that run anywhere and merge into exactly the result of
+//! the whole: the summary is a fold over rows in index order, and rows
+//! round-trip through their CSV form bit for bit.
+//!
+//! * `random:N` — N starts, start i drawn uniformly in the safe set (task or
+//!   image space) by rejection from a generator seeded with (seed, i).
+//! * `grid:N` — an n × n lattice over the safe set's bounding box with
+//!   n = ⌈√N⌉; lattice point i is a start when it lies strictly inside.
+//!
+//! With `max_speed > 0`, each start gets a velocity of uniform direction and
+//! uniform magnitude in [0, max_speed].
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use fovservo::{NavigationFunction, Vec2};
+use rayon::prelude::*;
+
+use crate::closed_loop::{Outcome, RunResult, Start};
+use crate::noise::Gaussian;
+use crate::scenario::{AnyLoop, Model};
+
+/// How starts are spread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// A lattice of about N points.
+    Grid(usize),
+    /// N uniform random points.
+    Random(usize),
+}
+
+/// Where starts are uniform.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Space {
+    /// Uniform in task space over the safe set D.
+    Task,
+    /// Uniform in image space over the safe image set, triangulated.
+    Image,
+}
+
+/// A sweep's starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StartSpec {
+    /// Grid or random.
+    pub layout: Layout,
+    /// Task or image space.
+    pub space: Space,
+    /// Seed of the random layout and velocities.
+    pub seed: u64,
+    /// Largest start speed [m/s] (0: at rest).
+    pub max_speed: f64,
+}
+
+/// Why a start specification is wrong.
+pub fn parse_layout(s: &str) -> Result<Layout, String> {
+    let (kind, n) = s
+        .split_once(':')
+        .ok_or_else(|| format!("--starts {s:?}: expected grid:N or random:N"))?;
+    let n: usize = n
+        .parse()
+        .map_err(|_| format!("--starts {s:?}: N must be a whole number ≥ 1"))?;
+    if n == 0 {
+        return Err(format!("--starts {s:?}: N must be ≥ 1"));
+    }
+    match kind {
+        "grid" => Ok(Layout::Grid(n)),
+        "random" => Ok(Layout::Random(n)),
+        _ => Err(format!("--starts {s:?}: expected grid:N or random:N")),
+    }
+}
+
+/// The region starts are drawn from: bounding box and membership test.
+struct Region<'a> {
+    model: &'a Model,
+    space: Space,
+    lo: Vec2,
+    hi: Vec2,
+}
+
+impl<'a> Region<'a> {
+    fn new(model: &'a Model, space: Space) -> Self {
+        let rig = model.rig().expect("sweeps need a rig");
+        let corners = image_corners(model);
+        let (lo, hi) = match space {
+            Space::Image => bbox(corners.iter().copied()),
+            Space::Task => {
+                // The safe set is the triangulated image polygon; sample its edges.
+                let mut pts = Vec::new();
+                for i in 0..corners.len() {
+                    let (a, b) = (corners[i], corners[(i + 1) % corners.len()]);
+                    for k in 0..=64 {
+                        if let Ok(x) = rig.triangulate(a + (b - a) * (k as f64 / 64.0)) {
+                            pts.push(x);
+                        }
+                    }
+                }
+                bbox(pts.into_iter())
+            }
+        };
+        Self { model, space, lo, hi }
+    }
+
+    /// The start at a point of the region's box, if it is strictly inside.
+    fn at(&self, p: Vec2) -> Option<Vec2> {
+        let rig = self.model.rig()?;
+        let (x, y) = match self.space {
+            Space::Image => (rig.triangulate(p).ok()?, p),
+            Space::Task => (p, rig.image(p).ok()?),
+        };
+        let inside = match self.model {
+            Model::ParallelChain(m) => m.image_nf().boundary_distance(&y),
+            Model::RigBox(m) => m.image_nf().boundary_distance(&y),
+            Model::ImageChain(_) => return None,
+        };
+        (inside > 0.0 && rig.visibility(x).is_ok()).then_some(x)
+    }
+}
+
+fn bbox(pts: impl Iterator<Item = Vec2>) -> (Vec2, Vec2) {
+    pts.fold(
+        (Vec2::repeat(f64::INFINITY), Vec2::repeat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.inf(&p), hi.sup(&p)),
+    )
+}
+
+/// The corners of the safe image polygon.
+pub fn image_corners(model: &Model) -> Vec<Vec2> {
+    match model {
+        Model::ParallelChain(p) => {
+            let (lo, hi) = p.image_nf().ends();
+            let rho = p.image_nf().collars()[1];
+            vec![
+                Vec2::new(lo, lo + rho),
+                Vec2::new(lo, hi),
+                Vec2::new(hi - rho, hi),
+            ]
+        }
+        Model::RigBox(p) => {
+            let (lo, hi) = (p.image_nf().lower(), p.image_nf().upper());
+            vec![lo, Vec2::new(hi[0], lo[1]), hi, Vec2::new(lo[0], hi[1])]
+        }
+        Model::ImageChain(_) => Vec::new(),
+    }
+}
+
+/// A 64-bit mix of the seed and an index (splitmix64 finaliser).
+fn mix(seed: u64, index: u64) -> u64 {
+    let mut z = seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The starts of a sweep, by index: `count()` candidates, each `start(i)`
+/// either a start or `None` (a lattice point outside the safe set).
+pub struct Starts<'a> {
+    region: Region<'a>,
+    spec: StartSpec,
+    side: usize,
+}
+
+impl<'a> Starts<'a> {
+    /// The starts of `spec` over the safe set of `model`.
+    pub fn new(model: &'a Model, spec: StartSpec) -> Self {
+        let side = match spec.layout {
+            Layout::Grid(n) => (n as f64).sqrt().ceil() as usize,
+            Layout::Random(_) => 0,
+        };
+        Self {
+            region: Region::new(model, spec.space),
+            spec,
+            side,
+        }
+    }
+
+    /// The number of candidate indices.
+    pub fn count(&self) -> usize {
+        match self.spec.layout {
+            Layout::Grid(_) => self.side * self.side,
+            Layout::Random(n) => n,
+        }
+    }
+
+    /// Start `i`.
+    pub fn start(&self, i: usize) -> Option<Start> {
+        let mut g = Gaussian::new(mix(self.spec.seed, i as u64));
+        let (lo, hi) = (self.region.lo, self.region.hi);
+        let point = match self.spec.layout {
+            Layout::Grid(_) => {
+                let (a, b) = (i % self.side, i / self.side);
+                let u = (a as f64 + 0.5) / self.side as f64;
+                let v = (b as f64 + 0.5) / self.side as f64;
+                self.region.at(Vec2::new(
+                    lo[0] + (hi[0] - lo[0]) * u,
+                    lo[1] + (hi[1] - lo[1]) * v,
+                ))?
+            }
+            Layout::Random(_) => {
+                // Rejection; the safe set fills a fair part of its box.
+                let mut found = None;
+                for _ in 0..100_000 {
+                    let p = Vec2::new(
+                        lo[0] + (hi[0] - lo[0]) * g.uniform(),
+                        lo[1] + (hi[1] - lo[1]) * g.uniform(),
+                    );
+                    if let Some(x) = self.region.at(p) {
+                        found = Some(x);
+                        break;
+                    }
+                }
+                found?
+            }
+        };
+        let velocity = if self.spec.max_speed > 0.0 {
+            let a = 2.0 * std::f64::consts::PI * g.uniform();
+            Vec2::new(a.cos(), a.sin()) * (self.spec.max_speed * g.uniform())
+        } else {
+            Vec2::zeros()
+        };
+        Some(Start { point, velocity })
+    }
+}
+
+/// One start's result: what `starts.csv` holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Row {
+    /// Index of the start in the sweep.
+    pub index: usize,
+    /// The start.
+    pub start: Start,
+    /// Its image.
+    pub image: Vec2,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// First time within the goal tolerance.
+    pub time_to_converge: Option<f64>,
+    /// When it ended [s] (the exit time for an exit).
+    pub t_end: f64,
+    /// Smallest normalised FOV margin along the run.
+    pub min_margin: f64,
+    /// Smallest 1 − φ (None where φ was undefined).
+    pub min_one_minus_phi: Option<f64>,
+    /// Path length / straight-line distance.
+    pub path_ratio: f64,
+    /// Energy certificate at the start (NF second order).
+    pub certificate_held: Option<bool>,
+    /// The crossed limit, if any.
+    pub exit_limit: Option<&'static str>,
+    /// ‖y − y*‖ at the end.
+    pub final_image_error: f64,
+}
+
+const LIMITS: [&str; 6] = [
+    "y1<ymin",
+    "y1>ymax",
+    "y2<ymin",
+    "y2>ymax",
+    "behind camera 1",
+    "behind camera 2",
+];
+
+impl Row {
+    /// The CSV header.
+    pub const HEADER: &'static str = "index,x1,x2,v1,v2,y1,y2,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error";
+
+    /// The row from a run.
+    pub fn from_run(index: usize, start: Start, image: Vec2, goal_image: Vec2, r: &RunResult) -> Self {
+        Self {
+            index,
+            start,
+            image,
+            outcome: r.outcome,
+            time_to_converge: r.metrics.time_to_converge,
+            t_end: r.last.t,
+            min_margin: r
+                .metrics
+                .min_margins
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
+            min_one_minus_phi: r.metrics.min_one_minus_phi,
+            path_ratio: r.metrics.path_ratio,
+            certificate_held: r.metrics.certificate.map(|c| c.holds()),
+            exit_limit: r.exit.map(|e| e.limit),
+            final_image_error: (r.last.y - goal_image).norm(),
+        }
+    }
+
+    /// The row as one CSV line (no newline); floats round-trip exactly.
+    pub fn to_csv(&self) -> String {
+        let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.index,
+            self.start.point[0],
+            self.start.point[1],
+            self.start.velocity[0],
+            self.start.velocity[1],
+            self.image[0],
+            self.image[1],
+            self.outcome.as_str(),
+            o(self.time_to_converge),
+            self.t_end,
+            self.min_margin,
+            o(self.min_one_minus_phi),
+            self.path_ratio,
+            self.certificate_held.map(|b| b.to_string()).unwrap_or_default(),
+            self.exit_limit.unwrap_or(""),
+            self.final_image_error
+        )
+    }
+
+    /// Parses a line written by [`Row::to_csv`].
+    ///
+    /// # Errors
+    /// A message naming the bad field.
+    pub fn from_csv(line: &str) -> Result<Self, String> {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 16 {
+            return Err(format!("expected 16 fields, got {}", f.len()));
+        }
+        let num = |i: usize| {
+            f[i].parse::<f64>()
+                .map_err(|_| format!("field {i} ({:?}) is not a number", f[i]))
+        };
+        let opt = |i: usize| {
+            if f[i].is_empty() {
+                Ok(None)
+            } else {
+                num(i).map(Some)
+            }
+        };
+        let outcome = match f[7] {
+            "converged" => Outcome::Converged,
+            "left_fov" => Outcome::LeftFov,
+            "behind_camera" => Outcome::BehindCamera,
+            "time_limit" => Outcome::TimeLimit,
+            o => return Err(format!("unknown outcome {o:?}")),
+        };
+        Ok(Self {
+            index: f[0].parse().map_err(|_| format!("bad index {:?}", f[0]))?,
+            start: Start {
+                point: Vec2::new(num(1)?, num(2)?),
+                velocity: Vec2::new(num(3)?, num(4)?),
+            },
+            image: Vec2::new(num(5)?, num(6)?),
+            outcome,
+            time_to_converge: opt(8)?,
+            t_end: num(9)?,
+            min_margin: num(10)?,
+            min_one_minus_phi: opt(11)?,
+            path_ratio: num(12)?,
+            certificate_held: match f[13] {
+                "" => None,
+                "true" => Some(true),
+                "false" => Some(false),
+                o => return Err(format!("bad certificate {o:?}")),
+            },
+            exit_limit: match f[14] {
+                "" => None,
+                l => Some(
+                    *LIMITS
+                        .iter()
+                        .find(|k| **k == l)
+                        .ok_or_else(|| format!("unknown limit {l:?}"))?,
+                ),
+            },
+            final_image_error: num(15)?,
+        })
+    }
+}
+
+/// A log-binned histogram for streaming quantiles: 100 bins a decade over
+/// [1e-9, 1e9], so a quantile is exact to within ±1.2% relative; values ≤ 0
+/// and below 1e-9 share the lowest bin.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Histogram {
+    counts: Vec<u64>,
+    total: u64,
+    min: f64,
+    max: f64,
+}
+
+const DECADES_LO: f64 = -9.0;
+const PER_DECADE: f64 = 100.0;
+const BINS: usize = 1800;
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Self {
+            counts: vec![0; BINS + 1],
+            total: 0,
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+        }
+    }
+}
+
+impl Histogram {
+    /// Adds a value.
+    pub fn add(&mut self, v: f64) {
+        if !v.is_finite() {
+            return;
+        }
+        let bin = if v <= 0.0 {
+            0
+        } else {
+            ((v.log10() - DECADES_LO) * PER_DECADE)
+                .floor()
+                .clamp(0.0, BINS as f64) as usize
+        };
+        self.counts[bin] += 1;
+        self.total += 1;
+        self.min = self.min.min(v);
+        self.max = self.max.max(v);
+    }
+
+    /// How many values.
+    pub fn len(&self) -> u64 {
+        self.total
+    }
+
+    /// Whether empty.
+    pub fn is_empty(&self) -> bool {
+        self.total == 0
+    }
+
+    /// The smallest value.
+    pub fn min(&self) -> Option<f64> {
+        (self.total > 0).then_some(self.min)
+    }
+
+    /// The largest value.
+    pub fn max(&self) -> Option<f64> {
+        (self.total > 0).then_some(self.max)
+    }
+
+    /// The q-quantile (0 ≤ q ≤ 1), as the geometric centre of its bin,
+    /// clamped to [min, max].
+    pub fn quantile(&self, q: f64) -> Option<f64> {
+        if self.total == 0 {
+            return None;
+        }
+        if q <= 0.0 {
+            return Some(self.min);
+        }
+        if q >= 1.0 {
+            return Some(self.max);
+        }
+        let rank = ((q * self.total as f64).ceil() as u64).clamp(1, self.total);
+        let mut seen = 0;
+        for (i, &c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen >= rank {
+                let centre = 10f64.powf(DECADES_LO + (i as f64 + 0.5) / PER_DECADE);
+                return Some(centre.clamp(self.min, self.max));
+            }
+        }
+        Some(self.max)
+    }
+}
+
+/// The worst start of one outcome kind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Worst {
+    /// The row.
+    pub row: Row,
+    /// Why it is the worst (the value compared).
+    pub value: f64,
+}
+
+/// A fold over rows in index order: counts, quantiles, worst starts.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Summary {
+    /// Rows seen.
+    pub total: u64,
+    /// Counts by outcome: converged, left_fov, behind_camera, time_limit.
+    pub outcomes: [u64; 4],
+    /// Time to converge of converged starts.
+    pub time_to_converge: Histogram,
+    /// Smallest FOV margin of each start.
+    pub min_margin: Histogram,
+    /// The worst (smallest) FOV margin over all starts that stayed in view.
+    pub worst_margin: Option<f64>,
+    /// Smallest 1 − φ of each start.
+    pub min_one_minus_phi: Histogram,
+    /// Path ratio of converged starts.
+    pub path_ratio: Histogram,
+    /// Starts whose energy certificate held / failed.
+    pub certified: [u64; 2],
+    /// Exits among certified starts (must be 0 for the NF law).
+    pub certified_exits: u64,
+    /// Worst start of each outcome (same order as `outcomes`).
+    pub worst: [Option<Worst>; 4],
+}
+
+/// The index of an outcome in [`Summary::outcomes`].
+pub fn outcome_index(o: Outcome) -> usize {
+    match o {
+        Outcome::Converged => 0,
+        Outcome::LeftFov => 1,
+        Outcome::BehindCamera => 2,
+        Outcome::TimeLimit => 3,
+    }
+}
+
+impl Summary {
+    /// Adds a row (rows must come in index order for bit-identical merges).
+    pub fn add(&mut self, r: &Row) {
+        self.total += 1;
+        let k = outcome_index(r.outcome);
+        self.outcomes[k] += 1;
+        if let Some(t) = r.time_to_converge.filter(|_| r.outcome == Outcome::Converged) {
+            self.time_to_converge.add(t);
+            self.path_ratio.add(r.path_ratio);
+        }
+        let exited = matches!(r.outcome, Outcome::LeftFov | Outcome::BehindCamera);
+        if !exited {
+            self.min_margin.add(r.min_margin);
+            self.worst_margin = Some(self.worst_margin.map_or(r.min_margin, |w| w.min(r.min_margin)));
+        }
+        if let Some(v) = r.min_one_minus_phi {
+            self.min_one_minus_phi.add(v);
+        }
+        match r.certificate_held {
+            Some(true) => {
+                self.certified[0] += 1;
+                if exited {
+                    self.certified_exits += 1;
+                }
+            }
+            Some(false) => self.certified[1] += 1,
+            None => {}
+        }
+        // Worst: slowest convergence; earliest exit; largest remaining error.
+        let value = match r.outcome {
+            Outcome::Converged => r.time_to_converge.unwrap_or(r.t_end),
+            Outcome::LeftFov | Outcome::BehindCamera => -r.t_end,
+            Outcome::TimeLimit => r.final_image_error,
+        };
+        if self.worst[k].is_none_or(|w| value > w.value) {
+            self.worst[k] = Some(Worst { row: *r, value });
+        }
+    }
+}
+
+/// Runs starts `range` of a sweep in parallel, in chunks, handing each
+/// chunk's rows to `on_rows` in index order. Stops between chunks when
+/// `stop` is set; returns whether it was stopped.
+pub fn run(
+    lp: &AnyLoop,
+    starts: &Starts,
+    range: std::ops::Range<usize>,
+    goal_image: Vec2,
+    stop: &AtomicBool,
+    mut on_rows: impl FnMut(&[Row], usize),
+) -> Result<bool, String> {
+    const CHUNK: usize = 2048;
+    let mut next = range.start;
+    while next < range.end {
+        if stop.load(Ordering::Relaxed) {
+            return Ok(true);
+        }
+        let end = (next + CHUNK).min(range.end);
+        let rows: Result<Vec<Option<Row>>, String> = (next..end)
+            .into_par_iter()
+            .map(|i| {
+                let Some(start) = starts.start(i) else {
+                    return Ok(None);
+                };
+                let image = lp.rig().image(start.point).map_err(|e| e.to_string())?;
+                let r = lp.run(start, &mut ()).map_err(|e| format!("start {i}: {e}"))?;
+                Ok(Some(Row::from_run(i, start, image, goal_image, &r)))
+            })
+            .collect();
+        let rows: Vec<Row> = rows?.into_iter().flatten().collect();
+        on_rows(&rows, end - next);
+        next = end;
+    }
+    Ok(false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Scenario;
+
+    #[test]
+    fn rows_round_trip_through_csv() {
+        let s = Scenario::load("paper-case1").unwrap();
+        let sim = s.simulation().unwrap();
+        let lp = sim.closed_loop();
+        let starts = Starts::new(
+            &sim.model,
+            StartSpec {
+                layout: Layout::Random(3),
+                space: Space::Image,
+                seed: 4,
+                max_speed: 0.5,
+            },
+        );
+        for i in 0..3 {
+            let st = starts.start(i).unwrap();
+            let r = lp.run(st, &mut ()).unwrap();
+            let row = Row::from_run(i, st, lp.rig().image(st.point).unwrap(), sim.goal_image(), &r);
+            let back = Row::from_csv(&row.to_csv()).unwrap();
+            assert_eq!(row, back);
+        }
+    }
+
+    #[test]
+    fn starts_are_a_function_of_their_index_and_inside() {
+        let s = Scenario::load("paper-case2").unwrap();
+        for space in [Space::Task, Space::Image] {
+            let a = Starts::new(
+                &s.model,
+                StartSpec {
+                    layout: Layout::Random(50),
+                    space,
+                    seed: 9,
+                    max_speed: 0.0,
+                },
+            );
+            let b = Starts::new(
+                &s.model,
+                StartSpec {
+                    layout: Layout::Random(50),
+                    space,
+                    seed: 9,
+                    max_speed: 0.0,
+                },
+            );
+            for i in (0..50).rev() {
+                let p = a.start(i).unwrap().point;
+                assert_eq!(p, b.start(i).unwrap().point);
+                assert!(s.model.rig().unwrap().visibility(p).is_ok());
+            }
+        }
+        let g = Starts::new(
+            &s.model,
+            StartSpec {
+                layout: Layout::Grid(100),
+                space: Space::Task,
+                seed: 0,
+                max_speed: 0.0,
+            },
+        );
+        assert_eq!(g.count(), 100);
+        assert!((0..100).filter(|&i| g.start(i).is_some()).count() > 20);
+    }
+
+    #[test]
+    fn histogram_quantiles_are_within_a_bin() {
+        let mut h = Histogram::default();
+        for i in 1..=1000 {
+            h.add(i as f64);
+        }
+        let q = h.quantile(0.5).unwrap();
+        assert!((q / 500.0 - 1.0).abs() < 0.025, "{q}");
+        assert_eq!(h.quantile(1.0), Some(1000.0));
+        assert_eq!(h.quantile(0.0), Some(1.0));
+    }
+}
