@@ -36,6 +36,8 @@ enum Command {
     Sweep(cmd::sweep::Args),
     /// Combine sweep shards into one result.
     Merge(cmd::merge::Args),
+    /// NF controllers against classical IBVS on the same starts, tuned alike.
+    Compare(cmd::compare::Args),
 }
 
 fn main() -> ExitCode {
@@ -48,5 +50,6 @@ fn main() -> ExitCode {
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::Sweep(a) => cmd::sweep::run(a),
         Command::Merge(a) => cmd::merge::run(a),
+        Command::Compare(a) => cmd::compare::run(a),
     }
 }

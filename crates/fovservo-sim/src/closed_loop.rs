@@ -41,6 +41,17 @@ pub enum Law {
     NfSecond(SecondOrder),
     /// Classical IBVS velocity law (kinematic plant).
     ClassicalFirst(Classical),
+    /// Computed-torque tracking of the classical velocity command (point mass
+    /// or arm): `τ = M(q) k_v (u_c − q̇) + C(q, q̇) q̇ + g(q)` with
+    /// `u_c = −λ J⁺ (y − y*)`, so that `q̈ = k_v (u_c − q̇)`.
+    ClassicalTracking {
+        /// The velocity law u_c.
+        law: Classical,
+        /// Velocity-tracking gain k_v [1/s].
+        tracking_gain: f64,
+        /// Per-axis torque limits.
+        torque_limit: Option<Vec2>,
+    },
     /// Classical IBVS used as a force with damping (point mass or arm).
     ClassicalSecond {
         /// The law.
@@ -68,6 +79,7 @@ impl Law {
             Law::NfSecond(_) => "nf-second-order",
             Law::ClassicalFirst(_) => "classical-velocity",
             Law::ClassicalSecond { .. } => "classical-pd",
+            Law::ClassicalTracking { .. } => "classical-ct",
         }
     }
 }
@@ -340,12 +352,18 @@ impl<F: NavigationFunction<2>> System<4> for Rhs<'_, F> {
     fn rhs(&self, _t: f64, s: &State) -> Option<State> {
         let q = Vec2::new(s[0], s[1]);
         let qd = Vec2::new(s[2], s[3]);
+        // Outside the NF's domain (or behind a camera) the law has nothing to
+        // say; the loop applies the same fallback as for an unusable frame.
+        // The right-hand side is then defined everywhere, so a start whose
+        // energy certificate fails integrates through its FOV exit, where
+        // the event is located.
         let command = match self.held {
             Some(c) => c,
-            None => {
-                let y_hat = self.lp.measure_exact(q)?;
-                self.lp.command(y_hat, q, qd).ok()?
-            }
+            None => self
+                .lp
+                .measure_exact(q)
+                .and_then(|y_hat| self.lp.command(y_hat, q, qd).ok())
+                .unwrap_or_else(|| self.lp.fallback(q, qd)),
         };
         Some(self.lp.derivative(q, qd, command))
     }
@@ -423,6 +441,17 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 damping,
                 torque_limit,
             } => law.force(y_hat, dc * j_fk, qd, damping, self.plant.gravity(q), torque_limit),
+            Law::ClassicalTracking {
+                law,
+                tracking_gain,
+                torque_limit,
+            } => {
+                let u = law.velocity(y_hat, dc * j_fk)?;
+                let tau = self.plant.mass_matrix(q) * ((u - qd) * tracking_gain)
+                    + self.plant.bias_force(q, qd)
+                    + self.plant.gravity(q);
+                Ok(fovservo::control::saturate::per_axis(tau, torque_limit))
+            }
         }
     }
 
@@ -435,6 +464,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             let damping = match self.law {
                 Law::NfSecond(l) => l.damping(),
                 Law::ClassicalSecond { damping, .. } => damping,
+                Law::ClassicalTracking { tracking_gain, .. } => self.plant.mass_matrix(q) * tracking_gain,
                 _ => Mat2::identity(),
             };
             -damping * qd + self.plant.gravity(q)

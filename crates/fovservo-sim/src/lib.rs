@@ -5,11 +5,13 @@
 //! is allowed) and built-in presets.
 
 pub mod closed_loop;
+pub mod compare;
 pub mod noise;
 pub mod ode;
 pub mod plant;
 pub mod scenario;
 pub mod sweep;
+pub mod tuning;
 
 pub use closed_loop::{ClosedLoop, Law, Outcome, RunResult, Sample, Settings, Start};
 pub use plant::{Arm2, Plant};

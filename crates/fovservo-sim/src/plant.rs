@@ -245,6 +245,17 @@ impl Plant {
         }
     }
 
+    /// The velocity-dependent forces the model knows: `C(q, q̇) q̇` for the
+    /// arm, viscous friction `c q̇` for the point mass (computed torque
+    /// cancels them).
+    pub fn bias_force(&self, q: Vec2, q_dot: Vec2) -> Vec2 {
+        match self {
+            Plant::Kinematic => Vec2::zeros(),
+            Plant::PointMass { friction, .. } => q_dot * *friction,
+            Plant::Arm(a) => a.coriolis(q, q_dot) * q_dot,
+        }
+    }
+
     /// Configuration acceleration under torque τ (second-order plants).
     pub fn acceleration(&self, q: Vec2, q_dot: Vec2, tau: Vec2) -> Vec2 {
         match self {

@@ -13,6 +13,7 @@ use super::{Model, ScenarioError};
 use crate::closed_loop::{CameraModel, ClosedLoop, Law, Sampling, Settings, Start};
 use crate::ode::Tolerances;
 use crate::plant::{Arm2, Plant};
+use crate::tuning;
 
 /// A validated simulation: everything a run needs.
 #[derive(Debug, Clone)]
@@ -298,34 +299,29 @@ fn build_plant(p: Option<&PlantSection>, order: u8) -> Result<Plant, ScenarioErr
     }
 }
 
-/// The symmetric square root of a symmetric positive semi-definite matrix.
-fn sqrtm(m: Mat2) -> Mat2 {
-    let e = m.symmetric_eigen();
-    let d = Mat2::from_diagonal(&e.eigenvalues.map(|v| v.max(0.0).sqrt()));
-    e.eigenvectors * d * e.eigenvectors.transpose()
-}
-
-/// Critical damping of `M q̈ + B q̇ + K q = 0` at the goal, `K = α ∇²_q φ(q*)`:
-/// `B = 2 M^{1/2} (M^{−1/2} K M^{−1/2})^{1/2} M^{1/2}` (every mode ζ = 1).
+/// Critical damping of the NF law's linearisation at the goal, `K = α H_q`.
 fn critical_damping<F: NavigationFunction<2>>(
     phi: &Pullback<F>,
     plant: &Plant,
     alpha: f64,
 ) -> Result<Mat2, ScenarioError> {
-    let goal = phi.goal_point();
-    let q = plant
-        .configuration(goal)
-        .ok_or_else(|| err("goal.image", "the arm cannot reach the goal point"))?;
-    let j = plant.feature_jacobian(q);
-    let h = phi
-        .hessian(goal)
-        .map_err(|e| err("controller.damping", format!("\"critical\": {e}")))?;
-    let k = j.transpose() * h * j * alpha;
-    let m_half = sqrtm(plant.mass_matrix(q));
-    let m_half_inv = m_half
-        .try_inverse()
-        .ok_or_else(|| err("plant", "the mass matrix is singular at the goal"))?;
-    Ok(m_half * sqrtm(m_half_inv * k * m_half_inv) * m_half * 2.0)
+    let (_, h, m) =
+        tuning::at_goal(phi, plant).map_err(|e| err("controller.damping", format!("\"critical\": {e}")))?;
+    tuning::critical_damping(h * alpha, m)
+        .ok_or_else(|| err("plant", "the mass matrix is singular at the goal"))
+}
+
+/// Critical damping of the classical law used as a force, `K = λ I` in
+/// configuration space (`J⁺ (y − y*) ≈ δq` near the goal).
+fn critical_damping_classical<F: NavigationFunction<2>>(
+    phi: &Pullback<F>,
+    plant: &Plant,
+    gain: f64,
+) -> Result<Mat2, ScenarioError> {
+    let (_, _, m) =
+        tuning::at_goal(phi, plant).map_err(|e| err("controller.damping", format!("\"critical\": {e}")))?;
+    tuning::critical_damping(Mat2::identity() * gain, m)
+        .ok_or_else(|| err("plant", "the mass matrix is singular at the goal"))
 }
 
 fn matrix(
@@ -499,7 +495,7 @@ fn build_law<F: NavigationFunction<2>>(
                 let damping = matrix(
                     "controller.damping",
                     c.damping.as_ref().unwrap_or(&ScalarOrMatrix::Scalar(1.0)),
-                    || critical_damping(phi, plant, gain),
+                    || critical_damping_classical(phi, plant, gain),
                 )?;
                 // Reuse the core's validation of B.
                 SecondOrder::new(1.0, damping, None)

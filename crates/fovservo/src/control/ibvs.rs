@@ -112,6 +112,11 @@ impl Classical {
         self.jacobian
     }
 
+    /// The limit on ‖u‖.
+    pub fn speed_limit(&self) -> Option<Real> {
+        self.speed_limit
+    }
+
     /// The goal image y*.
     pub fn goal_image(&self) -> Vec2 {
         self.goal_image

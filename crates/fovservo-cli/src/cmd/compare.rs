@@ -1,0 +1,278 @@
+//! `fovservo compare`: NF controllers against classical IBVS on the same
+//! starts, plant, camera and limits (see `fovservo_sim::compare` for the
+//! tuning). Writes `compare.json`, `compare.md` and overlay plots of
+//! representative trajectories.
+
+use std::fmt::Write as _;
+use std::io::{self, IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+
+use fovservo::ClassicalJacobian;
+use fovservo_sim::compare::{contenders, with_law};
+use fovservo_sim::sweep::{self, Space, StartSpec, Starts, Summary};
+use serde_json::{json, Value};
+
+use crate::cmd::simulate::{draw, load_with_overrides};
+use crate::cmd::sweep::summary_json;
+use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::report::{write_atomic, Run};
+
+/// Arguments of `fovservo compare`.
+#[derive(clap::Args)]
+#[command(
+    after_help = "Examples:\n  fovservo compare paper-case1 --starts random:2000 --max-speed 1.0\n  fovservo compare sampled-case1 --starts random:1000"
+)]
+pub struct Args {
+    /// A scenario file or a built-in preset.
+    pub scenario: String,
+    /// `random:N` or `grid:N`.
+    #[arg(long, default_value = "random:1000")]
+    pub starts: String,
+    /// Seed of the random starts.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Uniform in `task` or `image` space.
+    #[arg(long, default_value = "task", value_parser = ["task", "image"])]
+    pub space: String,
+    /// Random start velocities up to this speed [m/s] (second-order plants).
+    #[arg(long, default_value_t = 0.0)]
+    pub max_speed: f64,
+    /// The classical law's Jacobian.
+    #[arg(long, default_value = "current", value_parser = ["current", "goal", "mean", "transpose"])]
+    pub classical_jacobian: String,
+    /// Output folder [default: fovservo-out/<scenario>-compare].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a scenario key (TOML value), as for `simulate`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print nothing but errors.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Skip the plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+fn pct(v: &Value, k: &str) -> String {
+    format!("{:.2}", 100.0 * v["fractions"][k].as_f64().unwrap_or(0.0))
+}
+
+fn num(v: &Value) -> String {
+    v.as_f64().map_or("–".into(), |x| format!("{x:.3}"))
+}
+
+/// Runs `fovservo compare`.
+pub fn run(args: Args) -> ExitCode {
+    let layout = match sweep::parse_layout(&args.starts) {
+        Ok(l) => l,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let jacobian = match args.classical_jacobian.as_str() {
+        "goal" => ClassicalJacobian::Goal,
+        "mean" => ClassicalJacobian::Mean,
+        "transpose" => ClassicalJacobian::Transpose,
+        _ => ClassicalJacobian::Current,
+    };
+    let scenario = match load_with_overrides(&args.scenario, &args.set) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let sim = match scenario.simulation() {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    if !(args.max_speed.is_finite() && args.max_speed >= 0.0)
+        || (args.max_speed > 0.0 && sim.plant.order() == 1)
+    {
+        return fail(
+            "--max-speed must be ≥ 0 [m/s], and > 0 only for a second-order plant",
+            EXIT_INVALID,
+        );
+    }
+    let list = match contenders(&sim, jacobian) {
+        Ok(c) => c,
+        Err(e) => return fail(e, 1),
+    };
+    let spec = StartSpec {
+        layout,
+        space: if args.space == "image" {
+            Space::Image
+        } else {
+            Space::Task
+        },
+        seed: args.seed,
+        max_speed: args.max_speed,
+    };
+    let starts = Starts::new(&sim.model, spec);
+    let name = scenario.file.name.clone().unwrap_or_else(|| "scenario".into());
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-compare")));
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        return fail(format!("cannot create {}: {e}", dir.display()), 1);
+    }
+    let stop = AtomicBool::new(false);
+    let mut results: Vec<Value> = Vec::new();
+    let mut first_exit: Option<usize> = None;
+    for c in &list {
+        let csim = with_law(&sim, c.law);
+        let lp = csim.closed_loop();
+        let mut summary = Summary::default();
+        if !args.quiet && io::stderr().is_terminal() {
+            eprintln!("running {} …", c.law.name());
+        }
+        let r = sweep::run(
+            &lp,
+            &starts,
+            0..starts.count(),
+            sim.goal_image(),
+            &stop,
+            |rows, _| {
+                for row in rows {
+                    summary.add(row);
+                    if first_exit.is_none() && row.exit_limit.is_some() {
+                        first_exit = Some(row.index);
+                    }
+                }
+            },
+        );
+        if let Err(e) = r {
+            return fail(e, 1);
+        }
+        let mut v = summary_json(&summary, &json!({}));
+        let o = v.as_object_mut().expect("an object");
+        o.remove("sweep");
+        o.remove("fovservo");
+        o.remove("note");
+        o.insert("name".into(), json!(c.law.name()));
+        o.insert("tuning".into(), json!(c.tuning));
+        results.push(v);
+    }
+    let report = json!({
+        "fovservo": env!("CARGO_PKG_VERSION"),
+        "scenario": name,
+        "scenario_toml": toml::to_string(&scenario.file).unwrap_or_default(),
+        "starts": { "spec": args.starts, "space": args.space, "seed": args.seed, "max_speed": args.max_speed, "candidates": starts.count() },
+        "camera": if sim.camera.sampling.is_some() { "sampled" } else { "continuous" },
+        "classical_jacobian": args.classical_jacobian,
+        "controllers": results,
+        "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
+    });
+    let mut md = String::new();
+    let _ = writeln!(md, "# {name}: NF against classical IBVS\n");
+    let _ = writeln!(
+        md,
+        "Command: `fovservo compare {} --starts {} --seed {} --space {} --max-speed {} --classical-jacobian {}{}`\n",
+        args.scenario,
+        args.starts,
+        args.seed,
+        args.space,
+        args.max_speed,
+        args.classical_jacobian,
+        args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
+    );
+    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | time to converge, median [s] | 95th pct [s] | worst FOV margin | path ratio, median | certified starts | exits among certified |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
+    for v in &results {
+        let cert = &v["certificate"];
+        let certified = cert["held"].as_u64().unwrap_or(0) + cert["failed"].as_u64().unwrap_or(0);
+        let (held, exits) = if certified > 0 {
+            (
+                format!("{}", cert["held"]),
+                format!("{}", cert["exits_among_certified"]),
+            )
+        } else {
+            ("–".to_string(), "–".to_string())
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} |",
+            v["name"].as_str().unwrap_or(""),
+            pct(v, "converged"),
+            pct(v, "left_fov"),
+            pct(v, "behind_camera"),
+            pct(v, "time_limit"),
+            num(&v["time_to_converge"]["p50"]),
+            num(&v["time_to_converge"]["p95"]),
+            v["worst_fov_margin"]
+                .as_f64()
+                .map_or("–".into(), |m| format!("{m:.2e}")),
+            num(&v["path_ratio"]["p50"]),
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nTuning (each classical law matched to the NF law's slowest local rate at the goal):\n"
+    );
+    for v in &results {
+        let _ = writeln!(
+            md,
+            "- `{}`: {}",
+            v["name"].as_str().unwrap_or(""),
+            v["tuning"].as_str().unwrap_or("")
+        );
+    }
+    let mut written = Vec::new();
+    for (file, text) in [
+        (
+            "compare.json",
+            serde_json::to_string_pretty(&report).unwrap_or_default(),
+        ),
+        ("compare.md", md.clone()),
+    ] {
+        let p = dir.join(file);
+        if let Err(e) = write_atomic(&p, text.as_bytes()) {
+            return fail(format!("{}: {e}", p.display()), 1);
+        }
+        written.push(p);
+    }
+    if !args.no_plots {
+        // Representative starts: four spread over the sweep, and the first exit.
+        let n = starts.count();
+        let mut picks: Vec<usize> = [0, n / 4, n / 2, 3 * n / 4]
+            .into_iter()
+            .filter(|&i| i < n)
+            .collect();
+        if let Some(i) = first_exit {
+            picks.push(i);
+        }
+        picks.dedup();
+        let mut runs: Vec<Run> = Vec::new();
+        for c in &list {
+            let csim = with_law(&sim, c.law);
+            let lp = csim.closed_loop();
+            for (k, &i) in picks.iter().enumerate() {
+                let Some(st) = starts.start(i) else { continue };
+                let mut trace = Vec::new();
+                match lp.run(st, &mut trace) {
+                    Ok(result) => runs.push(Run {
+                        controller: c.law.name().to_string(),
+                        start: k,
+                        result,
+                        trace,
+                    }),
+                    Err(e) => return fail(e, 1),
+                }
+            }
+        }
+        let nf_sim = with_law(&sim, list[0].law);
+        match draw(&dir, &scenario, &nf_sim, &runs) {
+            Ok(w) => written.extend(w),
+            Err(e) => return fail(e, 1),
+        }
+    }
+    if !args.quiet {
+        let mut text = md;
+        text.push_str("\nwrote:\n");
+        for w in &written {
+            text.push_str(&format!("  {}\n", w.display()));
+        }
+        let mut out = io::stdout().lock();
+        let _ = write_stdout(&mut out, &text).and_then(|_| out.flush());
+    }
+    ExitCode::SUCCESS
+}

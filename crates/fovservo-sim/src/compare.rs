@@ -1,0 +1,165 @@
+//! The NF controllers against classical IBVS on equal terms: the same plant,
+//! starts, camera model and command limits, each classical law tuned to the
+//! NF law's slowest local rate at the goal ([`crate::tuning`]).
+//!
+//! | plant | contenders |
+//! |---|---|
+//! | kinematic | `nf-first-order`, `classical-velocity` (`u = −λ J⁺ e`, λ = the NF's slowest rate) |
+//! | point mass, arm | `nf-second-order`, `classical-pd` (`τ = −λ J⁺ e − B q̇ + g`, critically damped), `classical-ct` (computed torque tracking `−λ J⁺ e`, `k_v = 4λ`) |
+
+use fovservo::{
+    Classical, ClassicalJacobian, FirstOrder, Mat2, Metric, NavigationFunction, Pullback, SecondOrder, Vec2,
+};
+
+use crate::closed_loop::Law;
+use crate::plant::Plant;
+use crate::scenario::{Model, Simulation};
+use crate::tuning;
+
+/// One controller of a comparison.
+#[derive(Debug, Clone)]
+pub struct Contender {
+    /// The law.
+    pub law: Law,
+    /// How it was tuned, in words and numbers.
+    pub tuning: String,
+}
+
+fn limits(law: &Law) -> (Option<f64>, Option<Vec2>) {
+    match law {
+        Law::NfFirst(l) => (l.speed_limit(), None),
+        Law::NfSecond(l) => (None, l.torque_limit()),
+        Law::ClassicalFirst(l) => (l.speed_limit(), None),
+        Law::ClassicalSecond { torque_limit, .. } | Law::ClassicalTracking { torque_limit, .. } => {
+            (None, *torque_limit)
+        }
+    }
+}
+
+fn build<F: NavigationFunction<2>>(
+    phi: &Pullback<F>,
+    plant: &Plant,
+    scenario_law: &Law,
+    jacobian: ClassicalJacobian,
+) -> Result<Vec<Contender>, String> {
+    let (speed_limit, torque_limit) = limits(scenario_law);
+    let goal_image = phi.image_nf().goal();
+    let (q_goal, _, mass) = tuning::at_goal(phi, plant)?;
+    let goal_jacobian =
+        phi.rig().jacobian(phi.goal_point()).map_err(|e| e.to_string())? * plant.feature_jacobian(q_goal);
+    let classical = |gain: f64, limit: Option<f64>| {
+        Classical::new(gain, jacobian, goal_image, goal_jacobian, limit).map_err(|e| e.to_string())
+    };
+    let e = |e: fovservo::Error| e.to_string();
+    if plant.order() == 1 {
+        let nf = match scenario_law {
+            Law::NfFirst(l) => *l,
+            _ => FirstOrder::new(1.0, Metric::Image, speed_limit).map_err(e)?,
+        };
+        let rate = tuning::nf_first_order_rate(phi, nf.gain(), nf.metric())?;
+        Ok(vec![
+            Contender {
+                law: Law::NfFirst(nf),
+                tuning: format!(
+                    "g = {}, metric {:?}; slowest local rate {rate:.4} 1/s",
+                    nf.gain(),
+                    nf.metric()
+                ),
+            },
+            Contender {
+                law: Law::ClassicalFirst(classical(rate, speed_limit)?),
+                tuning: format!("λ = {rate:.4} (the NF's slowest local rate), Jacobian {jacobian:?}"),
+            },
+        ])
+    } else {
+        let nf = match scenario_law {
+            Law::NfSecond(l) => *l,
+            _ => {
+                let alpha = 100.0;
+                let (_, h, m) = tuning::at_goal(phi, plant)?;
+                let b = tuning::critical_damping(h * alpha, m).ok_or("singular mass matrix")?;
+                SecondOrder::new(alpha, b, torque_limit).map_err(e)?
+            }
+        };
+        let omega = tuning::nf_second_order_frequency(phi, plant, nf.alpha())?;
+        let m_max = mass.symmetric_eigen().eigenvalues.max();
+        let lambda_pd = omega * omega * m_max;
+        let damping =
+            tuning::critical_damping(Mat2::identity() * lambda_pd, mass).ok_or("singular mass matrix")?;
+        let lambda_ct = 0.5 * omega;
+        Ok(vec![
+            Contender {
+                law: Law::NfSecond(nf),
+                tuning: format!(
+                    "α = {}, B = {:?}; slowest local frequency {omega:.4} rad/s",
+                    nf.alpha(),
+                    nf.damping().as_slice()
+                ),
+            },
+            Contender {
+                law: Law::ClassicalSecond {
+                    law: classical(lambda_pd, None)?,
+                    damping,
+                    torque_limit,
+                },
+                tuning: format!(
+                    "λ = {lambda_pd:.4} (same slowest frequency), critically damped, Jacobian {jacobian:?}"
+                ),
+            },
+            Contender {
+                law: Law::ClassicalTracking {
+                    law: classical(lambda_ct, None)?,
+                    tracking_gain: 4.0 * lambda_ct,
+                    torque_limit,
+                },
+                tuning: format!(
+                    "λ = {lambda_ct:.4}, k_v = {:.4} (critical, rate {omega:.4} 1/s), Jacobian {jacobian:?}",
+                    4.0 * lambda_ct
+                ),
+            },
+        ])
+    }
+}
+
+/// The contenders for a simulation's plant, tuned to its NF law (or to a
+/// default NF law when the scenario's controller is classical).
+///
+/// # Errors
+/// A message when the goal is singular for the plant.
+pub fn contenders(sim: &Simulation, jacobian: ClassicalJacobian) -> Result<Vec<Contender>, String> {
+    match &sim.model {
+        Model::ParallelChain(p) => build(p, &sim.plant, &sim.law, jacobian),
+        Model::RigBox(p) => build(p, &sim.plant, &sim.law, jacobian),
+        Model::ImageChain(_) => Err("a comparison needs a rig".into()),
+    }
+}
+
+/// The simulation with another law.
+pub fn with_law(sim: &Simulation, law: Law) -> Simulation {
+    Simulation { law, ..sim.clone() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Scenario;
+
+    #[test]
+    fn classical_is_tuned_to_the_nf_slowest_rate() {
+        let s = Scenario::load("case1-kinematic").unwrap();
+        let sim = s.simulation().unwrap();
+        let c = contenders(&sim, ClassicalJacobian::Current).unwrap();
+        assert_eq!(c.len(), 2);
+        let (Law::NfFirst(nf), Law::ClassicalFirst(cl)) = (c[0].law, c[1].law) else {
+            panic!()
+        };
+        // Image metric: rates are g eig(∇²φ̃(y*)) = g · 2 β(y*)^(−1/k) (chain NF).
+        let Model::ParallelChain(p) = &sim.model else {
+            panic!()
+        };
+        let h = p.image_nf().hessian(&p.image_nf().goal()).unwrap();
+        assert!((cl.gain() - nf.gain() * h[(0, 0)]).abs() < 1e-9 * h[(0, 0)]);
+        let s2 = Scenario::load("paper-case1").unwrap().simulation().unwrap();
+        assert_eq!(contenders(&s2, ClassicalJacobian::Current).unwrap().len(), 3);
+    }
+}
