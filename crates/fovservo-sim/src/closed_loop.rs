@@ -562,7 +562,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             steps: 0,
         };
         let mut min_energy = f64::INFINITY;
-        let record = |metrics: &mut Metrics, s: &Sample, min_energy: &mut f64| {
+        let record = |metrics: &mut Metrics, s: &Sample, min_energy: &mut f64, with_command: bool| {
             let m = margins(self.truth.rig(), s.y);
             for (best, mi) in metrics.min_margins.iter_mut().zip(m) {
                 if mi.is_finite() {
@@ -574,7 +574,9 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 _ => None,
             };
             metrics.peak_speed = metrics.peak_speed.max(s.v.norm());
-            metrics.peak_command = metrics.peak_command.max(s.command.norm());
+            if with_command {
+                metrics.peak_command = metrics.peak_command.max(s.command.norm());
+            }
             if let Some(e) = s.energy {
                 let rise = e - *min_energy;
                 if min_energy.is_finite() {
@@ -614,7 +616,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
 
         let first = self.sample_at(0.0, &state, self.command_at(&state, held));
         observer.sample(&first);
-        record(&mut metrics, &first, &mut min_energy);
+        record(&mut metrics, &first, &mut min_energy, true);
         let mut last = first;
         if converged(&first) {
             metrics.time_to_converge = Some(0.0);
@@ -665,7 +667,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 metrics.path_length += (smp.x - prev_x).norm();
                 prev_x = smp.x;
                 observer.sample(&smp);
-                record(&mut metrics, &smp, &mut min_energy);
+                record(&mut metrics, &smp, &mut min_energy, true);
                 if metrics.time_to_converge.is_none() && converged(&smp) {
                     metrics.time_to_converge = Some(ts);
                 }
@@ -679,7 +681,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 if (smp.t - last.t).abs() > 1e-12 {
                     observer.sample(&smp);
                 }
-                record(&mut metrics, &smp, &mut min_energy);
+                record(&mut metrics, &smp, &mut min_energy, true);
                 last = smp;
                 exit = Some(Exit {
                     t: t_event,
@@ -695,11 +697,18 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 break 'outer;
             }
             state = step.y1;
-            // Convergence at the step end.
-            let end = self.sample_at(step.t1, &state, self.command_at(&state, held));
+            // Convergence at the step end. The command there is only needed as
+            // the kinematic plant's velocity, which the integrator already has
+            // (first same as last); a second-order torque is left to the samples.
+            let end_command = match (plant.order(), ode.derivative()) {
+                (1, Some(d)) => Vec2::new(d[0], d[1]),
+                (1, None) => self.command_at(&state, held),
+                _ => Vec2::zeros(),
+            };
+            let end = self.sample_at(step.t1, &state, end_command);
             metrics.path_length += (end.x - prev_x).norm();
             prev_x = end.x;
-            record(&mut metrics, &end, &mut min_energy);
+            record(&mut metrics, &end, &mut min_energy, plant.order() == 1);
             let done = converged(&end);
             if done && metrics.time_to_converge.is_none() {
                 metrics.time_to_converge = Some(step.t1);

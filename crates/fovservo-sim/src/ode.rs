@@ -158,6 +158,11 @@ impl<const N: usize> Dopri5<N> {
         self.y
     }
 
+    /// `f(t, y)` at the current state, when the last step computed it (FSAL).
+    pub fn derivative(&self) -> Option<SVector<f64, N>> {
+        self.k1
+    }
+
     /// Restarts from a new state (after a discontinuity in the input).
     pub fn reset(&mut self, y: SVector<f64, N>) {
         self.y = y;

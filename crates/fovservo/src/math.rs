@@ -103,3 +103,25 @@ pub fn cross(u: Vec2, v: Vec2) -> Real {
 pub fn all_finite<const R: usize, const C: usize>(m: &SMatrix<Real, R, C>) -> bool {
     m.iter().all(|v| v.is_finite())
 }
+
+/// Solves the 2×2 system `m x = b` by Cramer's rule; `None` when `m` is
+/// singular to working precision (|det| ≤ ε‖m‖²). Much cheaper than a
+/// general LU for the 2×2 Jacobians of the control laws.
+///
+/// # Example
+/// ```
+/// use fovservo::{math::solve2, Mat2, Vec2};
+/// let x = solve2(&Mat2::new(2.0, 1.0, 1.0, 3.0), Vec2::new(3.0, 5.0)).unwrap();
+/// assert!((x - Vec2::new(0.8, 1.4)).norm() < 1e-15);
+/// ```
+pub fn solve2(m: &Mat2, b: Vec2) -> Option<Vec2> {
+    let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
+    let scale = m.iter().fold(0.0, |a: Real, v| a.max(v.abs()));
+    if !det.is_finite() || det.abs() <= Real::EPSILON * scale * scale {
+        return None;
+    }
+    Some(Vec2::new(
+        (b[0] * m[(1, 1)] - m[(0, 1)] * b[1]) / det,
+        (m[(0, 0)] * b[1] - b[0] * m[(1, 0)]) / det,
+    ))
+}

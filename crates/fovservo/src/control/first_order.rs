@@ -12,7 +12,7 @@
 
 use crate::control::saturate;
 use crate::error::{self, Error};
-use crate::math::{Mat2, Real, Vec2};
+use crate::math::{solve2, Mat2, Real, Vec2};
 use crate::nav::{NavigationFunction, Pullback, PulledBack};
 
 /// The metric `M(x)` of the first-order law.
@@ -110,7 +110,7 @@ impl FirstOrder {
         let direction = match self.metric {
             Metric::Identity => at.grad_task,
             Metric::Matrix(m) => m * at.grad_task,
-            Metric::Image => at.dc.lu().solve(&at.grad_image).ok_or(Error::Singular {
+            Metric::Image => solve2(&at.dc, at.grad_image).ok_or(Error::Singular {
                 det: at.dc.determinant(),
             })?,
         };

@@ -17,7 +17,7 @@
 
 use crate::control::saturate;
 use crate::error::{self, Error};
-use crate::math::{Mat2, Real, Vec2};
+use crate::math::{solve2, Mat2, Real, Vec2};
 
 /// Which Jacobian the classical law inverts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -131,7 +131,7 @@ impl Classical {
             ClassicalJacobian::Goal => self.goal_jacobian,
             ClassicalJacobian::Mean => (current + self.goal_jacobian) * 0.5,
         };
-        j.lu().solve(&e).ok_or(Error::Singular { det: j.determinant() })
+        solve2(&j, e).ok_or(Error::Singular { det: j.determinant() })
     }
 
     /// `u = −λ J⁺ (y − y*)`, from the measured image `y` and the current image

@@ -145,6 +145,17 @@ impl<const N: usize> ChainNf<N> {
         self.k
     }
 
+    /// `γ^k`, by repeated multiplication when k is a whole number (the
+    /// usual case; several times cheaper than `powf`).
+    fn gamma_pow_k(&self, gamma: Real) -> Real {
+        let k = self.k;
+        if k.fract() == 0.0 && k <= 64.0 {
+            gamma.powi(k as i32)
+        } else {
+            gamma.powf(k)
+        }
+    }
+
     /// `y_i` of the extended chain (`y_0 = lower`, `y_{N+1} = upper`).
     fn extended(&self, y: &VecN<N>, i: usize) -> Real {
         if i == 0 {
@@ -284,13 +295,15 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
         let f = self.factors(y);
         let beta = f.beta();
         let k = self.k;
-        let s = gamma.powf(k) + beta;
         if gamma == 0.0 {
             return Ok((0.0, VecN::<N>::zeros()));
         }
-        let value = (gamma / s.powf(1.0 / k)).min(1.0);
+        // One power a call: S^(−1/k); then S^(−1−1/k) = S^(−1/k) / S.
+        let s = self.gamma_pow_k(gamma) + beta;
+        let s_root = s.powf(-1.0 / k);
+        let value = (gamma * s_root).min(1.0);
         let grad_gamma = e * 2.0;
-        let grad = (grad_gamma * beta - f.grad_beta::<N>() * (gamma / k)) * s.powf(-1.0 - 1.0 / k);
+        let grad = (grad_gamma * beta - f.grad_beta::<N>() * (gamma / k)) * (s_root / s);
         if !value.is_finite() || !grad.iter().all(|v| v.is_finite()) {
             return Err(Error::NotRepresentable { what: "the chain NF" });
         }
@@ -304,7 +317,7 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
         let f = self.factors(y);
         let beta = f.beta();
         let k = self.k;
-        let s = gamma.powf(k) + beta;
+        let s = self.gamma_pow_k(gamma) + beta;
         let p = -1.0 - 1.0 / k;
         let grad_gamma = e * 2.0;
         let grad_beta = f.grad_beta::<N>();
