@@ -156,6 +156,66 @@ impl<const N: usize> ChainNf<N> {
         }
     }
 
+    /// `s^{1/k}`: by repeated square roots when k is 4, 8, 16, 32 or 64
+    /// (exact to rounding and several times cheaper than `powf`).
+    fn root_k(&self, s: Real) -> Real {
+        let k = self.k;
+        let halvings = if k.fract() == 0.0 && (4.0..=64.0).contains(&k) && (k as u32).is_power_of_two() {
+            (k as u32).trailing_zeros()
+        } else {
+            return s.powf(1.0 / k);
+        };
+        let mut r = s;
+        for _ in 0..halvings {
+            r = r.sqrt();
+        }
+        r
+    }
+
+    /// `φ̃` and `∇φ̃` for n = 2, written out.
+    fn value_and_gradient_2(&self, a: Real, b: Real) -> Result<(Real, Real, Real), Error> {
+        let [r0, r1, r2] = [self.collars[0], self.collars[1], self.collars[2]];
+        let slacks = [a - self.lower - r0, b - a - r1, self.upper - b - r2];
+        if !(a.is_finite() && b.is_finite()) {
+            return Err(Error::NonFinite {
+                name: "y",
+                value: if a.is_finite() { b } else { a },
+            });
+        }
+        if let Some((constraint, &slack)) = slacks
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| **s < 0.0)
+            .min_by(|x, y| x.1.total_cmp(y.1))
+        {
+            return Err(Error::OutsideDomain { constraint, slack });
+        }
+        let (e0, e1) = (a - self.goal[0], b - self.goal[1]);
+        let gamma = e0 * e0 + e1 * e1;
+        if gamma == 0.0 {
+            return Ok((0.0, 0.0, 0.0));
+        }
+        let [s0, s1, s2] = slacks;
+        let (d0, d1, d2) = (s0 + r0, s1 + r1, s2 + r2);
+        let (g0, g1, g2) = (s0 * (s0 + 2.0 * r0), s1 * (s1 + 2.0 * r1), s2 * (s2 + 2.0 * r2));
+        let beta = g0 * g1 * g2;
+        let db_a = 2.0 * (d0 * g1 * g2 - d1 * g0 * g2);
+        let db_b = 2.0 * (d1 * g0 * g2 - d2 * g0 * g1);
+        let s = self.gamma_pow_k(gamma) + beta;
+        let root = 1.0 / self.root_k(s);
+        let value = (gamma * root).min(1.0);
+        let factor = root / s;
+        let c = gamma / self.k;
+        let (ga, gb) = (
+            (2.0 * e0 * beta - c * db_a) * factor,
+            (2.0 * e1 * beta - c * db_b) * factor,
+        );
+        if !(value.is_finite() && ga.is_finite() && gb.is_finite()) {
+            return Err(Error::NotRepresentable { what: "the chain NF" });
+        }
+        Ok((value, ga, gb))
+    }
+
     /// `y_i` of the extended chain (`y_0 = lower`, `y_{N+1} = upper`).
     fn extended(&self, y: &VecN<N>, i: usize) -> Real {
         if i == 0 {
@@ -184,12 +244,25 @@ impl<const N: usize> ChainNf<N> {
         let mut f = Factors {
             g: [0.0; CHAIN_MAX + 1],
             d: [0.0; CHAIN_MAX + 1],
+            others: [0.0; CHAIN_MAX + 1],
             n: N + 1,
         };
         for i in 0..=N {
             let s = self.slack(y, i);
             f.g[i] = s * (s + 2.0 * self.collars[i]);
             f.d[i] = s + self.collars[i];
+        }
+        // others[i] = Π_{l≠i} g_l from prefix and suffix products (no division,
+        // so exact where some g_l = 0 on the boundary).
+        let mut prefix = 1.0;
+        for i in 0..=N {
+            f.others[i] = prefix;
+            prefix *= f.g[i];
+        }
+        let mut suffix = 1.0;
+        for i in (0..=N).rev() {
+            f.others[i] *= suffix;
+            suffix *= f.g[i];
         }
         f
     }
@@ -199,6 +272,8 @@ impl<const N: usize> ChainNf<N> {
 struct Factors {
     g: [Real; CHAIN_MAX + 1],
     d: [Real; CHAIN_MAX + 1],
+    /// Π_{l≠i} g_l.
+    others: [Real; CHAIN_MAX + 1],
     n: usize,
 }
 
@@ -249,7 +324,7 @@ impl Factors {
     fn hess_beta<const N: usize>(&self) -> MatN<N> {
         let mut h = MatN::<N>::zeros();
         for i in 0..self.n {
-            h += Self::hess_g::<N>(i) * self.prod_except(i, i);
+            h += Self::hess_g::<N>(i) * self.others[i];
             for j in 0..self.n {
                 if j != i {
                     h += self.grad_g::<N>(i) * self.grad_g::<N>(j).transpose() * self.prod_except(i, j);
@@ -289,6 +364,15 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
     }
 
     fn value_and_gradient(&self, y: &VecN<N>) -> Result<(Real, VecN<N>), Error> {
+        if N == 2 {
+            // Case 1 (eq. 2.17) in scalars: the same formulas without the
+            // general chain's work arrays (about twice as fast).
+            let (value, g0, g1) = self.value_and_gradient_2(y[0], y[1])?;
+            let mut g = VecN::<N>::zeros();
+            g[0] = g0;
+            g[1] = g1;
+            return Ok((value, g));
+        }
         self.check(y)?;
         let e = y - self.goal;
         let gamma = e.norm_squared();
@@ -300,7 +384,7 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
         }
         // One power a call: S^(−1/k); then S^(−1−1/k) = S^(−1/k) / S.
         let s = self.gamma_pow_k(gamma) + beta;
-        let s_root = s.powf(-1.0 / k);
+        let s_root = 1.0 / self.root_k(s);
         let value = (gamma * s_root).min(1.0);
         let grad_gamma = e * 2.0;
         let grad = (grad_gamma * beta - f.grad_beta::<N>() * (gamma / k)) * (s_root / s);

@@ -83,8 +83,7 @@ impl<F: NavigationFunction<2>> Pullback<F> {
     /// [`Error::Unseen`] when a camera has the point behind it,
     /// [`Error::OutsideDomain`] when its image is outside the NF's domain.
     pub fn evaluate(&self, point_in_world: Vec2) -> Result<PulledBack, Error> {
-        let y = self.rig.image(point_in_world)?;
-        let dc = self.rig.jacobian(point_in_world)?;
+        let (y, dc) = self.rig.image_and_jacobian(point_in_world)?;
         let (phi, grad_image) = self.nf.value_and_gradient(&y)?;
         Ok(PulledBack {
             y,

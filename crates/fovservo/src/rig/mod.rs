@@ -177,6 +177,30 @@ impl Rig {
         Ok(Mat2::new(r1[0], r1[1], r2[0], r2[1]))
     }
 
+    /// `c(x)` and `Dc(x)` together, sharing the camera-frame transform.
+    ///
+    /// # Errors
+    /// [`Unseen::BehindCamera`] when either depth is ≤ 0.
+    pub fn image_and_jacobian(&self, point_in_world: Vec2) -> Result<(Vec2, Mat2), Unseen> {
+        let mut y = Vec2::zeros();
+        let mut dc = Mat2::zeros();
+        for (i, cam) in self.cameras.iter().enumerate() {
+            let r = cam.cam_from_world.rotation();
+            let p = r * point_in_world + cam.cam_from_world.translation();
+            if p[1] <= 0.0 {
+                return Err(Unseen::BehindCamera {
+                    camera: i + 1,
+                    depth: p[1],
+                });
+            }
+            let yi = p[0] / p[1];
+            y[i] = yi;
+            dc[(i, 0)] = (r[(0, 0)] - yi * r[(1, 0)]) / p[1];
+            dc[(i, 1)] = (r[(0, 1)] - yi * r[(1, 1)]) / p[1];
+        }
+        Ok((y, dc))
+    }
+
     /// The Hessians `∇²y1, ∇²y2` of both image coordinates in task space.
     ///
     /// # Errors

@@ -1,0 +1,71 @@
+//! Controller step costs [ns per evaluation], all from the same world point
+//! of the paper's Case 1 rig (and Case 2 for the box NF).
+//!
+//! `cargo bench -p fovservo --bench step`
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use fovservo::{
+    BoxNf, ChainNf, Classical, ClassicalJacobian, FirstOrder, Fov, Mat2, Metric, NavigationFunction,
+    PointMass, Pullback, Rig, SecondOrder, Vec2,
+};
+
+fn bench(c: &mut Criterion) {
+    let fov = Fov::new(-0.5, 0.5).unwrap();
+    let rig = Rig::parallel(1.0, fov).unwrap();
+    let chain = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
+    let phi = Pullback::new(rig, chain).unwrap();
+    let ortho = Rig::orthogonal(1.0, fov).unwrap();
+    let boxnf = BoxNf::new([-0.5; 2], [0.5; 2], Mat2::identity(), Vec2::new(0.1, -0.2)).unwrap();
+    let phi2 = Pullback::new(ortho, boxnf).unwrap();
+    let x = Vec2::new(0.3, 3.0);
+    let y = rig.image(x).unwrap();
+    let y2 = ortho.image(Vec2::new(0.2, 0.7)).unwrap();
+    let first = FirstOrder::new(1.0, Metric::Identity, None).unwrap();
+    let first_image = FirstOrder::new(1.0, Metric::Image, None).unwrap();
+    let second = SecondOrder::new(100.0, Mat2::identity() * 5.0, None).unwrap();
+    let mass = PointMass::new(1.0, Vec2::zeros()).unwrap();
+    let classical = Classical::for_point(&rig, chain.goal(), 1.0, ClassicalJacobian::Current, None).unwrap();
+    let v = Vec2::new(0.1, -0.2);
+
+    let mut g = c.benchmark_group("nf");
+    g.bench_function("chain value+gradient (image point)", |b| {
+        b.iter(|| chain.value_and_gradient(black_box(&y)))
+    });
+    g.bench_function("box value+gradient (image point)", |b| {
+        b.iter(|| boxnf.value_and_gradient(black_box(&y2)))
+    });
+    g.bench_function("pullback case 1 (world point: c, Dc, NF, Dcᵀ∇)", |b| {
+        b.iter(|| phi.evaluate(black_box(x)))
+    });
+    g.bench_function("pullback case 2 (world point)", |b| {
+        b.iter(|| phi2.evaluate(black_box(Vec2::new(0.2, 0.7))))
+    });
+    g.bench_function("chain hessian (image point)", |b| {
+        b.iter(|| chain.hessian(black_box(&y)))
+    });
+    g.finish();
+
+    let mut g = c.benchmark_group("step from a world point");
+    g.bench_function("nf first order, identity metric", |b| {
+        b.iter(|| first.command(&phi, black_box(x)))
+    });
+    g.bench_function("nf first order, image metric", |b| {
+        b.iter(|| first_image.command(&phi, black_box(x)))
+    });
+    g.bench_function("nf second order, point mass", |b| {
+        b.iter(|| second.torque(&phi, &mass, black_box(x), black_box(v)))
+    });
+    g.bench_function("classical velocity (c, Dc, J⁻¹e)", |b| {
+        b.iter(|| {
+            let x = black_box(x);
+            let (y, dc) = rig.image_and_jacobian(x).unwrap();
+            classical.velocity(y, dc)
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
