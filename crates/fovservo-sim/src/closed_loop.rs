@@ -258,8 +258,54 @@ pub struct Metrics {
     pub max_energy_rise: Option<f64>,
     /// Frames whose measurement the law could not use (sampled camera).
     pub dropped_frames: usize,
+    /// What the sampled-data shield did, when it ran.
+    pub shield: Option<ShieldReport>,
     /// Accepted integration steps.
     pub steps: usize,
+}
+
+/// What the sampled-data shield did over a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShieldReport {
+    /// Frames the shield saw.
+    pub frames: usize,
+    /// Frames it scaled (factor < 1).
+    pub scaled: usize,
+    /// The smallest factor.
+    pub min_factor: f64,
+    /// The mean factor.
+    pub mean_factor: f64,
+}
+
+#[derive(Default)]
+struct ShieldStats {
+    frames: usize,
+    scaled: usize,
+    min: f64,
+    sum: f64,
+}
+
+impl ShieldStats {
+    fn add(&mut self, factor: Option<f64>) {
+        if let Some(f) = factor {
+            if self.frames == 0 {
+                self.min = f;
+            }
+            self.frames += 1;
+            self.scaled += usize::from(f < 1.0);
+            self.min = self.min.min(f);
+            self.sum += f;
+        }
+    }
+
+    fn finish(&self) -> Option<ShieldReport> {
+        (self.frames > 0).then(|| ShieldReport {
+            frames: self.frames,
+            scaled: self.scaled,
+            min_factor: self.min,
+            mean_factor: self.sum / self.frames as f64,
+        })
+    }
 }
 
 /// Everything a run produced but its trace.
@@ -313,6 +359,24 @@ pub struct ClosedLoop<F> {
     pub camera: CameraModel,
     /// Settings.
     pub settings: Settings,
+    /// The sampled-data shield (first-order laws, sampled camera).
+    pub shield: Option<fovservo::control::Shield>,
+}
+
+/// The sampled camera's memory: measurements waiting out the latency, the
+/// commands applied since the oldest of them, the noise source.
+struct FrameState {
+    measurements: VecDeque<Option<Vec2>>,
+    applied: VecDeque<Vec2>,
+    rng: Gaussian,
+}
+
+/// What one frame decided.
+struct FrameCommand {
+    command: Vec2,
+    dropped: bool,
+    /// The shield's factor, when it ran.
+    factor: Option<f64>,
 }
 
 const LIMIT_NAMES: [&str; 6] = [
@@ -455,6 +519,66 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
         }
     }
 
+    /// One camera frame: measure, wait out the latency, compute the command,
+    /// and (with the shield) predict the current position from the delayed
+    /// measurement and the commands applied since, evaluate the law there
+    /// (latency compensation) and scale the command to keep the predicted
+    /// image inside.
+    fn frame(&self, state: &State, f: &mut FrameState) -> FrameCommand {
+        let q = Vec2::new(state[0], state[1]);
+        let qd = Vec2::new(state[2], state[3]);
+        let latency = self.camera.sampling.map_or(0, |s| s.latency);
+        f.measurements.push_back(self.measure_frame(q, &mut f.rng));
+        let y = if f.measurements.len() > latency {
+            f.measurements.pop_front().flatten()
+        } else {
+            None
+        };
+        let out = match (self.shield, y) {
+            (Some(shield), Some(y)) => {
+                // Latency compensation: the law is evaluated at the predicted
+                // current image, then the shield scales the command.
+                let rig = self.controller.rig();
+                let moved = f.applied.iter().fold(Vec2::zeros(), |a, u| a + u) * shield.hold();
+                let y_now = rig.triangulate(y).ok().and_then(|x| rig.image(x + moved).ok());
+                match y_now.map(|yn| self.command(yn, q, qd)) {
+                    Some(Ok(u)) => {
+                        let s = shield.scale_velocity(&self.controller, y, moved, u);
+                        FrameCommand {
+                            command: s.command,
+                            dropped: false,
+                            factor: Some(s.factor),
+                        }
+                    }
+                    _ => FrameCommand {
+                        command: self.fallback(q, qd),
+                        dropped: true,
+                        factor: None,
+                    },
+                }
+            }
+            (_, y) => match y.map(|y| self.command(y, q, qd)) {
+                Some(Ok(c)) => FrameCommand {
+                    command: c,
+                    dropped: false,
+                    factor: None,
+                },
+                _ => FrameCommand {
+                    command: self.fallback(q, qd),
+                    dropped: true,
+                    factor: None,
+                },
+            },
+        };
+        if latency > 0 {
+            f.applied.push_back(out.command);
+            while f.applied.len() > latency {
+                f.applied.pop_front();
+            }
+        }
+        out
+    }
+
     /// The fallback when a measurement cannot be used: stop (first order), or
     /// damping and gravity compensation only (second order).
     fn fallback(&self, q: Vec2, qd: Vec2) -> Vec2 {
@@ -541,8 +665,12 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
         let settings = self.settings;
         let mut state = State::new(q0[0], q0[1], qd0[0], qd0[1]);
         let mut ode = Dopri5::new(0.0, state, settings.ode);
-        let mut rng = Gaussian::new(settings.seed);
-        let mut queue: VecDeque<Option<Vec2>> = VecDeque::new();
+        let mut frames = FrameState {
+            measurements: VecDeque::new(),
+            applied: VecDeque::new(),
+            rng: Gaussian::new(settings.seed),
+        };
+        let mut shield_stats = ShieldStats::default();
         let frame = self.camera.sampling.map(|s| 1.0 / s.rate);
         let mut held: Option<Vec2> = None;
         let mut next_frame = 0.0;
@@ -559,6 +687,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             certificate,
             max_energy_rise: None,
             dropped_frames: 0,
+            shield: None,
             steps: 0,
         };
         let mut min_energy = f64::INFINITY;
@@ -591,26 +720,11 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 && (plant.order() == 1 || s.v.norm() <= settings.speed_tolerance)
         };
 
-        // A frame: measure, queue for the latency, compute the held command.
-        let take_frame = |state: &State, queue: &mut VecDeque<Option<Vec2>>, rng: &mut Gaussian| {
-            let q = Vec2::new(state[0], state[1]);
-            let qd = Vec2::new(state[2], state[3]);
-            let latency = self.camera.sampling.map_or(0, |s| s.latency);
-            queue.push_back(self.measure_frame(q, rng));
-            let y = if queue.len() > latency {
-                queue.pop_front().flatten()
-            } else {
-                None
-            };
-            match y.map(|y| self.command(y, q, qd)) {
-                Some(Ok(c)) => (c, false),
-                _ => (self.fallback(q, qd), true),
-            }
-        };
         if frame.is_some() {
-            let (c, drop) = take_frame(&state, &mut queue, &mut rng);
-            held = Some(c);
-            dropped += usize::from(drop);
+            let f = self.frame(&state, &mut frames);
+            held = Some(f.command);
+            dropped += usize::from(f.dropped);
+            shield_stats.add(f.factor);
             next_frame = frame.unwrap_or(f64::INFINITY);
         }
 
@@ -728,9 +842,10 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             };
             if let Some(fp) = frame {
                 if ode.t() >= next_frame - 1e-12 && ode.t() < settings.t_end {
-                    let (c, drop) = take_frame(&state, &mut queue, &mut rng);
-                    held = Some(c);
-                    dropped += usize::from(drop);
+                    let f = self.frame(&state, &mut frames);
+                    held = Some(f.command);
+                    dropped += usize::from(f.dropped);
+                    shield_stats.add(f.factor);
                     ode.reset(state);
                     next_frame += fp;
                 }
@@ -750,6 +865,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             });
         }
         metrics.dropped_frames = dropped;
+        metrics.shield = shield_stats.finish();
         let straight = (start.point - goal_point).norm();
         metrics.path_ratio = if straight > 0.0 {
             metrics.path_length / straight

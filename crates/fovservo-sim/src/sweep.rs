@@ -251,6 +251,8 @@ pub struct Row {
     pub exit_limit: Option<&'static str>,
     /// ‖y − y*‖ at the end.
     pub final_image_error: f64,
+    /// Shield: (frames, frames scaled, smallest factor), when it ran.
+    pub shield: Option<(usize, usize, f64)>,
 }
 
 const LIMITS: [&str; 6] = [
@@ -264,7 +266,7 @@ const LIMITS: [&str; 6] = [
 
 impl Row {
     /// The CSV header.
-    pub const HEADER: &'static str = "index,x1,x2,v1,v2,y1,y2,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error";
+    pub const HEADER: &'static str = "index,x1,x2,v1,v2,y1,y2,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error,shield_frames,shield_scaled,shield_min_factor";
 
     /// The row from a run.
     pub fn from_run(index: usize, start: Start, image: Vec2, goal_image: Vec2, r: &RunResult) -> Self {
@@ -286,6 +288,7 @@ impl Row {
             certificate_held: r.metrics.certificate.map(|c| c.holds()),
             exit_limit: r.exit.map(|e| e.limit),
             final_image_error: (r.last.y - goal_image).norm(),
+            shield: r.metrics.shield.map(|s| (s.frames, s.scaled, s.min_factor)),
         }
     }
 
@@ -293,7 +296,7 @@ impl Row {
     pub fn to_csv(&self) -> String {
         let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.index,
             self.start.point[0],
             self.start.point[1],
@@ -309,7 +312,10 @@ impl Row {
             self.path_ratio,
             self.certificate_held.map(|b| b.to_string()).unwrap_or_default(),
             self.exit_limit.unwrap_or(""),
-            self.final_image_error
+            self.final_image_error,
+            self.shield.map(|s| s.0.to_string()).unwrap_or_default(),
+            self.shield.map(|s| s.1.to_string()).unwrap_or_default(),
+            self.shield.map(|s| s.2.to_string()).unwrap_or_default(),
         )
     }
 
@@ -319,8 +325,8 @@ impl Row {
     /// A message naming the bad field.
     pub fn from_csv(line: &str) -> Result<Self, String> {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 16 {
-            return Err(format!("expected 16 fields, got {}", f.len()));
+        if f.len() != 19 {
+            return Err(format!("expected 19 fields, got {}", f.len()));
         }
         let num = |i: usize| {
             f[i].parse::<f64>()
@@ -369,6 +375,15 @@ impl Row {
                 ),
             },
             final_image_error: num(15)?,
+            shield: if f[16].is_empty() {
+                None
+            } else {
+                let int = |i: usize| {
+                    f[i].parse::<usize>()
+                        .map_err(|_| format!("field {i} ({:?}) is not a count", f[i]))
+                };
+                Some((int(16)?, int(17)?, num(18)?))
+            },
         })
     }
 }
@@ -495,6 +510,10 @@ pub struct Summary {
     pub certified_exits: u64,
     /// Worst start of each outcome (same order as `outcomes`).
     pub worst: [Option<Worst>; 4],
+    /// Shield: frames seen, frames scaled, starts with a scaled frame.
+    pub shield: [u64; 3],
+    /// The smallest shield factor of any start.
+    pub shield_min_factor: Option<f64>,
 }
 
 /// The index of an outcome in [`Summary::outcomes`].
@@ -534,6 +553,12 @@ impl Summary {
             }
             Some(false) => self.certified[1] += 1,
             None => {}
+        }
+        if let Some((frames, scaled, min)) = r.shield {
+            self.shield[0] += frames as u64;
+            self.shield[1] += scaled as u64;
+            self.shield[2] += u64::from(scaled > 0);
+            self.shield_min_factor = Some(self.shield_min_factor.map_or(min, |m| m.min(min)));
         }
         // Worst: slowest convergence; earliest exit; largest remaining error.
         let value = match r.outcome {

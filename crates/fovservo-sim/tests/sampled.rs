@@ -85,3 +85,42 @@ fn pixel_noise_is_seeded() {
         "seed has no effect"
     );
 }
+
+/// Random starts of a preset (uniform in task space), run to their end.
+fn sweep_exits(name: &str, shield: bool, n: usize) -> (u64, u64) {
+    use fovservo_sim::sweep::{self, Layout, Space, StartSpec, Starts, Summary};
+    let s = with(name, |t| {
+        table(t, "controller").insert("shield".into(), toml::Value::Boolean(shield));
+    });
+    let sim = s.simulation().unwrap();
+    let lp = sim.closed_loop();
+    let starts = Starts::new(
+        &sim.model,
+        StartSpec {
+            layout: Layout::Random(n),
+            space: Space::Task,
+            seed: 3,
+            max_speed: 0.0,
+        },
+    );
+    let mut summary = Summary::default();
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    sweep::run(&lp, &starts, 0..n, sim.goal_image(), &stop, |rows, _| {
+        rows.iter().for_each(|r| summary.add(r))
+    })
+    .unwrap();
+    (summary.outcomes[1] + summary.outcomes[2], summary.total)
+}
+
+#[test]
+fn the_shield_keeps_a_30_hz_noisy_late_camera_in_view() {
+    let (exits, total) = sweep_exits("sampled-case1", true, 400);
+    assert_eq!(total, 400);
+    assert_eq!(
+        exits, 0,
+        "{exits} of {total} starts left the view with the shield"
+    );
+    // Without it the same starts leave: the test can fail.
+    let (exits, _) = sweep_exits("sampled-case1", false, 400);
+    assert!(exits > 100, "only {exits} exits without the shield");
+}

@@ -308,3 +308,31 @@ fn visible_set_of_the_special_rigs() {
     .visible_set();
     assert!(away.is_empty() || !away.hypothesis().all());
 }
+
+proptest! {
+    #[test]
+    fn shielded_commands_keep_the_held_image_inside(
+        u in 0.0..1.0f64, v in 0.0..1.0f64, ux in -50.0..50.0f64, uy in -50.0..50.0f64,
+    ) {
+        use fovservo::control::Shield;
+        let phi = case1();
+        let x = case1_point(u, v);
+        let y = phi.rig().image(x).unwrap();
+        let margin = 1e-3;
+        let shield = Shield::new(1.0 / 30.0, 0.0, margin).unwrap();
+        let command = Vec2::new(ux, uy);
+        let s = shield.scale_velocity(&phi, y, Vec2::zeros(), command);
+        prop_assert!((0.0..=1.0).contains(&s.factor));
+        // Scaled, never turned.
+        prop_assert!((s.command - command * s.factor).norm() <= 1e-12 * command.norm());
+        // The whole held segment stays inside by the margin (or, from inside
+        // the band, no closer to the boundary than it started).
+        let start = phi.image_nf().boundary_distance(&y);
+        let need = margin.min(start);
+        for k in 0..=10 {
+            let p = x + s.command * (k as f64 / 10.0 / 30.0);
+            let d = phi.image_nf().boundary_distance(&phi.rig().image(p).unwrap());
+            prop_assert!(d >= need - 1e-9, "distance {d} < {need} at k = {k}");
+        }
+    }
+}

@@ -125,6 +125,10 @@ pub fn summary_json(s: &Summary, meta: &Value) -> Value {
         "min_one_minus_phi": q(&s.min_one_minus_phi),
         "path_ratio": q(&s.path_ratio),
         "certificate": { "held": s.certified[0], "failed": s.certified[1], "exits_among_certified": s.certified_exits },
+        "shield": if s.shield[0] > 0 {
+            json!({ "frames": s.shield[0], "frames_scaled": s.shield[1], "fraction_scaled": s.shield[1] as f64 / s.shield[0] as f64,
+                    "starts_with_a_scaled_frame": s.shield[2], "min_factor": s.shield_min_factor })
+        } else { Value::Null },
         "worst": worst,
         "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
     })

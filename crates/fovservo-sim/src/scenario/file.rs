@@ -141,6 +141,14 @@ pub struct ControllerSection {
     /// Second order: per-axis |τ| limit [N or N m].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub torque_limit: Option<ScalarOrPair>,
+    /// The sampled-data shield (first-order laws with a sampled camera;
+    /// default on for the NF law, off for the classical one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shield: Option<bool>,
+    /// The shield's image-space margin δ (default from the camera's noise and
+    /// quantization).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shield_margin: Option<f64>,
 }
 
 /// `[camera]`.

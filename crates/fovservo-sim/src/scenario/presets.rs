@@ -15,6 +15,10 @@ const PRESETS: &[(&str, &str)] = &[
         include_str!("../../presets/case1-kinematic.toml"),
     ),
     ("sampled-case1", include_str!("../../presets/sampled-case1.toml")),
+    (
+        "sampled-case1-1khz",
+        include_str!("../../presets/sampled-case1-1khz.toml"),
+    ),
 ];
 
 /// The names of all presets.

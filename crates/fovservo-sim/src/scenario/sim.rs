@@ -32,6 +32,8 @@ pub struct Simulation {
     pub settings: Settings,
     /// The starts.
     pub starts: Vec<Start>,
+    /// The sampled-data shield, when on.
+    pub shield: Option<fovservo::control::Shield>,
 }
 
 /// A closed loop for either NF kind.
@@ -80,7 +82,8 @@ impl Simulation {
 
     /// The closed loop.
     pub fn closed_loop(&self) -> AnyLoop {
-        let (plant, law, camera, settings) = (self.plant, self.law, self.camera, self.settings);
+        let (plant, law, camera, settings, shield) =
+            (self.plant, self.law, self.camera, self.settings, self.shield);
         match (self.model, self.controller_model) {
             (Model::ParallelChain(truth), Model::ParallelChain(controller)) => AnyLoop::Chain(ClosedLoop {
                 truth,
@@ -89,6 +92,7 @@ impl Simulation {
                 law,
                 camera,
                 settings,
+                shield,
             }),
             (Model::RigBox(truth), Model::RigBox(controller)) => AnyLoop::Box(ClosedLoop {
                 truth,
@@ -97,6 +101,7 @@ impl Simulation {
                 law,
                 camera,
                 settings,
+                shield,
             }),
             _ => unreachable!("the calibrated model is built from the true one"),
         }
@@ -895,6 +900,7 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
         .into_iter()
         .map(|point| Start { point, velocity })
         .collect();
+    let shield = build_shield(controller, &law, &camera)?;
     Ok(Simulation {
         model: *model,
         controller_model,
@@ -903,5 +909,58 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
         camera,
         settings,
         starts,
+        shield,
     })
+}
+
+/// The measurement error bound per image coordinate: 3σ/f of noise plus
+/// half a pixel of quantization [normalised units].
+pub fn measurement_error_bound(camera: &CameraModel) -> f64 {
+    match (camera.sampling, camera.intrinsics) {
+        (Some(s), Some(k)) => 3.0 * s.noise_px / k.focal + if s.quantize { 0.5 / k.focal } else { 0.0 },
+        _ => 0.0,
+    }
+}
+
+fn build_shield(
+    c: &ControllerSection,
+    law: &Law,
+    camera: &CameraModel,
+) -> Result<Option<fovservo::control::Shield>, ScenarioError> {
+    let first_order = matches!(law, Law::NfFirst(_) | Law::ClassicalFirst(_));
+    let default_on = matches!(law, Law::NfFirst(_)) && camera.sampling.is_some();
+    let on = c.shield.unwrap_or(default_on);
+    if !on {
+        if c.shield_margin.is_some() && c.shield == Some(false) {
+            return Err(err(
+                "controller.shield_margin",
+                "is not used with shield = false; remove it",
+            ));
+        }
+        return Ok(None);
+    }
+    if !first_order {
+        return Err(err(
+            "controller.shield",
+            "the sampled-data shield covers first-order laws (a kinematic plant); remove it or set shield = false",
+        ));
+    }
+    let Some(sampling) = camera.sampling else {
+        return Err(err(
+            "controller.shield",
+            "the shield acts on a sampled camera; set camera.rate [Hz], or remove shield (continuous time needs none)",
+        ));
+    };
+    let error = measurement_error_bound(camera);
+    // Default margin: one error bound (the corners of the error box are
+    // checked already; this keeps a little room besides).
+    let margin = c.shield_margin.unwrap_or(error);
+    fovservo::control::Shield::new(1.0 / sampling.rate, error, margin)
+        .map(Some)
+        .map_err(|e| {
+            err(
+                "controller.shield_margin",
+                format!("{margin} is not allowed: {e}"),
+            )
+        })
 }

@@ -6,6 +6,9 @@
 //! | [`SecondOrder`] | `τ = −α ∇_q φ − B q̇ + g(q)` | `E = αφ + ½ q̇ᵀMq̇` never rises; safe when `E(0) < α` ([`Certificate`]) |
 //! | [`Classical`] | `u = −λ J⁺ (y − y*)` (eq. 1.1) | none near the FOV boundary; the baseline users compare against |
 //!
+//! [`Shield`] scales a first-order command so that, held for a camera frame,
+//! it cannot carry the image out of the safe set (sampled-data safety).
+//!
 //! Laws are immutable values; they keep no state between calls, so any
 //! memory (latency buffers, filters) lives with the caller. Command limits
 //! scale the vector and never turn it ([`saturate`]).
@@ -15,8 +18,10 @@ mod ibvs;
 mod mechanism;
 pub mod saturate;
 mod second_order;
+mod shield;
 
 pub use first_order::{FirstOrder, Metric};
 pub use ibvs::{Classical, ClassicalJacobian};
 pub use mechanism::{Mechanism, PointMass};
 pub use second_order::{Certificate, SecondOrder};
+pub use shield::{Shield, Shielded};

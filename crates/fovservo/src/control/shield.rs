@@ -1,0 +1,194 @@
+//! A sampled-data safety shield for the first-order laws (kinematic plant
+//! under zero-order hold).
+//!
+//! The paper's guarantee is for continuous time. A camera delivers frames at
+//! period h, late by d frames, and the command is held between frames: one
+//! held command can carry the image across the boundary. The shield scales
+//! the command (never turns it) so that the *predicted* image stays inside
+//! the safe image set by a margin δ.
+//!
+//! ```text
+//! measurement  ŷ = y + e,  |e_i| ≤ ε per coordinate (noise 3σ_px/f, quantization 0.5/f)
+//! estimates    x̂_j = ĉ⁻¹(ŷ + ε_j) + h Σ_{i=k−d}^{k−1} u_i,   ε_j ∈ {0, (±ε, 0), (0, ±ε), (±ε, ±ε)}
+//! hold         x_j(s) = x̂_j + s σ u,  s ∈ [0, h]
+//! condition    min_j dist(c(x_j(h)), ∂I) ≥ min(δ, min_j dist(c(x̂_j), ∂I))
+//! command      σ* u,  σ* = the largest σ ∈ [0, 1] meeting the condition
+//! ```
+//!
+//! The true position is the estimate from the true image, which lies in the
+//! box `ŷ ± ε`; the commands applied during the latency are known exactly
+//! (kinematic plant), so the true position now is one of the `x̂` of that
+//! box. The shield checks its centre and eight corners. (A first version
+//! checked only the centre with a margin δ ≥ ε√2; at the depth collar of a
+//! short-baseline rig, where triangulation turns 0.004 of image error into
+//! half a metre of depth, the large commands there put the true end point
+//! far from the predicted one, and 29% of 10⁴ starts of `sampled-case1` still
+//! left the view.)
+//!
+//! # Why end points suffice
+//! Each camera's projection `y = a/b` maps straight lines in front of it to
+//! straight lines, so under a held velocity the image moves along a straight
+//! segment. The safe image set (the triangle `I_ρ` of eq. 2.15, or the box)
+//! shrunk by δ is an intersection of half-planes, hence convex, and a segment
+//! lies in a convex set when its end points do. For the same reason the set
+//! of admissible σ is an interval `[0, σ*]`, found by bisection. When an
+//! estimate is already in the margin band, the shield only admits commands
+//! that do not bring it closer to the boundary; an estimate of the error box
+//! that lies outside (near the boundary the box can reach past it) must not
+//! move further out.
+//!
+//! What is not covered: measurement errors beyond ε (a 3σ bound holds for
+//! 99.7% of Gaussian draws per coordinate), and the box corners standing in
+//! for the whole box (exact to first order in ε).
+
+use crate::error::{self, Error};
+use crate::math::{Real, Vec2};
+use crate::nav::{NavigationFunction, Pullback};
+
+/// Bisection steps for σ* (2⁻³⁰ of the command).
+const BISECTIONS: usize = 30;
+
+/// Perturbations of the measurement checked by the shield, in units of ε.
+const PERTURBATIONS: [(Real, Real); 9] = [
+    (0.0, 0.0),
+    (1.0, 0.0),
+    (-1.0, 0.0),
+    (0.0, 1.0),
+    (0.0, -1.0),
+    (1.0, 1.0),
+    (1.0, -1.0),
+    (-1.0, 1.0),
+    (-1.0, -1.0),
+];
+
+/// The shield: hold period, measurement error bound and margin.
+///
+/// # Example
+/// ```
+/// use fovservo::{control::Shield, ChainNf, Fov, Pullback, Rig, Vec2};
+/// let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5)?)?;
+/// let nf = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15))?;
+/// let phi = Pullback::new(rig, nf)?;
+/// let shield = Shield::new(1.0 / 30.0, 0.0, 0.005)?;
+/// // A command that would carry the point out of camera 2's view in one frame is scaled.
+/// let x = Vec2::new(0.9, 3.0);
+/// let s = shield.scale_velocity(&phi, rig.image(x)?, Vec2::zeros(), Vec2::new(30.0, 0.0));
+/// assert!(s.factor < 1.0);
+/// let end = rig.image(x + s.command / 30.0)?;
+/// assert!(end[1] <= 0.5 - 0.005 + 1e-9);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shield {
+    hold: Real,
+    error: Real,
+    margin: Real,
+}
+
+/// What the shield did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shielded {
+    /// The command to apply, `σ* u`.
+    pub command: Vec2,
+    /// σ* ∈ [0, 1].
+    pub factor: Real,
+}
+
+impl Shield {
+    /// A shield for hold period `h > 0` [s], measurement error bound
+    /// `ε ≥ 0` per image coordinate and margin `δ ≥ 0` (normalised units).
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for `h ≤ 0`, `ε < 0` or `δ < 0`, [`Error::NonFinite`].
+    pub fn new(hold: Real, error: Real, margin: Real) -> Result<Self, Error> {
+        error::positive("shield hold period", hold)?;
+        for (name, v) in [("shield measurement error", error), ("shield margin", margin)] {
+            error::finite(name, v)?;
+            if v < 0.0 {
+                return Err(Error::NotPositive { name, value: v });
+            }
+        }
+        Ok(Self { hold, error, margin })
+    }
+
+    /// The measurement error bound ε.
+    pub fn error(&self) -> Real {
+        self.error
+    }
+
+    /// The hold period h.
+    pub fn hold(&self) -> Real {
+        self.hold
+    }
+
+    /// The margin δ.
+    pub fn margin(&self) -> Real {
+        self.margin
+    }
+
+    /// Scales a velocity command `u` (see the module doc): `y_measured` is
+    /// the frame the command was computed from, `moved` the displacement the
+    /// commands applied since then have made, `h Σ u_i`. A measurement that
+    /// does not triangulate admits only σ = 0.
+    pub fn scale_velocity<F: NavigationFunction<2>>(
+        &self,
+        phi: &Pullback<F>,
+        y_measured: Vec2,
+        moved: Vec2,
+        u: Vec2,
+    ) -> Shielded {
+        let stop = Shielded {
+            command: Vec2::zeros(),
+            factor: 0.0,
+        };
+        if !u.iter().all(|c| c.is_finite()) {
+            return stop;
+        }
+        let rig = phi.rig();
+        let nf = phi.image_nf();
+        // Signed: an estimate outside the safe set (the error box can reach
+        // past the boundary) must at least not move further out.
+        let distance = |x: Vec2| match rig.image(x) {
+            Ok(y) => nf.boundary_distance(&y),
+            Err(_) => Real::NEG_INFINITY,
+        };
+        let count = if self.error > 0.0 { PERTURBATIONS.len() } else { 1 };
+        let mut starts = [Vec2::zeros(); PERTURBATIONS.len()];
+        let mut now = Real::INFINITY;
+        for (slot, (a, b)) in starts.iter_mut().zip(PERTURBATIONS).take(count) {
+            let Ok(x) = rig.triangulate(y_measured + Vec2::new(a, b) * self.error) else {
+                return stop;
+            };
+            *slot = x + moved;
+            now = now.min(distance(*slot));
+        }
+        if !now.is_finite() {
+            return stop;
+        }
+        let need = self.margin.min(now);
+        let safe = |sigma: Real| {
+            starts[..count]
+                .iter()
+                .all(|x| distance(x + u * (sigma * self.hold)) >= need)
+        };
+        if safe(1.0) {
+            return Shielded {
+                command: u,
+                factor: 1.0,
+            };
+        }
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..BISECTIONS {
+            let mid = 0.5 * (lo + hi);
+            if safe(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Shielded {
+            command: u * lo,
+            factor: lo,
+        }
+    }
+}
