@@ -134,9 +134,20 @@ pub fn contenders(sim: &Simulation, jacobian: ClassicalJacobian) -> Result<Vec<C
     }
 }
 
-/// The simulation with another law.
-pub fn with_law(sim: &Simulation, law: Law) -> Simulation {
-    Simulation { law, ..sim.clone() }
+/// The simulation with another law. The scenario's shield goes with the
+/// NF law only (it is a feature of the NF controller here); pass
+/// `shield_classical` to give the classical velocity law the same shield.
+pub fn with_law(sim: &Simulation, law: Law, shield_classical: bool) -> Simulation {
+    let shield = match law {
+        Law::NfFirst(_) => sim.shield,
+        Law::ClassicalFirst(_) if shield_classical => sim.shield,
+        _ => None,
+    };
+    Simulation {
+        law,
+        shield,
+        ..sim.clone()
+    }
 }
 
 #[cfg(test)]

@@ -42,6 +42,9 @@ pub struct Args {
     /// The classical law's Jacobian.
     #[arg(long, default_value = "current", value_parser = ["current", "goal", "mean", "transpose"])]
     pub classical_jacobian: String,
+    /// Give the classical velocity law the scenario's sampled-data shield too.
+    #[arg(long)]
+    pub shield_classical: bool,
     /// Output folder [default: fovservo-out/<scenario>-compare].
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -119,7 +122,7 @@ pub fn run(args: Args) -> ExitCode {
     let mut results: Vec<Value> = Vec::new();
     let mut first_exit: Option<usize> = None;
     for c in &list {
-        let csim = with_law(&sim, c.law);
+        let csim = with_law(&sim, c.law, args.shield_classical);
         let lp = csim.closed_loop();
         let mut summary = Summary::default();
         if !args.quiet && io::stderr().is_terminal() {
@@ -150,6 +153,7 @@ pub fn run(args: Args) -> ExitCode {
         o.remove("note");
         o.insert("name".into(), json!(c.law.name()));
         o.insert("tuning".into(), json!(c.tuning));
+        o.insert("shield".into(), json!(csim.shield.is_some()));
         results.push(v);
     }
     let report = json!({
@@ -159,6 +163,7 @@ pub fn run(args: Args) -> ExitCode {
         "starts": { "spec": args.starts, "space": args.space, "seed": args.seed, "max_speed": args.max_speed, "candidates": starts.count() },
         "camera": if sim.camera.sampling.is_some() { "sampled" } else { "continuous" },
         "classical_jacobian": args.classical_jacobian,
+        "shield_classical": args.shield_classical,
         "controllers": results,
         "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
     });
@@ -166,13 +171,14 @@ pub fn run(args: Args) -> ExitCode {
     let _ = writeln!(md, "# {name}: NF against classical IBVS\n");
     let _ = writeln!(
         md,
-        "Command: `fovservo compare {} --starts {} --seed {} --space {} --max-speed {} --classical-jacobian {}{}`\n",
+        "Command: `fovservo compare {} --starts {} --seed {} --space {} --max-speed {} --classical-jacobian {}{}{}`\n",
         args.scenario,
         args.starts,
         args.seed,
         args.space,
         args.max_speed,
         args.classical_jacobian,
+        if args.shield_classical { " --shield-classical" } else { "" },
         args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
     );
     let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | time to converge, median [s] | 95th pct [s] | worst FOV margin | path ratio, median | certified starts | exits among certified |");
@@ -243,7 +249,7 @@ pub fn run(args: Args) -> ExitCode {
         picks.dedup();
         let mut runs: Vec<Run> = Vec::new();
         for c in &list {
-            let csim = with_law(&sim, c.law);
+            let csim = with_law(&sim, c.law, args.shield_classical);
             let lp = csim.closed_loop();
             for (k, &i) in picks.iter().enumerate() {
                 let Some(st) = starts.start(i) else { continue };
@@ -259,7 +265,7 @@ pub fn run(args: Args) -> ExitCode {
                 }
             }
         }
-        let nf_sim = with_law(&sim, list[0].law);
+        let nf_sim = with_law(&sim, list[0].law, args.shield_classical);
         match draw(&dir, &scenario, &nf_sim, &runs) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(e, 1),
