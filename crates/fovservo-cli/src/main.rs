@@ -38,6 +38,8 @@ enum Command {
     Merge(cmd::merge::Args),
     /// NF controllers against classical IBVS on the same starts, tuned alike.
     Compare(cmd::compare::Args),
+    /// Outcome against the size of a calibration error, NF and classical.
+    Robustness(cmd::robustness::Args),
 }
 
 fn main() -> ExitCode {
@@ -51,5 +53,6 @@ fn main() -> ExitCode {
         Command::Sweep(a) => cmd::sweep::run(a),
         Command::Merge(a) => cmd::merge::run(a),
         Command::Compare(a) => cmd::compare::run(a),
+        Command::Robustness(a) => cmd::robustness::run(a),
     }
 }

@@ -177,3 +177,44 @@ fn json_summary_on_stdout_and_a_closed_pipe_is_not_a_panic() {
     let status = child.wait_with_output().unwrap();
     assert!(!String::from_utf8_lossy(&status.stderr).contains("panicked"));
 }
+
+#[test]
+fn robustness_writes_a_table_and_a_plot() {
+    let dir = scratch("robustness");
+    let out = fovservo(
+        &[
+            "robustness",
+            "paper-case2",
+            "--error",
+            "baseline",
+            "--sizes=-0.2,0,0.2",
+            "--starts",
+            "random:50",
+            "--out",
+            "o",
+        ],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let md = std::fs::read_to_string(dir.join("o/robustness.md")).unwrap();
+    assert_eq!(
+        md.lines()
+            .filter(|l| l.contains("nf-first-order") || l.contains("classical-velocity"))
+            .count(),
+        6,
+        "{md}"
+    );
+    for f in [
+        "robustness.csv",
+        "robustness.json",
+        "robustness.svg",
+        "robustness.png",
+    ] {
+        assert!(dir.join("o").join(f).is_file(), "{f}");
+    }
+    let bad = fovservo(
+        &["robustness", "paper-case2", "--error", "baseline", "--sizes=-2"],
+        &dir,
+    );
+    assert_eq!(bad.status.code(), Some(2), "a baseline error ≤ −1 is refused");
+}

@@ -504,6 +504,8 @@ pub struct Summary {
     pub min_one_minus_phi: Histogram,
     /// Path ratio of converged starts.
     pub path_ratio: Histogram,
+    /// Final image error ‖y − y*‖ of the starts that stayed in view.
+    pub final_image_error: Histogram,
     /// Starts whose energy certificate held / failed.
     pub certified: [u64; 2],
     /// Exits among certified starts (must be 0 for the NF law).
@@ -538,6 +540,7 @@ impl Summary {
         }
         let exited = matches!(r.outcome, Outcome::LeftFov | Outcome::BehindCamera);
         if !exited {
+            self.final_image_error.add(r.final_image_error);
             self.min_margin.add(r.min_margin);
             self.worst_margin = Some(self.worst_margin.map_or(r.min_margin, |w| w.min(r.min_margin)));
         }

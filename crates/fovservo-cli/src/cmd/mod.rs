@@ -5,6 +5,7 @@ pub mod demo;
 pub mod eval;
 pub mod figure;
 pub mod merge;
+pub mod robustness;
 pub mod scenarios;
 pub mod simulate;
 pub mod sweep;

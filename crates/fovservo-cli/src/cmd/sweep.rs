@@ -124,6 +124,7 @@ pub fn summary_json(s: &Summary, meta: &Value) -> Value {
         "worst_fov_margin": s.worst_margin,
         "min_one_minus_phi": q(&s.min_one_minus_phi),
         "path_ratio": q(&s.path_ratio),
+        "final_image_error": q(&s.final_image_error),
         "certificate": { "held": s.certified[0], "failed": s.certified[1], "exits_among_certified": s.certified_exits },
         "shield": if s.shield[0] > 0 {
             json!({ "frames": s.shield[0], "frames_scaled": s.shield[1], "fraction_scaled": s.shield[1] as f64 / s.shield[0] as f64,

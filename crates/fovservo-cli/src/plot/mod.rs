@@ -626,3 +626,92 @@ where
     root.present()?;
     Ok(())
 }
+
+/// Outcome against an error size: converged % (solid) and left-the-view %
+/// (dashed) for each controller. `points` are (controller, size, converged,
+/// left) with fractions in [0, 1].
+pub fn robustness(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    x_desc: &str,
+    points: &[(String, f64, f64, f64)],
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    let size = (900u32, 600u32);
+    let draw = |root: DrawingArea<SVGBackend, Shift>| draw_robustness(root, title, x_desc, points);
+    let draw_png = |root: DrawingArea<BitMapBackend, Shift>| draw_robustness(root, title, x_desc, points);
+    both(dir, stem, size, &draw, &draw_png)
+}
+
+fn draw_robustness<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    x_desc: &str,
+    points: &[(String, f64, f64, f64)],
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (lo, hi) = points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.1), b.max(p.1))
+        });
+    let pad = 0.05 * (hi - lo).max(1e-6);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 20))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d((lo - pad)..(hi + pad), -2.0..102.0)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc("% of starts")
+        .label_style((FONT, 15))
+        .draw()?;
+    let mut names: Vec<&str> = Vec::new();
+    for p in points {
+        if !names.contains(&p.0.as_str()) {
+            names.push(&p.0);
+        }
+    }
+    for (k, n) in names.iter().enumerate() {
+        let color = color_for(n, k / 2);
+        let pts: Vec<&(String, f64, f64, f64)> = points.iter().filter(|p| p.0 == *n).collect();
+        chart
+            .draw_series(LineSeries::new(
+                pts.iter().map(|p| (p.1, 100.0 * p.2)),
+                color.stroke_width(2),
+            ))?
+            .label(format!("{n}: converged"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+        chart.draw_series(
+            pts.iter()
+                .map(|p| Circle::new((p.1, 100.0 * p.2), 4, color.filled())),
+        )?;
+        chart
+            .draw_series(DashedLineSeries::new(
+                pts.iter().map(|p| (p.1, 100.0 * p.3)),
+                6,
+                4,
+                color.stroke_width(2),
+            ))?
+            .label(format!("{n}: left the view"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 6, y)], color.stroke_width(2)));
+        chart.draw_series(
+            pts.iter()
+                .map(|p| Cross::new((p.1, 100.0 * p.3), 4, color.stroke_width(2))),
+        )?;
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .position(SeriesLabelPosition::MiddleRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,225 @@
+//! `fovservo robustness`: sweeps over a calibration error of growing size,
+//! for the NF law and the classical law (tuned as in `compare`), and a plot
+//! of the outcome against the error size.
+//!
+//! The error is what the controller believes wrongly: the baseline (relative),
+//! the focal length (relative), or camera 2's orientation [rad]. The camera
+//! model (continuous or sampled, with the shield as the scenario says) is
+//! otherwise the scenario's.
+
+use std::fmt::Write as _;
+use std::io::{self, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+
+use fovservo::ClassicalJacobian;
+use fovservo_sim::compare::{contenders, with_law};
+use fovservo_sim::sweep::{self, Space, StartSpec, Starts, Summary};
+use serde_json::json;
+
+use crate::cmd::simulate::load_with_overrides;
+use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::plot;
+use crate::report::write_atomic;
+
+/// Arguments of `fovservo robustness`.
+#[derive(clap::Args)]
+#[command(
+    after_help = "Example:\n  fovservo robustness sampled-case1 --error baseline --sizes=-0.5,-0.3,-0.1,0,0.1,0.3,0.5,1 --starts random:2000"
+)]
+pub struct Args {
+    /// A scenario file or a built-in preset.
+    pub scenario: String,
+    /// `baseline` (relative), `focal` (relative) or `rotation` (camera 2, rad).
+    #[arg(long, value_parser = ["baseline", "focal", "rotation"])]
+    pub error: String,
+    /// Error sizes, comma separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_value = "-0.3,-0.2,-0.1,0,0.1,0.2,0.3"
+    )]
+    pub sizes: Vec<f64>,
+    /// `random:N` or `grid:N`.
+    #[arg(long, default_value = "random:1000")]
+    pub starts: String,
+    /// Seed of the random starts.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder [default: fovservo-out/<scenario>-robustness-<error>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a scenario key (TOML value), as for `simulate`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// One point of the study.
+struct Point {
+    controller: String,
+    size: f64,
+    converged: f64,
+    left: f64,
+    median_error: Option<f64>,
+}
+
+/// Runs `fovservo robustness`.
+pub fn run(args: Args) -> ExitCode {
+    let layout = match sweep::parse_layout(&args.starts) {
+        Ok(l) => l,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    if args.sizes.is_empty() || args.sizes.iter().any(|s| !s.is_finite()) {
+        return fail("--sizes: give finite numbers, comma separated", EXIT_INVALID);
+    }
+    let base = match load_with_overrides(&args.scenario, &args.set) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let name = base.file.name.clone().unwrap_or_else(|| "scenario".into());
+    let mut points = Vec::new();
+    for &size in &args.sizes {
+        let key = match args.error.as_str() {
+            "baseline" => format!("camera.calibration.baseline_error={size}"),
+            "focal" => format!("camera.calibration.focal_error={size}"),
+            _ => format!("camera.calibration.pose_error={{theta = {size}, tx = 0.0, ty = 0.0}}"),
+        };
+        let mut sets = args.set.clone();
+        sets.push(key);
+        let scenario = match load_with_overrides(&args.scenario, &sets) {
+            Ok(s) => s,
+            Err(e) => return fail(format!("error size {size}: {e}"), EXIT_INVALID),
+        };
+        let sim = match scenario.simulation() {
+            Ok(s) => s,
+            Err(e) => return fail(format!("error size {size}: {e}"), EXIT_INVALID),
+        };
+        let list = match contenders(&sim, ClassicalJacobian::Current) {
+            Ok(l) => l,
+            Err(e) => return fail(e, 1),
+        };
+        let starts = Starts::new(
+            &sim.model,
+            StartSpec {
+                layout,
+                space: Space::Task,
+                seed: args.seed,
+                max_speed: 0.0,
+            },
+        );
+        let stop = AtomicBool::new(false);
+        for c in &list {
+            let csim = with_law(&sim, c.law, false);
+            let lp = csim.closed_loop();
+            let mut s = Summary::default();
+            if let Err(e) = sweep::run(
+                &lp,
+                &starts,
+                0..starts.count(),
+                sim.goal_image(),
+                &stop,
+                |rows, _| rows.iter().for_each(|r| s.add(r)),
+            ) {
+                return fail(e, 1);
+            }
+            let total = s.total.max(1) as f64;
+            points.push(Point {
+                controller: c.law.name().to_string(),
+                size,
+                converged: s.outcomes[0] as f64 / total,
+                left: (s.outcomes[1] + s.outcomes[2]) as f64 / total,
+                median_error: s.final_image_error.quantile(0.5),
+            });
+        }
+    }
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-robustness-{}", args.error)));
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        return fail(format!("cannot create {}: {e}", dir.display()), 1);
+    }
+    let unit = if args.error == "rotation" {
+        "rad"
+    } else {
+        "relative"
+    };
+    let mut md = format!(
+        "# {name}: {} calibration error\n\nCommand: `fovservo robustness {} --error {} --sizes={} --starts {} --seed {}{}`\n\n\
+         | {} error [{unit}] | controller | converged % | left the view % | median final image error |\n|---|---|---|---|---|\n",
+        args.error,
+        args.scenario,
+        args.error,
+        args.sizes.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(","),
+        args.starts,
+        args.seed,
+        args.set.iter().map(|s| format!(" --set {s}")).collect::<String>(),
+        args.error
+    );
+    let mut csv =
+        String::from("error,controller,converged_fraction,left_fraction,median_final_image_error\n");
+    for p in &points {
+        let e = p.median_error.map_or("–".into(), |v| format!("{v:.2e}"));
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.2} | {:.2} | {e} |",
+            p.size,
+            p.controller,
+            100.0 * p.converged,
+            100.0 * p.left
+        );
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{}",
+            p.size,
+            p.controller,
+            p.converged,
+            p.left,
+            p.median_error.map(|v| v.to_string()).unwrap_or_default()
+        );
+    }
+    let mut written = Vec::new();
+    for (f, text) in [("robustness.md", md.clone()), ("robustness.csv", csv)] {
+        let path = dir.join(f);
+        if let Err(e) = write_atomic(&path, text.as_bytes()) {
+            return fail(format!("{}: {e}", path.display()), 1);
+        }
+        written.push(path);
+    }
+    let summary = json!({ "scenario": name, "error": args.error, "sizes": args.sizes,
+        "points": points.iter().map(|p| json!({"controller": p.controller, "size": p.size, "converged": p.converged, "left": p.left, "median_final_image_error": p.median_error})).collect::<Vec<_>>() });
+    let path = dir.join("robustness.json");
+    if let Err(e) = write_atomic(
+        &path,
+        serde_json::to_string_pretty(&summary)
+            .unwrap_or_default()
+            .as_bytes(),
+    ) {
+        return fail(e, 1);
+    }
+    written.push(path);
+    let title = format!("{name}: outcome against {} calibration error", args.error);
+    let xdesc = format!("{} error [{unit}]", args.error);
+    match plot::robustness(
+        &dir,
+        "robustness",
+        &title,
+        &xdesc,
+        &points
+            .iter()
+            .map(|p| (p.controller.clone(), p.size, p.converged, p.left))
+            .collect::<Vec<_>>(),
+    ) {
+        Ok(w) => written.extend(w),
+        Err(e) => return fail(format!("plotting: {e}"), 1),
+    }
+    md.push_str("\nwrote:\n");
+    for w in &written {
+        md.push_str(&format!("  {}\n", w.display()));
+    }
+    let mut out = io::stdout().lock();
+    let _ = write_stdout(&mut out, &md).and_then(|_| out.flush());
+    ExitCode::SUCCESS
+}
