@@ -2,10 +2,7 @@
 //!
 //! Subcommands are in `cmd/`; each returns an exit code.
 
-mod cmd;
-mod output;
-mod plot;
-mod report;
+use fovservo_cli::cmd;
 
 use std::process::ExitCode;
 
@@ -26,6 +23,8 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Evaluate the camera map, NF and gradients at points read from stdin (JSON Lines).
     Eval(cmd::eval::Args),
+    /// Check a rig against the hypotheses of Conjecture 2.1 and certify the box NF on it.
+    CheckRig(cmd::check_rig::Args),
     /// Redraw the paper's Figure 1 (Case 1) or 2 (Case 2) with level sets and flows.
     Figure(cmd::figure::Args),
     /// List the built-in scenarios, or print one as TOML to copy and edit.
@@ -47,6 +46,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::CheckRig(a) => cmd::check_rig::run(a),
         Command::Figure(a) => cmd::figure::run(a),
         Command::Scenarios(a) => cmd::scenarios::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),

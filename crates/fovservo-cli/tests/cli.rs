@@ -218,3 +218,62 @@ fn robustness_writes_a_table_and_a_plot() {
     );
     assert_eq!(bad.status.code(), Some(2), "a baseline error ≤ −1 is refused");
 }
+
+#[test]
+fn check_rig_certifies_a_good_rig_and_explains_four_bad_ones() {
+    let dir = scratch("check-rig");
+    let good = fovservo(&["check-rig", "general-quad", "--out", "o"], &dir);
+    assert!(good.status.success());
+    let text = String::from_utf8(good.stdout).unwrap();
+    assert!(!text.contains("FAILS") && text.contains("numerically"), "{text}");
+    assert!(dir.join("o/check_rig.png").is_file());
+    let bad = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad-rigs");
+    for (file, expect) in [
+        (
+            "non-compact.toml",
+            vec![
+                "1. V is compact (bounded, non-empty interior): FAILS",
+                "unbounded",
+            ],
+        ),
+        (
+            "pinhole-line.toml",
+            vec![
+                "3. the line through the pinholes",
+                "misses V (so det Dc ≠ 0 on V and c is injective there): FAILS",
+                "INSIDE the image box",
+            ],
+        ),
+        (
+            "triangle.toml",
+            vec![
+                "2. V is a quadrilateral",
+                "FAILS (3 vertices, 2 of them such crossings)",
+                "the pinhole of camera 1",
+            ],
+        ),
+        (
+            "facing-away.toml",
+            vec![
+                "the visible set is empty",
+                "1. V is compact (bounded, non-empty interior): FAILS",
+            ],
+        ),
+    ] {
+        let out = fovservo(
+            &["check-rig", bad.join(file).to_str().unwrap(), "--out", "b"],
+            &dir,
+        );
+        assert_eq!(out.status.code(), Some(1), "{file}");
+        let text = String::from_utf8(out.stdout).unwrap();
+        for e in expect {
+            assert!(text.contains(e), "{file}: expected {e:?} in\n{text}");
+        }
+        // The same rig with the box NF is refused as a scenario.
+        let sim = fovservo(
+            &["simulate", bad.join(file).to_str().unwrap(), "--out", "s"],
+            &dir,
+        );
+        assert_eq!(sim.status.code(), Some(2), "{file}");
+    }
+}

@@ -189,13 +189,20 @@ impl PlanarCamera {
     /// [`Unseen::BehindCamera`] when `b ≤ 0` (camera number 1; the rig renumbers).
     pub fn image(&self, point_in_world: Vec2) -> Result<Real, Unseen> {
         let p = self.point_in_cam(point_in_world);
-        if p[1] > 0.0 {
-            Ok(p[0] / p[1])
-        } else {
-            Err(Unseen::BehindCamera {
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            return Err(Unseen::Unrepresentable { camera: 1 });
+        }
+        if p[1] <= 0.0 {
+            return Err(Unseen::BehindCamera {
                 camera: 1,
                 depth: p[1],
-            })
+            });
+        }
+        let y = p[0] / p[1];
+        if y.is_finite() {
+            Ok(y)
+        } else {
+            Err(Unseen::Unrepresentable { camera: 1 })
         }
     }
 
@@ -204,16 +211,15 @@ impl PlanarCamera {
     /// # Errors
     /// [`Unseen::BehindCamera`] when `b ≤ 0`.
     pub fn jacobian(&self, point_in_world: Vec2) -> Result<Vec2, Unseen> {
+        let y = self.image(point_in_world)?;
         let p = self.point_in_cam(point_in_world);
-        if p[1] <= 0.0 {
-            return Err(Unseen::BehindCamera {
-                camera: 1,
-                depth: p[1],
-            });
-        }
         let r = self.cam_from_world.rotation();
-        let y = p[0] / p[1];
-        Ok(Vec2::new(r[(0, 0)] - y * r[(1, 0)], r[(0, 1)] - y * r[(1, 1)]) / p[1])
+        let j = Vec2::new(r[(0, 0)] - y * r[(1, 0)], r[(0, 1)] - y * r[(1, 1)]) / p[1];
+        if j.iter().all(|v| v.is_finite()) {
+            Ok(j)
+        } else {
+            Err(Unseen::Unrepresentable { camera: 1 })
+        }
     }
 
     /// The Hessian of the image, `∇²y = −(r₁ ∇yᵀ + ∇y r₁ᵀ)/b`.
@@ -225,7 +231,12 @@ impl PlanarCamera {
         let b = self.depth(point_in_world);
         let r = self.cam_from_world.rotation();
         let r1 = Vec2::new(r[(1, 0)], r[(1, 1)]);
-        Ok(-(r1 * grad.transpose() + grad * r1.transpose()) / b)
+        let h = -(r1 * grad.transpose() + grad * r1.transpose()) / b;
+        if h.iter().all(|v| v.is_finite()) {
+            Ok(h)
+        } else {
+            Err(Unseen::Unrepresentable { camera: 1 })
+        }
     }
 
     /// Whether the camera sees the point, and if not, why.
@@ -294,5 +305,6 @@ pub(crate) fn renumber(u: Unseen, camera: usize) -> Unseen {
         Unseen::BehindCamera { depth, .. } => Unseen::BehindCamera { camera, depth },
         Unseen::LeftOfFov { y, limit, .. } => Unseen::LeftOfFov { camera, y, limit },
         Unseen::RightOfFov { y, limit, .. } => Unseen::RightOfFov { camera, y, limit },
+        Unseen::Unrepresentable { .. } => Unseen::Unrepresentable { camera },
     }
 }

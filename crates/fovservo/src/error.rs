@@ -30,6 +30,12 @@ pub enum Unseen {
         /// The limit `y_min`.
         limit: Real,
     },
+    /// The point is not a finite number, or so far that its image or depth
+    /// overflows floating point.
+    Unrepresentable {
+        /// Camera number (1 or 2).
+        camera: usize,
+    },
     /// The image coordinate is above the upper FOV limit (`y > y_max`).
     RightOfFov {
         /// Camera number (1 or 2).
@@ -50,6 +56,10 @@ impl fmt::Display for Unseen {
             Unseen::LeftOfFov { camera, y, limit } => write!(
                 f,
                 "the point is left of camera {camera}'s field of view (y{camera} = {y} < y_min = {limit})"
+            ),
+            Unseen::Unrepresentable { camera } => write!(
+                f,
+                "the point is not a finite number, or too far for its image in camera {camera} to be represented"
             ),
             Unseen::RightOfFov { camera, y, limit } => write!(
                 f,

@@ -85,6 +85,25 @@ fn mat_out<const N: usize>(m: &MatN<N>) -> Option<Vec<Vec<Real>>> {
         .then(|| (0..N).map(|r| (0..N).map(|c| m[(r, c)]).collect()).collect())
 }
 
+/// Evaluates one input line against a scenario's model: the JSON output
+/// line (no newline) and whether the line was valid input.
+pub fn evaluate_line(model: &Model, line: &str, hessian: bool) -> (String, bool) {
+    let (out, valid) = match parse(line) {
+        Ok(input) => (evaluate(model, input, hessian), true),
+        Err(message) => (
+            EvalOut {
+                error: Some(message),
+                ..EvalOut::default()
+            },
+            false,
+        ),
+    };
+    (
+        serde_json::to_string(&out).expect("EvalOut has only finite numbers and strings"),
+        valid,
+    )
+}
+
 /// Parses one input line.
 fn parse(line: &str) -> Result<Input, String> {
     let v: Value = serde_json::from_str(line).map_err(|e| format!("not valid JSON: {e}"))?;

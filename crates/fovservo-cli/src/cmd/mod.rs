@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod check_rig;
 pub mod compare;
 pub mod demo;
 pub mod eval;

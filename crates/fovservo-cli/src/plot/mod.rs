@@ -715,3 +715,134 @@ where
     root.present()?;
     Ok(())
 }
+
+/// The rig, its FOV wedges, the visible set and (certified) flow paths.
+pub fn rig_check(
+    dir: &Path,
+    stem: &str,
+    rig: &fovservo::Rig,
+    paths: &[Vec<Vec2>],
+    title: &str,
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    let size = (900u32, 760u32);
+    both(
+        dir,
+        stem,
+        size,
+        &|r| draw_rig_check(r, rig, paths, title, size),
+        &|r| draw_rig_check(r, rig, paths, title, size),
+    )
+}
+
+fn draw_rig_check<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    rig: &fovservo::Rig,
+    paths: &[Vec<Vec2>],
+    title: &str,
+    size: (u32, u32),
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let vs = rig.visible_set();
+    let pinholes = [rig.camera(0).pinhole(), rig.camera(1).pinhole()];
+    let finite: Vec<Vec2> = vs
+        .vertices()
+        .iter()
+        .zip(vs.corners())
+        .filter(|(_, c)| !matches!(c, fovservo::rig::Corner::Far))
+        .map(|(x, _)| *x)
+        .collect();
+    let spread = (pinholes[0] - pinholes[1]).norm().max(1.0);
+    let mut pts: Vec<Vec2> = finite.iter().copied().chain(pinholes).collect();
+    for cam in rig.cameras() {
+        for y in [cam.fov.min(), cam.fov.max()] {
+            pts.push(cam.pinhole() + cam.ray_direction(y).normalize() * spread);
+        }
+    }
+    let (lo, hi) = bounds(pts.into_iter());
+    let (lo, hi) = equal_aspect(lo, hi, f64::from(size.0 - 90), f64::from(size.1 - 110));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, (FONT, 20))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(lo[0]..hi[0], lo[1]..hi[1])?;
+    chart
+        .configure_mesh()
+        .x_desc("x1 [m]")
+        .y_desc("x2 [m]")
+        .label_style((FONT, 15))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    let poly = geometry::visible_polygon(rig, lo, hi);
+    if !poly.is_empty() {
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                poly.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(),
+                RGBColor(200, 220, 240).mix(0.6).filled(),
+            )))?
+            .label("visible set V")
+            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], RGBColor(200, 220, 240).filled()));
+    }
+    let reach = 3.0 * (hi - lo).norm();
+    for (i, cam) in rig.cameras().iter().enumerate() {
+        let p = cam.pinhole();
+        for y in [cam.fov.min(), cam.fov.max()] {
+            if let Some((a, b)) =
+                geometry::clip_segment(p, p + cam.ray_direction(y).normalize() * reach, lo, hi)
+            {
+                chart.draw_series(LineSeries::new(
+                    [(a[0], a[1]), (b[0], b[1])],
+                    RGBColor(90, 90, 90).stroke_width(1),
+                ))?;
+            }
+        }
+        chart.draw_series(std::iter::once(TriangleMarker::new(
+            (p[0], p[1]),
+            8,
+            BLACK.filled(),
+        )))?;
+        let span = hi - lo;
+        chart.draw_series(std::iter::once(Text::new(
+            format!("camera {}", i + 1),
+            (p[0] + 0.015 * span[0], p[1] + 0.03 * span[1]),
+            (FONT, 15).into_font().color(&BLACK),
+        )))?;
+    }
+    // The pinhole line.
+    let d = (pinholes[1] - pinholes[0]).normalize() * reach;
+    if let Some((a, b)) = geometry::clip_segment(pinholes[0] - d, pinholes[0] + d, lo, hi) {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(a[0], a[1]), (b[0], b[1])],
+                8,
+                6,
+                RGBColor(200, 0, 0).stroke_width(1),
+            ))?
+            .label("line through the pinholes (det Dc = 0)")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RGBColor(200, 0, 0)));
+    }
+    let blue = RGBColor(0, 114, 178);
+    for (k, path) in paths.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = path.iter().map(|p| (p[0], p[1])).collect();
+        if pts.is_empty() {
+            continue;
+        }
+        let s = chart.draw_series(LineSeries::new(pts.clone(), blue.stroke_width(1)))?;
+        if k == 0 {
+            s.label("descent flows (image: ẏ = −∇φ̃)")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], blue));
+        }
+        chart.draw_series(std::iter::once(Circle::new(pts[0], 2, blue.filled())))?;
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

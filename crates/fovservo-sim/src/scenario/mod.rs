@@ -69,6 +69,27 @@ impl ScenarioError {
     }
 }
 
+/// Reads a scenario file (preset name or path) without validating it.
+///
+/// # Errors
+/// A [`ScenarioError`] for an unreadable file or a syntax or type error.
+pub fn read_file(name_or_path: &str) -> Result<ScenarioFile, ScenarioError> {
+    let source = match presets::get(name_or_path) {
+        Some(s) => s.to_string(),
+        None => std::fs::read_to_string(name_or_path).map_err(|e| {
+            ScenarioError::new(
+                "",
+                format!(
+                    "cannot read scenario {name_or_path:?}: {e}; give a file path or one of the presets: {}",
+                    presets::names().join(", ")
+                ),
+            )
+        })?,
+    };
+    toml::from_str(&source)
+        .map_err(|e| ScenarioError::new("", format!("{name_or_path}: invalid scenario file: {e}")))
+}
+
 impl Scenario {
     /// Parses and validates a scenario.
     ///

@@ -75,6 +75,16 @@ impl Model {
         format!("it violates {what} by {}", -slack)
     }
 
+    /// The rig of a scenario file alone, without the NF's checks (for
+    /// `check-rig`, which must explain a rig the box NF would refuse).
+    ///
+    /// # Errors
+    /// As the `[rig]` table's validation.
+    pub fn rig_of(file: &ScenarioFile) -> Result<Option<Rig>, ScenarioError> {
+        let from_pixels = super::sim::intrinsics(file.camera.as_ref())?.map(|k| Fov::from_intrinsics(&k));
+        file.rig.as_ref().map(|r| build_rig(r, from_pixels)).transpose()
+    }
+
     pub(crate) fn build(file: &ScenarioFile) -> Result<Self, ScenarioError> {
         let from_pixels = super::sim::intrinsics(file.camera.as_ref())?.map(|k| Fov::from_intrinsics(&k));
         let rig = file.rig.as_ref().map(|r| build_rig(r, from_pixels)).transpose()?;

@@ -1,0 +1,271 @@
+//! `fovservo check-rig SCENARIO|PRESET`: the hypotheses of Conjecture 2.1 for
+//! the scenario's rig, each holds / fails with its numbers, and — when they
+//! hold — a numerical certificate of the pulled-back box NF, with a plot.
+
+use std::fmt::Write as _;
+use std::io::{self, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use fovservo::rig::Corner;
+use fovservo::{Mat2, Vec2};
+use fovservo_sim::certify;
+use fovservo_sim::scenario::{read_file, Model};
+
+use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::plot;
+use crate::report::write_atomic;
+
+/// Arguments of `fovservo check-rig`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// A scenario file or a built-in preset.
+    pub scenario: String,
+    /// Grid side for the certificate's checks.
+    #[arg(long, default_value_t = 60)]
+    pub grid: usize,
+    /// Grid side for the gradient-flow starts.
+    #[arg(long, default_value_t = 8)]
+    pub flows: usize,
+    /// Output folder [default: fovservo-out/<scenario>-check-rig].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn yes(b: bool) -> &'static str {
+    if b {
+        "holds"
+    } else {
+        "FAILS"
+    }
+}
+
+fn v(p: Vec2) -> String {
+    format!("({:.4}, {:.4})", p[0], p[1])
+}
+
+/// Runs `fovservo check-rig`.
+pub fn run(args: Args) -> ExitCode {
+    let file = match read_file(&args.scenario) {
+        Ok(f) => f,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let rig = match Model::rig_of(&file) {
+        Ok(Some(r)) => r,
+        Ok(None) => return fail("the scenario has no [rig]", EXIT_INVALID),
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let name = file.name.clone().unwrap_or_else(|| "scenario".into());
+    let vs = rig.visible_set();
+    let h = vs.hypothesis();
+    let mut r = String::new();
+    let _ = writeln!(r, "# {name}: Conjecture 2.1 check\n");
+    for (i, cam) in rig.cameras().iter().enumerate() {
+        let _ = writeln!(
+            r,
+            "camera {}: pinhole {}, axis {}, FOV [{}, {}]",
+            i + 1,
+            v(cam.pinhole()),
+            v(cam.axis()),
+            cam.fov.min(),
+            cam.fov.max()
+        );
+    }
+    let _ = writeln!(r);
+    if vs.is_empty() {
+        let _ = writeln!(r, "The two fields of view do not meet: the visible set is empty (are the cameras facing away from each other?).");
+    } else {
+        if vs.is_bounded() {
+            let _ = writeln!(
+                r,
+                "visible set V: {} vertices, area {:.4} m²",
+                vs.vertices().len(),
+                vs.area()
+            );
+        } else {
+            let _ = writeln!(
+                r,
+                "visible set V: unbounded, {} vertices (far ones at infinity)",
+                vs.vertices().len()
+            );
+        }
+        for (x, c) in vs.vertices().iter().zip(vs.corners()) {
+            let what = match c {
+                Corner::RayCrossing { limits } => format!(
+                    "camera 1's y_{} ray × camera 2's y_{} ray",
+                    if limits[0] == 0 { "min" } else { "max" },
+                    if limits[1] == 0 { "min" } else { "max" }
+                ),
+                Corner::Pinhole { camera } => format!("the pinhole of camera {camera}"),
+                Corner::Far => "at infinity".into(),
+                Corner::Degenerate => "several boundary lines at one point".into(),
+            };
+            let _ = writeln!(
+                r,
+                "  {} — {what}",
+                if matches!(c, Corner::Far) {
+                    "(far)".to_string()
+                } else {
+                    v(*x)
+                }
+            );
+        }
+        if let Some(cone) = vs.recession_cone() {
+            let _ = writeln!(
+                r,
+                "  unbounded: V extends to infinity between directions {} and {}",
+                v(cone.from),
+                v(cone.to)
+            );
+        }
+    }
+    let _ = writeln!(r, "\nhypotheses of Conjecture 2.1:");
+    let _ = writeln!(
+        r,
+        "  1. V is compact (bounded, non-empty interior): {}",
+        yes(h.compact)
+    );
+    let crossings = vs
+        .corners()
+        .iter()
+        .filter(|c| matches!(c, Corner::RayCrossing { .. }))
+        .count();
+    let _ = writeln!(
+        r,
+        "  2. V is a quadrilateral whose corners are the four crossings of a camera-1 boundary ray with a camera-2 one: {} ({} vertices, {} of them such crossings)",
+        yes(h.ray_corner_quadrilateral),
+        vs.vertices().len(),
+        crossings
+    );
+    let p = vs.pinholes();
+    let _ = writeln!(
+        r,
+        "  3. the line through the pinholes {} and {} misses V (so det Dc ≠ 0 on V and c is injective there): {}",
+        v(p[0]),
+        v(p[1]),
+        yes(h.baseline_misses)
+    );
+    if let Some(ys) = rig.singular_image() {
+        let [f1, f2] = rig.fovs();
+        let inside = f1.contains(ys[0]) && f2.contains(ys[1]);
+        let _ = writeln!(
+            r,
+            "     (the pinhole line images to y = {}, {} the image box)",
+            v(ys),
+            if inside { "INSIDE" } else { "outside" }
+        );
+    }
+    let mut written = Vec::new();
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-check-rig")));
+    let all = h.all();
+    if all {
+        let gain = file
+            .nav
+            .as_ref()
+            .and_then(|n| n.gain)
+            .map_or(Mat2::identity(), |k| {
+                Mat2::new(k[0][0], k[0][1], k[1][0], k[1][1])
+            });
+        let [f1, f2] = rig.fovs();
+        let goal = file
+            .goal
+            .image
+            .as_deref()
+            .and_then(|g| (g.len() == 2).then(|| Vec2::new(g[0], g[1])))
+            .unwrap_or_else(|| Vec2::new(0.5 * (f1.min() + f1.max()), 0.5 * (f2.min() + f2.max())));
+        match certify::certify(&rig, gain, goal, args.grid.max(2), args.flows.max(2)) {
+            Ok(c) => {
+                let _ = writeln!(
+                    r,
+                    "\nbox NF (eq. 2.21) pulled back, goal y* = {}, numerically certified on a {}² grid:",
+                    v(goal),
+                    args.grid
+                );
+                let _ = writeln!(
+                    r,
+                    "  c(V) is the whole box (corner images within {:.1e}): {}",
+                    c.corner_error,
+                    yes(c.corner_error < 1e-6)
+                );
+                let _ = writeln!(
+                    r,
+                    "  det Dc of one sign: [{:.4e}, {:.4e}]: {}",
+                    c.det_range.0,
+                    c.det_range.1,
+                    yes(c.det_range.0 * c.det_range.1 > 0.0)
+                );
+                let _ = writeln!(
+                    r,
+                    "  c⁻¹(c(x)) = x within {:.1e}: {}",
+                    c.round_trip_error,
+                    yes(c.round_trip_error < 1e-8)
+                );
+                let _ = writeln!(r, "  no critical point but the goal: min ‖∇φ‖/‖y − y*‖ = {:.3e}; Newton converged {} times, {} off the goal: {}", c.min_gradient_ratio, c.newton.0, c.newton.1, yes(c.min_gradient_ratio > 0.0 && c.newton.1 == 0));
+                let _ = writeln!(
+                    r,
+                    "  descent flows ẋ = −(DcᵀDc)⁻¹∇φ (image: ẏ = −∇φ̃) reach the goal: {} of {}: {}",
+                    c.flows.1,
+                    c.flows.0,
+                    yes(c.flows.0 == c.flows.1)
+                );
+                let _ = writeln!(
+                    r,
+                    "\ncertificate: {}",
+                    if c.holds() {
+                        "the pulled-back box NF is a navigation function on V (numerically)"
+                    } else {
+                        "NOT certified"
+                    }
+                );
+                if std::fs::create_dir_all(&dir).is_ok() {
+                    match plot::rig_check(
+                        &dir,
+                        "check_rig",
+                        &rig,
+                        &c.paths,
+                        &format!("{name}: visible set and certified flows"),
+                    ) {
+                        Ok(w) => written.extend(w),
+                        Err(e) => return fail(format!("plotting: {e}"), 1),
+                    }
+                }
+            }
+            Err(e) => {
+                let _ = writeln!(r, "\nthe box NF could not be built: {e}");
+            }
+        }
+    } else {
+        let _ = writeln!(r, "\nThe box NF (eq. 2.21) is not a navigation function on this rig's visible set; a scenario with nav.kind = \"box\" on it is refused.");
+        if std::fs::create_dir_all(&dir).is_ok() {
+            match plot::rig_check(
+                &dir,
+                "check_rig",
+                &rig,
+                &[],
+                &format!("{name}: visible set (hypotheses fail)"),
+            ) {
+                Ok(w) => written.extend(w),
+                Err(e) => return fail(format!("plotting: {e}"), 1),
+            }
+        }
+    }
+    let path = dir.join("check_rig.md");
+    if std::fs::create_dir_all(&dir).is_ok() && write_atomic(&path, r.as_bytes()).is_ok() {
+        written.insert(0, path);
+    }
+    r.push_str("\nwrote:\n");
+    for w in &written {
+        r.push_str(&format!("  {}\n", w.display()));
+    }
+    let mut out = io::stdout().lock();
+    let _ = write_stdout(&mut out, &r).and_then(|_| out.flush());
+    if all {
+        ExitCode::SUCCESS
+    } else {
+        // The check ran; the rig fails a hypothesis.
+        ExitCode::from(1)
+    }
+}
