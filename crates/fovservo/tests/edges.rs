@@ -173,3 +173,15 @@ fn points_on_and_next_to_every_boundary_piece() {
         Err(Error::NonFinite { .. })
     ));
 }
+
+#[test]
+fn image_and_jacobian_never_returns_non_finite_numbers() {
+    let (c, _) = models();
+    for &a in &SPECIAL {
+        for &d in &SPECIAL {
+            if let Ok((y, j)) = c.rig().image_and_jacobian(Vec2::new(a, d)) {
+                assert!(finite(y) && j.iter().all(|v| v.is_finite()), "({a}, {d})");
+            }
+        }
+    }
+}

@@ -198,7 +198,12 @@ impl Rig {
             dc[(i, 0)] = (r[(0, 0)] - yi * r[(1, 0)]) / p[1];
             dc[(i, 1)] = (r[(0, 1)] - yi * r[(1, 1)]) / p[1];
         }
-        Ok((y, dc))
+        if y.iter().chain(dc.iter()).all(|v| v.is_finite()) {
+            Ok((y, dc))
+        } else {
+            // NaN or overflow: the per-camera path names the camera.
+            Ok((self.image(point_in_world)?, self.jacobian(point_in_world)?))
+        }
     }
 
     /// The Hessians `∇²y1, ∇²y2` of both image coordinates in task space.
