@@ -497,7 +497,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             Law::NfSecond(law) => {
                 let grad_image = self.controller.image_nf().gradient(&y_hat)?;
                 let grad_q = j_fk.transpose() * (dc.transpose() * grad_image);
-                Ok(law.torque_from(grad_q, qd, self.plant.gravity(q)))
+                law.torque_from(grad_q, qd, self.plant.gravity(q))
             }
             Law::ClassicalFirst(law) => law.velocity(y_hat, dc),
             Law::ClassicalSecond {
@@ -514,7 +514,12 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 let tau = self.plant.mass_matrix(q) * ((u - qd) * tracking_gain)
                     + self.plant.bias_force(q, qd)
                     + self.plant.gravity(q);
-                Ok(fovservo::control::saturate::per_axis(tau, torque_limit))
+                let tau = fovservo::control::saturate::per_axis(tau, torque_limit);
+                if tau.iter().all(|v| v.is_finite()) {
+                    Ok(tau)
+                } else {
+                    Err(fovservo::Error::NotRepresentable { what: "the computed torque" })
+                }
             }
         }
     }

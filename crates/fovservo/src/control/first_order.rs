@@ -114,7 +114,12 @@ impl FirstOrder {
                 det: at.dc.determinant(),
             })?,
         };
-        Ok(saturate::norm(-direction * self.gain, self.speed_limit))
+        let u = saturate::norm(-direction * self.gain, self.speed_limit);
+        if u.iter().all(|v| v.is_finite()) {
+            Ok(u)
+        } else {
+            Err(Error::NotRepresentable { what: "the velocity command" })
+        }
     }
 
     /// `u = −g M(x) ∇φ(x)` at the world point `x`.

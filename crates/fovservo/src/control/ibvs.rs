@@ -140,10 +140,12 @@ impl Classical {
     /// # Errors
     /// [`Error::Singular`] when the Jacobian used is singular.
     pub fn velocity(&self, y: Vec2, current_jacobian: Mat2) -> Result<Vec2, Error> {
-        Ok(saturate::norm(
-            -self.direction(y, current_jacobian)? * self.gain,
-            self.speed_limit,
-        ))
+        let u = saturate::norm(-self.direction(y, current_jacobian)? * self.gain, self.speed_limit);
+        if u.iter().all(|v| v.is_finite()) {
+            Ok(u)
+        } else {
+            Err(Error::NotRepresentable { what: "the velocity" })
+        }
     }
 
     /// `τ = −λ J⁺ (y − y*) − B q̇ + g`, the law used as a force, scaled to
@@ -161,6 +163,11 @@ impl Classical {
         torque_limit: Option<Vec2>,
     ) -> Result<Vec2, Error> {
         let tau = -self.direction(y, current_jacobian)? * self.gain - damping * q_dot + gravity;
-        Ok(saturate::per_axis(tau, torque_limit))
+        let tau = saturate::per_axis(tau, torque_limit);
+        if tau.iter().all(|v| v.is_finite()) {
+            Ok(tau)
+        } else {
+            Err(Error::NotRepresentable { what: "the force" })
+        }
     }
 }

@@ -144,15 +144,24 @@ impl SecondOrder {
         q_dot: Vec2,
     ) -> Result<Vec2, Error> {
         let (_, grad_q) = Self::joint_gradient(phi, mechanism, q)?;
-        Ok(self.torque_from(grad_q, q_dot, mechanism.gravity(q)))
+        self.torque_from(grad_q, q_dot, mechanism.gravity(q))
     }
 
     /// The torque from a precomputed `∇_q φ` and gravity force.
-    pub fn torque_from(&self, grad_q: Vec2, q_dot: Vec2, gravity: Vec2) -> Vec2 {
-        saturate::per_axis(
-            -grad_q * self.alpha - self.damping * q_dot + gravity,
-            self.torque_limit,
-        )
+    ///
+    /// # Errors
+    /// [`Error::NotRepresentable`] when the torque overflows (a velocity near
+    /// `f64::MAX`), [`Error::NonFinite`] for non-finite inputs.
+    pub fn torque_from(&self, grad_q: Vec2, q_dot: Vec2, gravity: Vec2) -> Result<Vec2, Error> {
+        for v in grad_q.iter().chain(q_dot.iter()).chain(gravity.iter()) {
+            error::finite("torque input", *v)?;
+        }
+        let tau = saturate::per_axis(-grad_q * self.alpha - self.damping * q_dot + gravity, self.torque_limit);
+        if tau.iter().all(|v| v.is_finite()) {
+            Ok(tau)
+        } else {
+            Err(Error::NotRepresentable { what: "the torque" })
+        }
     }
 
     /// The energy certificate of a start `(q, q̇)`.
