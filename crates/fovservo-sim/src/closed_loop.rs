@@ -518,7 +518,9 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 if tau.iter().all(|v| v.is_finite()) {
                     Ok(tau)
                 } else {
-                    Err(fovservo::Error::NotRepresentable { what: "the computed torque" })
+                    Err(fovservo::Error::NotRepresentable {
+                        what: "the computed torque",
+                    })
                 }
             }
         }

@@ -13,9 +13,19 @@ fn a_huge_velocity_gives_an_error_not_an_infinite_torque() {
     let mass = PointMass::new(1.0, Vec2::zeros()).unwrap();
     let x = Vec2::new(0.09999999986033573, 3.0);
     let v = Vec2::new(0.1, -1.7976931335229302e308);
-    assert!(matches!(law.torque(&phi, &mass, x, v), Err(Error::NotRepresentable { .. })));
+    assert!(matches!(
+        law.torque(&phi, &mass, x, v),
+        Err(Error::NotRepresentable { .. })
+    ));
     // Non-finite inputs are named.
-    assert!(matches!(law.torque(&phi, &mass, x, Vec2::new(f64::NAN, 0.0)), Err(Error::NonFinite { .. })));
+    assert!(matches!(
+        law.torque(&phi, &mass, x, Vec2::new(f64::NAN, 0.0)),
+        Err(Error::NonFinite { .. })
+    ));
     // Ordinary velocities still work.
-    assert!(law.torque(&phi, &mass, x, Vec2::new(0.1, -0.2)).unwrap().iter().all(|t| t.is_finite()));
+    assert!(law
+        .torque(&phi, &mass, x, Vec2::new(0.1, -0.2))
+        .unwrap()
+        .iter()
+        .all(|t| t.is_finite()));
 }

@@ -118,7 +118,9 @@ impl FirstOrder {
         if u.iter().all(|v| v.is_finite()) {
             Ok(u)
         } else {
-            Err(Error::NotRepresentable { what: "the velocity command" })
+            Err(Error::NotRepresentable {
+                what: "the velocity command",
+            })
         }
     }
 

@@ -140,7 +140,10 @@ impl Classical {
     /// # Errors
     /// [`Error::Singular`] when the Jacobian used is singular.
     pub fn velocity(&self, y: Vec2, current_jacobian: Mat2) -> Result<Vec2, Error> {
-        let u = saturate::norm(-self.direction(y, current_jacobian)? * self.gain, self.speed_limit);
+        let u = saturate::norm(
+            -self.direction(y, current_jacobian)? * self.gain,
+            self.speed_limit,
+        );
         if u.iter().all(|v| v.is_finite()) {
             Ok(u)
         } else {

@@ -156,7 +156,10 @@ impl SecondOrder {
         for v in grad_q.iter().chain(q_dot.iter()).chain(gravity.iter()) {
             error::finite("torque input", *v)?;
         }
-        let tau = saturate::per_axis(-grad_q * self.alpha - self.damping * q_dot + gravity, self.torque_limit);
+        let tau = saturate::per_axis(
+            -grad_q * self.alpha - self.damping * q_dot + gravity,
+            self.torque_limit,
+        );
         if tau.iter().all(|v| v.is_finite()) {
             Ok(tau)
         } else {
