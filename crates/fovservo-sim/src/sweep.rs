@@ -16,7 +16,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use fovservo::{NavigationFunction, Vec2};
+use fovservo::Vec2;
 use rayon::prelude::*;
 
 use crate::closed_loop::{Outcome, RunResult, Start};
@@ -110,11 +110,7 @@ impl<'a> Region<'a> {
             Space::Image => (rig.triangulate(p).ok()?, p),
             Space::Task => (p, rig.image(p).ok()?),
         };
-        let inside = match self.model {
-            Model::ParallelChain(m) => m.image_nf().boundary_distance(&y),
-            Model::RigBox(m) => m.image_nf().boundary_distance(&y),
-            Model::ImageChain(_) => return None,
-        };
+        let inside = self.model.boundary_distance(y)?;
         (inside > 0.0 && rig.visibility(x).is_ok()).then_some(x)
     }
 }
@@ -128,22 +124,7 @@ fn bbox(pts: impl Iterator<Item = Vec2>) -> (Vec2, Vec2) {
 
 /// The corners of the safe image polygon.
 pub fn image_corners(model: &Model) -> Vec<Vec2> {
-    match model {
-        Model::ParallelChain(p) => {
-            let (lo, hi) = p.image_nf().ends();
-            let rho = p.image_nf().collars()[1];
-            vec![
-                Vec2::new(lo, lo + rho),
-                Vec2::new(lo, hi),
-                Vec2::new(hi - rho, hi),
-            ]
-        }
-        Model::RigBox(p) => {
-            let (lo, hi) = (p.image_nf().lower(), p.image_nf().upper());
-            vec![lo, Vec2::new(hi[0], lo[1]), hi, Vec2::new(lo[0], hi[1])]
-        }
-        Model::ImageChain(_) => Vec::new(),
-    }
+    model.safe_image_polygon()
 }
 
 /// A 64-bit mix of the seed and an index (splitmix64 finaliser).

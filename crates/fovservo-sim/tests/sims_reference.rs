@@ -4,6 +4,11 @@
 use fovservo_sim::{Sample, Scenario};
 use serde_json::Value;
 
+mod common {
+    pub mod reference_scenario;
+}
+use common::reference_scenario::scenario_for;
+
 /// Asked of states by the issue (the reference's own error is ≤ 1e-10).
 const STATE_TOL: f64 = 1e-6;
 /// Event times: the issue asks 1e-5 of the reference comparison and 1e-6 of
@@ -12,74 +17,6 @@ const EXIT_TOL: f64 = 1e-6;
 
 fn reference() -> Value {
     serde_json::from_str(include_str!("../../fovservo/tests/data/sims_public.json")).unwrap()
-}
-
-/// A scenario file for a reference run.
-pub fn scenario_for(run: &Value) -> String {
-    let p = &run["params"];
-    let case = run["case"].as_str().unwrap();
-    let (rig, nav) = if case == "case1" {
-        (
-            format!(
-                "kind = \"parallel\"\nbaseline = {}\nfov = [{}, {}]",
-                p["delta"], p["ymin"], p["ymax"]
-            ),
-            // The classical runs carry no NF parameters; any valid chain NF serves for metrics.
-            format!(
-                "kind = \"chain\"\nk = {}\ncollar = {}",
-                p.get("k").cloned().unwrap_or(Value::from(4.0)),
-                p.get("rho").cloned().unwrap_or(Value::from(0.05))
-            ),
-        )
-    } else {
-        (
-            format!(
-                "kind = \"orthogonal\"\nbaseline = {}\nfov = [{}, {}]",
-                p["delta"], p["ymin"], p["ymax"]
-            ),
-            format!("kind = \"box\"\ngain = {}", p["K"]),
-        )
-    };
-    let law = run["law"].as_str().unwrap();
-    let (plant, controller) = match law {
-        "nf_first_order" => (
-            "kind = \"kinematic\"".to_string(),
-            "kind = \"nf\"\norder = 1\ngain = 1.0\nmetric = \"identity\"".to_string(),
-        ),
-        "nf_second_order" => (
-            format!("kind = \"point-mass\"\nmass = {}", run["m"]),
-            format!(
-                "kind = \"nf\"\norder = 2\nalpha = {}\ndamping = {}",
-                run["alpha"], run["b"]
-            ),
-        ),
-        "classical_pinv" => (
-            "kind = \"kinematic\"".into(),
-            format!(
-                "kind = \"classical\"\norder = 1\ngain = {}\njacobian = \"current\"",
-                run["lambda"]
-            ),
-        ),
-        "classical_transpose" => (
-            "kind = \"kinematic\"".into(),
-            format!(
-                "kind = \"classical\"\norder = 1\ngain = {}\njacobian = \"transpose\"",
-                run["lambda"]
-            ),
-        ),
-        "classical_pinv_second_order" => (
-            format!("kind = \"point-mass\"\nmass = {}", run["m"]),
-            format!(
-                "kind = \"classical\"\norder = 2\ngain = {}\njacobian = \"current\"\ndamping = {}",
-                run["lambda"], run["b"]
-            ),
-        ),
-        other => panic!("unknown law {other}"),
-    };
-    format!(
-        "[rig]\n{rig}\n[nav]\n{nav}\n[goal]\nimage = {}\n[plant]\n{plant}\n[controller]\n{controller}\n[start]\npoint = {}\n[sim]\nt_end = {}\nsample_dt = 0.5\nstop_on_goal = false\n",
-        p["goal_y"], run["x0"], run["T"]
-    )
 }
 
 fn num(v: &Value) -> f64 {

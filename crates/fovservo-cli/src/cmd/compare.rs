@@ -11,11 +11,11 @@ use std::sync::atomic::AtomicBool;
 
 use fovservo::ClassicalJacobian;
 use fovservo_sim::compare::{contenders, with_law};
-use fovservo_sim::sweep::{self, Space, StartSpec, Starts, Summary};
+use fovservo_sim::sweep::{self, Starts, Summary};
 use serde_json::{json, Value};
 
 use crate::cmd::simulate::{draw, load_with_overrides};
-use crate::cmd::sweep::summary_json;
+use crate::cmd::sweep::{summary_json, StartArgs};
 use crate::output::{fail, write_stdout, EXIT_INVALID};
 use crate::report::{write_atomic, Run};
 
@@ -27,18 +27,9 @@ use crate::report::{write_atomic, Run};
 pub struct Args {
     /// A scenario file or a built-in preset.
     pub scenario: String,
-    /// `random:N` or `grid:N`.
-    #[arg(long, default_value = "random:1000")]
-    pub starts: String,
-    /// Seed of the random starts.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Uniform in `task` or `image` space.
-    #[arg(long, default_value = "task", value_parser = ["task", "image"])]
-    pub space: String,
-    /// Random start velocities up to this speed [m/s] (second-order plants).
-    #[arg(long, default_value_t = 0.0)]
-    pub max_speed: f64,
+    /// The starts.
+    #[command(flatten)]
+    pub start: StartArgs,
     /// The classical law's Jacobian.
     #[arg(long, default_value = "current", value_parser = ["current", "goal", "mean", "transpose"])]
     pub classical_jacobian: String,
@@ -69,10 +60,9 @@ fn num(v: &Value) -> String {
 
 /// Runs `fovservo compare`.
 pub fn run(args: Args) -> ExitCode {
-    let layout = match sweep::parse_layout(&args.starts) {
-        Ok(l) => l,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
+    if let Err(e) = sweep::parse_layout(&args.start.starts) {
+        return fail(e, EXIT_INVALID);
+    }
     let jacobian = match args.classical_jacobian.as_str() {
         "goal" => ClassicalJacobian::Goal,
         "mean" => ClassicalJacobian::Mean,
@@ -87,27 +77,13 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    if !(args.max_speed.is_finite() && args.max_speed >= 0.0)
-        || (args.max_speed > 0.0 && sim.plant.order() == 1)
-    {
-        return fail(
-            "--max-speed must be ≥ 0 [m/s], and > 0 only for a second-order plant",
-            EXIT_INVALID,
-        );
-    }
+    let spec = match args.start.spec(sim.plant.order()) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
     let list = match contenders(&sim, jacobian) {
         Ok(c) => c,
         Err(e) => return fail(e, 1),
-    };
-    let spec = StartSpec {
-        layout,
-        space: if args.space == "image" {
-            Space::Image
-        } else {
-            Space::Task
-        },
-        seed: args.seed,
-        max_speed: args.max_speed,
     };
     let starts = Starts::new(&sim.model, spec);
     let name = scenario.file.name.clone().unwrap_or_else(|| "scenario".into());
@@ -160,7 +136,7 @@ pub fn run(args: Args) -> ExitCode {
         "fovservo": env!("CARGO_PKG_VERSION"),
         "scenario": name,
         "scenario_toml": toml::to_string(&scenario.file).unwrap_or_default(),
-        "starts": { "spec": args.starts, "space": args.space, "seed": args.seed, "max_speed": args.max_speed, "candidates": starts.count() },
+        "starts": { "spec": args.start.starts, "space": args.start.space, "seed": args.start.seed, "max_speed": args.start.max_speed, "candidates": starts.count() },
         "camera": if sim.camera.sampling.is_some() { "sampled" } else { "continuous" },
         "classical_jacobian": args.classical_jacobian,
         "shield_classical": args.shield_classical,
@@ -173,10 +149,10 @@ pub fn run(args: Args) -> ExitCode {
         md,
         "Command: `fovservo compare {} --starts {} --seed {} --space {} --max-speed {} --classical-jacobian {}{}{}`\n",
         args.scenario,
-        args.starts,
-        args.seed,
-        args.space,
-        args.max_speed,
+        args.start.starts,
+        args.start.seed,
+        args.start.space,
+        args.start.max_speed,
         args.classical_jacobian,
         if args.shield_classical { " --shield-classical" } else { "" },
         args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()

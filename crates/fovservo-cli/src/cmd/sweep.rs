@@ -37,18 +37,9 @@ Examples:\n  fovservo sweep paper-case2 --starts random:10000\n  fovservo sweep 
 pub struct Args {
     /// A scenario file or a built-in preset.
     pub scenario: String,
-    /// `random:N` or `grid:N`.
-    #[arg(long, default_value = "random:1000")]
-    pub starts: String,
-    /// Seed of the random starts and velocities.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Uniform in `task` space or in `image` space (triangulated).
-    #[arg(long, default_value = "task", value_parser = ["task", "image"])]
-    pub space: String,
-    /// Give each start a random velocity up to this speed [m/s] (second-order plants).
-    #[arg(long, default_value_t = 0.0)]
-    pub max_speed: f64,
+    /// The starts.
+    #[command(flatten)]
+    pub start: StartArgs,
     /// Run the I-th of N slices, `I/N` with 1 ≤ I ≤ N.
     #[arg(long)]
     pub shard: Option<String>,
@@ -67,6 +58,54 @@ pub struct Args {
     /// Skip the basin maps.
     #[arg(long)]
     pub no_plots: bool,
+}
+
+/// Where a sweep's starts come from (shared by `sweep` and `compare`).
+#[derive(clap::Args, Clone)]
+pub struct StartArgs {
+    /// `random:N` or `grid:N`.
+    #[arg(long, default_value = "random:1000")]
+    pub starts: String,
+    /// Seed of the random starts and velocities.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Uniform in `task` space or in `image` space (triangulated).
+    #[arg(long, default_value = "task", value_parser = ["task", "image"])]
+    pub space: String,
+    /// Give each start a random velocity up to this speed [m/s] (second-order plants).
+    #[arg(long, default_value_t = 0.0)]
+    pub max_speed: f64,
+}
+
+impl StartArgs {
+    /// The validated specification; `order` is the plant's order.
+    ///
+    /// # Errors
+    /// A message naming the bad argument.
+    pub fn spec(&self, order: u8) -> Result<StartSpec, String> {
+        let layout = sweep::parse_layout(&self.starts)?;
+        if !(self.max_speed.is_finite() && self.max_speed >= 0.0) {
+            return Err(format!(
+                "--max-speed {}: must be a number ≥ 0 [m/s]",
+                self.max_speed
+            ));
+        }
+        if self.max_speed > 0.0 && order == 1 {
+            return Err(
+                "--max-speed needs a second-order plant: a kinematic plant has no start velocity".into(),
+            );
+        }
+        Ok(StartSpec {
+            layout,
+            space: if self.space == "image" {
+                Space::Image
+            } else {
+                Space::Task
+            },
+            seed: self.seed,
+            max_speed: self.max_speed,
+        })
+    }
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {
@@ -206,15 +245,8 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
 
 /// Runs `fovservo sweep`.
 pub fn run(args: Args) -> ExitCode {
-    let layout = match sweep::parse_layout(&args.starts) {
-        Ok(l) => l,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    if !(args.max_speed.is_finite() && args.max_speed >= 0.0) {
-        return fail(
-            format!("--max-speed {}: must be a number ≥ 0 [m/s]", args.max_speed),
-            EXIT_INVALID,
-        );
+    if let Err(e) = sweep::parse_layout(&args.start.starts) {
+        return fail(e, EXIT_INVALID);
     }
     let shard = match args.shard.as_deref().map(parse_shard).transpose() {
         Ok(s) => s,
@@ -228,22 +260,11 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    if args.max_speed > 0.0 && sim.law.order() == 1 {
-        return fail(
-            "--max-speed needs a second-order plant: a kinematic plant has no start velocity",
-            EXIT_INVALID,
-        );
-    }
-    let spec = StartSpec {
-        layout,
-        space: if args.space == "image" {
-            Space::Image
-        } else {
-            Space::Task
-        },
-        seed: args.seed,
-        max_speed: args.max_speed,
+    let spec = match args.start.spec(sim.law.order()) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
     };
+    let layout = spec.layout;
     let starts = Starts::new(&sim.model, spec);
     let count = starts.count();
     let (si, sn) = shard.unwrap_or((1, 1));
@@ -261,11 +282,11 @@ pub fn run(args: Args) -> ExitCode {
         "scenario": name,
         "scenario_toml": resolved,
         "controller": sim.law.name(),
-        "starts": args.starts,
+        "starts": args.start.starts,
         "layout": match layout { Layout::Grid(n) => json!({"grid": n}), Layout::Random(n) => json!({"random": n}) },
-        "space": args.space,
-        "seed": args.seed,
-        "max_speed": args.max_speed,
+        "space": args.start.space,
+        "seed": args.start.seed,
+        "max_speed": args.start.max_speed,
         "candidates": count,
         "shard": { "index": si, "of": sn, "range": [range.start, range.end] },
     });

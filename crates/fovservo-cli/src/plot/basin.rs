@@ -146,9 +146,9 @@ where
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
     }
     let goal = if image_space {
-        geometry::goal_image(model)
+        model.goal_image()
     } else {
-        geometry::goal_point(model)
+        model.goal_point()
     };
     if let Some(g) = goal {
         chart

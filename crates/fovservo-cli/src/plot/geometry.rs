@@ -1,39 +1,20 @@
 //! What the plots draw, computed from a scenario's model: the image domain,
 //! the safe set in task space, the FOV wedges, level sets.
 
-use fovservo::{NavigationFunction, Rig, Vec2};
+use fovservo::{Rig, Vec2};
 use fovservo_sim::Model;
 
 /// The image-space domain polygon (J with the collar for Case 1, the box
 /// otherwise) and, for Case 1, the triangle J without the collar.
 pub fn image_domain(model: &Model) -> (Vec<Vec2>, Option<Vec<Vec2>>) {
-    match model {
+    let outer = match model {
         Model::ParallelChain(p) => {
             let (lo, hi) = p.image_nf().ends();
-            let rho = p.image_nf().collars()[1];
-            (
-                vec![
-                    Vec2::new(lo, lo + rho),
-                    Vec2::new(lo, hi),
-                    Vec2::new(hi - rho, hi),
-                ],
-                Some(vec![Vec2::new(lo, lo), Vec2::new(lo, hi), Vec2::new(hi, hi)]),
-            )
+            Some(vec![Vec2::new(lo, lo), Vec2::new(lo, hi), Vec2::new(hi, hi)])
         }
-        Model::RigBox(p) => {
-            let (lo, hi) = (p.image_nf().lower(), p.image_nf().upper());
-            (
-                vec![
-                    Vec2::new(lo[0], lo[1]),
-                    Vec2::new(hi[0], lo[1]),
-                    Vec2::new(hi[0], hi[1]),
-                    Vec2::new(lo[0], hi[1]),
-                ],
-                None,
-            )
-        }
-        Model::ImageChain(_) => (Vec::new(), None),
-    }
+        _ => None,
+    };
+    (model.safe_image_polygon(), outer)
 }
 
 /// The safe set in task space: the image domain's boundary, sampled densely
@@ -53,42 +34,6 @@ pub fn safe_set(model: &Model) -> Vec<Vec2> {
         }
     }
     out
-}
-
-/// φ̃ at an image point (None outside the domain).
-pub fn phi_image(model: &Model, y: Vec2) -> Option<f64> {
-    match model {
-        Model::ParallelChain(p) => p.image_nf().value(&y).ok(),
-        Model::RigBox(p) => p.image_nf().value(&y).ok(),
-        Model::ImageChain(_) => None,
-    }
-}
-
-/// φ at a world point.
-pub fn phi_task(model: &Model, x: Vec2) -> Option<f64> {
-    match model {
-        Model::ParallelChain(p) => p.value(x).ok(),
-        Model::RigBox(p) => p.value(x).ok(),
-        Model::ImageChain(_) => None,
-    }
-}
-
-/// The goal image y*.
-pub fn goal_image(model: &Model) -> Option<Vec2> {
-    match model {
-        Model::ParallelChain(p) => Some(p.image_nf().goal()),
-        Model::RigBox(p) => Some(p.image_nf().goal()),
-        Model::ImageChain(_) => None,
-    }
-}
-
-/// The goal point x*.
-pub fn goal_point(model: &Model) -> Option<Vec2> {
-    match model {
-        Model::ParallelChain(p) => Some(p.goal_point()),
-        Model::RigBox(p) => Some(p.goal_point()),
-        Model::ImageChain(_) => None,
-    }
 }
 
 /// The visible set polygon, clipped to the box `[lo, hi]`.

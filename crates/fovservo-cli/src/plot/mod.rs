@@ -258,7 +258,7 @@ where
         )))?;
     }
     // NF level sets in task space.
-    let f = |x: Vec2| geometry::phi_task(model, x);
+    let f = |x: Vec2| model.phi_task(x);
     for level in [0.1, 0.3, 0.5, 0.7, 0.9, 0.99] {
         let segs = geometry::contour(&f, lo, hi, 160, level);
         chart.draw_series(segs.into_iter().map(|(a, b)| {
@@ -281,7 +281,7 @@ where
         draw_arm(&mut chart, arm, trajectories, lo, hi)?;
     }
     draw_paths(&mut chart, trajectories, |s| s.x)?;
-    if let Some(g) = geometry::goal_point(model) {
+    if let Some(g) = model.goal_point() {
         chart
             .draw_series(std::iter::once(Circle::new(
                 (g[0], g[1]),
@@ -459,7 +459,7 @@ where
             .label("safe image set (NF = 1 on its boundary)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
     }
-    let f = |y: Vec2| geometry::phi_image(model, y);
+    let f = |y: Vec2| model.phi_image(y);
     for level in [0.1, 0.3, 0.5, 0.7, 0.9, 0.99] {
         let segs = geometry::contour(&f, lo, hi, 200, level);
         let s = chart.draw_series(segs.into_iter().map(|(a, b)| {
@@ -474,7 +474,7 @@ where
         }
     }
     draw_paths(&mut chart, trajectories, |s| s.y)?;
-    if let Some(g) = geometry::goal_image(model) {
+    if let Some(g) = model.goal_image() {
         chart
             .draw_series(std::iter::once(Circle::new(
                 (g[0], g[1]),

@@ -1,6 +1,8 @@
 //! Validation: from the file's plain values to the core's checked objects.
 
-use fovservo::{BoxNf, ChainNf, Fov, Mat2, PlanarCamera, Pose2, Pullback, Rig, RigKind, Vec2, VecN};
+use fovservo::{
+    BoxNf, ChainNf, Fov, Mat2, NavigationFunction, PlanarCamera, Pose2, Pullback, Rig, RigKind, Vec2, VecN,
+};
 
 use super::file::{GoalSection, NavSection, RigSection, ScenarioFile};
 use super::ScenarioError;
@@ -47,6 +49,72 @@ impl ChainModel {
 }
 
 impl Model {
+    /// The corners of the safe image set: the triangle `I_ρ` (eq. 2.15) of
+    /// the parallel rig, the box otherwise (empty without a rig).
+    pub fn safe_image_polygon(&self) -> Vec<Vec2> {
+        match self {
+            Model::ParallelChain(p) => {
+                let (lo, hi) = p.image_nf().ends();
+                let rho = p.image_nf().collars()[1];
+                vec![
+                    Vec2::new(lo, lo + rho),
+                    Vec2::new(lo, hi),
+                    Vec2::new(hi - rho, hi),
+                ]
+            }
+            Model::RigBox(p) => {
+                let (lo, hi) = (p.image_nf().lower(), p.image_nf().upper());
+                vec![lo, Vec2::new(hi[0], lo[1]), hi, Vec2::new(lo[0], hi[1])]
+            }
+            Model::ImageChain(_) => Vec::new(),
+        }
+    }
+
+    /// The goal image y* (rig scenarios).
+    pub fn goal_image(&self) -> Option<Vec2> {
+        match self {
+            Model::ParallelChain(p) => Some(p.image_nf().goal()),
+            Model::RigBox(p) => Some(p.image_nf().goal()),
+            Model::ImageChain(_) => None,
+        }
+    }
+
+    /// The goal point x* (rig scenarios).
+    pub fn goal_point(&self) -> Option<Vec2> {
+        match self {
+            Model::ParallelChain(p) => Some(p.goal_point()),
+            Model::RigBox(p) => Some(p.goal_point()),
+            Model::ImageChain(_) => None,
+        }
+    }
+
+    /// φ̃(y) on the rig's NF (None outside its domain or without a rig).
+    pub fn phi_image(&self, y: Vec2) -> Option<f64> {
+        match self {
+            Model::ParallelChain(p) => p.image_nf().value(&y).ok(),
+            Model::RigBox(p) => p.image_nf().value(&y).ok(),
+            Model::ImageChain(_) => None,
+        }
+    }
+
+    /// The signed distance of y to the boundary of the safe image set.
+    pub fn boundary_distance(&self, y: Vec2) -> Option<f64> {
+        match self {
+            Model::ParallelChain(p) => Some(p.image_nf().boundary_distance(&y)),
+            Model::RigBox(p) => Some(p.image_nf().boundary_distance(&y)),
+            Model::ImageChain(_) => None,
+        }
+    }
+
+    /// φ(x) = φ̃(c(x)) (None outside the safe set or without a rig).
+    pub fn phi_task(&self, x: Vec2) -> Option<f64> {
+        match self {
+            Model::ParallelChain(p) => p.value(x).ok(),
+            Model::RigBox(p) => p.value(x).ok(),
+            Model::ImageChain(_) => None,
+        }
+    }
+
     /// The rig, if the scenario has one.
     pub fn rig(&self) -> Option<&Rig> {
         match self {

@@ -73,11 +73,7 @@ impl AnyLoop {
 impl Simulation {
     /// The goal image y*.
     pub fn goal_image(&self) -> Vec2 {
-        match &self.model {
-            Model::ParallelChain(p) => p.image_nf().goal(),
-            Model::RigBox(p) => p.image_nf().goal(),
-            Model::ImageChain(_) => unreachable!("simulations have a rig"),
-        }
+        self.model.goal_image().expect("simulations have a rig")
     }
 
     /// The closed loop.
