@@ -367,6 +367,7 @@ pub struct ClosedLoop<F> {
 /// commands applied since the oldest of them, the noise source.
 struct FrameState {
     measurements: VecDeque<Option<Vec2>>,
+    /// Predicted displacement of each hold since the oldest waiting measurement.
     applied: VecDeque<Vec2>,
     rng: Gaussian,
 }
@@ -541,12 +542,60 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
         } else {
             None
         };
-        let out = match (self.shield, y) {
-            (Some(shield), Some(y)) => {
+        let out = match (self.shield, y, self.law) {
+            (Some(shield), Some(y), Law::NfSecond(law)) => {
+                // Point mass: predict the current position from the delayed
+                // measurement and the holds since, evaluate the NF term there,
+                // and let the shield scale it.
+                let rig = self.controller.rig();
+                let moved = f.applied.iter().fold(Vec2::zeros(), |a, d| a + d);
+                let at = rig
+                    .triangulate(y)
+                    .ok()
+                    .and_then(|x| self.controller.evaluate(x + moved).ok());
+                match at {
+                    Some(at) => {
+                        let nf_force =
+                            -(self.plant.feature_jacobian(q).transpose() * at.grad_task) * law.alpha();
+                        let rest = -(law.damping() * qd) + self.plant.gravity(q);
+                        let limit = law.torque_limit();
+                        let mass = self.plant.mass_matrix(q)[(0, 0)];
+                        let s = shield.scale_force(
+                            &self.controller,
+                            y,
+                            moved,
+                            qd,
+                            nf_force,
+                            rest,
+                            law.alpha(),
+                            mass,
+                            |tau| {
+                                self.plant.acceleration(
+                                    q,
+                                    qd,
+                                    fovservo::control::saturate::per_axis(tau, limit),
+                                )
+                            },
+                        );
+                        let command = fovservo::control::saturate::per_axis(s.command, limit);
+                        FrameCommand {
+                            command,
+                            dropped: false,
+                            factor: Some(s.factor),
+                        }
+                    }
+                    None => FrameCommand {
+                        command: self.fallback(q, qd),
+                        dropped: true,
+                        factor: None,
+                    },
+                }
+            }
+            (Some(shield), Some(y), _) => {
                 // Latency compensation: the law is evaluated at the predicted
                 // current image, then the shield scales the command.
                 let rig = self.controller.rig();
-                let moved = f.applied.iter().fold(Vec2::zeros(), |a, u| a + u) * shield.hold();
+                let moved = f.applied.iter().fold(Vec2::zeros(), |a, d| a + d);
                 let y_now = rig.triangulate(y).ok().and_then(|x| rig.image(x + moved).ok());
                 match y_now.map(|yn| self.command(yn, q, qd)) {
                     Some(Ok(u)) => {
@@ -564,7 +613,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                     },
                 }
             }
-            (_, y) => match y.map(|y| self.command(y, q, qd)) {
+            (_, y, _) => match y.map(|y| self.command(y, q, qd)) {
                 Some(Ok(c)) => FrameCommand {
                     command: c,
                     dropped: false,
@@ -578,7 +627,16 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             },
         };
         if latency > 0 {
-            f.applied.push_back(out.command);
+            // The displacement this frame's hold will make, as the controller
+            // predicts it from its plant model (exact for the kinematic plant
+            // and a frictionless point mass).
+            let h = self.camera.sampling.map_or(0.0, |s| 1.0 / s.rate);
+            let displacement = if self.plant.order() == 1 {
+                out.command * h
+            } else {
+                qd * h + self.plant.acceleration(q, qd, out.command) * (0.5 * h * h)
+            };
+            f.applied.push_back(displacement);
             while f.applied.len() > latency {
                 f.applied.pop_front();
             }

@@ -124,3 +124,13 @@ fn the_shield_keeps_a_30_hz_noisy_late_camera_in_view() {
     let (exits, _) = sweep_exits("sampled-case1", false, 400);
     assert!(exits > 100, "only {exits} exits without the shield");
 }
+
+#[test]
+fn the_point_mass_shield_keeps_the_view_and_the_energy_level() {
+    let (exits, total) = sweep_exits("sampled-point-mass", true, 300);
+    assert_eq!(total, 300);
+    assert_eq!(
+        exits, 0,
+        "{exits} of {total} point-mass starts left the view with the shield"
+    );
+}

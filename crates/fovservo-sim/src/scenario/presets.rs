@@ -19,6 +19,10 @@ const PRESETS: &[(&str, &str)] = &[
         "sampled-case1-1khz",
         include_str!("../../presets/sampled-case1-1khz.toml"),
     ),
+    (
+        "sampled-point-mass",
+        include_str!("../../presets/sampled-point-mass.toml"),
+    ),
 ];
 
 /// The names of all presets.

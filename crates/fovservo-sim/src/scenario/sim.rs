@@ -896,7 +896,7 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
         .into_iter()
         .map(|point| Start { point, velocity })
         .collect();
-    let shield = build_shield(controller, &law, &camera)?;
+    let shield = build_shield(controller, &law, &plant, &camera)?;
     Ok(Simulation {
         model: *model,
         controller_model,
@@ -921,10 +921,12 @@ pub fn measurement_error_bound(camera: &CameraModel) -> f64 {
 fn build_shield(
     c: &ControllerSection,
     law: &Law,
+    plant: &Plant,
     camera: &CameraModel,
 ) -> Result<Option<fovservo::control::Shield>, ScenarioError> {
     let first_order = matches!(law, Law::NfFirst(_) | Law::ClassicalFirst(_));
-    let default_on = matches!(law, Law::NfFirst(_)) && camera.sampling.is_some();
+    let point_mass_nf = matches!(law, Law::NfSecond(_)) && matches!(plant, Plant::PointMass { .. });
+    let default_on = (matches!(law, Law::NfFirst(_)) || point_mass_nf) && camera.sampling.is_some();
     let on = c.shield.unwrap_or(default_on);
     if !on {
         if c.shield_margin.is_some() && c.shield == Some(false) {
@@ -935,10 +937,10 @@ fn build_shield(
         }
         return Ok(None);
     }
-    if !first_order {
+    if !first_order && !point_mass_nf {
         return Err(err(
             "controller.shield",
-            "the sampled-data shield covers first-order laws (a kinematic plant); remove it or set shield = false",
+            "the sampled-data shield covers first-order laws and the NF law on a point mass; remove it or set shield = false",
         ));
     }
     let Some(sampling) = camera.sampling else {

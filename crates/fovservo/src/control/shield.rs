@@ -191,4 +191,95 @@ impl Shield {
             factor: lo,
         }
     }
+
+    /// The shield for a point mass under a held force (second-order NF law).
+    ///
+    /// ```text
+    /// force      τ(σ) = σ τ_nf + τ_rest        τ_nf = −α ∇φ, τ_rest = −B q̇ + g (always in full)
+    /// hold       x_j(s) = x̂_j + v s + ½ a(σ) s²,  a(σ) the plant model's acceleration under τ(σ)
+    /// condition  every x_j(s), s ∈ {h/4, h/2, 3h/4, h}, keeps the margin (as for
+    ///            the kinematic plant), and the predicted energy at the end of the
+    ///            hold, α φ(x_j(h)) + ½ m |v + a h|², stays below α or does not
+    ///            rise (for the estimates inside the safe set)
+    /// factor     the largest σ of {1, ½, ¼, …, 2⁻¹⁰} that meets it, else 0 (brake only)
+    /// ```
+    ///
+    /// A parabola's image is not a segment, so the hold is checked at four
+    /// points rather than at its end (this part is a check, not a proof); the
+    /// energy condition keeps the certificate `E < α` from one frame to the
+    /// next. Only the NF term is scaled — damping and gravity compensation are
+    /// always applied in full — so a frame whose every σ fails brakes.
+    #[allow(clippy::too_many_arguments)]
+    pub fn scale_force<F: NavigationFunction<2>>(
+        &self,
+        phi: &Pullback<F>,
+        y_measured: Vec2,
+        moved: Vec2,
+        velocity: Vec2,
+        nf_force: Vec2,
+        rest_force: Vec2,
+        alpha: Real,
+        mass: Real,
+        acceleration: impl Fn(Vec2) -> Vec2,
+    ) -> Shielded {
+        let brake = Shielded {
+            command: rest_force,
+            factor: 0.0,
+        };
+        let rig = phi.rig();
+        let nf = phi.image_nf();
+        let distance = |x: Vec2| match rig.image(x) {
+            Ok(y) => nf.boundary_distance(&y),
+            Err(_) => Real::NEG_INFINITY,
+        };
+        let count = if self.error > 0.0 { PERTURBATIONS.len() } else { 1 };
+        let mut starts = [Vec2::zeros(); PERTURBATIONS.len()];
+        let mut now = Real::INFINITY;
+        for (slot, (a, b)) in starts.iter_mut().zip(PERTURBATIONS).take(count) {
+            let Ok(x) = rig.triangulate(y_measured + Vec2::new(a, b) * self.error) else {
+                return brake;
+            };
+            *slot = x + moved;
+            now = now.min(distance(*slot));
+        }
+        if !now.is_finite() || !nf_force.iter().chain(rest_force.iter()).all(|c| c.is_finite()) {
+            return brake;
+        }
+        let need = self.margin.min(now);
+        let h = self.hold;
+        let safe = |sigma: Real| {
+            let a = acceleration(nf_force * sigma + rest_force);
+            starts[..count].iter().all(|x| {
+                let inside = [0.25, 0.5, 0.75, 1.0]
+                    .iter()
+                    .all(|f| distance(x + velocity * (f * h) + a * (0.5 * (f * h) * (f * h))) >= need);
+                let end = x + velocity * h + a * (0.5 * h * h);
+                let v_end = velocity + a * h;
+                let kinetic = 0.5 * mass * velocity.norm_squared();
+                // An estimate inside the safe set must end the hold below the
+                // certified level α, or at least not gain energy; one outside
+                // (the error box can reach past the boundary) is held to the
+                // distance condition alone.
+                let energy_ok = match phi.value(*x) {
+                    Ok(p_now) => phi.value(end).is_ok_and(|p| {
+                        let e_end = alpha * p + 0.5 * mass * v_end.norm_squared();
+                        e_end < alpha || e_end <= alpha * p_now + kinetic
+                    }),
+                    Err(_) => true,
+                };
+                inside && energy_ok
+            })
+        };
+        let mut sigma = 1.0;
+        for _ in 0..=10 {
+            if safe(sigma) {
+                return Shielded {
+                    command: nf_force * sigma + rest_force,
+                    factor: sigma,
+                };
+            }
+            sigma *= 0.5;
+        }
+        brake
+    }
 }
