@@ -61,6 +61,20 @@ const PERTURBATIONS: [(Real, Real); 9] = [
     (-1.0, -1.0),
 ];
 
+/// The signed distance of the image of `x` to the boundary of the safe
+/// image set (−∞ when the point does not project).
+fn distance<F: NavigationFunction<2>>(phi: &Pullback<F>, x: Vec2) -> Real {
+    match phi.rig().image(x) {
+        Ok(y) => phi.image_nf().boundary_distance(&y),
+        Err(_) => Real::NEG_INFINITY,
+    }
+}
+
+/// The position estimates of the error box (its centre and eight corners, or
+/// the centre alone for an exact camera) moved by the holds since the
+/// measurement, how many there are, and the smallest distance among them.
+type Estimates = ([Vec2; PERTURBATIONS.len()], usize, Real);
+
 /// The shield: hold period, measurement error bound and margin.
 ///
 /// # Example
@@ -144,32 +158,16 @@ impl Shield {
         if !u.iter().all(|c| c.is_finite()) {
             return stop;
         }
-        let rig = phi.rig();
-        let nf = phi.image_nf();
-        // Signed: an estimate outside the safe set (the error box can reach
-        // past the boundary) must at least not move further out.
-        let distance = |x: Vec2| match rig.image(x) {
-            Ok(y) => nf.boundary_distance(&y),
-            Err(_) => Real::NEG_INFINITY,
-        };
-        let count = if self.error > 0.0 { PERTURBATIONS.len() } else { 1 };
-        let mut starts = [Vec2::zeros(); PERTURBATIONS.len()];
-        let mut now = Real::INFINITY;
-        for (slot, (a, b)) in starts.iter_mut().zip(PERTURBATIONS).take(count) {
-            let Ok(x) = rig.triangulate(y_measured + Vec2::new(a, b) * self.error) else {
-                return stop;
-            };
-            *slot = x + moved;
-            now = now.min(distance(*slot));
-        }
-        if !now.is_finite() {
+        // Signed distances: an estimate outside the safe set (the error box
+        // can reach past the boundary) must at least not move further out.
+        let Some((starts, count, now)) = self.estimates(phi, y_measured, moved) else {
             return stop;
-        }
+        };
         let need = self.margin.min(now);
         let safe = |sigma: Real| {
             starts[..count]
                 .iter()
-                .all(|x| distance(x + u * (sigma * self.hold)) >= need)
+                .all(|x| distance(phi, x + u * (sigma * self.hold)) >= need)
         };
         if safe(1.0) {
             return Shielded {
@@ -190,6 +188,26 @@ impl Shield {
             command: u * lo,
             factor: lo,
         }
+    }
+
+    fn estimates<F: NavigationFunction<2>>(
+        &self,
+        phi: &Pullback<F>,
+        y_measured: Vec2,
+        moved: Vec2,
+    ) -> Option<Estimates> {
+        let count = if self.error > 0.0 { PERTURBATIONS.len() } else { 1 };
+        let mut starts = [Vec2::zeros(); PERTURBATIONS.len()];
+        let mut now = Real::INFINITY;
+        for (slot, (a, b)) in starts.iter_mut().zip(PERTURBATIONS).take(count) {
+            *slot = phi
+                .rig()
+                .triangulate(y_measured + Vec2::new(a, b) * self.error)
+                .ok()?
+                + moved;
+            now = now.min(distance(phi, *slot));
+        }
+        now.is_finite().then_some((starts, count, now))
     }
 
     /// The shield for a point mass under a held force (second-order NF law).
@@ -226,25 +244,12 @@ impl Shield {
             command: rest_force,
             factor: 0.0,
         };
-        let rig = phi.rig();
-        let nf = phi.image_nf();
-        let distance = |x: Vec2| match rig.image(x) {
-            Ok(y) => nf.boundary_distance(&y),
-            Err(_) => Real::NEG_INFINITY,
-        };
-        let count = if self.error > 0.0 { PERTURBATIONS.len() } else { 1 };
-        let mut starts = [Vec2::zeros(); PERTURBATIONS.len()];
-        let mut now = Real::INFINITY;
-        for (slot, (a, b)) in starts.iter_mut().zip(PERTURBATIONS).take(count) {
-            let Ok(x) = rig.triangulate(y_measured + Vec2::new(a, b) * self.error) else {
-                return brake;
-            };
-            *slot = x + moved;
-            now = now.min(distance(*slot));
-        }
-        if !now.is_finite() || !nf_force.iter().chain(rest_force.iter()).all(|c| c.is_finite()) {
+        if !nf_force.iter().chain(rest_force.iter()).all(|c| c.is_finite()) {
             return brake;
         }
+        let Some((starts, count, now)) = self.estimates(phi, y_measured, moved) else {
+            return brake;
+        };
         let need = self.margin.min(now);
         let h = self.hold;
         let safe = |sigma: Real| {
@@ -252,7 +257,7 @@ impl Shield {
             starts[..count].iter().all(|x| {
                 let inside = [0.25, 0.5, 0.75, 1.0]
                     .iter()
-                    .all(|f| distance(x + velocity * (f * h) + a * (0.5 * (f * h) * (f * h))) >= need);
+                    .all(|f| distance(phi, x + velocity * (f * h) + a * (0.5 * (f * h) * (f * h))) >= need);
                 let end = x + velocity * h + a * (0.5 * h * h);
                 let v_end = velocity + a * h;
                 let kinetic = 0.5 * mass * velocity.norm_squared();
