@@ -1,0 +1,176 @@
+//! 3-D rectified stereo (the paper's future work, §3): camera map, Jacobian,
+//! triangulation, and the prism navigation function.
+//!
+//! A rectified pair has camera 1 at `(+δ/2, 0, 0)` and camera 2 at
+//! `(−δ/2, 0, 0)` of the rig frame, both looking along +z with common image
+//! rows. Each image gives two numbers, four in all, for three unknowns; the
+//! epipolar constraint (equal rows) makes three coordinates natural:
+//!
+//! ```text
+//! y  = ((X − δ/2)/Z, (X + δ/2)/Z, Y/Z)          y3: the row, fused as the mean of both rows
+//! Dc = [[1/Z, 0, −(X − δ/2)/Z²], [1/Z, 0, −(X + δ/2)/Z²], [0, 1/Z, −Y/Z²]]
+//! det Dc = δ/Z⁴ (> 0 in front of the pair)
+//! c⁻¹(y): Z = δ/(y2 − y1), X = Z (y1 + y2)/2, Y = Z y3
+//! safe set ↦ prism {y1 ≥ u_min, y2 − y1 ≥ ρ, y2 ≤ u_max} × [v_min, v_max]   (depth ≤ δ/ρ)
+//! ```
+//!
+//! A real pair's two rows disagree by noise and residual rectification error;
+//! [`StereoRig::fuse_rows`] returns the mean and the disagreement, so a caller
+//! can report it (and refuse a measurement whose rows differ by more than the
+//! noise allows).
+//!
+//! | paper | code | meaning |
+//! |---|---|---|
+//! | δ | `baseline` | distance between the pinholes [m] |
+//! | u_min, u_max | `columns` | normalised column limits of both images |
+//! | v_min, v_max | `rows` | normalised row limits |
+//!
+//! This module is the core of the 3-D extension; scenarios, plants and the
+//! command line for it are not written yet.
+
+mod prism;
+
+pub use prism::PrismNf;
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::camera::Fov;
+use crate::error::{self, Error, Unseen};
+use crate::math::Real;
+
+/// A point or vector in 3-D.
+pub type Vec3 = Vector3<Real>;
+/// A 3×3 matrix.
+pub type Mat3 = Matrix3<Real>;
+
+/// A rectified stereo pair in its own frame.
+///
+/// # Example
+/// ```
+/// use approx::assert_relative_eq;
+/// use fovservo::stereo::{StereoRig, Vec3};
+/// use fovservo::Fov;
+/// let rig = StereoRig::new(0.2, Fov::new(-0.6, 0.6)?, Fov::new(-0.45, 0.45)?)?;
+/// let x = Vec3::new(0.1, -0.2, 2.0);
+/// let y = rig.image(x)?;
+/// assert_relative_eq!(y, Vec3::new(0.0, 0.1, -0.1), epsilon = 1e-15);
+/// assert_relative_eq!(rig.triangulate(y)?, x, epsilon = 1e-14);
+/// assert_relative_eq!(rig.jacobian(x)?.determinant(), 0.2 / 16.0, epsilon = 1e-15);
+/// # Ok::<(), fovservo::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StereoRig {
+    baseline: Real,
+    columns: Fov,
+    rows: Fov,
+}
+
+impl StereoRig {
+    /// A pair with baseline δ > 0 [m] and normalised column and row limits.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`], [`Error::NonFinite`].
+    pub fn new(baseline: Real, columns: Fov, rows: Fov) -> Result<Self, Error> {
+        error::positive("baseline", baseline)?;
+        Ok(Self {
+            baseline,
+            columns,
+            rows,
+        })
+    }
+
+    /// δ [m].
+    pub fn baseline(&self) -> Real {
+        self.baseline
+    }
+
+    /// Column limits `[u_min, u_max]`.
+    pub fn columns(&self) -> Fov {
+        self.columns
+    }
+
+    /// Row limits `[v_min, v_max]`.
+    pub fn rows(&self) -> Fov {
+        self.rows
+    }
+
+    /// `c(X)` in the rig frame.
+    ///
+    /// # Errors
+    /// [`Unseen::BehindCamera`] for `Z ≤ 0`, [`Unseen::Unrepresentable`] for
+    /// non-finite or overflowing values.
+    pub fn image(&self, x: Vec3) -> Result<Vec3, Unseen> {
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(Unseen::Unrepresentable { camera: 1 });
+        }
+        if x[2] <= 0.0 {
+            return Err(Unseen::BehindCamera {
+                camera: 1,
+                depth: x[2],
+            });
+        }
+        let h = 0.5 * self.baseline;
+        let y = Vec3::new((x[0] - h) / x[2], (x[0] + h) / x[2], x[1] / x[2]);
+        if y.iter().all(|v| v.is_finite()) {
+            Ok(y)
+        } else {
+            Err(Unseen::Unrepresentable { camera: 1 })
+        }
+    }
+
+    /// `Dc(X)`.
+    ///
+    /// # Errors
+    /// As [`StereoRig::image`].
+    pub fn jacobian(&self, x: Vec3) -> Result<Mat3, Unseen> {
+        let y = self.image(x)?;
+        let z = x[2];
+        let j = Mat3::new(
+            1.0 / z,
+            0.0,
+            -y[0] / z,
+            1.0 / z,
+            0.0,
+            -y[1] / z,
+            0.0,
+            1.0 / z,
+            -y[2] / z,
+        );
+        if j.iter().all(|v| v.is_finite()) {
+            Ok(j)
+        } else {
+            Err(Unseen::Unrepresentable { camera: 1 })
+        }
+    }
+
+    /// `c⁻¹(y)`: the point in front of the pair.
+    ///
+    /// # Errors
+    /// [`Error::Singular`] for zero disparity, [`Error::Unseen`] for a
+    /// negative one (behind the pair), [`Error::NonFinite`].
+    pub fn triangulate(&self, y: Vec3) -> Result<Vec3, Error> {
+        for &v in y.iter() {
+            error::finite("y", v)?;
+        }
+        let disparity = y[1] - y[0];
+        if disparity == 0.0 {
+            return Err(Error::Singular { det: 0.0 });
+        }
+        let z = self.baseline / disparity;
+        if z <= 0.0 {
+            return Err(Error::Unseen(Unseen::BehindCamera { camera: 1, depth: z }));
+        }
+        let x = Vec3::new(z * 0.5 * (y[0] + y[1]), z * y[2], z);
+        if x.iter().all(|v| v.is_finite()) {
+            Ok(x)
+        } else {
+            Err(Error::Singular { det: disparity })
+        }
+    }
+
+    /// Fuses the rows measured in both images: their mean (the row
+    /// coordinate y3) and their disagreement `|v₁ − v₂|`.
+    pub fn fuse_rows(&self, row1: Real, row2: Real) -> (Real, Real) {
+        (0.5 * (row1 + row2), (row1 - row2).abs())
+    }
+}

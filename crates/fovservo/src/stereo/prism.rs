@@ -1,0 +1,200 @@
+//! The prism navigation function of 3-D rectified stereo.
+//!
+//! The safe image set is the prism `I_ρ × [v_min, v_max]`: Case 1's
+//! triangle in the columns, an interval in the rows. Every facet is a gap
+//! `d_i(y) = a_iᵀ y + b_i` of the same kind as in Prop. 2.1, so the chain NF
+//! extends to the product by taking all five factors:
+//!
+//! ```text
+//! g_i = d_i² − ρ_i²:   d_0 = y1 − u_min,  d_1 = y2 − y1 (ρ_1 = ρ),  d_2 = u_max − y2,
+//!                      d_3 = y3 − v_min,  d_4 = v_max − y3            (other ρ_i = 0)
+//! β = Π g_i,  γ = ‖y − y*‖²,  φ̃ = γ / (γᵏ + β)^{1/k}
+//! ∇φ̃ = (γᵏ + β)^{−1−1/k} (β ∇γ − (γ/k) ∇β),   ∇g_i = 2 d_i a_i,  ∇²g_i = 2 a_i a_iᵀ
+//! ```
+//!
+//! It is 0 only at the goal and 1 on the whole boundary (β = 0 there). That
+//! the goal is its only critical point is *certified numerically* rather
+//! than proved: `crates/fovservo/tests/stereo.rs` searches the gradient on a
+//! fine grid and runs gradient flows from random starts; the Hessian at the
+//! goal is `2 β(y*)^{−1/k} I`, positive definite. The bound k > (2n + 3)/2
+//! of Prop. 2.1 with n = 3 gives k > 4.5.
+
+use crate::camera::Fov;
+use crate::error::{self, Error};
+use crate::math::Real;
+use crate::nav::{check_finite, finish_hessian, NavigationFunction};
+
+use super::{Mat3, Vec3};
+
+/// The facets: (a_i, b_i, ρ_i) with `d_i = a_iᵀ y + b_i`.
+const FACETS: usize = 5;
+
+/// The prism NF.
+///
+/// Constraints of [`Error::OutsideDomain`]: 0 `y1 ≥ u_min`, 1 `y2 − y1 ≥ ρ`,
+/// 2 `y2 ≤ u_max`, 3 `y3 ≥ v_min`, 4 `y3 ≤ v_max`.
+///
+/// # Example
+/// ```
+/// use fovservo::stereo::{PrismNf, Vec3};
+/// use fovservo::{Fov, NavigationFunction};
+/// let nf = PrismNf::new(Fov::new(-0.6, 0.6)?, Fov::new(-0.45, 0.45)?, 0.05, 6.0, Vec3::new(-0.1, 0.1, 0.0))?;
+/// assert_eq!(nf.value(&Vec3::new(-0.1, 0.1, 0.0))?, 0.0);
+/// assert!((nf.value(&Vec3::new(-0.6, 0.1, 0.2))? - 1.0).abs() < 1e-15);
+/// # Ok::<(), fovservo::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PrismNf {
+    a: [Vec3; FACETS],
+    b: [Real; FACETS],
+    rho: [Real; FACETS],
+    k: Real,
+    goal: Vec3,
+}
+
+impl PrismNf {
+    /// The prism NF for column limits, row limits, collar ρ > 0, exponent
+    /// k > 4.5 and a goal strictly inside.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] (collar), [`Error::EmptyRange`] (no room for
+    /// the collar), [`Error::ExponentTooSmall`], [`Error::GoalNotInside`],
+    /// [`Error::NonFinite`].
+    pub fn new(columns: Fov, rows: Fov, collar: Real, k: Real, goal: Vec3) -> Result<Self, Error> {
+        error::positive("collar", collar)?;
+        if collar >= columns.width() {
+            return Err(Error::EmptyRange {
+                name: "[u_min + collar, u_max]",
+                lower: columns.min() + collar,
+                upper: columns.max(),
+            });
+        }
+        error::finite("k", k)?;
+        if k <= 4.5 {
+            return Err(Error::ExponentTooSmall { k, min: 4.5 });
+        }
+        check_finite(&goal)?;
+        let nf = Self {
+            a: [
+                Vec3::new(1.0, 0.0, 0.0),
+                Vec3::new(-1.0, 1.0, 0.0),
+                Vec3::new(0.0, -1.0, 0.0),
+                Vec3::new(0.0, 0.0, 1.0),
+                Vec3::new(0.0, 0.0, -1.0),
+            ],
+            b: [-columns.min(), 0.0, columns.max(), -rows.min(), rows.max()],
+            rho: [0.0, collar, 0.0, 0.0, 0.0],
+            k,
+            goal,
+        };
+        let (constraint, slack) = nf.min_slack(&goal);
+        if slack <= 0.0 {
+            return Err(Error::GoalNotInside { constraint, slack });
+        }
+        Ok(nf)
+    }
+
+    fn slack(&self, y: &Vec3, i: usize) -> Real {
+        self.a[i].dot(y) + self.b[i] - self.rho[i]
+    }
+
+    fn min_slack(&self, y: &Vec3) -> (usize, Real) {
+        (0..FACETS)
+            .map(|i| (i, self.slack(y, i)))
+            .fold((0, Real::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
+    }
+
+    /// g_i, d_i and Π_{l≠i} g_l.
+    fn factors(&self, y: &Vec3) -> ([Real; FACETS], [Real; FACETS], [Real; FACETS]) {
+        let mut g = [0.0; FACETS];
+        let mut d = [0.0; FACETS];
+        for i in 0..FACETS {
+            let s = self.slack(y, i);
+            g[i] = s * (s + 2.0 * self.rho[i]);
+            d[i] = s + self.rho[i];
+        }
+        let mut others = [1.0; FACETS];
+        let mut prefix = 1.0;
+        for i in 0..FACETS {
+            others[i] = prefix;
+            prefix *= g[i];
+        }
+        let mut suffix = 1.0;
+        for i in (0..FACETS).rev() {
+            others[i] *= suffix;
+            suffix *= g[i];
+        }
+        (g, d, others)
+    }
+}
+
+impl NavigationFunction<3> for PrismNf {
+    fn goal(&self) -> Vec3 {
+        self.goal
+    }
+
+    fn boundary_distance(&self, y: &Vec3) -> Real {
+        (0..FACETS)
+            .map(|i| self.slack(y, i) / self.a[i].norm())
+            .fold(Real::INFINITY, Real::min)
+    }
+
+    fn check(&self, y: &Vec3) -> Result<(), Error> {
+        check_finite(y)?;
+        let (constraint, slack) = self.min_slack(y);
+        if slack < 0.0 {
+            return Err(Error::OutsideDomain { constraint, slack });
+        }
+        Ok(())
+    }
+
+    fn value_and_gradient(&self, y: &Vec3) -> Result<(Real, Vec3), Error> {
+        self.check(y)?;
+        let e = y - self.goal;
+        let gamma = e.norm_squared();
+        if gamma == 0.0 {
+            return Ok((0.0, Vec3::zeros()));
+        }
+        let (g, d, others) = self.factors(y);
+        let beta: Real = g.iter().product();
+        let grad_beta = (0..FACETS).fold(Vec3::zeros(), |acc, i| acc + self.a[i] * (2.0 * d[i] * others[i]));
+        let s = gamma.powf(self.k) + beta;
+        let root = s.powf(-1.0 / self.k);
+        let value = (gamma * root).min(1.0);
+        let grad = (e * (2.0 * beta) - grad_beta * (gamma / self.k)) * (root / s);
+        if !value.is_finite() || !grad.iter().all(|v| v.is_finite()) {
+            return Err(Error::NotRepresentable { what: "the prism NF" });
+        }
+        Ok((value, grad))
+    }
+
+    fn hessian(&self, y: &Vec3) -> Result<Mat3, Error> {
+        self.check(y)?;
+        let e = y - self.goal;
+        let gamma = e.norm_squared();
+        let k = self.k;
+        let (g, d, others) = self.factors(y);
+        let beta: Real = g.iter().product();
+        let grad_g: [Vec3; FACETS] = core::array::from_fn(|i| self.a[i] * (2.0 * d[i]));
+        let grad_beta = (0..FACETS).fold(Vec3::zeros(), |acc, i| acc + grad_g[i] * others[i]);
+        let mut hess_beta = Mat3::zeros();
+        for i in 0..FACETS {
+            hess_beta += self.a[i] * self.a[i].transpose() * (2.0 * others[i]);
+            for j in 0..FACETS {
+                if j != i {
+                    let pij: Real = (0..FACETS).filter(|&l| l != i && l != j).map(|l| g[l]).product();
+                    hess_beta += grad_g[i] * grad_g[j].transpose() * pij;
+                }
+            }
+        }
+        let s = gamma.powf(k) + beta;
+        let p = -1.0 - 1.0 / k;
+        let grad_gamma = e * 2.0;
+        let w = grad_gamma * beta - grad_beta * (gamma / k);
+        let grad_s = grad_gamma * (k * gamma.powf(k - 1.0)) + grad_beta;
+        let dw = grad_gamma * grad_beta.transpose() + Mat3::identity() * (2.0 * beta)
+            - grad_beta * grad_gamma.transpose() / k
+            - hess_beta * (gamma / k);
+        finish_hessian((dw + w * grad_s.transpose() * (p / s)) * s.powf(p))
+    }
+}

@@ -1,0 +1,170 @@
+//! 3-D rectified stereo: camera map against finite differences and hand
+//! values, and the prism NF's numerical certification (a smaller sample of
+//! the full one: no critical point but the goal, gradient flows all reach
+//! the goal, value 1 on the boundary, Hessian positive definite at the goal).
+
+use fovservo::stereo::{Mat3, PrismNf, StereoRig, Vec3};
+use fovservo::{Fov, NavigationFunction};
+
+/// Central-difference step.
+const FD_STEP: f64 = 1e-6;
+/// Tolerance of analytic derivatives against central differences.
+const FD_TOL: f64 = 1e-6;
+
+fn rig() -> StereoRig {
+    StereoRig::new(0.2, Fov::new(-0.6, 0.6).unwrap(), Fov::new(-0.45, 0.45).unwrap()).unwrap()
+}
+
+fn nf() -> PrismNf {
+    PrismNf::new(
+        Fov::new(-0.6, 0.6).unwrap(),
+        Fov::new(-0.45, 0.45).unwrap(),
+        0.05,
+        6.0,
+        Vec3::new(-0.1, 0.1, 0.05),
+    )
+    .unwrap()
+}
+
+/// A deterministic uniform sequence (a 3-D Halton sequence).
+fn halton(i: usize, base: usize) -> f64 {
+    let (mut f, mut r, mut n) = (1.0, 0.0, i + 1);
+    while n > 0 {
+        f /= base as f64;
+        r += f * (n % base) as f64;
+        n /= base;
+    }
+    r
+}
+
+/// Point i of the prism's interior (rejection on the collar).
+fn prism_point(i: usize) -> Option<Vec3> {
+    let y = Vec3::new(
+        -0.6 + 1.2 * halton(i, 2),
+        -0.6 + 1.2 * halton(i, 3),
+        -0.45 + 0.9 * halton(i, 5),
+    );
+    (y[1] - y[0] > 0.05 + 1e-6).then_some(y)
+}
+
+#[test]
+fn camera_map_matches_hand_values_and_finite_differences() {
+    let r = rig();
+    let x = Vec3::new(0.3, -0.1, 1.5);
+    let y = r.image(x).unwrap();
+    assert!((y - Vec3::new(0.2 / 1.5, 0.4 / 1.5, -0.1 / 1.5)).norm() < 1e-15);
+    let j = r.jacobian(x).unwrap();
+    assert!((j.determinant() - 0.2 / 1.5f64.powi(4)).abs() < 1e-14);
+    let mut fd = Mat3::zeros();
+    for c in 0..3 {
+        let mut e = Vec3::zeros();
+        e[c] = FD_STEP;
+        fd.set_column(
+            c,
+            &((r.image(x + e).unwrap() - r.image(x - e).unwrap()) / (2.0 * FD_STEP)),
+        );
+    }
+    assert!((fd - j).norm() < FD_TOL);
+    assert!((r.triangulate(y).unwrap() - x).norm() < 1e-14);
+    assert!(r.image(Vec3::new(0.0, 0.0, -1.0)).is_err());
+    assert!(
+        r.triangulate(Vec3::new(0.2, 0.1, 0.0)).is_err(),
+        "negative disparity is behind the pair"
+    );
+    let (row, disagreement) = r.fuse_rows(0.101, 0.099);
+    assert!((row - 0.1).abs() < 1e-15 && (disagreement - 0.002).abs() < 1e-15);
+}
+
+#[test]
+fn prism_nf_axioms_and_derivatives() {
+    let nf = nf();
+    let goal = nf.goal();
+    assert!(nf.value(&goal).unwrap().abs() < 1e-300);
+    let h = nf.hessian(&goal).unwrap();
+    assert!(h.symmetric_eigen().eigenvalues.min() > 0.0);
+    // Value 1 on each of the five facets.
+    for y in [
+        Vec3::new(-0.6, 0.0, 0.1),
+        Vec3::new(0.0, 0.05, 0.1),
+        Vec3::new(0.1, 0.6, 0.1),
+        Vec3::new(0.0, 0.2, -0.45),
+        Vec3::new(0.0, 0.2, 0.45),
+    ] {
+        assert!((nf.value(&y).unwrap() - 1.0).abs() < 1e-14, "{y}");
+    }
+    for i in 0..300 {
+        let Some(y) = prism_point(i) else { continue };
+        if nf.boundary_distance(&y) < 1e-3 {
+            continue;
+        }
+        let (v, g) = nf.value_and_gradient(&y).unwrap();
+        assert!((0.0..1.0).contains(&v));
+        let mut fd = Vec3::zeros();
+        let mut fdh = Mat3::zeros();
+        for c in 0..3 {
+            let mut e = Vec3::zeros();
+            e[c] = FD_STEP;
+            fd[c] = (nf.value(&(y + e)).unwrap() - nf.value(&(y - e)).unwrap()) / (2.0 * FD_STEP);
+            fdh.set_column(
+                c,
+                &((nf.gradient(&(y + e)).unwrap() - nf.gradient(&(y - e)).unwrap()) / (2.0 * FD_STEP)),
+            );
+        }
+        assert!((fd - g).norm() < 1e-5 * (1.0 + g.norm()), "gradient at {y}");
+        let h = nf.hessian(&y).unwrap();
+        assert!((fdh - h).norm() < 1e-4 * (1.0 + h.norm()), "hessian at {y}");
+    }
+}
+
+#[test]
+fn prism_nf_has_no_critical_point_but_the_goal_on_a_grid() {
+    let nf = nf();
+    let n = 40;
+    let mut smallest = f64::INFINITY;
+    for i in 0..n {
+        for j in 0..n {
+            for l in 0..n {
+                let y = Vec3::new(
+                    -0.6 + 1.2 * (i as f64 + 0.5) / n as f64,
+                    -0.6 + 1.2 * (j as f64 + 0.5) / n as f64,
+                    -0.45 + 0.9 * (l as f64 + 0.5) / n as f64,
+                );
+                if nf.check(&y).is_err() || nf.boundary_distance(&y) <= 0.0 {
+                    continue;
+                }
+                let d = (y - nf.goal()).norm();
+                smallest = smallest.min(nf.gradient(&y).unwrap().norm() / d);
+            }
+        }
+    }
+    assert!(smallest > 0.0, "a critical point off the goal");
+}
+
+#[test]
+fn gradient_flows_from_a_thousand_starts_reach_the_goal() {
+    let nf = nf();
+    let goal = nf.goal();
+    let mut reached = 0;
+    let mut tried = 0;
+    for i in 0..2400 {
+        let Some(mut y) = prism_point(i) else { continue };
+        tried += 1;
+        // ẏ = −∇φ̃ / (1e-3 + ‖∇φ̃‖): a positive rescaling of the gradient flow
+        // (same paths, bounded speed), explicit steps bounded in length.
+        for _ in 0..20_000 {
+            let g = nf.gradient(&y).unwrap();
+            let step = (1e-3f64).min(0.1 * nf.boundary_distance(&y).max(1e-9));
+            let n = g.norm();
+            if n == 0.0 || (y - goal).norm() < 1e-4 {
+                break;
+            }
+            y -= g * (step / n.max(1e-12));
+            assert!(nf.check(&y).is_ok(), "left the prism from start {i}");
+        }
+        if (y - goal).norm() < 1e-3 {
+            reached += 1;
+        }
+    }
+    assert!(tried > 1000, "{tried}");
+    assert_eq!(reached, tried, "{reached} of {tried} reached the goal");
+}
