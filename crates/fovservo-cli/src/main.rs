@@ -14,7 +14,7 @@ use clap::{Parser, Subcommand};
 #[command(name = "fovservo", version, about, long_about = None)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
@@ -43,7 +43,21 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match cli.command {
+    let Some(command) = cli.command else {
+        // No subcommand: say what this is and where to start.
+        use clap::CommandFactory;
+        let mut help = Cli::command();
+        let text = format!(
+            "fovservo {} — visual servoing that keeps the target in view (N. J. Cowan, Binocular Visual\n\
+             Servoing with a Limited Field of View). Start with `fovservo demo`.\n\n{}\n",
+            env!("CARGO_PKG_VERSION"),
+            help.render_help()
+        );
+        let mut out = std::io::stdout().lock();
+        let _ = fovservo_cli::output::write_stdout(&mut out, &text);
+        return ExitCode::SUCCESS;
+    };
+    match command {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Eval(a) => cmd::eval::run(a),
         Command::CheckRig(a) => cmd::check_rig::run(a),
