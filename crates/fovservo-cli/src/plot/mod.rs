@@ -208,55 +208,7 @@ where
         .label_style((FONT, 15))
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
-    // Visible set V, lightly shaded.
-    let vis = geometry::visible_polygon(rig, lo, hi);
-    if !vis.is_empty() {
-        chart
-            .draw_series(std::iter::once(Polygon::new(
-                vis.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(),
-                RGBColor(200, 220, 240).mix(0.45).filled(),
-            )))?
-            .label("visible set V")
-            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], RGBColor(200, 220, 240).filled()));
-    }
-    // FOV wedges.
-    let reach = 3.0 * (hi - lo).norm();
-    for (i, cam) in rig.cameras().iter().enumerate() {
-        let p = cam.pinhole();
-        let color = [RGBColor(80, 80, 80), RGBColor(120, 120, 120)][i];
-        for (k, y) in [cam.fov.min(), cam.fov.max()].into_iter().enumerate() {
-            let d = cam.ray_direction(y).normalize() * reach;
-            let Some((a, b)) = geometry::clip_segment(p, p + d, lo, hi) else {
-                continue;
-            };
-            let s = chart.draw_series(LineSeries::new(
-                [(a[0], a[1]), (b[0], b[1])],
-                ShapeStyle::from(color.mix(0.8)).stroke_width(1),
-            ))?;
-            if i == 0 && k == 0 {
-                s.label("FOV boundary rays")
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
-            }
-        }
-        chart.draw_series(std::iter::once(TriangleMarker::new(
-            (p[0], p[1]),
-            8,
-            BLACK.filled(),
-        )))?;
-        // Label each pinhole on the side away from the other one.
-        let other = rig.camera(1 - i).pinhole();
-        let side = if p[0] >= other[0] { 1.0 } else { -1.0 };
-        let span = hi - lo;
-        let at = (
-            p[0] + side * 0.015 * span[0] - if side < 0.0 { 0.09 * span[0] } else { 0.0 },
-            p[1] + 0.035 * span[1],
-        );
-        chart.draw_series(std::iter::once(Text::new(
-            format!("camera {}", i + 1),
-            at,
-            (FONT, 15).into_font().color(&BLACK),
-        )))?;
-    }
+    draw_rig_frame(&mut chart, rig, lo, hi)?;
     // NF level sets in task space.
     let f = |x: Vec2| model.phi_task(x);
     for level in [0.1, 0.3, 0.5, 0.7, 0.9, 0.99] {
@@ -344,6 +296,73 @@ where
         [(b[0] - d[0], b[1] - d[1]), (b[0] + d[0], b[1] + d[1])],
         BLACK.filled(),
     )))?;
+    Ok(())
+}
+
+/// The visible set (shaded), both cameras' FOV boundary rays and their
+/// pinholes with labels, clipped to the view `[lo, hi]`.
+fn draw_rig_frame<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    rig: &fovservo::Rig,
+    lo: Vec2,
+    hi: Vec2,
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    // Visible set V, lightly shaded.
+    let vis = geometry::visible_polygon(rig, lo, hi);
+    if !vis.is_empty() {
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                vis.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(),
+                RGBColor(200, 220, 240).mix(0.45).filled(),
+            )))?
+            .label("visible set V")
+            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], RGBColor(200, 220, 240).filled()));
+    }
+    // FOV wedges.
+    let reach = 3.0 * (hi - lo).norm();
+    for (i, cam) in rig.cameras().iter().enumerate() {
+        let p = cam.pinhole();
+        let color = [RGBColor(80, 80, 80), RGBColor(120, 120, 120)][i];
+        for (k, y) in [cam.fov.min(), cam.fov.max()].into_iter().enumerate() {
+            let d = cam.ray_direction(y).normalize() * reach;
+            let Some((a, b)) = geometry::clip_segment(p, p + d, lo, hi) else {
+                continue;
+            };
+            let s = chart.draw_series(LineSeries::new(
+                [(a[0], a[1]), (b[0], b[1])],
+                ShapeStyle::from(color.mix(0.8)).stroke_width(1),
+            ))?;
+            if i == 0 && k == 0 {
+                s.label("FOV boundary rays")
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color));
+            }
+        }
+        chart.draw_series(std::iter::once(TriangleMarker::new(
+            (p[0], p[1]),
+            8,
+            BLACK.filled(),
+        )))?;
+        // Label each pinhole on the side away from the other one.
+        let other = rig.camera(1 - i).pinhole();
+        let side = if p[0] >= other[0] { 1.0 } else { -1.0 };
+        let span = hi - lo;
+        let at = (
+            p[0] + side * 0.015 * span[0] - if side < 0.0 { 0.09 * span[0] } else { 0.0 },
+            p[1] + 0.035 * span[1],
+        );
+        chart.draw_series(std::iter::once(Text::new(
+            format!("camera {}", i + 1),
+            at,
+            (FONT, 15).into_font().color(&BLACK),
+        )))?;
+    }
     Ok(())
 }
 
@@ -776,43 +795,9 @@ where
         .label_style((FONT, 15))
         .light_line_style(WHITE.mix(0.0))
         .draw()?;
-    let poly = geometry::visible_polygon(rig, lo, hi);
-    if !poly.is_empty() {
-        chart
-            .draw_series(std::iter::once(Polygon::new(
-                poly.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(),
-                RGBColor(200, 220, 240).mix(0.6).filled(),
-            )))?
-            .label("visible set V")
-            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], RGBColor(200, 220, 240).filled()));
-    }
-    let reach = 3.0 * (hi - lo).norm();
-    for (i, cam) in rig.cameras().iter().enumerate() {
-        let p = cam.pinhole();
-        for y in [cam.fov.min(), cam.fov.max()] {
-            if let Some((a, b)) =
-                geometry::clip_segment(p, p + cam.ray_direction(y).normalize() * reach, lo, hi)
-            {
-                chart.draw_series(LineSeries::new(
-                    [(a[0], a[1]), (b[0], b[1])],
-                    RGBColor(90, 90, 90).stroke_width(1),
-                ))?;
-            }
-        }
-        chart.draw_series(std::iter::once(TriangleMarker::new(
-            (p[0], p[1]),
-            8,
-            BLACK.filled(),
-        )))?;
-        let span = hi - lo;
-        chart.draw_series(std::iter::once(Text::new(
-            format!("camera {}", i + 1),
-            (p[0] + 0.015 * span[0], p[1] + 0.03 * span[1]),
-            (FONT, 15).into_font().color(&BLACK),
-        )))?;
-    }
+    draw_rig_frame(&mut chart, rig, lo, hi)?;
     // The pinhole line.
-    let d = (pinholes[1] - pinholes[0]).normalize() * reach;
+    let d = (pinholes[1] - pinholes[0]).normalize() * (3.0 * (hi - lo).norm());
     if let Some((a, b)) = geometry::clip_segment(pinholes[0] - d, pinholes[0] + d, lo, hi) {
         chart
             .draw_series(DashedLineSeries::new(
