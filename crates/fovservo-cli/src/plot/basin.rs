@@ -11,7 +11,7 @@ use fovservo_sim::Model;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{both, bounds, equal_aspect, geometry, FONT};
+use super::{both, bounds, draw_goal, draw_legend, equal_aspect, geometry, plane_chart};
 
 /// Outcome colours (colour-blind-safe).
 fn outcome_color(o: Outcome) -> RGBColor {
@@ -93,24 +93,12 @@ where
     let pick = |r: &Row| if image_space { r.image } else { r.start.point };
     let (lo, hi) = bounds(boundary.iter().copied().chain(rows.iter().map(pick)));
     let (lo, hi) = equal_aspect(lo, hi, f64::from(size.0 - 90), f64::from(size.1 - 110));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT, 20))
-        .margin(12)
-        .x_label_area_size(44)
-        .y_label_area_size(56)
-        .build_cartesian_2d(lo[0]..hi[0], lo[1]..hi[1])?;
     let (xd, yd) = if image_space {
         ("y1 (camera 1, normalised)", "y2 (camera 2, normalised)")
     } else {
         ("x1 [m]", "x2 [m]")
     };
-    chart
-        .configure_mesh()
-        .x_desc(xd)
-        .y_desc(yd)
-        .label_style((FONT, 15))
-        .light_line_style(WHITE.mix(0.0))
-        .draw()?;
+    let mut chart = plane_chart(&root, title, 20, (lo, hi), (xd, yd))?;
     let times: Vec<f64> = rows
         .iter()
         .filter_map(|r| r.time_to_converge.filter(|t| *t > 0.0))
@@ -150,16 +138,7 @@ where
     } else {
         model.goal_point()
     };
-    if let Some(g) = goal {
-        chart
-            .draw_series(std::iter::once(Circle::new(
-                (g[0], g[1]),
-                8,
-                RGBColor(200, 0, 0).stroke_width(3),
-            )))?
-            .label("goal")
-            .legend(|(x, y)| Circle::new((x + 9, y), 5, RGBColor(200, 0, 0).stroke_width(2)));
-    }
+    draw_goal(&mut chart, goal, "goal", RGBColor(200, 0, 0))?;
     match by {
         ColorBy::Outcome => {
             for o in [
@@ -192,13 +171,7 @@ where
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     root.present()?;
     Ok(())
 }

@@ -57,6 +57,78 @@ pub fn color_for(name: &str, index: usize) -> RGBColor {
 
 type Res = Result<(), Box<dyn Error>>;
 
+/// A chart over a plane region with equal scales.
+type Plane<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The chart over `[lo, hi]` with a caption, axis labels and a light mesh.
+fn plane_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    caption_size: u32,
+    (lo, hi): (Vec2, Vec2),
+    (x_desc, y_desc): (&str, &str),
+) -> Result<Plane<'a, DB>, Box<dyn Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, caption_size))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(56)
+        .build_cartesian_2d(lo[0]..hi[0], lo[1]..hi[1])?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 15))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()?;
+    Ok(chart)
+}
+
+/// The goal as a ring, with a legend entry.
+fn draw_goal<DB: DrawingBackend>(
+    chart: &mut Plane<'_, DB>,
+    goal: Option<Vec2>,
+    label: &str,
+    color: RGBColor,
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    if let Some(g) = goal {
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (g[0], g[1]),
+                7,
+                color.stroke_width(2),
+            )))?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 9, y), 5, color.stroke_width(2)));
+    }
+    Ok(())
+}
+
+/// The legend box at `position`.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(chart: &mut Plane<'a, DB>, position: SeriesLabelPosition) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14))
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
 /// Draws with both backends: `<stem>.svg` and `<stem>.png`, atomically.
 fn both(
     dir: &Path,
@@ -195,19 +267,7 @@ where
             .chain(trajectories.iter().flat_map(|t| t.samples.iter().map(|s| s.x))),
     );
     let (lo, hi) = equal_aspect(lo, hi, f64::from(size.0 - 90), f64::from(size.1 - 110));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT, 22))
-        .margin(12)
-        .x_label_area_size(44)
-        .y_label_area_size(56)
-        .build_cartesian_2d(lo[0]..hi[0], lo[1]..hi[1])?;
-    chart
-        .configure_mesh()
-        .x_desc("x1 [m]")
-        .y_desc("x2 [m]")
-        .label_style((FONT, 15))
-        .light_line_style(WHITE.mix(0.0))
-        .draw()?;
+    let mut chart = plane_chart(&root, title, 22, (lo, hi), ("x1 [m]", "x2 [m]"))?;
     draw_rig_frame(&mut chart, rig, lo, hi)?;
     // NF level sets in task space.
     let f = |x: Vec2| model.phi_task(x);
@@ -233,23 +293,8 @@ where
         draw_arm(&mut chart, arm, trajectories, lo, hi)?;
     }
     draw_paths(&mut chart, trajectories, |s| s.x)?;
-    if let Some(g) = model.goal_point() {
-        chart
-            .draw_series(std::iter::once(Circle::new(
-                (g[0], g[1]),
-                7,
-                BLACK.stroke_width(2),
-            )))?
-            .label("goal")
-            .legend(|(x, y)| Circle::new((x + 9, y), 5, BLACK.stroke_width(2)));
-    }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    draw_goal(&mut chart, model.goal_point(), "goal", BLACK)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     root.present()?;
     Ok(())
 }
@@ -493,23 +538,8 @@ where
         }
     }
     draw_paths(&mut chart, trajectories, |s| s.y)?;
-    if let Some(g) = model.goal_image() {
-        chart
-            .draw_series(std::iter::once(Circle::new(
-                (g[0], g[1]),
-                7,
-                BLACK.stroke_width(2),
-            )))?
-            .label("goal y*")
-            .legend(|(x, y)| Circle::new((x + 9, y), 5, BLACK.stroke_width(2)));
-    }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    draw_goal(&mut chart, model.goal_image(), "goal y*", BLACK)?;
+    draw_legend(&mut chart, SeriesLabelPosition::LowerRight)?;
     root.present()?;
     Ok(())
 }
@@ -724,13 +754,7 @@ where
                 .map(|p| Cross::new((p.1, 100.0 * p.3), 4, color.stroke_width(2))),
         )?;
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 14))
-        .position(SeriesLabelPosition::MiddleRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
     root.present()?;
     Ok(())
 }
@@ -782,19 +806,7 @@ where
     }
     let (lo, hi) = bounds(pts.into_iter());
     let (lo, hi) = equal_aspect(lo, hi, f64::from(size.0 - 90), f64::from(size.1 - 110));
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, (FONT, 20))
-        .margin(12)
-        .x_label_area_size(44)
-        .y_label_area_size(56)
-        .build_cartesian_2d(lo[0]..hi[0], lo[1]..hi[1])?;
-    chart
-        .configure_mesh()
-        .x_desc("x1 [m]")
-        .y_desc("x2 [m]")
-        .label_style((FONT, 15))
-        .light_line_style(WHITE.mix(0.0))
-        .draw()?;
+    let mut chart = plane_chart(&root, title, 20, (lo, hi), ("x1 [m]", "x2 [m]"))?;
     draw_rig_frame(&mut chart, rig, lo, hi)?;
     // The pinhole line.
     let d = (pinholes[1] - pinholes[0]).normalize() * (3.0 * (hi - lo).norm());
