@@ -93,6 +93,16 @@ pub fn load_with_overrides(name: &str, sets: &[String]) -> Result<Scenario, Stri
     })
 }
 
+/// A scenario with `--set` overrides and its validated simulation tables.
+///
+/// # Errors
+/// The scenario error, as a message naming the key.
+pub fn load_simulation(name: &str, sets: &[String]) -> Result<(Scenario, Simulation), String> {
+    let scenario = load_with_overrides(name, sets)?;
+    let sim = scenario.simulation().map_err(|e| e.to_string())?;
+    Ok((scenario, sim))
+}
+
 /// Runs every start of a simulation, with a progress bar on a terminal for
 /// runs longer than a second.
 pub fn run_all(sim: &Simulation, quiet: bool) -> Result<Vec<Run>, String> {
@@ -220,11 +230,7 @@ pub fn draw(dir: &Path, scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> 
 
 /// Runs `fovservo simulate`.
 pub fn run(args: Args) -> ExitCode {
-    let scenario = match load_with_overrides(&args.scenario, &args.set) {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let sim = match scenario.simulation() {
+    let (scenario, sim) = match load_simulation(&args.scenario, &args.set) {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };

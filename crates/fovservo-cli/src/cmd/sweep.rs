@@ -16,7 +16,7 @@ use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary};
 use fovservo_sim::Scenario;
 use serde_json::{json, Value};
 
-use crate::cmd::simulate::load_with_overrides;
+use crate::cmd::simulate::load_simulation;
 use crate::output::{fail, write_stdout, EXIT_INVALID};
 use crate::plot::basin::{self, ColorBy};
 use crate::report::{temp_path, write_atomic};
@@ -252,11 +252,7 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    let scenario = match load_with_overrides(&args.scenario, &args.set) {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let sim = match scenario.simulation() {
+    let (scenario, sim) = match load_simulation(&args.scenario, &args.set) {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };

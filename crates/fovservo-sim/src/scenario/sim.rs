@@ -300,28 +300,17 @@ fn build_plant(p: Option<&PlantSection>, order: u8) -> Result<Plant, ScenarioErr
     }
 }
 
-/// Critical damping of the NF law's linearisation at the goal, `K = α H_q`.
+/// Critical damping of a law's linearisation at the goal, `M q̈ + B q̇ + K q = 0`,
+/// with `K = stiffness(H_q)`: `α H_q` for the NF law, `λ I` for the classical
+/// law used as a force (`J⁺ (y − y*) ≈ δq` near the goal).
 fn critical_damping<F: NavigationFunction<2>>(
     phi: &Pullback<F>,
     plant: &Plant,
-    alpha: f64,
+    stiffness: impl FnOnce(Mat2) -> Mat2,
 ) -> Result<Mat2, ScenarioError> {
     let (_, h, m) =
         tuning::at_goal(phi, plant).map_err(|e| err("controller.damping", format!("\"critical\": {e}")))?;
-    tuning::critical_damping(h * alpha, m)
-        .ok_or_else(|| err("plant", "the mass matrix is singular at the goal"))
-}
-
-/// Critical damping of the classical law used as a force, `K = λ I` in
-/// configuration space (`J⁺ (y − y*) ≈ δq` near the goal).
-fn critical_damping_classical<F: NavigationFunction<2>>(
-    phi: &Pullback<F>,
-    plant: &Plant,
-    gain: f64,
-) -> Result<Mat2, ScenarioError> {
-    let (_, _, m) =
-        tuning::at_goal(phi, plant).map_err(|e| err("controller.damping", format!("\"critical\": {e}")))?;
-    tuning::critical_damping(Mat2::identity() * gain, m)
+    tuning::critical_damping(stiffness(h), m)
         .ok_or_else(|| err("plant", "the mass matrix is singular at the goal"))
 }
 
@@ -429,7 +418,7 @@ fn build_law<F: NavigationFunction<2>>(
             let damping = matrix(
                 "controller.damping",
                 c.damping.as_ref().unwrap_or(&ScalarOrMatrix::Scalar(1.0)),
-                || critical_damping(phi, plant, alpha),
+                || critical_damping(phi, plant, |h| h * alpha),
             )?;
             SecondOrder::new(alpha, damping, torque_limit)
                 .map(Law::NfSecond)
@@ -496,7 +485,7 @@ fn build_law<F: NavigationFunction<2>>(
                 let damping = matrix(
                     "controller.damping",
                     c.damping.as_ref().unwrap_or(&ScalarOrMatrix::Scalar(1.0)),
-                    || critical_damping_classical(phi, plant, gain),
+                    || critical_damping(phi, plant, |_| Mat2::identity() * gain),
                 )?;
                 // Reuse the core's validation of B.
                 SecondOrder::new(1.0, damping, None)
