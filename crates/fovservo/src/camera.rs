@@ -306,5 +306,6 @@ pub(crate) fn renumber(u: Unseen, camera: usize) -> Unseen {
         Unseen::LeftOfFov { y, limit, .. } => Unseen::LeftOfFov { camera, y, limit },
         Unseen::RightOfFov { y, limit, .. } => Unseen::RightOfFov { camera, y, limit },
         Unseen::Unrepresentable { .. } => Unseen::Unrepresentable { camera },
+        rows @ (Unseen::AboveRows { .. } | Unseen::BelowRows { .. }) => rows,
     }
 }

@@ -45,6 +45,20 @@ pub enum Unseen {
         /// The limit `y_max`.
         limit: Real,
     },
+    /// Stereo: the image row is above the top row limit (`y3 < v_min`).
+    AboveRows {
+        /// The normalised row coordinate y3.
+        y: Real,
+        /// The limit `v_min`.
+        limit: Real,
+    },
+    /// Stereo: the image row is below the bottom row limit (`y3 > v_max`).
+    BelowRows {
+        /// The normalised row coordinate y3.
+        y: Real,
+        /// The limit `v_max`.
+        limit: Real,
+    },
 }
 
 impl fmt::Display for Unseen {
@@ -64,6 +78,14 @@ impl fmt::Display for Unseen {
             Unseen::RightOfFov { camera, y, limit } => write!(
                 f,
                 "the point is right of camera {camera}'s field of view (y{camera} = {y} > y_max = {limit})"
+            ),
+            Unseen::AboveRows { y, limit } => write!(
+                f,
+                "the point is above both cameras' field of view (row y3 = {y} < v_min = {limit})"
+            ),
+            Unseen::BelowRows { y, limit } => write!(
+                f,
+                "the point is below both cameras' field of view (row y3 = {y} > v_max = {limit})"
             ),
         }
     }

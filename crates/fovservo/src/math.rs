@@ -125,3 +125,124 @@ pub fn solve2(m: &Mat2, b: Vec2) -> Option<Vec2> {
         (m[(0, 0)] * b[1] - b[0] * m[(1, 0)]) / det,
     ))
 }
+
+/// Solves `m x = b` for any fixed size: Cramer's rule ([`solve2`]) for 2×2,
+/// LU with partial pivoting otherwise; `None` when `m` is singular to
+/// working precision or not finite.
+///
+/// # Example
+/// ```
+/// use fovservo::{math::solve, MatN, VecN};
+/// let m = MatN::<3>::new(2.0, 0.0, 0.0, 0.0, 4.0, 0.0, 1.0, 0.0, 1.0);
+/// let x = solve(&m, VecN::<3>::new(2.0, 8.0, 3.0)).unwrap();
+/// assert!((x - VecN::<3>::new(1.0, 2.0, 2.0)).norm() < 1e-15);
+/// ```
+pub fn solve<const N: usize>(m: &MatN<N>, b: VecN<N>) -> Option<VecN<N>> {
+    if N == 2 {
+        let m2 = Mat2::from_fn(|i, j| m[(i, j)]);
+        let x = solve2(&m2, Vec2::from_fn(|i, _| b[i]))?;
+        return Some(VecN::<N>::from_fn(|i, _| x[i]));
+    }
+    // Gaussian elimination with partial pivoting on a copy (fixed size, no
+    // allocation).
+    let scale = m.iter().fold(0.0, |a: Real, v| a.max(v.abs()));
+    if !scale.is_finite() || scale == 0.0 {
+        return None;
+    }
+    let mut a = *m;
+    let mut x = b;
+    for col in 0..N {
+        let pivot = (col..N).max_by(|&i, &j| a[(i, col)].abs().total_cmp(&a[(j, col)].abs()))?;
+        if a[(pivot, col)].abs() <= Real::EPSILON * scale {
+            return None;
+        }
+        a.swap_rows(col, pivot);
+        x.swap_rows(col, pivot);
+        for row in col + 1..N {
+            let f = a[(row, col)] / a[(col, col)];
+            for k in col..N {
+                a[(row, k)] -= f * a[(col, k)];
+            }
+            x[row] -= f * x[col];
+        }
+    }
+    for col in (0..N).rev() {
+        let s: Real = (col + 1..N).map(|k| a[(col, k)] * x[k]).sum();
+        x[col] = (x[col] - s) / a[(col, col)];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// `det m` for any fixed size, by elimination with partial pivoting.
+pub fn determinant<const N: usize>(m: &MatN<N>) -> Real {
+    let mut a = *m;
+    let mut det = 1.0;
+    for col in 0..N {
+        let Some(pivot) = (col..N).max_by(|&i, &j| a[(i, col)].abs().total_cmp(&a[(j, col)].abs())) else {
+            return 0.0;
+        };
+        if a[(pivot, col)] == 0.0 {
+            return 0.0;
+        }
+        if pivot != col {
+            a.swap_rows(col, pivot);
+            det = -det;
+        }
+        det *= a[(col, col)];
+        for row in col + 1..N {
+            let f = a[(row, col)] / a[(col, col)];
+            for k in col..N {
+                a[(row, k)] -= f * a[(col, k)];
+            }
+        }
+    }
+    det
+}
+
+/// The smallest eigenvalue of a symmetric matrix (its upper triangle is
+/// used), by cyclic Jacobi rotations on a copy; NaN for non-finite input.
+///
+/// # Example
+/// ```
+/// use fovservo::{math::min_symmetric_eigenvalue, MatN};
+/// let m = MatN::<3>::new(2.0, 1.0, 0.0, 1.0, 2.0, 0.0, 0.0, 0.0, 5.0);
+/// assert!((min_symmetric_eigenvalue(&m) - 1.0).abs() < 1e-14);
+/// ```
+pub fn min_symmetric_eigenvalue<const N: usize>(m: &MatN<N>) -> Real {
+    if !m.iter().all(|v| v.is_finite()) {
+        return Real::NAN;
+    }
+    let mut a = MatN::<N>::from_fn(|i, j| if i <= j { m[(i, j)] } else { m[(j, i)] });
+    for _sweep in 0..64 {
+        let off: Real = (0..N)
+            .flat_map(|i| (i + 1..N).map(move |j| (i, j)))
+            .map(|(i, j)| a[(i, j)] * a[(i, j)])
+            .sum();
+        if off <= Real::EPSILON * Real::EPSILON * a.norm_squared() {
+            break;
+        }
+        for p in 0..N {
+            for q in p + 1..N {
+                if a[(p, q)] == 0.0 {
+                    continue;
+                }
+                let theta = (a[(q, q)] - a[(p, p)]) / (2.0 * a[(p, q)]);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..N {
+                    let (akp, akq) = (a[(k, p)], a[(k, q)]);
+                    a[(k, p)] = c * akp - s * akq;
+                    a[(k, q)] = s * akp + c * akq;
+                }
+                for k in 0..N {
+                    let (apk, aqk) = (a[(p, k)], a[(q, k)]);
+                    a[(p, k)] = c * apk - s * aqk;
+                    a[(q, k)] = s * apk + c * aqk;
+                }
+            }
+        }
+    }
+    (0..N).map(|i| a[(i, i)]).fold(Real::INFINITY, Real::min)
+}

@@ -168,3 +168,77 @@ fn gradient_flows_from_a_thousand_starts_reach_the_goal() {
     assert!(tried > 1000, "{tried}");
     assert_eq!(reached, tried, "{reached} of {tried} reached the goal");
 }
+
+#[test]
+fn pulled_back_gradient_and_hessian_agree_with_finite_differences() {
+    use fovservo::stereo::StereoPullback;
+    let phi = StereoPullback::new(rig(), nf()).unwrap();
+    let goal = phi.goal_point();
+    // At the goal the task Hessian is Dcᵀ ∇²φ̃ Dc, positive definite.
+    let h_goal = phi.hessian(goal).unwrap();
+    assert!(fovservo::math::min_symmetric_eigenvalue(&h_goal) > 0.0);
+    let mut checked = 0;
+    for i in 0..400 {
+        let Some(y) = prism_point(i) else { continue };
+        if nf().boundary_distance(&y) < 0.02 {
+            continue;
+        }
+        let x = rig().triangulate(y).unwrap();
+        let at = phi.evaluate(x).unwrap();
+        let h = phi.hessian(x).unwrap();
+        let hc = rig().image_hessians(x).unwrap();
+        let mut fd_grad = Vec3::zeros();
+        let mut fd_hess = Mat3::zeros();
+        for j in 0..3 {
+            let mut e = Vec3::zeros();
+            e[j] = FD_STEP;
+            let (p, m) = (phi.evaluate(x + e).unwrap(), phi.evaluate(x - e).unwrap());
+            fd_grad[j] = (p.phi - m.phi) / (2.0 * FD_STEP);
+            fd_hess.set_column(j, &((p.grad_task - m.grad_task) / (2.0 * FD_STEP)));
+            let (jp, jm) = (rig().jacobian(x + e).unwrap(), rig().jacobian(x - e).unwrap());
+            for (c, hci) in hc.iter().enumerate() {
+                let fd_row = (jp.row(c) - jm.row(c)) / (2.0 * FD_STEP);
+                assert!(
+                    (fd_row.transpose() - hci.column(j)).norm() < FD_TOL,
+                    "∇²c_{c} at {x}"
+                );
+            }
+        }
+        assert!(
+            (fd_grad - at.grad_task).norm() < FD_TOL * (1.0 + at.grad_task.norm()),
+            "∇φ at {x}"
+        );
+        assert!((fd_hess - h).norm() < 1e-4 * (1.0 + h.norm()), "∇²φ at {x}");
+        checked += 1;
+    }
+    assert!(checked > 100, "{checked}");
+}
+
+#[test]
+fn visibility_names_the_limit_crossed() {
+    use fovservo::Unseen;
+    let r = rig();
+    assert!(r.visibility(Vec3::new(0.0, 0.0, 1.0)).is_ok());
+    assert!(matches!(
+        r.visibility(Vec3::new(0.0, -0.5, 1.0)),
+        Err(Unseen::AboveRows { .. })
+    ));
+    assert!(matches!(
+        r.visibility(Vec3::new(0.0, 0.5, 1.0)),
+        Err(Unseen::BelowRows { .. })
+    ));
+    assert!(matches!(
+        r.visibility(Vec3::new(-0.6, 0.0, 1.0)),
+        Err(Unseen::LeftOfFov { camera: 1, .. })
+    ));
+    assert!(matches!(
+        r.visibility(Vec3::new(0.6, 0.0, 1.0)),
+        Err(Unseen::RightOfFov { camera: 2, .. })
+    ));
+    assert!(matches!(
+        r.visibility(Vec3::new(0.0, 0.0, -1.0)),
+        Err(Unseen::BehindCamera { .. })
+    ));
+    let m = r.margins(r.image(Vec3::new(0.0, 0.0, 1.0)).unwrap());
+    assert!(m.iter().all(|&v| v > 0.0));
+}

@@ -12,18 +12,18 @@
 
 use crate::control::saturate;
 use crate::error::{self, Error};
-use crate::math::{solve2, Mat2, Real, Vec2};
+use crate::math::{determinant, min_symmetric_eigenvalue, solve, MatN, Real, Vec2, VecN};
 use crate::nav::{NavigationFunction, Pullback, PulledBack};
 
-/// The metric `M(x)` of the first-order law.
+/// The metric `M(x)` of the first-order law (N = 2 planar, 3 stereo).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Metric {
+pub enum Metric<const N: usize = 2> {
     /// `M = I`: task-space gradient flow.
     Identity,
     /// `M = (Dcᵀ Dc)⁻¹`: the image follows the image-space gradient flow.
     Image,
     /// A constant symmetric positive definite matrix.
-    Matrix(Mat2),
+    Matrix(MatN<N>),
 }
 
 /// `u = −g M(x) ∇φ(x)`, with an optional speed limit.
@@ -43,20 +43,20 @@ pub enum Metric {
 /// # Ok::<(), fovservo::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FirstOrder {
+pub struct FirstOrder<const N: usize = 2> {
     gain: Real,
-    metric: Metric,
+    metric: Metric<N>,
     speed_limit: Option<Real>,
 }
 
-impl FirstOrder {
+impl<const N: usize> FirstOrder<N> {
     /// The law with gain `g > 0` [1/s in image units], a metric and an
     /// optional speed limit [m/s].
     ///
     /// # Errors
     /// [`Error::NotPositive`] for a gain or limit ≤ 0,
     /// [`Error::NotPositiveDefinite`] for a metric matrix that is not SPD.
-    pub fn new(gain: Real, metric: Metric, speed_limit: Option<Real>) -> Result<Self, Error> {
+    pub fn new(gain: Real, metric: Metric<N>, speed_limit: Option<Real>) -> Result<Self, Error> {
         error::positive("gain", gain)?;
         if let Some(l) = speed_limit {
             error::positive("speed limit", l)?;
@@ -65,14 +65,14 @@ impl FirstOrder {
             for &v in m.iter() {
                 error::finite("metric", v)?;
             }
-            let asymmetry = (m[(0, 1)] - m[(1, 0)]).abs();
+            let asymmetry = (m - m.transpose()).amax();
             if asymmetry > 1e-12 * m.norm() {
                 return Err(Error::NotSymmetric {
                     name: "metric",
                     asymmetry,
                 });
             }
-            let e = m.symmetric_eigen().eigenvalues.min();
+            let e = min_symmetric_eigenvalue(&m);
             if e <= 0.0 {
                 return Err(Error::NotPositiveDefinite {
                     name: "metric",
@@ -93,7 +93,7 @@ impl FirstOrder {
     }
 
     /// The metric.
-    pub fn metric(&self) -> Metric {
+    pub fn metric(&self) -> Metric<N> {
         self.metric
     }
 
@@ -106,12 +106,12 @@ impl FirstOrder {
     ///
     /// # Errors
     /// [`Error::Singular`] for the image metric where `Dc` is singular.
-    pub fn command_from(&self, at: &PulledBack) -> Result<Vec2, Error> {
+    pub fn command_from(&self, at: &PulledBack<N>) -> Result<VecN<N>, Error> {
         let direction = match self.metric {
             Metric::Identity => at.grad_task,
             Metric::Matrix(m) => m * at.grad_task,
-            Metric::Image => solve2(&at.dc, at.grad_image).ok_or(Error::Singular {
-                det: at.dc.determinant(),
+            Metric::Image => solve(&at.dc, at.grad_image).ok_or(Error::Singular {
+                det: determinant(&at.dc),
             })?,
         };
         let u = saturate::norm(-direction * self.gain, self.speed_limit);
@@ -123,7 +123,9 @@ impl FirstOrder {
             })
         }
     }
+}
 
+impl FirstOrder<2> {
     /// `u = −g M(x) ∇φ(x)` at the world point `x`.
     ///
     /// # Errors

@@ -17,7 +17,7 @@
 
 use crate::control::saturate;
 use crate::error::{self, Error};
-use crate::math::{solve2, Mat2, Real, Vec2};
+use crate::math::{determinant, solve, MatN, Real, Vec2, VecN};
 
 /// Which Jacobian the classical law inverts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,15 +48,15 @@ pub enum ClassicalJacobian {
 /// # Ok::<(), fovservo::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Classical {
+pub struct Classical<const N: usize = 2> {
     gain: Real,
     jacobian: ClassicalJacobian,
-    goal_image: Vec2,
-    goal_jacobian: Mat2,
+    goal_image: VecN<N>,
+    goal_jacobian: MatN<N>,
     speed_limit: Option<Real>,
 }
 
-impl Classical {
+impl<const N: usize> Classical<N> {
     /// The law with gain `λ > 0`, the goal image, the image Jacobian at the
     /// goal (for [`ClassicalJacobian::Goal`] and [`ClassicalJacobian::Mean`])
     /// and an optional limit on `‖u‖`.
@@ -66,8 +66,8 @@ impl Classical {
     pub fn new(
         gain: Real,
         jacobian: ClassicalJacobian,
-        goal_image: Vec2,
-        goal_jacobian: Mat2,
+        goal_image: VecN<N>,
+        goal_jacobian: MatN<N>,
         speed_limit: Option<Real>,
     ) -> Result<Self, Error> {
         error::positive("gain", gain)?;
@@ -86,22 +86,6 @@ impl Classical {
         })
     }
 
-    /// The law for a point moved directly (`J = Dc`), with the goal Jacobian
-    /// `Dc(c⁻¹(y*))`.
-    ///
-    /// # Errors
-    /// As [`crate::Rig::triangulate`] for the goal, and [`Classical::new`].
-    pub fn for_point(
-        rig: &crate::Rig,
-        goal_image: Vec2,
-        gain: Real,
-        jacobian: ClassicalJacobian,
-        speed_limit: Option<Real>,
-    ) -> Result<Self, Error> {
-        let goal = rig.triangulate(goal_image)?;
-        Self::new(gain, jacobian, goal_image, rig.jacobian(goal)?, speed_limit)
-    }
-
     /// λ.
     pub fn gain(&self) -> Real {
         self.gain
@@ -118,12 +102,12 @@ impl Classical {
     }
 
     /// The goal image y*.
-    pub fn goal_image(&self) -> Vec2 {
+    pub fn goal_image(&self) -> VecN<N> {
         self.goal_image
     }
 
     /// The direction `J⁺ (y − y*)` (or `Jᵀ (y − y*)`), unscaled.
-    fn direction(&self, y: Vec2, current: Mat2) -> Result<Vec2, Error> {
+    fn direction(&self, y: VecN<N>, current: MatN<N>) -> Result<VecN<N>, Error> {
         let e = y - self.goal_image;
         let j = match self.jacobian {
             ClassicalJacobian::Transpose => return Ok(current.transpose() * e),
@@ -131,7 +115,7 @@ impl Classical {
             ClassicalJacobian::Goal => self.goal_jacobian,
             ClassicalJacobian::Mean => (current + self.goal_jacobian) * 0.5,
         };
-        solve2(&j, e).ok_or(Error::Singular { det: j.determinant() })
+        solve(&j, e).ok_or(Error::Singular { det: determinant(&j) })
     }
 
     /// `u = −λ J⁺ (y − y*)`, from the measured image `y` and the current image
@@ -139,7 +123,7 @@ impl Classical {
     ///
     /// # Errors
     /// [`Error::Singular`] when the Jacobian used is singular.
-    pub fn velocity(&self, y: Vec2, current_jacobian: Mat2) -> Result<Vec2, Error> {
+    pub fn velocity(&self, y: VecN<N>, current_jacobian: MatN<N>) -> Result<VecN<N>, Error> {
         let u = saturate::norm(
             -self.direction(y, current_jacobian)? * self.gain,
             self.speed_limit,
@@ -158,13 +142,13 @@ impl Classical {
     /// [`Error::Singular`] when the Jacobian used is singular.
     pub fn force(
         &self,
-        y: Vec2,
-        current_jacobian: Mat2,
-        q_dot: Vec2,
-        damping: Mat2,
-        gravity: Vec2,
-        torque_limit: Option<Vec2>,
-    ) -> Result<Vec2, Error> {
+        y: VecN<N>,
+        current_jacobian: MatN<N>,
+        q_dot: VecN<N>,
+        damping: MatN<N>,
+        gravity: VecN<N>,
+        torque_limit: Option<VecN<N>>,
+    ) -> Result<VecN<N>, Error> {
         let tau = -self.direction(y, current_jacobian)? * self.gain - damping * q_dot + gravity;
         let tau = saturate::per_axis(tau, torque_limit);
         if tau.iter().all(|v| v.is_finite()) {
@@ -172,5 +156,23 @@ impl Classical {
         } else {
             Err(Error::NotRepresentable { what: "the force" })
         }
+    }
+}
+
+impl Classical<2> {
+    /// The law for a point moved directly (`J = Dc`), with the goal Jacobian
+    /// `Dc(c⁻¹(y*))`.
+    ///
+    /// # Errors
+    /// As [`crate::Rig::triangulate`] for the goal, and [`Classical::new`].
+    pub fn for_point(
+        rig: &crate::Rig,
+        goal_image: Vec2,
+        gain: Real,
+        jacobian: ClassicalJacobian,
+        speed_limit: Option<Real>,
+    ) -> Result<Self, Error> {
+        let goal = rig.triangulate(goal_image)?;
+        Self::new(gain, jacobian, goal_image, rig.jacobian(goal)?, speed_limit)
     }
 }

@@ -4,7 +4,7 @@
 //! safe set even when the unclipped one points in; a uniformly scaled one
 //! keeps its direction, so every descent guarantee of the law survives.
 
-use crate::math::{Real, Vec2};
+use crate::math::{Real, VecN};
 
 /// Scales `v` so that `‖v‖ ≤ limit` (`None`: no limit).
 ///
@@ -14,7 +14,7 @@ use crate::math::{Real, Vec2};
 /// let v = saturate::norm(Vec2::new(3.0, 4.0), Some(1.0));
 /// assert!((v - Vec2::new(0.6, 0.8)).norm() < 1e-15);
 /// ```
-pub fn norm(v: Vec2, limit: Option<Real>) -> Vec2 {
+pub fn norm<const N: usize>(v: VecN<N>, limit: Option<Real>) -> VecN<N> {
     match limit {
         Some(l) => {
             let n = v.norm();
@@ -37,10 +37,10 @@ pub fn norm(v: Vec2, limit: Option<Real>) -> Vec2 {
 /// let v = saturate::per_axis(Vec2::new(4.0, -1.0), Some(Vec2::new(2.0, 2.0)));
 /// assert_eq!(v, Vec2::new(2.0, -0.5));
 /// ```
-pub fn per_axis(v: Vec2, limit: Option<Vec2>) -> Vec2 {
+pub fn per_axis<const N: usize>(v: VecN<N>, limit: Option<VecN<N>>) -> VecN<N> {
     match limit {
         Some(l) => {
-            let scale = (0..2)
+            let scale = (0..N)
                 .map(|i| if v[i].abs() > l[i] { l[i] / v[i].abs() } else { 1.0 })
                 .fold(1.0, Real::min);
             v * scale
@@ -50,7 +50,7 @@ pub fn per_axis(v: Vec2, limit: Option<Vec2>) -> Vec2 {
 }
 
 /// The factor `s ∈ (0, 1]` that [`norm`] applied.
-pub fn norm_factor(v: Vec2, limit: Option<Real>) -> Real {
+pub fn norm_factor<const N: usize>(v: VecN<N>, limit: Option<Real>) -> Real {
     match limit {
         Some(l) if v.norm() > l => l / v.norm(),
         _ => 1.0,

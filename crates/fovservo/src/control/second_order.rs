@@ -18,7 +18,7 @@
 use crate::control::saturate;
 use crate::control::Mechanism;
 use crate::error::{self, Error};
-use crate::math::{Mat2, Real, Vec2};
+use crate::math::{min_symmetric_eigenvalue, MatN, Real, Vec2, VecN};
 use crate::nav::{NavigationFunction, Pullback};
 
 /// `τ = −α ∇_q φ − B q̇ + g(q)`.
@@ -39,10 +39,10 @@ use crate::nav::{NavigationFunction, Pullback};
 /// # Ok::<(), fovservo::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SecondOrder {
+pub struct SecondOrder<const N: usize = 2> {
     alpha: Real,
-    damping: Mat2,
-    torque_limit: Option<Vec2>,
+    damping: MatN<N>,
+    torque_limit: Option<VecN<N>>,
 }
 
 /// The energy certificate of a start `(q, q̇)`: safe when `E < α`.
@@ -68,25 +68,25 @@ impl Certificate {
     }
 }
 
-impl SecondOrder {
+impl<const N: usize> SecondOrder<N> {
     /// The law with NF gain `α > 0`, damping B (symmetric positive definite)
     /// and optional per-axis torque limits.
     ///
     /// # Errors
     /// [`Error::NotPositive`], [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`].
-    pub fn new(alpha: Real, damping: Mat2, torque_limit: Option<Vec2>) -> Result<Self, Error> {
+    pub fn new(alpha: Real, damping: MatN<N>, torque_limit: Option<VecN<N>>) -> Result<Self, Error> {
         error::positive("alpha", alpha)?;
         for &v in damping.iter() {
             error::finite("damping", v)?;
         }
-        let asymmetry = (damping[(0, 1)] - damping[(1, 0)]).abs();
+        let asymmetry = (damping - damping.transpose()).amax();
         if asymmetry > 1e-12 * damping.norm() {
             return Err(Error::NotSymmetric {
                 name: "damping",
                 asymmetry,
             });
         }
-        let e = damping.symmetric_eigen().eigenvalues.min();
+        let e = min_symmetric_eigenvalue(&damping);
         if e <= 0.0 {
             return Err(Error::NotPositiveDefinite {
                 name: "damping",
@@ -94,8 +94,9 @@ impl SecondOrder {
             });
         }
         if let Some(l) = torque_limit {
-            error::positive("torque limit", l[0])?;
-            error::positive("torque limit", l[1])?;
+            for &v in l.iter() {
+                error::positive("torque limit", v)?;
+            }
         }
         Ok(Self {
             alpha,
@@ -110,15 +111,46 @@ impl SecondOrder {
     }
 
     /// B.
-    pub fn damping(&self) -> Mat2 {
+    pub fn damping(&self) -> MatN<N> {
         self.damping
     }
 
     /// The torque limits.
-    pub fn torque_limit(&self) -> Option<Vec2> {
+    pub fn torque_limit(&self) -> Option<VecN<N>> {
         self.torque_limit
     }
 
+    /// The torque from a precomputed `∇_q φ` and gravity force.
+    ///
+    /// # Errors
+    /// [`Error::NotRepresentable`] when the torque overflows (a velocity near
+    /// `f64::MAX`), [`Error::NonFinite`] for non-finite inputs.
+    pub fn torque_from(&self, grad_q: VecN<N>, q_dot: VecN<N>, gravity: VecN<N>) -> Result<VecN<N>, Error> {
+        for v in grad_q.iter().chain(q_dot.iter()).chain(gravity.iter()) {
+            error::finite("torque input", *v)?;
+        }
+        let tau = saturate::per_axis(
+            -grad_q * self.alpha - self.damping * q_dot + gravity,
+            self.torque_limit,
+        );
+        if tau.iter().all(|v| v.is_finite()) {
+            Ok(tau)
+        } else {
+            Err(Error::NotRepresentable { what: "the torque" })
+        }
+    }
+
+    /// The certificate from `φ(q)` and the kinetic energy `½ q̇ᵀ M q̇`.
+    pub fn certificate_from(&self, phi: Real, kinetic: Real) -> Certificate {
+        Certificate {
+            phi,
+            energy: self.alpha * phi + kinetic,
+            level: self.alpha,
+        }
+    }
+}
+
+impl SecondOrder<2> {
     /// `∇_q φ(q) = J_fkᵀ ∇_x φ` and `φ(q)`.
     ///
     /// # Errors
@@ -147,26 +179,6 @@ impl SecondOrder {
         self.torque_from(grad_q, q_dot, mechanism.gravity(q))
     }
 
-    /// The torque from a precomputed `∇_q φ` and gravity force.
-    ///
-    /// # Errors
-    /// [`Error::NotRepresentable`] when the torque overflows (a velocity near
-    /// `f64::MAX`), [`Error::NonFinite`] for non-finite inputs.
-    pub fn torque_from(&self, grad_q: Vec2, q_dot: Vec2, gravity: Vec2) -> Result<Vec2, Error> {
-        for v in grad_q.iter().chain(q_dot.iter()).chain(gravity.iter()) {
-            error::finite("torque input", *v)?;
-        }
-        let tau = saturate::per_axis(
-            -grad_q * self.alpha - self.damping * q_dot + gravity,
-            self.torque_limit,
-        );
-        if tau.iter().all(|v| v.is_finite()) {
-            Ok(tau)
-        } else {
-            Err(Error::NotRepresentable { what: "the torque" })
-        }
-    }
-
     /// The energy certificate of a start `(q, q̇)`.
     ///
     /// # Errors
@@ -180,11 +192,7 @@ impl SecondOrder {
     ) -> Result<Certificate, Error> {
         let value = phi.value(mechanism.feature_point(q))?;
         let kinetic = 0.5 * q_dot.dot(&(mechanism.mass_matrix(q) * q_dot));
-        Ok(Certificate {
-            phi: value,
-            energy: self.alpha * value + kinetic,
-            level: self.alpha,
-        })
+        Ok(self.certificate_from(value, kinetic))
     }
 
     /// The largest start speed along `direction` for which the certificate

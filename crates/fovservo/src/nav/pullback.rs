@@ -10,23 +10,38 @@
 //! because `Dc(x*)` is non-singular.
 
 use crate::error::Error;
-use crate::math::{Mat2, Real, Vec2};
+use crate::math::{Mat2, MatN, Real, Vec2, VecN};
 use crate::nav::NavigationFunction;
 use crate::rig::Rig;
 
-/// Everything the controllers need at one task-space point, computed once.
+/// Everything the controllers need at one task-space point, computed once
+/// (N = 2 for a planar rig, 3 for stereo).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PulledBack {
+pub struct PulledBack<const N: usize = 2> {
     /// The image `y = c(x)`.
-    pub y: Vec2,
+    pub y: VecN<N>,
     /// The Jacobian `Dc(x)`.
-    pub dc: Mat2,
+    pub dc: MatN<N>,
     /// `φ(x) = φ̃(y)`.
     pub phi: Real,
     /// `∇φ̃(y)`, in raw normalised image coordinates.
-    pub grad_image: Vec2,
+    pub grad_image: VecN<N>,
     /// `∇φ(x) = Dcᵀ ∇φ̃(y)`.
-    pub grad_task: Vec2,
+    pub grad_task: VecN<N>,
+}
+
+impl<const N: usize> PulledBack<N> {
+    /// Assembles the record from `y`, `Dc`, `φ̃(y)` and `∇φ̃(y)` (computing
+    /// `∇φ = Dcᵀ ∇φ̃`).
+    pub fn from_image(y: VecN<N>, dc: MatN<N>, phi: Real, grad_image: VecN<N>) -> Self {
+        Self {
+            y,
+            dc,
+            phi,
+            grad_image,
+            grad_task: dc.transpose() * grad_image,
+        }
+    }
 }
 
 /// An image-space NF composed with a rig's camera map: an NF on task space.
@@ -85,13 +100,7 @@ impl<F: NavigationFunction<2>> Pullback<F> {
     pub fn evaluate(&self, point_in_world: Vec2) -> Result<PulledBack, Error> {
         let (y, dc) = self.rig.image_and_jacobian(point_in_world)?;
         let (phi, grad_image) = self.nf.value_and_gradient(&y)?;
-        Ok(PulledBack {
-            y,
-            dc,
-            phi,
-            grad_image,
-            grad_task: dc.transpose() * grad_image,
-        })
+        Ok(PulledBack::from_image(y, dc, phi, grad_image))
     }
 
     /// `φ(x)`.

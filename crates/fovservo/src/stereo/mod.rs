@@ -25,12 +25,20 @@
 //! | u_min, u_max | `columns` | normalised column limits of both images |
 //! | v_min, v_max | `rows` | normalised row limits |
 //!
-//! This module is the core of the 3-D extension; scenarios, plants and the
-//! command line for it are not written yet.
+//! [`StereoPullback`] composes the prism NF with the camera map; the
+//! planar controllers ([`crate::FirstOrder`], [`crate::SecondOrder`],
+//! [`crate::Classical`]) are generic in the dimension and take its
+//! [`crate::PulledBack`]`<3>` unchanged.
+//!
+//! Points are in the rig frame (x to the right, y down the image rows,
+//! z along the optical axes); a rig pose in the world is a rigid motion the
+//! caller applies before and after.
 
 mod prism;
+mod pullback;
 
 pub use prism::PrismNf;
+pub use pullback::StereoPullback;
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -166,6 +174,95 @@ impl StereoRig {
         } else {
             Err(Error::Singular { det: disparity })
         }
+    }
+
+    /// `∇²c_i(X)` for the three image coordinates.
+    ///
+    /// ```text
+    /// y_i = (X ∓ δ/2)/Z:  ∂²/∂X∂Z = −1/Z²,  ∂²/∂Z² = 2 y_i/Z²
+    /// y3  = Y/Z:          ∂²/∂Y∂Z = −1/Z²,  ∂²/∂Z² = 2 y3/Z²
+    /// ```
+    ///
+    /// # Errors
+    /// As [`StereoRig::image`].
+    pub fn image_hessians(&self, x: Vec3) -> Result<[Mat3; 3], Unseen> {
+        let y = self.image(x)?;
+        let z2 = x[2] * x[2];
+        let cross = -1.0 / z2;
+        let h = |column: usize, yi: Real| {
+            let mut m = Mat3::zeros();
+            m[(column, 2)] = cross;
+            m[(2, column)] = cross;
+            m[(2, 2)] = 2.0 * yi / z2;
+            m
+        };
+        let out = [h(0, y[0]), h(0, y[1]), h(1, y[2])];
+        if out.iter().all(|m| m.iter().all(|v| v.is_finite())) {
+            Ok(out)
+        } else {
+            Err(Unseen::Unrepresentable { camera: 1 })
+        }
+    }
+
+    /// Whether both cameras see `X`: in front, both columns within
+    /// `[u_min, u_max]`, the row within `[v_min, v_max]`.
+    ///
+    /// # Errors
+    /// The first [`Unseen`] reason found.
+    pub fn visibility(&self, x: Vec3) -> Result<(), Unseen> {
+        self.check_image(self.image(x)?)
+    }
+
+    /// Whether the image `y` lies inside both images' limits.
+    ///
+    /// # Errors
+    /// The first [`Unseen`] reason found.
+    pub fn check_image(&self, y: Vec3) -> Result<(), Unseen> {
+        let (lo, hi) = (self.columns.min(), self.columns.max());
+        for camera in 1..=2 {
+            let v = y[camera - 1];
+            if v < lo {
+                return Err(Unseen::LeftOfFov {
+                    camera,
+                    y: v,
+                    limit: lo,
+                });
+            }
+            if v > hi {
+                return Err(Unseen::RightOfFov {
+                    camera,
+                    y: v,
+                    limit: hi,
+                });
+            }
+        }
+        if y[2] < self.rows.min() {
+            return Err(Unseen::AboveRows {
+                y: y[2],
+                limit: self.rows.min(),
+            });
+        }
+        if y[2] > self.rows.max() {
+            return Err(Unseen::BelowRows {
+                y: y[2],
+                limit: self.rows.max(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The six FOV margins `[y1 − u_min, u_max − y1, y2 − u_min, u_max − y2,
+    /// y3 − v_min, v_max − y3]` (negative outside).
+    pub fn margins(&self, y: Vec3) -> [Real; 6] {
+        let (c, r) = (self.columns, self.rows);
+        [
+            y[0] - c.min(),
+            c.max() - y[0],
+            y[1] - c.min(),
+            c.max() - y[1],
+            y[2] - r.min(),
+            r.max() - y[2],
+        ]
     }
 
     /// Fuses the rows measured in both images: their mean (the row
