@@ -183,6 +183,18 @@ impl Outcome {
             Outcome::TimeLimit => "time_limit",
         }
     }
+
+    /// The outcome of a name written by [`Outcome::as_str`].
+    pub fn parse(name: &str) -> Option<Self> {
+        [
+            Outcome::Converged,
+            Outcome::LeftFov,
+            Outcome::BehindCamera,
+            Outcome::TimeLimit,
+        ]
+        .into_iter()
+        .find(|o| o.as_str() == name)
+    }
 }
 
 /// The located FOV exit.

@@ -11,9 +11,10 @@ pub mod noise;
 pub mod ode;
 pub mod plant;
 pub mod scenario;
+pub mod stereo;
 pub mod sweep;
 pub mod tuning;
 
 pub use closed_loop::{ClosedLoop, Law, Outcome, RunResult, Sample, Settings, Start};
 pub use plant::{Arm2, Plant};
-pub use scenario::{presets, AnyLoop, Model, Scenario, ScenarioError, Simulation};
+pub use scenario::{presets, AnyLoop, AnyScenario, Model, Scenario, ScenarioError, Simulation};

@@ -128,7 +128,7 @@ pub fn image_corners(model: &Model) -> Vec<Vec2> {
 }
 
 /// A 64-bit mix of the seed and an index (splitmix64 finaliser).
-fn mix(seed: u64, index: u64) -> u64 {
+pub(crate) fn mix(seed: u64, index: u64) -> u64 {
     let mut z = seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -320,13 +320,7 @@ impl Row {
                 num(i).map(Some)
             }
         };
-        let outcome = match f[7] {
-            "converged" => Outcome::Converged,
-            "left_fov" => Outcome::LeftFov,
-            "behind_camera" => Outcome::BehindCamera,
-            "time_limit" => Outcome::TimeLimit,
-            o => return Err(format!("unknown outcome {o:?}")),
-        };
+        let outcome = Outcome::parse(f[7]).ok_or_else(|| format!("unknown outcome {:?}", f[7]))?;
         Ok(Self {
             index: f[0].parse().map_err(|_| format!("bad index {:?}", f[0]))?,
             start: Start {
@@ -366,6 +360,58 @@ impl Row {
                 Some((int(16)?, int(17)?, num(18)?))
             },
         })
+    }
+}
+
+/// What the summary reads from a row (planar [`Row`] and the stereo row).
+pub trait SweepRow: Copy + Send {
+    /// How it ended.
+    fn outcome(&self) -> Outcome;
+    /// First time within the goal tolerance.
+    fn time_to_converge(&self) -> Option<f64>;
+    /// When it ended [s].
+    fn t_end(&self) -> f64;
+    /// Smallest normalised FOV margin.
+    fn min_margin(&self) -> f64;
+    /// Smallest 1 − φ.
+    fn min_one_minus_phi(&self) -> Option<f64>;
+    /// Path ratio.
+    fn path_ratio(&self) -> f64;
+    /// Energy certificate at the start.
+    fn certificate_held(&self) -> Option<bool>;
+    /// ‖y − y*‖ at the end.
+    fn final_image_error(&self) -> f64;
+    /// Shield: (frames, frames scaled, smallest factor).
+    fn shield(&self) -> Option<(usize, usize, f64)>;
+}
+
+impl SweepRow for Row {
+    fn outcome(&self) -> Outcome {
+        self.outcome
+    }
+    fn time_to_converge(&self) -> Option<f64> {
+        self.time_to_converge
+    }
+    fn t_end(&self) -> f64 {
+        self.t_end
+    }
+    fn min_margin(&self) -> f64 {
+        self.min_margin
+    }
+    fn min_one_minus_phi(&self) -> Option<f64> {
+        self.min_one_minus_phi
+    }
+    fn path_ratio(&self) -> f64 {
+        self.path_ratio
+    }
+    fn certificate_held(&self) -> Option<bool> {
+        self.certificate_held
+    }
+    fn final_image_error(&self) -> f64 {
+        self.final_image_error
+    }
+    fn shield(&self) -> Option<(usize, usize, f64)> {
+        self.shield
     }
 }
 
@@ -461,16 +507,16 @@ impl Histogram {
 
 /// The worst start of one outcome kind.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Worst {
+pub struct Worst<R = Row> {
     /// The row.
-    pub row: Row,
+    pub row: R,
     /// Why it is the worst (the value compared).
     pub value: f64,
 }
 
 /// A fold over rows in index order: counts, quantiles, worst starts.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct Summary {
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary<R = Row> {
     /// Rows seen.
     pub total: u64,
     /// Counts by outcome: converged, left_fov, behind_camera, time_limit.
@@ -492,7 +538,7 @@ pub struct Summary {
     /// Exits among certified starts (must be 0 for the NF law).
     pub certified_exits: u64,
     /// Worst start of each outcome (same order as `outcomes`).
-    pub worst: [Option<Worst>; 4],
+    pub worst: [Option<Worst<R>>; 4],
     /// Shield: frames seen, frames scaled, starts with a scaled frame.
     pub shield: [u64; 3],
     /// The smallest shield factor of any start.
@@ -509,26 +555,48 @@ pub fn outcome_index(o: Outcome) -> usize {
     }
 }
 
-impl Summary {
+impl<R> Default for Summary<R> {
+    fn default() -> Self {
+        Self {
+            total: 0,
+            outcomes: [0; 4],
+            time_to_converge: Histogram::default(),
+            min_margin: Histogram::default(),
+            worst_margin: None,
+            min_one_minus_phi: Histogram::default(),
+            path_ratio: Histogram::default(),
+            final_image_error: Histogram::default(),
+            certified: [0; 2],
+            certified_exits: 0,
+            worst: std::array::from_fn(|_| None),
+            shield: [0; 3],
+            shield_min_factor: None,
+        }
+    }
+}
+
+impl<R: SweepRow> Summary<R> {
     /// Adds a row (rows must come in index order for bit-identical merges).
-    pub fn add(&mut self, r: &Row) {
+    pub fn add(&mut self, r: &R) {
         self.total += 1;
-        let k = outcome_index(r.outcome);
+        let outcome = r.outcome();
+        let k = outcome_index(outcome);
         self.outcomes[k] += 1;
-        if let Some(t) = r.time_to_converge.filter(|_| r.outcome == Outcome::Converged) {
+        if let Some(t) = r.time_to_converge().filter(|_| outcome == Outcome::Converged) {
             self.time_to_converge.add(t);
-            self.path_ratio.add(r.path_ratio);
+            self.path_ratio.add(r.path_ratio());
         }
-        let exited = matches!(r.outcome, Outcome::LeftFov | Outcome::BehindCamera);
+        let exited = matches!(outcome, Outcome::LeftFov | Outcome::BehindCamera);
+        let min_margin = r.min_margin();
         if !exited {
-            self.final_image_error.add(r.final_image_error);
-            self.min_margin.add(r.min_margin);
-            self.worst_margin = Some(self.worst_margin.map_or(r.min_margin, |w| w.min(r.min_margin)));
+            self.final_image_error.add(r.final_image_error());
+            self.min_margin.add(min_margin);
+            self.worst_margin = Some(self.worst_margin.map_or(min_margin, |w| w.min(min_margin)));
         }
-        if let Some(v) = r.min_one_minus_phi {
+        if let Some(v) = r.min_one_minus_phi() {
             self.min_one_minus_phi.add(v);
         }
-        match r.certificate_held {
+        match r.certificate_held() {
             Some(true) => {
                 self.certified[0] += 1;
                 if exited {
@@ -538,17 +606,17 @@ impl Summary {
             Some(false) => self.certified[1] += 1,
             None => {}
         }
-        if let Some((frames, scaled, min)) = r.shield {
+        if let Some((frames, scaled, min)) = r.shield() {
             self.shield[0] += frames as u64;
             self.shield[1] += scaled as u64;
             self.shield[2] += u64::from(scaled > 0);
             self.shield_min_factor = Some(self.shield_min_factor.map_or(min, |m| m.min(min)));
         }
         // Worst: slowest convergence; earliest exit; largest remaining error.
-        let value = match r.outcome {
-            Outcome::Converged => r.time_to_converge.unwrap_or(r.t_end),
-            Outcome::LeftFov | Outcome::BehindCamera => -r.t_end,
-            Outcome::TimeLimit => r.final_image_error,
+        let value = match outcome {
+            Outcome::Converged => r.time_to_converge().unwrap_or(r.t_end()),
+            Outcome::LeftFov | Outcome::BehindCamera => -r.t_end(),
+            Outcome::TimeLimit => r.final_image_error(),
         };
         if self.worst[k].is_none_or(|w| value > w.value) {
             self.worst[k] = Some(Worst { row: *r, value });
@@ -565,7 +633,33 @@ pub fn run(
     range: std::ops::Range<usize>,
     goal_image: Vec2,
     stop: &AtomicBool,
-    mut on_rows: impl FnMut(&[Row], usize),
+    on_rows: impl FnMut(&[Row], usize),
+) -> Result<bool, String> {
+    run_indexed(
+        range,
+        stop,
+        |i| {
+            let Some(start) = starts.start(i) else {
+                return Ok(None);
+            };
+            let image = lp.rig().image(start.point).map_err(|e| e.to_string())?;
+            let r = lp.run(start, &mut ()).map_err(|e| format!("start {i}: {e}"))?;
+            Ok(Some(Row::from_run(i, start, image, goal_image, &r)))
+        },
+        on_rows,
+    )
+}
+
+/// The parallel driver behind [`run`], for any kind of row: `run_one(i)`
+/// runs start i (`None`: no start at that index).
+///
+/// # Errors
+/// The first error of `run_one`.
+pub fn run_indexed<R: Send>(
+    range: std::ops::Range<usize>,
+    stop: &AtomicBool,
+    run_one: impl Fn(usize) -> Result<Option<R>, String> + Sync,
+    mut on_rows: impl FnMut(&[R], usize),
 ) -> Result<bool, String> {
     const CHUNK: usize = 2048;
     let mut next = range.start;
@@ -574,18 +668,8 @@ pub fn run(
             return Ok(true);
         }
         let end = (next + CHUNK).min(range.end);
-        let rows: Result<Vec<Option<Row>>, String> = (next..end)
-            .into_par_iter()
-            .map(|i| {
-                let Some(start) = starts.start(i) else {
-                    return Ok(None);
-                };
-                let image = lp.rig().image(start.point).map_err(|e| e.to_string())?;
-                let r = lp.run(start, &mut ()).map_err(|e| format!("start {i}: {e}"))?;
-                Ok(Some(Row::from_run(i, start, image, goal_image, &r)))
-            })
-            .collect();
-        let rows: Vec<Row> = rows?.into_iter().flatten().collect();
+        let rows: Result<Vec<Option<R>>, String> = (next..end).into_par_iter().map(&run_one).collect();
+        let rows: Vec<R> = rows?.into_iter().flatten().collect();
         on_rows(&rows, end - next);
         next = end;
     }

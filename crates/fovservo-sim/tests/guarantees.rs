@@ -47,7 +47,10 @@ fn check_run(sim: &Simulation, start: fovservo_sim::Start, what: &str) {
 #[test]
 fn nf_presets_never_leave_the_view_and_never_gain_energy() {
     for name in presets::names() {
-        let s = Scenario::load(name).unwrap();
+        // Stereo presets: tests/stereo_loop.rs.
+        let Ok(fovservo_sim::AnyScenario::Planar(s)) = fovservo_sim::AnyScenario::load(name) else {
+            continue;
+        };
         let sim = s.simulation().unwrap();
         // The guarantee is the paper's: continuous time, exact measurement.
         // Sampled cameras are where it can fail (`sampled-case1` shows it).

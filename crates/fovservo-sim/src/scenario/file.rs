@@ -73,9 +73,9 @@ pub struct PlantSection {
     /// Point mass viscous friction [N s/m].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub friction: Option<f64>,
-    /// Gravity acceleration in the plane [m/s²].
+    /// Gravity acceleration [m/s²]: two numbers in the plane, three for stereo.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gravity: Option<[f64; 2]>,
+    pub gravity: Option<Vec<f64>>,
     /// Arm: link lengths [m].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub links: Option<[f64; 2]>,
@@ -135,6 +135,10 @@ pub struct ControllerSection {
     /// Classical: `"current" | "goal" | "mean" | "transpose"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub jacobian: Option<String>,
+    /// NF first order: descend −ln(1 − φ), `u = −g M ∇φ/(1 − φ)` (same
+    /// paths, faster off the goal; default false).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub barrier: Option<bool>,
     /// First order: ‖u‖ limit [m/s].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_limit: Option<f64>,
@@ -258,17 +262,40 @@ pub struct SimSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RigSection {
-    /// `"parallel" | "orthogonal" | "general"`.
+    /// `"parallel" | "orthogonal" | "general" | "stereo"`.
     pub kind: String,
-    /// δ [m] (parallel, orthogonal).
+    /// δ [m] (parallel, orthogonal, stereo).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub baseline: Option<f64>,
-    /// `[y_min, y_max]` of both cameras (parallel, orthogonal).
+    /// `[y_min, y_max]` of both cameras (parallel, orthogonal); stereo: the
+    /// normalised column limits `[u_min, u_max]`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fov: Option<Vec<f64>>,
+    /// Stereo: the normalised row limits `[v_min, v_max]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rows: Option<Vec<f64>>,
+    /// Stereo: pixel intrinsics shared by both cameras (they then set `fov`
+    /// and `rows`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intrinsics: Option<StereoIntrinsicsSection>,
     /// Exactly two cameras, camera 1 first (general).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<Vec<CameraSection>>,
+}
+
+/// `intrinsics = { focal, width, height, principal }` [px] of a stereo pair.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StereoIntrinsicsSection {
+    /// Focal length [px].
+    pub focal: f64,
+    /// Image width [px].
+    pub width: f64,
+    /// Image height [px].
+    pub height: f64,
+    /// Principal point `[cx, cy]` [px] (default the image centre).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub principal: Option<[f64; 2]>,
 }
 
 /// `[[rig.camera]]`.

@@ -9,13 +9,15 @@
 mod file;
 mod model;
 pub mod presets;
-mod sim;
+pub(crate) mod sim;
 
 pub use file::{
     BaseSection, CalibrationSection, CameraModelSection, ControllerSection, IntrinsicsSection, PlantSection,
     ScalarOrMatrix, ScalarOrPair, SimSection, StartSection,
 };
-pub use file::{CameraSection, GoalSection, NavSection, PoseSection, RigSection, ScenarioFile};
+pub use file::{
+    CameraSection, GoalSection, NavSection, PoseSection, RigSection, ScenarioFile, StereoIntrinsicsSection,
+};
 pub use model::{ChainModel, Model};
 pub use sim::{AnyLoop, Simulation};
 
@@ -69,13 +71,61 @@ impl ScenarioError {
     }
 }
 
-/// Reads a scenario file (preset name or path) without validating it.
-///
-/// # Errors
-/// A [`ScenarioError`] for an unreadable file or a syntax or type error.
-pub fn read_file(name_or_path: &str) -> Result<ScenarioFile, ScenarioError> {
-    let source = match presets::get(name_or_path) {
-        Some(s) => s.to_string(),
+/// A planar or a stereo scenario, as `[rig] kind` says.
+#[derive(Debug, Clone)]
+pub enum AnyScenario {
+    /// A planar rig (parallel, orthogonal, general) or an image-space NF.
+    Planar(Scenario),
+    /// A 3-D rectified stereo pair.
+    Stereo(crate::stereo::StereoScenario),
+}
+
+/// Whether a parsed file describes a stereo rig.
+pub fn is_stereo(file: &ScenarioFile) -> bool {
+    file.rig.as_ref().is_some_and(|r| r.kind == "stereo")
+}
+
+impl AnyScenario {
+    /// Parses and validates a scenario of either kind.
+    ///
+    /// # Errors
+    /// As [`Scenario::from_toml`].
+    pub fn from_toml(source: &str) -> Result<Self, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(source).map_err(|e| ScenarioError {
+            key: String::new(),
+            message: format!("invalid scenario file: {e}"),
+            line: None,
+        })?;
+        if is_stereo(&file) {
+            crate::stereo::StereoScenario::from_source(file, source).map(AnyScenario::Stereo)
+        } else {
+            Scenario::from_toml(source).map(AnyScenario::Planar)
+        }
+    }
+
+    /// A built-in preset by name, or a file path, of either kind.
+    ///
+    /// # Errors
+    /// As [`Scenario::load`].
+    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
+        let source = source_of(name_or_path)?;
+        Self::from_toml(&source).map_err(|e| ScenarioError {
+            message: if presets::get(name_or_path).is_some() {
+                format!("built-in preset {name_or_path}: {}", e.message)
+            } else if e.key.is_empty() {
+                format!("{name_or_path}: {}", e.message)
+            } else {
+                e.message
+            },
+            ..e
+        })
+    }
+}
+
+/// The text of a preset or a file.
+fn source_of(name_or_path: &str) -> Result<String, ScenarioError> {
+    match presets::get(name_or_path) {
+        Some(s) => Ok(s.to_string()),
         None => std::fs::read_to_string(name_or_path).map_err(|e| {
             ScenarioError::new(
                 "",
@@ -84,8 +134,16 @@ pub fn read_file(name_or_path: &str) -> Result<ScenarioFile, ScenarioError> {
                     presets::names().join(", ")
                 ),
             )
-        })?,
-    };
+        }),
+    }
+}
+
+/// Reads a scenario file (preset name or path) without validating it.
+///
+/// # Errors
+/// A [`ScenarioError`] for an unreadable file or a syntax or type error.
+pub fn read_file(name_or_path: &str) -> Result<ScenarioFile, ScenarioError> {
+    let source = source_of(name_or_path)?;
     toml::from_str(&source)
         .map_err(|e| ScenarioError::new("", format!("{name_or_path}: invalid scenario file: {e}")))
 }
@@ -164,7 +222,7 @@ impl Scenario {
 
 /// The 1-based line where `table.key` is set: the first `key =` line after
 /// the table's header (or inline in `[[table]]` arrays).
-fn locate(source: &str, dotted: &str) -> Option<usize> {
+pub(crate) fn locate(source: &str, dotted: &str) -> Option<usize> {
     let (table, key) = dotted.rsplit_once('.')?;
     let key = key.split('[').next()?;
     let mut in_table = false;
@@ -197,8 +255,16 @@ mod tests {
     #[test]
     fn every_preset_validates() {
         for name in presets::names() {
-            let s = Scenario::load(name).unwrap_or_else(|e| panic!("{name}: {e}"));
-            assert_eq!(s.file.name.as_deref(), Some(name));
+            match AnyScenario::load(name).unwrap_or_else(|e| panic!("{name}: {e}")) {
+                AnyScenario::Planar(s) => {
+                    assert_eq!(s.file.name.as_deref(), Some(name));
+                    s.simulation().unwrap_or_else(|e| panic!("{name}: {e}"));
+                }
+                AnyScenario::Stereo(s) => {
+                    assert_eq!(s.file.name.as_deref(), Some(name));
+                    s.simulation().unwrap_or_else(|e| panic!("{name}: {e}"));
+                }
+            }
         }
     }
 

@@ -254,6 +254,8 @@ fn build_rig(r: &RigSection, from_pixels: Option<Fov>) -> Result<Rig, ScenarioEr
             Ok(())
         }
     };
+    only("rig.rows", r.rows.is_some(), &r.kind)?;
+    only("rig.intrinsics", r.intrinsics.is_some(), &r.kind)?;
     match r.kind.as_str() {
         "parallel" | "orthogonal" => {
             only("rig.camera", r.camera.is_some(), &r.kind)?;
@@ -330,9 +332,15 @@ fn build_rig(r: &RigSection, from_pixels: Option<Fov>) -> Result<Rig, ScenarioEr
             }
             Rig::general(built[0], built[1]).map_err(|e| core_err("rig.camera", "these two cameras", e))
         }
+        "stereo" => Err(ScenarioError::new(
+            "rig.kind",
+            "\"stereo\" is a 3-D scenario: load it with fovservo_sim::AnyScenario (the command line does)",
+        )),
         other => Err(ScenarioError::new(
             "rig.kind",
-            format!("\"{other}\" is not a rig kind; use \"parallel\", \"orthogonal\" or \"general\""),
+            format!(
+                "\"{other}\" is not a rig kind; use \"parallel\", \"orthogonal\", \"general\" or \"stereo\""
+            ),
         )),
     }
 }

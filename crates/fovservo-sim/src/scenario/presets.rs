@@ -23,6 +23,11 @@ const PRESETS: &[(&str, &str)] = &[
         "sampled-point-mass",
         include_str!("../../presets/sampled-point-mass.toml"),
     ),
+    ("stereo-basic", include_str!("../../presets/stereo-basic.toml")),
+    (
+        "stereo-point-mass",
+        include_str!("../../presets/stereo-point-mass.toml"),
+    ),
 ];
 
 /// The names of all presets.

@@ -104,11 +104,11 @@ impl Simulation {
     }
 }
 
-fn err(key: &str, m: impl Into<String>) -> ScenarioError {
+pub(crate) fn err(key: &str, m: impl Into<String>) -> ScenarioError {
     ScenarioError::new(key, m)
 }
 
-fn positive(key: &str, v: f64) -> Result<f64, ScenarioError> {
+pub(crate) fn positive(key: &str, v: f64) -> Result<f64, ScenarioError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
@@ -116,7 +116,7 @@ fn positive(key: &str, v: f64) -> Result<f64, ScenarioError> {
     }
 }
 
-fn non_negative(key: &str, v: f64) -> Result<f64, ScenarioError> {
+pub(crate) fn non_negative(key: &str, v: f64) -> Result<f64, ScenarioError> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
@@ -198,7 +198,7 @@ fn build_plant(p: Option<&PlantSection>, order: u8) -> Result<Plant, ScenarioErr
         }
         "point-mass" => {
             reject(&arm_only, "point-mass")?;
-            let gravity = p.gravity.unwrap_or([0.0, 0.0]);
+            let gravity = p.gravity.clone().unwrap_or(vec![0.0, 0.0]);
             Plant::PointMass {
                 mass: positive("plant.mass", p.mass.unwrap_or(1.0))?,
                 friction: non_negative("plant.friction", p.friction.unwrap_or(0.0))?,
@@ -274,7 +274,7 @@ fn build_plant(p: Option<&PlantSection>, order: u8) -> Result<Plant, ScenarioErr
                 masses,
                 com,
                 inertia,
-                gravity: finite_pair("plant.gravity", &p.gravity.unwrap_or([0.0, 0.0]))?,
+                gravity: finite_pair("plant.gravity", p.gravity.as_deref().unwrap_or(&[0.0, 0.0]))?,
                 base: Pose2::new(base.theta, base.x, base.y),
                 elbow,
                 joint_limits: p.joint_limits,
@@ -388,7 +388,7 @@ fn build_law<F: NavigationFunction<2>>(
             };
             let gain = c.gain.unwrap_or(1.0);
             FirstOrder::new(gain, metric, c.speed_limit)
-                .map(Law::NfFirst)
+                .map(|l| Law::NfFirst(l.with_barrier(c.barrier.unwrap_or(false))))
                 .map_err(|e| {
                     core(
                         "controller.gain",
@@ -398,6 +398,11 @@ fn build_law<F: NavigationFunction<2>>(
                 })
         }
         ("nf", 2) => {
+            unused(
+                "controller.barrier",
+                c.barrier.is_some(),
+                "by a second-order law (the energy argument needs φ itself)",
+            )?;
             unused(
                 "controller.jacobian",
                 c.jacobian.is_some(),
@@ -433,6 +438,7 @@ fn build_law<F: NavigationFunction<2>>(
         }
         ("classical", order @ (1 | 2)) => {
             unused("controller.metric", c.metric.is_some(), "by the classical law")?;
+            unused("controller.barrier", c.barrier.is_some(), "by the classical law")?;
             unused(
                 "controller.alpha",
                 c.alpha.is_some(),
@@ -617,7 +623,7 @@ fn build_camera(c: Option<&CameraModelSection>) -> Result<CameraModel, ScenarioE
     })
 }
 
-fn build_settings(file: &ScenarioFile) -> Result<Settings, ScenarioError> {
+pub(crate) fn build_settings(file: &ScenarioFile) -> Result<Settings, ScenarioError> {
     let d = Settings::default();
     let Some(s) = file.sim else { return Ok(d) };
     let t_end = positive("sim.t_end", s.t_end.unwrap_or(d.t_end))?;

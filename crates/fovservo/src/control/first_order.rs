@@ -9,6 +9,18 @@
 //! `dφ/dt = −g ∇φᵀ M ∇φ ≤ 0` for every positive definite M, so φ never rises
 //! and the point never reaches the level set φ = 1, the FOV boundary. A speed
 //! limit scales `u` by a positive factor, which keeps this.
+//!
+//! **Barrier rescaling.** Near the boundary the chain NF is flat
+//! (`φ̃ ≈ 1 − β/(kγᵏ)`, within 1e-8 of 1 on parts of the 3-D prism) and the
+//! plain law crawls. With `barrier`, the law descends `−ln(1 − φ)` instead:
+//!
+//! ```text
+//! u = −g M ∇φ / (1 − φ)
+//! ```
+//!
+//! a positive rescaling of the same field — the same paths, φ still never
+//! rises — that equals the plain law at the goal (φ = 0) and is faster
+//! everywhere else; pair it with a speed limit.
 
 use crate::control::saturate;
 use crate::error::{self, Error};
@@ -47,6 +59,7 @@ pub struct FirstOrder<const N: usize = 2> {
     gain: Real,
     metric: Metric<N>,
     speed_limit: Option<Real>,
+    barrier: bool,
 }
 
 impl<const N: usize> FirstOrder<N> {
@@ -84,6 +97,7 @@ impl<const N: usize> FirstOrder<N> {
             gain,
             metric,
             speed_limit,
+            barrier: false,
         })
     }
 
@@ -102,6 +116,16 @@ impl<const N: usize> FirstOrder<N> {
         self.speed_limit
     }
 
+    /// The same law with the barrier rescaling `1/(1 − φ)` on or off.
+    pub fn with_barrier(self, barrier: bool) -> Self {
+        Self { barrier, ..self }
+    }
+
+    /// Whether the barrier rescaling is on.
+    pub fn barrier(&self) -> bool {
+        self.barrier
+    }
+
     /// The command from quantities already evaluated at the point.
     ///
     /// # Errors
@@ -114,7 +138,19 @@ impl<const N: usize> FirstOrder<N> {
                 det: determinant(&at.dc),
             })?,
         };
-        let u = saturate::norm(-direction * self.gain, self.speed_limit);
+        let scale = if self.barrier {
+            let gap = 1.0 - at.phi;
+            if gap <= 0.0 {
+                return Err(Error::OutsideDomain {
+                    constraint: 0,
+                    slack: gap,
+                });
+            }
+            self.gain / gap
+        } else {
+            self.gain
+        };
+        let u = saturate::norm(-direction * scale, self.speed_limit);
         if u.iter().all(|v| v.is_finite()) {
             Ok(u)
         } else {

@@ -43,6 +43,7 @@ pub struct SecondOrder<const N: usize = 2> {
     alpha: Real,
     damping: MatN<N>,
     torque_limit: Option<VecN<N>>,
+    barrier: bool,
 }
 
 /// The energy certificate of a start `(q, q̇)`: safe when `E < α`.
@@ -102,6 +103,7 @@ impl<const N: usize> SecondOrder<N> {
             alpha,
             damping,
             torque_limit,
+            barrier: false,
         })
     }
 
@@ -140,12 +142,51 @@ impl<const N: usize> SecondOrder<N> {
         }
     }
 
+    /// The same law on the barrier potential `ψ = −ln(1 − φ)` (on) or on φ
+    /// itself (off, the default).
+    ///
+    /// ```text
+    /// τ = −α ∇ψ − B q̇ + g = −α ∇φ/(1 − φ) − B q̇ + g,     E = α ψ + ½ q̇ᵀ M q̇
+    /// ```
+    ///
+    /// ψ is 0 at the goal with the same Hessian as φ there, and → ∞ at the
+    /// FOV boundary, so `dE/dt = −q̇ᵀBq̇ ≤ 0` keeps *every* start with finite
+    /// energy in view (the certificate's level is +∞); the flat part of φ
+    /// near the boundary no longer stalls the motion. Torque limits break
+    /// the argument as for the plain law.
+    pub fn with_barrier(self, barrier: bool) -> Self {
+        Self { barrier, ..self }
+    }
+
+    /// Whether the barrier potential is used.
+    pub fn barrier(&self) -> bool {
+        self.barrier
+    }
+
+    /// The potential the law descends: φ, or `−ln(1 − φ)` with the barrier.
+    pub fn potential(&self, phi: Real) -> Real {
+        if self.barrier {
+            -(1.0 - phi).ln()
+        } else {
+            phi
+        }
+    }
+
+    /// `dψ/dφ`: 1, or `1/(1 − φ)` with the barrier (∇ψ = this × ∇φ).
+    pub fn gradient_scale(&self, phi: Real) -> Real {
+        if self.barrier {
+            1.0 / (1.0 - phi)
+        } else {
+            1.0
+        }
+    }
+
     /// The certificate from `φ(q)` and the kinetic energy `½ q̇ᵀ M q̇`.
     pub fn certificate_from(&self, phi: Real, kinetic: Real) -> Certificate {
         Certificate {
             phi,
-            energy: self.alpha * phi + kinetic,
-            level: self.alpha,
+            energy: self.alpha * self.potential(phi) + kinetic,
+            level: if self.barrier { Real::INFINITY } else { self.alpha },
         }
     }
 }

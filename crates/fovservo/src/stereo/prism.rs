@@ -94,6 +94,16 @@ impl PrismNf {
         Ok(nf)
     }
 
+    /// The collar ρ.
+    pub fn collar(&self) -> Real {
+        self.rho[1]
+    }
+
+    /// The exponent k.
+    pub fn k(&self) -> Real {
+        self.k
+    }
+
     fn slack(&self, y: &Vec3, i: usize) -> Real {
         self.a[i].dot(y) + self.b[i] - self.rho[i]
     }
