@@ -125,9 +125,13 @@ fn presets_round_trip_through_scenarios_show() {
         assert_eq!(text, fovservo_sim::presets::get(name).unwrap());
         let path = dir.join(format!("{name}.toml"));
         std::fs::write(&path, &text).unwrap();
-        let a = fovservo_sim::Scenario::load(path.to_str().unwrap()).unwrap();
-        let b = fovservo_sim::Scenario::load(name).unwrap();
-        assert_eq!(a.file, b.file);
+        let file_of = |s: fovservo_sim::AnyScenario| match s {
+            fovservo_sim::AnyScenario::Planar(s) => s.file,
+            fovservo_sim::AnyScenario::Stereo(s) => s.file,
+        };
+        let a = fovservo_sim::AnyScenario::load(path.to_str().unwrap()).unwrap();
+        let b = fovservo_sim::AnyScenario::load(name).unwrap();
+        assert_eq!(file_of(a), file_of(b));
     }
     assert_eq!(
         fovservo(&["scenarios", "show", "nope"], &dir).status.code(),
@@ -276,4 +280,74 @@ fn check_rig_certifies_a_good_rig_and_explains_four_bad_ones() {
         );
         assert_eq!(sim.status.code(), Some(2), "{file}");
     }
+}
+
+#[test]
+fn stereo_scenarios_run_through_simulate_sweep_compare_eval_and_check_rig() {
+    let dir = scratch("stereo");
+    let out = fovservo(&["simulate", "stereo-basic", "--out", "sim", "--json"], &dir);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|r| r["outcome"] == "converged"));
+    for f in [
+        "trace.csv",
+        "summary.json",
+        "stereo_views.png",
+        "stereo_images.svg",
+    ] {
+        assert!(dir.join("sim").join(f).exists(), "{f}");
+    }
+    let out = fovservo(
+        &[
+            "sweep",
+            "stereo-basic",
+            "--starts",
+            "random:300",
+            "--out",
+            "sw",
+            "--json",
+            "--no-plots",
+        ],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["outcomes"]["converged"], 300);
+    let csv = std::fs::read_to_string(dir.join("sw/starts.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 301);
+    let out = fovservo(
+        &[
+            "compare",
+            "stereo-basic",
+            "--starts",
+            "random:100",
+            "--out",
+            "cmp",
+        ],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = fovservo(
+        &[
+            "check-rig",
+            "stereo-basic",
+            "--flows",
+            "300",
+            "--grid",
+            "12",
+            "--out",
+            "cr",
+        ],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("certificate: HOLDS"));
+    // A bad stereo key names itself and exits 2.
+    let out = fovservo(&["simulate", "stereo-basic", "--set", "nav.k=4.0"], &dir);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nav.k"));
 }

@@ -21,12 +21,13 @@ use crate::report::write_atomic;
 pub struct Args {
     /// A scenario file or a built-in preset.
     pub scenario: String,
-    /// Grid side for the certificate's checks.
-    #[arg(long, default_value_t = 60)]
-    pub grid: usize,
-    /// Grid side for the gradient-flow starts.
-    #[arg(long, default_value_t = 8)]
-    pub flows: usize,
+    /// Grid side for the certificate's checks [default: 60 planar, 40 stereo].
+    #[arg(long)]
+    pub grid: Option<usize>,
+    /// Gradient-flow starts: the grid side for a planar rig [default: 8];
+    /// the number of random starts for a stereo rig [default: 10000].
+    #[arg(long)]
+    pub flows: Option<usize>,
     /// Output folder [default: fovservo-out/<scenario>-check-rig].
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -50,6 +51,13 @@ pub fn run(args: Args) -> ExitCode {
         Ok(f) => f,
         Err(e) => return fail(e, EXIT_INVALID),
     };
+    if fovservo_sim::scenario::is_stereo(&file) {
+        return match fovservo_sim::AnyScenario::load(&args.scenario) {
+            Ok(fovservo_sim::AnyScenario::Stereo(s)) => crate::cmd::stereo::check(&s, &args),
+            Ok(_) => fail("not a stereo scenario", EXIT_INVALID),
+            Err(e) => fail(e, EXIT_INVALID),
+        };
+    }
     let rig = match Model::rig_of(&file) {
         Ok(Some(r)) => r,
         Ok(None) => return fail("the scenario has no [rig]", EXIT_INVALID),
@@ -176,13 +184,19 @@ pub fn run(args: Args) -> ExitCode {
             .as_deref()
             .and_then(|g| (g.len() == 2).then(|| Vec2::new(g[0], g[1])))
             .unwrap_or_else(|| Vec2::new(0.5 * (f1.min() + f1.max()), 0.5 * (f2.min() + f2.max())));
-        match certify::certify(&rig, gain, goal, args.grid.max(2), args.flows.max(2)) {
+        match certify::certify(
+            &rig,
+            gain,
+            goal,
+            args.grid.unwrap_or(60).max(2),
+            args.flows.unwrap_or(8).max(2),
+        ) {
             Ok(c) => {
                 let _ = writeln!(
                     r,
                     "\nbox NF (eq. 2.21) pulled back, goal y* = {}, numerically certified on a {}² grid:",
                     v(goal),
-                    args.grid
+                    args.grid.unwrap_or(60)
                 );
                 let _ = writeln!(
                     r,

@@ -14,7 +14,7 @@ use fovservo_sim::compare::{contenders, with_law};
 use fovservo_sim::sweep::{self, Starts, Summary};
 use serde_json::{json, Value};
 
-use crate::cmd::simulate::{draw, load_simulation};
+use crate::cmd::simulate::draw;
 use crate::cmd::sweep::{summary_json, StartArgs};
 use crate::output::{fail, write_stdout, EXIT_INVALID};
 use crate::report::{write_atomic, Run};
@@ -69,7 +69,12 @@ pub fn run(args: Args) -> ExitCode {
         "transpose" => ClassicalJacobian::Transpose,
         _ => ClassicalJacobian::Current,
     };
-    let (scenario, sim) = match load_simulation(&args.scenario, &args.set) {
+    let scenario = match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
+        Ok(fovservo_sim::AnyScenario::Planar(s)) => s,
+        Ok(fovservo_sim::AnyScenario::Stereo(s)) => return crate::cmd::stereo::compare(&s, &args),
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let sim = match scenario.simulation() {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };

@@ -10,9 +10,10 @@
 use std::io::{self, BufRead, Write};
 use std::process::ExitCode;
 
+use fovservo::stereo::{StereoPullback, Vec3};
 use fovservo::{MatN, NavigationFunction, Pullback, Real, Vec2, VecN};
 use fovservo_sim::scenario::ChainModel;
-use fovservo_sim::{Model, Scenario};
+use fovservo_sim::{AnyScenario, Model};
 use serde::Serialize;
 use serde_json::Value;
 
@@ -21,8 +22,8 @@ use crate::output::{fail, write_stdout, EXIT_INVALID};
 /// Arguments of `fovservo eval`.
 #[derive(clap::Args)]
 #[command(after_help = "Input, one JSON object a line on stdin:\n  \
-    {\"x\": [x1, x2]}     a world point [m]\n  \
-    {\"y\": [y1, y2]}     an image point (normalised; n numbers for a chain NF without a rig)\n\
+    {\"x\": [x1, x2]}     a world point [m] ([x, y, z] for a stereo rig)\n  \
+    {\"y\": [y1, y2]}     an image point (normalised; [y1, y2, y3] for stereo; n numbers for a chain NF without a rig)\n\
 Output fields: x, y, visible, dc, det_dc, triangulated, depths, phi, grad_phi_image,\n\
 grad_phi_task, boundary_distance, [hess_phi_image, hess_phi_task], error.\n\
 Exit code: 0, or 1 if any line was not valid input, 2 for an invalid scenario.\n\
@@ -67,8 +68,14 @@ impl EvalOut {
 }
 
 enum Input {
-    Point(Vec2),
+    Point(Vec<Real>),
     Image(Vec<Real>),
+}
+
+/// What a scenario evaluates with.
+enum Evaluator<'a> {
+    Planar(&'a Model),
+    Stereo(&'a StereoPullback),
 }
 
 fn finite(v: Real) -> Option<Real> {
@@ -129,9 +136,13 @@ fn parse(line: &str) -> Result<Input, String> {
     match (obj.get("x"), obj.get("y")) {
         (Some(x), None) => {
             let x = numbers("x", x)?;
-            match x.as_slice() {
-                [a, b] => Ok(Input::Point(Vec2::new(*a, *b))),
-                _ => Err(format!("\"x\" must have 2 numbers [x1, x2], got {}", x.len())),
+            if x.len() == 2 || x.len() == 3 {
+                Ok(Input::Point(x))
+            } else {
+                Err(format!(
+                    "\"x\" must have 2 numbers [x1, x2] (3, [x, y, z], for a stereo rig), got {}",
+                    x.len()
+                ))
             }
         }
         (None, Some(y)) => Ok(Input::Image(numbers("y", y)?)),
@@ -149,7 +160,13 @@ fn eval_rig<F: NavigationFunction<2>>(phi: &Pullback<F>, input: Input, hessian: 
         out.hess_phi_task = Some(None);
     }
     let (x, y_given) = match input {
-        Input::Point(x) => (Some(x), None),
+        Input::Point(x) => match x.as_slice() {
+            [a, b] => (Some(Vec2::new(*a, *b)), None),
+            _ => {
+                out.note(format!("\"x\" must have 2 numbers [x1, x2], got {}", x.len()));
+                return out;
+            }
+        },
         Input::Image(y) => {
             if y.len() != 2 {
                 out.note(format!(
@@ -236,7 +253,7 @@ fn eval_chain<const N: usize, F: NavigationFunction<N>>(nf: &F, input: Input, he
     }
     let y = match input {
         Input::Point(x) => {
-            out.x = vec_out(x.as_slice());
+            out.x = vec_out(&x);
             out.note("this scenario has no [rig], so world points cannot be imaged; give \"y\"");
             return out;
         }
@@ -267,6 +284,103 @@ fn eval_chain<const N: usize, F: NavigationFunction<N>>(nf: &F, input: Input, he
     out
 }
 
+/// Evaluates a stereo scenario at a world point `[x, y, z]` or an image
+/// point `[y1, y2, y3]`; the same fields as for a planar rig, with 3-vectors
+/// and a 3×3 `dc` (`depths` is the common depth Z of both cameras, twice).
+fn eval_stereo(phi: &StereoPullback, input: Input, hessian: bool) -> EvalOut {
+    let rig = phi.rig();
+    let mut out = EvalOut::default();
+    if hessian {
+        out.hess_phi_image = Some(None);
+        out.hess_phi_task = Some(None);
+    }
+    let three = |key: &str, v: &[Real]| match v {
+        [a, b, c] => Ok(Vec3::new(*a, *b, *c)),
+        _ => Err(format!(
+            "\"{key}\" must have 3 numbers for a stereo rig, got {}",
+            v.len()
+        )),
+    };
+    let (x, mut y) = match input {
+        Input::Point(x) => match three("x", &x) {
+            Ok(x) => (Some(x), None),
+            Err(m) => {
+                out.note(m);
+                return out;
+            }
+        },
+        Input::Image(y) => match three("y", &y) {
+            Ok(y) => {
+                out.y = vec_out(y.as_slice());
+                match rig.triangulate(y) {
+                    Ok(x) => {
+                        out.triangulated = vec_out(x.as_slice());
+                        (Some(x), Some(y))
+                    }
+                    Err(e) => {
+                        out.note(format!("cannot triangulate: {e}"));
+                        (None, Some(y))
+                    }
+                }
+            }
+            Err(m) => {
+                out.note(m);
+                return out;
+            }
+        },
+    };
+    if let Some(x) = x {
+        out.x = vec_out(x.as_slice());
+        out.depths = vec_out(&[x[2], x[2]]);
+        out.visible = Some(rig.visibility(x).is_ok());
+        if let Err(u) = rig.visibility(x) {
+            out.note(u);
+        }
+        if y.is_none() {
+            if let Ok(yx) = rig.image(x) {
+                y = Some(yx);
+                out.y = vec_out(yx.as_slice());
+                out.triangulated = rig.triangulate(yx).ok().and_then(|t| vec_out(t.as_slice()));
+            }
+        }
+        if let Ok(dc) = rig.jacobian(x) {
+            out.dc = mat_out(&dc);
+            out.det_dc = finite(dc.determinant());
+        }
+    } else if let Some(yv) = y {
+        out.visible = Some(rig.check_image(yv).is_ok());
+    }
+    let Some(y) = y else { return out };
+    let nf = phi.image_nf();
+    out.boundary_distance = finite(nf.boundary_distance(&y));
+    match nf.value_and_gradient(&y) {
+        Ok((v, g)) => {
+            out.phi = finite(v);
+            out.grad_phi_image = vec_out(g.as_slice());
+            if let Some(dc) = x.and_then(|x| rig.jacobian(x).ok()) {
+                out.grad_phi_task = vec_out((dc.transpose() * g).as_slice());
+            }
+        }
+        Err(e) => out.note(e),
+    }
+    if hessian {
+        if let Ok(h) = nf.hessian(&y) {
+            out.hess_phi_image = Some(mat_out(&h));
+        }
+        if let Some(h) = x.and_then(|x| phi.hessian(x).ok()) {
+            out.hess_phi_task = Some(mat_out::<3>(&h));
+        }
+    }
+    out
+}
+
+fn evaluate_any(with: &Evaluator, input: Input, hessian: bool) -> EvalOut {
+    match with {
+        Evaluator::Planar(model) => evaluate(model, input, hessian),
+        Evaluator::Stereo(phi) => eval_stereo(phi, input, hessian),
+    }
+}
+
 fn evaluate(model: &Model, input: Input, hessian: bool) -> EvalOut {
     match model {
         Model::ParallelChain(p) => eval_rig(p, input, hessian),
@@ -284,9 +398,13 @@ fn evaluate(model: &Model, input: Input, hessian: bool) -> EvalOut {
 
 /// Runs `fovservo eval`.
 pub fn run(args: Args) -> ExitCode {
-    let scenario = match Scenario::load(&args.scenario) {
+    let scenario = match AnyScenario::load(&args.scenario) {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let with = match &scenario {
+        AnyScenario::Planar(s) => Evaluator::Planar(&s.model),
+        AnyScenario::Stereo(s) => Evaluator::Stereo(&s.phi),
     };
     let stdin = io::stdin().lock();
     let mut out = io::BufWriter::new(io::stdout().lock());
@@ -300,7 +418,7 @@ pub fn run(args: Args) -> ExitCode {
             continue;
         }
         let result = match parse(&line) {
-            Ok(input) => evaluate(&scenario.model, input, args.hessian),
+            Ok(input) => evaluate_any(&with, input, args.hessian),
             Err(message) => {
                 any_invalid = true;
                 EvalOut {

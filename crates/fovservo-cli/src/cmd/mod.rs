@@ -9,4 +9,5 @@ pub mod merge;
 pub mod robustness;
 pub mod scenarios;
 pub mod simulate;
+pub mod stereo;
 pub mod sweep;

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use fovservo_sim::{Law, Scenario, Simulation};
+use fovservo_sim::{AnyScenario, Law, Scenario, Simulation};
 
 use crate::output::{fail, write_stdout, EXIT_INVALID};
 use crate::plot;
@@ -40,8 +40,19 @@ pub struct Args {
 
 /// Loads a scenario with `--set` overrides applied.
 pub fn load_with_overrides(name: &str, sets: &[String]) -> Result<Scenario, String> {
+    match load_any(name, sets)? {
+        AnyScenario::Planar(s) => Ok(s),
+        AnyScenario::Stereo(_) => Err(format!(
+            "{name} is a stereo (3-D) scenario, which this command does not take; \
+             simulate, sweep, compare, eval and check-rig do"
+        )),
+    }
+}
+
+/// Loads a planar or stereo scenario with `--set` overrides applied.
+pub fn load_any(name: &str, sets: &[String]) -> Result<AnyScenario, String> {
     if sets.is_empty() {
-        return Scenario::load(name).map_err(|e| e.to_string());
+        return AnyScenario::load(name).map_err(|e| e.to_string());
     }
     let source = match fovservo_sim::presets::get(name) {
         Some(s) => s.to_string(),
@@ -85,7 +96,7 @@ pub fn load_with_overrides(name: &str, sets: &[String]) -> Result<Scenario, Stri
     }
     let text = toml::to_string(&table).map_err(|e| e.to_string())?;
     // Line numbers would refer to the re-serialised text, not the user's file.
-    Scenario::from_toml(&text).map_err(|e| {
+    AnyScenario::from_toml(&text).map_err(|e| {
         format!(
             "{} (after --set)",
             fovservo_sim::ScenarioError { line: None, ..e }
@@ -230,7 +241,12 @@ pub fn draw(dir: &Path, scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> 
 
 /// Runs `fovservo simulate`.
 pub fn run(args: Args) -> ExitCode {
-    let (scenario, sim) = match load_simulation(&args.scenario, &args.set) {
+    let scenario = match load_any(&args.scenario, &args.set) {
+        Ok(AnyScenario::Planar(s)) => s,
+        Ok(AnyScenario::Stereo(s)) => return crate::cmd::stereo::simulate(&s, &args),
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let sim = match scenario.simulation() {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };

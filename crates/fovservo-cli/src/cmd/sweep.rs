@@ -16,7 +16,6 @@ use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary};
 use fovservo_sim::Scenario;
 use serde_json::{json, Value};
 
-use crate::cmd::simulate::load_simulation;
 use crate::output::{fail, write_stdout, EXIT_INVALID};
 use crate::plot::basin::{self, ColorBy};
 use crate::report::{temp_path, write_atomic};
@@ -123,8 +122,38 @@ pub fn shard_range(count: usize, i: usize, n: usize) -> std::ops::Range<usize> {
     (count * (i - 1) / n)..(count * i / n)
 }
 
-/// `summary.json` from a fold over rows.
-pub fn summary_json(s: &Summary, meta: &Value) -> Value {
+/// How a row shows as a worst start in `summary.json`.
+pub trait WorstJson {
+    /// The row's start, velocity, image and end.
+    fn worst_json(&self) -> Value;
+}
+
+impl WorstJson for Row {
+    fn worst_json(&self) -> Value {
+        let r = self;
+        json!({
+            "index": r.index, "start": [r.start.point[0], r.start.point[1]],
+            "velocity": [r.start.velocity[0], r.start.velocity[1]], "image": [r.image[0], r.image[1]],
+            "t_end": r.t_end, "time_to_converge": r.time_to_converge, "exit_limit": r.exit_limit,
+            "final_image_error": r.final_image_error, "min_margin": r.min_margin,
+        })
+    }
+}
+
+impl WorstJson for fovservo_sim::stereo::sweep::StereoRow {
+    fn worst_json(&self) -> Value {
+        let r = self;
+        json!({
+            "index": r.index, "start": r.start.point.as_slice(),
+            "velocity": r.start.velocity.as_slice(), "image": r.image.as_slice(),
+            "t_end": r.t_end, "time_to_converge": r.time_to_converge, "exit_limit": r.exit_limit,
+            "final_image_error": r.final_image_error, "min_margin": r.min_margin,
+        })
+    }
+}
+
+/// `summary.json` from a fold over rows (planar or stereo).
+pub fn summary_json<R: WorstJson>(s: &Summary<R>, meta: &Value) -> Value {
     let names = ["converged", "left_fov", "behind_camera", "time_limit"];
     let total = s.total.max(1) as f64;
     let q = |h: &sweep::Histogram| {
@@ -141,15 +170,7 @@ pub fn summary_json(s: &Summary, meta: &Value) -> Value {
         fractions.insert(name.to_string(), json!(s.outcomes[k] as f64 / total));
         worst.insert(
             name.to_string(),
-            s.worst[k].map_or(Value::Null, |w| {
-                let r = w.row;
-                json!({
-                    "index": r.index, "start": [r.start.point[0], r.start.point[1]],
-                    "velocity": [r.start.velocity[0], r.start.velocity[1]], "image": [r.image[0], r.image[1]],
-                    "t_end": r.t_end, "time_to_converge": r.time_to_converge, "exit_limit": r.exit_limit,
-                    "final_image_error": r.final_image_error, "min_margin": r.min_margin,
-                })
-            }),
+            s.worst[k].as_ref().map_or(Value::Null, |w| w.row.worst_json()),
         );
     }
     json!({
@@ -252,7 +273,14 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    let (scenario, sim) = match load_simulation(&args.scenario, &args.set) {
+    let scenario = match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
+        Ok(fovservo_sim::AnyScenario::Planar(s)) => s,
+        Ok(fovservo_sim::AnyScenario::Stereo(s)) => {
+            return crate::cmd::stereo::sweep(&s, &args, shard.unwrap_or((1, 1)))
+        }
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let sim = match scenario.simulation() {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };

@@ -3,6 +3,7 @@
 
 pub mod basin;
 pub mod geometry;
+pub mod stereo;
 
 use std::error::Error;
 use std::path::{Path, PathBuf};
