@@ -63,10 +63,11 @@ fn a_random_sweep_never_leaves_the_view() {
         assert_eq!(summary.total, n as u64);
         assert_eq!(summary.outcomes[1] + summary.outcomes[2], 0, "{name}: exits");
         assert!(
-            summary.outcomes[0] as f64 >= 0.999 * n as f64,
+            summary.outcomes[0] as f64 >= converged * n as f64,
             "{name}: {:?}",
             summary.outcomes
         );
+        assert_eq!(summary.certified_exits, 0, "{name}");
     }
 }
 
