@@ -158,6 +158,25 @@ fn build_rig(r: &RigSection) -> Result<StereoRig, ScenarioError> {
     StereoRig::new(baseline, columns, rows).map_err(|e| err("rig.baseline", e.to_string()))
 }
 
+/// The prism's constraints, in `PrismNf`'s order.
+const FACET_NAMES: [&str; 5] = [
+    "y1 ≥ u_min (camera 1's left edge)",
+    "y2 − y1 ≥ collar (the depth limit δ/ρ)",
+    "y2 ≤ u_max (camera 2's right edge)",
+    "y3 ≥ v_min (the top row)",
+    "y3 ≤ v_max (the bottom row)",
+];
+
+/// A core error about the safe set in words.
+fn explain(e: &fovservo::Error) -> String {
+    match *e {
+        fovservo::Error::OutsideDomain { constraint, slack } => {
+            format!("it violates {} by {}", FACET_NAMES[constraint.min(4)], -slack)
+        }
+        e => e.to_string(),
+    }
+}
+
 fn build_nf(nav: &NavSection, rig: &StereoRig, goal: Vec3) -> Result<PrismNf, ScenarioError> {
     if nav.kind != "prism" {
         return Err(err(
@@ -194,13 +213,7 @@ fn build_nf(nav: &NavSection, rig: &StereoRig, goal: Vec3) -> Result<PrismNf, Sc
     let collar = positive("nav.collar", collar)?;
     PrismNf::new(rig.columns(), rig.rows(), collar, k, goal).map_err(|e| match e {
         fovservo::Error::GoalNotInside { constraint, slack } => {
-            let what = [
-                "y1 ≥ u_min",
-                "y2 − y1 ≥ collar",
-                "y2 ≤ u_max",
-                "y3 ≥ v_min",
-                "y3 ≤ v_max",
-            ][constraint.min(4)];
+            let what = FACET_NAMES[constraint.min(4)];
             err(
                 "goal",
                 format!(
@@ -655,8 +668,11 @@ fn build_starts(
             return Err(err(
                 key,
                 format!(
-                    "{which}[{}, {}, {}] is outside the safe set: {e}",
-                    x[0], x[1], x[2]
+                    "{which}[{}, {}, {}] is outside the safe set: {}",
+                    x[0],
+                    x[1],
+                    x[2],
+                    explain(e)
                 ),
             ));
         }

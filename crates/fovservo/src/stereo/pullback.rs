@@ -25,7 +25,7 @@ use super::{Mat3, PrismNf, StereoRig, Vec3};
 /// let rig = StereoRig::new(0.2, cols, rows)?;
 /// let nf = PrismNf::new(cols, rows, 0.05, 6.0, Vec3::new(-0.1, 0.1, 0.05))?;
 /// let phi = StereoPullback::new(rig, nf)?;
-/// assert_relative_eq!(phi.goal_point(), Vec3::new(0.0, 0.1, 1.0), epsilon = 1e-14);
+/// assert_relative_eq!(phi.goal_point(), Vec3::new(0.0, 0.05, 1.0), epsilon = 1e-14);
 /// let at = phi.evaluate(Vec3::new(0.1, -0.1, 1.5))?;
 /// let law = FirstOrder::new(1.0, Metric::Image, None)?;
 /// let u = law.command_from(&at)?;
