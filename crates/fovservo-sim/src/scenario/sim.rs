@@ -134,6 +134,32 @@ fn finite_pair(key: &str, v: &[f64]) -> Result<Vec2, ScenarioError> {
     }
 }
 
+/// `controller.metric` of a first-order NF law (default identity).
+pub(crate) fn metric<const N: usize>(c: &ControllerSection) -> Result<Metric<N>, ScenarioError> {
+    match c.metric.as_deref().unwrap_or("identity") {
+        "identity" => Ok(Metric::Identity),
+        "image" => Ok(Metric::Image),
+        other => Err(err(
+            "controller.metric",
+            format!("\"{other}\" is not allowed: use \"identity\" or \"image\""),
+        )),
+    }
+}
+
+/// `controller.jacobian` of a classical law (default current).
+pub(crate) fn classical_jacobian(c: &ControllerSection) -> Result<ClassicalJacobian, ScenarioError> {
+    match c.jacobian.as_deref().unwrap_or("current") {
+        "current" => Ok(ClassicalJacobian::Current),
+        "goal" => Ok(ClassicalJacobian::Goal),
+        "mean" => Ok(ClassicalJacobian::Mean),
+        "transpose" => Ok(ClassicalJacobian::Transpose),
+        other => Err(err(
+            "controller.jacobian",
+            format!("\"{other}\" is not allowed: use \"current\", \"goal\", \"mean\" or \"transpose\""),
+        )),
+    }
+}
+
 /// Pixel intrinsics from `[camera]`, if given.
 pub(crate) fn intrinsics(c: Option<&CameraModelSection>) -> Result<Option<Intrinsics>, ScenarioError> {
     let Some(i) = c.and_then(|c| c.intrinsics) else {
@@ -376,16 +402,7 @@ fn build_law<F: NavigationFunction<2>>(
                 torque_limit.is_some(),
                 "by a first-order law (use speed_limit)",
             )?;
-            let metric = match c.metric.as_deref().unwrap_or("identity") {
-                "identity" => Metric::Identity,
-                "image" => Metric::Image,
-                other => {
-                    return Err(err(
-                        "controller.metric",
-                        format!("\"{other}\" is not allowed: use \"identity\" or \"image\""),
-                    ))
-                }
-            };
+            let metric = metric(c)?;
             let gain = c.gain.unwrap_or(1.0);
             FirstOrder::new(gain, metric, c.speed_limit)
                 .map(|l| Law::NfFirst(l.with_barrier(c.barrier.unwrap_or(false))))
@@ -444,20 +461,7 @@ fn build_law<F: NavigationFunction<2>>(
                 c.alpha.is_some(),
                 "by the classical law (use gain, the λ of eq. 1.1)",
             )?;
-            let jacobian = match c.jacobian.as_deref().unwrap_or("current") {
-                "current" => ClassicalJacobian::Current,
-                "goal" => ClassicalJacobian::Goal,
-                "mean" => ClassicalJacobian::Mean,
-                "transpose" => ClassicalJacobian::Transpose,
-                other => {
-                    return Err(err(
-                        "controller.jacobian",
-                        format!(
-                        "\"{other}\" is not allowed: use \"current\", \"goal\", \"mean\" or \"transpose\""
-                    ),
-                    ))
-                }
-            };
+            let jacobian = classical_jacobian(c)?;
             let gain = c.gain.unwrap_or(1.0);
             let goal_point = phi.goal_point();
             let q_goal = plant

@@ -22,12 +22,12 @@
 //! the arm are planar only for now and are refused with that reason.
 
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
-use fovservo::{Classical, ClassicalJacobian, FirstOrder, Fov, Metric, NavigationFunction, SecondOrder};
+use fovservo::{Classical, FirstOrder, Fov, NavigationFunction, SecondOrder};
 
 use super::closed_loop::{StereoLaw, StereoLoop, StereoPlant, StereoStart};
 use crate::closed_loop::Settings;
 use crate::scenario::locate;
-use crate::scenario::sim::{build_settings, err, non_negative, positive};
+use crate::scenario::sim::{build_settings, classical_jacobian, err, metric, non_negative, positive};
 use crate::scenario::ScenarioError;
 use crate::scenario::{
     ControllerSection, NavSection, RigSection, ScalarOrMatrix, ScalarOrPair, ScenarioFile,
@@ -497,16 +497,7 @@ fn build_law(
                 torque_limit.is_some(),
                 "by a first-order law (use speed_limit)",
             )?;
-            let metric = match c.metric.as_deref().unwrap_or("identity") {
-                "identity" => Metric::Identity,
-                "image" => Metric::Image,
-                other => {
-                    return Err(err(
-                        "controller.metric",
-                        format!("\"{other}\" is not allowed: use \"identity\" or \"image\""),
-                    ))
-                }
-            };
+            let metric = metric(c)?;
             let gain = c.gain.unwrap_or(1.0);
             FirstOrder::<3>::new(gain, metric, c.speed_limit)
                 .map(|l| StereoLaw::NfFirst(l.with_barrier(c.barrier.unwrap_or(false))))
@@ -551,20 +542,7 @@ fn build_law(
                 c.alpha.is_some(),
                 "by the classical law (use gain, the λ of eq. 1.1)",
             )?;
-            let jacobian = match c.jacobian.as_deref().unwrap_or("current") {
-                "current" => ClassicalJacobian::Current,
-                "goal" => ClassicalJacobian::Goal,
-                "mean" => ClassicalJacobian::Mean,
-                "transpose" => ClassicalJacobian::Transpose,
-                other => {
-                    return Err(err(
-                        "controller.jacobian",
-                        format!(
-                        "\"{other}\" is not allowed: use \"current\", \"goal\", \"mean\" or \"transpose\""
-                    ),
-                    ))
-                }
-            };
+            let jacobian = classical_jacobian(c)?;
             let gain = c.gain.unwrap_or(1.0);
             let goal_jacobian = phi.rig().jacobian(goal).map_err(|u| err("goal", u.to_string()))?;
             if order == 2 {
