@@ -533,6 +533,10 @@ pub struct Summary<R = Row> {
     pub path_ratio: Histogram,
     /// Final image error ‖y − y*‖ of the starts that stayed in view.
     pub final_image_error: Histogram,
+    /// Starts that stayed in view but left the NF's safe set (φ undefined
+    /// somewhere on the run: beyond a collar, outside the image domain),
+    /// which a classical law may do and an NF law must not.
+    pub left_safe_set: u64,
     /// Starts whose energy certificate held / failed.
     pub certified: [u64; 2],
     /// Exits among certified starts (must be 0 for the NF law).
@@ -566,6 +570,7 @@ impl<R> Default for Summary<R> {
             min_one_minus_phi: Histogram::default(),
             path_ratio: Histogram::default(),
             final_image_error: Histogram::default(),
+            left_safe_set: 0,
             certified: [0; 2],
             certified_exits: 0,
             worst: std::array::from_fn(|_| None),
@@ -593,8 +598,10 @@ impl<R: SweepRow> Summary<R> {
             self.min_margin.add(min_margin);
             self.worst_margin = Some(self.worst_margin.map_or(min_margin, |w| w.min(min_margin)));
         }
-        if let Some(v) = r.min_one_minus_phi() {
-            self.min_one_minus_phi.add(v);
+        match r.min_one_minus_phi() {
+            Some(v) => self.min_one_minus_phi.add(v),
+            None if !exited => self.left_safe_set += 1,
+            None => {}
         }
         match r.certificate_held() {
             Some(true) => {

@@ -36,10 +36,8 @@ fn presets_converge_in_view() {
 
 #[test]
 fn a_random_sweep_never_leaves_the_view() {
-    // The share that must reach the goal within t_end: all but 0.1% for the
-    // kinematic preset; the force-limited point mass leaves some starts near
-    // the prism's edges still on their way at 60 s (docs/stereo.md).
-    for (name, n, converged) in [("stereo-basic", 1000, 0.999), ("stereo-point-mass", 300, 0.85)] {
+    // All but 0.1% must reach the goal within t_end.
+    for (name, n, converged) in [("stereo-basic", 1000, 0.999), ("stereo-point-mass", 300, 0.999)] {
         let sc = stereo(name);
         let sim = sc.simulation().unwrap();
         let lp = sc.closed_loop(&sim);

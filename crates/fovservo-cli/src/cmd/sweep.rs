@@ -182,6 +182,7 @@ pub fn summary_json<R: WorstJson>(s: &Summary<R>, meta: &Value) -> Value {
         "time_to_converge": q(&s.time_to_converge),
         "min_fov_margin": q(&s.min_margin),
         "worst_fov_margin": s.worst_margin,
+        "left_safe_set_in_view": s.left_safe_set,
         "min_one_minus_phi": q(&s.min_one_minus_phi),
         "path_ratio": q(&s.path_ratio),
         "final_image_error": q(&s.final_image_error),
@@ -252,6 +253,11 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
     if let Some(m) = summary["worst_fov_margin"].as_f64() {
         s.push_str(&format!(
             "worst FOV margin of the starts that stayed in view: {m:.3e}\n"
+        ));
+    }
+    if let Some(n) = summary["left_safe_set_in_view"].as_u64().filter(|n| *n > 0) {
+        s.push_str(&format!(
+            "{n} starts left the NF's safe set (beyond a collar) while staying in view\n"
         ));
     }
     if summary["interrupted"].as_bool() == Some(true) {

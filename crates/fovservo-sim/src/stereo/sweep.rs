@@ -7,6 +7,9 @@
 //!   (seed, i).
 //! * `grid:N` — an n × n × n lattice over that box with n = ⌈∛N⌉; lattice
 //!   point i is a start when it lies strictly inside.
+//!
+//! "Inside" also asks φ < 1 as computed: within ~1e-9 of a facet on the
+//! prism's flat layer φ̃ rounds to 1, which no law can descend from.
 
 use fovservo::stereo::{StereoPullback, Vec3};
 use fovservo::NavigationFunction;
@@ -76,8 +79,12 @@ impl StereoStarts {
             Space::Image => (rig.triangulate(p).ok()?, p),
             Space::Task => (p, rig.image(p).ok()?),
         };
+        // Strictly inside, and inside as computed: on the flat layer next to
+        // the boundary φ̃ rounds to 1 before the point reaches it, and such a
+        // start is on the boundary for every law (E(0) = α, and 1 − φ = 0).
         let nf = self.phi.image_nf();
-        (nf.check(&y).is_ok() && nf.boundary_distance(&y) > 0.0 && rig.visibility(x).is_ok()).then_some(x)
+        let interior = nf.boundary_distance(&y) > 0.0 && nf.value(&y).is_ok_and(|v| v < 1.0);
+        (interior && rig.visibility(x).is_ok()).then_some(x)
     }
 
     /// Start `i`.

@@ -21,6 +21,9 @@ use crate::error::{self, Error};
 use crate::math::{min_symmetric_eigenvalue, MatN, Real, Vec2, VecN};
 use crate::nav::{NavigationFunction, Pullback};
 
+/// The ε of the barrier potential ψ = ln((1 + ε)/(1 + ε − φ)).
+pub const BARRIER_EPSILON: Real = 1e-7;
+
 /// `τ = −α ∇_q φ − B q̇ + g(q)`.
 ///
 /// # Example
@@ -142,18 +145,22 @@ impl<const N: usize> SecondOrder<N> {
         }
     }
 
-    /// The same law on the barrier potential `ψ = −ln(1 − φ)` (on) or on φ
-    /// itself (off, the default).
+    /// The same law on the barrier potential (on) or on φ itself (off, the
+    /// default):
     ///
     /// ```text
-    /// τ = −α ∇ψ − B q̇ + g = −α ∇φ/(1 − φ) − B q̇ + g,     E = α ψ + ½ q̇ᵀ M q̇
+    /// ψ = ln((1 + ε)/(1 + ε − φ)),   ε = BARRIER_EPSILON = 1e-7
+    /// τ = −α ∇ψ − B q̇ + g = −α ∇φ/(1 + ε − φ) − B q̇ + g,     E = α ψ + ½ q̇ᵀ M q̇
     /// ```
     ///
-    /// ψ is 0 at the goal with the same Hessian as φ there, and → ∞ at the
-    /// FOV boundary, so `dE/dt = −q̇ᵀBq̇ ≤ 0` keeps *every* start with finite
-    /// energy in view (the certificate's level is +∞); the flat part of φ
-    /// near the boundary no longer stalls the motion. Torque limits break
-    /// the argument as for the plain law.
+    /// ψ is an increasing function of φ, 0 at the goal (with Hessian
+    /// `∇²φ/(1 + ε)` there) and `ln(1 + 1/ε) ≈ 16.1` on the FOV boundary, so it
+    /// is an NF of the same set and `dE/dt = −q̇ᵀBq̇ ≤ 0` keeps every start
+    /// with `E < α ψ(1)` in view — every start at rest. Where φ is flat near
+    /// the boundary the push is up to `1/ε` times the plain law's, so the
+    /// motion does not stall there; ε bounds it so that a start next to the
+    /// boundary is not thrown across the set. Torque limits break the
+    /// argument as for the plain law.
     pub fn with_barrier(self, barrier: bool) -> Self {
         Self { barrier, ..self }
     }
@@ -163,19 +170,19 @@ impl<const N: usize> SecondOrder<N> {
         self.barrier
     }
 
-    /// The potential the law descends: φ, or `−ln(1 − φ)` with the barrier.
+    /// The potential the law descends: φ, or ψ with the barrier.
     pub fn potential(&self, phi: Real) -> Real {
         if self.barrier {
-            -(1.0 - phi).ln()
+            ((1.0 + BARRIER_EPSILON) / (1.0 + BARRIER_EPSILON - phi)).ln()
         } else {
             phi
         }
     }
 
-    /// `dψ/dφ`: 1, or `1/(1 − φ)` with the barrier (∇ψ = this × ∇φ).
+    /// `dψ/dφ`: 1, or `1/(1 + ε − φ)` with the barrier (∇ψ = this × ∇φ).
     pub fn gradient_scale(&self, phi: Real) -> Real {
         if self.barrier {
-            1.0 / (1.0 - phi)
+            1.0 / (1.0 + BARRIER_EPSILON - phi)
         } else {
             1.0
         }
@@ -186,7 +193,7 @@ impl<const N: usize> SecondOrder<N> {
         Certificate {
             phi,
             energy: self.alpha * self.potential(phi) + kinetic,
-            level: if self.barrier { Real::INFINITY } else { self.alpha },
+            level: self.alpha * self.potential(1.0),
         }
     }
 }
