@@ -1,20 +1,26 @@
 //! Every file in `malformed/` is refused with the error its first line
 //! announces (`# expect: <text>`): the key, the value and what is allowed.
 
-use fovservo_sim::{Scenario, ScenarioError};
+use fovservo_sim::{AnyScenario, ScenarioError};
 
 /// Validates everything a file has: the geometry, and the simulation tables
-/// when any is present.
+/// when any is present (planar or stereo).
 pub fn validate(source: &str) -> Result<(), ScenarioError> {
-    let s = Scenario::from_toml(source)?;
-    let f = &s.file;
+    let s = AnyScenario::from_toml(source)?;
+    let f = match &s {
+        AnyScenario::Planar(p) => &p.file,
+        AnyScenario::Stereo(p) => &p.file,
+    };
     if f.controller.is_some()
         || f.start.is_some()
         || f.plant.is_some()
         || f.camera.is_some()
         || f.sim.is_some()
     {
-        s.simulation()?;
+        match &s {
+            AnyScenario::Planar(p) => drop(p.simulation()?),
+            AnyScenario::Stereo(p) => drop(p.simulation()?),
+        }
     }
     Ok(())
 }

@@ -217,8 +217,20 @@ fn build_nf(nav: &NavSection, rig: &StereoRig, goal: Vec3) -> Result<PrismNf, Sc
             err(
                 "goal",
                 format!(
-                    "the goal image [{}, {}, {}] is not strictly inside the prism: it violates {what} by {}",
-                    goal[0], goal[1], goal[2], -slack
+                    "the goal image [{}, {}, {}] is not strictly inside the prism: it violates {what} by {}{}",
+                    goal[0],
+                    goal[1],
+                    goal[2],
+                    -slack,
+                    if constraint == 1 {
+                        format!(
+                            " (its depth δ/(y2 − y1) = {} m exceeds δ/collar = {} m)",
+                            rig.baseline() / (goal[1] - goal[0]),
+                            rig.baseline() / collar
+                        )
+                    } else {
+                        String::new()
+                    }
                 ),
             )
         }
@@ -440,9 +452,15 @@ fn damping_value(
         None => Ok(Mat3::identity()),
         Some(ScalarOrMatrix::Scalar(b)) => Ok(Mat3::identity() * positive(key, *b)?),
         Some(ScalarOrMatrix::Named(n)) if n == "critical" => Ok(critical()),
-        Some(other) => Err(err(
+        Some(ScalarOrMatrix::Matrix(m)) => Err(err(
             key,
-            format!("{other:?} is not allowed for a stereo scenario: give a number b > 0 (B = b I) or \"critical\""),
+            format!(
+                "{m:?} is not allowed for a stereo scenario: give a number b > 0 (B = b I) or \"critical\""
+            ),
+        )),
+        Some(ScalarOrMatrix::Named(n)) => Err(err(
+            key,
+            format!("\"{n}\" is not allowed: give a number b > 0 (B = b I) or \"critical\""),
         )),
     }
 }
