@@ -106,3 +106,64 @@ fn stereo_rows_round_trip_through_csv() {
         row.to_csv().split(',').count()
     );
 }
+
+#[test]
+fn a_posed_rig_gives_the_same_runs_moved_rigidly() {
+    // stereo-basic as is, and the same rig placed at p with roll, pitch, yaw:
+    // the goal and starts moved with it give the same motion, moved.
+    let plain = stereo("stereo-basic");
+    let source = fovservo_sim::presets::get("stereo-basic").unwrap().replace(
+        "[nav]",
+        "pose = { position = [1.0, -2.0, 0.5], rotation = [0.2, -0.4, 1.1] }\n\n[nav]",
+    );
+    let rotation = nalgebra::Rotation3::from_euler_angles(0.2, -0.4, 1.1).into_inner();
+    let rig = plain
+        .phi
+        .rig()
+        .with_pose(rotation, fovservo::stereo::Vec3::new(1.0, -2.0, 0.5))
+        .unwrap();
+    let moved = |p: fovservo::stereo::Vec3| {
+        let w = rig.to_world(p);
+        format!("[{}, {}, {}]", w[0], w[1], w[2])
+    };
+    let sim = plain.simulation().unwrap();
+    let starts: Vec<String> = sim.starts.iter().map(|s| moved(s.point)).collect();
+    let source = source
+        .replace(
+            "point = [0.0, 0.05, 1.0]",
+            &format!("point = {}", moved(plain.phi.goal_point())),
+        )
+        .replace(
+            source.lines().find(|l| l.starts_with("points = ")).unwrap(),
+            &format!("points = [{}]", starts.join(", ")),
+        );
+    let posed = match AnyScenario::from_toml(&source).unwrap() {
+        AnyScenario::Stereo(s) => s,
+        AnyScenario::Planar(_) => unreachable!(),
+    };
+    let posed_sim = posed.simulation().unwrap();
+    let (a, b) = (plain.closed_loop(&sim), posed.closed_loop(&posed_sim));
+    for (s, t) in sim.starts.iter().zip(&posed_sim.starts) {
+        let (mut ta, mut tb) = (Vec::new(), Vec::new());
+        let (ra, rb) = (
+            a.run(*s, Some(&mut ta)).unwrap(),
+            b.run(*t, Some(&mut tb)).unwrap(),
+        );
+        assert_eq!(ra.outcome, rb.outcome);
+        let (ca, cb) = (
+            ra.metrics.time_to_converge.unwrap(),
+            rb.metrics.time_to_converge.unwrap(),
+        );
+        // Convergence is noticed at a step end or a sample: within one sample_dt.
+        assert!((ca - cb).abs() <= sim.settings.sample_dt + 1e-9, "{ca} vs {cb}");
+        // The same samples, moved (t = 0, 0.5, 1 s, while still under way).
+        for k in [0, 10, 20] {
+            assert!(
+                (rig.to_world(ta[k].x) - tb[k].x).norm() < 1e-6,
+                "x at {}",
+                ta[k].t
+            );
+            assert!((ta[k].y - tb[k].y).norm() < 1e-6, "y at {}", ta[k].t);
+        }
+    }
+}

@@ -177,6 +177,11 @@ pub enum Error {
         /// What is needed.
         expected: usize,
     },
+    /// A matrix meant as a rotation is not orthonormal with determinant +1.
+    NotARotation {
+        /// `max |RᵀR − I|`, or `1 − det R` when that is larger.
+        error: Real,
+    },
 }
 
 impl From<Unseen> for Error {
@@ -225,6 +230,10 @@ impl fmt::Display for Error {
             Error::WrongDimension { given, expected } => {
                 write!(f, "expected {expected} numbers, got {given}")
             }
+            Error::NotARotation { error } => write!(
+                f,
+                "the matrix is not a rotation (orthonormal, determinant +1): it is off by {error}"
+            ),
         }
     }
 }

@@ -242,3 +242,36 @@ fn visibility_names_the_limit_crossed() {
     let m = r.margins(r.image(Vec3::new(0.0, 0.0, 1.0)).unwrap());
     assert!(m.iter().all(|&v| v > 0.0));
 }
+
+#[test]
+fn a_posed_rig_agrees_with_finite_differences() {
+    let r = nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 0.9).into_inner();
+    let posed = rig().with_pose(r, Vec3::new(0.5, -1.0, 2.0)).unwrap();
+    for i in 0..200 {
+        let Some(y) = prism_point(i) else { continue };
+        let x = posed.triangulate(y).unwrap();
+        assert!((posed.image(x).unwrap() - y).norm() < 1e-12);
+        let j = posed.jacobian(x).unwrap();
+        assert!((j.determinant() - rig().jacobian(posed.to_rig(x)).unwrap().determinant()).abs() < 1e-12);
+        let h = posed.image_hessians(x).unwrap();
+        for k in 0..3 {
+            let mut e = Vec3::zeros();
+            e[k] = FD_STEP;
+            let fd = (posed.image(x + e).unwrap() - posed.image(x - e).unwrap()) / (2.0 * FD_STEP);
+            assert!((fd - j.column(k)).norm() < FD_TOL, "Dc at {x}");
+            let (jp, jm) = (posed.jacobian(x + e).unwrap(), posed.jacobian(x - e).unwrap());
+            for (c, hc) in h.iter().enumerate() {
+                let fd_row = (jp.row(c) - jm.row(c)) / (2.0 * FD_STEP);
+                assert!(
+                    (fd_row.transpose() - hc.column(k)).norm() < FD_TOL,
+                    "∇²c_{c} at {x}"
+                );
+            }
+        }
+    }
+    let not_a_rotation = Mat3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0);
+    assert!(matches!(
+        rig().with_pose(not_a_rotation, Vec3::zeros()),
+        Err(fovservo::Error::NotARotation { .. })
+    ));
+}

@@ -120,7 +120,32 @@ pub fn stereo_plots(
     let rig = phi.rig();
     let (c, r) = (rig.columns(), rig.rows());
     let rho = phi.image_nf().collar();
-    let goal_x = phi.goal_point();
+    // The views are drawn in the rig frame (the world frame when the rig has
+    // no pose).
+    let goal_x = rig.to_rig(phi.goal_point());
+    let in_rig: Vec<Vec<StereoSample>> = runs
+        .iter()
+        .map(|t| {
+            t.samples
+                .iter()
+                .map(|s| StereoSample {
+                    x: rig.to_rig(s.x),
+                    ..*s
+                })
+                .collect()
+        })
+        .collect();
+    let runs_rig: Vec<StereoTrajectory> = runs
+        .iter()
+        .zip(&in_rig)
+        .map(|(t, s)| StereoTrajectory {
+            label: t.label.clone(),
+            color: t.color,
+            samples: s,
+            outcome: t.outcome,
+        })
+        .collect();
+    let runs = &runs_rig[..];
     let goal_y = phi.image_nf().goal();
     // Top view: the column triangle triangulated at row 0 (x, z).
     let tri = [
@@ -131,6 +156,7 @@ pub fn stereo_plots(
     let top: Vec<Vec2> = tri
         .iter()
         .filter_map(|&(a, b)| rig.triangulate(Vec3::new(a, b, 0.0)).ok())
+        .map(|x| rig.to_rig(x))
         .map(|x| Vec2::new(x[0], x[2]))
         .collect();
     // Side view: depths from the nearest safe point to the collar's, rows
@@ -145,7 +171,7 @@ pub fn stereo_plots(
     let views = [
         Panel {
             title: "top view".into(),
-            axes: ("x [m]", "z (depth) [m]"),
+            axes: ("rig x [m]", "rig z (depth) [m]"),
             region: top,
             region_label: "safe set",
             goal: Vec2::new(goal_x[0], goal_x[2]),
@@ -153,7 +179,7 @@ pub fn stereo_plots(
         },
         Panel {
             title: "side view".into(),
-            axes: ("y (down the rows) [m]", "z (depth) [m]"),
+            axes: ("rig y (down the rows) [m]", "rig z (depth) [m]"),
             region: side,
             region_label: "safe set",
             goal: Vec2::new(goal_x[1], goal_x[2]),

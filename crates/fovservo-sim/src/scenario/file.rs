@@ -278,6 +278,9 @@ pub struct RigSection {
     /// and `rows`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub intrinsics: Option<StereoIntrinsicsSection>,
+    /// Stereo: where the rig is in the world (default: the world frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<StereoPoseSection>,
     /// Exactly two cameras, camera 1 first (general).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<Vec<CameraSection>>,
@@ -296,6 +299,20 @@ pub struct StereoIntrinsicsSection {
     /// Principal point `[cx, cy]` [px] (default the image centre).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub principal: Option<[f64; 2]>,
+}
+
+/// `pose = { position = [x, y, z], rotation = [roll, pitch, yaw] }` of a
+/// stereo rig in the world: the point midway between the pinholes [m] and
+/// the orientation R = Rz(yaw) Ry(pitch) Rx(roll) [rad] taking rig axes to
+/// world axes.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StereoPoseSection {
+    /// The rig's origin in the world [m].
+    pub position: [f64; 3],
+    /// Roll, pitch, yaw [rad] (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation: Option<[f64; 3]>,
 }
 
 /// `[[rig.camera]]`.

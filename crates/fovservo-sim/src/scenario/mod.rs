@@ -17,6 +17,7 @@ pub use file::{
 };
 pub use file::{
     CameraSection, GoalSection, NavSection, PoseSection, RigSection, ScenarioFile, StereoIntrinsicsSection,
+    StereoPoseSection,
 };
 pub use model::{ChainModel, Model};
 pub use sim::{AnyLoop, Simulation};

@@ -256,6 +256,7 @@ fn build_rig(r: &RigSection, from_pixels: Option<Fov>) -> Result<Rig, ScenarioEr
     };
     only("rig.rows", r.rows.is_some(), &r.kind)?;
     only("rig.intrinsics", r.intrinsics.is_some(), &r.kind)?;
+    only("rig.pose", r.pose.is_some(), &r.kind)?;
     match r.kind.as_str() {
         "parallel" | "orthogonal" => {
             only("rig.camera", r.camera.is_some(), &r.kind)?;

@@ -31,7 +31,7 @@ pub enum StereoPlant {
         mass: f64,
         /// Viscous friction c [N s/m].
         friction: f64,
-        /// Gravity acceleration a [m/s²], in the rig frame.
+        /// Gravity acceleration a [m/s²], in the world.
         gravity: Vec3,
     },
 }
@@ -204,10 +204,11 @@ pub const LIMIT_NAMES: [&str; 7] = [
     "behind the pair",
 ];
 
-/// The image limits as functions linear in X: margin × Z, and Z.
+/// The image limits as functions linear in X (rig frame): margin × Z, and Z.
 fn event_values(phi: &StereoPullback, x: Vec3) -> [f64; 7] {
     let rig = phi.rig();
     let (c, r, h) = (rig.columns(), rig.rows(), 0.5 * rig.baseline());
+    let x = rig.to_rig(x);
     let z = x[2];
     [
         (x[0] - h) - c.min() * z,

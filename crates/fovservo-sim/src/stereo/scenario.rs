@@ -155,7 +155,27 @@ fn build_rig(r: &RigSection) -> Result<StereoRig, ScenarioError> {
         from_pixels.map(|p| p.1),
         "[v_min, v_max], the normalised row limits",
     )?;
-    StereoRig::new(baseline, columns, rows).map_err(|e| err("rig.baseline", e.to_string()))
+    let rig = StereoRig::new(baseline, columns, rows).map_err(|e| err("rig.baseline", e.to_string()))?;
+    match r.pose {
+        None => Ok(rig),
+        Some(p) => {
+            let [roll, pitch, yaw] = p.rotation.unwrap_or([0.0; 3]);
+            let all = p
+                .position
+                .iter()
+                .chain(&[roll, pitch, yaw])
+                .all(|v| v.is_finite());
+            if !all {
+                return Err(err(
+                    "rig.pose",
+                    format!("{p:?} is not allowed: position and rotation must be finite numbers"),
+                ));
+            }
+            let r = nalgebra::Rotation3::from_euler_angles(roll, pitch, yaw).into_inner();
+            rig.with_pose(r, Vec3::from(p.position))
+                .map_err(|e| err("rig.pose", e.to_string()))
+        }
+    }
 }
 
 /// The prism's constraints, in `PrismNf`'s order.

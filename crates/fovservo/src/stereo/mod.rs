@@ -30,9 +30,11 @@
 //! [`crate::Classical`]) are generic in the dimension and take its
 //! [`crate::PulledBack`]`<3>` unchanged.
 //!
-//! Points are in the rig frame (x to the right, y down the image rows,
-//! z along the optical axes); a rig pose in the world is a rigid motion the
-//! caller applies before and after.
+//! The rig frame has x to the right, y down the image rows and z along the
+//! optical axes, with the origin midway between the pinholes. A rig placed
+//! in the world ([`StereoRig::with_pose`]) takes and returns world points:
+//! `X_rig = Rᵀ (X − p)` for the rig's orientation R and position p, so
+//! `Dc_world = Dc_rig Rᵀ` (det unchanged) and `∇²c_i,world = R ∇²c_i,rig Rᵀ`.
 
 mod prism;
 mod pullback;
@@ -71,6 +73,10 @@ pub struct StereoRig {
     baseline: Real,
     columns: Fov,
     rows: Fov,
+    /// World → rig rotation, `Rᵀ`.
+    rig_from_world: Mat3,
+    /// The rig's origin in the world, `p`.
+    position: Vec3,
 }
 
 impl StereoRig {
@@ -84,7 +90,57 @@ impl StereoRig {
             baseline,
             columns,
             rows,
+            rig_from_world: Mat3::identity(),
+            position: Vec3::zeros(),
         })
+    }
+
+    /// The same pair placed in the world: `orientation` R takes rig axes to
+    /// world axes (columns: the rig's x, y, z in the world), `position` p is
+    /// the point midway between the pinholes.
+    ///
+    /// # Errors
+    /// [`Error::NotARotation`], [`Error::NonFinite`].
+    ///
+    /// # Example
+    /// ```
+    /// use approx::assert_relative_eq;
+    /// use fovservo::stereo::{Mat3, StereoRig, Vec3};
+    /// use fovservo::Fov;
+    /// let rig = StereoRig::new(0.2, Fov::new(-0.6, 0.6)?, Fov::new(-0.45, 0.45)?)?;
+    /// // Looking along the world's −x, from (3, 0, 0): rig z = world −x.
+    /// let r = Mat3::new(0.0, 0.0, -1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0);
+    /// let placed = rig.with_pose(r, Vec3::new(3.0, 0.0, 0.0))?;
+    /// let x_world = Vec3::new(1.0, 0.1, 0.2);
+    /// assert_relative_eq!(placed.image(x_world)?, rig.image(placed.to_rig(x_world))?);
+    /// assert_relative_eq!(placed.triangulate(placed.image(x_world)?)?, x_world, epsilon = 1e-12);
+    /// # Ok::<(), fovservo::Error>(())
+    /// ```
+    pub fn with_pose(self, orientation: Mat3, position: Vec3) -> Result<Self, Error> {
+        for &v in orientation.iter().chain(position.iter()) {
+            error::finite("rig pose", v)?;
+        }
+        let off = (orientation.transpose() * orientation - Mat3::identity()).amax();
+        let det = orientation.determinant();
+        let error = off.max(1.0 - det);
+        if !(error <= 1e-9) {
+            return Err(Error::NotARotation { error });
+        }
+        Ok(Self {
+            rig_from_world: orientation.transpose(),
+            position,
+            ..self
+        })
+    }
+
+    /// A world point in the rig frame, `Rᵀ (X − p)`.
+    pub fn to_rig(&self, x: Vec3) -> Vec3 {
+        self.rig_from_world * (x - self.position)
+    }
+
+    /// A rig-frame point in the world, `R X_rig + p`.
+    pub fn to_world(&self, x_rig: Vec3) -> Vec3 {
+        self.rig_from_world.transpose() * x_rig + self.position
     }
 
     /// δ [m].
@@ -108,6 +164,7 @@ impl StereoRig {
     /// [`Unseen::BehindCamera`] for `Z ≤ 0`, [`Unseen::Unrepresentable`] for
     /// non-finite or overflowing values.
     pub fn image(&self, x: Vec3) -> Result<Vec3, Unseen> {
+        let x = self.to_rig(x);
         if !x.iter().all(|v| v.is_finite()) {
             return Err(Unseen::Unrepresentable { camera: 1 });
         }
@@ -132,7 +189,7 @@ impl StereoRig {
     /// As [`StereoRig::image`].
     pub fn jacobian(&self, x: Vec3) -> Result<Mat3, Unseen> {
         let y = self.image(x)?;
-        let z = x[2];
+        let z = self.to_rig(x)[2];
         let j = Mat3::new(
             1.0 / z,
             0.0,
@@ -143,7 +200,7 @@ impl StereoRig {
             0.0,
             1.0 / z,
             -y[2] / z,
-        );
+        ) * self.rig_from_world;
         if j.iter().all(|v| v.is_finite()) {
             Ok(j)
         } else {
@@ -168,7 +225,7 @@ impl StereoRig {
         if z <= 0.0 {
             return Err(Error::Unseen(Unseen::BehindCamera { camera: 1, depth: z }));
         }
-        let x = Vec3::new(z * 0.5 * (y[0] + y[1]), z * y[2], z);
+        let x = self.to_world(Vec3::new(z * 0.5 * (y[0] + y[1]), z * y[2], z));
         if x.iter().all(|v| v.is_finite()) {
             Ok(x)
         } else {
@@ -187,7 +244,8 @@ impl StereoRig {
     /// As [`StereoRig::image`].
     pub fn image_hessians(&self, x: Vec3) -> Result<[Mat3; 3], Unseen> {
         let y = self.image(x)?;
-        let z2 = x[2] * x[2];
+        let z = self.to_rig(x)[2];
+        let z2 = z * z;
         let cross = -1.0 / z2;
         let h = |column: usize, yi: Real| {
             let mut m = Mat3::zeros();
@@ -196,7 +254,8 @@ impl StereoRig {
             m[(2, 2)] = 2.0 * yi / z2;
             m
         };
-        let out = [h(0, y[0]), h(0, y[1]), h(1, y[2])];
+        let r = self.rig_from_world;
+        let out = [h(0, y[0]), h(0, y[1]), h(1, y[2])].map(|m| r.transpose() * m * r);
         if out.iter().all(|m| m.iter().all(|v| v.is_finite())) {
             Ok(out)
         } else {
