@@ -123,7 +123,7 @@ impl StereoRig {
         let off = (orientation.transpose() * orientation - Mat3::identity()).amax();
         let det = orientation.determinant();
         let error = off.max(1.0 - det);
-        if !(error <= 1e-9) {
+        if error.is_nan() || error > 1e-9 {
             return Err(Error::NotARotation { error });
         }
         Ok(Self {
