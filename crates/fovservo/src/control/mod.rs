@@ -24,4 +24,4 @@ pub use first_order::{FirstOrder, Metric};
 pub use ibvs::{Classical, ClassicalJacobian};
 pub use mechanism::{Mechanism, PointMass};
 pub use second_order::{Certificate, SecondOrder};
-pub use shield::{Shield, Shielded};
+pub use shield::{SafeImage, Shield, Shielded};

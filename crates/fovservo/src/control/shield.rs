@@ -9,7 +9,7 @@
 //!
 //! ```text
 //! measurement  ŷ = y + e,  |e_i| ≤ ε per coordinate (noise 3σ_px/f, quantization 0.5/f)
-//! estimates    x̂_j = ĉ⁻¹(ŷ + ε_j) + h Σ_{i=k−d}^{k−1} u_i,   ε_j ∈ {0, (±ε, 0), (0, ±ε), (±ε, ±ε)}
+//! estimates    x̂_j = ĉ⁻¹(ŷ + ε_j) + h Σ_{i=k−d}^{k−1} u_i,   ε_j ∈ {−ε, 0, +ε}ᴺ (9 planar, 27 stereo)
 //! hold         x_j(s) = x̂_j + s σ u,  s ∈ [0, h]
 //! condition    min_j dist(c(x_j(h)), ∂I) ≥ min(δ, min_j dist(c(x̂_j), ∂I))
 //! command      σ* u,  σ* = the largest σ ∈ [0, 1] meeting the condition
@@ -18,7 +18,8 @@
 //! The true position is the estimate from the true image, which lies in the
 //! box `ŷ ± ε`; the commands applied during the latency are known exactly
 //! (kinematic plant), so the true position now is one of the `x̂` of that
-//! box. The shield checks its centre and eight corners. (A first version
+//! box. The shield checks its centre, faces, edges and corners (the 3ᴺ
+//! points of `{−ε, 0, +ε}ᴺ`). (A first version
 //! checked only the centre with a margin δ ≥ ε√2; at the depth collar of a
 //! short-baseline rig, where triangulation turns 0.004 of image error into
 //! half a metre of depth, the large commands there put the true end point
@@ -28,8 +29,10 @@
 //! # Why end points suffice
 //! Each camera's projection `y = a/b` maps straight lines in front of it to
 //! straight lines, so under a held velocity the image moves along a straight
-//! segment. The safe image set (the triangle `I_ρ` of eq. 2.15, or the box)
-//! shrunk by δ is an intersection of half-planes, hence convex, and a segment
+//! segment; the stereo map `(X − δ/2, X + δ/2, Y)/Z` is projective too
+//! (linear in homogeneous coordinates, invertible). The safe image set (the
+//! triangle `I_ρ` of eq. 2.15, the box, or the stereo prism) shrunk by δ is
+//! an intersection of half-spaces, hence convex, and a segment
 //! lies in a convex set when its end points do. For the same reason the set
 //! of admissible σ is an interval `[0, σ*]`, found by bisection. When an
 //! estimate is already in the margin band, the shield only admits commands
@@ -42,38 +45,70 @@
 //! for the whole box (exact to first order in ε).
 
 use crate::error::{self, Error};
-use crate::math::{Real, Vec2};
+use crate::math::{Real, Vec2, VecN};
 use crate::nav::{NavigationFunction, Pullback};
+use crate::stereo::StereoPullback;
 
 /// Bisection steps for σ* (2⁻³⁰ of the command).
 const BISECTIONS: usize = 30;
 
-/// Perturbations of the measurement checked by the shield, in units of ε.
-const PERTURBATIONS: [(Real, Real); 9] = [
-    (0.0, 0.0),
-    (1.0, 0.0),
-    (-1.0, 0.0),
-    (0.0, 1.0),
-    (0.0, -1.0),
-    (1.0, 1.0),
-    (1.0, -1.0),
-    (-1.0, 1.0),
-    (-1.0, -1.0),
-];
+/// The most error-box points checked: 3ᴺ for N ≤ 3 (centre, faces, edges,
+/// corners of the box `ŷ ± ε`).
+const MAX_ESTIMATES: usize = 27;
 
-/// The signed distance of the image of `x` to the boundary of the safe
-/// image set (−∞ when the point does not project).
-fn distance<F: NavigationFunction<2>>(phi: &Pullback<F>, x: Vec2) -> Real {
-    match phi.rig().image(x) {
-        Ok(y) => phi.image_nf().boundary_distance(&y),
-        Err(_) => Real::NEG_INFINITY,
+/// What the shield needs of a camera map and its safe image set: both the
+/// planar pullback and the stereo one. The image of a held velocity is a
+/// straight segment for both (each is a projective map), which is what makes
+/// the end-point check sufficient.
+pub trait SafeImage<const N: usize> {
+    /// `c⁻¹(y)`, if `y` triangulates.
+    fn triangulate(&self, y: VecN<N>) -> Option<VecN<N>>;
+    /// The signed distance of the image of `x` to the boundary of the safe
+    /// image set (−∞ when the point does not project).
+    fn distance(&self, x: VecN<N>) -> Real;
+}
+
+impl<F: NavigationFunction<2>> SafeImage<2> for Pullback<F> {
+    fn triangulate(&self, y: Vec2) -> Option<Vec2> {
+        self.rig().triangulate(y).ok()
+    }
+    fn distance(&self, x: Vec2) -> Real {
+        match self.rig().image(x) {
+            Ok(y) => self.image_nf().boundary_distance(&y),
+            Err(_) => Real::NEG_INFINITY,
+        }
     }
 }
 
-/// The position estimates of the error box (its centre and eight corners, or
-/// the centre alone for an exact camera) moved by the holds since the
-/// measurement, how many there are, and the smallest distance among them.
-type Estimates = ([Vec2; PERTURBATIONS.len()], usize, Real);
+impl SafeImage<3> for StereoPullback {
+    fn triangulate(&self, y: VecN<3>) -> Option<VecN<3>> {
+        self.rig().triangulate(y).ok()
+    }
+    fn distance(&self, x: VecN<3>) -> Real {
+        match self.rig().image(x) {
+            Ok(y) => self.image_nf().boundary_distance(&y),
+            Err(_) => Real::NEG_INFINITY,
+        }
+    }
+}
+
+/// Perturbation `k < 3ᴺ` of the measurement in units of ε: digit i of k in
+/// base 3 gives coordinate i as 0, +1 or −1 (k = 0 is the centre).
+fn perturbation<const N: usize>(k: usize) -> VecN<N> {
+    let mut p = VecN::<N>::zeros();
+    let mut rest = k;
+    for i in 0..N {
+        p[i] = [0.0, 1.0, -1.0][rest % 3];
+        rest /= 3;
+    }
+    p
+}
+
+/// The position estimates of the error box (its centre, faces, edges and
+/// corners, or the centre alone for an exact camera) moved by the holds
+/// since the measurement, how many there are, and the smallest distance
+/// among them.
+type Estimates<const N: usize> = ([VecN<N>; MAX_ESTIMATES], usize, Real);
 
 /// The shield: hold period, measurement error bound and margin.
 ///
@@ -101,9 +136,9 @@ pub struct Shield {
 
 /// What the shield did.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Shielded {
+pub struct Shielded<const N: usize = 2> {
     /// The command to apply, `σ* u`.
-    pub command: Vec2,
+    pub command: VecN<N>,
     /// σ* ∈ [0, 1].
     pub factor: Real,
 }
@@ -144,15 +179,15 @@ impl Shield {
     /// the frame the command was computed from, `moved` the displacement the
     /// commands applied since then have made, `h Σ u_i`. A measurement that
     /// does not triangulate admits only σ = 0.
-    pub fn scale_velocity<F: NavigationFunction<2>>(
+    pub fn scale_velocity<const N: usize, P: SafeImage<N>>(
         &self,
-        phi: &Pullback<F>,
-        y_measured: Vec2,
-        moved: Vec2,
-        u: Vec2,
-    ) -> Shielded {
+        phi: &P,
+        y_measured: VecN<N>,
+        moved: VecN<N>,
+        u: VecN<N>,
+    ) -> Shielded<N> {
         let stop = Shielded {
-            command: Vec2::zeros(),
+            command: VecN::<N>::zeros(),
             factor: 0.0,
         };
         if !u.iter().all(|c| c.is_finite()) {
@@ -167,7 +202,7 @@ impl Shield {
         let safe = |sigma: Real| {
             starts[..count]
                 .iter()
-                .all(|x| distance(phi, x + u * (sigma * self.hold)) >= need)
+                .all(|x| phi.distance(x + u * (sigma * self.hold)) >= need)
         };
         if safe(1.0) {
             return Shielded {
@@ -190,22 +225,19 @@ impl Shield {
         }
     }
 
-    fn estimates<F: NavigationFunction<2>>(
+    fn estimates<const N: usize, P: SafeImage<N>>(
         &self,
-        phi: &Pullback<F>,
-        y_measured: Vec2,
-        moved: Vec2,
-    ) -> Option<Estimates> {
-        let count = if self.error > 0.0 { PERTURBATIONS.len() } else { 1 };
-        let mut starts = [Vec2::zeros(); PERTURBATIONS.len()];
+        phi: &P,
+        y_measured: VecN<N>,
+        moved: VecN<N>,
+    ) -> Option<Estimates<N>> {
+        let all = 3usize.pow(N as u32).min(MAX_ESTIMATES);
+        let count = if self.error > 0.0 { all } else { 1 };
+        let mut starts = [VecN::<N>::zeros(); MAX_ESTIMATES];
         let mut now = Real::INFINITY;
-        for (slot, (a, b)) in starts.iter_mut().zip(PERTURBATIONS).take(count) {
-            *slot = phi
-                .rig()
-                .triangulate(y_measured + Vec2::new(a, b) * self.error)
-                .ok()?
-                + moved;
-            now = now.min(distance(phi, *slot));
+        for (k, slot) in starts.iter_mut().enumerate().take(count) {
+            *slot = phi.triangulate(y_measured + perturbation::<N>(k) * self.error)? + moved;
+            now = now.min(phi.distance(*slot));
         }
         now.is_finite().then_some((starts, count, now))
     }
@@ -257,7 +289,7 @@ impl Shield {
             starts[..count].iter().all(|x| {
                 let inside = [0.25, 0.5, 0.75, 1.0]
                     .iter()
-                    .all(|f| distance(phi, x + velocity * (f * h) + a * (0.5 * (f * h) * (f * h))) >= need);
+                    .all(|f| phi.distance(x + velocity * (f * h) + a * (0.5 * (f * h) * (f * h))) >= need);
                 let end = x + velocity * h + a * (0.5 * h * h);
                 let v_end = velocity + a * h;
                 let kinetic = 0.5 * mass * velocity.norm_squared();
