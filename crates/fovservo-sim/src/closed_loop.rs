@@ -289,8 +289,9 @@ pub struct ShieldReport {
     pub mean_factor: f64,
 }
 
+/// Running statistics of the shield's factors.
 #[derive(Default)]
-struct ShieldStats {
+pub(crate) struct ShieldStats {
     frames: usize,
     scaled: usize,
     min: f64,
@@ -298,7 +299,7 @@ struct ShieldStats {
 }
 
 impl ShieldStats {
-    fn add(&mut self, factor: Option<f64>) {
+    pub(crate) fn add(&mut self, factor: Option<f64>) {
         if let Some(f) = factor {
             if self.frames == 0 {
                 self.min = f;
@@ -310,7 +311,7 @@ impl ShieldStats {
         }
     }
 
-    fn finish(&self) -> Option<ShieldReport> {
+    pub(crate) fn finish(&self) -> Option<ShieldReport> {
         (self.frames > 0).then(|| ShieldReport {
             frames: self.frames,
             scaled: self.scaled,

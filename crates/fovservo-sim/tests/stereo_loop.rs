@@ -5,7 +5,7 @@
 use std::sync::atomic::AtomicBool;
 
 use fovservo_sim::stereo::sweep::{self, StereoStarts};
-use fovservo_sim::stereo::StereoScenario;
+use fovservo_sim::stereo::{StereoLoop, StereoScenario};
 use fovservo_sim::sweep::{Layout, Space, StartSpec, Summary};
 use fovservo_sim::{AnyScenario, Outcome};
 
@@ -18,7 +18,7 @@ fn stereo(name: &str) -> StereoScenario {
 
 #[test]
 fn presets_converge_in_view() {
-    for name in ["stereo-basic", "stereo-point-mass"] {
+    for name in ["stereo-basic", "stereo-point-mass", "stereo-sampled"] {
         let sc = stereo(name);
         let sim = sc.simulation().unwrap();
         let lp = sc.closed_loop(&sim);
@@ -37,7 +37,11 @@ fn presets_converge_in_view() {
 #[test]
 fn a_random_sweep_never_leaves_the_view() {
     // All but 0.1% must reach the goal within t_end.
-    for (name, n, converged) in [("stereo-basic", 1000, 0.999), ("stereo-point-mass", 300, 0.999)] {
+    for (name, n, converged) in [
+        ("stereo-basic", 1000, 0.999),
+        ("stereo-point-mass", 300, 0.999),
+        ("stereo-sampled", 300, 0.999),
+    ] {
         let sc = stereo(name);
         let sim = sc.simulation().unwrap();
         let lp = sc.closed_loop(&sim);
@@ -166,4 +170,36 @@ fn a_posed_rig_gives_the_same_runs_moved_rigidly() {
             assert!((ta[k].y - tb[k].y).norm() < 1e-6, "y at {}", ta[k].t);
         }
     }
+}
+
+#[test]
+fn the_sampled_camera_fuses_rows_and_reports_their_disagreement() {
+    let sc = stereo("stereo-sampled");
+    let sim = sc.simulation().unwrap();
+    let cam = sim.camera.expect("a sampled camera");
+    assert!(sim.shield.is_some(), "the shield is on by default for the NF law");
+    let lp = sc.closed_loop(&sim);
+    let r = lp.run(sim.starts[0], None).unwrap();
+    let frames = r.metrics.shield.unwrap().frames;
+    assert!(
+        frames as f64 >= r.last.t * cam.rate - 2.0,
+        "{frames} frames in {} s",
+        r.last.t
+    );
+    // Two rows with σ = 0.5 px each, rounded: their difference has σ ≈ 0.7 px;
+    // over a few hundred frames the largest is a few pixels, never zero.
+    let d = r.metrics.max_row_disagreement_px.unwrap();
+    assert!(d > 0.0 && d <= 6.0 * cam.noise_px * 2f64.sqrt() + 1.0, "{d}");
+    // Without noise the rows agree exactly.
+    let exact = StereoLoop {
+        camera: Some(fovservo_sim::stereo::closed_loop::StereoCamera {
+            noise_px: 0.0,
+            quantize: false,
+            ..cam
+        }),
+        ..lp
+    };
+    let r = exact.run(sim.starts[0], None).unwrap();
+    assert_eq!(r.metrics.max_row_disagreement_px, Some(0.0));
+    assert_eq!(r.outcome, Outcome::Converged);
 }

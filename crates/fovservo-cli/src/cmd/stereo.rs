@@ -52,6 +52,9 @@ fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
         "peak_speed": r.metrics.peak_speed,
         "certificate": r.metrics.certificate.map(|c| json!({"phi": c.phi, "energy": c.energy, "level": c.level, "holds": c.holds()})),
         "max_energy_rise": r.metrics.max_energy_rise,
+        "dropped_frames": r.metrics.dropped_frames,
+        "max_row_disagreement_px": r.metrics.max_row_disagreement_px,
+        "shield": r.metrics.shield.map(|s| json!({"frames": s.frames, "scaled": s.scaled, "min_factor": s.min_factor, "mean_factor": s.mean_factor})),
         "steps": r.metrics.steps,
     })
 }

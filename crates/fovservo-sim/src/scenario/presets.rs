@@ -28,6 +28,10 @@ const PRESETS: &[(&str, &str)] = &[
         "stereo-point-mass",
         include_str!("../../presets/stereo-point-mass.toml"),
     ),
+    (
+        "stereo-sampled",
+        include_str!("../../presets/stereo-sampled.toml"),
+    ),
 ];
 
 /// The names of all presets.

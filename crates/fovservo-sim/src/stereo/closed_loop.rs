@@ -5,16 +5,28 @@
 //! X ──stereo camera──► y = (y1, y2, y3) ──law(y, Dc(c⁻¹(y)), Ẋ)──► u or τ ──► plant ──► X
 //! ```
 //!
-//! The camera is continuous and exact; the run ends at the first crossing of
-//! any of the six image limits or of the pinhole plane (located by bisection
-//! on the integrator's dense output), at the goal, or at `t_end`, exactly as
-//! the planar loop ([`crate::closed_loop`]).
+//! The camera is continuous and exact, or sampled: at each frame both
+//! cameras measure column and row in pixels with Gaussian noise and
+//! optional rounding; the two rows are fused as their mean
+//! (`StereoRig::fuse_rows`) and their largest disagreement is reported; the
+//! command from the frame `latency` frames earlier is held until the next
+//! frame, and with the shield it is evaluated at the position predicted from
+//! the holds since and scaled to keep the predicted image inside.
+//!
+//! The run ends at the first crossing of any of the six image limits or of
+//! the pinhole plane (located by bisection on the integrator's dense
+//! output), at the goal, or at `t_end`, exactly as the planar loop
+//! ([`crate::closed_loop`]).
 
+use std::collections::VecDeque;
+
+use fovservo::control::Shield;
 use fovservo::stereo::{Mat3, StereoPullback, Vec3};
 use fovservo::{Classical, FirstOrder, NavigationFunction, PulledBack, SecondOrder};
 use nalgebra::SVector;
 
-use crate::closed_loop::{Outcome, RunError, Settings};
+use crate::closed_loop::{Outcome, RunError, Settings, ShieldReport, ShieldStats};
+use crate::noise::Gaussian;
 use crate::ode::{Dopri5, Step, System};
 
 /// The ODE state `[X, Ẋ]` (the kinematic plant leaves Ẋ at 0).
@@ -114,6 +126,22 @@ impl StereoLaw {
     }
 }
 
+/// A sampled stereo camera.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StereoCamera {
+    /// Frame rate [Hz].
+    pub rate: f64,
+    /// Latency [frames].
+    pub latency: usize,
+    /// Gaussian pixel noise σ [px] on each of the four measured numbers.
+    pub noise_px: f64,
+    /// Round each measurement to whole pixels.
+    pub quantize: bool,
+    /// Focal length [px] and principal point `[cx, cy]` [px] of both
+    /// cameras (needed for noise and rounding).
+    pub pixels: Option<(f64, [f64; 2])>,
+}
+
 /// A 3-D start.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StereoStart {
@@ -174,6 +202,13 @@ pub struct StereoMetrics {
     pub certificate: Option<fovservo::Certificate>,
     /// Largest rise of E between samples.
     pub max_energy_rise: Option<f64>,
+    /// Frames whose measurement the law could not use (sampled camera).
+    pub dropped_frames: usize,
+    /// Largest disagreement of the two measured rows [px] (sampled camera
+    /// with pixels).
+    pub max_row_disagreement_px: Option<f64>,
+    /// What the shield did, when it ran.
+    pub shield: Option<ShieldReport>,
     /// Accepted integration steps.
     pub steps: usize,
 }
@@ -232,18 +267,35 @@ pub struct StereoLoop {
     pub law: StereoLaw,
     /// Settings.
     pub settings: Settings,
+    /// The sampled camera (`None`: continuous and exact).
+    pub camera: Option<StereoCamera>,
+    /// The sampled-data shield (first-order laws, sampled camera).
+    pub shield: Option<Shield>,
 }
 
 struct Rhs<'a> {
     lp: &'a StereoLoop,
+    /// The held command (sampled camera).
+    held: Option<Vec3>,
 }
 
 impl System<6> for Rhs<'_> {
     fn rhs(&self, _t: f64, s: &State6) -> Option<State6> {
         let (x, v) = split(s);
-        let u = self.lp.command_at(x, v);
+        let u = self.held.unwrap_or_else(|| self.lp.command_at(x, v));
         Some(self.lp.derivative(v, u))
     }
+}
+
+/// The sampled camera's memory.
+struct Frames {
+    measurements: VecDeque<Option<Vec3>>,
+    /// Predicted displacement of each hold since the oldest waiting measurement.
+    applied: VecDeque<Vec3>,
+    rng: Gaussian,
+    dropped: usize,
+    max_disagreement: Option<f64>,
+    shield: ShieldStats,
 }
 
 fn split(s: &State6) -> (Vec3, Vec3) {
@@ -307,9 +359,9 @@ impl StereoLoop {
         }
     }
 
-    fn sample_at(&self, t: f64, s: &State6) -> StereoSample {
+    fn sample_at(&self, t: f64, s: &State6, held: Option<Vec3>) -> StereoSample {
         let (x, v) = split(s);
-        let command = self.command_at(x, v);
+        let command = held.unwrap_or_else(|| self.command_at(x, v));
         let v = if self.plant.order() == 1 { command } else { v };
         let y = self.phi.rig().image(x).unwrap_or_else(|_| Vec3::repeat(f64::NAN));
         let phi = self.phi.value(x).ok();
@@ -337,6 +389,73 @@ impl StereoLoop {
             command,
             energy,
         }
+    }
+
+    /// One frame of the sampled camera: both cameras measure (noise,
+    /// rounding), the rows are fused, the measurement waits out the latency,
+    /// and the command is computed (with the shield: at the predicted
+    /// current position, then scaled).
+    fn frame(&self, cam: &StereoCamera, state: &State6, f: &mut Frames) -> Vec3 {
+        let (x, v) = split(state);
+        let rig = self.phi.rig();
+        let measured = rig.image(x).ok().map(|y| match cam.pixels {
+            None => y,
+            Some((focal, [cx, cy])) => {
+                let mut px = [
+                    focal * y[0] + cx,
+                    focal * y[1] + cx,
+                    focal * y[2] + cy,
+                    focal * y[2] + cy,
+                ];
+                for p in &mut px {
+                    *p += cam.noise_px * f.rng.normal();
+                    if cam.quantize {
+                        *p = p.round();
+                    }
+                }
+                let (row, disagreement) = rig.fuse_rows(px[2], px[3]);
+                f.max_disagreement = Some(f.max_disagreement.unwrap_or(0.0).max(disagreement));
+                Vec3::new((px[0] - cx) / focal, (px[1] - cx) / focal, (row - cy) / focal)
+            }
+        });
+        f.measurements.push_back(measured);
+        let y = if f.measurements.len() > cam.latency {
+            f.measurements.pop_front().flatten()
+        } else {
+            None
+        };
+        let moved = f.applied.iter().fold(Vec3::zeros(), |a, d| a + d);
+        let first_order = self.plant.order() == 1;
+        let command = y.and_then(|y| match self.shield.filter(|_| first_order) {
+            Some(shield) => {
+                let y_now = rig
+                    .triangulate(y)
+                    .ok()
+                    .and_then(|xh| rig.image(xh + moved).ok())?;
+                let u = self.command(y_now, v).ok()?;
+                let s = shield.scale_velocity(&self.phi, y, moved, u);
+                f.shield.add(Some(s.factor));
+                Some(s.command)
+            }
+            None => self.command(y, v).ok(),
+        });
+        let command = command.unwrap_or_else(|| {
+            f.dropped += 1;
+            self.fallback(v)
+        });
+        if cam.latency > 0 {
+            let h = 1.0 / cam.rate;
+            let displacement = if first_order {
+                command * h
+            } else {
+                v * h + self.plant.acceleration(v, command) * (0.5 * h * h)
+            };
+            f.applied.push_back(displacement);
+            while f.applied.len() > cam.latency {
+                f.applied.pop_front();
+            }
+        }
+        command
     }
 
     /// Runs one start, pushing samples to `trace` when given.
@@ -390,8 +509,23 @@ impl StereoLoop {
             peak_speed: 0.0,
             certificate,
             max_energy_rise: None,
+            dropped_frames: 0,
+            max_row_disagreement_px: None,
+            shield: None,
             steps: 0,
         };
+        let mut frames = Frames {
+            measurements: VecDeque::new(),
+            applied: VecDeque::new(),
+            rng: Gaussian::new(settings.seed),
+            dropped: 0,
+            max_disagreement: None,
+            shield: ShieldStats::default(),
+        };
+        let period = self.camera.map(|c| 1.0 / c.rate);
+        let mut held = self.camera.map(|c| self.frame(&c, &state, &mut frames));
+        let mut next_frame = period.unwrap_or(f64::INFINITY);
+        let mut state = state;
         let mut min_energy = f64::INFINITY;
         let rig = *self.phi.rig();
         let mut record = |m: &mut StereoMetrics, s: &StereoSample| {
@@ -425,7 +559,7 @@ impl StereoLoop {
                 }
             }
         };
-        let first = self.sample_at(0.0, &state);
+        let first = self.sample_at(0.0, &state, held);
         emit(&first);
         record(&mut metrics, &first);
         if converged(&first) {
@@ -436,9 +570,11 @@ impl StereoLoop {
         let mut next_sample: u64 = 1;
         let mut outcome = None;
         let mut exit = None;
-        let rhs = Rhs { lp: self };
         while ode.t() < settings.t_end && outcome.is_none() {
-            let step: Step<6> = ode.step(&rhs, settings.t_end).map_err(RunError::Integration)?;
+            let stop = next_frame.min(settings.t_end);
+            let step: Step<6> = ode
+                .step(&Rhs { lp: self, held }, stop)
+                .map_err(RunError::Integration)?;
             metrics.steps += 1;
             let crossed = |t: f64| {
                 let s = step.at(t);
@@ -454,7 +590,7 @@ impl StereoLoop {
                 if ts > t_hi + 1e-12 || ts > settings.t_end + 1e-12 {
                     break;
                 }
-                let s = self.sample_at(ts.min(t_hi), &step.at(ts.min(t_hi)));
+                let s = self.sample_at(ts.min(t_hi), &step.at(ts.min(t_hi)), held);
                 metrics.path_length += (s.x - prev_x).norm();
                 prev_x = s.x;
                 emit(&s);
@@ -466,7 +602,7 @@ impl StereoLoop {
                 next_sample += 1;
             }
             if let Some(t_event) = event {
-                let s = self.sample_at(t_event, &step.at(t_event));
+                let s = self.sample_at(t_event, &step.at(t_event), held);
                 metrics.path_length += (s.x - prev_x).norm();
                 emit(&s);
                 record(&mut metrics, &s);
@@ -485,7 +621,7 @@ impl StereoLoop {
                 last = s;
                 break;
             }
-            let end = self.sample_at(step.t1, &step.y1);
+            let end = self.sample_at(step.t1, &step.y1, held);
             metrics.path_length += (end.x - prev_x).norm();
             prev_x = end.x;
             record(&mut metrics, &end);
@@ -500,6 +636,14 @@ impl StereoLoop {
             } else if end.t > last.t + 1e-12 {
                 last = end;
             }
+            state = step.y1;
+            if let (Some(cam), Some(h)) = (self.camera, period) {
+                if outcome.is_none() && ode.t() >= next_frame - 1e-12 && ode.t() < settings.t_end {
+                    held = Some(self.frame(&cam, &state, &mut frames));
+                    ode.reset(state);
+                    next_frame += h;
+                }
+            }
         }
         if outcome.is_none() {
             emit(&last);
@@ -509,6 +653,9 @@ impl StereoLoop {
                 Outcome::TimeLimit
             });
         }
+        metrics.dropped_frames = frames.dropped;
+        metrics.max_row_disagreement_px = frames.max_disagreement;
+        metrics.shield = frames.shield.finish();
         let straight = (start.point - goal_point).norm();
         metrics.path_ratio = if straight > 0.0 {
             metrics.path_length / straight

@@ -24,7 +24,7 @@
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
 use fovservo::{Classical, FirstOrder, Fov, NavigationFunction, SecondOrder};
 
-use super::closed_loop::{StereoLaw, StereoLoop, StereoPlant, StereoStart};
+use super::closed_loop::{StereoCamera, StereoLaw, StereoLoop, StereoPlant, StereoStart};
 use crate::closed_loop::Settings;
 use crate::scenario::locate;
 use crate::scenario::sim::{build_settings, classical_jacobian, err, metric, non_negative, positive};
@@ -32,6 +32,7 @@ use crate::scenario::ScenarioError;
 use crate::scenario::{
     ControllerSection, NavSection, RigSection, ScalarOrMatrix, ScalarOrPair, ScenarioFile,
 };
+use fovservo::control::Shield;
 
 /// A validated stereo scenario: the geometry and NF (enough for `eval`).
 #[derive(Debug, Clone)]
@@ -55,6 +56,10 @@ pub struct StereoSimulation {
     pub settings: Settings,
     /// The starts.
     pub starts: Vec<StereoStart>,
+    /// The sampled camera (`None`: continuous and exact).
+    pub camera: Option<StereoCamera>,
+    /// The sampled-data shield.
+    pub shield: Option<Shield>,
 }
 
 fn triple(key: &str, v: &[f64]) -> Result<Vec3, ScenarioError> {
@@ -351,13 +356,7 @@ impl StereoScenario {
 
     fn build_simulation(&self) -> Result<StereoSimulation, ScenarioError> {
         let file = &self.file;
-        if file.camera.is_some() {
-            return Err(err(
-                "camera",
-                "is not available for stereo scenarios yet (the stereo camera is continuous and exact); \
-                 remove the [camera] table and give pixel intrinsics as rig.intrinsics",
-            ));
-        }
+        let camera = build_camera(file)?;
         let c = file.controller.as_ref().ok_or_else(|| {
             err(
                 "controller",
@@ -368,11 +367,14 @@ impl StereoScenario {
         let law = build_law(c, &self.phi, &plant)?;
         let settings = build_settings(file)?;
         let starts = build_starts(file, &self.phi, &plant, &law)?;
+        let shield = build_shield(c, &law, camera.as_ref())?;
         Ok(StereoSimulation {
             plant,
             law,
             settings,
             starts,
+            camera,
+            shield,
         })
     }
 
@@ -383,8 +385,108 @@ impl StereoScenario {
             plant: sim.plant,
             law: sim.law,
             settings: sim.settings,
+            camera: sim.camera,
+            shield: sim.shield,
         }
     }
+}
+
+/// The sampled camera of a stereo scenario: `[camera]` with rate, latency,
+/// noise and quantize; pixels come from `rig.intrinsics`.
+fn build_camera(file: &ScenarioFile) -> Result<Option<StereoCamera>, ScenarioError> {
+    let Some(c) = &file.camera else { return Ok(None) };
+    remove(
+        "camera.intrinsics",
+        c.intrinsics.is_some(),
+        "by a stereo scenario (give both cameras' pixels as rig.intrinsics = { focal, width, height })",
+    )?;
+    remove(
+        "camera.calibration",
+        c.calibration.is_some(),
+        "by a stereo scenario yet (calibration errors are planar only)",
+    )?;
+    let Some(rate) = c.rate else {
+        for (k, present) in [
+            ("camera.latency", c.latency.is_some()),
+            ("camera.noise", c.noise.is_some()),
+            ("camera.quantize", c.quantize.is_some()),
+        ] {
+            if present {
+                return Err(err(k, "needs a sampled camera: set camera.rate [Hz]"));
+            }
+        }
+        return Ok(None);
+    };
+    let rate = positive("camera.rate", rate)?;
+    let noise = non_negative("camera.noise", c.noise.unwrap_or(0.0))?;
+    let quantize = c.quantize.unwrap_or(false);
+    let pixels = file
+        .rig
+        .as_ref()
+        .and_then(|r| r.intrinsics)
+        .map(|k| (k.focal, k.principal.unwrap_or([0.5 * k.width, 0.5 * k.height])));
+    if (noise > 0.0 || quantize) && pixels.is_none() {
+        return Err(err(
+            if quantize {
+                "camera.quantize"
+            } else {
+                "camera.noise"
+            },
+            "pixel noise and quantization need rig.intrinsics = { focal, width, height } [px]",
+        ));
+    }
+    Ok(Some(StereoCamera {
+        rate,
+        latency: c.latency.unwrap_or(0) as usize,
+        noise_px: noise,
+        quantize,
+        pixels,
+    }))
+}
+
+/// The shield of a stereo scenario: first-order laws with a sampled camera
+/// (default on for the NF law), error bound ε = (3σ + ½ if rounded)/f per
+/// image coordinate, margin ε unless given.
+fn build_shield(
+    c: &ControllerSection,
+    law: &StereoLaw,
+    camera: Option<&StereoCamera>,
+) -> Result<Option<Shield>, ScenarioError> {
+    let first_order = law.order() == 1;
+    let on = c
+        .shield
+        .unwrap_or(matches!(law, StereoLaw::NfFirst(_)) && camera.is_some());
+    if !on {
+        if c.shield_margin.is_some() {
+            return Err(err(
+                "controller.shield_margin",
+                "is not used without the shield; remove it",
+            ));
+        }
+        return Ok(None);
+    }
+    if !first_order {
+        return Err(err(
+            "controller.shield",
+            "the stereo shield covers first-order laws (a kinematic point); remove it or set shield = false",
+        ));
+    }
+    let Some(cam) = camera else {
+        return Err(err(
+            "controller.shield",
+            "the shield acts on a sampled camera; set camera.rate [Hz], or remove shield (continuous time needs none)",
+        ));
+    };
+    let error = cam.pixels.map_or(0.0, |(focal, _)| {
+        (3.0 * cam.noise_px + if cam.quantize { 0.5 } else { 0.0 }) / focal
+    });
+    let margin = c.shield_margin.unwrap_or(error);
+    Shield::new(1.0 / cam.rate, error, margin).map(Some).map_err(|e| {
+        err(
+            "controller.shield_margin",
+            format!("{margin} is not allowed: {e}"),
+        )
+    })
 }
 
 fn build_plant(file: &ScenarioFile, order: u8) -> Result<StereoPlant, ScenarioError> {
@@ -490,16 +592,6 @@ fn build_law(
     phi: &StereoPullback,
     plant: &StereoPlant,
 ) -> Result<StereoLaw, ScenarioError> {
-    remove(
-        "controller.shield",
-        c.shield.is_some(),
-        "by a stereo scenario (its camera is continuous)",
-    )?;
-    remove(
-        "controller.shield_margin",
-        c.shield_margin.is_some(),
-        "by a stereo scenario (its camera is continuous)",
-    )?;
     let torque_limit = match c.torque_limit {
         None => None,
         Some(ScalarOrPair::Scalar(v)) => Some(Vec3::repeat(positive("controller.torque_limit", v)?)),

@@ -146,11 +146,15 @@ pub struct StereoRow {
     pub exit_limit: Option<&'static str>,
     /// ‖y − y*‖ at the end.
     pub final_image_error: f64,
+    /// Shield: (frames, frames scaled, smallest factor), when it ran.
+    pub shield: Option<(usize, usize, f64)>,
+    /// Largest disagreement of the two measured rows [px] (sampled camera).
+    pub max_row_disagreement_px: Option<f64>,
 }
 
 impl StereoRow {
     /// The CSV header.
-    pub const HEADER: &'static str = "index,x,y,z,vx,vy,vz,y1,y2,y3,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error";
+    pub const HEADER: &'static str = "index,x,y,z,vx,vy,vz,y1,y2,y3,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error,shield_frames,shield_scaled,shield_min_factor,max_row_disagreement_px";
 
     /// The row of a run.
     pub fn from_run(index: usize, start: StereoStart, image: Vec3, goal_image: Vec3, r: &StereoRun) -> Self {
@@ -172,6 +176,8 @@ impl StereoRow {
             certificate_held: r.metrics.certificate.map(|c| c.holds()),
             exit_limit: r.exit.map(|e| e.limit),
             final_image_error: (r.last.y - goal_image).norm(),
+            shield: r.metrics.shield.map(|s| (s.frames, s.scaled, s.min_factor)),
+            max_row_disagreement_px: r.metrics.max_row_disagreement_px,
         }
     }
 
@@ -180,7 +186,7 @@ impl StereoRow {
         let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
         let (p, v, y) = (self.start.point, self.start.velocity, self.image);
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.index,
             p[0],
             p[1],
@@ -200,6 +206,10 @@ impl StereoRow {
             self.certificate_held.map(|b| b.to_string()).unwrap_or_default(),
             self.exit_limit.unwrap_or(""),
             self.final_image_error,
+            self.shield.map(|s| s.0.to_string()).unwrap_or_default(),
+            self.shield.map(|s| s.1.to_string()).unwrap_or_default(),
+            self.shield.map(|s| s.2.to_string()).unwrap_or_default(),
+            o(self.max_row_disagreement_px),
         )
     }
 
@@ -209,8 +219,8 @@ impl StereoRow {
     /// A message naming the bad field.
     pub fn from_csv(line: &str) -> Result<Self, String> {
         let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 19 {
-            return Err(format!("expected 19 fields, got {}", f.len()));
+        if f.len() != 23 {
+            return Err(format!("expected 23 fields, got {}", f.len()));
         }
         let num = |i: usize| {
             f[i].parse::<f64>()
@@ -253,6 +263,16 @@ impl StereoRow {
                 ),
             },
             final_image_error: num(18)?,
+            shield: if f[19].is_empty() {
+                None
+            } else {
+                let int = |i: usize| {
+                    f[i].parse::<usize>()
+                        .map_err(|_| format!("field {i} ({:?}) is not a count", f[i]))
+                };
+                Some((int(19)?, int(20)?, num(21)?))
+            },
+            max_row_disagreement_px: opt(22)?,
         })
     }
 }
@@ -283,7 +303,7 @@ impl SweepRow for StereoRow {
         self.final_image_error
     }
     fn shield(&self) -> Option<(usize, usize, f64)> {
-        None
+        self.shield
     }
 }
 
