@@ -6,6 +6,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
 use fovservo::{
     BoxNf, ChainNf, Classical, ClassicalJacobian, FirstOrder, Fov, Mat2, Metric, NavigationFunction,
     PointMass, Pullback, Rig, SecondOrder, Vec2,
@@ -62,6 +63,40 @@ fn bench(c: &mut Criterion) {
             let x = black_box(x);
             let (y, dc) = rig.image_and_jacobian(x).unwrap();
             classical.velocity(y, dc)
+        })
+    });
+    g.finish();
+
+    // 3-D stereo: stereo-basic's rig (δ = 0.2 m, 640 × 480 px at f = 500),
+    // prism NF k = 8, ρ = 0.05, from the world point (0.1, −0.1, 1.5) m.
+    let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
+    let stereo = StereoRig::new(0.2, cols, rows).unwrap();
+    let prism = PrismNf::new(cols, rows, 0.05, 8.0, Vec3::new(-0.1, 0.1, 0.05)).unwrap();
+    let phi3 = StereoPullback::new(stereo, prism).unwrap();
+    let x3 = Vec3::new(0.1, -0.1, 1.5);
+    let y3 = stereo.image(x3).unwrap();
+    let first3 = FirstOrder::<3>::new(1.0, Metric::Image, Some(0.5))
+        .unwrap()
+        .with_barrier(true);
+    let classical3 = Classical::<3>::new(
+        1.0,
+        ClassicalJacobian::Current,
+        prism.goal(),
+        stereo.jacobian(phi3.goal_point()).unwrap(),
+        None,
+    )
+    .unwrap();
+    let mut g = c.benchmark_group("stereo");
+    g.bench_function("prism value+gradient (image point)", |b| {
+        b.iter(|| prism.value_and_gradient(black_box(&y3)))
+    });
+    g.bench_function("nf first order, image metric, barrier (world point)", |b| {
+        b.iter(|| first3.command_from(&phi3.evaluate(black_box(x3)).unwrap()))
+    });
+    g.bench_function("classical velocity (world point)", |b| {
+        b.iter(|| {
+            let x = black_box(x3);
+            classical3.velocity(stereo.image(x).unwrap(), stereo.jacobian(x).unwrap())
         })
     });
     g.finish();
