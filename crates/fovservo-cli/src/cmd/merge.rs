@@ -8,11 +8,12 @@ use std::io::{self, BufRead, BufWriter, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use fovservo_sim::sweep::{Row, Summary};
+use fovservo_sim::stereo::sweep::StereoRow;
+use fovservo_sim::sweep::{Row, Summary, SweepRow};
 use fovservo_sim::Scenario;
 use serde_json::{json, Value};
 
-use crate::cmd::sweep::{plots, report, summary_json, PLOT_ROWS};
+use crate::cmd::sweep::{plots, report, summary_json, WorstJson, PLOT_ROWS};
 use crate::output::{fail, write_stdout, EXIT_INVALID};
 use crate::report::{temp_path, write_atomic};
 
@@ -33,10 +34,59 @@ pub struct Args {
     pub quiet: bool,
 }
 
-/// Runs `fovservo merge`.
+/// A row of `starts.csv`, planar or stereo.
+trait CsvRow: SweepRow + WorstJson {
+    const HEADER: &'static str;
+    fn parse(line: &str) -> Result<Self, String>;
+    fn line(&self) -> String;
+    fn index(&self) -> usize;
+}
+
+impl CsvRow for Row {
+    const HEADER: &'static str = Row::HEADER;
+    fn parse(line: &str) -> Result<Self, String> {
+        Row::from_csv(line)
+    }
+    fn line(&self) -> String {
+        self.to_csv()
+    }
+    fn index(&self) -> usize {
+        self.index
+    }
+}
+
+impl CsvRow for StereoRow {
+    const HEADER: &'static str = StereoRow::HEADER;
+    fn parse(line: &str) -> Result<Self, String> {
+        StereoRow::from_csv(line)
+    }
+    fn line(&self) -> String {
+        self.to_csv()
+    }
+    fn index(&self) -> usize {
+        self.index
+    }
+}
+
+/// Runs `fovservo merge`: planar or stereo rows, as the first shard's
+/// `starts.csv` header says.
 pub fn run(args: Args) -> ExitCode {
+    let header = args
+        .dirs
+        .first()
+        .and_then(|d| std::fs::File::open(d.join("starts.csv")).ok())
+        .and_then(|f| io::BufReader::new(f).lines().next())
+        .and_then(Result::ok);
+    if header.as_deref() == Some(StereoRow::HEADER) {
+        merge::<StereoRow>(args, false)
+    } else {
+        merge::<Row>(args, true)
+    }
+}
+
+fn merge<R: CsvRow>(args: Args, planar: bool) -> ExitCode {
     let mut metas: Vec<Value> = Vec::new();
-    let mut rows: Vec<Row> = Vec::new();
+    let mut rows: Vec<R> = Vec::new();
     for d in &args.dirs {
         let text = match std::fs::read_to_string(d.join("summary.json")) {
             Ok(t) => t,
@@ -68,12 +118,24 @@ pub fn run(args: Args) -> ExitCode {
             Ok(f) => f,
             Err(e) => return fail(format!("{}: {e}", d.join("starts.csv").display()), EXIT_INVALID),
         };
-        for (n, line) in io::BufReader::new(f).lines().enumerate().skip(1) {
+        for (n, line) in io::BufReader::new(f).lines().enumerate() {
             let line = match line {
                 Ok(l) => l,
                 Err(e) => return fail(e, 1),
             };
-            match Row::from_csv(&line) {
+            if n == 0 && line != R::HEADER {
+                return fail(
+                    format!(
+                        "{}: its header does not match the first shard's: the folders hold different kinds of sweep (planar and stereo), or come from different fovservo versions",
+                        d.join("starts.csv").display()
+                    ),
+                    EXIT_INVALID,
+                );
+            }
+            if n == 0 {
+                continue;
+            }
+            match R::parse(&line) {
                 Ok(r) => rows.push(r),
                 Err(e) => {
                     return fail(
@@ -111,7 +173,7 @@ pub fn run(args: Args) -> ExitCode {
     if shards.windows(2).any(|w| w[1].0 < w[0].1) {
         return fail("the shards overlap; give each shard once", EXIT_INVALID);
     }
-    rows.sort_by_key(|r| r.index);
+    rows.sort_by_key(|r| r.index());
     let candidates = metas[0]["candidates"].as_u64().unwrap_or(0);
     let covered: u64 = shards.iter().map(|(a, b)| b - a).sum();
     let mut summary = Summary::default();
@@ -133,9 +195,9 @@ pub fn run(args: Args) -> ExitCode {
     let tmp = temp_path(&csv_path);
     let write = || -> io::Result<()> {
         let mut w = BufWriter::new(std::fs::File::create(&tmp)?);
-        writeln!(w, "{}", Row::HEADER)?;
+        writeln!(w, "{}", R::HEADER)?;
         for r in &rows {
-            writeln!(w, "{}", r.to_csv())?;
+            writeln!(w, "{}", r.line())?;
         }
         w.flush()?;
         std::fs::rename(&tmp, &csv_path)
@@ -151,7 +213,10 @@ pub fn run(args: Args) -> ExitCode {
         return fail(format!("{}: {e}", summary_path.display()), 1);
     }
     let mut written = vec![csv_path, summary_path];
-    if !args.no_plots {
+    // Basin maps are drawn for planar sweeps (a stereo sweep draws its views
+    // from re-run trajectories, which `sweep` does and `merge` does not).
+    if !args.no_plots && planar {
+        let rows: Vec<Row> = rows.iter().filter_map(|r| Row::parse(&r.line()).ok()).collect();
         let scenario = match meta["scenario_toml"].as_str().map(Scenario::from_toml) {
             Some(Ok(s)) => s,
             _ => {

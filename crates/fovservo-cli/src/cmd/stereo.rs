@@ -205,12 +205,12 @@ fn sweep_rows(
     range: std::ops::Range<usize>,
     mut csv: Option<&mut dyn Write>,
     bar: Option<&indicatif::ProgressBar>,
-) -> Result<(Summary<StereoRow>, Vec<StereoRow>), String> {
-    let stop = AtomicBool::new(false);
+    stop: &AtomicBool,
+) -> Result<(Summary<StereoRow>, Vec<StereoRow>, bool), String> {
     let mut summary = Summary::default();
     let mut kept = Vec::new();
     let mut write_error = None;
-    ssweep::run(lp, starts, range, &stop, |rows, done| {
+    let interrupted = ssweep::run(lp, starts, range, stop, |rows, done| {
         for r in rows {
             summary.add(r);
             if kept.len() < 2000 {
@@ -228,7 +228,7 @@ fn sweep_rows(
     })?;
     match write_error {
         Some(e) => Err(e),
-        None => Ok((summary, kept)),
+        None => Ok((summary, kept, interrupted)),
     }
 }
 
@@ -266,12 +266,18 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
     }
     let bar = (!args.quiet && io::stderr().is_terminal())
         .then(|| indicatif::ProgressBar::new((range.end - range.start) as u64));
+    let stop = std::sync::Arc::new(AtomicBool::new(false));
+    {
+        let stop = std::sync::Arc::clone(&stop);
+        // Only one handler per process; a second sweep in-process keeps the first.
+        let _ = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::Relaxed));
+    }
     let started = Instant::now();
-    let result = sweep_rows(&lp, &starts, range.clone(), Some(&mut csv), bar.as_ref());
+    let result = sweep_rows(&lp, &starts, range.clone(), Some(&mut csv), bar.as_ref(), &stop);
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let (summary, kept) = match result {
+    let (summary, kept, interrupted) = match result {
         Ok(r) => r,
         Err(e) => {
             let _ = std::fs::remove_file(&tmp);
@@ -289,7 +295,7 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
         "shard": { "index": shard.0, "of": shard.1, "range": [range.start, range.end] },
     });
     let mut out = sweep::summary_json(&summary, &meta);
-    out["interrupted"] = json!(false);
+    out["interrupted"] = json!(interrupted);
     out["elapsed_s"] = json!(elapsed);
     out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
     let summary_path = dir.join("summary.json");
@@ -327,13 +333,18 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
     }
-    if args.json {
-        return print(&format!("{text}\n"));
+    let code = if args.json {
+        print(&format!("{text}\n"))
+    } else if args.quiet {
+        ExitCode::SUCCESS
+    } else {
+        print(&sweep::report(&out, &written))
+    };
+    if interrupted {
+        ExitCode::from(130)
+    } else {
+        code
     }
-    if args.quiet {
-        return ExitCode::SUCCESS;
-    }
-    print(&sweep::report(&out, &written))
 }
 
 /// `fovservo compare` on a stereo scenario: the NF law against the
@@ -404,8 +415,15 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
             law,
             ..sc.closed_loop(&sim)
         };
-        match sweep_rows(&lp, &starts, 0..starts.count(), None, None) {
-            Ok((s, _)) => {
+        match sweep_rows(
+            &lp,
+            &starts,
+            0..starts.count(),
+            None,
+            None,
+            &AtomicBool::new(false),
+        ) {
+            Ok((s, _, _)) => {
                 let mut j = sweep::summary_json(&s, &json!({"controller": law.name()}));
                 j["controller"] = json!(law.name());
                 contenders.push(j);
