@@ -156,6 +156,35 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
+        let goal = sc.phi.image_nf().goal();
+        let alpha = match sim.law {
+            StereoLaw::NfSecond(l) => Some(l.alpha()),
+            _ => None,
+        };
+        let series: Vec<plot::TimeSeries> = trajectories
+            .iter()
+            .map(|t| plot::TimeSeries {
+                label: t.label.clone(),
+                color: t.color,
+                alpha,
+                rows: t
+                    .samples
+                    .iter()
+                    .map(|s| plot::TimeRow {
+                        t: s.t,
+                        image_error: (s.y - goal).norm(),
+                        phi: s.phi,
+                        margin: s.margin,
+                        command: s.command.norm(),
+                        energy: s.energy,
+                    })
+                    .collect(),
+            })
+            .collect();
+        match plot::time_series_of(&dir, "time", &format!("{name}: time series"), &series) {
+            Ok(w) => written.extend(w),
+            Err(e) => return fail(format!("plotting: {e}"), 1),
+        }
     }
     if args.json {
         return print(&format!(

@@ -545,23 +545,83 @@ where
     Ok(())
 }
 
-/// Time series: image error, φ (and E/α), FOV margin, command magnitude.
+/// One time-series row: what the time plot shows of a sample.
+#[derive(Debug, Clone, Copy)]
+pub struct TimeRow {
+    /// Time [s].
+    pub t: f64,
+    /// ‖y − y*‖.
+    pub image_error: f64,
+    /// φ (None outside the NF's domain).
+    pub phi: Option<f64>,
+    /// Smallest normalised FOV margin.
+    pub margin: f64,
+    /// ‖command‖.
+    pub command: f64,
+    /// E (NF second order).
+    pub energy: Option<f64>,
+}
+
+/// One run's time series, planar or stereo.
+pub struct TimeSeries {
+    /// Legend label.
+    pub label: String,
+    /// Colour.
+    pub color: RGBColor,
+    /// α for E/α (NF second order).
+    pub alpha: Option<f64>,
+    /// The rows.
+    pub rows: Vec<TimeRow>,
+}
+
+/// Time series of planar trajectories: image error, φ and E/α, FOV margin,
+/// command.
 pub fn time_series(
     dir: &Path,
     stem: &str,
     title: &str,
     trajectories: &[Trajectory],
 ) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    let series: Vec<TimeSeries> = trajectories
+        .iter()
+        .map(|t| TimeSeries {
+            label: t.label.clone(),
+            color: t.color,
+            alpha: t.alpha,
+            rows: t
+                .samples
+                .iter()
+                .map(|s| TimeRow {
+                    t: s.t,
+                    image_error: (s.y - t.goal_image).norm(),
+                    phi: s.phi,
+                    margin: s.margin,
+                    command: s.command.norm(),
+                    energy: s.energy,
+                })
+                .collect(),
+        })
+        .collect();
+    time_series_of(dir, stem, title, &series)
+}
+
+/// The time plot of any runs.
+pub fn time_series_of(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    series: &[TimeSeries],
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     let size = (900u32, 1000u32);
-    both(dir, stem, size, &|r| draw_time(r, title, trajectories), &|r| {
-        draw_time(r, title, trajectories)
+    both(dir, stem, size, &|r| draw_time(r, title, series), &|r| {
+        draw_time(r, title, series)
     })
 }
 
 fn draw_time<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
-    trajectories: &[Trajectory],
+    trajectories: &[TimeSeries],
 ) -> Res
 where
     DB::ErrorType: 'static,
@@ -571,39 +631,19 @@ where
     let panels = root.split_evenly((4, 1));
     let t_max = trajectories
         .iter()
-        .flat_map(|t| t.samples.last().map(|s| s.t))
+        .flat_map(|t| t.rows.last().map(|s| s.t))
         .fold(1e-9, f64::max);
-    type Series<'a> = (
-        &'a str,
-        Box<dyn Fn(&Trajectory, &Sample) -> Option<f64> + 'a>,
-        bool,
-    );
+    type Series<'a> = (&'a str, fn(&TimeRow) -> Option<f64>, bool);
     let series: [Series; 4] = [
-        (
-            "image error ‖y − y*‖",
-            Box::new(|t: &Trajectory, s: &Sample| Some((s.y - t.goal_image).norm())),
-            true,
-        ),
-        (
-            "φ (solid), E/α (dashed)",
-            Box::new(|_t: &Trajectory, s: &Sample| s.phi),
-            false,
-        ),
-        (
-            "smallest FOV margin (normalised)",
-            Box::new(|_t: &Trajectory, s: &Sample| Some(s.margin)),
-            false,
-        ),
-        (
-            "‖command‖ (speed [m/s] or force [N])",
-            Box::new(|_t: &Trajectory, s: &Sample| Some(s.command.norm())),
-            true,
-        ),
+        ("image error ‖y − y*‖", |s| Some(s.image_error), true),
+        ("φ (solid), E/α (dashed)", |s| s.phi, false),
+        ("smallest FOV margin (normalised)", |s| Some(s.margin), false),
+        ("‖command‖ (speed [m/s] or force [N])", |s| Some(s.command), true),
     ];
     for (panel, (name, f, log)) in panels.iter().zip(series.iter()) {
         let values: Vec<f64> = trajectories
             .iter()
-            .flat_map(|t| t.samples.iter().filter_map(|s| f(t, s)))
+            .flat_map(|t| t.rows.iter().filter_map(f))
             .filter(|v| v.is_finite())
             .collect();
         let (mut vmin, mut vmax) = values
@@ -629,7 +669,7 @@ where
             let mut labelled = std::collections::HashSet::new();
             for t in trajectories {
                 let color = t.color;
-                let pts = t.samples.iter().filter_map(|s| f(t, s).map(|v| (s.t, v.max(lo))));
+                let pts = t.rows.iter().filter_map(|s| f(s).map(|v| (s.t, v.max(lo))));
                 let drawn = chart.draw_series(LineSeries::new(pts, color.stroke_width(2)))?;
                 if labelled.insert(t.label.clone()) {
                     drawn.label(t.label.clone()).legend(move |(x, y)| {
@@ -655,12 +695,12 @@ where
                 .label_style((FONT, 13))
                 .draw()?;
             for t in trajectories {
-                let pts = t.samples.iter().filter_map(|s| f(t, s).map(|v| (s.t, v)));
+                let pts = t.rows.iter().filter_map(|s| f(s).map(|v| (s.t, v)));
                 chart.draw_series(LineSeries::new(pts, t.color.stroke_width(2)))?;
                 if name.starts_with('φ') {
                     if let Some(alpha) = t.alpha {
                         let pts: Vec<(f64, f64)> = t
-                            .samples
+                            .rows
                             .iter()
                             .filter_map(|s| s.energy.map(|e| (s.t, e / alpha)))
                             .collect();
