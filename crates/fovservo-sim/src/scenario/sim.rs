@@ -134,6 +134,81 @@ fn finite_pair(key: &str, v: &[f64]) -> Result<Vec2, ScenarioError> {
     }
 }
 
+/// Refuses the `[controller]` keys the chosen law does not use, naming the
+/// key and what to use instead; `barrier_second_order` says whether the
+/// second-order NF law takes `barrier` (stereo) or not (planar).
+pub(crate) fn reject_unused(c: &ControllerSection, barrier_second_order: bool) -> Result<(), ScenarioError> {
+    const FIRST: &str = "by a first-order law";
+    let keys: &[(&str, bool, &str)] = match (c.kind.as_str(), c.order) {
+        ("nf", 1) => &[
+            (
+                "controller.jacobian",
+                c.jacobian.is_some(),
+                "by the NF controller",
+            ),
+            (
+                "controller.alpha",
+                c.alpha.is_some(),
+                "by a first-order law (use gain)",
+            ),
+            ("controller.damping", c.damping.is_some(), FIRST),
+            (
+                "controller.torque_limit",
+                c.torque_limit.is_some(),
+                "by a first-order law (use speed_limit)",
+            ),
+        ],
+        ("nf", 2) => &[
+            (
+                "controller.barrier",
+                c.barrier.is_some() && !barrier_second_order,
+                "by a second-order law on a planar rig (the energy argument there is on φ itself)",
+            ),
+            (
+                "controller.jacobian",
+                c.jacobian.is_some(),
+                "by the NF controller",
+            ),
+            ("controller.metric", c.metric.is_some(), "by a second-order law"),
+            (
+                "controller.gain",
+                c.gain.is_some(),
+                "by the second-order NF law (use alpha)",
+            ),
+            (
+                "controller.speed_limit",
+                c.speed_limit.is_some(),
+                "by a second-order law (use torque_limit)",
+            ),
+        ],
+        ("classical", order) => &[
+            ("controller.metric", c.metric.is_some(), "by the classical law"),
+            ("controller.barrier", c.barrier.is_some(), "by the classical law"),
+            (
+                "controller.alpha",
+                c.alpha.is_some(),
+                "by the classical law (use gain, the λ of eq. 1.1)",
+            ),
+            (
+                "controller.speed_limit",
+                c.speed_limit.is_some() && order == 2,
+                "by a second-order law (use torque_limit)",
+            ),
+            ("controller.damping", c.damping.is_some() && order == 1, FIRST),
+            (
+                "controller.torque_limit",
+                c.torque_limit.is_some() && order == 1,
+                "by a first-order law (use speed_limit)",
+            ),
+        ],
+        _ => &[],
+    };
+    match keys.iter().find(|(_, present, _)| *present) {
+        Some((key, _, why)) => Err(err(key, format!("is not used {why}; remove it"))),
+        None => Ok(()),
+    }
+}
+
 /// `controller.metric` of a first-order NF law (default identity).
 pub(crate) fn metric<const N: usize>(c: &ControllerSection) -> Result<Metric<N>, ScenarioError> {
     match c.metric.as_deref().unwrap_or("identity") {
@@ -367,13 +442,7 @@ fn build_law<F: NavigationFunction<2>>(
     phi: &Pullback<F>,
     plant: &Plant,
 ) -> Result<Law, ScenarioError> {
-    let unused = |key: &str, present: bool, why: &str| {
-        if present {
-            Err(err(key, format!("is not used {why}; remove it")))
-        } else {
-            Ok(())
-        }
-    };
+    reject_unused(c, false)?;
     let torque_limit = match c.torque_limit {
         None => None,
         Some(ScalarOrPair::Scalar(v)) => Some(Vec2::new(positive("controller.torque_limit", v)?, v)),
@@ -386,22 +455,6 @@ fn build_law<F: NavigationFunction<2>>(
         |key: &str, shown: String, e: fovservo::Error| err(key, format!("{shown} is not allowed: {e}"));
     match (c.kind.as_str(), c.order) {
         ("nf", 1) => {
-            unused(
-                "controller.jacobian",
-                c.jacobian.is_some(),
-                "by the NF controller",
-            )?;
-            unused(
-                "controller.alpha",
-                c.alpha.is_some(),
-                "by a first-order law (use gain)",
-            )?;
-            unused("controller.damping", c.damping.is_some(), "by a first-order law")?;
-            unused(
-                "controller.torque_limit",
-                torque_limit.is_some(),
-                "by a first-order law (use speed_limit)",
-            )?;
             let metric = metric(c)?;
             let gain = c.gain.unwrap_or(1.0);
             FirstOrder::new(gain, metric, c.speed_limit)
@@ -415,27 +468,6 @@ fn build_law<F: NavigationFunction<2>>(
                 })
         }
         ("nf", 2) => {
-            unused(
-                "controller.barrier",
-                c.barrier.is_some(),
-                "by a second-order law (the energy argument needs φ itself)",
-            )?;
-            unused(
-                "controller.jacobian",
-                c.jacobian.is_some(),
-                "by the NF controller",
-            )?;
-            unused("controller.metric", c.metric.is_some(), "by a second-order law")?;
-            unused(
-                "controller.gain",
-                c.gain.is_some(),
-                "by the second-order NF law (use alpha)",
-            )?;
-            unused(
-                "controller.speed_limit",
-                c.speed_limit.is_some(),
-                "by a second-order law (use torque_limit)",
-            )?;
             let alpha = c.alpha.unwrap_or(1.0);
             let damping = matrix(
                 "controller.damping",
@@ -454,13 +486,6 @@ fn build_law<F: NavigationFunction<2>>(
                 })
         }
         ("classical", order @ (1 | 2)) => {
-            unused("controller.metric", c.metric.is_some(), "by the classical law")?;
-            unused("controller.barrier", c.barrier.is_some(), "by the classical law")?;
-            unused(
-                "controller.alpha",
-                c.alpha.is_some(),
-                "by the classical law (use gain, the λ of eq. 1.1)",
-            )?;
             let jacobian = classical_jacobian(c)?;
             let gain = c.gain.unwrap_or(1.0);
             let goal_point = phi.goal_point();
@@ -473,20 +498,6 @@ fn build_law<F: NavigationFunction<2>>(
                 .map_err(|u| err("goal.image", u.to_string()))?
                 * plant.feature_jacobian(q_goal);
             let speed_limit = if order == 1 { c.speed_limit } else { None };
-            if order == 2 {
-                unused(
-                    "controller.speed_limit",
-                    c.speed_limit.is_some(),
-                    "by a second-order law (use torque_limit)",
-                )?;
-            } else {
-                unused("controller.damping", c.damping.is_some(), "by a first-order law")?;
-                unused(
-                    "controller.torque_limit",
-                    torque_limit.is_some(),
-                    "by a first-order law (use speed_limit)",
-                )?;
-            }
             let law = Classical::new(gain, jacobian, phi.image_nf().goal(), goal_jacobian, speed_limit)
                 .map_err(|e| core("controller.gain", format!("{gain}"), e))?;
             if order == 1 {

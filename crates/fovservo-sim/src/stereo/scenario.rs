@@ -27,7 +27,9 @@ use fovservo::{Classical, FirstOrder, Fov, NavigationFunction, SecondOrder};
 use super::closed_loop::{StereoCamera, StereoLaw, StereoLoop, StereoPlant, StereoStart};
 use crate::closed_loop::Settings;
 use crate::scenario::locate;
-use crate::scenario::sim::{build_settings, classical_jacobian, err, metric, non_negative, positive};
+use crate::scenario::sim::{
+    build_settings, classical_jacobian, err, metric, non_negative, positive, reject_unused,
+};
 use crate::scenario::ScenarioError;
 use crate::scenario::{
     ControllerSection, NavSection, RigSection, ScalarOrMatrix, ScalarOrPair, ScenarioFile,
@@ -592,6 +594,7 @@ fn build_law(
     phi: &StereoPullback,
     plant: &StereoPlant,
 ) -> Result<StereoLaw, ScenarioError> {
+    reject_unused(c, true)?;
     let torque_limit = match c.torque_limit {
         None => None,
         Some(ScalarOrPair::Scalar(v)) => Some(Vec3::repeat(positive("controller.torque_limit", v)?)),
@@ -611,22 +614,6 @@ fn build_law(
     let mass = plant.mass();
     match (c.kind.as_str(), c.order) {
         ("nf", 1) => {
-            remove(
-                "controller.jacobian",
-                c.jacobian.is_some(),
-                "by the NF controller",
-            )?;
-            remove(
-                "controller.alpha",
-                c.alpha.is_some(),
-                "by a first-order law (use gain)",
-            )?;
-            remove("controller.damping", c.damping.is_some(), "by a first-order law")?;
-            remove(
-                "controller.torque_limit",
-                torque_limit.is_some(),
-                "by a first-order law (use speed_limit)",
-            )?;
             let metric = metric(c)?;
             let gain = c.gain.unwrap_or(1.0);
             FirstOrder::<3>::new(gain, metric, c.speed_limit)
@@ -640,22 +627,6 @@ fn build_law(
                 })
         }
         ("nf", 2) => {
-            remove(
-                "controller.jacobian",
-                c.jacobian.is_some(),
-                "by the NF controller",
-            )?;
-            remove("controller.metric", c.metric.is_some(), "by a second-order law")?;
-            remove(
-                "controller.gain",
-                c.gain.is_some(),
-                "by the second-order NF law (use alpha)",
-            )?;
-            remove(
-                "controller.speed_limit",
-                c.speed_limit.is_some(),
-                "by a second-order law (use torque_limit)",
-            )?;
             let alpha = c.alpha.unwrap_or(1.0);
             let damping = damping_value("controller.damping", c.damping.as_ref(), || {
                 critical_damping(mass, &(h_task * alpha))
@@ -665,30 +636,9 @@ fn build_law(
                 .map_err(|e| core("controller.alpha", format!("alpha = {alpha}"), e))
         }
         ("classical", order @ (1 | 2)) => {
-            remove("controller.metric", c.metric.is_some(), "by the classical law")?;
-            remove("controller.barrier", c.barrier.is_some(), "by the classical law")?;
-            remove(
-                "controller.alpha",
-                c.alpha.is_some(),
-                "by the classical law (use gain, the λ of eq. 1.1)",
-            )?;
             let jacobian = classical_jacobian(c)?;
             let gain = c.gain.unwrap_or(1.0);
             let goal_jacobian = phi.rig().jacobian(goal).map_err(|u| err("goal", u.to_string()))?;
-            if order == 2 {
-                remove(
-                    "controller.speed_limit",
-                    c.speed_limit.is_some(),
-                    "by a second-order law (use torque_limit)",
-                )?;
-            } else {
-                remove("controller.damping", c.damping.is_some(), "by a first-order law")?;
-                remove(
-                    "controller.torque_limit",
-                    torque_limit.is_some(),
-                    "by a first-order law (use speed_limit)",
-                )?;
-            }
             let speed_limit = if order == 1 { c.speed_limit } else { None };
             let law = Classical::<3>::new(gain, jacobian, phi.image_nf().goal(), goal_jacobian, speed_limit)
                 .map_err(|e| core("controller.gain", format!("{gain}"), e))?;
