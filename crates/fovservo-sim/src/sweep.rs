@@ -275,7 +275,8 @@ impl Row {
 
     /// The row as one CSV line (no newline); floats round-trip exactly.
     pub fn to_csv(&self) -> String {
-        let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
+        let o = opt_text;
+        let [sf, ss, sm] = shield_text(self.shield);
         format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.index,
@@ -294,9 +295,9 @@ impl Row {
             self.certificate_held.map(|b| b.to_string()).unwrap_or_default(),
             self.exit_limit.unwrap_or(""),
             self.final_image_error,
-            self.shield.map(|s| s.0.to_string()).unwrap_or_default(),
-            self.shield.map(|s| s.1.to_string()).unwrap_or_default(),
-            self.shield.map(|s| s.2.to_string()).unwrap_or_default(),
+            sf,
+            ss,
+            sm,
         )
     }
 
@@ -305,61 +306,114 @@ impl Row {
     /// # Errors
     /// A message naming the bad field.
     pub fn from_csv(line: &str) -> Result<Self, String> {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 19 {
-            return Err(format!("expected 19 fields, got {}", f.len()));
-        }
-        let num = |i: usize| {
-            f[i].parse::<f64>()
-                .map_err(|_| format!("field {i} ({:?}) is not a number", f[i]))
-        };
-        let opt = |i: usize| {
-            if f[i].is_empty() {
-                Ok(None)
-            } else {
-                num(i).map(Some)
-            }
-        };
-        let outcome = Outcome::parse(f[7]).ok_or_else(|| format!("unknown outcome {:?}", f[7]))?;
+        let f = Fields::split(line, 19)?;
         Ok(Self {
-            index: f[0].parse().map_err(|_| format!("bad index {:?}", f[0]))?,
+            index: f.count(0)?,
             start: Start {
-                point: Vec2::new(num(1)?, num(2)?),
-                velocity: Vec2::new(num(3)?, num(4)?),
+                point: Vec2::new(f.num(1)?, f.num(2)?),
+                velocity: Vec2::new(f.num(3)?, f.num(4)?),
             },
-            image: Vec2::new(num(5)?, num(6)?),
-            outcome,
-            time_to_converge: opt(8)?,
-            t_end: num(9)?,
-            min_margin: num(10)?,
-            min_one_minus_phi: opt(11)?,
-            path_ratio: num(12)?,
-            certificate_held: match f[13] {
-                "" => None,
-                "true" => Some(true),
-                "false" => Some(false),
-                o => return Err(format!("bad certificate {o:?}")),
-            },
-            exit_limit: match f[14] {
-                "" => None,
-                l => Some(
-                    *LIMITS
-                        .iter()
-                        .find(|k| **k == l)
-                        .ok_or_else(|| format!("unknown limit {l:?}"))?,
-                ),
-            },
-            final_image_error: num(15)?,
-            shield: if f[16].is_empty() {
-                None
-            } else {
-                let int = |i: usize| {
-                    f[i].parse::<usize>()
-                        .map_err(|_| format!("field {i} ({:?}) is not a count", f[i]))
-                };
-                Some((int(16)?, int(17)?, num(18)?))
-            },
+            image: Vec2::new(f.num(5)?, f.num(6)?),
+            outcome: f.outcome(7)?,
+            time_to_converge: f.opt(8)?,
+            t_end: f.num(9)?,
+            min_margin: f.num(10)?,
+            min_one_minus_phi: f.opt(11)?,
+            path_ratio: f.num(12)?,
+            certificate_held: f.flag(13)?,
+            exit_limit: f.limit(14, &LIMITS)?,
+            final_image_error: f.num(15)?,
+            shield: f.shield(16)?,
         })
+    }
+}
+
+/// The fields of one `starts.csv` line, with readers that name the bad
+/// field (shared by the planar and the stereo rows).
+pub(crate) struct Fields<'a>(Vec<&'a str>);
+
+impl<'a> Fields<'a> {
+    /// Splits a line that must have `n` fields.
+    pub(crate) fn split(line: &'a str, n: usize) -> Result<Self, String> {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() == n {
+            Ok(Self(f))
+        } else {
+            Err(format!("expected {n} fields, got {}", f.len()))
+        }
+    }
+
+    /// A number.
+    pub(crate) fn num(&self, i: usize) -> Result<f64, String> {
+        self.0[i]
+            .parse::<f64>()
+            .map_err(|_| format!("field {i} ({:?}) is not a number", self.0[i]))
+    }
+
+    /// A number or empty.
+    pub(crate) fn opt(&self, i: usize) -> Result<Option<f64>, String> {
+        if self.0[i].is_empty() {
+            Ok(None)
+        } else {
+            self.num(i).map(Some)
+        }
+    }
+
+    /// A whole number.
+    pub(crate) fn count(&self, i: usize) -> Result<usize, String> {
+        self.0[i]
+            .parse::<usize>()
+            .map_err(|_| format!("field {i} ({:?}) is not a count", self.0[i]))
+    }
+
+    /// An outcome name.
+    pub(crate) fn outcome(&self, i: usize) -> Result<Outcome, String> {
+        Outcome::parse(self.0[i]).ok_or_else(|| format!("unknown outcome {:?}", self.0[i]))
+    }
+
+    /// `true`, `false` or empty.
+    pub(crate) fn flag(&self, i: usize) -> Result<Option<bool>, String> {
+        match self.0[i] {
+            "" => Ok(None),
+            "true" => Ok(Some(true)),
+            "false" => Ok(Some(false)),
+            o => Err(format!("bad certificate {o:?}")),
+        }
+    }
+
+    /// One of `names` or empty.
+    pub(crate) fn limit(&self, i: usize, names: &[&'static str]) -> Result<Option<&'static str>, String> {
+        match self.0[i] {
+            "" => Ok(None),
+            l => names
+                .iter()
+                .find(|k| **k == l)
+                .copied()
+                .map(Some)
+                .ok_or_else(|| format!("unknown limit {l:?}")),
+        }
+    }
+
+    /// The shield's (frames, scaled, smallest factor) from fields i..i+3, or empty.
+    pub(crate) fn shield(&self, i: usize) -> Result<Option<(usize, usize, f64)>, String> {
+        if self.0[i].is_empty() {
+            Ok(None)
+        } else {
+            Ok(Some((self.count(i)?, self.count(i + 1)?, self.num(i + 2)?)))
+        }
+    }
+}
+
+/// The CSV text of an optional number (empty for none).
+pub(crate) fn opt_text(v: Option<f64>) -> String {
+    v.map(|x| x.to_string()).unwrap_or_default()
+}
+
+/// The three CSV fields of the shield's report (empty for none).
+pub(crate) fn shield_text(s: Option<(usize, usize, f64)>) -> [String; 3] {
+    match s {
+        Some((frames, scaled, min)) => [frames.to_string(), scaled.to_string(), min.to_string()],
+        None => Default::default(),
     }
 }
 

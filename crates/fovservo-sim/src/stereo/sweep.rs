@@ -17,7 +17,7 @@ use fovservo::NavigationFunction;
 use super::closed_loop::{StereoLoop, StereoRun, StereoStart, LIMIT_NAMES};
 use crate::closed_loop::Outcome;
 use crate::noise::Gaussian;
-use crate::sweep::{mix, Layout, Space, StartSpec, SweepRow};
+use crate::sweep::{mix, opt_text, shield_text, Fields, Layout, Space, StartSpec, SweepRow};
 
 /// The starts of a stereo sweep, by index.
 pub struct StereoStarts {
@@ -183,7 +183,8 @@ impl StereoRow {
 
     /// The row as one CSV line; floats round-trip exactly.
     pub fn to_csv(&self) -> String {
-        let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
+        let o = opt_text;
+        let [sf, ss, sm] = shield_text(self.shield);
         let (p, v, y) = (self.start.point, self.start.velocity, self.image);
         format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
@@ -206,9 +207,9 @@ impl StereoRow {
             self.certificate_held.map(|b| b.to_string()).unwrap_or_default(),
             self.exit_limit.unwrap_or(""),
             self.final_image_error,
-            self.shield.map(|s| s.0.to_string()).unwrap_or_default(),
-            self.shield.map(|s| s.1.to_string()).unwrap_or_default(),
-            self.shield.map(|s| s.2.to_string()).unwrap_or_default(),
+            sf,
+            ss,
+            sm,
             o(self.max_row_disagreement_px),
         )
     }
@@ -218,61 +219,27 @@ impl StereoRow {
     /// # Errors
     /// A message naming the bad field.
     pub fn from_csv(line: &str) -> Result<Self, String> {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 23 {
-            return Err(format!("expected 23 fields, got {}", f.len()));
-        }
-        let num = |i: usize| {
-            f[i].parse::<f64>()
-                .map_err(|_| format!("field {i} ({:?}) is not a number", f[i]))
-        };
-        let opt = |i: usize| {
-            if f[i].is_empty() {
-                Ok(None)
-            } else {
-                num(i).map(Some)
-            }
-        };
-        let v3 = |i: usize| -> Result<Vec3, String> { Ok(Vec3::new(num(i)?, num(i + 1)?, num(i + 2)?)) };
+        let f = Fields::split(line, 23)?;
+        let v3 =
+            |i: usize| -> Result<Vec3, String> { Ok(Vec3::new(f.num(i)?, f.num(i + 1)?, f.num(i + 2)?)) };
         Ok(Self {
-            index: f[0].parse().map_err(|_| format!("bad index {:?}", f[0]))?,
+            index: f.count(0)?,
             start: StereoStart {
                 point: v3(1)?,
                 velocity: v3(4)?,
             },
             image: v3(7)?,
-            outcome: Outcome::parse(f[10]).ok_or_else(|| format!("unknown outcome {:?}", f[10]))?,
-            time_to_converge: opt(11)?,
-            t_end: num(12)?,
-            min_margin: num(13)?,
-            min_one_minus_phi: opt(14)?,
-            path_ratio: num(15)?,
-            certificate_held: match f[16] {
-                "" => None,
-                "true" => Some(true),
-                "false" => Some(false),
-                o => return Err(format!("bad certificate {o:?}")),
-            },
-            exit_limit: match f[17] {
-                "" => None,
-                l => Some(
-                    *LIMIT_NAMES
-                        .iter()
-                        .find(|k| **k == l)
-                        .ok_or_else(|| format!("unknown limit {l:?}"))?,
-                ),
-            },
-            final_image_error: num(18)?,
-            shield: if f[19].is_empty() {
-                None
-            } else {
-                let int = |i: usize| {
-                    f[i].parse::<usize>()
-                        .map_err(|_| format!("field {i} ({:?}) is not a count", f[i]))
-                };
-                Some((int(19)?, int(20)?, num(21)?))
-            },
-            max_row_disagreement_px: opt(22)?,
+            outcome: f.outcome(10)?,
+            time_to_converge: f.opt(11)?,
+            t_end: f.num(12)?,
+            min_margin: f.num(13)?,
+            min_one_minus_phi: f.opt(14)?,
+            path_ratio: f.num(15)?,
+            certificate_held: f.flag(16)?,
+            exit_limit: f.limit(17, &LIMIT_NAMES)?,
+            final_image_error: f.num(18)?,
+            shield: f.shield(19)?,
+            max_row_disagreement_px: f.opt(22)?,
         })
     }
 }
