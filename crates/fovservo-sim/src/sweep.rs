@@ -439,35 +439,43 @@ pub trait SweepRow: Copy + Send {
     fn shield(&self) -> Option<(usize, usize, f64)>;
 }
 
-impl SweepRow for Row {
-    fn outcome(&self) -> Outcome {
-        self.outcome
-    }
-    fn time_to_converge(&self) -> Option<f64> {
-        self.time_to_converge
-    }
-    fn t_end(&self) -> f64 {
-        self.t_end
-    }
-    fn min_margin(&self) -> f64 {
-        self.min_margin
-    }
-    fn min_one_minus_phi(&self) -> Option<f64> {
-        self.min_one_minus_phi
-    }
-    fn path_ratio(&self) -> f64 {
-        self.path_ratio
-    }
-    fn certificate_held(&self) -> Option<bool> {
-        self.certificate_held
-    }
-    fn final_image_error(&self) -> f64 {
-        self.final_image_error
-    }
-    fn shield(&self) -> Option<(usize, usize, f64)> {
-        self.shield
-    }
+/// Implements [`SweepRow`] for a row type with the fields of that name.
+macro_rules! sweep_row_from_fields {
+    ($row:ty) => {
+        impl $crate::sweep::SweepRow for $row {
+            fn outcome(&self) -> $crate::closed_loop::Outcome {
+                self.outcome
+            }
+            fn time_to_converge(&self) -> Option<f64> {
+                self.time_to_converge
+            }
+            fn t_end(&self) -> f64 {
+                self.t_end
+            }
+            fn min_margin(&self) -> f64 {
+                self.min_margin
+            }
+            fn min_one_minus_phi(&self) -> Option<f64> {
+                self.min_one_minus_phi
+            }
+            fn path_ratio(&self) -> f64 {
+                self.path_ratio
+            }
+            fn certificate_held(&self) -> Option<bool> {
+                self.certificate_held
+            }
+            fn final_image_error(&self) -> f64 {
+                self.final_image_error
+            }
+            fn shield(&self) -> Option<(usize, usize, f64)> {
+                self.shield
+            }
+        }
+    };
 }
+pub(crate) use sweep_row_from_fields;
+
+sweep_row_from_fields!(Row);
 
 /// A log-binned histogram for streaming quantiles: 100 bins a decade over
 /// [1e-9, 1e9], so a quantile is exact to within ±1.2% relative; values ≤ 0

@@ -17,7 +17,7 @@ use fovservo::NavigationFunction;
 use super::closed_loop::{StereoLoop, StereoRun, StereoStart, LIMIT_NAMES};
 use crate::closed_loop::Outcome;
 use crate::noise::Gaussian;
-use crate::sweep::{mix, opt_text, shield_text, Fields, Layout, Space, StartSpec, SweepRow};
+use crate::sweep::{mix, opt_text, shield_text, Fields, Layout, Space, StartSpec};
 
 /// The starts of a stereo sweep, by index.
 pub struct StereoStarts {
@@ -244,35 +244,7 @@ impl StereoRow {
     }
 }
 
-impl SweepRow for StereoRow {
-    fn outcome(&self) -> Outcome {
-        self.outcome
-    }
-    fn time_to_converge(&self) -> Option<f64> {
-        self.time_to_converge
-    }
-    fn t_end(&self) -> f64 {
-        self.t_end
-    }
-    fn min_margin(&self) -> f64 {
-        self.min_margin
-    }
-    fn min_one_minus_phi(&self) -> Option<f64> {
-        self.min_one_minus_phi
-    }
-    fn path_ratio(&self) -> f64 {
-        self.path_ratio
-    }
-    fn certificate_held(&self) -> Option<bool> {
-        self.certificate_held
-    }
-    fn final_image_error(&self) -> f64 {
-        self.final_image_error
-    }
-    fn shield(&self) -> Option<(usize, usize, f64)> {
-        self.shield
-    }
-}
+crate::sweep::sweep_row_from_fields!(StereoRow);
 
 /// Runs starts `range` of a stereo sweep in parallel (see
 /// [`crate::sweep::run_indexed`]).
