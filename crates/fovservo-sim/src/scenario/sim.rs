@@ -209,6 +209,50 @@ pub(crate) fn reject_unused(c: &ControllerSection, barrier_second_order: bool) -
     }
 }
 
+/// `[start]`: the table, the key the points came from (`start.point` or
+/// `start.points`) and the points, each parsed by `parse` (`shape` names
+/// one point in messages, e.g. `[x1, x2]`).
+pub(crate) fn start_points<'a, T>(
+    file: &'a ScenarioFile,
+    shape: &str,
+    parse: impl Fn(&str, &[f64]) -> Result<T, ScenarioError>,
+) -> Result<(&'a super::file::StartSection, &'static str, Vec<T>), ScenarioError> {
+    let start = file.start.as_ref().ok_or_else(|| {
+        err(
+            "start",
+            format!("is missing: add [start] with point = {shape} or points = [{shape}, ...]"),
+        )
+    })?;
+    let (key, points) = match (&start.point, &start.points) {
+        (Some(p), None) => ("start.point", vec![parse("start.point", p)?]),
+        (None, Some(ps)) if !ps.is_empty() => (
+            "start.points",
+            ps.iter()
+                .map(|p| parse("start.points", p))
+                .collect::<Result<_, _>>()?,
+        ),
+        (None, Some(_)) => {
+            return Err(err(
+                "start.points",
+                format!("is empty: give at least one {shape}"),
+            ))
+        }
+        (Some(_), Some(_)) => {
+            return Err(err(
+                "start.points",
+                "give either start.point or start.points, not both",
+            ))
+        }
+        (None, None) => {
+            return Err(err(
+                "start.point",
+                format!("is missing: give point = {shape} or points = [{shape}, ...]"),
+            ))
+        }
+    };
+    Ok((start, key, points))
+}
+
 /// `controller.metric` of a first-order NF law (default identity).
 pub(crate) fn metric<const N: usize>(c: &ControllerSection) -> Result<Metric<N>, ScenarioError> {
     match c.metric.as_deref().unwrap_or("identity") {
@@ -780,32 +824,7 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
         check_arm(arm, model)?;
     }
     let settings = build_settings(file)?;
-    let start = file.start.as_ref().ok_or_else(|| {
-        err(
-            "start",
-            "is missing: add [start] with point = [x1, x2] or points = [[x1, x2], ...]",
-        )
-    })?;
-    let points: Vec<Vec2> = match (&start.point, &start.points) {
-        (Some(p), None) => vec![finite_pair("start.point", p)?],
-        (None, Some(ps)) if !ps.is_empty() => ps
-            .iter()
-            .map(|p| finite_pair("start.points", p))
-            .collect::<Result<_, _>>()?,
-        (None, Some(_)) => return Err(err("start.points", "is empty: give at least one [x1, x2]")),
-        (Some(_), Some(_)) => {
-            return Err(err(
-                "start.points",
-                "give either start.point or start.points, not both",
-            ))
-        }
-        (None, None) => {
-            return Err(err(
-                "start.point",
-                "is missing: give point = [x1, x2] or points = [[x1, x2], ...]",
-            ))
-        }
-    };
+    let (start, key, points) = start_points(file, "[x1, x2]", finite_pair)?;
     let velocity = finite_pair("start.velocity", start.velocity.as_deref().unwrap_or(&[0.0, 0.0]))?;
     if controller.order == 1 && velocity != Vec2::zeros() {
         return Err(err(
@@ -814,11 +833,6 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
         ));
     }
     let allow_uncertified = start.allow_uncertified.unwrap_or(false);
-    let key = if start.point.is_some() {
-        "start.point"
-    } else {
-        "start.points"
-    };
     for (i, x) in points.iter().enumerate() {
         let which = if points.len() > 1 {
             format!("start {}: ", i + 1)

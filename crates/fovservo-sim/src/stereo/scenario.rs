@@ -28,7 +28,7 @@ use super::closed_loop::{StereoCamera, StereoLaw, StereoLoop, StereoPlant, Stere
 use crate::closed_loop::Settings;
 use crate::scenario::locate;
 use crate::scenario::sim::{
-    build_settings, classical_jacobian, err, metric, non_negative, positive, reject_unused,
+    build_settings, classical_jacobian, err, metric, non_negative, positive, reject_unused, start_points,
 };
 use crate::scenario::ScenarioError;
 use crate::scenario::{
@@ -669,34 +669,7 @@ fn build_starts(
     plant: &StereoPlant,
     law: &StereoLaw,
 ) -> Result<Vec<StereoStart>, ScenarioError> {
-    let start = file.start.as_ref().ok_or_else(|| {
-        err(
-            "start",
-            "is missing: add [start] with point = [x, y, z] or points = [[x, y, z], ...]",
-        )
-    })?;
-    let (key, points): (&str, Vec<Vec3>) = match (&start.point, &start.points) {
-        (Some(p), None) => ("start.point", vec![triple("start.point", p)?]),
-        (None, Some(ps)) if !ps.is_empty() => (
-            "start.points",
-            ps.iter()
-                .map(|p| triple("start.points", p))
-                .collect::<Result<_, _>>()?,
-        ),
-        (None, Some(_)) => return Err(err("start.points", "is empty: give at least one [x, y, z]")),
-        (Some(_), Some(_)) => {
-            return Err(err(
-                "start.points",
-                "give either start.point or start.points, not both",
-            ))
-        }
-        (None, None) => {
-            return Err(err(
-                "start.point",
-                "is missing: give point = [x, y, z] or points = [[x, y, z], ...]",
-            ))
-        }
-    };
+    let (start, key, points) = start_points(file, "[x, y, z]", triple)?;
     let velocity = triple(
         "start.velocity",
         start.velocity.as_deref().unwrap_or(&[0.0, 0.0, 0.0]),
