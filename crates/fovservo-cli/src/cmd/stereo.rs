@@ -2,7 +2,7 @@
 //! the same commands and flags, 3-vectors in the outputs.
 
 use std::fmt::Write as _;
-use std::io::{self, BufWriter, IsTerminal, Write};
+use std::io::{self, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
@@ -20,7 +20,7 @@ use crate::cmd::{check_rig, compare, simulate, sweep};
 use crate::output::{fail, write_stdout, EXIT_INVALID};
 use crate::plot;
 use crate::plot::stereo::StereoTrajectory;
-use crate::report::{temp_path, write_atomic};
+use crate::report::write_atomic;
 
 fn v3(v: Vec3) -> Value {
     json!([v[0], v[1], v[2]])
@@ -283,39 +283,35 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
     if let Err(e) = std::fs::create_dir_all(&dir) {
         return fail(format!("cannot create {}: {e}", dir.display()), 1);
     }
-    let csv_path = dir.join("starts.csv");
-    let tmp = temp_path(&csv_path);
-    let file = match std::fs::File::create(&tmp) {
+    let mut csv = match sweep::RowsFile::create(&dir, StereoRow::HEADER) {
         Ok(f) => f,
-        Err(e) => return fail(format!("{}: {e}", tmp.display()), 1),
+        Err(e) => return fail(e, 1),
     };
-    let mut csv = BufWriter::new(file);
-    if let Err(e) = writeln!(csv, "{}", StereoRow::HEADER) {
-        return fail(e, 1);
-    }
-    let bar = (!args.quiet && io::stderr().is_terminal())
-        .then(|| indicatif::ProgressBar::new((range.end - range.start) as u64));
-    let stop = std::sync::Arc::new(AtomicBool::new(false));
-    {
-        let stop = std::sync::Arc::clone(&stop);
-        // Only one handler per process; a second sweep in-process keeps the first.
-        let _ = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::Relaxed));
-    }
+    let bar = sweep::progress(args.quiet, range.end - range.start);
+    let stop = sweep::stop_on_ctrl_c();
     let started = Instant::now();
-    let result = sweep_rows(&lp, &starts, range.clone(), Some(&mut csv), bar.as_ref(), &stop);
+    let result = sweep_rows(
+        &lp,
+        &starts,
+        range.clone(),
+        Some(csv.writer()),
+        bar.as_ref(),
+        &stop,
+    );
     if let Some(b) = bar {
         b.finish_and_clear();
     }
     let (summary, kept, interrupted) = match result {
         Ok(r) => r,
         Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
+            csv.abandon();
             return fail(e, 1);
         }
     };
-    if let Err(e) = csv.flush().and_then(|_| std::fs::rename(&tmp, &csv_path)) {
-        return fail(format!("{}: {e}", csv_path.display()), 1);
-    }
+    let csv_path = match csv.finish() {
+        Ok(p) => p,
+        Err(e) => return fail(e, 1),
+    };
     let elapsed = started.elapsed().as_secs_f64();
     let meta = json!({
         "scenario": name, "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),

@@ -107,6 +107,73 @@ impl StartArgs {
     }
 }
 
+/// `starts.csv` while a sweep writes it: a temporary file, renamed into
+/// place when whole (an interrupted or failed sweep leaves no half file).
+pub struct RowsFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    out: BufWriter<std::fs::File>,
+}
+
+impl RowsFile {
+    /// Creates `dir/starts.csv`'s temporary file and writes the header.
+    ///
+    /// # Errors
+    /// The file that could not be written.
+    pub fn create(dir: &Path, header: &str) -> Result<Self, String> {
+        let path = dir.join("starts.csv");
+        let tmp = temp_path(&path);
+        let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+        let mut out = BufWriter::new(file);
+        writeln!(out, "{header}").map_err(|e| format!("{}: {e}", tmp.display()))?;
+        Ok(Self { path, tmp, out })
+    }
+
+    /// Where rows go.
+    pub fn writer(&mut self) -> &mut BufWriter<std::fs::File> {
+        &mut self.out
+    }
+
+    /// Flushes, syncs and renames into place; the final path.
+    ///
+    /// # Errors
+    /// The file that could not be written.
+    pub fn finish(mut self) -> Result<PathBuf, String> {
+        self.out
+            .flush()
+            .and_then(|_| self.out.get_ref().sync_all())
+            .and_then(|_| std::fs::rename(&self.tmp, &self.path))
+            .map_err(|e| format!("{}: {e}", self.path.display()))?;
+        Ok(self.path)
+    }
+
+    /// Removes the temporary file (the sweep failed).
+    pub fn abandon(self) {
+        let _ = std::fs::remove_file(&self.tmp);
+    }
+}
+
+/// A flag that Ctrl-C sets (one handler a process: a second sweep in the
+/// same process keeps the first's).
+pub fn stop_on_ctrl_c() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&stop);
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    stop
+}
+
+/// The progress bar of `n` starts, on a terminal unless quiet.
+pub fn progress(quiet: bool, n: usize) -> Option<indicatif::ProgressBar> {
+    (!quiet && io::stderr().is_terminal()).then(|| {
+        let b = indicatif::ProgressBar::new(n as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} starts  {per_sec}  ETA {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    })
+}
+
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     let bad = || format!("--shard {s:?}: expected I/N with 1 ≤ I ≤ N, e.g. --shard 3/8");
     let (i, n) = s.split_once('/').ok_or_else(bad)?;
@@ -321,30 +388,12 @@ pub fn run(args: Args) -> ExitCode {
         "shard": { "index": si, "of": sn, "range": [range.start, range.end] },
     });
 
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = Arc::clone(&stop);
-        // Only one handler per process; a second sweep in-process keeps the first.
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
-    }
-    let csv_path = dir.join("starts.csv");
-    let tmp = temp_path(&csv_path);
-    let file = match std::fs::File::create(&tmp) {
+    let stop = stop_on_ctrl_c();
+    let mut csv = match RowsFile::create(&dir, Row::HEADER) {
         Ok(f) => f,
-        Err(e) => return fail(format!("{}: {e}", tmp.display()), 1),
+        Err(e) => return fail(e, 1),
     };
-    let mut csv = BufWriter::new(file);
-    if let Err(e) = writeln!(csv, "{}", Row::HEADER) {
-        return fail(e, 1);
-    }
-    let bar = (!args.quiet && io::stderr().is_terminal()).then(|| {
-        let b = indicatif::ProgressBar::new((range.end - range.start) as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} starts  {per_sec}  ETA {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b
-    });
+    let bar = progress(args.quiet, range.end - range.start);
     let stride = (range.end - range.start).div_ceil(PLOT_ROWS).max(1);
     let mut summary = Summary::default();
     let mut kept: Vec<Row> = Vec::new();
@@ -364,7 +413,7 @@ pub fn run(args: Args) -> ExitCode {
                     kept.push(*r);
                 }
                 if write_error.is_none() {
-                    if let Err(e) = writeln!(csv, "{}", r.to_csv()) {
+                    if let Err(e) = writeln!(csv.writer(), "{}", r.to_csv()) {
                         write_error = Some(e);
                     }
                 }
@@ -377,24 +426,21 @@ pub fn run(args: Args) -> ExitCode {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let interrupted = match result {
-        Ok(i) => i,
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
+    let interrupted = match (result, write_error) {
+        (Ok(i), None) => i,
+        (Err(e), _) => {
+            csv.abandon();
             return fail(e, 1);
         }
+        (_, Some(e)) => {
+            csv.abandon();
+            return fail(format!("starts.csv: {e}"), 1);
+        }
     };
-    if let Some(e) = write_error {
-        let _ = std::fs::remove_file(&tmp);
-        return fail(format!("{}: {e}", csv_path.display()), 1);
-    }
-    if let Err(e) = csv
-        .flush()
-        .and_then(|_| csv.get_ref().sync_all())
-        .and_then(|_| std::fs::rename(&tmp, &csv_path))
-    {
-        return fail(format!("{}: {e}", csv_path.display()), 1);
-    }
+    let csv_path = match csv.finish() {
+        Ok(p) => p,
+        Err(e) => return fail(e, 1),
+    };
     let elapsed = started.elapsed().as_secs_f64();
     let mut out = summary_json(&summary, &meta);
     out["interrupted"] = json!(interrupted);
