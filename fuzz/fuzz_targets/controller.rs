@@ -6,8 +6,8 @@ use libfuzzer_sys::fuzz_target;
 
 use fovservo::control::Shield;
 use fovservo::{
-    BoxNf, ChainNf, Classical, ClassicalJacobian, FirstOrder, Fov, Mat2, Metric, NavigationFunction, PointMass,
-    Pullback, Rig, SecondOrder, Vec2,
+    BoxNf, ChainNf, Classical, ClassicalJacobian, FirstOrder, Fov, Mat2, Metric, NavigationFunction,
+    PointMass, Pullback, Rig, SecondOrder, Vec2,
 };
 
 fn finite(v: Vec2) -> bool {
@@ -15,7 +15,10 @@ fn finite(v: Vec2) -> bool {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let f: Vec<f64> = data.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
+    let f: Vec<f64> = data
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+        .collect();
     if f.len() < 6 {
         return;
     }
@@ -24,7 +27,11 @@ fuzz_target!(|data: &[u8]| {
     let boxnf = BoxNf::new([-0.5; 2], [0.5; 2], Mat2::identity(), Vec2::new(0.1, -0.2)).unwrap();
     let pc = Pullback::new(Rig::parallel(1.0, fov).unwrap(), chain).unwrap();
     let pb = Pullback::new(Rig::orthogonal(1.0, fov).unwrap(), boxnf).unwrap();
-    let (a, b, c) = (Vec2::new(f[0], f[1]), Vec2::new(f[2], f[3]), Vec2::new(f[4], f[5]));
+    let (a, b, c) = (
+        Vec2::new(f[0], f[1]),
+        Vec2::new(f[2], f[3]),
+        Vec2::new(f[4], f[5]),
+    );
     for y in [a, b] {
         if let Ok((v, g)) = chain.value_and_gradient(&y) {
             assert!(v.is_finite() && finite(g));
@@ -75,4 +82,76 @@ fuzz_target!(|data: &[u8]| {
         let s = shield.scale_velocity(&pc, a, b, c);
         assert!(finite(s.command) && (0.0..=1.0).contains(&s.factor));
     }
+    if f.len() >= 9 {
+        stereo(&f);
+    }
 });
+
+/// The 3-D side: stereo camera map (plain and posed), prism NF, pullback,
+/// first- and second-order laws with the barrier, classical law, shield.
+fn stereo(f: &[f64]) {
+    use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
+    let fin = |v: &Vec3| v.iter().all(|c| c.is_finite());
+    let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
+    let rig = StereoRig::new(0.2, cols, rows).unwrap();
+    let r = nalgebra::Rotation3::from_euler_angles(0.1, 0.2, 0.3).into_inner();
+    let posed = rig.with_pose(r, Vec3::new(1.0, -2.0, 0.5)).unwrap();
+    let prism = PrismNf::new(cols, rows, 0.05, 8.0, Vec3::new(-0.1, 0.1, 0.05)).unwrap();
+    let (a, b, c) = (
+        Vec3::new(f[0], f[1], f[2]),
+        Vec3::new(f[3], f[4], f[5]),
+        Vec3::new(f[6], f[7], f[8]),
+    );
+    let first = FirstOrder::<3>::new(1.0, Metric::Image, Some(0.5))
+        .unwrap()
+        .with_barrier(true);
+    let second = SecondOrder::<3>::new(100.0, fovservo::stereo::Mat3::identity() * 5.0, None)
+        .unwrap()
+        .with_barrier(true);
+    for rg in [rig, posed] {
+        let phi = StereoPullback::new(rg, prism).unwrap();
+        let classical = Classical::<3>::new(
+            1.0,
+            ClassicalJacobian::Mean,
+            prism.goal(),
+            rg.jacobian(phi.goal_point()).unwrap(),
+            None,
+        )
+        .unwrap();
+        for y in [a, b] {
+            if let Ok((v, g)) = prism.value_and_gradient(&y) {
+                assert!(v.is_finite() && fin(&g));
+            }
+            if let Ok(h) = prism.hessian(&y) {
+                assert!(h.iter().all(|v| v.is_finite()));
+            }
+            if let Ok(x) = rg.triangulate(y) {
+                assert!(fin(&x));
+            }
+        }
+        for x in [a, b] {
+            if let Ok(at) = phi.evaluate(x) {
+                if let Ok(u) = first.command_from(&at) {
+                    assert!(fin(&u));
+                }
+                let grad = at.grad_task * second.gradient_scale(at.phi);
+                if let Ok(t) = second.torque_from(grad, c, Vec3::zeros()) {
+                    assert!(fin(&t));
+                }
+                if let Ok(u) = classical.velocity(at.y, at.dc) {
+                    assert!(fin(&u));
+                }
+            }
+            if let Ok(h) = phi.hessian(x) {
+                assert!(h.iter().all(|v| v.is_finite()));
+            }
+            if let Ok(hs) = rg.image_hessians(x) {
+                assert!(hs.iter().all(|h| h.iter().all(|v| v.is_finite())));
+            }
+        }
+        if let Ok(shield) = Shield::new(f[6].abs().max(1e-6), 0.004, 0.004) {
+            let s = shield.scale_velocity(&phi, a, b, c);
+            assert!(fin(&s.command) && (0.0..=1.0).contains(&s.factor));
+        }
+    }
+}

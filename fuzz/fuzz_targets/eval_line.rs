@@ -18,8 +18,36 @@ fn models() -> &'static Vec<fovservo_sim::Model> {
     })
 }
 
+fn stereo() -> &'static Vec<fovservo::stereo::StereoPullback> {
+    static STEREO: OnceLock<Vec<fovservo::stereo::StereoPullback>> = OnceLock::new();
+    STEREO.get_or_init(|| {
+        let basic = fovservo_sim::presets::get("stereo-basic").unwrap();
+        let posed = basic
+            .replace(
+                "[nav]",
+                "pose = { position = [0.0, 0.0, 0.0], rotation = [0.1, 0.2, 0.3] }\n[nav]",
+            )
+            .replace("point = [0.0, 0.05, 1.0]", "image = [-0.1, 0.1, 0.05]");
+        [basic.to_string(), posed]
+            .iter()
+            .map(|src| match fovservo_sim::AnyScenario::from_toml(src).unwrap() {
+                fovservo_sim::AnyScenario::Stereo(s) => s.phi,
+                fovservo_sim::AnyScenario::Planar(_) => unreachable!(),
+            })
+            .collect()
+    })
+}
+
 fuzz_target!(|data: &[u8]| {
     let line = String::from_utf8_lossy(data);
+    for phi in stereo() {
+        for hessian in [false, true] {
+            let (out, _) = fovservo_cli::cmd::eval::evaluate_stereo_line(phi, &line, hessian);
+            assert!(!out.contains('\n'));
+            let v: serde_json::Value = serde_json::from_str(&out).expect("output is JSON");
+            assert!(v.is_object());
+        }
+    }
     for model in models() {
         for hessian in [false, true] {
             let (out, _) = fovservo_cli::cmd::eval::evaluate_line(model, &line, hessian);

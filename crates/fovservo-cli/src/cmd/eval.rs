@@ -95,8 +95,17 @@ fn mat_out<const N: usize>(m: &MatN<N>) -> Option<Vec<Vec<Real>>> {
 /// Evaluates one input line against a scenario's model: the JSON output
 /// line (no newline) and whether the line was valid input.
 pub fn evaluate_line(model: &Model, line: &str, hessian: bool) -> (String, bool) {
+    evaluate_line_with(&Evaluator::Planar(model), line, hessian)
+}
+
+/// As [`evaluate_line`], for a stereo scenario's pullback.
+pub fn evaluate_stereo_line(phi: &StereoPullback, line: &str, hessian: bool) -> (String, bool) {
+    evaluate_line_with(&Evaluator::Stereo(phi), line, hessian)
+}
+
+fn evaluate_line_with(with: &Evaluator, line: &str, hessian: bool) -> (String, bool) {
     let (out, valid) = match parse(line) {
-        Ok(input) => (evaluate(model, input, hessian), true),
+        Ok(input) => (evaluate_any(with, input, hessian), true),
         Err(message) => (
             EvalOut {
                 error: Some(message),
