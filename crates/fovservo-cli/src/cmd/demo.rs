@@ -113,6 +113,14 @@ pub fn run(args: Args) -> ExitCode {
         .iter()
         .filter(|r| r.controller == "classical-pd" && r.result.exit.is_some())
         .count();
+    let nf_out = runs
+        .iter()
+        .filter(|r| r.controller == "nf-second-order" && r.result.exit.is_some())
+        .count();
+    let nf_view = match nf_out {
+        0 => "none left the view".to_string(),
+        k => format!("{k} LEFT THE VIEW"),
+    };
     let n = nf_sim.starts.len();
     let mut text = format!(
         "fovservo demo — the paper's Case 1 (parallel cameras 1 m apart, FOV y ∈ [−0.5, 0.5]), point mass,\n\
@@ -121,11 +129,15 @@ pub fn run(args: Args) -> ExitCode {
     );
     text.push_str(&report::table(&runs, &nf_sim));
     text.push_str(&format!(
-        "\nNF: {nf_ok} of {n} converged, none left the view. Classical: {cl_out} of {n} left the view.\n\nwrote:\n"
+        "\nNF: {nf_ok} of {n} converged, {nf_view}. Classical: {cl_out} of {n} left the view.\n\nwrote:\n"
     ));
     for w in &written {
         text.push_str(&format!("  {}\n", w.display()));
     }
+    text.push_str(
+        "\nnext: `fovservo scenarios` lists the presets (planar rigs, an arm, sampled cameras, 3-D stereo);\n\
+         `fovservo simulate stereo-basic` servos a point in 3-D with a stereo pair.\n",
+    );
     let mut out = io::stdout().lock();
     match write_stdout(&mut out, &text).and_then(|_| out.flush()) {
         Ok(()) => ExitCode::SUCCESS,
