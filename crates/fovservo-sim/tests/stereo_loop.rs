@@ -203,3 +203,38 @@ fn the_sampled_camera_fuses_rows_and_reports_their_disagreement() {
     assert_eq!(r.metrics.max_row_disagreement_px, Some(0.0));
     assert_eq!(r.outcome, Outcome::Converged);
 }
+
+#[test]
+fn a_wrong_baseline_only_rescales_the_first_order_law() {
+    // A rectified pair with baseline (1 + e)δ triangulates every point at
+    // (1 + e) times its depth along the same ray; Dc scales by 1/(1 + e), so
+    // the image-metric command scales by (1 + e): the same image path.
+    let source = fovservo_sim::presets::get("stereo-basic")
+        .unwrap()
+        .replace("[start]", "[camera.calibration]\nbaseline_error = 0.3\n\n[start]");
+    let sc = match AnyScenario::from_toml(&source).unwrap() {
+        AnyScenario::Stereo(s) => s,
+        AnyScenario::Planar(_) => unreachable!(),
+    };
+    let sim = sc.simulation().unwrap();
+    assert!((sim.controller.rig().baseline() - 0.26).abs() < 1e-12);
+    let lp = sc.closed_loop(&sim);
+    for start in &sim.starts {
+        let r = lp.run(*start, None).unwrap();
+        assert_eq!(r.outcome, Outcome::Converged, "from {:?}", start.point);
+    }
+    // A focal error moves the goal the controller aims at: it ends off the
+    // true goal, and the scenario says so rather than converging.
+    let off = fovservo_sim::presets::get("stereo-basic")
+        .unwrap()
+        .replace("[start]", "[camera.calibration]\nfocal_error = 0.05\n\n[start]");
+    let sc = match AnyScenario::from_toml(&off).unwrap() {
+        AnyScenario::Stereo(s) => s,
+        AnyScenario::Planar(_) => unreachable!(),
+    };
+    let sim = sc.simulation().unwrap();
+    let r = sc.closed_loop(&sim).run(sim.starts[0], None).unwrap();
+    assert_ne!(r.outcome, Outcome::Converged);
+    let goal = fovservo::NavigationFunction::goal(sc.phi.image_nf());
+    assert!((r.last.y - goal * 1.05).norm() < 1e-3, "{:?}", r.last.y);
+}

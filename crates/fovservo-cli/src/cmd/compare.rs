@@ -58,17 +58,22 @@ fn num(v: &Value) -> String {
     v.as_f64().map_or("–".into(), |x| format!("{x:.3}"))
 }
 
+/// The `--classical-jacobian` choice (clap admits only the four names).
+pub fn classical_jacobian(name: &str) -> ClassicalJacobian {
+    match name {
+        "goal" => ClassicalJacobian::Goal,
+        "mean" => ClassicalJacobian::Mean,
+        "transpose" => ClassicalJacobian::Transpose,
+        _ => ClassicalJacobian::Current,
+    }
+}
+
 /// Runs `fovservo compare`.
 pub fn run(args: Args) -> ExitCode {
     if let Err(e) = sweep::parse_layout(&args.start.starts) {
         return fail(e, EXIT_INVALID);
     }
-    let jacobian = match args.classical_jacobian.as_str() {
-        "goal" => ClassicalJacobian::Goal,
-        "mean" => ClassicalJacobian::Mean,
-        "transpose" => ClassicalJacobian::Transpose,
-        _ => ClassicalJacobian::Current,
-    };
+    let jacobian = classical_jacobian(&args.classical_jacobian);
     let scenario = match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
         Ok(fovservo_sim::AnyScenario::Planar(s)) => s,
         Ok(fovservo_sim::AnyScenario::Stereo(s)) => return crate::cmd::stereo::compare(&s, &args),

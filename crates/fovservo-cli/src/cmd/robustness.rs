@@ -16,9 +16,10 @@ use std::sync::atomic::AtomicBool;
 use fovservo::ClassicalJacobian;
 use fovservo_sim::compare::{contenders, with_law};
 use fovservo_sim::sweep::{self, Space, StartSpec, Starts, Summary};
+use fovservo_sim::AnyScenario;
 use serde_json::json;
 
-use crate::cmd::simulate::load_with_overrides;
+use crate::cmd::simulate::{load_any, load_with_overrides};
 use crate::output::{fail, write_stdout, EXIT_INVALID};
 use crate::plot;
 use crate::report::write_atomic;
@@ -57,49 +58,54 @@ pub struct Args {
 }
 
 /// One point of the study.
-struct Point {
-    controller: String,
-    size: f64,
-    converged: f64,
-    left: f64,
-    median_error: Option<f64>,
+pub struct Point {
+    /// The law's name.
+    pub controller: String,
+    /// The error size.
+    pub size: f64,
+    /// Fraction converged.
+    pub converged: f64,
+    /// Fraction that left the view.
+    pub left: f64,
+    /// Median final image error of the starts that stayed in view.
+    pub median_error: Option<f64>,
 }
 
-/// Runs `fovservo robustness`.
-pub fn run(args: Args) -> ExitCode {
-    let layout = match sweep::parse_layout(&args.starts) {
-        Ok(l) => l,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    if args.sizes.is_empty() || args.sizes.iter().any(|s| !s.is_finite()) {
-        return fail("--sizes: give finite numbers, comma separated", EXIT_INVALID);
+impl Point {
+    /// The point of one law's sweep at one error size.
+    pub fn of<R>(controller: &str, size: f64, s: &Summary<R>) -> Self {
+        let total = s.total.max(1) as f64;
+        Self {
+            controller: controller.to_string(),
+            size,
+            converged: s.outcomes[0] as f64 / total,
+            left: (s.outcomes[1] + s.outcomes[2]) as f64 / total,
+            median_error: s.final_image_error.quantile(0.5),
+        }
     }
-    let base = match load_with_overrides(&args.scenario, &args.set) {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let name = base.file.name.clone().unwrap_or_else(|| "scenario".into());
+}
+
+/// The `--set` key that puts an error of `size` into the scenario.
+pub fn error_key(error: &str, size: f64) -> String {
+    match error {
+        "baseline" => format!("camera.calibration.baseline_error={size}"),
+        "focal" => format!("camera.calibration.focal_error={size}"),
+        _ => format!("camera.calibration.pose_error={{theta = {size}, tx = 0.0, ty = 0.0}}"),
+    }
+}
+
+/// The planar study: both laws' sweeps at every error size.
+fn planar_points(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (String, u8)> {
     let mut points = Vec::new();
     for &size in &args.sizes {
-        let key = match args.error.as_str() {
-            "baseline" => format!("camera.calibration.baseline_error={size}"),
-            "focal" => format!("camera.calibration.focal_error={size}"),
-            _ => format!("camera.calibration.pose_error={{theta = {size}, tx = 0.0, ty = 0.0}}"),
-        };
         let mut sets = args.set.clone();
-        sets.push(key);
-        let scenario = match load_with_overrides(&args.scenario, &sets) {
-            Ok(s) => s,
-            Err(e) => return fail(format!("error size {size}: {e}"), EXIT_INVALID),
-        };
-        let sim = match scenario.simulation() {
-            Ok(s) => s,
-            Err(e) => return fail(format!("error size {size}: {e}"), EXIT_INVALID),
-        };
-        let list = match contenders(&sim, ClassicalJacobian::Current) {
-            Ok(l) => l,
-            Err(e) => return fail(e, 1),
-        };
+        sets.push(error_key(&args.error, size));
+        let scenario = load_with_overrides(&args.scenario, &sets)
+            .map_err(|e| (format!("error size {size}: {e}"), EXIT_INVALID))?;
+        let sim = scenario
+            .simulation()
+            .map_err(|e| (format!("error size {size}: {e}"), EXIT_INVALID))?;
+        let list = contenders(&sim, ClassicalJacobian::Current).map_err(|e| (e, 1))?;
         let starts = Starts::new(
             &sim.model,
             StartSpec {
@@ -114,26 +120,42 @@ pub fn run(args: Args) -> ExitCode {
             let csim = with_law(&sim, c.law, false);
             let lp = csim.closed_loop();
             let mut s = Summary::default();
-            if let Err(e) = sweep::run(
+            sweep::run(
                 &lp,
                 &starts,
                 0..starts.count(),
                 sim.goal_image(),
                 &stop,
                 |rows, _| rows.iter().for_each(|r| s.add(r)),
-            ) {
-                return fail(e, 1);
-            }
-            let total = s.total.max(1) as f64;
-            points.push(Point {
-                controller: c.law.name().to_string(),
-                size,
-                converged: s.outcomes[0] as f64 / total,
-                left: (s.outcomes[1] + s.outcomes[2]) as f64 / total,
-                median_error: s.final_image_error.quantile(0.5),
-            });
+            )
+            .map_err(|e| (e, 1))?;
+            points.push(Point::of(c.law.name(), size, &s));
         }
     }
+    Ok(points)
+}
+
+/// Runs `fovservo robustness`.
+pub fn run(args: Args) -> ExitCode {
+    let layout = match sweep::parse_layout(&args.starts) {
+        Ok(l) => l,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    if args.sizes.is_empty() || args.sizes.iter().any(|s| !s.is_finite()) {
+        return fail("--sizes: give finite numbers, comma separated", EXIT_INVALID);
+    }
+    let (name, points) = match load_any(&args.scenario, &args.set) {
+        Ok(AnyScenario::Planar(base)) => {
+            let name = base.file.name.clone().unwrap_or_else(|| "scenario".into());
+            (name, planar_points(&args, layout))
+        }
+        Ok(AnyScenario::Stereo(base)) => (base.name(), crate::cmd::stereo::robustness_points(&args, layout)),
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let points = match points {
+        Ok(p) => p,
+        Err((e, code)) => return fail(e, code),
+    };
     let dir = args
         .out
         .clone()

@@ -384,54 +384,10 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    let nf = sc.phi.image_nf();
-    let goal = sc.phi.goal_point();
-    let min_eig = |m| fovservo::math::min_symmetric_eigenvalue(&m);
-    let jacobian = match args.classical_jacobian.as_str() {
-        "goal" => fovservo::ClassicalJacobian::Goal,
-        "mean" => fovservo::ClassicalJacobian::Mean,
-        "transpose" => fovservo::ClassicalJacobian::Transpose,
-        _ => fovservo::ClassicalJacobian::Current,
-    };
-    let dc_goal = match sc.phi.rig().jacobian(goal) {
-        Ok(j) => j,
-        Err(e) => return fail(e, 1),
-    };
-    let (h_img, h_task) = match (nf.hessian(&nf.goal()), sc.phi.hessian(goal)) {
-        (Ok(a), Ok(b)) => (a, b),
-        _ => return fail("the NF's Hessian at the goal is not defined", 1),
-    };
-    let (nf_law, classical) =
-        match sim.law {
-            StereoLaw::NfFirst(l) => {
-                let rate = l.gain()
-                    * match l.metric() {
-                        fovservo::Metric::Image => min_eig(h_img),
-                        _ => min_eig(h_task),
-                    };
-                let c = fovservo::Classical::<3>::new(rate, jacobian, nf.goal(), dc_goal, l.speed_limit());
-                (sim.law, c.map(StereoLaw::ClassicalFirst))
-            }
-            StereoLaw::NfSecond(l) => {
-                let stiffness = l.alpha() * min_eig(h_task);
-                let c = fovservo::Classical::<3>::new(stiffness, jacobian, nf.goal(), dc_goal, None);
-                (
-                    sim.law,
-                    c.map(|law| StereoLaw::ClassicalSecond {
-                        law,
-                        damping: l.damping(),
-                        force_limit: l.torque_limit(),
-                    }),
-                )
-            }
-            _ => return fail(
-                "compare needs an NF controller in the scenario (the classical contender is derived from it)",
-                EXIT_INVALID,
-            ),
-        };
-    let classical = match classical {
+    let jacobian = compare::classical_jacobian(&args.classical_jacobian);
+    let [nf_law, classical] = match contenders(sc, &sim, jacobian) {
         Ok(c) => c,
-        Err(e) => return fail(e, 1),
+        Err((e, code)) => return fail(e, code),
     };
     let starts = StereoStarts::new(&sc.phi, spec);
     let mut contenders = Vec::new();
@@ -498,6 +454,112 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
     }
     let _ = writeln!(s, "\nwrote:\n  {}", path.display());
     print(&s)
+}
+
+/// The scenario's NF law and the classical law of the same order, its gain
+/// at the NF's slowest local rate at the goal (first order: `g λ_min` of the
+/// metric's Hessian; second order: the stiffness `α λ_min(∇²φ)`), with the
+/// same speed limit, or damping and force limit.
+///
+/// # Errors
+/// A message and exit code when the scenario has no NF law or the NF has no
+/// Hessian at the goal.
+pub fn contenders(
+    sc: &StereoScenario,
+    sim: &fovservo_sim::stereo::scenario::StereoSimulation,
+    jacobian: fovservo::ClassicalJacobian,
+) -> Result<[StereoLaw; 2], (String, u8)> {
+    let nf = sc.phi.image_nf();
+    let goal = sc.phi.goal_point();
+    let min_eig = |m| fovservo::math::min_symmetric_eigenvalue(&m);
+    let dc_goal = sc.phi.rig().jacobian(goal).map_err(|e| (e.to_string(), 1))?;
+    let (h_img, h_task) = match (nf.hessian(&nf.goal()), sc.phi.hessian(goal)) {
+        (Ok(a), Ok(b)) => (a, b),
+        _ => return Err(("the NF's Hessian at the goal is not defined".into(), 1)),
+    };
+    let classical =
+        match sim.law {
+            StereoLaw::NfFirst(l) => {
+                let rate = l.gain()
+                    * match l.metric() {
+                        fovservo::Metric::Image => min_eig(h_img),
+                        _ => min_eig(h_task),
+                    };
+                fovservo::Classical::<3>::new(rate, jacobian, nf.goal(), dc_goal, l.speed_limit())
+                    .map(StereoLaw::ClassicalFirst)
+            }
+            StereoLaw::NfSecond(l) => {
+                let stiffness = l.alpha() * min_eig(h_task);
+                fovservo::Classical::<3>::new(stiffness, jacobian, nf.goal(), dc_goal, None).map(|law| {
+                    StereoLaw::ClassicalSecond {
+                        law,
+                        damping: l.damping(),
+                        force_limit: l.torque_limit(),
+                    }
+                })
+            }
+            _ => return Err((
+                "this needs an NF controller in the scenario (the classical contender is derived from it)"
+                    .into(),
+                EXIT_INVALID,
+            )),
+        };
+    Ok([sim.law, classical.map_err(|e| (e.to_string(), 1))?])
+}
+
+/// The stereo robustness study: both laws' sweeps at every calibration
+/// error size (`baseline` or `focal`).
+///
+/// # Errors
+/// A message and exit code.
+pub fn robustness_points(
+    args: &crate::cmd::robustness::Args,
+    layout: fovservo_sim::sweep::Layout,
+) -> Result<Vec<crate::cmd::robustness::Point>, (String, u8)> {
+    use crate::cmd::robustness::{error_key, Point};
+    if args.error == "rotation" {
+        return Err((
+            "--error rotation is camera 2's planar orientation; a stereo pair takes baseline or focal".into(),
+            EXIT_INVALID,
+        ));
+    }
+    let mut points = Vec::new();
+    for &size in &args.sizes {
+        let mut sets = args.set.clone();
+        sets.push(error_key(&args.error, size));
+        let bad = |e: String| (format!("error size {size}: {e}"), EXIT_INVALID);
+        let sc = match simulate::load_any(&args.scenario, &sets).map_err(bad)? {
+            fovservo_sim::AnyScenario::Stereo(s) => s,
+            fovservo_sim::AnyScenario::Planar(_) => return Err(bad("not a stereo scenario".into())),
+        };
+        let sim = sc.simulation().map_err(|e| bad(e.to_string()))?;
+        let starts = StereoStarts::new(
+            &sc.phi,
+            fovservo_sim::sweep::StartSpec {
+                layout,
+                space: fovservo_sim::sweep::Space::Task,
+                seed: args.seed,
+                max_speed: 0.0,
+            },
+        );
+        for law in contenders(&sc, &sim, fovservo::ClassicalJacobian::Current)? {
+            let lp = StereoLoop {
+                law,
+                ..sc.closed_loop(&sim)
+            };
+            let (s, _, _) = sweep_rows(
+                &lp,
+                &starts,
+                0..starts.count(),
+                None,
+                None,
+                &AtomicBool::new(false),
+            )
+            .map_err(|e| (e, 1))?;
+            points.push(Point::of(law.name(), size, &s));
+        }
+    }
+    Ok(points)
 }
 
 /// `fovservo check-rig` on a stereo scenario: the prism NF's certificate.

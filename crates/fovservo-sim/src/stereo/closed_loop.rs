@@ -259,8 +259,13 @@ fn event_values(phi: &StereoPullback, x: Vec3) -> [f64; 7] {
 /// A 3-D closed loop ready to run.
 #[derive(Debug, Clone, Copy)]
 pub struct StereoLoop {
-    /// The rig and NF.
+    /// The true rig and the NF (events, metrics).
     pub phi: StereoPullback,
+    /// The rig the controller believes (calibration errors), with the same NF.
+    pub controller: StereoPullback,
+    /// The controller's focal length over the true one (1 = exact): it
+    /// normalises pixels with it.
+    pub focal_scale: f64,
     /// The plant.
     pub plant: StereoPlant,
     /// The law.
@@ -308,16 +313,16 @@ impl StereoLoop {
     /// # Errors
     /// A core error outside the NF's domain or for a singular Jacobian.
     pub fn command(&self, y: Vec3, v: Vec3) -> Result<Vec3, fovservo::Error> {
-        let rig = self.phi.rig();
+        let rig = self.controller.rig();
         let x_hat = rig.triangulate(y)?;
         let dc = rig.jacobian(x_hat)?;
         match self.law {
             StereoLaw::NfFirst(law) => {
-                let (phi, grad) = self.phi.image_nf().value_and_gradient(&y)?;
+                let (phi, grad) = self.controller.image_nf().value_and_gradient(&y)?;
                 law.command_from(&PulledBack::from_image(y, dc, phi, grad))
             }
             StereoLaw::NfSecond(law) => {
-                let (phi, grad) = self.phi.image_nf().value_and_gradient(&y)?;
+                let (phi, grad) = self.controller.image_nf().value_and_gradient(&y)?;
                 let grad_task = dc.transpose() * grad * law.gradient_scale(phi);
                 law.torque_from(grad_task, v, self.plant.gravity_force())
             }
@@ -338,7 +343,7 @@ impl StereoLoop {
             .rig()
             .image(x)
             .ok()
-            .and_then(|y| self.command(y, v).ok())
+            .and_then(|y| self.command(y / self.focal_scale, v).ok())
             .unwrap_or_else(|| self.fallback(v))
     }
 
@@ -397,9 +402,10 @@ impl StereoLoop {
     /// current position, then scaled).
     fn frame(&self, cam: &StereoCamera, state: &State6, f: &mut Frames) -> Vec3 {
         let (x, v) = split(state);
-        let rig = self.phi.rig();
-        let measured = rig.image(x).ok().map(|y| match cam.pixels {
-            None => y,
+        let rig = self.controller.rig();
+        let believed_focal = self.focal_scale;
+        let measured = self.phi.rig().image(x).ok().map(|y| match cam.pixels {
+            None => y / believed_focal,
             Some((focal, [cx, cy])) => {
                 let mut px = [
                     focal * y[0] + cx,
@@ -415,7 +421,9 @@ impl StereoLoop {
                 }
                 let (row, disagreement) = rig.fuse_rows(px[2], px[3]);
                 f.max_disagreement = Some(f.max_disagreement.unwrap_or(0.0).max(disagreement));
-                Vec3::new((px[0] - cx) / focal, (px[1] - cx) / focal, (row - cy) / focal)
+                // The controller normalises with its own (calibrated) focal length.
+                let fc = focal * believed_focal;
+                Vec3::new((px[0] - cx) / fc, (px[1] - cx) / fc, (row - cy) / fc)
             }
         });
         f.measurements.push_back(measured);
@@ -433,7 +441,7 @@ impl StereoLoop {
                     .ok()
                     .and_then(|xh| rig.image(xh + moved).ok())?;
                 let u = self.command(y_now, v).ok()?;
-                let s = shield.scale_velocity(&self.phi, y, moved, u);
+                let s = shield.scale_velocity(&self.controller, y, moved, u);
                 f.shield.add(Some(s.factor));
                 Some(s.command)
             }

@@ -62,6 +62,10 @@ pub struct StereoSimulation {
     pub camera: Option<StereoCamera>,
     /// The sampled-data shield.
     pub shield: Option<Shield>,
+    /// The rig the controller believes (calibration errors).
+    pub controller: StereoPullback,
+    /// Believed focal length over the true one.
+    pub focal_scale: f64,
 }
 
 fn triple(key: &str, v: &[f64]) -> Result<Vec3, ScenarioError> {
@@ -370,7 +374,10 @@ impl StereoScenario {
         let settings = build_settings(file)?;
         let starts = build_starts(file, &self.phi, &plant, &law)?;
         let shield = build_shield(c, &law, camera.as_ref())?;
+        let (controller, focal_scale) = calibrated(file, &self.phi)?;
         Ok(StereoSimulation {
+            controller,
+            focal_scale,
             plant,
             law,
             settings,
@@ -389,8 +396,50 @@ impl StereoScenario {
             settings: sim.settings,
             camera: sim.camera,
             shield: sim.shield,
+            controller: sim.controller,
+            focal_scale: sim.focal_scale,
         }
     }
+}
+
+/// What the controller believes: `[camera.calibration] baseline_error`
+/// (believed δ = (1 + e) δ) and `focal_error` (believed f = (1 + e) f).
+fn calibrated(file: &ScenarioFile, phi: &StereoPullback) -> Result<(StereoPullback, f64), ScenarioError> {
+    let Some(cal) = file.camera.as_ref().and_then(|c| c.calibration) else {
+        return Ok((*phi, 1.0));
+    };
+    remove(
+        "camera.calibration.pose_error",
+        cal.pose_error.is_some(),
+        "by a stereo scenario (it is camera 2's planar pose)",
+    )?;
+    let e = cal.baseline_error.unwrap_or(0.0);
+    let baseline = (1.0 + e) * phi.rig().baseline();
+    if !(baseline.is_finite() && baseline > 0.0) {
+        return Err(err(
+            "camera.calibration.baseline_error",
+            format!("{e} is not allowed: it must be a finite number > −1"),
+        ));
+    }
+    let focal_error = cal.focal_error.unwrap_or(0.0);
+    let focal_scale = 1.0 + focal_error;
+    if !(focal_scale.is_finite() && focal_scale > 0.0) {
+        return Err(err(
+            "camera.calibration.focal_error",
+            format!("{focal_error} is not allowed: it must be a finite number > −1"),
+        ));
+    }
+    let believed = phi
+        .rig()
+        .with_baseline(baseline)
+        .map_err(|e| err("camera.calibration.baseline_error", e.to_string()))?;
+    let controller = StereoPullback::new(believed, *phi.image_nf()).map_err(|e| {
+        err(
+            "camera.calibration",
+            format!("the believed rig does not see the goal: {e}"),
+        )
+    })?;
+    Ok((controller, focal_scale))
 }
 
 /// The sampled camera of a stereo scenario: `[camera]` with rate, latency,
@@ -401,11 +450,6 @@ fn build_camera(file: &ScenarioFile) -> Result<Option<StereoCamera>, ScenarioErr
         "camera.intrinsics",
         c.intrinsics.is_some(),
         "by a stereo scenario (give both cameras' pixels as rig.intrinsics = { focal, width, height })",
-    )?;
-    remove(
-        "camera.calibration",
-        c.calibration.is_some(),
-        "by a stereo scenario yet (calibration errors are planar only)",
     )?;
     let Some(rate) = c.rate else {
         for (k, present) in [

@@ -133,6 +133,16 @@ impl StereoRig {
         })
     }
 
+    /// The same pair (limits, pose) with another baseline: what a controller
+    /// with a wrong baseline calibration believes.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`], [`Error::NonFinite`].
+    pub fn with_baseline(self, baseline: Real) -> Result<Self, Error> {
+        error::positive("baseline", baseline)?;
+        Ok(Self { baseline, ..self })
+    }
+
     /// A world point in the rig frame, `Rᵀ (X − p)`.
     pub fn to_rig(&self, x: Vec3) -> Vec3 {
         self.rig_from_world * (x - self.position)
