@@ -19,8 +19,8 @@
 //! | [`camera`] | planar pinhole camera, FOV, intrinsics | §2, (2.3) |
 //! | [`rig`] | camera map `c`, `Dc`, triangulation, visible set | (2.6)–(2.20), §2.3 |
 //! | [`nav`] | navigation functions: chain, box, 1-D; pullback | Prop. 2.1, (2.14)–(2.21), §4 |
-//! | [`control`] | first order, second order + energy certificate, classical IBVS, sampled-data shield | §4, (1.1) |
-//! | [`stereo`] | 3-D rectified stereo: camera map, triangulation, prism NF | §3 (future work) |
+//! | [`control`] | first order, second order + energy certificate (both with an optional barrier), classical IBVS, sampled-data shield; generic in the dimension (2 planar, 3 stereo) | §4, (1.1) |
+//! | [`stereo`] | 3-D rectified stereo: camera map, triangulation, pose in the world, prism NF, pullback | §3 (future work) |
 //!
 //! Nothing in this crate allocates or does I/O: every type is fixed-size and
 //! `Copy`, so it can run inside a real-time control loop.

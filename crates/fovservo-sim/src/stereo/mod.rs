@@ -1,5 +1,7 @@
-//! 3-D rectified stereo: the closed loop, scenarios, sweeps and the prism
-//! NF's certification, on top of `fovservo::stereo`.
+//! 3-D rectified stereo: the closed loop (kinematic point, point mass;
+//! continuous or sampled camera with row fusion, the shield, calibration
+//! errors), scenarios (`[rig] kind = "stereo"`), sweeps and the prism NF's
+//! certification, on top of `fovservo::stereo`. See `docs/stereo.md`.
 
 pub mod certify;
 pub mod closed_loop;
