@@ -35,6 +35,8 @@ row "first order, image metric, g = 1, k = 4" 0 "${kin[@]}" --set 'controller.me
 row "first order, image metric, g = 20, speed limit 2 m/s, k = 4" 2 "${kin[@]}" --set 'controller.metric="image"' --set controller.gain=20 --set controller.speed_limit=2
 row "first order, image metric, g = 1, k = 8" 0 "${kin[@]}" --set 'controller.metric="image"' --set nav.k=8
 row "first order, image metric, g = 1, k = 16 (preset case1-kinematic)" 0 "${kin[@]}" --set 'controller.metric="image"' --set nav.k=16
+row "first order, identity metric, g = 1, k = 4, barrier" 0 "${kin[@]}" --set 'controller.metric="identity"' --set controller.barrier=true
+row "first order, image metric, g = 1, k = 4, barrier" 0 "${kin[@]}" --set 'controller.metric="image"' --set controller.barrier=true
 row "second order, α = 100, critical damping, k = 4 (preset paper-case1)" 0
 row "second order, α = 100, critical damping, k = 8" 0 --set nav.k=8
 row "second order, α = 100, critical damping, k = 16" 0 --set nav.k=16
