@@ -41,3 +41,4 @@ row "second order, α = 100, critical damping, k = 4 (preset paper-case1)" 0
 row "second order, α = 100, critical damping, k = 8" 0 --set nav.k=8
 row "second order, α = 100, critical damping, k = 16" 0 --set nav.k=16
 row "second order, α = 400, critical damping, k = 16" 0 --set nav.k=16 --set controller.alpha=400
+row "second order, α = 100, critical damping, k = 4, barrier" 0 --set controller.barrier=true

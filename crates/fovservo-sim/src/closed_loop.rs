@@ -509,8 +509,8 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 })
             }
             Law::NfSecond(law) => {
-                let grad_image = self.controller.image_nf().gradient(&y_hat)?;
-                let grad_q = j_fk.transpose() * (dc.transpose() * grad_image);
+                let (phi, grad_image) = self.controller.image_nf().value_and_gradient(&y_hat)?;
+                let grad_q = j_fk.transpose() * (dc.transpose() * grad_image) * law.gradient_scale(phi);
                 law.torque_from(grad_q, qd, self.plant.gravity(q))
             }
             Law::ClassicalFirst(law) => law.velocity(y_hat, dc),
@@ -690,7 +690,10 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
         let phi = self.truth.value(x).ok();
         let m = margins(self.truth.rig(), y);
         let energy = match self.law {
-            Law::NfSecond(l) => phi.map(|p| l.alpha() * p + 0.5 * qd.dot(&(self.plant.mass_matrix(q) * qd))),
+            Law::NfSecond(l) => phi.map(|p| {
+                l.certificate_from(p, 0.5 * qd.dot(&(self.plant.mass_matrix(q) * qd)))
+                    .energy
+            }),
             _ => None,
         };
         Sample {

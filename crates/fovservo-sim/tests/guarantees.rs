@@ -166,3 +166,25 @@ fn nf_controllers_never_leave_the_view_from_random_starts() {
         }
     }
 }
+
+#[test]
+fn the_barrier_keeps_the_guarantees_and_reaches_the_goal() {
+    // Second order on ψ = ln((1 + ε)/(1 + ε − φ)): E = αψ + ½q̇ᵀMq̇ never
+    // rises, no start leaves the view, and the flat layer at k = 4 no longer
+    // stalls the paper's Case 1 and the arm.
+    for name in ["paper-case1", "arm-case1"] {
+        let source = presets::get(name)
+            .unwrap()
+            .replace("[controller]\n", "[controller]\nbarrier = true\n");
+        let sim = Scenario::from_toml(&source).unwrap().simulation().unwrap();
+        let Law::NfSecond(l) = sim.law else {
+            panic!("{name} is not a second-order NF scenario")
+        };
+        assert!(l.barrier());
+        for start in &sim.starts {
+            check_run(&sim, *start, name);
+            let r = sim.closed_loop().run(*start, &mut ()).unwrap();
+            assert_eq!(r.outcome, Outcome::Converged, "{name} from {:?}", start.point);
+        }
+    }
+}

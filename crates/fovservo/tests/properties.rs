@@ -273,6 +273,25 @@ fn energy_certificate_and_max_safe_speed_agree() {
     let tau = law.torque(&phi, &mass, q, qd).unwrap();
     let expect = -phi.gradient(q).unwrap() * 2.0 - qd * 1.5;
     assert!((tau - expect).norm() < 1e-14);
+
+    // With the barrier: ψ = ln((1 + ε)/(1 + ε − φ)), the certificate's level
+    // is αψ(1), the largest safe speed and the certificate still agree, and
+    // the torque is −α∇φ/(1 + ε − φ) − Bq̇ + g.
+    let barrier = law.with_barrier(true);
+    let eps = fovservo::control::BARRIER_EPSILON;
+    let p = phi.value(q).unwrap();
+    assert!((barrier.potential(p) - ((1.0 + eps) / (1.0 + eps - p)).ln()).abs() < 1e-15);
+    assert!((barrier.potential(0.0)).abs() < 1e-15);
+    for dir in [Vec2::new(1.0, 0.0), Vec2::new(-1.0, 2.0)] {
+        let vmax = barrier.max_safe_speed(&phi, &mass, q, dir).unwrap();
+        let d = dir.normalize();
+        let at = barrier.certificate(&phi, &mass, q, d * vmax).unwrap();
+        assert!(at.margin().abs() < 1e-9 * at.level, "{}", at.margin());
+        assert!(vmax > law.max_safe_speed(&phi, &mass, q, dir).unwrap());
+    }
+    let tau = barrier.torque(&phi, &mass, q, qd).unwrap();
+    let expect = -phi.gradient(q).unwrap() * (2.0 / (1.0 + eps - p)) - qd * 1.5;
+    assert!((tau - expect).norm() < 1e-12);
 }
 
 #[test]

@@ -135,9 +135,8 @@ fn finite_pair(key: &str, v: &[f64]) -> Result<Vec2, ScenarioError> {
 }
 
 /// Refuses the `[controller]` keys the chosen law does not use, naming the
-/// key and what to use instead; `barrier_second_order` says whether the
-/// second-order NF law takes `barrier` (stereo) or not (planar).
-pub(crate) fn reject_unused(c: &ControllerSection, barrier_second_order: bool) -> Result<(), ScenarioError> {
+/// key and what to use instead.
+pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> {
     const FIRST: &str = "by a first-order law";
     let keys: &[(&str, bool, &str)] = match (c.kind.as_str(), c.order) {
         ("nf", 1) => &[
@@ -159,11 +158,6 @@ pub(crate) fn reject_unused(c: &ControllerSection, barrier_second_order: bool) -
             ),
         ],
         ("nf", 2) => &[
-            (
-                "controller.barrier",
-                c.barrier.is_some() && !barrier_second_order,
-                "by a second-order law on a planar rig (the energy argument there is on φ itself)",
-            ),
             (
                 "controller.jacobian",
                 c.jacobian.is_some(),
@@ -486,7 +480,7 @@ fn build_law<F: NavigationFunction<2>>(
     phi: &Pullback<F>,
     plant: &Plant,
 ) -> Result<Law, ScenarioError> {
-    reject_unused(c, false)?;
+    reject_unused(c)?;
     let torque_limit = match c.torque_limit {
         None => None,
         Some(ScalarOrPair::Scalar(v)) => Some(Vec2::new(positive("controller.torque_limit", v)?, v)),
@@ -519,7 +513,7 @@ fn build_law<F: NavigationFunction<2>>(
                 || critical_damping(phi, plant, |h| h * alpha),
             )?;
             SecondOrder::new(alpha, damping, torque_limit)
-                .map(Law::NfSecond)
+                .map(|l| Law::NfSecond(l.with_barrier(c.barrier.unwrap_or(false))))
                 .map_err(|e| {
                     let key = if matches!(e, fovservo::Error::NotPositive { name: "alpha", .. }) {
                         "controller.alpha"
@@ -951,7 +945,15 @@ fn build_shield(
     let first_order = matches!(law, Law::NfFirst(_) | Law::ClassicalFirst(_));
     let point_mass_nf = matches!(law, Law::NfSecond(_)) && matches!(plant, Plant::PointMass { .. });
     let default_on = (matches!(law, Law::NfFirst(_)) || point_mass_nf) && camera.sampling.is_some();
-    let on = c.shield.unwrap_or(default_on);
+    let barrier_point_mass = point_mass_nf && c.barrier == Some(true);
+    let on = c.shield.unwrap_or(default_on && !barrier_point_mass);
+    if on && barrier_point_mass {
+        return Err(err(
+            "controller.shield",
+            "the point-mass shield checks the energy αφ, and barrier = true changes it to αψ; \
+             set shield = false or remove barrier",
+        ));
+    }
     if !on {
         if c.shield_margin.is_some() && c.shield == Some(false) {
             return Err(err(

@@ -638,7 +638,7 @@ fn build_law(
     phi: &StereoPullback,
     plant: &StereoPlant,
 ) -> Result<StereoLaw, ScenarioError> {
-    reject_unused(c, true)?;
+    reject_unused(c)?;
     let torque_limit = match c.torque_limit {
         None => None,
         Some(ScalarOrPair::Scalar(v)) => Some(Vec3::repeat(positive("controller.torque_limit", v)?)),

@@ -23,5 +23,5 @@ mod shield;
 pub use first_order::{FirstOrder, Metric};
 pub use ibvs::{Classical, ClassicalJacobian};
 pub use mechanism::{Mechanism, PointMass};
-pub use second_order::{Certificate, SecondOrder};
+pub use second_order::{Certificate, SecondOrder, BARRIER_EPSILON};
 pub use shield::{SafeImage, Shield, Shielded};

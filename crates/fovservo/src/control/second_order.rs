@@ -223,8 +223,8 @@ impl SecondOrder<2> {
         q: Vec2,
         q_dot: Vec2,
     ) -> Result<Vec2, Error> {
-        let (_, grad_q) = Self::joint_gradient(phi, mechanism, q)?;
-        self.torque_from(grad_q, q_dot, mechanism.gravity(q))
+        let (value, grad_q) = Self::joint_gradient(phi, mechanism, q)?;
+        self.torque_from(grad_q * self.gradient_scale(value), q_dot, mechanism.gravity(q))
     }
 
     /// The energy certificate of a start `(q, q̇)`.
@@ -244,7 +244,8 @@ impl SecondOrder<2> {
     }
 
     /// The largest start speed along `direction` for which the certificate
-    /// holds: `sqrt(2α(1 − φ)/dᵀMd)` with `d` the unit direction.
+    /// holds: `sqrt(2α(1 − φ)/dᵀMd)` with `d` the unit direction
+    /// (`sqrt(2α(ψ(1) − ψ(φ))/dᵀMd)` with the barrier).
     ///
     /// # Errors
     /// As [`Pullback::evaluate`]; [`Error::NotPositive`] for a zero direction.
@@ -260,6 +261,7 @@ impl SecondOrder<2> {
         let d = direction / n;
         let value = phi.value(mechanism.feature_point(q))?;
         let inertia = d.dot(&(mechanism.mass_matrix(q) * d));
-        Ok((2.0 * self.alpha * (1.0 - value) / inertia).max(0.0).sqrt())
+        let room = self.alpha * (self.potential(1.0) - self.potential(value));
+        Ok((2.0 * room / inertia).max(0.0).sqrt())
     }
 }
