@@ -198,6 +198,14 @@ impl StereoRig {
     /// # Errors
     /// As [`StereoRig::image`].
     pub fn jacobian(&self, x: Vec3) -> Result<Mat3, Unseen> {
+        Ok(self.image_and_jacobian(x)?.1)
+    }
+
+    /// `c(X)` and `Dc(X)` together (one projection).
+    ///
+    /// # Errors
+    /// As [`StereoRig::image`].
+    pub fn image_and_jacobian(&self, x: Vec3) -> Result<(Vec3, Mat3), Unseen> {
         let y = self.image(x)?;
         let z = self.to_rig(x)[2];
         let j = Mat3::new(
@@ -212,7 +220,7 @@ impl StereoRig {
             -y[2] / z,
         ) * self.rig_from_world;
         if j.iter().all(|v| v.is_finite()) {
-            Ok(j)
+            Ok((y, j))
         } else {
             Err(Unseen::Unrepresentable { camera: 1 })
         }

@@ -72,8 +72,7 @@ impl StereoPullback {
     /// [`Error::Unseen`] behind the pair, [`Error::OutsideDomain`] outside
     /// the prism.
     pub fn evaluate(&self, x: Vec3) -> Result<PulledBack<3>, Error> {
-        let y = self.rig.image(x)?;
-        let dc = self.rig.jacobian(x)?;
+        let (y, dc) = self.rig.image_and_jacobian(x)?;
         let (phi, grad_image) = self.nf.value_and_gradient(&y)?;
         Ok(PulledBack::from_image(y, dc, phi, grad_image))
     }
