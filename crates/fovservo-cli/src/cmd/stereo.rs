@@ -238,11 +238,13 @@ fn sweep_rows(
 ) -> Result<(Summary<StereoRow>, Vec<StereoRow>, bool), String> {
     let mut summary = Summary::default();
     let mut kept = Vec::new();
+    let stride = (range.end - range.start).div_ceil(sweep::PLOT_ROWS).max(1);
+    let first = range.start;
     let mut write_error = None;
     let interrupted = ssweep::run(lp, starts, range, stop, |rows, done| {
         for r in rows {
             summary.add(r);
-            if kept.len() < 2000 {
+            if (r.index - first) % stride == 0 {
                 kept.push(*r);
             }
             if let (Some(w), None) = (csv.as_deref_mut(), &write_error) {
@@ -330,7 +332,7 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
     }
     let mut written = vec![csv_path, summary_path];
     if !args.no_plots {
-        // The first starts' end points as a basin picture in both views.
+        // The first 300 plotted starts' trajectories in both views and images.
         let traces: Vec<(Vec<StereoSample>, fovservo_sim::Outcome)> = kept
             .iter()
             .take(300)
@@ -354,6 +356,10 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
             })
             .collect();
         match plot::stereo::stereo_plots(&dir, "sweep", &name, &sc.phi, &trajectories) {
+            Ok(w) => written.extend(w),
+            Err(e) => return fail(format!("plotting: {e}"), 1),
+        }
+        match plot::stereo::stereo_basins(&dir, &name, &sc.phi, &kept) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }

@@ -52,7 +52,32 @@ pub enum ColorBy {
     Time,
 }
 
-/// Draws one basin map (SVG and PNG).
+/// One start of a basin map: where it is drawn, how it ended, when it
+/// converged.
+#[derive(Debug, Clone, Copy)]
+pub struct BasinPoint {
+    /// Its position in the map's plane.
+    pub at: Vec2,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// First time within the goal tolerance.
+    pub time_to_converge: Option<f64>,
+}
+
+/// A basin map's plane: the safe set's outline, the goal, the axes, the starts.
+pub struct BasinView<'a> {
+    /// The safe set's boundary (a closed polygon; empty for none).
+    pub boundary: Vec<Vec2>,
+    /// The goal.
+    pub goal: Option<Vec2>,
+    /// Axis labels.
+    pub axes: (&'a str, &'a str),
+    /// The starts.
+    pub points: Vec<BasinPoint>,
+}
+
+/// Draws one basin map (SVG and PNG) of planar sweep rows, in task or
+/// image space.
 pub fn basin(
     dir: &Path,
     stem: &str,
@@ -62,21 +87,51 @@ pub fn basin(
     by: ColorBy,
     title: &str,
 ) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    let view = BasinView {
+        boundary: if image_space {
+            geometry::image_domain(model).0
+        } else {
+            geometry::safe_set(model)
+        },
+        goal: if image_space {
+            model.goal_image()
+        } else {
+            model.goal_point()
+        },
+        axes: if image_space {
+            ("y1 (camera 1, normalised)", "y2 (camera 2, normalised)")
+        } else {
+            ("x1 [m]", "x2 [m]")
+        },
+        points: rows
+            .iter()
+            .map(|r| BasinPoint {
+                at: if image_space { r.image } else { r.start.point },
+                outcome: r.outcome,
+                time_to_converge: r.time_to_converge,
+            })
+            .collect(),
+    };
+    basin_view(dir, stem, &view, by, title)
+}
+
+/// Draws one basin map (SVG and PNG) of any plane.
+pub fn basin_view(
+    dir: &Path,
+    stem: &str,
+    view: &BasinView,
+    by: ColorBy,
+    title: &str,
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     let size = (900u32, 780u32);
-    both(
-        dir,
-        stem,
-        size,
-        &|r| draw(r, model, rows, image_space, by, title, size),
-        &|r| draw(r, model, rows, image_space, by, title, size),
-    )
+    both(dir, stem, size, &|r| draw(r, view, by, title, size), &|r| {
+        draw(r, view, by, title, size)
+    })
 }
 
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
-    model: &Model,
-    rows: &[Row],
-    image_space: bool,
+    view: &BasinView,
     by: ColorBy,
     title: &str,
     size: (u32, u32),
@@ -85,20 +140,11 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let boundary: Vec<Vec2> = if image_space {
-        geometry::image_domain(model).0
-    } else {
-        geometry::safe_set(model)
-    };
-    let pick = |r: &Row| if image_space { r.image } else { r.start.point };
-    let (lo, hi) = bounds(boundary.iter().copied().chain(rows.iter().map(pick)));
+    let boundary = &view.boundary;
+    let rows = &view.points;
+    let (lo, hi) = bounds(boundary.iter().copied().chain(rows.iter().map(|r| r.at)));
     let (lo, hi) = equal_aspect(lo, hi, f64::from(size.0 - 90), f64::from(size.1 - 110));
-    let (xd, yd) = if image_space {
-        ("y1 (camera 1, normalised)", "y2 (camera 2, normalised)")
-    } else {
-        ("x1 [m]", "x2 [m]")
-    };
-    let mut chart = plane_chart(&root, title, 20, (lo, hi), (xd, yd))?;
+    let mut chart = plane_chart(&root, title, 20, (lo, hi), view.axes)?;
     let times: Vec<f64> = rows
         .iter()
         .filter_map(|r| r.time_to_converge.filter(|t| *t > 0.0))
@@ -113,7 +159,7 @@ where
             (q(0.01).max(1e-6), q(0.99).max(q(0.01).max(1e-6) * 1.0001))
         }
     };
-    let color = |r: &Row| match by {
+    let color = |r: &BasinPoint| match by {
         ColorBy::Outcome => outcome_color(r.outcome),
         ColorBy::Time => match (r.outcome, r.time_to_converge) {
             (Outcome::Converged, Some(t)) => ramp(((t.max(1e-9)).ln() - tlo.ln()) / (thi.ln() - tlo.ln())),
@@ -121,10 +167,10 @@ where
         },
     };
     let radius = if rows.len() > 5000 { 1 } else { 2 };
-    chart.draw_series(rows.iter().map(|r| {
-        let p = pick(r);
-        Circle::new((p[0], p[1]), radius, color(r).filled())
-    }))?;
+    chart.draw_series(
+        rows.iter()
+            .map(|r| Circle::new((r.at[0], r.at[1]), radius, color(r).filled())),
+    )?;
     if !boundary.is_empty() {
         let mut ring: Vec<(f64, f64)> = boundary.iter().map(|p| (p[0], p[1])).collect();
         ring.push(ring[0]);
@@ -133,12 +179,7 @@ where
             .label("safe set boundary")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
     }
-    let goal = if image_space {
-        model.goal_image()
-    } else {
-        model.goal_point()
-    };
-    draw_goal(&mut chart, goal, "goal", RGBColor(200, 0, 0))?;
+    draw_goal(&mut chart, view.goal, "goal", RGBColor(200, 0, 0))?;
     match by {
         ColorBy::Outcome => {
             for o in [

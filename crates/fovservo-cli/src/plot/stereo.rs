@@ -109,6 +109,92 @@ where
     Ok(())
 }
 
+/// The safe set's outline in the top (x–z) and side (y–z) views of the rig
+/// frame: the column triangle triangulated at row 0, and the depths from
+/// the nearest safe point to the collar's between the row limits.
+pub fn safe_set_views(phi: &StereoPullback) -> (Vec<Vec2>, Vec<Vec2>) {
+    let rig = phi.rig();
+    let (c, r) = (rig.columns(), rig.rows());
+    let rho = phi.image_nf().collar();
+    let tri = [
+        (c.min(), c.max()),
+        (c.min(), c.min() + rho),
+        (c.max() - rho, c.max()),
+    ];
+    let top: Vec<Vec2> = tri
+        .iter()
+        .filter_map(|&(a, b)| rig.triangulate(Vec3::new(a, b, 0.0)).ok())
+        .map(|x| rig.to_rig(x))
+        .map(|x| Vec2::new(x[0], x[2]))
+        .collect();
+    let (z_near, z_far) = (rig.baseline() / c.width(), rig.baseline() / rho);
+    let side = vec![
+        Vec2::new(r.min() * z_near, z_near),
+        Vec2::new(r.max() * z_near, z_near),
+        Vec2::new(r.max() * z_far, z_far),
+        Vec2::new(r.min() * z_far, z_far),
+    ];
+    (top, side)
+}
+
+/// Basin maps of stereo sweep rows in the top and side views (rig frame),
+/// coloured by outcome and by time to converge: `basin_top`, `basin_side`,
+/// `basin_time_top`, `basin_time_side`.
+pub fn stereo_basins(
+    dir: &Path,
+    name: &str,
+    phi: &StereoPullback,
+    rows: &[fovservo_sim::stereo::sweep::StereoRow],
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    use super::basin::{basin_view, BasinPoint, BasinView, ColorBy};
+    let rig = phi.rig();
+    let (top, side) = safe_set_views(phi);
+    let goal = rig.to_rig(phi.goal_point());
+    let n = rows.len();
+    let mut out = Vec::new();
+    for (view, outline, project, axes) in [
+        ("top", top, (0usize, 2usize), ("rig x [m]", "rig z (depth) [m]")),
+        (
+            "side",
+            side,
+            (1, 2),
+            ("rig y (down the rows) [m]", "rig z (depth) [m]"),
+        ),
+    ] {
+        let basin = BasinView {
+            boundary: outline,
+            goal: Some(Vec2::new(goal[project.0], goal[project.1])),
+            axes,
+            points: rows
+                .iter()
+                .map(|r| {
+                    let x = rig.to_rig(r.start.point);
+                    BasinPoint {
+                        at: Vec2::new(x[project.0], x[project.1]),
+                        outcome: r.outcome,
+                        time_to_converge: r.time_to_converge,
+                    }
+                })
+                .collect(),
+        };
+        out.extend(basin_view(
+            dir,
+            &format!("basin_{view}"),
+            &basin,
+            ColorBy::Outcome,
+            &format!("{name}: outcome of {n} starts ({view} view)"),
+        )?);
+        out.extend(basin_view(
+            dir,
+            &format!("basin_time_{view}"),
+            &basin,
+            ColorBy::Time,
+            &format!("{name}: time to converge ({view} view)"),
+        )?);
+    }
+    Ok(out)
+}
+
 /// `<stem>_views` (top x–z, side y–z) and `<stem>_images` (camera 1 and 2).
 pub fn stereo_plots(
     dir: &Path,
@@ -119,7 +205,6 @@ pub fn stereo_plots(
 ) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     let rig = phi.rig();
     let (c, r) = (rig.columns(), rig.rows());
-    let rho = phi.image_nf().collar();
     // The views are drawn in the rig frame (the world frame when the rig has
     // no pose).
     let goal_x = rig.to_rig(phi.goal_point());
@@ -147,27 +232,7 @@ pub fn stereo_plots(
         .collect();
     let runs = &runs_rig[..];
     let goal_y = phi.image_nf().goal();
-    // Top view: the column triangle triangulated at row 0 (x, z).
-    let tri = [
-        (c.min(), c.max()),
-        (c.min(), c.min() + rho),
-        (c.max() - rho, c.max()),
-    ];
-    let top: Vec<Vec2> = tri
-        .iter()
-        .filter_map(|&(a, b)| rig.triangulate(Vec3::new(a, b, 0.0)).ok())
-        .map(|x| rig.to_rig(x))
-        .map(|x| Vec2::new(x[0], x[2]))
-        .collect();
-    // Side view: depths from the nearest safe point to the collar's, rows
-    // between v_min z and v_max z.
-    let (z_near, z_far) = (rig.baseline() / c.width(), rig.baseline() / rho);
-    let side = vec![
-        Vec2::new(r.min() * z_near, z_near),
-        Vec2::new(r.max() * z_near, z_near),
-        Vec2::new(r.max() * z_far, z_far),
-        Vec2::new(r.min() * z_far, z_far),
-    ];
+    let (top, side) = safe_set_views(phi);
     let views = [
         Panel {
             title: "top view".into(),
