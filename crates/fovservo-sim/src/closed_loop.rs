@@ -568,8 +568,8 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                     .and_then(|x| self.controller.evaluate(x + moved).ok());
                 match at {
                     Some(at) => {
-                        let nf_force =
-                            -(self.plant.feature_jacobian(q).transpose() * at.grad_task) * law.alpha();
+                        let nf_force = -(self.plant.feature_jacobian(q).transpose() * at.grad_task)
+                            * (law.alpha() * law.gradient_scale(at.phi));
                         let rest = -(law.damping() * qd) + self.plant.gravity(q);
                         let limit = law.torque_limit();
                         let mass = self.plant.mass_matrix(q)[(0, 0)];
@@ -580,7 +580,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                             qd,
                             nf_force,
                             rest,
-                            law.alpha(),
+                            &law,
                             mass,
                             |tau| {
                                 self.plant.acceleration(

@@ -96,12 +96,14 @@ pub fn load_any(name: &str, sets: &[String]) -> Result<AnyScenario, String> {
     }
     let text = toml::to_string(&table).map_err(|e| e.to_string())?;
     // Line numbers would refer to the re-serialised text, not the user's file.
-    AnyScenario::from_toml(&text).map_err(|e| {
-        format!(
-            "{} (after --set)",
-            fovservo_sim::ScenarioError { line: None, ..e }
-        )
-    })
+    AnyScenario::from_toml(&text)
+        .map(AnyScenario::without_source)
+        .map_err(|e| {
+            format!(
+                "{} (after --set)",
+                fovservo_sim::ScenarioError { line: None, ..e }
+            )
+        })
 }
 
 /// A scenario with `--set` overrides and its validated simulation tables.

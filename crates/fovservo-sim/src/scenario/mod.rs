@@ -87,6 +87,14 @@ pub fn is_stereo(file: &ScenarioFile) -> bool {
 }
 
 impl AnyScenario {
+    /// The scenario without its source text (see [`Scenario::without_source`]).
+    pub fn without_source(self) -> Self {
+        match self {
+            AnyScenario::Planar(s) => AnyScenario::Planar(s.without_source()),
+            AnyScenario::Stereo(s) => AnyScenario::Stereo(s.without_source()),
+        }
+    }
+
     /// Parses and validates a scenario of either kind.
     ///
     /// # Errors
@@ -187,6 +195,16 @@ impl Scenario {
     /// The TOML source.
     pub fn source(&self) -> &str {
         &self.source
+    }
+
+    /// The scenario without its source text, so that errors found later
+    /// carry no line number (for a scenario rebuilt from overrides, whose
+    /// lines are not the user's).
+    pub fn without_source(self) -> Self {
+        Self {
+            source: String::new(),
+            ..self
+        }
     }
 
     /// A built-in preset by name, or a file path.

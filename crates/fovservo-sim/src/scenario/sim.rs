@@ -945,15 +945,15 @@ fn build_shield(
     let first_order = matches!(law, Law::NfFirst(_) | Law::ClassicalFirst(_));
     let point_mass_nf = matches!(law, Law::NfSecond(_)) && matches!(plant, Plant::PointMass { .. });
     let default_on = (matches!(law, Law::NfFirst(_)) || point_mass_nf) && camera.sampling.is_some();
-    let barrier_point_mass = point_mass_nf && c.barrier == Some(true);
-    let on = c.shield.unwrap_or(default_on && !barrier_point_mass);
-    if on && barrier_point_mass {
+    if matches!(law, Law::NfSecond(l) if l.barrier()) && camera.sampling.is_some() {
         return Err(err(
-            "controller.shield",
-            "the point-mass shield checks the energy αφ, and barrier = true changes it to αψ; \
-             set shield = false or remove barrier",
+            "controller.barrier",
+            "is not allowed for a second-order law with a sampled camera: next to the boundary the barrier's \
+             force is steep, and a force held for a frame overshoots (sampled-point-mass: 18 of 2000 starts \
+             left the view with the shield); use it with a continuous camera, or barrier = false",
         ));
     }
+    let on = c.shield.unwrap_or(default_on);
     if !on {
         if c.shield_margin.is_some() && c.shield == Some(false) {
             return Err(err(

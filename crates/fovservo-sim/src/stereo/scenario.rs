@@ -344,6 +344,15 @@ impl StereoScenario {
         &self.source
     }
 
+    /// The scenario without its source text, so that errors found later
+    /// carry no line number.
+    pub fn without_source(self) -> Self {
+        Self {
+            source: String::new(),
+            ..self
+        }
+    }
+
     /// The name (`scenario` when the file has none).
     pub fn name(&self) -> String {
         self.file.name.clone().unwrap_or_else(|| "scenario".into())
@@ -373,6 +382,14 @@ impl StereoScenario {
         let law = build_law(c, &self.phi, &plant)?;
         let settings = build_settings(file)?;
         let starts = build_starts(file, &self.phi, &plant, &law)?;
+        if matches!(law, StereoLaw::NfSecond(l) if l.barrier()) && camera.is_some() {
+            return Err(err(
+                "controller.barrier",
+                "is not allowed for a second-order law with a sampled camera: next to the boundary the barrier's \
+                 force is steep, and a force held for a frame overshoots; use it with a continuous camera, or \
+                 barrier = false",
+            ));
+        }
         let shield = build_shield(c, &law, camera.as_ref())?;
         let (controller, focal_scale) = calibrated(file, &self.phi)?;
         Ok(StereoSimulation {

@@ -250,7 +250,8 @@ impl Shield {
     /// condition  every x_j(s), s ∈ {h/4, h/2, 3h/4, h}, keeps the margin (as for
     ///            the kinematic plant), and the predicted energy at the end of the
     ///            hold, α φ(x_j(h)) + ½ m |v + a h|², stays below α or does not
-    ///            rise (for the estimates inside the safe set)
+    ///            rise (for the estimates inside the safe set); with the law's
+    ///            barrier the energy is α ψ(φ) + ½ m |v|² and the level α ψ(1)
     /// factor     the largest σ of {1, ½, ¼, …, 2⁻¹⁰} that meets it, else 0 (brake only)
     /// ```
     ///
@@ -268,7 +269,7 @@ impl Shield {
         velocity: Vec2,
         nf_force: Vec2,
         rest_force: Vec2,
-        alpha: Real,
+        law: &crate::control::SecondOrder,
         mass: Real,
         acceleration: impl Fn(Vec2) -> Vec2,
     ) -> Shielded {
@@ -299,8 +300,8 @@ impl Shield {
                 // distance condition alone.
                 let energy_ok = match phi.value(*x) {
                     Ok(p_now) => phi.value(end).is_ok_and(|p| {
-                        let e_end = alpha * p + 0.5 * mass * v_end.norm_squared();
-                        e_end < alpha || e_end <= alpha * p_now + kinetic
+                        let end = law.certificate_from(p, 0.5 * mass * v_end.norm_squared());
+                        end.holds() || end.energy <= law.certificate_from(p_now, kinetic).energy
                     }),
                     Err(_) => true,
                 };
