@@ -126,8 +126,8 @@ pub fn solve2(m: &Mat2, b: Vec2) -> Option<Vec2> {
     ))
 }
 
-/// Solves `m x = b` for any fixed size: Cramer's rule ([`solve2`]) for 2×2,
-/// LU with partial pivoting otherwise; `None` when `m` is singular to
+/// Solves `m x = b` for any fixed size: Cramer's rule for 2×2 ([`solve2`])
+/// and 3×3, Gaussian elimination with partial pivoting otherwise; `None` when `m` is singular to
 /// working precision or not finite.
 ///
 /// # Example
@@ -142,6 +142,33 @@ pub fn solve<const N: usize>(m: &MatN<N>, b: VecN<N>) -> Option<VecN<N>> {
         let m2 = Mat2::from_fn(|i, j| m[(i, j)]);
         let x = solve2(&m2, Vec2::from_fn(|i, _| b[i]))?;
         return Some(VecN::<N>::from_fn(|i, _| x[i]));
+    }
+    if N == 3 {
+        // Cramer's rule with cofactors: x = adj(m) b / det m.
+        let a = |i: usize, j: usize| m[(i, j)];
+        let c00 = a(1, 1) * a(2, 2) - a(1, 2) * a(2, 1);
+        let c01 = a(1, 2) * a(2, 0) - a(1, 0) * a(2, 2);
+        let c02 = a(1, 0) * a(2, 1) - a(1, 1) * a(2, 0);
+        let det = a(0, 0) * c00 + a(0, 1) * c01 + a(0, 2) * c02;
+        let scale = m.iter().fold(0.0, |acc: Real, v| acc.max(v.abs()));
+        if !det.is_finite() || det.abs() <= Real::EPSILON * scale * scale * scale {
+            return None;
+        }
+        let c10 = a(0, 2) * a(2, 1) - a(0, 1) * a(2, 2);
+        let c11 = a(0, 0) * a(2, 2) - a(0, 2) * a(2, 0);
+        let c12 = a(0, 1) * a(2, 0) - a(0, 0) * a(2, 1);
+        let c20 = a(0, 1) * a(1, 2) - a(0, 2) * a(1, 1);
+        let c21 = a(0, 2) * a(1, 0) - a(0, 0) * a(1, 2);
+        let c22 = a(0, 0) * a(1, 1) - a(0, 1) * a(1, 0);
+        let x = [
+            (c00 * b[0] + c10 * b[1] + c20 * b[2]) / det,
+            (c01 * b[0] + c11 * b[1] + c21 * b[2]) / det,
+            (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det,
+        ];
+        return x
+            .iter()
+            .all(|v| v.is_finite())
+            .then(|| VecN::<N>::from_fn(|i, _| x[i]));
     }
     // Gaussian elimination with partial pivoting on a copy (fixed size, no
     // allocation).

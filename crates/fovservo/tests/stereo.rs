@@ -275,3 +275,25 @@ fn a_posed_rig_agrees_with_finite_differences() {
         Err(fovservo::Error::NotARotation { .. })
     ));
 }
+
+#[test]
+fn the_3x3_solve_matches_elimination_and_refuses_singular_matrices() {
+    use fovservo::math::{solve, MatN, VecN};
+    let mut k = 0.0f64;
+    let mut next = || {
+        k += 1.0;
+        (k * 12.9898).sin() * 43_758.545_3 % 1.0
+    };
+    for _ in 0..200 {
+        let m = MatN::<3>::from_fn(|_, _| next());
+        let b = VecN::<3>::from_fn(|_, _| next());
+        if let Some(x) = solve(&m, b) {
+            assert!((m * x - b).norm() < 1e-9 * (1.0 + x.norm()), "{m} {b}");
+        }
+    }
+    let singular = MatN::<3>::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 1.0, 1.0);
+    assert!(solve(&singular, VecN::<3>::new(1.0, 2.0, 3.0)).is_none());
+    // Sizes other than 2 and 3 take the elimination path.
+    let m4 = MatN::<4>::identity() * 2.0;
+    assert_eq!(solve(&m4, VecN::<4>::repeat(2.0)), Some(VecN::<4>::repeat(1.0)));
+}
