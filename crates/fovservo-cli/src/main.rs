@@ -23,13 +23,13 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Evaluate the camera map, NF and gradients at points read from stdin (JSON Lines).
     Eval(cmd::eval::Args),
-    /// Check a rig against the hypotheses of Conjecture 2.1 and certify the box NF on it.
+    /// Check a rig against the hypotheses of Conjecture 2.1 and certify the box NF on it (stereo: the prism NF).
     CheckRig(cmd::check_rig::Args),
     /// Redraw the paper's Figure 1 (Case 1) or 2 (Case 2) with level sets and flows.
     Figure(cmd::figure::Args),
     /// List the built-in scenarios, or print one as TOML to copy and edit.
     Scenarios(cmd::scenarios::Args),
-    /// Simulate a scenario: trace.csv, summary.json and plots.
+    /// Simulate a scenario (planar or 3-D stereo): trace.csv, summary.json and plots.
     Simulate(cmd::simulate::Args),
     /// Basin-of-attraction sweep: many starts over the safe set, in parallel.
     Sweep(cmd::sweep::Args),
