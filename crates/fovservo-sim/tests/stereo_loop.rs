@@ -238,3 +238,47 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
     let goal = fovservo::NavigationFunction::goal(sc.phi.image_nf());
     assert!((r.last.y - goal * 1.05).norm() < 1e-3, "{:?}", r.last.y);
 }
+
+#[test]
+fn a_rectification_error_is_reported_and_a_row_tolerance_refuses_it() {
+    let sc = stereo("stereo-sampled");
+    let sim = sc.simulation().unwrap();
+    let lp = sc.closed_loop(&sim);
+    let cam = sim.camera.unwrap();
+    // Camera 2's rows 3 px low, no noise: the rows disagree by exactly 3 px,
+    // the fused row is 1.5 px low, and the loop still converges (2 px goal).
+    let offset = StereoLoop {
+        camera: Some(fovservo_sim::stereo::closed_loop::StereoCamera {
+            noise_px: 0.0,
+            quantize: false,
+            row_offset_px: 3.0,
+            ..cam
+        }),
+        ..lp
+    };
+    let r = offset.run(sim.starts[0], None).unwrap();
+    assert!((r.metrics.max_row_disagreement_px.unwrap() - 3.0).abs() < 1e-9);
+    assert_eq!(r.outcome, Outcome::Converged);
+    // With a 2 px tolerance every frame is refused: the point is held still.
+    let strict = StereoLoop {
+        camera: Some(fovservo_sim::stereo::closed_loop::StereoCamera {
+            noise_px: 0.0,
+            quantize: false,
+            row_offset_px: 3.0,
+            row_tolerance_px: Some(2.0),
+            ..cam
+        }),
+        ..lp
+    };
+    let mut settings = sim.settings;
+    settings.t_end = 2.0;
+    let strict = StereoLoop { settings, ..strict };
+    let r = strict.run(sim.starts[0], None).unwrap();
+    assert_eq!(r.outcome, Outcome::TimeLimit);
+    assert!(
+        r.metrics.dropped_frames as f64 >= 2.0 * cam.rate - 1.0,
+        "{}",
+        r.metrics.dropped_frames
+    );
+    assert!((r.last.x - sim.starts[0].point).norm() < 1e-12, "the point moved");
+}

@@ -177,6 +177,14 @@ pub struct CameraModelSection {
     /// What the controller believes, when it differs from the truth.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration: Option<CalibrationSection>,
+    /// Stereo: camera 2's rows measured this many pixels below camera 1's
+    /// (a residual rectification error; default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub row_offset: Option<f64>,
+    /// Stereo: drop a frame whose two rows disagree by more than this [px]
+    /// (default: keep every frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub row_tolerance: Option<f64>,
 }
 
 /// `intrinsics = { focal, principal, width }` [px].

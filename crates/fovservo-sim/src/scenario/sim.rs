@@ -628,6 +628,17 @@ fn build_camera(c: Option<&CameraModelSection>) -> Result<CameraModel, ScenarioE
     let Some(c) = c else {
         return Ok(CameraModel::default());
     };
+    for (key, present) in [
+        ("camera.row_offset", c.row_offset.is_some()),
+        ("camera.row_tolerance", c.row_tolerance.is_some()),
+    ] {
+        if present {
+            return Err(err(
+                key,
+                "is for a stereo pair's two rows; remove it for a planar rig",
+            ));
+        }
+    }
     let intrinsics = intrinsics(Some(c))?;
     let focal_error = c.calibration.and_then(|k| k.focal_error).unwrap_or(0.0);
     let focal_scale = 1.0 + focal_error;

@@ -140,6 +140,11 @@ pub struct StereoCamera {
     /// Focal length [px] and principal point `[cx, cy]` [px] of both
     /// cameras (needed for noise and rounding).
     pub pixels: Option<(f64, [f64; 2])>,
+    /// Camera 2's rows measured this many pixels below camera 1's (a
+    /// residual rectification error).
+    pub row_offset_px: f64,
+    /// Drop a frame whose rows disagree by more than this [px].
+    pub row_tolerance_px: Option<f64>,
 }
 
 /// A 3-D start.
@@ -404,14 +409,14 @@ impl StereoLoop {
         let (x, v) = split(state);
         let rig = self.controller.rig();
         let believed_focal = self.focal_scale;
-        let measured = self.phi.rig().image(x).ok().map(|y| match cam.pixels {
-            None => y / believed_focal,
+        let measured = self.phi.rig().image(x).ok().and_then(|y| match cam.pixels {
+            None => Some(y / believed_focal),
             Some((focal, [cx, cy])) => {
                 let mut px = [
                     focal * y[0] + cx,
                     focal * y[1] + cx,
                     focal * y[2] + cy,
-                    focal * y[2] + cy,
+                    focal * y[2] + cy + cam.row_offset_px,
                 ];
                 for p in &mut px {
                     *p += cam.noise_px * f.rng.normal();
@@ -421,9 +426,13 @@ impl StereoLoop {
                 }
                 let (row, disagreement) = rig.fuse_rows(px[2], px[3]);
                 f.max_disagreement = Some(f.max_disagreement.unwrap_or(0.0).max(disagreement));
+                if cam.row_tolerance_px.is_some_and(|t| disagreement > t) {
+                    // The rows disagree beyond what noise allows: refuse the frame.
+                    return None;
+                }
                 // The controller normalises with its own (calibrated) focal length.
                 let fc = focal * believed_focal;
-                Vec3::new((px[0] - cx) / fc, (px[1] - cx) / fc, (row - cy) / fc)
+                Some(Vec3::new((px[0] - cx) / fc, (px[1] - cx) / fc, (row - cy) / fc))
             }
         });
         f.measurements.push_back(measured);

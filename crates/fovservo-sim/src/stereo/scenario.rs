@@ -471,6 +471,8 @@ fn build_camera(file: &ScenarioFile) -> Result<Option<StereoCamera>, ScenarioErr
     let Some(rate) = c.rate else {
         for (k, present) in [
             ("camera.latency", c.latency.is_some()),
+            ("camera.row_offset", c.row_offset.is_some()),
+            ("camera.row_tolerance", c.row_tolerance.is_some()),
             ("camera.noise", c.noise.is_some()),
             ("camera.quantize", c.quantize.is_some()),
         ] {
@@ -498,12 +500,36 @@ fn build_camera(file: &ScenarioFile) -> Result<Option<StereoCamera>, ScenarioErr
             "pixel noise and quantization need rig.intrinsics = { focal, width, height } [px]",
         ));
     }
+    let row_offset = c.row_offset.unwrap_or(0.0);
+    if !row_offset.is_finite() {
+        return Err(err(
+            "camera.row_offset",
+            format!("{row_offset} is not allowed: it must be a finite number of pixels"),
+        ));
+    }
+    let row_tolerance = c
+        .row_tolerance
+        .map(|t| non_negative("camera.row_tolerance", t))
+        .transpose()?;
+    for (key, given) in [
+        ("camera.row_offset", row_offset != 0.0),
+        ("camera.row_tolerance", row_tolerance.is_some()),
+    ] {
+        if given && pixels.is_none() {
+            return Err(err(
+                key,
+                "works in pixels and needs rig.intrinsics = { focal, width, height } [px]",
+            ));
+        }
+    }
     Ok(Some(StereoCamera {
         rate,
         latency: c.latency.unwrap_or(0) as usize,
         noise_px: noise,
         quantize,
         pixels,
+        row_offset_px: row_offset,
+        row_tolerance_px: row_tolerance,
     }))
 }
 
