@@ -11,7 +11,7 @@ use std::io::{self, BufRead, Write};
 use std::process::ExitCode;
 
 use fovservo::stereo::{StereoPullback, Vec3};
-use fovservo::{MatN, NavigationFunction, Pullback, Real, Vec2, VecN};
+use fovservo::{MatN, NavigationFunction, Pullback, Real, Unseen, Vec2, VecN};
 use fovservo_sim::scenario::ChainModel;
 use fovservo_sim::{AnyScenario, Model};
 use serde::Serialize;
@@ -160,33 +160,116 @@ fn parse(line: &str) -> Result<Input, String> {
     }
 }
 
-/// Evaluates a rig scenario at a world point or an image point.
-fn eval_rig<F: NavigationFunction<2>>(phi: &Pullback<F>, input: Input, hessian: bool) -> EvalOut {
-    let rig = phi.rig();
+/// What `eval` needs of a camera map and its NF: the planar pullbacks and
+/// the stereo one alike.
+trait Evaluated<const N: usize> {
+    /// The image-space NF.
+    type Nf: NavigationFunction<N>;
+    /// A point and an image, as the messages name them.
+    const SHAPE: (&'static str, &'static str);
+    fn nf(&self) -> &Self::Nf;
+    fn image(&self, x: VecN<N>) -> Result<VecN<N>, Unseen>;
+    fn jacobian(&self, x: VecN<N>) -> Result<MatN<N>, Unseen>;
+    fn triangulate(&self, y: VecN<N>) -> Result<VecN<N>, fovservo::Error>;
+    fn visibility(&self, x: VecN<N>) -> Result<(), Unseen>;
+    fn check_image(&self, y: VecN<N>) -> Result<(), Unseen>;
+    /// The depth of x in each camera.
+    fn depths(&self, x: VecN<N>) -> [Real; 2];
+    fn task_hessian(&self, x: VecN<N>) -> Result<MatN<N>, fovservo::Error>;
+}
+
+impl<F: NavigationFunction<2>> Evaluated<2> for Pullback<F> {
+    type Nf = F;
+    const SHAPE: (&'static str, &'static str) = ("[x1, x2]", "[y1, y2]");
+    fn nf(&self) -> &F {
+        self.image_nf()
+    }
+    fn image(&self, x: Vec2) -> Result<Vec2, Unseen> {
+        self.rig().image(x)
+    }
+    fn jacobian(&self, x: Vec2) -> Result<MatN<2>, Unseen> {
+        self.rig().jacobian(x)
+    }
+    fn triangulate(&self, y: Vec2) -> Result<Vec2, fovservo::Error> {
+        self.rig().triangulate(y)
+    }
+    fn visibility(&self, x: Vec2) -> Result<(), Unseen> {
+        self.rig().visibility(x)
+    }
+    fn check_image(&self, y: Vec2) -> Result<(), Unseen> {
+        self.rig().check_image(y)
+    }
+    fn depths(&self, x: Vec2) -> [Real; 2] {
+        let d = self.rig().depths(x);
+        [d[0], d[1]]
+    }
+    fn task_hessian(&self, x: Vec2) -> Result<MatN<2>, fovservo::Error> {
+        self.hessian(x)
+    }
+}
+
+impl Evaluated<3> for StereoPullback {
+    type Nf = fovservo::stereo::PrismNf;
+    const SHAPE: (&'static str, &'static str) = ("[x, y, z]", "[y1, y2, y3]");
+    fn nf(&self) -> &Self::Nf {
+        self.image_nf()
+    }
+    fn image(&self, x: Vec3) -> Result<Vec3, Unseen> {
+        self.rig().image(x)
+    }
+    fn jacobian(&self, x: Vec3) -> Result<MatN<3>, Unseen> {
+        self.rig().jacobian(x)
+    }
+    fn triangulate(&self, y: Vec3) -> Result<Vec3, fovservo::Error> {
+        self.rig().triangulate(y)
+    }
+    fn visibility(&self, x: Vec3) -> Result<(), Unseen> {
+        self.rig().visibility(x)
+    }
+    fn check_image(&self, y: Vec3) -> Result<(), Unseen> {
+        self.rig().check_image(y)
+    }
+    /// Both cameras of a rectified pair see the point at the same depth Z.
+    fn depths(&self, x: Vec3) -> [Real; 2] {
+        let z = self.rig().to_rig(x)[2];
+        [z, z]
+    }
+    fn task_hessian(&self, x: Vec3) -> Result<MatN<3>, fovservo::Error> {
+        self.hessian(x)
+    }
+}
+
+/// Evaluates a rig scenario (planar or stereo) at a world point or an image
+/// point.
+fn eval_rig<const N: usize, P: Evaluated<N>>(phi: &P, input: Input, hessian: bool) -> EvalOut {
     let mut out = EvalOut::default();
     if hessian {
         out.hess_phi_image = Some(None);
         out.hess_phi_task = Some(None);
     }
-    let (x, y_given) = match input {
-        Input::Point(x) => match x.as_slice() {
-            [a, b] => (Some(Vec2::new(*a, *b)), None),
-            _ => {
-                out.note(format!("\"x\" must have 2 numbers [x1, x2], got {}", x.len()));
+    let (point_shape, image_shape) = P::SHAPE;
+    let (x, mut y) = match input {
+        Input::Point(x) => {
+            if x.len() != N {
+                out.note(format!(
+                    "\"x\" must have {N} numbers {point_shape} for this rig, got {}",
+                    x.len()
+                ));
                 return out;
             }
-        },
+            (Some(VecN::<N>::from_column_slice(&x)), None)
+        }
         Input::Image(y) => {
-            if y.len() != 2 {
+            if y.len() != N {
                 out.note(format!(
-                    "\"y\" must have 2 numbers [y1, y2] for a rig, got {}",
+                    "\"y\" must have {N} numbers {image_shape} for this rig, got {}",
                     y.len()
                 ));
                 return out;
             }
-            let y = Vec2::new(y[0], y[1]);
+            let y = VecN::<N>::from_column_slice(&y);
             out.y = vec_out(y.as_slice());
-            match rig.triangulate(y) {
+            match phi.triangulate(y) {
                 Ok(x) => {
                     out.triangulated = vec_out(x.as_slice());
                     (Some(x), Some(y))
@@ -198,44 +281,35 @@ fn eval_rig<F: NavigationFunction<2>>(phi: &Pullback<F>, input: Input, hessian: 
             }
         }
     };
-    let mut y = y_given;
     if let Some(x) = x {
         out.x = vec_out(x.as_slice());
-        out.depths = vec_out(rig.depths(x).as_slice());
-        out.visible = Some(rig.visibility(x).is_ok());
-        if let Err(u) = rig.visibility(x) {
+        out.depths = vec_out(&phi.depths(x));
+        out.visible = Some(phi.visibility(x).is_ok());
+        if let Err(u) = phi.visibility(x) {
             out.note(u);
         }
-        match rig.image(x) {
-            Ok(yx) => {
-                if y.is_none() {
-                    y = Some(yx);
-                    out.y = vec_out(yx.as_slice());
-                    out.triangulated = rig.triangulate(yx).ok().and_then(|t| vec_out(t.as_slice()));
-                }
-            }
-            Err(_) => {
-                // Already noted by visibility (behind a camera).
-            }
+        // Behind a camera the image is undefined; visibility has said so.
+        if let (None, Ok(yx)) = (y, phi.image(x)) {
+            y = Some(yx);
+            out.y = vec_out(yx.as_slice());
+            out.triangulated = phi.triangulate(yx).ok().and_then(|t| vec_out(t.as_slice()));
         }
-        if let Ok(dc) = rig.jacobian(x) {
+        if let Ok(dc) = phi.jacobian(x) {
             out.dc = mat_out(&dc);
-            out.det_dc = finite(dc.determinant());
+            out.det_dc = finite(fovservo::math::determinant(&dc));
         }
     } else if let Some(yv) = y {
-        out.visible = Some(rig.check_image(yv).is_ok());
+        out.visible = Some(phi.check_image(yv).is_ok());
     }
     let Some(y) = y else { return out };
-    let nf = phi.image_nf();
+    let nf = phi.nf();
     out.boundary_distance = finite(nf.boundary_distance(&y));
     match nf.value_and_gradient(&y) {
         Ok((v, g)) => {
             out.phi = finite(v);
             out.grad_phi_image = vec_out(g.as_slice());
-            if let Some(x) = x {
-                if let Ok(dc) = rig.jacobian(x) {
-                    out.grad_phi_task = vec_out((dc.transpose() * g).as_slice());
-                }
+            if let Some(dc) = x.and_then(|x| phi.jacobian(x).ok()) {
+                out.grad_phi_task = vec_out((dc.transpose() * g).as_slice());
             }
         }
         Err(e) => out.note(e),
@@ -244,10 +318,8 @@ fn eval_rig<F: NavigationFunction<2>>(phi: &Pullback<F>, input: Input, hessian: 
         if let Ok(h) = nf.hessian(&y) {
             out.hess_phi_image = Some(mat_out(&h));
         }
-        if let Some(x) = x {
-            if let Ok(h) = phi.hessian(x) {
-                out.hess_phi_task = Some(mat_out::<2>(&h));
-            }
+        if let Some(h) = x.and_then(|x| phi.task_hessian(x).ok()) {
+            out.hess_phi_task = Some(mat_out(&h));
         }
     }
     out
@@ -293,100 +365,10 @@ fn eval_chain<const N: usize, F: NavigationFunction<N>>(nf: &F, input: Input, he
     out
 }
 
-/// Evaluates a stereo scenario at a world point `[x, y, z]` or an image
-/// point `[y1, y2, y3]`; the same fields as for a planar rig, with 3-vectors
-/// and a 3×3 `dc` (`depths` is the common depth Z of both cameras, twice).
-fn eval_stereo(phi: &StereoPullback, input: Input, hessian: bool) -> EvalOut {
-    let rig = phi.rig();
-    let mut out = EvalOut::default();
-    if hessian {
-        out.hess_phi_image = Some(None);
-        out.hess_phi_task = Some(None);
-    }
-    let three = |key: &str, v: &[Real]| match v {
-        [a, b, c] => Ok(Vec3::new(*a, *b, *c)),
-        _ => Err(format!(
-            "\"{key}\" must have 3 numbers for a stereo rig, got {}",
-            v.len()
-        )),
-    };
-    let (x, mut y) = match input {
-        Input::Point(x) => match three("x", &x) {
-            Ok(x) => (Some(x), None),
-            Err(m) => {
-                out.note(m);
-                return out;
-            }
-        },
-        Input::Image(y) => match three("y", &y) {
-            Ok(y) => {
-                out.y = vec_out(y.as_slice());
-                match rig.triangulate(y) {
-                    Ok(x) => {
-                        out.triangulated = vec_out(x.as_slice());
-                        (Some(x), Some(y))
-                    }
-                    Err(e) => {
-                        out.note(format!("cannot triangulate: {e}"));
-                        (None, Some(y))
-                    }
-                }
-            }
-            Err(m) => {
-                out.note(m);
-                return out;
-            }
-        },
-    };
-    if let Some(x) = x {
-        out.x = vec_out(x.as_slice());
-        out.depths = vec_out(&[x[2], x[2]]);
-        out.visible = Some(rig.visibility(x).is_ok());
-        if let Err(u) = rig.visibility(x) {
-            out.note(u);
-        }
-        if y.is_none() {
-            if let Ok(yx) = rig.image(x) {
-                y = Some(yx);
-                out.y = vec_out(yx.as_slice());
-                out.triangulated = rig.triangulate(yx).ok().and_then(|t| vec_out(t.as_slice()));
-            }
-        }
-        if let Ok(dc) = rig.jacobian(x) {
-            out.dc = mat_out(&dc);
-            out.det_dc = finite(dc.determinant());
-        }
-    } else if let Some(yv) = y {
-        out.visible = Some(rig.check_image(yv).is_ok());
-    }
-    let Some(y) = y else { return out };
-    let nf = phi.image_nf();
-    out.boundary_distance = finite(nf.boundary_distance(&y));
-    match nf.value_and_gradient(&y) {
-        Ok((v, g)) => {
-            out.phi = finite(v);
-            out.grad_phi_image = vec_out(g.as_slice());
-            if let Some(dc) = x.and_then(|x| rig.jacobian(x).ok()) {
-                out.grad_phi_task = vec_out((dc.transpose() * g).as_slice());
-            }
-        }
-        Err(e) => out.note(e),
-    }
-    if hessian {
-        if let Ok(h) = nf.hessian(&y) {
-            out.hess_phi_image = Some(mat_out(&h));
-        }
-        if let Some(h) = x.and_then(|x| phi.hessian(x).ok()) {
-            out.hess_phi_task = Some(mat_out::<3>(&h));
-        }
-    }
-    out
-}
-
 fn evaluate_any(with: &Evaluator, input: Input, hessian: bool) -> EvalOut {
     match with {
         Evaluator::Planar(model) => evaluate(model, input, hessian),
-        Evaluator::Stereo(phi) => eval_stereo(phi, input, hessian),
+        Evaluator::Stereo(phi) => eval_rig(*phi, input, hessian),
     }
 }
 
