@@ -247,6 +247,23 @@ pub(crate) fn start_points<'a, T>(
     Ok((start, key, points))
 }
 
+/// The first-order NF law of `[controller]` (gain, metric, speed limit,
+/// barrier), in any dimension.
+pub(crate) fn first_order_law<const N: usize>(c: &ControllerSection) -> Result<FirstOrder<N>, ScenarioError> {
+    let gain = c.gain.unwrap_or(1.0);
+    FirstOrder::<N>::new(gain, metric(c)?, c.speed_limit)
+        .map(|l| l.with_barrier(c.barrier.unwrap_or(false)))
+        .map_err(|e| {
+            err(
+                "controller.gain",
+                format!(
+                    "gain = {gain}, speed_limit = {:?} is not allowed: {e}",
+                    c.speed_limit
+                ),
+            )
+        })
+}
+
 /// `controller.metric` of a first-order NF law (default identity).
 pub(crate) fn metric<const N: usize>(c: &ControllerSection) -> Result<Metric<N>, ScenarioError> {
     match c.metric.as_deref().unwrap_or("identity") {
@@ -492,19 +509,7 @@ fn build_law<F: NavigationFunction<2>>(
     let core =
         |key: &str, shown: String, e: fovservo::Error| err(key, format!("{shown} is not allowed: {e}"));
     match (c.kind.as_str(), c.order) {
-        ("nf", 1) => {
-            let metric = metric(c)?;
-            let gain = c.gain.unwrap_or(1.0);
-            FirstOrder::new(gain, metric, c.speed_limit)
-                .map(|l| Law::NfFirst(l.with_barrier(c.barrier.unwrap_or(false))))
-                .map_err(|e| {
-                    core(
-                        "controller.gain",
-                        format!("gain = {gain}, speed_limit = {:?}", c.speed_limit),
-                        e,
-                    )
-                })
-        }
+        ("nf", 1) => first_order_law(c).map(Law::NfFirst),
         ("nf", 2) => {
             let alpha = c.alpha.unwrap_or(1.0);
             let damping = matrix(

@@ -22,13 +22,14 @@
 //! the arm are planar only for now and are refused with that reason.
 
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
-use fovservo::{Classical, FirstOrder, Fov, NavigationFunction, SecondOrder};
+use fovservo::{Classical, Fov, NavigationFunction, SecondOrder};
 
 use super::closed_loop::{StereoCamera, StereoLaw, StereoLoop, StereoPlant, StereoStart};
 use crate::closed_loop::Settings;
 use crate::scenario::locate;
 use crate::scenario::sim::{
-    build_settings, classical_jacobian, err, metric, non_negative, positive, reject_unused, start_points,
+    build_settings, classical_jacobian, err, first_order_law, non_negative, positive, reject_unused,
+    start_points,
 };
 use crate::scenario::ScenarioError;
 use crate::scenario::{
@@ -700,19 +701,7 @@ fn build_law(
     let h_task = phi.hessian(goal).map_err(|e| err("goal", e.to_string()))?;
     let mass = plant.mass();
     match (c.kind.as_str(), c.order) {
-        ("nf", 1) => {
-            let metric = metric(c)?;
-            let gain = c.gain.unwrap_or(1.0);
-            FirstOrder::<3>::new(gain, metric, c.speed_limit)
-                .map(|l| StereoLaw::NfFirst(l.with_barrier(c.barrier.unwrap_or(false))))
-                .map_err(|e| {
-                    core(
-                        "controller.gain",
-                        format!("gain = {gain}, speed_limit = {:?}", c.speed_limit),
-                        e,
-                    )
-                })
-        }
+        ("nf", 1) => first_order_law(c).map(StereoLaw::NfFirst),
         ("nf", 2) => {
             let alpha = c.alpha.unwrap_or(1.0);
             let damping = damping_value("controller.damping", c.damping.as_ref(), || {
