@@ -114,6 +114,7 @@ pub fn all_finite<const R: usize, const C: usize>(m: &SMatrix<Real, R, C>) -> bo
 /// let x = solve2(&Mat2::new(2.0, 1.0, 1.0, 3.0), Vec2::new(3.0, 5.0)).unwrap();
 /// assert!((x - Vec2::new(0.8, 1.4)).norm() < 1e-15);
 /// ```
+#[inline]
 pub fn solve2(m: &Mat2, b: Vec2) -> Option<Vec2> {
     let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
     let scale = m.iter().fold(0.0, |a: Real, v| a.max(v.abs()));
@@ -137,6 +138,7 @@ pub fn solve2(m: &Mat2, b: Vec2) -> Option<Vec2> {
 /// let x = solve(&m, VecN::<3>::new(2.0, 8.0, 3.0)).unwrap();
 /// assert!((x - VecN::<3>::new(1.0, 2.0, 2.0)).norm() < 1e-15);
 /// ```
+#[inline]
 pub fn solve<const N: usize>(m: &MatN<N>, b: VecN<N>) -> Option<VecN<N>> {
     if N == 2 {
         let m2 = Mat2::from_fn(|i, j| m[(i, j)]);
