@@ -282,3 +282,50 @@ fn a_rectification_error_is_reported_and_a_row_tolerance_refuses_it() {
     );
     assert!((r.last.x - sim.starts[0].point).norm() < 1e-12, "the point moved");
 }
+
+#[test]
+fn the_point_mass_shield_keeps_a_sampled_stereo_point_mass_in_view() {
+    // stereo-point-mass with a 30 Hz camera one frame late, 0.5 px noise,
+    // the plain law (the barrier is for continuous cameras) and α = 4.
+    let source = fovservo_sim::presets::get("stereo-point-mass")
+        .unwrap()
+        .replace("alpha = 100.0\nbarrier = true", "alpha = 4.0")
+        .replace(
+            "[start]",
+            "[camera]\nrate = 30.0\nlatency = 1\nnoise = 0.5\nquantize = true\n\n[start]",
+        )
+        .replace("t_end = 60.0", "t_end = 5.0");
+    let sc = match AnyScenario::from_toml(&source).unwrap() {
+        AnyScenario::Stereo(s) => s,
+        AnyScenario::Planar(_) => unreachable!(),
+    };
+    let sim = sc.simulation().unwrap();
+    assert!(sim.shield.is_some(), "on by default for the NF law");
+    let lp = sc.closed_loop(&sim);
+    let starts = StereoStarts::new(
+        &sc.phi,
+        StartSpec {
+            layout: Layout::Random(40),
+            space: Space::Task,
+            seed: 5,
+            max_speed: 0.0,
+        },
+    );
+    let mut summary = Summary::default();
+    sweep::run(
+        &lp,
+        &starts,
+        0..starts.count(),
+        &AtomicBool::new(false),
+        |rows, _| rows.iter().for_each(|r| summary.add(r)),
+    )
+    .unwrap();
+    assert_eq!(summary.total, 40);
+    assert_eq!(
+        summary.outcomes[1] + summary.outcomes[2],
+        0,
+        "{:?}",
+        summary.outcomes
+    );
+    assert!(summary.shield[1] > 0, "the shield never scaled a frame");
+}

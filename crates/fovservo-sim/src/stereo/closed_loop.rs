@@ -443,8 +443,8 @@ impl StereoLoop {
         };
         let moved = f.applied.iter().fold(Vec3::zeros(), |a, d| a + d);
         let first_order = self.plant.order() == 1;
-        let command = y.and_then(|y| match self.shield.filter(|_| first_order) {
-            Some(shield) => {
+        let command = y.and_then(|y| match (self.shield, self.law) {
+            (Some(shield), _) if first_order => {
                 let y_now = rig
                     .triangulate(y)
                     .ok()
@@ -454,7 +454,32 @@ impl StereoLoop {
                 f.shield.add(Some(s.factor));
                 Some(s.command)
             }
-            None => self.command(y, v).ok(),
+            (Some(shield), StereoLaw::NfSecond(law)) => {
+                // Point mass: the NF term at the predicted current position,
+                // scaled so that the held parabola keeps the margin and the
+                // energy below its level; damping and gravity always in full.
+                let at = self.controller.evaluate(rig.triangulate(y).ok()? + moved).ok()?;
+                let nf_force = -at.grad_task * (law.alpha() * law.gradient_scale(at.phi));
+                let rest = -(law.damping() * v) + self.plant.gravity_force();
+                let limit = law.torque_limit();
+                let s = shield.scale_force(
+                    &self.controller,
+                    y,
+                    moved,
+                    v,
+                    nf_force,
+                    rest,
+                    &law,
+                    self.plant.mass(),
+                    |tau| {
+                        self.plant
+                            .acceleration(v, fovservo::control::saturate::per_axis(tau, limit))
+                    },
+                );
+                f.shield.add(Some(s.factor));
+                Some(fovservo::control::saturate::per_axis(s.command, limit))
+            }
+            _ => self.command(y, v).ok(),
         });
         let command = command.unwrap_or_else(|| {
             f.dropped += 1;

@@ -534,18 +534,18 @@ fn build_camera(file: &ScenarioFile) -> Result<Option<StereoCamera>, ScenarioErr
     }))
 }
 
-/// The shield of a stereo scenario: first-order laws with a sampled camera
-/// (default on for the NF law), error bound ε = (3σ + ½ if rounded)/f per
+/// The shield of a stereo scenario: first-order laws and the NF law on a
+/// point mass, with a sampled camera (default on for the NF laws), error bound ε = (3σ + ½ if rounded)/f per
 /// image coordinate, margin ε unless given.
 fn build_shield(
     c: &ControllerSection,
     law: &StereoLaw,
     camera: Option<&StereoCamera>,
 ) -> Result<Option<Shield>, ScenarioError> {
-    let first_order = law.order() == 1;
+    let nf_second = matches!(law, StereoLaw::NfSecond(_));
     let on = c
         .shield
-        .unwrap_or(matches!(law, StereoLaw::NfFirst(_)) && camera.is_some());
+        .unwrap_or(matches!(law, StereoLaw::NfFirst(_) | StereoLaw::NfSecond(_)) && camera.is_some());
     if !on {
         if c.shield_margin.is_some() {
             return Err(err(
@@ -555,10 +555,10 @@ fn build_shield(
         }
         return Ok(None);
     }
-    if !first_order {
+    if law.order() != 1 && !nf_second {
         return Err(err(
             "controller.shield",
-            "the stereo shield covers first-order laws (a kinematic point); remove it or set shield = false",
+            "the stereo shield covers first-order laws and the NF law on a point mass; remove it or set shield = false",
         ));
     }
     let Some(cam) = camera else {

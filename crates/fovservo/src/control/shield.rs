@@ -66,6 +66,11 @@ pub trait SafeImage<const N: usize> {
     /// The signed distance of the image of `x` to the boundary of the safe
     /// image set (−∞ when the point does not project).
     fn distance(&self, x: VecN<N>) -> Real;
+    /// `φ(x)`.
+    ///
+    /// # Errors
+    /// Outside the NF's domain.
+    fn value(&self, x: VecN<N>) -> Result<Real, Error>;
 }
 
 impl<F: NavigationFunction<2>> SafeImage<2> for Pullback<F> {
@@ -78,6 +83,9 @@ impl<F: NavigationFunction<2>> SafeImage<2> for Pullback<F> {
             Err(_) => Real::NEG_INFINITY,
         }
     }
+    fn value(&self, x: Vec2) -> Result<Real, Error> {
+        Pullback::value(self, x)
+    }
 }
 
 impl SafeImage<3> for StereoPullback {
@@ -89,6 +97,9 @@ impl SafeImage<3> for StereoPullback {
             Ok(y) => self.image_nf().boundary_distance(&y),
             Err(_) => Real::NEG_INFINITY,
         }
+    }
+    fn value(&self, x: VecN<3>) -> Result<Real, Error> {
+        StereoPullback::value(self, x)
     }
 }
 
@@ -261,18 +272,18 @@ impl Shield {
     /// next. Only the NF term is scaled — damping and gravity compensation are
     /// always applied in full — so a frame whose every σ fails brakes.
     #[allow(clippy::too_many_arguments)]
-    pub fn scale_force<F: NavigationFunction<2>>(
+    pub fn scale_force<const N: usize, P: SafeImage<N>>(
         &self,
-        phi: &Pullback<F>,
-        y_measured: Vec2,
-        moved: Vec2,
-        velocity: Vec2,
-        nf_force: Vec2,
-        rest_force: Vec2,
-        law: &crate::control::SecondOrder,
+        phi: &P,
+        y_measured: VecN<N>,
+        moved: VecN<N>,
+        velocity: VecN<N>,
+        nf_force: VecN<N>,
+        rest_force: VecN<N>,
+        law: &crate::control::SecondOrder<N>,
         mass: Real,
-        acceleration: impl Fn(Vec2) -> Vec2,
-    ) -> Shielded {
+        acceleration: impl Fn(VecN<N>) -> VecN<N>,
+    ) -> Shielded<N> {
         let brake = Shielded {
             command: rest_force,
             factor: 0.0,
