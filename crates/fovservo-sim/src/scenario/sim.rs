@@ -264,6 +264,30 @@ pub(crate) fn first_order_law<const N: usize>(c: &ControllerSection) -> Result<F
         })
 }
 
+/// A damping force held for a frame of period h: `v_{k+1} = (1 − B h/m) v_k`
+/// along each eigenvector of B, which diverges once an eigenvalue of
+/// `B h/m` exceeds 2 (latency only makes it worse). Refused with the numbers.
+pub(crate) fn check_held_damping<const N: usize>(
+    damping: &fovservo::MatN<N>,
+    mass: f64,
+    rate: f64,
+) -> Result<(), ScenarioError> {
+    let b_max = -fovservo::math::min_symmetric_eigenvalue(&(-damping));
+    let ratio = b_max / (mass * rate);
+    if ratio >= 2.0 {
+        return Err(err(
+            "controller.damping",
+            format!(
+                "the largest damping {b_max:.4} N s/m held for a frame (1/{rate} s) on {mass} kg gives B h/m = \
+                 {ratio:.3} ≥ 2: each held damping force reverses and grows the velocity, so every start \
+                 diverges; lower alpha or damping, or raise camera.rate above {:.1} Hz",
+                b_max / (2.0 * mass)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// `controller.metric` of a first-order NF law (default identity).
 pub(crate) fn metric<const N: usize>(c: &ControllerSection) -> Result<Metric<N>, ScenarioError> {
     match c.metric.as_deref().unwrap_or("identity") {
@@ -930,6 +954,16 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
         .into_iter()
         .map(|point| Start { point, velocity })
         .collect();
+    if let (Plant::PointMass { mass, .. }, Some(sampling)) = (&plant, camera.sampling) {
+        let damping = match law {
+            Law::NfSecond(l) => Some(l.damping()),
+            Law::ClassicalSecond { damping, .. } => Some(damping),
+            _ => None,
+        };
+        if let Some(b) = damping {
+            check_held_damping(&b, *mass, sampling.rate)?;
+        }
+    }
     let shield = build_shield(controller, &law, &plant, &camera)?;
     Ok(Simulation {
         model: *model,

@@ -28,8 +28,8 @@ use super::closed_loop::{StereoCamera, StereoLaw, StereoLoop, StereoPlant, Stere
 use crate::closed_loop::Settings;
 use crate::scenario::locate;
 use crate::scenario::sim::{
-    build_settings, classical_jacobian, err, first_order_law, non_negative, positive, reject_unused,
-    start_points,
+    build_settings, check_held_damping, classical_jacobian, err, first_order_law, non_negative, positive,
+    reject_unused, start_points,
 };
 use crate::scenario::ScenarioError;
 use crate::scenario::{
@@ -390,6 +390,16 @@ impl StereoScenario {
                  force is steep, and a force held for a frame overshoots; use it with a continuous camera, or \
                  barrier = false",
             ));
+        }
+        if let (StereoPlant::PointMass { mass, .. }, Some(cam)) = (plant, camera.as_ref()) {
+            let damping = match law {
+                StereoLaw::NfSecond(l) => Some(l.damping()),
+                StereoLaw::ClassicalSecond { damping, .. } => Some(damping),
+                _ => None,
+            };
+            if let Some(b) = damping {
+                check_held_damping(&b, mass, cam.rate)?;
+            }
         }
         let shield = build_shield(c, &law, camera.as_ref())?;
         let (controller, focal_scale) = calibrated(file, &self.phi)?;
