@@ -5,12 +5,12 @@
 //! the result equals the unsharded sweep's, bit for bit (but for timings).
 
 use std::io::{self, BufRead, BufWriter, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use fovservo_sim::stereo::sweep::StereoRow;
 use fovservo_sim::sweep::{Row, Summary, SweepRow};
-use fovservo_sim::Scenario;
+use fovservo_sim::AnyScenario;
 use serde_json::{json, Value};
 
 use crate::cmd::sweep::{plots, report, summary_json, WorstJson, PLOT_ROWS};
@@ -40,6 +40,15 @@ trait CsvRow: SweepRow + WorstJson {
     fn parse(line: &str) -> Result<Self, String>;
     fn line(&self) -> String;
     fn index(&self) -> usize;
+    /// The basin maps of (a sample of) the merged rows, for the scenario
+    /// the shards carry.
+    fn plots(dir: &Path, scenario_toml: &str, rows: &[Self], name: &str) -> Result<Vec<PathBuf>, String>;
+}
+
+/// The shards' scenario.
+fn scenario_of(toml: &str) -> Result<AnyScenario, String> {
+    AnyScenario::from_toml(toml)
+        .map_err(|e| format!("the shards' summary.json holds no valid scenario_toml: {e}"))
 }
 
 impl CsvRow for Row {
@@ -52,6 +61,12 @@ impl CsvRow for Row {
     }
     fn index(&self) -> usize {
         self.index
+    }
+    fn plots(dir: &Path, scenario_toml: &str, rows: &[Self], name: &str) -> Result<Vec<PathBuf>, String> {
+        match scenario_of(scenario_toml)? {
+            AnyScenario::Planar(s) => plots(dir, &s, rows, name),
+            AnyScenario::Stereo(_) => Err("the shards hold planar rows but a stereo scenario".into()),
+        }
     }
 }
 
@@ -66,6 +81,13 @@ impl CsvRow for StereoRow {
     fn index(&self) -> usize {
         self.index
     }
+    fn plots(dir: &Path, scenario_toml: &str, rows: &[Self], name: &str) -> Result<Vec<PathBuf>, String> {
+        match scenario_of(scenario_toml)? {
+            AnyScenario::Stereo(s) => crate::plot::stereo::stereo_basins(dir, name, &s.phi, rows)
+                .map_err(|e| format!("plotting: {e}")),
+            AnyScenario::Planar(_) => Err("the shards hold stereo rows but a planar scenario".into()),
+        }
+    }
 }
 
 /// Runs `fovservo merge`: planar or stereo rows, as the first shard's
@@ -78,13 +100,13 @@ pub fn run(args: Args) -> ExitCode {
         .and_then(|f| io::BufReader::new(f).lines().next())
         .and_then(Result::ok);
     if header.as_deref() == Some(StereoRow::HEADER) {
-        merge::<StereoRow>(args, false)
+        merge::<StereoRow>(args)
     } else {
-        merge::<Row>(args, true)
+        merge::<Row>(args)
     }
 }
 
-fn merge<R: CsvRow>(args: Args, planar: bool) -> ExitCode {
+fn merge<R: CsvRow>(args: Args) -> ExitCode {
     let mut metas: Vec<Value> = Vec::new();
     let mut rows: Vec<R> = Vec::new();
     for d in &args.dirs {
@@ -213,23 +235,14 @@ fn merge<R: CsvRow>(args: Args, planar: bool) -> ExitCode {
         return fail(format!("{}: {e}", summary_path.display()), 1);
     }
     let mut written = vec![csv_path, summary_path];
-    // Basin maps are drawn for planar sweeps (a stereo sweep draws its views
-    // from re-run trajectories, which `sweep` does and `merge` does not).
-    if !args.no_plots && planar {
-        let rows: Vec<Row> = rows.iter().filter_map(|r| Row::parse(&r.line()).ok()).collect();
-        let scenario = match meta["scenario_toml"].as_str().map(Scenario::from_toml) {
-            Some(Ok(s)) => s,
-            _ => {
-                return fail(
-                    "the shards' summary.json holds no valid scenario_toml",
-                    EXIT_INVALID,
-                )
-            }
+    if !args.no_plots {
+        let Some(toml) = meta["scenario_toml"].as_str() else {
+            return fail("the shards' summary.json holds no scenario_toml", EXIT_INVALID);
         };
         let stride = rows.len().div_ceil(PLOT_ROWS).max(1);
-        let kept: Vec<Row> = rows.iter().step_by(stride).copied().collect();
+        let kept: Vec<R> = rows.iter().step_by(stride).copied().collect();
         let name = meta["scenario"].as_str().unwrap_or("sweep").to_string();
-        match plots(&args.out, &scenario, &kept, &name) {
+        match R::plots(&args.out, toml, &kept, &name) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(e, 1),
         }
