@@ -417,8 +417,20 @@ pub(crate) fn shield_text(s: Option<(usize, usize, f64)>) -> [String; 3] {
     }
 }
 
-/// What the summary reads from a row (planar [`Row`] and the stereo row).
-pub trait SweepRow: Copy + Send {
+/// What the summary and the shard merge read from a row (planar [`Row`]
+/// and the stereo row): its fields and its `starts.csv` line.
+pub trait SweepRow: Copy + Send + Sized {
+    /// The `starts.csv` header.
+    const HEADER: &'static str;
+    /// Index of the start in the sweep.
+    fn index(&self) -> usize;
+    /// The row as one CSV line; floats round-trip exactly.
+    fn to_csv_line(&self) -> String;
+    /// Parses a line written by [`SweepRow::to_csv_line`].
+    ///
+    /// # Errors
+    /// A message naming the bad field.
+    fn from_csv_line(line: &str) -> Result<Self, String>;
     /// How it ended.
     fn outcome(&self) -> Outcome;
     /// First time within the goal tolerance.
@@ -439,10 +451,21 @@ pub trait SweepRow: Copy + Send {
     fn shield(&self) -> Option<(usize, usize, f64)>;
 }
 
-/// Implements [`SweepRow`] for a row type with the fields of that name.
+/// Implements [`SweepRow`] for a row type with the fields of that name and
+/// inherent `HEADER`, `to_csv` and `from_csv`.
 macro_rules! sweep_row_from_fields {
     ($row:ty) => {
         impl $crate::sweep::SweepRow for $row {
+            const HEADER: &'static str = <$row>::HEADER;
+            fn index(&self) -> usize {
+                self.index
+            }
+            fn to_csv_line(&self) -> String {
+                self.to_csv()
+            }
+            fn from_csv_line(line: &str) -> Result<Self, String> {
+                <$row>::from_csv(line)
+            }
             fn outcome(&self) -> $crate::closed_loop::Outcome {
                 self.outcome
             }

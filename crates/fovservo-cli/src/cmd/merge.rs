@@ -34,12 +34,8 @@ pub struct Args {
     pub quiet: bool,
 }
 
-/// A row of `starts.csv`, planar or stereo.
+/// A row of `starts.csv`, planar or stereo, and how its sweep is drawn.
 trait CsvRow: SweepRow + WorstJson {
-    const HEADER: &'static str;
-    fn parse(line: &str) -> Result<Self, String>;
-    fn line(&self) -> String;
-    fn index(&self) -> usize;
     /// The basin maps of (a sample of) the merged rows, for the scenario
     /// the shards carry.
     fn plots(dir: &Path, scenario_toml: &str, rows: &[Self], name: &str) -> Result<Vec<PathBuf>, String>;
@@ -52,16 +48,6 @@ fn scenario_of(toml: &str) -> Result<AnyScenario, String> {
 }
 
 impl CsvRow for Row {
-    const HEADER: &'static str = Row::HEADER;
-    fn parse(line: &str) -> Result<Self, String> {
-        Row::from_csv(line)
-    }
-    fn line(&self) -> String {
-        self.to_csv()
-    }
-    fn index(&self) -> usize {
-        self.index
-    }
     fn plots(dir: &Path, scenario_toml: &str, rows: &[Self], name: &str) -> Result<Vec<PathBuf>, String> {
         match scenario_of(scenario_toml)? {
             AnyScenario::Planar(s) => plots(dir, &s, rows, name),
@@ -71,16 +57,6 @@ impl CsvRow for Row {
 }
 
 impl CsvRow for StereoRow {
-    const HEADER: &'static str = StereoRow::HEADER;
-    fn parse(line: &str) -> Result<Self, String> {
-        StereoRow::from_csv(line)
-    }
-    fn line(&self) -> String {
-        self.to_csv()
-    }
-    fn index(&self) -> usize {
-        self.index
-    }
     fn plots(dir: &Path, scenario_toml: &str, rows: &[Self], name: &str) -> Result<Vec<PathBuf>, String> {
         match scenario_of(scenario_toml)? {
             AnyScenario::Stereo(s) => crate::plot::stereo::stereo_basins(dir, name, &s.phi, rows)
@@ -157,7 +133,7 @@ fn merge<R: CsvRow>(args: Args) -> ExitCode {
             if n == 0 {
                 continue;
             }
-            match R::parse(&line) {
+            match R::from_csv_line(&line) {
                 Ok(r) => rows.push(r),
                 Err(e) => {
                     return fail(
@@ -219,7 +195,7 @@ fn merge<R: CsvRow>(args: Args) -> ExitCode {
         let mut w = BufWriter::new(std::fs::File::create(&tmp)?);
         writeln!(w, "{}", R::HEADER)?;
         for r in &rows {
-            writeln!(w, "{}", r.line())?;
+            writeln!(w, "{}", r.to_csv_line())?;
         }
         w.flush()?;
         std::fs::rename(&tmp, &csv_path)

@@ -263,13 +263,25 @@ fn sweep_rows(
     }
 }
 
+/// The validated simulation tables and the sweep's start specification.
+fn simulation_and_starts(
+    sc: &StereoScenario,
+    start: &sweep::StartArgs,
+) -> Result<
+    (
+        fovservo_sim::stereo::scenario::StereoSimulation,
+        fovservo_sim::sweep::StartSpec,
+    ),
+    String,
+> {
+    let sim = sc.simulation().map_err(|e| e.to_string())?;
+    let spec = start.spec(sim.law.order())?;
+    Ok((sim, spec))
+}
+
 /// `fovservo sweep` on a stereo scenario.
 pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> ExitCode {
-    let sim = match sc.simulation() {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let spec = match args.start.spec(sim.law.order()) {
+    let (sim, spec) = match simulation_and_starts(sc, &args.start) {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
@@ -382,11 +394,7 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
 /// classical law of the same order, on the same starts, the classical gain
 /// set to the NF's slowest local rate at the goal.
 pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
-    let sim = match sc.simulation() {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let spec = match args.start.spec(sim.law.order()) {
+    let (sim, spec) = match simulation_and_starts(sc, &args.start) {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
