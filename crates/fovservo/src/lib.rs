@@ -41,6 +41,7 @@
 //! ```
 
 pub mod camera;
+pub mod camera_map;
 pub mod control;
 pub mod error;
 pub mod math;
@@ -49,6 +50,7 @@ pub mod rig;
 pub mod stereo;
 
 pub use camera::{Fov, Intrinsics, PlanarCamera};
+pub use camera_map::{CameraMap, FovLimit};
 pub use control::{
     saturate, Certificate, Classical, ClassicalJacobian, FirstOrder, Mechanism, Metric, PointMass,
     SecondOrder,

@@ -22,9 +22,10 @@
 //! rises — that equals the plain law at the goal (φ = 0) and is faster
 //! everywhere else; pair it with a speed limit.
 
+use crate::camera_map::CameraMap;
 use crate::control::saturate;
 use crate::error::{self, Error};
-use crate::math::{determinant, min_symmetric_eigenvalue, solve, MatN, Real, Vec2, VecN};
+use crate::math::{determinant, min_symmetric_eigenvalue, solve, MatN, Real, VecN};
 use crate::nav::{NavigationFunction, Pullback, PulledBack};
 
 /// The metric `M(x)` of the first-order law (N = 2 planar, 3 stereo).
@@ -161,16 +162,17 @@ impl<const N: usize> FirstOrder<N> {
     }
 }
 
-impl FirstOrder<2> {
+impl<const N: usize> FirstOrder<N> {
     /// `u = −g M(x) ∇φ(x)` at the world point `x`.
     ///
     /// # Errors
     /// As [`Pullback::evaluate`] and [`FirstOrder::command_from`].
-    pub fn command<F: NavigationFunction<2>>(
+    #[inline]
+    pub fn command<F: NavigationFunction<N>, C: CameraMap<N>>(
         &self,
-        phi: &Pullback<F>,
-        point_in_world: Vec2,
-    ) -> Result<Vec2, Error> {
+        phi: &Pullback<F, C, N>,
+        point_in_world: VecN<N>,
+    ) -> Result<VecN<N>, Error> {
         self.command_from(&phi.evaluate(point_in_world)?)
     }
 }

@@ -15,9 +15,10 @@
 //! image domain. It leaves the FOV through dynamics (second order, start
 //! velocity), the transpose law, sampling and latency, or calibration error.
 
+use crate::camera_map::CameraMap;
 use crate::control::saturate;
 use crate::error::{self, Error};
-use crate::math::{determinant, solve, MatN, Real, Vec2, VecN};
+use crate::math::{determinant, solve, MatN, Real, VecN};
 
 /// Which Jacobian the classical law inverts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -159,15 +160,15 @@ impl<const N: usize> Classical<N> {
     }
 }
 
-impl Classical<2> {
+impl<const N: usize> Classical<N> {
     /// The law for a point moved directly (`J = Dc`), with the goal Jacobian
     /// `Dc(c⁻¹(y*))`.
     ///
     /// # Errors
-    /// As [`crate::Rig::triangulate`] for the goal, and [`Classical::new`].
-    pub fn for_point(
-        rig: &crate::Rig,
-        goal_image: Vec2,
+    /// As [`CameraMap::triangulate`] for the goal, and [`Classical::new`].
+    pub fn for_point<C: CameraMap<N>>(
+        rig: &C,
+        goal_image: VecN<N>,
         gain: Real,
         jacobian: ClassicalJacobian,
         speed_limit: Option<Real>,

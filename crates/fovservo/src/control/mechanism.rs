@@ -1,22 +1,23 @@
 //! What a controller needs to know of the robot that carries the feature.
 
 use crate::error::{self, Error};
-use crate::math::{Mat2, Real, Vec2};
+use crate::math::{MatN, Real, VecN};
 
-/// A fully actuated planar mechanism `M(q) q̈ + C(q, q̇) q̇ + g(q) = τ` whose
-/// configuration `q` places the feature at `x = fk(q)`.
+/// A fully actuated mechanism `M(q) q̈ + C(q, q̇) q̇ + g(q) = τ` whose
+/// configuration `q ∈ ℝᴺ` places the feature at `x = fk(q) ∈ ℝᴺ` (N = 2
+/// planar, 3 for the stereo pair).
 ///
 /// The second-order law needs `J_fk` for `∇_q φ = J_fkᵀ ∇_x φ`, `g(q)` to cancel
 /// gravity, and `M(q)` for the energy certificate.
-pub trait Mechanism {
+pub trait Mechanism<const N: usize = 2> {
     /// The feature's world position `x = fk(q)`.
-    fn feature_point(&self, q: Vec2) -> Vec2;
+    fn feature_point(&self, q: VecN<N>) -> VecN<N>;
     /// The Jacobian `J_fk(q) = ∂x/∂q`.
-    fn feature_jacobian(&self, q: Vec2) -> Mat2;
+    fn feature_jacobian(&self, q: VecN<N>) -> MatN<N>;
     /// The mass matrix `M(q)` (symmetric positive definite).
-    fn mass_matrix(&self, q: Vec2) -> Mat2;
+    fn mass_matrix(&self, q: VecN<N>) -> MatN<N>;
     /// The generalised gravity force `g(q) = ∂U/∂q`.
-    fn gravity(&self, q: Vec2) -> Vec2;
+    fn gravity(&self, q: VecN<N>) -> VecN<N>;
 }
 
 /// A point mass carrying the feature, `m ẍ = u + m a`: `q = x`,
@@ -30,20 +31,21 @@ pub trait Mechanism {
 /// # Ok::<(), fovservo::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PointMass {
+pub struct PointMass<const N: usize = 2> {
     mass: Real,
-    gravity: Vec2,
+    gravity: VecN<N>,
 }
 
-impl PointMass {
+impl<const N: usize> PointMass<N> {
     /// A point of mass `m > 0` [kg] under gravity acceleration `a` [m/s²].
     ///
     /// # Errors
     /// [`Error::NotPositive`], [`Error::NonFinite`].
-    pub fn new(mass: Real, gravity: Vec2) -> Result<Self, Error> {
+    pub fn new(mass: Real, gravity: VecN<N>) -> Result<Self, Error> {
         error::positive("mass", mass)?;
-        error::finite("gravity", gravity[0])?;
-        error::finite("gravity", gravity[1])?;
+        for &g in gravity.iter() {
+            error::finite("gravity", g)?;
+        }
         Ok(Self { mass, gravity })
     }
 
@@ -51,19 +53,24 @@ impl PointMass {
     pub fn mass(&self) -> Real {
         self.mass
     }
+
+    /// The gravity acceleration `a` [m/s²].
+    pub fn gravity_acceleration(&self) -> VecN<N> {
+        self.gravity
+    }
 }
 
-impl Mechanism for PointMass {
-    fn feature_point(&self, q: Vec2) -> Vec2 {
+impl<const N: usize> Mechanism<N> for PointMass<N> {
+    fn feature_point(&self, q: VecN<N>) -> VecN<N> {
         q
     }
-    fn feature_jacobian(&self, _q: Vec2) -> Mat2 {
-        Mat2::identity()
+    fn feature_jacobian(&self, _q: VecN<N>) -> MatN<N> {
+        MatN::<N>::identity()
     }
-    fn mass_matrix(&self, _q: Vec2) -> Mat2 {
-        Mat2::identity() * self.mass
+    fn mass_matrix(&self, _q: VecN<N>) -> MatN<N> {
+        MatN::<N>::identity() * self.mass
     }
-    fn gravity(&self, _q: Vec2) -> Vec2 {
+    fn gravity(&self, _q: VecN<N>) -> VecN<N> {
         -self.gravity * self.mass
     }
 }

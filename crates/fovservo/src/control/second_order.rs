@@ -15,10 +15,11 @@
 //! the energy argument then no longer holds exactly, which the simulator
 //! reports.
 
+use crate::camera_map::CameraMap;
 use crate::control::saturate;
 use crate::control::Mechanism;
 use crate::error::{self, Error};
-use crate::math::{min_symmetric_eigenvalue, MatN, Real, Vec2, VecN};
+use crate::math::{min_symmetric_eigenvalue, MatN, Real, VecN};
 use crate::nav::{NavigationFunction, Pullback};
 
 /// The ε of the barrier potential ψ = ln((1 + ε)/(1 + ε − φ)).
@@ -198,16 +199,16 @@ impl<const N: usize> SecondOrder<N> {
     }
 }
 
-impl SecondOrder<2> {
+impl<const N: usize> SecondOrder<N> {
     /// `∇_q φ(q) = J_fkᵀ ∇_x φ` and `φ(q)`.
     ///
     /// # Errors
     /// As [`Pullback::evaluate`].
-    pub fn joint_gradient<F: NavigationFunction<2>, M: Mechanism>(
-        phi: &Pullback<F>,
+    pub fn joint_gradient<F: NavigationFunction<N>, C: CameraMap<N>, M: Mechanism<N>>(
+        phi: &Pullback<F, C, N>,
         mechanism: &M,
-        q: Vec2,
-    ) -> Result<(Real, Vec2), Error> {
+        q: VecN<N>,
+    ) -> Result<(Real, VecN<N>), Error> {
         let at = phi.evaluate(mechanism.feature_point(q))?;
         Ok((at.phi, mechanism.feature_jacobian(q).transpose() * at.grad_task))
     }
@@ -216,13 +217,13 @@ impl SecondOrder<2> {
     ///
     /// # Errors
     /// As [`Pullback::evaluate`].
-    pub fn torque<F: NavigationFunction<2>, M: Mechanism>(
+    pub fn torque<F: NavigationFunction<N>, C: CameraMap<N>, M: Mechanism<N>>(
         &self,
-        phi: &Pullback<F>,
+        phi: &Pullback<F, C, N>,
         mechanism: &M,
-        q: Vec2,
-        q_dot: Vec2,
-    ) -> Result<Vec2, Error> {
+        q: VecN<N>,
+        q_dot: VecN<N>,
+    ) -> Result<VecN<N>, Error> {
         let (value, grad_q) = Self::joint_gradient(phi, mechanism, q)?;
         self.torque_from(grad_q * self.gradient_scale(value), q_dot, mechanism.gravity(q))
     }
@@ -231,12 +232,12 @@ impl SecondOrder<2> {
     ///
     /// # Errors
     /// As [`Pullback::evaluate`] (a start outside the safe set has none).
-    pub fn certificate<F: NavigationFunction<2>, M: Mechanism>(
+    pub fn certificate<F: NavigationFunction<N>, C: CameraMap<N>, M: Mechanism<N>>(
         &self,
-        phi: &Pullback<F>,
+        phi: &Pullback<F, C, N>,
         mechanism: &M,
-        q: Vec2,
-        q_dot: Vec2,
+        q: VecN<N>,
+        q_dot: VecN<N>,
     ) -> Result<Certificate, Error> {
         let value = phi.value(mechanism.feature_point(q))?;
         let kinetic = 0.5 * q_dot.dot(&(mechanism.mass_matrix(q) * q_dot));
@@ -249,12 +250,12 @@ impl SecondOrder<2> {
     ///
     /// # Errors
     /// As [`Pullback::evaluate`]; [`Error::NotPositive`] for a zero direction.
-    pub fn max_safe_speed<F: NavigationFunction<2>, M: Mechanism>(
+    pub fn max_safe_speed<F: NavigationFunction<N>, C: CameraMap<N>, M: Mechanism<N>>(
         &self,
-        phi: &Pullback<F>,
+        phi: &Pullback<F, C, N>,
         mechanism: &M,
-        q: Vec2,
-        direction: Vec2,
+        q: VecN<N>,
+        direction: VecN<N>,
     ) -> Result<Real, Error> {
         let n = direction.norm();
         error::positive("direction length", n)?;

@@ -9,8 +9,9 @@
 //! At the goal `∇φ̃ = 0`, so `∇²φ(x*) = Dcᵀ ∇²φ̃(y*) Dc`, positive definite
 //! because `Dc(x*)` is non-singular.
 
+use crate::camera_map::CameraMap;
 use crate::error::Error;
-use crate::math::{Mat2, MatN, Real, Vec2, VecN};
+use crate::math::{MatN, Real, VecN};
 use crate::nav::NavigationFunction;
 use crate::rig::Rig;
 
@@ -44,7 +45,15 @@ impl<const N: usize> PulledBack<N> {
     }
 }
 
-/// An image-space NF composed with a rig's camera map: an NF on task space.
+/// An image-space NF composed with a binocular camera map: an NF on task
+/// space, for any rig (N = 2 planar, N = 3 the stereo pair).
+///
+/// `Pullback<F>` is the planar form (`C = Rig`, N = 2);
+/// [`crate::stereo::StereoPullback`] is `Pullback<PrismNf, StereoRig, 3>`.
+///
+/// Because `c` is a diffeomorphism from the visible set onto the NF's
+/// domain (det Dc ≠ 0 there), φ has exactly the critical points of φ̃, and
+/// its value is 1 exactly on the boundary of the safe set (§4.4).
 ///
 /// # Example
 /// ```
@@ -59,26 +68,27 @@ impl<const N: usize> PulledBack<N> {
 /// # Ok::<(), fovservo::Error>(())
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Pullback<F> {
-    rig: Rig,
+pub struct Pullback<F, C = Rig, const N: usize = 2> {
+    rig: C,
     nf: F,
-    goal_point: Vec2,
+    goal_point: VecN<N>,
 }
 
-impl<F: NavigationFunction<2>> Pullback<F> {
-    /// `φ = φ̃ ∘ c`; the goal image must triangulate in front of both cameras.
+impl<const N: usize, C: CameraMap<N>, F: NavigationFunction<N>> Pullback<F, C, N> {
+    /// `φ = φ̃ ∘ c`; the goal image must triangulate to a point both cameras
+    /// see.
     ///
     /// # Errors
     /// [`Error::Singular`] or [`Error::Unseen`] when the goal image does not
     /// triangulate to a visible point.
-    pub fn new(rig: Rig, nf: F) -> Result<Self, Error> {
+    pub fn new(rig: C, nf: F) -> Result<Self, Error> {
         let goal_point = rig.triangulate(nf.goal())?;
         rig.visibility(goal_point)?;
         Ok(Self { rig, nf, goal_point })
     }
 
-    /// The rig.
-    pub fn rig(&self) -> &Rig {
+    /// The rig (camera map).
+    pub fn rig(&self) -> &C {
         &self.rig
     }
 
@@ -88,7 +98,7 @@ impl<F: NavigationFunction<2>> Pullback<F> {
     }
 
     /// The goal in task space, `x* = c⁻¹(y*)`.
-    pub fn goal_point(&self) -> Vec2 {
+    pub fn goal_point(&self) -> VecN<N> {
         self.goal_point
     }
 
@@ -97,8 +107,19 @@ impl<F: NavigationFunction<2>> Pullback<F> {
     /// # Errors
     /// [`Error::Unseen`] when a camera has the point behind it,
     /// [`Error::OutsideDomain`] when its image is outside the NF's domain.
-    pub fn evaluate(&self, point_in_world: Vec2) -> Result<PulledBack, Error> {
+    #[inline]
+    pub fn evaluate(&self, point_in_world: VecN<N>) -> Result<PulledBack<N>, Error> {
         let (y, dc) = self.rig.image_and_jacobian(point_in_world)?;
+        self.evaluate_image(y, dc)
+    }
+
+    /// The same record from an image `y` and the Jacobian `Dc` at its point
+    /// (when the caller has them already, e.g. from a measurement).
+    ///
+    /// # Errors
+    /// [`Error::OutsideDomain`] when `y` is outside the NF's domain.
+    #[inline]
+    pub fn evaluate_image(&self, y: VecN<N>, dc: MatN<N>) -> Result<PulledBack<N>, Error> {
         let (phi, grad_image) = self.nf.value_and_gradient(&y)?;
         Ok(PulledBack::from_image(y, dc, phi, grad_image))
     }
@@ -107,7 +128,7 @@ impl<F: NavigationFunction<2>> Pullback<F> {
     ///
     /// # Errors
     /// As [`Pullback::evaluate`].
-    pub fn value(&self, point_in_world: Vec2) -> Result<Real, Error> {
+    pub fn value(&self, point_in_world: VecN<N>) -> Result<Real, Error> {
         Ok(self.evaluate(point_in_world)?.phi)
     }
 
@@ -115,19 +136,30 @@ impl<F: NavigationFunction<2>> Pullback<F> {
     ///
     /// # Errors
     /// As [`Pullback::evaluate`].
-    pub fn gradient(&self, point_in_world: Vec2) -> Result<Vec2, Error> {
+    pub fn gradient(&self, point_in_world: VecN<N>) -> Result<VecN<N>, Error> {
         Ok(self.evaluate(point_in_world)?.grad_task)
     }
 
     /// `∇²φ(x) = Dcᵀ ∇²φ̃ Dc + Σ_i ∂φ̃/∂y_i ∇²c_i`.
     ///
     /// # Errors
-    /// As [`Pullback::evaluate`], and [`Error::NotRepresentable`].
-    pub fn hessian(&self, point_in_world: Vec2) -> Result<Mat2, Error> {
+    /// As [`Pullback::evaluate`], and [`Error::NotRepresentable`] where it
+    /// overflows.
+    pub fn hessian(&self, point_in_world: VecN<N>) -> Result<MatN<N>, Error> {
         let at = self.evaluate(point_in_world)?;
         let h_image = self.nf.hessian(&at.y)?;
-        let [h1, h2] = self.rig.image_hessians(point_in_world)?;
-        let h = at.dc.transpose() * h_image * at.dc + h1 * at.grad_image[0] + h2 * at.grad_image[1];
-        Ok((h + h.transpose()) * 0.5)
+        let hc = self.rig.image_hessians(point_in_world)?;
+        let mut h = at.dc.transpose() * h_image * at.dc;
+        for (hi, gi) in hc.iter().zip(at.grad_image.iter()) {
+            h += hi * *gi;
+        }
+        let h = (h + h.transpose()) * 0.5;
+        if h.iter().all(|v| v.is_finite()) {
+            Ok(h)
+        } else {
+            Err(Error::NotRepresentable {
+                what: "the task-space Hessian",
+            })
+        }
     }
 }

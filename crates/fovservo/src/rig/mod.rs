@@ -28,6 +28,7 @@ mod visible;
 pub use visible::{Corner, Hypothesis, RecessionCone, VisibleSet, MAX_VERTICES};
 
 use crate::camera::{renumber, Fov, PlanarCamera};
+use crate::camera_map::{CameraMap, FovLimit, LimitValues, MAX_LIMITS};
 use crate::error::{self, Error, Unseen};
 use crate::math::{cross, Mat2, Pose2, Real, Vec2};
 
@@ -304,5 +305,73 @@ impl Rig {
     /// The image box `[y_min,y_max]₁ × [y_min,y_max]₂`.
     pub fn fovs(&self) -> [Fov; 2] {
         [self.cameras[0].fov, self.cameras[1].fov]
+    }
+}
+
+const PLANAR_LIMITS: [FovLimit; 6] = [
+    FovLimit::Left { camera: 1 },
+    FovLimit::Right { camera: 1 },
+    FovLimit::Left { camera: 2 },
+    FovLimit::Right { camera: 2 },
+    FovLimit::Behind { camera: 1 },
+    FovLimit::Behind { camera: 2 },
+];
+
+impl CameraMap<2> for Rig {
+    fn image_and_jacobian(&self, point_in_world: Vec2) -> Result<(Vec2, Mat2), Unseen> {
+        Rig::image_and_jacobian(self, point_in_world)
+    }
+
+    fn triangulate(&self, image: Vec2) -> Result<Vec2, Error> {
+        Rig::triangulate(self, image)
+    }
+
+    fn image_hessians(&self, point_in_world: Vec2) -> Result<[Mat2; 2], Unseen> {
+        Rig::image_hessians(self, point_in_world)
+    }
+
+    fn check_image(&self, image: Vec2) -> Result<(), Unseen> {
+        Rig::check_image(self, image)
+    }
+
+    fn limits(&self) -> &'static [FovLimit] {
+        &PLANAR_LIMITS
+    }
+
+    /// Per camera `a − y_min b`, `y_max b − a` (camera 1, then 2), then the
+    /// depths `b₁`, `b₂`.
+    fn limit_values(&self, point_in_world: Vec2) -> LimitValues {
+        let mut g = [Real::INFINITY; MAX_LIMITS];
+        for (i, cam) in self.cameras.iter().enumerate() {
+            let p = cam.point_in_cam(point_in_world);
+            g[2 * i] = p[0] - cam.fov.min() * p[1];
+            g[2 * i + 1] = cam.fov.max() * p[1] - p[0];
+            g[4 + i] = p[1];
+        }
+        g
+    }
+
+    fn image_margins(&self, image: Vec2) -> LimitValues {
+        let [f1, f2] = self.fovs();
+        let mut m = [Real::INFINITY; MAX_LIMITS];
+        m[..4].copy_from_slice(&[
+            image[0] - f1.min(),
+            f1.max() - image[0],
+            image[1] - f2.min(),
+            f2.max() - image[1],
+        ]);
+        m
+    }
+
+    fn image(&self, point_in_world: Vec2) -> Result<Vec2, Unseen> {
+        Rig::image(self, point_in_world)
+    }
+
+    fn jacobian(&self, point_in_world: Vec2) -> Result<Mat2, Unseen> {
+        Rig::jacobian(self, point_in_world)
+    }
+
+    fn visibility(&self, point_in_world: Vec2) -> Result<(), Unseen> {
+        Rig::visibility(self, point_in_world)
     }
 }

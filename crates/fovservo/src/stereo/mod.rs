@@ -37,14 +37,36 @@
 //! `Dc_world = Dc_rig Rᵀ` (det unchanged) and `∇²c_i,world = R ∇²c_i,rig Rᵀ`.
 
 mod prism;
-mod pullback;
 
 pub use prism::PrismNf;
-pub use pullback::StereoPullback;
+
+/// The prism NF pulled back through the stereo camera map (eq. 2.14 in 3-D):
+/// `φ(X) = φ̃(c(X))`, `∇φ = Dcᵀ ∇φ̃`. `det Dc = δ/Z⁴ > 0` in front of the
+/// pair, so `c` is a diffeomorphism from the visible set onto the prism and
+/// φ has the prism NF's critical points.
+///
+/// # Example
+/// ```
+/// use approx::assert_relative_eq;
+/// use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
+/// use fovservo::{FirstOrder, Fov, Metric};
+/// let (cols, rows) = (Fov::new(-0.6, 0.6)?, Fov::new(-0.45, 0.45)?);
+/// let rig = StereoRig::new(0.2, cols, rows)?;
+/// let nf = PrismNf::new(cols, rows, 0.05, 6.0, Vec3::new(-0.1, 0.1, 0.05))?;
+/// let phi = StereoPullback::new(rig, nf)?;
+/// assert_relative_eq!(phi.goal_point(), Vec3::new(0.0, 0.05, 1.0), epsilon = 1e-14);
+/// let at = phi.evaluate(Vec3::new(0.1, -0.1, 1.5))?;
+/// let law = FirstOrder::new(1.0, Metric::Image, None)?;
+/// let u = law.command_from(&at)?;
+/// assert_relative_eq!(at.dc * u, -at.grad_image, epsilon = 1e-12);
+/// # Ok::<(), fovservo::Error>(())
+/// ```
+pub type StereoPullback = crate::Pullback<PrismNf, StereoRig, 3>;
 
 use nalgebra::{Matrix3, Vector3};
 
 use crate::camera::Fov;
+use crate::camera_map::{CameraMap, FovLimit, LimitValues, MAX_LIMITS};
 use crate::error::{self, Error, Unseen};
 use crate::math::Real;
 
@@ -346,5 +368,71 @@ impl StereoRig {
     /// coordinate y3) and their disagreement `|v₁ − v₂|`.
     pub fn fuse_rows(&self, row1: Real, row2: Real) -> (Real, Real) {
         (0.5 * (row1 + row2), (row1 - row2).abs())
+    }
+}
+
+const STEREO_LIMITS: [FovLimit; 7] = [
+    FovLimit::Left { camera: 1 },
+    FovLimit::Right { camera: 1 },
+    FovLimit::Left { camera: 2 },
+    FovLimit::Right { camera: 2 },
+    FovLimit::Top,
+    FovLimit::Bottom,
+    FovLimit::BehindPair,
+];
+
+impl CameraMap<3> for StereoRig {
+    fn image_and_jacobian(&self, point_in_world: Vec3) -> Result<(Vec3, Mat3), Unseen> {
+        StereoRig::image_and_jacobian(self, point_in_world)
+    }
+
+    fn triangulate(&self, image: Vec3) -> Result<Vec3, Error> {
+        StereoRig::triangulate(self, image)
+    }
+
+    fn image_hessians(&self, point_in_world: Vec3) -> Result<[Mat3; 3], Unseen> {
+        StereoRig::image_hessians(self, point_in_world)
+    }
+
+    fn check_image(&self, image: Vec3) -> Result<(), Unseen> {
+        StereoRig::check_image(self, image)
+    }
+
+    fn limits(&self) -> &'static [FovLimit] {
+        &STEREO_LIMITS
+    }
+
+    /// In the rig frame, with `(X, Y, Z)` the point and h = δ/2:
+    /// `(X ∓ h) − u_min Z`, `u_max Z − (X ∓ h)` (camera 1, then 2),
+    /// `Y − v_min Z`, `v_max Z − Y`, then `Z`.
+    fn limit_values(&self, point_in_world: Vec3) -> LimitValues {
+        let (c, r, h) = (self.columns, self.rows, 0.5 * self.baseline);
+        let x = self.to_rig(point_in_world);
+        let z = x[2];
+        let mut g = [Real::INFINITY; MAX_LIMITS];
+        g[..7].copy_from_slice(&[
+            (x[0] - h) - c.min() * z,
+            c.max() * z - (x[0] - h),
+            (x[0] + h) - c.min() * z,
+            c.max() * z - (x[0] + h),
+            x[1] - r.min() * z,
+            r.max() * z - x[1],
+            z,
+        ]);
+        g
+    }
+
+    fn image_margins(&self, image: Vec3) -> LimitValues {
+        let mut m = [Real::INFINITY; MAX_LIMITS];
+        m[..6].copy_from_slice(&self.margins(image));
+        m
+    }
+
+    fn image(&self, point_in_world: Vec3) -> Result<Vec3, Unseen> {
+        StereoRig::image(self, point_in_world)
+    }
+
+    fn visibility(&self, point_in_world: Vec3) -> Result<(), Unseen> {
+        StereoRig::visibility(self, point_in_world)
     }
 }
