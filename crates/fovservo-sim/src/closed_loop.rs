@@ -21,7 +21,7 @@
 use std::collections::VecDeque;
 
 use fovservo::{
-    Classical, FirstOrder, Mat2, NavigationFunction, Pullback, PulledBack, Rig, SecondOrder, Vec2,
+    Joints, NavigationFunction, Normalised, PlanarCalibration, PlanarPixels, Pullback, Rig, Servo, Vec2,
 };
 use nalgebra::SVector;
 
@@ -32,57 +32,11 @@ use crate::plant::Plant;
 /// The ODE state `[q1, q2, q̇1, q̇2]` (the kinematic plant leaves q̇ at 0).
 pub type State = SVector<f64, 4>;
 
-/// The control law of a run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Law {
-    /// NF, first order (kinematic plant).
-    NfFirst(FirstOrder),
-    /// NF, second order (point mass or arm).
-    NfSecond(SecondOrder),
-    /// Classical IBVS velocity law (kinematic plant).
-    ClassicalFirst(Classical),
-    /// Computed-torque tracking of the classical velocity command (point mass
-    /// or arm): `τ = M(q) k_v (u_c − q̇) + C(q, q̇) q̇ + g(q)` with
-    /// `u_c = −λ J⁺ (y − y*)`, so that `q̈ = k_v (u_c − q̇)`.
-    ClassicalTracking {
-        /// The velocity law u_c.
-        law: Classical,
-        /// Velocity-tracking gain k_v [1/s].
-        tracking_gain: f64,
-        /// Per-axis torque limits.
-        torque_limit: Option<Vec2>,
-    },
-    /// Classical IBVS used as a force with damping (point mass or arm).
-    ClassicalSecond {
-        /// The law.
-        law: Classical,
-        /// Damping B.
-        damping: Mat2,
-        /// Per-axis torque limits.
-        torque_limit: Option<Vec2>,
-    },
-}
+/// The control law of a run: the servo's law (planar).
+pub type Law = fovservo::ServoLaw<2>;
 
-impl Law {
-    /// 1 or 2.
-    pub fn order(&self) -> u8 {
-        match self {
-            Law::NfFirst(_) | Law::ClassicalFirst(_) => 1,
-            _ => 2,
-        }
-    }
-
-    /// A short name, as in reports: `nf-first-order`, `classical-velocity`, ….
-    pub fn name(&self) -> &'static str {
-        match self {
-            Law::NfFirst(_) => "nf-first-order",
-            Law::NfSecond(_) => "nf-second-order",
-            Law::ClassicalFirst(_) => "classical-velocity",
-            Law::ClassicalSecond { .. } => "classical-pd",
-            Law::ClassicalTracking { .. } => "classical-ct",
-        }
-    }
-}
+/// The measurement-first servo the loop runs, planar.
+pub type PlanarServo<F> = Servo<F, Rig, PlanarCalibration, Plant, 2>;
 
 /// A sampled camera: frame rate, latency, noise and quantization.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -376,13 +330,20 @@ pub struct ClosedLoop<F> {
     pub shield: Option<fovservo::control::Shield>,
 }
 
-/// The sampled camera's memory: measurements waiting out the latency, the
-/// commands applied since the oldest of them, the noise source.
+/// The sampled camera's memory: the frames waiting out the latency (when
+/// each was taken, and what it measured), the noise source. The commands
+/// issued since are the servo's own memory.
 struct FrameState {
-    measurements: VecDeque<Option<Vec2>>,
-    /// Predicted displacement of each hold since the oldest waiting measurement.
-    applied: VecDeque<Vec2>,
+    measurements: VecDeque<(f64, Option<Measured>)>,
     rng: Gaussian,
+}
+
+/// What the simulated camera delivers: pixels, or (without intrinsics) the
+/// normalised image.
+#[derive(Clone, Copy)]
+enum Measured {
+    Pixels(PlanarPixels),
+    Normalised(Vec2),
 }
 
 /// What one frame decided.
@@ -422,11 +383,12 @@ fn margins(rig: &Rig, y: Vec2) -> [f64; 4] {
 
 struct Rhs<'a, F> {
     lp: &'a ClosedLoop<F>,
+    servo: &'a PlanarServo<F>,
     /// `Some(command)`: held (sampled camera); `None`: computed from the state.
     held: Option<Vec2>,
 }
 
-impl<F: NavigationFunction<2>> System<4> for Rhs<'_, F> {
+impl<F: NavigationFunction<2> + Copy> System<4> for Rhs<'_, F> {
     fn rhs(&self, _t: f64, s: &State) -> Option<State> {
         let q = Vec2::new(s[0], s[1]);
         let qd = Vec2::new(s[2], s[3]);
@@ -437,17 +399,13 @@ impl<F: NavigationFunction<2>> System<4> for Rhs<'_, F> {
         // the event is located.
         let command = match self.held {
             Some(c) => c,
-            None => self
-                .lp
-                .measure_exact(q)
-                .and_then(|y_hat| self.lp.command(y_hat, q, qd).ok())
-                .unwrap_or_else(|| self.lp.fallback(q, qd)),
+            None => self.lp.continuous_command(self.servo, q, qd),
         };
         Some(self.lp.derivative(q, qd, command))
     }
 }
 
-impl<F: NavigationFunction<2>> ClosedLoop<F> {
+impl<F: NavigationFunction<2> + Copy> ClosedLoop<F> {
     /// The state derivative under a command.
     fn derivative(&self, q: Vec2, qd: Vec2, command: Vec2) -> State {
         if self.plant.order() == 1 {
@@ -465,211 +423,102 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
         Some(y / self.camera.focal_scale)
     }
 
-    /// A sampled measurement: pixel noise, quantization, calibration.
-    fn measure_frame(&self, q: Vec2, rng: &mut Gaussian) -> Option<Vec2> {
+    /// The servo for a run: the controller's calibrated pullback and pixel
+    /// calibration (the believed focal length), the law, the plant as the
+    /// controller's model, the shield. Latency is compensated where the
+    /// shield runs (the presets' sampled laws without a shield read the
+    /// delayed frame as it is, which is what they measure).
+    pub fn servo(&self) -> PlanarServo<F> {
+        let intrinsics = self.camera.intrinsics.unwrap_or(fovservo::Intrinsics {
+            focal: 1.0,
+            principal: 0.0,
+            width: 1.0,
+        });
+        let believed = fovservo::Intrinsics {
+            focal: intrinsics.focal * self.camera.focal_scale,
+            ..intrinsics
+        };
+        let calibration = PlanarCalibration {
+            camera1: believed,
+            camera2: believed,
+        };
+        Servo::new(self.controller, calibration, self.law, self.plant)
+            .with_shield(self.shield)
+            .with_latency_compensation(self.shield.is_some())
+    }
+
+    /// The command of a continuous camera at a state (the fallback where
+    /// the law has nothing to say).
+    fn continuous_command(&self, servo: &PlanarServo<F>, q: Vec2, qd: Vec2) -> Vec2 {
+        let joints = Joints { q, q_dot: qd };
+        self.measure_exact(q)
+            .and_then(|y_hat| servo.command_at_image(y_hat, joints).ok())
+            .unwrap_or_else(|| servo.fallback(joints))
+    }
+
+    /// A sampled measurement: pixel noise and quantization on the true
+    /// image's pixels (the servo normalises them with its own calibration),
+    /// or the normalised image without intrinsics.
+    fn measure_frame(&self, q: Vec2, rng: &mut Gaussian) -> Option<Measured> {
         let y = self.truth.rig().image(self.plant.feature_point(q)).ok()?;
         let Some(k) = self.camera.intrinsics else {
-            return Some(y / self.camera.focal_scale);
+            return Some(Measured::Normalised(y / self.camera.focal_scale));
         };
         let s = self
             .camera
             .sampling
             .expect("measure_frame is only used with a sampled camera");
-        let mut out = Vec2::zeros();
-        for i in 0..2 {
+        let mut px = [0.0; 2];
+        for (i, p) in px.iter_mut().enumerate() {
             let mut u = k.to_pixel(y[i]) + s.noise_px * rng.normal();
             if s.quantize {
                 u = u.round();
             }
-            // The controller normalises with its own (calibrated) focal length.
-            out[i] = (u - k.principal) / (k.focal * self.camera.focal_scale);
+            *p = u;
         }
-        Some(out)
+        Some(Measured::Pixels(PlanarPixels {
+            camera1: px[0],
+            camera2: px[1],
+        }))
     }
 
-    /// The law's command from a measurement ŷ and the joint state.
-    ///
-    /// # Errors
-    /// A core error when ŷ does not triangulate, is outside the NF's domain,
-    /// or a Jacobian is singular.
-    pub fn command(&self, y_hat: Vec2, q: Vec2, qd: Vec2) -> Result<Vec2, fovservo::Error> {
-        let rig = self.controller.rig();
-        let x_hat = rig.triangulate(y_hat)?;
-        let dc = rig.jacobian(x_hat)?;
-        let j_fk = self.plant.feature_jacobian(q);
-        match self.law {
-            Law::NfFirst(law) => {
-                let (phi, grad_image) = self.controller.image_nf().value_and_gradient(&y_hat)?;
-                law.command_from(&PulledBack {
-                    y: y_hat,
-                    dc,
-                    phi,
-                    grad_image,
-                    grad_task: dc.transpose() * grad_image,
-                })
-            }
-            Law::NfSecond(law) => {
-                let (phi, grad_image) = self.controller.image_nf().value_and_gradient(&y_hat)?;
-                let grad_q = j_fk.transpose() * (dc.transpose() * grad_image) * law.gradient_scale(phi);
-                law.torque_from(grad_q, qd, self.plant.gravity(q))
-            }
-            Law::ClassicalFirst(law) => law.velocity(y_hat, dc),
-            Law::ClassicalSecond {
-                law,
-                damping,
-                torque_limit,
-            } => law.force(y_hat, dc * j_fk, qd, damping, self.plant.gravity(q), torque_limit),
-            Law::ClassicalTracking {
-                law,
-                tracking_gain,
-                torque_limit,
-            } => {
-                let u = law.velocity(y_hat, dc * j_fk)?;
-                let tau = self.plant.mass_matrix(q) * ((u - qd) * tracking_gain)
-                    + self.plant.bias_force(q, qd)
-                    + self.plant.gravity(q);
-                let tau = fovservo::control::saturate::per_axis(tau, torque_limit);
-                if tau.iter().all(|v| v.is_finite()) {
-                    Ok(tau)
-                } else {
-                    Err(fovservo::Error::NotRepresentable {
-                        what: "the computed torque",
-                    })
-                }
-            }
-        }
-    }
-
-    /// One camera frame: measure, wait out the latency, compute the command,
-    /// and (with the shield) predict the current position from the delayed
-    /// measurement and the commands applied since, evaluate the law there
-    /// (latency compensation) and scale the command to keep the predicted
-    /// image inside.
-    fn frame(&self, state: &State, f: &mut FrameState) -> FrameCommand {
+    /// One camera frame at time `t`: measure, wait out the latency, and let
+    /// the servo decide (latency compensation and the shield are its).
+    fn frame(&self, t: f64, state: &State, f: &mut FrameState, servo: &mut PlanarServo<F>) -> FrameCommand {
         let q = Vec2::new(state[0], state[1]);
         let qd = Vec2::new(state[2], state[3]);
+        let joints = Joints { q, q_dot: qd };
         let latency = self.camera.sampling.map_or(0, |s| s.latency);
-        f.measurements.push_back(self.measure_frame(q, &mut f.rng));
-        let y = if f.measurements.len() > latency {
-            f.measurements.pop_front().flatten()
+        f.measurements.push_back((t, self.measure_frame(q, &mut f.rng)));
+        let delivered = if f.measurements.len() > latency {
+            f.measurements.pop_front()
         } else {
             None
         };
-        let out = match (self.shield, y, self.law) {
-            (Some(shield), Some(y), Law::NfSecond(law)) => {
-                // Point mass: predict the current position from the delayed
-                // measurement and the holds since, evaluate the NF term there,
-                // and let the shield scale it.
-                let rig = self.controller.rig();
-                let moved = f.applied.iter().fold(Vec2::zeros(), |a, d| a + d);
-                let at = rig
-                    .triangulate(y)
-                    .ok()
-                    .and_then(|x| self.controller.evaluate(x + moved).ok());
-                match at {
-                    Some(at) => {
-                        let nf_force = -(self.plant.feature_jacobian(q).transpose() * at.grad_task)
-                            * (law.alpha() * law.gradient_scale(at.phi));
-                        let rest = -(law.damping() * qd) + self.plant.gravity(q);
-                        let limit = law.torque_limit();
-                        let mass = self.plant.mass_matrix(q)[(0, 0)];
-                        let s = shield.scale_force(
-                            &self.controller,
-                            y,
-                            moved,
-                            qd,
-                            nf_force,
-                            rest,
-                            &law,
-                            mass,
-                            |tau| {
-                                self.plant.acceleration(
-                                    q,
-                                    qd,
-                                    fovservo::control::saturate::per_axis(tau, limit),
-                                )
-                            },
-                        );
-                        let command = fovservo::control::saturate::per_axis(s.command, limit);
-                        FrameCommand {
-                            command,
-                            dropped: false,
-                            factor: Some(s.factor),
-                        }
-                    }
-                    None => FrameCommand {
-                        command: self.fallback(q, qd),
-                        dropped: true,
-                        factor: None,
-                    },
-                }
-            }
-            (Some(shield), Some(y), _) => {
-                // Latency compensation: the law is evaluated at the predicted
-                // current image, then the shield scales the command.
-                let rig = self.controller.rig();
-                let moved = f.applied.iter().fold(Vec2::zeros(), |a, d| a + d);
-                let y_now = rig.triangulate(y).ok().and_then(|x| rig.image(x + moved).ok());
-                match y_now.map(|yn| self.command(yn, q, qd)) {
-                    Some(Ok(u)) => {
-                        let s = shield.scale_velocity(&self.controller, y, moved, u);
-                        FrameCommand {
-                            command: s.command,
-                            dropped: false,
-                            factor: Some(s.factor),
-                        }
-                    }
-                    _ => FrameCommand {
-                        command: self.fallback(q, qd),
-                        dropped: true,
-                        factor: None,
-                    },
-                }
-            }
-            (_, y, _) => match y.map(|y| self.command(y, q, qd)) {
-                Some(Ok(c)) => FrameCommand {
-                    command: c,
-                    dropped: false,
-                    factor: None,
+        let decided = match delivered {
+            Some((taken, Some(Measured::Pixels(px)))) => servo.frame(&px, taken, t, joints),
+            Some((taken, Some(Measured::Normalised(y)))) => servo.frame_normalised(
+                Normalised {
+                    image: y,
+                    row_disagreement_px: None,
                 },
-                _ => FrameCommand {
-                    command: self.fallback(q, qd),
-                    dropped: true,
-                    factor: None,
-                },
-            },
+                taken,
+                t,
+                joints,
+            ),
+            _ => Err(servo.unusable(t, joints)),
         };
-        if latency > 0 {
-            // The displacement this frame's hold will make, as the controller
-            // predicts it from its plant model (exact for the kinematic plant
-            // and a frictionless point mass).
-            let h = self.camera.sampling.map_or(0.0, |s| 1.0 / s.rate);
-            let displacement = if self.plant.order() == 1 {
-                out.command * h
-            } else {
-                qd * h + self.plant.acceleration(q, qd, out.command) * (0.5 * h * h)
-            };
-            f.applied.push_back(displacement);
-            while f.applied.len() > latency {
-                f.applied.pop_front();
-            }
-        }
-        out
-    }
-
-    /// The fallback when a measurement cannot be used: stop (first order), or
-    /// damping and gravity compensation only (second order).
-    fn fallback(&self, q: Vec2, qd: Vec2) -> Vec2 {
-        if self.plant.order() == 1 {
-            Vec2::zeros()
-        } else {
-            let damping = match self.law {
-                Law::NfSecond(l) => l.damping(),
-                Law::ClassicalSecond { damping, .. } => damping,
-                Law::ClassicalTracking { tracking_gain, .. } => self.plant.mass_matrix(q) * tracking_gain,
-                _ => Mat2::identity(),
-            };
-            -damping * qd + self.plant.gravity(q)
+        match decided {
+            Ok(out) => FrameCommand {
+                command: out.command,
+                dropped: false,
+                factor: out.diagnostics.shield_factor,
+            },
+            Err(d) => FrameCommand {
+                command: d.fallback,
+                dropped: true,
+                factor: None,
+            },
         }
     }
 
@@ -710,14 +559,10 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
     }
 
     /// The command in force at a state (for trace rows).
-    fn command_at(&self, s: &State, held: Option<Vec2>) -> Vec2 {
+    fn command_at(&self, servo: &PlanarServo<F>, s: &State, held: Option<Vec2>) -> Vec2 {
         let q = Vec2::new(s[0], s[1]);
         let qd = Vec2::new(s[2], s[3]);
-        held.unwrap_or_else(|| {
-            self.measure_exact(q)
-                .and_then(|y| self.command(y, q, qd).ok())
-                .unwrap_or_else(|| self.fallback(q, qd))
-        })
+        held.unwrap_or_else(|| self.continuous_command(servo, q, qd))
     }
 
     /// Runs one start to its end, streaming samples to `observer`.
@@ -748,9 +593,9 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
         let mut ode = Dopri5::new(0.0, state, settings.ode);
         let mut frames = FrameState {
             measurements: VecDeque::new(),
-            applied: VecDeque::new(),
             rng: Gaussian::new(settings.seed),
         };
+        let mut servo = self.servo();
         let mut shield_stats = ShieldStats::default();
         let frame = self.camera.sampling.map(|s| 1.0 / s.rate);
         let mut held: Option<Vec2> = None;
@@ -802,14 +647,14 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
         };
 
         if frame.is_some() {
-            let f = self.frame(&state, &mut frames);
+            let f = self.frame(0.0, &state, &mut frames, &mut servo);
             held = Some(f.command);
             dropped += usize::from(f.dropped);
             shield_stats.add(f.factor);
             next_frame = frame.unwrap_or(f64::INFINITY);
         }
 
-        let first = self.sample_at(0.0, &state, self.command_at(&state, held));
+        let first = self.sample_at(0.0, &state, self.command_at(&servo, &state, held));
         observer.sample(&first);
         record(&mut metrics, &first, &mut min_energy, true);
         let mut last = first;
@@ -827,7 +672,14 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 None => settings.t_end,
             };
             let step: Step<4> = ode
-                .step(&Rhs { lp: self, held }, stop)
+                .step(
+                    &Rhs {
+                        lp: self,
+                        servo: &servo,
+                        held,
+                    },
+                    stop,
+                )
                 .map_err(RunError::Integration)?;
             metrics.steps += 1;
             // Event location on the dense output.
@@ -858,7 +710,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 }
                 let ts = ts.min(t_hi);
                 let s = step.at(ts);
-                let smp = self.sample_at(ts, &s, self.command_at(&s, held));
+                let smp = self.sample_at(ts, &s, self.command_at(&servo, &s, held));
                 metrics.path_length += (smp.x - prev_x).norm();
                 prev_x = smp.x;
                 observer.sample(&smp);
@@ -871,7 +723,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             }
             if let Some((t_event, which)) = t_stop_step {
                 let s = step.at(t_event);
-                let smp = self.sample_at(t_event, &s, self.command_at(&s, held));
+                let smp = self.sample_at(t_event, &s, self.command_at(&servo, &s, held));
                 metrics.path_length += (smp.x - prev_x).norm();
                 if (smp.t - last.t).abs() > 1e-12 {
                     observer.sample(&smp);
@@ -897,7 +749,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             // (first same as last); a second-order torque is left to the samples.
             let end_command = match (plant.order(), ode.derivative()) {
                 (1, Some(d)) => Vec2::new(d[0], d[1]),
-                (1, None) => self.command_at(&state, held),
+                (1, None) => self.command_at(&servo, &state, held),
                 _ => Vec2::zeros(),
             };
             let end = self.sample_at(step.t1, &state, end_command);
@@ -923,7 +775,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             };
             if let Some(fp) = frame {
                 if ode.t() >= next_frame - 1e-12 && ode.t() < settings.t_end {
-                    let f = self.frame(&state, &mut frames);
+                    let f = self.frame(next_frame, &state, &mut frames, &mut servo);
                     held = Some(f.command);
                     dropped += usize::from(f.dropped);
                     shield_stats.add(f.factor);
@@ -934,7 +786,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
         }
         // The final time as a trace row, when it is not a sample time.
         if outcome.is_none() {
-            let end = self.sample_at(ode.t(), &ode.y(), self.command_at(&ode.y(), held));
+            let end = self.sample_at(ode.t(), &ode.y(), self.command_at(&servo, &ode.y(), held));
             if (end.t - last.t).abs() > 1e-12 {
                 observer.sample(&end);
             }
@@ -964,7 +816,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
 }
 
 /// The earliest event crossing in a step, by bisection on the dense output.
-fn locate_event<F: NavigationFunction<2>>(lp: &ClosedLoop<F>, step: &Step<4>) -> (f64, usize) {
+fn locate_event<F: NavigationFunction<2> + Copy>(lp: &ClosedLoop<F>, step: &Step<4>) -> (f64, usize) {
     let g_at = |t: f64| {
         let s = step.at(t);
         event_values(lp.truth.rig(), lp.plant.feature_point(Vec2::new(s[0], s[1])))

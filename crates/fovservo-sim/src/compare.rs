@@ -29,8 +29,8 @@ fn limits(law: &Law) -> (Option<f64>, Option<Vec2>) {
     match law {
         Law::NfFirst(l) => (l.speed_limit(), None),
         Law::NfSecond(l) => (None, l.torque_limit()),
-        Law::ClassicalFirst(l) => (l.speed_limit(), None),
-        Law::ClassicalSecond { torque_limit, .. } | Law::ClassicalTracking { torque_limit, .. } => {
+        Law::ClassicalVelocity(l) => (l.speed_limit(), None),
+        Law::ClassicalForce { torque_limit, .. } | Law::ClassicalTracking { torque_limit, .. } => {
             (None, *torque_limit)
         }
     }
@@ -67,7 +67,7 @@ fn build<F: NavigationFunction<2>>(
                 ),
             },
             Contender {
-                law: Law::ClassicalFirst(classical(rate, speed_limit)?),
+                law: Law::ClassicalVelocity(classical(rate, speed_limit)?),
                 tuning: format!("λ = {rate:.4} (the NF's slowest local rate), Jacobian {jacobian:?}"),
             },
         ])
@@ -97,7 +97,7 @@ fn build<F: NavigationFunction<2>>(
                 ),
             },
             Contender {
-                law: Law::ClassicalSecond {
+                law: Law::ClassicalForce {
                     law: classical(lambda_pd, None)?,
                     damping,
                     torque_limit,
@@ -140,7 +140,7 @@ pub fn contenders(sim: &Simulation, jacobian: ClassicalJacobian) -> Result<Vec<C
 pub fn with_law(sim: &Simulation, law: Law, shield_classical: bool) -> Simulation {
     let shield = match law {
         Law::NfFirst(_) => sim.shield,
-        Law::ClassicalFirst(_) if shield_classical => sim.shield,
+        Law::ClassicalVelocity(_) if shield_classical => sim.shield,
         _ => None,
     };
     Simulation {
@@ -161,7 +161,7 @@ mod tests {
         let sim = s.simulation().unwrap();
         let c = contenders(&sim, ClassicalJacobian::Current).unwrap();
         assert_eq!(c.len(), 2);
-        let (Law::NfFirst(nf), Law::ClassicalFirst(cl)) = (c[0].law, c[1].law) else {
+        let (Law::NfFirst(nf), Law::ClassicalVelocity(cl)) = (c[0].law, c[1].law) else {
             panic!()
         };
         // Image metric: rates are g eig(∇²φ̃(y*)) = g · 2 β(y*)^(−1/k) (chain NF).

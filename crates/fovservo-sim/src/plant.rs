@@ -158,6 +158,14 @@ impl Mechanism for Arm2 {
         let [j1, j2] = self.com_jacobians(q);
         -(j1.transpose() * self.gravity * self.masses[0] + j2.transpose() * self.gravity * self.masses[1])
     }
+
+    fn bias_force(&self, q: Vec2, q_dot: Vec2) -> Vec2 {
+        self.coriolis(q, q_dot) * q_dot
+    }
+
+    fn acceleration(&self, q: Vec2, q_dot: Vec2, tau: Vec2) -> Vec2 {
+        Arm2::acceleration(self, q, q_dot, tau)
+    }
 }
 
 /// The plant of a scenario.
@@ -283,6 +291,12 @@ impl Mechanism for Plant {
     }
     fn gravity(&self, q: Vec2) -> Vec2 {
         Plant::gravity(self, q)
+    }
+    fn bias_force(&self, q: Vec2, q_dot: Vec2) -> Vec2 {
+        Plant::bias_force(self, q, q_dot)
+    }
+    fn acceleration(&self, q: Vec2, q_dot: Vec2, tau: Vec2) -> Vec2 {
+        Plant::acceleration(self, q, q_dot, tau)
     }
 }
 

@@ -47,6 +47,7 @@ pub mod error;
 pub mod math;
 pub mod nav;
 pub mod rig;
+pub mod servo;
 pub mod stereo;
 
 pub use camera::{Fov, Intrinsics, PlanarCamera};
@@ -59,3 +60,7 @@ pub use error::{Error, Unseen};
 pub use math::{Mat2, MatN, Pose2, Real, Vec2, VecN};
 pub use nav::{BoxNf, ChainNf, IntervalNf, NavigationFunction, Pullback, PulledBack};
 pub use rig::{Rig, RigKind, VisibleSet};
+pub use servo::{
+    Calibration, Diagnostics, Dropped, FrameError, Joints, Normalised, PinholeIntrinsics, Pixel,
+    PlanarCalibration, PlanarPixels, Servo, ServoCommand, ServoLaw, StereoCalibration, StereoPixels,
+};

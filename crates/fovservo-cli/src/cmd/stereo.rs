@@ -500,15 +500,15 @@ pub fn contenders(
                         _ => min_eig(h_task),
                     };
                 fovservo::Classical::<3>::new(rate, jacobian, nf.goal(), dc_goal, l.speed_limit())
-                    .map(StereoLaw::ClassicalFirst)
+                    .map(StereoLaw::ClassicalVelocity)
             }
             StereoLaw::NfSecond(l) => {
                 let stiffness = l.alpha() * min_eig(h_task);
                 fovservo::Classical::<3>::new(stiffness, jacobian, nf.goal(), dc_goal, None).map(|law| {
-                    StereoLaw::ClassicalSecond {
+                    StereoLaw::ClassicalForce {
                         law,
                         damping: l.damping(),
-                        force_limit: l.torque_limit(),
+                        torque_limit: l.torque_limit(),
                     }
                 })
             }

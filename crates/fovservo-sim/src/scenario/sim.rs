@@ -568,7 +568,7 @@ fn build_law<F: NavigationFunction<2>>(
             let law = Classical::new(gain, jacobian, phi.image_nf().goal(), goal_jacobian, speed_limit)
                 .map_err(|e| core("controller.gain", format!("{gain}"), e))?;
             if order == 1 {
-                Ok(Law::ClassicalFirst(law))
+                Ok(Law::ClassicalVelocity(law))
             } else {
                 let damping = matrix(
                     "controller.damping",
@@ -578,7 +578,7 @@ fn build_law<F: NavigationFunction<2>>(
                 // Reuse the core's validation of B.
                 SecondOrder::new(1.0, damping, None)
                     .map_err(|e| core("controller.damping", format!("{damping:?}"), e))?;
-                Ok(Law::ClassicalSecond {
+                Ok(Law::ClassicalForce {
                     law,
                     damping,
                     torque_limit,
@@ -957,7 +957,7 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
     if let (Plant::PointMass { mass, .. }, Some(sampling)) = (&plant, camera.sampling) {
         let damping = match law {
             Law::NfSecond(l) => Some(l.damping()),
-            Law::ClassicalSecond { damping, .. } => Some(damping),
+            Law::ClassicalForce { damping, .. } => Some(damping),
             _ => None,
         };
         if let Some(b) = damping {
@@ -992,7 +992,7 @@ fn build_shield(
     plant: &Plant,
     camera: &CameraModel,
 ) -> Result<Option<fovservo::control::Shield>, ScenarioError> {
-    let first_order = matches!(law, Law::NfFirst(_) | Law::ClassicalFirst(_));
+    let first_order = matches!(law, Law::NfFirst(_) | Law::ClassicalVelocity(_));
     let point_mass_nf = matches!(law, Law::NfSecond(_)) && matches!(plant, Plant::PointMass { .. });
     let default_on = (matches!(law, Law::NfFirst(_)) || point_mass_nf) && camera.sampling.is_some();
     if matches!(law, Law::NfSecond(l) if l.barrier()) && camera.sampling.is_some() {

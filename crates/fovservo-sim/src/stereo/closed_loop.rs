@@ -21,8 +21,9 @@
 use std::collections::VecDeque;
 
 use fovservo::control::Shield;
-use fovservo::stereo::{Mat3, StereoPullback, Vec3};
-use fovservo::{Classical, FirstOrder, NavigationFunction, PulledBack, SecondOrder};
+use fovservo::servo::{PinholeIntrinsics, Pixel};
+use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
+use fovservo::{Intrinsics, Joints, Mechanism, NavigationFunction, Servo, StereoCalibration, StereoPixels};
 use nalgebra::SVector;
 
 use crate::closed_loop::{Outcome, RunError, Settings, ShieldReport, ShieldStats};
@@ -86,43 +87,34 @@ impl StereoPlant {
     }
 }
 
-/// The law of a 3-D run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum StereoLaw {
-    /// NF, first order (kinematic plant).
-    NfFirst(FirstOrder<3>),
-    /// NF, second order (point mass).
-    NfSecond(SecondOrder<3>),
-    /// Classical IBVS velocity law (kinematic plant).
-    ClassicalFirst(Classical<3>),
-    /// Classical IBVS as a force with damping (point mass).
-    ClassicalSecond {
-        /// The law.
-        law: Classical<3>,
-        /// Damping B.
-        damping: Mat3,
-        /// Per-axis force limits.
-        force_limit: Option<Vec3>,
-    },
-}
+/// The law of a 3-D run: the servo's law.
+pub type StereoLaw = fovservo::ServoLaw<3>;
 
-impl StereoLaw {
-    /// 1 or 2.
-    pub fn order(&self) -> u8 {
+/// The measurement-first servo the 3-D loop runs.
+pub type StereoServo = Servo<PrismNf, StereoRig, StereoCalibration, StereoPlant, 3>;
+
+/// The plant as the controller's model (`q = X`, `J_fk = I`).
+impl Mechanism<3> for StereoPlant {
+    fn feature_point(&self, q: Vec3) -> Vec3 {
+        q
+    }
+    fn feature_jacobian(&self, _q: Vec3) -> Mat3 {
+        Mat3::identity()
+    }
+    fn mass_matrix(&self, _q: Vec3) -> Mat3 {
+        Mat3::identity() * self.mass()
+    }
+    fn gravity(&self, _q: Vec3) -> Vec3 {
+        self.gravity_force()
+    }
+    fn bias_force(&self, _q: Vec3, q_dot: Vec3) -> Vec3 {
         match self {
-            StereoLaw::NfFirst(_) | StereoLaw::ClassicalFirst(_) => 1,
-            _ => 2,
+            StereoPlant::Kinematic => Vec3::zeros(),
+            StereoPlant::PointMass { friction, .. } => q_dot * *friction,
         }
     }
-
-    /// The name used in reports (the same as the planar laws').
-    pub fn name(&self) -> &'static str {
-        match self {
-            StereoLaw::NfFirst(_) => "nf-first-order",
-            StereoLaw::NfSecond(_) => "nf-second-order",
-            StereoLaw::ClassicalFirst(_) => "classical-velocity",
-            StereoLaw::ClassicalSecond { .. } => "classical-pd",
-        }
+    fn acceleration(&self, _q: Vec3, q_dot: Vec3, tau: Vec3) -> Vec3 {
+        StereoPlant::acceleration(self, q_dot, tau)
     }
 }
 
@@ -285,6 +277,7 @@ pub struct StereoLoop {
 
 struct Rhs<'a> {
     lp: &'a StereoLoop,
+    servo: &'a StereoServo,
     /// The held command (sampled camera).
     held: Option<Vec3>,
 }
@@ -292,20 +285,27 @@ struct Rhs<'a> {
 impl System<6> for Rhs<'_> {
     fn rhs(&self, _t: f64, s: &State6) -> Option<State6> {
         let (x, v) = split(s);
-        let u = self.held.unwrap_or_else(|| self.lp.command_at(x, v));
+        let u = self.held.unwrap_or_else(|| self.lp.command_at(self.servo, x, v));
         Some(self.lp.derivative(v, u))
     }
 }
 
 /// The sampled camera's memory.
 struct Frames {
-    measurements: VecDeque<Option<Vec3>>,
-    /// Predicted displacement of each hold since the oldest waiting measurement.
-    applied: VecDeque<Vec3>,
+    /// The frames waiting out the latency: when each was taken, and the
+    /// pixels (or, without intrinsics, the normalised image) it measured.
+    measurements: VecDeque<(f64, Option<Measured3>)>,
     rng: Gaussian,
     dropped: usize,
     max_disagreement: Option<f64>,
     shield: ShieldStats,
+}
+
+/// What the simulated pair delivers.
+#[derive(Clone, Copy)]
+enum Measured3 {
+    Pixels(StereoPixels),
+    Normalised(Vec3),
 }
 
 fn split(s: &State6) -> (Vec3, Vec3) {
@@ -313,51 +313,40 @@ fn split(s: &State6) -> (Vec3, Vec3) {
 }
 
 impl StereoLoop {
-    /// The law's command from the image y, its Jacobian and the velocity.
-    ///
-    /// # Errors
-    /// A core error outside the NF's domain or for a singular Jacobian.
-    pub fn command(&self, y: Vec3, v: Vec3) -> Result<Vec3, fovservo::Error> {
-        let rig = self.controller.rig();
-        let x_hat = rig.triangulate(y)?;
-        let dc = rig.jacobian(x_hat)?;
-        match self.law {
-            StereoLaw::NfFirst(law) => {
-                let (phi, grad) = self.controller.image_nf().value_and_gradient(&y)?;
-                law.command_from(&PulledBack::from_image(y, dc, phi, grad))
-            }
-            StereoLaw::NfSecond(law) => {
-                let (phi, grad) = self.controller.image_nf().value_and_gradient(&y)?;
-                let grad_task = dc.transpose() * grad * law.gradient_scale(phi);
-                law.torque_from(grad_task, v, self.plant.gravity_force())
-            }
-            StereoLaw::ClassicalFirst(law) => law.velocity(y, dc),
-            StereoLaw::ClassicalSecond {
-                law,
-                damping,
-                force_limit,
-            } => law.force(y, dc, v, damping, self.plant.gravity_force(), force_limit),
-        }
+    /// The servo for a run: the controller's rig and NF, its pixel
+    /// calibration (the believed focal length), the law, the plant as its
+    /// model, the shield; latency compensated where the shield runs.
+    pub fn servo(&self) -> StereoServo {
+        let (focal, [cx, cy]) = self.camera.and_then(|c| c.pixels).unwrap_or((1.0, [0.0, 0.0]));
+        let fc = focal * self.focal_scale;
+        let axis = |principal: f64| Intrinsics {
+            focal: fc,
+            principal,
+            width: 2.0 * principal,
+        };
+        let camera = PinholeIntrinsics {
+            columns: axis(cx),
+            rows: axis(cy),
+        };
+        let tolerance = self.camera.and_then(|c| c.row_tolerance_px).filter(|t| *t > 0.0);
+        let calibration = StereoCalibration::new(camera, camera, tolerance)
+            .expect("the row tolerance is positive (filtered above)");
+        Servo::new(self.controller, calibration, self.law, self.plant)
+            .with_shield(self.shield)
+            .with_latency_compensation(self.shield.is_some())
     }
 
     /// The command at a state; where the law has nothing to say (behind
     /// the pair, outside the prism) the fallback: stop, or damping and
     /// gravity compensation only.
-    fn command_at(&self, x: Vec3, v: Vec3) -> Vec3 {
+    fn command_at(&self, servo: &StereoServo, x: Vec3, v: Vec3) -> Vec3 {
+        let joints = Joints { q: x, q_dot: v };
         self.phi
             .rig()
             .image(x)
             .ok()
-            .and_then(|y| self.command(y / self.focal_scale, v).ok())
-            .unwrap_or_else(|| self.fallback(v))
-    }
-
-    fn fallback(&self, v: Vec3) -> Vec3 {
-        match self.law {
-            StereoLaw::NfFirst(_) | StereoLaw::ClassicalFirst(_) => Vec3::zeros(),
-            StereoLaw::NfSecond(l) => -(l.damping() * v) + self.plant.gravity_force(),
-            StereoLaw::ClassicalSecond { damping, .. } => -(damping * v) + self.plant.gravity_force(),
-        }
+            .and_then(|y| servo.command_at_image(y / self.focal_scale, joints).ok())
+            .unwrap_or_else(|| servo.fallback(joints))
     }
 
     fn derivative(&self, v: Vec3, u: Vec3) -> State6 {
@@ -369,9 +358,9 @@ impl StereoLoop {
         }
     }
 
-    fn sample_at(&self, t: f64, s: &State6, held: Option<Vec3>) -> StereoSample {
+    fn sample_at(&self, servo: &StereoServo, t: f64, s: &State6, held: Option<Vec3>) -> StereoSample {
         let (x, v) = split(s);
-        let command = held.unwrap_or_else(|| self.command_at(x, v));
+        let command = held.unwrap_or_else(|| self.command_at(servo, x, v));
         let v = if self.plant.order() == 1 { command } else { v };
         let y = self.phi.rig().image(x).unwrap_or_else(|_| Vec3::repeat(f64::NAN));
         let phi = self.phi.value(x).ok();
@@ -401,17 +390,24 @@ impl StereoLoop {
         }
     }
 
-    /// One frame of the sampled camera: both cameras measure (noise,
-    /// rounding), the rows are fused, the measurement waits out the latency,
-    /// and the command is computed (with the shield: at the predicted
-    /// current position, then scaled).
-    fn frame(&self, cam: &StereoCamera, state: &State6, f: &mut Frames) -> Vec3 {
+    /// One frame of the sampled camera at time `t`: both cameras measure
+    /// (noise, rounding, the residual row offset), the frame waits out the
+    /// latency, and the servo decides (row fusion and checks, latency
+    /// compensation and the shield are its).
+    fn frame(
+        &self,
+        cam: &StereoCamera,
+        t: f64,
+        state: &State6,
+        f: &mut Frames,
+        servo: &mut StereoServo,
+    ) -> Vec3 {
         let (x, v) = split(state);
-        let rig = self.controller.rig();
-        let believed_focal = self.focal_scale;
-        let measured = self.phi.rig().image(x).ok().and_then(|y| match cam.pixels {
-            None => Some(y / believed_focal),
+        let joints = Joints { q: x, q_dot: v };
+        let measured = self.phi.rig().image(x).ok().map(|y| match cam.pixels {
+            None => Measured3::Normalised(y / self.focal_scale),
             Some((focal, [cx, cy])) => {
+                // Camera 1 is the right camera, camera 2 the left one.
                 let mut px = [
                     focal * y[0] + cx,
                     focal * y[1] + cx,
@@ -424,80 +420,45 @@ impl StereoLoop {
                         *p = p.round();
                     }
                 }
-                let (row, disagreement) = rig.fuse_rows(px[2], px[3]);
+                let disagreement = (px[2] - px[3]).abs();
                 f.max_disagreement = Some(f.max_disagreement.unwrap_or(0.0).max(disagreement));
-                if cam.row_tolerance_px.is_some_and(|t| disagreement > t) {
-                    // The rows disagree beyond what noise allows: refuse the frame.
-                    return None;
-                }
-                // The controller normalises with its own (calibrated) focal length.
-                let fc = focal * believed_focal;
-                Some(Vec3::new((px[0] - cx) / fc, (px[1] - cx) / fc, (row - cy) / fc))
+                Measured3::Pixels(StereoPixels {
+                    right: Pixel { u: px[0], v: px[2] },
+                    left: Pixel { u: px[1], v: px[3] },
+                })
             }
         });
-        f.measurements.push_back(measured);
-        let y = if f.measurements.len() > cam.latency {
-            f.measurements.pop_front().flatten()
+        f.measurements.push_back((t, measured));
+        let delivered = if f.measurements.len() > cam.latency {
+            f.measurements.pop_front()
         } else {
             None
         };
-        let moved = f.applied.iter().fold(Vec3::zeros(), |a, d| a + d);
-        let first_order = self.plant.order() == 1;
-        let command = y.and_then(|y| match (self.shield, self.law) {
-            (Some(shield), _) if first_order => {
-                let y_now = rig
-                    .triangulate(y)
-                    .ok()
-                    .and_then(|xh| rig.image(xh + moved).ok())?;
-                let u = self.command(y_now, v).ok()?;
-                let s = shield.scale_velocity(&self.controller, y, moved, u);
-                f.shield.add(Some(s.factor));
-                Some(s.command)
+        let decided = match delivered {
+            Some((taken, Some(Measured3::Pixels(px)))) => servo.frame(&px, taken, t, joints),
+            Some((taken, Some(Measured3::Normalised(y)))) => servo.frame_normalised(
+                fovservo::Normalised {
+                    image: y,
+                    row_disagreement_px: None,
+                },
+                taken,
+                t,
+                joints,
+            ),
+            _ => Err(servo.unusable(t, joints)),
+        };
+        match decided {
+            Ok(out) => {
+                if let Some(factor) = out.diagnostics.shield_factor {
+                    f.shield.add(Some(factor));
+                }
+                out.command
             }
-            (Some(shield), StereoLaw::NfSecond(law)) => {
-                // Point mass: the NF term at the predicted current position,
-                // scaled so that the held parabola keeps the margin and the
-                // energy below its level; damping and gravity always in full.
-                let at = self.controller.evaluate(rig.triangulate(y).ok()? + moved).ok()?;
-                let nf_force = -at.grad_task * (law.alpha() * law.gradient_scale(at.phi));
-                let rest = -(law.damping() * v) + self.plant.gravity_force();
-                let limit = law.torque_limit();
-                let s = shield.scale_force(
-                    &self.controller,
-                    y,
-                    moved,
-                    v,
-                    nf_force,
-                    rest,
-                    &law,
-                    self.plant.mass(),
-                    |tau| {
-                        self.plant
-                            .acceleration(v, fovservo::control::saturate::per_axis(tau, limit))
-                    },
-                );
-                f.shield.add(Some(s.factor));
-                Some(fovservo::control::saturate::per_axis(s.command, limit))
-            }
-            _ => self.command(y, v).ok(),
-        });
-        let command = command.unwrap_or_else(|| {
-            f.dropped += 1;
-            self.fallback(v)
-        });
-        if cam.latency > 0 {
-            let h = 1.0 / cam.rate;
-            let displacement = if first_order {
-                command * h
-            } else {
-                v * h + self.plant.acceleration(v, command) * (0.5 * h * h)
-            };
-            f.applied.push_back(displacement);
-            while f.applied.len() > cam.latency {
-                f.applied.pop_front();
+            Err(d) => {
+                f.dropped += 1;
+                d.fallback
             }
         }
-        command
     }
 
     /// Runs one start, pushing samples to `trace` when given.
@@ -558,14 +519,16 @@ impl StereoLoop {
         };
         let mut frames = Frames {
             measurements: VecDeque::new(),
-            applied: VecDeque::new(),
             rng: Gaussian::new(settings.seed),
             dropped: 0,
             max_disagreement: None,
             shield: ShieldStats::default(),
         };
         let period = self.camera.map(|c| 1.0 / c.rate);
-        let mut held = self.camera.map(|c| self.frame(&c, &state, &mut frames));
+        let mut servo = self.servo();
+        let mut held = self
+            .camera
+            .map(|c| self.frame(&c, 0.0, &state, &mut frames, &mut servo));
         let mut next_frame = period.unwrap_or(f64::INFINITY);
         let mut state = state;
         let mut min_energy = f64::INFINITY;
@@ -601,7 +564,7 @@ impl StereoLoop {
                 }
             }
         };
-        let first = self.sample_at(0.0, &state, held);
+        let first = self.sample_at(&servo, 0.0, &state, held);
         emit(&first);
         record(&mut metrics, &first);
         if converged(&first) {
@@ -615,7 +578,14 @@ impl StereoLoop {
         while ode.t() < settings.t_end && outcome.is_none() {
             let stop = next_frame.min(settings.t_end);
             let step: Step<6> = ode
-                .step(&Rhs { lp: self, held }, stop)
+                .step(
+                    &Rhs {
+                        lp: self,
+                        servo: &servo,
+                        held,
+                    },
+                    stop,
+                )
                 .map_err(RunError::Integration)?;
             metrics.steps += 1;
             let crossed = |t: f64| {
@@ -632,7 +602,7 @@ impl StereoLoop {
                 if ts > t_hi + 1e-12 || ts > settings.t_end + 1e-12 {
                     break;
                 }
-                let s = self.sample_at(ts.min(t_hi), &step.at(ts.min(t_hi)), held);
+                let s = self.sample_at(&servo, ts.min(t_hi), &step.at(ts.min(t_hi)), held);
                 metrics.path_length += (s.x - prev_x).norm();
                 prev_x = s.x;
                 emit(&s);
@@ -644,7 +614,7 @@ impl StereoLoop {
                 next_sample += 1;
             }
             if let Some(t_event) = event {
-                let s = self.sample_at(t_event, &step.at(t_event), held);
+                let s = self.sample_at(&servo, t_event, &step.at(t_event), held);
                 metrics.path_length += (s.x - prev_x).norm();
                 emit(&s);
                 record(&mut metrics, &s);
@@ -663,7 +633,7 @@ impl StereoLoop {
                 last = s;
                 break;
             }
-            let end = self.sample_at(step.t1, &step.y1, held);
+            let end = self.sample_at(&servo, step.t1, &step.y1, held);
             metrics.path_length += (end.x - prev_x).norm();
             prev_x = end.x;
             record(&mut metrics, &end);
@@ -681,7 +651,7 @@ impl StereoLoop {
             state = step.y1;
             if let (Some(cam), Some(h)) = (self.camera, period) {
                 if outcome.is_none() && ode.t() >= next_frame - 1e-12 && ode.t() < settings.t_end {
-                    held = Some(self.frame(&cam, &state, &mut frames));
+                    held = Some(self.frame(&cam, next_frame, &state, &mut frames, &mut servo));
                     ode.reset(state);
                     next_frame += h;
                 }

@@ -394,7 +394,7 @@ impl StereoScenario {
         if let (StereoPlant::PointMass { mass, .. }, Some(cam)) = (plant, camera.as_ref()) {
             let damping = match law {
                 StereoLaw::NfSecond(l) => Some(l.damping()),
-                StereoLaw::ClassicalSecond { damping, .. } => Some(damping),
+                StereoLaw::ClassicalForce { damping, .. } => Some(damping),
                 _ => None,
             };
             if let Some(b) = damping {
@@ -729,16 +729,16 @@ fn build_law(
             let law = Classical::<3>::new(gain, jacobian, phi.image_nf().goal(), goal_jacobian, speed_limit)
                 .map_err(|e| core("controller.gain", format!("{gain}"), e))?;
             if order == 1 {
-                return Ok(StereoLaw::ClassicalFirst(law));
+                return Ok(StereoLaw::ClassicalVelocity(law));
             }
             // At the goal with J = Dc the force is −λ (x − x*): stiffness λ I.
             let damping = damping_value("controller.damping", c.damping.as_ref(), || {
                 critical_damping(mass, &(Mat3::identity() * gain))
             })?;
-            Ok(StereoLaw::ClassicalSecond {
+            Ok(StereoLaw::ClassicalForce {
                 law,
                 damping,
-                force_limit: torque_limit,
+                torque_limit,
             })
         }
         ("nf" | "classical", o) => Err(err("controller.order", format!("{o} is not allowed: use 1 or 2"))),

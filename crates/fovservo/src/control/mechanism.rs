@@ -18,6 +18,18 @@ pub trait Mechanism<const N: usize = 2> {
     fn mass_matrix(&self, q: VecN<N>) -> MatN<N>;
     /// The generalised gravity force `g(q) = ∂U/∂q`.
     fn gravity(&self, q: VecN<N>) -> VecN<N>;
+    /// The velocity-dependent forces the model knows, `C(q, q̇) q̇` (and
+    /// viscous friction where the model has it); computed torque cancels them.
+    fn bias_force(&self, q: VecN<N>, q_dot: VecN<N>) -> VecN<N>;
+
+    /// The forward dynamics the controller believes,
+    /// `q̈ = M(q)⁻¹ (τ − C(q, q̇) q̇ − g(q))`; zero where `M(q)` is singular.
+    /// The measurement-first servo predicts the motion during a camera's
+    /// latency with it.
+    fn acceleration(&self, q: VecN<N>, q_dot: VecN<N>, tau: VecN<N>) -> VecN<N> {
+        let rhs = tau - self.bias_force(q, q_dot) - self.gravity(q);
+        crate::math::solve(&self.mass_matrix(q), rhs).unwrap_or_else(VecN::<N>::zeros)
+    }
 }
 
 /// A point mass carrying the feature, `m ẍ = u + m a`: `q = x`,
@@ -72,5 +84,12 @@ impl<const N: usize> Mechanism<N> for PointMass<N> {
     }
     fn gravity(&self, _q: VecN<N>) -> VecN<N> {
         -self.gravity * self.mass
+    }
+    fn bias_force(&self, _q: VecN<N>, _q_dot: VecN<N>) -> VecN<N> {
+        VecN::<N>::zeros()
+    }
+    /// `ẍ = τ/m + a`.
+    fn acceleration(&self, _q: VecN<N>, _q_dot: VecN<N>, tau: VecN<N>) -> VecN<N> {
+        tau / self.mass + self.gravity
     }
 }
