@@ -238,8 +238,8 @@ impl fmt::Display for Error {
     }
 }
 
-impl std::error::Error for Error {}
-impl std::error::Error for Unseen {}
+impl core::error::Error for Error {}
+impl core::error::Error for Unseen {}
 
 /// Checks that `value` is finite.
 pub(crate) fn finite(name: &'static str, value: Real) -> Result<Real, Error> {

@@ -40,6 +40,8 @@
 //! # Ok::<(), fovservo::Error>(())
 //! ```
 
+#![cfg_attr(not(feature = "std"), no_std)]
+
 pub mod camera;
 pub mod camera_map;
 pub mod control;

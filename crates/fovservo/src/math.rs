@@ -4,6 +4,13 @@
 
 use nalgebra::{SMatrix, SVector};
 
+/// Without `std`, the float functions (`sqrt`, `powf`, `atan2`, …) come from
+/// `libm` through nalgebra's scalar traits; with `std` the inherent methods
+/// are used and these imports are not needed.
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
+
 /// The scalar type of the whole crate.
 pub type Real = f64;
 /// A point or vector in the plane (task space, or binocular image space).

@@ -21,6 +21,9 @@ use crate::control::Mechanism;
 use crate::error::{self, Error};
 use crate::math::{min_symmetric_eigenvalue, MatN, Real, VecN};
 use crate::nav::{NavigationFunction, Pullback};
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
 
 /// The ε of the barrier potential ψ = ln((1 + ε)/(1 + ε − φ)).
 pub const BARRIER_EPSILON: Real = 1e-7;

@@ -34,6 +34,9 @@
 use crate::error::{self, Error};
 use crate::math::{MatN, Real, VecN};
 use crate::nav::{check_finite, finish_hessian, NavigationFunction};
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
 
 /// The largest chain dimension supported (the work arrays live on the stack).
 pub const CHAIN_MAX: usize = 15;

@@ -9,6 +9,9 @@
 use crate::error::{self, Error};
 use crate::math::{MatN, Real, VecN};
 use crate::nav::{check_finite, NavigationFunction};
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
 
 /// `φ(q) = q²/(1 − ρ)²` on `[−1 + ρ, 1 − ρ]` (§4.3).
 ///

@@ -40,6 +40,9 @@
 use crate::error::{self, Error};
 use crate::math::{Mat2, Real, Vec2};
 use crate::nav::{check_finite, finish_hessian, NavigationFunction};
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
 
 /// The NF of eq. 2.21 on the box `[lo₁, hi₁] × [lo₂, hi₂]` (less its corners).
 ///
@@ -210,7 +213,7 @@ impl BoxNf {
                 what: "the box NF Hessian on the boundary",
             });
         }
-        let q = q2.map(Real::sqrt);
+        let q = q2.map(|v| v.sqrt());
         let f = Vec2::new((s[0] - ss[0]) / q[0], (s[1] - ss[1]) / q[1]);
         let fp = Vec2::new(
             (0.25 - s[0] * ss[0]) / (q2[0] * q[0]),

@@ -27,6 +27,9 @@
 
 use crate::math::{cross, Real, Vec2};
 use crate::rig::Rig;
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
 
 /// The most vertices the polygon can have (four FOV lines and the four sides
 /// of the bounding square).
@@ -171,7 +174,7 @@ impl VisibleSet {
         }
         // Counter-clockwise order around the centroid.
         let centroid = vertices[..count].iter().fold(Vec2::zeros(), |a, v| a + v) / (count.max(1) as Real);
-        vertices[..count].sort_by(|a, b| {
+        vertices[..count].sort_unstable_by(|a, b| {
             let ta = (a - centroid)[1].atan2((a - centroid)[0]);
             let tb = (b - centroid)[1].atan2((b - centroid)[0]);
             ta.total_cmp(&tb)

@@ -25,6 +25,9 @@ use crate::math::Real;
 use crate::nav::{check_finite, finish_hessian, NavigationFunction};
 
 use super::{Mat3, Vec3};
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
 
 /// The facets: (a_i, b_i, ρ_i) with `d_i = a_iᵀ y + b_i`.
 const FACETS: usize = 5;
