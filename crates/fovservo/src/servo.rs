@@ -222,6 +222,12 @@ impl StereoCalibration {
         )
     }
 
+    /// The normalised error bound of a pixel error bound `pixels` [px]
+    /// (for [`Shield::new`]): `pixels / f` with the smallest focal length.
+    pub fn normalised_error_bound(&self, pixels: Real) -> Real {
+        Calibration::normalised_error(self, pixels)
+    }
+
     /// The largest row disagreement a frame may have [px].
     pub fn row_tolerance_px(&self) -> Option<Real> {
         self.row_tolerance_px
@@ -304,7 +310,8 @@ pub enum FrameError {
         disparity: Real,
     },
     /// The frame was taken after the time it is used at, or before the
-    /// oldest command the servo remembers.
+    /// oldest command the servo remembers, or the clock ran backwards (`now`
+    /// before the last command issued).
     Time {
         /// When the frame was taken [s].
         captured_at: Real,
@@ -350,7 +357,7 @@ impl fmt::Display for FrameError {
                 oldest,
             } => write!(
                 f,
-                "a frame taken at t = {captured_at} s cannot be used at t = {now} s: it must be taken no later than it is used and no earlier than {oldest} s (the oldest command remembered)"
+                "a frame taken at t = {captured_at} s cannot be used at t = {now} s: it must be taken no later than it is used and no earlier than {oldest} s (the oldest command remembered), and the time used must not run backwards"
             ),
             FrameError::NoMeasurement => write!(f, "no measurement: a camera did not find the feature, or the frame was lost"),
             FrameError::Core(e) => write!(f, "{e}"),
@@ -733,6 +740,14 @@ where
         moved
     }
 
+    fn newest(&self) -> Real {
+        if self.len == 0 {
+            Real::NEG_INFINITY
+        } else {
+            self.history[(self.head + HISTORY - 1) % HISTORY].t
+        }
+    }
+
     fn oldest(&self) -> Real {
         if self.len < HISTORY {
             Real::NEG_INFINITY
@@ -741,7 +756,12 @@ where
         }
     }
 
+    /// Records the command issued at `now` (a clock that runs backwards
+    /// records nothing: the holds stay in time order).
     fn remember(&mut self, now: Real, joints: Joints<N>, command: VecN<N>) {
+        if !(now >= self.newest()) {
+            return;
+        }
         let Joints { q, q_dot } = joints;
         let (velocity, acceleration) = if self.law.order() == 1 {
             (command, VecN::<N>::zeros())
@@ -766,7 +786,7 @@ where
         joints: Joints<N>,
     ) -> Result<ServoCommand<N>, FrameError> {
         let oldest = self.oldest();
-        if !(captured_at <= now && captured_at >= oldest) {
+        if !(captured_at <= now && captured_at >= oldest && now >= self.newest()) {
             return Err(FrameError::Time {
                 captured_at,
                 now,
@@ -849,5 +869,188 @@ where
             diagnostics.certificate_room = Some(c.level - c.energy);
         }
         Ok(ServoCommand { command, diagnostics })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stereo::{PrismNf, StereoPullback, StereoRig};
+    use crate::{ChainNf, Metric, PointMass, Rig};
+
+    /// Round-off of a few operations on numbers of order 1.
+    const TIGHT: Real = 1e-12;
+
+    fn axis(principal: Real, size: Real) -> Intrinsics {
+        Intrinsics::new(500.0, principal, size).unwrap()
+    }
+
+    fn stereo_servo(
+        tolerance: Option<Real>,
+    ) -> Servo<PrismNf, StereoRig, StereoCalibration, PointMass<3>, 3> {
+        let camera = PinholeIntrinsics {
+            columns: axis(320.0, 640.0),
+            rows: axis(240.0, 480.0),
+        };
+        let calibration = StereoCalibration::new(camera, camera, tolerance).unwrap();
+        let (cols, rows) = calibration.limits();
+        let rig = StereoRig::new(0.2, cols, rows).unwrap();
+        let nf = PrismNf::new(cols, rows, 0.05, 6.0, Vec3::new(-0.1, 0.1, 0.05)).unwrap();
+        let law = ServoLaw::NfFirst(FirstOrder::new(1.0, Metric::Image, None).unwrap());
+        Servo::new(
+            StereoPullback::new(rig, nf).unwrap(),
+            calibration,
+            law,
+            PointMass::new(1.0, Vec3::zeros()).unwrap(),
+        )
+    }
+
+    fn pixels_of(x: Vec3) -> StereoPixels {
+        let rig = StereoRig::new(
+            0.2,
+            crate::Fov::new(-0.64, 0.64).unwrap(),
+            crate::Fov::new(-0.48, 0.48).unwrap(),
+        )
+        .unwrap();
+        let y = rig.image(x).unwrap();
+        StereoPixels {
+            right: Pixel {
+                u: 500.0 * y[0] + 320.0,
+                v: 500.0 * y[2] + 240.0,
+            },
+            left: Pixel {
+                u: 500.0 * y[1] + 320.0,
+                v: 500.0 * y[2] + 240.0,
+            },
+        }
+    }
+
+    #[test]
+    fn exact_frame_gives_the_law_at_the_point() {
+        let mut servo = stereo_servo(None);
+        let x = Vec3::new(0.1, -0.1, 1.5);
+        let out = servo.frame(&pixels_of(x), 0.0, 0.0, Joints::default()).unwrap();
+        let law = FirstOrder::new(1.0, Metric::Image, None).unwrap();
+        let expected = law.command(servo.pullback(), x).unwrap();
+        assert!(
+            (out.command - expected).norm() < TIGHT,
+            "{} vs {}",
+            out.command,
+            expected
+        );
+        assert!((out.diagnostics.measured_point - x).norm() < TIGHT);
+        assert_eq!(out.diagnostics.row_disagreement_px, Some(0.0));
+    }
+
+    #[test]
+    fn latency_is_compensated_from_the_issued_commands() {
+        let mut servo = stereo_servo(None);
+        let x0 = Vec3::new(0.1, -0.1, 1.5);
+        let h = 1.0 / 30.0;
+        // Frame 0 taken and used at t = 0: the command u0 is held for h.
+        let u0 = servo
+            .frame(&pixels_of(x0), 0.0, 0.0, Joints::default())
+            .unwrap()
+            .command;
+        // Frame 0 again, now used at t = h (one frame late): the servo must
+        // predict x0 + u0 h and evaluate the law there.
+        let out = servo.frame(&pixels_of(x0), 0.0, h, Joints::default()).unwrap();
+        assert!((out.diagnostics.predicted_point - (x0 + u0 * h)).norm() < TIGHT);
+        // Half of the first hold only, when the frame was taken mid-hold.
+        servo.reset();
+        servo.frame(&pixels_of(x0), 0.0, 0.0, Joints::default()).unwrap();
+        let out = servo
+            .frame(&pixels_of(x0), 0.5 * h, h, Joints::default())
+            .unwrap();
+        assert!((out.diagnostics.predicted_point - (x0 + u0 * (0.5 * h))).norm() < TIGHT);
+    }
+
+    #[test]
+    fn swapped_cameras_are_refused_with_the_fallback() {
+        let mut servo = stereo_servo(None);
+        let px = pixels_of(Vec3::new(0.1, -0.1, 1.5));
+        let swapped = StereoPixels {
+            left: px.right,
+            right: px.left,
+        };
+        let d = servo.frame(&swapped, 0.0, 0.0, Joints::default()).unwrap_err();
+        assert!(matches!(d.reason, FrameError::Swapped { disparity } if disparity < 0.0));
+        assert_eq!(d.fallback, Vec3::zeros());
+        assert!(d.to_string().contains("swapped"), "{d}");
+    }
+
+    #[test]
+    fn rows_that_disagree_are_refused() {
+        let mut servo = stereo_servo(Some(2.0));
+        let mut px = pixels_of(Vec3::new(0.1, -0.1, 1.5));
+        px.left.v += 2.5;
+        let d = servo.frame(&px, 0.0, 0.0, Joints::default()).unwrap_err();
+        assert!(
+            matches!(d.reason, FrameError::RowsDisagree { disagreement_px, .. } if (disagreement_px - 2.5).abs() < TIGHT)
+        );
+        px.left.v -= 1.0;
+        let ok = servo.frame(&px, 0.0, 0.0, Joints::default()).unwrap();
+        assert!((ok.diagnostics.row_disagreement_px.unwrap() - 1.5).abs() < TIGHT);
+    }
+
+    #[test]
+    fn frames_from_the_future_or_beyond_the_history_are_refused() {
+        let mut servo = stereo_servo(None);
+        let px = pixels_of(Vec3::new(0.1, -0.1, 1.5));
+        let d = servo.frame(&px, 1.0, 0.5, Joints::default()).unwrap_err();
+        assert!(matches!(d.reason, FrameError::Time { .. }));
+        servo.frame(&px, 0.0, 1.0, Joints::default()).unwrap();
+        let d = servo.frame(&px, 0.0, 0.9, Joints::default()).unwrap_err();
+        assert!(
+            matches!(d.reason, FrameError::Time { .. }),
+            "the clock ran backwards"
+        );
+        servo.reset();
+        // HISTORY + 1 holds: the one at t = 0 is forgotten.
+        for k in 0..=HISTORY {
+            servo.frame(&px, k as Real, k as Real, Joints::default()).unwrap();
+        }
+        let d = servo
+            .frame(&px, 0.5, HISTORY as Real, Joints::default())
+            .unwrap_err();
+        assert!(matches!(d.reason, FrameError::Time { oldest, .. } if oldest > 0.5));
+        let nan = StereoPixels {
+            left: Pixel { u: Real::NAN, v: 0.0 },
+            ..px
+        };
+        assert!(matches!(
+            servo.frame(&nan, 0.0, 0.0, Joints::default()).unwrap_err().reason,
+            FrameError::NonFinite { camera: 2, .. }
+        ));
+    }
+
+    #[test]
+    fn planar_second_order_frame_matches_the_torque_law() {
+        let rig = Rig::parallel(1.0, crate::Fov::new(-0.64, 0.64).unwrap()).unwrap();
+        let nf = ChainNf::<2>::new(-0.64, 0.64, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
+        let phi = Pullback::new(rig, nf).unwrap();
+        let law = SecondOrder::new(100.0, crate::Mat2::identity() * 20.0, None).unwrap();
+        let mass = PointMass::new(1.0, Vec2::new(0.0, -9.81)).unwrap();
+        let k = Intrinsics::new(500.0, 320.0, 640.0).unwrap();
+        let calibration = PlanarCalibration {
+            camera1: k,
+            camera2: k,
+        };
+        let mut servo = Servo::new(phi, calibration, ServoLaw::NfSecond(law), mass);
+        let (x, v) = (Vec2::new(0.3, 3.0), Vec2::new(0.2, -0.1));
+        let y = rig.image(x).unwrap();
+        let frame = PlanarPixels {
+            camera1: k.to_pixel(y[0]),
+            camera2: k.to_pixel(y[1]),
+        };
+        let out = servo.frame(&frame, 0.0, 0.0, Joints { q: x, q_dot: v }).unwrap();
+        let expected = law.torque(&phi, &mass, x, v).unwrap();
+        assert!(
+            (out.command - expected).norm() < 1e-9,
+            "{} vs {}",
+            out.command,
+            expected
+        );
+        assert!(out.diagnostics.certificate_room.unwrap() > 0.0);
     }
 }
