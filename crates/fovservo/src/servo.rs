@@ -759,7 +759,7 @@ where
     /// Records the command issued at `now` (a clock that runs backwards
     /// records nothing: the holds stay in time order).
     fn remember(&mut self, now: Real, joints: Joints<N>, command: VecN<N>) {
-        if !(now >= self.newest()) {
+        if now.is_nan() || now < self.newest() {
             return;
         }
         let Joints { q, q_dot } = joints;
