@@ -122,7 +122,7 @@ pub fn run_json(run: &Run, sim: &Simulation) -> Value {
         "controller": run.controller,
         "start": { "point": v2(start.point), "velocity": v2(start.velocity) },
         "outcome": r.outcome.as_str(),
-        "exit": r.exit.map(|e| json!({ "t": e.t, "x": v2(e.x), "y": v2(e.y), "limit": e.limit })),
+        "exit": r.exit.map(|e| json!({ "t": e.t, "x": v2(e.x), "y": v2(e.y), "limit": e.limit.name() })),
         "final": {
             "t": r.last.t, "x": v2(r.last.x), "v": v2(r.last.v), "y": v2(r.last.y),
             "phi": r.last.phi.map(finite),

@@ -21,10 +21,12 @@
 use std::collections::VecDeque;
 
 use fovservo::{
-    Joints, NavigationFunction, Normalised, PlanarCalibration, PlanarPixels, Pullback, Rig, Servo, Vec2,
+    CameraMap, FovLimit, Joints, NavigationFunction, Normalised, PlanarCalibration, PlanarPixels, Pullback,
+    Rig, Servo, Vec2,
 };
 use nalgebra::SVector;
 
+use crate::events;
 use crate::noise::Gaussian;
 use crate::ode::{Dopri5, OdeError, Step, System, Tolerances};
 use crate::plant::Plant;
@@ -160,8 +162,8 @@ pub struct Exit {
     pub x: Vec2,
     /// Image (normalised); meaningless behind a camera.
     pub y: Vec2,
-    /// Which limit: `y1<ymin`, `y1>ymax`, `y2<ymin`, `y2>ymax`, `behind camera 1|2`.
-    pub limit: &'static str,
+    /// Which limit (`y1<ymin`, …, `behind camera 1|2` as text).
+    pub limit: FovLimit,
 }
 
 /// One trace sample.
@@ -352,28 +354,6 @@ struct FrameCommand {
     dropped: bool,
     /// The shield's factor, when it ran.
     factor: Option<f64>,
-}
-
-const LIMIT_NAMES: [&str; 6] = [
-    "y1<ymin",
-    "y1>ymax",
-    "y2<ymin",
-    "y2>ymax",
-    "behind camera 1",
-    "behind camera 2",
-];
-
-/// Event functions: FOV half-planes of both cameras, then both depths,
-/// each normalised so that it reads as a normalised-image margin times depth.
-fn event_values(rig: &Rig, x: Vec2) -> [f64; 6] {
-    let mut g = [0.0; 6];
-    for (i, cam) in rig.cameras().iter().enumerate() {
-        let p = cam.point_in_cam(x);
-        g[2 * i] = p[0] - cam.fov.min() * p[1];
-        g[2 * i + 1] = cam.fov.max() * p[1] - p[0];
-        g[4 + i] = p[1];
-    }
-    g
 }
 
 fn margins(rig: &Rig, y: Vec2) -> [f64; 4] {
@@ -683,24 +663,15 @@ impl<F: NavigationFunction<2> + Copy> ClosedLoop<F> {
                 .map_err(RunError::Integration)?;
             metrics.steps += 1;
             // Event location on the dense output.
-            let g1 = event_values(
-                self.truth.rig(),
-                plant.feature_point(Vec2::new(step.y1[0], step.y1[1])),
-            );
-            let gm = event_values(
-                self.truth.rig(),
-                plant.feature_point({
-                    let s = step.at(0.5 * (step.t0 + step.t1));
-                    Vec2::new(s[0], s[1])
-                }),
-            );
-            let crossed = (0..6).find(|&i| g1[i] < 0.0 || gm[i] < 0.0);
-            let t_stop_step = if crossed.is_some() {
-                let t_event = locate_event(self, &step);
-                Some(t_event)
-            } else {
-                None
+            let rig = self.truth.rig();
+            let limits = rig.limits();
+            let values_at = |t: f64| {
+                let s = step.at(t);
+                rig.limit_values(plant.feature_point(Vec2::new(s[0], s[1])))
             };
+            let crossed = events::outside(&values_at(step.t1), limits.len())
+                || events::outside(&values_at(0.5 * (step.t0 + step.t1)), limits.len());
+            let t_stop_step = crossed.then(|| events::locate_crossing(&step, limits, values_at));
             let t_hi = t_stop_step.map_or(step.t1, |(t, _)| t);
             // Samples inside this step.
             loop {
@@ -734,9 +705,9 @@ impl<F: NavigationFunction<2> + Copy> ClosedLoop<F> {
                     t: t_event,
                     x: smp.x,
                     y: smp.y,
-                    limit: LIMIT_NAMES[which],
+                    limit: which,
                 });
-                outcome = Some(if which >= 4 {
+                outcome = Some(if which.is_behind() {
                     Outcome::BehindCamera
                 } else {
                     Outcome::LeftFov
@@ -813,44 +784,6 @@ impl<F: NavigationFunction<2> + Copy> ClosedLoop<F> {
             metrics,
         })
     }
-}
-
-/// The earliest event crossing in a step, by bisection on the dense output.
-fn locate_event<F: NavigationFunction<2> + Copy>(lp: &ClosedLoop<F>, step: &Step<4>) -> (f64, usize) {
-    let g_at = |t: f64| {
-        let s = step.at(t);
-        event_values(lp.truth.rig(), lp.plant.feature_point(Vec2::new(s[0], s[1])))
-    };
-    // Scan the step finely for the first sample with a negative value, then
-    // bisect between it and the previous one.
-    const SCAN: usize = 16;
-    let mut lo = step.t0;
-    let mut hi = step.t1;
-    for k in 1..=SCAN {
-        let t = step.t0 + (step.t1 - step.t0) * k as f64 / SCAN as f64;
-        if g_at(t).iter().any(|&v| v < 0.0) {
-            hi = t;
-            break;
-        }
-        lo = t;
-    }
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if mid <= lo || mid >= hi {
-            break;
-        }
-        if g_at(mid).iter().any(|&v| v < 0.0) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    let g = g_at(hi);
-    let which = (0..6)
-        .filter(|&i| g[i] < 0.0)
-        .min_by(|&a, &b| g[a].total_cmp(&g[b]))
-        .unwrap_or(0);
-    (0.5 * (lo + hi), which)
 }
 
 fn fmt(v: Vec2) -> String {

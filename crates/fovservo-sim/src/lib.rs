@@ -7,6 +7,7 @@
 pub mod certify;
 pub mod closed_loop;
 pub mod compare;
+mod events;
 pub mod noise;
 pub mod ode;
 pub mod plant;
@@ -18,3 +19,17 @@ pub mod tuning;
 pub use closed_loop::{ClosedLoop, Law, Outcome, RunResult, Sample, Settings, Start};
 pub use plant::{Arm2, Plant};
 pub use scenario::{presets, AnyLoop, AnyScenario, Model, Scenario, ScenarioError, Simulation};
+
+/// Compile-time check: what the parallel sweeps and certifiers share
+/// across threads is `Send + Sync` (a type that stops being so fails to
+/// build here, not at a distant `par_iter`).
+const _: fn() = || {
+    fn shared<T: Send + Sync>() {}
+    shared::<ClosedLoop<fovservo::ChainNf<2>>>();
+    shared::<ClosedLoop<fovservo::BoxNf>>();
+    shared::<stereo::closed_loop::StereoLoop>();
+    shared::<fovservo::stereo::StereoPullback>();
+    shared::<AnyLoop>();
+    shared::<AnyScenario>();
+    shared::<Simulation>();
+};

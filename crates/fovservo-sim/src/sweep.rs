@@ -236,15 +236,6 @@ pub struct Row {
     pub shield: Option<(usize, usize, f64)>,
 }
 
-const LIMITS: [&str; 6] = [
-    "y1<ymin",
-    "y1>ymax",
-    "y2<ymin",
-    "y2>ymax",
-    "behind camera 1",
-    "behind camera 2",
-];
-
 impl Row {
     /// The CSV header.
     pub const HEADER: &'static str = "index,x1,x2,v1,v2,y1,y2,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error,shield_frames,shield_scaled,shield_min_factor";
@@ -267,7 +258,7 @@ impl Row {
             min_one_minus_phi: r.metrics.min_one_minus_phi,
             path_ratio: r.metrics.path_ratio,
             certificate_held: r.metrics.certificate.map(|c| c.holds()),
-            exit_limit: r.exit.map(|e| e.limit),
+            exit_limit: r.exit.map(|e| e.limit.name()),
             final_image_error: (r.last.y - goal_image).norm(),
             shield: r.metrics.shield.map(|s| (s.frames, s.scaled, s.min_factor)),
         }
@@ -321,7 +312,7 @@ impl Row {
             min_one_minus_phi: f.opt(11)?,
             path_ratio: f.num(12)?,
             certificate_held: f.flag(13)?,
-            exit_limit: f.limit(14, &LIMITS)?,
+            exit_limit: f.limit(14)?,
             final_image_error: f.num(15)?,
             shield: f.shield(16)?,
         })
@@ -381,15 +372,12 @@ impl<'a> Fields<'a> {
         }
     }
 
-    /// One of `names` or empty.
-    pub(crate) fn limit(&self, i: usize, names: &[&'static str]) -> Result<Option<&'static str>, String> {
+    /// A FOV limit's name ([`fovservo::FovLimit::name`]) or empty.
+    pub(crate) fn limit(&self, i: usize) -> Result<Option<&'static str>, String> {
         match self.0[i] {
             "" => Ok(None),
-            l => names
-                .iter()
-                .find(|k| **k == l)
-                .copied()
-                .map(Some)
+            l => fovservo::FovLimit::parse(l)
+                .map(|limit| Some(limit.name()))
                 .ok_or_else(|| format!("unknown limit {l:?}")),
         }
     }

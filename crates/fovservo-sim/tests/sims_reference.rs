@@ -55,7 +55,7 @@ fn check_run(run: &Value, failures: &mut Vec<String>) {
             if (e.t - want).abs() > EXIT_TOL {
                 failures.push(format!("{id}: exit at {} want {want}", e.t));
             }
-            if e.limit != run["exit"]["which"].as_str().unwrap() {
+            if e.limit.name() != run["exit"]["which"].as_str().unwrap() {
                 failures.push(format!(
                     "{id}: exit limit {} want {}",
                     e.limit, run["exit"]["which"]

@@ -75,14 +75,13 @@ fn camera_map_matches_hand_values_and_finite_differences() {
     assert!((row - 0.1).abs() < 1e-15 && (disagreement - 0.002).abs() < 1e-15);
 }
 
+/// Value 1 on each of the five facets (the axioms and derivatives inside
+/// are the NF conformance suite's, run by the prism's unit tests).
+const ON_THE_FACETS: f64 = 1e-14;
+
 #[test]
-fn prism_nf_axioms_and_derivatives() {
+fn prism_nf_is_one_on_every_facet() {
     let nf = nf();
-    let goal = nf.goal();
-    assert!(nf.value(&goal).unwrap().abs() < 1e-300);
-    let h = nf.hessian(&goal).unwrap();
-    assert!(h.symmetric_eigen().eigenvalues.min() > 0.0);
-    // Value 1 on each of the five facets.
     for y in [
         Vec3::new(-0.6, 0.0, 0.1),
         Vec3::new(0.0, 0.05, 0.1),
@@ -90,29 +89,7 @@ fn prism_nf_axioms_and_derivatives() {
         Vec3::new(0.0, 0.2, -0.45),
         Vec3::new(0.0, 0.2, 0.45),
     ] {
-        assert!((nf.value(&y).unwrap() - 1.0).abs() < 1e-14, "{y}");
-    }
-    for i in 0..300 {
-        let Some(y) = prism_point(i) else { continue };
-        if nf.boundary_distance(&y) < 1e-3 {
-            continue;
-        }
-        let (v, g) = nf.value_and_gradient(&y).unwrap();
-        assert!((0.0..1.0).contains(&v));
-        let mut fd = Vec3::zeros();
-        let mut fdh = Mat3::zeros();
-        for c in 0..3 {
-            let mut e = Vec3::zeros();
-            e[c] = FD_STEP;
-            fd[c] = (nf.value(&(y + e)).unwrap() - nf.value(&(y - e)).unwrap()) / (2.0 * FD_STEP);
-            fdh.set_column(
-                c,
-                &((nf.gradient(&(y + e)).unwrap() - nf.gradient(&(y - e)).unwrap()) / (2.0 * FD_STEP)),
-            );
-        }
-        assert!((fd - g).norm() < 1e-5 * (1.0 + g.norm()), "gradient at {y}");
-        let h = nf.hessian(&y).unwrap();
-        assert!((fdh - h).norm() < 1e-4 * (1.0 + h.norm()), "hessian at {y}");
+        assert!((nf.value(&y).unwrap() - 1.0).abs() < ON_THE_FACETS, "{y}");
     }
 }
 

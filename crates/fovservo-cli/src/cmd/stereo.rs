@@ -44,7 +44,7 @@ fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
         "t_end": r.last.t,
         "final_point": v3(r.last.x),
         "goal_point": v3(r.goal_point),
-        "exit": r.exit.map(|e| json!({"t": e.t, "x": v3(e.x), "limit": e.limit})),
+        "exit": r.exit.map(|e| json!({"t": e.t, "x": v3(e.x), "limit": e.limit.name()})),
         "min_margins": r.metrics.min_margins,
         "min_one_minus_phi": r.metrics.min_one_minus_phi,
         "path_length": r.metrics.path_length,

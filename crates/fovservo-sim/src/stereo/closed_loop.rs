@@ -20,13 +20,16 @@
 
 use std::collections::VecDeque;
 
+use fovservo::camera_map::FovLimit;
 use fovservo::control::Shield;
 use fovservo::servo::{PinholeIntrinsics, Pixel};
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
+use fovservo::CameraMap;
 use fovservo::{Intrinsics, Joints, Mechanism, NavigationFunction, Servo, StereoCalibration, StereoPixels};
 use nalgebra::SVector;
 
 use crate::closed_loop::{Outcome, RunError, Settings, ShieldReport, ShieldStats};
+use crate::events;
 use crate::noise::Gaussian;
 use crate::ode::{Dopri5, Step, System};
 
@@ -177,7 +180,7 @@ pub struct StereoExit {
     /// The point.
     pub x: Vec3,
     /// Which limit.
-    pub limit: &'static str,
+    pub limit: FovLimit,
 }
 
 /// Per-run metrics.
@@ -223,34 +226,6 @@ pub struct StereoRun {
     pub goal_point: Vec3,
     /// Metrics.
     pub metrics: StereoMetrics,
-}
-
-/// The names of the seven events, in [`event_values`] order.
-pub const LIMIT_NAMES: [&str; 7] = [
-    "y1<umin",
-    "y1>umax",
-    "y2<umin",
-    "y2>umax",
-    "y3<vmin",
-    "y3>vmax",
-    "behind the pair",
-];
-
-/// The image limits as functions linear in X (rig frame): margin × Z, and Z.
-fn event_values(phi: &StereoPullback, x: Vec3) -> [f64; 7] {
-    let rig = phi.rig();
-    let (c, r, h) = (rig.columns(), rig.rows(), 0.5 * rig.baseline());
-    let x = rig.to_rig(x);
-    let z = x[2];
-    [
-        (x[0] - h) - c.min() * z,
-        c.max() * z - (x[0] - h),
-        (x[0] + h) - c.min() * z,
-        c.max() * z - (x[0] + h),
-        x[1] - r.min() * z,
-        r.max() * z - x[1],
-        z,
-    ]
 }
 
 /// A 3-D closed loop ready to run.
@@ -588,15 +563,17 @@ impl StereoLoop {
                 )
                 .map_err(RunError::Integration)?;
             metrics.steps += 1;
-            let crossed = |t: f64| {
+            let rig = self.phi.rig();
+            let limits = rig.limits();
+            let values_at = |t: f64| {
                 let s = step.at(t);
-                event_values(&self.phi, Vec3::new(s[0], s[1], s[2]))
-                    .iter()
-                    .any(|&g| g < 0.0)
+                rig.limit_values(Vec3::new(s[0], s[1], s[2]))
             };
             let mid = 0.5 * (step.t0 + step.t1);
-            let event = (crossed(step.t1) || crossed(mid)).then(|| locate(&step, &crossed));
-            let t_hi = event.unwrap_or(step.t1);
+            let crossed = events::outside(&values_at(step.t1), limits.len())
+                || events::outside(&values_at(mid), limits.len());
+            let event = crossed.then(|| events::locate_crossing(&step, limits, values_at));
+            let t_hi = event.map_or(step.t1, |(t, _)| t);
             loop {
                 let ts = next_sample as f64 * settings.sample_dt;
                 if ts > t_hi + 1e-12 || ts > settings.t_end + 1e-12 {
@@ -613,19 +590,17 @@ impl StereoLoop {
                 last = s;
                 next_sample += 1;
             }
-            if let Some(t_event) = event {
+            if let Some((t_event, which)) = event {
                 let s = self.sample_at(&servo, t_event, &step.at(t_event), held);
                 metrics.path_length += (s.x - prev_x).norm();
                 emit(&s);
                 record(&mut metrics, &s);
-                let g = event_values(&self.phi, s.x);
-                let which = (0..7).min_by(|&a, &b| g[a].total_cmp(&g[b])).unwrap_or(0);
                 exit = Some(StereoExit {
                     t: t_event,
                     x: s.x,
-                    limit: LIMIT_NAMES[which],
+                    limit: which,
                 });
-                outcome = Some(if which == 6 {
+                outcome = Some(if which.is_behind() {
                     Outcome::BehindCamera
                 } else {
                     Outcome::LeftFov
@@ -682,30 +657,4 @@ impl StereoLoop {
             metrics,
         })
     }
-}
-
-/// The first time in the step where an event function is negative:
-/// a scan of 16 points, then bisection.
-fn locate(step: &Step<6>, crossed: &impl Fn(f64) -> bool) -> f64 {
-    let (mut lo, mut hi) = (step.t0, step.t1);
-    for k in 1..=16 {
-        let t = step.t0 + (step.t1 - step.t0) * k as f64 / 16.0;
-        if crossed(t) {
-            hi = t;
-            break;
-        }
-        lo = t;
-    }
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if mid <= lo || mid >= hi {
-            break;
-        }
-        if crossed(mid) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    hi
 }

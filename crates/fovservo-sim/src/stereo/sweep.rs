@@ -14,7 +14,7 @@
 use fovservo::stereo::{StereoPullback, Vec3};
 use fovservo::NavigationFunction;
 
-use super::closed_loop::{StereoLoop, StereoRun, StereoStart, LIMIT_NAMES};
+use super::closed_loop::{StereoLoop, StereoRun, StereoStart};
 use crate::closed_loop::Outcome;
 use crate::noise::Gaussian;
 use crate::sweep::{mix, opt_text, shield_text, Fields, Layout, Space, StartSpec};
@@ -174,7 +174,7 @@ impl StereoRow {
             min_one_minus_phi: r.metrics.min_one_minus_phi,
             path_ratio: r.metrics.path_ratio,
             certificate_held: r.metrics.certificate.map(|c| c.holds()),
-            exit_limit: r.exit.map(|e| e.limit),
+            exit_limit: r.exit.map(|e| e.limit.name()),
             final_image_error: (r.last.y - goal_image).norm(),
             shield: r.metrics.shield.map(|s| (s.frames, s.scaled, s.min_factor)),
             max_row_disagreement_px: r.metrics.max_row_disagreement_px,
@@ -236,7 +236,7 @@ impl StereoRow {
             min_one_minus_phi: f.opt(14)?,
             path_ratio: f.num(15)?,
             certificate_held: f.flag(16)?,
-            exit_limit: f.limit(17, &LIMIT_NAMES)?,
+            exit_limit: f.limit(17)?,
             final_image_error: f.num(18)?,
             shield: f.shield(19)?,
             max_row_disagreement_px: f.opt(22)?,

@@ -211,3 +211,39 @@ impl NavigationFunction<3> for PrismNf {
         finish_hessian((dw + w * grad_s.transpose() * (p / s)) * s.powf(p))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nav::testing;
+
+    /// A lattice of `n³` points over the box `[lo, hi]` (the prism's
+    /// bounding box; points outside the prism are skipped by the suite).
+    fn lattice(n: usize, lo: Vec3, hi: Vec3) -> Vec<Vec3> {
+        let at = |i: usize, j: usize| lo[j] + (hi[j] - lo[j]) * (i as Real + 0.5) / n as Real;
+        let mut out = Vec::with_capacity(n * n * n);
+        for a in 0..n {
+            for b in 0..n {
+                for c in 0..n {
+                    out.push(Vec3::new(at(a, 0), at(b, 1), at(c, 2)));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn prism_nf_passes_the_nf_conformance_suite() {
+        let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
+        for (k, goal) in [
+            (6.0, Vec3::new(-0.1, 0.1, 0.05)),
+            (8.0, Vec3::new(-0.5, 0.3, -0.4)),
+        ] {
+            let nf = PrismNf::new(cols, rows, 0.05, k, goal).unwrap();
+            testing::check(
+                &nf,
+                &lattice(18, Vec3::new(-0.64, -0.64, -0.48), Vec3::new(0.64, 0.64, 0.48)),
+            );
+        }
+    }
+}

@@ -1,0 +1,53 @@
+//! Locating the first FOV crossing inside an integration step, for any rig.
+//!
+//! The rig's event functions ([`CameraMap::limit_values`]) are positive
+//! inside every limit and change sign on it. Within an accepted step the
+//! dense output is scanned at 16 points for the first time any value is
+//! negative, and the crossing is then bisected to the resolution of f64.
+
+use fovservo::camera_map::{FovLimit, LimitValues};
+
+use crate::ode::Step;
+
+/// Scan points per step before bisecting.
+const SCAN: usize = 16;
+
+/// Whether any of the first `count` event values is negative.
+pub(crate) fn outside(values: &LimitValues, count: usize) -> bool {
+    values[..count].iter().any(|&g| g < 0.0)
+}
+
+/// The first time in `step` at which a limit is crossed, and which: the
+/// most violated limit there. `values_at(t)` gives the event values at the
+/// dense output's time `t`; the caller knows that the step ends outside (or
+/// crosses out and back, seen at its midpoint).
+pub(crate) fn locate_crossing<const D: usize>(
+    step: &Step<D>,
+    limits: &[FovLimit],
+    values_at: impl Fn(f64) -> LimitValues,
+) -> (f64, FovLimit) {
+    let count = limits.len();
+    let (mut lo, mut hi) = (step.t0, step.t1);
+    for k in 1..=SCAN {
+        let t = step.t0 + (step.t1 - step.t0) * k as f64 / SCAN as f64;
+        if outside(&values_at(t), count) {
+            hi = t;
+            break;
+        }
+        lo = t;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if outside(&values_at(mid), count) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    let g = values_at(hi);
+    let which = (0..count).min_by(|&a, &b| g[a].total_cmp(&g[b])).unwrap_or(0);
+    (hi, limits[which])
+}
