@@ -21,8 +21,8 @@ pub(crate) fn outside(values: &LimitValues, count: usize) -> bool {
 /// most violated limit there. `values_at(t)` gives the event values at the
 /// dense output's time `t`; the caller knows that the step ends outside (or
 /// crosses out and back, seen at its midpoint).
-pub(crate) fn locate_crossing<const D: usize>(
-    step: &Step<D>,
+pub(crate) fn locate_crossing<const D: usize, const C: usize>(
+    step: &Step<D, C>,
     limits: &[FovLimit],
     values_at: impl Fn(f64) -> LimitValues,
 ) -> (f64, FovLimit) {

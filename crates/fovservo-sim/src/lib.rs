@@ -17,7 +17,7 @@ pub mod sweep;
 pub mod tuning;
 
 pub use closed_loop::{ClosedLoop, Law, Outcome, RunResult, Sample, Settings, Start};
-pub use plant::{Arm2, Plant};
+pub use plant::{Arm2, Plant, PlantModel, StereoPlant};
 pub use scenario::{presets, AnyLoop, AnyScenario, Model, Scenario, ScenarioError, Simulation};
 
 /// Compile-time check: what the parallel sweeps and certifiers share

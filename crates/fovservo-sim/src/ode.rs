@@ -16,7 +16,11 @@
 //! `h_max` bounds how long an excursion out of the FOV and back can hide
 //! inside one step; events are found on the dense output (see `closed_loop`).
 
-use nalgebra::SVector;
+use nalgebra::SMatrix;
+
+/// The integrated state: an `N × C` matrix (a column vector by default; the
+/// closed loop uses the columns `q` and `q̇`).
+pub type OdeState<const N: usize, const C: usize = 1> = SMatrix<f64, N, C>;
 
 /// Integration tolerances.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,9 +44,9 @@ impl Default for Tolerances {
 }
 
 /// A right-hand side `ẏ = f(t, y)`, `None` where it is undefined.
-pub trait System<const N: usize> {
+pub trait System<const N: usize, const C: usize = 1> {
     /// `f(t, y)`, or `None` outside its domain.
-    fn rhs(&self, t: f64, y: &SVector<f64, N>) -> Option<SVector<f64, N>>;
+    fn rhs(&self, t: f64, y: &OdeState<N, C>) -> Option<OdeState<N, C>>;
 }
 
 /// Why integration stopped early.
@@ -62,21 +66,21 @@ pub enum OdeError {
 
 /// One accepted step with its continuous extension.
 #[derive(Debug, Clone, Copy)]
-pub struct Step<const N: usize> {
+pub struct Step<const N: usize, const C: usize = 1> {
     /// Start time.
     pub t0: f64,
     /// End time.
     pub t1: f64,
     /// State at `t0`.
-    pub y0: SVector<f64, N>,
+    pub y0: OdeState<N, C>,
     /// State at `t1`.
-    pub y1: SVector<f64, N>,
-    rcont: [SVector<f64, N>; 5],
+    pub y1: OdeState<N, C>,
+    rcont: [OdeState<N, C>; 5],
 }
 
-impl<const N: usize> Step<N> {
+impl<const N: usize, const C: usize> Step<N, C> {
     /// The interpolated state at `t ∈ [t0, t1]` (4th order).
-    pub fn at(&self, t: f64) -> SVector<f64, N> {
+    pub fn at(&self, t: f64) -> OdeState<N, C> {
         let h = self.t1 - self.t0;
         if h <= 0.0 {
             return self.y1;
@@ -128,17 +132,17 @@ const D7: f64 = 69997945.0 / 29380423.0;
 
 /// The integrator's state: time, solution, next step size and the FSAL stage.
 #[derive(Debug, Clone, Copy)]
-pub struct Dopri5<const N: usize> {
+pub struct Dopri5<const N: usize, const C: usize = 1> {
     tol: Tolerances,
     t: f64,
-    y: SVector<f64, N>,
+    y: OdeState<N, C>,
     h: f64,
-    k1: Option<SVector<f64, N>>,
+    k1: Option<OdeState<N, C>>,
 }
 
-impl<const N: usize> Dopri5<N> {
+impl<const N: usize, const C: usize> Dopri5<N, C> {
     /// Starts at `(t, y)`.
-    pub fn new(t: f64, y: SVector<f64, N>, tol: Tolerances) -> Self {
+    pub fn new(t: f64, y: OdeState<N, C>, tol: Tolerances) -> Self {
         Self {
             tol,
             t,
@@ -154,28 +158,28 @@ impl<const N: usize> Dopri5<N> {
     }
 
     /// The current state.
-    pub fn y(&self) -> SVector<f64, N> {
+    pub fn y(&self) -> OdeState<N, C> {
         self.y
     }
 
     /// `f(t, y)` at the current state, when the last step computed it (FSAL).
-    pub fn derivative(&self) -> Option<SVector<f64, N>> {
+    pub fn derivative(&self) -> Option<OdeState<N, C>> {
         self.k1
     }
 
     /// Restarts from a new state (after a discontinuity in the input).
-    pub fn reset(&mut self, y: SVector<f64, N>) {
+    pub fn reset(&mut self, y: OdeState<N, C>) {
         self.y = y;
         self.k1 = None;
     }
 
-    fn error_norm(&self, y0: &SVector<f64, N>, y1: &SVector<f64, N>, e: &SVector<f64, N>) -> f64 {
+    fn error_norm(&self, y0: &OdeState<N, C>, y1: &OdeState<N, C>, e: &OdeState<N, C>) -> f64 {
         let mut sum = 0.0;
-        for i in 0..N {
+        for i in 0..N * C {
             let sc = self.tol.atol + self.tol.rtol * y0[i].abs().max(y1[i].abs());
             sum += (e[i] / sc).powi(2);
         }
-        (sum / N as f64).sqrt()
+        (sum / (N * C) as f64).sqrt()
     }
 
     /// Takes one accepted step, ending no later than `t_stop`.
@@ -183,7 +187,7 @@ impl<const N: usize> Dopri5<N> {
     /// # Errors
     /// [`OdeError`] when the right-hand side is undefined at the current
     /// state, or the step size underflows.
-    pub fn step(&mut self, sys: &impl System<N>, t_stop: f64) -> Result<Step<N>, OdeError> {
+    pub fn step(&mut self, sys: &impl System<N, C>, t_stop: f64) -> Result<Step<N, C>, OdeError> {
         let (t, y) = (self.t, self.y);
         let k1 = match self.k1 {
             Some(k) => k,
@@ -202,10 +206,10 @@ impl<const N: usize> Dopri5<N> {
                         y1: y,
                         rcont: [
                             y,
-                            SVector::zeros(),
-                            SVector::zeros(),
-                            SVector::zeros(),
-                            SVector::zeros(),
+                            OdeState::zeros(),
+                            OdeState::zeros(),
+                            OdeState::zeros(),
+                            OdeState::zeros(),
                         ],
                     });
                 }
@@ -270,6 +274,7 @@ impl<const N: usize> Dopri5<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::SVector;
 
     struct Oscillator;
     impl System<2> for Oscillator {

@@ -17,7 +17,23 @@
 //! g(q) = −(m₁ J_c₁ᵀ + m₂ J_c₂ᵀ) a                                  a: gravity [m/s²]
 //! ```
 
-use fovservo::{Mat2, Mechanism, Pose2, Vec2};
+use fovservo::stereo::{Mat3, Vec3};
+use fovservo::{Mat2, Mechanism, Pose2, Vec2, VecN};
+
+/// What the closed loop needs of a plant beyond the controller's model
+/// ([`Mechanism`]): its order, and the map between the feature's world
+/// state and the plant's configuration (inverse kinematics for an arm).
+pub trait PlantModel<const N: usize>: Mechanism<N> + Copy {
+    /// 1 (kinematic, `q̇ = u`) or 2 (mechanical, driven by a torque).
+    fn order(&self) -> u8;
+    /// The configuration that puts the feature at a world point (`None`
+    /// where none does).
+    fn configuration(&self, point_in_world: VecN<N>) -> Option<VecN<N>>;
+    /// `q̇` for a feature velocity (`J_fk⁻¹ v`; `None` where singular).
+    fn configuration_velocity(&self, q: VecN<N>, feature_velocity: VecN<N>) -> Option<VecN<N>>;
+    /// The feature's world velocity `J_fk q̇`.
+    fn feature_velocity(&self, q: VecN<N>, q_dot: VecN<N>) -> VecN<N>;
+}
 
 /// A planar revolute–revolute arm carrying the feature at its tip.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -297,6 +313,106 @@ impl Mechanism for Plant {
     }
     fn acceleration(&self, q: Vec2, q_dot: Vec2, tau: Vec2) -> Vec2 {
         Plant::acceleration(self, q, q_dot, tau)
+    }
+}
+
+impl PlantModel<2> for Plant {
+    fn order(&self) -> u8 {
+        Plant::order(self)
+    }
+    fn configuration(&self, point_in_world: Vec2) -> Option<Vec2> {
+        Plant::configuration(self, point_in_world)
+    }
+    fn configuration_velocity(&self, q: Vec2, feature_velocity: Vec2) -> Option<Vec2> {
+        Plant::configuration_velocity(self, q, feature_velocity)
+    }
+    fn feature_velocity(&self, q: Vec2, q_dot: Vec2) -> Vec2 {
+        Plant::feature_velocity(self, q, q_dot)
+    }
+}
+
+/// The plant of a 3-D scenario: the feature point itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StereoPlant {
+    /// `Ẋ = u`.
+    Kinematic,
+    /// `m Ẍ = τ − c Ẋ + m a`.
+    PointMass {
+        /// m [kg].
+        mass: f64,
+        /// Viscous friction c [N s/m].
+        friction: f64,
+        /// Gravity acceleration a [m/s²], in the world.
+        gravity: Vec3,
+    },
+}
+
+impl StereoPlant {
+    /// The mass (1 for the kinematic plant).
+    pub fn mass(&self) -> f64 {
+        match self {
+            StereoPlant::Kinematic => 1.0,
+            StereoPlant::PointMass { mass, .. } => *mass,
+        }
+    }
+
+    /// The force that cancels gravity, `−m a`.
+    pub fn gravity_force(&self) -> Vec3 {
+        match self {
+            StereoPlant::Kinematic => Vec3::zeros(),
+            StereoPlant::PointMass { mass, gravity, .. } => -gravity * *mass,
+        }
+    }
+}
+
+/// The plant as the controller's model (`q = X`, `J_fk = I`).
+impl Mechanism<3> for StereoPlant {
+    fn feature_point(&self, q: Vec3) -> Vec3 {
+        q
+    }
+    fn feature_jacobian(&self, _q: Vec3) -> Mat3 {
+        Mat3::identity()
+    }
+    fn mass_matrix(&self, _q: Vec3) -> Mat3 {
+        Mat3::identity() * self.mass()
+    }
+    fn gravity(&self, _q: Vec3) -> Vec3 {
+        self.gravity_force()
+    }
+    fn bias_force(&self, _q: Vec3, q_dot: Vec3) -> Vec3 {
+        match self {
+            StereoPlant::Kinematic => Vec3::zeros(),
+            StereoPlant::PointMass { friction, .. } => q_dot * *friction,
+        }
+    }
+    /// `Ẍ = (τ − c Ẋ)/m + a` (0 for the kinematic plant).
+    fn acceleration(&self, _q: Vec3, q_dot: Vec3, tau: Vec3) -> Vec3 {
+        match self {
+            StereoPlant::Kinematic => Vec3::zeros(),
+            StereoPlant::PointMass {
+                mass,
+                friction,
+                gravity,
+            } => (tau - q_dot * *friction) / *mass + gravity,
+        }
+    }
+}
+
+impl PlantModel<3> for StereoPlant {
+    fn order(&self) -> u8 {
+        match self {
+            StereoPlant::Kinematic => 1,
+            StereoPlant::PointMass { .. } => 2,
+        }
+    }
+    fn configuration(&self, point_in_world: Vec3) -> Option<Vec3> {
+        Some(point_in_world)
+    }
+    fn configuration_velocity(&self, _q: Vec3, feature_velocity: Vec3) -> Option<Vec3> {
+        Some(feature_velocity)
+    }
+    fn feature_velocity(&self, _q: Vec3, q_dot: Vec3) -> Vec3 {
+        q_dot
     }
 }
 

@@ -4,6 +4,8 @@
 
 use std::sync::atomic::AtomicBool;
 
+use fovservo_sim::stereo::closed_loop::StereoCamera;
+
 use fovservo_sim::stereo::sweep::{self, StereoStarts};
 use fovservo_sim::stereo::{StereoLoop, StereoScenario};
 use fovservo_sim::sweep::{Layout, Space, StartSpec, Summary};
@@ -24,7 +26,7 @@ fn presets_converge_in_view() {
         let lp = sc.closed_loop(&sim);
         for start in &sim.starts {
             let mut trace = Vec::new();
-            let r = lp.run(*start, Some(&mut trace)).unwrap();
+            let r = lp.run(*start, &mut trace).unwrap();
             assert_eq!(r.outcome, Outcome::Converged, "{name} from {:?}", start.point);
             assert!(trace.iter().all(|s| s.margin > 0.0));
             if let Some(rise) = r.metrics.max_energy_rise {
@@ -100,7 +102,7 @@ fn stereo_rows_round_trip_through_csv() {
     let sim = sc.simulation().unwrap();
     let lp = sc.closed_loop(&sim);
     let start = sim.starts[0];
-    let r = lp.run(start, None).unwrap();
+    let r = lp.run(start, &mut ()).unwrap();
     let image = sc.phi.rig().image(start.point).unwrap();
     use fovservo::NavigationFunction;
     let row = StereoRow::from_run(4, start, image, sc.phi.image_nf().goal(), &r);
@@ -149,10 +151,7 @@ fn a_posed_rig_gives_the_same_runs_moved_rigidly() {
     let (a, b) = (plain.closed_loop(&sim), posed.closed_loop(&posed_sim));
     for (s, t) in sim.starts.iter().zip(&posed_sim.starts) {
         let (mut ta, mut tb) = (Vec::new(), Vec::new());
-        let (ra, rb) = (
-            a.run(*s, Some(&mut ta)).unwrap(),
-            b.run(*t, Some(&mut tb)).unwrap(),
-        );
+        let (ra, rb) = (a.run(*s, &mut ta).unwrap(), b.run(*t, &mut tb).unwrap());
         assert_eq!(ra.outcome, rb.outcome);
         let (ca, cb) = (
             ra.metrics.time_to_converge.unwrap(),
@@ -179,7 +178,7 @@ fn the_sampled_camera_fuses_rows_and_reports_their_disagreement() {
     let cam = sim.camera.expect("a sampled camera");
     assert!(sim.shield.is_some(), "the shield is on by default for the NF law");
     let lp = sc.closed_loop(&sim);
-    let r = lp.run(sim.starts[0], None).unwrap();
+    let r = lp.run(sim.starts[0], &mut ()).unwrap();
     let frames = r.metrics.shield.unwrap().frames;
     assert!(
         frames as f64 >= r.last.t * cam.rate - 2.0,
@@ -192,14 +191,17 @@ fn the_sampled_camera_fuses_rows_and_reports_their_disagreement() {
     assert!(d > 0.0 && d <= 6.0 * cam.noise_px * 2f64.sqrt() + 1.0, "{d}");
     // Without noise the rows agree exactly.
     let exact = StereoLoop {
-        camera: Some(fovservo_sim::stereo::closed_loop::StereoCamera {
-            noise_px: 0.0,
-            quantize: false,
-            ..cam
-        }),
+        camera: StereoCamera::model(
+            Some(&StereoCamera {
+                noise_px: 0.0,
+                quantize: false,
+                ..cam
+            }),
+            sim.focal_scale,
+        ),
         ..lp
     };
-    let r = exact.run(sim.starts[0], None).unwrap();
+    let r = exact.run(sim.starts[0], &mut ()).unwrap();
     assert_eq!(r.metrics.max_row_disagreement_px, Some(0.0));
     assert_eq!(r.outcome, Outcome::Converged);
 }
@@ -220,7 +222,7 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
     assert!((sim.controller.rig().baseline() - 0.26).abs() < 1e-12);
     let lp = sc.closed_loop(&sim);
     for start in &sim.starts {
-        let r = lp.run(*start, None).unwrap();
+        let r = lp.run(*start, &mut ()).unwrap();
         assert_eq!(r.outcome, Outcome::Converged, "from {:?}", start.point);
     }
     // A focal error moves the goal the controller aims at: it ends off the
@@ -233,7 +235,7 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
         AnyScenario::Planar(_) => unreachable!(),
     };
     let sim = sc.simulation().unwrap();
-    let r = sc.closed_loop(&sim).run(sim.starts[0], None).unwrap();
+    let r = sc.closed_loop(&sim).run(sim.starts[0], &mut ()).unwrap();
     assert_ne!(r.outcome, Outcome::Converged);
     let goal = fovservo::NavigationFunction::goal(sc.phi.image_nf());
     assert!((r.last.y - goal * 1.05).norm() < 1e-3, "{:?}", r.last.y);
@@ -248,32 +250,38 @@ fn a_rectification_error_is_reported_and_a_row_tolerance_refuses_it() {
     // Camera 2's rows 3 px low, no noise: the rows disagree by exactly 3 px,
     // the fused row is 1.5 px low, and the loop still converges (2 px goal).
     let offset = StereoLoop {
-        camera: Some(fovservo_sim::stereo::closed_loop::StereoCamera {
-            noise_px: 0.0,
-            quantize: false,
-            row_offset_px: 3.0,
-            ..cam
-        }),
+        camera: StereoCamera::model(
+            Some(&StereoCamera {
+                noise_px: 0.0,
+                quantize: false,
+                row_offset_px: 3.0,
+                ..cam
+            }),
+            sim.focal_scale,
+        ),
         ..lp
     };
-    let r = offset.run(sim.starts[0], None).unwrap();
+    let r = offset.run(sim.starts[0], &mut ()).unwrap();
     assert!((r.metrics.max_row_disagreement_px.unwrap() - 3.0).abs() < 1e-9);
     assert_eq!(r.outcome, Outcome::Converged);
     // With a 2 px tolerance every frame is refused: the point is held still.
     let strict = StereoLoop {
-        camera: Some(fovservo_sim::stereo::closed_loop::StereoCamera {
-            noise_px: 0.0,
-            quantize: false,
-            row_offset_px: 3.0,
-            row_tolerance_px: Some(2.0),
-            ..cam
-        }),
+        camera: StereoCamera::model(
+            Some(&StereoCamera {
+                noise_px: 0.0,
+                quantize: false,
+                row_offset_px: 3.0,
+                row_tolerance_px: Some(2.0),
+                ..cam
+            }),
+            sim.focal_scale,
+        ),
         ..lp
     };
     let mut settings = sim.settings;
     settings.t_end = 2.0;
     let strict = StereoLoop { settings, ..strict };
-    let r = strict.run(sim.starts[0], None).unwrap();
+    let r = strict.run(sim.starts[0], &mut ()).unwrap();
     assert_eq!(r.outcome, Outcome::TimeLimit);
     assert!(
         r.metrics.dropped_frames as f64 >= 2.0 * cam.rate - 1.0,

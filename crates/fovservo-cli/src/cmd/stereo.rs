@@ -101,7 +101,7 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
     let mut results = Vec::new();
     for (i, start) in sim.starts.iter().enumerate() {
         let mut trace = Vec::new();
-        match lp.run(*start, Some(&mut trace)) {
+        match lp.run(*start, &mut trace) {
             Ok(r) => results.push(r),
             Err(e) => return fail(format!("start {}: {e}", i + 1), 1),
         }
@@ -350,7 +350,7 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
             .take(300)
             .filter_map(|r| {
                 let mut t = Vec::new();
-                lp.run(r.start, Some(&mut t)).ok().map(|run| (t, run.outcome))
+                lp.run(r.start, &mut t).ok().map(|run| (t, run.outcome))
             })
             .collect();
         let trajectories: Vec<StereoTrajectory> = traces
@@ -661,6 +661,7 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
             p.iter()
                 .map(|x| StereoSample {
                     t: 0.0,
+                    q: *x,
                     x: *x,
                     v: Vec3::zeros(),
                     y: rig.image(*x).unwrap_or_else(|_| Vec3::repeat(f64::NAN)),

@@ -713,6 +713,7 @@ fn build_camera(c: Option<&CameraModelSection>) -> Result<CameraModel, ScenarioE
         sampling,
         intrinsics,
         focal_scale,
+        ..CameraModel::default()
     })
 }
 

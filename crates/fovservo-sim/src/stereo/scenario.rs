@@ -26,6 +26,7 @@ use fovservo::{Classical, Fov, NavigationFunction, SecondOrder};
 
 use super::closed_loop::{StereoCamera, StereoLaw, StereoLoop, StereoPlant, StereoStart};
 use crate::closed_loop::Settings;
+use crate::plant::PlantModel;
 use crate::scenario::locate;
 use crate::scenario::sim::{
     build_settings, check_held_damping, classical_jacobian, err, first_order_law, non_negative, positive,
@@ -418,14 +419,13 @@ impl StereoScenario {
     /// The closed loop of a simulation of this scenario.
     pub fn closed_loop(&self, sim: &StereoSimulation) -> StereoLoop {
         StereoLoop {
-            phi: self.phi,
+            truth: self.phi,
             plant: sim.plant,
             law: sim.law,
             settings: sim.settings,
-            camera: sim.camera,
+            camera: StereoCamera::model(sim.camera.as_ref(), sim.focal_scale),
             shield: sim.shield,
             controller: sim.controller,
-            focal_scale: sim.focal_scale,
         }
     }
 }

@@ -258,7 +258,7 @@ pub fn run(
     stop: &std::sync::atomic::AtomicBool,
     on_rows: impl FnMut(&[StereoRow], usize),
 ) -> Result<bool, String> {
-    let goal_image = lp.phi.image_nf().goal();
+    let goal_image = lp.truth.image_nf().goal();
     crate::sweep::run_indexed(
         range,
         stop,
@@ -266,8 +266,8 @@ pub fn run(
             let Some(start) = starts.start(i) else {
                 return Ok(None);
             };
-            let image = lp.phi.rig().image(start.point).map_err(|e| e.to_string())?;
-            let r = lp.run(start, None).map_err(|e| format!("start {i}: {e}"))?;
+            let image = lp.truth.rig().image(start.point).map_err(|e| e.to_string())?;
+            let r = lp.run(start, &mut ()).map_err(|e| format!("start {i}: {e}"))?;
             Ok(Some(StereoRow::from_run(i, start, image, goal_image, &r)))
         },
         on_rows,

@@ -1,0 +1,97 @@
+//! The sampled camera's frame scheduler: at each frame `t_k = k/rate` the
+//! pair measures, the frame waits out the latency, and the servo turns the
+//! delivered frame into the command held until the next frame.
+
+use std::collections::VecDeque;
+
+use fovservo::{Calibration, Joints, Normalised, Servo, VecN};
+
+use super::camera::{CameraModel, Measured, Sampling, SimulatedPair};
+use super::metrics::ShieldStats;
+use crate::noise::Gaussian;
+
+/// The frame type of a rig's calibration.
+pub(crate) type FrameOf<const N: usize, C> = <<C as SimulatedPair<N>>::Calibration as Calibration<N>>::Frame;
+
+/// The camera's memory: frames waiting out the latency (when each was
+/// taken, and what it measured), the noise source, and what the frames did.
+pub(crate) struct Frames<const N: usize, C: SimulatedPair<N>> {
+    waiting: VecDeque<(f64, Option<Measured<N, FrameOf<N, C>>>)>,
+    rng: Gaussian,
+    pub(crate) dropped: usize,
+    pub(crate) max_row_disagreement: Option<f64>,
+    pub(crate) shield: ShieldStats,
+}
+
+/// What one frame decided.
+pub(crate) struct Decision<const N: usize> {
+    pub(crate) command: VecN<N>,
+}
+
+impl<const N: usize, C: SimulatedPair<N>> Frames<N, C>
+where
+    FrameOf<N, C>: Copy,
+{
+    pub(crate) fn new(seed: u64) -> Self {
+        Self {
+            waiting: VecDeque::new(),
+            rng: Gaussian::new(seed),
+            dropped: 0,
+            max_row_disagreement: None,
+            shield: ShieldStats::default(),
+        }
+    }
+
+    /// One frame at time `t`: the pair measures the true image `y` (`None`
+    /// when a camera does not see the point), the frame delivered now (taken
+    /// `latency` frames ago) goes to the servo, and its command is returned.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn frame<F, P>(
+        &mut self,
+        t: f64,
+        y: Option<VecN<N>>,
+        camera: &CameraModel,
+        sampling: &Sampling,
+        joints: Joints<N>,
+        servo: &mut Servo<F, C, C::Calibration, P, N>,
+    ) -> Decision<N>
+    where
+        F: fovservo::NavigationFunction<N>,
+        P: fovservo::Mechanism<N>,
+        fovservo::Pullback<F, C, N>: fovservo::control::SafeImage<N>,
+    {
+        let measured = y.map(|y| C::pixels(y, camera, sampling, &mut self.rng));
+        if let Some(Measured::Pixels(_, Some(d))) = measured {
+            self.max_row_disagreement = Some(self.max_row_disagreement.unwrap_or(0.0).max(d));
+        }
+        self.waiting.push_back((t, measured));
+        let delivered = if self.waiting.len() > sampling.latency {
+            self.waiting.pop_front()
+        } else {
+            None
+        };
+        let decided = match delivered {
+            Some((taken, Some(Measured::Pixels(px, _)))) => servo.frame(&px, taken, t, joints),
+            Some((taken, Some(Measured::Normalised(image)))) => servo.frame_normalised(
+                Normalised {
+                    image,
+                    row_disagreement_px: None,
+                },
+                taken,
+                t,
+                joints,
+            ),
+            _ => Err(servo.unusable(t, joints)),
+        };
+        match decided {
+            Ok(out) => {
+                self.shield.add(out.diagnostics.shield_factor);
+                Decision { command: out.command }
+            }
+            Err(d) => {
+                self.dropped += 1;
+                Decision { command: d.fallback }
+            }
+        }
+    }
+}
