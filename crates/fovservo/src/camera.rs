@@ -16,7 +16,7 @@
 //! |---|---|---|
 //! | `ᶜH₀` | `cam_from_world` | world → camera frame |
 //! | `y_min, y_max` | [`Fov`] | normalised FOV limits |
-//! | b | `depth` | distance along the optical axis [m] |
+//! | b | `depth` | distance along the optical axis \[m\] |
 
 use crate::error::{self, Error, Unseen};
 use crate::math::{Mat2, Pose2, Real, Vec2};
@@ -92,15 +92,15 @@ impl Fov {
     }
 }
 
-/// Pixel intrinsics of a planar camera: focal length `f` [px], principal
-/// point `c` [px] and image width `w` [px]; `y = (u − c)/f`.
+/// Pixel intrinsics of a planar camera: focal length `f` \[px\], principal
+/// point `c` \[px\] and image width `w` \[px\]; `y = (u − c)/f`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Intrinsics {
-    /// Focal length [px].
+    /// Focal length \[px\].
     pub focal: Real,
-    /// Principal point [px].
+    /// Principal point \[px\].
     pub principal: Real,
-    /// Image width [px]; pixel coordinates run over `[0, width]`.
+    /// Image width \[px\]; pixel coordinates run over `[0, width]`.
     pub width: Real,
 }
 

@@ -60,7 +60,7 @@
 //! /* Controller */
 //! let law = ServoLaw::NfFirst(FirstOrder::new(1.0, Metric::Image, Some(1.0))?);
 //! let mut servo = Servo::new(Pullback::new(rig, nf)?, calibration, law, PointMass::new(1.0, Vec2::zeros())?);
-//! /* Each frame: pixels [px], when they were taken and now [s] */
+//! /* Each frame: pixels \[px\], when they were taken and now \[s\] */
 //! let frame = PlanarPixels { camera1: 270.0, camera2: 420.0 };
 //! let out = servo.frame(&frame, 0.000, 0.033, Joints::default())?;
 //! assert!(out.command.norm() > 0.0 && out.diagnostics.fov_margin > 0.0);

@@ -48,7 +48,7 @@ pub struct Pose2 {
 }
 
 impl Pose2 {
-    /// The pose with rotation angle `theta` [rad] and translation `(tx, ty)`.
+    /// The pose with rotation angle `theta` \[rad\] and translation `(tx, ty)`.
     pub fn new(theta: Real, tx: Real, ty: Real) -> Self {
         let (sin, cos) = theta.sin_cos();
         Self::from_cos_sin(cos, sin, tx, ty)
@@ -70,7 +70,7 @@ impl Pose2 {
         Self::from_cos_sin(1.0, 0.0, 0.0, 0.0)
     }
 
-    /// The rotation angle θ [rad], in (−π, π].
+    /// The rotation angle θ \[rad\], in (−π, π].
     pub fn angle(&self) -> Real {
         self.sin.atan2(self.cos)
     }

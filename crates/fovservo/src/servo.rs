@@ -47,7 +47,7 @@
 //! /* Controller */
 //! let law = ServoLaw::NfFirst(FirstOrder::new(1.0, Metric::Image, Some(0.5))?);
 //! let mut servo = Servo::new(phi, calibration, law, PointMass::new(1.0, Vec3::zeros())?);
-//! /* One frame: where both cameras see the feature [px], taken at t = 0 s, used at t = 0.02 s */
+//! /* One frame: where both cameras see the feature \[px\], taken at t = 0 s, used at t = 0.02 s */
 //! let frame = StereoPixels {
 //!     left: Pixel { u: 370.0, v: 205.0 },
 //!     right: Pixel { u: 290.0, v: 205.5 },
@@ -73,31 +73,31 @@ use crate::stereo::Vec3;
 /// compensate, in frames.
 pub const HISTORY: usize = 32;
 
-/// One measured pixel `(u, v)`: column and row [px].
+/// One measured pixel `(u, v)`: column and row \[px\].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Pixel {
-    /// Column [px].
+    /// Column \[px\].
     pub u: Real,
-    /// Row [px].
+    /// Row \[px\].
     pub v: Real,
 }
 
 /// What both cameras of a planar rig measure in one frame: each camera's
-/// single image coordinate [px].
+/// single image coordinate \[px\].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PlanarPixels {
-    /// Camera 1 (gives `y1`; the right camera of a parallel rig) [px].
+    /// Camera 1 (gives `y1`; the right camera of a parallel rig) \[px\].
     pub camera1: Real,
-    /// Camera 2 (gives `y2`; the left camera of a parallel rig) [px].
+    /// Camera 2 (gives `y2`; the left camera of a parallel rig) \[px\].
     pub camera2: Real,
 }
 
 /// What both cameras of a rectified stereo pair measure in one frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StereoPixels {
-    /// The left camera (camera 2, at `−δ/2`, gives `y2`) [px].
+    /// The left camera (camera 2, at `−δ/2`, gives `y2`) \[px\].
     pub left: Pixel,
-    /// The right camera (camera 1, at `+δ/2`, gives `y1`) [px].
+    /// The right camera (camera 1, at `+δ/2`, gives `y1`) \[px\].
     pub right: Pixel,
 }
 
@@ -115,14 +115,14 @@ pub struct PinholeIntrinsics {
 pub struct Normalised<const N: usize> {
     /// The image `ŷ` in normalised coordinates.
     pub image: VecN<N>,
-    /// Stereo: how far the two measured rows disagree [px].
+    /// Stereo: how far the two measured rows disagree \[px\].
     pub row_disagreement_px: Option<Real>,
 }
 
 /// A rig's pixel calibration: how a frame of pixels becomes a normalised
 /// image `ŷ ∈ ℝᴺ`.
 pub trait Calibration<const N: usize> {
-    /// What both cameras measure in one frame [px].
+    /// What both cameras measure in one frame \[px\].
     type Frame;
 
     /// `ŷ` from a frame, with the consistency checks of the rig.
@@ -133,7 +133,7 @@ pub trait Calibration<const N: usize> {
     fn normalise(&self, frame: &Self::Frame) -> Result<Normalised<N>, FrameError>;
 
     /// The bound on a normalised coordinate's error for a pixel error bound
-    /// `pixels` [px] (the largest over the axes).
+    /// `pixels` \[px\] (the largest over the axes).
     fn normalised_error(&self, pixels: Real) -> Real;
 }
 
@@ -188,7 +188,7 @@ pub struct StereoCalibration {
 }
 
 impl StereoCalibration {
-    /// The pair's intrinsics, and the largest row disagreement [px] a frame
+    /// The pair's intrinsics, and the largest row disagreement \[px\] a frame
     /// may have (`None`: any).
     ///
     /// # Errors
@@ -222,13 +222,13 @@ impl StereoCalibration {
         )
     }
 
-    /// The normalised error bound of a pixel error bound `pixels` [px]
+    /// The normalised error bound of a pixel error bound `pixels` \[px\]
     /// (for [`Shield::new`]): `pixels / f` with the smallest focal length.
     pub fn normalised_error_bound(&self, pixels: Real) -> Real {
         Calibration::normalised_error(self, pixels)
     }
 
-    /// The largest row disagreement a frame may have [px].
+    /// The largest row disagreement a frame may have \[px\].
     pub fn row_tolerance_px(&self) -> Option<Real> {
         self.row_tolerance_px
     }
@@ -298,9 +298,9 @@ pub enum FrameError {
     /// The rows the two cameras measured disagree by more than the
     /// rectification and noise allow.
     RowsDisagree {
-        /// `|v_right − v_left|` [px].
+        /// `|v_right − v_left|` \[px\].
         disagreement_px: Real,
-        /// The tolerance [px].
+        /// The tolerance \[px\].
         tolerance_px: Real,
     },
     /// The disparity `y2 − y1` is not positive: the point would be behind
@@ -313,11 +313,11 @@ pub enum FrameError {
     /// oldest command the servo remembers, or the clock ran backwards (`now`
     /// before the last command issued).
     Time {
-        /// When the frame was taken [s].
+        /// When the frame was taken \[s\].
         captured_at: Real,
-        /// When it is used [s].
+        /// When it is used \[s\].
         now: Real,
-        /// The oldest time the servo can predict from [s].
+        /// The oldest time the servo can predict from \[s\].
         oldest: Real,
     },
     /// No measurement this frame: the feature was not found in a camera,
@@ -430,7 +430,7 @@ pub enum ServoLaw<const N: usize> {
     ClassicalTracking {
         /// The velocity law `u_c`.
         law: Classical<N>,
-        /// Velocity-tracking gain `k_v` [1/s].
+        /// Velocity-tracking gain `k_v` \[1/s\].
         tracking_gain: Real,
         /// Per-axis torque limits.
         torque_limit: Option<VecN<N>>,
@@ -477,14 +477,14 @@ pub struct Diagnostics<const N: usize> {
     pub certificate_room: Option<Real>,
     /// The shield's factor σ* ∈ [0, 1], when it ran.
     pub shield_factor: Option<Real>,
-    /// Stereo: how far the two measured rows disagree [px].
+    /// Stereo: how far the two measured rows disagree \[px\].
     pub row_disagreement_px: Option<Real>,
 }
 
 /// A command and its diagnostics.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServoCommand<const N: usize> {
-    /// The command to apply until the next frame: a velocity [m/s] for a
+    /// The command to apply until the next frame: a velocity \[m/s\] for a
     /// first-order law, a torque or force for a second-order one.
     pub command: VecN<N>,
     /// What the servo saw and decided.
@@ -597,8 +597,8 @@ where
         self.head = 0;
     }
 
-    /// The per-frame call: the frame of pixels taken at `captured_at` [s],
-    /// used now at `now` [s], and the robot's own state now. Returns the
+    /// The per-frame call: the frame of pixels taken at `captured_at` \[s\],
+    /// used now at `now` \[s\], and the robot's own state now. Returns the
     /// command to hold until the next call, and remembers it.
     ///
     /// # Errors

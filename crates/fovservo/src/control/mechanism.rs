@@ -49,7 +49,7 @@ pub struct PointMass<const N: usize = 2> {
 }
 
 impl<const N: usize> PointMass<N> {
-    /// A point of mass `m > 0` [kg] under gravity acceleration `a` [m/s²].
+    /// A point of mass `m > 0` \[kg\] under gravity acceleration `a` \[m/s²\].
     ///
     /// # Errors
     /// [`Error::NotPositive`], [`Error::NonFinite`].
@@ -61,12 +61,12 @@ impl<const N: usize> PointMass<N> {
         Ok(Self { mass, gravity })
     }
 
-    /// The mass [kg].
+    /// The mass \[kg\].
     pub fn mass(&self) -> Real {
         self.mass
     }
 
-    /// The gravity acceleration `a` [m/s²].
+    /// The gravity acceleration `a` \[m/s²\].
     pub fn gravity_acceleration(&self) -> VecN<N> {
         self.gravity
     }

@@ -37,12 +37,12 @@ use crate::math::{cross, Mat2, Pose2, Real, Vec2};
 pub enum RigKind {
     /// Case 1: parallel optical axes, baseline δ (§2.1).
     Parallel {
-        /// δ [m].
+        /// δ \[m\].
         baseline: Real,
     },
     /// Case 2: orthogonal optical axes (§2.2).
     Orthogonal {
-        /// δ [m].
+        /// δ \[m\].
         baseline: Real,
     },
     /// Any two poses (§2.3).

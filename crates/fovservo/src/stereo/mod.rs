@@ -21,7 +21,7 @@
 //!
 //! | paper | code | meaning |
 //! |---|---|---|
-//! | δ | `baseline` | distance between the pinholes [m] |
+//! | δ | `baseline` | distance between the pinholes \[m\] |
 //! | u_min, u_max | `columns` | normalised column limits of both images |
 //! | v_min, v_max | `rows` | normalised row limits |
 //!
@@ -102,7 +102,7 @@ pub struct StereoRig {
 }
 
 impl StereoRig {
-    /// A pair with baseline δ > 0 [m] and normalised column and row limits.
+    /// A pair with baseline δ > 0 \[m\] and normalised column and row limits.
     ///
     /// # Errors
     /// [`Error::NotPositive`], [`Error::NonFinite`].
@@ -175,7 +175,7 @@ impl StereoRig {
         self.rig_from_world.transpose() * x_rig + self.position
     }
 
-    /// δ [m].
+    /// δ \[m\].
     pub fn baseline(&self) -> Real {
         self.baseline
     }
