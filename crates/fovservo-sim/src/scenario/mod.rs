@@ -6,6 +6,7 @@
 //! [`ScenarioError`] that names the key, the value, what is allowed, and the
 //! line it is on.
 
+mod arm;
 mod file;
 mod model;
 pub mod presets;

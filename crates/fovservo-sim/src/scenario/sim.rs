@@ -747,88 +747,9 @@ pub(crate) fn build_settings(file: &ScenarioFile) -> Result<Settings, ScenarioEr
     })
 }
 
-/// The task-space safe set's boundary polygon (for the arm check): the image
-/// domain's corners triangulated, edges sampled.
-fn safe_set_samples(model: &Model, n: usize) -> Vec<Vec2> {
-    let mut out = Vec::new();
-    match model {
-        Model::ParallelChain(p) => {
-            let (lo, hi) = p.image_nf().ends();
-            let rho = p.image_nf().collars()[1];
-            for i in 0..=n {
-                for j in 0..=n {
-                    let y1 = lo + (hi - rho - lo) * i as f64 / n as f64;
-                    let y2 = y1 + rho + (hi - y1 - rho) * j as f64 / n as f64;
-                    if let Ok(x) = p.rig().triangulate(Vec2::new(y1, y2)) {
-                        out.push(x);
-                    }
-                }
-            }
-        }
-        Model::RigBox(p) => {
-            let (lo, hi) = (p.image_nf().lower(), p.image_nf().upper());
-            for i in 0..=n {
-                for j in 0..=n {
-                    let y = Vec2::new(
-                        lo[0] + (hi[0] - lo[0]) * i as f64 / n as f64,
-                        lo[1] + (hi[1] - lo[1]) * j as f64 / n as f64,
-                    );
-                    if let Ok(x) = p.rig().triangulate(y) {
-                        out.push(x);
-                    }
-                }
-            }
-        }
-        Model::ImageChain(_) => {}
-    }
-    out
-}
-
 /// Refuses an arm whose elbow branch does not cover the safe set away from
 /// its singularities (q2 = 0, π) and within its joint limits (DESIGN: the
 /// forward kinematics must be a diffeomorphism onto the safe set).
-fn check_arm(arm: &Arm2, model: &Model) -> Result<(), ScenarioError> {
-    // Distance from the base to the safe set, min and max, over a dense sample.
-    let samples = safe_set_samples(model, 40);
-    let [l1, l2] = arm.links;
-    let inner = (l1 - l2).abs();
-    let outer = l1 + l2;
-    let mut dmin = f64::INFINITY;
-    for x in &samples {
-        let d = (x - arm.base_point()).norm();
-        dmin = dmin.min(d);
-        let q = arm.inverse(*x).ok_or_else(|| {
-            err("plant.links", format!(
-                "the arm cannot reach the safe-set point ({:.3}, {:.3}): reach is [{inner:.3}, {outer:.3}] m from the base",
-                x[0], x[1]
-            ))
-        })?;
-        if q[1].sin().abs() < 0.05 {
-            return Err(err(
-                "plant.links",
-                format!(
-                    "the arm passes a singularity (q2 = {:.3} rad, elbow straight or folded) at the safe-set point ({:.3}, {:.3}); \
-                     move plant.base or change the link lengths so that the safe set lies well inside the annulus \
-                     {inner:.3} < r < {outer:.3} m around the base",
-                    q[1], x[0], x[1]
-                ),
-            ));
-        }
-        if !arm.within_limits(q) {
-            return Err(err(
-                "plant.joint_limits",
-                format!("the safe-set point ({:.3}, {:.3}) needs q = ({:.3}, {:.3}) rad, outside the joint limits", x[0], x[1], q[0], q[1]),
-            ));
-        }
-    }
-    // The base itself must be outside the safe set, or the inner circle of the
-    // annulus (where the map folds) is inside it.
-    if dmin <= inner {
-        return Err(err("plant.base", format!("the safe set comes within {dmin:.3} m of the base, inside the arm's inner reach {inner:.3} m")));
-    }
-    Ok(())
-}
-
 /// Builds the simulation part of a scenario.
 pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, ScenarioError> {
     let controller = file.controller.as_ref().ok_or_else(|| {
@@ -845,6 +766,18 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
         .and_then(|c| c.calibration)
         .unwrap_or_default();
     let controller_model = calibrated_model(model, &cal)?;
+    if let Plant::Arm(arm) = &plant {
+        super::arm::check_arm(arm, model)?;
+        if camera.sampling.is_some() {
+            return Err(err(
+                "camera.rate",
+                "a sampled camera with an arm is refused: the sampled-data shield covers a point and a point mass \
+                 (the held motion of an arm's feature is not a parabola it can check), and without it a held \
+                 command can carry the feature out of view; use a continuous camera (remove camera.rate) or \
+                 plant.kind = \"point-mass\"",
+            ));
+        }
+    }
     let law = match model {
         Model::ParallelChain(p) => build_law(controller, p, &plant)?,
         Model::RigBox(p) => build_law(controller, p, &plant)?,
@@ -855,9 +788,6 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
             ))
         }
     };
-    if let Plant::Arm(arm) = &plant {
-        check_arm(arm, model)?;
-    }
     let settings = build_settings(file)?;
     let (start, key, points) = start_points(file, "[x1, x2]", finite_pair)?;
     let velocity = finite_pair("start.velocity", start.velocity.as_deref().unwrap_or(&[0.0, 0.0]))?;
