@@ -64,6 +64,32 @@ pub struct ChainNf<const N: usize> {
     goal: VecN<N>,
 }
 
+/// Whether `k > 0` is a whole number below 2³¹, without a call: `fract`
+/// is a libm call on baseline x86-64 (no SSE4.1 rounding), and it sat on the
+/// NF's hot path twice.
+#[inline]
+fn whole(k: Real) -> bool {
+    k - Real::from(k as i32) == 0.0
+}
+
+/// `x^n` by squaring, inline: `powi` with an exponent known only at run
+/// time is a library call. The same multiplications as that call, in the
+/// same order, so the same bits.
+#[inline]
+fn powi(mut x: Real, mut n: u32) -> Real {
+    let mut r = 1.0;
+    loop {
+        if n & 1 == 1 {
+            r *= x;
+        }
+        n /= 2;
+        if n == 0 {
+            return r;
+        }
+        x *= x;
+    }
+}
+
 impl<const N: usize> ChainNf<N> {
     /// The chain NF with end values `lower`, `upper`, collars `ρ_0..ρ_N`
     /// (`N + 1` numbers, each ≥ 0), exponent `k > (2N + 3)/2` and goal `y*`
@@ -147,10 +173,11 @@ impl<const N: usize> ChainNf<N> {
 
     /// `γ^k`, by repeated multiplication when k is a whole number (the
     /// usual case; several times cheaper than `powf`).
+    #[inline]
     fn gamma_pow_k(&self, gamma: Real) -> Real {
         let k = self.k;
-        if k.fract() == 0.0 && k <= 64.0 {
-            gamma.powi(k as i32)
+        if whole(k) && k <= 64.0 {
+            powi(gamma, k as u32)
         } else {
             gamma.powf(k)
         }
@@ -158,9 +185,10 @@ impl<const N: usize> ChainNf<N> {
 
     /// `s^{1/k}`: by repeated square roots when k is 4, 8, 16, 32 or 64
     /// (exact to rounding and several times cheaper than `powf`).
+    #[inline]
     fn root_k(&self, s: Real) -> Real {
         let k = self.k;
-        let halvings = if k.fract() == 0.0 && (4.0..=64.0).contains(&k) && (k as u32).is_power_of_two() {
+        let halvings = if (4.0..=64.0).contains(&k) && whole(k) && (k as u32).is_power_of_two() {
             (k as u32).trailing_zeros()
         } else {
             return s.powf(1.0 / k);
@@ -173,6 +201,7 @@ impl<const N: usize> ChainNf<N> {
     }
 
     /// `φ̃` and `∇φ̃` for n = 2, written out.
+    #[inline]
     fn value_and_gradient_2(&self, a: Real, b: Real) -> Result<(Real, Real, Real), Error> {
         let [r0, r1, r2] = [self.collars[0], self.collars[1], self.collars[2]];
         let slacks = [a - self.lower - r0, b - a - r1, self.upper - b - r2];
@@ -363,6 +392,7 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
         Ok(())
     }
 
+    #[inline]
     fn value_and_gradient(&self, y: &VecN<N>) -> Result<(Real, VecN<N>), Error> {
         if N == 2 {
             // Case 1 (eq. 2.17) in scalars: the same formulas without the

@@ -97,6 +97,7 @@ impl<F: NavigationFunction<2>> Pullback<F> {
     /// # Errors
     /// [`Error::Unseen`] when a camera has the point behind it,
     /// [`Error::OutsideDomain`] when its image is outside the NF's domain.
+    #[inline]
     pub fn evaluate(&self, point_in_world: Vec2) -> Result<PulledBack, Error> {
         let (y, dc) = self.rig.image_and_jacobian(point_in_world)?;
         let (phi, grad_image) = self.nf.value_and_gradient(&y)?;

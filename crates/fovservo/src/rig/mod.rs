@@ -181,6 +181,7 @@ impl Rig {
     ///
     /// # Errors
     /// [`Unseen::BehindCamera`] when either depth is ≤ 0.
+    #[inline]
     pub fn image_and_jacobian(&self, point_in_world: Vec2) -> Result<(Vec2, Mat2), Unseen> {
         let mut y = Vec2::zeros();
         let mut dc = Mat2::zeros();
