@@ -382,22 +382,27 @@ const STEREO_LIMITS: [FovLimit; 7] = [
 ];
 
 impl CameraMap<3> for StereoRig {
+    #[inline]
     fn image_and_jacobian(&self, point_in_world: Vec3) -> Result<(Vec3, Mat3), Unseen> {
         StereoRig::image_and_jacobian(self, point_in_world)
     }
 
+    #[inline]
     fn triangulate(&self, image: Vec3) -> Result<Vec3, Error> {
         StereoRig::triangulate(self, image)
     }
 
+    #[inline]
     fn image_hessians(&self, point_in_world: Vec3) -> Result<[Mat3; 3], Unseen> {
         StereoRig::image_hessians(self, point_in_world)
     }
 
+    #[inline]
     fn check_image(&self, image: Vec3) -> Result<(), Unseen> {
         StereoRig::check_image(self, image)
     }
 
+    #[inline]
     fn limits(&self) -> &'static [FovLimit] {
         &STEREO_LIMITS
     }
@@ -405,6 +410,7 @@ impl CameraMap<3> for StereoRig {
     /// In the rig frame, with `(X, Y, Z)` the point and h = δ/2:
     /// `(X ∓ h) − u_min Z`, `u_max Z − (X ∓ h)` (camera 1, then 2),
     /// `Y − v_min Z`, `v_max Z − Y`, then `Z`.
+    #[inline]
     fn limit_values(&self, point_in_world: Vec3) -> LimitValues {
         let (c, r, h) = (self.columns, self.rows, 0.5 * self.baseline);
         let x = self.to_rig(point_in_world);
@@ -422,16 +428,19 @@ impl CameraMap<3> for StereoRig {
         g
     }
 
+    #[inline]
     fn image_margins(&self, image: Vec3) -> LimitValues {
         let mut m = [Real::INFINITY; MAX_LIMITS];
         m[..6].copy_from_slice(&self.margins(image));
         m
     }
 
+    #[inline]
     fn image(&self, point_in_world: Vec3) -> Result<Vec3, Unseen> {
         StereoRig::image(self, point_in_world)
     }
 
+    #[inline]
     fn visibility(&self, point_in_world: Vec3) -> Result<(), Unseen> {
         StereoRig::visibility(self, point_in_world)
     }
