@@ -12,18 +12,25 @@
 //! directions.
 //!
 //! Conjecture 2.1 asks for:
-//! 1. `V` compact ([`Hypothesis::Compact`]);
+//! 1. `V` compact ([`Hypothesis::compact`]);
 //! 2. a quadrilateral whose every corner is one boundary ray of camera 1
 //!    crossing one boundary ray of camera 2, all four combinations present
-//!    ([`Hypothesis::RayCornerQuadrilateral`]);
+//!    ([`Hypothesis::ray_corner_quadrilateral`]);
 //! 3. the line through both pinholes missing `V`
-//!    ([`Hypothesis::BaselineMisses`]); since
+//!    ([`Hypothesis::baseline_misses`]); since
 //!    `det Dc = ((x − p₁) × (x − p₂)) / (b₁² b₂²)`, this is exactly
 //!    `det Dc ≠ 0` on `V`, and `c` is then injective there (two distinct rays
 //!    of one camera meet a ray of the other at most once off that line).
 //!
 //! When all three hold, `c(V) = [y_min,y_max]₁ × [y_min,y_max]₂` and the box
-//! NF (eq. 2.21) pulls back to an NF on `V`.
+//! NF (eq. 2.21) pulls back to an NF on `V` — **proven**, so for a rig that
+//! passes these (exact) checks Conjecture 2.1 is a theorem: c is a local
+//! diffeomorphism on `V` (det Dc ≠ 0) and injective (above); each side of `V`
+//! lies on one boundary ray, along which the other camera's coordinate is a
+//! Möbius function of the arc length with positive denominator, hence
+//! monotone between its corner values `y_min` and `y_max`, so `∂V` maps onto
+//! the box's boundary; `c(int V)` is then open and closed in the (connected)
+//! open box, hence all of it. The full argument is in `docs/proofs.md`.
 
 use crate::math::{cross, Real, Vec2};
 use crate::rig::Rig;
