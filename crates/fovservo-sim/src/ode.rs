@@ -29,7 +29,7 @@ pub struct Tolerances {
     pub rtol: f64,
     /// Absolute tolerance.
     pub atol: f64,
-    /// Largest step [s].
+    /// Largest step \[s\].
     pub h_max: f64,
 }
 
@@ -54,12 +54,12 @@ pub trait System<const N: usize, const C: usize = 1> {
 pub enum OdeError {
     /// The right-hand side is undefined at the current state itself.
     UndefinedAtState {
-        /// Time [s].
+        /// Time \[s\].
         t: f64,
     },
     /// The step shrank below the floating-point resolution of t.
     StepSizeUnderflow {
-        /// Time [s].
+        /// Time \[s\].
         t: f64,
     },
 }

@@ -14,7 +14,7 @@
 //! M₁₁ = m₁lc₁² + I₁ + m₂(l₁² + lc₂² + 2 l₁ lc₂ c₂) + I₂
 //! M₁₂ = m₂(lc₂² + l₁ lc₂ c₂) + I₂,   M₂₂ = m₂ lc₂² + I₂
 //! h   = −m₂ l₁ lc₂ s₂,   C = [[h q̇₂, h (q̇₁ + q̇₂)], [−h q̇₁, 0]]      (Ṁ − 2C skew)
-//! g(q) = −(m₁ J_c₁ᵀ + m₂ J_c₂ᵀ) a                                  a: gravity [m/s²]
+//! g(q) = −(m₁ J_c₁ᵀ + m₂ J_c₂ᵀ) a                                  a: gravity \[m/s²\]
 //! ```
 
 use fovservo::stereo::{Mat3, Vec3};
@@ -38,21 +38,21 @@ pub trait PlantModel<const N: usize>: Mechanism<N> + Copy {
 /// A planar revolute–revolute arm carrying the feature at its tip.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Arm2 {
-    /// Link lengths l₁, l₂ [m].
+    /// Link lengths l₁, l₂ \[m\].
     pub links: [f64; 2],
-    /// Link masses m₁, m₂ [kg].
+    /// Link masses m₁, m₂ \[kg\].
     pub masses: [f64; 2],
-    /// Distance of each link's centre of mass from its joint, lc₁, lc₂ [m].
+    /// Distance of each link's centre of mass from its joint, lc₁, lc₂ \[m\].
     pub com: [f64; 2],
-    /// Each link's moment of inertia about its centre of mass [kg m²].
+    /// Each link's moment of inertia about its centre of mass \[kg m²\].
     pub inertia: [f64; 2],
-    /// Gravity acceleration in the world plane [m/s²].
+    /// Gravity acceleration in the world plane \[m/s²\].
     pub gravity: Vec2,
     /// The base: position of joint 1 and orientation θ₀ in the world.
     pub base: Pose2,
     /// The elbow branch: the sign of q2 (+1 or −1).
     pub elbow: f64,
-    /// Joint limits [rad], `[[q1_min, q1_max], [q2_min, q2_max]]`.
+    /// Joint limits \[rad\], `[[q1_min, q1_max], [q2_min, q2_max]]`.
     pub joint_limits: Option<[[f64; 2]; 2]>,
 }
 
@@ -191,11 +191,11 @@ pub enum Plant {
     Kinematic,
     /// `m ẍ = τ − c ẋ + m a`.
     PointMass {
-        /// m [kg].
+        /// m \[kg\].
         mass: f64,
-        /// Viscous friction c [N s/m].
+        /// Viscous friction c \[N s/m\].
         friction: f64,
-        /// Gravity acceleration a [m/s²].
+        /// Gravity acceleration a \[m/s²\].
         gravity: Vec2,
     },
     /// The 2-link arm.
@@ -338,11 +338,11 @@ pub enum StereoPlant {
     Kinematic,
     /// `m Ẍ = τ − c Ẋ + m a`.
     PointMass {
-        /// m [kg].
+        /// m \[kg\].
         mass: f64,
-        /// Viscous friction c [N s/m].
+        /// Viscous friction c \[N s/m\].
         friction: f64,
-        /// Gravity acceleration a [m/s²], in the world.
+        /// Gravity acceleration a \[m/s²\], in the world.
         gravity: Vec3,
     },
 }
@@ -433,7 +433,7 @@ mod tests {
         }
     }
 
-    /// Central-difference step [rad].
+    /// Central-difference step \[rad\].
     const STEP: f64 = 1e-6;
 
     #[test]

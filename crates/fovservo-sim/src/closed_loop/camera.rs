@@ -21,11 +21,11 @@ use crate::noise::Gaussian;
 /// A sampled camera: frame rate, latency, noise and quantization.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sampling {
-    /// Frame rate [Hz].
+    /// Frame rate \[Hz\].
     pub rate: f64,
-    /// Latency [frames].
+    /// Latency \[frames\].
     pub latency: usize,
-    /// Gaussian pixel noise σ [px] on each measured number.
+    /// Gaussian pixel noise σ \[px\] on each measured number.
     pub noise_px: f64,
     /// Round each measurement to the pixel grid.
     pub quantize: bool,
@@ -46,7 +46,7 @@ pub struct CameraModel {
     /// Stereo: camera 2's rows measured this many pixels below camera 1's
     /// (a residual rectification error).
     pub row_offset_px: f64,
-    /// Stereo: drop a frame whose rows disagree by more than this [px].
+    /// Stereo: drop a frame whose rows disagree by more than this \[px\].
     pub row_tolerance_px: Option<f64>,
 }
 
@@ -66,7 +66,7 @@ impl Default for CameraModel {
 /// What a simulated pair delivers in one frame.
 #[derive(Debug, Clone, Copy)]
 pub enum Measured<const N: usize, P> {
-    /// Pixels of both cameras, and their row disagreement [px] (stereo).
+    /// Pixels of both cameras, and their row disagreement \[px\] (stereo).
     Pixels(P, Option<f64>),
     /// Without intrinsics: the normalised image the controller reads.
     Normalised(VecN<N>),

@@ -19,11 +19,11 @@ pub struct Metrics {
     pub margin_count: usize,
     /// Minimum of `1 − φ` (`None` if φ was ever undefined).
     pub min_one_minus_phi: Option<f64>,
-    /// Feature path length [m].
+    /// Feature path length \[m\].
     pub path_length: f64,
     /// Path length over the straight-line distance start → goal.
     pub path_ratio: f64,
-    /// Peak feature speed [m/s].
+    /// Peak feature speed \[m/s\].
     pub peak_speed: f64,
     /// Peak ‖command‖ (torque for second order).
     pub peak_command: f64,
@@ -33,7 +33,7 @@ pub struct Metrics {
     pub max_energy_rise: Option<f64>,
     /// Frames whose measurement the law could not use (sampled camera).
     pub dropped_frames: usize,
-    /// Stereo with pixels: the largest disagreement of the two measured rows [px].
+    /// Stereo with pixels: the largest disagreement of the two measured rows \[px\].
     pub max_row_disagreement_px: Option<f64>,
     /// What the sampled-data shield did, when it ran.
     pub shield: Option<ShieldReport>,

@@ -19,7 +19,7 @@
 //!
 //! Events are located on the integrator's dense output by bisection: the
 //! first crossing of any FOV limit or pinhole plane of the true rig
-//! ([`CameraMap::limit_values`]). The run ends there, at the goal (image
+//! ([`fovservo::CameraMap::limit_values`]). The run ends there, at the goal (image
 //! error and speed below tolerance, when `stop_on_goal`), or at `t_end`.
 //!
 //! | module | what |
@@ -58,15 +58,15 @@ pub type LoopServo<F, C, P, const N: usize> = Servo<F, C, <C as SimulatedPair<N>
 /// Simulation settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Settings {
-    /// End time [s].
+    /// End time \[s\].
     pub t_end: f64,
-    /// Trace sampling period [s].
+    /// Trace sampling period \[s\].
     pub sample_dt: f64,
     /// Stop when the goal is reached.
     pub stop_on_goal: bool,
     /// Image error ‖y − y*‖ that counts as converged.
     pub goal_tolerance: f64,
-    /// Feature speed [m/s] below which a second-order run counts as at rest.
+    /// Feature speed \[m/s\] below which a second-order run counts as at rest.
     pub speed_tolerance: f64,
     /// Integrator tolerances.
     pub ode: Tolerances,
@@ -91,9 +91,9 @@ impl Default for Settings {
 /// A start: feature point and its world velocity.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Start<const N: usize = 2> {
-    /// Feature point [m].
+    /// Feature point \[m\].
     pub point: VecN<N>,
-    /// Feature velocity [m/s].
+    /// Feature velocity \[m/s\].
     pub velocity: VecN<N>,
 }
 
@@ -137,7 +137,7 @@ impl Outcome {
 /// The located FOV exit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Exit<const N: usize = 2> {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
     /// Feature point.
     pub x: VecN<N>,
@@ -150,7 +150,7 @@ pub struct Exit<const N: usize = 2> {
 /// One trace sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample<const N: usize = 2> {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
     /// Configuration q (= x for point plants).
     pub q: VecN<N>,

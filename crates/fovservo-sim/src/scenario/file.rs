@@ -67,25 +67,25 @@ pub enum ScalarOrPair {
 pub struct PlantSection {
     /// `"kinematic" | "point-mass" | "arm2"`.
     pub kind: String,
-    /// Point mass m [kg].
+    /// Point mass m \[kg\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mass: Option<f64>,
-    /// Point mass viscous friction [N s/m].
+    /// Point mass viscous friction \[N s/m\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub friction: Option<f64>,
-    /// Gravity acceleration [m/s²]: two numbers in the plane, three for stereo.
+    /// Gravity acceleration \[m/s²\]: two numbers in the plane, three for stereo.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gravity: Option<Vec<f64>>,
-    /// Arm: link lengths [m].
+    /// Arm: link lengths \[m\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub links: Option<[f64; 2]>,
-    /// Arm: link masses [kg].
+    /// Arm: link masses \[kg\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub masses: Option<[f64; 2]>,
-    /// Arm: centre-of-mass distances from each joint [m] (default: mid-link).
+    /// Arm: centre-of-mass distances from each joint \[m\] (default: mid-link).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub com: Option<[f64; 2]>,
-    /// Arm: link inertias about their centres of mass [kg m²] (default: slender rods).
+    /// Arm: link inertias about their centres of mass \[kg m²\] (default: slender rods).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inertia: Option<[f64; 2]>,
     /// Arm: joint 1 in the world and the base orientation.
@@ -94,7 +94,7 @@ pub struct PlantSection {
     /// Arm: `"positive" | "negative"`, the sign of q2 on the branch used.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub elbow: Option<String>,
-    /// Arm: `[[q1_min, q1_max], [q2_min, q2_max]]` [rad].
+    /// Arm: `[[q1_min, q1_max], [q2_min, q2_max]]` \[rad\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub joint_limits: Option<[[f64; 2]; 2]>,
 }
@@ -103,11 +103,11 @@ pub struct PlantSection {
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct BaseSection {
-    /// Joint 1, x1 [m].
+    /// Joint 1, x1 \[m\].
     pub x: f64,
-    /// Joint 1, x2 [m].
+    /// Joint 1, x2 \[m\].
     pub y: f64,
-    /// Orientation [rad] (default 0).
+    /// Orientation \[rad\] (default 0).
     #[serde(default)]
     pub theta: f64,
 }
@@ -139,7 +139,7 @@ pub struct ControllerSection {
     /// paths, faster off the goal; default false).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub barrier: Option<bool>,
-    /// First order: ‖u‖ limit [m/s].
+    /// First order: ‖u‖ limit \[m/s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_limit: Option<f64>,
     /// Second order: per-axis |τ| limit [N or N m].
@@ -159,13 +159,13 @@ pub struct ControllerSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CameraModelSection {
-    /// Frame rate [Hz]; absent = continuous.
+    /// Frame rate \[Hz\]; absent = continuous.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rate: Option<f64>,
-    /// Latency [frames].
+    /// Latency \[frames\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub latency: Option<u32>,
-    /// Gaussian pixel noise σ [px].
+    /// Gaussian pixel noise σ \[px\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub noise: Option<f64>,
     /// Round measurements to whole pixels.
@@ -181,22 +181,22 @@ pub struct CameraModelSection {
     /// (a residual rectification error; default 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub row_offset: Option<f64>,
-    /// Stereo: drop a frame whose two rows disagree by more than this [px]
+    /// Stereo: drop a frame whose two rows disagree by more than this \[px\]
     /// (default: keep every frame).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub row_tolerance: Option<f64>,
 }
 
-/// `intrinsics = { focal, principal, width }` [px].
+/// `intrinsics = { focal, principal, width }` \[px\].
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct IntrinsicsSection {
-    /// Focal length [px].
+    /// Focal length \[px\].
     pub focal: f64,
-    /// Principal point [px] (default width/2).
+    /// Principal point \[px\] (default width/2).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub principal: Option<f64>,
-    /// Image width [px].
+    /// Image width \[px\].
     pub width: f64,
 }
 
@@ -219,13 +219,13 @@ pub struct CalibrationSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct StartSection {
-    /// One start point [m].
+    /// One start point \[m\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub point: Option<Vec<f64>>,
-    /// Several start points [m].
+    /// Several start points \[m\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub points: Option<Vec<Vec<f64>>>,
-    /// The feature's start velocity [m/s] (every start; default 0).
+    /// The feature's start velocity \[m/s\] (every start; default 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub velocity: Option<Vec<f64>>,
     /// Run second-order NF starts whose energy certificate fails.
@@ -237,10 +237,10 @@ pub struct StartSection {
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SimSection {
-    /// End time [s].
+    /// End time \[s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t_end: Option<f64>,
-    /// Trace sampling period [s].
+    /// Trace sampling period \[s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sample_dt: Option<f64>,
     /// Stop at the goal (default true).
@@ -249,7 +249,7 @@ pub struct SimSection {
     /// Image error that counts as converged.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goal_tolerance: Option<f64>,
-    /// Feature speed that counts as at rest [m/s].
+    /// Feature speed that counts as at rest \[m/s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_tolerance: Option<f64>,
     /// Integrator relative tolerance.
@@ -258,7 +258,7 @@ pub struct SimSection {
     /// Integrator absolute tolerance.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub atol: Option<f64>,
-    /// Largest integration step [s].
+    /// Largest integration step \[s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_step: Option<f64>,
     /// Noise seed.
@@ -272,7 +272,7 @@ pub struct SimSection {
 pub struct RigSection {
     /// `"parallel" | "orthogonal" | "general" | "stereo"`.
     pub kind: String,
-    /// δ [m] (parallel, orthogonal, stereo).
+    /// δ \[m\] (parallel, orthogonal, stereo).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub baseline: Option<f64>,
     /// `[y_min, y_max]` of both cameras (parallel, orthogonal); stereo: the
@@ -294,31 +294,31 @@ pub struct RigSection {
     pub camera: Option<Vec<CameraSection>>,
 }
 
-/// `intrinsics = { focal, width, height, principal }` [px] of a stereo pair.
+/// `intrinsics = { focal, width, height, principal }` \[px\] of a stereo pair.
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct StereoIntrinsicsSection {
-    /// Focal length [px].
+    /// Focal length \[px\].
     pub focal: f64,
-    /// Image width [px].
+    /// Image width \[px\].
     pub width: f64,
-    /// Image height [px].
+    /// Image height \[px\].
     pub height: f64,
-    /// Principal point `[cx, cy]` [px] (default the image centre).
+    /// Principal point `[cx, cy]` \[px\] (default the image centre).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub principal: Option<[f64; 2]>,
 }
 
 /// `pose = { position = [x, y, z], rotation = [roll, pitch, yaw] }` of a
-/// stereo rig in the world: the point midway between the pinholes [m] and
-/// the orientation R = Rz(yaw) Ry(pitch) Rx(roll) [rad] taking rig axes to
+/// stereo rig in the world: the point midway between the pinholes \[m\] and
+/// the orientation R = Rz(yaw) Ry(pitch) Rx(roll) \[rad\] taking rig axes to
 /// world axes.
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct StereoPoseSection {
-    /// The rig's origin in the world [m].
+    /// The rig's origin in the world \[m\].
     pub position: [f64; 3],
-    /// Roll, pitch, yaw [rad] (default 0).
+    /// Roll, pitch, yaw \[rad\] (default 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rotation: Option<[f64; 3]>,
 }
@@ -337,11 +337,11 @@ pub struct CameraSection {
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct PoseSection {
-    /// θ [rad].
+    /// θ \[rad\].
     pub theta: f64,
-    /// tx [m].
+    /// tx \[m\].
     pub tx: f64,
-    /// ty [m].
+    /// ty \[m\].
     pub ty: f64,
 }
 

@@ -69,7 +69,7 @@ pub struct PrismCertificate {
     pub flows: (usize, usize),
     /// Flows that left the prism (must be 0).
     pub flows_left: usize,
-    /// The longest flow [steps].
+    /// The longest flow \[steps\].
     pub max_flow_steps: usize,
     /// Some flow paths, in task space (for plots).
     pub paths: Vec<Vec<Vec3>>,

@@ -33,21 +33,21 @@ pub type StereoRun = RunResult<3>;
 /// A sampled stereo camera.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StereoCamera {
-    /// Frame rate [Hz].
+    /// Frame rate \[Hz\].
     pub rate: f64,
-    /// Latency [frames].
+    /// Latency \[frames\].
     pub latency: usize,
-    /// Gaussian pixel noise σ [px] on each of the four measured numbers.
+    /// Gaussian pixel noise σ \[px\] on each of the four measured numbers.
     pub noise_px: f64,
     /// Round each measurement to whole pixels.
     pub quantize: bool,
-    /// Focal length [px] and principal point `[cx, cy]` [px] of both
+    /// Focal length \[px\] and principal point `[cx, cy]` \[px\] of both
     /// cameras (needed for noise and rounding).
     pub pixels: Option<(f64, [f64; 2])>,
     /// Camera 2's rows measured this many pixels below camera 1's (a
     /// residual rectification error).
     pub row_offset_px: f64,
-    /// Drop a frame whose rows disagree by more than this [px].
+    /// Drop a frame whose rows disagree by more than this \[px\].
     pub row_tolerance_px: Option<f64>,
 }
 
