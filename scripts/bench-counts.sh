@@ -21,6 +21,13 @@ case "${1:-}" in
   *) echo "usage: $0 [--update]" >&2; exit 2 ;;
 esac
 
+for tool in valgrind gungraun-runner; do
+  if ! command -v "$tool" > /dev/null; then
+    echo "$tool not found; needs valgrind and: cargo install gungraun-runner --version 0.20.0 --locked" >&2
+    exit 2
+  fi
+done
+
 log=$(mktemp)
 counts=$(mktemp)
 trap 'rm -f "$log" "$counts"' EXIT
