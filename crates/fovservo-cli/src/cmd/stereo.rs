@@ -44,7 +44,7 @@ fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
         "t_end": r.last.t,
         "final_point": v3(r.last.x),
         "goal_point": v3(r.goal_point),
-        "exit": r.exit.map(|e| json!({"t": e.t, "x": v3(e.x), "limit": e.limit})),
+        "exit": r.exit.map(|e| json!({"t": e.t, "x": v3(e.x), "limit": e.limit.name()})),
         "min_margins": r.metrics.min_margins,
         "min_one_minus_phi": r.metrics.min_one_minus_phi,
         "path_length": r.metrics.path_length,
@@ -101,7 +101,7 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
     let mut results = Vec::new();
     for (i, start) in sim.starts.iter().enumerate() {
         let mut trace = Vec::new();
-        match lp.run(*start, Some(&mut trace)) {
+        match lp.run(*start, &mut trace) {
             Ok(r) => results.push(r),
             Err(e) => return fail(format!("start {}: {e}", i + 1), 1),
         }
@@ -350,7 +350,7 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
             .take(300)
             .filter_map(|r| {
                 let mut t = Vec::new();
-                lp.run(r.start, Some(&mut t)).ok().map(|run| (t, run.outcome))
+                lp.run(r.start, &mut t).ok().map(|run| (t, run.outcome))
             })
             .collect();
         let trajectories: Vec<StereoTrajectory> = traces
@@ -500,15 +500,15 @@ pub fn contenders(
                         _ => min_eig(h_task),
                     };
                 fovservo::Classical::<3>::new(rate, jacobian, nf.goal(), dc_goal, l.speed_limit())
-                    .map(StereoLaw::ClassicalFirst)
+                    .map(StereoLaw::ClassicalVelocity)
             }
             StereoLaw::NfSecond(l) => {
                 let stiffness = l.alpha() * min_eig(h_task);
                 fovservo::Classical::<3>::new(stiffness, jacobian, nf.goal(), dc_goal, None).map(|law| {
-                    StereoLaw::ClassicalSecond {
+                    StereoLaw::ClassicalForce {
                         law,
                         damping: l.damping(),
-                        force_limit: l.torque_limit(),
+                        torque_limit: l.torque_limit(),
                     }
                 })
             }
@@ -661,6 +661,7 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
             p.iter()
                 .map(|x| StereoSample {
                     t: 0.0,
+                    q: *x,
                     x: *x,
                     v: Vec3::zeros(),
                     y: rig.image(*x).unwrap_or_else(|_| Vec3::repeat(f64::NAN)),
