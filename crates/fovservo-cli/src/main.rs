@@ -43,6 +43,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    fovservo_cli::output::signals::survive_file_size_limit();
     let Some(command) = cli.command else {
         // No subcommand: say what this is and where to start.
         use clap::CommandFactory;
@@ -53,9 +54,7 @@ fn main() -> ExitCode {
             env!("CARGO_PKG_VERSION"),
             help.render_help()
         );
-        let mut out = std::io::stdout().lock();
-        let _ = fovservo_cli::output::write_stdout(&mut out, &text);
-        return ExitCode::SUCCESS;
+        return fovservo_cli::output::finish(&text, ExitCode::SUCCESS);
     };
     match command {
         Command::Demo(a) => cmd::demo::run(a),

@@ -1,9 +1,7 @@
-//! Results on disk: `trace.csv`, `summary.json`, written atomically
-//! (temporary file in the same folder, then rename), and the summary table.
+//! Results: `trace.csv`, `summary.json` (written through
+//! [`crate::output::OutDir`]), and the summary table.
 
 use std::fmt::Write as _;
-use std::io::Write;
-use std::path::{Path, PathBuf};
 
 use fovservo::Vec2;
 use fovservo_sim::closed_loop::{Metrics, RunResult, Sample};
@@ -20,26 +18,6 @@ pub struct Run {
     pub result: RunResult,
     /// The trace.
     pub trace: Vec<Sample>,
-}
-
-/// Writes `bytes` to `path` via a temporary file and a rename, so that an
-/// interrupted run never leaves a half-written file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = temp_path(path);
-    {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)
-}
-
-/// A hidden temporary name beside `path` that keeps its extension (plot
-/// backends choose the format from it).
-pub fn temp_path(path: &Path) -> PathBuf {
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
-    let (stem, ext) = name.rsplit_once('.').unwrap_or((name, "tmp"));
-    path.with_file_name(format!(".{stem}.{}.tmp.{ext}", std::process::id()))
 }
 
 fn v2(v: Vec2) -> Value {

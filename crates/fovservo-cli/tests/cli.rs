@@ -64,12 +64,21 @@ fn simulate_writes_trace_summary_and_plots() {
             assert!(!r["final"][k].is_null(), "final.{k}");
         }
     }
-    // No temporary files left behind.
-    assert!(std::fs::read_dir(dir.join("o")).unwrap().all(|e| !e
+    // No temporary files left behind: the hidden files are the folder's
+    // lock and the manifest of the run's files.
+    let hidden: Vec<String> = std::fs::read_dir(dir.join("o"))
         .unwrap()
-        .file_name()
-        .to_string_lossy()
-        .starts_with('.')));
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(
+        hidden
+            .iter()
+            .all(|n| n == ".fovservo.lock" || n == ".fovservo-files"),
+        "{hidden:?}"
+    );
+    let manifest = std::fs::read_to_string(dir.join("o/.fovservo-files")).unwrap();
+    assert!(manifest.lines().any(|l| l == "trace.csv"), "{manifest}");
     // The PNGs have text (the embedded font works): dark pixels in the title band.
     for f in ["task.png", "image.png", "time.png"] {
         let img = image::open(dir.join("o").join(f)).unwrap().to_rgb8();

@@ -137,12 +137,11 @@ fn an_interrupted_sweep_writes_what_is_done_and_exits_non_zero() {
     assert_eq!(s["interrupted"], true);
     assert_eq!(s["total"].as_u64().unwrap() as usize, rows.len());
     assert!(rows.len() < 2_000_000);
-    // No temporary file left.
-    assert!(std::fs::read_dir(dir.join("o")).unwrap().all(|e| !e
-        .unwrap()
-        .file_name()
-        .to_string_lossy()
-        .starts_with('.')));
+    // No temporary file left: the hidden files are the lock and manifest.
+    assert!(std::fs::read_dir(dir.join("o")).unwrap().all(|e| {
+        let n = e.unwrap().file_name().to_string_lossy().into_owned();
+        !n.starts_with('.') || n == ".fovservo.lock" || n == ".fovservo-files"
+    }));
 }
 
 #[test]

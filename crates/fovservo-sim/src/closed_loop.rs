@@ -343,13 +343,27 @@ pub enum RunError {
     BadStart(String),
     /// The integrator failed.
     Integration(OdeError),
+    /// A stop was requested ([`crate::interrupt`]) while the run was going.
+    Interrupted {
+        /// Simulated time reached [s].
+        t: f64,
+    },
 }
 
 impl std::fmt::Display for RunError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             RunError::BadStart(m) => write!(f, "invalid start: {m}"),
-            RunError::Integration(e) => write!(f, "integration failed: {e:?}"),
+            RunError::Integration(OdeError::StepSizeUnderflow { t }) => write!(
+                f,
+                "integration failed at t = {t} s: the step size shrank below what f64 resolves \
+                 (the dynamics are too stiff or too fast for the tolerances)"
+            ),
+            RunError::Integration(OdeError::UndefinedAtState { t }) => write!(
+                f,
+                "integration failed at t = {t} s: the dynamics are undefined at the current state"
+            ),
+            RunError::Interrupted { t } => write!(f, "interrupted at t = {t} s"),
         }
     }
 }
@@ -830,6 +844,9 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                 .step(&Rhs { lp: self, held }, stop)
                 .map_err(RunError::Integration)?;
             metrics.steps += 1;
+            if crate::interrupt::requested() {
+                return Err(RunError::Interrupted { t: ode.t() });
+            }
             // Event location on the dense output.
             let g1 = event_values(
                 self.truth.rig(),

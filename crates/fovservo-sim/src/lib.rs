@@ -7,6 +7,8 @@
 pub mod certify;
 pub mod closed_loop;
 pub mod compare;
+pub mod files;
+pub mod interrupt;
 pub mod noise;
 pub mod ode;
 pub mod plant;

@@ -59,18 +59,38 @@ pub fn parse_layout(s: &str) -> Result<Layout, String> {
     let (kind, n) = s
         .split_once(':')
         .ok_or_else(|| format!("--starts {s:?}: expected grid:N or random:N"))?;
-    let n: usize = n
-        .parse()
-        .map_err(|_| format!("--starts {s:?}: N must be a whole number ≥ 1"))?;
+    if kind != "grid" && kind != "random" {
+        return Err(format!("--starts {s:?}: expected grid:N or random:N"));
+    }
+    let digits = n.trim();
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(format!("--starts {s:?}: N must be a whole number ≥ 1"));
+    }
+    // Digits only: a parse failure is an overflow.
+    let n = digits
+        .parse::<u64>()
+        .ok()
+        .filter(|&n| n <= MAX_STARTS)
+        .ok_or_else(|| {
+            format!("--starts {s:?}: N is too large; at most {MAX_STARTS} starts (10⁹) a sweep")
+        })?;
     if n == 0 {
         return Err(format!("--starts {s:?}: N must be ≥ 1"));
     }
-    match kind {
-        "grid" => Ok(Layout::Grid(n)),
-        "random" => Ok(Layout::Random(n)),
-        _ => Err(format!("--starts {s:?}: expected grid:N or random:N")),
-    }
+    // n ≤ 10⁹ fits a usize on every platform with 64-bit or 32-bit words;
+    // a grid's side squared (or cubed) stays below 1.01 · 10⁹.
+    let n = usize::try_from(n).map_err(|_| format!("--starts {s:?}: N is too large for this machine"))?;
+    Ok(if kind == "grid" {
+        Layout::Grid(n)
+    } else {
+        Layout::Random(n)
+    })
 }
+
+/// The most starts a sweep takes (`--starts grid:N` or `random:N`): large
+/// enough for any basin map, small enough that every index, grid side and
+/// shard bound derived from it fits in a `usize` without overflow.
+pub const MAX_STARTS: u64 = 1_000_000_000;
 
 /// The region starts are drawn from: bounding box and membership test.
 struct Region<'a> {
@@ -760,7 +780,17 @@ pub fn run_indexed<R: Send>(
             return Ok(true);
         }
         let end = (next + CHUNK).min(range.end);
-        let rows: Result<Vec<Option<R>>, String> = (next..end).into_par_iter().map(&run_one).collect();
+        let results: Vec<Result<Option<R>, String>> = (next..end).into_par_iter().map(&run_one).collect();
+        if stop.load(Ordering::Relaxed) {
+            // Runs stopped part-way return an error: keep the whole prefix
+            // of the chunk, so that the rows written stay contiguous.
+            let done: Vec<Option<R>> = results.into_iter().map_while(Result::ok).collect();
+            let n = done.len();
+            let rows: Vec<R> = done.into_iter().flatten().collect();
+            on_rows(&rows, n);
+            return Ok(true);
+        }
+        let rows: Result<Vec<Option<R>>, String> = results.into_iter().collect();
         let rows: Vec<R> = rows?.into_iter().flatten().collect();
         on_rows(&rows, end - next);
         next = end;

@@ -3,7 +3,6 @@
 //! hold — a numerical certificate of the pulled-back box NF, with a plot.
 
 use std::fmt::Write as _;
-use std::io::{self, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -12,9 +11,8 @@ use fovservo::{Mat2, Vec2};
 use fovservo_sim::certify;
 use fovservo_sim::scenario::{read_file, Model};
 
-use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 use crate::plot;
-use crate::report::write_atomic;
 
 /// Arguments of `fovservo check-rig`.
 #[derive(clap::Args)]
@@ -45,6 +43,38 @@ fn v(p: Vec2) -> String {
     format!("({:.4}, {:.4})", p[0], p[1])
 }
 
+/// Checks a count argument against its range (the work grows with its
+/// square or cube, so a huge one would run for ever).
+pub fn bounded(flag: &str, value: usize, min: usize, max: usize, what: &str) -> Result<usize, String> {
+    if (min..=max).contains(&value) {
+        Ok(value)
+    } else {
+        Err(format!(
+            "{flag} {value}: must be a whole number from {min} to {max} ({what})"
+        ))
+    }
+}
+
+/// Planar `--grid` and `--flows` (grid sides).
+fn planar_effort(args: &Args) -> Result<(usize, usize), String> {
+    Ok((
+        bounded(
+            "--grid",
+            args.grid.unwrap_or(60),
+            2,
+            2000,
+            "points a side of the check grid",
+        )?,
+        bounded(
+            "--flows",
+            args.flows.unwrap_or(8),
+            2,
+            200,
+            "flow starts a side, for a planar rig",
+        )?,
+    ))
+}
+
 /// Runs `fovservo check-rig`.
 pub fn run(args: Args) -> ExitCode {
     let file = match read_file(&args.scenario) {
@@ -61,6 +91,10 @@ pub fn run(args: Args) -> ExitCode {
     let rig = match Model::rig_of(&file) {
         Ok(Some(r)) => r,
         Ok(None) => return fail("the scenario has no [rig]", EXIT_INVALID),
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let (grid, flows) = match planar_effort(&args) {
+        Ok(g) => g,
         Err(e) => return fail(e, EXIT_INVALID),
     };
     let name = file.name.clone().unwrap_or_else(|| "scenario".into());
@@ -168,6 +202,10 @@ pub fn run(args: Args) -> ExitCode {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-check-rig")));
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
     let all = h.all();
     if all {
         let gain = file
@@ -184,19 +222,13 @@ pub fn run(args: Args) -> ExitCode {
             .as_deref()
             .and_then(|g| (g.len() == 2).then(|| Vec2::new(g[0], g[1])))
             .unwrap_or_else(|| Vec2::new(0.5 * (f1.min() + f1.max()), 0.5 * (f2.min() + f2.max())));
-        match certify::certify(
-            &rig,
-            gain,
-            goal,
-            args.grid.unwrap_or(60).max(2),
-            args.flows.unwrap_or(8).max(2),
-        ) {
+        match certify::certify(&rig, gain, goal, grid, flows) {
             Ok(c) => {
                 let _ = writeln!(
                     r,
                     "\nbox NF (eq. 2.21) pulled back, goal y* = {}, numerically certified on a {}² grid:",
                     v(goal),
-                    args.grid.unwrap_or(60)
+                    grid
                 );
                 let _ = writeln!(
                     r,
@@ -234,17 +266,15 @@ pub fn run(args: Args) -> ExitCode {
                         "NOT certified"
                     }
                 );
-                if std::fs::create_dir_all(&dir).is_ok() {
-                    match plot::rig_check(
-                        &dir,
-                        "check_rig",
-                        &rig,
-                        &c.paths,
-                        &format!("{name}: visible set and certified flows"),
-                    ) {
-                        Ok(w) => written.extend(w),
-                        Err(e) => return fail(format!("plotting: {e}"), 1),
-                    }
+                match plot::rig_check(
+                    outdir.path(),
+                    "check_rig",
+                    &rig,
+                    &c.paths,
+                    &format!("{name}: visible set and certified flows"),
+                ) {
+                    Ok(w) => written.extend(w),
+                    Err(e) => return fail(format!("plotting: {e}"), 1),
                 }
             }
             Err(e) => {
@@ -253,33 +283,29 @@ pub fn run(args: Args) -> ExitCode {
         }
     } else {
         let _ = writeln!(r, "\nThe box NF (eq. 2.21) is not a navigation function on this rig's visible set; a scenario with nav.kind = \"box\" on it is refused.");
-        if std::fs::create_dir_all(&dir).is_ok() {
-            match plot::rig_check(
-                &dir,
-                "check_rig",
-                &rig,
-                &[],
-                &format!("{name}: visible set (hypotheses fail)"),
-            ) {
-                Ok(w) => written.extend(w),
-                Err(e) => return fail(format!("plotting: {e}"), 1),
-            }
+        match plot::rig_check(
+            outdir.path(),
+            "check_rig",
+            &rig,
+            &[],
+            &format!("{name}: visible set (hypotheses fail)"),
+        ) {
+            Ok(w) => written.extend(w),
+            Err(e) => return fail(format!("plotting: {e}"), 1),
         }
     }
-    let path = dir.join("check_rig.md");
-    if std::fs::create_dir_all(&dir).is_ok() && write_atomic(&path, r.as_bytes()).is_ok() {
-        written.insert(0, path);
+    match outdir.write("check_rig.md", r.as_bytes()) {
+        Ok(p) => written.insert(0, p),
+        Err(e) => return fail(e, 1),
     }
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
     r.push_str("\nwrote:\n");
     for w in &written {
         r.push_str(&format!("  {}\n", w.display()));
     }
-    let mut out = io::stdout().lock();
-    let _ = write_stdout(&mut out, &r).and_then(|_| out.flush());
-    if all {
-        ExitCode::SUCCESS
-    } else {
-        // The check ran; the rig fails a hypothesis.
-        ExitCode::from(1)
-    }
+    // The check ran; a rig that fails a hypothesis exits 1.
+    finish(&r, if all { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

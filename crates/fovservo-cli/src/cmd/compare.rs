@@ -4,10 +4,9 @@
 //! representative trajectories.
 
 use std::fmt::Write as _;
-use std::io::{self, IsTerminal, Write};
+use std::io::{self, IsTerminal};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
 
 use fovservo::ClassicalJacobian;
 use fovservo_sim::compare::{contenders, with_law};
@@ -16,8 +15,8 @@ use serde_json::{json, Value};
 
 use crate::cmd::simulate::draw;
 use crate::cmd::sweep::{summary_json, StartArgs};
-use crate::output::{fail, write_stdout, EXIT_INVALID};
-use crate::report::{write_atomic, Run};
+use crate::output::{fail, finish, OutDir, EXIT_INVALID};
+use crate::report::Run;
 
 /// Arguments of `fovservo compare`.
 #[derive(clap::Args)]
@@ -97,13 +96,18 @@ pub fn run(args: Args) -> ExitCode {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-compare")));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        return fail(format!("cannot create {}: {e}", dir.display()), 1);
-    }
-    let stop = AtomicBool::new(false);
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let stop = crate::cmd::sweep::stop_on_interrupt();
     let mut results: Vec<Value> = Vec::new();
     let mut first_exit: Option<usize> = None;
+    let mut interrupted = false;
     for c in &list {
+        if interrupted {
+            break;
+        }
         let csim = with_law(&sim, c.law, args.shield_classical);
         let lp = csim.closed_loop();
         let mut summary = Summary::default();
@@ -115,7 +119,7 @@ pub fn run(args: Args) -> ExitCode {
             &starts,
             0..starts.count(),
             sim.goal_image(),
-            &stop,
+            stop,
             |rows, _| {
                 for row in rows {
                     summary.add(row);
@@ -125,8 +129,9 @@ pub fn run(args: Args) -> ExitCode {
                 }
             },
         );
-        if let Err(e) = r {
-            return fail(e, 1);
+        match r {
+            Ok(stopped) => interrupted |= stopped,
+            Err(e) => return fail(e, 1),
         }
         let mut v = summary_json(&summary, &json!({}));
         let o = v.as_object_mut().expect("an object");
@@ -136,6 +141,7 @@ pub fn run(args: Args) -> ExitCode {
         o.insert("name".into(), json!(c.law.name()));
         o.insert("tuning".into(), json!(c.tuning));
         o.insert("shield".into(), json!(csim.shield.is_some()));
+        o.insert("interrupted".into(), json!(interrupted));
         results.push(v);
     }
     let report = json!({
@@ -147,6 +153,7 @@ pub fn run(args: Args) -> ExitCode {
         "classical_jacobian": args.classical_jacobian,
         "shield_classical": args.shield_classical,
         "controllers": results,
+        "interrupted": interrupted,
         "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
     });
     let mut md = String::new();
@@ -212,13 +219,12 @@ pub fn run(args: Args) -> ExitCode {
         ),
         ("compare.md", md.clone()),
     ] {
-        let p = dir.join(file);
-        if let Err(e) = write_atomic(&p, text.as_bytes()) {
-            return fail(format!("{}: {e}", p.display()), 1);
+        match outdir.write(file, text.as_bytes()) {
+            Ok(p) => written.push(p),
+            Err(e) => return fail(e, 1),
         }
-        written.push(p);
     }
-    if !args.no_plots {
+    if !args.no_plots && !interrupted {
         // Representative starts: four spread over the sweep, and the first exit.
         let n = starts.count();
         let mut picks: Vec<usize> = [0, n / 4, n / 2, 3 * n / 4]
@@ -243,24 +249,35 @@ pub fn run(args: Args) -> ExitCode {
                         result,
                         trace,
                     }),
-                    Err(e) => return fail(e, 1),
+                    Err(e) => return crate::cmd::simulate::interrupted_or(e.to_string()),
                 }
             }
         }
         let nf_sim = with_law(&sim, list[0].law, args.shield_classical);
-        match draw(&dir, &scenario, &nf_sim, &runs) {
+        match draw(outdir.path(), &scenario, &nf_sim, &runs) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(e, 1),
         }
     }
-    if !args.quiet {
-        let mut text = md;
-        text.push_str("\nwrote:\n");
-        for w in &written {
-            text.push_str(&format!("  {}\n", w.display()));
-        }
-        let mut out = io::stdout().lock();
-        let _ = write_stdout(&mut out, &text).and_then(|_| out.flush());
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
+    let done = if interrupted {
+        crate::cmd::sweep::interrupted_code()
+    } else {
+        ExitCode::SUCCESS
+    };
+    if args.quiet {
+        return done;
     }
-    ExitCode::SUCCESS
+    let mut text = md;
+    if interrupted {
+        text.push_str("\nINTERRUPTED: the files hold the starts done so far (no plots).\n");
+    }
+    text.push_str("\nwrote:\n");
+    for w in &written {
+        text.push_str(&format!("  {}\n", w.display()));
+    }
+    finish(&text, done)
 }

@@ -7,14 +7,13 @@
 //! energy certificate keeps its point in view, the classical law's point is
 //! carried out of view by its own momentum.
 
-use std::io::{self, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use fovservo_sim::{Law, Model};
 
-use crate::cmd::simulate::{draw, load_with_overrides, run_all};
-use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::cmd::simulate::{draw, interrupted_or, load_with_overrides, run_all};
+use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 use crate::report::{self, Run};
 
 /// The demo's start velocity [m/s] (every start; within the NF certificate).
@@ -70,22 +69,18 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
+    let out = match OutDir::create(&args.out) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    signals::stop_on_interrupt();
     let mut runs: Vec<Run> = Vec::new();
     for sim in [&nf_sim, &classical_sim] {
         match run_all(sim, false) {
             Ok(r) => runs.extend(r),
-            Err(e) => return fail(e, 1),
+            Err(e) => return interrupted_or(e),
         }
     }
-    if let Err(e) = std::fs::create_dir_all(&args.out) {
-        return fail(format!("cannot create {}: {e}", args.out.display()), 1);
-    }
-    let mut written = Vec::new();
-    let trace = args.out.join("trace.csv");
-    if let Err(e) = report::write_atomic(&trace, report::trace_csv(&runs).as_bytes()) {
-        return fail(format!("{}: {e}", trace.display()), 1);
-    }
-    written.push(trace);
     let summary = serde_json::json!({
         "fovservo": env!("CARGO_PKG_VERSION"),
         "what": "paper-case1: NF second order against classical IBVS used as a force, same moving starts",
@@ -95,16 +90,17 @@ pub fn run(args: Args) -> ExitCode {
             report::run_json(r, sim)
         }).collect::<Vec<_>>(),
     });
-    let path = args.out.join("summary.json");
     let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
-    if let Err(e) = report::write_atomic(&path, text.as_bytes()) {
-        return fail(format!("{}: {e}", path.display()), 1);
-    }
-    written.push(path);
-    match draw(&args.out, &nf, &nf_sim, &runs) {
-        Ok(w) => written.extend(w),
+    let files = || -> Result<Vec<PathBuf>, String> {
+        let mut written = vec![out.write("trace.csv", report::trace_csv(&runs).as_bytes())?];
+        written.push(out.write("summary.json", text.as_bytes())?);
+        written.extend(draw(out.path(), &nf, &nf_sim, &runs)?);
+        Ok(written)
+    };
+    let written = match files().and_then(|w| out.commit(&w)) {
+        Ok(w) => w,
         Err(e) => return fail(e, 1),
-    }
+    };
     let nf_ok = runs
         .iter()
         .filter(|r| r.controller == "nf-second-order" && r.result.outcome.as_str() == "converged")
@@ -138,10 +134,5 @@ pub fn run(args: Args) -> ExitCode {
         "\nnext: `fovservo scenarios` lists the presets (planar rigs, an arm, sampled cameras, 3-D stereo);\n\
          `fovservo simulate stereo-basic` servos a point in 3-D with a stereo pair.\n",
     );
-    let mut out = io::stdout().lock();
-    match write_stdout(&mut out, &text).and_then(|_| out.flush()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
-        Err(e) => fail(e, 1),
-    }
+    finish(&text, ExitCode::SUCCESS)
 }

@@ -7,7 +7,7 @@
 //! says why. A line that is not valid input gets an `error` object and the
 //! run goes on; the exit code is 1 if any line was not valid input.
 
-use std::io::{self, BufRead, Write};
+use std::io::{self, BufRead, Read, Write};
 use std::process::ExitCode;
 
 use fovservo::stereo::{StereoPullback, Vec3};
@@ -55,6 +55,10 @@ struct EvalOut {
     #[serde(skip_serializing_if = "Option::is_none")]
     hess_phi_task: Option<Option<Vec<Vec<Real>>>>,
     error: Option<String>,
+    /// The line is not valid input for this scenario (a vector of the
+    /// wrong length): exit 1, and the error names the line.
+    #[serde(skip)]
+    invalid: bool,
 }
 
 impl EvalOut {
@@ -105,7 +109,11 @@ pub fn evaluate_stereo_line(phi: &StereoPullback, line: &str, hessian: bool) -> 
 
 fn evaluate_line_with(with: &Evaluator, line: &str, hessian: bool) -> (String, bool) {
     let (out, valid) = match parse(line) {
-        Ok(input) => (evaluate_any(with, input, hessian), true),
+        Ok(input) => {
+            let out = evaluate_any(with, input, hessian);
+            let valid = !out.invalid;
+            (out, valid)
+        }
         Err(message) => (
             EvalOut {
                 error: Some(message),
@@ -255,6 +263,7 @@ fn eval_rig<const N: usize, P: Evaluated<N>>(phi: &P, input: Input, hessian: boo
                     "\"x\" must have {N} numbers {point_shape} for this rig, got {}",
                     x.len()
                 ));
+                out.invalid = true;
                 return out;
             }
             (Some(VecN::<N>::from_column_slice(&x)), None)
@@ -265,6 +274,7 @@ fn eval_rig<const N: usize, P: Evaluated<N>>(phi: &P, input: Input, hessian: boo
                     "\"y\" must have {N} numbers {image_shape} for this rig, got {}",
                     y.len()
                 ));
+                out.invalid = true;
                 return out;
             }
             let y = VecN::<N>::from_column_slice(&y);
@@ -275,7 +285,7 @@ fn eval_rig<const N: usize, P: Evaluated<N>>(phi: &P, input: Input, hessian: boo
                     (Some(x), Some(y))
                 }
                 Err(e) => {
-                    out.note(format!("cannot triangulate: {e}"));
+                    out.note(e);
                     (None, Some(y))
                 }
             }
@@ -315,14 +325,29 @@ fn eval_rig<const N: usize, P: Evaluated<N>>(phi: &P, input: Input, hessian: boo
         Err(e) => out.note(e),
     }
     if hessian {
-        if let Ok(h) = nf.hessian(&y) {
-            out.hess_phi_image = Some(mat_out(&h));
+        match nf.hessian(&y) {
+            Ok(h) => out.hess_phi_image = Some(hessian_out(&mut out, "hess_phi_image", &h)),
+            Err(e) => out.note(format!("hess_phi_image: {e}")),
         }
-        if let Some(h) = x.and_then(|x| phi.task_hessian(x).ok()) {
-            out.hess_phi_task = Some(mat_out(&h));
+        match x.map(|x| phi.task_hessian(x)) {
+            Some(Ok(h)) => out.hess_phi_task = Some(hessian_out(&mut out, "hess_phi_task", &h)),
+            Some(Err(e)) => out.note(format!("hess_phi_task: {e}")),
+            None => out.note("hess_phi_task: the image point has no world point"),
         }
     }
     out
+}
+
+/// A Hessian as rows, or `None` with a note when it has no finite value
+/// (on the boundary, where φ = 1, its terms blow up).
+fn hessian_out<const N: usize>(out: &mut EvalOut, name: &str, h: &MatN<N>) -> Option<Vec<Vec<Real>>> {
+    let m = mat_out(h);
+    if m.is_none() {
+        out.note(format!(
+            "{name}: not finite here (on or next to the boundary, where φ reaches 1)"
+        ));
+    }
+    m
 }
 
 /// Evaluates an image-space chain NF.
@@ -336,6 +361,7 @@ fn eval_chain<const N: usize, F: NavigationFunction<N>>(nf: &F, input: Input, he
         Input::Point(x) => {
             out.x = vec_out(&x);
             out.note("this scenario has no [rig], so world points cannot be imaged; give \"y\"");
+            out.invalid = true;
             return out;
         }
         Input::Image(y) => y,
@@ -345,6 +371,7 @@ fn eval_chain<const N: usize, F: NavigationFunction<N>>(nf: &F, input: Input, he
             "\"y\" must have {N} numbers for this chain NF, got {}",
             y.len()
         ));
+        out.invalid = true;
         return out;
     }
     let y = VecN::<N>::from_column_slice(&y);
@@ -358,8 +385,9 @@ fn eval_chain<const N: usize, F: NavigationFunction<N>>(nf: &F, input: Input, he
         Err(e) => out.note(e),
     }
     if hessian {
-        if let Ok(h) = nf.hessian(&y) {
-            out.hess_phi_image = Some(mat_out(&h));
+        match nf.hessian(&y) {
+            Ok(h) => out.hess_phi_image = Some(hessian_out(&mut out, "hess_phi_image", &h)),
+            Err(e) => out.note(format!("hess_phi_image: {e}")),
         }
     }
     out
@@ -387,8 +415,22 @@ fn evaluate(model: &Model, input: Input, hessian: bool) -> EvalOut {
     }
 }
 
+/// The longest input line read [bytes]; a longer one is an error line.
+const MAX_LINE: usize = 1 << 20;
+
 /// Runs `fovservo eval`.
+///
+/// Answers are flushed whenever no more input is waiting, so that a
+/// program driving `eval` as a co-process (write a line, read the answer)
+/// gets each answer at once, while a file piped in is still written in
+/// large blocks.
 pub fn run(args: Args) -> ExitCode {
+    if crate::output::stdout_was_closed() {
+        return fail(
+            "stdout is closed, so the answers would be lost; redirect it (>/dev/null to discard them)",
+            1,
+        );
+    }
     let scenario = match AnyScenario::load(&args.scenario) {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
@@ -397,39 +439,87 @@ pub fn run(args: Args) -> ExitCode {
         AnyScenario::Planar(s) => Evaluator::Planar(&s.model),
         AnyScenario::Stereo(s) => Evaluator::Stereo(&s.phi),
     };
-    let stdin = io::stdin().lock();
+    let mut input = io::BufReader::with_capacity(1 << 16, io::stdin().lock());
     let mut out = io::BufWriter::new(io::stdout().lock());
     let mut any_invalid = false;
-    for (number, line) in stdin.lines().enumerate() {
-        let line = match line {
-            Ok(l) => l,
+    let mut buf = Vec::new();
+    let mut number = 0usize;
+    loop {
+        if input.buffer().is_empty() {
+            // The next read may wait for the writer: answer what we have.
+            match out.flush() {
+                Ok(()) => {}
+                Err(e) if e.kind() == io::ErrorKind::BrokenPipe => return ExitCode::SUCCESS,
+                Err(e) => return fail(format!("cannot write to stdout: {e}"), 1),
+            }
+        }
+        buf.clear();
+        let n = match (&mut input).take(MAX_LINE as u64 + 1).read_until(b'\n', &mut buf) {
+            Ok(n) => n,
             Err(e) => return fail(format!("reading stdin: {e}"), 1),
         };
-        if line.trim().is_empty() {
-            continue;
+        if n == 0 {
+            break;
         }
-        let result = match parse(&line) {
-            Ok(input) => evaluate_any(&with, input, args.hessian),
-            Err(message) => {
-                any_invalid = true;
-                EvalOut {
-                    error: Some(format!("line {}: {message}", number + 1)),
-                    ..EvalOut::default()
+        number += 1;
+        let too_long = buf.len() > MAX_LINE && buf.last() != Some(&b'\n');
+        if too_long {
+            // Skip the rest of the line.
+            loop {
+                buf.clear();
+                match (&mut input).take(MAX_LINE as u64).read_until(b'\n', &mut buf) {
+                    Ok(0) => break,
+                    Ok(_) if buf.last() == Some(&b'\n') => break,
+                    Ok(_) => {}
+                    Err(e) => return fail(format!("reading stdin: {e}"), 1),
                 }
             }
+        }
+        let line = if too_long {
+            Err(format!("longer than {MAX_LINE} bytes"))
+        } else {
+            std::str::from_utf8(&buf)
+                .map(|l| l.trim_end_matches(['\n', '\r']).to_string())
+                .map_err(|e| format!("not valid UTF-8 (invalid byte at column {})", e.valid_up_to() + 1))
+        };
+        let result = match line {
+            Ok(l) if l.trim().is_empty() => continue,
+            Ok(l) => match parse(&l) {
+                Ok(input) => evaluate_any(&with, input, args.hessian),
+                Err(message) => EvalOut {
+                    error: Some(message),
+                    invalid: true,
+                    ..EvalOut::default()
+                },
+            },
+            Err(message) => EvalOut {
+                error: Some(message),
+                invalid: true,
+                ..EvalOut::default()
+            },
+        };
+        let result = if result.invalid {
+            any_invalid = true;
+            EvalOut {
+                error: result.error.map(|m| format!("line {number}: {m}")),
+                ..result
+            }
+        } else {
+            result
         };
         let mut text = serde_json::to_string(&result).expect("EvalOut has only finite numbers and strings");
         text.push('\n');
         match write_stdout(&mut out, &text) {
             Ok(true) => {}
             Ok(false) => return ExitCode::SUCCESS,
-            Err(e) => return fail(e, 1),
+            Err(e) => return fail(format!("cannot write to stdout: {e}"), 1),
         }
     }
-    if let Err(e) = out.flush() {
-        if e.kind() != io::ErrorKind::BrokenPipe {
-            return fail(e, 1);
+    match out.flush() {
+        Err(e) if e.kind() != io::ErrorKind::BrokenPipe => {
+            return fail(format!("cannot write to stdout: {e}"), 1)
         }
+        _ => {}
     }
     if any_invalid {
         ExitCode::from(1)

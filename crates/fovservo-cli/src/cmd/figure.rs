@@ -6,15 +6,14 @@
 //! trajectories (`ẋ = −∇φ`, the first-order system of §4.3) from a ring of
 //! starts.
 
-use std::io::{self, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use fovservo::{NavigationFunction, Vec2};
 use fovservo_sim::Model;
 
-use crate::cmd::simulate::{draw, load_with_overrides, run_all};
-use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::cmd::simulate::{draw, interrupted_or, load_with_overrides, run_all};
+use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 
 /// Arguments of `fovservo figure`.
 #[derive(clap::Args)]
@@ -104,17 +103,19 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    let runs = match run_all(&sim, false) {
-        Ok(r) => r,
-        Err(e) => return fail(e, 1),
-    };
     let dir = args
         .out
         .unwrap_or_else(|| PathBuf::from(format!("fovservo-out/figure-{}", args.number)));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        return fail(format!("cannot create {}: {e}", dir.display()), 1);
-    }
-    let written = match draw(&dir, &scenario, &sim, &runs) {
+    let out = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    signals::stop_on_interrupt();
+    let runs = match run_all(&sim, false) {
+        Ok(r) => r,
+        Err(e) => return interrupted_or(e),
+    };
+    let written = match draw(out.path(), &scenario, &sim, &runs).and_then(|w| out.commit(&w)) {
         Ok(w) => w,
         Err(e) => return fail(e, 1),
     };
@@ -131,10 +132,5 @@ pub fn run(args: Args) -> ExitCode {
     for w in &written {
         text.push_str(&format!("  {}\n", w.display()));
     }
-    let mut out = io::stdout().lock();
-    match write_stdout(&mut out, &text).and_then(|_| out.flush()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
-        Err(e) => fail(e, 1),
-    }
+    finish(&text, ExitCode::SUCCESS)
 }

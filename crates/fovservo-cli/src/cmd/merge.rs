@@ -4,7 +4,7 @@
 //! from the same sweep and do not overlap, and folds the rows in index order:
 //! the result equals the unsharded sweep's, bit for bit (but for timings).
 
-use std::io::{self, BufRead, BufWriter, Write};
+use std::io::{self, BufRead, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -14,8 +14,7 @@ use fovservo_sim::AnyScenario;
 use serde_json::{json, Value};
 
 use crate::cmd::sweep::{plots, report, summary_json, WorstJson, PLOT_ROWS};
-use crate::output::{fail, write_stdout, EXIT_INVALID};
-use crate::report::{temp_path, write_atomic};
+use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 
 /// Arguments of `fovservo merge`.
 #[derive(clap::Args)]
@@ -32,6 +31,10 @@ pub struct Args {
     /// Print nothing but errors.
     #[arg(long)]
     pub quiet: bool,
+    /// Merge even when shards are missing (the summary then says
+    /// `"partial": true` and which starts are missing).
+    #[arg(long)]
+    pub partial: bool,
 }
 
 /// A row of `starts.csv`, planar or stereo, and how its sweep is drawn.
@@ -66,14 +69,20 @@ impl CsvRow for StereoRow {
     }
 }
 
+/// The largest `summary.json` read from a shard [bytes] (a summary is a few
+/// KiB; the cap keeps a wrong path from filling memory).
+const MAX_SUMMARY_BYTES: u64 = 64 << 20;
+
 /// Runs `fovservo merge`: planar or stereo rows, as the first shard's
 /// `starts.csv` header says.
 pub fn run(args: Args) -> ExitCode {
     let header = args
         .dirs
         .first()
-        .and_then(|d| std::fs::File::open(d.join("starts.csv")).ok())
-        .and_then(|f| io::BufReader::new(f).lines().next())
+        .map(|d| d.join("starts.csv"))
+        .filter(|p| p.is_file())
+        .and_then(|p| std::fs::File::open(p).ok())
+        .and_then(|f| io::BufReader::new(f.take(1 << 16)).lines().next())
         .and_then(Result::ok);
     if header.as_deref() == Some(StereoRow::HEADER) {
         merge::<StereoRow>(args)
@@ -82,66 +91,119 @@ pub fn run(args: Args) -> ExitCode {
     }
 }
 
+/// One shard as read: its sweep description, its range and its rows.
+struct Shard {
+    meta: Value,
+    range: (u64, u64),
+    of: (u64, u64),
+}
+
+/// Reads one shard folder, checking that its rows are exactly what its
+/// summary says: indices inside its range, strictly increasing, as many
+/// as its total.
+fn read_shard<R: CsvRow>(d: &Path, rows: &mut Vec<R>) -> Result<Shard, String> {
+    let summary_path = d.join("summary.json");
+    let text = fovservo_sim::files::read_bounded(&summary_path, MAX_SUMMARY_BYTES)
+        .map_err(|e| format!("{e}; is {} a sweep output folder?", d.display()))?;
+    let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", summary_path.display()))?;
+    match v["interrupted"].as_bool() {
+        Some(false) => {}
+        Some(true) => {
+            return Err(format!(
+                "{} is an interrupted shard; run it again before merging",
+                d.display()
+            ))
+        }
+        None => {
+            return Err(format!(
+                "{}: no \"interrupted\": false; only the summary of a finished sweep shard can be merged",
+                summary_path.display()
+            ))
+        }
+    }
+    let meta = v["sweep"].clone();
+    let num = |p: &Value, what: &str| {
+        p.as_u64().ok_or_else(|| {
+            format!(
+                "{}: sweep.{what} is missing or not a count",
+                summary_path.display()
+            )
+        })
+    };
+    let range = (
+        num(&meta["shard"]["range"][0], "shard.range")?,
+        num(&meta["shard"]["range"][1], "shard.range")?,
+    );
+    let of = (
+        num(&meta["shard"]["index"], "shard.index")?,
+        num(&meta["shard"]["of"], "shard.of")?,
+    );
+    let total = v["total"]
+        .as_u64()
+        .ok_or_else(|| format!("{}: total is missing or not a count", summary_path.display()))?;
+    if range.0 > range.1 {
+        return Err(format!(
+            "{}: shard range {range:?} is reversed",
+            summary_path.display()
+        ));
+    }
+    let csv_path = d.join("starts.csv");
+    let meta_csv = std::fs::metadata(&csv_path).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    if !meta_csv.is_file() {
+        return Err(format!("{}: not a regular file", csv_path.display()));
+    }
+    let f = std::fs::File::open(&csv_path).map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    let mut last: Option<usize> = None;
+    let mut count = 0u64;
+    for (n, line) in io::BufReader::new(f).lines().enumerate() {
+        let at = || format!("{} line {}", csv_path.display(), n + 1);
+        let line = line.map_err(|e| format!("{}: {e}", at()))?;
+        if n == 0 {
+            if line != R::HEADER {
+                return Err(format!(
+                    "{}: its header does not match the first shard's: the folders hold different kinds of sweep (planar and stereo), or come from different fovservo versions",
+                    csv_path.display()
+                ));
+            }
+            continue;
+        }
+        let r = R::from_csv_line(&line).map_err(|e| format!("{}: {e}", at()))?;
+        let i = r.index();
+        if (i as u64) < range.0 || (i as u64) >= range.1 {
+            return Err(format!(
+                "{}: start {i} is outside this shard's range {}..{} (rows of another shard?)",
+                at(),
+                range.0,
+                range.1
+            ));
+        }
+        if last.is_some_and(|l| i <= l) {
+            return Err(format!(
+                "{}: start {i} after start {}: rows must be in increasing order, each once",
+                at(),
+                last.unwrap_or(0)
+            ));
+        }
+        last = Some(i);
+        count += 1;
+        rows.push(r);
+    }
+    if count != total {
+        return Err(format!(
+            "{}: {count} rows, but its summary.json counts {total} starts: the file was cut or edited",
+            csv_path.display()
+        ));
+    }
+    Ok(Shard { meta, range, of })
+}
+
 fn merge<R: CsvRow>(args: Args) -> ExitCode {
-    let mut metas: Vec<Value> = Vec::new();
+    let mut shards: Vec<Shard> = Vec::new();
     let mut rows: Vec<R> = Vec::new();
     for d in &args.dirs {
-        let text = match std::fs::read_to_string(d.join("summary.json")) {
-            Ok(t) => t,
-            Err(e) => {
-                return fail(
-                    format!(
-                        "{}: {e}; is it a sweep output folder?",
-                        d.join("summary.json").display()
-                    ),
-                    EXIT_INVALID,
-                )
-            }
-        };
-        let v: Value = match serde_json::from_str(&text) {
-            Ok(v) => v,
-            Err(e) => return fail(format!("{}: {e}", d.join("summary.json").display()), EXIT_INVALID),
-        };
-        if v["interrupted"].as_bool() == Some(true) {
-            return fail(
-                format!(
-                    "{} is an interrupted shard; run it again before merging",
-                    d.display()
-                ),
-                EXIT_INVALID,
-            );
-        }
-        metas.push(v["sweep"].clone());
-        let f = match std::fs::File::open(d.join("starts.csv")) {
-            Ok(f) => f,
-            Err(e) => return fail(format!("{}: {e}", d.join("starts.csv").display()), EXIT_INVALID),
-        };
-        for (n, line) in io::BufReader::new(f).lines().enumerate() {
-            let line = match line {
-                Ok(l) => l,
-                Err(e) => return fail(e, 1),
-            };
-            if n == 0 && line != R::HEADER {
-                return fail(
-                    format!(
-                        "{}: its header does not match the first shard's: the folders hold different kinds of sweep (planar and stereo), or come from different fovservo versions",
-                        d.join("starts.csv").display()
-                    ),
-                    EXIT_INVALID,
-                );
-            }
-            if n == 0 {
-                continue;
-            }
-            match R::from_csv_line(&line) {
-                Ok(r) => rows.push(r),
-                Err(e) => {
-                    return fail(
-                        format!("{} line {}: {e}", d.join("starts.csv").display(), n + 1),
-                        EXIT_INVALID,
-                    )
-                }
-            }
+        match read_shard(d, &mut rows) {
+            Ok(s) => shards.push(s),
+            Err(e) => return fail(e, EXIT_INVALID),
         }
     }
     // The same sweep: everything in the meta but the shard.
@@ -152,65 +214,89 @@ fn merge<R: CsvRow>(args: Args) -> ExitCode {
         }
         m
     };
-    if metas.iter().any(|m| strip(m) != strip(&metas[0])) {
+    if shards.iter().any(|s| strip(&s.meta) != strip(&shards[0].meta)) {
         return fail(
             "the folders come from different sweeps (scenario, starts, seed, space or speed differ)",
             EXIT_INVALID,
         );
     }
-    let mut shards: Vec<(u64, u64)> = metas
-        .iter()
-        .map(|m| {
-            (
-                m["shard"]["range"][0].as_u64().unwrap_or(0),
-                m["shard"]["range"][1].as_u64().unwrap_or(0),
-            )
-        })
-        .collect();
-    shards.sort();
-    if shards.windows(2).any(|w| w[1].0 < w[0].1) {
+    let candidates = shards[0].meta["candidates"].as_u64().unwrap_or(0);
+    let mut ranges: Vec<(u64, u64)> = shards.iter().map(|s| s.range).collect();
+    ranges.sort_unstable();
+    if ranges.windows(2).any(|w| w[1].0 < w[0].1) {
         return fail("the shards overlap; give each shard once", EXIT_INVALID);
     }
+    let mut missing: Vec<(u64, u64)> = Vec::new();
+    let mut at = 0;
+    for &(a, b) in &ranges {
+        if a > at {
+            missing.push((at, a));
+        }
+        at = at.max(b);
+    }
+    if at < candidates {
+        missing.push((at, candidates));
+    }
+    let complete = missing.is_empty();
+    if !complete && !args.partial {
+        let of = shards[0].of.1;
+        let have: Vec<String> = {
+            let mut v: Vec<u64> = shards.iter().map(|s| s.of.0).collect();
+            v.sort_unstable();
+            v.iter().map(|i| format!("{i}/{of}")).collect()
+        };
+        return fail(
+            format!(
+                "the shards do not cover the sweep: starts {} are missing (have shards {}); give every shard, or --partial to merge what is here",
+                missing.iter().map(|(a, b)| format!("{a}..{b}")).collect::<Vec<_>>().join(", "),
+                have.join(", ")
+            ),
+            EXIT_INVALID,
+        );
+    }
     rows.sort_by_key(|r| r.index());
-    let candidates = metas[0]["candidates"].as_u64().unwrap_or(0);
-    let covered: u64 = shards.iter().map(|(a, b)| b - a).sum();
     let mut summary = Summary::default();
     for r in &rows {
         summary.add(r);
     }
-    let mut meta = metas[0].clone();
-    meta["shard"] = if covered == candidates && shards.first().map(|s| s.0) == Some(0) {
+    let mut meta = shards[0].meta.clone();
+    meta["shard"] = if complete {
         json!({ "index": 1, "of": 1, "range": [0, candidates] })
     } else {
-        json!({ "merged_ranges": shards })
+        json!({ "merged_ranges": ranges, "missing_ranges": missing })
     };
     let mut out = summary_json(&summary, &meta);
     out["interrupted"] = json!(false);
-    if let Err(e) = std::fs::create_dir_all(&args.out) {
-        return fail(format!("cannot create {}: {e}", args.out.display()), 1);
+    if !complete {
+        out["partial"] = json!(true);
     }
-    let csv_path = args.out.join("starts.csv");
-    let tmp = temp_path(&csv_path);
-    let write = || -> io::Result<()> {
-        let mut w = BufWriter::new(std::fs::File::create(&tmp)?);
-        writeln!(w, "{}", R::HEADER)?;
-        for r in &rows {
-            writeln!(w, "{}", r.to_csv_line())?;
-        }
-        w.flush()?;
-        std::fs::rename(&tmp, &csv_path)
+    let outdir = match OutDir::create(&args.out) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
     };
-    if let Err(e) = write() {
-        return fail(format!("{}: {e}", csv_path.display()), 1);
-    }
-    let summary_path = args.out.join("summary.json");
-    if let Err(e) = write_atomic(
-        &summary_path,
+    let write_csv = || -> Result<PathBuf, String> {
+        let file = outdir.create_file("starts.csv")?;
+        let shown = |e: io::Error| format!("{}: {e}", args.out.join("starts.csv").display());
+        let mut w = BufWriter::new(file);
+        writeln!(w, "{}", R::HEADER).map_err(shown)?;
+        for r in &rows {
+            writeln!(w, "{}", r.to_csv_line()).map_err(shown)?;
+        }
+        w.flush().map_err(shown)?;
+        w.get_ref().sync_all().map_err(shown)?;
+        Ok(outdir.path().join("starts.csv"))
+    };
+    let mut written = match write_csv() {
+        Ok(p) => vec![p],
+        Err(e) => return fail(e, 1),
+    };
+    match outdir.write(
+        "summary.json",
         serde_json::to_string_pretty(&out).unwrap_or_default().as_bytes(),
     ) {
-        return fail(format!("{}: {e}", summary_path.display()), 1);
+        Ok(p) => written.push(p),
+        Err(e) => return fail(e, 1),
     }
-    let mut written = vec![csv_path, summary_path];
     if !args.no_plots {
         let Some(toml) = meta["scenario_toml"].as_str() else {
             return fail("the shards' summary.json holds no scenario_toml", EXIT_INVALID);
@@ -218,14 +304,21 @@ fn merge<R: CsvRow>(args: Args) -> ExitCode {
         let stride = rows.len().div_ceil(PLOT_ROWS).max(1);
         let kept: Vec<R> = rows.iter().step_by(stride).copied().collect();
         let name = meta["scenario"].as_str().unwrap_or("sweep").to_string();
-        match R::plots(&args.out, toml, &kept, &name) {
+        match R::plots(outdir.path(), toml, &kept, &name) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(e, 1),
         }
     }
-    if !args.quiet {
-        let mut stdout = io::stdout().lock();
-        let _ = write_stdout(&mut stdout, &report(&out, &written)).and_then(|_| stdout.flush());
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
+    if args.quiet {
+        return ExitCode::SUCCESS;
     }
-    ExitCode::SUCCESS
+    let mut text = report(&out, &written);
+    if !complete {
+        text.push_str("PARTIAL: some shards are missing; summary.json says which starts.\n");
+    }
+    finish(&text, ExitCode::SUCCESS)
 }

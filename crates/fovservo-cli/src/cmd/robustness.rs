@@ -9,10 +9,8 @@
 //! otherwise the scenario's.
 
 use std::fmt::Write as _;
-use std::io::{self, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
 
 use fovservo::ClassicalJacobian;
 use fovservo_sim::compare::{contenders, with_law};
@@ -21,9 +19,8 @@ use fovservo_sim::AnyScenario;
 use serde_json::json;
 
 use crate::cmd::simulate::{load_any, load_with_overrides};
-use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 use crate::plot;
-use crate::report::write_atomic;
 
 /// Arguments of `fovservo robustness`.
 #[derive(clap::Args)]
@@ -89,9 +86,11 @@ impl Point {
 /// The `--set` key that puts an error of `size` into the scenario.
 pub fn error_key(error: &str, size: f64) -> String {
     match error {
-        "baseline" => format!("camera.calibration.baseline_error={size}"),
-        "focal" => format!("camera.calibration.focal_error={size}"),
-        _ => format!("camera.calibration.pose_error={{theta = {size}, tx = 0.0, ty = 0.0}}"),
+        // `{:?}` keeps a decimal point or an exponent (1e19, 0.0), so that
+        // TOML reads a float, never an integer that may overflow.
+        "baseline" => format!("camera.calibration.baseline_error={size:?}"),
+        "focal" => format!("camera.calibration.focal_error={size:?}"),
+        _ => format!("camera.calibration.pose_error={{theta = {size:?}, tx = 0.0, ty = 0.0}}"),
     }
 }
 
@@ -116,20 +115,23 @@ fn planar_points(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (Stri
                 max_speed: 0.0,
             },
         );
-        let stop = AtomicBool::new(false);
+        let stop = crate::cmd::sweep::stop_on_interrupt();
         for c in &list {
             let csim = with_law(&sim, c.law, false);
             let lp = csim.closed_loop();
             let mut s = Summary::default();
-            sweep::run(
+            let stopped = sweep::run(
                 &lp,
                 &starts,
                 0..starts.count(),
                 sim.goal_image(),
-                &stop,
+                stop,
                 |rows, _| rows.iter().for_each(|r| s.add(r)),
             )
             .map_err(|e| (e, 1))?;
+            if stopped {
+                return Ok(points);
+            }
             points.push(Point::of(c.law.name(), size, &s));
         }
     }
@@ -145,25 +147,29 @@ pub fn run(args: Args) -> ExitCode {
     if args.sizes.is_empty() || args.sizes.iter().any(|s| !s.is_finite()) {
         return fail("--sizes: give finite numbers, comma separated", EXIT_INVALID);
     }
-    let (name, points) = match load_any(&args.scenario, &args.set) {
-        Ok(AnyScenario::Planar(base)) => {
-            let name = base.file.name.clone().unwrap_or_else(|| "scenario".into());
-            (name, planar_points(&args, layout))
-        }
-        Ok(AnyScenario::Stereo(base)) => (base.name(), crate::cmd::stereo::robustness_points(&args, layout)),
+    let (name, stereo) = match load_any(&args.scenario, &args.set) {
+        Ok(AnyScenario::Planar(base)) => (base.file.name.clone().unwrap_or_else(|| "scenario".into()), false),
+        Ok(AnyScenario::Stereo(base)) => (base.name(), true),
         Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let points = match points {
-        Ok(p) => p,
-        Err((e, code)) => return fail(e, code),
     };
     let dir = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-robustness-{}", args.error)));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        return fail(format!("cannot create {}: {e}", dir.display()), 1);
-    }
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let points = if stereo {
+        crate::cmd::stereo::robustness_points(&args, layout)
+    } else {
+        planar_points(&args, layout)
+    };
+    let points = match points {
+        Ok(p) => p,
+        Err((e, code)) => return fail(e, code),
+    };
+    let interrupted = fovservo_sim::interrupt::requested();
     let unit = if args.error == "rotation" {
         "rad"
     } else {
@@ -203,30 +209,29 @@ pub fn run(args: Args) -> ExitCode {
             p.median_error.map(|v| v.to_string()).unwrap_or_default()
         );
     }
+    if interrupted {
+        md.push_str("\nINTERRUPTED: the table holds the error sizes done so far.\n");
+    }
     let mut written = Vec::new();
-    for (f, text) in [("robustness.md", md.clone()), ("robustness.csv", csv)] {
-        let path = dir.join(f);
-        if let Err(e) = write_atomic(&path, text.as_bytes()) {
-            return fail(format!("{}: {e}", path.display()), 1);
-        }
-        written.push(path);
-    }
-    let summary = json!({ "scenario": name, "error": args.error, "sizes": args.sizes,
+    let summary = json!({ "scenario": name, "error": args.error, "sizes": args.sizes, "interrupted": interrupted,
         "points": points.iter().map(|p| json!({"controller": p.controller, "size": p.size, "converged": p.converged, "left": p.left, "median_final_image_error": p.median_error})).collect::<Vec<_>>() });
-    let path = dir.join("robustness.json");
-    if let Err(e) = write_atomic(
-        &path,
-        serde_json::to_string_pretty(&summary)
-            .unwrap_or_default()
-            .as_bytes(),
-    ) {
-        return fail(e, 1);
+    for (f, text) in [
+        ("robustness.md", md.clone()),
+        ("robustness.csv", csv),
+        (
+            "robustness.json",
+            serde_json::to_string_pretty(&summary).unwrap_or_default(),
+        ),
+    ] {
+        match outdir.write(f, text.as_bytes()) {
+            Ok(p) => written.push(p),
+            Err(e) => return fail(e, 1),
+        }
     }
-    written.push(path);
     let title = format!("{name}: outcome against {} calibration error", args.error);
     let xdesc = format!("{} error [{unit}]", args.error);
     match plot::robustness(
-        &dir,
+        outdir.path(),
         "robustness",
         &title,
         &xdesc,
@@ -238,11 +243,20 @@ pub fn run(args: Args) -> ExitCode {
         Ok(w) => written.extend(w),
         Err(e) => return fail(format!("plotting: {e}"), 1),
     }
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
     md.push_str("\nwrote:\n");
     for w in &written {
         md.push_str(&format!("  {}\n", w.display()));
     }
-    let mut out = io::stdout().lock();
-    let _ = write_stdout(&mut out, &md).and_then(|_| out.flush());
-    ExitCode::SUCCESS
+    finish(
+        &md,
+        if interrupted {
+            crate::cmd::sweep::interrupted_code()
+        } else {
+            ExitCode::SUCCESS
+        },
+    )
 }

@@ -1,13 +1,13 @@
 //! `fovservo simulate SCENARIO|PRESET [--out DIR] [--set key=value ...]`.
 
-use std::io::{self, IsTerminal, Write};
+use std::io::{self, IsTerminal};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use fovservo_sim::{AnyScenario, Law, Scenario, Simulation};
 
-use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 use crate::plot;
 use crate::report::{self, Run};
 
@@ -50,51 +50,31 @@ pub fn load_with_overrides(name: &str, sets: &[String]) -> Result<Scenario, Stri
 }
 
 /// Loads a planar or stereo scenario with `--set` overrides applied.
+///
+/// # Errors
+/// A message: the file cannot be read, a `--set` argument is malformed
+/// (named, with what a value may be), or the scenario is invalid.
 pub fn load_any(name: &str, sets: &[String]) -> Result<AnyScenario, String> {
+    note_shadowed_file(name);
     if sets.is_empty() {
         return AnyScenario::load(name).map_err(|e| e.to_string());
     }
-    let source = match fovservo_sim::presets::get(name) {
-        Some(s) => s.to_string(),
-        None => std::fs::read_to_string(name).map_err(|e| format!("cannot read scenario {name:?}: {e}"))?,
-    };
-    let mut table: toml::Table =
-        toml::from_str(&source).map_err(|e| format!("{name}: invalid scenario file: {e}"))?;
+    let source = fovservo_sim::scenario::source_of(name).map_err(|e| e.to_string())?;
+    let mut table: toml::Table = toml::from_str(&source).map_err(|e| {
+        format!(
+            "{name}: invalid scenario file: {}",
+            fovservo_sim::scenario::toml_error(&e, &source)
+        )
+    })?;
     for s in sets {
-        let (key, value) = s
-            .split_once('=')
-            .ok_or_else(|| format!("--set {s:?}: expected KEY=VALUE, e.g. --set controller.gain=2"))?;
-        let parsed: Option<toml::Value> = if value.trim().is_empty() {
-            None
-        } else {
-            Some(match toml::from_str::<toml::Table>(&format!("v = {value}")) {
-                Ok(mut t) => t.remove("v").expect("just parsed"),
-                Err(_) => toml::Value::String(value.to_string()),
-            })
-        };
-        let mut parts: Vec<&str> = key.trim().split('.').collect();
-        let last = parts
-            .pop()
-            .filter(|l| !l.is_empty())
-            .ok_or_else(|| format!("--set {s:?}: empty key"))?;
-        let mut node = &mut table;
-        for p in parts {
-            node = node
-                .entry(p.to_string())
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-                .as_table_mut()
-                .ok_or_else(|| format!("--set {s:?}: {p} is not a table"))?;
-        }
-        match parsed {
-            Some(v) => {
-                node.insert(last.to_string(), v);
-            }
-            None => {
-                node.remove(last);
-            }
-        }
+        apply_set(&mut table, s)?;
     }
     let text = toml::to_string(&table).map_err(|e| e.to_string())?;
+    // Type errors: the key and value from the re-serialised line, without
+    // its line number (the user's file has other lines).
+    if let Err(e) = toml::from_str::<fovservo_sim::scenario::ScenarioFile>(&text) {
+        return Err(format!("{name} with --set: {}", type_error_after_set(&e, &text)));
+    }
     // Line numbers would refer to the re-serialised text, not the user's file.
     AnyScenario::from_toml(&text)
         .map(AnyScenario::without_source)
@@ -104,6 +84,117 @@ pub fn load_any(name: &str, sets: &[String]) -> Result<AnyScenario, String> {
                 fovservo_sim::ScenarioError { line: None, ..e }
             )
         })
+}
+
+/// Applies one `--set KEY=VALUE` to a scenario table.
+///
+/// # Errors
+/// A message naming the argument.
+pub fn apply_set(table: &mut toml::Table, s: &str) -> Result<(), String> {
+    let (key, value) = s
+        .split_once('=')
+        .ok_or_else(|| format!("--set {s:?}: expected KEY=VALUE, e.g. --set controller.gain=2"))?;
+    let parsed = if value.trim().is_empty() {
+        None
+    } else {
+        Some(set_value(s, value.trim())?)
+    };
+    let mut parts: Vec<&str> = key.trim().split('.').collect();
+    let last = parts
+        .pop()
+        .filter(|l| !l.is_empty())
+        .ok_or_else(|| format!("--set {s:?}: empty key"))?;
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(format!("--set {s:?}: empty table name in {key:?}"));
+    }
+    let mut node = table;
+    for p in parts {
+        node = node
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .ok_or_else(|| format!("--set {s:?}: {p} is not a table"))?;
+    }
+    match parsed {
+        Some(v) => {
+            node.insert(last.to_string(), v);
+        }
+        None => {
+            node.remove(last);
+        }
+    }
+    Ok(())
+}
+
+/// A `--set` value: a TOML value (a number, `true`, a quoted string, an
+/// array, an inline table), or a bare word such as `nf` or `point-mass`
+/// (the shell strips the quotes of `kind="nf"`), which is a string.
+fn set_value(arg: &str, value: &str) -> Result<toml::Value, String> {
+    if let Ok(mut t) = toml::from_str::<toml::Table>(&format!("v = {value}")) {
+        if t.len() == 1 {
+            if let Some(v) = t.remove("v") {
+                return Ok(v);
+            }
+        }
+    }
+    let bare_word = value.starts_with(|c: char| c.is_ascii_alphabetic())
+        && value
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    if bare_word {
+        return Ok(toml::Value::String(value.to_string()));
+    }
+    let integer = value.trim_start_matches(['+', '-']);
+    if !integer.is_empty() && integer.bytes().all(|b| b.is_ascii_digit()) {
+        return Err(format!(
+            "--set {arg:?}: {value} is outside the range of a TOML integer ({} to {}); write it as a float (e.g. 1e19) if the key takes one",
+            i64::MIN,
+            i64::MAX
+        ));
+    }
+    Err(format!(
+        "--set {arg:?}: {:?} is not a TOML value; give a number (2, 0.5, 1e-3), true or false, a quoted string \
+         ('name=\"x\"' in the shell), an array ([0.3, 3.0]) or an inline table ({{ x = 1.0, y = 0.0 }})",
+        clip(value, 80)
+    ))
+}
+
+/// The start of `s`, at most `n` characters, with `…` when cut.
+pub fn clip(s: &str, n: usize) -> String {
+    if s.chars().count() <= n {
+        s.to_string()
+    } else {
+        format!("{}…", s.chars().take(n).collect::<String>())
+    }
+}
+
+/// A TOML type error in the scenario rebuilt from `--set`: its message and
+/// the offending `key = value` line with its table, never a line number
+/// (the lines are not the user's).
+fn type_error_after_set(e: &toml::de::Error, text: &str) -> String {
+    let message = e.message().trim().to_string();
+    let Some(before) = e.span().and_then(|sp| text.get(..sp.start)) else {
+        return message;
+    };
+    let start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next().unwrap_or("").trim();
+    let table = before[..start]
+        .lines()
+        .rev()
+        .find(|l| l.trim_start().starts_with('['))
+        .map(|t| format!("{} ", t.trim()))
+        .unwrap_or_default();
+    format!("{message} (at {table}{})", clip(line, 80))
+}
+
+/// A bare preset name wins over a file of that name in the current folder;
+/// say so on stderr, and how to use the file.
+fn note_shadowed_file(name: &str) {
+    if fovservo_sim::presets::get(name).is_some() && Path::new(name).exists() {
+        eprintln!(
+            "note: using the built-in preset {name}; a file of that name is here too: give ./{name} to use the file"
+        );
+    }
 }
 
 /// A scenario with `--set` overrides and its validated simulation tables.
@@ -153,27 +244,21 @@ pub fn run_all(sim: &Simulation, quiet: bool) -> Result<Vec<Run>, String> {
     Ok(runs)
 }
 
-/// Writes trace, summary and plots; returns the paths written.
+/// Writes trace, summary and plots into `out`'s staging folder; returns the
+/// staged paths.
 pub fn write_outputs(
-    dir: &Path,
+    out: &OutDir,
     scenario: &Scenario,
     sim: &Simulation,
     runs: &[Run],
     plots: bool,
 ) -> Result<Vec<PathBuf>, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let mut written = Vec::new();
-    let trace = dir.join("trace.csv");
-    report::write_atomic(&trace, report::trace_csv(runs).as_bytes())
-        .map_err(|e| format!("{}: {e}", trace.display()))?;
-    written.push(trace);
-    let summary = dir.join("summary.json");
+    let mut written = vec![out.write("trace.csv", report::trace_csv(runs).as_bytes())?];
     let text = serde_json::to_string_pretty(&report::summary_json(scenario, sim, runs))
         .map_err(|e| e.to_string())?;
-    report::write_atomic(&summary, text.as_bytes()).map_err(|e| format!("{}: {e}", summary.display()))?;
-    written.push(summary);
+    written.push(out.write("summary.json", text.as_bytes())?);
     if plots {
-        written.extend(draw(dir, scenario, sim, runs)?);
+        written.extend(draw(out.path(), scenario, sim, runs)?);
     }
     Ok(written)
 }
@@ -252,10 +337,6 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    let runs = match run_all(&sim, args.quiet) {
-        Ok(r) => r,
-        Err(e) => return fail(e, 1),
-    };
     let name = scenario.file.name.clone().unwrap_or_else(|| {
         Path::new(&args.scenario)
             .file_stem()
@@ -267,11 +348,20 @@ pub fn run(args: Args) -> ExitCode {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("fovservo-out").join(&name));
-    let written = match write_outputs(&dir, &scenario, &sim, &runs, !args.no_plots) {
-        Ok(w) => w,
+    let out = match OutDir::create(&dir) {
+        Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
-    let mut out = io::stdout().lock();
+    signals::stop_on_interrupt();
+    let runs = match run_all(&sim, args.quiet) {
+        Ok(r) => r,
+        Err(e) => return interrupted_or(e),
+    };
+    let written =
+        match write_outputs(&out, &scenario, &sim, &runs, !args.no_plots).and_then(|w| out.commit(&w)) {
+            Ok(w) => w,
+            Err(e) => return fail(e, 1),
+        };
     let text = if args.json {
         let mut s =
             serde_json::to_string_pretty(&report::summary_json(&scenario, &sim, &runs)).unwrap_or_default();
@@ -287,9 +377,14 @@ pub fn run(args: Args) -> ExitCode {
         }
         s
     };
-    match write_stdout(&mut out, &text).and_then(|_| out.flush()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
-        Err(e) => fail(e, 1),
+    finish(&text, ExitCode::SUCCESS)
+}
+
+/// The exit of a run that failed: a stop by a signal says so (nothing was
+/// written: a simulation's files are one set), anything else is an error.
+pub fn interrupted_or(e: String) -> ExitCode {
+    match signals::exit_code() {
+        Some(code) => fail("interrupted; nothing was written", code),
+        None => fail(e, 1),
     }
 }

@@ -2,7 +2,7 @@
 //! the same commands and flags, 3-vectors in the outputs.
 
 use std::fmt::Write as _;
-use std::io::{self, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
@@ -17,22 +17,16 @@ use fovservo_sim::sweep::Summary;
 use serde_json::{json, Value};
 
 use crate::cmd::{check_rig, compare, simulate, sweep};
-use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 use crate::plot;
 use crate::plot::stereo::StereoTrajectory;
-use crate::report::write_atomic;
 
 fn v3(v: Vec3) -> Value {
     json!([v[0], v[1], v[2]])
 }
 
 fn print(text: &str) -> ExitCode {
-    let mut out = io::stdout().lock();
-    match write_stdout(&mut out, text).and_then(|_| out.flush()) {
-        Ok(_) => ExitCode::SUCCESS,
-        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
-        Err(e) => fail(e, 1),
-    }
+    finish(text, ExitCode::SUCCESS)
 }
 
 fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
@@ -97,23 +91,25 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
     };
     let lp = sc.closed_loop(&sim);
     let law = sim.law.name().to_string();
+    let name = sc.name();
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(&name));
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    signals::stop_on_interrupt();
     let mut runs = Vec::new();
     let mut results = Vec::new();
     for (i, start) in sim.starts.iter().enumerate() {
         let mut trace = Vec::new();
         match lp.run(*start, Some(&mut trace)) {
             Ok(r) => results.push(r),
-            Err(e) => return fail(format!("start {}: {e}", i + 1), 1),
+            Err(e) => return simulate::interrupted_or(format!("start {}: {e}", i + 1)),
         }
         runs.push((law.clone(), i, trace));
-    }
-    let name = sc.name();
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(&name));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        return fail(format!("cannot create {}: {e}", dir.display()), 1);
     }
     let summary = json!({
         "fovservo": env!("CARGO_PKG_VERSION"),
@@ -135,12 +131,12 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
         ),
     ];
     for (f, text) in files {
-        let path = dir.join(f);
-        if let Err(e) = write_atomic(&path, text.as_bytes()) {
-            return fail(format!("{}: {e}", path.display()), 1);
+        match outdir.write(f, text.as_bytes()) {
+            Ok(p) => written.push(p),
+            Err(e) => return fail(e, 1),
         }
-        written.push(path);
     }
+    let dir = outdir.path();
     if !args.no_plots {
         let trajectories: Vec<StereoTrajectory> = runs
             .iter()
@@ -152,7 +148,7 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
                 outcome: r.outcome,
             })
             .collect();
-        match plot::stereo::stereo_plots(&dir, "stereo", &name, &sc.phi, &trajectories) {
+        match plot::stereo::stereo_plots(dir, "stereo", &name, &sc.phi, &trajectories) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
@@ -181,11 +177,15 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
                     .collect(),
             })
             .collect();
-        match plot::time_series_of(&dir, "time", &format!("{name}: time series"), &series) {
+        match plot::time_series_of(dir, "time", &format!("{name}: time series"), &series) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
     }
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
     if args.json {
         return print(&format!(
             "{}\n",
@@ -294,15 +294,16 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-sweep")));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        return fail(format!("cannot create {}: {e}", dir.display()), 1);
-    }
-    let mut csv = match sweep::RowsFile::create(&dir, StereoRow::HEADER) {
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let mut csv = match sweep::RowsFile::create(&outdir, StereoRow::HEADER) {
         Ok(f) => f,
         Err(e) => return fail(e, 1),
     };
     let bar = sweep::progress(args.quiet, range.end - range.start);
-    let stop = sweep::stop_on_ctrl_c();
+    let stop = sweep::stop_on_interrupt();
     let started = Instant::now();
     let result = sweep_rows(
         &lp,
@@ -310,17 +311,14 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
         range.clone(),
         Some(csv.writer()),
         bar.as_ref(),
-        &stop,
+        stop,
     );
     if let Some(b) = bar {
         b.finish_and_clear();
     }
     let (summary, kept, interrupted) = match result {
         Ok(r) => r,
-        Err(e) => {
-            csv.abandon();
-            return fail(e, 1);
-        }
+        Err(e) => return fail(e, 1),
     };
     let csv_path = match csv.finish() {
         Ok(p) => p,
@@ -337,12 +335,13 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
     out["interrupted"] = json!(interrupted);
     out["elapsed_s"] = json!(elapsed);
     out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
-    let summary_path = dir.join("summary.json");
     let text = serde_json::to_string_pretty(&out).unwrap_or_default();
-    if let Err(e) = write_atomic(&summary_path, text.as_bytes()) {
-        return fail(format!("{}: {e}", summary_path.display()), 1);
-    }
+    let summary_path = match outdir.write("summary.json", text.as_bytes()) {
+        Ok(p) => p,
+        Err(e) => return fail(e, 1),
+    };
     let mut written = vec![csv_path, summary_path];
+    let dir = outdir.path();
     if !args.no_plots {
         // The first 300 plotted starts' trajectories in both views and images.
         let traces: Vec<(Vec<StereoSample>, fovservo_sim::Outcome)> = kept
@@ -367,15 +366,19 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
                 outcome: *o,
             })
             .collect();
-        match plot::stereo::stereo_plots(&dir, "sweep", &name, &sc.phi, &trajectories) {
+        match plot::stereo::stereo_plots(dir, "sweep", &name, &sc.phi, &trajectories) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
-        match plot::stereo::stereo_basins(&dir, &name, &sc.phi, &kept) {
+        match plot::stereo::stereo_basins(dir, &name, &sc.phi, &kept) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
     }
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
     let code = if args.json {
         print(&format!("{text}\n"))
     } else if args.quiet {
@@ -383,8 +386,8 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
     } else {
         print(&sweep::report(&out, &written))
     };
-    if interrupted {
-        ExitCode::from(130)
+    if interrupted && code == ExitCode::SUCCESS {
+        sweep::interrupted_code()
     } else {
         code
     }
@@ -404,46 +407,56 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
         Err((e, code)) => return fail(e, code),
     };
     let starts = StereoStarts::new(&sc.phi, spec);
-    let mut contenders = Vec::new();
-    for law in [nf_law, classical] {
-        let lp = StereoLoop {
-            law,
-            ..sc.closed_loop(&sim)
-        };
-        match sweep_rows(
-            &lp,
-            &starts,
-            0..starts.count(),
-            None,
-            None,
-            &AtomicBool::new(false),
-        ) {
-            Ok((s, _, _)) => {
-                let mut j = sweep::summary_json(&s, &json!({"controller": law.name()}));
-                j["controller"] = json!(law.name());
-                contenders.push(j);
-            }
-            Err(e) => return fail(e, 1),
-        }
-    }
     let name = sc.name();
     let dir = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-compare")));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        return fail(format!("cannot create {}: {e}", dir.display()), 1);
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let stop = sweep::stop_on_interrupt();
+    let mut contenders = Vec::new();
+    let mut interrupted = false;
+    for law in [nf_law, classical] {
+        if interrupted {
+            break;
+        }
+        let lp = StereoLoop {
+            law,
+            ..sc.closed_loop(&sim)
+        };
+        match sweep_rows(&lp, &starts, 0..starts.count(), None, None, stop) {
+            Ok((s, _, stopped)) => {
+                let mut j = sweep::summary_json(&s, &json!({"controller": law.name()}));
+                j["controller"] = json!(law.name());
+                j["interrupted"] = json!(stopped);
+                interrupted |= stopped;
+                contenders.push(j);
+            }
+            Err(e) => return fail(e, 1),
+        }
     }
-    let out = json!({"scenario": name, "starts": args.start.starts, "contenders": contenders});
-    let path = dir.join("compare.json");
-    if let Err(e) = write_atomic(
-        &path,
-        serde_json::to_string_pretty(&out).unwrap_or_default().as_bytes(),
-    ) {
-        return fail(format!("{}: {e}", path.display()), 1);
-    }
+    let out = json!({"scenario": name, "starts": args.start.starts, "contenders": contenders,
+                     "interrupted": interrupted});
+    let path = match outdir
+        .write(
+            "compare.json",
+            serde_json::to_string_pretty(&out).unwrap_or_default().as_bytes(),
+        )
+        .and_then(|p| outdir.commit(&[p]))
+    {
+        Ok(p) => p[0].clone(),
+        Err(e) => return fail(e, 1),
+    };
+    let done = if interrupted {
+        sweep::interrupted_code()
+    } else {
+        ExitCode::SUCCESS
+    };
     if args.quiet {
-        return ExitCode::SUCCESS;
+        return done;
     }
     let mut s = format!("{name}: {} starts\n", args.start.starts);
     let _ = writeln!(
@@ -466,8 +479,11 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
                 .map_or("-".into(), |t| format!("{t:.3}"))
         );
     }
+    if interrupted {
+        s.push_str("INTERRUPTED: compare.json holds the starts done so far.\n");
+    }
     let _ = writeln!(s, "\nwrote:\n  {}", path.display());
-    print(&s)
+    finish(&s, done)
 }
 
 /// The scenario's NF law and the classical law of the same order, its gain
@@ -561,15 +577,18 @@ pub fn robustness_points(
                 law,
                 ..sc.closed_loop(&sim)
             };
-            let (s, _, _) = sweep_rows(
+            let (s, _, stopped) = sweep_rows(
                 &lp,
                 &starts,
                 0..starts.count(),
                 None,
                 None,
-                &AtomicBool::new(false),
+                crate::cmd::sweep::stop_on_interrupt(),
             )
             .map_err(|e| (e, 1))?;
+            if stopped {
+                return Ok(points);
+            }
             points.push(Point::of(law.name(), size, &s));
         }
     }
@@ -578,9 +597,30 @@ pub fn robustness_points(
 
 /// `fovservo check-rig` on a stereo scenario: the prism NF's certificate.
 pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
+    let sizes = check_rig::bounded(
+        "--grid",
+        args.grid.unwrap_or(40),
+        2,
+        200,
+        "lattice points a side, for a stereo rig",
+    )
+    .and_then(|grid| {
+        check_rig::bounded(
+            "--flows",
+            args.flows.unwrap_or(10_000),
+            1,
+            1_000_000,
+            "random flow starts, for a stereo rig",
+        )
+        .map(|flows| (grid, flows))
+    });
+    let (grid, flows) = match sizes {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
     let effort = Effort {
-        flows: args.flows.unwrap_or(10_000),
-        grid: args.grid.unwrap_or(40),
+        flows,
+        grid,
         ..Effort::default()
     };
     let started = Instant::now();
@@ -646,13 +686,14 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-check-rig")));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        return fail(format!("cannot create {}: {e}", dir.display()), 1);
-    }
-    let report_path = dir.join("check-rig.md");
-    if let Err(e) = write_atomic(&report_path, r.as_bytes()) {
-        return fail(format!("{}: {e}", report_path.display()), 1);
-    }
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let report_path = match outdir.write("check-rig.md", r.as_bytes()) {
+        Ok(p) => p,
+        Err(e) => return fail(e, 1),
+    };
     // Flow paths as trajectories (their samples carry only positions).
     let samples: Vec<Vec<StereoSample>> = c
         .paths
@@ -682,10 +723,14 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
         })
         .collect();
     let mut written = vec![report_path];
-    match plot::stereo::stereo_plots(&dir, "check_rig", &name, &sc.phi, &trajectories) {
+    match plot::stereo::stereo_plots(outdir.path(), "check_rig", &name, &sc.phi, &trajectories) {
         Ok(w) => written.extend(w),
         Err(e) => return fail(format!("plotting: {e}"), 1),
     }
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
     r.push_str("\nwrote:\n");
     for w in &written {
         let _ = writeln!(r, "  {}", w.display());

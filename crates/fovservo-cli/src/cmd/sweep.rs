@@ -8,17 +8,15 @@
 use std::io::{self, BufWriter, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary};
 use fovservo_sim::Scenario;
 use serde_json::{json, Value};
 
-use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 use crate::plot::basin::{self, ColorBy};
-use crate::report::{temp_path, write_atomic};
 
 /// Rows kept for the basin plots at most.
 pub const PLOT_ROWS: usize = 20_000;
@@ -107,26 +105,25 @@ impl StartArgs {
     }
 }
 
-/// `starts.csv` while a sweep writes it: a temporary file, renamed into
-/// place when whole (an interrupted or failed sweep leaves no half file).
+/// `starts.csv` while a sweep writes it, in the run's staging folder: it
+/// appears in the output folder only with the rest of the run's files.
 pub struct RowsFile {
     path: PathBuf,
-    tmp: PathBuf,
     out: BufWriter<std::fs::File>,
 }
 
 impl RowsFile {
-    /// Creates `dir/starts.csv`'s temporary file and writes the header.
+    /// Creates the staged `starts.csv` and writes the header.
     ///
     /// # Errors
     /// The file that could not be written.
-    pub fn create(dir: &Path, header: &str) -> Result<Self, String> {
-        let path = dir.join("starts.csv");
-        let tmp = temp_path(&path);
-        let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    pub fn create(dir: &OutDir, header: &str) -> Result<Self, String> {
+        let file = dir.create_file("starts.csv")?;
+        let path = dir.path().join("starts.csv");
+        let shown = dir.final_dir().join("starts.csv");
         let mut out = BufWriter::new(file);
-        writeln!(out, "{header}").map_err(|e| format!("{}: {e}", tmp.display()))?;
-        Ok(Self { path, tmp, out })
+        writeln!(out, "{header}").map_err(|e| format!("{}: {e}", shown.display()))?;
+        Ok(Self { path, out })
     }
 
     /// Where rows go.
@@ -134,7 +131,7 @@ impl RowsFile {
         &mut self.out
     }
 
-    /// Flushes, syncs and renames into place; the final path.
+    /// Flushes and syncs; the staged path.
     ///
     /// # Errors
     /// The file that could not be written.
@@ -142,24 +139,21 @@ impl RowsFile {
         self.out
             .flush()
             .and_then(|_| self.out.get_ref().sync_all())
-            .and_then(|_| std::fs::rename(&self.tmp, &self.path))
-            .map_err(|e| format!("{}: {e}", self.path.display()))?;
+            .map_err(|e| format!("starts.csv: {e}"))?;
         Ok(self.path)
-    }
-
-    /// Removes the temporary file (the sweep failed).
-    pub fn abandon(self) {
-        let _ = std::fs::remove_file(&self.tmp);
     }
 }
 
-/// A flag that Ctrl-C sets (one handler a process: a second sweep in the
-/// same process keeps the first's).
-pub fn stop_on_ctrl_c() -> Arc<AtomicBool> {
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = Arc::clone(&stop);
-    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-    stop
+/// The stop flag of a sweep: set by Ctrl-C or SIGTERM (handlers installed
+/// here, once a process), and checked inside every run.
+pub fn stop_on_interrupt() -> &'static AtomicBool {
+    signals::stop_on_interrupt();
+    fovservo_sim::interrupt::flag()
+}
+
+/// The exit code of an interrupted sweep (130 for Ctrl-C, 143 for SIGTERM).
+pub fn interrupted_code() -> ExitCode {
+    ExitCode::from(signals::exit_code().unwrap_or(EXIT_INTERRUPTED))
 }
 
 /// The progress bar of `n` starts, on a terminal unless quiet.
@@ -177,7 +171,18 @@ pub fn progress(quiet: bool, n: usize) -> Option<indicatif::ProgressBar> {
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     let bad = || format!("--shard {s:?}: expected I/N with 1 ≤ I ≤ N, e.g. --shard 3/8");
     let (i, n) = s.split_once('/').ok_or_else(bad)?;
-    let (i, n): (usize, usize) = (i.parse().map_err(|_| bad())?, n.parse().map_err(|_| bad())?);
+    let whole = |t: &str| !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit());
+    if !whole(i) || !whole(n) {
+        return Err(bad());
+    }
+    let too_large = || format!("--shard {s:?}: too large; at most {} shards", sweep::MAX_STARTS);
+    let (i, n): (usize, usize) = (
+        i.parse().map_err(|_| too_large())?,
+        n.parse().map_err(|_| too_large())?,
+    );
+    if n as u64 > sweep::MAX_STARTS {
+        return Err(too_large());
+    }
     if n == 0 || i == 0 || i > n {
         return Err(bad());
     }
@@ -185,8 +190,15 @@ fn parse_shard(s: &str) -> Result<(usize, usize), String> {
 }
 
 /// The index range of shard `i` of `n` over `count` candidates.
+///
+/// In 128-bit arithmetic: `count · i` overflows a `usize` for large sweeps;
+/// the bounds themselves are at most `count`.
 pub fn shard_range(count: usize, i: usize, n: usize) -> std::ops::Range<usize> {
-    (count * (i - 1) / n)..(count * i / n)
+    let bound = |k: usize| {
+        let b = count as u128 * k as u128 / n.max(1) as u128;
+        usize::try_from(b).unwrap_or(count)
+    };
+    bound(i.saturating_sub(1))..bound(i)
 }
 
 /// How a row shows as a worst start in `summary.json`.
@@ -371,9 +383,10 @@ pub fn run(args: Args) -> ExitCode {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-sweep")));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        return fail(format!("cannot create {}: {e}", dir.display()), 1);
-    }
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
     let resolved = toml::to_string(&scenario.file).unwrap_or_default();
     let meta = json!({
         "scenario": name,
@@ -388,8 +401,8 @@ pub fn run(args: Args) -> ExitCode {
         "shard": { "index": si, "of": sn, "range": [range.start, range.end] },
     });
 
-    let stop = stop_on_ctrl_c();
-    let mut csv = match RowsFile::create(&dir, Row::HEADER) {
+    let stop = stop_on_interrupt();
+    let mut csv = match RowsFile::create(&outdir, Row::HEADER) {
         Ok(f) => f,
         Err(e) => return fail(e, 1),
     };
@@ -405,7 +418,7 @@ pub fn run(args: Args) -> ExitCode {
         &starts,
         range.clone(),
         sim.goal_image(),
-        &stop,
+        stop,
         |rows, done| {
             for r in rows {
                 summary.add(r);
@@ -428,14 +441,8 @@ pub fn run(args: Args) -> ExitCode {
     }
     let interrupted = match (result, write_error) {
         (Ok(i), None) => i,
-        (Err(e), _) => {
-            csv.abandon();
-            return fail(e, 1);
-        }
-        (_, Some(e)) => {
-            csv.abandon();
-            return fail(format!("starts.csv: {e}"), 1);
-        }
+        (Err(e), _) => return fail(e, 1),
+        (_, Some(e)) => return fail(format!("starts.csv: {e}"), 1),
     };
     let csv_path = match csv.finish() {
         Ok(p) => p,
@@ -446,19 +453,18 @@ pub fn run(args: Args) -> ExitCode {
     out["interrupted"] = json!(interrupted);
     out["elapsed_s"] = json!(elapsed);
     out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
-    let mut written = vec![csv_path];
-    let summary_path = dir.join("summary.json");
     let text = serde_json::to_string_pretty(&out).unwrap_or_default();
-    if let Err(e) = write_atomic(&summary_path, text.as_bytes()) {
-        return fail(format!("{}: {e}", summary_path.display()), 1);
-    }
-    written.push(summary_path);
-    if !args.no_plots {
-        match plots(&dir, &scenario, &kept, &name) {
-            Ok(w) => written.extend(w),
-            Err(e) => return fail(e, 1),
+    let files = || -> Result<Vec<PathBuf>, String> {
+        let mut written = vec![csv_path, outdir.write("summary.json", text.as_bytes())?];
+        if !args.no_plots {
+            written.extend(plots(outdir.path(), &scenario, &kept, &name)?);
         }
-    }
+        Ok(written)
+    };
+    let written = match files().and_then(|w| outdir.commit(&w)) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
     let text = if args.json {
         format!("{text}\n")
     } else if args.quiet {
@@ -466,11 +472,12 @@ pub fn run(args: Args) -> ExitCode {
     } else {
         report(&out, &written)
     };
-    let mut stdout = io::stdout().lock();
-    let _ = write_stdout(&mut stdout, &text).and_then(|_| stdout.flush());
-    if interrupted {
-        ExitCode::from(EXIT_INTERRUPTED)
-    } else {
-        ExitCode::SUCCESS
-    }
+    finish(
+        &text,
+        if interrupted {
+            interrupted_code()
+        } else {
+            ExitCode::SUCCESS
+        },
+    )
 }

@@ -15,8 +15,6 @@ use fovservo_sim::{Arm2, Model};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::report::temp_path;
-
 /// The font family every plot uses (DejaVu Sans, embedded).
 const FONT: &str = "sans-serif";
 
@@ -130,7 +128,8 @@ where
     Ok(())
 }
 
-/// Draws with both backends: `<stem>.svg` and `<stem>.png`, atomically.
+/// Draws with both backends: `<stem>.svg` and `<stem>.png` (into a
+/// command's staging folder, so no temporary names are needed here).
 fn both(
     dir: &Path,
     stem: &str,
@@ -141,18 +140,14 @@ fn both(
     fonts();
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    let tmp_svg = temp_path(&svg);
-    let tmp_png = temp_path(&png);
     {
-        let root = SVGBackend::new(&tmp_svg, size).into_drawing_area();
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
         draw(root)?;
     }
     {
-        let root = BitMapBackend::new(&tmp_png, size).into_drawing_area();
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
         draw_png(root)?;
     }
-    std::fs::rename(&tmp_svg, &svg)?;
-    std::fs::rename(&tmp_png, &png)?;
     Ok(vec![svg, png])
 }
 

@@ -72,6 +72,70 @@ impl ScenarioError {
     }
 }
 
+/// The longest source line quoted in a TOML error [characters]; a longer
+/// one (a deeply nested array, a binary file) is cited by line and column.
+const MAX_QUOTED_LINE: usize = 200;
+
+/// A TOML error as text: the parser's message with the offending line and
+/// a caret, or — when that line is long — the line and column only, so that
+/// a message never echoes kilobytes of input.
+pub fn toml_error(e: &toml::de::Error, source: &str) -> String {
+    let Some(span) = e.span().filter(|sp| sp.start <= source.len()) else {
+        return e.to_string();
+    };
+    let before = source.get(..span.start).unwrap_or("");
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line_text = source[line_start..].lines().next().unwrap_or("");
+    if line_text.chars().count() <= MAX_QUOTED_LINE {
+        return e.to_string();
+    }
+    let column = before[line_start..].chars().count() + 1;
+    format!("at line {line}, column {column}: {}", e.message().trim())
+}
+
+/// The longest scenario name [characters].
+pub const MAX_NAME_CHARS: usize = 100;
+
+/// Checks `name`: it becomes a folder name (`fovservo-out/<name>`), so it
+/// must be a plain file name — not empty, no `/` or `\`, not `.` or `..`,
+/// no control characters, at most [`MAX_NAME_CHARS`] characters.
+///
+/// # Errors
+/// A [`ScenarioError`] for key `name` with the value and what is allowed.
+pub fn check_name(name: Option<&str>) -> Result<(), ScenarioError> {
+    let Some(n) = name else { return Ok(()) };
+    let shown: String = n
+        .chars()
+        .take(MAX_NAME_CHARS)
+        .collect::<String>()
+        .escape_debug()
+        .to_string();
+    let why = if n.trim().is_empty() {
+        Some("is empty")
+    } else if n == "." || n == ".." {
+        Some("is a folder reference")
+    } else if n.contains(['/', '\\']) {
+        Some("contains a path separator")
+    } else if n.chars().any(char::is_control) {
+        Some("contains a control character")
+    } else if n.chars().count() > MAX_NAME_CHARS {
+        Some("is too long")
+    } else {
+        None
+    };
+    match why {
+        None => Ok(()),
+        Some(why) => Err(ScenarioError::new(
+            "name",
+            format!(
+                "\"{shown}\" {why}; the name names the output folder, so it must be a plain file name \
+                 (letters, digits, '-', '_', '.', spaces; not '.' or '..'; at most {MAX_NAME_CHARS} characters)"
+            ),
+        )),
+    }
+}
+
 /// A planar or a stereo scenario, as `[rig] kind` says.
 #[derive(Debug, Clone)]
 pub enum AnyScenario {
@@ -102,7 +166,7 @@ impl AnyScenario {
     pub fn from_toml(source: &str) -> Result<Self, ScenarioError> {
         let file: ScenarioFile = toml::from_str(source).map_err(|e| ScenarioError {
             key: String::new(),
-            message: format!("invalid scenario file: {e}"),
+            message: format!("invalid scenario file: {}", toml_error(&e, source)),
             line: None,
         })?;
         if is_stereo(&file) {
@@ -131,19 +195,29 @@ impl AnyScenario {
     }
 }
 
-/// The text of a preset or a file.
-fn source_of(name_or_path: &str) -> Result<String, ScenarioError> {
+/// The text of a preset or a file: a bare preset name is the preset, and
+/// anything else a path (a regular file of at most
+/// [`crate::files::MAX_SCENARIO_BYTES`]).
+///
+/// # Errors
+/// A [`ScenarioError`] saying why the file cannot be read.
+pub fn source_of(name_or_path: &str) -> Result<String, ScenarioError> {
     match presets::get(name_or_path) {
         Some(s) => Ok(s.to_string()),
-        None => std::fs::read_to_string(name_or_path).map_err(|e| {
-            ScenarioError::new(
-                "",
-                format!(
-                    "cannot read scenario {name_or_path:?}: {e}; give a file path or one of the presets: {}",
-                    presets::names().join(", ")
-                ),
-            )
-        }),
+        None => {
+            let path = std::path::Path::new(name_or_path);
+            if !path.exists() && !name_or_path.contains(std::path::MAIN_SEPARATOR) {
+                return Err(ScenarioError::new(
+                    "",
+                    format!(
+                        "no scenario {name_or_path:?}: no such file, and no preset of that name; the presets are: {}",
+                        presets::names().join(", ")
+                    ),
+                ));
+            }
+            crate::files::read_bounded(path, crate::files::MAX_SCENARIO_BYTES)
+                .map_err(|e| ScenarioError::new("", format!("scenario: {e}")))
+        }
     }
 }
 
@@ -153,8 +227,20 @@ fn source_of(name_or_path: &str) -> Result<String, ScenarioError> {
 /// A [`ScenarioError`] for an unreadable file or a syntax or type error.
 pub fn read_file(name_or_path: &str) -> Result<ScenarioFile, ScenarioError> {
     let source = source_of(name_or_path)?;
-    toml::from_str(&source)
-        .map_err(|e| ScenarioError::new("", format!("{name_or_path}: invalid scenario file: {e}")))
+    let file: ScenarioFile = toml::from_str(&source).map_err(|e| {
+        ScenarioError::new(
+            "",
+            format!(
+                "{name_or_path}: invalid scenario file: {}",
+                toml_error(&e, &source)
+            ),
+        )
+    })?;
+    check_name(file.name.as_deref()).map_err(|mut e| {
+        e.line = locate_top(&source, "name");
+        e
+    })?;
+    Ok(file)
 }
 
 impl Scenario {
@@ -166,7 +252,7 @@ impl Scenario {
     pub fn from_toml(source: &str) -> Result<Self, ScenarioError> {
         let file: ScenarioFile = toml::from_str(source).map_err(|e| ScenarioError {
             key: String::new(),
-            message: format!("invalid scenario file: {e}"),
+            message: format!("invalid scenario file: {}", toml_error(&e, source)),
             line: None,
         })?;
         let model = Model::build(&file).map_err(|mut e| {
@@ -219,15 +305,7 @@ impl Scenario {
                 ..e
             });
         }
-        let source = std::fs::read_to_string(name_or_path).map_err(|e| {
-            ScenarioError::new(
-                "",
-                format!(
-                    "cannot read scenario {name_or_path:?}: {e}; give a file path or one of the presets: {}",
-                    presets::names().join(", ")
-                ),
-            )
-        })?;
+        let source = source_of(name_or_path)?;
         Self::from_toml(&source).map_err(|e| ScenarioError {
             message: if e.key.is_empty() {
                 format!("{name_or_path}: {}", e.message)
@@ -239,10 +317,26 @@ impl Scenario {
     }
 }
 
+/// The 1-based line of a top-level `key =` (before any table header).
+pub(crate) fn locate_top(source: &str, key: &str) -> Option<usize> {
+    for (i, line) in source.lines().enumerate() {
+        let t = line.trim();
+        if t.starts_with('[') {
+            return None;
+        }
+        if t.split_once('=').is_some_and(|(lhs, _)| lhs.trim() == key) {
+            return Some(i + 1);
+        }
+    }
+    None
+}
+
 /// The 1-based line where `table.key` is set: the first `key =` line after
 /// the table's header (or inline in `[[table]]` arrays).
 pub(crate) fn locate(source: &str, dotted: &str) -> Option<usize> {
-    let (table, key) = dotted.rsplit_once('.')?;
+    let Some((table, key)) = dotted.rsplit_once('.') else {
+        return locate_top(source, dotted);
+    };
     let key = key.split('[').next()?;
     let mut in_table = false;
     for (i, line) in source.lines().enumerate() {

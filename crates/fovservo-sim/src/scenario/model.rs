@@ -154,6 +154,7 @@ impl Model {
     }
 
     pub(crate) fn build(file: &ScenarioFile) -> Result<Self, ScenarioError> {
+        super::check_name(file.name.as_deref())?;
         let from_pixels = super::sim::intrinsics(file.camera.as_ref())?.map(|k| Fov::from_intrinsics(&k));
         let rig = file.rig.as_ref().map(|r| build_rig(r, from_pixels)).transpose()?;
         let goal = goal_image(&file.goal, rig.as_ref())?;

@@ -618,6 +618,9 @@ impl StereoLoop {
                 .step(&Rhs { lp: self, held }, stop)
                 .map_err(RunError::Integration)?;
             metrics.steps += 1;
+            if crate::interrupt::requested() {
+                return Err(RunError::Interrupted { t: ode.t() });
+            }
             let crossed = |t: f64| {
                 let s = step.at(t);
                 event_values(&self.phi, Vec3::new(s[0], s[1], s[2]))

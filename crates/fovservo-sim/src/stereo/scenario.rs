@@ -296,6 +296,7 @@ impl StereoScenario {
     /// # Errors
     /// A [`ScenarioError`] naming the key.
     pub fn from_file(file: ScenarioFile) -> Result<Self, ScenarioError> {
+        crate::scenario::check_name(file.name.as_deref())?;
         let r = file.rig.as_ref().ok_or_else(|| err("rig", "is missing"))?;
         let rig = build_rig(r)?;
         let goal = goal_image(&file, &rig)?;
