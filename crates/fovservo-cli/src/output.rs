@@ -121,9 +121,11 @@ impl OutDir {
     pub fn create(dir: &Path) -> Result<Self, String> {
         let shown = dir.display();
         match std::fs::metadata(dir) {
-            Ok(m) if !m.is_dir() => return Err(format!(
+            Ok(m) if !m.is_dir() => {
+                return Err(format!(
                 "cannot write to {shown}: it exists and is not a folder; give the output folder another name"
-            )),
+            ))
+            }
             _ => {}
         }
         let created = !dir.exists();

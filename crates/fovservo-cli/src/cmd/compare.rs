@@ -86,6 +86,13 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
+    if args.shield_classical && sim.camera.sampling.is_none() {
+        return fail(
+            "--shield-classical: the shield acts on a sampled camera and this scenario's is continuous; \
+             set camera.rate [Hz] (--set camera.rate=30), or drop the flag",
+            EXIT_INVALID,
+        );
+    }
     let list = match contenders(&sim, jacobian) {
         Ok(c) => c,
         Err(e) => return fail(e, 1),

@@ -397,6 +397,12 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
 /// classical law of the same order, on the same starts, the classical gain
 /// set to the NF's slowest local rate at the goal.
 pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
+    if args.shield_classical {
+        return fail(
+            "--shield-classical is for planar scenarios; a stereo comparison runs each law as its scenario says",
+            EXIT_INVALID,
+        );
+    }
     let (sim, spec) = match simulation_and_starts(sc, &args.start) {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),

@@ -20,6 +20,8 @@ use crate::plot::basin::{self, ColorBy};
 
 /// Rows kept for the basin plots at most.
 pub const PLOT_ROWS: usize = 20_000;
+/// The largest `--max-speed` [m/s] (as `start.velocity` in a scenario).
+const MAX_SPEED: f64 = 1e3;
 /// Exit code of an interrupted sweep.
 const EXIT_INTERRUPTED: u8 = 130;
 
@@ -81,10 +83,10 @@ impl StartArgs {
     /// A message naming the bad argument.
     pub fn spec(&self, order: u8) -> Result<StartSpec, String> {
         let layout = sweep::parse_layout(&self.starts)?;
-        if !(self.max_speed.is_finite() && self.max_speed >= 0.0) {
+        if !(self.max_speed.is_finite() && (0.0..=MAX_SPEED).contains(&self.max_speed)) {
             return Err(format!(
-                "--max-speed {}: must be a number ≥ 0 [m/s]",
-                self.max_speed
+                "--max-speed {}: must be a number from 0 to {MAX_SPEED} [m/s]",
+                fovservo_sim::scenario::short(self.max_speed)
             ));
         }
         if self.max_speed > 0.0 && order == 1 {

@@ -20,7 +20,7 @@ pub use file::{
     StereoPoseSection,
 };
 pub use model::{ChainModel, Model};
-pub use sim::{AnyLoop, Simulation};
+pub use sim::{short, AnyLoop, Simulation};
 
 use std::fmt;
 
@@ -334,9 +334,16 @@ pub(crate) fn locate_top(source: &str, key: &str) -> Option<usize> {
 /// The 1-based line where `table.key` is set: the first `key =` line after
 /// the table's header (or inline in `[[table]]` arrays).
 pub(crate) fn locate(source: &str, dotted: &str) -> Option<usize> {
-    let Some((table, key)) = dotted.rsplit_once('.') else {
+    let Some((table, _)) = dotted.rsplit_once('.') else {
         return locate_top(source, dotted);
     };
+    // A key of an inline table (`intrinsics = { focal = … }`) is on the
+    // line of the table's own key.
+    locate_in_table(source, dotted).or_else(|| locate(source, table))
+}
+
+fn locate_in_table(source: &str, dotted: &str) -> Option<usize> {
+    let (table, key) = dotted.rsplit_once('.')?;
     let key = key.split('[').next()?;
     let mut in_table = false;
     for (i, line) in source.lines().enumerate() {

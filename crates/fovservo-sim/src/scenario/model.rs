@@ -266,6 +266,7 @@ fn build_rig(r: &RigSection, from_pixels: Option<Fov>) -> Result<Rig, ScenarioEr
                 r.baseline,
                 "the distance δ between the pinholes [m], a number > 0",
             )?;
+            let baseline = super::sim::positive("rig.baseline", baseline)?;
             let pixel_fov = from_pixels.map(|f| vec![f.min(), f.max()]);
             let fov_v = r.fov.as_deref().or(pixel_fov.as_deref()).ok_or_else(|| {
                 ScenarioError::new(
@@ -474,6 +475,16 @@ fn build_rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, Scen
                 ));
             }
             let k = nav.gain.unwrap_or([[1.0, 0.0], [0.0, 1.0]]);
+            if let Some(v) = k.iter().flatten().find(|v| !v.is_finite() || v.abs() > 1e6) {
+                return Err(ScenarioError::new(
+                    "nav.gain",
+                    format!(
+                        "{} is not allowed: every entry must be a finite number of magnitude at most 1e6 \
+                         (beyond that, f64 arithmetic loses the NF's other terms)",
+                        super::sim::short(*v)
+                    ),
+                ));
+            }
             let gain = Mat2::new(k[0][0], k[0][1], k[1][0], k[1][1]);
             let [f1, f2] = rig.fovs();
             let nf =

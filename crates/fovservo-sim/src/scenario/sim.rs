@@ -108,25 +108,123 @@ pub(crate) fn err(key: &str, m: impl Into<String>) -> ScenarioError {
     ScenarioError::new(key, m)
 }
 
-pub(crate) fn positive(key: &str, v: f64) -> Result<f64, ScenarioError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
+/// A number as messages print it: plain when short, in exponent form when
+/// its decimal expansion would be long (`1e308`, not 309 digits).
+pub fn short(v: f64) -> String {
+    let a = v.abs();
+    if v.is_finite() && a != 0.0 && !(1e-4..1e6).contains(&a) {
+        format!("{v:e}")
     } else {
-        Err(err(key, format!("{v} is not allowed: it must be a number > 0")))
+        format!("{v}")
     }
 }
 
-pub(crate) fn non_negative(key: &str, v: f64) -> Result<f64, ScenarioError> {
-    if v.is_finite() && v >= 0.0 {
+/// The range a key's magnitude must lie in, with its unit: where f64
+/// arithmetic stays meaningful for this simulation (no term lost in the
+/// cancellation of another, no step below the resolution of t), far wider
+/// than any physical set-up. Keys not listed take [`DEFAULT_RANGE`].
+fn range_of(key: &str) -> (f64, f64, &'static str) {
+    // `plant.links[1]` has the range of `plant.links`.
+    let base = key.split('[').next().unwrap_or(key);
+    match base {
+        "rig.baseline" => (1e-6, 1e6, " m"),
+        "rig.intrinsics.focal" | "camera.intrinsics.focal" => (1e-3, 1e7, " px"),
+        "rig.intrinsics.width" | "rig.intrinsics.height" | "camera.intrinsics.width" => (1.0, 1e7, " px"),
+        "plant.mass" | "plant.masses" => (1e-6, 1e6, " kg"),
+        "plant.friction" => (0.0, 1e6, " N s/m"),
+        "plant.links" => (1e-3, 1e3, " m"),
+        "plant.com" => (0.0, 1e3, " m"),
+        "plant.inertia" => (0.0, 1e6, " kg m²"),
+        "plant.gravity" => (0.0, 1e4, " m/s²"),
+        "start.velocity" => (0.0, 1e3, " m/s"),
+        "camera.rate" => (1e-3, 1e5, " Hz"),
+        "camera.noise" => (0.0, 1e3, " px"),
+        "sim.t_end" => (1e-6, 1e6, " s"),
+        "controller.alpha" | "controller.gain" | "controller.damping" => (1e-9, 1e6, ""),
+        "controller.speed_limit" => (1e-9, 1e3, " m/s"),
+        _ => DEFAULT_RANGE,
+    }
+}
+
+/// The range of a positive or non-negative key not listed in `range_of`.
+const DEFAULT_RANGE: (f64, f64, &str) = (1e-15, 1e9, "");
+
+/// A key's value: finite, > 0 and within the key's range.
+pub(crate) fn positive(key: &str, v: f64) -> Result<f64, ScenarioError> {
+    let (lo, hi, unit) = range_of(key);
+    let lo = if lo > 0.0 { lo } else { DEFAULT_RANGE.0 };
+    if v.is_finite() && v > 0.0 && (lo..=hi).contains(&v) {
         Ok(v)
+    } else if v.is_finite() && v > 0.0 {
+        Err(err(
+            key,
+            format!(
+                "{} is not allowed: it must be from {} to {}{unit} (outside that, f64 arithmetic loses the \
+                 simulation's other terms)",
+                short(v),
+                short(lo),
+                short(hi)
+            ),
+        ))
     } else {
-        Err(err(key, format!("{v} is not allowed: it must be a number ≥ 0")))
+        Err(err(
+            key,
+            format!("{} is not allowed: it must be a number > 0", short(v)),
+        ))
+    }
+}
+
+/// A key's value: finite, ≥ 0 and at most the key's upper bound.
+pub(crate) fn non_negative(key: &str, v: f64) -> Result<f64, ScenarioError> {
+    let (_, hi, unit) = range_of(key);
+    if v.is_finite() && (0.0..=hi).contains(&v) {
+        Ok(v)
+    } else if v.is_finite() && v > 0.0 {
+        Err(err(
+            key,
+            format!(
+                "{} is not allowed: it must be from 0 to {}{unit} (beyond that, f64 arithmetic loses the \
+                 simulation's other terms)",
+                short(v),
+                short(hi)
+            ),
+        ))
+    } else {
+        Err(err(
+            key,
+            format!("{} is not allowed: it must be a number ≥ 0", short(v)),
+        ))
+    }
+}
+
+/// Checks that every component of a vector key is finite and at most the
+/// key's bound in magnitude (gravity, start velocity).
+pub(crate) fn bounded_components(key: &str, v: &[f64]) -> Result<(), ScenarioError> {
+    let (_, hi, unit) = range_of(key);
+    match v.iter().find(|c| !c.is_finite() || c.abs() > hi) {
+        Some(&c) if c.is_finite() => Err(err(
+            key,
+            format!(
+                "{} is not allowed: each component must be at most {}{unit} in magnitude (beyond that, \
+                 f64 arithmetic loses the controller's terms)",
+                short(c),
+                short(hi)
+            ),
+        )),
+        Some(&c) => Err(err(
+            key,
+            format!("{} is not allowed: it must be finite", short(c)),
+        )),
+        None => Ok(()),
     }
 }
 
 fn finite_pair(key: &str, v: &[f64]) -> Result<Vec2, ScenarioError> {
     match v {
-        [a, b] if a.is_finite() && b.is_finite() => Ok(Vec2::new(*a, *b)),
+        [a, b] if a.is_finite() && b.is_finite() => {
+            bounded_components(key, v)?;
+            Ok(Vec2::new(*a, *b))
+        }
         _ => Err(err(
             key,
             format!("{v:?} is not allowed: it must be two finite numbers [x1, x2]"),
@@ -250,7 +348,10 @@ pub(crate) fn start_points<'a, T>(
 /// The first-order NF law of `[controller]` (gain, metric, speed limit,
 /// barrier), in any dimension.
 pub(crate) fn first_order_law<const N: usize>(c: &ControllerSection) -> Result<FirstOrder<N>, ScenarioError> {
-    let gain = c.gain.unwrap_or(1.0);
+    let gain = positive("controller.gain", c.gain.unwrap_or(1.0))?;
+    if let Some(v) = c.speed_limit {
+        positive("controller.speed_limit", v)?;
+    }
     FirstOrder::<N>::new(gain, metric(c)?, c.speed_limit)
         .map(|l| l.with_barrier(c.barrier.unwrap_or(false)))
         .map_err(|e| {
@@ -319,6 +420,8 @@ pub(crate) fn intrinsics(c: Option<&CameraModelSection>) -> Result<Option<Intrin
     let Some(i) = c.and_then(|c| c.intrinsics) else {
         return Ok(None);
     };
+    positive("camera.intrinsics.focal", i.focal)?;
+    positive("camera.intrinsics.width", i.width)?;
     let principal = i.principal.unwrap_or(0.5 * i.width);
     Intrinsics::new(i.focal, principal, i.width)
         .map(Some)
@@ -513,6 +616,18 @@ fn matrix(
     if !m.iter().all(|v| v.is_finite()) {
         return Err(err(key, "must contain only finite numbers"));
     }
+    let (_, hi, _) = range_of(key);
+    if let Some(v) = m.iter().find(|v| v.abs() > hi) {
+        return Err(err(
+            key,
+            format!(
+                "{} is not allowed: every entry must be at most {} in magnitude (beyond that, f64 arithmetic \
+                 loses the controller's other terms)",
+                short(*v),
+                short(hi)
+            ),
+        ));
+    }
     Ok(m)
 }
 
@@ -535,7 +650,7 @@ fn build_law<F: NavigationFunction<2>>(
     match (c.kind.as_str(), c.order) {
         ("nf", 1) => first_order_law(c).map(Law::NfFirst),
         ("nf", 2) => {
-            let alpha = c.alpha.unwrap_or(1.0);
+            let alpha = positive("controller.alpha", c.alpha.unwrap_or(1.0))?;
             let damping = matrix(
                 "controller.damping",
                 c.damping.as_ref().unwrap_or(&ScalarOrMatrix::Scalar(1.0)),
@@ -554,7 +669,7 @@ fn build_law<F: NavigationFunction<2>>(
         }
         ("classical", order @ (1 | 2)) => {
             let jacobian = classical_jacobian(c)?;
-            let gain = c.gain.unwrap_or(1.0);
+            let gain = positive("controller.gain", c.gain.unwrap_or(1.0))?;
             let goal_point = phi.goal_point();
             let q_goal = plant
                 .configuration(goal_point)
@@ -716,6 +831,52 @@ fn build_camera(c: Option<&CameraModelSection>) -> Result<CameraModel, ScenarioE
     })
 }
 
+/// The most integration steps `t_end / max_step` allows (a run of 10⁸ steps
+/// takes minutes; more would look like a hang).
+const MAX_STEPS: f64 = 1e8;
+/// The most camera frames a run may take (`t_end · rate`).
+const MAX_FRAMES: f64 = 1e8;
+/// The most frames of latency (each held in a buffer).
+const MAX_LATENCY: usize = 10_000;
+
+/// Checks a sampled camera against the run's length: a bounded number of
+/// frames, a bounded latency, and a first measurement before `t_end`.
+///
+/// # Errors
+/// A [`ScenarioError`] naming `camera.rate` or `camera.latency`.
+pub(crate) fn check_camera_timing(rate: f64, latency: usize, t_end: f64) -> Result<(), ScenarioError> {
+    if t_end * rate > MAX_FRAMES {
+        return Err(err(
+            "camera.rate",
+            format!(
+                "{} Hz is not allowed with sim.t_end = {} s: it makes {} frames, more than 10⁸; lower the rate or t_end",
+                short(rate),
+                short(t_end),
+                short((t_end * rate).floor())
+            ),
+        ));
+    }
+    if latency > MAX_LATENCY {
+        return Err(err(
+            "camera.latency",
+            format!("{latency} frames is not allowed: at most {MAX_LATENCY}"),
+        ));
+    }
+    if latency > 0 && latency as f64 / rate >= t_end {
+        return Err(err(
+            "camera.latency",
+            format!(
+                "{latency} frames at {} Hz delay every measurement by {} s, not less than sim.t_end = {} s: \
+                 the controller would never see a frame; lower the latency or raise the rate",
+                short(rate),
+                short(latency as f64 / rate),
+                short(t_end)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 pub(crate) fn build_settings(file: &ScenarioFile) -> Result<Settings, ScenarioError> {
     let d = Settings::default();
     let Some(s) = file.sim else { return Ok(d) };
@@ -728,6 +889,17 @@ pub(crate) fn build_settings(file: &ScenarioFile) -> Result<Settings, ScenarioEr
         ));
     }
     let max_step = positive("sim.max_step", s.max_step.unwrap_or(d.ode.h_max))?;
+    if t_end / max_step > MAX_STEPS {
+        return Err(err(
+            "sim.max_step",
+            format!(
+                "{} s is not allowed: it allows more than 10⁸ steps up to t_end = {} s; make it at least {} s",
+                short(max_step),
+                short(t_end),
+                short(t_end / MAX_STEPS)
+            ),
+        ));
+    }
     Ok(Settings {
         t_end,
         sample_dt,
@@ -858,6 +1030,9 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
         check_arm(arm, model)?;
     }
     let settings = build_settings(file)?;
+    if let Some(s) = camera.sampling {
+        check_camera_timing(s.rate, s.latency, settings.t_end)?;
+    }
     let (start, key, points) = start_points(file, "[x1, x2]", finite_pair)?;
     let velocity = finite_pair("start.velocity", start.velocity.as_deref().unwrap_or(&[0.0, 0.0]))?;
     if controller.order == 1 && velocity != Vec2::zeros() {
@@ -1005,10 +1180,12 @@ fn build_shield(
     }
     let on = c.shield.unwrap_or(default_on);
     if !on {
-        if c.shield_margin.is_some() && c.shield == Some(false) {
+        if c.shield_margin.is_some() {
+            // The same rule as for a stereo scenario: a key that cannot
+            // apply is refused, whatever its value.
             return Err(err(
                 "controller.shield_margin",
-                "is not used with shield = false; remove it",
+                "is not used without the shield (shield = false, or a continuous camera); remove it",
             ));
         }
         return Ok(None);
@@ -1028,7 +1205,7 @@ fn build_shield(
     let error = measurement_error_bound(camera);
     // Default margin: one error bound (the corners of the error box are
     // checked already; this keeps a little room besides).
-    let margin = c.shield_margin.unwrap_or(error);
+    let margin = non_negative("controller.shield_margin", c.shield_margin.unwrap_or(error))?;
     fovservo::control::Shield::new(1.0 / sampling.rate, error, margin)
         .map(Some)
         .map_err(|e| {

@@ -71,7 +71,10 @@ pub struct StereoSimulation {
 
 fn triple(key: &str, v: &[f64]) -> Result<Vec3, ScenarioError> {
     match v {
-        [a, b, c] if a.is_finite() && b.is_finite() && c.is_finite() => Ok(Vec3::new(*a, *b, *c)),
+        [a, b, c] if a.is_finite() && b.is_finite() && c.is_finite() => {
+            crate::scenario::sim::bounded_components(key, v)?;
+            Ok(Vec3::new(*a, *b, *c))
+        }
         _ => Err(err(
             key,
             format!("{v:?} is not allowed: it must be three finite numbers [x, y, z]"),
@@ -383,6 +386,9 @@ impl StereoScenario {
         let plant = build_plant(file, c.order)?;
         let law = build_law(c, &self.phi, &plant)?;
         let settings = build_settings(file)?;
+        if let Some(cam) = &camera {
+            crate::scenario::sim::check_camera_timing(cam.rate, cam.latency, settings.t_end)?;
+        }
         let starts = build_starts(file, &self.phi, &plant, &law)?;
         if matches!(law, StereoLaw::NfSecond(l) if l.barrier()) && camera.is_some() {
             return Err(err(
@@ -561,7 +567,7 @@ fn build_shield(
         if c.shield_margin.is_some() {
             return Err(err(
                 "controller.shield_margin",
-                "is not used without the shield; remove it",
+                "is not used without the shield (shield = false, or a continuous camera); remove it",
             ));
         }
         return Ok(None);
@@ -581,7 +587,7 @@ fn build_shield(
     let error = cam.pixels.map_or(0.0, |(focal, _)| {
         (3.0 * cam.noise_px + if cam.quantize { 0.5 } else { 0.0 }) / focal
     });
-    let margin = c.shield_margin.unwrap_or(error);
+    let margin = non_negative("controller.shield_margin", c.shield_margin.unwrap_or(error))?;
     Shield::new(1.0 / cam.rate, error, margin).map(Some).map_err(|e| {
         err(
             "controller.shield_margin",
@@ -714,7 +720,7 @@ fn build_law(
     match (c.kind.as_str(), c.order) {
         ("nf", 1) => first_order_law(c).map(StereoLaw::NfFirst),
         ("nf", 2) => {
-            let alpha = c.alpha.unwrap_or(1.0);
+            let alpha = positive("controller.alpha", c.alpha.unwrap_or(1.0))?;
             let damping = damping_value("controller.damping", c.damping.as_ref(), || {
                 critical_damping(mass, &(h_task * alpha))
             })?;
@@ -724,7 +730,7 @@ fn build_law(
         }
         ("classical", order @ (1 | 2)) => {
             let jacobian = classical_jacobian(c)?;
-            let gain = c.gain.unwrap_or(1.0);
+            let gain = positive("controller.gain", c.gain.unwrap_or(1.0))?;
             let goal_jacobian = phi.rig().jacobian(goal).map_err(|u| err("goal", u.to_string()))?;
             let speed_limit = if order == 1 { c.speed_limit } else { None };
             let law = Classical::<3>::new(gain, jacobian, phi.image_nf().goal(), goal_jacobian, speed_limit)
