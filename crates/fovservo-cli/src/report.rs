@@ -146,7 +146,7 @@ pub fn table(runs: &[Run], sim: &Simulation) -> String {
             s,
             "{:<20} {:>5} {:<14} {:>10.3} {:>12} {:>10.4} {:>10.3} {:>11.2e}",
             r.controller,
-            r.start + 1,
+            r.start,
             r.result.outcome.as_str(),
             r.result.last.t,
             m.time_to_converge.map_or("-".into(), |t| format!("{t:.3}")),

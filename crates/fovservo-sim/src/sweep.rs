@@ -868,6 +868,24 @@ mod tests {
     }
 
     #[test]
+    fn start_counts_that_do_not_fit_are_too_large() {
+        assert_eq!(parse_layout("grid:100"), Ok(Layout::Grid(100)));
+        for s in [
+            "grid:18446744073709551615",
+            "grid:18446744073709551616",
+            "random:1000000001",
+        ] {
+            assert!(parse_layout(s).unwrap_err().contains("too large"), "{s}");
+        }
+        for s in ["grid:x", "grid:-1", "grid:", "grid:1e3"] {
+            assert!(parse_layout(s).unwrap_err().contains("whole number"), "{s}");
+        }
+        // The largest grid's side squared fits, and so does every index.
+        let side = (MAX_STARTS as f64).sqrt().ceil() as u64;
+        assert!(side.checked_mul(side).is_some_and(|n| n < 2 * MAX_STARTS));
+    }
+
+    #[test]
     fn histogram_quantiles_are_within_a_bin() {
         let mut h = Histogram::default();
         for i in 1..=1000 {

@@ -1,11 +1,10 @@
 //! `fovservo scenarios [show NAME]`.
 
-use std::io::{self, Write};
 use std::process::ExitCode;
 
 use fovservo_sim::presets;
 
-use crate::output::{fail, write_stdout, EXIT_INVALID};
+use crate::output::{fail, finish, EXIT_INVALID};
 
 /// Arguments of `fovservo scenarios`.
 #[derive(clap::Args)]
@@ -47,10 +46,5 @@ pub fn run(args: Args) -> ExitCode {
             }
         },
     };
-    let mut out = io::stdout().lock();
-    match write_stdout(&mut out, &text).and_then(|_| out.flush()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.kind() == io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
-        Err(e) => fail(e, 1),
-    }
+    finish(&text, ExitCode::SUCCESS)
 }

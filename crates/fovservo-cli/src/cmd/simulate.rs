@@ -224,7 +224,7 @@ pub fn run_all(sim: &Simulation, quiet: bool) -> Result<Vec<Run>, String> {
         let mut trace = Vec::new();
         let result = lp
             .run(*start, &mut trace)
-            .map_err(|e| format!("start {}: {e}", i + 1))?;
+            .map_err(|e| format!("start {i}: {e}"))?;
         runs.push(Run {
             controller: sim.law.name().to_string(),
             start: i,

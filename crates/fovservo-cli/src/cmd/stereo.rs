@@ -107,7 +107,7 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
         let mut trace = Vec::new();
         match lp.run(*start, Some(&mut trace)) {
             Ok(r) => results.push(r),
-            Err(e) => return simulate::interrupted_or(format!("start {}: {e}", i + 1)),
+            Err(e) => return simulate::interrupted_or(format!("start {i}: {e}")),
         }
         runs.push((law.clone(), i, trace));
     }
@@ -206,7 +206,7 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
         let _ = writeln!(
             s,
             "{:>5}  {:>28}  {:>13}  {:>10}  {:>12.4e}  {:>10.3}",
-            i + 1,
+            i,
             format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]),
             r.outcome.as_str(),
             r.metrics

@@ -483,3 +483,35 @@ pub fn run(args: Args) -> ExitCode {
         },
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shard_ranges_tile_any_count_without_overflow() {
+        for count in [0, 1, 7, 1000, usize::MAX / 2, usize::MAX] {
+            for n in [1, 2, 3, 8] {
+                let mut at = 0;
+                for i in 1..=n {
+                    let r = shard_range(count, i, n);
+                    assert_eq!(r.start, at, "count {count}, shard {i}/{n}");
+                    assert!(r.end >= r.start);
+                    at = r.end;
+                }
+                assert_eq!(at, count, "count {count} in {n} shards");
+            }
+        }
+        assert_eq!(shard_range(1_000_000_000, 2, 2), 500_000_000..1_000_000_000);
+    }
+
+    #[test]
+    fn shards_that_do_not_fit_are_refused_as_too_large() {
+        assert_eq!(parse_shard("3/8"), Ok((3, 8)));
+        assert!(parse_shard("1/18446744073709551616")
+            .unwrap_err()
+            .contains("too large"));
+        assert!(parse_shard("0/2").unwrap_err().contains("expected I/N"));
+        assert!(parse_shard("-1/2").unwrap_err().contains("expected I/N"));
+    }
+}

@@ -743,6 +743,13 @@ where
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
             (a.min(p.1), b.max(p.1))
         });
+    // No point (an interrupted study) or a non-finite size: plotters would
+    // search for tick marks on an infinite range for ever.
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+        (lo, hi)
+    } else {
+        (-1.0, 1.0)
+    };
     let pad = 0.05 * (hi - lo).max(1e-6);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, (FONT, 20))

@@ -333,7 +333,9 @@ fn build_rig(r: &RigSection, from_pixels: Option<Fov>) -> Result<Rig, ScenarioEr
                 })?;
                 built[i] = PlanarCamera::new(Pose2::new(p.theta, p.tx, p.ty), f);
             }
-            Rig::general(built[0], built[1]).map_err(|e| core_err("rig.camera", "these two cameras", e))
+            Rig::general(built[0], built[1]).map_err(|e| {
+                ScenarioError::new("rig.camera", format!("the two cameras do not make a rig: {e}"))
+            })
         }
         "stereo" => Err(ScenarioError::new(
             "rig.kind",

@@ -119,6 +119,17 @@ pub fn short(v: f64) -> String {
     }
 }
 
+/// A 2×2 matrix as a scenario file writes it, `[[a, b], [c, d]]`.
+fn matrix_text(m: &Mat2) -> String {
+    format!(
+        "[[{}, {}], [{}, {}]]",
+        short(m[(0, 0)]),
+        short(m[(0, 1)]),
+        short(m[(1, 0)]),
+        short(m[(1, 1)])
+    )
+}
+
 /// The range a key's magnitude must lie in, with its unit: where f64
 /// arithmetic stays meaningful for this simulation (no term lost in the
 /// cancellation of another, no step below the resolution of t), far wider
@@ -664,7 +675,11 @@ fn build_law<F: NavigationFunction<2>>(
                     } else {
                         "controller.damping"
                     };
-                    core(key, format!("alpha = {alpha}, damping = {damping:?}"), e)
+                    core(
+                        key,
+                        format!("alpha = {}, damping = {}", short(alpha), matrix_text(&damping)),
+                        e,
+                    )
                 })
         }
         ("classical", order @ (1 | 2)) => {
@@ -692,7 +707,7 @@ fn build_law<F: NavigationFunction<2>>(
                 )?;
                 // Reuse the core's validation of B.
                 SecondOrder::new(1.0, damping, None)
-                    .map_err(|e| core("controller.damping", format!("{damping:?}"), e))?;
+                    .map_err(|e| core("controller.damping", matrix_text(&damping), e))?;
                 Ok(Law::ClassicalSecond {
                     law,
                     damping,
@@ -1044,7 +1059,7 @@ pub(crate) fn build(file: &ScenarioFile, model: &Model) -> Result<Simulation, Sc
     let allow_uncertified = start.allow_uncertified.unwrap_or(false);
     for (i, x) in points.iter().enumerate() {
         let which = if points.len() > 1 {
-            format!("start {}: ", i + 1)
+            format!("start {i}: ")
         } else {
             String::new()
         };

@@ -183,7 +183,11 @@ fn build_rig(r: &RigSection) -> Result<StereoRig, ScenarioError> {
             if !all {
                 return Err(err(
                     "rig.pose",
-                    format!("{p:?} is not allowed: position and rotation must be finite numbers"),
+                    format!(
+                        "{{ position = {:?}, rotation = {:?} }} is not allowed: position and rotation must be finite numbers",
+                        p.position,
+                        [roll, pitch, yaw]
+                    ),
                 ));
             }
             let r = nalgebra::Rotation3::from_euler_angles(roll, pitch, yaw).into_inner();
@@ -777,7 +781,7 @@ fn build_starts(
     let nf_law = matches!(law, StereoLaw::NfFirst(_) | StereoLaw::NfSecond(_));
     for (i, x) in points.iter().enumerate() {
         let which = if points.len() > 1 {
-            format!("start {}: ", i + 1)
+            format!("start {i}: ")
         } else {
             String::new()
         };

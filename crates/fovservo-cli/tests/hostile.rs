@@ -1,0 +1,749 @@
+//! A hostile but fair user and a hostile environment (issue 12): nothing is
+//! lost, nothing hangs, every refusal says what is wrong. One test a family:
+//! names, temporaries, full disk, read-only targets, closed stdout,
+//! non-regular inputs, huge counts, co-process eval, overflow, partial
+//! merges, concurrent runs, interrupted runs.
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_fovservo"))
+}
+
+fn run(args: &[&str], cwd: &Path) -> Output {
+    bin().args(args).current_dir(cwd).output().unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fovservo-hostile-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Every entry below `dir`, as paths relative to it.
+fn tree(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            out.push(p.strip_prefix(dir).unwrap().display().to_string());
+            if p.is_dir() && !p.is_symlink() {
+                stack.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// No temporary or staging file anywhere below `dir`.
+fn assert_no_debris(dir: &Path) {
+    let debris: Vec<String> = tree(dir)
+        .into_iter()
+        .filter(|p| p.contains(".tmp") || p.contains(".fovservo-staging-"))
+        .collect();
+    assert!(debris.is_empty(), "debris left: {debris:?}");
+}
+
+/// Waits for `child` at most `limit`; kills it and fails when it hangs.
+fn wait_within(mut child: Child, limit: Duration, what: &str) -> Output {
+    let started = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return child.wait_with_output().unwrap();
+        }
+        if started.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what}: still running after {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn signal(child: &Child, sig: &str) {
+    let status = Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+#[test]
+fn scenario_names_are_plain_file_names() {
+    let dir = scratch("names");
+    let work = dir.join("a/b/c");
+    std::fs::create_dir_all(&work).unwrap();
+    for name in [
+        "name=\"../../../ESCAPED\"",
+        "name=\"/tmp/fovservo-escaped-absolute\"",
+        "name=\"\"",
+        "name=\"two\\nlines\"",
+        "name=\"..\"",
+    ] {
+        let o = run(&["simulate", "paper-case2", "--no-plots", "--set", name], &work);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(stderr(&o).contains("name: "), "{name}: {}", stderr(&o));
+    }
+    assert!(tree(&dir)
+        .iter()
+        .all(|p| !p.contains("ESCAPED") && !p.contains("fovservo-out")));
+    assert!(!Path::new("/tmp/fovservo-escaped-absolute").exists());
+    // check-rig takes its folder from the name too.
+    let file = work.join("bad.toml");
+    let src = fovservo_sim::presets::get("paper-case2")
+        .unwrap()
+        .replace("name = \"paper-case2\"", "name = \"../../x\"");
+    std::fs::write(&file, src).unwrap();
+    let o = run(&["check-rig", "bad.toml"], &work);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(tree(&dir).iter().all(|p| !p.ends_with("x-check-rig")));
+}
+
+#[test]
+fn links_in_the_output_folder_are_replaced_not_followed() {
+    let dir = scratch("links");
+    std::fs::create_dir_all(dir.join("o")).unwrap();
+    std::fs::write(dir.join("victim"), "precious").unwrap();
+    std::os::unix::fs::symlink(dir.join("victim"), dir.join("o/summary.json")).unwrap();
+    // Old-style predictable temporary names, pre-created as links.
+    for n in [".summary.1.tmp.json", ".trace.1.tmp.csv"] {
+        std::os::unix::fs::symlink(dir.join("victim"), dir.join("o").join(n)).unwrap();
+    }
+    let o = run(&["simulate", "paper-case2", "--no-plots", "--out", "o"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(dir.join("victim")).unwrap(), "precious");
+    let meta = std::fs::symlink_metadata(dir.join("o/summary.json")).unwrap();
+    assert!(meta.is_file(), "summary.json is still a link");
+    // A link where the lock goes is refused, not followed.
+    let d2 = dir.join("o2");
+    std::fs::create_dir_all(&d2).unwrap();
+    std::os::unix::fs::symlink(dir.join("victim"), d2.join(".fovservo.lock")).unwrap();
+    let o = run(&["simulate", "paper-case2", "--no-plots", "--out", "o2"], &dir);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(dir.join("victim")).unwrap(), "precious");
+}
+
+/// A file-size limit (`ulimit -f`) makes every large write fail as a full
+/// disk would: the command exits non-zero, leaves no temporary file, and the
+/// previous run's set stays whole.
+#[test]
+fn a_failed_write_leaves_the_previous_set_whole_and_no_debris() {
+    let dir = scratch("full");
+    let o = run(&["simulate", "paper-case2", "--out", "o"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before: Vec<(String, Vec<u8>)> = tree(&dir.join("o"))
+        .into_iter()
+        .filter(|n| !n.starts_with(".fovservo.lock"))
+        .map(|n| {
+            let bytes = std::fs::read(dir.join("o").join(&n)).unwrap();
+            (n, bytes)
+        })
+        .collect();
+    let bin = env!("CARGO_BIN_EXE_fovservo");
+    for cmd in [
+        format!("ulimit -f 8; exec {bin} simulate paper-case2 --set sim.t_end=20 --out o"),
+        format!("ulimit -f 8; exec {bin} sweep paper-case2 --starts random:3000 --no-plots --quiet --out o"),
+    ] {
+        let o = Command::new("sh")
+            .args(["-c", &cmd])
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{cmd}: exit 0");
+        assert!(stderr(&o).contains("error"), "{cmd}: {}", stderr(&o));
+        assert_no_debris(&dir);
+        let after: Vec<(String, Vec<u8>)> = tree(&dir.join("o"))
+            .into_iter()
+            .filter(|n| !n.starts_with(".fovservo.lock"))
+            .map(|n| {
+                let bytes = std::fs::read(dir.join("o").join(&n)).unwrap();
+                (n, bytes)
+            })
+            .collect();
+        assert!(after == before, "{cmd}: the previous run's files changed");
+    }
+    // A complete second run replaces the set: no plot of the first stays.
+    let o = run(&["simulate", "paper-case2", "--no-plots", "--out", "o"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        !dir.join("o/task.svg").exists(),
+        "a mixed set: the first run's plots stayed"
+    );
+}
+
+#[test]
+fn unwritable_targets_fail_with_a_message() {
+    let dir = scratch("unwritable");
+    std::fs::write(dir.join("a-file"), "keep").unwrap();
+    for args in [
+        vec!["check-rig", "paper-case2", "--out", "a-file"],
+        vec!["simulate", "paper-case2", "--no-plots", "--out", "a-file"],
+        vec!["sweep", "paper-case2", "--starts", "random:10", "--out", "a-file"],
+        vec![
+            "check-rig",
+            "paper-case2",
+            "--out",
+            "/proc/fovservo-no-such-place",
+        ],
+    ] {
+        let o = run(&args, &dir);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("error: cannot"), "{args:?}: {}", stderr(&o));
+        assert!(
+            o.stdout.is_empty(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+    }
+    assert_eq!(std::fs::read_to_string(dir.join("a-file")).unwrap(), "keep");
+}
+
+#[test]
+fn stdout_errors_exit_1_and_a_closed_reader_stays_quiet() {
+    let dir = scratch("stdout");
+    let full = || Stdio::from(std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap());
+    for args in [
+        vec![
+            "sweep",
+            "paper-case2",
+            "--starts",
+            "random:20",
+            "--no-plots",
+            "--json",
+            "--out",
+            "s",
+        ],
+        vec!["check-rig", "paper-case2", "--grid", "10", "--out", "c"],
+        vec!["scenarios"],
+    ] {
+        let o = bin()
+            .args(&args)
+            .current_dir(&dir)
+            .stdout(full())
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("cannot write to stdout"),
+            "{args:?}: {}",
+            stderr(&o)
+        );
+    }
+    // eval with stdout closed: refused instead of answering into nothing.
+    let cmd = format!(
+        "echo '{{\"x\": [0.3, 3.0]}}' | {} eval paper-case1 >&-",
+        env!("CARGO_BIN_EXE_fovservo")
+    );
+    let o = Command::new("sh").args(["-c", &cmd]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("stdout is closed"), "{}", stderr(&o));
+    // A reader that goes away is no error.
+    let mut child = bin()
+        .args(["scenarios", "show", "paper-case1"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success() && o.stderr.is_empty(), "{}", stderr(&o));
+}
+
+#[test]
+fn non_regular_scenarios_are_refused_at_once() {
+    let dir = scratch("nonregular");
+    let fifo = dir.join("fifo.toml");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    std::fs::create_dir_all(dir.join("folder.toml")).unwrap();
+    std::fs::write(dir.join("big.toml"), vec![b'#'; 2 << 20]).unwrap();
+    for (what, expect) in [
+        ("/dev/zero", "a device"),
+        ("./fifo.toml", "a named pipe"),
+        ("./folder.toml", "a folder"),
+        ("./big.toml", "at most"),
+    ] {
+        for cmd in ["simulate", "check-rig", "eval"] {
+            let child = bin()
+                .args([cmd, what])
+                .current_dir(&dir)
+                .stdin(Stdio::null())
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            let o = wait_within(child, Duration::from_secs(20), &format!("{cmd} {what}"));
+            assert_eq!(o.status.code(), Some(2), "{cmd} {what}: {}", stderr(&o));
+            assert!(stderr(&o).contains(expect), "{cmd} {what}: {}", stderr(&o));
+        }
+    }
+}
+
+#[test]
+fn huge_counts_and_rates_are_refused_with_the_argument_named() {
+    let dir = scratch("huge");
+    for (args, expect) in [
+        (
+            vec!["sweep", "paper-case2", "--starts", "grid:18446744073709551615"],
+            "too large",
+        ),
+        (
+            vec!["sweep", "paper-case2", "--starts", "grid:18446744073709551616"],
+            "too large",
+        ),
+        (
+            vec![
+                "sweep",
+                "paper-case2",
+                "--starts",
+                "random:18446744073709551615",
+                "--shard",
+                "2/2",
+            ],
+            "too large",
+        ),
+        (
+            vec!["sweep", "paper-case2", "--shard", "1/18446744073709551616"],
+            "too large",
+        ),
+        (vec!["check-rig", "paper-case2", "--grid", "0"], "--grid 0"),
+        (
+            vec!["check-rig", "paper-case2", "--grid", "18446744073709551615"],
+            "--grid",
+        ),
+        (
+            vec!["check-rig", "paper-case2", "--flows", "4294967296"],
+            "--flows",
+        ),
+        (vec!["check-rig", "paper-case2", "--flows", "0"], "--flows 0"),
+        (vec!["check-rig", "stereo-basic", "--flows", "0"], "--flows 0"),
+        (
+            vec!["simulate", "sampled-case1", "--set", "camera.rate=1e308"],
+            "camera.rate",
+        ),
+        (
+            vec!["sweep", "sampled-case1", "--set", "camera.rate=1e12"],
+            "camera.rate",
+        ),
+        (
+            vec![
+                "simulate",
+                "paper-case2",
+                "--set",
+                "sim.t_end=1e20",
+                "--set",
+                "sim.sample_dt=1e14",
+            ],
+            "sim.t_end",
+        ),
+        (
+            vec!["simulate", "paper-case1", "--set", "sim.max_step=1e-300"],
+            "sim.max_step",
+        ),
+        (
+            vec!["sweep", "paper-case1", "--max-speed", "1e308"],
+            "--max-speed",
+        ),
+    ] {
+        let child = bin()
+            .args(&args)
+            .current_dir(&dir)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let o = wait_within(child, Duration::from_secs(30), &format!("{args:?}"));
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
+    }
+    assert!(
+        !dir.join("fovservo-out").exists(),
+        "a refused run wrote something"
+    );
+}
+
+#[test]
+fn set_values_are_toml_values_and_a_bad_one_names_its_argument() {
+    let dir = scratch("set");
+    for (set, expect) in [
+        (
+            "sim.seed=18446744073709551615",
+            "--set \"sim.seed=18446744073709551615\"",
+        ),
+        ("controller.gain=[1,", "--set \"controller.gain=[1,\""),
+        ("controller.gain=\"abc\"", "[controller] gain = \"abc\""),
+        ("controller.gain=2 x", "--set \"controller.gain=2 x\""),
+    ] {
+        let o = run(&["simulate", "paper-case2", "--no-plots", "--set", set], &dir);
+        assert_eq!(o.status.code(), Some(2), "{set}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{set}: {}", stderr(&o));
+        assert!(
+            !stderr(&o).contains("(line ") && !stderr(&o).contains("at line"),
+            "{set}: a line of re-serialised text: {}",
+            stderr(&o)
+        );
+    }
+    // A bare word is a string (the shell strips the quotes of kind="nf").
+    let o = run(
+        &[
+            "simulate",
+            "classical-escape",
+            "--no-plots",
+            "--quiet",
+            "--set",
+            "controller.kind=nf",
+            "--set",
+            "controller.alpha=100",
+            "--set",
+            "controller.damping=critical",
+            "--set",
+            "controller.gain=",
+            "--set",
+            "controller.jacobian=",
+            "--set",
+            "sim.t_end=1",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    // A huge calibration error reaches the scenario as a float, not as a
+    // string of digits.
+    let key = fovservo_cli::cmd::robustness::error_key("focal", 1e19);
+    assert_eq!(key, "camera.calibration.focal_error=1e19");
+}
+
+#[test]
+fn a_file_named_like_a_preset_is_mentioned() {
+    let dir = scratch("shadow");
+    std::fs::write(dir.join("paper-case2"), "not a scenario").unwrap();
+    let o = run(&["simulate", "paper-case2", "--no-plots", "--quiet"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("using the built-in preset paper-case2"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&["simulate", "./paper-case2", "--no-plots", "--quiet"], &dir);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn eval_answers_a_co_process_line_by_line() {
+    let mut child = bin()
+        .args(["eval", "paper-case1"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines() {
+            if tx.send(line.unwrap()).is_err() {
+                break;
+            }
+        }
+    });
+    for x in ["0.3", "0.2", "0.1"] {
+        writeln!(stdin, "{{\"x\": [{x}, 3.0]}}").unwrap();
+        stdin.flush().unwrap();
+        let answer = rx
+            .recv_timeout(Duration::from_secs(20))
+            .expect("no answer while the writer waits: eval buffers its output");
+        let v: Value = serde_json::from_str(&answer).unwrap();
+        assert!(v["phi"].is_number(), "{answer}");
+    }
+    drop(stdin);
+    assert!(child.wait().unwrap().success());
+}
+
+#[test]
+fn eval_goes_on_after_a_bad_line_and_explains_every_null() {
+    let mut child = bin()
+        .args(["eval", "paper-case1"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    stdin
+        .write_all(
+            b"{\"x\": [0.3, 3.0]}\n\xff\xfe not utf-8\n{\"x\": [0.3, 3.0, 1.0]}\n{\"x\": [0.2, 3.0]}\n",
+        )
+        .unwrap();
+    drop(stdin);
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let lines: Vec<Value> = String::from_utf8(o.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 4, "{lines:?}");
+    assert!(lines[1]["error"]
+        .as_str()
+        .unwrap()
+        .starts_with("line 2: not valid UTF-8"));
+    assert!(lines[2]["error"].as_str().unwrap().starts_with("line 3: "));
+    assert!(
+        lines[3]["phi"].is_number(),
+        "the line after the bad ones was not evaluated"
+    );
+    // With --hessian a null Hessian comes with an error saying why.
+    for (scenario, y) in [
+        ("paper-case2", "[-0.5, 0.0]"),
+        ("stereo-basic", "[-0.1, -0.05, 0.05]"),
+    ] {
+        let mut child = bin()
+            .args(["eval", scenario, "--hessian"])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        writeln!(child.stdin.take().unwrap(), "{{\"y\": {y}}}").unwrap();
+        let o = child.wait_with_output().unwrap();
+        let v: Value = serde_json::from_str(String::from_utf8(o.stdout).unwrap().trim()).unwrap();
+        for k in ["hess_phi_image", "hess_phi_task"] {
+            if v[k].is_null() {
+                assert!(
+                    v["error"].as_str().is_some_and(|e| e.contains(k)),
+                    "{scenario}: {k} null without a reason: {v}"
+                );
+            }
+        }
+    }
+}
+
+/// Two shards of a 40-start sweep, `s1` and `s2`.
+fn shards(dir: &Path) {
+    for (i, out) in [("1/2", "s1"), ("2/2", "s2")] {
+        let o = run(
+            &[
+                "sweep",
+                "paper-case2",
+                "--starts",
+                "random:40",
+                "--seed",
+                "3",
+                "--shard",
+                i,
+                "--quiet",
+                "--no-plots",
+                "--out",
+                out,
+            ],
+            dir,
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+}
+
+fn edit(path: &Path, f: impl FnOnce(String) -> String) {
+    let text = std::fs::read_to_string(path).unwrap();
+    std::fs::write(path, f(text)).unwrap();
+}
+
+#[test]
+fn merge_refuses_shards_that_do_not_hold_exactly_their_range() {
+    let dir = scratch("merge");
+    let merge = |dir: &Path, extra: &[&str]| {
+        let mut args = vec!["merge", "s1", "s2", "--no-plots", "--quiet", "--out", "m"];
+        args.extend_from_slice(extra);
+        run(&args, dir)
+    };
+    type Spoil = Box<dyn Fn(&Path)>;
+    let cases: Vec<(&str, Spoil, &str)> = vec![
+        (
+            "three rows cut",
+            Box::new(|d: &Path| {
+                edit(&d.join("s1/starts.csv"), |t| {
+                    let lines: Vec<&str> = t.lines().collect();
+                    lines[..lines.len() - 3].join("\n") + "\n"
+                })
+            }),
+            "rows, but its summary.json counts",
+        ),
+        (
+            "a row duplicated",
+            Box::new(|d: &Path| {
+                edit(&d.join("s2/starts.csv"), |t| {
+                    let last = t.lines().last().unwrap().to_string();
+                    format!("{t}{last}\n")
+                })
+            }),
+            "each once",
+        ),
+        (
+            "another shard's rows",
+            Box::new(|d: &Path| {
+                std::fs::copy(d.join("s1/starts.csv"), d.join("s2/starts.csv")).unwrap();
+            }),
+            "outside this shard's range",
+        ),
+        (
+            "the interrupted key deleted",
+            Box::new(|d: &Path| {
+                edit(&d.join("s2/summary.json"), |t| {
+                    let mut v: Value = serde_json::from_str(&t).unwrap();
+                    v.as_object_mut().unwrap().remove("interrupted");
+                    v.to_string()
+                })
+            }),
+            "interrupted",
+        ),
+        (
+            "a shard missing",
+            Box::new(|d: &Path| {
+                std::fs::remove_dir_all(d.join("s2")).unwrap();
+                std::fs::create_dir_all(d.join("s2")).unwrap();
+                std::fs::copy(d.join("s1/starts.csv"), d.join("s2/starts.csv")).unwrap();
+                std::fs::copy(d.join("s1/summary.json"), d.join("s2/summary.json")).unwrap();
+            }),
+            "overlap",
+        ),
+    ];
+    for (what, spoil, expect) in cases {
+        let d = dir.join(what.replace(' ', "-"));
+        std::fs::create_dir_all(&d).unwrap();
+        shards(&d);
+        let o = merge(&d, &[]);
+        assert!(o.status.success(), "{what}: the untouched shards: {}", stderr(&o));
+        spoil(&d);
+        let o = merge(&d, &[]);
+        assert_eq!(o.status.code(), Some(2), "{what}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{what}: {}", stderr(&o));
+    }
+    // One shard of two: refused, or merged with --partial and said so.
+    let d = dir.join("partial");
+    std::fs::create_dir_all(&d).unwrap();
+    shards(&d);
+    let o = run(&["merge", "s1", "--no-plots", "--quiet", "--out", "m"], &d);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("starts 20..40 are missing"), "{}", stderr(&o));
+    let o = run(
+        &["merge", "s1", "--no-plots", "--quiet", "--partial", "--out", "m"],
+        &d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(d.join("m/summary.json")).unwrap()).unwrap();
+    assert_eq!(v["partial"], true);
+    assert_eq!(v["sweep"]["shard"]["missing_ranges"][0][0], 20);
+}
+
+#[test]
+fn a_busy_output_folder_is_refused_naming_its_holder() {
+    let dir = scratch("busy");
+    let held = fovservo_cli::output::OutDir::create(&dir.join("o")).unwrap();
+    for args in [
+        vec!["simulate", "paper-case2", "--no-plots", "--out", "o"],
+        vec!["sweep", "paper-case2", "--starts", "random:10", "--out", "o"],
+        vec!["check-rig", "paper-case2", "--grid", "10", "--out", "o"],
+    ] {
+        let o = run(&args, &dir);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        let e = stderr(&o);
+        assert!(
+            e.contains("in use by another fovservo run")
+                && e.contains(&format!("pid {}", std::process::id())),
+            "{args:?}: {e}"
+        );
+    }
+    drop(held);
+    let o = run(&["simulate", "paper-case2", "--no-plots", "--out", "o"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn interrupted_compare_and_robustness_write_what_is_done() {
+    let dir = scratch("interrupt");
+    for (args, file) in [
+        (
+            vec![
+                "compare",
+                "paper-case1",
+                "--starts",
+                "random:400000",
+                "--quiet",
+                "--no-plots",
+                "--out",
+                "c",
+            ],
+            "c/compare.json",
+        ),
+        (
+            vec![
+                "robustness",
+                "paper-case1",
+                "--error",
+                "baseline",
+                "--sizes=0,0.1",
+                "--starts",
+                "random:400000",
+                "--out",
+                "r",
+            ],
+            "r/robustness.json",
+        ),
+    ] {
+        let child = bin()
+            .args(&args)
+            .current_dir(&dir)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(2500));
+        signal(&child, "-INT");
+        let o = wait_within(child, Duration::from_secs(60), &format!("{args:?} after Ctrl-C"));
+        assert_eq!(o.status.code(), Some(130), "{args:?}: {}", stderr(&o));
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap();
+        assert_eq!(v["interrupted"], true, "{file}");
+        assert_no_debris(&dir);
+    }
+}
+
+#[test]
+fn sigterm_stops_a_long_run_inside_a_start() {
+    let dir = scratch("sigterm");
+    // One start that runs long: a tight step bound and a long horizon.
+    let child = bin()
+        .args([
+            "simulate",
+            "paper-case2",
+            "--no-plots",
+            "--set",
+            "sim.t_end=100000",
+            "--set",
+            "sim.stop_on_goal=false",
+            "--set",
+            "sim.sample_dt=100",
+            "--set",
+            "sim.max_step=0.001",
+            "--out",
+            "o",
+        ])
+        .current_dir(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&child, "-TERM");
+    let o = wait_within(child, Duration::from_secs(20), "simulate after SIGTERM");
+    assert_eq!(o.status.code(), Some(143), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
+    assert!(!dir.join("o").exists(), "an interrupted simulate left a folder");
+}
