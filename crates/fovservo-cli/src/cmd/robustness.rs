@@ -100,11 +100,18 @@ fn planar_points(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (Stri
     for &size in &args.sizes {
         let mut sets = args.set.clone();
         sets.push(error_key(&args.error, size));
-        let scenario = load_with_overrides(&args.scenario, &sets)
-            .map_err(|e| (format!("error size {size}: {e}"), EXIT_INVALID))?;
-        let sim = scenario
-            .simulation()
-            .map_err(|e| (format!("error size {size}: {e}"), EXIT_INVALID))?;
+        let scenario = load_with_overrides(&args.scenario, &sets).map_err(|e| {
+            (
+                format!("error size {}: {e}", fovservo_sim::scenario::short(size)),
+                EXIT_INVALID,
+            )
+        })?;
+        let sim = scenario.simulation().map_err(|e| {
+            (
+                format!("error size {}: {e}", fovservo_sim::scenario::short(size)),
+                EXIT_INVALID,
+            )
+        })?;
         let list = contenders(&sim, ClassicalJacobian::Current).map_err(|e| (e, 1))?;
         let starts = Starts::new(
             &sim.model,

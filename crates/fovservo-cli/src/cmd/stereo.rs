@@ -563,7 +563,12 @@ pub fn robustness_points(
     for &size in &args.sizes {
         let mut sets = args.set.clone();
         sets.push(error_key(&args.error, size));
-        let bad = |e: String| (format!("error size {size}: {e}"), EXIT_INVALID);
+        let bad = |e: String| {
+            (
+                format!("error size {}: {e}", fovservo_sim::scenario::short(size)),
+                EXIT_INVALID,
+            )
+        };
         let sc = match simulate::load_any(&args.scenario, &sets).map_err(bad)? {
             fovservo_sim::AnyScenario::Stereo(s) => s,
             fovservo_sim::AnyScenario::Planar(_) => return Err(bad("not a stereo scenario".into())),

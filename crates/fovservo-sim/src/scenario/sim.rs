@@ -119,6 +119,30 @@ pub fn short(v: f64) -> String {
     }
 }
 
+/// The largest relative calibration error (the controller believes up to
+/// 11 times the true baseline or focal length).
+const MAX_RELATIVE_ERROR: f64 = 10.0;
+
+/// A relative calibration error `e` (believed = (1 + e) · true): finite,
+/// > −1 and at most [`MAX_RELATIVE_ERROR`]; 0 when absent.
+///
+/// # Errors
+/// A [`ScenarioError`] naming `key`.
+pub(crate) fn relative_error(key: &str, e: Option<f64>) -> Result<f64, ScenarioError> {
+    let e = e.unwrap_or(0.0);
+    if e.is_finite() && e > -1.0 && e <= MAX_RELATIVE_ERROR {
+        Ok(e)
+    } else {
+        Err(err(
+            key,
+            format!(
+                "{} is not allowed: a relative error must be a finite number > −1 and at most {MAX_RELATIVE_ERROR}",
+                short(e)
+            ),
+        ))
+    }
+}
+
 /// A 2×2 matrix as a scenario file writes it, `[[a, b], [c, d]]`.
 fn matrix_text(m: &Mat2) -> String {
     format!(
@@ -726,13 +750,7 @@ fn build_law<F: NavigationFunction<2>>(
 /// The controller's believed rig: translations scaled by `1 + baseline_error`,
 /// camera 2's pose offset by `pose_error`.
 fn calibrated_rig(rig: &Rig, cal: &super::file::CalibrationSection) -> Result<Rig, ScenarioError> {
-    let scale = 1.0 + cal.baseline_error.unwrap_or(0.0);
-    if !(scale.is_finite() && scale > 0.0) {
-        return Err(err(
-            "camera.calibration.baseline_error",
-            "must be a finite number > −1",
-        ));
-    }
+    let scale = 1.0 + relative_error("camera.calibration.baseline_error", cal.baseline_error)?;
     let mut cams = *rig.cameras();
     for (i, cam) in cams.iter_mut().enumerate() {
         let p = cam.cam_from_world;
@@ -740,10 +758,19 @@ fn calibrated_rig(rig: &Rig, cal: &super::file::CalibrationSection) -> Result<Ri
         let mut t = p.translation() * scale;
         if i == 1 {
             if let Some(e) = cal.pose_error {
-                if !(e.theta.is_finite() && e.tx.is_finite() && e.ty.is_finite()) {
+                if !(e.theta.is_finite() && e.tx.is_finite() && e.ty.is_finite())
+                    || e.theta.abs() > std::f64::consts::PI
+                    || e.tx.abs().max(e.ty.abs()) > 1e3
+                {
                     return Err(err(
                         "camera.calibration.pose_error",
-                        "must contain finite numbers",
+                        format!(
+                            "{{ theta = {}, tx = {}, ty = {} }} is not allowed: theta must be finite and at most π \
+                             [rad] in magnitude, tx and ty at most 1000 [m]",
+                            short(e.theta),
+                            short(e.tx),
+                            short(e.ty)
+                        ),
                     ));
                 }
                 theta += e.theta;
@@ -799,14 +826,11 @@ fn build_camera(c: Option<&CameraModelSection>) -> Result<CameraModel, ScenarioE
         }
     }
     let intrinsics = intrinsics(Some(c))?;
-    let focal_error = c.calibration.and_then(|k| k.focal_error).unwrap_or(0.0);
-    let focal_scale = 1.0 + focal_error;
-    if !(focal_scale.is_finite() && focal_scale > 0.0) {
-        return Err(err(
+    let focal_scale = 1.0
+        + relative_error(
             "camera.calibration.focal_error",
-            format!("{focal_error} must be a finite number > −1"),
-        ));
-    }
+            c.calibration.and_then(|k| k.focal_error),
+        )?;
     let sampling =
         match c.rate {
             None => {

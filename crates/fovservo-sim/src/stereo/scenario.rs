@@ -452,22 +452,10 @@ fn calibrated(file: &ScenarioFile, phi: &StereoPullback) -> Result<(StereoPullba
         cal.pose_error.is_some(),
         "by a stereo scenario (it is camera 2's planar pose)",
     )?;
-    let e = cal.baseline_error.unwrap_or(0.0);
+    let e = crate::scenario::sim::relative_error("camera.calibration.baseline_error", cal.baseline_error)?;
     let baseline = (1.0 + e) * phi.rig().baseline();
-    if !(baseline.is_finite() && baseline > 0.0) {
-        return Err(err(
-            "camera.calibration.baseline_error",
-            format!("{e} is not allowed: it must be a finite number > −1"),
-        ));
-    }
-    let focal_error = cal.focal_error.unwrap_or(0.0);
-    let focal_scale = 1.0 + focal_error;
-    if !(focal_scale.is_finite() && focal_scale > 0.0) {
-        return Err(err(
-            "camera.calibration.focal_error",
-            format!("{focal_error} is not allowed: it must be a finite number > −1"),
-        ));
-    }
+    let focal_scale =
+        1.0 + crate::scenario::sim::relative_error("camera.calibration.focal_error", cal.focal_error)?;
     let believed = phi
         .rig()
         .with_baseline(baseline)
