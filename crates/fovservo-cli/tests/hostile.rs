@@ -153,7 +153,10 @@ fn a_failed_write_leaves_the_previous_set_whole_and_no_debris() {
         .collect();
     let bin = env!("CARGO_BIN_EXE_fovservo");
     for cmd in [
+        // The limits [512-byte blocks] stop a run at its trace, an SVG, a PNG.
         format!("ulimit -f 8; exec {bin} simulate paper-case2 --set sim.t_end=20 --out o"),
+        format!("ulimit -f 300; exec {bin} simulate paper-case2 --out o"),
+        format!("ulimit -f 600; exec {bin} simulate paper-case2 --out o"),
         format!("ulimit -f 8; exec {bin} sweep paper-case2 --starts random:3000 --no-plots --quiet --out o"),
     ] {
         let o = Command::new("sh")
@@ -162,7 +165,12 @@ fn a_failed_write_leaves_the_previous_set_whole_and_no_debris() {
             .output()
             .unwrap();
         assert!(!o.status.success(), "{cmd}: exit 0");
-        assert!(stderr(&o).contains("error"), "{cmd}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains("error") && e.contains("File too large"), "{cmd}: {e}");
+        assert!(
+            !e.contains('{') && !e.contains("staging"),
+            "{cmd}: a Debug dump or a staging path: {e}"
+        );
         assert_no_debris(&dir);
         let after: Vec<(String, Vec<u8>)> = tree(&dir.join("o"))
             .into_iter()
@@ -287,6 +295,24 @@ fn non_regular_scenarios_are_refused_at_once() {
             assert_eq!(o.status.code(), Some(2), "{cmd} {what}: {}", stderr(&o));
             assert!(stderr(&o).contains(expect), "{cmd} {what}: {}", stderr(&o));
         }
+    }
+}
+
+#[test]
+fn a_long_or_deeply_nested_line_is_cited_not_echoed() {
+    let dir = scratch("longline");
+    let deep = format!("a = {}{}\n", "[".repeat(5000), "]".repeat(5000));
+    let long = format!("[rig]\nkind = \"{}\n", "a".repeat(20_000));
+    for (file, text, expect) in [("deep.toml", deep, "recursion"), ("long.toml", long, "line 2")] {
+        std::fs::write(dir.join(file), text).unwrap();
+        let o = run(&["simulate", &format!("./{file}")], &dir);
+        assert_eq!(o.status.code(), Some(2), "{file}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{file}: {}", stderr(&o));
+        assert!(
+            stderr(&o).len() < 400,
+            "{file}: a {} byte message",
+            stderr(&o).len()
+        );
     }
 }
 

@@ -144,10 +144,22 @@ fn both(
         let root = SVGBackend::new(&svg, size).into_drawing_area();
         draw(root)?;
     }
+    // The bitmap is drawn in memory and encoded here, so that a failed
+    // write is reported as the I/O error it is.
+    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
-        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
         draw_png(root)?;
     }
+    let mut bytes = Vec::new();
+    image::ImageEncoder::write_image(
+        image::codecs::png::PngEncoder::new(&mut bytes),
+        &rgb,
+        size.0,
+        size.1,
+        image::ColorType::Rgb8,
+    )?;
+    std::fs::write(&png, bytes).map_err(|e| format!("{stem}.png: {e}"))?;
     Ok(vec![svg, png])
 }
 
