@@ -4,6 +4,13 @@
 
 use nalgebra::{SMatrix, SVector};
 
+/// Without `std`, the float functions (`sqrt`, `powf`, `atan2`, …) come from
+/// `libm` through nalgebra's scalar traits; with `std` the inherent methods
+/// are used and these imports are not needed.
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
+
 /// The scalar type of the whole crate.
 pub type Real = f64;
 /// A point or vector in the plane (task space, or binocular image space).
@@ -41,7 +48,7 @@ pub struct Pose2 {
 }
 
 impl Pose2 {
-    /// The pose with rotation angle `theta` [rad] and translation `(tx, ty)`.
+    /// The pose with rotation angle `theta` \[rad\] and translation `(tx, ty)`.
     pub fn new(theta: Real, tx: Real, ty: Real) -> Self {
         let (sin, cos) = theta.sin_cos();
         Self::from_cos_sin(cos, sin, tx, ty)
@@ -63,7 +70,7 @@ impl Pose2 {
         Self::from_cos_sin(1.0, 0.0, 0.0, 0.0)
     }
 
-    /// The rotation angle θ [rad], in (−π, π].
+    /// The rotation angle θ \[rad\], in (−π, π].
     pub fn angle(&self) -> Real {
         self.sin.atan2(self.cos)
     }
