@@ -381,6 +381,27 @@ fn huge_counts_and_rates_are_refused_with_the_argument_named() {
             vec!["sweep", "paper-case1", "--max-speed", "1e308"],
             "--max-speed",
         ),
+        // An option that cannot apply is refused, not ignored.
+        (
+            vec![
+                "compare",
+                "paper-case1",
+                "--starts",
+                "random:10",
+                "--shield-classical",
+            ],
+            "--shield-classical",
+        ),
+        (
+            vec![
+                "compare",
+                "stereo-basic",
+                "--starts",
+                "random:10",
+                "--shield-classical",
+            ],
+            "--shield-classical",
+        ),
     ] {
         let child = bin()
             .args(&args)
@@ -447,6 +468,37 @@ fn set_values_are_toml_values_and_a_bad_one_names_its_argument() {
     // string of digits.
     let key = fovservo_cli::cmd::robustness::error_key("focal", 1e19);
     assert_eq!(key, "camera.calibration.focal_error=1e19");
+}
+
+#[test]
+fn starts_are_numbered_from_0_everywhere() {
+    let dir = scratch("numbering");
+    let o = run(&["simulate", "paper-case2", "--no-plots", "--out", "o"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout);
+    let first = table.lines().nth(1).unwrap();
+    assert_eq!(first.split_whitespace().nth(1), Some("0"), "{table}");
+    let csv = std::fs::read_to_string(dir.join("o/trace.csv")).unwrap();
+    assert!(csv.lines().nth(1).unwrap().starts_with("0,"), "trace.csv");
+    let o = run(
+        &[
+            "sweep",
+            "paper-case2",
+            "--starts",
+            "random:5",
+            "--no-plots",
+            "--quiet",
+            "--out",
+            "s",
+        ],
+        &dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = std::fs::read_to_string(dir.join("s/starts.csv")).unwrap();
+    assert!(
+        rows.lines().nth(1).unwrap().starts_with("0,"),
+        "starts.csv: {rows}"
+    );
 }
 
 #[test]
