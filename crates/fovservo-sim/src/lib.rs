@@ -8,6 +8,8 @@ pub mod certify;
 pub mod closed_loop;
 pub mod compare;
 mod events;
+pub mod files;
+pub mod interrupt;
 pub mod noise;
 pub mod ode;
 pub mod plant;

@@ -15,8 +15,6 @@ use fovservo_sim::{Arm2, Model};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::report::temp_path;
-
 /// The font family every plot uses (DejaVu Sans, embedded).
 const FONT: &str = "sans-serif";
 
@@ -130,7 +128,8 @@ where
     Ok(())
 }
 
-/// Draws with both backends: `<stem>.svg` and `<stem>.png`, atomically.
+/// Draws with both backends: `<stem>.svg` and `<stem>.png` (into a
+/// command's staging folder, so no temporary names are needed here).
 fn both(
     dir: &Path,
     stem: &str,
@@ -141,18 +140,26 @@ fn both(
     fonts();
     let svg = dir.join(format!("{stem}.svg"));
     let png = dir.join(format!("{stem}.png"));
-    let tmp_svg = temp_path(&svg);
-    let tmp_png = temp_path(&png);
     {
-        let root = SVGBackend::new(&tmp_svg, size).into_drawing_area();
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
         draw(root)?;
     }
+    // The bitmap is drawn in memory and encoded here, so that a failed
+    // write is reported as the I/O error it is.
+    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
     {
-        let root = BitMapBackend::new(&tmp_png, size).into_drawing_area();
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
         draw_png(root)?;
     }
-    std::fs::rename(&tmp_svg, &svg)?;
-    std::fs::rename(&tmp_png, &png)?;
+    let mut bytes = Vec::new();
+    image::ImageEncoder::write_image(
+        image::codecs::png::PngEncoder::new(&mut bytes),
+        &rgb,
+        size.0,
+        size.1,
+        image::ColorType::Rgb8,
+    )?;
+    std::fs::write(&png, bytes).map_err(|e| format!("{stem}.png: {e}"))?;
     Ok(vec![svg, png])
 }
 
@@ -748,6 +755,13 @@ where
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
             (a.min(p.1), b.max(p.1))
         });
+    // No point (an interrupted study) or a non-finite size: plotters would
+    // search for tick marks on an infinite range for ever.
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+        (lo, hi)
+    } else {
+        (-1.0, 1.0)
+    };
     let pad = 0.05 * (hi - lo).max(1e-6);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, (FONT, 20))

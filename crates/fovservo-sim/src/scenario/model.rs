@@ -154,6 +154,7 @@ impl Model {
     }
 
     pub(crate) fn build(file: &ScenarioFile) -> Result<Self, ScenarioError> {
+        super::check_name(file.name.as_deref())?;
         let from_pixels = super::sim::intrinsics(file.camera.as_ref())?.map(|k| Fov::from_intrinsics(&k));
         let rig = file.rig.as_ref().map(|r| build_rig(r, from_pixels)).transpose()?;
         let goal = goal_image(&file.goal, rig.as_ref())?;
@@ -265,6 +266,7 @@ fn build_rig(r: &RigSection, from_pixels: Option<Fov>) -> Result<Rig, ScenarioEr
                 r.baseline,
                 "the distance δ between the pinholes [m], a number > 0",
             )?;
+            let baseline = super::sim::positive("rig.baseline", baseline)?;
             let pixel_fov = from_pixels.map(|f| vec![f.min(), f.max()]);
             let fov_v = r.fov.as_deref().or(pixel_fov.as_deref()).ok_or_else(|| {
                 ScenarioError::new(
@@ -331,7 +333,9 @@ fn build_rig(r: &RigSection, from_pixels: Option<Fov>) -> Result<Rig, ScenarioEr
                 })?;
                 built[i] = PlanarCamera::new(Pose2::new(p.theta, p.tx, p.ty), f);
             }
-            Rig::general(built[0], built[1]).map_err(|e| core_err("rig.camera", "these two cameras", e))
+            Rig::general(built[0], built[1]).map_err(|e| {
+                ScenarioError::new("rig.camera", format!("the two cameras do not make a rig: {e}"))
+            })
         }
         "stereo" => Err(ScenarioError::new(
             "rig.kind",
@@ -473,6 +477,16 @@ fn build_rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, Scen
                 ));
             }
             let k = nav.gain.unwrap_or([[1.0, 0.0], [0.0, 1.0]]);
+            if let Some(v) = k.iter().flatten().find(|v| !v.is_finite() || v.abs() > 1e6) {
+                return Err(ScenarioError::new(
+                    "nav.gain",
+                    format!(
+                        "{} is not allowed: every entry must be a finite number of magnitude at most 1e6 \
+                         (beyond that, f64 arithmetic loses the NF's other terms)",
+                        super::sim::short(*v)
+                    ),
+                ));
+            }
             let gain = Mat2::new(k[0][0], k[0][1], k[1][0], k[1][1]);
             let [f1, f2] = rig.fovs();
             let nf =

@@ -72,7 +72,10 @@ pub struct StereoSimulation {
 
 fn triple(key: &str, v: &[f64]) -> Result<Vec3, ScenarioError> {
     match v {
-        [a, b, c] if a.is_finite() && b.is_finite() && c.is_finite() => Ok(Vec3::new(*a, *b, *c)),
+        [a, b, c] if a.is_finite() && b.is_finite() && c.is_finite() => {
+            crate::scenario::sim::bounded_components(key, v)?;
+            Ok(Vec3::new(*a, *b, *c))
+        }
         _ => Err(err(
             key,
             format!("{v:?} is not allowed: it must be three finite numbers [x, y, z]"),
@@ -181,7 +184,11 @@ fn build_rig(r: &RigSection) -> Result<StereoRig, ScenarioError> {
             if !all {
                 return Err(err(
                     "rig.pose",
-                    format!("{p:?} is not allowed: position and rotation must be finite numbers"),
+                    format!(
+                        "{{ position = {:?}, rotation = {:?} }} is not allowed: position and rotation must be finite numbers",
+                        p.position,
+                        [roll, pitch, yaw]
+                    ),
                 ));
             }
             let r = nalgebra::Rotation3::from_euler_angles(roll, pitch, yaw).into_inner();
@@ -297,6 +304,7 @@ impl StereoScenario {
     /// # Errors
     /// A [`ScenarioError`] naming the key.
     pub fn from_file(file: ScenarioFile) -> Result<Self, ScenarioError> {
+        crate::scenario::check_name(file.name.as_deref())?;
         let r = file.rig.as_ref().ok_or_else(|| err("rig", "is missing"))?;
         let rig = build_rig(r)?;
         let goal = goal_image(&file, &rig)?;
@@ -383,6 +391,9 @@ impl StereoScenario {
         let plant = build_plant(file, c.order)?;
         let law = build_law(c, &self.phi, &plant)?;
         let settings = build_settings(file)?;
+        if let Some(cam) = &camera {
+            crate::scenario::sim::check_camera_timing(cam.rate, cam.latency, settings.t_end)?;
+        }
         let starts = build_starts(file, &self.phi, &plant, &law)?;
         if matches!(law, StereoLaw::NfSecond(l) if l.barrier()) && camera.is_some() {
             return Err(err(
@@ -441,22 +452,10 @@ fn calibrated(file: &ScenarioFile, phi: &StereoPullback) -> Result<(StereoPullba
         cal.pose_error.is_some(),
         "by a stereo scenario (it is camera 2's planar pose)",
     )?;
-    let e = cal.baseline_error.unwrap_or(0.0);
+    let e = crate::scenario::sim::relative_error("camera.calibration.baseline_error", cal.baseline_error)?;
     let baseline = (1.0 + e) * phi.rig().baseline();
-    if !(baseline.is_finite() && baseline > 0.0) {
-        return Err(err(
-            "camera.calibration.baseline_error",
-            format!("{e} is not allowed: it must be a finite number > −1"),
-        ));
-    }
-    let focal_error = cal.focal_error.unwrap_or(0.0);
-    let focal_scale = 1.0 + focal_error;
-    if !(focal_scale.is_finite() && focal_scale > 0.0) {
-        return Err(err(
-            "camera.calibration.focal_error",
-            format!("{focal_error} is not allowed: it must be a finite number > −1"),
-        ));
-    }
+    let focal_scale =
+        1.0 + crate::scenario::sim::relative_error("camera.calibration.focal_error", cal.focal_error)?;
     let believed = phi
         .rig()
         .with_baseline(baseline)
@@ -560,7 +559,7 @@ fn build_shield(
         if c.shield_margin.is_some() {
             return Err(err(
                 "controller.shield_margin",
-                "is not used without the shield; remove it",
+                "is not used without the shield (shield = false, or a continuous camera); remove it",
             ));
         }
         return Ok(None);
@@ -580,7 +579,7 @@ fn build_shield(
     let error = cam.pixels.map_or(0.0, |(focal, _)| {
         (3.0 * cam.noise_px + if cam.quantize { 0.5 } else { 0.0 }) / focal
     });
-    let margin = c.shield_margin.unwrap_or(error);
+    let margin = non_negative("controller.shield_margin", c.shield_margin.unwrap_or(error))?;
     Shield::new(1.0 / cam.rate, error, margin).map(Some).map_err(|e| {
         err(
             "controller.shield_margin",
@@ -713,7 +712,7 @@ fn build_law(
     match (c.kind.as_str(), c.order) {
         ("nf", 1) => first_order_law(c).map(StereoLaw::NfFirst),
         ("nf", 2) => {
-            let alpha = c.alpha.unwrap_or(1.0);
+            let alpha = positive("controller.alpha", c.alpha.unwrap_or(1.0))?;
             let damping = damping_value("controller.damping", c.damping.as_ref(), || {
                 critical_damping(mass, &(h_task * alpha))
             })?;
@@ -723,7 +722,7 @@ fn build_law(
         }
         ("classical", order @ (1 | 2)) => {
             let jacobian = classical_jacobian(c)?;
-            let gain = c.gain.unwrap_or(1.0);
+            let gain = positive("controller.gain", c.gain.unwrap_or(1.0))?;
             let goal_jacobian = phi.rig().jacobian(goal).map_err(|u| err("goal", u.to_string()))?;
             let speed_limit = if order == 1 { c.speed_limit } else { None };
             let law = Classical::<3>::new(gain, jacobian, phi.image_nf().goal(), goal_jacobian, speed_limit)
@@ -770,7 +769,7 @@ fn build_starts(
     let nf_law = matches!(law, StereoLaw::NfFirst(_) | StereoLaw::NfSecond(_));
     for (i, x) in points.iter().enumerate() {
         let which = if points.len() > 1 {
-            format!("start {}: ", i + 1)
+            format!("start {i}: ")
         } else {
             String::new()
         };
