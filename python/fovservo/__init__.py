@@ -1,0 +1,40 @@
+"""fovservo: binocular visual servoing with a limited field of view.
+
+N. J. Cowan's navigation-function controller: the set of positions both
+cameras see is mapped into image coordinates, a navigation function φ̃ is
+built there (one minimum at the goal image, value 1 on the field-of-view
+boundary), and its gradient is pulled back through the camera map,
+``∇φ = Dcᵀ ∇φ̃``. The Rust core does the work; this package exposes:
+
+* :class:`Scenario` — ``Scenario.preset(name)``, ``Scenario.from_file(path)``,
+  ``Scenario.from_toml(text)``; ``scenario.eval(x=..., y=..., hessian=...)``
+  (the keys of ``fovservo eval``, numpy arrays, batched over rows);
+* :func:`presets` — the built-in preset names;
+* :func:`simulate` — every start of a scenario: ``summary.json`` as a dict
+  plus ``trace`` (the columns of ``trace.csv`` as numpy arrays);
+* :func:`sweep` — a basin-of-attraction sweep: its ``summary.json`` plus
+  ``rows`` (the columns of ``starts.csv``);
+* :class:`Servo` — the measurement-first servo: pixels in, command out.
+
+Bad scenarios raise ``ValueError`` with the command line's message.
+"""
+
+from ._fovservo import Scenario, Servo, __version__, simulate, sweep
+from ._fovservo import preset_description, preset_toml
+from ._fovservo import presets_list as _presets_list
+
+__all__ = [
+    "Scenario",
+    "Servo",
+    "presets",
+    "preset_description",
+    "preset_toml",
+    "simulate",
+    "sweep",
+    "__version__",
+]
+
+
+def presets() -> list[str]:
+    """The names of the built-in presets (what ``fovservo scenarios`` lists)."""
+    return list(_presets_list())

@@ -1,0 +1,447 @@
+//! The measurement-first servo as a Python class.
+
+use fovservo::servo::{
+    Dropped, Joints, Normalised, PinholeIntrinsics, Pixel, PlanarPixels, Servo as CoreServo, ServoCommand,
+    ServoLaw, StereoCalibration, StereoPixels,
+};
+use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
+use fovservo::{BoxNf, ChainNf, FirstOrder, Intrinsics, Metric, PointMass, Rig, VecN};
+use fovservo_sim::closed_loop::LoopServo;
+use fovservo_sim::{AnyLoop, AnyScenario, Plant, StereoPlant};
+use numpy::PyArray1;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::Scenario;
+
+/// The servos a Python `Servo` can hold.
+#[derive(Clone, Copy)]
+enum Inner {
+    /// A scenario's parallel rig with the chain NF (the simulator's servo).
+    Chain(LoopServo<ChainNf<2>, Rig, Plant, 2>),
+    /// A scenario's rig with the box NF (the simulator's servo).
+    Box(LoopServo<BoxNf, Rig, Plant, 2>),
+    /// A scenario's stereo pair (the simulator's servo).
+    Stereo(LoopServo<PrismNf, StereoRig, StereoPlant, 3>),
+    /// A stereo pair built from intrinsics, baseline and goal.
+    StereoDirect(CoreServo<PrismNf, StereoRig, StereoCalibration, PointMass<3>, 3>),
+}
+
+macro_rules! each {
+    ($self:expr, $s:ident => $body:expr) => {
+        match $self {
+            Inner::Chain($s) => $body,
+            Inner::Box($s) => $body,
+            Inner::Stereo($s) => $body,
+            Inner::StereoDirect($s) => $body,
+        }
+    };
+}
+
+/// The measurement-first servo: pixels from both cameras in, command out.
+///
+/// Each frame: `pixels → ŷ` (normalised with the intrinsics, `y = (u − c)/f`;
+/// stereo rows fused and checked), `x̂ = c⁻¹(ŷ)` (triangulation), the
+/// position now predicted from the commands issued since the frame was
+/// taken (latency compensation: `x̂_now = x̂ + Σ ∫ ẋ ds` over
+/// `[t_frame, t_now]`), then the law at `c(x̂_now)`, `Dc(x̂_now)`:
+///
+/// * NF first order: `u = −g M(x) ∇φ(x)`, `∇φ = Dcᵀ ∇φ̃` (the pullback of
+///   the image-space NF φ̃, eq. 2.6–2.7; `M = (DcᵀDc)⁻¹` with the image
+///   metric);
+/// * NF second order: `τ = −α J_fkᵀ ∇φ − B q̇ + g(q)` (Koditschek's
+///   Lagrangian law, with the energy certificate `E < α`);
+/// * classical IBVS: `u = −λ Dc⁻¹ (y − y*)` (eq. 1.1), and as a force;
+///
+/// and, when on, the sampled-data shield scales the command by σ* ∈ [0, 1].
+/// Build one with `Servo.from_scenario(scenario)` (the exact servo the
+/// simulator's closed loop calls) or `Servo.stereo(...)` (a rectified pair
+/// from its intrinsics). Camera 1 gives `y1` (the right camera of a
+/// parallel or stereo rig, at +δ/2), camera 2 gives `y2` (the left one).
+#[pyclass(module = "fovservo._fovservo")]
+pub struct Servo {
+    inner: Inner,
+}
+
+fn vec<const N: usize>(name: &str, v: Option<Vec<f64>>) -> PyResult<VecN<N>> {
+    match v {
+        None => Ok(VecN::<N>::zeros()),
+        Some(v) if v.len() == N => Ok(VecN::<N>::from_column_slice(&v)),
+        Some(v) => Err(PyValueError::new_err(format!(
+            "{name} must have {N} numbers, got {}",
+            v.len()
+        ))),
+    }
+}
+
+fn joints<const N: usize>(q: Option<Vec<f64>>, q_dot: Option<Vec<f64>>) -> PyResult<Joints<N>> {
+    Ok(Joints {
+        q: vec::<N>("q", q)?,
+        q_dot: vec::<N>("q_dot", q_dot)?,
+    })
+}
+
+fn arr<'py, const N: usize>(py: Python<'py>, v: &VecN<N>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v.as_slice())
+}
+
+fn core_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+/// The dict of a frame's outcome.
+fn outcome<'py, const N: usize>(
+    py: Python<'py>,
+    r: Result<ServoCommand<N>, Dropped<N>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    match r {
+        Ok(out) => {
+            let g = out.diagnostics;
+            d.set_item("command", arr(py, &out.command))?;
+            d.set_item("dropped", py.None())?;
+            let diag = PyDict::new(py);
+            diag.set_item("image", arr(py, &g.image))?;
+            diag.set_item("measured_point", arr(py, &g.measured_point))?;
+            diag.set_item("predicted_point", arr(py, &g.predicted_point))?;
+            diag.set_item("phi", g.phi)?;
+            diag.set_item("fov_margin", g.fov_margin)?;
+            diag.set_item("certificate_room", g.certificate_room)?;
+            diag.set_item("shield_factor", g.shield_factor)?;
+            diag.set_item("row_disagreement_px", g.row_disagreement_px)?;
+            d.set_item("diagnostics", diag)?;
+        }
+        Err(dropped) => {
+            d.set_item("command", arr(py, &dropped.fallback))?;
+            d.set_item("dropped", dropped.reason.to_string())?;
+            d.set_item("diagnostics", py.None())?;
+        }
+    }
+    Ok(d)
+}
+
+fn planar_pixels(pixels: Vec<f64>) -> PyResult<PlanarPixels> {
+    match pixels[..] {
+        [camera1, camera2] => Ok(PlanarPixels { camera1, camera2 }),
+        _ => Err(PyValueError::new_err(format!(
+            "a planar frame is 2 pixel coordinates [camera1, camera2], got {}",
+            pixels.len()
+        ))),
+    }
+}
+
+fn stereo_pixels(pixels: &Bound<'_, PyAny>) -> PyResult<StereoPixels> {
+    let bad = || {
+        PyValueError::new_err(
+            "a stereo frame is [[u_left, v_left], [u_right, v_right]] (left = camera 2 at −δ/2) or a dict {\"left\": (u, v), \"right\": (u, v)}",
+        )
+    };
+    let (left, right): ([f64; 2], [f64; 2]) = if let Ok(d) = pixels.cast::<PyDict>() {
+        let get = |k: &str| -> PyResult<[f64; 2]> {
+            d.get_item(k)?
+                .ok_or_else(bad)?
+                .extract::<Vec<f64>>()?
+                .try_into()
+                .map_err(|_| bad())
+        };
+        (get("left")?, get("right")?)
+    } else {
+        let rows: Vec<Vec<f64>> = pixels
+            .call_method0("tolist")
+            .unwrap_or_else(|_| pixels.clone())
+            .extract()
+            .map_err(|_| bad())?;
+        match &rows[..] {
+            [l, r] if l.len() == 2 && r.len() == 2 => ([l[0], l[1]], [r[0], r[1]]),
+            _ => return Err(bad()),
+        }
+    };
+    Ok(StereoPixels {
+        left: Pixel {
+            u: left[0],
+            v: left[1],
+        },
+        right: Pixel {
+            u: right[0],
+            v: right[1],
+        },
+    })
+}
+
+#[pymethods]
+impl Servo {
+    /// The servo the simulator's closed loop runs for `scenario`: the
+    /// controller's calibrated pullback and pixel calibration, the law, the
+    /// plant as the controller's model of the robot, the shield (latency
+    /// compensation on where the shield runs, as in the simulator).
+    ///
+    /// Raises `ValueError` for a scenario without a rig or with invalid
+    /// simulation tables.
+    #[staticmethod]
+    fn from_scenario(scenario: &Scenario) -> PyResult<Self> {
+        let inner = match &scenario.inner {
+            AnyScenario::Planar(s) => {
+                if s.model.goal_image().is_none() {
+                    return Err(PyValueError::new_err(
+                        "this scenario has no [rig]: a servo needs a camera map",
+                    ));
+                }
+                let sim = s.simulation().map_err(core_error)?;
+                match sim.closed_loop() {
+                    AnyLoop::Chain(l) => Inner::Chain(l.servo()),
+                    AnyLoop::Box(l) => Inner::Box(l.servo()),
+                }
+            }
+            AnyScenario::Stereo(s) => {
+                let sim = s.simulation().map_err(core_error)?;
+                Inner::Stereo(s.closed_loop(&sim).servo())
+            }
+        };
+        Ok(Self { inner })
+    }
+
+    /// A servo for a rectified stereo pair of identical pinhole cameras
+    /// (`focal` [px], image `width` × `height` [px], principal point at the
+    /// centre unless given), `baseline` δ [m], the goal image
+    /// `goal = (y1, y2, y3)` (normalised: `y1`, `y2` the right and left
+    /// columns, `y3` the fused row) of the prism NF with `collar` and
+    /// exponent `k`, and the first-order NF law `u = −g (DcᵀDc)⁻¹ ∇φ`
+    /// (`metric="image"`) or `u = −g ∇φ` (`metric="identity"`), with an
+    /// optional speed limit [m/s]. Rows may disagree by `row_tolerance_px`.
+    #[staticmethod]
+    #[pyo3(signature = (focal, width, height, baseline, goal, gain=1.0, metric="image", speed_limit=None,
+                        collar=0.05, k=6.0, row_tolerance_px=Some(2.0), principal=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn stereo(
+        focal: f64,
+        width: f64,
+        height: f64,
+        baseline: f64,
+        goal: Vec<f64>,
+        gain: f64,
+        metric: &str,
+        speed_limit: Option<f64>,
+        collar: f64,
+        k: f64,
+        row_tolerance_px: Option<f64>,
+        principal: Option<(f64, f64)>,
+    ) -> PyResult<Self> {
+        let (cx, cy) = principal.unwrap_or((width / 2.0, height / 2.0));
+        let camera = PinholeIntrinsics {
+            columns: Intrinsics::new(focal, cx, width).map_err(core_error)?,
+            rows: Intrinsics::new(focal, cy, height).map_err(core_error)?,
+        };
+        let calibration = StereoCalibration::new(camera, camera, row_tolerance_px).map_err(core_error)?;
+        let (columns, rows) = calibration.limits();
+        let rig = StereoRig::new(baseline, columns, rows).map_err(core_error)?;
+        let goal: Vec3 = vec::<3>("goal", Some(goal))?;
+        let nf = PrismNf::new(columns, rows, collar, k, goal).map_err(core_error)?;
+        let metric = match metric {
+            "image" => Metric::Image,
+            "identity" => Metric::Identity,
+            m => {
+                return Err(PyValueError::new_err(format!(
+                    "metric {m:?}: expected \"image\" or \"identity\""
+                )))
+            }
+        };
+        let law = ServoLaw::NfFirst(FirstOrder::new(gain, metric, speed_limit).map_err(core_error)?);
+        let phi = StereoPullback::new(rig, nf).map_err(core_error)?;
+        let mechanism = PointMass::new(1.0, Vec3::zeros()).map_err(core_error)?;
+        Ok(Self {
+            inner: Inner::StereoDirect(CoreServo::new(phi, calibration, law, mechanism)),
+        })
+    }
+
+    /// The dimension N: 2 (planar rig) or 3 (stereo pair).
+    #[getter]
+    fn dim(&self) -> usize {
+        match self.inner {
+            Inner::Chain(_) | Inner::Box(_) => 2,
+            _ => 3,
+        }
+    }
+
+    /// The law's name: `nf-first-order`, `nf-second-order`,
+    /// `classical-velocity`, `classical-pd`, `classical-ct`.
+    #[getter]
+    fn law(&self) -> &'static str {
+        each!(&self.inner, s => s.law().name())
+    }
+
+    /// The law's order: 1 (a velocity command) or 2 (a torque or force).
+    #[getter]
+    fn order(&self) -> u8 {
+        each!(&self.inner, s => s.law().order())
+    }
+
+    /// The goal image y* (normalised).
+    #[getter]
+    fn goal_image<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        use fovservo::NavigationFunction;
+        match &self.inner {
+            Inner::Chain(s) => arr(py, &s.pullback().image_nf().goal()),
+            Inner::Box(s) => arr(py, &s.pullback().image_nf().goal()),
+            Inner::Stereo(s) => arr(py, &s.pullback().image_nf().goal()),
+            Inner::StereoDirect(s) => arr(py, &s.pullback().image_nf().goal()),
+        }
+    }
+
+    /// The per-frame call: the frame's `pixels`, taken at `t_frame` [s] and
+    /// used now at `t_now` [s], and the robot's own state now (`q`, `q_dot`;
+    /// zeros if omitted — a first-order law on a kinematic point reads
+    /// neither). Planar: `pixels = [u_camera1, u_camera2]`; stereo:
+    /// `[[u_left, v_left], [u_right, v_right]]` or
+    /// `{"left": (u, v), "right": (u, v)}`.
+    ///
+    /// Returns a dict: `command` (numpy array: a velocity [m/s] for a
+    /// first-order law, a torque or force for a second-order one — hold it
+    /// until the next frame), `dropped` (None, or why the frame could not be
+    /// used: then `command` is the safe fallback, zero velocity or `−B q̇ +
+    /// g(q)`), and `diagnostics` (None when dropped): `image` ŷ,
+    /// `measured_point` x̂ = c⁻¹(ŷ), `predicted_point` (latency
+    /// compensated), `phi`, `fov_margin`, `certificate_room` (α ψ(1) − E),
+    /// `shield_factor` σ*, `row_disagreement_px`. The servo remembers the
+    /// command it issued.
+    #[pyo3(signature = (pixels, t_frame, t_now, q=None, q_dot=None))]
+    fn command<'py>(
+        &mut self,
+        py: Python<'py>,
+        pixels: &Bound<'py, PyAny>,
+        t_frame: f64,
+        t_now: f64,
+        q: Option<Vec<f64>>,
+        q_dot: Option<Vec<f64>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        match &mut self.inner {
+            Inner::Chain(s) => {
+                let f = planar_pixels(pixels.extract()?)?;
+                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
+            }
+            Inner::Box(s) => {
+                let f = planar_pixels(pixels.extract()?)?;
+                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
+            }
+            Inner::Stereo(s) => {
+                let f = stereo_pixels(pixels)?;
+                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
+            }
+            Inner::StereoDirect(s) => {
+                let f = stereo_pixels(pixels)?;
+                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
+            }
+        }
+    }
+
+    /// As `command`, from an already normalised image `y` (N numbers).
+    #[pyo3(signature = (y, t_frame, t_now, q=None, q_dot=None))]
+    fn command_normalised<'py>(
+        &mut self,
+        py: Python<'py>,
+        y: Vec<f64>,
+        t_frame: f64,
+        t_now: f64,
+        q: Option<Vec<f64>>,
+        q_dot: Option<Vec<f64>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        macro_rules! go {
+            ($s:expr, $n:literal) => {{
+                let m = Normalised {
+                    image: vec::<$n>("y", Some(y))?,
+                    row_disagreement_px: None,
+                };
+                outcome(
+                    py,
+                    $s.frame_normalised(m, t_frame, t_now, joints(q, q_dot)?),
+                )
+            }};
+        }
+        match &mut self.inner {
+            Inner::Chain(s) => go!(s, 2),
+            Inner::Box(s) => go!(s, 2),
+            Inner::Stereo(s) => go!(s, 3),
+            Inner::StereoDirect(s) => go!(s, 3),
+        }
+    }
+
+    /// A frame without a measurement (feature not found, frame lost):
+    /// issues and remembers the fallback; returns it with the reason.
+    #[pyo3(signature = (t_now, q=None, q_dot=None))]
+    fn unusable<'py>(
+        &mut self,
+        py: Python<'py>,
+        t_now: f64,
+        q: Option<Vec<f64>>,
+        q_dot: Option<Vec<f64>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        match &mut self.inner {
+            Inner::Chain(s) => outcome::<2>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
+            Inner::Box(s) => outcome::<2>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
+            Inner::Stereo(s) => outcome::<3>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
+            Inner::StereoDirect(s) => outcome::<3>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
+        }
+    }
+
+    /// The law at a normalised image `y` with no history, latency or
+    /// shield: what a continuous, exact camera gives (the simulator's
+    /// continuous-camera command). Raises `ValueError` where `y` does not
+    /// triangulate or lies outside the NF's domain.
+    #[pyo3(signature = (y, q=None, q_dot=None))]
+    fn command_at_image<'py>(
+        &self,
+        py: Python<'py>,
+        y: Vec<f64>,
+        q: Option<Vec<f64>>,
+        q_dot: Option<Vec<f64>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        match &self.inner {
+            Inner::Chain(s) => Ok(arr(
+                py,
+                &s.command_at_image(vec::<2>("y", Some(y))?, joints(q, q_dot)?)
+                    .map_err(core_error)?,
+            )),
+            Inner::Box(s) => Ok(arr(
+                py,
+                &s.command_at_image(vec::<2>("y", Some(y))?, joints(q, q_dot)?)
+                    .map_err(core_error)?,
+            )),
+            Inner::Stereo(s) => Ok(arr(
+                py,
+                &s.command_at_image(vec::<3>("y", Some(y))?, joints(q, q_dot)?)
+                    .map_err(core_error)?,
+            )),
+            Inner::StereoDirect(s) => Ok(arr(
+                py,
+                &s.command_at_image(vec::<3>("y", Some(y))?, joints(q, q_dot)?)
+                    .map_err(core_error)?,
+            )),
+        }
+    }
+
+    /// The fallback command: zero velocity (first order), `−B q̇ + g(q)`
+    /// (second order).
+    #[pyo3(signature = (q=None, q_dot=None))]
+    fn fallback<'py>(
+        &self,
+        py: Python<'py>,
+        q: Option<Vec<f64>>,
+        q_dot: Option<Vec<f64>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        match &self.inner {
+            Inner::Chain(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
+            Inner::Box(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
+            Inner::Stereo(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
+            Inner::StereoDirect(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
+        }
+    }
+
+    /// Forgets every issued command (a new run).
+    fn reset(&mut self) {
+        each!(&mut self.inner, s => s.reset())
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Servo(dim={}, law={:?})", self.dim(), self.law())
+    }
+}
