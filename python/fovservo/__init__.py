@@ -14,18 +14,21 @@ boundary), and its gradient is pulled back through the camera map,
   plus ``trace`` (the columns of ``trace.csv`` as numpy arrays);
 * :func:`sweep` — a basin-of-attraction sweep: its ``summary.json`` plus
   ``rows`` (the columns of ``starts.csv``);
+* :func:`compare` — NF against classical IBVS on the same starts
+  (``compare.json`` plus ``rows`` per controller);
 * :class:`Servo` — the measurement-first servo: pixels in, command out.
 
 Bad scenarios raise ``ValueError`` with the command line's message.
 """
 
-from ._fovservo import Scenario, Servo, __version__, simulate, sweep
+from ._fovservo import Scenario, Servo, __version__, compare, simulate, sweep
 from ._fovservo import preset_description, preset_toml
 from ._fovservo import presets_list as _presets_list
 
 __all__ = [
     "Scenario",
     "Servo",
+    "compare",
     "presets",
     "preset_description",
     "preset_toml",

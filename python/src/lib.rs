@@ -18,7 +18,9 @@ use serde_json::Value;
 
 mod servo;
 
-use fovservo_cli::cmd::{simulate as cli_simulate, stereo as cli_stereo, sweep as cli_sweep};
+use fovservo_cli::cmd::{
+    compare as cli_compare, simulate as cli_simulate, stereo as cli_stereo, sweep as cli_sweep,
+};
 use fovservo_sim::{presets, AnyScenario};
 
 fn value_error(message: impl std::fmt::Display) -> PyErr {
@@ -719,6 +721,150 @@ fn sweep<'py>(
     Ok(d)
 }
 
+/// NF against classical IBVS on the same starts, as `fovservo compare`
+/// (no files).
+///
+/// The classical law of the same order is tuned to the NF law's slowest
+/// local rate at the goal (first order: `g λ_min` of the metric's Hessian;
+/// second order: the stiffness `α λ_min(∇²φ)`). `classical_jacobian` is
+/// `"current"`, `"goal"`, `"mean"` or `"transpose"`; `shield_classical`
+/// gives the classical velocity law the scenario's sampled-data shield
+/// (planar). Returns `compare.json` as a dict plus `rows`: for each
+/// controller by name, the columns of its `starts.csv` as numpy arrays. The
+/// GIL is released; Ctrl-C stops it and raises `KeyboardInterrupt`.
+#[pyfunction]
+#[pyo3(signature = (scenario, starts="random:2000", seed=7, set=None, space="task", max_speed=0.0,
+                    classical_jacobian="current", shield_classical=false))]
+#[allow(clippy::too_many_arguments)]
+fn compare<'py>(
+    py: Python<'py>,
+    scenario: &Scenario,
+    starts: &str,
+    seed: u64,
+    set: Option<&Bound<'py, PyAny>>,
+    space: &str,
+    max_speed: f64,
+    classical_jacobian: &str,
+    shield_classical: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    use fovservo_sim::compare::{contenders, with_law};
+    use fovservo_sim::sweep::{self as ssweep, Row, Starts, Summary};
+    use serde_json::json;
+    if space != "task" && space != "image" {
+        return Err(value_error(format!(
+            "space {space:?}: expected \"task\" or \"image\""
+        )));
+    }
+    if !["current", "goal", "mean", "transpose"].contains(&classical_jacobian) {
+        return Err(value_error(format!(
+            "classical_jacobian {classical_jacobian:?}: expected \"current\", \"goal\", \"mean\" or \"transpose\""
+        )));
+    }
+    ssweep::parse_layout(starts).map_err(value_error)?;
+    let jacobian = cli_compare::classical_jacobian(classical_jacobian);
+    let sets = sets_of(set)?;
+    let any = scenario.with_overrides(&sets)?;
+    let start_args = cli_sweep::StartArgs {
+        starts: starts.to_string(),
+        seed,
+        space: space.to_string(),
+        max_speed,
+    };
+    let interrupted = |r: Result<bool, String>| -> PyResult<()> {
+        match r {
+            Ok(false) => Ok(()),
+            Ok(true) => Err(PyKeyboardInterrupt::new_err("compare interrupted")),
+            Err(e) => Err(PyRuntimeError::new_err(e)),
+        }
+    };
+    let rows = PyDict::new(py);
+    let report = match &any {
+        AnyScenario::Planar(sc) => {
+            let sim = sc.simulation().map_err(value_error)?;
+            let spec = start_args.spec(sim.plant.order()).map_err(value_error)?;
+            let list = contenders(&sim, jacobian).map_err(value_error)?;
+            let starts_gen = Starts::new(&sim.model, spec);
+            let name = sc.file.name.clone().unwrap_or_else(|| "scenario".into());
+            let mut results = Vec::new();
+            for c in &list {
+                let csim = with_law(&sim, c.law, shield_classical);
+                let lp = csim.closed_loop();
+                let goal = sim.goal_image();
+                let (r, summary, csv) = interruptible(py, |stop| {
+                    let mut summary = Summary::default();
+                    let mut csv = format!("{}\n", Row::HEADER);
+                    let r = ssweep::run(&lp, &starts_gen, 0..starts_gen.count(), goal, stop, |rs, _| {
+                        for row in rs {
+                            summary.add(row);
+                            csv.push_str(&row.to_csv());
+                            csv.push('\n');
+                        }
+                    });
+                    (r, summary, csv)
+                })?;
+                interrupted(r)?;
+                let mut v = cli_sweep::summary_json(&summary, &json!({}));
+                let o = v.as_object_mut().expect("an object");
+                o.remove("sweep");
+                o.remove("fovservo");
+                o.remove("note");
+                o.insert("name".into(), json!(c.law.name()));
+                o.insert("tuning".into(), json!(c.tuning));
+                o.insert("shield".into(), json!(csim.shield.is_some()));
+                results.push(v);
+                rows.set_item(c.law.name(), csv_columns(py, &csv)?)?;
+            }
+            json!({
+                "fovservo": env!("CARGO_PKG_VERSION"),
+                "scenario": name,
+                "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
+                "starts": { "spec": starts, "space": space, "seed": seed, "max_speed": max_speed, "candidates": starts_gen.count() },
+                "camera": if sim.camera.sampling.is_some() { "sampled" } else { "continuous" },
+                "classical_jacobian": classical_jacobian,
+                "shield_classical": shield_classical,
+                "controllers": results,
+                "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
+            })
+        }
+        AnyScenario::Stereo(sc) => {
+            use fovservo_sim::stereo::sweep::{self as stsweep, StereoRow, StereoStarts};
+            use fovservo_sim::stereo::StereoLoop;
+            let sim = sc.simulation().map_err(value_error)?;
+            let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
+            let laws = cli_stereo::contenders(sc, &sim, jacobian).map_err(|(e, _)| value_error(e))?;
+            let starts_gen = StereoStarts::new(&sc.phi, spec);
+            let mut list = Vec::new();
+            for law in laws {
+                let lp = StereoLoop {
+                    law,
+                    ..sc.closed_loop(&sim)
+                };
+                let (r, summary, csv) = interruptible(py, |stop| {
+                    let mut summary: Summary<StereoRow> = Summary::default();
+                    let mut csv = format!("{}\n", StereoRow::HEADER);
+                    let r = stsweep::run(&lp, &starts_gen, 0..starts_gen.count(), stop, |rs, _| {
+                        for row in rs {
+                            summary.add(row);
+                            csv.push_str(&row.to_csv());
+                            csv.push('\n');
+                        }
+                    });
+                    (r, summary, csv)
+                })?;
+                interrupted(r)?;
+                let mut j = cli_sweep::summary_json(&summary, &json!({"controller": law.name()}));
+                j["controller"] = json!(law.name());
+                list.push(j);
+                rows.set_item(law.name(), csv_columns(py, &csv)?)?;
+            }
+            json!({"scenario": sc.name(), "starts": starts, "contenders": list})
+        }
+    };
+    let d = json_loads(py, &report.to_string())?.cast_into::<PyDict>()?;
+    d.set_item("rows", rows)?;
+    Ok(d)
+}
+
 /// The names of the built-in presets.
 #[pyfunction]
 fn presets_list() -> Vec<&'static str> {
@@ -749,6 +895,7 @@ fn _fovservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<servo::Servo>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(presets_list, m)?)?;
     m.add_function(wrap_pyfunction!(preset_toml, m)?)?;
     m.add_function(wrap_pyfunction!(preset_description, m)?)?;

@@ -145,3 +145,37 @@ def test_servo_needs_a_rig():
                                      "collars = [0.1, 0.1]\nk = 4.0\n[goal]\nimage = [0.0]\n")
     with pytest.raises(ValueError, match="rig"):
         fovservo.Servo.from_scenario(sc)
+
+
+def test_the_example_runs():
+    import pathlib
+    import subprocess
+    import sys
+
+    script = pathlib.Path(__file__).parents[1] / "examples" / "servo_loop.py"
+    out = subprocess.run([sys.executable, str(script), "--seconds", "4"], capture_output=True, text=True, check=True)
+    assert "distance to the goal" in out.stdout
+    dist = float(out.stdout.split("distance to the goal ")[1].split()[0])
+    assert dist < 1e-2
+
+
+def test_compare_smoke():
+    out = fovservo.compare(fovservo.Scenario.preset("paper-case2"), starts="random:40")
+    names = [c["name"] for c in out["controllers"]]
+    assert names[0].startswith("nf") and any(n.startswith("classical") for n in names)
+    for c in out["controllers"]:
+        assert c["total"] == 40 and len(out["rows"][c["name"]]["index"]) == 40
+    st = fovservo.compare(fovservo.Scenario.preset("stereo-basic"), starts="random:20")
+    assert len(st["contenders"]) == 2 and set(st["rows"]) == {c["controller"] for c in st["contenders"]}
+
+
+def test_compare_matches_the_cli(cli, tmp_path):
+    import json
+    import subprocess
+
+    subprocess.run([cli, "compare", "paper-case2", "--starts", "random:40", "--seed", "7", "--out", str(tmp_path),
+                    "--no-plots", "--quiet"], check=True)
+    want = json.loads((tmp_path / "compare.json").read_text())
+    got = fovservo.compare(fovservo.Scenario.preset("paper-case2"), starts="random:40", seed=7)
+    got.pop("rows")
+    assert got == want
