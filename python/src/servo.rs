@@ -47,12 +47,13 @@ macro_rules! each {
 /// taken (latency compensation: `x̂_now = x̂ + Σ ∫ ẋ ds` over
 /// `[t_frame, t_now]`), then the law at `c(x̂_now)`, `Dc(x̂_now)`:
 ///
-/// * NF first order: `u = −g M(x) ∇φ(x)`, `∇φ = Dcᵀ ∇φ̃` (the pullback of
-///   the image-space NF φ̃, eq. 2.6–2.7; `M = (DcᵀDc)⁻¹` with the image
-///   metric);
-/// * NF second order: `τ = −α J_fkᵀ ∇φ − B q̇ + g(q)` (Koditschek's
-///   Lagrangian law, with the energy certificate `E < α`);
-/// * classical IBVS: `u = −λ Dc⁻¹ (y − y*)` (eq. 1.1), and as a force;
+/// * NF first order (§4): `u = −g M(x) ∇φ(x)`, with `∇φ = Dcᵀ ∇φ̃` the
+///   pullback of the image-space NF φ̃ (eq. 2.14); `M = (DcᵀDc)⁻¹` with the
+///   image metric, `M = I` with the identity;
+/// * NF second order (§4, the Lagrangian plant):
+///   `τ = −α J_fkᵀ ∇φ − B q̇ + g(q)`, with its energy certificate (§4,
+///   footnote 1);
+/// * classical IBVS: `u = −λ J⁺ (y − y*)` (eq. 1.1), and as a force;
 ///
 /// and, when on, the sampled-data shield scales the command by σ* ∈ [0, 1].
 /// Build one with `Servo.from_scenario(scenario)` (the exact servo the
