@@ -76,6 +76,12 @@ fn sets_of(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
         let mut out = Vec::new();
         for (k, v) in d.iter() {
             let key: String = k.extract()?;
+            // numpy scalars and arrays as plain Python values first.
+            let v = if v.hasattr("tolist")? {
+                v.call_method0("tolist")?
+            } else {
+                v
+            };
             let value: String = if v.is_none() {
                 String::new()
             } else if let Ok(s) = v.extract::<String>() {
@@ -83,7 +89,8 @@ fn sets_of(set: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<String>> {
             } else if let Ok(b) = v.extract::<bool>() {
                 b.to_string()
             } else {
-                v.repr()?.extract()?
+                // Numbers and (nested) lists of numbers: JSON is TOML here.
+                json_dumps(set.py(), &v)?
             };
             out.push(format!("{key}={value}"));
         }
@@ -363,6 +370,10 @@ fn flatten(v: &Value) -> Option<(Vec<usize>, Vec<f64>)> {
     }
 }
 
+fn json_dumps(py: Python<'_>, v: &Bound<'_, PyAny>) -> PyResult<String> {
+    py.import("json")?.call_method1("dumps", (v,))?.extract()
+}
+
 fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
     py.import("json")?.call_method1("loads", (text,))
 }
@@ -515,8 +526,9 @@ fn interruptible<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> T + 
 /// dict of numpy arrays, the columns of `trace.csv` (`controller` a list of
 /// str; empty cells NaN). `set` overrides keys as `--set` does (a dict
 /// `{"sim.t_end": 5}` or a list of `"key=value"`). The GIL is released
-/// while it runs; Ctrl-C raises `KeyboardInterrupt` when the run ends (a
-/// single run has no stop point).
+/// while it runs; Ctrl-C raises `KeyboardInterrupt` (planar: between
+/// starts; a single run, and a stereo scenario's runs, have no stop point,
+/// so it is raised when they end).
 #[pyfunction]
 #[pyo3(signature = (scenario, set=None))]
 fn simulate<'py>(
@@ -529,8 +541,28 @@ fn simulate<'py>(
     let (summary, trace) = match &any {
         AnyScenario::Planar(sc) => {
             let sim = sc.simulation().map_err(value_error)?;
-            let runs =
-                interruptible(py, |_| cli_simulate::run_all(&sim, true))?.map_err(PyRuntimeError::new_err)?;
+            // As the CLI's `run_all`, with a stop point between starts.
+            let runs = interruptible(py, |stop| {
+                let lp = sim.closed_loop();
+                let mut runs = Vec::new();
+                for (i, start) in sim.starts.iter().enumerate() {
+                    if stop.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let mut trace = Vec::new();
+                    let result = lp
+                        .run(*start, &mut trace)
+                        .map_err(|e| format!("start {}: {e}", i + 1))?;
+                    runs.push(fovservo_cli::report::Run {
+                        controller: sim.law.name().to_string(),
+                        start: i,
+                        result,
+                        trace,
+                    });
+                }
+                Ok::<_, String>(runs)
+            })?
+            .map_err(PyRuntimeError::new_err)?;
             let summary = fovservo_cli::report::summary_json(sc, &sim, &runs);
             (summary.to_string(), fovservo_cli::report::trace_csv(&runs))
         }

@@ -87,3 +87,12 @@ def test_set_overrides():
     assert s3.to_toml() == s2.to_toml()
     with pytest.raises(ValueError, match="after --set"):
         sc.with_set({"rig.baseline": -1})
+
+
+def test_set_takes_numpy_values():
+    import numpy as np
+
+    sc = fovservo.Scenario.preset("paper-case1")
+    a = sc.with_set({"start.points": np.array([[0.3, 2.0]]), "sim.t_end": np.float64(2.5)})
+    b = sc.with_set(["start.points=[[0.3, 2.0]]", "sim.t_end=2.5"])
+    assert a.to_toml() == b.to_toml()

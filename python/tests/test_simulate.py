@@ -179,3 +179,22 @@ def test_compare_matches_the_cli(cli, tmp_path):
     got = fovservo.compare(fovservo.Scenario.preset("paper-case2"), starts="random:40", seed=7)
     got.pop("rows")
     assert got == want
+
+
+def test_ctrl_c_interrupts_simulate_between_starts():
+    import os
+    import signal
+    import threading
+
+    sc = fovservo.Scenario.preset("paper-case1")
+    grid = [[float(a), float(b)] for a in np.linspace(-0.3, 0.3, 25) for b in np.linspace(1.5, 3.5, 25)]
+    points = [p for p in grid if (sc.eval(x=p)["phi"] or 1.0) < 0.9]
+    assert len(points) > 100
+    many = sc.with_set({"start.points": points, "start.velocities": None})
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            fovservo.simulate(many)
+    finally:
+        timer.cancel()
