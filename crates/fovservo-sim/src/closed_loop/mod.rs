@@ -541,6 +541,14 @@ where
                 metrics.time_to_converge = Some(step.t1);
             }
             if done && settings.stop_on_goal {
+                // The closing row carries the command in force there (the
+                // step-end sample of a second-order plant left it out).
+                let end = if plant.order() == 1 {
+                    end
+                } else {
+                    self.sample_at(step.t1, &state, self.command_at(&servo, &state, held))
+                        .0
+                };
                 if (end.t - last.t).abs() > 1e-12 {
                     observer.sample(&end);
                 }
