@@ -182,6 +182,7 @@ impl Rig {
     ///
     /// # Errors
     /// [`Unseen::BehindCamera`] when either depth is ≤ 0.
+    #[inline]
     pub fn image_and_jacobian(&self, point_in_world: Vec2) -> Result<(Vec2, Mat2), Unseen> {
         let mut y = Vec2::zeros();
         let mut dc = Mat2::zeros();
@@ -318,28 +319,34 @@ const PLANAR_LIMITS: [FovLimit; 6] = [
 ];
 
 impl CameraMap<2> for Rig {
+    #[inline]
     fn image_and_jacobian(&self, point_in_world: Vec2) -> Result<(Vec2, Mat2), Unseen> {
         Rig::image_and_jacobian(self, point_in_world)
     }
 
+    #[inline]
     fn triangulate(&self, image: Vec2) -> Result<Vec2, Error> {
         Rig::triangulate(self, image)
     }
 
+    #[inline]
     fn image_hessians(&self, point_in_world: Vec2) -> Result<[Mat2; 2], Unseen> {
         Rig::image_hessians(self, point_in_world)
     }
 
+    #[inline]
     fn check_image(&self, image: Vec2) -> Result<(), Unseen> {
         Rig::check_image(self, image)
     }
 
+    #[inline]
     fn limits(&self) -> &'static [FovLimit] {
         &PLANAR_LIMITS
     }
 
     /// Per camera `a − y_min b`, `y_max b − a` (camera 1, then 2), then the
     /// depths `b₁`, `b₂`.
+    #[inline]
     fn limit_values(&self, point_in_world: Vec2) -> LimitValues {
         let mut g = [Real::INFINITY; MAX_LIMITS];
         for (i, cam) in self.cameras.iter().enumerate() {
@@ -351,6 +358,7 @@ impl CameraMap<2> for Rig {
         g
     }
 
+    #[inline]
     fn image_margins(&self, image: Vec2) -> LimitValues {
         let [f1, f2] = self.fovs();
         let mut m = [Real::INFINITY; MAX_LIMITS];
@@ -363,14 +371,17 @@ impl CameraMap<2> for Rig {
         m
     }
 
+    #[inline]
     fn image(&self, point_in_world: Vec2) -> Result<Vec2, Unseen> {
         Rig::image(self, point_in_world)
     }
 
+    #[inline]
     fn jacobian(&self, point_in_world: Vec2) -> Result<Mat2, Unseen> {
         Rig::jacobian(self, point_in_world)
     }
 
+    #[inline]
     fn visibility(&self, point_in_world: Vec2) -> Result<(), Unseen> {
         Rig::visibility(self, point_in_world)
     }
