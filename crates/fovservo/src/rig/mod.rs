@@ -319,6 +319,9 @@ const PLANAR_LIMITS: [FovLimit; 6] = [
 ];
 
 impl CameraMap<2> for Rig {
+    // Inline across crates, as the inherent method is: through an
+    // out-of-line shim the planar NF steps take 6–8 % more instructions.
+    #[inline]
     fn image_and_jacobian(&self, point_in_world: Vec2) -> Result<(Vec2, Mat2), Unseen> {
         Rig::image_and_jacobian(self, point_in_world)
     }

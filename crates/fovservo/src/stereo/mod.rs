@@ -382,6 +382,8 @@ const STEREO_LIMITS: [FovLimit; 7] = [
 ];
 
 impl CameraMap<3> for StereoRig {
+    // Inline across crates, as the inherent method is (see the planar rig).
+    #[inline]
     fn image_and_jacobian(&self, point_in_world: Vec3) -> Result<(Vec3, Mat3), Unseen> {
         StereoRig::image_and_jacobian(self, point_in_world)
     }
