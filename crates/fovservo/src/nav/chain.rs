@@ -395,7 +395,7 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
         Ok(())
     }
 
-    #[inline]
+    #[inline(always)]
     fn value_and_gradient(&self, y: &VecN<N>) -> Result<(Real, VecN<N>), Error> {
         if N == 2 {
             // Case 1 (eq. 2.17) in scalars: the same formulas without the

@@ -182,7 +182,7 @@ impl Rig {
     ///
     /// # Errors
     /// [`Unseen::BehindCamera`] when either depth is ≤ 0.
-    #[inline]
+    #[inline(always)]
     pub fn image_and_jacobian(&self, point_in_world: Vec2) -> Result<(Vec2, Mat2), Unseen> {
         let mut y = Vec2::zeros();
         let mut dc = Mat2::zeros();
@@ -321,7 +321,7 @@ const PLANAR_LIMITS: [FovLimit; 6] = [
 impl CameraMap<2> for Rig {
     // Inline across crates, as the inherent method is: through an
     // out-of-line shim the planar NF steps take 6–8 % more instructions.
-    #[inline]
+    #[inline(always)]
     fn image_and_jacobian(&self, point_in_world: Vec2) -> Result<(Vec2, Mat2), Unseen> {
         Rig::image_and_jacobian(self, point_in_world)
     }
