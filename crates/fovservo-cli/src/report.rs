@@ -107,7 +107,9 @@ fn metrics_json(m: &Metrics, focal_px: Option<f64>) -> Value {
         "max_energy_rise": m.max_energy_rise,
         "dropped_frames": m.dropped_frames,
         "shield": m.shield.map(|s| json!({
-            "frames": s.frames, "scaled": s.scaled, "min_factor": s.min_factor, "mean_factor": s.mean_factor
+            "frames": s.frames, "scaled": s.scaled, "min_factor": s.min_factor, "mean_factor": s.mean_factor,
+                "energy_not_kept": s.energy_not_kept, "no_safe_command": s.no_safe_command,
+                "first_no_safe_command": s.first_no_safe_command
         })),
         "steps": m.steps,
     })

@@ -20,9 +20,8 @@
 
 use std::collections::VecDeque;
 
-use fovservo::{
-    Classical, FirstOrder, Mat2, NavigationFunction, Pullback, PulledBack, Rig, SecondOrder, Vec2,
-};
+use fovservo::control::{PolytopeNf, ShieldEvent};
+use fovservo::{Classical, FirstOrder, Mat2, Pullback, PulledBack, Rig, SecondOrder, Vec2};
 use nalgebra::SVector;
 
 use crate::noise::Gaussian;
@@ -287,6 +286,16 @@ pub struct ShieldReport {
     pub min_factor: f64,
     /// The mean factor.
     pub mean_factor: f64,
+    /// Frames whose command kept every position in the shrunk safe set but
+    /// not the energy bound below the certified level
+    /// ([`fovservo::control::ShieldEvent::EnergyNotKept`]).
+    pub energy_not_kept: usize,
+    /// Frames with no command that keeps every position in the shrunk safe
+    /// set ([`fovservo::control::ShieldEvent::NoSafeCommand`]); the least
+    /// violating one was applied, without a guarantee.
+    pub no_safe_command: usize,
+    /// The time of the first frame with no safe command [s].
+    pub first_no_safe_command: Option<f64>,
 }
 
 /// Running statistics of the shield's factors.
@@ -296,10 +305,22 @@ pub(crate) struct ShieldStats {
     scaled: usize,
     min: f64,
     sum: f64,
+    energy_not_kept: usize,
+    no_safe_command: usize,
+    first_no_safe_command: Option<f64>,
 }
 
 impl ShieldStats {
-    pub(crate) fn add(&mut self, factor: Option<f64>) {
+    /// Records one frame at time `t`: the factor when the shield ran, and its event.
+    pub(crate) fn add(&mut self, t: f64, factor: Option<f64>, event: Option<ShieldEvent>) {
+        match event {
+            Some(ShieldEvent::EnergyNotKept { .. }) => self.energy_not_kept += 1,
+            Some(ShieldEvent::NoSafeCommand { .. }) => {
+                self.no_safe_command += 1;
+                self.first_no_safe_command.get_or_insert(t);
+            }
+            _ => {}
+        }
         if let Some(f) = factor {
             if self.frames == 0 {
                 self.min = f;
@@ -317,6 +338,9 @@ impl ShieldStats {
             scaled: self.scaled,
             min_factor: self.min,
             mean_factor: self.sum / self.frames as f64,
+            energy_not_kept: self.energy_not_kept,
+            no_safe_command: self.no_safe_command,
+            first_no_safe_command: self.first_no_safe_command,
         })
     }
 }
@@ -391,6 +415,8 @@ struct FrameCommand {
     dropped: bool,
     /// The shield's factor, when it ran.
     factor: Option<f64>,
+    /// The shield's event, when it could not certify the command.
+    event: Option<ShieldEvent>,
 }
 
 const LIMIT_NAMES: [&str; 6] = [
@@ -426,7 +452,7 @@ struct Rhs<'a, F> {
     held: Option<Vec2>,
 }
 
-impl<F: NavigationFunction<2>> System<4> for Rhs<'_, F> {
+impl<F: PolytopeNf<2>> System<4> for Rhs<'_, F> {
     fn rhs(&self, _t: f64, s: &State) -> Option<State> {
         let q = Vec2::new(s[0], s[1]);
         let qd = Vec2::new(s[2], s[3]);
@@ -447,7 +473,7 @@ impl<F: NavigationFunction<2>> System<4> for Rhs<'_, F> {
     }
 }
 
-impl<F: NavigationFunction<2>> ClosedLoop<F> {
+impl<F: PolytopeNf<2>> ClosedLoop<F> {
     /// The state derivative under a command.
     fn derivative(&self, q: Vec2, qd: Vec2, command: Vec2) -> State {
         if self.plant.order() == 1 {
@@ -595,12 +621,14 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                             command,
                             dropped: false,
                             factor: Some(s.factor),
+                            event: s.event,
                         }
                     }
                     None => FrameCommand {
                         command: self.fallback(q, qd),
                         dropped: true,
                         factor: None,
+                        event: None,
                     },
                 }
             }
@@ -617,12 +645,14 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                             command: s.command,
                             dropped: false,
                             factor: Some(s.factor),
+                            event: s.event,
                         }
                     }
                     _ => FrameCommand {
                         command: self.fallback(q, qd),
                         dropped: true,
                         factor: None,
+                        event: None,
                     },
                 }
             }
@@ -631,11 +661,13 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                     command: c,
                     dropped: false,
                     factor: None,
+                    event: None,
                 },
                 _ => FrameCommand {
                     command: self.fallback(q, qd),
                     dropped: true,
                     factor: None,
+                    event: None,
                 },
             },
         };
@@ -805,7 +837,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
             let f = self.frame(&state, &mut frames);
             held = Some(f.command);
             dropped += usize::from(f.dropped);
-            shield_stats.add(f.factor);
+            shield_stats.add(0.0, f.factor, f.event);
             next_frame = frame.unwrap_or(f64::INFINITY);
         }
 
@@ -926,7 +958,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
                     let f = self.frame(&state, &mut frames);
                     held = Some(f.command);
                     dropped += usize::from(f.dropped);
-                    shield_stats.add(f.factor);
+                    shield_stats.add(ode.t(), f.factor, f.event);
                     ode.reset(state);
                     next_frame += fp;
                 }
@@ -964,7 +996,7 @@ impl<F: NavigationFunction<2>> ClosedLoop<F> {
 }
 
 /// The earliest event crossing in a step, by bisection on the dense output.
-fn locate_event<F: NavigationFunction<2>>(lp: &ClosedLoop<F>, step: &Step<4>) -> (f64, usize) {
+fn locate_event<F: PolytopeNf<2>>(lp: &ClosedLoop<F>, step: &Step<4>) -> (f64, usize) {
     let g_at = |t: f64| {
         let s = step.at(t);
         event_values(lp.truth.rig(), lp.plant.feature_point(Vec2::new(s[0], s[1])))

@@ -232,8 +232,8 @@ pub struct Row {
     pub exit_limit: Option<&'static str>,
     /// ‖y − y*‖ at the end.
     pub final_image_error: f64,
-    /// Shield: (frames, frames scaled, smallest factor), when it ran.
-    pub shield: Option<(usize, usize, f64)>,
+    /// Shield: what it did, when it ran.
+    pub shield: Option<ShieldCounts>,
 }
 
 const LIMITS: [&str; 6] = [
@@ -247,7 +247,7 @@ const LIMITS: [&str; 6] = [
 
 impl Row {
     /// The CSV header.
-    pub const HEADER: &'static str = "index,x1,x2,v1,v2,y1,y2,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error,shield_frames,shield_scaled,shield_min_factor";
+    pub const HEADER: &'static str = "index,x1,x2,v1,v2,y1,y2,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error,shield_frames,shield_scaled,shield_min_factor,shield_energy_not_kept,shield_no_safe_command";
 
     /// The row from a run.
     pub fn from_run(index: usize, start: Start, image: Vec2, goal_image: Vec2, r: &RunResult) -> Self {
@@ -269,16 +269,16 @@ impl Row {
             certificate_held: r.metrics.certificate.map(|c| c.holds()),
             exit_limit: r.exit.map(|e| e.limit),
             final_image_error: (r.last.y - goal_image).norm(),
-            shield: r.metrics.shield.map(|s| (s.frames, s.scaled, s.min_factor)),
+            shield: r.metrics.shield.map(ShieldCounts::from_report),
         }
     }
 
     /// The row as one CSV line (no newline); floats round-trip exactly.
     pub fn to_csv(&self) -> String {
         let o = opt_text;
-        let [sf, ss, sm] = shield_text(self.shield);
+        let [sf, ss, sm, se, sn] = shield_text(self.shield);
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.index,
             self.start.point[0],
             self.start.point[1],
@@ -298,6 +298,8 @@ impl Row {
             sf,
             ss,
             sm,
+            se,
+            sn,
         )
     }
 
@@ -306,7 +308,7 @@ impl Row {
     /// # Errors
     /// A message naming the bad field.
     pub fn from_csv(line: &str) -> Result<Self, String> {
-        let f = Fields::split(line, 19)?;
+        let f = Fields::split(line, 21)?;
         Ok(Self {
             index: f.count(0)?,
             start: Start {
@@ -394,12 +396,18 @@ impl<'a> Fields<'a> {
         }
     }
 
-    /// The shield's (frames, scaled, smallest factor) from fields i..i+3, or empty.
-    pub(crate) fn shield(&self, i: usize) -> Result<Option<(usize, usize, f64)>, String> {
+    /// The shield's counts from fields i..i+5, or empty.
+    pub(crate) fn shield(&self, i: usize) -> Result<Option<ShieldCounts>, String> {
         if self.0[i].is_empty() {
             Ok(None)
         } else {
-            Ok(Some((self.count(i)?, self.count(i + 1)?, self.num(i + 2)?)))
+            Ok(Some(ShieldCounts {
+                frames: self.count(i)?,
+                scaled: self.count(i + 1)?,
+                min_factor: self.num(i + 2)?,
+                energy_not_kept: self.count(i + 3)?,
+                no_safe_command: self.count(i + 4)?,
+            }))
         }
     }
 }
@@ -409,10 +417,44 @@ pub(crate) fn opt_text(v: Option<f64>) -> String {
     v.map(|x| x.to_string()).unwrap_or_default()
 }
 
-/// The three CSV fields of the shield's report (empty for none).
-pub(crate) fn shield_text(s: Option<(usize, usize, f64)>) -> [String; 3] {
+/// What the shield did over one run, as a sweep row keeps it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShieldCounts {
+    /// Frames the shield saw.
+    pub frames: usize,
+    /// Frames it scaled (factor < 1).
+    pub scaled: usize,
+    /// The smallest factor.
+    pub min_factor: f64,
+    /// Frames whose command kept the position but not the energy bound.
+    pub energy_not_kept: usize,
+    /// Frames with no command that keeps the position in the shrunk safe set.
+    pub no_safe_command: usize,
+}
+
+impl ShieldCounts {
+    /// The counts of a run's report.
+    pub fn from_report(s: crate::closed_loop::ShieldReport) -> Self {
+        Self {
+            frames: s.frames,
+            scaled: s.scaled,
+            min_factor: s.min_factor,
+            energy_not_kept: s.energy_not_kept,
+            no_safe_command: s.no_safe_command,
+        }
+    }
+}
+
+/// The five CSV fields of the shield's report (empty for none).
+pub(crate) fn shield_text(s: Option<ShieldCounts>) -> [String; 5] {
     match s {
-        Some((frames, scaled, min)) => [frames.to_string(), scaled.to_string(), min.to_string()],
+        Some(c) => [
+            c.frames.to_string(),
+            c.scaled.to_string(),
+            c.min_factor.to_string(),
+            c.energy_not_kept.to_string(),
+            c.no_safe_command.to_string(),
+        ],
         None => Default::default(),
     }
 }
@@ -448,7 +490,7 @@ pub trait SweepRow: Copy + Send + Sized {
     /// ‖y − y*‖ at the end.
     fn final_image_error(&self) -> f64;
     /// Shield: (frames, frames scaled, smallest factor).
-    fn shield(&self) -> Option<(usize, usize, f64)>;
+    fn shield(&self) -> Option<ShieldCounts>;
 }
 
 /// Implements [`SweepRow`] for a row type with the fields of that name and
@@ -490,7 +532,7 @@ macro_rules! sweep_row_from_fields {
             fn final_image_error(&self) -> f64 {
                 self.final_image_error
             }
-            fn shield(&self) -> Option<(usize, usize, f64)> {
+            fn shield(&self) -> Option<$crate::sweep::ShieldCounts> {
                 self.shield
             }
         }
@@ -628,8 +670,15 @@ pub struct Summary<R = Row> {
     pub certified_exits: u64,
     /// Worst start of each outcome (same order as `outcomes`).
     pub worst: [Option<Worst<R>>; 4],
-    /// Shield: frames seen, frames scaled, starts with a scaled frame.
-    pub shield: [u64; 3],
+    /// Shield: frames seen, frames scaled, starts with a scaled frame,
+    /// frames with [`fovservo::control::ShieldEvent::EnergyNotKept`], frames
+    /// with [`fovservo::control::ShieldEvent::NoSafeCommand`], starts with such a frame.
+    pub shield: [u64; 6],
+    /// Certified starts that left the NF's safe set (φ undefined somewhere)
+    /// while staying in view.
+    pub certified_left_safe_set: u64,
+    /// Certified starts with a frame that had no safe command.
+    pub certified_no_safe_command: u64,
     /// The smallest shield factor of any start.
     pub shield_min_factor: Option<f64>,
 }
@@ -659,7 +708,9 @@ impl<R> Default for Summary<R> {
             certified: [0; 2],
             certified_exits: 0,
             worst: std::array::from_fn(|_| None),
-            shield: [0; 3],
+            shield: [0; 6],
+            certified_left_safe_set: 0,
+            certified_no_safe_command: 0,
             shield_min_factor: None,
         }
     }
@@ -698,11 +749,21 @@ impl<R: SweepRow> Summary<R> {
             Some(false) => self.certified[1] += 1,
             None => {}
         }
-        if let Some((frames, scaled, min)) = r.shield() {
-            self.shield[0] += frames as u64;
-            self.shield[1] += scaled as u64;
-            self.shield[2] += u64::from(scaled > 0);
+        if let Some(c) = r.shield() {
+            self.shield[0] += c.frames as u64;
+            self.shield[1] += c.scaled as u64;
+            self.shield[2] += u64::from(c.scaled > 0);
+            self.shield[3] += c.energy_not_kept as u64;
+            self.shield[4] += c.no_safe_command as u64;
+            self.shield[5] += u64::from(c.no_safe_command > 0);
+            if r.certificate_held() == Some(true) && c.no_safe_command > 0 {
+                self.certified_no_safe_command += 1;
+            }
+            let min = c.min_factor;
             self.shield_min_factor = Some(self.shield_min_factor.map_or(min, |m| m.min(min)));
+        }
+        if r.certificate_held() == Some(true) && !exited && r.min_one_minus_phi().is_none() {
+            self.certified_left_safe_set += 1;
         }
         // Worst: slowest convergence; earliest exit; largest remaining error.
         let value = match outcome {

@@ -54,7 +54,9 @@ fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
         "max_energy_rise": r.metrics.max_energy_rise,
         "dropped_frames": r.metrics.dropped_frames,
         "max_row_disagreement_px": r.metrics.max_row_disagreement_px,
-        "shield": r.metrics.shield.map(|s| json!({"frames": s.frames, "scaled": s.scaled, "min_factor": s.min_factor, "mean_factor": s.mean_factor})),
+        "shield": r.metrics.shield.map(|s| json!({"frames": s.frames, "scaled": s.scaled, "min_factor": s.min_factor, "mean_factor": s.mean_factor,
+                "energy_not_kept": s.energy_not_kept, "no_safe_command": s.no_safe_command,
+                "first_no_safe_command": s.first_no_safe_command})),
         "steps": r.metrics.steps,
     })
 }

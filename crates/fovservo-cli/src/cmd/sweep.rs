@@ -253,10 +253,14 @@ pub fn summary_json<R: WorstJson>(s: &Summary<R>, meta: &Value) -> Value {
         "min_one_minus_phi": q(&s.min_one_minus_phi),
         "path_ratio": q(&s.path_ratio),
         "final_image_error": q(&s.final_image_error),
-        "certificate": { "held": s.certified[0], "failed": s.certified[1], "exits_among_certified": s.certified_exits },
+        "certificate": { "held": s.certified[0], "failed": s.certified[1], "exits_among_certified": s.certified_exits,
+                         "left_safe_set_among_certified": s.certified_left_safe_set,
+                         "no_safe_command_among_certified": s.certified_no_safe_command },
         "shield": if s.shield[0] > 0 {
             json!({ "frames": s.shield[0], "frames_scaled": s.shield[1], "fraction_scaled": s.shield[1] as f64 / s.shield[0] as f64,
-                    "starts_with_a_scaled_frame": s.shield[2], "min_factor": s.shield_min_factor })
+                    "starts_with_a_scaled_frame": s.shield[2], "min_factor": s.shield_min_factor,
+                    "frames_energy_not_kept": s.shield[3], "frames_no_safe_command": s.shield[4],
+                    "starts_with_no_safe_command": s.shield[5] })
         } else { Value::Null },
         "worst": worst,
         "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",

@@ -995,15 +995,17 @@ fn build_shield(
     let first_order = matches!(law, Law::NfFirst(_) | Law::ClassicalFirst(_));
     let point_mass_nf = matches!(law, Law::NfSecond(_)) && matches!(plant, Plant::PointMass { .. });
     let default_on = (matches!(law, Law::NfFirst(_)) || point_mass_nf) && camera.sampling.is_some();
-    if matches!(law, Law::NfSecond(l) if l.barrier()) && camera.sampling.is_some() {
+    let on = c.shield.unwrap_or(default_on);
+    if matches!(law, Law::NfSecond(l) if l.barrier()) && camera.sampling.is_some() && !(on && point_mass_nf) {
+        // With the shield, its exact check covers the held force (the
+        // parabola against every facet, the energy bound over the hold).
         return Err(err(
             "controller.barrier",
-            "is not allowed for a second-order law with a sampled camera: next to the boundary the barrier's \
-             force is steep, and a force held for a frame overshoots (sampled-point-mass: 18 of 2000 starts \
-             left the view with the shield); use it with a continuous camera, or barrier = false",
+            "is not allowed for a second-order law with a sampled camera and no shield: next to the boundary \
+             the barrier's force is steep, and a force held for a frame overshoots; use it on a point mass with \
+             shield = true, with a continuous camera, or barrier = false",
         ));
     }
-    let on = c.shield.unwrap_or(default_on);
     if !on {
         if c.shield_margin.is_some() && c.shield == Some(false) {
             return Err(err(

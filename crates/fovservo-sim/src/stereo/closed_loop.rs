@@ -306,6 +306,8 @@ struct Frames {
     dropped: usize,
     max_disagreement: Option<f64>,
     shield: ShieldStats,
+    /// The time of the frame being computed [s].
+    t: f64,
 }
 
 fn split(s: &State6) -> (Vec3, Vec3) {
@@ -451,7 +453,7 @@ impl StereoLoop {
                     .and_then(|xh| rig.image(xh + moved).ok())?;
                 let u = self.command(y_now, v).ok()?;
                 let s = shield.scale_velocity(&self.controller, y, moved, u);
-                f.shield.add(Some(s.factor));
+                f.shield.add(f.t, Some(s.factor), s.event);
                 Some(s.command)
             }
             (Some(shield), StereoLaw::NfSecond(law)) => {
@@ -476,7 +478,7 @@ impl StereoLoop {
                             .acceleration(v, fovservo::control::saturate::per_axis(tau, limit))
                     },
                 );
-                f.shield.add(Some(s.factor));
+                f.shield.add(f.t, Some(s.factor), s.event);
                 Some(fovservo::control::saturate::per_axis(s.command, limit))
             }
             _ => self.command(y, v).ok(),
@@ -563,6 +565,7 @@ impl StereoLoop {
             dropped: 0,
             max_disagreement: None,
             shield: ShieldStats::default(),
+            t: 0.0,
         };
         let period = self.camera.map(|c| 1.0 / c.rate);
         let mut held = self.camera.map(|c| self.frame(&c, &state, &mut frames));
@@ -681,6 +684,7 @@ impl StereoLoop {
             state = step.y1;
             if let (Some(cam), Some(h)) = (self.camera, period) {
                 if outcome.is_none() && ode.t() >= next_frame - 1e-12 && ode.t() < settings.t_end {
+                    frames.t = ode.t();
                     held = Some(self.frame(&cam, &state, &mut frames));
                     ode.reset(state);
                     next_frame += h;

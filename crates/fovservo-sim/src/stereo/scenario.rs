@@ -383,14 +383,6 @@ impl StereoScenario {
         let law = build_law(c, &self.phi, &plant)?;
         let settings = build_settings(file)?;
         let starts = build_starts(file, &self.phi, &plant, &law)?;
-        if matches!(law, StereoLaw::NfSecond(l) if l.barrier()) && camera.is_some() {
-            return Err(err(
-                "controller.barrier",
-                "is not allowed for a second-order law with a sampled camera: next to the boundary the barrier's \
-                 force is steep, and a force held for a frame overshoots; use it with a continuous camera, or \
-                 barrier = false",
-            ));
-        }
         if let (StereoPlant::PointMass { mass, .. }, Some(cam)) = (plant, camera.as_ref()) {
             let damping = match law {
                 StereoLaw::NfSecond(l) => Some(l.damping()),
@@ -402,6 +394,14 @@ impl StereoScenario {
             }
         }
         let shield = build_shield(c, &law, camera.as_ref())?;
+        if matches!(law, StereoLaw::NfSecond(l) if l.barrier()) && camera.is_some() && shield.is_none() {
+            return Err(err(
+                "controller.barrier",
+                "is not allowed for a second-order law with a sampled camera and no shield: next to the boundary \
+                 the barrier's force is steep, and a force held for a frame overshoots; keep shield = true (its \
+                 exact check covers the held force), use a continuous camera, or barrier = false",
+            ));
+        }
         let (controller, focal_scale) = calibrated(file, &self.phi)?;
         Ok(StereoSimulation {
             controller,

@@ -147,14 +147,14 @@ pub struct StereoRow {
     /// ‖y − y*‖ at the end.
     pub final_image_error: f64,
     /// Shield: (frames, frames scaled, smallest factor), when it ran.
-    pub shield: Option<(usize, usize, f64)>,
+    pub shield: Option<crate::sweep::ShieldCounts>,
     /// Largest disagreement of the two measured rows [px] (sampled camera).
     pub max_row_disagreement_px: Option<f64>,
 }
 
 impl StereoRow {
     /// The CSV header.
-    pub const HEADER: &'static str = "index,x,y,z,vx,vy,vz,y1,y2,y3,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error,shield_frames,shield_scaled,shield_min_factor,max_row_disagreement_px";
+    pub const HEADER: &'static str = "index,x,y,z,vx,vy,vz,y1,y2,y3,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error,shield_frames,shield_scaled,shield_min_factor,shield_energy_not_kept,shield_no_safe_command,max_row_disagreement_px";
 
     /// The row of a run.
     pub fn from_run(index: usize, start: StereoStart, image: Vec3, goal_image: Vec3, r: &StereoRun) -> Self {
@@ -176,7 +176,7 @@ impl StereoRow {
             certificate_held: r.metrics.certificate.map(|c| c.holds()),
             exit_limit: r.exit.map(|e| e.limit),
             final_image_error: (r.last.y - goal_image).norm(),
-            shield: r.metrics.shield.map(|s| (s.frames, s.scaled, s.min_factor)),
+            shield: r.metrics.shield.map(crate::sweep::ShieldCounts::from_report),
             max_row_disagreement_px: r.metrics.max_row_disagreement_px,
         }
     }
@@ -184,10 +184,10 @@ impl StereoRow {
     /// The row as one CSV line; floats round-trip exactly.
     pub fn to_csv(&self) -> String {
         let o = opt_text;
-        let [sf, ss, sm] = shield_text(self.shield);
+        let [sf, ss, sm, se, sn] = shield_text(self.shield);
         let (p, v, y) = (self.start.point, self.start.velocity, self.image);
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.index,
             p[0],
             p[1],
@@ -210,6 +210,8 @@ impl StereoRow {
             sf,
             ss,
             sm,
+            se,
+            sn,
             o(self.max_row_disagreement_px),
         )
     }
@@ -219,7 +221,7 @@ impl StereoRow {
     /// # Errors
     /// A message naming the bad field.
     pub fn from_csv(line: &str) -> Result<Self, String> {
-        let f = Fields::split(line, 23)?;
+        let f = Fields::split(line, 25)?;
         let v3 =
             |i: usize| -> Result<Vec3, String> { Ok(Vec3::new(f.num(i)?, f.num(i + 1)?, f.num(i + 2)?)) };
         Ok(Self {
@@ -239,7 +241,7 @@ impl StereoRow {
             exit_limit: f.limit(17, &LIMIT_NAMES)?,
             final_image_error: f.num(18)?,
             shield: f.shield(19)?,
-            max_row_disagreement_px: f.opt(22)?,
+            max_row_disagreement_px: f.opt(24)?,
         })
     }
 }

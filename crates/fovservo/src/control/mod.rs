@@ -6,8 +6,10 @@
 //! | [`SecondOrder`] | `τ = −α ∇_q φ − B q̇ + g(q)` | `E = αφ + ½ q̇ᵀMq̇` never rises; safe when `E(0) < α` ([`Certificate`]) |
 //! | [`Classical`] | `u = −λ J⁺ (y − y*)` (eq. 1.1) | none near the FOV boundary; the baseline users compare against |
 //!
-//! [`Shield`] scales a first-order command so that, held for a camera frame,
-//! it cannot carry the image out of the safe set (sampled-data safety).
+//! [`Shield`] scales a first-order command, or the NF term of a point mass's
+//! force, so that, held for a camera frame, it cannot carry the point out of
+//! the shrunk safe set (checked exactly on half-spaces of task space), nor
+//! the energy above its certified level (sampled-data safety).
 //!
 //! Laws are immutable values; they keep no state between calls, so any
 //! memory (latency buffers, filters) lives with the caller. Command limits
@@ -24,4 +26,7 @@ pub use first_order::{FirstOrder, Metric};
 pub use ibvs::{Classical, ClassicalJacobian};
 pub use mechanism::{Mechanism, PointMass};
 pub use second_order::{Certificate, SecondOrder, BARRIER_EPSILON};
-pub use shield::{SafeImage, Shield, Shielded};
+pub use shield::{
+    Affine, HalfSpaces, ImageFacet, ImageFacets, PolytopeNf, Ratio, SafeImage, Shield, ShieldEvent, Shielded,
+    MAX_FACETS,
+};

@@ -104,6 +104,15 @@ impl PrismNf {
         self.k
     }
 
+    /// Facet `i` (0..5, numbered as the constraints above): `(a_i, b_i, ρ_i)`
+    /// with slack `s_i = a_iᵀ y + b_i − ρ_i ≥ 0` inside.
+    ///
+    /// # Panics
+    /// For `i ≥ 5`.
+    pub fn facet(&self, i: usize) -> (Vec3, Real, Real) {
+        (self.a[i], self.b[i], self.rho[i])
+    }
+
     fn slack(&self, y: &Vec3, i: usize) -> Real {
         self.a[i].dot(y) + self.b[i] - self.rho[i]
     }

@@ -1,0 +1,542 @@
+//! A sampled-data safety shield for the NF laws: the kinematic plant under a
+//! held velocity, and the point mass under a held force.
+//!
+//! The paper's guarantee is for continuous time. A camera delivers frames at
+//! period h, late by d frames, and the command is held between frames: one
+//! held command can carry the image across the boundary. The shield scales
+//! the command (never turns it) so that every position the plant can be in
+//! during the hold stays inside the safe set shrunk by a margin δ.
+//!
+//! ```text
+//! measurement  ŷ = y + e,  |e_i| ≤ ε per coordinate (noise 3σ_px/f, quantization 0.5/f)
+//! estimates    x̂_j = ĉ⁻¹(ŷ + ε_j) + Σ_{i=k−d}^{k−1} Δ_i,   ε_j ∈ {−ε, +ε}ᴺ (the 2ᴺ corners;
+//!              the centre alone when ε = 0), Δ_i the displacement of hold i
+//! need         min(δ, min_j dist(c(x̂_j), ∂I))      (from inside the band: do not come closer)
+//! safe set     S = {x : dist(c(x), ∂I) ≥ need} = {d_i(x) > 0} ∩ ⋂_f {h_f(x) ≥ 0}   (half-spaces,
+//!              see [`SafeImage::safe_half_spaces`] and the table in its module)
+//! kinematic    x_j(s) = x̂_j + s σ u                    h_f affine in s: check s = h
+//! point mass   x_j(s) = x̂_j + v s + ½ a(σ) s²          h_f quadratic in s: check s = h and the
+//!                                                      vertex when it lies in (0, h)
+//! ```
+//!
+//! # Why the checks are exact
+//! *The error box.* The true image lies in the box `ŷ ± ε`. Its preimage is
+//! the convex hull of the `2ᴺ` triangulated corners: for a projective map
+//! (Case 1, the rectified stereo pair: `c⁻¹` is linear-fractional with a
+//! denominator, the disparity, that keeps its sign on the box) segments map
+//! to segments, so the box, the hull of its corners, maps to the hull of
+//! their images. For Case 2 and general box rigs `c⁻¹` is not projective,
+//! but each condition `y_i ∈ [ŷ_i − ε, ŷ_i + ε]` is camera i's thin wedge,
+//! two half-planes through its pinhole; the preimage is the intersection of
+//! the two wedges, a quadrilateral whose vertices are the four crossings of
+//! a camera-1 boundary ray with a camera-2 one — again the triangulated
+//! corners. The commands applied during the latency are known (the plant
+//! model is exact for the kinematic plant and a frictionless point mass), so
+//! the current position is in the hull of the `x̂_j` and, during the hold,
+//! in that hull moved by the hold's displacement.
+//!
+//! *The hold.* Each `h_f` and `d_i` is affine in x, so along the hold it is
+//! affine (kinematic) or quadratic (point mass) in s, and its minimum over
+//! the hull is at a corner. Over `s ∈ [0, h]` an affine function is least at
+//! an end and a quadratic at an end or at its vertex; s = 0 is the current
+//! state, inside S by the choice of `need`. So checking every corner at
+//! s = h (and the vertex) is exactly the condition "every reachable position
+//! stays in S for the whole hold", up to floating-point rounding. (Rounding:
+//! a facet may not fall below `min(0, h_f(x̂_j))`, so a start that rounding
+//! puts a hair outside is not refused its own position; the depths must stay
+//! strictly positive.)
+//!
+//! *In image space* the same fact reads: each `y_i(s) = ℓ_i(x(s))/d_i(x(s))`
+//! along a held velocity is a Möbius function of s whose denominator (a
+//! depth) does not vanish on the hold, hence monotone, so for a box (a
+//! product of intervals) the end points bound the whole hold. An earlier
+//! version of this doc said instead that "the image moves on a straight
+//! segment"; that holds only when both cameras share the denominator (Case 1,
+//! the rectified pair): for Case 2 and general rigs the image of a held
+//! velocity is a conic arc, up to 9.7 % of its chord away from it.
+//!
+//! What is not covered: measurement errors beyond ε (a 3σ bound holds for
+//! 99.7% of Gaussian draws per coordinate), and plants other than the model
+//! the prediction uses (the 2-link arm is not shielded).
+//!
+//! # The energy (point mass)
+//! The certificate `E = α ψ(φ) + ½ m |ẋ|² < α ψ(1)` of the continuous law
+//! does not survive a held force by itself, so the shield also keeps it:
+//! a rigorous upper bound of E over the whole hold and the whole error box
+//! (module `energy`: the exact range of each image coordinate along every
+//! corner's parabola gives an image box, the NF is bounded over the box by
+//! its structure, and the kinetic energy, a convex quadratic in s, is
+//! largest at an end; the hold is bisected until the bound is below the
+//! level or 2⁶ pieces fail) must stay below the level. This is **proven**
+//! (an upper bound, not samples), up to rounding. Where the start itself is
+//! not certified (its bound is at or above the level) there is no
+//! certificate to keep, and the shield asks only that the energy at the end
+//! of the hold does not exceed the start's, for every corner (a heuristic,
+//! which lets such a start settle; nothing is claimed for it).
+//!
+//! # The margin is a cushion, the safe set the guarantee
+//! When no candidate keeps the band (`need = min(δ, now)`), the point-mass
+//! shield checks the candidates again against the safe set itself
+//! (`need = min(0, now)`): a moving point whose worst error-box corner sits
+//! at the edge of the band cannot stop at once, and drifting into the band
+//! is safe. [`Shielded::kept`] says which distance the hold keeps.
+//!
+//! # When nothing is safe
+//! The candidates `σ = 1, ½, …, 2⁻¹⁰` and the brake `σ = 0` (damping and
+//! gravity compensation only) are checked alike, largest first, then the
+//! grid `σ = 31/32, …, 1/32`, and last `σ = 2, 4, 8`: a stronger pull of the
+//! NF term for a start moving so fast towards the boundary that no σ ≤ 1,
+//! held for a frame, turns it in time (from `sampled-point-mass` with an
+//! exact camera: x = (0.269, 9.940) m, v = (3.82, 4.59) m/s, E(0) < α,
+//! 3 cm from the collar; σ = 2 keeps both checks). This is the one place the
+//! shield can enlarge a command; it still scales and never turns it, and
+//! torque limits apply as always. When none passes both checks the shield returns a [`ShieldEvent`] with the command
+//! it chose:
+//! - [`ShieldEvent::EnergyNotKept`]: some candidate keeps every position in
+//!   S over the hold but none keeps the energy bound below the level; the
+//!   one with the least bound is applied. The position is still safe for
+//!   this hold; the certificate is not.
+//! - [`ShieldEvent::NoSafeCommand`]: no candidate keeps every position in S
+//!   (or the measurement does not triangulate, or the rig and NF pair has no
+//!   half-space form); the candidate whose worst facet value (in metres) is
+//!   largest is applied — the least violation. The hold may leave S.
+//!
+//! The closed loop applies the returned command either way (time does not
+//! stop for a robot) and records each event, so a run reports how many
+//! frames had no safe command; a run with such frames has no guarantee.
+
+mod energy;
+mod facets;
+
+pub use facets::{Affine, HalfSpaces, ImageFacet, ImageFacets, PolytopeNf, Ratio, SafeImage, MAX_FACETS};
+
+use crate::control::SecondOrder;
+use crate::error::{self, Error};
+use crate::math::{Real, VecN};
+
+use energy::Hold;
+
+/// The most error-box corners: 2ᴺ for N ≤ 3.
+const MAX_ESTIMATES: usize = 8;
+
+/// The factors of the point-mass shield, largest first: 1, ½, …, 2⁻¹⁰ and the
+/// brake 0.
+const FORCE_FACTORS: usize = 12;
+
+/// The factors above 1 tried last: a stronger pull of the NF term, for a
+/// start moving so fast towards the boundary that no σ ≤ 1 held for a frame
+/// turns it in time (checked exactly like the others).
+const AMPLIFIED: [Real; 3] = [2.0, 4.0, 8.0];
+
+/// The grid `k / FINE_FACTORS` of factors tried after the dyadic ones fail.
+const FINE_FACTORS: usize = 32;
+
+/// σ* is kept this fraction of the way short of the facet it reaches, so
+/// that rounding in the products cannot put the end point past it.
+const SHORT_OF_FACET: Real = 1e-12;
+
+/// Perturbation `k < 2ᴺ` of the measurement in units of ε: bit i of k gives
+/// coordinate i as −1 or +1.
+fn corner<const N: usize>(k: usize) -> VecN<N> {
+    VecN::<N>::from_fn(|i, _| if (k >> i) & 1 == 1 { 1.0 } else { -1.0 })
+}
+
+/// The position estimates of the error box (its corners, or the centre
+/// alone for an exact camera) moved by the holds since the measurement.
+struct Estimates<const N: usize> {
+    starts: [VecN<N>; MAX_ESTIMATES],
+    count: usize,
+    /// The least distance of their images to the boundary.
+    now: Real,
+}
+
+impl<const N: usize> Estimates<N> {
+    fn as_slice(&self) -> &[VecN<N>] {
+        &self.starts[..self.count]
+    }
+}
+
+/// Why the shield could not certify a frame's command (module doc, "When
+/// nothing is safe").
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum ShieldEvent {
+    /// Every position stays in the shrunk safe set over the hold, but no
+    /// candidate keeps the energy bound below the certified level.
+    EnergyNotKept {
+        /// The least energy bound among the position-safe candidates.
+        bound: Real,
+        /// The level α ψ(1).
+        level: Real,
+    },
+    /// No candidate keeps every position in the shrunk safe set.
+    NoSafeCommand {
+        /// The worst facet value of the applied command over the hold, as a
+        /// signed distance in task space [m] (negative: outside).
+        violation: Real,
+    },
+}
+
+/// The shield: hold period, measurement error bound and margin.
+///
+/// # Example
+/// ```
+/// use fovservo::{control::Shield, ChainNf, Fov, Pullback, Rig, Vec2};
+/// let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5)?)?;
+/// let nf = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15))?;
+/// let phi = Pullback::new(rig, nf)?;
+/// let shield = Shield::new(1.0 / 30.0, 0.0, 0.005)?;
+/// // A command that would carry the point out of camera 2's view in one frame is scaled.
+/// let x = Vec2::new(0.9, 3.0);
+/// let s = shield.scale_velocity(&phi, rig.image(x)?, Vec2::zeros(), Vec2::new(30.0, 0.0));
+/// assert!(s.factor < 1.0 && s.event.is_none());
+/// let end = rig.image(x + s.command / 30.0)?;
+/// assert!(end[1] <= 0.5 - 0.005 + 1e-9);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shield {
+    hold: Real,
+    error: Real,
+    margin: Real,
+}
+
+/// What the shield did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shielded<const N: usize = 2> {
+    /// The command to apply, `σ* u` (or `σ τ_nf + τ_rest`).
+    pub command: VecN<N>,
+    /// σ*: in [0, 1], but for the point mass's last resort (2, 4 or 8, module doc).
+    pub factor: Real,
+    /// The distance to the boundary of the safe image set that every
+    /// position of the hold keeps when the command is certified: the margin
+    /// δ, or less from inside the band (module doc), or 0 (or the start's own
+    /// negative distance) when only the safe set itself could be kept.
+    pub kept: Real,
+    /// `None` when the command is certified; otherwise why not.
+    pub event: Option<ShieldEvent>,
+}
+
+/// The least of `q₀ + q₁ s + q₂ s²` over `(0, h]`, the start excluded: the
+/// value at h, and at the vertex when it lies inside.
+fn least_after_start(q: [Real; 3], h: Real) -> Real {
+    let end = q[0] + h * (q[1] + h * q[2]);
+    if q[2] > 0.0 {
+        let vertex = -q[1] / (2.0 * q[2]);
+        if vertex > 0.0 && vertex < h {
+            return end.min(q[0] - q[1] * q[1] / (4.0 * q[2]));
+        }
+    }
+    end
+}
+
+impl Shield {
+    /// A shield for hold period `h > 0` [s], measurement error bound
+    /// `ε ≥ 0` per image coordinate and margin `δ ≥ 0` (normalised units).
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for `h ≤ 0`, `ε < 0` or `δ < 0`, [`Error::NonFinite`].
+    pub fn new(hold: Real, error: Real, margin: Real) -> Result<Self, Error> {
+        error::positive("shield hold period", hold)?;
+        for (name, v) in [("shield measurement error", error), ("shield margin", margin)] {
+            error::finite(name, v)?;
+            if v < 0.0 {
+                return Err(Error::NotPositive { name, value: v });
+            }
+        }
+        Ok(Self { hold, error, margin })
+    }
+
+    /// The measurement error bound ε.
+    pub fn error(&self) -> Real {
+        self.error
+    }
+
+    /// The hold period h.
+    pub fn hold(&self) -> Real {
+        self.hold
+    }
+
+    /// The margin δ.
+    pub fn margin(&self) -> Real {
+        self.margin
+    }
+
+    /// The error-box corners triangulated and moved; `None` when one does
+    /// not triangulate or project.
+    fn estimates<const N: usize, P: SafeImage<N>>(
+        &self,
+        phi: &P,
+        y_measured: VecN<N>,
+        moved: VecN<N>,
+    ) -> Option<Estimates<N>> {
+        let count = if self.error > 0.0 { 1 << N } else { 1 };
+        let mut starts = [VecN::<N>::zeros(); MAX_ESTIMATES];
+        let mut now = Real::INFINITY;
+        for (k, slot) in starts.iter_mut().enumerate().take(count) {
+            let y = if count == 1 {
+                y_measured
+            } else {
+                y_measured + corner::<N>(k) * self.error
+            };
+            *slot = phi.triangulate(y)? + moved;
+            now = now.min(phi.distance(*slot));
+        }
+        now.is_finite().then_some(Estimates { starts, count, now })
+    }
+
+    /// Scales a velocity command `u` (module doc): `y_measured` is the frame
+    /// the command was computed from, `moved` the displacement the commands
+    /// applied since then have made, `h Σ u_i`. Every facet value is affine
+    /// in σ along the hold, so the admissible factors are an interval
+    /// `[0, σ*]` and σ* is computed in closed form:
+    ///
+    /// ```text
+    /// h_f(x̂_j + σ h u) = h_f(x̂_j) + σ h (∇h_f · u) ≥ min(0, h_f(x̂_j))
+    /// σ* = min(1, min_{j,f: ∇h_f·u < 0} max(h_f(x̂_j), 0) / (h |∇h_f · u|)) · (1 − 10⁻¹²)
+    /// ```
+    ///
+    /// A measurement that does not triangulate admits only σ = 0 and reports
+    /// [`ShieldEvent::NoSafeCommand`].
+    pub fn scale_velocity<const N: usize, P: SafeImage<N>>(
+        &self,
+        phi: &P,
+        y_measured: VecN<N>,
+        moved: VecN<N>,
+        u: VecN<N>,
+    ) -> Shielded<N> {
+        let refuse = Shielded {
+            command: VecN::<N>::zeros(),
+            factor: 0.0,
+            kept: Real::NEG_INFINITY,
+            event: Some(ShieldEvent::NoSafeCommand {
+                violation: Real::NEG_INFINITY,
+            }),
+        };
+        let Some(est) = self.estimates(phi, y_measured, moved) else {
+            return refuse;
+        };
+        let need = self.margin.min(est.now);
+        let Some(planes) = phi.safe_half_spaces(need) else {
+            return refuse;
+        };
+        if !u.iter().all(|c| c.is_finite()) {
+            // σ = 0 keeps the plant where it is.
+            return Shielded {
+                kept: need,
+                event: None,
+                ..refuse
+            };
+        }
+        let h = self.hold;
+        let mut sigma: Real = 1.0;
+        for x in est.as_slice() {
+            for f in planes.facets() {
+                let rate = h * f.linear.dot(&u);
+                if rate < 0.0 {
+                    sigma = sigma.min(f.at(*x).max(0.0) / -rate);
+                }
+            }
+            for d in planes.depths() {
+                let rate = h * d.linear.dot(&u);
+                if rate < 0.0 {
+                    sigma = sigma.min(d.at(*x).max(0.0) / -rate);
+                }
+            }
+        }
+        let sigma = if sigma >= 1.0 {
+            1.0
+        } else {
+            sigma * (1.0 - SHORT_OF_FACET)
+        };
+        Shielded {
+            command: u * sigma,
+            factor: sigma,
+            kept: need,
+            event: None,
+        }
+    }
+
+    /// The shield for a point mass under a held force (second-order NF law).
+    ///
+    /// ```text
+    /// force      τ(σ) = σ τ_nf + τ_rest        τ_nf = −α ∇ψ, τ_rest = −B q̇ + g (always in full)
+    /// hold       x_j(s) = x̂_j + v s + ½ a(σ) s²,  a(σ) the plant model's acceleration under τ(σ)
+    /// position   min over (0, h] of every h_f(x_j(s)) ≥ min(0, h_f(x̂_j)), every d_i(x_j(s)) > 0
+    ///            (h_f shrunk by need = min(δ, now); if no candidate passes, by min(0, now))
+    ///            (s = h and the vertex of each quadratic: exact, module doc)
+    /// energy     certified start (bound at s = 0 below α ψ(1)): the bound of E over the
+    ///            whole hold stays below α ψ(1) (proven bound, module doc)
+    ///            uncertified start: E(x_j(h)) ≤ E(x̂_j) for every corner (heuristic)
+    /// factor     the first σ of {1, ½, …, 2⁻¹⁰, 0}, then {31/32, …, 1/32}, then {2, 4, 8}
+    ///            meeting both; else an event
+    /// ```
+    ///
+    /// Only the NF term is scaled: damping and gravity compensation are
+    /// always applied in full. `mass` is the point mass m [kg];
+    /// `acceleration` maps a force to the plant model's acceleration.
+    #[allow(clippy::too_many_arguments)]
+    pub fn scale_force<const N: usize, P: SafeImage<N>>(
+        &self,
+        phi: &P,
+        y_measured: VecN<N>,
+        moved: VecN<N>,
+        velocity: VecN<N>,
+        nf_force: VecN<N>,
+        rest_force: VecN<N>,
+        law: &SecondOrder<N>,
+        mass: Real,
+        acceleration: impl Fn(VecN<N>) -> VecN<N>,
+    ) -> Shielded<N> {
+        let brake = |event| Shielded {
+            command: rest_force,
+            factor: 0.0,
+            kept: Real::NEG_INFINITY,
+            event,
+        };
+        let unchecked = Some(ShieldEvent::NoSafeCommand {
+            violation: Real::NEG_INFINITY,
+        });
+        if !nf_force
+            .iter()
+            .chain(rest_force.iter())
+            .chain(velocity.iter())
+            .all(|c| c.is_finite())
+        {
+            return brake(unchecked);
+        }
+        let Some(est) = self.estimates(phi, y_measured, moved) else {
+            return brake(unchecked);
+        };
+        let h = self.hold;
+        let starts = est.as_slice();
+        let level = law.certificate_from(1.0, 0.0).level;
+        let at_rest = Hold {
+            starts,
+            velocity,
+            acceleration: VecN::<N>::zeros(),
+        };
+        let certified = energy::piece_bound(phi, &phi.image_ratios(), law, mass, &at_rest, 0.0, 0.0) < level;
+        let energy_at = |x: VecN<N>, v: VecN<N>| {
+            phi.value(x)
+                .map(|p| law.certificate_from(p, 0.5 * mass * v.norm_squared()).energy)
+        };
+        // The dyadic factors first (the largest that passes wins); when none
+        // passes, a finer grid, then the amplified ones.
+        let dyadic = (0..FORCE_FACTORS).map(|k| {
+            if k == FORCE_FACTORS - 1 {
+                0.0
+            } else {
+                (0.5 as Real).powi(k as i32)
+            }
+        });
+        let fine = (1..FINE_FACTORS).rev().map(|k| k as Real / FINE_FACTORS as Real);
+        let candidates = dyadic.chain(fine).chain(AMPLIFIED);
+
+        // Two tiers: the band (need = min(δ, now)), and when nothing keeps
+        // it, the safe set itself (need = min(0, now)): the margin is a
+        // cushion, the safe set the guarantee.
+        let band = self.margin.min(est.now);
+        let tiers = [band, band.min(0.0)];
+        let tier_count = if band > 0.0 { 2 } else { 1 };
+        let mut best_position: Option<(Real, VecN<N>, Real, Real)> = None;
+        let mut best_energy: Option<(Real, VecN<N>, Real, Real)> = None;
+        for &need in &tiers[..tier_count] {
+            let Some(planes) = phi.safe_half_spaces(need) else {
+                return brake(unchecked);
+            };
+            // The worst normalised facet value over the hold (≥ 0: every
+            // position stays in the shrunk set), or −∞ when a depth reaches 0.
+            let position = |a: VecN<N>| -> Real {
+                let mut worst = Real::INFINITY;
+                for x in starts {
+                    for d in planes.depths() {
+                        if least_after_start(d.along(*x, velocity, a), h) <= 0.0 {
+                            return Real::NEG_INFINITY;
+                        }
+                    }
+                    for f in planes.facets() {
+                        let q = f.along(*x, velocity, a);
+                        let slack = least_after_start(q, h) - q[0].min(0.0);
+                        worst = worst.min(slack / f.linear.norm().max(Real::MIN_POSITIVE));
+                    }
+                }
+                worst
+            };
+            for candidate in candidates.clone() {
+                let force = nf_force * candidate + rest_force;
+                let a = acceleration(force);
+                if !a.iter().all(|c| c.is_finite()) {
+                    continue;
+                }
+                let worst = position(a);
+                if worst < 0.0 {
+                    if best_position.is_none_or(|(w, ..)| worst > w) {
+                        best_position = Some((worst, force, candidate, need));
+                    }
+                    continue;
+                }
+                let hold = Hold {
+                    starts,
+                    velocity,
+                    acceleration: a,
+                };
+                let energy = if certified {
+                    energy::stays_below(phi, law, mass, &hold, h, level)
+                } else {
+                    let v_end = velocity + a * h;
+                    let rises = starts.iter().any(|x| {
+                        let end = x + velocity * h + a * (0.5 * h * h);
+                        match (energy_at(*x, velocity), energy_at(end, v_end)) {
+                            (Ok(now), Ok(then)) => then > now,
+                            (Err(_), _) => false,
+                            (Ok(_), Err(_)) => true,
+                        }
+                    });
+                    if rises {
+                        Err(Real::INFINITY)
+                    } else {
+                        Ok(())
+                    }
+                };
+                match energy {
+                    Ok(()) => {
+                        return Shielded {
+                            command: force,
+                            factor: candidate,
+                            kept: need,
+                            event: None,
+                        }
+                    }
+                    Err(bound) => {
+                        if best_energy.is_none_or(|(b, ..)| bound < b) {
+                            best_energy = Some((bound, force, candidate, need));
+                        }
+                    }
+                }
+            }
+            if best_energy.is_some() {
+                // Some command keeps the positions at this tier: the weaker
+                // tier cannot do better on the energy.
+                break;
+            }
+        }
+        if let Some((bound, force, factor, need)) = best_energy {
+            return Shielded {
+                command: force,
+                factor,
+                kept: need,
+                event: certified.then_some(ShieldEvent::EnergyNotKept { bound, level }),
+            };
+        }
+        match best_position {
+            Some((violation, force, factor, need)) => Shielded {
+                command: force,
+                factor,
+                kept: need,
+                event: Some(ShieldEvent::NoSafeCommand { violation }),
+            },
+            None => brake(unchecked),
+        }
+    }
+}
