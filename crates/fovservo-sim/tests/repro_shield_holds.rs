@@ -98,15 +98,16 @@ fn the_unchecked_brake() {
     );
 }
 
-/// Issue 11 §1, third state, with the barrier law (now allowed with the
-/// shield): σ = 2⁻⁸ passed the h/4 check, yet camera 2 saw y2 = 0.50905 at
-/// s = 0.0040 s. The point is 0.1 ms from camera 2's edge at 8.8 m/s: no
-/// held force turns it, and the exact check says so instead of passing σ = 2⁻⁸.
+/// Issue 11 §1, third state, with the barrier law (refused with a sampled
+/// camera in scenarios, so the law is built here): σ = 2⁻⁸ passed the h/4
+/// check, yet camera 2 saw y2 = 0.50905 at s = 0.0040 s. The point is 0.1 ms
+/// from camera 2's edge at 8.8 m/s: no held force turns it, and the exact
+/// check says so instead of passing σ = 2⁻⁸.
 #[test]
 fn the_barrier_between_the_samples() {
     use fovservo::Vec2;
     use fovservo_sim::{AnyLoop, Law};
-    let s = exact([0.150564, 1.302533], [8.8039, 5.0041], true);
+    let s = exact([0.9, 3.0], [0.0, 0.0], false);
     let sim = s.simulation().unwrap();
     let AnyLoop::Chain(lp) = sim.closed_loop() else {
         panic!("a chain scenario")
@@ -114,7 +115,7 @@ fn the_barrier_between_the_samples() {
     let Law::NfSecond(law) = lp.law else {
         panic!("the NF second-order law")
     };
-    assert!(law.barrier());
+    let law = law.with_barrier(true);
     let shield = lp.shield.expect("the shield is on");
     let (x, v) = (Vec2::new(0.150564, 1.302533), Vec2::new(8.8039, 5.0041));
     let y = lp.controller.rig().image(x).unwrap();

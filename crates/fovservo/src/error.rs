@@ -128,6 +128,12 @@ pub enum Error {
         /// The bound it must exceed.
         min: Real,
     },
+    /// The prism NF exponent is below 5, where the proof that the goal is
+    /// its only critical point starts (see [`crate::stereo::PrismNf`]).
+    PrismExponentTooSmall {
+        /// The exponent given.
+        k: Real,
+    },
     /// A gain matrix is not symmetric positive definite.
     NotPositiveDefinite {
         /// The matrix's name.
@@ -202,6 +208,11 @@ impl fmt::Display for Error {
             Error::ExponentTooSmall { k, min } => write!(
                 f,
                 "k = {k} is too small: Prop. 2.1 needs k > (2n + 3)/2 = {min}"
+            ),
+            Error::PrismExponentTooSmall { k } => write!(
+                f,
+                "k = {k} is too small: the prism NF needs k ≥ 5 (β has 10 affine factors, and γ^(k/10) is convex \
+                 only for k ≥ 5, which the proof that the goal is the only critical point uses)"
             ),
             Error::NotPositiveDefinite { name, value } => write!(
                 f,

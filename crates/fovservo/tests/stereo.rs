@@ -297,3 +297,17 @@ fn the_3x3_solve_matches_elimination_and_refuses_singular_matrices() {
     let m4 = MatN::<4>::identity() * 2.0;
     assert_eq!(solve(&m4, VecN::<4>::repeat(2.0)), Some(VecN::<4>::repeat(1.0)));
 }
+
+/// The proof that the goal is the prism NF's only critical point needs
+/// k ≥ 5 (ten affine factors); below it the constructor refuses.
+#[test]
+fn the_prism_refuses_k_below_five() {
+    let (cols, rows) = (Fov::new(-0.6, 0.6).unwrap(), Fov::new(-0.45, 0.45).unwrap());
+    let goal = Vec3::new(-0.1, 0.1, 0.0);
+    for k in [4.6, 4.99] {
+        let e = PrismNf::new(cols, rows, 0.05, k, goal).unwrap_err();
+        assert!(matches!(e, fovservo::Error::PrismExponentTooSmall { .. }), "{e}");
+        assert!(e.to_string().contains("k ≥ 5"), "{e}");
+    }
+    assert!(PrismNf::new(cols, rows, 0.05, 5.0, goal).is_ok());
+}

@@ -995,17 +995,19 @@ fn build_shield(
     let first_order = matches!(law, Law::NfFirst(_) | Law::ClassicalFirst(_));
     let point_mass_nf = matches!(law, Law::NfSecond(_)) && matches!(plant, Plant::PointMass { .. });
     let default_on = (matches!(law, Law::NfFirst(_)) || point_mass_nf) && camera.sampling.is_some();
-    let on = c.shield.unwrap_or(default_on);
-    if matches!(law, Law::NfSecond(l) if l.barrier()) && camera.sampling.is_some() && !(on && point_mass_nf) {
-        // With the shield, its exact check covers the held force (the
-        // parabola against every facet, the energy bound over the hold).
+    if matches!(law, Law::NfSecond(l) if l.barrier()) && camera.sampling.is_some() {
+        // The shield's exact check covers each held force, but not the next
+        // frame: the barrier's level α ψ(1) ≈ 16 α admits speeds that no held
+        // force can turn within a frame (docs/sampled.md).
         return Err(err(
             "controller.barrier",
-            "is not allowed for a second-order law with a sampled camera and no shield: next to the boundary \
-             the barrier's force is steep, and a force held for a frame overshoots; use it on a point mass with \
-             shield = true, with a continuous camera, or barrier = false",
+            "is not allowed for a second-order law with a sampled camera: the shield checks each held force \
+             exactly, but the barrier's energy level (16 α) admits speeds that no force held for a frame can \
+             turn (sampled-point-mass with an exact camera: 76 of 10000 starts at rest left the view, each after \
+             a frame with no safe command); use it with a continuous camera, or barrier = false",
         ));
     }
+    let on = c.shield.unwrap_or(default_on);
     if !on {
         if c.shield_margin.is_some() && c.shield == Some(false) {
             return Err(err(

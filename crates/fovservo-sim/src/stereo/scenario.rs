@@ -10,7 +10,7 @@
 //! # or intrinsics = { focal = 500, width = 640, height = 480 }, which set both
 //! [nav]
 //! kind = "prism"
-//! k = 6.0                   # > 4.5
+//! k = 6.0                   # ≥ 5
 //! collar = 0.05             # ρ: the disparity floor, depth ≤ δ/ρ
 //! [goal]
 //! point = [0.0, 0.05, 1.0]  # or image = [y1, y2, y3]
@@ -227,13 +227,16 @@ fn build_nf(nav: &NavSection, rig: &StereoRig, goal: Vec3) -> Result<PrismNf, Sc
     let k = nav.k.ok_or_else(|| {
         err(
             "nav.k",
-            "is missing: the exponent k, a number > 4.5 (Prop. 2.1 with n = 3)",
+            "is missing: the exponent k, a number ≥ 5 (the prism NF's proof needs it)",
         )
     })?;
-    if !(k.is_finite() && k > 4.5) {
+    if !(k.is_finite() && k >= 5.0) {
         return Err(err(
             "nav.k",
-            format!("{k} is not allowed: it must be > 4.5 (Prop. 2.1 with n = 3)"),
+            format!(
+                "{k} is not allowed: it must be ≥ 5 (β has 10 affine factors; the proof that the goal is the \
+                 only critical point needs k ≥ 10/2)"
+            ),
         ));
     }
     let collar = nav.collar.ok_or_else(|| {
@@ -314,7 +317,7 @@ impl StereoScenario {
             (None, false) => {
                 return Err(err(
                     "nav",
-                    "is missing: add [nav] with kind = \"prism\", k (> 4.5) and collar; only a classical controller may omit it",
+                    "is missing: add [nav] with kind = \"prism\", k (≥ 5) and collar; only a classical controller may omit it",
                 ))
             }
         };
@@ -394,12 +397,15 @@ impl StereoScenario {
             }
         }
         let shield = build_shield(c, &law, camera.as_ref())?;
-        if matches!(law, StereoLaw::NfSecond(l) if l.barrier()) && camera.is_some() && shield.is_none() {
+        if matches!(law, StereoLaw::NfSecond(l) if l.barrier()) && camera.is_some() {
+            // As for the planar point mass: each hold is checked exactly, the
+            // next frame is not (docs/sampled.md).
             return Err(err(
                 "controller.barrier",
-                "is not allowed for a second-order law with a sampled camera and no shield: next to the boundary \
-                 the barrier's force is steep, and a force held for a frame overshoots; keep shield = true (its \
-                 exact check covers the held force), use a continuous camera, or barrier = false",
+                "is not allowed for a second-order law with a sampled camera: the shield checks each held force \
+                 exactly, but the barrier's energy level (16 α) admits speeds that no force held for a frame can \
+                 turn (stereo-point-mass at α = 4, 30 Hz: 6 of 2000 starts left the view); use it with a \
+                 continuous camera, or barrier = false",
             ));
         }
         let (controller, focal_scale) = calibrated(file, &self.phi)?;

@@ -20,6 +20,27 @@
 //! boundary too. `g_i` is evaluated as `s_i (s_i + 2ρ_i)` so that it keeps full
 //! relative precision as the slack `s_i → 0`.
 //!
+//! # The goal is the only critical point (proven for k ≥ n + 1)
+//! A convex-over-concave argument, independent of the one in the paper.
+//! Each factor splits into two affine functions positive in the interior,
+//! `g_i = s_i (s_i + 2ρ_i)`, so `β = Π_{j=1..m} ℓ_j` with m = 2(n + 1)
+//! positive affine `ℓ_j` (for ρ_i = 0 the two are equal).
+//!
+//! ```text
+//! φ̃ = (φ̄ / (1 + φ̄))^{1/k},  φ̄ = γᵏ/β        increasing in φ̄: the same critical points off the goal
+//! ψ  = φ̄^{1/m} = γ^{k/m} / β^{1/m}           increasing in φ̄: the same again
+//! β^{1/m}                                    a geometric mean of positive affine functions: concave
+//! γ^{k/m} = ‖y − y*‖^{2k/m}                  convex when k ≥ m/2 = n + 1
+//! ```
+//!
+//! If y₀ ≠ y* in the interior were critical with `t = ψ(y₀) > 0`, then
+//! `∇γ^{k/m} = t ∇β^{1/m}` there, so the convex function
+//! `F = γ^{k/m} − t β^{1/m}` has a zero gradient at y₀, hence its minimum
+//! over the (convex) interior: `F ≥ F(y₀) = 0`, i.e. `ψ ≥ t > 0` everywhere —
+//! but `ψ(y*) = 0`. So the goal is the only critical point for k ≥ n + 1;
+//! the constructor's bound k > (2n + 3)/2 of Prop. 2.1 is stronger, so this
+//! is **proven** for every chain NF it accepts.
+//!
 //! # Note
 //! Prop. 2.1 is printed without brackets, `Π (y_{i+1} − y_i)² − ρ_i²`; the
 //! product is over the bracket `[(y_{i+1} − y_i)² − ρ_i²]`, as (2.17) shows.

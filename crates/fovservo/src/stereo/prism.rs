@@ -12,12 +12,35 @@
 //! ∇φ̃ = (γᵏ + β)^{−1−1/k} (β ∇γ − (γ/k) ∇β),   ∇g_i = 2 d_i a_i,  ∇²g_i = 2 a_i a_iᵀ
 //! ```
 //!
-//! It is 0 only at the goal and 1 on the whole boundary (β = 0 there). That
-//! the goal is its only critical point is *certified numerically* rather
-//! than proved: `crates/fovservo/tests/stereo.rs` searches the gradient on a
-//! fine grid and runs gradient flows from random starts; the Hessian at the
-//! goal is `2 β(y*)^{−1/k} I`, positive definite. The bound k > (2n + 3)/2
-//! of Prop. 2.1 with n = 3 gives k > 4.5.
+//! It is 0 only at the goal and 1 on the whole boundary (β = 0 there), and
+//! the Hessian at the goal is `2 β(y*)^{−1/k} I`, positive definite.
+//!
+//! # The goal is the only critical point (proven for k ≥ 5)
+//! A convex-over-concave argument (issue 11 §4). Each factor splits into two
+//! affine functions positive in the interior, `g_i = (d_i − ρ_i)(d_i + ρ_i)`,
+//! so `β = Π_{j=1..m} ℓ_j` with m = 10 positive affine `ℓ_j`.
+//!
+//! ```text
+//! φ̃ = (φ̄ / (1 + φ̄))^{1/k},  φ̄ = γᵏ/β        φ̃ increasing in φ̄: same critical points off the goal
+//! ψ  = φ̄^{1/m} = γ^{k/m} / β^{1/m}           increasing in φ̄: same critical points again
+//! β^{1/m} = (Π ℓ_j)^{1/m}                    a geometric mean of positive affine functions: concave
+//! γ^{k/m} = ‖y − y*‖^{2k/m}                  convex when 2k/m ≥ 1, i.e. k ≥ m/2 = 5
+//! ```
+//!
+//! Suppose y₀ ≠ y* in the interior were critical, with `t = ψ(y₀) > 0`. Then
+//! `∇γ^{k/m} = t ∇β^{1/m}` at y₀, so `F = γ^{k/m} − t β^{1/m}` — convex, as a
+//! convex function minus t times a concave one — has a zero gradient at y₀
+//! and, the interior being convex, its minimum there: `F ≥ F(y₀) = 0`
+//! everywhere. That is `ψ ≥ t > 0` on the whole interior, but `ψ(y*) = 0`. So
+//! no such y₀ exists: **proven** for k ≥ 5, which the constructor requires.
+//! (The bound k > (2n + 3)/2 of Prop. 2.1 "with n = 3", 4.5, that this NF used
+//! before, is for a chain and does not apply to a prism.)
+//!
+//! `crates/fovservo/tests/stereo.rs` also certifies it numerically (the
+//! lattice minimum of `‖∇φ̃‖/‖y − y*‖`, Newton runs, gradient flows). That is
+//! evidence, not proof: a lattice can step over a critical point between its
+//! nodes, Newton runs started within 1e-3 of the boundary are dropped, and
+//! gradient flows converge to minima, so they cannot find saddles.
 
 use crate::camera::Fov;
 use crate::error::{self, Error};
@@ -54,11 +77,12 @@ pub struct PrismNf {
 
 impl PrismNf {
     /// The prism NF for column limits, row limits, collar ρ > 0, exponent
-    /// k > 4.5 and a goal strictly inside.
+    /// k ≥ 5 (module doc: the proof of the unique critical point) and a goal
+    /// strictly inside.
     ///
     /// # Errors
     /// [`Error::NotPositive`] (collar), [`Error::EmptyRange`] (no room for
-    /// the collar), [`Error::ExponentTooSmall`], [`Error::GoalNotInside`],
+    /// the collar), [`Error::PrismExponentTooSmall`], [`Error::GoalNotInside`],
     /// [`Error::NonFinite`].
     pub fn new(columns: Fov, rows: Fov, collar: Real, k: Real, goal: Vec3) -> Result<Self, Error> {
         error::positive("collar", collar)?;
@@ -70,8 +94,8 @@ impl PrismNf {
             });
         }
         error::finite("k", k)?;
-        if k <= 4.5 {
-            return Err(Error::ExponentTooSmall { k, min: 4.5 });
+        if k < 5.0 {
+            return Err(Error::PrismExponentTooSmall { k });
         }
         check_finite(&goal)?;
         let nf = Self {

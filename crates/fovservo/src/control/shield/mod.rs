@@ -90,16 +90,27 @@
 //! exact camera: x = (0.269, 9.940) m, v = (3.82, 4.59) m/s, E(0) < α,
 //! 3 cm from the collar; σ = 2 keeps both checks). This is the one place the
 //! shield can enlarge a command; it still scales and never turns it, and
-//! torque limits apply as always. When none passes both checks the shield returns a [`ShieldEvent`] with the command
-//! it chose:
+//! torque limits apply as always. Each pass prefers, first, candidates after
+//! whose hold the brake held over the next frame would keep the positions
+//! too (a one-frame look-ahead, so that the next frame has a safe command;
+//! a preference, not a guarantee: measured with the barrier law, 100 → 76
+//! exits of 10⁴). When no candidate passes both checks the shield returns a
+//! [`ShieldEvent`] with the command it chose:
 //! - [`ShieldEvent::EnergyNotKept`]: some candidate keeps every position in
 //!   S over the hold but none keeps the energy bound below the level; the
 //!   one with the least bound is applied. The position is still safe for
 //!   this hold; the certificate is not.
 //! - [`ShieldEvent::NoSafeCommand`]: no candidate keeps every position in S
 //!   (or the measurement does not triangulate, or the rig and NF pair has no
-//!   half-space form); the candidate whose worst facet value (in metres) is
-//!   largest is applied — the least violation. The hold may leave S.
+//!   half-space form). This happens when the point cannot be turned within a
+//!   frame (fast, next to the boundary), and when the error box straddles
+//!   the boundary of S while the point moves towards it: a true position may
+//!   then lie on the boundary, so no outward motion at all can be certified.
+//!   The shield brakes (damping and gravity compensation only, as for an
+//!   unusable frame) and reports how far out the best candidate would have
+//!   gone. The hold may leave S. (Measured against applying the least
+//!   violating candidate instead: 1 against 3 exits of 2000 sampled
+//!   `stereo-point-mass` starts, 0 and 0 of 10⁴ `sampled-point-mass`.)
 //!
 //! The closed loop applies the returned command either way (time does not
 //! stop for a robot) and records each event, so a run reports how many
@@ -169,10 +180,12 @@ pub enum ShieldEvent {
         /// The level α ψ(1).
         level: Real,
     },
-    /// No candidate keeps every position in the shrunk safe set.
+    /// No candidate keeps every position in the shrunk safe set; the
+    /// shield brakes.
     NoSafeCommand {
-        /// The worst facet value of the applied command over the hold, as a
-        /// signed distance in task space [m] (negative: outside).
+        /// The worst facet value over the hold of the best candidate, as a
+        /// signed distance in task space [m] (negative: outside; −∞ when
+        /// nothing could be checked).
         violation: Real,
     },
 }
@@ -439,86 +452,113 @@ impl Shield {
         let band = self.margin.min(est.now);
         let tiers = [band, band.min(0.0)];
         let tier_count = if band > 0.0 { 2 } else { 1 };
+        // Gravity compensation, to rebuild the brake at the end of a hold.
+        let gravity = rest_force + law.damping() * velocity;
         let mut best_position: Option<(Real, VecN<N>, Real, Real)> = None;
         let mut best_energy: Option<(Real, VecN<N>, Real, Real)> = None;
-        for &need in &tiers[..tier_count] {
-            let Some(planes) = phi.safe_half_spaces(need) else {
-                return brake(unchecked);
-            };
-            // The worst normalised facet value over the hold (≥ 0: every
-            // position stays in the shrunk set), or −∞ when a depth reaches 0.
-            let position = |a: VecN<N>| -> Real {
-                let mut worst = Real::INFINITY;
-                for x in starts {
-                    for d in planes.depths() {
-                        if least_after_start(d.along(*x, velocity, a), h) <= 0.0 {
-                            return Real::NEG_INFINITY;
+        for lookahead in [true, false] {
+            best_position = None;
+            best_energy = None;
+            for &need in &tiers[..tier_count] {
+                let Some(planes) = phi.safe_half_spaces(need) else {
+                    return brake(unchecked);
+                };
+                // The worst normalised facet value over the hold (≥ 0: every
+                // position stays in the shrunk set), or −∞ when a depth reaches 0.
+                let position = |a: VecN<N>| -> Real {
+                    let mut worst = Real::INFINITY;
+                    for x in starts {
+                        for d in planes.depths() {
+                            if least_after_start(d.along(*x, velocity, a), h) <= 0.0 {
+                                return Real::NEG_INFINITY;
+                            }
+                        }
+                        for f in planes.facets() {
+                            let q = f.along(*x, velocity, a);
+                            let slack = least_after_start(q, h) - q[0].min(0.0);
+                            worst = worst.min(slack / f.linear.norm().max(Real::MIN_POSITIVE));
                         }
                     }
-                    for f in planes.facets() {
-                        let q = f.along(*x, velocity, a);
-                        let slack = least_after_start(q, h) - q[0].min(0.0);
-                        worst = worst.min(slack / f.linear.norm().max(Real::MIN_POSITIVE));
-                    }
-                }
-                worst
-            };
-            for candidate in candidates.clone() {
-                let force = nf_force * candidate + rest_force;
-                let a = acceleration(force);
-                if !a.iter().all(|c| c.is_finite()) {
-                    continue;
-                }
-                let worst = position(a);
-                if worst < 0.0 {
-                    if best_position.is_none_or(|(w, ..)| worst > w) {
-                        best_position = Some((worst, force, candidate, need));
-                    }
-                    continue;
-                }
-                let hold = Hold {
-                    starts,
-                    velocity,
-                    acceleration: a,
+                    worst
                 };
-                let energy = if certified {
-                    energy::stays_below(phi, law, mass, &hold, h, level)
-                } else {
+                // The preference: the brake held over the next frame, from where
+                // this hold ends, keeps the positions too (so that the next frame
+                // has a safe command); a preference, not a requirement.
+                let brake_after = |a: VecN<N>| -> bool {
                     let v_end = velocity + a * h;
-                    let rises = starts.iter().any(|x| {
+                    let a_brake = acceleration(gravity - law.damping() * v_end);
+                    starts.iter().all(|x| {
                         let end = x + velocity * h + a * (0.5 * h * h);
-                        match (energy_at(*x, velocity), energy_at(end, v_end)) {
-                            (Ok(now), Ok(then)) => then > now,
-                            (Err(_), _) => false,
-                            (Ok(_), Err(_)) => true,
-                        }
-                    });
-                    if rises {
-                        Err(Real::INFINITY)
-                    } else {
-                        Ok(())
-                    }
+                        planes
+                            .depths()
+                            .iter()
+                            .all(|d| least_after_start(d.along(end, v_end, a_brake), h) > 0.0)
+                            && planes.facets().iter().all(|f| {
+                                let q = f.along(end, v_end, a_brake);
+                                least_after_start(q, h) >= f.at(*x).min(0.0)
+                            })
+                    })
                 };
-                match energy {
-                    Ok(()) => {
-                        return Shielded {
-                            command: force,
-                            factor: candidate,
-                            kept: need,
-                            event: None,
-                        }
+                for candidate in candidates.clone() {
+                    let force = nf_force * candidate + rest_force;
+                    let a = acceleration(force);
+                    if !a.iter().all(|c| c.is_finite()) {
+                        continue;
                     }
-                    Err(bound) => {
-                        if best_energy.is_none_or(|(b, ..)| bound < b) {
-                            best_energy = Some((bound, force, candidate, need));
+                    let worst = position(a);
+                    if worst >= 0.0 && lookahead && !brake_after(a) {
+                        continue;
+                    }
+                    if worst < 0.0 {
+                        if best_position.is_none_or(|(w, ..)| worst > w) {
+                            best_position = Some((worst, force, candidate, need));
+                        }
+                        continue;
+                    }
+                    let hold = Hold {
+                        starts,
+                        velocity,
+                        acceleration: a,
+                    };
+                    let energy = if certified {
+                        energy::stays_below(phi, law, mass, &hold, h, level)
+                    } else {
+                        let v_end = velocity + a * h;
+                        let rises = starts.iter().any(|x| {
+                            let end = x + velocity * h + a * (0.5 * h * h);
+                            match (energy_at(*x, velocity), energy_at(end, v_end)) {
+                                (Ok(now), Ok(then)) => then > now,
+                                (Err(_), _) => false,
+                                (Ok(_), Err(_)) => true,
+                            }
+                        });
+                        if rises {
+                            Err(Real::INFINITY)
+                        } else {
+                            Ok(())
+                        }
+                    };
+                    match energy {
+                        Ok(()) => {
+                            return Shielded {
+                                command: force,
+                                factor: candidate,
+                                kept: need,
+                                event: None,
+                            }
+                        }
+                        Err(bound) => {
+                            if best_energy.is_none_or(|(b, ..)| bound < b) {
+                                best_energy = Some((bound, force, candidate, need));
+                            }
                         }
                     }
                 }
-            }
-            if best_energy.is_some() {
-                // Some command keeps the positions at this tier: the weaker
-                // tier cannot do better on the energy.
-                break;
+                if best_energy.is_some() {
+                    // Some command keeps the positions at this tier: the weaker
+                    // tier cannot do better on the energy.
+                    break;
+                }
             }
         }
         if let Some((bound, force, factor, need)) = best_energy {
@@ -529,14 +569,11 @@ impl Shield {
                 event: certified.then_some(ShieldEvent::EnergyNotKept { bound, level }),
             };
         }
-        match best_position {
-            Some((violation, force, factor, need)) => Shielded {
-                command: force,
-                factor,
-                kept: need,
-                event: Some(ShieldEvent::NoSafeCommand { violation }),
-            },
-            None => brake(unchecked),
-        }
+        // Nothing keeps the positions: brake (damping and gravity
+        // compensation only), and say how far the best candidate would have
+        // gone out.
+        brake(Some(ShieldEvent::NoSafeCommand {
+            violation: best_position.map_or(Real::NEG_INFINITY, |(w, ..)| w),
+        }))
     }
 }
