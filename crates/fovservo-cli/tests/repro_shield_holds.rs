@@ -1,0 +1,67 @@
+//! Issue 11 §1 through `fovservo simulate`: the states where the
+//! four-sample point-mass shield let a held force carry the point out of the
+//! safe set, or braked without a check, now stay in view and in the safe set,
+//! and the shield reports the frames it could not certify.
+
+use std::process::Command;
+
+/// `sampled-point-mass` with an exact camera, one start with a velocity.
+fn simulate(point: &str, velocity: &str) -> serde_json::Value {
+    let dir = std::env::temp_dir().join(format!("fovservo-cli-{}-shield-{point}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_fovservo"))
+        .args([
+            "simulate",
+            "sampled-point-mass",
+            "--set",
+            "camera.latency=0",
+            "--set",
+            "camera.noise=0",
+            "--set",
+            "camera.quantize=false",
+            "--set",
+            &format!("start.points=[{point}]"),
+            "--set",
+            &format!("start.velocity={velocity}"),
+            "--set",
+            "sim.t_end=0.5",
+            "--set",
+            "sim.sample_dt=0.001",
+            "--json",
+            "--no-plots",
+            "--out",
+            "o",
+        ])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["runs"][0].clone()
+}
+
+fn assert_kept(run: &serde_json::Value) {
+    let m = &run["metrics"];
+    assert_eq!(m["certificate"]["held"], true, "{m}");
+    assert_ne!(run["outcome"], "left_fov", "{run}");
+    assert!(m["min_one_minus_phi"].as_f64().unwrap() > 0.0, "{m}");
+    assert_eq!(m["shield"]["no_safe_command"], 0, "{m}");
+}
+
+#[test]
+fn beyond_the_collar_between_the_samples() {
+    let run = simulate("[1.127268, 9.978074]", "[-4.0891, 3.9390]");
+    assert_kept(&run);
+    // No held force keeps E below α over the first frame; reported.
+    assert_eq!(run["metrics"]["shield"]["energy_not_kept"], 1);
+}
+
+#[test]
+fn the_unchecked_brake() {
+    let run = simulate(
+        "[0.10896201470585432, 1.345554974296658]",
+        "[1.7467177515268932, -2.2666248407717804]",
+    );
+    assert_kept(&run);
+}
