@@ -7,6 +7,7 @@
 pub mod certify;
 pub mod closed_loop;
 pub mod compare;
+mod events;
 pub mod noise;
 pub mod ode;
 pub mod plant;
@@ -16,5 +17,19 @@ pub mod sweep;
 pub mod tuning;
 
 pub use closed_loop::{ClosedLoop, Law, Outcome, RunResult, Sample, Settings, Start};
-pub use plant::{Arm2, Plant};
+pub use plant::{Arm2, Plant, PlantModel, StereoPlant};
 pub use scenario::{presets, AnyLoop, AnyScenario, Model, Scenario, ScenarioError, Simulation};
+
+/// Compile-time check: what the parallel sweeps and certifiers share
+/// across threads is `Send + Sync` (a type that stops being so fails to
+/// build here, not at a distant `par_iter`).
+const _: fn() = || {
+    fn shared<T: Send + Sync>() {}
+    shared::<ClosedLoop<fovservo::ChainNf<2>>>();
+    shared::<ClosedLoop<fovservo::BoxNf>>();
+    shared::<stereo::closed_loop::StereoLoop>();
+    shared::<fovservo::stereo::StereoPullback>();
+    shared::<AnyLoop>();
+    shared::<AnyScenario>();
+    shared::<Simulation>();
+};

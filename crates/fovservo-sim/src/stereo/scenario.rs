@@ -26,6 +26,7 @@ use fovservo::{Classical, Fov, NavigationFunction, SecondOrder};
 
 use super::closed_loop::{StereoCamera, StereoLaw, StereoLoop, StereoPlant, StereoStart};
 use crate::closed_loop::Settings;
+use crate::plant::PlantModel;
 use crate::scenario::locate;
 use crate::scenario::sim::{
     build_settings, check_held_damping, classical_jacobian, err, first_order_law, non_negative, positive,
@@ -389,7 +390,7 @@ impl StereoScenario {
         if let (StereoPlant::PointMass { mass, .. }, Some(cam)) = (plant, camera.as_ref()) {
             let damping = match law {
                 StereoLaw::NfSecond(l) => Some(l.damping()),
-                StereoLaw::ClassicalSecond { damping, .. } => Some(damping),
+                StereoLaw::ClassicalForce { damping, .. } => Some(damping),
                 _ => None,
             };
             if let Some(b) = damping {
@@ -424,14 +425,13 @@ impl StereoScenario {
     /// The closed loop of a simulation of this scenario.
     pub fn closed_loop(&self, sim: &StereoSimulation) -> StereoLoop {
         StereoLoop {
-            phi: self.phi,
+            truth: self.phi,
             plant: sim.plant,
             law: sim.law,
             settings: sim.settings,
-            camera: sim.camera,
+            camera: StereoCamera::model(sim.camera.as_ref(), sim.focal_scale),
             shield: sim.shield,
             controller: sim.controller,
-            focal_scale: sim.focal_scale,
         }
     }
 }
@@ -735,16 +735,16 @@ fn build_law(
             let law = Classical::<3>::new(gain, jacobian, phi.image_nf().goal(), goal_jacobian, speed_limit)
                 .map_err(|e| core("controller.gain", format!("{gain}"), e))?;
             if order == 1 {
-                return Ok(StereoLaw::ClassicalFirst(law));
+                return Ok(StereoLaw::ClassicalVelocity(law));
             }
             // At the goal with J = Dc the force is −λ (x − x*): stiffness λ I.
             let damping = damping_value("controller.damping", c.damping.as_ref(), || {
                 critical_damping(mass, &(Mat3::identity() * gain))
             })?;
-            Ok(StereoLaw::ClassicalSecond {
+            Ok(StereoLaw::ClassicalForce {
                 law,
                 damping,
-                force_limit: torque_limit,
+                torque_limit,
             })
         }
         ("nf" | "classical", o) => Err(err("controller.order", format!("{o} is not allowed: use 1 or 2"))),

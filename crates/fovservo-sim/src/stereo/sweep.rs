@@ -14,7 +14,7 @@
 use fovservo::stereo::{StereoPullback, Vec3};
 use fovservo::NavigationFunction;
 
-use super::closed_loop::{StereoLoop, StereoRun, StereoStart, LIMIT_NAMES};
+use super::closed_loop::{StereoLoop, StereoRun, StereoStart};
 use crate::closed_loop::Outcome;
 use crate::noise::Gaussian;
 use crate::sweep::{mix, opt_text, shield_text, Fields, Layout, Space, StartSpec};
@@ -174,7 +174,7 @@ impl StereoRow {
             min_one_minus_phi: r.metrics.min_one_minus_phi,
             path_ratio: r.metrics.path_ratio,
             certificate_held: r.metrics.certificate.map(|c| c.holds()),
-            exit_limit: r.exit.map(|e| e.limit),
+            exit_limit: r.exit.map(|e| e.limit.name()),
             final_image_error: (r.last.y - goal_image).norm(),
             shield: r.metrics.shield.map(crate::sweep::ShieldCounts::from_report),
             max_row_disagreement_px: r.metrics.max_row_disagreement_px,
@@ -238,7 +238,7 @@ impl StereoRow {
             min_one_minus_phi: f.opt(14)?,
             path_ratio: f.num(15)?,
             certificate_held: f.flag(16)?,
-            exit_limit: f.limit(17, &LIMIT_NAMES)?,
+            exit_limit: f.limit(17)?,
             final_image_error: f.num(18)?,
             shield: f.shield(19)?,
             max_row_disagreement_px: f.opt(24)?,
@@ -260,7 +260,7 @@ pub fn run(
     stop: &std::sync::atomic::AtomicBool,
     on_rows: impl FnMut(&[StereoRow], usize),
 ) -> Result<bool, String> {
-    let goal_image = lp.phi.image_nf().goal();
+    let goal_image = lp.truth.image_nf().goal();
     crate::sweep::run_indexed(
         range,
         stop,
@@ -268,8 +268,8 @@ pub fn run(
             let Some(start) = starts.start(i) else {
                 return Ok(None);
             };
-            let image = lp.phi.rig().image(start.point).map_err(|e| e.to_string())?;
-            let r = lp.run(start, None).map_err(|e| format!("start {i}: {e}"))?;
+            let image = lp.truth.rig().image(start.point).map_err(|e| e.to_string())?;
+            let r = lp.run(start, &mut ()).map_err(|e| format!("start {i}: {e}"))?;
             Ok(Some(StereoRow::from_run(i, start, image, goal_image, &r)))
         },
         on_rows,
