@@ -475,8 +475,11 @@ pub struct Diagnostics<const N: usize> {
     /// NF second order: the certificate's room `α ψ(1) − E` at the
     /// predicted state (positive: the certificate holds).
     pub certificate_room: Option<Real>,
-    /// The shield's factor σ* ∈ [0, 1], when it ran.
+    /// The shield's factor σ* ∈ [0, 1] (2, 4 or 8 for the point mass's last
+    /// resort), when it ran.
     pub shield_factor: Option<Real>,
+    /// Why the shield could not certify the command, when it could not.
+    pub shield_event: Option<crate::control::ShieldEvent>,
     /// Stereo: how far the two measured rows disagree \[px\].
     pub row_disagreement_px: Option<Real>,
 }
@@ -811,6 +814,7 @@ where
             fov_margin: rig.min_image_margin(y),
             certificate_room: None,
             shield_factor: None,
+            shield_event: None,
             row_disagreement_px: measurement.row_disagreement_px,
         };
         let Joints { q, q_dot } = joints;
@@ -839,6 +843,7 @@ where
                 );
                 diagnostics.phi = Some(at.phi);
                 diagnostics.shield_factor = Some(s.factor);
+                diagnostics.shield_event = s.event;
                 saturate::per_axis(s.command, limit)
             }
             (shield, _) => {
@@ -857,6 +862,7 @@ where
                     Some(shield) => {
                         let s = shield.scale_velocity(&self.pullback, y, moved, u);
                         diagnostics.shield_factor = Some(s.factor);
+                        diagnostics.shield_event = s.event;
                         s.command
                     }
                     None => u,

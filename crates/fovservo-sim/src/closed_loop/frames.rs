@@ -85,7 +85,8 @@ where
         };
         match decided {
             Ok(out) => {
-                self.shield.add(out.diagnostics.shield_factor);
+                self.shield
+                    .add(t, out.diagnostics.shield_factor, out.diagnostics.shield_event);
                 Decision { command: out.command }
             }
             Err(d) => {

@@ -2,6 +2,7 @@
 //! frames the law could not use, the shield's factors.
 
 use fovservo::camera_map::{LimitValues, MAX_LIMITS};
+use fovservo::control::ShieldEvent;
 use fovservo::Certificate;
 
 use super::Sample;
@@ -131,19 +132,41 @@ pub struct ShieldReport {
     pub min_factor: f64,
     /// The mean factor.
     pub mean_factor: f64,
+    /// Frames whose command kept every position in the shrunk safe set but
+    /// not the energy bound below the certified level
+    /// ([`fovservo::control::ShieldEvent::EnergyNotKept`]).
+    pub energy_not_kept: usize,
+    /// Frames with no command that keeps every position in the shrunk safe
+    /// set ([`fovservo::control::ShieldEvent::NoSafeCommand`]); the shield
+    /// braked, without a guarantee.
+    pub no_safe_command: usize,
+    /// The time of the first frame with no safe command [s].
+    pub first_no_safe_command: Option<f64>,
 }
 
-/// Running statistics of the shield's factors.
+/// Running statistics of the shield's factors and events.
 #[derive(Default)]
 pub(crate) struct ShieldStats {
     frames: usize,
     scaled: usize,
     min: f64,
     sum: f64,
+    energy_not_kept: usize,
+    no_safe_command: usize,
+    first_no_safe_command: Option<f64>,
 }
 
 impl ShieldStats {
-    pub(crate) fn add(&mut self, factor: Option<f64>) {
+    /// Records one frame at time `t`: the factor when the shield ran, and its event.
+    pub(crate) fn add(&mut self, t: f64, factor: Option<f64>, event: Option<ShieldEvent>) {
+        match event {
+            Some(ShieldEvent::EnergyNotKept { .. }) => self.energy_not_kept += 1,
+            Some(ShieldEvent::NoSafeCommand { .. }) => {
+                self.no_safe_command += 1;
+                self.first_no_safe_command.get_or_insert(t);
+            }
+            _ => {}
+        }
         if let Some(f) = factor {
             if self.frames == 0 {
                 self.min = f;
@@ -161,6 +184,9 @@ impl ShieldStats {
             scaled: self.scaled,
             min_factor: self.min,
             mean_factor: self.sum / self.frames as f64,
+            energy_not_kept: self.energy_not_kept,
+            no_safe_command: self.no_safe_command,
+            first_no_safe_command: self.first_no_safe_command,
         })
     }
 }
