@@ -7,7 +7,7 @@
 //!   later run removes the previous run's files it does not replace (no
 //!   mixed sets). An advisory lock (`fs4`) on `.fovservo.lock` keeps a
 //!   second run out while one is writing, with a message naming the holder.
-//! - [`print`] and [`finish`]: stdout that reports write errors (exit 1) but
+//! - [`print()`] and [`finish()`]: stdout that reports write errors (exit 1) but
 //!   stays quiet when the reader has gone (`fovservo … | head`).
 //! - [`signals`]: Ctrl-C and SIGTERM ask the run to stop (it writes what is
 //!   done and exits 130 or 143); a second one exits at once.

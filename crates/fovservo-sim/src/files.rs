@@ -5,7 +5,7 @@
 use std::io::Read;
 use std::path::Path;
 
-/// The largest scenario file read [bytes]: far above any real scenario
+/// The largest scenario file read \[bytes\]: far above any real scenario
 /// (the presets are under 2 KiB).
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 

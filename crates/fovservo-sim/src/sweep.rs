@@ -50,7 +50,7 @@ pub struct StartSpec {
     pub space: Space,
     /// Seed of the random layout and velocities.
     pub seed: u64,
-    /// Largest start speed [m/s] (0: at rest).
+    /// Largest start speed \[m/s\] (0: at rest).
     pub max_speed: f64,
 }
 
@@ -238,7 +238,7 @@ pub struct Row {
     pub outcome: Outcome,
     /// First time within the goal tolerance.
     pub time_to_converge: Option<f64>,
-    /// When it ended [s] (the exit time for an exit).
+    /// When it ended \[s\] (the exit time for an exit).
     pub t_end: f64,
     /// Smallest normalised FOV margin along the run.
     pub min_margin: f64,
@@ -485,7 +485,7 @@ pub trait SweepRow: Copy + Send + Sized {
     fn outcome(&self) -> Outcome;
     /// First time within the goal tolerance.
     fn time_to_converge(&self) -> Option<f64>;
-    /// When it ended [s].
+    /// When it ended \[s\].
     fn t_end(&self) -> f64;
     /// Smallest normalised FOV margin.
     fn min_margin(&self) -> f64;

@@ -43,7 +43,7 @@ pub fn at_goal<F: NavigationFunction<2>>(
     Ok((q, j.transpose() * h * j, plant.mass_matrix(q)))
 }
 
-/// The slowest local rate [1/s] of the NF first-order law `u = −g M ∇φ`.
+/// The slowest local rate \[1/s\] of the NF first-order law `u = −g M ∇φ`.
 pub fn nf_first_order_rate<F: NavigationFunction<2>>(
     phi: &Pullback<F>,
     gain: f64,
@@ -66,7 +66,7 @@ pub fn nf_first_order_rate<F: NavigationFunction<2>>(
     Ok((s * h * s).symmetric_eigen().eigenvalues.min() * gain)
 }
 
-/// The slowest natural frequency [rad/s] of `M q̈ + α H_q δq = 0`.
+/// The slowest natural frequency \[rad/s\] of `M q̈ + α H_q δq = 0`.
 pub fn nf_second_order_frequency<F: NavigationFunction<2>>(
     phi: &Pullback<F>,
     plant: &Plant,

@@ -18,7 +18,7 @@ pub enum Unseen {
     BehindCamera {
         /// Camera number (1 or 2).
         camera: usize,
-        /// The depth `b` of the point in that camera [m].
+        /// The depth `b` of the point in that camera \[m\].
         depth: Real,
     },
     /// The image coordinate is below the lower FOV limit (`y < y_min`).

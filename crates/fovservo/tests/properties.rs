@@ -8,7 +8,7 @@ use fovservo::{
 };
 use proptest::prelude::*;
 
-/// Central-difference step in task space [m].
+/// Central-difference step in task space \[m\].
 const FD_STEP: Real = 1e-6;
 /// Relative tolerance of analytic derivatives against central differences
 /// (truncation O(h²) plus rounding O(ε/h) ≈ 1e-10, with a safety factor).

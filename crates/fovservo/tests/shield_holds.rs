@@ -18,7 +18,7 @@ use proptest::prelude::*;
 
 /// Points checked along each hold.
 const DENSE: usize = 1000;
-/// The frame period [s].
+/// The frame period \[s\].
 const HOLD: Real = 1.0 / 30.0;
 /// Rounding allowance of a distance (normalised image units): the shield's
 /// checks are exact, so only floating-point error separates them from the

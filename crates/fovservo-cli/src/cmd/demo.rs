@@ -16,7 +16,7 @@ use crate::cmd::simulate::{draw, interrupted_or, load_with_overrides, run_all};
 use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 use crate::report::{self, Run};
 
-/// The demo's start velocity [m/s] (every start; within the NF certificate).
+/// The demo's start velocity \[m/s\] (every start; within the NF certificate).
 const START_VELOCITY: &str = "[1.5, 0.0]";
 
 /// Arguments of `fovservo demo`.

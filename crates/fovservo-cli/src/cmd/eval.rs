@@ -415,7 +415,7 @@ fn evaluate(model: &Model, input: Input, hessian: bool) -> EvalOut {
     }
 }
 
-/// The longest input line read [bytes]; a longer one is an error line.
+/// The longest input line read \[bytes\]; a longer one is an error line.
 const MAX_LINE: usize = 1 << 20;
 
 /// Runs `fovservo eval`.

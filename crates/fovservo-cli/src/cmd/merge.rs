@@ -69,7 +69,7 @@ impl CsvRow for StereoRow {
     }
 }
 
-/// The largest `summary.json` read from a shard [bytes] (a summary is a few
+/// The largest `summary.json` read from a shard \[bytes\] (a summary is a few
 /// KiB; the cap keeps a wrong path from filling memory).
 const MAX_SUMMARY_BYTES: u64 = 64 << 20;
 

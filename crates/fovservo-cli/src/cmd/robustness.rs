@@ -3,7 +3,7 @@
 //! of the outcome against the error size.
 //!
 //! The error is what the controller believes wrongly: the baseline (relative),
-//! the focal length (relative), or camera 2's orientation [rad] (planar
+//! the focal length (relative), or camera 2's orientation \[rad\] (planar
 //! rigs; a stereo pair takes the first two). The camera
 //! model (continuous or sampled, with the shield as the scenario says) is
 //! otherwise the scenario's.

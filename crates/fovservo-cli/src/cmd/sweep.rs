@@ -20,7 +20,7 @@ use crate::plot::basin::{self, ColorBy};
 
 /// Rows kept for the basin plots at most.
 pub const PLOT_ROWS: usize = 20_000;
-/// The largest `--max-speed` [m/s] (as `start.velocity` in a scenario).
+/// The largest `--max-speed` \[m/s\] (as `start.velocity` in a scenario).
 const MAX_SPEED: f64 = 1e3;
 /// Exit code of an interrupted sweep.
 const EXIT_INTERRUPTED: u8 = 130;
@@ -71,7 +71,7 @@ pub struct StartArgs {
     /// Uniform in `task` space or in `image` space (triangulated).
     #[arg(long, default_value = "task", value_parser = ["task", "image"])]
     pub space: String,
-    /// Give each start a random velocity up to this speed [m/s] (second-order plants).
+    /// Give each start a random velocity up to this speed \[m/s\] (second-order plants).
     #[arg(long, default_value_t = 0.0)]
     pub max_speed: f64,
 }

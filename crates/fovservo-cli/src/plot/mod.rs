@@ -555,7 +555,7 @@ where
 /// One time-series row: what the time plot shows of a sample.
 #[derive(Debug, Clone, Copy)]
 pub struct TimeRow {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
     /// ‖y − y*‖.
     pub image_error: f64,

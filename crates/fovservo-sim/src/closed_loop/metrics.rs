@@ -140,7 +140,7 @@ pub struct ShieldReport {
     /// set ([`fovservo::control::ShieldEvent::NoSafeCommand`]); the shield
     /// braked, without a guarantee.
     pub no_safe_command: usize,
-    /// The time of the first frame with no safe command [s].
+    /// The time of the first frame with no safe command \[s\].
     pub first_no_safe_command: Option<f64>,
 }
 

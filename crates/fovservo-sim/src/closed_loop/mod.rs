@@ -208,7 +208,7 @@ pub enum RunError {
     Integration(OdeError),
     /// A stop was requested ([`crate::interrupt`]) while the run was going.
     Interrupted {
-        /// Simulated time reached [s].
+        /// Simulated time reached \[s\].
         t: f64,
     },
 }

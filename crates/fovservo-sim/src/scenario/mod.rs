@@ -73,7 +73,7 @@ impl ScenarioError {
     }
 }
 
-/// The longest source line quoted in a TOML error [characters]; a longer
+/// The longest source line quoted in a TOML error \[characters\]; a longer
 /// one (a deeply nested array, a binary file) is cited by line and column.
 const MAX_QUOTED_LINE: usize = 200;
 
@@ -95,7 +95,7 @@ pub fn toml_error(e: &toml::de::Error, source: &str) -> String {
     format!("at line {line}, column {column}: {}", e.message().trim())
 }
 
-/// The longest scenario name [characters].
+/// The longest scenario name \[characters\].
 pub const MAX_NAME_CHARS: usize = 100;
 
 /// Checks `name`: it becomes a folder name (`fovservo-out/<name>`), so it

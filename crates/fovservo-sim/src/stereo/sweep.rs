@@ -132,7 +132,7 @@ pub struct StereoRow {
     pub outcome: Outcome,
     /// First time within the goal tolerance.
     pub time_to_converge: Option<f64>,
-    /// When it ended [s].
+    /// When it ended \[s\].
     pub t_end: f64,
     /// Smallest image margin along the run.
     pub min_margin: f64,
@@ -148,7 +148,7 @@ pub struct StereoRow {
     pub final_image_error: f64,
     /// Shield: (frames, frames scaled, smallest factor), when it ran.
     pub shield: Option<crate::sweep::ShieldCounts>,
-    /// Largest disagreement of the two measured rows [px] (sampled camera).
+    /// Largest disagreement of the two measured rows \[px\] (sampled camera).
     pub max_row_disagreement_px: Option<f64>,
 }
 

@@ -65,7 +65,7 @@ pub struct FirstOrder<const N: usize = 2> {
 
 impl<const N: usize> FirstOrder<N> {
     /// The law with gain `g > 0` [1/s in image units], a metric and an
-    /// optional speed limit [m/s].
+    /// optional speed limit \[m/s\].
     ///
     /// # Errors
     /// [`Error::NotPositive`] for a gain or limit ≤ 0,

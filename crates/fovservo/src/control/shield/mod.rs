@@ -184,7 +184,7 @@ pub enum ShieldEvent {
     /// shield brakes.
     NoSafeCommand {
         /// The worst facet value over the hold of the best candidate, as a
-        /// signed distance in task space [m] (negative: outside; −∞ when
+        /// signed distance in task space \[m\] (negative: outside; −∞ when
         /// nothing could be checked).
         violation: Real,
     },
@@ -244,7 +244,7 @@ fn least_after_start(q: [Real; 3], h: Real) -> Real {
 }
 
 impl Shield {
-    /// A shield for hold period `h > 0` [s], measurement error bound
+    /// A shield for hold period `h > 0` \[s\], measurement error bound
     /// `ε ≥ 0` per image coordinate and margin `δ ≥ 0` (normalised units).
     ///
     /// # Errors
@@ -386,7 +386,7 @@ impl Shield {
     /// ```
     ///
     /// Only the NF term is scaled: damping and gravity compensation are
-    /// always applied in full. `mass` is the point mass m [kg];
+    /// always applied in full. `mass` is the point mass m \[kg\];
     /// `acceleration` maps a force to the plant model's acceleration.
     #[allow(clippy::too_many_arguments)]
     pub fn scale_force<const N: usize, P: SafeImage<N>>(
