@@ -31,6 +31,9 @@ use crate::control::SecondOrder;
 use crate::math::{Real, VecN};
 
 use super::facets::{Ratio, SafeImage};
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
 
 /// The deepest bisection of the hold (2⁶ = 64 pieces at most).
 pub(crate) const MAX_DEPTH: usize = 6;

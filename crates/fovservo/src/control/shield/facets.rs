@@ -29,6 +29,9 @@ use crate::error::Error;
 use crate::math::{Real, Vec2, VecN};
 use crate::nav::{BoxNf, ChainNf, NavigationFunction, Pullback, CHAIN_MAX};
 use crate::stereo::{PrismNf, StereoPullback, Vec3};
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
 
 /// The most facets an image domain may have (the longest chain).
 pub const MAX_FACETS: usize = CHAIN_MAX + 1;

@@ -126,6 +126,9 @@ use crate::error::{self, Error};
 use crate::math::{Real, VecN};
 
 use energy::Hold;
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
 
 /// The most error-box corners: 2ᴺ for N ≤ 3.
 const MAX_ESTIMATES: usize = 8;
