@@ -488,6 +488,11 @@ impl Drop for TempDir {
 /// waits for it to stop, and raises the signal's exception
 /// (`KeyboardInterrupt`).
 fn interruptible<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> T + Send) -> PyResult<T> {
+    // The simulator's process-wide stop request (checked inside every run)
+    // is ours while the work runs: cleared before, raised with `stop` on a
+    // Ctrl-C so that a long run stops within a step, cleared after.
+    let global = fovservo_sim::interrupt::flag();
+    global.store(false, Ordering::SeqCst);
     let stop = AtomicBool::new(false);
     let mut signal: Option<PyErr> = None;
     let out = std::thread::scope(|s| {
@@ -508,12 +513,14 @@ fn interruptible<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> T + 
             if signal.is_none() {
                 if let Err(e) = py.check_signals() {
                     stop.store(true, Ordering::Relaxed);
+                    global.store(true, Ordering::SeqCst);
                     signal = Some(e);
                 }
             }
         }
         handle.join()
     });
+    global.store(false, Ordering::SeqCst);
     if let Some(e) = signal {
         return Err(e);
     }
@@ -843,6 +850,9 @@ fn compare<'py>(
                 o.insert("name".into(), json!(c.law.name()));
                 o.insert("tuning".into(), json!(c.tuning));
                 o.insert("shield".into(), json!(csim.shield.is_some()));
+                // A stop raises KeyboardInterrupt instead, as the CLI's
+                // compare.json records it.
+                o.insert("interrupted".into(), json!(false));
                 results.push(v);
                 rows.set_item(c.law.name(), csv_columns(py, &csv)?)?;
             }
@@ -855,6 +865,7 @@ fn compare<'py>(
                 "classical_jacobian": classical_jacobian,
                 "shield_classical": shield_classical,
                 "controllers": results,
+                "interrupted": false,
                 "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
             })
         }

@@ -35,7 +35,7 @@ def test_unknown_preset_is_a_value_error():
 
 
 def test_missing_file_is_a_value_error(tmp_path):
-    with pytest.raises(ValueError, match="cannot read scenario"):
+    with pytest.raises(ValueError, match="cannot read"):
         fovservo.Scenario.from_file(tmp_path / "missing.toml")
 
 

@@ -330,7 +330,13 @@ pub fn draw(dir: &Path, scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> 
 pub fn run(args: Args) -> ExitCode {
     let scenario = match load_any(&args.scenario, &args.set) {
         Ok(AnyScenario::Planar(s)) => s,
-        Ok(AnyScenario::Stereo(s)) => return crate::cmd::stereo::simulate(&s, &args),
+        Ok(AnyScenario::Stereo(s)) => {
+            // The command line stops on Ctrl-C and SIGTERM; the library
+            // function does not install process-wide handlers (a Python
+            // caller keeps its own).
+            signals::stop_on_interrupt();
+            return crate::cmd::stereo::simulate(&s, &args);
+        }
         Err(e) => return fail(e, EXIT_INVALID),
     };
     let sim = match scenario.simulation() {

@@ -17,7 +17,7 @@ use fovservo_sim::sweep::Summary;
 use serde_json::{json, Value};
 
 use crate::cmd::{check_rig, compare, simulate, sweep};
-use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
+use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 use crate::plot;
 use crate::plot::stereo::StereoTrajectory;
 
@@ -102,7 +102,6 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
         Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
-    signals::stop_on_interrupt();
     let mut runs = Vec::new();
     let mut results = Vec::new();
     for (i, start) in sim.starts.iter().enumerate() {
