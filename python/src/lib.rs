@@ -842,18 +842,14 @@ fn compare<'py>(
                     (r, summary, csv)
                 })?;
                 interrupted(r)?;
-                let mut v = cli_sweep::summary_json(&summary, &json!({}));
-                let o = v.as_object_mut().expect("an object");
-                o.remove("sweep");
-                o.remove("fovservo");
-                o.remove("note");
-                o.insert("name".into(), json!(c.law.name()));
-                o.insert("tuning".into(), json!(c.tuning));
-                o.insert("shield".into(), json!(csim.shield.is_some()));
-                // A stop raises KeyboardInterrupt instead, as the CLI's
-                // compare.json records it.
-                o.insert("interrupted".into(), json!(false));
-                results.push(v);
+                // A stop raises KeyboardInterrupt instead (interrupted: false).
+                results.push(cli_compare::controller_json(
+                    &summary,
+                    c.law.name(),
+                    &c.tuning,
+                    csim.shield.is_some(),
+                    false,
+                ));
                 rows.set_item(c.law.name(), csv_columns(py, &csv)?)?;
             }
             json!({

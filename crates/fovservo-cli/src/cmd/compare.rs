@@ -67,6 +67,29 @@ pub fn classical_jacobian(name: &str) -> ClassicalJacobian {
     }
 }
 
+/// One controller's entry of `compare.json`: its sweep summary without the
+/// sweep-level keys, with its name, tuning, shield and whether it was
+/// interrupted (shared with the Python package).
+pub fn controller_json<R: crate::cmd::sweep::WorstJson>(
+    summary: &Summary<R>,
+    name: &str,
+    tuning: &str,
+    shield: bool,
+    interrupted: bool,
+) -> Value {
+    let mut v = summary_json(summary, &json!({}));
+    if let Some(o) = v.as_object_mut() {
+        for key in ["sweep", "fovservo", "note"] {
+            o.remove(key);
+        }
+        o.insert("name".into(), json!(name));
+        o.insert("tuning".into(), json!(tuning));
+        o.insert("shield".into(), json!(shield));
+        o.insert("interrupted".into(), json!(interrupted));
+    }
+    v
+}
+
 /// Runs `fovservo compare`.
 pub fn run(args: Args) -> ExitCode {
     if let Err(e) = sweep::parse_layout(&args.start.starts) {
@@ -140,16 +163,13 @@ pub fn run(args: Args) -> ExitCode {
             Ok(stopped) => interrupted |= stopped,
             Err(e) => return fail(e, 1),
         }
-        let mut v = summary_json(&summary, &json!({}));
-        let o = v.as_object_mut().expect("an object");
-        o.remove("sweep");
-        o.remove("fovservo");
-        o.remove("note");
-        o.insert("name".into(), json!(c.law.name()));
-        o.insert("tuning".into(), json!(c.tuning));
-        o.insert("shield".into(), json!(csim.shield.is_some()));
-        o.insert("interrupted".into(), json!(interrupted));
-        results.push(v);
+        results.push(controller_json(
+            &summary,
+            c.law.name(),
+            &c.tuning,
+            csim.shield.is_some(),
+            interrupted,
+        ));
     }
     let report = json!({
         "fovservo": env!("CARGO_PKG_VERSION"),

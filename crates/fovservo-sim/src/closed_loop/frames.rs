@@ -23,11 +23,6 @@ pub(crate) struct Frames<const N: usize, C: SimulatedPair<N>> {
     pub(crate) shield: ShieldStats,
 }
 
-/// What one frame decided.
-pub(crate) struct Decision<const N: usize> {
-    pub(crate) command: VecN<N>,
-}
-
 impl<const N: usize, C: SimulatedPair<N>> Frames<N, C>
 where
     FrameOf<N, C>: Copy,
@@ -44,7 +39,8 @@ where
 
     /// One frame at time `t`: the pair measures the true image `y` (`None`
     /// when a camera does not see the point), the frame delivered now (taken
-    /// `latency` frames ago) goes to the servo, and its command is returned.
+    /// `latency` frames ago) goes to the servo, and the command to hold is
+    /// returned (the fallback when the frame was dropped).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn frame<F, P>(
         &mut self,
@@ -54,7 +50,7 @@ where
         sampling: &Sampling,
         joints: Joints<N>,
         servo: &mut Servo<F, C, C::Calibration, P, N>,
-    ) -> Decision<N>
+    ) -> VecN<N>
     where
         F: fovservo::NavigationFunction<N>,
         P: fovservo::Mechanism<N>,
@@ -87,11 +83,11 @@ where
             Ok(out) => {
                 self.shield
                     .add(t, out.diagnostics.shield_factor, out.diagnostics.shield_event);
-                Decision { command: out.command }
+                out.command
             }
             Err(d) => {
                 self.dropped += 1;
-                Decision { command: d.fallback }
+                d.fallback
             }
         }
     }

@@ -435,9 +435,7 @@ where
             let (q, qd) = split(state);
             let y = rig.image(plant.feature_point(q)).ok();
             let s = sampling.expect("frames are taken with a sampled camera");
-            frames
-                .frame(t, y, &self.camera, &s, Joints { q, q_dot: qd }, servo)
-                .command
+            frames.frame(t, y, &self.camera, &s, Joints { q, q_dot: qd }, servo)
         };
 
         if let Some(p) = period {
