@@ -4,6 +4,7 @@
 //! files (TOML, validated with errors that name the key, the value and what
 //! is allowed) and built-in presets.
 
+pub mod arm;
 pub mod certify;
 pub mod closed_loop;
 pub mod compare;

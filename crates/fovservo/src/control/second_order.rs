@@ -202,13 +202,18 @@ impl<const N: usize> SecondOrder<N> {
     }
 }
 
+/// The law on a mechanism with `N` joints whose feature lives in a task
+/// space of dimension `T` (`T = N` for the point masses and the planar arm;
+/// `T = 3, N = 7` for the Panda in the stereo rig). Nothing in the energy
+/// argument uses `T = N`: `∇_q φ = J_fkᵀ ∇_x φ` is the gradient of the
+/// pulled-back function `φ ∘ fk` on joint space whatever the shapes.
 impl<const N: usize> SecondOrder<N> {
     /// `∇_q φ(q) = J_fkᵀ ∇_x φ` and `φ(q)`.
     ///
     /// # Errors
     /// As [`Pullback::evaluate`].
-    pub fn joint_gradient<F: NavigationFunction<N>, C: CameraMap<N>, M: Mechanism<N>>(
-        phi: &Pullback<F, C, N>,
+    pub fn joint_gradient<const T: usize, F: NavigationFunction<T>, C: CameraMap<T>, M: Mechanism<T, N>>(
+        phi: &Pullback<F, C, T>,
         mechanism: &M,
         q: VecN<N>,
     ) -> Result<(Real, VecN<N>), Error> {
@@ -220,9 +225,9 @@ impl<const N: usize> SecondOrder<N> {
     ///
     /// # Errors
     /// As [`Pullback::evaluate`].
-    pub fn torque<F: NavigationFunction<N>, C: CameraMap<N>, M: Mechanism<N>>(
+    pub fn torque<const T: usize, F: NavigationFunction<T>, C: CameraMap<T>, M: Mechanism<T, N>>(
         &self,
-        phi: &Pullback<F, C, N>,
+        phi: &Pullback<F, C, T>,
         mechanism: &M,
         q: VecN<N>,
         q_dot: VecN<N>,
@@ -235,9 +240,9 @@ impl<const N: usize> SecondOrder<N> {
     ///
     /// # Errors
     /// As [`Pullback::evaluate`] (a start outside the safe set has none).
-    pub fn certificate<F: NavigationFunction<N>, C: CameraMap<N>, M: Mechanism<N>>(
+    pub fn certificate<const T: usize, F: NavigationFunction<T>, C: CameraMap<T>, M: Mechanism<T, N>>(
         &self,
-        phi: &Pullback<F, C, N>,
+        phi: &Pullback<F, C, T>,
         mechanism: &M,
         q: VecN<N>,
         q_dot: VecN<N>,
@@ -253,9 +258,9 @@ impl<const N: usize> SecondOrder<N> {
     ///
     /// # Errors
     /// As [`Pullback::evaluate`]; [`Error::NotPositive`] for a zero direction.
-    pub fn max_safe_speed<F: NavigationFunction<N>, C: CameraMap<N>, M: Mechanism<N>>(
+    pub fn max_safe_speed<const T: usize, F: NavigationFunction<T>, C: CameraMap<T>, M: Mechanism<T, N>>(
         &self,
-        phi: &Pullback<F, C, N>,
+        phi: &Pullback<F, C, T>,
         mechanism: &M,
         q: VecN<N>,
         direction: VecN<N>,
