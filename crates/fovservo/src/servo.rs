@@ -232,6 +232,11 @@ impl StereoCalibration {
     pub fn row_tolerance_px(&self) -> Option<Real> {
         self.row_tolerance_px
     }
+
+    /// The left and right cameras' intrinsics.
+    pub fn intrinsics(&self) -> (PinholeIntrinsics, PinholeIntrinsics) {
+        (self.left, self.right)
+    }
 }
 
 impl Calibration<3> for StereoCalibration {

@@ -8,3 +8,5 @@ pub mod urdf;
 
 pub use chain::SerialChain;
 pub use panda::Panda;
+pub mod servo;
+pub mod sim;

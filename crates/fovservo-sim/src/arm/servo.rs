@@ -1,0 +1,496 @@
+//! The Panda in an eye-to-hand stereo rig: the second-order NF law in joint
+//! space, with a posture term and joint limits inside the energy argument.
+//!
+//! # The law
+//! ```text
+//! V(q) = α ψ(φ(q)) + P(q) + L(q)          φ(q) = φ̃(c(fk(q))), ψ the barrier potential of SecondOrder
+//! τ    = −α ψ'(φ) J(q)ᵀ Dcᵀ ∇φ̃ − ∇P(q) − ∇L(q) − B q̇ + g(q)
+//! P(q) = ½ k_p ‖q − q*‖²                  posture: q* a configuration with fk(q*) = the goal point
+//! L(q) = k_l Σ_i [ℓ(q_i − q_i,min) + ℓ(q_i,max − q_i)],   ℓ(s) = (1/s − 1/w)² for s < w, 0 for s ≥ w
+//! E    = V(q) + ½ q̇ᵀ M(q) q̇,              dE/dt = −q̇ᵀ B q̇ ≤ 0       (q̇ᵀ(Ṁ − 2C)q̇ = 0)
+//! ```
+//!
+//! # Why the posture term keeps the energy argument (proven)
+//! The usual null-space posture torque `−(I − J⁺J)ᵀ k_p (q − q*)` is not the
+//! gradient of any function of q (the projector varies with q), so its power
+//! `q̇ᵀτ` has no sign and E could rise: the FOV bound would be lost. Here
+//! the posture enters as a **potential**: `−∇P` does work `−dP/dt`, so P
+//! joins the energy and `dE/dt = −q̇ᵀBq̇` exactly as for the law without it
+//! (the computation is the one in [`fovservo::SecondOrder`]'s docs with
+//! `αψ` replaced by V; gravity is cancelled exactly by the model's g(q)).
+//! Because `P, L ≥ 0`, `α ψ(φ(q(t))) ≤ E(t) ≤ E(0)`: **a start with
+//! `E(0) < α ψ(1)` never reaches the FOV boundary** — the certificate of
+//! [`PandaServo::certificate`] with the posture and limit terms counted in
+//! E(0). The term acts in the null space of the feature Jacobian *where it
+//! matters*: q* lies on the self-motion manifold of the goal
+//! (`fk(q*) = x*`), so on that manifold (`φ = 0`, `∇φ = 0`) the only force
+//! left is `−∇P`, which moves the arm along its self-motion to q* without
+//! moving the marker to first order only when `∇P` is in the null space of
+//! J — in general it also has a task component, which the NF term balances;
+//! the goal image is still exact at the equilibrium q*, where both
+//! gradients vanish. V ≥ 0 with `V = 0` only at q* (φ = 0 needs
+//! `fk(q) = x*`, P = 0 needs q = q*), so q* is the global minimum of V.
+//! Other critical points of V (saddles, local minima where the NF and
+//! posture forces cancel) are not excluded by this argument; the sweep's
+//! convergence rate is the evidence on them.
+//!
+//! # Joint limits (proven)
+//! ℓ is C¹ (value and slope 0 at s = w), zero in the interior more than w
+//! from a limit, and `ℓ(s) → ∞` as `s → 0⁺`. Since `L(q(t)) ≤ E(0) < ∞`, no
+//! joint reaches its limit along the motion of any start strictly inside.
+//! A rest posture q* inside the zone-free interior keeps L out of the
+//! equilibrium (checked by [`PandaServo::new`]).
+//!
+//! # Rank of the feature Jacobian (checked at the goal and start; evidence along the motion)
+//! Where `J(q)` (3 × 7) loses rank, `Jᵀ∇_xφ` can vanish with `∇_xφ ≠ 0`: a
+//! spurious equilibrium off the goal. [`PandaServo::new`] refuses a goal
+//! whose `σ_min(J(q*))` is below the floor, [`PandaServo::check_start`] a
+//! start whose `σ_min(J(q₀))` is, and the closed loop records the smallest
+//! `σ_min(J)` met along every run, so a sweep reports how far the reachable
+//! motion stayed from rank loss. That last number is evidence, not a
+//! certificate over the whole sublevel set `{V ≤ E(0)}`.
+
+use fovservo::servo::{Calibration, PinholeIntrinsics, Pixel, StereoCalibration, StereoPixels};
+use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
+use fovservo::{Certificate, Error, Intrinsics, Mechanism, SecondOrder};
+
+use super::panda::{Panda, M7, Q7};
+
+/// The joint-limit barrier `L(q)` (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimitBarrier {
+    /// Lower limits \[rad\].
+    pub lower: Q7,
+    /// Upper limits \[rad\].
+    pub upper: Q7,
+    /// Width w of the zone next to each limit where the barrier acts \[rad\].
+    pub zone: f64,
+    /// k_l \[N m rad²\].
+    pub gain: f64,
+}
+
+impl LimitBarrier {
+    /// `L(q)` and `∇L(q)`; `None` at or beyond a limit.
+    #[inline]
+    pub fn value_and_gradient(&self, q: &Q7) -> Option<(f64, Q7)> {
+        let mut value = 0.0;
+        let mut grad = Q7::zeros();
+        let w = self.zone;
+        for i in 0..7 {
+            for (s, sign) in [(q[i] - self.lower[i], 1.0), (self.upper[i] - q[i], -1.0)] {
+                if s <= 0.0 {
+                    return None;
+                }
+                if s < w {
+                    let r = 1.0 / s - 1.0 / w;
+                    value += self.gain * r * r;
+                    // d/ds (1/s − 1/w)² = −2 (1/s − 1/w)/s²; ds/dq = sign.
+                    grad[i] += self.gain * sign * (-2.0 * r / (s * s));
+                }
+            }
+        }
+        Some((value, grad))
+    }
+
+    /// Whether `q` is more than the zone away from every limit (L = 0, ∇L = 0).
+    pub fn outside_zone(&self, q: &Q7) -> bool {
+        (0..7).all(|i| q[i] - self.lower[i] >= self.zone && self.upper[i] - q[i] >= self.zone)
+    }
+}
+
+/// What a start or goal was refused for.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum Refusal {
+    /// The feature Jacobian is near rank loss.
+    #[error("the feature Jacobian's smallest singular value {sigma:.3e} m/rad is below the floor {floor:.3e} m/rad: the arm is too close to a singularity there")]
+    RankLoss {
+        /// σ_min(J).
+        sigma: f64,
+        /// The floor.
+        floor: f64,
+    },
+    /// Outside the joint limits (or inside the barrier zone, for a goal).
+    #[error("joint {joint} at {value:.4} rad is outside the allowed range [{lower:.4}, {upper:.4}] rad")]
+    JointLimit {
+        /// 1-based joint number.
+        joint: usize,
+        /// q_i.
+        value: f64,
+        /// The allowed lower bound.
+        lower: f64,
+        /// The allowed upper bound.
+        upper: f64,
+    },
+    /// The energy certificate does not hold.
+    #[error("the energy certificate fails: E(0) = {energy:.4} ≥ α ψ(1) = {level:.4}")]
+    Uncertified {
+        /// E(0).
+        energy: f64,
+        /// The level.
+        level: f64,
+    },
+    /// The goal point cannot be reached by the arm (inverse kinematics failed).
+    #[error("no configuration inside the limits puts the marker at the goal (inverse kinematics left {residual:.3e} m)")]
+    Unreachable {
+        /// The residual \[m\].
+        residual: f64,
+    },
+    /// The marker is not in view, or the core refused.
+    #[error("{0}")]
+    Core(Error),
+}
+
+impl From<Error> for Refusal {
+    fn from(e: Error) -> Self {
+        Refusal::Core(e)
+    }
+}
+
+/// Tuning of the Panda's law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    /// α \[J\].
+    pub alpha: f64,
+    /// Joint damping (diagonal of B) \[N m s/rad\].
+    pub damping: f64,
+    /// Posture stiffness on the joints that do not move the marker
+    /// \[N m/rad\] (joint 7 for a marker on the flange axis).
+    pub posture: f64,
+    /// Posture stiffness on the joints that move the marker \[N m/rad\]
+    /// (0 by default: module docs).
+    pub posture_task: f64,
+    /// Limit barrier gain k_l.
+    pub limit_gain: f64,
+    /// Limit barrier zone w \[rad\].
+    pub limit_zone: f64,
+    /// The floor on σ_min(J) \[m/rad\].
+    pub rank_floor: f64,
+    /// Descend the barrier potential ψ(φ) (true) or φ itself.
+    pub barrier: bool,
+}
+
+impl Gains {
+    /// The `panda-stereo-sampled` preset's gains: a 30 Hz camera one frame
+    /// late cannot carry the continuous preset's stiffness (α = 400, B = 12
+    /// leaves the view in most sampled runs, measured), so α = 60, B = 6.
+    pub fn sampled() -> Self {
+        Self {
+            alpha: 60.0,
+            damping: 6.0,
+            ..Self::default()
+        }
+    }
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Self {
+            alpha: 400.0,
+            damping: 12.0,
+            posture: 0.5,
+            posture_task: 0.0,
+            limit_gain: 0.02,
+            limit_zone: 0.2,
+            rank_floor: 0.05,
+            barrier: false,
+        }
+    }
+}
+
+/// The whole set-up: arm, rig, NF and law.
+#[derive(Debug, Clone, Copy)]
+pub struct PandaServo {
+    /// The arm (also the controller's model).
+    pub panda: Panda,
+    /// The prism NF pulled back through the rig placed in the world.
+    pub pullback: StereoPullback,
+    /// The cameras' pixel calibration.
+    pub calibration: StereoCalibration,
+    /// α, B and the barrier potential.
+    pub law: SecondOrder<7>,
+    /// The limit barrier.
+    pub limits: LimitBarrier,
+    /// The posture stiffness per joint, `K_p = diag(k_p,i)`.
+    pub posture_gain: Q7,
+    /// q*: the rest posture on the goal's self-motion manifold.
+    pub rest: Q7,
+    /// The floor on σ_min(J).
+    pub rank_floor: f64,
+}
+
+/// The Panda's "ready" posture, the seed of the goal's inverse kinematics.
+pub const READY: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+
+/// The rig of the `panda-stereo` presets: the stereo scenarios' pair
+/// (0.2 m baseline, f = 500 px, 640 × 480 px) at `(0.45, −1.0, 0.5)` m,
+/// looking along the world's +y with its rows pointing down (−z).
+pub fn preset_rig() -> Result<(StereoRig, StereoCalibration), Error> {
+    let axis = |principal: f64, size: f64| Intrinsics::new(500.0, principal, size);
+    let camera = PinholeIntrinsics {
+        columns: axis(320.0, 640.0)?,
+        rows: axis(240.0, 480.0)?,
+    };
+    let calibration = StereoCalibration::new(camera, camera, Some(2.0))?;
+    let (cols, rows) = calibration.limits();
+    // Columns of R: the rig's x (right), y (down), z (optical axis) in the world.
+    let r = Mat3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0);
+    let rig = StereoRig::new(0.2, cols, rows)?.with_pose(r, Vec3::new(0.45, -1.0, 0.5))?;
+    Ok((rig, calibration))
+}
+
+/// The goal of the presets in the world: 1 m in front of the pair, 5 cm
+/// below its axis — the stereo scenarios' goal `(0, 0.05, 1)` in the rig.
+pub const GOAL: [f64; 3] = [0.45, 0.0, 0.45];
+
+/// σ_min of a 3 × 7 Jacobian (square root of the smallest eigenvalue of J Jᵀ).
+pub fn sigma_min(j: &super::panda::J37) -> f64 {
+    (j * j.transpose()).symmetric_eigenvalues().min().max(0.0).sqrt()
+}
+
+impl PandaServo {
+    /// The set-up for an arm, a placed rig, its calibration, a goal point
+    /// in the world and the gains. Solves the goal's inverse kinematics
+    /// from [`READY`] for the rest posture q*.
+    ///
+    /// # Errors
+    /// [`Refusal`]: the goal out of view or reach, q* in a limit zone, or
+    /// `σ_min(J(q*))` below the floor.
+    pub fn new(
+        panda: Panda,
+        rig: StereoRig,
+        calibration: StereoCalibration,
+        goal: Vec3,
+        gains: Gains,
+    ) -> Result<Self, Refusal> {
+        let (cols, rows) = calibration.limits();
+        let goal_image = rig.image(goal).map_err(Error::from)?;
+        let nf = PrismNf::new(cols, rows, 0.05, 8.0, goal_image)?;
+        let pullback = StereoPullback::new(rig, nf)?;
+        let law =
+            SecondOrder::new(gains.alpha, M7::identity() * gains.damping, None)?.with_barrier(gains.barrier);
+        let limits = LimitBarrier {
+            lower: panda.lower(),
+            upper: panda.upper(),
+            zone: gains.limit_zone,
+            gain: gains.limit_gain,
+        };
+        let rest = inverse_kinematics(&panda, &limits, goal, Q7::from_column_slice(&READY))?;
+        let sigma = sigma_min(&panda.feature_jacobian(rest));
+        if sigma < gains.rank_floor {
+            return Err(Refusal::RankLoss {
+                sigma,
+                floor: gains.rank_floor,
+            });
+        }
+        Ok(Self {
+            panda,
+            pullback,
+            calibration,
+            law,
+            limits,
+            posture_gain: posture_gains(&panda, rest, gains),
+            rest,
+            rank_floor: gains.rank_floor,
+        })
+    }
+
+    /// The presets' set-up: the vendored Panda, [`preset_rig`], [`GOAL`].
+    ///
+    /// # Errors
+    /// As [`PandaServo::new`].
+    pub fn preset(gains: Gains) -> Result<Self, Refusal> {
+        let (rig, calibration) = preset_rig()?;
+        Self::new(Panda::vendored(), rig, calibration, Vec3::from(GOAL), gains)
+    }
+
+    /// `V(q)` without the NF (posture and limits), and its gradient.
+    #[inline]
+    fn shaping(&self, q: &Q7) -> Option<(f64, Q7)> {
+        let (l, gl) = self.limits.value_and_gradient(q)?;
+        let d = q - self.rest;
+        let kd = self.posture_gain.component_mul(&d);
+        Some((l + 0.5 * kd.dot(&d), gl + kd))
+    }
+
+    /// The torque at an image `y` with Jacobian `Dc` (measured or exact).
+    ///
+    /// # Errors
+    /// [`Error`] outside the NF's domain, or at a joint limit.
+    #[inline]
+    pub fn torque_at_image(&self, y: Vec3, dc: Mat3, q: &Q7, q_dot: &Q7) -> Result<(Q7, f64), Error> {
+        let at = self.pullback.evaluate_image(y, dc)?;
+        let (_, grad_shape) = self.shaping(q).ok_or(Error::NotRepresentable {
+            what: "the joint-limit barrier at a limit",
+        })?;
+        let j = self.panda.feature_jacobian(*q);
+        let grad =
+            j.transpose() * at.grad_task * self.law.gradient_scale(at.phi) + grad_shape / self.law.alpha();
+        Ok((
+            self.law.torque_from(grad, *q_dot, self.panda.gravity(*q))?,
+            at.phi,
+        ))
+    }
+
+    /// The torque with the exact marker position (a continuous, exact camera).
+    ///
+    /// # Errors
+    /// As [`PandaServo::torque_at_image`], and when the marker is out of view.
+    #[inline]
+    pub fn torque(&self, q: &Q7, q_dot: &Q7) -> Result<(Q7, f64), Error> {
+        let x = self.panda.feature_point(*q);
+        let (y, dc) = self.pullback.rig().image_and_jacobian(x).map_err(Error::from)?;
+        self.torque_at_image(y, dc, q, q_dot)
+    }
+
+    /// The energy certificate: `E = α ψ(φ) + P + L + ½ q̇ᵀMq̇` against `α ψ(1)`.
+    ///
+    /// # Errors
+    /// [`Error`] when the marker is out of view or q at a limit.
+    pub fn certificate(&self, q: &Q7, q_dot: &Q7) -> Result<Certificate, Error> {
+        let phi = self.pullback.value(self.panda.feature_point(*q))?;
+        let (shape, _) = self.shaping(q).ok_or(Error::NotRepresentable {
+            what: "the joint-limit barrier at a limit",
+        })?;
+        let kinetic = 0.5 * q_dot.dot(&(self.panda.mass_matrix(*q) * q_dot));
+        Ok(self.law.certificate_from(phi, kinetic + shape))
+    }
+
+    /// Refuses a start at a limit, near rank loss, or without the certificate.
+    ///
+    /// # Errors
+    /// [`Refusal`].
+    pub fn check_start(&self, q: &Q7, q_dot: &Q7) -> Result<Certificate, Refusal> {
+        for i in 0..7 {
+            if !(q[i] > self.limits.lower[i] && q[i] < self.limits.upper[i]) {
+                return Err(Refusal::JointLimit {
+                    joint: i + 1,
+                    value: q[i],
+                    lower: self.limits.lower[i],
+                    upper: self.limits.upper[i],
+                });
+            }
+        }
+        let sigma = sigma_min(&self.panda.feature_jacobian(*q));
+        if sigma < self.rank_floor {
+            return Err(Refusal::RankLoss {
+                sigma,
+                floor: self.rank_floor,
+            });
+        }
+        let c = self.certificate(q, q_dot)?;
+        if !c.holds() {
+            return Err(Refusal::Uncertified {
+                energy: c.energy,
+                level: c.level,
+            });
+        }
+        Ok(c)
+    }
+
+    /// The pixels both cameras see of a world point (right = camera 1).
+    ///
+    /// # Errors
+    /// When the point is behind the pair.
+    pub fn pixels(&self, x: Vec3) -> Result<StereoPixels, Error> {
+        let y = self.pullback.rig().image(x).map_err(Error::from)?;
+        Ok(self.pixels_of_image(y))
+    }
+
+    /// Pixels from a normalised image.
+    pub fn pixels_of_image(&self, y: Vec3) -> StereoPixels {
+        let (left, right) = self.calibration.intrinsics();
+        StereoPixels {
+            left: Pixel {
+                u: left.columns.to_pixel(y[1]),
+                v: left.rows.to_pixel(y[2]),
+            },
+            right: Pixel {
+                u: right.columns.to_pixel(y[0]),
+                v: right.rows.to_pixel(y[2]),
+            },
+        }
+    }
+
+    /// The largest pixel distance between two frames (over the four coordinates).
+    pub fn pixel_error(a: &StereoPixels, b: &StereoPixels) -> f64 {
+        (a.left.u - b.left.u)
+            .abs()
+            .max((a.left.v - b.left.v).abs())
+            .max((a.right.u - b.right.u).abs())
+            .max((a.right.v - b.right.v).abs())
+    }
+
+    /// The smallest distance of a frame's pixels to the image borders \[px\]
+    /// (negative outside).
+    pub fn fov_margin_px(&self, p: &StereoPixels) -> f64 {
+        let (left, right) = self.calibration.intrinsics();
+        let m = |u: f64, i: &Intrinsics| u.min(i.width - u);
+        m(p.left.u, &left.columns)
+            .min(m(p.left.v, &left.rows))
+            .min(m(p.right.u, &right.columns))
+            .min(m(p.right.v, &right.rows))
+    }
+
+    /// The normalised image of a pixel frame.
+    ///
+    /// # Errors
+    /// As [`Calibration::normalise`].
+    pub fn normalise(&self, p: &StereoPixels) -> Result<Vec3, fovservo::servo::FrameError> {
+        Ok(self.calibration.normalise(p)?.image)
+    }
+}
+
+/// `k_p,i`: `posture` on the joints whose column of `J` vanishes at q*
+/// (they do not move the marker; for the Panda with the marker on the
+/// flange axis, joint 7 everywhere), `posture_task` on the others.
+fn posture_gains(panda: &Panda, rest: Q7, gains: Gains) -> Q7 {
+    let j = panda.feature_jacobian(rest);
+    Q7::from_fn(|i, _| {
+        if j.column(i).norm() < 1e-12 {
+            gains.posture
+        } else {
+            gains.posture_task
+        }
+    })
+}
+
+/// Damped least-squares inverse kinematics for the marker at `goal`, with a
+/// pull towards `seed` in the null space; the result must lie outside the
+/// limit zones.
+pub fn inverse_kinematics(panda: &Panda, limits: &LimitBarrier, goal: Vec3, seed: Q7) -> Result<Q7, Refusal> {
+    let mut q = seed;
+    let mut residual = f64::INFINITY;
+    for iteration in 0..600 {
+        let (x, j) = panda.marker_and_jacobian(&q);
+        let e = goal - x;
+        residual = e.norm();
+        if residual < 1e-12 {
+            break;
+        }
+        let jjt = j * j.transpose() + Mat3::identity() * 1e-6;
+        let Some(inv) = jjt.try_inverse() else { break };
+        let pinv = j.transpose() * inv;
+        let null = M7::identity() - pinv * j;
+        // The posture pull first, then plain Gauss–Newton to full precision.
+        let pull = if iteration < 300 { 0.1 } else { 0.0 };
+        q += pinv * e + null * (seed - q) * pull;
+        for i in 0..7 {
+            q[i] = q[i].clamp(limits.lower[i] + limits.zone, limits.upper[i] - limits.zone);
+        }
+    }
+    if residual > 1e-9 {
+        return Err(Refusal::Unreachable { residual });
+    }
+    if !limits.outside_zone(&q) {
+        let i = (0..7)
+            .find(|&i| q[i] - limits.lower[i] < limits.zone || limits.upper[i] - q[i] < limits.zone)
+            .unwrap_or(0);
+        return Err(Refusal::JointLimit {
+            joint: i + 1,
+            value: q[i],
+            lower: limits.lower[i] + limits.zone,
+            upper: limits.upper[i] - limits.zone,
+        });
+    }
+    Ok(q)
+}
