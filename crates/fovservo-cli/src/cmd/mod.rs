@@ -6,6 +6,7 @@ pub mod demo;
 pub mod eval;
 pub mod figure;
 pub mod merge;
+pub mod panda;
 pub mod robustness;
 pub mod scenarios;
 pub mod simulate;

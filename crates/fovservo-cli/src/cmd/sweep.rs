@@ -357,6 +357,9 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
 
 /// Runs `fovservo sweep`.
 pub fn run(args: Args) -> ExitCode {
+    if crate::cmd::panda::is_preset(&args.scenario) {
+        return crate::cmd::panda::run_sweep(&args);
+    }
     if let Err(e) = sweep::parse_layout(&args.start.starts) {
         return fail(e, EXIT_INVALID);
     }

@@ -52,7 +52,7 @@
 
 use fovservo::servo::{Calibration, PinholeIntrinsics, Pixel, StereoCalibration, StereoPixels};
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
-use fovservo::{Certificate, Error, Intrinsics, Mechanism, SecondOrder};
+use fovservo::{Certificate, Error, Intrinsics, Mechanism, NavigationFunction, SecondOrder};
 
 use super::panda::{Panda, M7, Q7};
 
@@ -167,6 +167,11 @@ pub struct Gains {
     pub rank_floor: f64,
     /// Descend the barrier potential ψ(φ) (true) or φ itself.
     pub barrier: bool,
+    /// A border \[px\] taken off every image edge of the safe set: a marker
+    /// seen as a blob of this radius is measured whole only while its
+    /// centre keeps this far from the edges (a clipped blob's centroid is
+    /// pulled inwards by several pixels, measured in MuJoCo).
+    pub border_px: f64,
 }
 
 impl Gains {
@@ -177,6 +182,7 @@ impl Gains {
         Self {
             alpha: 60.0,
             damping: 6.0,
+            border_px: 12.0,
             ..Self::default()
         }
     }
@@ -193,6 +199,7 @@ impl Default for Gains {
             limit_zone: 0.2,
             rank_floor: 0.05,
             barrier: false,
+            border_px: 0.0,
         }
     }
 }
@@ -225,6 +232,14 @@ pub const READY: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
 /// (0.2 m baseline, f = 500 px, 640 × 480 px) at `(0.45, −1.0, 0.5)` m,
 /// looking along the world's +y with its rows pointing down (−z).
 pub fn preset_rig() -> Result<(StereoRig, StereoCalibration), Error> {
+    preset_rig_with_border(0.0)
+}
+
+/// [`preset_rig`] with `border` \[px\] taken off every edge of the rig's FOV.
+///
+/// # Errors
+/// [`Error`] for a border that leaves no image.
+pub fn preset_rig_with_border(border: f64) -> Result<(StereoRig, StereoCalibration), Error> {
     let axis = |principal: f64, size: f64| Intrinsics::new(500.0, principal, size);
     let camera = PinholeIntrinsics {
         columns: axis(320.0, 640.0)?,
@@ -232,6 +247,11 @@ pub fn preset_rig() -> Result<(StereoRig, StereoCalibration), Error> {
     };
     let calibration = StereoCalibration::new(camera, camera, Some(2.0))?;
     let (cols, rows) = calibration.limits();
+    let b = border / 500.0;
+    let (cols, rows) = (
+        fovservo::Fov::new(cols.min() + b, cols.max() - b)?,
+        fovservo::Fov::new(rows.min() + b, rows.max() - b)?,
+    );
     // Columns of R: the rig's x (right), y (down), z (optical axis) in the world.
     let r = Mat3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0);
     let rig = StereoRig::new(0.2, cols, rows)?.with_pose(r, Vec3::new(0.45, -1.0, 0.5))?;
@@ -262,7 +282,7 @@ impl PandaServo {
         goal: Vec3,
         gains: Gains,
     ) -> Result<Self, Refusal> {
-        let (cols, rows) = calibration.limits();
+        let (cols, rows) = (rig.columns(), rig.rows());
         let goal_image = rig.image(goal).map_err(Error::from)?;
         let nf = PrismNf::new(cols, rows, 0.05, 8.0, goal_image)?;
         let pullback = StereoPullback::new(rig, nf)?;
@@ -299,7 +319,7 @@ impl PandaServo {
     /// # Errors
     /// As [`PandaServo::new`].
     pub fn preset(gains: Gains) -> Result<Self, Refusal> {
-        let (rig, calibration) = preset_rig()?;
+        let (rig, calibration) = preset_rig_with_border(gains.border_px)?;
         Self::new(Panda::vendored(), rig, calibration, Vec3::from(GOAL), gains)
     }
 
@@ -329,6 +349,29 @@ impl PandaServo {
             self.law.torque_from(grad, *q_dot, self.panda.gravity(*q))?,
             at.phi,
         ))
+    }
+
+    /// The classical IBVS law as a force with damping, in joint space:
+    /// `τ = −λ (Dc J)⁺ (y − y*) − B q̇ + g(q)` with `(Dc J)⁺` the 7 × 3
+    /// Moore–Penrose inverse (no FOV guarantee; the baseline of the MuJoCo
+    /// cross-check).
+    ///
+    /// # Errors
+    /// [`Error::NotRepresentable`] when `Dc J` is singular.
+    pub fn classical_torque_at_image(
+        &self,
+        gain: f64,
+        y: Vec3,
+        dc: Mat3,
+        q: &Q7,
+        q_dot: &Q7,
+    ) -> Result<Q7, Error> {
+        let a = dc * self.panda.feature_jacobian(*q);
+        let inv = (a * a.transpose()).try_inverse().ok_or(Error::NotRepresentable {
+            what: "the classical law's pseudo-inverse at a singular Dc J",
+        })?;
+        let e = y - self.pullback.image_nf().goal();
+        Ok(-(a.transpose() * (inv * e)) * gain - self.law.damping() * q_dot + self.panda.gravity(*q))
     }
 
     /// The torque with the exact marker position (a continuous, exact camera).

@@ -326,6 +326,8 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
         trace: Vec::new(),
     };
     let mut next_trace = 0.0;
+    // The sampled loop records its trace at the frame times instead.
+    let continuous = settings.camera == Camera::Continuous;
     // Observes a state: margins, errors, trace. Returns false on an FOV exit.
     let mut observe = |t: f64, q: Q7, qd: Q7, report: &mut PandaRun| -> bool {
         let x = servo.panda.feature_point(q);
@@ -353,7 +355,7 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
         let lo = q - servo.limits.lower;
         let hi = servo.limits.upper - q;
         report.min_limit_distance = report.min_limit_distance.min(lo.min()).min(hi.min());
-        if settings.trace_dt > 0.0 && t >= next_trace {
+        if continuous && settings.trace_dt > 0.0 && t >= next_trace {
             report.trace.push(TraceRow {
                 t,
                 q,
@@ -417,6 +419,16 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
                     *v += noise_px * noise.normal();
                 }
                 frames.push(Frame { pixels: p, q });
+                if settings.trace_dt > 0.0 {
+                    if let Ok(pixels) = servo.pixels(servo.panda.feature_point(q)) {
+                        report.trace.push(TraceRow {
+                            t: ode.t(),
+                            q,
+                            q_dot: qd,
+                            pixels,
+                        });
+                    }
+                }
                 // Use the one taken `latency` frames ago.
                 let tau = if k >= latency {
                     let f = frames[k - latency];
