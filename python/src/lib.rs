@@ -289,7 +289,7 @@ impl Scenario {
         let line = serde_json::json!({ key: values }).to_string();
         let (out, valid) = match &self.inner {
             AnyScenario::Planar(s) => fovservo_cli::cmd::eval::evaluate_line(&s.model, &line, hessian),
-            AnyScenario::Stereo(s) => fovservo_cli::cmd::eval::evaluate_stereo_line(&s.phi, &line, hessian),
+            AnyScenario::Stereo(s) => fovservo_cli::cmd::eval::evaluate_stereo_line(&s.model, &line, hessian),
         };
         let mut v: Value = serde_json::from_str(&out).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         if !valid {
@@ -719,7 +719,7 @@ fn sweep<'py>(
             let sim = sc.simulation().map_err(value_error)?;
             let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
             let lp = sc.closed_loop(&sim);
-            let starts_gen = StereoStarts::new(&sc.phi, spec);
+            let starts_gen = StereoStarts::new(&sc.model, spec);
             let count = starts_gen.count();
             let range = cli_sweep::shard_range(count, si, sn);
             let meta = json!({
@@ -871,7 +871,7 @@ fn compare<'py>(
             let sim = sc.simulation().map_err(value_error)?;
             let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
             let laws = cli_stereo::contenders(sc, &sim, jacobian).map_err(|(e, _)| value_error(e))?;
-            let starts_gen = StereoStarts::new(&sc.phi, spec);
+            let starts_gen = StereoStarts::new(&sc.model, spec);
             let mut list = Vec::new();
             for law in laws {
                 let lp = StereoLoop {

@@ -20,7 +20,9 @@ pub mod tuning;
 
 pub use closed_loop::{ClosedLoop, Law, Outcome, RunResult, Sample, Settings, Start};
 pub use plant::{Arm2, Plant, PlantModel, StereoPlant};
-pub use scenario::{presets, AnyLoop, AnyScenario, Model, Scenario, ScenarioError, Simulation};
+pub use scenario::{
+    presets, AnyLoop, AnyScenario, Model, Scenario, ScenarioError, ScenarioOf, Simulation, StereoScenario,
+};
 
 /// Compile-time check: what the parallel sweeps and certifiers share
 /// across threads is `Send + Sync` (a type that stops being so fails to

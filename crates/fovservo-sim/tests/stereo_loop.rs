@@ -48,7 +48,7 @@ fn a_random_sweep_never_leaves_the_view() {
         let sim = sc.simulation().unwrap();
         let lp = sc.closed_loop(&sim);
         let starts = StereoStarts::new(
-            &sc.phi,
+            &sc.model,
             StartSpec {
                 layout: Layout::Random(n),
                 space: Space::Task,
@@ -81,7 +81,7 @@ fn the_prism_nf_certifies_on_a_smaller_sample() {
     for name in ["stereo-basic", "stereo-point-mass"] {
         let sc = stereo(name);
         let c = certify(
-            &sc.phi,
+            &sc.model,
             Effort {
                 flows: 500,
                 grid: 16,
@@ -103,9 +103,9 @@ fn stereo_rows_round_trip_through_csv() {
     let lp = sc.closed_loop(&sim);
     let start = sim.starts[0];
     let r = lp.run(start, &mut ()).unwrap();
-    let image = sc.phi.rig().image(start.point).unwrap();
+    let image = sc.model.rig().image(start.point).unwrap();
     use fovservo::NavigationFunction;
-    let row = StereoRow::from_run(4, start, image, sc.phi.image_nf().goal(), &r);
+    let row = StereoRow::from_run(4, start, image, sc.model.image_nf().goal(), &r);
     assert_eq!(StereoRow::from_csv(&row.to_csv()).unwrap(), row);
     assert_eq!(
         StereoRow::HEADER.split(',').count(),
@@ -124,7 +124,7 @@ fn a_posed_rig_gives_the_same_runs_moved_rigidly() {
     );
     let rotation = nalgebra::Rotation3::from_euler_angles(0.2, -0.4, 1.1).into_inner();
     let rig = plain
-        .phi
+        .model
         .rig()
         .with_pose(rotation, fovservo::stereo::Vec3::new(1.0, -2.0, 0.5))
         .unwrap();
@@ -137,7 +137,7 @@ fn a_posed_rig_gives_the_same_runs_moved_rigidly() {
     let source = source
         .replace(
             "point = [0.0, 0.05, 1.0]",
-            &format!("point = {}", moved(plain.phi.goal_point())),
+            &format!("point = {}", moved(plain.model.goal_point())),
         )
         .replace(
             source.lines().find(|l| l.starts_with("points = ")).unwrap(),
@@ -237,7 +237,7 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
     let sim = sc.simulation().unwrap();
     let r = sc.closed_loop(&sim).run(sim.starts[0], &mut ()).unwrap();
     assert_ne!(r.outcome, Outcome::Converged);
-    let goal = fovservo::NavigationFunction::goal(sc.phi.image_nf());
+    let goal = fovservo::NavigationFunction::goal(sc.model.image_nf());
     assert!((r.last.y - goal * 1.05).norm() < 1e-3, "{:?}", r.last.y);
 }
 
@@ -311,7 +311,7 @@ fn the_point_mass_shield_keeps_a_sampled_stereo_point_mass_in_view() {
     assert!(sim.shield.is_some(), "on by default for the NF law");
     let lp = sc.closed_loop(&sim);
     let starts = StereoStarts::new(
-        &sc.phi,
+        &sc.model,
         StartSpec {
             layout: Layout::Random(40),
             space: Space::Task,

@@ -437,7 +437,7 @@ pub fn run(args: Args) -> ExitCode {
     };
     let with = match &scenario {
         AnyScenario::Planar(s) => Evaluator::Planar(&s.model),
-        AnyScenario::Stereo(s) => Evaluator::Stereo(&s.phi),
+        AnyScenario::Stereo(s) => Evaluator::Stereo(&s.model),
     };
     let mut input = io::BufReader::with_capacity(1 << 16, io::stdin().lock());
     let mut out = io::BufWriter::new(io::stdout().lock());

@@ -62,7 +62,7 @@ impl CsvRow for Row {
 impl CsvRow for StereoRow {
     fn plots(dir: &Path, scenario_toml: &str, rows: &[Self], name: &str) -> Result<Vec<PathBuf>, String> {
         match scenario_of(scenario_toml)? {
-            AnyScenario::Stereo(s) => crate::plot::stereo::stereo_basins(dir, name, &s.phi, rows)
+            AnyScenario::Stereo(s) => crate::plot::stereo::stereo_basins(dir, name, &s.model, rows)
                 .map_err(|e| format!("plotting: {e}")),
             AnyScenario::Planar(_) => Err("the shards hold stereo rows but a planar scenario".into()),
         }

@@ -116,11 +116,11 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
         "fovservo": env!("CARGO_PKG_VERSION"),
         "scenario": name,
         "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
-        "rig": {"kind": "stereo", "baseline": sc.phi.rig().baseline(),
-                "columns": [sc.phi.rig().columns().min(), sc.phi.rig().columns().max()],
-                "rows": [sc.phi.rig().rows().min(), sc.phi.rig().rows().max()]},
-        "goal_image": v3(sc.phi.image_nf().goal()),
-        "goal_point": v3(sc.phi.goal_point()),
+        "rig": {"kind": "stereo", "baseline": sc.model.rig().baseline(),
+                "columns": [sc.model.rig().columns().min(), sc.model.rig().columns().max()],
+                "rows": [sc.model.rig().rows().min(), sc.model.rig().rows().max()]},
+        "goal_image": v3(sc.model.image_nf().goal()),
+        "goal_point": v3(sc.model.goal_point()),
         "runs": results.iter().enumerate().map(|(i, r)| run_json(&law, i, r)).collect::<Vec<_>>(),
     });
     let mut written = Vec::new();
@@ -149,11 +149,11 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
                 outcome: r.outcome,
             })
             .collect();
-        match plot::stereo::stereo_plots(dir, "stereo", &name, &sc.phi, &trajectories) {
+        match plot::stereo::stereo_plots(dir, "stereo", &name, &sc.model, &trajectories) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
-        let goal = sc.phi.image_nf().goal();
+        let goal = sc.model.image_nf().goal();
         let alpha = match sim.law {
             StereoLaw::NfSecond(l) => Some(l.alpha()),
             _ => None,
@@ -196,7 +196,7 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
     if args.quiet {
         return ExitCode::SUCCESS;
     }
-    let mut s = format!("{name}: {law}, stereo rig δ = {} m\n", sc.phi.rig().baseline());
+    let mut s = format!("{name}: {law}, stereo rig δ = {} m\n", sc.model.rig().baseline());
     let _ = writeln!(
         s,
         "{:>5}  {:>28}  {:>13}  {:>10}  {:>12}  {:>10}",
@@ -270,7 +270,7 @@ fn simulation_and_starts(
     start: &sweep::StartArgs,
 ) -> Result<
     (
-        fovservo_sim::stereo::scenario::StereoSimulation,
+        fovservo_sim::scenario::StereoSimulation,
         fovservo_sim::sweep::StartSpec,
     ),
     String,
@@ -287,7 +287,7 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
         Err(e) => return fail(e, EXIT_INVALID),
     };
     let lp = sc.closed_loop(&sim);
-    let starts = StereoStarts::new(&sc.phi, spec);
+    let starts = StereoStarts::new(&sc.model, spec);
     let count = starts.count();
     let range = sweep::shard_range(count, shard.0, shard.1);
     let name = sc.name();
@@ -367,11 +367,11 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
                 outcome: *o,
             })
             .collect();
-        match plot::stereo::stereo_plots(dir, "sweep", &name, &sc.phi, &trajectories) {
+        match plot::stereo::stereo_plots(dir, "sweep", &name, &sc.model, &trajectories) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
-        match plot::stereo::stereo_basins(dir, &name, &sc.phi, &kept) {
+        match plot::stereo::stereo_basins(dir, &name, &sc.model, &kept) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
@@ -413,7 +413,7 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
         Ok(c) => c,
         Err((e, code)) => return fail(e, code),
     };
-    let starts = StereoStarts::new(&sc.phi, spec);
+    let starts = StereoStarts::new(&sc.model, spec);
     let name = sc.name();
     let dir = args
         .out
@@ -503,14 +503,14 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
 /// Hessian at the goal.
 pub fn contenders(
     sc: &StereoScenario,
-    sim: &fovservo_sim::stereo::scenario::StereoSimulation,
+    sim: &fovservo_sim::scenario::StereoSimulation,
     jacobian: fovservo::ClassicalJacobian,
 ) -> Result<[StereoLaw; 2], (String, u8)> {
-    let nf = sc.phi.image_nf();
-    let goal = sc.phi.goal_point();
+    let nf = sc.model.image_nf();
+    let goal = sc.model.goal_point();
     let min_eig = |m| fovservo::math::min_symmetric_eigenvalue(&m);
-    let dc_goal = sc.phi.rig().jacobian(goal).map_err(|e| (e.to_string(), 1))?;
-    let (h_img, h_task) = match (nf.hessian(&nf.goal()), sc.phi.hessian(goal)) {
+    let dc_goal = sc.model.rig().jacobian(goal).map_err(|e| (e.to_string(), 1))?;
+    let (h_img, h_task) = match (nf.hessian(&nf.goal()), sc.model.hessian(goal)) {
         (Ok(a), Ok(b)) => (a, b),
         _ => return Err(("the NF's Hessian at the goal is not defined".into(), 1)),
     };
@@ -576,7 +576,7 @@ pub fn robustness_points(
         };
         let sim = sc.simulation().map_err(|e| bad(e.to_string()))?;
         let starts = StereoStarts::new(
-            &sc.phi,
+            &sc.model,
             fovservo_sim::sweep::StartSpec {
                 layout,
                 space: fovservo_sim::sweep::Space::Task,
@@ -636,11 +636,11 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
         ..Effort::default()
     };
     let started = Instant::now();
-    let c = certify(&sc.phi, effort);
+    let c = certify(&sc.model, effort);
     let elapsed = started.elapsed().as_secs_f64();
     let name = sc.name();
-    let rig = sc.phi.rig();
-    let nf = sc.phi.image_nf();
+    let rig = sc.model.rig();
+    let nf = sc.model.image_nf();
     let yes = |b: bool| if b { "holds" } else { "FAILS" };
     let mut r = String::new();
     let _ = writeln!(r, "# {name}: stereo rig and prism NF certificate\n");
@@ -656,7 +656,7 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
         nf.collar(),
         rig.baseline() / nf.collar()
     );
-    let g = sc.phi.goal_point();
+    let g = sc.model.goal_point();
     let _ = writeln!(
         r,
         "goal: image {:?}, point [{:.4}, {:.4}, {:.4}] m\n",
@@ -736,7 +736,7 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
         })
         .collect();
     let mut written = vec![report_path];
-    match plot::stereo::stereo_plots(outdir.path(), "check_rig", &name, &sc.phi, &trajectories) {
+    match plot::stereo::stereo_plots(outdir.path(), "check_rig", &name, &sc.model, &trajectories) {
         Ok(w) => written.extend(w),
         Err(e) => return fail(format!("plotting: {e}"), 1),
     }

@@ -34,7 +34,7 @@
 
 use fovservo::Vec2;
 
-use super::sim::err;
+use super::values::err;
 use super::{Model, ScenarioError};
 use crate::plant::Arm2;
 

@@ -7,11 +7,21 @@
 //! line it is on.
 
 mod arm;
+mod camera;
+mod controller;
 mod file;
 mod model;
+mod nav;
+mod plant;
 pub mod presets;
-pub(crate) mod sim;
+mod rig;
+mod settings;
+mod shield;
+mod simulation;
+mod start;
+mod values;
 
+pub use camera::measurement_error_bound;
 pub use file::{
     BaseSection, CalibrationSection, CameraModelSection, ControllerSection, IntrinsicsSection, PlantSection,
     ScalarOrMatrix, ScalarOrPair, SimSection, StartSection,
@@ -21,19 +31,67 @@ pub use file::{
     StereoPoseSection,
 };
 pub use model::{ChainModel, Model};
-pub use sim::{short, AnyLoop, Simulation};
+pub use simulation::{AnyLoop, Simulation, StereoSimulation};
+pub use values::short;
 
 use std::fmt;
 
-/// A validated scenario: the file as written and the objects built from it.
+use fovservo::stereo::StereoPullback;
+
+/// A validated scenario: the file as written and the objects built from it,
+/// for either kind of rig (`M`: [`Model`] for the planar rigs and the
+/// image-space chain, [`StereoPullback`] for the stereo pair).
 #[derive(Debug, Clone)]
-pub struct Scenario {
+pub struct ScenarioOf<M> {
     /// The file as parsed (for echoing into reports).
     pub file: ScenarioFile,
     /// The rig, NF and goal, validated.
-    pub model: Model,
+    pub model: M,
     /// The source text (for locating keys in errors).
     source: String,
+}
+
+/// A validated planar scenario (a planar rig, or an image-space NF alone).
+pub type Scenario = ScenarioOf<Model>;
+
+/// A validated stereo scenario.
+pub type StereoScenario = ScenarioOf<StereoPullback>;
+
+/// The validated geometry and NF of one kind of rig, and how its
+/// simulation tables are built: the per-rig part of [`ScenarioOf`].
+pub trait RigModel: Sized {
+    /// The validated simulation tables.
+    type Simulation;
+    /// Validates `[rig]`, `[nav]` and `[goal]`.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the key.
+    fn build(file: &ScenarioFile) -> Result<Self, ScenarioError>;
+    /// Validates the simulation tables against the model.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the key.
+    fn simulation(&self, file: &ScenarioFile) -> Result<Self::Simulation, ScenarioError>;
+}
+
+impl RigModel for Model {
+    type Simulation = Simulation;
+    fn build(file: &ScenarioFile) -> Result<Self, ScenarioError> {
+        Model::build(file)
+    }
+    fn simulation(&self, file: &ScenarioFile) -> Result<Simulation, ScenarioError> {
+        simulation::planar(file, self)
+    }
+}
+
+impl RigModel for StereoPullback {
+    type Simulation = StereoSimulation;
+    fn build(file: &ScenarioFile) -> Result<Self, ScenarioError> {
+        model::stereo(file)
+    }
+    fn simulation(&self, file: &ScenarioFile) -> Result<StereoSimulation, ScenarioError> {
+        simulation::stereo(file, self)
+    }
 }
 
 /// What is wrong with a scenario.
@@ -143,7 +201,7 @@ pub enum AnyScenario {
     /// A planar rig (parallel, orthogonal, general) or an image-space NF.
     Planar(Scenario),
     /// A 3-D rectified stereo pair.
-    Stereo(crate::stereo::StereoScenario),
+    Stereo(StereoScenario),
 }
 
 /// Whether a parsed file describes a stereo rig.
@@ -171,9 +229,9 @@ impl AnyScenario {
             line: None,
         })?;
         if is_stereo(&file) {
-            crate::stereo::StereoScenario::from_source(file, source).map(AnyScenario::Stereo)
+            StereoScenario::from_source(file, source).map(AnyScenario::Stereo)
         } else {
-            Scenario::from_toml(source).map(AnyScenario::Planar)
+            Scenario::from_source(file, source).map(AnyScenario::Planar)
         }
     }
 
@@ -244,7 +302,33 @@ pub fn read_file(name_or_path: &str) -> Result<ScenarioFile, ScenarioError> {
     Ok(file)
 }
 
-impl Scenario {
+impl<M: RigModel> ScenarioOf<M> {
+    /// Validates a parsed scenario file.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the key.
+    pub fn from_file(file: ScenarioFile) -> Result<Self, ScenarioError> {
+        let model = M::build(&file)?;
+        Ok(Self {
+            file,
+            model,
+            source: String::new(),
+        })
+    }
+
+    /// As [`ScenarioOf::from_file`], with errors located in `source`.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the key and its line.
+    pub fn from_source(file: ScenarioFile, source: &str) -> Result<Self, ScenarioError> {
+        let mut s = Self::from_file(file).map_err(|mut e| {
+            e.line = locate(source, &e.key);
+            e
+        })?;
+        s.source = source.to_string();
+        Ok(s)
+    }
+
     /// Parses and validates a scenario.
     ///
     /// # Errors
@@ -256,15 +340,7 @@ impl Scenario {
             message: format!("invalid scenario file: {}", toml_error(&e, source)),
             line: None,
         })?;
-        let model = Model::build(&file).map_err(|mut e| {
-            e.line = locate(source, &e.key);
-            e
-        })?;
-        Ok(Self {
-            file,
-            model,
-            source: source.to_string(),
-        })
+        Self::from_source(file, source)
     }
 
     /// The simulation tables, validated: plant, controller, camera, starts,
@@ -272,16 +348,21 @@ impl Scenario {
     ///
     /// # Errors
     /// A [`ScenarioError`] naming the key.
-    pub fn simulation(&self) -> Result<Simulation, ScenarioError> {
-        sim::build(&self.file, &self.model).map_err(|mut e| {
+    pub fn simulation(&self) -> Result<M::Simulation, ScenarioError> {
+        self.model.simulation(&self.file).map_err(|mut e| {
             e.line = locate(&self.source, &e.key);
             e
         })
     }
 
-    /// The TOML source.
+    /// The TOML source (empty when built from a parsed file).
     pub fn source(&self) -> &str {
         &self.source
+    }
+
+    /// The name (`scenario` when the file has none).
+    pub fn name(&self) -> String {
+        self.file.name.clone().unwrap_or_else(|| "scenario".into())
     }
 
     /// The scenario without its source text, so that errors found later
@@ -298,7 +379,7 @@ impl Scenario {
     ///
     /// # Errors
     /// A [`ScenarioError`] when the file cannot be read, or as
-    /// [`Scenario::from_toml`].
+    /// [`ScenarioOf::from_toml`].
     pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
         if let Some(source) = presets::get(name_or_path) {
             return Self::from_toml(source).map_err(|e| ScenarioError {

@@ -1,12 +1,11 @@
-//! 3-D rectified stereo: the closed loop (kinematic point, point mass;
-//! continuous or sampled camera with row fusion, the shield, calibration
-//! errors), scenarios (`[rig] kind = "stereo"`), sweeps and the prism NF's
-//! certification, on top of `fovservo::stereo`. See `docs/stereo.md`.
+//! 3-D rectified stereo: the one closed loop ([`crate::closed_loop`]) on
+//! the stereo pair's types, its sweeps and the prism NF's certification, on
+//! top of `fovservo::stereo`; its scenarios are [`crate::Scenario`]s with
+//! `[rig] kind = "stereo"`. See `docs/stereo.md`.
 
 pub mod certify;
 pub mod closed_loop;
-pub mod scenario;
 pub mod sweep;
 
+pub use crate::scenario::StereoScenario;
 pub use closed_loop::{StereoLaw, StereoLoop, StereoPlant, StereoRun, StereoSample, StereoStart};
-pub use scenario::StereoScenario;

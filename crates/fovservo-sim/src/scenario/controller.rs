@@ -1,0 +1,375 @@
+//! `[controller]`: the law. The NF laws of order 1 and 2 and the classical
+//! law as a velocity or a force, for every rig; the keys a law does not
+//! use are refused.
+
+use fovservo::stereo::{Mat3, StereoPullback, Vec3};
+use fovservo::{
+    Classical, ClassicalJacobian, FirstOrder, Mat2, Metric, NavigationFunction, Pullback, SecondOrder, Vec2,
+};
+
+use super::file::{ControllerSection, ScalarOrMatrix, ScalarOrPair};
+use super::values::{err, matrix_text, positive, range_of, short};
+use super::ScenarioError;
+use crate::closed_loop::Law;
+use crate::plant::{Plant, StereoPlant};
+use crate::tuning;
+
+/// Refuses the `[controller]` keys the chosen law does not use, naming the
+/// key and what to use instead.
+pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> {
+    const FIRST: &str = "by a first-order law";
+    let keys: &[(&str, bool, &str)] = match (c.kind.as_str(), c.order) {
+        ("nf", 1) => &[
+            (
+                "controller.jacobian",
+                c.jacobian.is_some(),
+                "by the NF controller",
+            ),
+            (
+                "controller.alpha",
+                c.alpha.is_some(),
+                "by a first-order law (use gain)",
+            ),
+            ("controller.damping", c.damping.is_some(), FIRST),
+            (
+                "controller.torque_limit",
+                c.torque_limit.is_some(),
+                "by a first-order law (use speed_limit)",
+            ),
+        ],
+        ("nf", 2) => &[
+            (
+                "controller.jacobian",
+                c.jacobian.is_some(),
+                "by the NF controller",
+            ),
+            ("controller.metric", c.metric.is_some(), "by a second-order law"),
+            (
+                "controller.gain",
+                c.gain.is_some(),
+                "by the second-order NF law (use alpha)",
+            ),
+            (
+                "controller.speed_limit",
+                c.speed_limit.is_some(),
+                "by a second-order law (use torque_limit)",
+            ),
+        ],
+        ("classical", order) => &[
+            ("controller.metric", c.metric.is_some(), "by the classical law"),
+            ("controller.barrier", c.barrier.is_some(), "by the classical law"),
+            (
+                "controller.alpha",
+                c.alpha.is_some(),
+                "by the classical law (use gain, the λ of eq. 1.1)",
+            ),
+            (
+                "controller.speed_limit",
+                c.speed_limit.is_some() && order == 2,
+                "by a second-order law (use torque_limit)",
+            ),
+            ("controller.damping", c.damping.is_some() && order == 1, FIRST),
+            (
+                "controller.torque_limit",
+                c.torque_limit.is_some() && order == 1,
+                "by a first-order law (use speed_limit)",
+            ),
+        ],
+        _ => &[],
+    };
+    match keys.iter().find(|(_, present, _)| *present) {
+        Some((key, _, why)) => Err(err(key, format!("is not used {why}; remove it"))),
+        None => Ok(()),
+    }
+}
+
+/// The first-order NF law of `[controller]` (gain, metric, speed limit,
+/// barrier), in any dimension.
+pub(crate) fn first_order_law<const N: usize>(c: &ControllerSection) -> Result<FirstOrder<N>, ScenarioError> {
+    let gain = positive("controller.gain", c.gain.unwrap_or(1.0))?;
+    if let Some(v) = c.speed_limit {
+        positive("controller.speed_limit", v)?;
+    }
+    FirstOrder::<N>::new(gain, metric(c)?, c.speed_limit)
+        .map(|l| l.with_barrier(c.barrier.unwrap_or(false)))
+        .map_err(|e| {
+            err(
+                "controller.gain",
+                format!(
+                    "gain = {gain}, speed_limit = {:?} is not allowed: {e}",
+                    c.speed_limit
+                ),
+            )
+        })
+}
+
+/// A damping force held for a frame of period h: `v_{k+1} = (1 − B h/m) v_k`
+/// along each eigenvector of B, which diverges once an eigenvalue of
+/// `B h/m` exceeds 2 (latency only makes it worse). Refused with the numbers.
+pub(crate) fn check_held_damping<const N: usize>(
+    damping: &fovservo::MatN<N>,
+    mass: f64,
+    rate: f64,
+) -> Result<(), ScenarioError> {
+    let b_max = -fovservo::math::min_symmetric_eigenvalue(&(-damping));
+    let ratio = b_max / (mass * rate);
+    if ratio >= 2.0 {
+        return Err(err(
+            "controller.damping",
+            format!(
+                "the largest damping {b_max:.4} N s/m held for a frame (1/{rate} s) on {mass} kg gives B h/m = \
+                 {ratio:.3} ≥ 2: each held damping force reverses and grows the velocity, so every start \
+                 diverges; lower alpha or damping, or raise camera.rate above {:.1} Hz",
+                b_max / (2.0 * mass)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// `controller.metric` of a first-order NF law (default identity).
+pub(crate) fn metric<const N: usize>(c: &ControllerSection) -> Result<Metric<N>, ScenarioError> {
+    match c.metric.as_deref().unwrap_or("identity") {
+        "identity" => Ok(Metric::Identity),
+        "image" => Ok(Metric::Image),
+        other => Err(err(
+            "controller.metric",
+            format!("\"{other}\" is not allowed: use \"identity\" or \"image\""),
+        )),
+    }
+}
+
+/// `controller.jacobian` of a classical law (default current).
+pub(crate) fn classical_jacobian(c: &ControllerSection) -> Result<ClassicalJacobian, ScenarioError> {
+    match c.jacobian.as_deref().unwrap_or("current") {
+        "current" => Ok(ClassicalJacobian::Current),
+        "goal" => Ok(ClassicalJacobian::Goal),
+        "mean" => Ok(ClassicalJacobian::Mean),
+        "transpose" => Ok(ClassicalJacobian::Transpose),
+        other => Err(err(
+            "controller.jacobian",
+            format!("\"{other}\" is not allowed: use \"current\", \"goal\", \"mean\" or \"transpose\""),
+        )),
+    }
+}
+
+/// Critical damping of a law's linearisation at the goal, `M q̈ + B q̇ + K q = 0`,
+/// with `K = stiffness(H_q)`: `α H_q` for the NF law, `λ I` for the classical
+/// law used as a force (`J⁺ (y − y*) ≈ δq` near the goal).
+fn critical_damping<F: NavigationFunction<2>>(
+    phi: &Pullback<F>,
+    plant: &Plant,
+    stiffness: impl FnOnce(Mat2) -> Mat2,
+) -> Result<Mat2, ScenarioError> {
+    let (_, h, m) =
+        tuning::at_goal(phi, plant).map_err(|e| err("controller.damping", format!("\"critical\": {e}")))?;
+    tuning::critical_damping(stiffness(h), m)
+        .ok_or_else(|| err("plant", "the mass matrix is singular at the goal"))
+}
+
+fn matrix(
+    key: &str,
+    v: &ScalarOrMatrix,
+    critical: impl FnOnce() -> Result<Mat2, ScenarioError>,
+) -> Result<Mat2, ScenarioError> {
+    let m = match v {
+        ScalarOrMatrix::Scalar(b) => Mat2::identity() * *b,
+        ScalarOrMatrix::Matrix(m) => Mat2::new(m[0][0], m[0][1], m[1][0], m[1][1]),
+        ScalarOrMatrix::Named(n) if n == "critical" => critical()?,
+        ScalarOrMatrix::Named(n) => {
+            return Err(err(
+                key,
+                format!("\"{n}\" is not allowed: give a number, a 2×2 matrix, or \"critical\""),
+            ))
+        }
+    };
+    if !m.iter().all(|v| v.is_finite()) {
+        return Err(err(key, "must contain only finite numbers"));
+    }
+    let (_, hi, _) = range_of(key);
+    if let Some(v) = m.iter().find(|v| v.abs() > hi) {
+        return Err(err(
+            key,
+            format!(
+                "{} is not allowed: every entry must be at most {} in magnitude (beyond that, f64 arithmetic \
+                 loses the controller's other terms)",
+                short(*v),
+                short(hi)
+            ),
+        ));
+    }
+    Ok(m)
+}
+
+pub(crate) fn planar_law<F: NavigationFunction<2>>(
+    c: &ControllerSection,
+    phi: &Pullback<F>,
+    plant: &Plant,
+) -> Result<Law, ScenarioError> {
+    reject_unused(c)?;
+    let torque_limit = match c.torque_limit {
+        None => None,
+        Some(ScalarOrPair::Scalar(v)) => Some(Vec2::new(positive("controller.torque_limit", v)?, v)),
+        Some(ScalarOrPair::Pair([a, b])) => Some(Vec2::new(
+            positive("controller.torque_limit", a)?,
+            positive("controller.torque_limit", b)?,
+        )),
+    };
+    let core =
+        |key: &str, shown: String, e: fovservo::Error| err(key, format!("{shown} is not allowed: {e}"));
+    match (c.kind.as_str(), c.order) {
+        ("nf", 1) => first_order_law(c).map(Law::NfFirst),
+        ("nf", 2) => {
+            let alpha = positive("controller.alpha", c.alpha.unwrap_or(1.0))?;
+            let damping = matrix(
+                "controller.damping",
+                c.damping.as_ref().unwrap_or(&ScalarOrMatrix::Scalar(1.0)),
+                || critical_damping(phi, plant, |h| h * alpha),
+            )?;
+            SecondOrder::new(alpha, damping, torque_limit)
+                .map(|l| Law::NfSecond(l.with_barrier(c.barrier.unwrap_or(false))))
+                .map_err(|e| {
+                    let key = if matches!(e, fovservo::Error::NotPositive { name: "alpha", .. }) {
+                        "controller.alpha"
+                    } else {
+                        "controller.damping"
+                    };
+                    core(
+                        key,
+                        format!("alpha = {}, damping = {}", short(alpha), matrix_text(&damping)),
+                        e,
+                    )
+                })
+        }
+        ("classical", order @ (1 | 2)) => {
+            let jacobian = classical_jacobian(c)?;
+            let gain = positive("controller.gain", c.gain.unwrap_or(1.0))?;
+            let goal_point = phi.goal_point();
+            let q_goal = plant
+                .configuration(goal_point)
+                .ok_or_else(|| err("goal.image", "the arm cannot reach the goal point"))?;
+            let goal_jacobian = phi
+                .rig()
+                .jacobian(goal_point)
+                .map_err(|u| err("goal.image", u.to_string()))?
+                * plant.feature_jacobian(q_goal);
+            let speed_limit = if order == 1 { c.speed_limit } else { None };
+            let law = Classical::new(gain, jacobian, phi.image_nf().goal(), goal_jacobian, speed_limit)
+                .map_err(|e| core("controller.gain", format!("{gain}"), e))?;
+            if order == 1 {
+                Ok(Law::ClassicalVelocity(law))
+            } else {
+                let damping = matrix(
+                    "controller.damping",
+                    c.damping.as_ref().unwrap_or(&ScalarOrMatrix::Scalar(1.0)),
+                    || critical_damping(phi, plant, |_| Mat2::identity() * gain),
+                )?;
+                // Reuse the core's validation of B.
+                SecondOrder::new(1.0, damping, None)
+                    .map_err(|e| core("controller.damping", matrix_text(&damping), e))?;
+                Ok(Law::ClassicalForce {
+                    law,
+                    damping,
+                    torque_limit,
+                })
+            }
+        }
+        ("nf" | "classical", o) => Err(err("controller.order", format!("{o} is not allowed: use 1 or 2"))),
+        (other, _) => Err(err(
+            "controller.kind",
+            format!("\"{other}\" is not a controller kind; use \"nf\" or \"classical\""),
+        )),
+    }
+}
+
+/// Critical damping of the linearisation `m ë = −K e` at the goal:
+/// `B = 2 √(m K)` (matrix square root), every mode critically damped.
+fn stereo_critical_damping(mass: f64, stiffness: &Mat3) -> Mat3 {
+    let e = stiffness.symmetric_eigen();
+    let roots = e.eigenvalues.map(|l| 2.0 * (mass * l.max(0.0)).sqrt());
+    e.eigenvectors * Mat3::from_diagonal(&roots) * e.eigenvectors.transpose()
+}
+
+fn damping_value(
+    key: &str,
+    d: Option<&ScalarOrMatrix>,
+    critical: impl Fn() -> Mat3,
+) -> Result<Mat3, ScenarioError> {
+    match d {
+        None => Ok(Mat3::identity()),
+        Some(ScalarOrMatrix::Scalar(b)) => Ok(Mat3::identity() * positive(key, *b)?),
+        Some(ScalarOrMatrix::Named(n)) if n == "critical" => Ok(critical()),
+        Some(ScalarOrMatrix::Matrix(m)) => Err(err(
+            key,
+            format!(
+                "{m:?} is not allowed for a stereo scenario: give a number b > 0 (B = b I) or \"critical\""
+            ),
+        )),
+        Some(ScalarOrMatrix::Named(n)) => Err(err(
+            key,
+            format!("\"{n}\" is not allowed: give a number b > 0 (B = b I) or \"critical\""),
+        )),
+    }
+}
+
+pub(crate) fn stereo_law(
+    c: &ControllerSection,
+    phi: &StereoPullback,
+    plant: &StereoPlant,
+) -> Result<Law<3>, ScenarioError> {
+    reject_unused(c)?;
+    let torque_limit = match c.torque_limit {
+        None => None,
+        Some(ScalarOrPair::Scalar(v)) => Some(Vec3::repeat(positive("controller.torque_limit", v)?)),
+        Some(ScalarOrPair::Pair(p)) => {
+            return Err(err(
+                "controller.torque_limit",
+                format!(
+                "{p:?} is not allowed for a stereo scenario: give one number, the limit of every axis [N]"
+            ),
+            ))
+        }
+    };
+    let core =
+        |key: &str, shown: String, e: fovservo::Error| err(key, format!("{shown} is not allowed: {e}"));
+    let goal = phi.goal_point();
+    let h_task = phi.hessian(goal).map_err(|e| err("goal", e.to_string()))?;
+    let mass = plant.mass();
+    match (c.kind.as_str(), c.order) {
+        ("nf", 1) => first_order_law(c).map(Law::NfFirst),
+        ("nf", 2) => {
+            let alpha = positive("controller.alpha", c.alpha.unwrap_or(1.0))?;
+            let damping = damping_value("controller.damping", c.damping.as_ref(), || {
+                stereo_critical_damping(mass, &(h_task * alpha))
+            })?;
+            SecondOrder::<3>::new(alpha, damping, torque_limit)
+                .map(|l| Law::NfSecond(l.with_barrier(c.barrier.unwrap_or(false))))
+                .map_err(|e| core("controller.alpha", format!("alpha = {alpha}"), e))
+        }
+        ("classical", order @ (1 | 2)) => {
+            let jacobian = classical_jacobian(c)?;
+            let gain = positive("controller.gain", c.gain.unwrap_or(1.0))?;
+            let goal_jacobian = phi.rig().jacobian(goal).map_err(|u| err("goal", u.to_string()))?;
+            let speed_limit = if order == 1 { c.speed_limit } else { None };
+            let law = Classical::<3>::new(gain, jacobian, phi.image_nf().goal(), goal_jacobian, speed_limit)
+                .map_err(|e| core("controller.gain", format!("{gain}"), e))?;
+            if order == 1 {
+                return Ok(Law::ClassicalVelocity(law));
+            }
+            // At the goal with J = Dc the force is −λ (x − x*): stiffness λ I.
+            let damping = damping_value("controller.damping", c.damping.as_ref(), || {
+                stereo_critical_damping(mass, &(Mat3::identity() * gain))
+            })?;
+            Ok(Law::ClassicalForce {
+                law,
+                damping,
+                torque_limit,
+            })
+        }
+        ("nf" | "classical", o) => Err(err("controller.order", format!("{o} is not allowed: use 1 or 2"))),
+        (other, _) => Err(err(
+            "controller.kind",
+            format!("\"{other}\" is not a controller kind; use \"nf\" or \"classical\""),
+        )),
+    }
+}

@@ -1,0 +1,273 @@
+//! A validated simulation, per rig: the sections built in order into
+//! everything a run needs, and the closed loop.
+
+use fovservo::stereo::StereoPullback;
+use fovservo::{Rig, Vec2};
+
+use super::camera::measurement_error_bound;
+use super::camera::{calibrated_model, planar_camera, stereo_calibrated, stereo_camera};
+use super::controller::{check_held_damping, planar_law, stereo_law};
+use super::file::ScenarioFile;
+use super::plant::{planar_plant, stereo_plant};
+use super::settings::{build_settings, check_camera_timing};
+use super::shield::{build_shield, PLANAR, STEREO};
+use super::start::{planar_starts, stereo_starts};
+use super::values::err;
+use super::{Model, ScenarioError};
+use crate::closed_loop::{CameraModel, ClosedLoop, Law, Settings, Start};
+use crate::plant::{Plant, StereoPlant};
+use crate::stereo::closed_loop::{StereoCamera, StereoLoop};
+
+/// A validated simulation: everything a run needs.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    /// The true geometry and NF.
+    pub model: Model,
+    /// The controller's (calibrated) geometry with the same NF.
+    pub controller_model: Model,
+    /// The plant.
+    pub plant: Plant,
+    /// The law.
+    pub law: Law,
+    /// The camera.
+    pub camera: CameraModel,
+    /// Settings.
+    pub settings: Settings,
+    /// The starts.
+    pub starts: Vec<Start>,
+    /// The sampled-data shield, when on.
+    pub shield: Option<fovservo::control::Shield>,
+}
+
+/// A closed loop for either NF kind.
+#[derive(Debug, Clone, Copy)]
+pub enum AnyLoop {
+    /// Parallel rig with the chain NF.
+    Chain(ClosedLoop<fovservo::ChainNf<2>>),
+    /// Box NF rig.
+    Box(ClosedLoop<fovservo::BoxNf>),
+}
+
+impl AnyLoop {
+    /// Runs one start.
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::run`].
+    pub fn run(
+        &self,
+        start: Start,
+        observer: &mut impl crate::closed_loop::Observer,
+    ) -> Result<crate::closed_loop::RunResult, crate::closed_loop::RunError> {
+        match self {
+            AnyLoop::Chain(l) => l.run(start, observer),
+            AnyLoop::Box(l) => l.run(start, observer),
+        }
+    }
+
+    /// The true rig.
+    pub fn rig(&self) -> &Rig {
+        match self {
+            AnyLoop::Chain(l) => l.truth.rig(),
+            AnyLoop::Box(l) => l.truth.rig(),
+        }
+    }
+}
+
+impl Simulation {
+    /// The goal image y*.
+    pub fn goal_image(&self) -> Vec2 {
+        self.model.goal_image().expect("simulations have a rig")
+    }
+
+    /// The closed loop.
+    pub fn closed_loop(&self) -> AnyLoop {
+        let (plant, law, camera, settings, shield) =
+            (self.plant, self.law, self.camera, self.settings, self.shield);
+        match (self.model, self.controller_model) {
+            (Model::ParallelChain(truth), Model::ParallelChain(controller)) => AnyLoop::Chain(ClosedLoop {
+                truth,
+                controller,
+                plant,
+                law,
+                camera,
+                settings,
+                shield,
+            }),
+            (Model::RigBox(truth), Model::RigBox(controller)) => AnyLoop::Box(ClosedLoop {
+                truth,
+                controller,
+                plant,
+                law,
+                camera,
+                settings,
+                shield,
+            }),
+            _ => unreachable!("the calibrated model is built from the true one"),
+        }
+    }
+}
+
+/// Refuses an arm whose elbow branch does not cover the safe set away from
+/// its singularities (q2 = 0, π) and within its joint limits (DESIGN: the
+/// forward kinematics must be a diffeomorphism onto the safe set).
+/// Builds the simulation part of a scenario.
+pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, ScenarioError> {
+    let controller = file.controller.as_ref().ok_or_else(|| {
+        err(
+            "controller",
+            "is missing: add a [controller] table with kind = \"nf\" | \"classical\" and order = 1 | 2",
+        )
+    })?;
+    let plant = planar_plant(file.plant.as_ref(), controller.order)?;
+    let camera = planar_camera(file.camera.as_ref())?;
+    let cal = file
+        .camera
+        .as_ref()
+        .and_then(|c| c.calibration)
+        .unwrap_or_default();
+    let controller_model = calibrated_model(model, &cal)?;
+    if let Plant::Arm(arm) = &plant {
+        super::arm::check_arm(arm, model)?;
+        if camera.sampling.is_some() {
+            return Err(err(
+                "camera.rate",
+                "a sampled camera with an arm is refused: the sampled-data shield covers a point and a point mass \
+                 (the held motion of an arm's feature is not a parabola it can check), and without it a held \
+                 command can carry the feature out of view; use a continuous camera (remove camera.rate) or \
+                 plant.kind = \"point-mass\"",
+            ));
+        }
+    }
+    let law = match model {
+        Model::ParallelChain(p) => planar_law(controller, p, &plant)?,
+        Model::RigBox(p) => planar_law(controller, p, &plant)?,
+        Model::ImageChain(_) => {
+            return Err(err(
+                "rig",
+                "is missing: a simulation needs a [rig] (the cameras) as well as the NF",
+            ))
+        }
+    };
+    let settings = build_settings(file)?;
+    if let Some(s) = camera.sampling {
+        check_camera_timing(s.rate, s.latency, settings.t_end)?;
+    }
+    let starts = planar_starts(file, model, controller, &plant, &law)?;
+    if let (Plant::PointMass { mass, .. }, Some(sampling)) = (&plant, camera.sampling) {
+        let damping = match law {
+            Law::NfSecond(l) => Some(l.damping()),
+            Law::ClassicalForce { damping, .. } => Some(damping),
+            _ => None,
+        };
+        if let Some(b) = damping {
+            check_held_damping(&b, *mass, sampling.rate)?;
+        }
+    }
+    let shield = build_shield(
+        controller,
+        &law,
+        matches!(plant, Plant::PointMass { .. }),
+        camera.sampling.map(|s| s.rate),
+        measurement_error_bound(&camera),
+        &PLANAR,
+    )?;
+    Ok(Simulation {
+        model: *model,
+        controller_model,
+        plant,
+        law,
+        camera,
+        settings,
+        starts,
+        shield,
+    })
+}
+
+/// A validated stereo simulation.
+#[derive(Debug, Clone)]
+pub struct StereoSimulation {
+    /// The plant.
+    pub plant: StereoPlant,
+    /// The law.
+    pub law: Law<3>,
+    /// Settings.
+    pub settings: Settings,
+    /// The starts.
+    pub starts: Vec<Start<3>>,
+    /// The sampled camera (`None`: continuous and exact).
+    pub camera: Option<StereoCamera>,
+    /// The sampled-data shield.
+    pub shield: Option<fovservo::control::Shield>,
+    /// The rig the controller believes (calibration errors).
+    pub controller: StereoPullback,
+    /// Believed focal length over the true one.
+    pub focal_scale: f64,
+}
+
+/// Builds the simulation part of a stereo scenario.
+pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<StereoSimulation, ScenarioError> {
+    let camera = stereo_camera(file)?;
+    let c = file.controller.as_ref().ok_or_else(|| {
+        err(
+            "controller",
+            "is missing: add a [controller] table with kind = \"nf\" | \"classical\" and order = 1 | 2",
+        )
+    })?;
+    let plant = stereo_plant(file, c.order)?;
+    let law = stereo_law(c, phi, &plant)?;
+    let settings = build_settings(file)?;
+    if let Some(cam) = &camera {
+        check_camera_timing(cam.rate, cam.latency, settings.t_end)?;
+    }
+    let starts = stereo_starts(file, phi, &plant, &law)?;
+    if let (StereoPlant::PointMass { mass, .. }, Some(cam)) = (plant, camera.as_ref()) {
+        let damping = match law {
+            Law::NfSecond(l) => Some(l.damping()),
+            Law::ClassicalForce { damping, .. } => Some(damping),
+            _ => None,
+        };
+        if let Some(b) = damping {
+            check_held_damping(&b, mass, cam.rate)?;
+        }
+    }
+    // ε = (3σ + ½ if rounded)/f per image coordinate.
+    let error = camera.as_ref().map_or(0.0, |cam| {
+        cam.pixels.map_or(0.0, |(focal, _)| {
+            (3.0 * cam.noise_px + if cam.quantize { 0.5 } else { 0.0 }) / focal
+        })
+    });
+    let shield = build_shield(
+        c,
+        &law,
+        matches!(plant, StereoPlant::PointMass { .. }),
+        camera.as_ref().map(|cam| cam.rate),
+        error,
+        &STEREO,
+    )?;
+    let (controller, focal_scale) = stereo_calibrated(file, phi)?;
+    Ok(StereoSimulation {
+        controller,
+        focal_scale,
+        plant,
+        law,
+        settings,
+        starts,
+        camera,
+        shield,
+    })
+}
+
+impl super::StereoScenario {
+    /// The closed loop of a simulation of this scenario.
+    pub fn closed_loop(&self, sim: &StereoSimulation) -> StereoLoop {
+        StereoLoop {
+            truth: self.model,
+            plant: sim.plant,
+            law: sim.law,
+            settings: sim.settings,
+            camera: StereoCamera::model(sim.camera.as_ref(), sim.focal_scale),
+            shield: sim.shield,
+            controller: sim.controller,
+        }
+    }
+}
