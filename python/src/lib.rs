@@ -628,6 +628,91 @@ fn parse_shard(shard: Option<&Bound<'_, PyAny>>) -> PyResult<(usize, usize)> {
     Ok((i, n))
 }
 
+/// Runs starts `range` on `lp` with the GIL released (Ctrl-C stops it):
+/// whether it was stopped (or why it failed), the summary and the rows as
+/// `starts.csv` text, for either rig.
+#[allow(clippy::type_complexity)]
+fn run_rows<L, S, const N: usize>(
+    py: Python<'_>,
+    lp: &L,
+    starts: &fovservo_sim::sweep::Starts<'_, S, N>,
+    range: std::ops::Range<usize>,
+) -> PyResult<(
+    Result<bool, String>,
+    fovservo_sim::sweep::Summary<fovservo_sim::sweep::Row<N>>,
+    String,
+)>
+where
+    L: fovservo_sim::sweep::SweepLoop<N>,
+    S: fovservo_sim::sweep::SweepSpace<N> + Sync,
+{
+    use fovservo_sim::sweep::{Row, Summary};
+    interruptible(py, |stop| {
+        let mut summary = Summary::default();
+        let mut csv = format!("{}\n", Row::<N>::header());
+        let r = fovservo_sim::sweep::run(lp, starts, range, stop, |rows, _| {
+            for row in rows {
+                summary.add(row);
+                csv.push_str(&row.to_csv());
+                csv.push('\n');
+            }
+        });
+        (r, summary, csv)
+    })
+}
+
+/// A sweep as `fovservo sweep` describes it in `summary.json`.
+struct SweepRun<'a> {
+    name: String,
+    file: &'a fovservo_sim::scenario::ScenarioFile,
+    law: &'static str,
+    starts: &'a str,
+    spec: fovservo_sim::sweep::StartSpec,
+}
+
+impl SweepRun<'_> {
+    /// Runs shard `(index, of)` of the sweep on `lp`: `summary.json` with
+    /// the run's timing, and the rows as `starts.csv` text.
+    fn report<L, S, const N: usize>(
+        &self,
+        py: Python<'_>,
+        lp: &L,
+        starts: &fovservo_sim::sweep::Starts<'_, S, N>,
+        (si, sn): (usize, usize),
+    ) -> PyResult<(Value, String)>
+    where
+        L: fovservo_sim::sweep::SweepLoop<N>,
+        S: fovservo_sim::sweep::SweepSpace<N> + Sync,
+    {
+        use fovservo_sim::sweep::{Layout, Space};
+        use serde_json::json;
+        let count = starts.count();
+        let range = cli_sweep::shard_range(count, si, sn);
+        let spec = self.spec;
+        let meta = json!({
+            "scenario": self.name,
+            "scenario_toml": toml::to_string(self.file).unwrap_or_default(),
+            "controller": self.law,
+            "starts": self.starts,
+            "layout": match spec.layout { Layout::Grid(n) => json!({"grid": n}), Layout::Random(n) => json!({"random": n}) },
+            "space": match spec.space { Space::Task => "task", Space::Image => "image" },
+            "seed": spec.seed,
+            "max_speed": spec.max_speed,
+            "candidates": count,
+            "shard": { "index": si, "of": sn, "range": [range.start, range.end] },
+        });
+        let started = std::time::Instant::now();
+        let (result, summary, csv) = run_rows(py, lp, starts, range)?;
+        let interrupted = result.map_err(PyRuntimeError::new_err)?;
+        let elapsed = started.elapsed().as_secs_f64();
+        let mut out = cli_sweep::summary_json(&summary, &meta);
+        out["interrupted"] = json!(interrupted);
+        out["elapsed_s"] = json!(elapsed);
+        out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
+        Ok((out, csv))
+    }
+}
+
 /// A basin-of-attraction sweep, as `fovservo sweep --json` (no files).
 ///
 /// `starts` is `"random:N"` or `"grid:N"`; `seed` seeds the random starts
@@ -652,8 +737,7 @@ fn sweep<'py>(
     space: &str,
     max_speed: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use fovservo_sim::sweep::{self as ssweep, Layout, Row, Starts, Summary};
-    use serde_json::json;
+    use fovservo_sim::sweep::{self as ssweep, Starts};
     if space != "task" && space != "image" {
         return Err(value_error(format!(
             "space {space:?}: expected \"task\" or \"image\""
@@ -673,82 +757,28 @@ fn sweep<'py>(
         AnyScenario::Planar(sc) => {
             let sim = sc.simulation().map_err(value_error)?;
             let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
-            let layout = spec.layout;
             let starts_gen = Starts::new(&sim.model, spec);
-            let count = starts_gen.count();
-            let range = cli_sweep::shard_range(count, si, sn);
-            let name = sc.file.name.clone().unwrap_or_else(|| "scenario".into());
-            let meta = json!({
-                "scenario": name,
-                "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
-                "controller": sim.law.name(),
-                "starts": starts,
-                "layout": match layout { Layout::Grid(n) => json!({"grid": n}), Layout::Random(n) => json!({"random": n}) },
-                "space": space,
-                "seed": seed,
-                "max_speed": max_speed,
-                "candidates": count,
-                "shard": { "index": si, "of": sn, "range": [range.start, range.end] },
-            });
-            let lp = sim.closed_loop();
-            let goal = sim.goal_image();
-            let started = std::time::Instant::now();
-            let (result, summary, csv) = interruptible(py, |stop| {
-                let mut summary = Summary::default();
-                let mut csv = String::from(Row::HEADER);
-                csv.push('\n');
-                let r = ssweep::run(&lp, &starts_gen, range.clone(), goal, stop, |rows, _| {
-                    for r in rows {
-                        summary.add(r);
-                        csv.push_str(&r.to_csv());
-                        csv.push('\n');
-                    }
-                });
-                (r, summary, csv)
-            })?;
-            let interrupted = result.map_err(PyRuntimeError::new_err)?;
-            let elapsed = started.elapsed().as_secs_f64();
-            let mut out = cli_sweep::summary_json(&summary, &meta);
-            out["interrupted"] = json!(interrupted);
-            out["elapsed_s"] = json!(elapsed);
-            out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
-            (out, csv)
+            let run = SweepRun {
+                name: sc.name(),
+                file: &sc.file,
+                law: sim.law.name(),
+                starts,
+                spec,
+            };
+            run.report(py, &sim.closed_loop(), &starts_gen, (si, sn))?
         }
         AnyScenario::Stereo(sc) => {
-            use fovservo_sim::stereo::sweep::{self as stsweep, StereoRow, StereoStarts};
             let sim = sc.simulation().map_err(value_error)?;
             let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
-            let lp = sc.closed_loop(&sim);
-            let starts_gen = StereoStarts::new(&sc.model, spec);
-            let count = starts_gen.count();
-            let range = cli_sweep::shard_range(count, si, sn);
-            let meta = json!({
-                "scenario": sc.name(), "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
-                "controller": sim.law.name(), "starts": starts, "space": space,
-                "seed": seed, "max_speed": max_speed, "candidates": count,
-                "shard": { "index": si, "of": sn, "range": [range.start, range.end] },
-            });
-            let started = std::time::Instant::now();
-            let (result, summary, csv) = interruptible(py, |stop| {
-                let mut summary: Summary<StereoRow> = Summary::default();
-                let mut csv = String::from(StereoRow::HEADER);
-                csv.push('\n');
-                let r = stsweep::run(&lp, &starts_gen, range.clone(), stop, |rows, _| {
-                    for r in rows {
-                        summary.add(r);
-                        csv.push_str(&r.to_csv());
-                        csv.push('\n');
-                    }
-                });
-                (r, summary, csv)
-            })?;
-            let interrupted = result.map_err(PyRuntimeError::new_err)?;
-            let elapsed = started.elapsed().as_secs_f64();
-            let mut out = cli_sweep::summary_json(&summary, &meta);
-            out["interrupted"] = json!(interrupted);
-            out["elapsed_s"] = json!(elapsed);
-            out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
-            (out, csv)
+            let starts_gen = Starts::new(&sc.model, spec);
+            let run = SweepRun {
+                name: sc.name(),
+                file: &sc.file,
+                law: sim.law.name(),
+                starts,
+                spec,
+            };
+            run.report(py, &sc.closed_loop(&sim), &starts_gen, (si, sn))?
         }
     };
     if out.get("interrupted").and_then(Value::as_bool) == Some(true) {
@@ -787,7 +817,7 @@ fn compare<'py>(
     shield_classical: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     use fovservo_sim::compare::{contenders, with_law};
-    use fovservo_sim::sweep::{self as ssweep, Row, Starts, Summary};
+    use fovservo_sim::sweep::{self as ssweep, Starts};
     use serde_json::json;
     if space != "task" && space != "image" {
         return Err(value_error(format!(
@@ -828,19 +858,7 @@ fn compare<'py>(
             for c in &list {
                 let csim = with_law(&sim, c.law, shield_classical);
                 let lp = csim.closed_loop();
-                let goal = sim.goal_image();
-                let (r, summary, csv) = interruptible(py, |stop| {
-                    let mut summary = Summary::default();
-                    let mut csv = format!("{}\n", Row::HEADER);
-                    let r = ssweep::run(&lp, &starts_gen, 0..starts_gen.count(), goal, stop, |rs, _| {
-                        for row in rs {
-                            summary.add(row);
-                            csv.push_str(&row.to_csv());
-                            csv.push('\n');
-                        }
-                    });
-                    (r, summary, csv)
-                })?;
+                let (r, summary, csv) = run_rows(py, &lp, &starts_gen, 0..starts_gen.count())?;
                 interrupted(r)?;
                 // A stop raises KeyboardInterrupt instead (interrupted: false).
                 results.push(cli_compare::controller_json(
@@ -866,30 +884,18 @@ fn compare<'py>(
             })
         }
         AnyScenario::Stereo(sc) => {
-            use fovservo_sim::stereo::sweep::{self as stsweep, StereoRow, StereoStarts};
             use fovservo_sim::stereo::StereoLoop;
             let sim = sc.simulation().map_err(value_error)?;
             let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
             let laws = cli_stereo::contenders(sc, &sim, jacobian).map_err(|(e, _)| value_error(e))?;
-            let starts_gen = StereoStarts::new(&sc.model, spec);
+            let starts_gen = Starts::new(&sc.model, spec);
             let mut list = Vec::new();
             for law in laws {
                 let lp = StereoLoop {
                     law,
                     ..sc.closed_loop(&sim)
                 };
-                let (r, summary, csv) = interruptible(py, |stop| {
-                    let mut summary: Summary<StereoRow> = Summary::default();
-                    let mut csv = format!("{}\n", StereoRow::HEADER);
-                    let r = stsweep::run(&lp, &starts_gen, 0..starts_gen.count(), stop, |rs, _| {
-                        for row in rs {
-                            summary.add(row);
-                            csv.push_str(&row.to_csv());
-                            csv.push('\n');
-                        }
-                    });
-                    (r, summary, csv)
-                })?;
+                let (r, summary, csv) = run_rows(py, &lp, &starts_gen, 0..starts_gen.count())?;
                 interrupted(r)?;
                 let mut j = cli_sweep::summary_json(&summary, &json!({"controller": law.name()}));
                 j["controller"] = json!(law.name());

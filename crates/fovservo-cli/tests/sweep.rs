@@ -131,7 +131,7 @@ fn an_interrupted_sweep_writes_what_is_done_and_exits_non_zero() {
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert!(!rows.is_empty());
     for l in &rows {
-        fovservo_sim::sweep::Row::from_csv(l).unwrap();
+        fovservo_sim::sweep::Row::<2>::from_csv(l).unwrap();
     }
     let s = summary(&dir.join("o/summary.json"));
     assert_eq!(s["interrupted"], true);

@@ -72,7 +72,7 @@ fn bench(c: &mut Criterion) {
         let stop = AtomicBool::new(false);
         g.bench_function(name, |b| {
             b.iter(|| {
-                sweep::run(&lp, &starts, 0..10_000, sim.goal_image(), &stop, |rows, _| {
+                sweep::run(&lp, &starts, 0..10_000, &stop, |rows, _| {
                     black_box(rows.len());
                 })
                 .unwrap()

@@ -16,12 +16,14 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use fovservo::Vec2;
+use fovservo::stereo::{StereoPullback, Vec3};
+use fovservo::{NavigationFunction, Vec2, VecN};
 use rayon::prelude::*;
 
-use crate::closed_loop::{Outcome, RunResult, Start};
+use crate::closed_loop::{Outcome, RunError, RunResult, Start};
 use crate::noise::Gaussian;
 use crate::scenario::{AnyLoop, Model};
+use crate::stereo::StereoLoop;
 
 /// How starts are spread.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -92,19 +94,21 @@ pub fn parse_layout(s: &str) -> Result<Layout, String> {
 /// shard bound derived from it fits in a `usize` without overflow.
 pub const MAX_STARTS: u64 = 1_000_000_000;
 
-/// The region starts are drawn from: bounding box and membership test.
-struct Region<'a> {
-    model: &'a Model,
-    space: Space,
-    lo: Vec2,
-    hi: Vec2,
+/// The safe set a sweep draws its starts from, per rig: its bounding box
+/// in task or image space, and which points of the box are starts.
+pub trait SweepSpace<const N: usize> {
+    /// The box `(lo, hi)` around the safe set in `space`.
+    fn bounds(&self, space: Space) -> (VecN<N>, VecN<N>);
+    /// The start at a point `p` of the box (in `space`), if it lies
+    /// strictly inside the safe set.
+    fn start_at(&self, space: Space, p: VecN<N>) -> Option<VecN<N>>;
 }
 
-impl<'a> Region<'a> {
-    fn new(model: &'a Model, space: Space) -> Self {
-        let rig = model.rig().expect("sweeps need a rig");
-        let corners = image_corners(model);
-        let (lo, hi) = match space {
+impl SweepSpace<2> for Model {
+    fn bounds(&self, space: Space) -> (Vec2, Vec2) {
+        let rig = self.rig().expect("sweeps need a rig");
+        let corners = image_corners(self);
+        match space {
             Space::Image => bbox(corners.iter().copied()),
             Space::Task => {
                 // The safe set is the triangulated image polygon; sample its edges.
@@ -119,25 +123,62 @@ impl<'a> Region<'a> {
                 }
                 bbox(pts.into_iter())
             }
-        };
-        Self { model, space, lo, hi }
+        }
     }
 
-    /// The start at a point of the region's box, if it is strictly inside.
-    fn at(&self, p: Vec2) -> Option<Vec2> {
-        let rig = self.model.rig()?;
-        let (x, y) = match self.space {
+    fn start_at(&self, space: Space, p: Vec2) -> Option<Vec2> {
+        let rig = self.rig()?;
+        let (x, y) = match space {
             Space::Image => (rig.triangulate(p).ok()?, p),
             Space::Task => (p, rig.image(p).ok()?),
         };
-        let inside = self.model.boundary_distance(y)?;
+        let inside = self.boundary_distance(y)?;
         (inside > 0.0 && rig.visibility(x).is_ok()).then_some(x)
     }
 }
 
-fn bbox(pts: impl Iterator<Item = Vec2>) -> (Vec2, Vec2) {
+impl SweepSpace<3> for StereoPullback {
+    fn bounds(&self, space: Space) -> (Vec3, Vec3) {
+        let rig = self.rig();
+        let (c, r) = (rig.columns(), rig.rows());
+        let rho = self.image_nf().collar();
+        // The prism's six corners: the column triangle × both row limits.
+        let tri = [
+            (c.min(), c.min() + rho),
+            (c.min(), c.max()),
+            (c.max() - rho, c.max()),
+        ];
+        let corners = tri
+            .iter()
+            .flat_map(|&(a, b)| [Vec3::new(a, b, r.min()), Vec3::new(a, b, r.max())]);
+        match space {
+            Space::Image => bbox(corners),
+            Space::Task => bbox(corners.filter_map(|y| rig.triangulate(y).ok())),
+        }
+    }
+
+    fn start_at(&self, space: Space, p: Vec3) -> Option<Vec3> {
+        let rig = self.rig();
+        let (x, y) = match space {
+            Space::Image => (rig.triangulate(p).ok()?, p),
+            Space::Task => (p, rig.image(p).ok()?),
+        };
+        // Strictly inside, and inside as computed: on the prism's flat layer
+        // next to the boundary φ̃ rounds to 1 before the point reaches it,
+        // and such a start is on the boundary for every law (E(0) = α, and
+        // 1 − φ = 0).
+        let nf = self.image_nf();
+        let interior = nf.boundary_distance(&y) > 0.0 && nf.value(&y).is_ok_and(|v| v < 1.0);
+        (interior && rig.visibility(x).is_ok()).then_some(x)
+    }
+}
+
+fn bbox<const N: usize>(pts: impl Iterator<Item = VecN<N>>) -> (VecN<N>, VecN<N>) {
     pts.fold(
-        (Vec2::repeat(f64::INFINITY), Vec2::repeat(f64::NEG_INFINITY)),
+        (
+            VecN::<N>::repeat(f64::INFINITY),
+            VecN::<N>::repeat(f64::NEG_INFINITY),
+        ),
         |(lo, hi), p| (lo.inf(&p), hi.sup(&p)),
     )
 }
@@ -155,24 +196,62 @@ pub(crate) fn mix(seed: u64, index: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The side n of a lattice of about `count` points in N dimensions,
+/// n = ⌈count^(1/N)⌉.
+fn lattice_side<const N: usize>(count: usize) -> usize {
+    let c = count as f64;
+    match N {
+        2 => c.sqrt().ceil() as usize,
+        3 => c.cbrt().ceil() as usize,
+        _ => c.powf(1.0 / N as f64).ceil() as usize,
+    }
+}
+
+/// A velocity of uniform direction (on the circle, N = 2; on the sphere,
+/// N = 3) and uniform magnitude in `[0, max_speed]`.
+fn random_velocity<const N: usize>(g: &mut Gaussian, max_speed: f64) -> VecN<N> {
+    let mut v = VecN::<N>::zeros();
+    match N {
+        2 => {
+            let a = 2.0 * std::f64::consts::PI * g.uniform();
+            v[0] = a.cos();
+            v[1] = a.sin();
+        }
+        _ => {
+            let z = 2.0 * g.uniform() - 1.0;
+            let a = 2.0 * std::f64::consts::PI * g.uniform();
+            let s = (1.0 - z * z).max(0.0).sqrt();
+            v[0] = s * a.cos();
+            v[1] = s * a.sin();
+            v[2] = z;
+        }
+    }
+    v * (max_speed * g.uniform())
+}
+
 /// The starts of a sweep, by index: `count()` candidates, each `start(i)`
 /// either a start or `None` (a lattice point outside the safe set).
-pub struct Starts<'a> {
-    region: Region<'a>,
+pub struct Starts<'a, S, const N: usize = 2> {
+    space: &'a S,
     spec: StartSpec,
+    lo: VecN<N>,
+    hi: VecN<N>,
     side: usize,
 }
 
-impl<'a> Starts<'a> {
-    /// The starts of `spec` over the safe set of `model`.
-    pub fn new(model: &'a Model, spec: StartSpec) -> Self {
+impl<'a, S: SweepSpace<N>, const N: usize> Starts<'a, S, N> {
+    /// The starts of `spec` over the safe set of `space`.
+    pub fn new(space: &'a S, spec: StartSpec) -> Self {
         let side = match spec.layout {
-            Layout::Grid(n) => (n as f64).sqrt().ceil() as usize,
+            Layout::Grid(n) => lattice_side::<N>(n),
             Layout::Random(_) => 0,
         };
+        let (lo, hi) = space.bounds(spec.space);
         Self {
-            region: Region::new(model, spec.space),
+            space,
             spec,
+            lo,
+            hi,
             side,
         }
     }
@@ -180,46 +259,44 @@ impl<'a> Starts<'a> {
     /// The number of candidate indices.
     pub fn count(&self) -> usize {
         match self.spec.layout {
-            Layout::Grid(_) => self.side * self.side,
+            Layout::Grid(_) => self.side.pow(N as u32),
             Layout::Random(n) => n,
         }
     }
 
     /// Start `i`.
-    pub fn start(&self, i: usize) -> Option<Start> {
+    pub fn start(&self, i: usize) -> Option<Start<N>> {
         let mut g = Gaussian::new(mix(self.spec.seed, i as u64));
-        let (lo, hi) = (self.region.lo, self.region.hi);
+        let (lo, hi) = (self.lo, self.hi);
+        let at = |u: VecN<N>| {
+            self.space
+                .start_at(self.spec.space, lo + (hi - lo).component_mul(&u))
+        };
         let point = match self.spec.layout {
             Layout::Grid(_) => {
-                let (a, b) = (i % self.side, i / self.side);
-                let u = (a as f64 + 0.5) / self.side as f64;
-                let v = (b as f64 + 0.5) / self.side as f64;
-                self.region.at(Vec2::new(
-                    lo[0] + (hi[0] - lo[0]) * u,
-                    lo[1] + (hi[1] - lo[1]) * v,
-                ))?
-            }
-            Layout::Random(_) => {
-                // Rejection; the safe set fills a fair part of its box.
-                let mut found = None;
-                for _ in 0..100_000 {
-                    let p = Vec2::new(
-                        lo[0] + (hi[0] - lo[0]) * g.uniform(),
-                        lo[1] + (hi[1] - lo[1]) * g.uniform(),
-                    );
-                    if let Some(x) = self.region.at(p) {
-                        found = Some(x);
-                        break;
-                    }
+                // Lattice point i: its digits in base n, one an axis.
+                let n = self.side;
+                let mut u = VecN::<N>::zeros();
+                let mut rest = i;
+                for k in 0..N {
+                    u[k] = ((rest % n) as f64 + 0.5) / n as f64;
+                    rest /= n;
                 }
-                found?
+                at(u)?
             }
+            // Rejection; the safe set fills a fair part of its box.
+            Layout::Random(_) => (0..100_000).find_map(|_| {
+                let mut u = VecN::<N>::zeros();
+                for k in 0..N {
+                    u[k] = g.uniform();
+                }
+                at(u)
+            })?,
         };
         let velocity = if self.spec.max_speed > 0.0 {
-            let a = 2.0 * std::f64::consts::PI * g.uniform();
-            Vec2::new(a.cos(), a.sin()) * (self.spec.max_speed * g.uniform())
+            random_velocity::<N>(&mut g, self.spec.max_speed)
         } else {
-            Vec2::zeros()
+            VecN::<N>::zeros()
         };
         Some(Start { point, velocity })
     }
@@ -227,13 +304,13 @@ impl<'a> Starts<'a> {
 
 /// One start's result: what `starts.csv` holds.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Row {
+pub struct Row<const N: usize = 2> {
     /// Index of the start in the sweep.
     pub index: usize,
     /// The start.
-    pub start: Start,
+    pub start: Start<N>,
     /// Its image.
-    pub image: Vec2,
+    pub image: VecN<N>,
     /// How it ended.
     pub outcome: Outcome,
     /// First time within the goal tolerance.
@@ -254,14 +331,37 @@ pub struct Row {
     pub final_image_error: f64,
     /// Shield: what it did, when it ran.
     pub shield: Option<ShieldCounts>,
+    /// Largest disagreement of the two measured rows \[px\] (a sampled
+    /// stereo camera; empty otherwise).
+    pub max_row_disagreement_px: Option<f64>,
 }
 
-impl Row {
-    /// The CSV header.
-    pub const HEADER: &'static str = "index,x1,x2,v1,v2,y1,y2,outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error,shield_frames,shield_scaled,shield_min_factor,shield_energy_not_kept,shield_no_safe_command";
+/// The columns of `starts.csv` after the start, its velocity and its image.
+const ROW_COLUMNS: &str = "outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error,shield_frames,shield_scaled,shield_min_factor,shield_energy_not_kept,shield_no_safe_command,max_row_disagreement_px";
+
+/// The number of those columns.
+const ROW_TAIL: usize = 15;
+
+impl<const N: usize> Row<N> {
+    /// The CSV header: `index,x1..xN,v1..vN,y1..yN,outcome,…`.
+    pub fn header() -> String {
+        let mut h = String::from("index");
+        for name in ["x", "v", "y"] {
+            for k in 1..=N {
+                h.push_str(&format!(",{name}{k}"));
+            }
+        }
+        format!("{h},{ROW_COLUMNS}")
+    }
 
     /// The row from a run.
-    pub fn from_run(index: usize, start: Start, image: Vec2, goal_image: Vec2, r: &RunResult) -> Self {
+    pub fn from_run(
+        index: usize,
+        start: Start<N>,
+        image: VecN<N>,
+        goal_image: VecN<N>,
+        r: &RunResult<N>,
+    ) -> Self {
         Self {
             index,
             start,
@@ -281,37 +381,31 @@ impl Row {
             exit_limit: r.exit.map(|e| e.limit.name()),
             final_image_error: (r.last.y - goal_image).norm(),
             shield: r.metrics.shield.map(ShieldCounts::from_report),
+            max_row_disagreement_px: r.metrics.max_row_disagreement_px,
         }
     }
 
     /// The row as one CSV line (no newline); floats round-trip exactly.
     pub fn to_csv(&self) -> String {
         let o = opt_text;
-        let [sf, ss, sm, se, sn] = shield_text(self.shield);
-        format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.index,
-            self.start.point[0],
-            self.start.point[1],
-            self.start.velocity[0],
-            self.start.velocity[1],
-            self.image[0],
-            self.image[1],
-            self.outcome.as_str(),
+        let mut fields = vec![self.index.to_string()];
+        for v in [self.start.point, self.start.velocity, self.image] {
+            fields.extend(v.iter().map(f64::to_string));
+        }
+        fields.extend([
+            self.outcome.as_str().to_string(),
             o(self.time_to_converge),
-            self.t_end,
-            self.min_margin,
+            self.t_end.to_string(),
+            self.min_margin.to_string(),
             o(self.min_one_minus_phi),
-            self.path_ratio,
+            self.path_ratio.to_string(),
             self.certificate_held.map(|b| b.to_string()).unwrap_or_default(),
-            self.exit_limit.unwrap_or(""),
-            self.final_image_error,
-            sf,
-            ss,
-            sm,
-            se,
-            sn,
-        )
+            self.exit_limit.unwrap_or("").to_string(),
+            self.final_image_error.to_string(),
+        ]);
+        fields.extend(shield_text(self.shield));
+        fields.push(o(self.max_row_disagreement_px));
+        fields.join(",")
     }
 
     /// Parses a line written by [`Row::to_csv`].
@@ -319,24 +413,33 @@ impl Row {
     /// # Errors
     /// A message naming the bad field.
     pub fn from_csv(line: &str) -> Result<Self, String> {
-        let f = Fields::split(line, 21)?;
+        let f = Fields::split(line, 1 + 3 * N + ROW_TAIL)?;
+        let vector = |at: usize| -> Result<VecN<N>, String> {
+            let mut v = VecN::<N>::zeros();
+            for k in 0..N {
+                v[k] = f.num(at + k)?;
+            }
+            Ok(v)
+        };
+        let t = 1 + 3 * N;
         Ok(Self {
             index: f.count(0)?,
             start: Start {
-                point: Vec2::new(f.num(1)?, f.num(2)?),
-                velocity: Vec2::new(f.num(3)?, f.num(4)?),
+                point: vector(1)?,
+                velocity: vector(1 + N)?,
             },
-            image: Vec2::new(f.num(5)?, f.num(6)?),
-            outcome: f.outcome(7)?,
-            time_to_converge: f.opt(8)?,
-            t_end: f.num(9)?,
-            min_margin: f.num(10)?,
-            min_one_minus_phi: f.opt(11)?,
-            path_ratio: f.num(12)?,
-            certificate_held: f.flag(13)?,
-            exit_limit: f.limit(14)?,
-            final_image_error: f.num(15)?,
-            shield: f.shield(16)?,
+            image: vector(1 + 2 * N)?,
+            outcome: f.outcome(t)?,
+            time_to_converge: f.opt(t + 1)?,
+            t_end: f.num(t + 2)?,
+            min_margin: f.num(t + 3)?,
+            min_one_minus_phi: f.opt(t + 4)?,
+            path_ratio: f.num(t + 5)?,
+            certificate_held: f.flag(t + 6)?,
+            exit_limit: f.limit(t + 7)?,
+            final_image_error: f.num(t + 8)?,
+            shield: f.shield(t + 9)?,
+            max_row_disagreement_px: f.opt(t + 14)?,
         })
     }
 }
@@ -467,11 +570,11 @@ pub(crate) fn shield_text(s: Option<ShieldCounts>) -> [String; 5] {
     }
 }
 
-/// What the summary and the shard merge read from a row (planar [`Row`]
-/// and the stereo row): its fields and its `starts.csv` line.
+/// What the summary and the shard merge read from a row of any rig: its
+/// fields and its `starts.csv` line.
 pub trait SweepRow: Copy + Send + Sized {
     /// The `starts.csv` header.
-    const HEADER: &'static str;
+    fn header() -> String;
     /// Index of the start in the sweep.
     fn index(&self) -> usize;
     /// The row as one CSV line; floats round-trip exactly.
@@ -501,54 +604,47 @@ pub trait SweepRow: Copy + Send + Sized {
     fn shield(&self) -> Option<ShieldCounts>;
 }
 
-/// Implements [`SweepRow`] for a row type with the fields of that name and
-/// inherent `HEADER`, `to_csv` and `from_csv`.
-macro_rules! sweep_row_from_fields {
-    ($row:ty) => {
-        impl $crate::sweep::SweepRow for $row {
-            const HEADER: &'static str = <$row>::HEADER;
-            fn index(&self) -> usize {
-                self.index
-            }
-            fn to_csv_line(&self) -> String {
-                self.to_csv()
-            }
-            fn from_csv_line(line: &str) -> Result<Self, String> {
-                <$row>::from_csv(line)
-            }
-            fn outcome(&self) -> $crate::closed_loop::Outcome {
-                self.outcome
-            }
-            fn time_to_converge(&self) -> Option<f64> {
-                self.time_to_converge
-            }
-            fn t_end(&self) -> f64 {
-                self.t_end
-            }
-            fn min_margin(&self) -> f64 {
-                self.min_margin
-            }
-            fn min_one_minus_phi(&self) -> Option<f64> {
-                self.min_one_minus_phi
-            }
-            fn path_ratio(&self) -> f64 {
-                self.path_ratio
-            }
-            fn certificate_held(&self) -> Option<bool> {
-                self.certificate_held
-            }
-            fn final_image_error(&self) -> f64 {
-                self.final_image_error
-            }
-            fn shield(&self) -> Option<$crate::sweep::ShieldCounts> {
-                self.shield
-            }
-        }
-    };
+impl<const N: usize> SweepRow for Row<N> {
+    fn header() -> String {
+        Row::<N>::header()
+    }
+    fn index(&self) -> usize {
+        self.index
+    }
+    fn to_csv_line(&self) -> String {
+        self.to_csv()
+    }
+    fn from_csv_line(line: &str) -> Result<Self, String> {
+        Row::<N>::from_csv(line)
+    }
+    fn outcome(&self) -> Outcome {
+        self.outcome
+    }
+    fn time_to_converge(&self) -> Option<f64> {
+        self.time_to_converge
+    }
+    fn t_end(&self) -> f64 {
+        self.t_end
+    }
+    fn min_margin(&self) -> f64 {
+        self.min_margin
+    }
+    fn min_one_minus_phi(&self) -> Option<f64> {
+        self.min_one_minus_phi
+    }
+    fn path_ratio(&self) -> f64 {
+        self.path_ratio
+    }
+    fn certificate_held(&self) -> Option<bool> {
+        self.certificate_held
+    }
+    fn final_image_error(&self) -> f64 {
+        self.final_image_error
+    }
+    fn shield(&self) -> Option<ShieldCounts> {
+        self.shield
+    }
 }
-pub(crate) use sweep_row_from_fields;
-
-sweep_row_from_fields!(Row);
 
 /// A log-binned histogram for streaming quantiles: 100 bins a decade over
 /// [1e-9, 1e9], so a quantile is exact to within ±1.2% relative; values ≤ 0
@@ -785,17 +881,63 @@ impl<R: SweepRow> Summary<R> {
     }
 }
 
+/// What a sweep runs a start on: the closed loop of either rig.
+pub trait SweepLoop<const N: usize>: Sync {
+    /// The start's image on the true rig.
+    ///
+    /// # Errors
+    /// The point is not seen.
+    fn image(&self, x: VecN<N>) -> Result<VecN<N>, String>;
+    /// The goal image y* on the true rig.
+    fn goal_image(&self) -> VecN<N>;
+    /// Runs one start without a trace.
+    ///
+    /// # Errors
+    /// As [`crate::ClosedLoop::run`].
+    fn run_start(&self, start: Start<N>) -> Result<RunResult<N>, RunError>;
+}
+
+impl SweepLoop<2> for AnyLoop {
+    fn image(&self, x: Vec2) -> Result<Vec2, String> {
+        self.rig().image(x).map_err(|e| e.to_string())
+    }
+    fn goal_image(&self) -> Vec2 {
+        match self {
+            AnyLoop::Chain(l) => l.truth.image_nf().goal(),
+            AnyLoop::Box(l) => l.truth.image_nf().goal(),
+        }
+    }
+    fn run_start(&self, start: Start) -> Result<RunResult, RunError> {
+        self.run(start, &mut ())
+    }
+}
+
+impl SweepLoop<3> for StereoLoop {
+    fn image(&self, x: Vec3) -> Result<Vec3, String> {
+        self.truth.rig().image(x).map_err(|e| e.to_string())
+    }
+    fn goal_image(&self) -> Vec3 {
+        self.truth.image_nf().goal()
+    }
+    fn run_start(&self, start: Start<3>) -> Result<RunResult<3>, RunError> {
+        self.run(start, &mut ())
+    }
+}
+
 /// Runs starts `range` of a sweep in parallel, in chunks, handing each
 /// chunk's rows to `on_rows` in index order. Stops between chunks when
 /// `stop` is set; returns whether it was stopped.
-pub fn run(
-    lp: &AnyLoop,
-    starts: &Starts,
+///
+/// # Errors
+/// The first start that cannot be run.
+pub fn run<L: SweepLoop<N>, S: SweepSpace<N> + Sync, const N: usize>(
+    lp: &L,
+    starts: &Starts<'_, S, N>,
     range: std::ops::Range<usize>,
-    goal_image: Vec2,
     stop: &AtomicBool,
-    on_rows: impl FnMut(&[Row], usize),
+    on_rows: impl FnMut(&[Row<N>], usize),
 ) -> Result<bool, String> {
+    let goal_image = lp.goal_image();
     run_indexed(
         range,
         stop,
@@ -803,8 +945,8 @@ pub fn run(
             let Some(start) = starts.start(i) else {
                 return Ok(None);
             };
-            let image = lp.rig().image(start.point).map_err(|e| e.to_string())?;
-            let r = lp.run(start, &mut ()).map_err(|e| format!("start {i}: {e}"))?;
+            let image = lp.image(start.point)?;
+            let r = lp.run_start(start).map_err(|e| format!("start {i}: {e}"))?;
             Ok(Some(Row::from_run(i, start, image, goal_image, &r)))
         },
         on_rows,

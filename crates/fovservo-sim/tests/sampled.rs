@@ -105,7 +105,7 @@ fn sweep_exits(name: &str, shield: bool, n: usize) -> (u64, u64) {
     );
     let mut summary = Summary::default();
     let stop = std::sync::atomic::AtomicBool::new(false);
-    sweep::run(&lp, &starts, 0..n, sim.goal_image(), &stop, |rows, _| {
+    sweep::run(&lp, &starts, 0..n, &stop, |rows, _| {
         rows.iter().for_each(|r| summary.add(r))
     })
     .unwrap();

@@ -6,9 +6,8 @@ use std::sync::atomic::AtomicBool;
 
 use fovservo_sim::stereo::closed_loop::StereoCamera;
 
-use fovservo_sim::stereo::sweep::{self, StereoStarts};
 use fovservo_sim::stereo::{StereoLoop, StereoScenario};
-use fovservo_sim::sweep::{Layout, Space, StartSpec, Summary};
+use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary};
 use fovservo_sim::{AnyScenario, Outcome};
 
 fn stereo(name: &str) -> StereoScenario {
@@ -47,7 +46,7 @@ fn a_random_sweep_never_leaves_the_view() {
         let sc = stereo(name);
         let sim = sc.simulation().unwrap();
         let lp = sc.closed_loop(&sim);
-        let starts = StereoStarts::new(
+        let starts = Starts::new(
             &sc.model,
             StartSpec {
                 layout: Layout::Random(n),
@@ -97,7 +96,6 @@ fn the_prism_nf_certifies_on_a_smaller_sample() {
 
 #[test]
 fn stereo_rows_round_trip_through_csv() {
-    use fovservo_sim::stereo::sweep::StereoRow;
     let sc = stereo("stereo-basic");
     let sim = sc.simulation().unwrap();
     let lp = sc.closed_loop(&sim);
@@ -105,10 +103,10 @@ fn stereo_rows_round_trip_through_csv() {
     let r = lp.run(start, &mut ()).unwrap();
     let image = sc.model.rig().image(start.point).unwrap();
     use fovservo::NavigationFunction;
-    let row = StereoRow::from_run(4, start, image, sc.model.image_nf().goal(), &r);
-    assert_eq!(StereoRow::from_csv(&row.to_csv()).unwrap(), row);
+    let row = Row::from_run(4, start, image, sc.model.image_nf().goal(), &r);
+    assert_eq!(Row::from_csv(&row.to_csv()).unwrap(), row);
     assert_eq!(
-        StereoRow::HEADER.split(',').count(),
+        Row::<3>::header().split(',').count(),
         row.to_csv().split(',').count()
     );
 }
@@ -310,7 +308,7 @@ fn the_point_mass_shield_keeps_a_sampled_stereo_point_mass_in_view() {
     let sim = sc.simulation().unwrap();
     assert!(sim.shield.is_some(), "on by default for the NF law");
     let lp = sc.closed_loop(&sim);
-    let starts = StereoStarts::new(
+    let starts = Starts::new(
         &sc.model,
         StartSpec {
             layout: Layout::Random(40),

@@ -144,21 +144,14 @@ pub fn run(args: Args) -> ExitCode {
         if !args.quiet && io::stderr().is_terminal() {
             eprintln!("running {} …", c.law.name());
         }
-        let r = sweep::run(
-            &lp,
-            &starts,
-            0..starts.count(),
-            sim.goal_image(),
-            stop,
-            |rows, _| {
-                for row in rows {
-                    summary.add(row);
-                    if first_exit.is_none() && row.exit_limit.is_some() {
-                        first_exit = Some(row.index);
-                    }
+        let r = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
+            for row in rows {
+                summary.add(row);
+                if first_exit.is_none() && row.exit_limit.is_some() {
+                    first_exit = Some(row.index);
                 }
-            },
-        );
+            }
+        });
         match r {
             Ok(stopped) => interrupted |= stopped,
             Err(e) => return fail(e, 1),

@@ -8,7 +8,6 @@ use std::io::{self, BufRead, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use fovservo_sim::stereo::sweep::StereoRow;
 use fovservo_sim::sweep::{Row, Summary, SweepRow};
 use fovservo_sim::AnyScenario;
 use serde_json::{json, Value};
@@ -59,7 +58,7 @@ impl CsvRow for Row {
     }
 }
 
-impl CsvRow for StereoRow {
+impl CsvRow for Row<3> {
     fn plots(dir: &Path, scenario_toml: &str, rows: &[Self], name: &str) -> Result<Vec<PathBuf>, String> {
         match scenario_of(scenario_toml)? {
             AnyScenario::Stereo(s) => crate::plot::stereo::stereo_basins(dir, name, &s.model, rows)
@@ -84,8 +83,8 @@ pub fn run(args: Args) -> ExitCode {
         .and_then(|p| std::fs::File::open(p).ok())
         .and_then(|f| io::BufReader::new(f.take(1 << 16)).lines().next())
         .and_then(Result::ok);
-    if header.as_deref() == Some(StereoRow::HEADER) {
-        merge::<StereoRow>(args)
+    if header.as_deref() == Some(Row::<3>::header().as_str()) {
+        merge::<Row<3>>(args)
     } else {
         merge::<Row>(args)
     }
@@ -159,7 +158,7 @@ fn read_shard<R: CsvRow>(d: &Path, rows: &mut Vec<R>) -> Result<Shard, String> {
         let at = || format!("{} line {}", csv_path.display(), n + 1);
         let line = line.map_err(|e| format!("{}: {e}", at()))?;
         if n == 0 {
-            if line != R::HEADER {
+            if line != R::header() {
                 return Err(format!(
                     "{}: its header does not match the first shard's: the folders hold different kinds of sweep (planar and stereo), or come from different fovservo versions",
                     csv_path.display()
@@ -278,7 +277,7 @@ fn merge<R: CsvRow>(args: Args) -> ExitCode {
         let file = outdir.create_file("starts.csv")?;
         let shown = |e: io::Error| format!("{}: {e}", args.out.join("starts.csv").display());
         let mut w = BufWriter::new(file);
-        writeln!(w, "{}", R::HEADER).map_err(shown)?;
+        writeln!(w, "{}", R::header()).map_err(shown)?;
         for r in &rows {
             writeln!(w, "{}", r.to_csv_line()).map_err(shown)?;
         }

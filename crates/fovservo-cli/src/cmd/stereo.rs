@@ -8,10 +8,13 @@ use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+use fovservo::stereo::StereoPullback;
 use fovservo::stereo::Vec3;
 use fovservo::NavigationFunction;
 use fovservo_sim::stereo::certify::{certify, Effort};
-use fovservo_sim::stereo::sweep::{self as ssweep, StereoRow, StereoStarts};
+use fovservo_sim::sweep::{self as ssweep, Row, Starts};
+type StereoRow = Row<3>;
+type StereoStarts<'a> = Starts<'a, StereoPullback, 3>;
 use fovservo_sim::stereo::{StereoLaw, StereoLoop, StereoRun, StereoSample, StereoScenario};
 use fovservo_sim::sweep::Summary;
 use serde_json::{json, Value};
@@ -231,7 +234,7 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
 /// Runs a stereo sweep over `range`, streaming rows to `csv` when given.
 fn sweep_rows(
     lp: &StereoLoop,
-    starts: &StereoStarts,
+    starts: &StereoStarts<'_>,
     range: std::ops::Range<usize>,
     mut csv: Option<&mut dyn Write>,
     bar: Option<&indicatif::ProgressBar>,
@@ -287,7 +290,7 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
         Err(e) => return fail(e, EXIT_INVALID),
     };
     let lp = sc.closed_loop(&sim);
-    let starts = StereoStarts::new(&sc.model, spec);
+    let starts = Starts::new(&sc.model, spec);
     let count = starts.count();
     let range = sweep::shard_range(count, shard.0, shard.1);
     let name = sc.name();
@@ -299,7 +302,7 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
         Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
-    let mut csv = match sweep::RowsFile::create(&outdir, StereoRow::HEADER) {
+    let mut csv = match sweep::RowsFile::create(&outdir, &StereoRow::header()) {
         Ok(f) => f,
         Err(e) => return fail(e, 1),
     };
@@ -413,7 +416,7 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
         Ok(c) => c,
         Err((e, code)) => return fail(e, code),
     };
-    let starts = StereoStarts::new(&sc.model, spec);
+    let starts = Starts::new(&sc.model, spec);
     let name = sc.name();
     let dir = args
         .out
@@ -575,7 +578,7 @@ pub fn robustness_points(
             fovservo_sim::AnyScenario::Planar(_) => return Err(bad("not a stereo scenario".into())),
         };
         let sim = sc.simulation().map_err(|e| bad(e.to_string()))?;
-        let starts = StereoStarts::new(
+        let starts = Starts::new(
             &sc.model,
             fovservo_sim::sweep::StartSpec {
                 layout,

@@ -209,19 +209,7 @@ pub trait WorstJson {
     fn worst_json(&self) -> Value;
 }
 
-impl WorstJson for Row {
-    fn worst_json(&self) -> Value {
-        let r = self;
-        json!({
-            "index": r.index, "start": [r.start.point[0], r.start.point[1]],
-            "velocity": [r.start.velocity[0], r.start.velocity[1]], "image": [r.image[0], r.image[1]],
-            "t_end": r.t_end, "time_to_converge": r.time_to_converge, "exit_limit": r.exit_limit,
-            "final_image_error": r.final_image_error, "min_margin": r.min_margin,
-        })
-    }
-}
-
-impl WorstJson for fovservo_sim::stereo::sweep::StereoRow {
+impl<const N: usize> WorstJson for Row<N> {
     fn worst_json(&self) -> Value {
         let r = self;
         json!({
@@ -408,7 +396,7 @@ pub fn run(args: Args) -> ExitCode {
     });
 
     let stop = stop_on_interrupt();
-    let mut csv = match RowsFile::create(&outdir, Row::HEADER) {
+    let mut csv = match RowsFile::create(&outdir, &Row::<2>::header()) {
         Ok(f) => f,
         Err(e) => return fail(e, 1),
     };
@@ -419,29 +407,22 @@ pub fn run(args: Args) -> ExitCode {
     let mut write_error: Option<io::Error> = None;
     let started = Instant::now();
     let lp = sim.closed_loop();
-    let result = sweep::run(
-        &lp,
-        &starts,
-        range.clone(),
-        sim.goal_image(),
-        stop,
-        |rows, done| {
-            for r in rows {
-                summary.add(r);
-                if (r.index - range.start) % stride == 0 {
-                    kept.push(*r);
-                }
-                if write_error.is_none() {
-                    if let Err(e) = writeln!(csv.writer(), "{}", r.to_csv()) {
-                        write_error = Some(e);
-                    }
+    let result = sweep::run(&lp, &starts, range.clone(), stop, |rows, done| {
+        for r in rows {
+            summary.add(r);
+            if (r.index - range.start) % stride == 0 {
+                kept.push(*r);
+            }
+            if write_error.is_none() {
+                if let Err(e) = writeln!(csv.writer(), "{}", r.to_csv()) {
+                    write_error = Some(e);
                 }
             }
-            if let Some(b) = &bar {
-                b.inc(done as u64);
-            }
-        },
-    );
+        }
+        if let Some(b) = &bar {
+            b.inc(done as u64);
+        }
+    });
     if let Some(b) = bar {
         b.finish_and_clear();
     }

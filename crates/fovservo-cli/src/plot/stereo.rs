@@ -144,7 +144,7 @@ pub fn stereo_basins(
     dir: &Path,
     name: &str,
     phi: &StereoPullback,
-    rows: &[fovservo_sim::stereo::sweep::StereoRow],
+    rows: &[fovservo_sim::sweep::Row<3>],
 ) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     use super::basin::{basin_view, BasinPoint, BasinView, ColorBy};
     let rig = phi.rig();

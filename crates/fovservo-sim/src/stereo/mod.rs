@@ -1,11 +1,10 @@
 //! 3-D rectified stereo: the one closed loop ([`crate::closed_loop`]) on
-//! the stereo pair's types, its sweeps and the prism NF's certification, on
+//! the stereo pair's types, its sweeps (the one [`crate::sweep`]) and the prism NF's certification, on
 //! top of `fovservo::stereo`; its scenarios are [`crate::Scenario`]s with
 //! `[rig] kind = "stereo"`. See `docs/stereo.md`.
 
 pub mod certify;
 pub mod closed_loop;
-pub mod sweep;
 
 pub use crate::scenario::StereoScenario;
 pub use closed_loop::{StereoLaw, StereoLoop, StereoPlant, StereoRun, StereoSample, StereoStart};
