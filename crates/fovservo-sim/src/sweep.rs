@@ -953,6 +953,24 @@ pub fn run<L: SweepLoop<N>, S: SweepSpace<N> + Sync, const N: usize>(
     )
 }
 
+/// Runs starts `range` (as [`run`]) and folds their rows into a
+/// [`Summary`]; also whether a stop cut it short.
+///
+/// # Errors
+/// The first start that cannot be run.
+pub fn summarize<L: SweepLoop<N>, S: SweepSpace<N> + Sync, const N: usize>(
+    lp: &L,
+    starts: &Starts<'_, S, N>,
+    range: std::ops::Range<usize>,
+    stop: &AtomicBool,
+) -> Result<(Summary<Row<N>>, bool), String> {
+    let mut summary = Summary::default();
+    let stopped = run(lp, starts, range, stop, |rows, _| {
+        rows.iter().for_each(|r| summary.add(r))
+    })?;
+    Ok((summary, stopped))
+}
+
 /// The parallel driver behind [`run`], for any kind of row: `run_one(i)`
 /// runs start i (`None`: no start at that index).
 ///

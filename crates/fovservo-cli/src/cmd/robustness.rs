@@ -126,11 +126,7 @@ fn planar_points(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (Stri
         for c in &list {
             let csim = with_law(&sim, c.law, false);
             let lp = csim.closed_loop();
-            let mut s = Summary::default();
-            let stopped = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
-                rows.iter().for_each(|r| s.add(r))
-            })
-            .map_err(|e| (e, 1))?;
+            let (s, stopped) = sweep::summarize(&lp, &starts, 0..starts.count(), stop).map_err(|e| (e, 1))?;
             if stopped {
                 return Ok(points);
             }

@@ -2,21 +2,15 @@
 //! the same commands and flags, 3-vectors in the outputs.
 
 use std::fmt::Write as _;
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use fovservo::stereo::StereoPullback;
 use fovservo::stereo::Vec3;
 use fovservo::NavigationFunction;
 use fovservo_sim::stereo::certify::{certify, Effort};
-use fovservo_sim::sweep::{self as ssweep, Row, Starts};
-type StereoRow = Row<3>;
-type StereoStarts<'a> = Starts<'a, StereoPullback, 3>;
 use fovservo_sim::stereo::{StereoLaw, StereoLoop, StereoRun, StereoSample, StereoScenario};
-use fovservo_sim::sweep::Summary;
+use fovservo_sim::sweep::{self as ssweep, Starts};
 use serde_json::{json, Value};
 
 use crate::cmd::{check_rig, compare, simulate, sweep};
@@ -231,172 +225,6 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
     print(&s)
 }
 
-/// Runs a stereo sweep over `range`, streaming rows to `csv` when given.
-fn sweep_rows(
-    lp: &StereoLoop,
-    starts: &StereoStarts<'_>,
-    range: std::ops::Range<usize>,
-    mut csv: Option<&mut dyn Write>,
-    bar: Option<&indicatif::ProgressBar>,
-    stop: &AtomicBool,
-) -> Result<(Summary<StereoRow>, Vec<StereoRow>, bool), String> {
-    let mut summary = Summary::default();
-    let mut kept = Vec::new();
-    let stride = (range.end - range.start).div_ceil(sweep::PLOT_ROWS).max(1);
-    let first = range.start;
-    let mut write_error = None;
-    let interrupted = ssweep::run(lp, starts, range, stop, |rows, done| {
-        for r in rows {
-            summary.add(r);
-            if (r.index - first) % stride == 0 {
-                kept.push(*r);
-            }
-            if let (Some(w), None) = (csv.as_deref_mut(), &write_error) {
-                if let Err(e) = writeln!(w, "{}", r.to_csv()) {
-                    write_error = Some(e.to_string());
-                }
-            }
-        }
-        if let Some(b) = bar {
-            b.inc(done as u64);
-        }
-    })?;
-    match write_error {
-        Some(e) => Err(e),
-        None => Ok((summary, kept, interrupted)),
-    }
-}
-
-/// The validated simulation tables and the sweep's start specification.
-fn simulation_and_starts(
-    sc: &StereoScenario,
-    start: &sweep::StartArgs,
-) -> Result<
-    (
-        fovservo_sim::scenario::StereoSimulation,
-        fovservo_sim::sweep::StartSpec,
-    ),
-    String,
-> {
-    let sim = sc.simulation().map_err(|e| e.to_string())?;
-    let spec = start.spec(sim.law.order())?;
-    Ok((sim, spec))
-}
-
-/// `fovservo sweep` on a stereo scenario.
-pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> ExitCode {
-    let (sim, spec) = match simulation_and_starts(sc, &args.start) {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let lp = sc.closed_loop(&sim);
-    let starts = Starts::new(&sc.model, spec);
-    let count = starts.count();
-    let range = sweep::shard_range(count, shard.0, shard.1);
-    let name = sc.name();
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-sweep")));
-    let outdir = match OutDir::create(&dir) {
-        Ok(o) => o,
-        Err(e) => return fail(e, 1),
-    };
-    let mut csv = match sweep::RowsFile::create(&outdir, &StereoRow::header()) {
-        Ok(f) => f,
-        Err(e) => return fail(e, 1),
-    };
-    let bar = sweep::progress(args.quiet, range.end - range.start);
-    let stop = sweep::stop_on_interrupt();
-    let started = Instant::now();
-    let result = sweep_rows(
-        &lp,
-        &starts,
-        range.clone(),
-        Some(csv.writer()),
-        bar.as_ref(),
-        stop,
-    );
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
-    let (summary, kept, interrupted) = match result {
-        Ok(r) => r,
-        Err(e) => return fail(e, 1),
-    };
-    let csv_path = match csv.finish() {
-        Ok(p) => p,
-        Err(e) => return fail(e, 1),
-    };
-    let elapsed = started.elapsed().as_secs_f64();
-    let meta = json!({
-        "scenario": name, "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
-        "controller": sim.law.name(), "starts": args.start.starts, "space": args.start.space,
-        "seed": args.start.seed, "max_speed": args.start.max_speed, "candidates": count,
-        "shard": { "index": shard.0, "of": shard.1, "range": [range.start, range.end] },
-    });
-    let mut out = sweep::summary_json(&summary, &meta);
-    out["interrupted"] = json!(interrupted);
-    out["elapsed_s"] = json!(elapsed);
-    out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
-    let text = serde_json::to_string_pretty(&out).unwrap_or_default();
-    let summary_path = match outdir.write("summary.json", text.as_bytes()) {
-        Ok(p) => p,
-        Err(e) => return fail(e, 1),
-    };
-    let mut written = vec![csv_path, summary_path];
-    let dir = outdir.path();
-    if !args.no_plots {
-        // The first 300 plotted starts' trajectories in both views and images.
-        let traces: Vec<(Vec<StereoSample>, fovservo_sim::Outcome)> = kept
-            .iter()
-            .take(300)
-            .filter_map(|r| {
-                let mut t = Vec::new();
-                lp.run(r.start, &mut t).ok().map(|run| (t, run.outcome))
-            })
-            .collect();
-        let trajectories: Vec<StereoTrajectory> = traces
-            .iter()
-            .map(|(t, o)| StereoTrajectory {
-                label: format!(
-                    "{} ({} of {} starts)",
-                    sim.law.name(),
-                    traces.len(),
-                    summary.total
-                ),
-                color: plot::color_for(sim.law.name(), 0),
-                samples: t,
-                outcome: *o,
-            })
-            .collect();
-        match plot::stereo::stereo_plots(dir, "sweep", &name, &sc.model, &trajectories) {
-            Ok(w) => written.extend(w),
-            Err(e) => return fail(format!("plotting: {e}"), 1),
-        }
-        match plot::stereo::stereo_basins(dir, &name, &sc.model, &kept) {
-            Ok(w) => written.extend(w),
-            Err(e) => return fail(format!("plotting: {e}"), 1),
-        }
-    }
-    let written = match outdir.commit(&written) {
-        Ok(w) => w,
-        Err(e) => return fail(e, 1),
-    };
-    let code = if args.json {
-        print(&format!("{text}\n"))
-    } else if args.quiet {
-        ExitCode::SUCCESS
-    } else {
-        print(&sweep::report(&out, &written))
-    };
-    if interrupted && code == ExitCode::SUCCESS {
-        sweep::interrupted_code()
-    } else {
-        code
-    }
-}
-
 /// `fovservo compare` on a stereo scenario: the NF law against the
 /// classical law of the same order, on the same starts, the classical gain
 /// set to the NF's slowest local rate at the goal.
@@ -407,7 +235,11 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
             EXIT_INVALID,
         );
     }
-    let (sim, spec) = match simulation_and_starts(sc, &args.start) {
+    let sim = match sc.simulation() {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let spec = match args.start.spec(sim.law.order()) {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
@@ -437,8 +269,8 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
             law,
             ..sc.closed_loop(&sim)
         };
-        match sweep_rows(&lp, &starts, 0..starts.count(), None, None, stop) {
-            Ok((s, _, stopped)) => {
+        match ssweep::summarize(&lp, &starts, 0..starts.count(), stop) {
+            Ok((s, stopped)) => {
                 let mut j = sweep::summary_json(&s, &json!({"controller": law.name()}));
                 j["controller"] = json!(law.name());
                 j["interrupted"] = json!(stopped);
@@ -592,12 +424,10 @@ pub fn robustness_points(
                 law,
                 ..sc.closed_loop(&sim)
             };
-            let (s, _, stopped) = sweep_rows(
+            let (s, stopped) = ssweep::summarize(
                 &lp,
                 &starts,
                 0..starts.count(),
-                None,
-                None,
                 crate::cmd::sweep::stop_on_interrupt(),
             )
             .map_err(|e| (e, 1))?;

@@ -11,12 +11,15 @@ use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary};
-use fovservo_sim::Scenario;
+use fovservo_sim::scenario::ScenarioFile;
+use fovservo_sim::stereo::{StereoLoop, StereoSample, StereoScenario};
+use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary, SweepLoop, SweepSpace};
+use fovservo_sim::{AnyScenario, Scenario};
 use serde_json::{json, Value};
 
 use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 use crate::plot::basin::{self, ColorBy};
+use crate::plot::stereo::StereoTrajectory;
 
 /// Rows kept for the basin plots at most.
 pub const PLOT_ROWS: usize = 20_000;
@@ -343,130 +346,222 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
     s
 }
 
-/// Runs `fovservo sweep`.
+/// Runs `fovservo sweep` on a scenario of either rig.
 pub fn run(args: Args) -> ExitCode {
     if let Err(e) = sweep::parse_layout(&args.start.starts) {
         return fail(e, EXIT_INVALID);
     }
     let shard = match args.shard.as_deref().map(parse_shard).transpose() {
-        Ok(s) => s,
+        Ok(s) => s.unwrap_or((1, 1)),
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    let scenario = match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
-        Ok(fovservo_sim::AnyScenario::Planar(s)) => s,
-        Ok(fovservo_sim::AnyScenario::Stereo(s)) => {
-            return crate::cmd::stereo::sweep(&s, &args, shard.unwrap_or((1, 1)))
+    match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
+        Ok(AnyScenario::Planar(sc)) => {
+            let sim = match sc.simulation() {
+                Ok(s) => s,
+                Err(e) => return fail(e, EXIT_INVALID),
+            };
+            let spec = match args.start.spec(sim.law.order()) {
+                Ok(s) => s,
+                Err(e) => return fail(e, EXIT_INVALID),
+            };
+            let job = Job {
+                args: &args,
+                shard,
+                name: sc.name(),
+                file: &sc.file,
+                law: sim.law.name(),
+            };
+            job.run(
+                &sim.closed_loop(),
+                &Starts::new(&sim.model, spec),
+                |dir, kept, _| plots(dir, &sc, kept, &job.name),
+            )
         }
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let sim = match scenario.simulation() {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let spec = match args.start.spec(sim.law.order()) {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let layout = spec.layout;
-    let starts = Starts::new(&sim.model, spec);
-    let count = starts.count();
-    let (si, sn) = shard.unwrap_or((1, 1));
-    let range = shard_range(count, si, sn);
-    let name = scenario.file.name.clone().unwrap_or_else(|| "scenario".into());
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-sweep")));
-    let outdir = match OutDir::create(&dir) {
-        Ok(o) => o,
-        Err(e) => return fail(e, 1),
-    };
-    let resolved = toml::to_string(&scenario.file).unwrap_or_default();
-    let meta = json!({
-        "scenario": name,
-        "scenario_toml": resolved,
-        "controller": sim.law.name(),
-        "starts": args.start.starts,
-        "layout": match layout { Layout::Grid(n) => json!({"grid": n}), Layout::Random(n) => json!({"random": n}) },
-        "space": args.start.space,
-        "seed": args.start.seed,
-        "max_speed": args.start.max_speed,
-        "candidates": count,
-        "shard": { "index": si, "of": sn, "range": [range.start, range.end] },
-    });
+        Ok(AnyScenario::Stereo(sc)) => {
+            let sim = match sc.simulation() {
+                Ok(s) => s,
+                Err(e) => return fail(e, EXIT_INVALID),
+            };
+            let spec = match args.start.spec(sim.law.order()) {
+                Ok(s) => s,
+                Err(e) => return fail(e, EXIT_INVALID),
+            };
+            let lp = sc.closed_loop(&sim);
+            let job = Job {
+                args: &args,
+                shard,
+                name: sc.name(),
+                file: &sc.file,
+                law: sim.law.name(),
+            };
+            job.run(&lp, &Starts::new(&sc.model, spec), |dir, kept, total| {
+                stereo_plots(dir, &sc, &lp, kept, total)
+            })
+        }
+        Err(e) => fail(e, EXIT_INVALID),
+    }
+}
 
-    let stop = stop_on_interrupt();
-    let mut csv = match RowsFile::create(&outdir, &Row::<2>::header()) {
-        Ok(f) => f,
-        Err(e) => return fail(e, 1),
-    };
-    let bar = progress(args.quiet, range.end - range.start);
-    let stride = (range.end - range.start).div_ceil(PLOT_ROWS).max(1);
-    let mut summary = Summary::default();
-    let mut kept: Vec<Row> = Vec::new();
-    let mut write_error: Option<io::Error> = None;
-    let started = Instant::now();
-    let lp = sim.closed_loop();
-    let result = sweep::run(&lp, &starts, range.clone(), stop, |rows, done| {
-        for r in rows {
-            summary.add(r);
-            if (r.index - range.start) % stride == 0 {
-                kept.push(*r);
-            }
-            if write_error.is_none() {
-                if let Err(e) = writeln!(csv.writer(), "{}", r.to_csv()) {
-                    write_error = Some(e);
+/// The trajectories of the first 300 plotted starts in both views and both
+/// images, and the basin maps of the kept rows (a stereo sweep).
+fn stereo_plots(
+    dir: &Path,
+    sc: &StereoScenario,
+    lp: &StereoLoop,
+    kept: &[Row<3>],
+    total: u64,
+) -> Result<Vec<PathBuf>, String> {
+    let traces: Vec<(Vec<StereoSample>, fovservo_sim::Outcome)> = kept
+        .iter()
+        .take(300)
+        .filter_map(|r| {
+            let mut t = Vec::new();
+            lp.run(r.start, &mut t).ok().map(|run| (t, run.outcome))
+        })
+        .collect();
+    let law = lp.law.name();
+    let trajectories: Vec<StereoTrajectory> = traces
+        .iter()
+        .map(|(t, o)| StereoTrajectory {
+            label: format!("{law} ({} of {total} starts)", traces.len()),
+            color: crate::plot::color_for(law, 0),
+            samples: t,
+            outcome: *o,
+        })
+        .collect();
+    let name = sc.name();
+    let e = |e: Box<dyn std::error::Error>| format!("plotting: {e}");
+    let mut written =
+        crate::plot::stereo::stereo_plots(dir, "sweep", &name, &sc.model, &trajectories).map_err(e)?;
+    written.extend(crate::plot::stereo::stereo_basins(dir, &name, &sc.model, kept).map_err(e)?);
+    Ok(written)
+}
+
+/// One sweep as the command runs it: its arguments, shard and scenario.
+struct Job<'a> {
+    args: &'a Args,
+    shard: (usize, usize),
+    name: String,
+    file: &'a ScenarioFile,
+    law: &'static str,
+}
+
+impl Job<'_> {
+    /// Runs the shard on `lp` and writes `starts.csv`, `summary.json` and
+    /// (`draw(dir, kept rows, total)`) the plots; prints the report.
+    fn run<L, S, const N: usize>(
+        &self,
+        lp: &L,
+        starts: &Starts<'_, S, N>,
+        draw: impl FnOnce(&Path, &[Row<N>], u64) -> Result<Vec<PathBuf>, String>,
+    ) -> ExitCode
+    where
+        L: SweepLoop<N>,
+        S: SweepSpace<N> + Sync,
+    {
+        let args = self.args;
+        let count = starts.count();
+        let (si, sn) = self.shard;
+        let range = shard_range(count, si, sn);
+        let dir = args
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{}-sweep", self.name)));
+        let outdir = match OutDir::create(&dir) {
+            Ok(o) => o,
+            Err(e) => return fail(e, 1),
+        };
+        let layout = match sweep::parse_layout(&args.start.starts) {
+            Ok(Layout::Grid(n)) => json!({"grid": n}),
+            Ok(Layout::Random(n)) => json!({"random": n}),
+            Err(e) => return fail(e, EXIT_INVALID),
+        };
+        let meta = json!({
+            "scenario": self.name,
+            "scenario_toml": toml::to_string(self.file).unwrap_or_default(),
+            "controller": self.law,
+            "starts": args.start.starts,
+            "layout": layout,
+            "space": args.start.space,
+            "seed": args.start.seed,
+            "max_speed": args.start.max_speed,
+            "candidates": count,
+            "shard": { "index": si, "of": sn, "range": [range.start, range.end] },
+        });
+
+        let stop = stop_on_interrupt();
+        let mut csv = match RowsFile::create(&outdir, &Row::<N>::header()) {
+            Ok(f) => f,
+            Err(e) => return fail(e, 1),
+        };
+        let bar = progress(args.quiet, range.end - range.start);
+        let stride = (range.end - range.start).div_ceil(PLOT_ROWS).max(1);
+        let mut summary = Summary::default();
+        let mut kept: Vec<Row<N>> = Vec::new();
+        let mut write_error: Option<io::Error> = None;
+        let started = Instant::now();
+        let result = sweep::run(lp, starts, range.clone(), stop, |rows, done| {
+            for r in rows {
+                summary.add(r);
+                if (r.index - range.start) % stride == 0 {
+                    kept.push(*r);
+                }
+                if write_error.is_none() {
+                    if let Err(e) = writeln!(csv.writer(), "{}", r.to_csv()) {
+                        write_error = Some(e);
+                    }
                 }
             }
+            if let Some(b) = &bar {
+                b.inc(done as u64);
+            }
+        });
+        if let Some(b) = bar {
+            b.finish_and_clear();
         }
-        if let Some(b) = &bar {
-            b.inc(done as u64);
-        }
-    });
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
-    let interrupted = match (result, write_error) {
-        (Ok(i), None) => i,
-        (Err(e), _) => return fail(e, 1),
-        (_, Some(e)) => return fail(format!("starts.csv: {e}"), 1),
-    };
-    let csv_path = match csv.finish() {
-        Ok(p) => p,
-        Err(e) => return fail(e, 1),
-    };
-    let elapsed = started.elapsed().as_secs_f64();
-    let mut out = summary_json(&summary, &meta);
-    out["interrupted"] = json!(interrupted);
-    out["elapsed_s"] = json!(elapsed);
-    out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
-    let text = serde_json::to_string_pretty(&out).unwrap_or_default();
-    let files = || -> Result<Vec<PathBuf>, String> {
-        let mut written = vec![csv_path, outdir.write("summary.json", text.as_bytes())?];
-        if !args.no_plots {
-            written.extend(plots(outdir.path(), &scenario, &kept, &name)?);
-        }
-        Ok(written)
-    };
-    let written = match files().and_then(|w| outdir.commit(&w)) {
-        Ok(w) => w,
-        Err(e) => return fail(e, 1),
-    };
-    let text = if args.json {
-        format!("{text}\n")
-    } else if args.quiet {
-        String::new()
-    } else {
-        report(&out, &written)
-    };
-    finish(
-        &text,
-        if interrupted {
-            interrupted_code()
+        let interrupted = match (result, write_error) {
+            (Ok(i), None) => i,
+            (Err(e), _) => return fail(e, 1),
+            (_, Some(e)) => return fail(format!("starts.csv: {e}"), 1),
+        };
+        let csv_path = match csv.finish() {
+            Ok(p) => p,
+            Err(e) => return fail(e, 1),
+        };
+        let elapsed = started.elapsed().as_secs_f64();
+        let mut out = summary_json(&summary, &meta);
+        out["interrupted"] = json!(interrupted);
+        out["elapsed_s"] = json!(elapsed);
+        out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
+        let text = serde_json::to_string_pretty(&out).unwrap_or_default();
+        let files = || -> Result<Vec<PathBuf>, String> {
+            let mut written = vec![csv_path, outdir.write("summary.json", text.as_bytes())?];
+            if !args.no_plots {
+                written.extend(draw(outdir.path(), &kept, summary.total)?);
+            }
+            Ok(written)
+        };
+        let written = match files().and_then(|w| outdir.commit(&w)) {
+            Ok(w) => w,
+            Err(e) => return fail(e, 1),
+        };
+        let text = if args.json {
+            format!("{text}\n")
+        } else if args.quiet {
+            String::new()
         } else {
-            ExitCode::SUCCESS
-        },
-    )
+            report(&out, &written)
+        };
+        finish(
+            &text,
+            if interrupted {
+                interrupted_code()
+            } else {
+                ExitCode::SUCCESS
+            },
+        )
+    }
 }
 
 #[cfg(test)]
