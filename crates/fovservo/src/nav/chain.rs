@@ -255,9 +255,12 @@ impl<const N: usize> ChainNf<N> {
         let db_a = 2.0 * (d0 * g1 * g2 - d1 * g0 * g2);
         let db_b = 2.0 * (d1 * g0 * g2 - d2 * g0 * g1);
         let s = self.gamma_pow_k(gamma) + beta;
-        let root = 1.0 / self.root_k(s);
+        // S^(−1/k) as (1/S)^(1/k): one division on the dependency chain
+        // instead of two (1/S^(1/k), then S^(−1/k)/S).
+        let inv_s = 1.0 / s;
+        let root = self.root_k(inv_s);
         let value = (gamma * root).min(1.0);
-        let factor = root / s;
+        let factor = root * inv_s;
         let c = gamma / self.k;
         let (ga, gb) = (
             (2.0 * e0 * beta - c * db_a) * factor,
@@ -436,12 +439,13 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
         if gamma == 0.0 {
             return Ok((0.0, VecN::<N>::zeros()));
         }
-        // One power a call: S^(−1/k); then S^(−1−1/k) = S^(−1/k) / S.
+        // One power a call: S^(−1/k) = (1/S)^(1/k); then S^(−1−1/k) = S^(−1/k) · (1/S).
         let s = self.gamma_pow_k(gamma) + beta;
-        let s_root = 1.0 / self.root_k(s);
+        let inv_s = 1.0 / s;
+        let s_root = self.root_k(inv_s);
         let value = (gamma * s_root).min(1.0);
         let grad_gamma = e * 2.0;
-        let grad = (grad_gamma * beta - f.grad_beta::<N>() * (gamma / k)) * (s_root / s);
+        let grad = (grad_gamma * beta - f.grad_beta::<N>() * (gamma / k)) * (s_root * inv_s);
         if !value.is_finite() || !grad.iter().all(|v| v.is_finite()) {
             return Err(Error::NotRepresentable { what: "the chain NF" });
         }
