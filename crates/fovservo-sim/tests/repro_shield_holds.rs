@@ -135,3 +135,16 @@ fn the_barrier_between_the_samples() {
     });
     assert!(outside);
 }
+
+/// Start 95 078 of the exact-camera sweep of 10⁵ starts up to 6 m/s (the
+/// command in docs/sampled.md): 7 mm from the depth collar and moving out
+/// at 4.6 m/s, certified. No scaling of the NF term held for a frame keeps
+/// it; a stop does (module doc of the shield, "When nothing is safe").
+#[test]
+fn a_stop_at_the_collar() {
+    assert_kept(
+        [-0.6380240156575594, 9.99295790837592],
+        [-2.0411098122133717, 4.636095945214841],
+        96.50,
+    );
+}

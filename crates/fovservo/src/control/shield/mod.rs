@@ -4,7 +4,8 @@
 //! The paper's guarantee is for continuous time. A camera delivers frames at
 //! period h, late by d frames, and the command is held between frames: one
 //! held command can carry the image across the boundary. The shield scales
-//! the command (never turns it) so that every position the plant can be in
+//! the command (the point-mass shield, as a last resort, replaces it by a
+//! stop: "When nothing is safe" below) so that every position the plant can be in
 //! during the hold stays inside the safe set shrunk by a margin δ.
 //!
 //! ```text
@@ -89,13 +90,38 @@
 //! held for a frame, turns it in time (from `sampled-point-mass` with an
 //! exact camera: x = (0.269, 9.940) m, v = (3.82, 4.59) m/s, E(0) < α,
 //! 3 cm from the collar; σ = 2 keeps both checks). This is the one place the
-//! shield can enlarge a command; it still scales and never turns it, and
+//! shield can enlarge the NF term; it scales and does not turn it, and
 //! torque limits apply as always. Each pass prefers, first, candidates after
 //! whose hold the brake held over the next frame would keep the positions
 //! too (a one-frame look-ahead, so that the next frame has a safe command;
 //! a preference, not a guarantee: measured with the barrier law, 100 → 76
-//! exits of 10⁴). When no candidate passes both checks the shield returns a
-//! [`ShieldEvent`] with the command it chose:
+//! exits of 10⁴).
+//!
+//! When no scaled command keeps the positions, the shield tries **stops**:
+//! the force whose acceleration is `a = −v/τ` for `τ = h, h/2, …, h/2⁸`
+//! (the gentlest first), so that `x(s) = x̂ + v (s − s²/2τ)` moves along the
+//! velocity by at most `τ|v|/2` (at s = τ) and, for τ < h/2, back along it
+//! by `(h²/2τ − h)|v|` by the end of the hold. A stop is checked exactly
+//! like every other candidate (its force goes through the same plant model
+//! and torque limits), with its own look-ahead preference: the gentlest stop
+//! (τ = h) from where the hold ends keeps the positions over the next frame.
+//! This is what saves a certified start moving fast at the collar (start
+//! 95 078 of the exact-camera sweep in docs/sampled.md: x = (−0.638, 9.993)
+//! m, v = (−2.04, 4.64) m/s, 7 mm from the collar, where no scaling of the
+//! NF term held for a frame can turn it: a short stop reverses it, still
+//! at 38 m/s three frames later); a stop turns the command and usually spends the energy
+//! certificate (reported as [`ShieldEvent::EnergyNotKept`]) but keeps the
+//! point in view. A frame whose kinetic energy alone is at or above the
+//! level (after such a stop, or a fast start) tries the full stop τ = h
+//! first: it ends the hold at rest, so the next frame is certified again.
+//! Stops are tried only when every error-box corner is strictly inside the
+//! safe set: then the forward excursion `τ|v|/2` shrinks to 0 with τ and a
+//! short enough stop keeps it (the backward one is checked like the rest).
+//! Not proven: that every frame has a safe command (one-step feasibility is
+//! checked, recursive feasibility is not); evidence: 0 of 65 245 certified
+//! runs of that sweep leave the safe set or the view. [`Shielded::stop`] says when a stop was applied. When no
+//! candidate passes both checks the shield returns a [`ShieldEvent`] with
+//! the command it chose:
 //! - [`ShieldEvent::EnergyNotKept`]: some candidate keeps every position in
 //!   S over the hold but none keeps the energy bound below the level; the
 //!   one with the least bound is applied. The position is still safe for
@@ -141,6 +167,30 @@ const FORCE_FACTORS: usize = 12;
 /// start moving so fast towards the boundary that no σ ≤ 1 held for a frame
 /// turns it in time (checked exactly like the others).
 const AMPLIFIED: [Real; 3] = [2.0, 4.0, 8.0];
+
+/// The stop times `τ = h, h/2, …, h/2⁸` tried when no scaled command keeps
+/// the positions (module doc, "When nothing is safe").
+const STOP_TIMES: usize = 9;
+
+/// The candidates of the point-mass shield in the order they are tried.
+#[derive(Clone, Copy)]
+enum Family {
+    /// The scaled commands `σ τ_nf + τ_rest`.
+    Scaled,
+    /// The stop in one frame, `τ = h`.
+    FullStop,
+    /// The stops `τ = h/2^k` for k from the given one to `STOP_TIMES − 1`.
+    Stops(usize),
+}
+
+/// A candidate command of the point-mass shield.
+#[derive(Clone, Copy)]
+enum Candidate {
+    /// `σ τ_nf + τ_rest`.
+    Scaled(Real),
+    /// The force whose acceleration is `−v/τ`.
+    Stop(Real),
+}
 
 /// The grid `k / FINE_FACTORS` of factors tried after the dyadic ones fail.
 const FINE_FACTORS: usize = 32;
@@ -231,6 +281,10 @@ pub struct Shielded<const N: usize = 2> {
     pub kept: Real,
     /// `None` when the command is certified; otherwise why not.
     pub event: Option<ShieldEvent>,
+    /// Point mass only: `Some(τ)` when the command is not a scaling of the
+    /// NF term but a stop, the force whose acceleration is `−v/τ` (module
+    /// doc, "When nothing is safe"); `factor` is then 0.
+    pub stop: Option<Real>,
 }
 
 /// The least of `q₀ + q₁ s + q₂ s²` over `(0, h]`, the start excluded: the
@@ -328,6 +382,7 @@ impl Shield {
             event: Some(ShieldEvent::NoSafeCommand {
                 violation: Real::NEG_INFINITY,
             }),
+            stop: None,
         };
         let Some(est) = self.estimates(phi, y_measured, moved) else {
             return refuse;
@@ -370,6 +425,7 @@ impl Shield {
             factor: sigma,
             kept: need,
             event: None,
+            stop: None,
         }
     }
 
@@ -409,6 +465,7 @@ impl Shield {
             factor: 0.0,
             kept: Real::NEG_INFINITY,
             event,
+            stop: None,
         };
         let unchecked = Some(ShieldEvent::NoSafeCommand {
             violation: Real::NEG_INFINITY,
@@ -447,7 +504,21 @@ impl Shield {
             }
         });
         let fine = (1..FINE_FACTORS).rev().map(|k| k as Real / FINE_FACTORS as Real);
-        let candidates = dyadic.chain(fine).chain(AMPLIFIED);
+        let scaled = dyadic.chain(fine).chain(AMPLIFIED).map(Candidate::Scaled);
+        let stops = |from: usize, to: usize| {
+            (from..to).map(move |k| Candidate::Stop(h * (0.5 as Real).powi(k as i32)))
+        };
+        // The plant model is affine in the force with the point mass's
+        // inverse mass (before saturation): a(τ) = a(0) + τ/m.
+        let drift = acceleration(VecN::<N>::zeros());
+        let force_of = |c: Candidate| match c {
+            Candidate::Scaled(sigma) => nf_force * sigma + rest_force,
+            Candidate::Stop(tau) => (-velocity / tau - drift) * mass,
+        };
+        let factor_of = |c: Candidate| match c {
+            Candidate::Scaled(sigma) => (sigma, None),
+            Candidate::Stop(tau) => (0.0, Some(tau)),
+        };
 
         // Two tiers: the band (need = min(δ, now)), and when nothing keeps
         // it, the safe set itself (need = min(0, now)): the margin is a
@@ -457,126 +528,167 @@ impl Shield {
         let tier_count = if band > 0.0 { 2 } else { 1 };
         // Gravity compensation, to rebuild the brake at the end of a hold.
         let gravity = rest_force + law.damping() * velocity;
-        let mut best_position: Option<(Real, VecN<N>, Real, Real)> = None;
-        let mut best_energy: Option<(Real, VecN<N>, Real, Real)> = None;
-        for lookahead in [true, false] {
-            best_position = None;
-            best_energy = None;
-            for &need in &tiers[..tier_count] {
-                let Some(planes) = phi.safe_half_spaces(need) else {
-                    return brake(unchecked);
-                };
-                // The worst normalised facet value over the hold (≥ 0: every
-                // position stays in the shrunk set), or −∞ when a depth reaches 0.
-                let position = |a: VecN<N>| -> Real {
-                    let mut worst = Real::INFINITY;
-                    for x in starts {
-                        for d in planes.depths() {
-                            if least_after_start(d.along(*x, velocity, a), h) <= 0.0 {
-                                return Real::NEG_INFINITY;
+        let mut best_violation = Real::NEG_INFINITY;
+        let mut best_energy: Option<(Real, VecN<N>, Candidate, Real)> = None;
+        // The scaled commands first, in both look-ahead passes; the stops
+        // only when no scaled command keeps the positions.
+        // A certified start: the scaled commands, then the stops. A start
+        // too fast to be certified anywhere (its kinetic energy alone is at
+        // or above the level: after a stop or an event, or a fast start):
+        // the full stop in one frame first (τ = h ends the hold at rest, so
+        // the next frame starts with E = α ψ(φ) below the level, certified
+        // again), then the scaled commands, then the shorter stops. (Measured:
+        // stopping first every uncertified start, also those a noisy error
+        // box leaves uncertified near the boundary, held 47 more of 10⁴ noisy
+        // `sampled-point-mass` starts back at the time limit.)
+        let too_fast = !certified && 0.5 * mass * velocity.norm_squared() >= level;
+        // Stops only where every corner is strictly inside the safe set: an
+        // error box that reaches its boundary admits no certified stop
+        // either (measured: allowing them there held more noisy starts back
+        // at the far collar, 788 against 741 time limits of 10⁴).
+        let families: &[Family] = if est.now <= 0.0 {
+            &[Family::Scaled]
+        } else if certified || !too_fast {
+            &[Family::Scaled, Family::Stops(0)]
+        } else {
+            &[Family::FullStop, Family::Scaled, Family::Stops(1)]
+        };
+        'family: for &family in families {
+            let stopping = !matches!(family, Family::Scaled);
+            for lookahead in [true, false] {
+                best_energy = None;
+                for &need in &tiers[..tier_count] {
+                    let Some(planes) = phi.safe_half_spaces(need) else {
+                        return brake(unchecked);
+                    };
+                    // The worst normalised facet value over the hold (≥ 0: every
+                    // position stays in the shrunk set), or −∞ when a depth reaches 0.
+                    let position = |a: VecN<N>| -> Real {
+                        let mut worst = Real::INFINITY;
+                        for x in starts {
+                            for d in planes.depths() {
+                                if least_after_start(d.along(*x, velocity, a), h) <= 0.0 {
+                                    return Real::NEG_INFINITY;
+                                }
+                            }
+                            for f in planes.facets() {
+                                let q = f.along(*x, velocity, a);
+                                let slack = least_after_start(q, h) - q[0].min(0.0);
+                                worst = worst.min(slack / f.linear.norm().max(Real::MIN_POSITIVE));
                             }
                         }
-                        for f in planes.facets() {
-                            let q = f.along(*x, velocity, a);
-                            let slack = least_after_start(q, h) - q[0].min(0.0);
-                            worst = worst.min(slack / f.linear.norm().max(Real::MIN_POSITIVE));
-                        }
-                    }
-                    worst
-                };
-                // The preference: the brake held over the next frame, from where
-                // this hold ends, keeps the positions too (so that the next frame
-                // has a safe command); a preference, not a requirement.
-                let brake_after = |a: VecN<N>| -> bool {
-                    let v_end = velocity + a * h;
-                    let a_brake = acceleration(gravity - law.damping() * v_end);
-                    starts.iter().all(|x| {
-                        let end = x + velocity * h + a * (0.5 * h * h);
-                        planes
-                            .depths()
-                            .iter()
-                            .all(|d| least_after_start(d.along(end, v_end, a_brake), h) > 0.0)
-                            && planes.facets().iter().all(|f| {
-                                let q = f.along(end, v_end, a_brake);
-                                least_after_start(q, h) >= f.at(*x).min(0.0)
-                            })
-                    })
-                };
-                for candidate in candidates.clone() {
-                    let force = nf_force * candidate + rest_force;
-                    let a = acceleration(force);
-                    if !a.iter().all(|c| c.is_finite()) {
-                        continue;
-                    }
-                    let worst = position(a);
-                    if worst >= 0.0 && lookahead && !brake_after(a) {
-                        continue;
-                    }
-                    if worst < 0.0 {
-                        if best_position.is_none_or(|(w, ..)| worst > w) {
-                            best_position = Some((worst, force, candidate, need));
-                        }
-                        continue;
-                    }
-                    let hold = Hold {
-                        starts,
-                        velocity,
-                        acceleration: a,
+                        worst
                     };
-                    let energy = if certified {
-                        energy::stays_below(phi, law, mass, &hold, h, level)
-                    } else {
+                    // The preference: the brake held over the next frame, from where
+                    // this hold ends, keeps the positions too (so that the next frame
+                    // has a safe command); a preference, not a requirement.
+                    // For a stop, the same question about a stop in time h (the
+                    // gentlest) over the next frame.
+                    let next_after = |a: VecN<N>| -> bool {
                         let v_end = velocity + a * h;
-                        let rises = starts.iter().any(|x| {
-                            let end = x + velocity * h + a * (0.5 * h * h);
-                            match (energy_at(*x, velocity), energy_at(end, v_end)) {
-                                (Ok(now), Ok(then)) => then > now,
-                                (Err(_), _) => false,
-                                (Ok(_), Err(_)) => true,
-                            }
-                        });
-                        if rises {
-                            Err(Real::INFINITY)
+                        let a_brake = if stopping {
+                            -v_end / h
                         } else {
-                            Ok(())
-                        }
+                            acceleration(gravity - law.damping() * v_end)
+                        };
+                        starts.iter().all(|x| {
+                            let end = x + velocity * h + a * (0.5 * h * h);
+                            planes
+                                .depths()
+                                .iter()
+                                .all(|d| least_after_start(d.along(end, v_end, a_brake), h) > 0.0)
+                                && planes.facets().iter().all(|f| {
+                                    let q = f.along(end, v_end, a_brake);
+                                    least_after_start(q, h) >= f.at(*x).min(0.0)
+                                })
+                        })
                     };
-                    match energy {
-                        Ok(()) => {
-                            return Shielded {
-                                command: force,
-                                factor: candidate,
-                                kept: need,
-                                event: None,
-                            }
+                    let members: &mut dyn Iterator<Item = Candidate> = match family {
+                        Family::Scaled => &mut scaled.clone(),
+                        Family::FullStop => &mut stops(0, 1),
+                        Family::Stops(from) => &mut stops(from, STOP_TIMES),
+                    };
+                    for candidate in members {
+                        let force = force_of(candidate);
+                        let a = acceleration(force);
+                        if !(force.iter().chain(a.iter()).all(|c| c.is_finite())) {
+                            continue;
                         }
-                        Err(bound) => {
-                            if best_energy.is_none_or(|(b, ..)| bound < b) {
-                                best_energy = Some((bound, force, candidate, need));
+                        let worst = position(a);
+                        if worst >= 0.0 && lookahead && !next_after(a) {
+                            continue;
+                        }
+                        if worst < 0.0 {
+                            best_violation = best_violation.max(worst);
+                            continue;
+                        }
+                        let hold = Hold {
+                            starts,
+                            velocity,
+                            acceleration: a,
+                        };
+                        let energy = if certified {
+                            energy::stays_below(phi, law, mass, &hold, h, level)
+                        } else {
+                            let v_end = velocity + a * h;
+                            let rises = starts.iter().any(|x| {
+                                let end = x + velocity * h + a * (0.5 * h * h);
+                                match (energy_at(*x, velocity), energy_at(end, v_end)) {
+                                    (Ok(now), Ok(then)) => then > now,
+                                    (Err(_), _) => false,
+                                    (Ok(_), Err(_)) => true,
+                                }
+                            });
+                            if rises {
+                                Err(Real::INFINITY)
+                            } else {
+                                Ok(())
+                            }
+                        };
+                        match energy {
+                            Ok(()) => {
+                                let (factor, stop) = factor_of(candidate);
+                                return Shielded {
+                                    command: force,
+                                    factor,
+                                    kept: need,
+                                    event: None,
+                                    stop,
+                                };
+                            }
+                            Err(bound) => {
+                                if best_energy.is_none_or(|(b, ..)| bound < b) {
+                                    best_energy = Some((bound, force, candidate, need));
+                                }
                             }
                         }
                     }
-                }
-                if best_energy.is_some() {
-                    // Some command keeps the positions at this tier: the weaker
-                    // tier cannot do better on the energy.
-                    break;
+                    if best_energy.is_some() {
+                        // Some command keeps the positions at this tier: the weaker
+                        // tier cannot do better on the energy.
+                        break;
+                    }
                 }
             }
+            if best_energy.is_some() {
+                break 'family;
+            }
         }
-        if let Some((bound, force, factor, need)) = best_energy {
+        if let Some((bound, force, candidate, need)) = best_energy {
+            let (factor, stop) = factor_of(candidate);
             return Shielded {
                 command: force,
                 factor,
                 kept: need,
                 event: certified.then_some(ShieldEvent::EnergyNotKept { bound, level }),
+                stop,
             };
         }
         // Nothing keeps the positions: brake (damping and gravity
         // compensation only), and say how far the best candidate would have
         // gone out.
         brake(Some(ShieldEvent::NoSafeCommand {
-            violation: best_position.map_or(Real::NEG_INFINITY, |(w, ..)| w),
+            violation: best_violation,
         }))
     }
 }
