@@ -2,18 +2,15 @@
 //! the same commands and flags, 3-vectors in the outputs.
 
 use std::fmt::Write as _;
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use fovservo::stereo::Vec3;
 use fovservo::NavigationFunction;
 use fovservo_sim::stereo::certify::{certify, Effort};
-use fovservo_sim::stereo::sweep::{self as ssweep, StereoRow, StereoStarts};
 use fovservo_sim::stereo::{StereoLaw, StereoLoop, StereoRun, StereoSample, StereoScenario};
-use fovservo_sim::sweep::Summary;
+use fovservo_sim::sweep::{self as ssweep, Starts};
 use serde_json::{json, Value};
 
 use crate::cmd::{check_rig, compare, simulate, sweep};
@@ -116,11 +113,11 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
         "fovservo": env!("CARGO_PKG_VERSION"),
         "scenario": name,
         "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
-        "rig": {"kind": "stereo", "baseline": sc.phi.rig().baseline(),
-                "columns": [sc.phi.rig().columns().min(), sc.phi.rig().columns().max()],
-                "rows": [sc.phi.rig().rows().min(), sc.phi.rig().rows().max()]},
-        "goal_image": v3(sc.phi.image_nf().goal()),
-        "goal_point": v3(sc.phi.goal_point()),
+        "rig": {"kind": "stereo", "baseline": sc.model.rig().baseline(),
+                "columns": [sc.model.rig().columns().min(), sc.model.rig().columns().max()],
+                "rows": [sc.model.rig().rows().min(), sc.model.rig().rows().max()]},
+        "goal_image": v3(sc.model.image_nf().goal()),
+        "goal_point": v3(sc.model.goal_point()),
         "runs": results.iter().enumerate().map(|(i, r)| run_json(&law, i, r)).collect::<Vec<_>>(),
     });
     let mut written = Vec::new();
@@ -149,11 +146,11 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
                 outcome: r.outcome,
             })
             .collect();
-        match plot::stereo::stereo_plots(dir, "stereo", &name, &sc.phi, &trajectories) {
+        match plot::stereo::stereo_plots(dir, "stereo", &name, &sc.model, &trajectories) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
-        let goal = sc.phi.image_nf().goal();
+        let goal = sc.model.image_nf().goal();
         let alpha = match sim.law {
             StereoLaw::NfSecond(l) => Some(l.alpha()),
             _ => None,
@@ -196,7 +193,7 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
     if args.quiet {
         return ExitCode::SUCCESS;
     }
-    let mut s = format!("{name}: {law}, stereo rig δ = {} m\n", sc.phi.rig().baseline());
+    let mut s = format!("{name}: {law}, stereo rig δ = {} m\n", sc.model.rig().baseline());
     let _ = writeln!(
         s,
         "{:>5}  {:>28}  {:>13}  {:>10}  {:>12}  {:>10}",
@@ -228,172 +225,6 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
     print(&s)
 }
 
-/// Runs a stereo sweep over `range`, streaming rows to `csv` when given.
-fn sweep_rows(
-    lp: &StereoLoop,
-    starts: &StereoStarts,
-    range: std::ops::Range<usize>,
-    mut csv: Option<&mut dyn Write>,
-    bar: Option<&indicatif::ProgressBar>,
-    stop: &AtomicBool,
-) -> Result<(Summary<StereoRow>, Vec<StereoRow>, bool), String> {
-    let mut summary = Summary::default();
-    let mut kept = Vec::new();
-    let stride = (range.end - range.start).div_ceil(sweep::PLOT_ROWS).max(1);
-    let first = range.start;
-    let mut write_error = None;
-    let interrupted = ssweep::run(lp, starts, range, stop, |rows, done| {
-        for r in rows {
-            summary.add(r);
-            if (r.index - first) % stride == 0 {
-                kept.push(*r);
-            }
-            if let (Some(w), None) = (csv.as_deref_mut(), &write_error) {
-                if let Err(e) = writeln!(w, "{}", r.to_csv()) {
-                    write_error = Some(e.to_string());
-                }
-            }
-        }
-        if let Some(b) = bar {
-            b.inc(done as u64);
-        }
-    })?;
-    match write_error {
-        Some(e) => Err(e),
-        None => Ok((summary, kept, interrupted)),
-    }
-}
-
-/// The validated simulation tables and the sweep's start specification.
-fn simulation_and_starts(
-    sc: &StereoScenario,
-    start: &sweep::StartArgs,
-) -> Result<
-    (
-        fovservo_sim::stereo::scenario::StereoSimulation,
-        fovservo_sim::sweep::StartSpec,
-    ),
-    String,
-> {
-    let sim = sc.simulation().map_err(|e| e.to_string())?;
-    let spec = start.spec(sim.law.order())?;
-    Ok((sim, spec))
-}
-
-/// `fovservo sweep` on a stereo scenario.
-pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> ExitCode {
-    let (sim, spec) = match simulation_and_starts(sc, &args.start) {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let lp = sc.closed_loop(&sim);
-    let starts = StereoStarts::new(&sc.phi, spec);
-    let count = starts.count();
-    let range = sweep::shard_range(count, shard.0, shard.1);
-    let name = sc.name();
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-sweep")));
-    let outdir = match OutDir::create(&dir) {
-        Ok(o) => o,
-        Err(e) => return fail(e, 1),
-    };
-    let mut csv = match sweep::RowsFile::create(&outdir, StereoRow::HEADER) {
-        Ok(f) => f,
-        Err(e) => return fail(e, 1),
-    };
-    let bar = sweep::progress(args.quiet, range.end - range.start);
-    let stop = sweep::stop_on_interrupt();
-    let started = Instant::now();
-    let result = sweep_rows(
-        &lp,
-        &starts,
-        range.clone(),
-        Some(csv.writer()),
-        bar.as_ref(),
-        stop,
-    );
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
-    let (summary, kept, interrupted) = match result {
-        Ok(r) => r,
-        Err(e) => return fail(e, 1),
-    };
-    let csv_path = match csv.finish() {
-        Ok(p) => p,
-        Err(e) => return fail(e, 1),
-    };
-    let elapsed = started.elapsed().as_secs_f64();
-    let meta = json!({
-        "scenario": name, "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
-        "controller": sim.law.name(), "starts": args.start.starts, "space": args.start.space,
-        "seed": args.start.seed, "max_speed": args.start.max_speed, "candidates": count,
-        "shard": { "index": shard.0, "of": shard.1, "range": [range.start, range.end] },
-    });
-    let mut out = sweep::summary_json(&summary, &meta);
-    out["interrupted"] = json!(interrupted);
-    out["elapsed_s"] = json!(elapsed);
-    out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
-    let text = serde_json::to_string_pretty(&out).unwrap_or_default();
-    let summary_path = match outdir.write("summary.json", text.as_bytes()) {
-        Ok(p) => p,
-        Err(e) => return fail(e, 1),
-    };
-    let mut written = vec![csv_path, summary_path];
-    let dir = outdir.path();
-    if !args.no_plots {
-        // The first 300 plotted starts' trajectories in both views and images.
-        let traces: Vec<(Vec<StereoSample>, fovservo_sim::Outcome)> = kept
-            .iter()
-            .take(300)
-            .filter_map(|r| {
-                let mut t = Vec::new();
-                lp.run(r.start, &mut t).ok().map(|run| (t, run.outcome))
-            })
-            .collect();
-        let trajectories: Vec<StereoTrajectory> = traces
-            .iter()
-            .map(|(t, o)| StereoTrajectory {
-                label: format!(
-                    "{} ({} of {} starts)",
-                    sim.law.name(),
-                    traces.len(),
-                    summary.total
-                ),
-                color: plot::color_for(sim.law.name(), 0),
-                samples: t,
-                outcome: *o,
-            })
-            .collect();
-        match plot::stereo::stereo_plots(dir, "sweep", &name, &sc.phi, &trajectories) {
-            Ok(w) => written.extend(w),
-            Err(e) => return fail(format!("plotting: {e}"), 1),
-        }
-        match plot::stereo::stereo_basins(dir, &name, &sc.phi, &kept) {
-            Ok(w) => written.extend(w),
-            Err(e) => return fail(format!("plotting: {e}"), 1),
-        }
-    }
-    let written = match outdir.commit(&written) {
-        Ok(w) => w,
-        Err(e) => return fail(e, 1),
-    };
-    let code = if args.json {
-        print(&format!("{text}\n"))
-    } else if args.quiet {
-        ExitCode::SUCCESS
-    } else {
-        print(&sweep::report(&out, &written))
-    };
-    if interrupted && code == ExitCode::SUCCESS {
-        sweep::interrupted_code()
-    } else {
-        code
-    }
-}
-
 /// `fovservo compare` on a stereo scenario: the NF law against the
 /// classical law of the same order, on the same starts, the classical gain
 /// set to the NF's slowest local rate at the goal.
@@ -404,7 +235,11 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
             EXIT_INVALID,
         );
     }
-    let (sim, spec) = match simulation_and_starts(sc, &args.start) {
+    let sim = match sc.simulation() {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let spec = match args.start.spec(sim.law.order()) {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
@@ -413,7 +248,7 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
         Ok(c) => c,
         Err((e, code)) => return fail(e, code),
     };
-    let starts = StereoStarts::new(&sc.phi, spec);
+    let starts = Starts::new(&sc.model, spec);
     let name = sc.name();
     let dir = args
         .out
@@ -434,8 +269,8 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
             law,
             ..sc.closed_loop(&sim)
         };
-        match sweep_rows(&lp, &starts, 0..starts.count(), None, None, stop) {
-            Ok((s, _, stopped)) => {
+        match ssweep::summarize(&lp, &starts, 0..starts.count(), stop) {
+            Ok((s, stopped)) => {
                 let mut j = sweep::summary_json(&s, &json!({"controller": law.name()}));
                 j["controller"] = json!(law.name());
                 j["interrupted"] = json!(stopped);
@@ -503,14 +338,14 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
 /// Hessian at the goal.
 pub fn contenders(
     sc: &StereoScenario,
-    sim: &fovservo_sim::stereo::scenario::StereoSimulation,
+    sim: &fovservo_sim::scenario::StereoSimulation,
     jacobian: fovservo::ClassicalJacobian,
 ) -> Result<[StereoLaw; 2], (String, u8)> {
-    let nf = sc.phi.image_nf();
-    let goal = sc.phi.goal_point();
+    let nf = sc.model.image_nf();
+    let goal = sc.model.goal_point();
     let min_eig = |m| fovservo::math::min_symmetric_eigenvalue(&m);
-    let dc_goal = sc.phi.rig().jacobian(goal).map_err(|e| (e.to_string(), 1))?;
-    let (h_img, h_task) = match (nf.hessian(&nf.goal()), sc.phi.hessian(goal)) {
+    let dc_goal = sc.model.rig().jacobian(goal).map_err(|e| (e.to_string(), 1))?;
+    let (h_img, h_task) = match (nf.hessian(&nf.goal()), sc.model.hessian(goal)) {
         (Ok(a), Ok(b)) => (a, b),
         _ => return Err(("the NF's Hessian at the goal is not defined".into(), 1)),
     };
@@ -575,8 +410,8 @@ pub fn robustness_points(
             fovservo_sim::AnyScenario::Planar(_) => return Err(bad("not a stereo scenario".into())),
         };
         let sim = sc.simulation().map_err(|e| bad(e.to_string()))?;
-        let starts = StereoStarts::new(
-            &sc.phi,
+        let starts = Starts::new(
+            &sc.model,
             fovservo_sim::sweep::StartSpec {
                 layout,
                 space: fovservo_sim::sweep::Space::Task,
@@ -589,12 +424,10 @@ pub fn robustness_points(
                 law,
                 ..sc.closed_loop(&sim)
             };
-            let (s, _, stopped) = sweep_rows(
+            let (s, stopped) = ssweep::summarize(
                 &lp,
                 &starts,
                 0..starts.count(),
-                None,
-                None,
                 crate::cmd::sweep::stop_on_interrupt(),
             )
             .map_err(|e| (e, 1))?;
@@ -636,11 +469,11 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
         ..Effort::default()
     };
     let started = Instant::now();
-    let c = certify(&sc.phi, effort);
+    let c = certify(&sc.model, effort);
     let elapsed = started.elapsed().as_secs_f64();
     let name = sc.name();
-    let rig = sc.phi.rig();
-    let nf = sc.phi.image_nf();
+    let rig = sc.model.rig();
+    let nf = sc.model.image_nf();
     let yes = |b: bool| if b { "holds" } else { "FAILS" };
     let mut r = String::new();
     let _ = writeln!(r, "# {name}: stereo rig and prism NF certificate\n");
@@ -656,7 +489,7 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
         nf.collar(),
         rig.baseline() / nf.collar()
     );
-    let g = sc.phi.goal_point();
+    let g = sc.model.goal_point();
     let _ = writeln!(
         r,
         "goal: image {:?}, point [{:.4}, {:.4}, {:.4}] m\n",
@@ -736,7 +569,7 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
         })
         .collect();
     let mut written = vec![report_path];
-    match plot::stereo::stereo_plots(outdir.path(), "check_rig", &name, &sc.phi, &trajectories) {
+    match plot::stereo::stereo_plots(outdir.path(), "check_rig", &name, &sc.model, &trajectories) {
         Ok(w) => written.extend(w),
         Err(e) => return fail(format!("plotting: {e}"), 1),
     }
