@@ -14,25 +14,26 @@
 //! The usual null-space posture torque `−(I − J⁺J)ᵀ k_p (q − q*)` is not the
 //! gradient of any function of q (the projector varies with q), so its power
 //! `q̇ᵀτ` has no sign and E could rise: the FOV bound would be lost. Here
-//! the posture enters as a **potential**: `−∇P` does work `−dP/dt`, so P
-//! joins the energy and `dE/dt = −q̇ᵀBq̇` exactly as for the law without it
-//! (the computation is the one in [`fovservo::SecondOrder`]'s docs with
-//! `αψ` replaced by V; gravity is cancelled exactly by the model's g(q)).
-//! Because `P, L ≥ 0`, `α ψ(φ(q(t))) ≤ E(t) ≤ E(0)`: **a start with
-//! `E(0) < α ψ(1)` never reaches the FOV boundary** — the certificate of
-//! [`PandaServo::certificate`] with the posture and limit terms counted in
-//! E(0). The term acts in the null space of the feature Jacobian *where it
-//! matters*: q* lies on the self-motion manifold of the goal
-//! (`fk(q*) = x*`), so on that manifold (`φ = 0`, `∇φ = 0`) the only force
-//! left is `−∇P`, which moves the arm along its self-motion to q* without
-//! moving the marker to first order only when `∇P` is in the null space of
-//! J — in general it also has a task component, which the NF term balances;
-//! the goal image is still exact at the equilibrium q*, where both
-//! gradients vanish. V ≥ 0 with `V = 0` only at q* (φ = 0 needs
-//! `fk(q) = x*`, P = 0 needs q = q*), so q* is the global minimum of V.
-//! Other critical points of V (saddles, local minima where the NF and
-//! posture forces cancel) are not excluded by this argument; the sweep's
-//! convergence rate is the evidence on them.
+//! the posture enters as a **potential** `P(q) = ½ Σ k_i (q_i − q*_i)²`:
+//! `−∇P` does work `−dP/dt`, so P joins the energy and `dE/dt = −q̇ᵀBq̇`
+//! exactly as for the law without it (the computation of
+//! [`fovservo::SecondOrder`]'s docs with `αψ` replaced by V; gravity is
+//! cancelled by the model's g(q)). Because `P, L ≥ 0`,
+//! `α ψ(φ(q(t))) ≤ E(t) ≤ E(0)`: **a start with `E(0) < α ψ(1)` never
+//! reaches the FOV boundary** — the certificate of
+//! [`PandaServo::certificate`], with P and L counted in E(0).
+//!
+//! The stiffness `k_i` is put only on the joints whose column of `J`
+//! vanishes ([`Gains::posture`]; joint 7 for the marker on the flange axis,
+//! whose column is zero everywhere): there `∇P` lies in the null space of J
+//! at every q, so the posture never pushes the marker, and every equilibrium
+//! outside the limit zones with `J` of full rank has `Jᵀ∇_xφ = 0`, i.e.
+//! `∇_xφ = 0`: the goal (the prism NF's only critical point). A stiffness
+//! on the other joints ([`Gains::posture_task`], 0 by default) would shift
+//! the image equilibrium off the goal (measured: 20 px with 0.5 N m/rad).
+//! q* (with `fk(q*)` = the goal) is a global minimum of V. Equilibria in the
+//! limit zones, where the barrier balances the NF, are not excluded; the
+//! sweeps count them as timeouts.
 //!
 //! # Joint limits (proven)
 //! ℓ is C¹ (value and slope 0 at s = w), zero in the interior more than w
