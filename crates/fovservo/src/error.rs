@@ -134,6 +134,15 @@ pub enum Error {
         /// The exponent given.
         k: Real,
     },
+    /// An affine-factor NF's exponent is below m/2 (m affine factors), where
+    /// the proof that the goal is its only critical point starts (see
+    /// [`crate::Form`]).
+    AffineExponentTooSmall {
+        /// The exponent given.
+        k: Real,
+        /// The number m of affine factors of β.
+        factors: usize,
+    },
     /// A gain matrix is not symmetric positive definite.
     NotPositiveDefinite {
         /// The matrix's name.
@@ -213,6 +222,12 @@ impl fmt::Display for Error {
                 f,
                 "k = {k} is too small: the prism NF needs k ≥ 5 (β has 10 affine factors, and γ^(k/10) is convex \
                  only for k ≥ 5, which the proof that the goal is the only critical point uses)"
+            ),
+            Error::AffineExponentTooSmall { k, factors } => write!(
+                f,
+                "k = {k} is too small: the affine-factor NF needs k ≥ m/2 = {} (β has m = {factors} affine factors, \
+                 and γ^(k/m) is convex only for k ≥ m/2, which the proof that the goal is the only critical point uses)",
+                factors as Real / 2.0
             ),
             Error::NotPositiveDefinite { name, value } => write!(
                 f,

@@ -91,7 +91,7 @@ pub use control::{
 };
 pub use error::{Error, Unseen};
 pub use math::{Mat2, MatN, Pose2, Real, Vec2, VecN};
-pub use nav::{BoxNf, ChainNf, IntervalNf, NavigationFunction, Pullback, PulledBack};
+pub use nav::{BoxNf, ChainNf, Form, IntervalNf, NavigationFunction, Pullback, PulledBack};
 pub use rig::{Rig, RigKind, VisibleSet};
 pub use servo::{
     Calibration, Diagnostics, Dropped, FrameError, Joints, Normalised, PinholeIntrinsics, Pixel,

@@ -9,6 +9,15 @@
 //! ∇φ̃    = (γ^k + β)^{−1−1/k} (β ∇γ − (γ/k) ∇β)          valid for k > (2n + 3)/2
 //! ```
 //!
+//! # The affine-factor form ([`Form::Affine`], issue 11 §5)
+//! [`ChainNf::with_form`] with [`Form::Affine`] takes `g_i = s_i`, the slack
+//! itself: `β = Π_{i=0..n} s_i`, m = n + 1 positive affine factors, and the
+//! same `φ̃ = γ / (γ^k + β)^{1/k}`. On the facets where the paper's ρ_i = 0
+//! its factor is `s_i²`, so `∇φ̃ = 0` there (a plateau); the affine factor
+//! keeps `∇φ̃ = −∇β/(kγᵏ) ≠ 0` on every facet. The convex-over-concave proof
+//! below, with m = n + 1, gives the goal as the only critical point for
+//! k ≥ (n + 1)/2, which [`ChainNf::with_form`] requires (Case 1: k ≥ 1.5).
+//!
 //! Case 1 (parallel rig, eq. 2.17) is n = 2 with `lower = y_min`,
 //! `upper = y_max`, `ρ = (0, ρ, 0)`: `β = (y1 − y_min)² ((y2 − y1)² − ρ²) (y_max − y2)²`.
 //!
@@ -39,7 +48,9 @@
 //! over the (convex) interior: `F ≥ F(y₀) = 0`, i.e. `ψ ≥ t > 0` everywhere —
 //! but `ψ(y*) = 0`. So the goal is the only critical point for k ≥ n + 1;
 //! the constructor's bound k > (2n + 3)/2 of Prop. 2.1 is stronger, so this
-//! is **proven** for every chain NF it accepts.
+//! is **proven** for every chain NF it accepts. The affine form has m = n + 1
+//! factors, so the same argument needs k ≥ (n + 1)/2, which its constructor
+//! requires: **proven** for every affine chain NF it accepts too.
 //!
 //! # Note
 //! Prop. 2.1 is printed without brackets, `Π (y_{i+1} − y_i)² − ρ_i²`; the
@@ -54,7 +65,7 @@
 
 use crate::error::{self, Error};
 use crate::math::{MatN, Real, VecN};
-use crate::nav::{check_finite, finish_hessian, NavigationFunction};
+use crate::nav::{check_finite, finish_hessian, Form, NavigationFunction};
 #[cfg(not(feature = "std"))]
 #[allow(unused_imports)]
 use nalgebra::{ComplexField as _, RealField as _};
@@ -86,6 +97,7 @@ pub struct ChainNf<const N: usize> {
     collars: [Real; CHAIN_MAX + 1],
     k: Real,
     goal: VecN<N>,
+    form: Form,
 }
 
 /// Whether `k > 0` is a whole number below 2³¹, without a call: `fract`
@@ -125,6 +137,24 @@ impl<const N: usize> ChainNf<N> {
     /// [`Error::NotPositive`] for a negative collar, [`Error::ExponentTooSmall`],
     /// [`Error::GoalNotInside`], [`Error::NonFinite`].
     pub fn new(lower: Real, upper: Real, collars: &[Real], k: Real, goal: VecN<N>) -> Result<Self, Error> {
+        Self::with_form(lower, upper, collars, k, goal, Form::Paper)
+    }
+
+    /// The chain NF in the given [`Form`]: [`Form::Paper`] is
+    /// [`ChainNf::new`] (k > (2N + 3)/2); [`Form::Affine`] takes
+    /// `β = Π s_i` and needs k ≥ (N + 1)/2 (module doc: the proof).
+    ///
+    /// # Errors
+    /// As [`ChainNf::new`]; [`Error::AffineExponentTooSmall`] for the affine
+    /// form's k below (N + 1)/2.
+    pub fn with_form(
+        lower: Real,
+        upper: Real,
+        collars: &[Real],
+        k: Real,
+        goal: VecN<N>,
+        form: Form,
+    ) -> Result<Self, Error> {
         if N == 0 || N > CHAIN_MAX {
             return Err(Error::WrongDimension {
                 given: N,
@@ -158,9 +188,18 @@ impl<const N: usize> ChainNf<N> {
             });
         }
         error::finite("k", k)?;
-        let min = (2.0 * N as Real + 3.0) / 2.0;
-        if k <= min {
-            return Err(Error::ExponentTooSmall { k, min });
+        match form {
+            Form::Paper => {
+                let min = (2.0 * N as Real + 3.0) / 2.0;
+                if k <= min {
+                    return Err(Error::ExponentTooSmall { k, min });
+                }
+            }
+            Form::Affine => {
+                if k < Form::affine_min_k(N + 1) {
+                    return Err(Error::AffineExponentTooSmall { k, factors: N + 1 });
+                }
+            }
         }
         check_finite(&goal)?;
         let nf = Self {
@@ -169,6 +208,7 @@ impl<const N: usize> ChainNf<N> {
             collars: stored,
             k,
             goal,
+            form,
         };
         let (i, s) = nf.min_slack(&goal);
         if s <= 0.0 {
@@ -193,6 +233,11 @@ impl<const N: usize> ChainNf<N> {
     /// The exponent k.
     pub fn k(&self) -> Real {
         self.k
+    }
+
+    /// The form of β.
+    pub fn form(&self) -> Form {
+        self.form
     }
 
     /// `γ^k`, by repeated multiplication when k is a whole number (the
@@ -249,11 +294,11 @@ impl<const N: usize> ChainNf<N> {
             return Ok((0.0, 0.0, 0.0));
         }
         let [s0, s1, s2] = slacks;
-        let (d0, d1, d2) = (s0 + r0, s1 + r1, s2 + r2);
-        let (g0, g1, g2) = (s0 * (s0 + 2.0 * r0), s1 * (s1 + 2.0 * r1), s2 * (s2 + 2.0 * r2));
+        let form = self.form;
+        let ((g0, p0), (g1, p1), (g2, p2)) = (form.factor(s0, r0), form.factor(s1, r1), form.factor(s2, r2));
         let beta = g0 * g1 * g2;
-        let db_a = 2.0 * (d0 * g1 * g2 - d1 * g0 * g2);
-        let db_b = 2.0 * (d1 * g0 * g2 - d2 * g0 * g1);
+        let db_a = p0 * g1 * g2 - p1 * g0 * g2;
+        let db_b = p1 * g0 * g2 - p2 * g0 * g1;
         let s = self.gamma_pow_k(gamma) + beta;
         let root = 1.0 / self.root_k(s);
         let value = (gamma * root).min(1.0);
@@ -292,18 +337,19 @@ impl<const N: usize> ChainNf<N> {
             .fold((0, Real::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
     }
 
-    /// The factors g_i, the gaps d_i, and β; with `prod_except(i)` = Π_{l≠i} g_l.
+    /// The factors g_i, their slopes g_i'(s_i), and β; with `prod_except(i)` = Π_{l≠i} g_l.
     fn factors(&self, y: &VecN<N>) -> Factors {
         let mut f = Factors {
             g: [0.0; CHAIN_MAX + 1],
-            d: [0.0; CHAIN_MAX + 1],
+            slope: [0.0; CHAIN_MAX + 1],
+            curvature: self.form.factor_curvature(),
             others: [0.0; CHAIN_MAX + 1],
             n: N + 1,
         };
         for i in 0..=N {
-            let s = self.slack(y, i);
-            f.g[i] = s * (s + 2.0 * self.collars[i]);
-            f.d[i] = s + self.collars[i];
+            let (g, slope) = self.form.factor(self.slack(y, i), self.collars[i]);
+            f.g[i] = g;
+            f.slope[i] = slope;
         }
         // others[i] = Π_{l≠i} g_l from prefix and suffix products (no division,
         // so exact where some g_l = 0 on the boundary).
@@ -321,10 +367,13 @@ impl<const N: usize> ChainNf<N> {
     }
 }
 
-/// Work arrays of the factors `g_i` of β and the gaps `d_i = y_{i+1} − y_i`.
+/// Work arrays of the factors `g_i` of β and their slopes `g_i'(s_i)`
+/// (paper: `2 d_i`, `d_i = y_{i+1} − y_i`; affine: 1).
 struct Factors {
     g: [Real; CHAIN_MAX + 1],
-    d: [Real; CHAIN_MAX + 1],
+    slope: [Real; CHAIN_MAX + 1],
+    /// `g_i''` (paper 2, affine 0).
+    curvature: Real,
     /// Π_{l≠i} g_l.
     others: [Real; CHAIN_MAX + 1],
     n: usize,
@@ -343,21 +392,21 @@ impl Factors {
             .product()
     }
 
-    /// ∇g_i as (coefficient, y-index) pairs: +2d_i at y_{i+1}, −2d_i at y_i,
-    /// dropping the constant ends y_0 and y_{N+1}.
+    /// ∇g_i: +g_i' at y_{i+1}, −g_i' at y_i, dropping the constant ends
+    /// y_0 and y_{N+1}.
     fn grad_g<const N: usize>(&self, i: usize) -> VecN<N> {
         let mut v = VecN::<N>::zeros();
         if i < N {
-            v[i] += 2.0 * self.d[i];
+            v[i] += self.slope[i];
         }
         if i >= 1 {
-            v[i - 1] -= 2.0 * self.d[i];
+            v[i - 1] -= self.slope[i];
         }
         v
     }
 
-    /// ∇²g_i = 2 (e_{i+1} − e_i)(e_{i+1} − e_i)ᵀ.
-    fn hess_g<const N: usize>(i: usize) -> MatN<N> {
+    /// ∇²g_i = g_i'' (e_{i+1} − e_i)(e_{i+1} − e_i)ᵀ.
+    fn hess_g<const N: usize>(&self, i: usize) -> MatN<N> {
         let mut e = VecN::<N>::zeros();
         if i < N {
             e[i] = 1.0;
@@ -365,7 +414,7 @@ impl Factors {
         if i >= 1 {
             e[i - 1] = -1.0;
         }
-        e * e.transpose() * 2.0
+        e * e.transpose() * self.curvature
     }
 
     fn grad_beta<const N: usize>(&self) -> VecN<N> {
@@ -377,7 +426,7 @@ impl Factors {
     fn hess_beta<const N: usize>(&self) -> MatN<N> {
         let mut h = MatN::<N>::zeros();
         for i in 0..self.n {
-            h += Self::hess_g::<N>(i) * self.others[i];
+            h += self.hess_g::<N>(i) * self.others[i];
             for j in 0..self.n {
                 if j != i {
                     h += self.grad_g::<N>(i) * self.grad_g::<N>(j).transpose() * self.prod_except(i, j);
@@ -583,6 +632,131 @@ mod tests {
             let y = Vec2::new(-0.1 + eps, 0.15);
             let (v, g) = nf.value_and_gradient(&y).unwrap();
             assert!(v.is_finite() && v >= 0.0 && g.iter().all(|c| c.is_finite()));
+        }
+    }
+
+    fn affine(k: Real) -> ChainNf<2> {
+        ChainNf::with_form(
+            -0.5,
+            0.5,
+            &[0.0, 0.1, 0.0],
+            k,
+            Vec2::new(-0.1, 0.15),
+            Form::Affine,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn affine_case1_conforms_down_to_the_proven_bound() {
+        for k in [1.5, 2.0, 4.0] {
+            testing::check(&affine(k), &grid(60, -0.5, 0.5));
+        }
+    }
+
+    #[test]
+    fn affine_chain3_conforms() {
+        let nf = ChainNf::<3>::with_form(
+            -1.0,
+            1.0,
+            &[0.05, 0.1, 0.1, 0.05],
+            2.0,
+            VecN::<3>::new(-0.5, 0.0, 0.4),
+            Form::Affine,
+        )
+        .unwrap();
+        let mut samples = Vec::new();
+        for i in 0..12 {
+            for j in 0..12 {
+                for l in 0..12 {
+                    samples.push(VecN::<3>::new(
+                        -1.0 + i as Real / 6.0,
+                        -1.0 + j as Real / 6.0,
+                        -1.0 + l as Real / 6.0,
+                    ));
+                }
+            }
+        }
+        testing::check(&nf, &samples);
+    }
+
+    #[test]
+    fn affine_form_refuses_k_below_the_proof() {
+        let g = Vec2::new(-0.1, 0.15);
+        let e = ChainNf::<2>::with_form(-0.5, 0.5, &[0.0, 0.1, 0.0], 1.49, g, Form::Affine).unwrap_err();
+        assert!(
+            matches!(e, Error::AffineExponentTooSmall { factors: 3, .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("m/2 = 1.5"), "{e}");
+        assert!(ChainNf::<2>::with_form(-0.5, 0.5, &[0.0, 0.1, 0.0], 1.5, g, Form::Affine).is_ok());
+        // The paper's form keeps Prop. 2.1's bound.
+        assert!(matches!(
+            ChainNf::<2>::with_form(-0.5, 0.5, &[0.0, 0.1, 0.0], 3.0, g, Form::Paper),
+            Err(Error::ExponentTooSmall { .. })
+        ));
+        let e = ChainNf::<4>::with_form(
+            -1.0,
+            1.0,
+            &[0.0; 5],
+            2.0,
+            VecN::<4>::new(-0.6, -0.2, 0.2, 0.6),
+            Form::Affine,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(e, Error::AffineExponentTooSmall { factors: 5, .. }),
+            "{e}"
+        );
+    }
+
+    /// |∇φ̃| at distance t inside the facets y1 = y_min (at y2 = 0.3) and
+    /// y2 = y_max (at y1 = −0.3): the paper's squared factor makes it vanish
+    /// linearly in t (a plateau), the affine one keeps it O(1).
+    #[test]
+    fn the_affine_form_has_no_plateau_at_the_facets() {
+        let paper = case1();
+        let aff = affine(4.0);
+        for t in [1e-2, 1e-3, 1e-4, 1e-6] {
+            for y in [Vec2::new(-0.5 + t, 0.3), Vec2::new(-0.3, 0.5 - t)] {
+                let gp = paper.gradient(&y).unwrap().norm();
+                let ga = aff.gradient(&y).unwrap().norm();
+                println!(
+                    "t = {t:e}  y = ({:.6}, {:.6})  |∇φ̃| paper {gp:.6e}  affine {ga:.6e}",
+                    y[0], y[1]
+                );
+                assert!(gp < 60.0 * t, "paper {gp} at {t}");
+                assert!(ga > 1.0, "affine {ga} at {t}");
+            }
+        }
+        // On the facets themselves: value 1 for both, gradient 0 (paper) and
+        // the finite −∇β/(kγᵏ) (affine).
+        for y in [Vec2::new(-0.5, 0.3), Vec2::new(-0.3, 0.5)] {
+            assert_eq!(paper.gradient(&y).unwrap().norm(), 0.0);
+            let (v, g) = aff.value_and_gradient(&y).unwrap();
+            assert!((v - 1.0).abs() < 1e-15 && g.norm() > 1.0, "{v} {g}");
+        }
+    }
+
+    #[test]
+    fn affine_general_chain_agrees_with_the_case1_fast_path() {
+        // N = 2 takes the scalar path; the same NF as a 3-chain with one
+        // coordinate frozen is not available, so check the work-array path
+        // (hessian) against central differences of the fast gradient.
+        let nf = affine(2.0);
+        let y = Vec2::new(-0.2, 0.3);
+        let h = nf.hessian(&y).unwrap();
+        let step = 1e-6;
+        for j in 0..2 {
+            let mut yp = y;
+            let mut ym = y;
+            yp[j] += step;
+            ym[j] -= step;
+            let col = (nf.gradient(&yp).unwrap() - nf.gradient(&ym).unwrap()) / (2.0 * step);
+            assert!(
+                (col - h.column(j)).norm() < 1e-6 * (1.0 + h.norm()),
+                "{col} vs {h}"
+            );
         }
     }
 }

@@ -11,6 +11,11 @@
 //! - [`BoxNf`]: eq. 2.21 on a box, with the per-camera rescale of §2.3;
 //! - [`IntervalNf`]: the 1-D example of §4.3.
 //!
+//! Each polytope NF (chain, box, prism) comes in two [`Form`]s: the
+//! paper's, and the affine-factor form, whose β is the product of the
+//! facets' slacks themselves (no squared factor, so no plateau at the
+//! facets); see [`Form`] for the bound on k each needs and the proof.
+//!
 //! The dimension is a const generic because the chain NF exists for any n
 //! (and the 3-D stereo prism needs n = 3); everything stays on the stack.
 
@@ -23,6 +28,104 @@ pub use chain::{ChainNf, CHAIN_MAX};
 pub use interval::IntervalNf;
 pub use pullback::{Pullback, PulledBack};
 pub use square::BoxNf;
+
+/// Which obstacle function β a polytope NF uses: the paper's, or the
+/// product of the facets' slacks (the affine-factor form of issue 11 §5).
+///
+/// ```text
+/// chain, prism   paper:  β = Π_i s_i (s_i + 2ρ_i)       (= (y_{i+1} − y_i)² − ρ_i²;  s_i² where ρ_i = 0)
+///                affine: β = Π_i s_i                     (m = number of facets)
+/// box            paper:  eq. 2.21,  φ̃ = φ̄/(1 + φ̄),  φ̄ = ½ fᵀKf,  f_i = (s_i − s*_i)/sqrt(¼ − s_i²)
+///                affine: β = Π (½ ± s_i) (m = 4, s the rescaled image),  γ = (s − s*)ᵀK(s − s*)
+/// both chain-type forms:  φ̃ = γ / (γᵏ + β)^{1/k}
+/// ```
+///
+/// # Why the affine form (the paper's plateau)
+/// Where ρ_i = 0 the paper squares the slack, so `∇β`, and with it `∇φ̃`,
+/// vanishes on that facet: `1 − φ̃ ≈ β/(kγᵏ)` falls like the squared
+/// distance, and the flow crawls near `y1 = y_min` and `y2 = y_max`. With
+/// `β = Π s_i`, `1 − φ̃` falls linearly and `∇φ̃ = −∇β/(kγᵏ) ≠ 0` on the
+/// relative interior of every facet: the boundary is a regular level set
+/// (`nav::chain` tests measure both).
+///
+/// # The goal is the only critical point (proven for k ≥ m/2)
+/// Let β be a product of m affine functions `ℓ_j`, all positive on the
+/// (convex) interior, and `γ = eᵀKe`, `e = y − y*`, K positive definite
+/// (K = I for the chain and prism). The NF `φ̃ = (φ̄/(1 + φ̄))^{1/k}`,
+/// `φ̄ = γᵏ/β`, is an increasing function of `ψ = φ̄^{1/m} = γ^{k/m}/β^{1/m}`,
+/// so off the goal they have the same critical points.
+/// - `β^{1/m}`, the geometric mean of positive affine functions, is concave;
+/// - `γ^{k/m} = ‖K^{1/2} e‖^{2k/m}` is convex when `2k/m ≥ 1`, i.e. k ≥ m/2.
+///
+/// If `y₀ ≠ y*` in the interior were critical with `t = ψ(y₀) > 0`, then
+/// `∇γ^{k/m} = t ∇β^{1/m}` at y₀, so the convex function
+/// `F = γ^{k/m} − t β^{1/m}` has a zero gradient at y₀, hence its minimum
+/// there over the convex interior: `F ≥ F(y₀) = 0`, i.e. `ψ ≥ t > 0`
+/// everywhere, but `ψ(y*) = 0`. So the goal is the only critical point.
+/// It is a non-degenerate minimum (`∇²φ̃(y*) = 2 β(y*)^{−1/k} K`), φ̃ < 1
+/// inside (β > 0) and φ̃ = 1 on the boundary (β = 0, γ > 0): an NF on the
+/// polytope. The bound per NF, which the constructors require:
+///
+/// | NF | affine factors m | affine form needs | paper form needs |
+/// |---|---|---|---|
+/// | chain in ℝⁿ | n + 1 | k ≥ (n + 1)/2 (Case 1: k ≥ 1.5) | k > (2n + 3)/2 (Prop. 2.1) |
+/// | box | 4 | k ≥ 2 | (eq. 2.21, no k) |
+/// | stereo prism | 5 | k ≥ 2.5 | k ≥ 5 (m = 10) |
+///
+/// For k < 2 the term `γᵏ` is C² but not C^∞ at the goal (`‖e‖^{2k}`); the
+/// NF is then C² (what the Hessian and the Morse property need).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Form {
+    /// The paper's factors (Prop. 2.1, eq. 2.17, eq. 2.21, and the prism's
+    /// `d_i² − ρ_i²`).
+    #[default]
+    Paper,
+    /// The unsquared slacks: `β = Π s_i`.
+    Affine,
+}
+
+impl Form {
+    /// The name used in scenario files: `"paper"` or `"affine"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Form::Paper => "paper",
+            Form::Affine => "affine",
+        }
+    }
+
+    /// The form named `name` (`"paper"` or `"affine"`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "paper" => Some(Form::Paper),
+            "affine" => Some(Form::Affine),
+            _ => None,
+        }
+    }
+
+    /// The chain/prism factor `g(s)` of a facet with slack `s` and collar ρ,
+    /// with `g'(s)`: paper `(s (s + 2ρ), 2 (s + ρ))`, affine `(s, 1)`.
+    #[inline(always)]
+    pub fn factor(self, s: Real, rho: Real) -> (Real, Real) {
+        match self {
+            Form::Paper => (s * (s + 2.0 * rho), 2.0 * (s + rho)),
+            Form::Affine => (s, 1.0),
+        }
+    }
+
+    /// `g''(s)`: 2 for the paper's factors, 0 for the affine ones.
+    #[inline(always)]
+    pub fn factor_curvature(self) -> Real {
+        match self {
+            Form::Paper => 2.0,
+            Form::Affine => 0.0,
+        }
+    }
+
+    /// The least k of the affine form with `m` affine factors, `m/2`.
+    pub fn affine_min_k(m: usize) -> Real {
+        m as Real / 2.0
+    }
+}
 
 use crate::error::Error;
 use crate::math::{MatN, Real, VecN};

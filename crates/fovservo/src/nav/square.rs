@@ -31,6 +31,24 @@
 //! `f_i'' = (3 s_i (¼ − s_i s*_i) − s*_i q_i²) / q_i⁵`; it is exact inside and
 //! reports [`Error::NotRepresentable`] where it overflows.
 //!
+//! # The affine-factor form ([`Form::Affine`], [`BoxNf::affine`])
+//! In the rescaled coordinates, with the four slacks of the box as affine
+//! factors:
+//!
+//! ```text
+//! β = (½ + s₁)(½ − s₁)(½ + s₂)(½ − s₂) = q₁² q₂²      m = 4 positive affine factors
+//! γ = eᵀ K e,  e = s − s*                              (K positive definite)
+//! φ̃ = γ / (γᵏ + β)^{1/k}                              k ≥ 2
+//! ∇_s φ̃ = S^{−1−1/k} (β ∇γ − (γ/k) ∇β),  S = γᵏ + β,  ∇γ = 2Ke,  ∇β = −2 (s₁ q₂², s₂ q₁²)
+//! ```
+//!
+//! The convex-over-concave argument of [`Form`] (β a product of m = 4
+//! positive affine factors, `γ^{k/4}` convex for k ≥ 2) **proves** the goal
+//! the only critical point for k ≥ 2, which [`BoxNf::affine`] requires. It is
+//! smooth up to the sides (its Hessian is bounded there, where eq. 2.21's
+//! grows like t^{−1/2} when K₁₂ ≠ 0), and `∇φ̃ = −∇β/(kγᵏ) ≠ 0` on every side
+//! but the corners.
+//!
 //! | paper | code | meaning |
 //! |---|---|---|
 //! | y_min, y_max | `lower[i]`, `upper[i]` | camera i's FOV limits |
@@ -39,7 +57,7 @@
 
 use crate::error::{self, Error};
 use crate::math::{Mat2, Real, Vec2};
-use crate::nav::{check_finite, finish_hessian, NavigationFunction};
+use crate::nav::{check_finite, finish_hessian, Form, NavigationFunction};
 #[cfg(not(feature = "std"))]
 #[allow(unused_imports)]
 use nalgebra::{ComplexField as _, RealField as _};
@@ -65,6 +83,9 @@ pub struct BoxNf {
     gain: Mat2,
     goal: Vec2,
     goal_s: Vec2,
+    form: Form,
+    /// The affine form's exponent (unused by the paper's form).
+    k: Real,
 }
 
 impl BoxNf {
@@ -75,6 +96,36 @@ impl BoxNf {
     /// [`Error::NotPositiveDefinite`], [`Error::GoalNotInside`],
     /// [`Error::NonFinite`].
     pub fn new(lower: [Real; 2], upper: [Real; 2], gain: Mat2, goal: Vec2) -> Result<Self, Error> {
+        Self::build(lower, upper, gain, goal, Form::Paper, 0.0)
+    }
+
+    /// The affine-factor box NF (module doc) with gain `K`, exponent k ≥ 2
+    /// and goal `y*` strictly inside.
+    ///
+    /// # Errors
+    /// As [`BoxNf::new`]; [`Error::AffineExponentTooSmall`] for k < 2.
+    pub fn affine(
+        lower: [Real; 2],
+        upper: [Real; 2],
+        gain: Mat2,
+        k: Real,
+        goal: Vec2,
+    ) -> Result<Self, Error> {
+        error::finite("k", k)?;
+        if k < Form::affine_min_k(4) {
+            return Err(Error::AffineExponentTooSmall { k, factors: 4 });
+        }
+        Self::build(lower, upper, gain, goal, Form::Affine, k)
+    }
+
+    fn build(
+        lower: [Real; 2],
+        upper: [Real; 2],
+        gain: Mat2,
+        goal: Vec2,
+        form: Form,
+        k: Real,
+    ) -> Result<Self, Error> {
         error::range("fov of camera 1", lower[0], upper[0])?;
         error::range("fov of camera 2", lower[1], upper[1])?;
         for &v in gain.iter() {
@@ -102,6 +153,8 @@ impl BoxNf {
             gain,
             goal,
             goal_s: Vec2::zeros(),
+            form,
+            k,
         };
         let (constraint, slack) = nf.min_slack(&goal);
         if slack <= 0.0 {
@@ -140,6 +193,19 @@ impl BoxNf {
         self.gain
     }
 
+    /// The form of the NF.
+    pub fn form(&self) -> Form {
+        self.form
+    }
+
+    /// The affine form's exponent k (`None` for the paper's eq. 2.21).
+    pub fn k(&self) -> Option<Real> {
+        match self.form {
+            Form::Paper => None,
+            Form::Affine => Some(self.k),
+        }
+    }
+
     /// The rescaled goal `s*`.
     pub fn goal_rescaled(&self) -> Vec2 {
         self.goal_s
@@ -165,6 +231,9 @@ impl BoxNf {
     /// `∇_s φ̃` in the rescaled coordinates, with the value.
     pub fn value_and_gradient_rescaled(&self, y: &Vec2) -> Result<(Real, Vec2), Error> {
         self.check(y)?;
+        if self.form == Form::Affine {
+            return self.affine_terms(y).map(|t| (t.value, t.grad));
+        }
         let s = self.rescale(y);
         let e = s - self.goal_s;
         let q = Vec2::new(
@@ -205,6 +274,9 @@ impl BoxNf {
     /// `∇²_s φ̃` in the rescaled coordinates.
     pub fn hessian_rescaled(&self, y: &Vec2) -> Result<Mat2, Error> {
         self.check(y)?;
+        if self.form == Form::Affine {
+            return self.affine_hessian(y);
+        }
         let s = self.rescale(y);
         let ss = self.goal_s;
         let q2 = Vec2::new((0.5 - s[0]) * (0.5 + s[0]), (0.5 - s[1]) * (0.5 + s[1]));
@@ -230,6 +302,77 @@ impl BoxNf {
         let hess_bar = fp_m * self.gain * fp_m + Mat2::from_diagonal(&fpp.component_mul(&kf));
         let one = 1.0 + phibar;
         finish_hessian(hess_bar / (one * one) - grad_bar * grad_bar.transpose() * (2.0 / (one * one * one)))
+    }
+}
+
+/// The affine form's pieces at one point (rescaled coordinates).
+struct AffineTerms {
+    value: Real,
+    grad: Vec2,
+    gamma: Real,
+    grad_gamma: Vec2,
+    beta: Real,
+    grad_beta: Vec2,
+    s: Vec2,
+    q2: Vec2,
+}
+
+impl BoxNf {
+    /// φ̃ and ∇_s φ̃ of the affine form, with γ, β and their gradients.
+    fn affine_terms(&self, y: &Vec2) -> Result<AffineTerms, Error> {
+        let s = self.rescale(y);
+        let e = s - self.goal_s;
+        let q2 = Vec2::new(
+            ((0.5 - s[0]) * (0.5 + s[0])).max(0.0),
+            ((0.5 - s[1]) * (0.5 + s[1])).max(0.0),
+        );
+        let ke = self.gain * e;
+        let gamma = e.dot(&ke);
+        let beta = q2[0] * q2[1];
+        let grad_gamma = ke * 2.0;
+        let grad_beta = Vec2::new(-2.0 * s[0] * q2[1], -2.0 * s[1] * q2[0]);
+        let (value, grad) = if gamma == 0.0 {
+            (0.0, Vec2::zeros())
+        } else {
+            let sum = gamma.powf(self.k) + beta;
+            let root = sum.powf(-1.0 / self.k);
+            (
+                (gamma * root).min(1.0),
+                (grad_gamma * beta - grad_beta * (gamma / self.k)) * (root / sum),
+            )
+        };
+        if !value.is_finite() || !grad.iter().all(|v| v.is_finite()) {
+            return Err(Error::NotRepresentable { what: "the box NF" });
+        }
+        Ok(AffineTerms {
+            value,
+            grad,
+            gamma,
+            grad_gamma,
+            beta,
+            grad_beta,
+            s,
+            q2,
+        })
+    }
+
+    /// `∇²_s φ̃` of the affine form: with `w = β∇γ − (γ/k)∇β`,
+    /// `∇S = kγ^{k−1}∇γ + ∇β`, `Dw = ∇γ∇βᵀ + β∇²γ − (1/k)∇β∇γᵀ − (γ/k)∇²β`,
+    /// `∇²φ̃ = S^p (Dw + (p/S) w ∇Sᵀ)`, `p = −1 − 1/k`; `∇²γ = 2K`,
+    /// `∇²β = [[−2q₂², 4s₁s₂], [4s₁s₂, −2q₁²]]`.
+    fn affine_hessian(&self, y: &Vec2) -> Result<Mat2, Error> {
+        let t = self.affine_terms(y)?;
+        let k = self.k;
+        let sum = t.gamma.powf(k) + t.beta;
+        let p = -1.0 - 1.0 / k;
+        let w = t.grad_gamma * t.beta - t.grad_beta * (t.gamma / k);
+        let grad_sum = t.grad_gamma * (k * t.gamma.powf(k - 1.0)) + t.grad_beta;
+        let cross = 4.0 * t.s[0] * t.s[1];
+        let hess_beta = Mat2::new(-2.0 * t.q2[1], cross, cross, -2.0 * t.q2[0]);
+        let dw = t.grad_gamma * t.grad_beta.transpose() + self.gain * (2.0 * t.beta)
+            - t.grad_beta * t.grad_gamma.transpose() / k
+            - hess_beta * (t.gamma / k);
+        finish_hessian((dw + w * grad_sum.transpose() * (p / sum)) * sum.powf(p))
     }
 }
 
@@ -339,5 +482,59 @@ mod tests {
             BoxNf::new([0.5, -0.5], [0.5, 0.5], Mat2::identity(), g),
             Err(Error::EmptyRange { .. })
         ));
+    }
+
+    #[test]
+    fn affine_box_conforms_identity_and_coupled_gain() {
+        for k in [2.0, 4.0] {
+            let nf = BoxNf::affine(
+                [-0.5, -0.5],
+                [0.5, 0.5],
+                Mat2::identity(),
+                k,
+                Vec2::new(0.1, -0.2),
+            )
+            .unwrap();
+            testing::check(&nf, &grid(50, Vec2::new(-0.5, -0.5), Vec2::new(0.5, 0.5)));
+            let g = Mat2::new(2.0, 0.7, 0.7, 1.0);
+            let nf = BoxNf::affine([-0.6, -0.3], [0.4, 0.5], g, k, Vec2::new(0.2, 0.3)).unwrap();
+            testing::check(&nf, &grid(50, Vec2::new(-0.6, -0.3), Vec2::new(0.4, 0.5)));
+        }
+    }
+
+    #[test]
+    fn affine_box_refuses_k_below_2_and_is_regular_on_the_sides() {
+        let g = Vec2::new(0.1, -0.2);
+        let e = BoxNf::affine([-0.5, -0.5], [0.5, 0.5], Mat2::identity(), 1.9, g).unwrap_err();
+        assert!(
+            matches!(e, Error::AffineExponentTooSmall { factors: 4, .. }),
+            "{e}"
+        );
+        let k = Mat2::new(2.0, 0.7, 0.7, 1.0);
+        let aff = BoxNf::affine([-0.5, -0.5], [0.5, 0.5], k, 2.0, g).unwrap();
+        let paper = BoxNf::new([-0.5, -0.5], [0.5, 0.5], k, g).unwrap();
+        for y in [
+            Vec2::new(0.5, 0.0),
+            Vec2::new(-0.5, 0.3),
+            Vec2::new(0.2, 0.5),
+            Vec2::new(0.0, -0.5),
+        ] {
+            let (v, grad) = aff.value_and_gradient(&y).unwrap();
+            assert!((v - 1.0).abs() < 1e-15 && grad.norm() > 0.1, "{v} {grad}");
+        }
+        // Approaching a side with K₁₂ ≠ 0: the paper's Hessian grows like
+        // t^{−1/2}, the affine one stays bounded.
+        let (ha, hp): (Vec<Real>, Vec<Real>) = [1e-4, 1e-6, 1e-8]
+            .iter()
+            .map(|t| {
+                let y = Vec2::new(0.5 - t, 0.2);
+                (aff.hessian(&y).unwrap().norm(), paper.hessian(&y).unwrap().norm())
+            })
+            .unzip();
+        assert!(hp[2] > 50.0 * hp[0], "paper {hp:?}");
+        assert!(
+            ha[2] < 1.01 * ha[0] + 1e-9 && ha[2] > 0.99 * ha[0] - 1e-9,
+            "affine {ha:?}"
+        );
     }
 }

@@ -42,10 +42,18 @@
 //! nodes, Newton runs started within 1e-3 of the boundary are dropped, and
 //! gradient flows converge to minima, so they cannot find saddles.
 
+//! # The affine-factor form ([`Form::Affine`], issue 11 §5)
+//! [`PrismNf::with_form`] with [`Form::Affine`] takes the five slacks
+//! themselves, `β = Π_{i=0..4} s_i` (`s_i = d_i − ρ_i`): m = 5 positive
+//! affine factors, so the same argument proves the goal the only critical
+//! point for k ≥ m/2 = 2.5, which the constructor requires. The paper-style
+//! factors `d_i²` (ρ_i = 0) make `∇φ̃` vanish on four of the five facets; the
+//! affine ones keep `∇φ̃ = −∇β/(kγᵏ) ≠ 0` on every facet.
+
 use crate::camera::Fov;
 use crate::error::{self, Error};
 use crate::math::Real;
-use crate::nav::{check_finite, finish_hessian, NavigationFunction};
+use crate::nav::{check_finite, finish_hessian, Form, NavigationFunction};
 
 use super::{Mat3, Vec3};
 #[cfg(not(feature = "std"))]
@@ -76,6 +84,7 @@ pub struct PrismNf {
     rho: [Real; FACETS],
     k: Real,
     goal: Vec3,
+    form: Form,
 }
 
 impl PrismNf {
@@ -88,6 +97,24 @@ impl PrismNf {
     /// the collar), [`Error::PrismExponentTooSmall`], [`Error::GoalNotInside`],
     /// [`Error::NonFinite`].
     pub fn new(columns: Fov, rows: Fov, collar: Real, k: Real, goal: Vec3) -> Result<Self, Error> {
+        Self::with_form(columns, rows, collar, k, goal, Form::Paper)
+    }
+
+    /// The prism NF in the given [`Form`]: [`Form::Paper`] is
+    /// [`PrismNf::new`] (k ≥ 5); [`Form::Affine`] takes `β = Π s_i` and needs
+    /// k ≥ 2.5 (module doc: the proof).
+    ///
+    /// # Errors
+    /// As [`PrismNf::new`]; [`Error::AffineExponentTooSmall`] for the affine
+    /// form's k below 2.5.
+    pub fn with_form(
+        columns: Fov,
+        rows: Fov,
+        collar: Real,
+        k: Real,
+        goal: Vec3,
+        form: Form,
+    ) -> Result<Self, Error> {
         error::positive("collar", collar)?;
         if collar >= columns.width() {
             return Err(Error::EmptyRange {
@@ -97,8 +124,12 @@ impl PrismNf {
             });
         }
         error::finite("k", k)?;
-        if k < 5.0 {
-            return Err(Error::PrismExponentTooSmall { k });
+        match form {
+            Form::Paper if k < 5.0 => return Err(Error::PrismExponentTooSmall { k }),
+            Form::Affine if k < Form::affine_min_k(FACETS) => {
+                return Err(Error::AffineExponentTooSmall { k, factors: FACETS })
+            }
+            _ => {}
         }
         check_finite(&goal)?;
         let nf = Self {
@@ -113,6 +144,7 @@ impl PrismNf {
             rho: [0.0, collar, 0.0, 0.0, 0.0],
             k,
             goal,
+            form,
         };
         let (constraint, slack) = nf.min_slack(&goal);
         if slack <= 0.0 {
@@ -129,6 +161,11 @@ impl PrismNf {
     /// The exponent k.
     pub fn k(&self) -> Real {
         self.k
+    }
+
+    /// The form of β.
+    pub fn form(&self) -> Form {
+        self.form
     }
 
     /// Facet `i` (0..5, numbered as the constraints above): `(a_i, b_i, ρ_i)`
@@ -150,14 +187,12 @@ impl PrismNf {
             .fold((0, Real::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
     }
 
-    /// g_i, d_i and Π_{l≠i} g_l.
+    /// g_i, the slopes g_i'(s_i) (paper `2 d_i`, affine 1) and Π_{l≠i} g_l.
     fn factors(&self, y: &Vec3) -> ([Real; FACETS], [Real; FACETS], [Real; FACETS]) {
         let mut g = [0.0; FACETS];
         let mut d = [0.0; FACETS];
         for i in 0..FACETS {
-            let s = self.slack(y, i);
-            g[i] = s * (s + 2.0 * self.rho[i]);
-            d[i] = s + self.rho[i];
+            (g[i], d[i]) = self.form.factor(self.slack(y, i), self.rho[i]);
         }
         let mut others = [1.0; FACETS];
         let mut prefix = 1.0;
@@ -203,7 +238,7 @@ impl NavigationFunction<3> for PrismNf {
         }
         let (g, d, others) = self.factors(y);
         let beta: Real = g.iter().product();
-        let grad_beta = (0..FACETS).fold(Vec3::zeros(), |acc, i| acc + self.a[i] * (2.0 * d[i] * others[i]));
+        let grad_beta = (0..FACETS).fold(Vec3::zeros(), |acc, i| acc + self.a[i] * (d[i] * others[i]));
         let s = gamma.powf(self.k) + beta;
         let root = s.powf(-1.0 / self.k);
         let value = (gamma * root).min(1.0);
@@ -221,11 +256,12 @@ impl NavigationFunction<3> for PrismNf {
         let k = self.k;
         let (g, d, others) = self.factors(y);
         let beta: Real = g.iter().product();
-        let grad_g: [Vec3; FACETS] = core::array::from_fn(|i| self.a[i] * (2.0 * d[i]));
+        let grad_g: [Vec3; FACETS] = core::array::from_fn(|i| self.a[i] * d[i]);
+        let curvature = self.form.factor_curvature();
         let grad_beta = (0..FACETS).fold(Vec3::zeros(), |acc, i| acc + grad_g[i] * others[i]);
         let mut hess_beta = Mat3::zeros();
         for i in 0..FACETS {
-            hess_beta += self.a[i] * self.a[i].transpose() * (2.0 * others[i]);
+            hess_beta += self.a[i] * self.a[i].transpose() * (curvature * others[i]);
             for j in 0..FACETS {
                 if j != i {
                     let pij: Real = (0..FACETS).filter(|&l| l != i && l != j).map(|l| g[l]).product();
@@ -277,6 +313,50 @@ mod tests {
                 &nf,
                 &lattice(18, Vec3::new(-0.64, -0.64, -0.48), Vec3::new(0.64, 0.64, 0.48)),
             );
+        }
+    }
+
+    #[test]
+    fn affine_prism_nf_passes_the_nf_conformance_suite() {
+        let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
+        for (k, goal) in [
+            (2.5, Vec3::new(-0.1, 0.1, 0.05)),
+            (4.0, Vec3::new(-0.5, 0.3, -0.4)),
+        ] {
+            let nf = PrismNf::with_form(cols, rows, 0.05, k, goal, Form::Affine).unwrap();
+            testing::check(
+                &nf,
+                &lattice(18, Vec3::new(-0.64, -0.64, -0.48), Vec3::new(0.64, 0.64, 0.48)),
+            );
+        }
+    }
+
+    #[test]
+    fn affine_prism_refuses_k_below_the_proof_and_keeps_a_gradient_on_every_facet() {
+        let (cols, rows) = (Fov::new(-0.6, 0.6).unwrap(), Fov::new(-0.45, 0.45).unwrap());
+        let goal = Vec3::new(-0.1, 0.1, 0.0);
+        let e = PrismNf::with_form(cols, rows, 0.05, 2.4, goal, Form::Affine).unwrap_err();
+        assert!(
+            matches!(e, Error::AffineExponentTooSmall { factors: 5, .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("2.5"), "{e}");
+        let affine = PrismNf::with_form(cols, rows, 0.05, 2.5, goal, Form::Affine).unwrap();
+        let paper = PrismNf::new(cols, rows, 0.05, 5.0, goal).unwrap();
+        // A point on each facet: value 1; the affine gradient is O(1) there,
+        // the paper's vanishes on the four facets with ρ = 0.
+        for (y, squared) in [
+            (Vec3::new(-0.6, 0.2, 0.1), true),
+            (Vec3::new(0.0, 0.05, 0.1), false),
+            (Vec3::new(-0.2, 0.6, 0.1), true),
+            (Vec3::new(-0.2, 0.2, -0.45), true),
+            (Vec3::new(-0.2, 0.2, 0.45), true),
+        ] {
+            let (v, g) = affine.value_and_gradient(&y).unwrap();
+            assert!((v - 1.0).abs() < 1e-15 && g.norm() > 0.1, "affine {v} {g} at {y}");
+            let (v, g) = paper.value_and_gradient(&y).unwrap();
+            assert!((v - 1.0).abs() < 1e-15, "{v}");
+            assert_eq!(g.norm() == 0.0, squared, "paper {g} at {y}");
         }
     }
 }

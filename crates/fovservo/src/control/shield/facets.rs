@@ -27,7 +27,7 @@
 use crate::camera::PlanarCamera;
 use crate::error::Error;
 use crate::math::{Real, Vec2, VecN};
-use crate::nav::{BoxNf, ChainNf, NavigationFunction, Pullback, CHAIN_MAX};
+use crate::nav::{BoxNf, ChainNf, Form, NavigationFunction, Pullback, CHAIN_MAX};
 use crate::stereo::{PrismNf, StereoPullback, Vec3};
 #[cfg(not(feature = "std"))]
 #[allow(unused_imports)]
@@ -186,16 +186,17 @@ fn least_slack<const N: usize>(w: VecN<N>, c: Real, lo: VecN<N>, hi: VecN<N>) ->
 /// ```text
 /// φ̃ = γ / (γᵏ + β)^{1/k} = (γᵏ / (γᵏ + β))^{1/k}   increasing in γ, decreasing in β ≥ 0
 /// γ ≤ γ̄ = Σ_i max((lo_i − y*_i)², (hi_i − y*_i)²)
-/// β = Π g_j,  g_j = s_j (s_j + 2ρ_j) increasing in the slack s_j ≥ 0,  s_j ≥ s̲_j (least over the box)
+/// β = Π g_j,  g_j = s_j (s_j + 2ρ_j) (paper) or s_j (affine form), increasing in the slack s_j ≥ 0,
+///             s_j ≥ s̲_j (least over the box)
 /// φ̃ ≤ γ̄ / (γ̄ᵏ + Π g_j(s̲_j))^{1/k}
 /// ```
-fn product_bound(gamma: Real, k: Real, slacks: impl Iterator<Item = (Real, Real)>) -> Real {
+fn product_bound(gamma: Real, k: Real, form: Form, slacks: impl Iterator<Item = (Real, Real)>) -> Real {
     let mut beta = 1.0;
     for (s, rho) in slacks {
         if s.is_nan() || s <= 0.0 {
             return 1.0;
         }
-        beta *= s * (s + 2.0 * rho);
+        beta *= form.factor(s, rho).0;
     }
     if gamma <= 0.0 {
         return 0.0;
@@ -240,6 +241,7 @@ impl<const N: usize> PolytopeNf<N> for ChainNf<N> {
         product_bound(
             gamma,
             self.k(),
+            self.form(),
             facets
                 .as_slice()
                 .iter()
@@ -266,6 +268,7 @@ impl PolytopeNf<3> for PrismNf {
         product_bound(
             gamma,
             self.k(),
+            self.form(),
             (0..5).map(|i| {
                 let (a, b, rho) = self.facet(i);
                 (least_slack(a, b - rho, lo, hi), rho)
@@ -302,9 +305,24 @@ impl PolytopeNf<2> for BoxNf {
     /// f ∈ F = Π [f_i(s̲_i), f_i(s̄_i)];  φ̄ = ½ fᵀ K f convex, so max over F at one of its 4 corners
     /// φ̃ = φ̄ / (1 + φ̄) increasing in φ̄
     /// ```
+    ///
+    /// The affine form: `γ = eᵀKe` is convex, so its maximum over the box
+    /// of `s` is at one of the 4 corners; each slack `½ ± s_i` is least at
+    /// one end; then [`product_bound`].
     fn value_bound(&self, lo: Vec2, hi: Vec2) -> Real {
         let (s_lo, s_hi) = (self.rescale(&lo), self.rescale(&hi));
         let goal = self.goal_rescaled();
+        if let Some(k) = self.k() {
+            let mut gamma: Real = 0.0;
+            for s1 in [s_lo[0], s_hi[0]] {
+                for s2 in [s_lo[1], s_hi[1]] {
+                    let e = Vec2::new(s1, s2) - goal;
+                    gamma = gamma.max(e.dot(&(self.gain() * e)));
+                }
+            }
+            let slacks = [0.5 + s_lo[0], 0.5 - s_hi[0], 0.5 + s_lo[1], 0.5 - s_hi[1]];
+            return product_bound(gamma, k, Form::Affine, slacks.into_iter().map(|s| (s, 0.0)));
+        }
         let mut ends = [[0.0; 2]; 2];
         for i in 0..2 {
             for (j, s) in [s_lo[i], s_hi[i]].into_iter().enumerate() {
