@@ -78,6 +78,18 @@ impl Certificate {
 pub fn certify(rig: &Rig, gain: Mat2, goal: Vec2, grid: usize, flows: usize) -> Result<Certificate, String> {
     let [f1, f2] = rig.fovs();
     let nf = BoxNf::new([f1.min(), f2.min()], [f1.max(), f2.max()], gain, goal).map_err(|e| e.to_string())?;
+    certify_nf(rig, nf, grid, flows)
+}
+
+/// [`certify`] for a given box NF on `rig`, in either form (the paper's
+/// eq. 2.21 or the affine-factor form, `fovservo::Form`); its limits must be
+/// the rig's FOVs.
+///
+/// # Errors
+/// As [`certify`].
+pub fn certify_nf(rig: &Rig, nf: BoxNf, grid: usize, flows: usize) -> Result<Certificate, String> {
+    let [f1, f2] = rig.fovs();
+    let goal = fovservo::NavigationFunction::goal(&nf);
     let phi = Pullback::new(*rig, nf).map_err(|e| e.to_string())?;
     let quad = rig
         .visible_set()
@@ -134,6 +146,17 @@ pub fn certify(rig: &Rig, gain: Mat2, goal: Vec2, grid: usize, flows: usize) -> 
                 };
                 z -= step;
                 if step.norm() < 1e-13 * (1.0 + z.norm()) {
+                    // A limit within 1e-3 of the boundary is a boundary
+                    // point, not an interior critical point: the affine
+                    // form's ∇φ̃ vanishes at the box's corners, where φ̃ = 1
+                    // (the paper's form excludes the corners). Dropped, as
+                    // the stereo certifier does; docs/proofs.md says what
+                    // this can miss.
+                    if rig.image(z).map_or(true, |y| {
+                        fovservo::NavigationFunction::boundary_distance(&nf, &y) < 1e-3
+                    }) {
+                        break;
+                    }
                     newton.0 += 1;
                     if (z - x_goal).norm() > 1e-6 {
                         newton.1 += 1;

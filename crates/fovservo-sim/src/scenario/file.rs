@@ -369,6 +369,31 @@ pub struct NavSection {
     /// Box: K.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gain: Option<[[f64; 2]; 2]>,
+    /// `"paper"` (default: the paper's factors) or `"affine"` (β the product
+    /// of the facets' slacks, no plateau at the facets; `fovservo::Form`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub form: Option<String>,
+}
+
+impl NavSection {
+    /// The NF's form from `nav.form` (absent: the paper's).
+    ///
+    /// # Errors
+    /// `nav.form` other than `"paper"` or `"affine"`.
+    pub fn form(&self) -> Result<fovservo::Form, super::ScenarioError> {
+        match self.form.as_deref() {
+            None => Ok(fovservo::Form::Paper),
+            Some(name) => fovservo::Form::from_name(name).ok_or_else(|| {
+                super::ScenarioError::new(
+                    "nav.form",
+                    format!(
+                        "\"{name}\" is not allowed: use \"paper\" (the paper's factors) or \"affine\" (β the \
+                         product of the facets' slacks, k ≥ m/2)"
+                    ),
+                )
+            }),
+        }
+    }
 }
 
 /// `[goal]`.

@@ -199,6 +199,7 @@ fn default_nav(file: &ScenarioFile, rig: &Rig, goal: &[f64]) -> Result<NavSectio
         upper: None,
         collars: None,
         gain: None,
+        form: None,
     };
     Ok(match rig.kind() {
         RigKind::Parallel { .. } => {
@@ -417,7 +418,12 @@ fn build_rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, Scen
     match (nav.kind.as_str(), rig.kind()) {
         ("chain", RigKind::Parallel { .. }) => {
             unused("nav.gain", nav.gain.is_some(), "by the chain NF")?;
-            let k = required("nav.k", nav.k, "the chain exponent, a number > 3.5")?;
+            let form = nav.form()?;
+            let k = required(
+                "nav.k",
+                nav.k,
+                "the chain exponent, a number > 3.5 (form = \"affine\": ≥ 1.5)",
+            )?;
             let collar = required(
                 "nav.collar",
                 nav.collar,
@@ -432,13 +438,15 @@ fn build_rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, Scen
                 ));
             }
             let f = rig.camera(0).fov;
-            let nf =
-                ChainNf::<2>::new(f.min(), f.max(), &[0.0, collar, 0.0], k, goal).map_err(|e| match e {
+            let nf = ChainNf::<2>::with_form(f.min(), f.max(), &[0.0, collar, 0.0], k, goal, form).map_err(
+                |e| match e {
                     fovservo::Error::ExponentTooSmall { .. }
+                    | fovservo::Error::AffineExponentTooSmall { .. }
                     | fovservo::Error::NonFinite { name: "k", .. } => core_err("nav.k", k, e),
                     fovservo::Error::GoalNotInside { .. } => goal_err(e),
                     _ => core_err("nav.collar", collar, e),
-                })?;
+                },
+            )?;
             Pullback::new(rig, nf).map(Model::ParallelChain).map_err(goal_err)
         }
         ("chain", _) => Err(ScenarioError::new(
@@ -452,7 +460,14 @@ fn build_rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, Scen
              unbounded cone: use kind = \"chain\"",
         )),
         ("box", _) => {
-            unused("nav.k", nav.k.is_some(), "by the box NF")?;
+            let form = nav.form()?;
+            if form == fovservo::Form::Paper {
+                unused(
+                    "nav.k",
+                    nav.k.is_some(),
+                    "by the paper's box NF (eq. 2.21; form = \"affine\" takes k ≥ 2)",
+                )?;
+            }
             unused("nav.collar", nav.collar.is_some(), "by the box NF")?;
             let hyp = rig.visible_set().hypothesis();
             if !hyp.all() {
@@ -489,11 +504,20 @@ fn build_rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, Scen
             }
             let gain = Mat2::new(k[0][0], k[0][1], k[1][0], k[1][1]);
             let [f1, f2] = rig.fovs();
-            let nf =
-                BoxNf::new([f1.min(), f2.min()], [f1.max(), f2.max()], gain, goal).map_err(|e| match e {
-                    fovservo::Error::GoalNotInside { .. } => goal_err(e),
-                    _ => core_err("nav.gain", format!("{k:?}"), e),
-                })?;
+            let (lo, hi) = ([f1.min(), f2.min()], [f1.max(), f2.max()]);
+            let nf = match form {
+                fovservo::Form::Paper => BoxNf::new(lo, hi, gain, goal),
+                fovservo::Form::Affine => {
+                    let exponent = required("nav.k", nav.k, "the affine box NF's exponent, a number ≥ 2")?;
+                    BoxNf::affine(lo, hi, gain, exponent, goal)
+                }
+            }
+            .map_err(|e| match e {
+                fovservo::Error::GoalNotInside { .. } => goal_err(e),
+                fovservo::Error::AffineExponentTooSmall { k, .. }
+                | fovservo::Error::NonFinite { name: "k", value: k } => core_err("nav.k", k, e),
+                _ => core_err("nav.gain", format!("{k:?}"), e),
+            })?;
             Pullback::new(rig, nf).map(Model::RigBox).map_err(goal_err)
         }
         (other, _) => Err(ScenarioError::new(
@@ -522,7 +546,12 @@ fn build_image_chain(nav: &NavSection, goal: &[f64]) -> Result<Model, ScenarioEr
     unused("nav.gain", nav.gain.is_some(), "by the chain NF")?;
     let lower = required("nav.lower", nav.lower, "y_0, the chain's lower end")?;
     let upper = required("nav.upper", nav.upper, "y_{n+1}, the chain's upper end")?;
-    let k = required("nav.k", nav.k, "the chain exponent, a number > (2n + 3)/2")?;
+    let form = nav.form()?;
+    let k = required(
+        "nav.k",
+        nav.k,
+        "the chain exponent, a number > (2n + 3)/2 (form = \"affine\": ≥ (n + 1)/2)",
+    )?;
     let collars = nav
         .collars
         .as_deref()
@@ -550,29 +579,33 @@ fn build_image_chain(nav: &NavSection, goal: &[f64]) -> Result<Model, ScenarioEr
         collars: &[f64],
         k: f64,
         goal: &[f64],
+        form: fovservo::Form,
     ) -> Result<ChainNf<N>, ScenarioError> {
-        ChainNf::<N>::new(lower, upper, collars, k, VecN::<N>::from_column_slice(goal)).map_err(|e| {
-            let key = match e {
-                fovservo::Error::ExponentTooSmall { .. } => "nav.k",
-                fovservo::Error::GoalNotInside { .. } => "goal.image",
-                fovservo::Error::NotPositive { .. } => "nav.collars",
-                fovservo::Error::EmptyRange {
-                    name: "[lower, upper]",
-                    ..
-                } => "nav.lower",
-                fovservo::Error::EmptyRange { .. } => "nav.collars",
-                _ => "nav",
-            };
-            ScenarioError::new(key, format!("is not allowed: {e}"))
-        })
+        ChainNf::<N>::with_form(lower, upper, collars, k, VecN::<N>::from_column_slice(goal), form).map_err(
+            |e| {
+                let key = match e {
+                    fovservo::Error::ExponentTooSmall { .. }
+                    | fovservo::Error::AffineExponentTooSmall { .. } => "nav.k",
+                    fovservo::Error::GoalNotInside { .. } => "goal.image",
+                    fovservo::Error::NotPositive { .. } => "nav.collars",
+                    fovservo::Error::EmptyRange {
+                        name: "[lower, upper]",
+                        ..
+                    } => "nav.lower",
+                    fovservo::Error::EmptyRange { .. } => "nav.collars",
+                    _ => "nav",
+                };
+                ScenarioError::new(key, format!("is not allowed: {e}"))
+            },
+        )
     }
     let m = match n {
-        1 => ChainModel::N1(make(lower, upper, collars, k, goal)?),
-        2 => ChainModel::N2(make(lower, upper, collars, k, goal)?),
-        3 => ChainModel::N3(make(lower, upper, collars, k, goal)?),
-        4 => ChainModel::N4(make(lower, upper, collars, k, goal)?),
-        5 => ChainModel::N5(make(lower, upper, collars, k, goal)?),
-        _ => ChainModel::N6(make(lower, upper, collars, k, goal)?),
+        1 => ChainModel::N1(make(lower, upper, collars, k, goal, form)?),
+        2 => ChainModel::N2(make(lower, upper, collars, k, goal, form)?),
+        3 => ChainModel::N3(make(lower, upper, collars, k, goal, form)?),
+        4 => ChainModel::N4(make(lower, upper, collars, k, goal, form)?),
+        5 => ChainModel::N5(make(lower, upper, collars, k, goal, form)?),
+        _ => ChainModel::N6(make(lower, upper, collars, k, goal, form)?),
     };
     Ok(Model::ImageChain(m))
 }

@@ -232,13 +232,23 @@ fn build_nf(nav: &NavSection, rig: &StereoRig, goal: Vec3) -> Result<PrismNf, Sc
     ] {
         remove(key, present, "by the prism NF (it takes k and collar)")?;
     }
+    let form = nav.form()?;
     let k = nav.k.ok_or_else(|| {
         err(
             "nav.k",
-            "is missing: the exponent k, a number ≥ 5 (the prism NF's proof needs it)",
+            "is missing: the exponent k, a number ≥ 5 (form = \"affine\": ≥ 2.5; the prism NF's proof needs it)",
         )
     })?;
-    if !(k.is_finite() && k >= 5.0) {
+    if form == fovservo::Form::Affine && !(k.is_finite() && k >= 2.5) {
+        return Err(err(
+            "nav.k",
+            format!(
+                "{k} is not allowed: the affine prism NF needs k ≥ 2.5 (β has 5 affine factors; the proof that \
+                 the goal is the only critical point needs k ≥ 5/2)"
+            ),
+        ));
+    }
+    if form == fovservo::Form::Paper && !(k.is_finite() && k >= 5.0) {
         return Err(err(
             "nav.k",
             format!(
@@ -254,7 +264,7 @@ fn build_nf(nav: &NavSection, rig: &StereoRig, goal: Vec3) -> Result<PrismNf, Sc
         )
     })?;
     let collar = positive("nav.collar", collar)?;
-    PrismNf::new(rig.columns(), rig.rows(), collar, k, goal).map_err(|e| match e {
+    PrismNf::with_form(rig.columns(), rig.rows(), collar, k, goal, form).map_err(|e| match e {
         fovservo::Error::GoalNotInside { constraint, slack } => {
             let what = FACET_NAMES[constraint.min(4)];
             err(
@@ -322,6 +332,7 @@ impl StereoScenario {
                 upper: None,
                 collars: None,
                 gain: None,
+                form: None,
             },
             (None, false) => {
                 return Err(err(
