@@ -27,7 +27,7 @@ fn with_nav(name: &str, form: &str, k: Option<f64>) -> String {
             }
             continue;
         }
-        if in_nav && k.is_some() && trimmed.starts_with("k ") {
+        if in_nav && ((k.is_some() && trimmed.starts_with("k ")) || trimmed.starts_with("form ")) {
             continue;
         }
         out.push_str(line);
@@ -123,4 +123,60 @@ fn the_affine_prism_nf_certifies() {
         assert!(c.holds(), "k = {k}: {c:?}");
         assert!(c.newton.0 > 0, "k = {k}: no Newton run converged: {c:?}");
     }
+}
+
+/// Issue 16, certificates for every start: with `Settings::alpha_per_start`
+/// the second-order law raises α where a moving start's certificate fails;
+/// then every start (inside the safe set, finite speed) is certified and none
+/// of them leaves the view.
+#[test]
+fn alpha_per_start_certifies_every_moving_start() {
+    use fovservo_sim::closed_loop::Outcome;
+    use fovservo_sim::sweep::{Layout, Space, StartSpec, Starts};
+    use fovservo_sim::AnyLoop;
+    let sc = Scenario::load("paper-case1").unwrap();
+    let mut sim = sc.simulation().unwrap();
+    sim.settings.t_end = 20.0;
+    let spec = StartSpec {
+        layout: Layout::Random(200),
+        space: Space::Task,
+        seed: 3,
+        max_speed: 4.0,
+    };
+    let starts = Starts::new(&sc.model, spec);
+    let run_all = |sim: &fovservo_sim::Simulation| {
+        let AnyLoop::Chain(lp) = sim.closed_loop() else {
+            panic!()
+        };
+        let (mut uncertified, mut raised, mut exits) = (0, 0, 0);
+        for i in 0..starts.count() {
+            let Some(start) = starts.start(i) else { continue };
+            let r = lp.run(start, &mut ()).unwrap();
+            let m = &r.metrics;
+            if m.raised_alpha.is_some() {
+                raised += 1;
+            } else if !m.certificate.is_some_and(|c| c.holds()) {
+                uncertified += 1;
+            }
+            if matches!(r.outcome, Outcome::LeftFov | Outcome::BehindCamera) {
+                exits += 1;
+            }
+        }
+        (uncertified, raised, exits)
+    };
+    let (uncertified, raised, _) = run_all(&sim);
+    assert!(
+        uncertified > 20,
+        "the test needs starts the plain α does not certify: {uncertified}"
+    );
+    assert_eq!(raised, 0);
+    sim.settings.alpha_per_start = Some(0.05);
+    let (uncertified_after, raised_after, exits_after) = run_all(&sim);
+    eprintln!(
+        "paper-case1, 200 random starts up to 4 m/s: {uncertified} uncertified at α = 100; with α per start \
+         {raised_after} raised, {uncertified_after} uncertified, {exits_after} exits"
+    );
+    assert_eq!(uncertified_after, 0);
+    assert_eq!(raised_after, uncertified);
+    assert_eq!(exits_after, 0);
 }

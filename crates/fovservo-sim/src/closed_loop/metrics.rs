@@ -40,6 +40,9 @@ pub struct Metrics {
     pub shield: Option<ShieldReport>,
     /// Accepted integration steps.
     pub steps: usize,
+    /// The per-start gain α' the run used when [`crate::Settings::alpha_per_start`]
+    /// raised the law's α to certify the start (`None`: the law's own α).
+    pub raised_alpha: Option<f64>,
 }
 
 impl Metrics {
@@ -59,6 +62,7 @@ impl Metrics {
             max_row_disagreement_px: None,
             shield: None,
             steps: 0,
+            raised_alpha: None,
         }
     }
 

@@ -72,6 +72,13 @@ pub struct Settings {
     pub ode: Tolerances,
     /// Noise seed.
     pub seed: u64,
+    /// Second-order NF law: `Some(margin)` raises α for a start whose energy
+    /// certificate fails to `SecondOrder::certifying_alpha` (relative
+    /// `margin`), damping scaled to stay critical, so that every start inside
+    /// the safe set with finite speed is certified (proven in continuous time
+    /// without torque saturation; see that method). The run's metrics record
+    /// the raised α. `None`: the law's α for every start.
+    pub alpha_per_start: Option<f64>,
 }
 
 impl Default for Settings {
@@ -84,6 +91,7 @@ impl Default for Settings {
             speed_tolerance: 1e-4,
             ode: Tolerances::default(),
             seed: 1,
+            alpha_per_start: None,
         }
     }
 }
@@ -411,6 +419,28 @@ where
             ServoLaw::NfSecond(l) => l.certificate(&self.truth, &plant, q0, qd0).ok(),
             _ => None,
         };
+        if let (Some(margin), ServoLaw::NfSecond(l), Some(c)) =
+            (self.settings.alpha_per_start, self.law, certificate)
+        {
+            let kinetic = 0.5 * qd0.dot(&(plant.mass_matrix(q0) * qd0));
+            let raised = (!c.holds())
+                .then(|| l.certifying_alpha(c.phi, kinetic, margin))
+                .flatten()
+                .and_then(|alpha| l.with_alpha(alpha).ok());
+            if let Some(law) = raised {
+                let lp = Self {
+                    law: ServoLaw::NfSecond(law),
+                    settings: Settings {
+                        alpha_per_start: None,
+                        ..self.settings
+                    },
+                    ..*self
+                };
+                let mut r = lp.run(start, observer)?;
+                r.metrics.raised_alpha = Some(law.alpha());
+                return Ok(r);
+            }
+        }
         let goal_image = self.truth.image_nf().goal();
         let goal_point = self.truth.goal_point();
         let settings = self.settings;

@@ -955,6 +955,7 @@ pub(crate) fn build_settings(file: &ScenarioFile) -> Result<Settings, ScenarioEr
             h_max: max_step,
         },
         seed: s.seed.unwrap_or(d.seed),
+        alpha_per_start: d.alpha_per_start,
     })
 }
 

@@ -192,6 +192,56 @@ impl<const N: usize> SecondOrder<N> {
         }
     }
 
+    /// The least gain that certifies a start, `α' = max(α, (1 + margin) K / (P(1) − P(φ₀)))`
+    /// with `K = ½ q̇ᵀMq̇` the start's kinetic energy and P the potential (φ,
+    /// or ψ with the barrier); `None` when `φ₀ ≥ 1` (no gain certifies a
+    /// start on or beyond the boundary) or the inputs are not finite.
+    ///
+    /// # What is proven (the energy argument with a per-start α)
+    /// α' is chosen once, before the motion, and then held: the law
+    /// `τ = −α'∇P − B'q̇ + g` with any positive definite B' has the energy
+    /// `E' = α'P(φ) + ½q̇ᵀMq̇`, and `dE'/dt = −q̇ᵀB'q̇ ≤ 0` (Ṁ − 2C skew), the
+    /// same argument as for α. By construction `E'(0) = α'P(φ₀) + K <
+    /// α'P(1)` whenever `K > 0` (and `α' = α` already certifies a start with
+    /// `E(0) < αP(1)`, in particular every start at rest inside), so
+    /// `P(φ(t)) ≤ E'(t)/α' < P(1)` for all t: **every start inside the safe
+    /// set with finite speed is certified, in continuous time, without torque
+    /// saturation.** A torque limit scales the whole torque and breaks the
+    /// argument for any α (the simulator reports exits among certified
+    /// starts); a larger α' makes saturation likelier, so under a torque
+    /// limit this is a certificate of the unsaturated law only.
+    pub fn certifying_alpha(&self, phi: Real, kinetic: Real, margin: Real) -> Option<Real> {
+        if !(phi.is_finite() && kinetic.is_finite() && margin.is_finite())
+            || phi >= 1.0
+            || kinetic < 0.0
+            || margin < 0.0
+        {
+            return None;
+        }
+        let room = self.potential(1.0) - self.potential(phi);
+        if !(room > 0.0) {
+            return None;
+        }
+        let needed = (1.0 + margin) * kinetic / room;
+        needed.is_finite().then(|| self.alpha.max(needed))
+    }
+
+    /// The same law with gain `alpha` and the damping scaled by
+    /// `sqrt(alpha / α)`, so that a damping critical at the goal (B ∝ √α,
+    /// [`SecondOrder`] docs) stays critical.
+    ///
+    /// # Errors
+    /// As [`SecondOrder::new`].
+    pub fn with_alpha(&self, alpha: Real) -> Result<Self, Error> {
+        error::positive("alpha", alpha)?;
+        let scaled = Self::new(
+            alpha,
+            self.damping * (alpha / self.alpha).sqrt(),
+            self.torque_limit,
+        )?;
+        Ok(scaled.with_barrier(self.barrier))
+    }
+
     /// The certificate from `φ(q)` and the kinetic energy `½ q̇ᵀ M q̇`.
     pub fn certificate_from(&self, phi: Real, kinetic: Real) -> Certificate {
         Certificate {
