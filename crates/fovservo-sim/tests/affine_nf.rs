@@ -43,11 +43,11 @@ fn the_form_key_selects_the_affine_nf_on_every_rig_kind() {
         panic!()
     };
     assert_eq!(p.image_nf().form(), Form::Affine);
-    assert_eq!(p.image_nf().k(), 2.0);
+    assert!((p.image_nf().k() - 2.0).abs() < 1e-15);
     let s = Scenario::from_toml(&with_nav("paper-case2", "affine", Some(2.0))).unwrap();
     let Model::RigBox(p) = s.model else { panic!() };
     assert_eq!(p.image_nf().form(), Form::Affine);
-    assert_eq!(p.image_nf().k(), Some(2.0));
+    assert!(p.image_nf().k().is_some_and(|k| (k - 2.0).abs() < 1e-15));
     let s = Scenario::from_toml(&with_nav("paper-case1", "paper", None)).unwrap();
     let Model::ParallelChain(p) = s.model else {
         panic!()
@@ -97,7 +97,7 @@ fn the_affine_box_nf_certifies_on_the_box_presets() {
             let c = certify_nf(p.rig(), *p.image_nf(), 24, 5).unwrap();
             assert!(c.holds(), "{name}, k = {k}: {c:?}");
             assert!(c.newton.0 > 0, "{name}: no Newton run converged: {c:?}");
-            assert!(p.image_nf().value(&p.image_nf().goal()).unwrap() == 0.0);
+            assert!(p.image_nf().value(&p.image_nf().goal()).unwrap().abs() < 1e-15);
         }
     }
 }

@@ -142,6 +142,12 @@ pub struct ControllerSection {
     /// First order: ‖u‖ limit \[m/s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_limit: Option<f64>,
+    /// NF second order: raise α for each start its energy certificate fails,
+    /// to `(1 + margin) · ½q̇ᵀMq̇ / (P(1) − P(φ₀))`, the value being the
+    /// relative margin (`fovservo::SecondOrder::certifying_alpha`); absent:
+    /// the same α for every start.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha_per_start: Option<f64>,
     /// Second order: per-axis |τ| limit [N or N m].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub torque_limit: Option<ScalarOrPair>,

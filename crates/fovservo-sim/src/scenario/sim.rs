@@ -917,8 +917,39 @@ pub(crate) fn check_camera_timing(rate: f64, latency: usize, t_end: f64) -> Resu
     Ok(())
 }
 
+/// `controller.alpha_per_start`: a relative margin in [0, 10], NF second order only.
+fn alpha_per_start(file: &ScenarioFile) -> Result<Option<f64>, ScenarioError> {
+    let Some(c) = file.controller.as_ref() else {
+        return Ok(None);
+    };
+    let Some(margin) = c.alpha_per_start else {
+        return Ok(None);
+    };
+    if c.kind != "nf" || c.order != 2 {
+        return Err(err(
+            "controller.alpha_per_start",
+            "is not used by this controller (only the second-order NF law, kind = \"nf\", order = 2, has an \
+             energy certificate); remove it",
+        ));
+    }
+    if !(margin.is_finite() && (0.0..=10.0).contains(&margin)) {
+        return Err(err(
+            "controller.alpha_per_start",
+            format!(
+                "{} is not allowed: it is the relative margin of the raised α over the least certifying one, \
+                 a number from 0 to 10 (for example 0.05)",
+                short(margin)
+            ),
+        ));
+    }
+    Ok(Some(margin))
+}
+
 pub(crate) fn build_settings(file: &ScenarioFile) -> Result<Settings, ScenarioError> {
-    let d = Settings::default();
+    let d = Settings {
+        alpha_per_start: alpha_per_start(file)?,
+        ..Settings::default()
+    };
     let Some(s) = file.sim else { return Ok(d) };
     let t_end = positive("sim.t_end", s.t_end.unwrap_or(d.t_end))?;
     let sample_dt = positive("sim.sample_dt", s.sample_dt.unwrap_or(d.sample_dt))?;

@@ -219,7 +219,7 @@ impl<const N: usize> SecondOrder<N> {
             return None;
         }
         let room = self.potential(1.0) - self.potential(phi);
-        if !(room > 0.0) {
+        if room.is_nan() || room <= 0.0 {
             return None;
         }
         let needed = (1.0 + margin) * kinetic / room;

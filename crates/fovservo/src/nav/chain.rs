@@ -732,7 +732,7 @@ mod tests {
         // On the facets themselves: value 1 for both, gradient 0 (paper) and
         // the finite −∇β/(kγᵏ) (affine).
         for y in [Vec2::new(-0.5, 0.3), Vec2::new(-0.3, 0.5)] {
-            assert_eq!(paper.gradient(&y).unwrap().norm(), 0.0);
+            assert!(paper.gradient(&y).unwrap().norm() < Real::MIN_POSITIVE);
             let (v, g) = aff.value_and_gradient(&y).unwrap();
             assert!((v - 1.0).abs() < 1e-15 && g.norm() > 1.0, "{v} {g}");
         }

@@ -356,7 +356,7 @@ mod tests {
             assert!((v - 1.0).abs() < 1e-15 && g.norm() > 0.1, "affine {v} {g} at {y}");
             let (v, g) = paper.value_and_gradient(&y).unwrap();
             assert!((v - 1.0).abs() < 1e-15, "{v}");
-            assert_eq!(g.norm() == 0.0, squared, "paper {g} at {y}");
+            assert_eq!(g.norm() < Real::MIN_POSITIVE, squared, "paper {g} at {y}");
         }
     }
 }
