@@ -356,7 +356,7 @@ fn stereo_scenarios_run_through_simulate_sweep_compare_eval_and_check_rig() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stdout));
     assert!(String::from_utf8_lossy(&out.stdout).contains("certificate: HOLDS"));
     // A bad stereo key names itself and exits 2.
-    let out = fovservo(&["simulate", "stereo-basic", "--set", "nav.k=4.0"], &dir);
+    let out = fovservo(&["simulate", "stereo-basic", "--set", "nav.k=2.0"], &dir);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("nav.k"));
 }

@@ -308,7 +308,7 @@ impl PolytopeNf<2> for BoxNf {
     ///
     /// The affine form: `γ = eᵀKe` is convex, so its maximum over the box
     /// of `s` is at one of the 4 corners; each slack `½ ± s_i` is least at
-    /// one end; then [`product_bound`].
+    /// one end; then the chain and prism bound `γ̄ / (γ̄ᵏ + Π s̲_j)^{1/k}`.
     fn value_bound(&self, lo: Vec2, hi: Vec2) -> Real {
         let (s_lo, s_hi) = (self.rescale(&lo), self.rescale(&hi));
         let goal = self.goal_rescaled();
