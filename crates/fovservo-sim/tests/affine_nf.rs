@@ -58,7 +58,7 @@ fn the_form_key_selects_the_affine_nf_on_every_rig_kind() {
     else {
         panic!()
     };
-    assert_eq!(s.phi.image_nf().form(), Form::Affine);
+    assert_eq!(s.model.image_nf().form(), Form::Affine);
 }
 
 #[test]
@@ -112,7 +112,7 @@ fn the_affine_prism_nf_certifies() {
             panic!()
         };
         let c = certify(
-            &s.phi,
+            &s.model,
             Effort {
                 flows: 300,
                 grid: 16,
