@@ -19,7 +19,7 @@ use serde_json::Value;
 mod servo;
 
 use fovservo_cli::cmd::{
-    compare as cli_compare, simulate as cli_simulate, stereo as cli_stereo, sweep as cli_sweep,
+    compare as cli_compare, simulate as cli_simulate, sweep as cli_sweep,
 };
 use fovservo_sim::{presets, AnyScenario};
 
@@ -586,7 +586,7 @@ fn simulate<'py>(
                 json: false,
                 no_plots: true,
             };
-            let code = interruptible(py, |_| cli_stereo::simulate(sc, &args))?;
+            let code = interruptible(py, |_| cli_simulate::run_stereo(sc, &args))?;
             let read = |f: &str| std::fs::read_to_string(dir.path.join(f));
             match (read("summary.json"), read("trace.csv")) {
                 (Ok(s), Ok(t)) => (s, t),
@@ -887,7 +887,7 @@ fn compare<'py>(
             use fovservo_sim::stereo::StereoLoop;
             let sim = sc.simulation().map_err(value_error)?;
             let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
-            let laws = cli_stereo::contenders(sc, &sim, jacobian).map_err(|(e, _)| value_error(e))?;
+            let laws = cli_compare::stereo_contenders(sc, &sim, jacobian).map_err(|(e, _)| value_error(e))?;
             let starts_gen = Starts::new(&sc.model, spec);
             let mut list = Vec::new();
             for law in laws {

@@ -13,6 +13,13 @@ use fovservo_sim::scenario::{read_file, Model};
 
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 use crate::plot;
+use crate::plot::stereo::StereoTrajectory;
+use fovservo::stereo::Vec3;
+use fovservo::NavigationFunction;
+use fovservo_sim::stereo::certify::Effort;
+use fovservo_sim::stereo::StereoSample;
+use fovservo_sim::stereo::StereoScenario;
+use std::time::Instant;
 
 /// Arguments of `fovservo check-rig`.
 #[derive(clap::Args)]
@@ -83,7 +90,7 @@ pub fn run(args: Args) -> ExitCode {
     };
     if fovservo_sim::scenario::is_stereo(&file) {
         return match fovservo_sim::AnyScenario::load(&args.scenario) {
-            Ok(fovservo_sim::AnyScenario::Stereo(s)) => crate::cmd::stereo::check(&s, &args),
+            Ok(fovservo_sim::AnyScenario::Stereo(s)) => run_stereo(&s, &args),
             Ok(_) => fail("not a stereo scenario", EXIT_INVALID),
             Err(e) => fail(e, EXIT_INVALID),
         };
@@ -308,4 +315,153 @@ pub fn run(args: Args) -> ExitCode {
     }
     // The check ran; a rig that fails a hypothesis exits 1.
     finish(&r, if all { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// `fovservo check-rig` on a stereo scenario: the prism NF's certificate.
+pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
+    let sizes = bounded(
+        "--grid",
+        args.grid.unwrap_or(40),
+        2,
+        200,
+        "lattice points a side, for a stereo rig",
+    )
+    .and_then(|grid| {
+        bounded(
+            "--flows",
+            args.flows.unwrap_or(10_000),
+            1,
+            1_000_000,
+            "random flow starts, for a stereo rig",
+        )
+        .map(|flows| (grid, flows))
+    });
+    let (grid, flows) = match sizes {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let effort = Effort {
+        flows,
+        grid,
+        ..Effort::default()
+    };
+    let started = Instant::now();
+    let c = fovservo_sim::stereo::certify::certify(&sc.model, effort);
+    let elapsed = started.elapsed().as_secs_f64();
+    let name = sc.name();
+    let rig = sc.model.rig();
+    let nf = sc.model.image_nf();
+    let yes = |b: bool| if b { "holds" } else { "FAILS" };
+    let mut r = String::new();
+    let _ = writeln!(r, "# {name}: stereo rig and prism NF certificate\n");
+    let _ = writeln!(
+        r,
+        "rig: δ = {} m, columns [{}, {}], rows [{}, {}]; prism NF k = {}, collar ρ = {} (depth ≤ {:.4} m)",
+        rig.baseline(),
+        rig.columns().min(),
+        rig.columns().max(),
+        rig.rows().min(),
+        rig.rows().max(),
+        nf.k(),
+        nf.collar(),
+        rig.baseline() / nf.collar()
+    );
+    let g = sc.model.goal_point();
+    let _ = writeln!(
+        r,
+        "goal: image {:?}, point [{:.4}, {:.4}, {:.4}] m\n",
+        nf.goal().as_slice(),
+        g[0],
+        g[1],
+        g[2]
+    );
+    let _ = writeln!(
+        r,
+        "1. Hessian at the goal positive definite: {} (smallest eigenvalue {:.4e} image, {:.4e} task)",
+        yes(c.hessian_image > 0.0 && c.hessian_task > 0.0),
+        c.hessian_image,
+        c.hessian_task
+    );
+    let _ = writeln!(
+        r,
+        "2. φ̃ = 1 on the boundary: {} (largest |φ̃ − 1| = {:.2e} over {} facet points)",
+        yes(c.boundary_error < 1e-9),
+        c.boundary_error,
+        c.boundary_points
+    );
+    let _ = writeln!(r, "3. no other critical point: {} (smallest ‖∇φ̃‖/‖y − y*‖ = {:.3e} on {} lattice points; Newton: {} runs converged, {} away from the goal)", yes(c.min_gradient_ratio > 0.0 && c.newton.1 == 0), c.min_gradient_ratio, c.lattice_points, c.newton.0, c.newton.1);
+    let _ = writeln!(
+        r,
+        "4. gradient flows reach the goal: {} ({} of {} random starts, {} left the prism, longest {} steps)",
+        yes(c.flows.0 == c.flows.1 && c.flows_left == 0),
+        c.flows.1,
+        c.flows.0,
+        c.flows_left,
+        c.max_flow_steps
+    );
+    let _ = writeln!(
+        r,
+        "\ncertificate: {} ({elapsed:.1} s)",
+        if c.holds() { "HOLDS" } else { "FAILS" }
+    );
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-check-rig")));
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let report_path = match outdir.write("check_rig.md", r.as_bytes()) {
+        Ok(p) => p,
+        Err(e) => return fail(e, 1),
+    };
+    // Flow paths as trajectories (their samples carry only positions).
+    let samples: Vec<Vec<StereoSample>> = c
+        .paths
+        .iter()
+        .map(|p| {
+            p.iter()
+                .map(|x| StereoSample {
+                    t: 0.0,
+                    q: *x,
+                    x: *x,
+                    v: Vec3::zeros(),
+                    y: rig.image(*x).unwrap_or_else(|_| Vec3::repeat(f64::NAN)),
+                    phi: None,
+                    margin: 0.0,
+                    command: Vec3::zeros(),
+                    energy: None,
+                })
+                .collect()
+        })
+        .collect();
+    let trajectories: Vec<StereoTrajectory> = samples
+        .iter()
+        .map(|s| StereoTrajectory {
+            label: "gradient flow".into(),
+            color: plot::color_for("nf", 0),
+            samples: s,
+            outcome: fovservo_sim::Outcome::Converged,
+        })
+        .collect();
+    let mut written = vec![report_path];
+    match plot::stereo::stereo_plots(outdir.path(), "check_rig", &name, &sc.model, &trajectories) {
+        Ok(w) => written.extend(w),
+        Err(e) => return fail(format!("plotting: {e}"), 1),
+    }
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
+    r.push_str("\nwrote:\n");
+    for w in &written {
+        let _ = writeln!(r, "  {}", w.display());
+    }
+    let code = finish(&r, ExitCode::SUCCESS);
+    if c.holds() {
+        code
+    } else {
+        ExitCode::from(1)
+    }
 }

@@ -3,7 +3,6 @@
 //! tuning). Writes `compare.json`, `compare.md` and overlay plots of
 //! representative trajectories.
 
-use std::fmt::Write as _;
 use std::io::{self, IsTerminal};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -17,6 +16,9 @@ use crate::cmd::simulate::draw;
 use crate::cmd::sweep::{summary_json, StartArgs};
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 use crate::report::Run;
+use fovservo::NavigationFunction;
+use fovservo_sim::stereo::{StereoLaw, StereoLoop, StereoScenario};
+use std::fmt::Write as _;
 
 /// Arguments of `fovservo compare`.
 #[derive(clap::Args)]
@@ -98,7 +100,7 @@ pub fn run(args: Args) -> ExitCode {
     let jacobian = classical_jacobian(&args.classical_jacobian);
     let scenario = match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
         Ok(fovservo_sim::AnyScenario::Planar(s)) => s,
-        Ok(fovservo_sim::AnyScenario::Stereo(s)) => return crate::cmd::stereo::compare(&s, &args),
+        Ok(fovservo_sim::AnyScenario::Stereo(s)) => return run_stereo(&s, &args),
         Err(e) => return fail(e, EXIT_INVALID),
     };
     let sim = match scenario.simulation() {
@@ -300,4 +302,158 @@ pub fn run(args: Args) -> ExitCode {
         text.push_str(&format!("  {}\n", w.display()));
     }
     finish(&text, done)
+}
+
+/// `fovservo compare` on a stereo scenario: the NF law against the
+/// classical law of the same order, on the same starts, the classical gain
+/// set to the NF's slowest local rate at the goal.
+pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
+    if args.shield_classical {
+        return fail(
+            "--shield-classical is for planar scenarios; a stereo comparison runs each law as its scenario says",
+            EXIT_INVALID,
+        );
+    }
+    let sim = match sc.simulation() {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let spec = match args.start.spec(sim.law.order()) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let jacobian = classical_jacobian(&args.classical_jacobian);
+    let [nf_law, classical] = match stereo_contenders(sc, &sim, jacobian) {
+        Ok(c) => c,
+        Err((e, code)) => return fail(e, code),
+    };
+    let starts = Starts::new(&sc.model, spec);
+    let name = sc.name();
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-compare")));
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let stop = crate::cmd::sweep::stop_on_interrupt();
+    let mut contenders = Vec::new();
+    let mut interrupted = false;
+    for law in [nf_law, classical] {
+        if interrupted {
+            break;
+        }
+        let lp = StereoLoop {
+            law,
+            ..sc.closed_loop(&sim)
+        };
+        match sweep::summarize(&lp, &starts, 0..starts.count(), stop) {
+            Ok((s, stopped)) => {
+                let mut j = summary_json(&s, &json!({"controller": law.name()}));
+                j["controller"] = json!(law.name());
+                j["interrupted"] = json!(stopped);
+                interrupted |= stopped;
+                contenders.push(j);
+            }
+            Err(e) => return fail(e, 1),
+        }
+    }
+    let out = json!({"scenario": name, "starts": args.start.starts, "contenders": contenders,
+                     "interrupted": interrupted});
+    let path = match outdir
+        .write(
+            "compare.json",
+            serde_json::to_string_pretty(&out).unwrap_or_default().as_bytes(),
+        )
+        .and_then(|p| outdir.commit(&[p]))
+    {
+        Ok(p) => p[0].clone(),
+        Err(e) => return fail(e, 1),
+    };
+    let done = if interrupted {
+        crate::cmd::sweep::interrupted_code()
+    } else {
+        ExitCode::SUCCESS
+    };
+    if args.quiet {
+        return done;
+    }
+    let mut s = format!("{name}: {} starts\n", args.start.starts);
+    let _ = writeln!(
+        s,
+        "{:<20} {:>10} {:>9} {:>9} {:>11} {:>12}",
+        "controller", "converged", "left_fov", "behind", "time_limit", "median t [s]"
+    );
+    for c in &contenders {
+        let o = &c["outcomes"];
+        let _ = writeln!(
+            s,
+            "{:<20} {:>10} {:>9} {:>9} {:>11} {:>12}",
+            c["controller"].as_str().unwrap_or(""),
+            o["converged"].as_u64().unwrap_or(0),
+            o["left_fov"].as_u64().unwrap_or(0),
+            o["behind_camera"].as_u64().unwrap_or(0),
+            o["time_limit"].as_u64().unwrap_or(0),
+            c["time_to_converge"]["p50"]
+                .as_f64()
+                .map_or("-".into(), |t| format!("{t:.3}"))
+        );
+    }
+    if interrupted {
+        s.push_str("INTERRUPTED: compare.json holds the starts done so far.\n");
+    }
+    let _ = writeln!(s, "\nwrote:\n  {}", path.display());
+    finish(&s, done)
+}
+
+/// The scenario's NF law and the classical law of the same order, its gain
+/// at the NF's slowest local rate at the goal (first order: `g λ_min` of the
+/// metric's Hessian; second order: the stiffness `α λ_min(∇²φ)`), with the
+/// same speed limit, or damping and force limit.
+///
+/// # Errors
+/// A message and exit code when the scenario has no NF law or the NF has no
+/// Hessian at the goal.
+pub fn stereo_contenders(
+    sc: &StereoScenario,
+    sim: &fovservo_sim::scenario::StereoSimulation,
+    jacobian: fovservo::ClassicalJacobian,
+) -> Result<[StereoLaw; 2], (String, u8)> {
+    let nf = sc.model.image_nf();
+    let goal = sc.model.goal_point();
+    let min_eig = |m| fovservo::math::min_symmetric_eigenvalue(&m);
+    let dc_goal = sc.model.rig().jacobian(goal).map_err(|e| (e.to_string(), 1))?;
+    let (h_img, h_task) = match (nf.hessian(&nf.goal()), sc.model.hessian(goal)) {
+        (Ok(a), Ok(b)) => (a, b),
+        _ => return Err(("the NF's Hessian at the goal is not defined".into(), 1)),
+    };
+    let classical =
+        match sim.law {
+            StereoLaw::NfFirst(l) => {
+                let rate = l.gain()
+                    * match l.metric() {
+                        fovservo::Metric::Image => min_eig(h_img),
+                        _ => min_eig(h_task),
+                    };
+                fovservo::Classical::<3>::new(rate, jacobian, nf.goal(), dc_goal, l.speed_limit())
+                    .map(StereoLaw::ClassicalVelocity)
+            }
+            StereoLaw::NfSecond(l) => {
+                let stiffness = l.alpha() * min_eig(h_task);
+                fovservo::Classical::<3>::new(stiffness, jacobian, nf.goal(), dc_goal, None).map(|law| {
+                    StereoLaw::ClassicalForce {
+                        law,
+                        damping: l.damping(),
+                        torque_limit: l.torque_limit(),
+                    }
+                })
+            }
+            _ => return Err((
+                "this needs an NF controller in the scenario (the classical contender is derived from it)"
+                    .into(),
+                EXIT_INVALID,
+            )),
+        };
+    Ok([sim.law, classical.map_err(|e| (e.to_string(), 1))?])
 }

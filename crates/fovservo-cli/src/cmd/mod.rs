@@ -9,5 +9,4 @@ pub mod merge;
 pub mod robustness;
 pub mod scenarios;
 pub mod simulate;
-pub mod stereo;
 pub mod sweep;

@@ -21,6 +21,7 @@ use serde_json::json;
 use crate::cmd::simulate::{load_any, load_with_overrides};
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 use crate::plot;
+use fovservo_sim::stereo::StereoLoop;
 
 /// Arguments of `fovservo robustness`.
 #[derive(clap::Args)]
@@ -159,7 +160,7 @@ pub fn run(args: Args) -> ExitCode {
         Err(e) => return fail(e, 1),
     };
     let points = if stereo {
-        crate::cmd::stereo::robustness_points(&args, layout)
+        stereo_points(&args, layout)
     } else {
         planar_points(&args, layout)
     };
@@ -257,4 +258,64 @@ pub fn run(args: Args) -> ExitCode {
             ExitCode::SUCCESS
         },
     )
+}
+
+/// The stereo robustness study: both laws' sweeps at every calibration
+/// error size (`baseline` or `focal`).
+///
+/// # Errors
+/// A message and exit code.
+pub(crate) fn stereo_points(
+    args: &Args,
+    layout: fovservo_sim::sweep::Layout,
+) -> Result<Vec<crate::cmd::robustness::Point>, (String, u8)> {
+    if args.error == "rotation" {
+        return Err((
+            "--error rotation is camera 2's planar orientation; a stereo pair takes baseline or focal".into(),
+            EXIT_INVALID,
+        ));
+    }
+    let mut points = Vec::new();
+    for &size in &args.sizes {
+        let mut sets = args.set.clone();
+        sets.push(error_key(&args.error, size));
+        let bad = |e: String| {
+            (
+                format!("error size {}: {e}", fovservo_sim::scenario::short(size)),
+                EXIT_INVALID,
+            )
+        };
+        let sc = match load_any(&args.scenario, &sets).map_err(bad)? {
+            fovservo_sim::AnyScenario::Stereo(s) => s,
+            fovservo_sim::AnyScenario::Planar(_) => return Err(bad("not a stereo scenario".into())),
+        };
+        let sim = sc.simulation().map_err(|e| bad(e.to_string()))?;
+        let starts = Starts::new(
+            &sc.model,
+            fovservo_sim::sweep::StartSpec {
+                layout,
+                space: fovservo_sim::sweep::Space::Task,
+                seed: args.seed,
+                max_speed: 0.0,
+            },
+        );
+        for law in crate::cmd::compare::stereo_contenders(&sc, &sim, fovservo::ClassicalJacobian::Current)? {
+            let lp = StereoLoop {
+                law,
+                ..sc.closed_loop(&sim)
+            };
+            let (s, stopped) = sweep::summarize(
+                &lp,
+                &starts,
+                0..starts.count(),
+                crate::cmd::sweep::stop_on_interrupt(),
+            )
+            .map_err(|e| (e, 1))?;
+            if stopped {
+                return Ok(points);
+            }
+            points.push(Point::of(law.name(), size, &s));
+        }
+    }
+    Ok(points)
 }

@@ -10,6 +10,13 @@ use fovservo_sim::{AnyScenario, Law, Scenario, Simulation};
 use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 use crate::plot;
 use crate::report::{self, Run};
+use std::fmt::Write as _;
+
+use crate::plot::stereo::StereoTrajectory;
+use fovservo::stereo::Vec3;
+use fovservo::NavigationFunction;
+use fovservo_sim::stereo::{StereoRun, StereoSample, StereoScenario};
+use serde_json::{json, Value};
 
 /// Arguments of `fovservo simulate`.
 #[derive(clap::Args)]
@@ -335,7 +342,7 @@ pub fn run(args: Args) -> ExitCode {
             // function does not install process-wide handlers (a Python
             // caller keeps its own).
             signals::stop_on_interrupt();
-            return crate::cmd::stereo::simulate(&s, &args);
+            return run_stereo(&s, &args);
         }
         Err(e) => return fail(e, EXIT_INVALID),
     };
@@ -393,4 +400,211 @@ pub fn interrupted_or(e: String) -> ExitCode {
         Some(code) => fail("interrupted; nothing was written", code),
         None => fail(e, 1),
     }
+}
+
+pub(crate) fn v3(v: Vec3) -> Value {
+    json!([v[0], v[1], v[2]])
+}
+
+fn print(text: &str) -> ExitCode {
+    finish(text, ExitCode::SUCCESS)
+}
+
+fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
+    json!({
+        "controller": law,
+        "start": i,
+        "outcome": r.outcome.as_str(),
+        "time_to_converge": r.metrics.time_to_converge,
+        "t_end": r.last.t,
+        "final_point": v3(r.last.x),
+        "goal_point": v3(r.goal_point),
+        "exit": r.exit.map(|e| json!({"t": e.t, "x": v3(e.x), "limit": e.limit.name()})),
+        "min_margins": r.metrics.min_margins,
+        "min_one_minus_phi": r.metrics.min_one_minus_phi,
+        "path_length": r.metrics.path_length,
+        "path_ratio": r.metrics.path_ratio,
+        "peak_speed": r.metrics.peak_speed,
+        "certificate": r.metrics.certificate.map(|c| json!({"phi": c.phi, "energy": c.energy, "level": c.level, "holds": c.holds()})),
+        "max_energy_rise": r.metrics.max_energy_rise,
+        "dropped_frames": r.metrics.dropped_frames,
+        "max_row_disagreement_px": r.metrics.max_row_disagreement_px,
+        "shield": r.metrics.shield.map(|s| json!({"frames": s.frames, "scaled": s.scaled, "min_factor": s.min_factor, "mean_factor": s.mean_factor,
+                "energy_not_kept": s.energy_not_kept, "no_safe_command": s.no_safe_command,
+                "first_no_safe_command": s.first_no_safe_command})),
+        "steps": r.metrics.steps,
+    })
+}
+
+fn trace_csv(runs: &[(String, usize, Vec<StereoSample>)]) -> String {
+    let mut s = String::from("controller,start,t,x,y,z,vx,vy,vz,y1,y2,y3,phi,margin,u1,u2,u3,energy\n");
+    let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
+    for (law, i, trace) in runs {
+        for p in trace {
+            let _ = writeln!(
+                s,
+                "{law},{i},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                p.t,
+                p.x[0],
+                p.x[1],
+                p.x[2],
+                p.v[0],
+                p.v[1],
+                p.v[2],
+                p.y[0],
+                p.y[1],
+                p.y[2],
+                o(p.phi),
+                p.margin,
+                p.command[0],
+                p.command[1],
+                p.command[2],
+                o(p.energy)
+            );
+        }
+    }
+    s
+}
+
+/// `fovservo simulate` on a stereo scenario.
+pub fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
+    let sim = match sc.simulation() {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let lp = sc.closed_loop(&sim);
+    let law = sim.law.name().to_string();
+    let name = sc.name();
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(&name));
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let mut runs = Vec::new();
+    let mut results = Vec::new();
+    for (i, start) in sim.starts.iter().enumerate() {
+        let mut trace = Vec::new();
+        match lp.run(*start, &mut trace) {
+            Ok(r) => results.push(r),
+            Err(e) => return interrupted_or(format!("start {i}: {e}")),
+        }
+        runs.push((law.clone(), i, trace));
+    }
+    let summary = json!({
+        "fovservo": env!("CARGO_PKG_VERSION"),
+        "scenario": name,
+        "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
+        "rig": {"kind": "stereo", "baseline": sc.model.rig().baseline(),
+                "columns": [sc.model.rig().columns().min(), sc.model.rig().columns().max()],
+                "rows": [sc.model.rig().rows().min(), sc.model.rig().rows().max()]},
+        "goal_image": v3(sc.model.image_nf().goal()),
+        "goal_point": v3(sc.model.goal_point()),
+        "runs": results.iter().enumerate().map(|(i, r)| run_json(&law, i, r)).collect::<Vec<_>>(),
+    });
+    let mut written = Vec::new();
+    let files = [
+        ("trace.csv", trace_csv(&runs)),
+        (
+            "summary.json",
+            serde_json::to_string_pretty(&summary).unwrap_or_default(),
+        ),
+    ];
+    for (f, text) in files {
+        match outdir.write(f, text.as_bytes()) {
+            Ok(p) => written.push(p),
+            Err(e) => return fail(e, 1),
+        }
+    }
+    let dir = outdir.path();
+    if !args.no_plots {
+        let trajectories: Vec<StereoTrajectory> = runs
+            .iter()
+            .zip(&results)
+            .map(|((l, _, t), r)| StereoTrajectory {
+                label: l.clone(),
+                color: plot::color_for(l, 0),
+                samples: t,
+                outcome: r.outcome,
+            })
+            .collect();
+        match plot::stereo::stereo_plots(dir, "stereo", &name, &sc.model, &trajectories) {
+            Ok(w) => written.extend(w),
+            Err(e) => return fail(format!("plotting: {e}"), 1),
+        }
+        let goal = sc.model.image_nf().goal();
+        let alpha = match sim.law {
+            Law::NfSecond(l) => Some(l.alpha()),
+            _ => None,
+        };
+        let series: Vec<plot::TimeSeries> = trajectories
+            .iter()
+            .map(|t| plot::TimeSeries {
+                label: t.label.clone(),
+                color: t.color,
+                alpha,
+                rows: t
+                    .samples
+                    .iter()
+                    .map(|s| plot::TimeRow {
+                        t: s.t,
+                        image_error: (s.y - goal).norm(),
+                        phi: s.phi,
+                        margin: s.margin,
+                        command: s.command.norm(),
+                        energy: s.energy,
+                    })
+                    .collect(),
+            })
+            .collect();
+        match plot::time_series_of(dir, "time", &format!("{name}: time series"), &series) {
+            Ok(w) => written.extend(w),
+            Err(e) => return fail(format!("plotting: {e}"), 1),
+        }
+    }
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
+    if args.json {
+        return print(&format!(
+            "{}\n",
+            serde_json::to_string_pretty(&summary).unwrap_or_default()
+        ));
+    }
+    if args.quiet {
+        return ExitCode::SUCCESS;
+    }
+    let mut s = format!("{name}: {law}, stereo rig δ = {} m\n", sc.model.rig().baseline());
+    let _ = writeln!(
+        s,
+        "{:>5}  {:>28}  {:>13}  {:>10}  {:>12}  {:>10}",
+        "start", "point [m]", "outcome", "t_goal [s]", "min margin", "path ratio"
+    );
+    for (i, (start, r)) in sim.starts.iter().zip(&results).enumerate() {
+        let p = start.point;
+        let _ = writeln!(
+            s,
+            "{:>5}  {:>28}  {:>13}  {:>10}  {:>12.4e}  {:>10.3}",
+            i,
+            format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]),
+            r.outcome.as_str(),
+            r.metrics
+                .time_to_converge
+                .map_or("-".into(), |t| format!("{t:.3}")),
+            r.metrics
+                .min_margins
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
+            r.metrics.path_ratio
+        );
+    }
+    s.push_str("\nwrote:\n");
+    for w in &written {
+        let _ = writeln!(s, "  {}", w.display());
+    }
+    print(&s)
 }
