@@ -18,9 +18,7 @@ use serde_json::Value;
 
 mod servo;
 
-use fovservo_cli::cmd::{
-    compare as cli_compare, simulate as cli_simulate, sweep as cli_sweep,
-};
+use fovservo_cli::cmd::{compare as cli_compare, simulate as cli_simulate, sweep as cli_sweep};
 use fovservo_sim::{presets, AnyScenario};
 
 fn value_error(message: impl std::fmt::Display) -> PyErr {

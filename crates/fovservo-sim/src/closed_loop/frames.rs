@@ -13,6 +13,18 @@ use crate::noise::Gaussian;
 /// The frame type of a rig's calibration.
 pub(crate) type FrameOf<const N: usize, C> = <<C as SimulatedPair<N>>::Calibration as Calibration<N>>::Frame;
 
+/// What the truth is at a frame: the time, the true image (`None` when a
+/// camera does not see the point) and the plant's joints.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Shot<const N: usize> {
+    /// Frame time \[s\].
+    pub(crate) t: f64,
+    /// The true image.
+    pub(crate) y: Option<VecN<N>>,
+    /// The plant's configuration and velocity.
+    pub(crate) joints: Joints<N>,
+}
+
 /// The camera's memory: frames waiting out the latency (when each was
 /// taken, and what it measured), the noise source, and what the frames did.
 pub(crate) struct Frames<const N: usize, C: SimulatedPair<N>> {
@@ -37,18 +49,15 @@ where
         }
     }
 
-    /// One frame at time `t`: the pair measures the true image `y` (`None`
-    /// when a camera does not see the point), the frame delivered now (taken
-    /// `latency` frames ago) goes to the servo, and the command to hold is
-    /// returned (the fallback when the frame was dropped).
-    #[allow(clippy::too_many_arguments)]
+    /// One frame: the pair measures the true image of the [`Shot`], the
+    /// frame delivered now (taken `latency` frames ago) goes to the servo,
+    /// and the command to hold is returned (the fallback when the frame was
+    /// dropped).
     pub(crate) fn frame<F, P>(
         &mut self,
-        t: f64,
-        y: Option<VecN<N>>,
+        shot: Shot<N>,
         camera: &CameraModel,
         sampling: &Sampling,
-        joints: Joints<N>,
         servo: &mut Servo<F, C, C::Calibration, P, N>,
     ) -> VecN<N>
     where
@@ -56,6 +65,7 @@ where
         P: fovservo::Mechanism<N>,
         fovservo::Pullback<F, C, N>: fovservo::control::SafeImage<N>,
     {
+        let Shot { t, y, joints } = shot;
         let measured = y.map(|y| C::pixels(y, camera, sampling, &mut self.rng));
         if let Some(Measured::Pixels(_, Some(d))) = measured {
             self.max_row_disagreement = Some(self.max_row_disagreement.unwrap_or(0.0).max(d));

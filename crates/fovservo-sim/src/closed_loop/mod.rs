@@ -43,7 +43,7 @@ use nalgebra::SMatrix;
 use crate::events;
 use crate::ode::{Dopri5, OdeError, Step, System, Tolerances};
 use crate::plant::{Plant, PlantModel};
-use frames::{FrameOf, Frames};
+use frames::{FrameOf, Frames, Shot};
 use metrics::Recorder;
 
 /// The ODE state: columns `q` and `q̇` (the kinematic plant leaves q̇ at 0).
@@ -435,7 +435,16 @@ where
             let (q, qd) = split(state);
             let y = rig.image(plant.feature_point(q)).ok();
             let s = sampling.expect("frames are taken with a sampled camera");
-            frames.frame(t, y, &self.camera, &s, Joints { q, q_dot: qd }, servo)
+            frames.frame(
+                Shot {
+                    t,
+                    y,
+                    joints: Joints { q, q_dot: qd },
+                },
+                &self.camera,
+                &s,
+                servo,
+            )
         };
 
         if let Some(p) = period {
