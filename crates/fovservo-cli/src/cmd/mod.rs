@@ -10,5 +10,4 @@ pub mod panda;
 pub mod robustness;
 pub mod scenarios;
 pub mod simulate;
-pub mod stereo;
 pub mod sweep;

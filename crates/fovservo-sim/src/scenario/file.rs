@@ -142,6 +142,12 @@ pub struct ControllerSection {
     /// First order: ‖u‖ limit \[m/s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_limit: Option<f64>,
+    /// NF second order: raise α for each start its energy certificate fails,
+    /// to `(1 + margin) · ½q̇ᵀMq̇ / (P(1) − P(φ₀))`, the value being the
+    /// relative margin (`fovservo::SecondOrder::certifying_alpha`); absent:
+    /// the same α for every start.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha_per_start: Option<f64>,
     /// Second order: per-axis |τ| limit [N or N m].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub torque_limit: Option<ScalarOrPair>,
@@ -369,6 +375,31 @@ pub struct NavSection {
     /// Box: K.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gain: Option<[[f64; 2]; 2]>,
+    /// `"paper"` (default: the paper's factors) or `"affine"` (β the product
+    /// of the facets' slacks, no plateau at the facets; `fovservo::Form`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub form: Option<String>,
+}
+
+impl NavSection {
+    /// The NF's form from `nav.form` (absent: the paper's).
+    ///
+    /// # Errors
+    /// `nav.form` other than `"paper"` or `"affine"`.
+    pub fn form(&self) -> Result<fovservo::Form, super::ScenarioError> {
+        match self.form.as_deref() {
+            None => Ok(fovservo::Form::Paper),
+            Some(name) => fovservo::Form::from_name(name).ok_or_else(|| {
+                super::ScenarioError::new(
+                    "nav.form",
+                    format!(
+                        "\"{name}\" is not allowed: use \"paper\" (the paper's factors) or \"affine\" (β the \
+                         product of the facets' slacks, k ≥ m/2)"
+                    ),
+                )
+            }),
+        }
+    }
 }
 
 /// `[goal]`.
