@@ -4,9 +4,19 @@
 //!
 //! | plant | contenders |
 //! |---|---|
-//! | kinematic | `nf-first-order`, `classical-velocity` (`u = −λ J⁺ e`, λ = the NF's slowest rate) |
-//! | point mass, arm | `nf-second-order`, `classical-pd` (`τ = −λ J⁺ e − B q̇ + g`, critically damped), `classical-ct` (computed torque tracking `−λ J⁺ e`, `k_v = 4λ`) |
+//! | kinematic | `nf-first-order`, `classical-velocity` (`u = −λ J⁺ e`, λ = the NF's slowest rate), `cbf-qp` (that law filtered by `ḣ ≥ −γh`, γ = λ), `mpc` (reference rate λ) |
+//! | point mass, arm | `nf-second-order`, `classical-pd` (`τ = −λ J⁺ e − B q̇ + g`, critically damped), `classical-ct` (computed torque tracking `−λ J⁺ e`, `k_v = 4λ`), `cbf-qp` (the PD law filtered by the exponential CBF, double pole at −ω), `mpc` (critically damped reference at ω) |
+//!
+//! The CBF-QP's barrier rate is the same local rate (first order: γ = λ, so
+//! a facet's slack decays no faster than the law converges; second order:
+//! both poles at the NF's slowest frequency ω), and the MPC's reference is
+//! the classical law's image path at the same rate, over
+//! [`fovservo::control::mpc::DEFAULT_HORIZON`] steps of the camera period
+//! (1/30 s for a continuous camera): near the goal neither filter is active
+//! and both are the classical law, with the same local rate as the NF law.
 
+use fovservo::control::mpc::{self, Mpc};
+use fovservo::control::{CbfForce, CbfVelocity};
 use fovservo::{
     Classical, ClassicalJacobian, FirstOrder, Mat2, Metric, NavigationFunction, Pullback, SecondOrder, Vec2,
 };
@@ -23,6 +33,18 @@ pub struct Contender {
     pub law: Law,
     /// How it was tuned, in words and numbers.
     pub tuning: String,
+    /// What the servo applies when the law's solve is infeasible or fails
+    /// (optimisation-based laws only).
+    pub fallback: Option<&'static str>,
+}
+
+/// The fallback of an optimisation-based law of a plant's order.
+fn fallback(order: u8) -> Option<&'static str> {
+    Some(if order == 1 {
+        "zero velocity"
+    } else {
+        "damping and gravity compensation, τ = −B q̇ + g(q)"
+    })
 }
 
 fn limits(law: &Law) -> (Option<f64>, Option<Vec2>) {
@@ -33,6 +55,9 @@ fn limits(law: &Law) -> (Option<f64>, Option<Vec2>) {
         Law::ClassicalForce { torque_limit, .. } | Law::ClassicalTracking { torque_limit, .. } => {
             (None, *torque_limit)
         }
+        Law::CbfVelocity(l) => (l.nominal().speed_limit(), None),
+        Law::CbfForce(l) => (None, l.torque_limit()),
+        Law::Mpc(l) => (l.speed_limit(), l.torque_limit()),
     }
 }
 
@@ -41,7 +66,9 @@ fn build<F: NavigationFunction<2>>(
     plant: &Plant,
     scenario_law: &Law,
     jacobian: ClassicalJacobian,
+    step: f64,
 ) -> Result<Vec<Contender>, String> {
+    let horizon = mpc::DEFAULT_HORIZON;
     let (speed_limit, torque_limit) = limits(scenario_law);
     let goal_image = phi.image_nf().goal();
     let (q_goal, _, mass) = tuning::at_goal(phi, plant)?;
@@ -65,10 +92,27 @@ fn build<F: NavigationFunction<2>>(
                     nf.gain(),
                     nf.metric()
                 ),
+                fallback: None,
             },
             Contender {
                 law: Law::ClassicalVelocity(classical(rate, speed_limit)?),
                 tuning: format!("λ = {rate:.4} (the NF's slowest local rate), Jacobian {jacobian:?}"),
+                fallback: None,
+            },
+            Contender {
+                law: Law::CbfVelocity(CbfVelocity::new(classical(rate, speed_limit)?, rate).map_err(e)?),
+                tuning: format!(
+                    "classical-velocity (λ = {rate:.4}) filtered by ḣ ≥ −γh on every facet, γ = {rate:.4}; exact active-set QP"
+                ),
+                fallback: fallback(1),
+            },
+            Contender {
+                law: Law::Mpc(Mpc::velocity(goal_image, rate, horizon, step, speed_limit).map_err(e)?),
+                tuning: format!(
+                    "reference rate λ = {rate:.4}, horizon {horizon} × {step:.4} s, ε = {}; clarabel",
+                    mpc::INPUT_WEIGHT
+                ),
+                fallback: fallback(1),
             },
         ])
     } else {
@@ -95,6 +139,7 @@ fn build<F: NavigationFunction<2>>(
                     nf.alpha(),
                     nf.damping().as_slice()
                 ),
+                fallback: None,
             },
             Contender {
                 law: Law::ClassicalForce {
@@ -105,6 +150,7 @@ fn build<F: NavigationFunction<2>>(
                 tuning: format!(
                     "λ = {lambda_pd:.4} (same slowest frequency), critically damped, Jacobian {jacobian:?}"
                 ),
+                fallback: None,
             },
             Contender {
                 law: Law::ClassicalTracking {
@@ -116,6 +162,24 @@ fn build<F: NavigationFunction<2>>(
                     "λ = {lambda_ct:.4}, k_v = {:.4} (critical, rate {omega:.4} 1/s), Jacobian {jacobian:?}",
                     4.0 * lambda_ct
                 ),
+                fallback: None,
+            },
+            Contender {
+                law: Law::CbfForce(
+                    CbfForce::new(classical(lambda_pd, None)?, damping, torque_limit, omega).map_err(e)?,
+                ),
+                tuning: format!(
+                    "classical-pd (λ = {lambda_pd:.4}) filtered by ḧ + 2γḣ + γ²h ≥ 0 on every facet and the torque limits, γ = {omega:.4}; exact active-set QP"
+                ),
+                fallback: fallback(2),
+            },
+            Contender {
+                law: Law::Mpc(Mpc::force(goal_image, omega, horizon, step, torque_limit, damping).map_err(e)?),
+                tuning: format!(
+                    "critically damped reference at ω = {omega:.4} rad/s, horizon {horizon} × {step:.4} s, ε = {}; clarabel",
+                    mpc::INPUT_WEIGHT
+                ),
+                fallback: fallback(2),
             },
         ])
     }
@@ -127,11 +191,18 @@ fn build<F: NavigationFunction<2>>(
 /// # Errors
 /// A message when the goal is singular for the plant.
 pub fn contenders(sim: &Simulation, jacobian: ClassicalJacobian) -> Result<Vec<Contender>, String> {
+    let step = mpc_step(sim.camera.sampling.map(|s| s.rate));
     match &sim.model {
-        Model::ParallelChain(p) => build(p, &sim.plant, &sim.law, jacobian),
-        Model::RigBox(p) => build(p, &sim.plant, &sim.law, jacobian),
+        Model::ParallelChain(p) => build(p, &sim.plant, &sim.law, jacobian, step),
+        Model::RigBox(p) => build(p, &sim.plant, &sim.law, jacobian, step),
         Model::ImageChain(_) => Err("a comparison needs a rig".into()),
     }
+}
+
+/// The MPC's step \[s\]: the camera period, or
+/// [`fovservo::control::mpc::DEFAULT_STEP`] for a continuous camera.
+pub fn mpc_step(frame_rate: Option<f64>) -> f64 {
+    frame_rate.map_or(mpc::DEFAULT_STEP, |r| 1.0 / r)
 }
 
 /// The simulation with another law. The scenario's shield goes with the
@@ -160,7 +231,9 @@ mod tests {
         let s = Scenario::load("case1-kinematic").unwrap();
         let sim = s.simulation().unwrap();
         let c = contenders(&sim, ClassicalJacobian::Current).unwrap();
-        assert_eq!(c.len(), 2);
+        assert_eq!(c.len(), 4);
+        let names: Vec<&str> = c.iter().map(|c| c.law.name()).collect();
+        assert_eq!(names, ["nf-first-order", "classical-velocity", "cbf-qp", "mpc"]);
         let (Law::NfFirst(nf), Law::ClassicalVelocity(cl)) = (c[0].law, c[1].law) else {
             panic!()
         };
@@ -171,6 +244,6 @@ mod tests {
         let h = p.image_nf().hessian(&p.image_nf().goal()).unwrap();
         assert!((cl.gain() - nf.gain() * h[(0, 0)]).abs() < 1e-9 * h[(0, 0)]);
         let s2 = Scenario::load("paper-case1").unwrap().simulation().unwrap();
-        assert_eq!(contenders(&s2, ClassicalJacobian::Current).unwrap().len(), 3);
+        assert_eq!(contenders(&s2, ClassicalJacobian::Current).unwrap().len(), 5);
     }
 }

@@ -254,6 +254,9 @@ pub struct Row {
     pub final_image_error: f64,
     /// Shield: what it did, when it ran.
     pub shield: Option<ShieldCounts>,
+    /// Optimisation-based laws: infeasible or failed solves (the fallback
+    /// was applied); see [`crate::closed_loop::Metrics::failed_solves`].
+    pub failed_solves: usize,
 }
 
 impl Row {
@@ -281,6 +284,7 @@ impl Row {
             exit_limit: r.exit.map(|e| e.limit.name()),
             final_image_error: (r.last.y - goal_image).norm(),
             shield: r.metrics.shield.map(ShieldCounts::from_report),
+            failed_solves: r.metrics.failed_solves,
         }
     }
 
@@ -337,6 +341,9 @@ impl Row {
             exit_limit: f.limit(14)?,
             final_image_error: f.num(15)?,
             shield: f.shield(16)?,
+            // Not a CSV column (the sweep CSV layout is fixed); compare
+            // reports it per controller.
+            failed_solves: 0,
         })
     }
 }

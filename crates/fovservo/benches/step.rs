@@ -6,10 +6,12 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use fovservo::control::cbf::{project, Constraints};
+use fovservo::control::{CbfForce, CbfVelocity, ImageDynamics, PolytopeNf};
 use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
 use fovservo::{
-    BoxNf, ChainNf, Classical, ClassicalJacobian, FirstOrder, Fov, Mat2, Metric, NavigationFunction,
-    PointMass, Pullback, Rig, SecondOrder, Vec2,
+    BoxNf, CameraMap, ChainNf, Classical, ClassicalJacobian, FirstOrder, Fov, Mat2, Mechanism, Metric,
+    NavigationFunction, PointMass, Pullback, Rig, SecondOrder, Vec2,
 };
 
 fn bench(c: &mut Criterion) {
@@ -67,6 +69,40 @@ fn bench(c: &mut Criterion) {
     });
     g.finish();
 
+    // The CBF-QP baselines from the same world point (the filter checks the
+    // nominal command against every facet; inactive here), and the exact
+    // solver with two of three constraints active.
+    let cbf = CbfVelocity::new(classical, 1.0).unwrap();
+    let facets = chain.facets();
+    let cbf2 = CbfForce::new(classical, Mat2::identity() * 2.0, Some(Vec2::new(5.0, 5.0)), 1.0).unwrap();
+    let mut g = c.benchmark_group("baselines from a world point");
+    g.bench_function("cbf-qp first order (c, Dc, classical, QP)", |b| {
+        b.iter(|| {
+            let x = black_box(x);
+            let (y, dc) = rig.image_and_jacobian(x).unwrap();
+            cbf.velocity(y, dc, &facets)
+        })
+    });
+    g.bench_function(
+        "cbf-qp second order, point mass (c, Dc, ∇²c, model, QP with 4 torque bounds)",
+        |b| {
+            b.iter(|| {
+                let (x, v) = (black_box(x), black_box(v));
+                let (y, dc) = rig.image_and_jacobian(x).unwrap();
+                let model = ImageDynamics::new(dc, &rig.image_hessians(x).unwrap(), &mass, x, v).unwrap();
+                cbf2.torque(y, dc, v, mass.gravity(x), &model, &facets)
+            })
+        },
+    );
+    let mut active = Constraints::<2>::new();
+    active.push(Vec2::new(1.0, 0.2), 1.0).unwrap();
+    active.push(Vec2::new(0.1, 1.0), 1.0).unwrap();
+    active.push(Vec2::new(-1.0, -1.0), -5.0).unwrap();
+    g.bench_function("cbf-qp exact solve, 2 of 3 active", |b| {
+        b.iter(|| project(black_box(Vec2::zeros()), &active, "bench"))
+    });
+    g.finish();
+
     // 3-D stereo: stereo-basic's rig (δ = 0.2 m, 640 × 480 px at f = 500),
     // prism NF k = 8, ρ = 0.05, from the world point (0.1, −0.1, 1.5) m.
     let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
@@ -97,6 +133,15 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let x = black_box(x3);
             classical3.velocity(stereo.image(x).unwrap(), stereo.jacobian(x).unwrap())
+        })
+    });
+    let cbf3 = CbfVelocity::new(classical3, 1.0).unwrap();
+    let facets3 = prism.facets();
+    g.bench_function("cbf-qp first order (world point)", |b| {
+        b.iter(|| {
+            let x = black_box(x3);
+            let (y, dc) = stereo.image_and_jacobian(x).unwrap();
+            cbf3.velocity(y, dc, &facets3)
         })
     });
     g.finish();

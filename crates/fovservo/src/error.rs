@@ -188,6 +188,20 @@ pub enum Error {
         /// `max |RᵀR − I|`, or `1 − det R` when that is larger.
         error: Real,
     },
+    /// An optimisation-based law (the CBF-QP filter, the MPC) found no
+    /// command that meets its constraints at this state.
+    Infeasible {
+        /// Which law.
+        law: &'static str,
+    },
+    /// An optimisation-based law's solver stopped without an answer
+    /// (iteration limit, numerical trouble).
+    SolverFailed {
+        /// Which law.
+        law: &'static str,
+        /// The solver's status.
+        status: &'static str,
+    },
 }
 
 impl From<Unseen> for Error {
@@ -244,6 +258,14 @@ impl fmt::Display for Error {
             Error::NotARotation { error } => write!(
                 f,
                 "the matrix is not a rotation (orthonormal, determinant +1): it is off by {error}"
+            ),
+            Error::Infeasible { law } => write!(
+                f,
+                "{law}: no command meets the constraints at this state (the fallback command is used)"
+            ),
+            Error::SolverFailed { law, status } => write!(
+                f,
+                "{law}: the solver stopped without an answer ({status}; the fallback command is used)"
             ),
         }
     }

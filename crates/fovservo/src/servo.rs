@@ -63,7 +63,10 @@ use core::fmt;
 
 use crate::camera::{Fov, Intrinsics};
 use crate::camera_map::CameraMap;
-use crate::control::{saturate, Classical, FirstOrder, Mechanism, SafeImage, SecondOrder, Shield};
+use crate::control::{
+    saturate, CbfForce, CbfVelocity, Classical, FirstOrder, ImageDynamics, Mechanism, SafeImage, SecondOrder,
+    Shield,
+};
 use crate::error::{self, Error};
 use crate::math::{MatN, Real, Vec2, VecN};
 use crate::nav::{NavigationFunction, Pullback};
@@ -435,14 +438,37 @@ pub enum ServoLaw<const N: usize> {
         /// Per-axis torque limits.
         torque_limit: Option<VecN<N>>,
     },
+    /// The classical velocity law filtered by a CBF-QP on every facet of
+    /// the safe image set ([`crate::control::cbf`]).
+    CbfVelocity(CbfVelocity<N>),
+    /// The classical PD force filtered by an exponential CBF-QP on every
+    /// facet, with the torque limits ([`crate::control::cbf`]).
+    CbfForce(CbfForce<N>),
+    /// The image-based MPC, solved each frame ([`crate::control::mpc`];
+    /// allocates: a baseline, not the real-time core).
+    #[cfg(feature = "mpc")]
+    Mpc(crate::control::mpc::Mpc<N>),
 }
 
 impl<const N: usize> ServoLaw<N> {
     /// 1 (a velocity command) or 2 (a torque).
     pub fn order(&self) -> u8 {
         match self {
-            ServoLaw::NfFirst(_) | ServoLaw::ClassicalVelocity(_) => 1,
+            ServoLaw::NfFirst(_) | ServoLaw::ClassicalVelocity(_) | ServoLaw::CbfVelocity(_) => 1,
+            #[cfg(feature = "mpc")]
+            ServoLaw::Mpc(m) => m.order(),
             _ => 2,
+        }
+    }
+
+    /// Whether the law solves an optimisation problem each step (CBF-QP,
+    /// MPC), which can be infeasible.
+    pub fn is_optimising(&self) -> bool {
+        match self {
+            ServoLaw::CbfVelocity(_) | ServoLaw::CbfForce(_) => true,
+            #[cfg(feature = "mpc")]
+            ServoLaw::Mpc(_) => true,
+            _ => false,
         }
     }
 
@@ -454,6 +480,9 @@ impl<const N: usize> ServoLaw<N> {
             ServoLaw::ClassicalVelocity(_) => "classical-velocity",
             ServoLaw::ClassicalForce { .. } => "classical-pd",
             ServoLaw::ClassicalTracking { .. } => "classical-ct",
+            ServoLaw::CbfVelocity(_) | ServoLaw::CbfForce(_) => "cbf-qp",
+            #[cfg(feature = "mpc")]
+            ServoLaw::Mpc(_) => "mpc",
         }
     }
 }
@@ -664,7 +693,14 @@ where
     pub fn fallback(&self, joints: Joints<N>) -> VecN<N> {
         let Joints { q, q_dot } = joints;
         let damping = match self.law {
-            ServoLaw::NfFirst(_) | ServoLaw::ClassicalVelocity(_) => return VecN::<N>::zeros(),
+            ServoLaw::NfFirst(_) | ServoLaw::ClassicalVelocity(_) | ServoLaw::CbfVelocity(_) => {
+                return VecN::<N>::zeros()
+            }
+            #[cfg(feature = "mpc")]
+            ServoLaw::Mpc(l) if l.order() == 1 => return VecN::<N>::zeros(),
+            #[cfg(feature = "mpc")]
+            ServoLaw::Mpc(l) => l.damping(),
+            ServoLaw::CbfForce(l) => l.damping(),
             ServoLaw::NfSecond(l) => l.damping(),
             ServoLaw::ClassicalForce { damping, .. } => damping,
             ServoLaw::ClassicalTracking { tracking_gain, .. } => {
@@ -720,7 +756,35 @@ where
                     })
                 }
             }
+            ServoLaw::CbfVelocity(law) => {
+                Ok((law.velocity(y, dc, &self.pullback.image_facets())?.command, None))
+            }
+            ServoLaw::CbfForce(law) => {
+                let model = self.image_dynamics(y, dc, joints)?;
+                let j = dc * m.feature_jacobian(q);
+                let out = law.torque(y, j, q_dot, m.gravity(q), &model, &self.pullback.image_facets())?;
+                Ok((out.command, None))
+            }
+            #[cfg(feature = "mpc")]
+            ServoLaw::Mpc(law) => {
+                let facets = self.pullback.image_facets();
+                let plan = if law.order() == 1 {
+                    law.plan_velocity(y, dc, &facets)?
+                } else {
+                    let model = self.image_dynamics(y, dc, joints)?;
+                    law.plan_force(y, &model, m.gravity(q), &facets)?
+                };
+                Ok((plan.command, None))
+            }
         }
+    }
+
+    /// The image-space model of a second-order plant at image `y`
+    /// (triangulated for the camera map's Hessians) and the joint state.
+    fn image_dynamics(&self, y: VecN<N>, dc: MatN<N>, joints: Joints<N>) -> Result<ImageDynamics<N>, Error> {
+        let rig = self.pullback.rig();
+        let hessians = rig.image_hessians(rig.triangulate(y)?)?;
+        ImageDynamics::new(dc, &hessians, &self.mechanism, joints.q, joints.q_dot)
     }
 
     /// The displacement of the feature over `[from, to]` under the

@@ -90,6 +90,24 @@ pub fn controller_json<R: crate::cmd::sweep::WorstJson>(
     v
 }
 
+/// The `failed_solves` entry of an optimisation-based law (CBF-QP, MPC):
+/// infeasible or failed solves over all starts, how many starts had one,
+/// and the fallback applied; `null` for the other laws.
+pub fn failed_solves_json(fallback: Option<&str>, solves: u64, starts: u64) -> Value {
+    match fallback {
+        Some(f) => json!({"count": solves, "starts": starts, "fallback": f}),
+        None => Value::Null,
+    }
+}
+
+fn failed_solves_cell(v: &Value) -> String {
+    let f = &v["failed_solves"];
+    match (f["count"].as_u64(), f["starts"].as_u64()) {
+        (Some(c), Some(s)) => format!("{c} ({s} starts)"),
+        _ => "–".into(),
+    }
+}
+
 /// Runs `fovservo compare`.
 pub fn run(args: Args) -> ExitCode {
     if let Err(e) = sweep::parse_layout(&args.start.starts) {
@@ -141,6 +159,8 @@ pub fn run(args: Args) -> ExitCode {
         let csim = with_law(&sim, c.law, args.shield_classical);
         let lp = csim.closed_loop();
         let mut summary = Summary::default();
+        let mut failed_solves: u64 = 0;
+        let mut starts_with_failures: u64 = 0;
         if !args.quiet && io::stderr().is_terminal() {
             eprintln!("running {} …", c.law.name());
         }
@@ -153,6 +173,8 @@ pub fn run(args: Args) -> ExitCode {
             |rows, _| {
                 for row in rows {
                     summary.add(row);
+                    failed_solves += row.failed_solves as u64;
+                    starts_with_failures += u64::from(row.failed_solves > 0);
                     if first_exit.is_none() && row.exit_limit.is_some() {
                         first_exit = Some(row.index);
                     }
@@ -163,13 +185,24 @@ pub fn run(args: Args) -> ExitCode {
             Ok(stopped) => interrupted |= stopped,
             Err(e) => return fail(e, 1),
         }
-        results.push(controller_json(
+        let mut entry = controller_json(
             &summary,
             c.law.name(),
             &c.tuning,
             csim.shield.is_some(),
             interrupted,
-        ));
+        );
+        if let Some(o) = entry.as_object_mut() {
+            o.insert(
+                "failed_solves".into(),
+                json!(failed_solves_json(
+                    c.fallback,
+                    failed_solves,
+                    starts_with_failures
+                )),
+            );
+        }
+        results.push(entry);
     }
     let report = json!({
         "fovservo": env!("CARGO_PKG_VERSION"),
@@ -184,7 +217,7 @@ pub fn run(args: Args) -> ExitCode {
         "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
     });
     let mut md = String::new();
-    let _ = writeln!(md, "# {name}: NF against classical IBVS\n");
+    let _ = writeln!(md, "# {name}: NF against classical IBVS, CBF-QP and MPC\n");
     let _ = writeln!(
         md,
         "Command: `fovservo compare {} --starts {} --seed {} --space {} --max-speed {} --classical-jacobian {}{}{}`\n",
@@ -197,8 +230,8 @@ pub fn run(args: Args) -> ExitCode {
         if args.shield_classical { " --shield-classical" } else { "" },
         args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
     );
-    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | time to converge, median [s] | 95th pct [s] | worst FOV margin | path ratio, median | certified starts | exits among certified |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | time to converge, median [s] | 95th pct [s] | worst FOV margin | path ratio, median | certified starts | exits among certified | failed solves |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for v in &results {
         let cert = &v["certificate"];
         let certified = cert["held"].as_u64().unwrap_or(0) + cert["failed"].as_u64().unwrap_or(0);
@@ -212,7 +245,7 @@ pub fn run(args: Args) -> ExitCode {
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} | {} |",
             v["name"].as_str().unwrap_or(""),
             pct(v, "converged"),
             pct(v, "left_fov"),
@@ -224,11 +257,12 @@ pub fn run(args: Args) -> ExitCode {
                 .as_f64()
                 .map_or("–".into(), |m| format!("{m:.2e}")),
             num(&v["path_ratio"]["p50"]),
+            failed_solves_cell(v),
         );
     }
     let _ = writeln!(
         md,
-        "\nTuning (each classical law matched to the NF law's slowest local rate at the goal):\n"
+        "\nTuning (every other law matched to the NF law's slowest local rate at the goal):\n"
     );
     for v in &results {
         let _ = writeln!(
@@ -237,6 +271,15 @@ pub fn run(args: Args) -> ExitCode {
             v["name"].as_str().unwrap_or(""),
             v["tuning"].as_str().unwrap_or("")
         );
+    }
+    for v in &results {
+        if let Some(f) = v["failed_solves"]["fallback"].as_str() {
+            let _ = writeln!(
+                md,
+                "- `{}`: on an infeasible or failed solve the servo applies its fallback, {f}",
+                v["name"].as_str().unwrap_or("")
+            );
+        }
     }
     let mut written = Vec::new();
     for (file, text) in [

@@ -1,11 +1,15 @@
-//! `fovservo demo`: the paper's Case 1, NF against classical IBVS.
+//! `fovservo demo`: the paper's Case 1, NF against classical IBVS and the
+//! CBF-QP safety filter on it.
 //!
 //! Both second-order laws drive the same point mass from the same moving
 //! starts. The classical law (`τ = −λ Dc⁻¹ (y − y*) − B ẋ`) is tuned to the
 //! NF's slowest local rate at the goal (`λ = α λ_min(∇²φ(x*))`, both
 //! critically damped), so both settle on the same time scale; the NF's
 //! energy certificate keeps its point in view, the classical law's point is
-//! carried out of view by its own momentum.
+//! carried out of view by its own momentum. The third contender, `cbf-qp`,
+//! is `fovservo compare`'s: the classical PD force filtered by an
+//! exponential CBF on every facet with the same torque limits
+//! ([`fovservo::control::cbf`]), both poles at the NF's slowest frequency.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -69,13 +73,20 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
+    let cbf_sim = match fovservo_sim::compare::contenders(&nf_sim, fovservo::ClassicalJacobian::Current) {
+        Ok(list) => match list.into_iter().find(|c| c.law.name() == "cbf-qp") {
+            Some(c) => fovservo_sim::compare::with_law(&nf_sim, c.law, false),
+            None => return fail("the comparison has no cbf-qp contender for paper-case1", 1),
+        },
+        Err(e) => return fail(e, 1),
+    };
     let out = match OutDir::create(&args.out) {
         Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
     signals::stop_on_interrupt();
     let mut runs: Vec<Run> = Vec::new();
-    for sim in [&nf_sim, &classical_sim] {
+    for sim in [&nf_sim, &classical_sim, &cbf_sim] {
         match run_all(sim, false) {
             Ok(r) => runs.extend(r),
             Err(e) => return interrupted_or(e),
@@ -83,10 +94,13 @@ pub fn run(args: Args) -> ExitCode {
     }
     let summary = serde_json::json!({
         "fovservo": env!("CARGO_PKG_VERSION"),
-        "what": "paper-case1: NF second order against classical IBVS used as a force, same moving starts",
+        "what": "paper-case1: NF second order against classical IBVS used as a force and the CBF-QP filter on it, same moving starts",
         "tuning": { "alpha": alpha, "classical_gain": stiffness, "classical_damping": 2.0 * stiffness.sqrt() },
         "runs": runs.iter().map(|r| {
-            let sim = if r.controller == nf_sim.law.name() { &nf_sim } else { &classical_sim };
+            let sim = [&nf_sim, &classical_sim, &cbf_sim]
+                .into_iter()
+                .find(|s| s.law.name() == r.controller)
+                .unwrap_or(&classical_sim);
             report::run_json(r, sim)
         }).collect::<Vec<_>>(),
     });
@@ -109,6 +123,14 @@ pub fn run(args: Args) -> ExitCode {
         .iter()
         .filter(|r| r.controller == "classical-pd" && r.result.exit.is_some())
         .count();
+    let cbf_out = runs
+        .iter()
+        .filter(|r| r.controller == "cbf-qp" && r.result.exit.is_some())
+        .count();
+    let cbf_ok = runs
+        .iter()
+        .filter(|r| r.controller == "cbf-qp" && r.result.outcome.as_str() == "converged")
+        .count();
     let nf_out = runs
         .iter()
         .filter(|r| r.controller == "nf-second-order" && r.result.exit.is_some())
@@ -121,11 +143,13 @@ pub fn run(args: Args) -> ExitCode {
     let mut text = format!(
         "fovservo demo — the paper's Case 1 (parallel cameras 1 m apart, FOV y ∈ [−0.5, 0.5]), point mass,\n\
          {n} starts moving at {START_VELOCITY} m/s. NF: α = {alpha}, critically damped. Classical: λ = {stiffness:.4}\n\
-         (the NF's slowest local stiffness), critically damped.\n\n"
+         (the NF's slowest local stiffness), critically damped. CBF-QP: that law filtered by\n\
+         ḧ + 2γḣ + γ²h ≥ 0 on every FOV facet and the collar, γ = the NF's slowest frequency.\n\n"
     );
     text.push_str(&report::table(&runs, &nf_sim));
     text.push_str(&format!(
-        "\nNF: {nf_ok} of {n} converged, {nf_view}. Classical: {cl_out} of {n} left the view.\n\nwrote:\n"
+        "\nNF: {nf_ok} of {n} converged, {nf_view}. Classical: {cl_out} of {n} left the view. \
+         CBF-QP: {cbf_ok} of {n} converged, {cbf_out} left the view.\n\nwrote:\n"
     ));
     for w in &written {
         text.push_str(&format!("  {}\n", w.display()));

@@ -409,7 +409,7 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
         Err(e) => return fail(e, EXIT_INVALID),
     };
     let jacobian = compare::classical_jacobian(&args.classical_jacobian);
-    let [nf_law, classical] = match contenders(sc, &sim, jacobian) {
+    let laws = match contenders(sc, &sim, jacobian) {
         Ok(c) => c,
         Err((e, code)) => return fail(e, code),
     };
@@ -426,7 +426,7 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
     let stop = sweep::stop_on_interrupt();
     let mut contenders = Vec::new();
     let mut interrupted = false;
-    for law in [nf_law, classical] {
+    for law in laws {
         if interrupted {
             break;
         }
@@ -435,10 +435,18 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
             ..sc.closed_loop(&sim)
         };
         match sweep_rows(&lp, &starts, 0..starts.count(), None, None, stop) {
-            Ok((s, _, stopped)) => {
+            Ok((s, rows, stopped)) => {
                 let mut j = sweep::summary_json(&s, &json!({"controller": law.name()}));
                 j["controller"] = json!(law.name());
                 j["interrupted"] = json!(stopped);
+                let fallback = law.is_optimising().then_some(if law.order() == 1 {
+                    "zero velocity"
+                } else {
+                    "damping and gravity compensation, τ = −B q̇ + g(q)"
+                });
+                let count: u64 = rows.iter().map(|r| r.failed_solves as u64).sum();
+                let with: u64 = rows.iter().filter(|r| r.failed_solves > 0).count() as u64;
+                j["failed_solves"] = compare::failed_solves_json(fallback, count, with);
                 interrupted |= stopped;
                 contenders.push(j);
             }
@@ -468,14 +476,14 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
     let mut s = format!("{name}: {} starts\n", args.start.starts);
     let _ = writeln!(
         s,
-        "{:<20} {:>10} {:>9} {:>9} {:>11} {:>12}",
-        "controller", "converged", "left_fov", "behind", "time_limit", "median t [s]"
+        "{:<20} {:>10} {:>9} {:>9} {:>11} {:>12} {:>14}",
+        "controller", "converged", "left_fov", "behind", "time_limit", "median t [s]", "failed solves"
     );
     for c in &contenders {
         let o = &c["outcomes"];
         let _ = writeln!(
             s,
-            "{:<20} {:>10} {:>9} {:>9} {:>11} {:>12}",
+            "{:<20} {:>10} {:>9} {:>9} {:>11} {:>12} {:>14}",
             c["controller"].as_str().unwrap_or(""),
             o["converged"].as_u64().unwrap_or(0),
             o["left_fov"].as_u64().unwrap_or(0),
@@ -483,7 +491,10 @@ pub fn compare(sc: &StereoScenario, args: &compare::Args) -> ExitCode {
             o["time_limit"].as_u64().unwrap_or(0),
             c["time_to_converge"]["p50"]
                 .as_f64()
-                .map_or("-".into(), |t| format!("{t:.3}"))
+                .map_or("-".into(), |t| format!("{t:.3}")),
+            c["failed_solves"]["count"]
+                .as_u64()
+                .map_or("-".into(), |n| n.to_string())
         );
     }
     if interrupted {
@@ -505,7 +516,7 @@ pub fn contenders(
     sc: &StereoScenario,
     sim: &fovservo_sim::stereo::scenario::StereoSimulation,
     jacobian: fovservo::ClassicalJacobian,
-) -> Result<[StereoLaw; 2], (String, u8)> {
+) -> Result<Vec<StereoLaw>, (String, u8)> {
     let nf = sc.phi.image_nf();
     let goal = sc.phi.goal_point();
     let min_eig = |m| fovservo::math::min_symmetric_eigenvalue(&m);
@@ -541,7 +552,58 @@ pub fn contenders(
                 EXIT_INVALID,
             )),
         };
-    Ok([sim.law, classical.map_err(|e| (e.to_string(), 1))?])
+    let classical = classical.map_err(|e| (e.to_string(), 1))?;
+    // The baselines of `fovservo_sim::compare`, on the same tuning rule: the
+    // CBF-QP filters the classical law (γ = the local rate, or both poles at
+    // the slowest frequency ω = sqrt(stiffness / m)), the MPC tracks the
+    // classical image path at that rate over 10 camera periods.
+    let e = |e: fovservo::Error| (e.to_string(), 1);
+    let step = fovservo_sim::compare::mpc_step(sim.camera.map(|c| c.rate));
+    let horizon = fovservo::control::mpc::DEFAULT_HORIZON;
+    let goal_image = nf.goal();
+    let baselines = match classical {
+        StereoLaw::ClassicalVelocity(law) => vec![
+            StereoLaw::CbfVelocity(fovservo::control::CbfVelocity::new(law, law.gain()).map_err(e)?),
+            StereoLaw::Mpc(
+                fovservo::control::mpc::Mpc::velocity(
+                    goal_image,
+                    law.gain(),
+                    horizon,
+                    step,
+                    law.speed_limit(),
+                )
+                .map_err(e)?,
+            ),
+        ],
+        StereoLaw::ClassicalForce {
+            law,
+            damping,
+            torque_limit,
+        } => {
+            let mass = fovservo::Mechanism::<3>::mass_matrix(&sim.plant, goal)[(0, 0)];
+            let omega = (law.gain() / mass).sqrt();
+            vec![
+                StereoLaw::CbfForce(
+                    fovservo::control::CbfForce::new(law, damping, torque_limit, omega).map_err(e)?,
+                ),
+                StereoLaw::Mpc(
+                    fovservo::control::mpc::Mpc::force(
+                        goal_image,
+                        omega,
+                        horizon,
+                        step,
+                        torque_limit,
+                        damping,
+                    )
+                    .map_err(e)?,
+                ),
+            ]
+        }
+        _ => Vec::new(),
+    };
+    let mut all = vec![sim.law, classical];
+    all.extend(baselines);
+    Ok(all)
 }
 
 /// The stereo robustness study: both laws' sweeps at every calibration

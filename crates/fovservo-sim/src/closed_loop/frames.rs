@@ -19,6 +19,8 @@ pub(crate) struct Frames<const N: usize, C: SimulatedPair<N>> {
     waiting: VecDeque<(f64, Option<Measured<N, FrameOf<N, C>>>)>,
     rng: Gaussian,
     pub(crate) dropped: usize,
+    /// Frames dropped because the law's QP was infeasible or its solver failed.
+    pub(crate) failed_solves: usize,
     pub(crate) max_row_disagreement: Option<f64>,
     pub(crate) shield: ShieldStats,
 }
@@ -32,6 +34,7 @@ where
             waiting: VecDeque::new(),
             rng: Gaussian::new(seed),
             dropped: 0,
+            failed_solves: 0,
             max_row_disagreement: None,
             shield: ShieldStats::default(),
         }
@@ -87,6 +90,9 @@ where
             }
             Err(d) => {
                 self.dropped += 1;
+                if super::is_failed_solve(&d.reason) {
+                    self.failed_solves += 1;
+                }
                 d.fallback
             }
         }

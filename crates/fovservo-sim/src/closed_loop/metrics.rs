@@ -40,6 +40,11 @@ pub struct Metrics {
     pub shield: Option<ShieldReport>,
     /// Accepted integration steps.
     pub steps: usize,
+    /// Optimisation-based laws (CBF-QP, MPC): solves that were infeasible or
+    /// failed, after which the servo's fallback was applied (per frame with
+    /// a sampled camera; per accepted integration step, at its end, with a
+    /// continuous one).
+    pub failed_solves: usize,
 }
 
 impl Metrics {
@@ -59,6 +64,7 @@ impl Metrics {
             max_row_disagreement_px: None,
             shield: None,
             steps: 0,
+            failed_solves: 0,
         }
     }
 

@@ -338,6 +338,20 @@ where
             .unwrap_or_else(|| servo.fallback(joints))
     }
 
+    /// Whether the law's solve fails at a state of a continuous camera (an
+    /// image that does not triangulate is not a solve).
+    fn continuous_solve_failed(&self, servo: &LoopServo<F, C, P, N>, s: &State<N>) -> bool {
+        let (q, qd) = split(s);
+        let joints = Joints { q, q_dot: qd };
+        match self.measure_exact(q) {
+            Some(y_hat) => match servo.command_at_image(y_hat, joints) {
+                Err(e) => is_failed_solve(&fovservo::FrameError::Core(e)),
+                Ok(_) => false,
+            },
+            None => false,
+        }
+    }
+
     /// The command in force at a state (for trace rows).
     fn command_at(&self, servo: &LoopServo<F, C, P, N>, s: &State<N>, held: Option<VecN<N>>) -> VecN<N> {
         let (q, qd) = split(s);
@@ -522,6 +536,9 @@ where
                 break 'outer;
             }
             state = step.y1;
+            if period.is_none() && self.law.is_optimising() && self.continuous_solve_failed(&servo, &state) {
+                metrics.failed_solves += 1;
+            }
             // Convergence at the step end. The command there is only needed as
             // the kinematic plant's velocity, which the integrator already has
             // (first same as last); a second-order torque is left to the samples.
@@ -582,6 +599,7 @@ where
             });
         }
         metrics.dropped_frames = frames.dropped;
+        metrics.failed_solves += frames.failed_solves;
         metrics.max_row_disagreement_px = frames.max_row_disagreement;
         metrics.shield = frames.shield.finish();
         let straight = (start.point - goal_point).norm();
@@ -598,6 +616,15 @@ where
             metrics,
         })
     }
+}
+
+/// Whether a dropped frame's reason is an optimisation-based law's failed
+/// solve (infeasible, or the solver stopped without an answer).
+pub(crate) fn is_failed_solve(reason: &fovservo::FrameError) -> bool {
+    matches!(
+        reason,
+        fovservo::FrameError::Core(fovservo::Error::Infeasible { .. } | fovservo::Error::SolverFailed { .. })
+    )
 }
 
 fn fmt<const N: usize>(v: VecN<N>) -> String {

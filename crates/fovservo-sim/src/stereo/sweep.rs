@@ -150,6 +150,9 @@ pub struct StereoRow {
     pub shield: Option<crate::sweep::ShieldCounts>,
     /// Largest disagreement of the two measured rows \[px\] (sampled camera).
     pub max_row_disagreement_px: Option<f64>,
+    /// Optimisation-based laws: infeasible or failed solves (not a CSV
+    /// column; `fovservo compare` reports it per controller).
+    pub failed_solves: usize,
 }
 
 impl StereoRow {
@@ -178,6 +181,7 @@ impl StereoRow {
             final_image_error: (r.last.y - goal_image).norm(),
             shield: r.metrics.shield.map(crate::sweep::ShieldCounts::from_report),
             max_row_disagreement_px: r.metrics.max_row_disagreement_px,
+            failed_solves: r.metrics.failed_solves,
         }
     }
 
@@ -242,6 +246,7 @@ impl StereoRow {
             final_image_error: f.num(18)?,
             shield: f.shield(19)?,
             max_row_disagreement_px: f.opt(24)?,
+            failed_solves: 0,
         })
     }
 }

@@ -5,6 +5,8 @@
 //! | [`FirstOrder`] | `u = −g M(x) ∇φ(x)` (kinematic plant `ẋ = u`) | φ never rises, so the point never leaves the safe set |
 //! | [`SecondOrder`] | `τ = −α ∇_q φ − B q̇ + g(q)` | `E = αφ + ½ q̇ᵀMq̇` never rises; safe when `E(0) < α` ([`Certificate`]) |
 //! | [`Classical`] | `u = −λ J⁺ (y − y*)` (eq. 1.1) | none near the FOV boundary; the baseline users compare against |
+//! | [`CbfVelocity`], [`CbfForce`] | the classical law filtered by a CBF-QP on every facet ([`cbf`]) | facets forward invariant while the QP is feasible (continuous time); no convergence promise |
+//! | [`mpc::Mpc`] (feature `mpc`) | short-horizon image MPC, clarabel each frame ([`mpc`]) | constraints hold on its frozen-model prediction |
 //!
 //! [`Shield`] scales a first-order command, or the NF term of a point mass's
 //! force, so that, held for a camera frame, it cannot carry the point out of
@@ -15,13 +17,17 @@
 //! memory (latency buffers, filters) lives with the caller. Command limits
 //! scale the vector and never turn it ([`saturate`]).
 
+pub mod cbf;
 mod first_order;
 mod ibvs;
 mod mechanism;
+#[cfg(feature = "mpc")]
+pub mod mpc;
 pub mod saturate;
 mod second_order;
 mod shield;
 
+pub use cbf::{CbfForce, CbfVelocity, ImageDynamics};
 pub use first_order::{FirstOrder, Metric};
 pub use ibvs::{Classical, ClassicalJacobian};
 pub use mechanism::{Mechanism, PointMass};

@@ -1,0 +1,77 @@
+//! Per-step cost of the image MPC baseline (clarabel each call; it
+//! allocates), from the same Case 1 world point as the core's step bench
+//! (`crates/fovservo/benches/step.rs`), and from the stereo point.
+//!
+//! `cargo bench -p fovservo-sim --bench mpc`
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use fovservo::control::mpc::{Mpc, DEFAULT_HORIZON, DEFAULT_STEP};
+use fovservo::control::{ImageDynamics, PolytopeNf};
+use fovservo::stereo::{PrismNf, StereoRig, Vec3};
+use fovservo::{CameraMap, ChainNf, Fov, Mat2, Mechanism, NavigationFunction, PointMass, Rig, Vec2};
+
+fn bench(c: &mut Criterion) {
+    let fov = Fov::new(-0.5, 0.5).unwrap();
+    let rig = Rig::parallel(1.0, fov).unwrap();
+    let chain = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
+    let facets = chain.facets();
+    let x = Vec2::new(0.3, 3.0);
+    let v = Vec2::new(0.1, -0.2);
+    let mass = PointMass::new(1.0, Vec2::zeros()).unwrap();
+    let first = Mpc::velocity(chain.goal(), 1.0, DEFAULT_HORIZON, DEFAULT_STEP, Some(0.5)).unwrap();
+    let second = Mpc::force(
+        chain.goal(),
+        1.0,
+        DEFAULT_HORIZON,
+        DEFAULT_STEP,
+        Some(Vec2::new(5.0, 5.0)),
+        Mat2::identity() * 2.0,
+    )
+    .unwrap();
+    let mut g = c.benchmark_group("baselines from a world point");
+    g.sample_size(30);
+    g.bench_function("mpc first order, horizon 10 (c, Dc, clarabel QP + SOC)", |b| {
+        b.iter(|| {
+            let x = black_box(x);
+            let (y, dc) = rig.image_and_jacobian(x).unwrap();
+            first.plan_velocity(y, dc, &facets).unwrap().command
+        })
+    });
+    g.bench_function(
+        "mpc second order, point mass, horizon 10 (model, clarabel QP)",
+        |b| {
+            b.iter(|| {
+                let (x, v) = (black_box(x), black_box(v));
+                let (y, dc) = rig.image_and_jacobian(x).unwrap();
+                let model = ImageDynamics::new(dc, &rig.image_hessians(x).unwrap(), &mass, x, v).unwrap();
+                second
+                    .plan_force(y, &model, mass.gravity(x), &facets)
+                    .unwrap()
+                    .command
+            })
+        },
+    );
+    g.finish();
+
+    let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
+    let stereo = StereoRig::new(0.2, cols, rows).unwrap();
+    let prism = PrismNf::new(cols, rows, 0.05, 8.0, Vec3::new(-0.1, 0.1, 0.05)).unwrap();
+    let facets3 = prism.facets();
+    let x3 = Vec3::new(0.1, -0.1, 1.5);
+    let first3 = Mpc::<3>::velocity(prism.goal(), 1.0, DEFAULT_HORIZON, DEFAULT_STEP, Some(0.5)).unwrap();
+    let mut g = c.benchmark_group("stereo");
+    g.sample_size(30);
+    g.bench_function("mpc first order, horizon 10 (world point)", |b| {
+        b.iter(|| {
+            let x = black_box(x3);
+            let (y, dc) = stereo.image_and_jacobian(x).unwrap();
+            first3.plan_velocity(y, dc, &facets3).unwrap().command
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
