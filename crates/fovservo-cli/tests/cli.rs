@@ -360,3 +360,42 @@ fn stereo_scenarios_run_through_simulate_sweep_compare_eval_and_check_rig() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("nav.k"));
 }
+
+#[test]
+fn compare_lists_the_cbf_and_mpc_baselines_with_their_failed_solves() {
+    let dir = scratch("compare-baselines");
+    let out = fovservo(
+        &[
+            "compare",
+            "case1-kinematic",
+            "--starts",
+            "random:4",
+            "--no-plots",
+            "--out",
+            "o",
+        ],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("o/compare.json")).unwrap()).unwrap();
+    let names: Vec<&str> = json["controllers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["nf-first-order", "classical-velocity", "cbf-qp", "mpc"]);
+    for c in &json["controllers"].as_array().unwrap()[2..] {
+        assert_eq!(c["failed_solves"]["fallback"], "zero velocity", "{c}");
+        assert!(c["failed_solves"]["count"].is_u64());
+    }
+    assert!(json["controllers"][0]["failed_solves"].is_null());
+    for name in ["| cbf-qp |", "| mpc |", "failed solves"] {
+        assert!(
+            text.contains(name),
+            "{name} missing from the printed table:\n{text}"
+        );
+    }
+}

@@ -10,7 +10,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use fovservo::control::mpc::{Mpc, DEFAULT_HORIZON, DEFAULT_STEP};
 use fovservo::control::{ImageDynamics, PolytopeNf};
 use fovservo::stereo::{PrismNf, StereoRig, Vec3};
-use fovservo::{CameraMap, ChainNf, Fov, Mat2, Mechanism, NavigationFunction, PointMass, Rig, Vec2};
+use fovservo::{ChainNf, Fov, Mat2, Mechanism, NavigationFunction, PointMass, Rig, Vec2};
 
 fn bench(c: &mut Criterion) {
     let fov = Fov::new(-0.5, 0.5).unwrap();

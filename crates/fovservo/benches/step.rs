@@ -10,7 +10,7 @@ use fovservo::control::cbf::{project, Constraints};
 use fovservo::control::{CbfForce, CbfVelocity, ImageDynamics, PolytopeNf};
 use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
 use fovservo::{
-    BoxNf, CameraMap, ChainNf, Classical, ClassicalJacobian, FirstOrder, Fov, Mat2, Mechanism, Metric,
+    BoxNf, ChainNf, Classical, ClassicalJacobian, FirstOrder, Fov, Mat2, Mechanism, Metric,
     NavigationFunction, PointMass, Pullback, Rig, SecondOrder, Vec2,
 };
 

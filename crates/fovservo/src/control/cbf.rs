@@ -300,7 +300,7 @@ fn candidate<const N: usize>(target: VecN<N>, c: &Constraints<N>, set: &[usize])
     let mut point = target;
     let mut multipliers = [0.0; MAX_ROWS];
     for (p, &i) in set.iter().enumerate() {
-        if !(lambda[p] >= 0.0) {
+        if lambda[p].is_nan() || lambda[p] < 0.0 {
             return None;
         }
         multipliers[i] = lambda[p];
