@@ -29,9 +29,9 @@
 //! classical law with the same λ (first order), and the image follows the
 //! critically damped response at ω (second order). λ and ω are set by
 //! `fovservo compare` to the NF law's slowest local rate and frequency at the
-//! goal, as for the classical laws. With ε = [`INPUT_WEIGHT`] = 10⁻⁴ the
-//! first-order local rate is `λ/(1 + ε')` with `ε' ≤ 10⁻⁴·H`-order, checked
-//! in the tests to 1 %.
+//! goal, as for the classical laws. With ε = [`INPUT_WEIGHT`] = 10⁻⁴ > 0 the
+//! regulariser slows the first command slightly; the tests check that near
+//! the goal it is the classical command `−λ Dc⁻¹ e` to within 1 %.
 //!
 //! Horizon and step: [`DEFAULT_HORIZON`] = 10 steps of the camera period
 //! (1/30 s: a third of a second of look-ahead, about the time the nominal
