@@ -155,7 +155,7 @@ fn demo_runs_with_no_arguments() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(
-        text.contains("nf-second-order") && text.contains("classical-pd"),
+        text.contains("nf-second-order") && text.contains("classical-pd") && text.contains("cbf-qp"),
         "{text}"
     );
     assert!(dir.join("fovservo-out/demo/summary.json").is_file());
