@@ -19,7 +19,7 @@
 //!
 //! | symbol | code | meaning |
 //! |---|---|---|
-//! | `w_j, c_j` | [`ImageFacet`] | facet j of the NF's image domain (FOV edge or collar) |
+//! | `w_j, c_j` | [`ImageFacet`](crate::control::ImageFacet) | facet j of the NF's image domain (FOV edge or collar) |
 //! | γ | `rate` | barrier rate \[1/s\]: `h_j` may decay no faster than `e^{−γt}` (first order), or than the critically damped `(1 + γt) e^{−γt}` (second order) |
 //! | `u_nom`, `τ_nom` | `nominal` | the classical law [`Classical`] (velocity, or PD force) |
 //!
