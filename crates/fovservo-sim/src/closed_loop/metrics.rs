@@ -45,6 +45,9 @@ pub struct Metrics {
     /// a sampled camera; per accepted integration step, at its end, with a
     /// continuous one).
     pub failed_solves: usize,
+    /// The per-start gain α' the run used when [`crate::Settings::alpha_per_start`]
+    /// raised the law's α to certify the start (`None`: the law's own α).
+    pub raised_alpha: Option<f64>,
 }
 
 impl Metrics {
@@ -65,6 +68,7 @@ impl Metrics {
             shield: None,
             steps: 0,
             failed_solves: 0,
+            raised_alpha: None,
         }
     }
 
