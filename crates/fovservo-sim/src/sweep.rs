@@ -331,6 +331,9 @@ pub struct Row<const N: usize = 2> {
     pub final_image_error: f64,
     /// Shield: what it did, when it ran.
     pub shield: Option<ShieldCounts>,
+    /// Optimisation-based laws: infeasible or failed solves (the fallback
+    /// was applied); see [`crate::closed_loop::Metrics::failed_solves`].
+    pub failed_solves: usize,
     /// Largest disagreement of the two measured rows \[px\] (a sampled
     /// stereo camera; empty otherwise).
     pub max_row_disagreement_px: Option<f64>,
@@ -381,6 +384,7 @@ impl<const N: usize> Row<N> {
             exit_limit: r.exit.map(|e| e.limit.name()),
             final_image_error: (r.last.y - goal_image).norm(),
             shield: r.metrics.shield.map(ShieldCounts::from_report),
+            failed_solves: r.metrics.failed_solves,
             max_row_disagreement_px: r.metrics.max_row_disagreement_px,
         }
     }
@@ -440,6 +444,8 @@ impl<const N: usize> Row<N> {
             final_image_error: f.num(t + 8)?,
             shield: f.shield(t + 9)?,
             max_row_disagreement_px: f.opt(t + 14)?,
+            // Not a CSV column; compare reports it per controller.
+            failed_solves: 0,
         })
     }
 }

@@ -92,6 +92,24 @@ pub fn controller_json<R: crate::cmd::sweep::WorstJson>(
     v
 }
 
+/// The `failed_solves` entry of an optimisation-based law (CBF-QP, MPC):
+/// infeasible or failed solves over all starts, how many starts had one,
+/// and the fallback applied; `null` for the other laws.
+pub fn failed_solves_json(fallback: Option<&str>, solves: u64, starts: u64) -> Value {
+    match fallback {
+        Some(f) => json!({"count": solves, "starts": starts, "fallback": f}),
+        None => Value::Null,
+    }
+}
+
+fn failed_solves_cell(v: &Value) -> String {
+    let f = &v["failed_solves"];
+    match (f["count"].as_u64(), f["starts"].as_u64()) {
+        (Some(c), Some(s)) => format!("{c} ({s} starts)"),
+        _ => "–".into(),
+    }
+}
+
 /// Runs `fovservo compare`.
 pub fn run(args: Args) -> ExitCode {
     if let Err(e) = sweep::parse_layout(&args.start.starts) {
@@ -143,12 +161,16 @@ pub fn run(args: Args) -> ExitCode {
         let csim = with_law(&sim, c.law, args.shield_classical);
         let lp = csim.closed_loop();
         let mut summary = Summary::default();
+        let mut failed_solves: u64 = 0;
+        let mut starts_with_failures: u64 = 0;
         if !args.quiet && io::stderr().is_terminal() {
             eprintln!("running {} …", c.law.name());
         }
         let r = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
             for row in rows {
                 summary.add(row);
+                failed_solves += row.failed_solves as u64;
+                starts_with_failures += u64::from(row.failed_solves > 0);
                 if first_exit.is_none() && row.exit_limit.is_some() {
                     first_exit = Some(row.index);
                 }
@@ -158,13 +180,24 @@ pub fn run(args: Args) -> ExitCode {
             Ok(stopped) => interrupted |= stopped,
             Err(e) => return fail(e, 1),
         }
-        results.push(controller_json(
+        let mut entry = controller_json(
             &summary,
             c.law.name(),
             &c.tuning,
             csim.shield.is_some(),
             interrupted,
-        ));
+        );
+        if let Some(o) = entry.as_object_mut() {
+            o.insert(
+                "failed_solves".into(),
+                json!(failed_solves_json(
+                    c.fallback,
+                    failed_solves,
+                    starts_with_failures
+                )),
+            );
+        }
+        results.push(entry);
     }
     let report = json!({
         "fovservo": env!("CARGO_PKG_VERSION"),
@@ -179,7 +212,7 @@ pub fn run(args: Args) -> ExitCode {
         "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
     });
     let mut md = String::new();
-    let _ = writeln!(md, "# {name}: NF against classical IBVS\n");
+    let _ = writeln!(md, "# {name}: NF against classical IBVS, CBF-QP and MPC\n");
     let _ = writeln!(
         md,
         "Command: `fovservo compare {} --starts {} --seed {} --space {} --max-speed {} --classical-jacobian {}{}{}`\n",
@@ -192,8 +225,8 @@ pub fn run(args: Args) -> ExitCode {
         if args.shield_classical { " --shield-classical" } else { "" },
         args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
     );
-    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | time to converge, median [s] | 95th pct [s] | worst FOV margin | path ratio, median | certified starts | exits among certified |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | time to converge, median [s] | 95th pct [s] | worst FOV margin | path ratio, median | certified starts | exits among certified | failed solves |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for v in &results {
         let cert = &v["certificate"];
         let certified = cert["held"].as_u64().unwrap_or(0) + cert["failed"].as_u64().unwrap_or(0);
@@ -207,7 +240,7 @@ pub fn run(args: Args) -> ExitCode {
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} | {} |",
             v["name"].as_str().unwrap_or(""),
             pct(v, "converged"),
             pct(v, "left_fov"),
@@ -219,11 +252,12 @@ pub fn run(args: Args) -> ExitCode {
                 .as_f64()
                 .map_or("–".into(), |m| format!("{m:.2e}")),
             num(&v["path_ratio"]["p50"]),
+            failed_solves_cell(v),
         );
     }
     let _ = writeln!(
         md,
-        "\nTuning (each classical law matched to the NF law's slowest local rate at the goal):\n"
+        "\nTuning (every other law matched to the NF law's slowest local rate at the goal):\n"
     );
     for v in &results {
         let _ = writeln!(
@@ -232,6 +266,15 @@ pub fn run(args: Args) -> ExitCode {
             v["name"].as_str().unwrap_or(""),
             v["tuning"].as_str().unwrap_or("")
         );
+    }
+    for v in &results {
+        if let Some(f) = v["failed_solves"]["fallback"].as_str() {
+            let _ = writeln!(
+                md,
+                "- `{}`: on an infeasible or failed solve the servo applies its fallback, {f}",
+                v["name"].as_str().unwrap_or("")
+            );
+        }
     }
     let mut written = Vec::new();
     for (file, text) in [
@@ -323,7 +366,7 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
         Err(e) => return fail(e, EXIT_INVALID),
     };
     let jacobian = classical_jacobian(&args.classical_jacobian);
-    let [nf_law, classical] = match stereo_contenders(sc, &sim, jacobian) {
+    let laws = match stereo_contenders(sc, &sim, jacobian) {
         Ok(c) => c,
         Err((e, code)) => return fail(e, code),
     };
@@ -340,7 +383,7 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
     let stop = crate::cmd::sweep::stop_on_interrupt();
     let mut contenders = Vec::new();
     let mut interrupted = false;
-    for law in [nf_law, classical] {
+    for law in laws {
         if interrupted {
             break;
         }
@@ -348,11 +391,26 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
             law,
             ..sc.closed_loop(&sim)
         };
-        match sweep::summarize(&lp, &starts, 0..starts.count(), stop) {
+        let mut s = Summary::default();
+        let (mut count, mut with) = (0u64, 0u64);
+        let run = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
+            for r in rows {
+                s.add(r);
+                count += r.failed_solves as u64;
+                with += u64::from(r.failed_solves > 0);
+            }
+        });
+        match run.map(|stopped| (s, stopped)) {
             Ok((s, stopped)) => {
                 let mut j = summary_json(&s, &json!({"controller": law.name()}));
                 j["controller"] = json!(law.name());
                 j["interrupted"] = json!(stopped);
+                let fallback = law.is_optimising().then_some(if law.order() == 1 {
+                    "zero velocity"
+                } else {
+                    "damping and gravity compensation, τ = −B q̇ + g(q)"
+                });
+                j["failed_solves"] = failed_solves_json(fallback, count, with);
                 interrupted |= stopped;
                 contenders.push(j);
             }
@@ -419,7 +477,7 @@ pub fn stereo_contenders(
     sc: &StereoScenario,
     sim: &fovservo_sim::scenario::StereoSimulation,
     jacobian: fovservo::ClassicalJacobian,
-) -> Result<[StereoLaw; 2], (String, u8)> {
+) -> Result<Vec<StereoLaw>, (String, u8)> {
     let nf = sc.model.image_nf();
     let goal = sc.model.goal_point();
     let min_eig = |m| fovservo::math::min_symmetric_eigenvalue(&m);
@@ -455,5 +513,56 @@ pub fn stereo_contenders(
                 EXIT_INVALID,
             )),
         };
-    Ok([sim.law, classical.map_err(|e| (e.to_string(), 1))?])
+    let classical = classical.map_err(|e| (e.to_string(), 1))?;
+    // The baselines of `fovservo_sim::compare`, on the same tuning rule: the
+    // CBF-QP filters the classical law (γ = the local rate, or both poles at
+    // the slowest frequency ω = sqrt(stiffness / m)), the MPC tracks the
+    // classical image path at that rate over 10 camera periods.
+    let e = |e: fovservo::Error| (e.to_string(), 1);
+    let step = fovservo_sim::compare::mpc_step(sim.camera.map(|c| c.rate));
+    let horizon = fovservo::control::mpc::DEFAULT_HORIZON;
+    let goal_image = nf.goal();
+    let baselines = match classical {
+        StereoLaw::ClassicalVelocity(law) => vec![
+            StereoLaw::CbfVelocity(fovservo::control::CbfVelocity::new(law, law.gain()).map_err(e)?),
+            StereoLaw::Mpc(
+                fovservo::control::mpc::Mpc::velocity(
+                    goal_image,
+                    law.gain(),
+                    horizon,
+                    step,
+                    law.speed_limit(),
+                )
+                .map_err(e)?,
+            ),
+        ],
+        StereoLaw::ClassicalForce {
+            law,
+            damping,
+            torque_limit,
+        } => {
+            let mass = fovservo::Mechanism::<3>::mass_matrix(&sim.plant, goal)[(0, 0)];
+            let omega = (law.gain() / mass).sqrt();
+            vec![
+                StereoLaw::CbfForce(
+                    fovservo::control::CbfForce::new(law, damping, torque_limit, omega).map_err(e)?,
+                ),
+                StereoLaw::Mpc(
+                    fovservo::control::mpc::Mpc::force(
+                        goal_image,
+                        omega,
+                        horizon,
+                        step,
+                        torque_limit,
+                        damping,
+                    )
+                    .map_err(e)?,
+                ),
+            ]
+        }
+        _ => Vec::new(),
+    };
+    let mut all = vec![sim.law, classical];
+    all.extend(baselines);
+    Ok(all)
 }

@@ -31,6 +31,8 @@ pub(crate) struct Frames<const N: usize, C: SimulatedPair<N>> {
     waiting: VecDeque<(f64, Option<Measured<N, FrameOf<N, C>>>)>,
     rng: Gaussian,
     pub(crate) dropped: usize,
+    /// Frames dropped because the law's QP was infeasible or its solver failed.
+    pub(crate) failed_solves: usize,
     pub(crate) max_row_disagreement: Option<f64>,
     pub(crate) shield: ShieldStats,
 }
@@ -44,6 +46,7 @@ where
             waiting: VecDeque::new(),
             rng: Gaussian::new(seed),
             dropped: 0,
+            failed_solves: 0,
             max_row_disagreement: None,
             shield: ShieldStats::default(),
         }
@@ -97,6 +100,9 @@ where
             }
             Err(d) => {
                 self.dropped += 1;
+                if super::is_failed_solve(&d.reason) {
+                    self.failed_solves += 1;
+                }
                 d.fallback
             }
         }

@@ -40,6 +40,11 @@ pub struct Metrics {
     pub shield: Option<ShieldReport>,
     /// Accepted integration steps.
     pub steps: usize,
+    /// Optimisation-based laws (CBF-QP, MPC): solves that were infeasible or
+    /// failed, after which the servo's fallback was applied (per frame with
+    /// a sampled camera; per accepted integration step, at its end, with a
+    /// continuous one).
+    pub failed_solves: usize,
     /// The per-start gain α' the run used when [`crate::Settings::alpha_per_start`]
     /// raised the law's α to certify the start (`None`: the law's own α).
     pub raised_alpha: Option<f64>,
@@ -62,6 +67,7 @@ impl Metrics {
             max_row_disagreement_px: None,
             shield: None,
             steps: 0,
+            failed_solves: 0,
             raised_alpha: None,
         }
     }
