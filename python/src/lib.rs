@@ -565,6 +565,7 @@ fn simulate<'py>(
                         start: i,
                         result,
                         trace,
+                        dense: Vec::new(),
                     });
                 }
                 Ok::<_, String>(runs)

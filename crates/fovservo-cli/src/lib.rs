@@ -8,6 +8,7 @@
 #![allow(rustdoc::invalid_html_tags)]
 
 pub mod cmd;
+pub mod human;
 pub mod output;
 pub mod plot;
 pub mod report;

@@ -16,8 +16,12 @@ pub struct Run {
     pub start: usize,
     /// The result.
     pub result: RunResult,
-    /// The trace.
+    /// The trace on the `sample_dt` grid (what `trace.csv` holds).
     pub trace: Vec<Sample>,
+    /// Dense samples for plots (the integrator's steps, see
+    /// `fovservo_sim::closed_loop::Observer::dense`); empty: plots use
+    /// `trace`.
+    pub dense: Vec<Sample>,
 }
 
 fn v2(v: Vec2) -> Value {
@@ -123,20 +127,13 @@ pub fn summary_json(scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> Valu
     })
 }
 
-/// The summary table printed after a run.
+/// The summary table printed after a run, with what each column means.
 pub fn table(runs: &[Run], sim: &Simulation) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<20} {:>5} {:<14} {:>10} {:>12} {:>10} {:>10} {:>11}",
-        "controller",
-        "start",
-        "outcome",
-        "t_end [s]",
-        "converge [s]",
-        "min margin",
-        "path ratio",
-        "final error"
+        "{:<20} {:>5} {:<14} {:>9} {:>11} {:>10} {:>11}",
+        "controller", "start", "outcome", "time [s]", "min margin", "path ratio", "final error"
     );
     let goal = sim.goal_image();
     for r in runs {
@@ -144,18 +141,33 @@ pub fn table(runs: &[Run], sim: &Simulation) -> String {
         let margin = m.min_margins.iter().copied().fold(f64::INFINITY, f64::min);
         // A located crossing has margin ±1e-12: print it as 0.
         let margin = if margin.abs() < 1e-9 { 0.0 } else { margin };
+        // One time a run: when it converged, left the view, or stopped.
+        let t = match (r.result.outcome, m.time_to_converge) {
+            (fovservo_sim::closed_loop::Outcome::Converged, Some(t)) => t,
+            _ => r.result.last.t,
+        };
         let _ = writeln!(
             s,
-            "{:<20} {:>5} {:<14} {:>10.3} {:>12} {:>10.4} {:>10.3} {:>11.2e}",
+            "{:<20} {:>5} {:<14} {:>9.3} {:>11.4} {:>10.3} {:>11}",
             r.controller,
-            r.start,
+            r.start + 1,
             r.result.outcome.as_str(),
-            r.result.last.t,
-            m.time_to_converge.map_or("-".into(), |t| format!("{t:.3}")),
+            t,
             margin,
             m.path_ratio,
-            (r.result.last.y - goal).norm()
+            crate::human::sci((r.result.last.y - goal).norm(), 2)
         );
     }
+    let _ = write!(
+        s,
+        "\ntime: when the run converged (image error within {} and, for a second-order plant, the point at rest), \
+left the view (the crossing, located exactly), or was stopped at sim.t_end = {} s (outcome time_limit: still on its way).\n\
+min margin: the image's smallest distance to a field-of-view limit over the run, in normalised image units \
+(pixels / focal length; 0 = on the edge).\n\
+path ratio: length of the path / straight distance from start to goal (1 = a straight line).\n\
+final error: ‖y − y*‖ at the end, normalised image units.\n",
+        crate::human::sci(sim.settings.goal_tolerance, 1),
+        crate::human::num(sim.settings.t_end),
+    );
     s
 }

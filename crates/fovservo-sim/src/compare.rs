@@ -25,6 +25,44 @@ pub struct Contender {
     pub tuning: String,
 }
 
+/// `v` to four significant digits, without trailing zeros (tuning reports).
+fn sig(v: f64) -> String {
+    if v.abs() < f64::MIN_POSITIVE || !v.is_finite() {
+        return format!("{v}");
+    }
+    let digits = (3 - v.abs().log10().floor() as i32).max(0) as usize;
+    let s = format!("{v:.digits$}");
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    };
+    if s == "-0" {
+        "0".into()
+    } else {
+        s
+    }
+}
+
+/// Which Jacobian a classical law uses, in words.
+fn jacobian_words(j: ClassicalJacobian) -> &'static str {
+    match j {
+        ClassicalJacobian::Current => "Jacobian at the current point",
+        ClassicalJacobian::Goal => "Jacobian at the goal",
+        ClassicalJacobian::Mean => "mean of the current and the goal Jacobian",
+        ClassicalJacobian::Transpose => "Jacobian transpose",
+    }
+}
+
+/// A first-order NF law's metric, in words.
+fn metric_words<const N: usize>(m: &Metric<N>) -> &'static str {
+    match m {
+        Metric::Identity => "task-space gradient (metric I)",
+        Metric::Image => "image-space gradient (metric (DcᵀDc)⁻¹)",
+        Metric::Matrix(_) => "a constant metric matrix",
+    }
+}
+
 fn limits(law: &Law) -> (Option<f64>, Option<Vec2>) {
     match law {
         Law::NfFirst(l) => (l.speed_limit(), None),
@@ -61,14 +99,19 @@ fn build<F: NavigationFunction<2>>(
             Contender {
                 law: Law::NfFirst(nf),
                 tuning: format!(
-                    "g = {}, metric {:?}; slowest local rate {rate:.4} 1/s",
-                    nf.gain(),
-                    nf.metric()
+                    "g = {}, {}; slowest local rate {} 1/s",
+                    sig(nf.gain()),
+                    metric_words(&nf.metric()),
+                    sig(rate)
                 ),
             },
             Contender {
                 law: Law::ClassicalVelocity(classical(rate, speed_limit)?),
-                tuning: format!("λ = {rate:.4} (the NF's slowest local rate), Jacobian {jacobian:?}"),
+                tuning: format!(
+                    "λ = {} 1/s (the NF's slowest local rate), {}",
+                    sig(rate),
+                    jacobian_words(jacobian)
+                ),
             },
         ])
     } else {
@@ -91,9 +134,13 @@ fn build<F: NavigationFunction<2>>(
             Contender {
                 law: Law::NfSecond(nf),
                 tuning: format!(
-                    "α = {}, B = {:?}; slowest local frequency {omega:.4} rad/s",
-                    nf.alpha(),
-                    nf.damping().as_slice()
+                    "α = {}, B = [[{}, {}], [{}, {}]]; slowest local frequency {} rad/s",
+                    sig(nf.alpha()),
+                    sig(nf.damping()[(0, 0)]),
+                    sig(nf.damping()[(0, 1)]),
+                    sig(nf.damping()[(1, 0)]),
+                    sig(nf.damping()[(1, 1)]),
+                    sig(omega)
                 ),
             },
             Contender {
@@ -103,7 +150,9 @@ fn build<F: NavigationFunction<2>>(
                     torque_limit,
                 },
                 tuning: format!(
-                    "λ = {lambda_pd:.4} (same slowest frequency), critically damped, Jacobian {jacobian:?}"
+                    "λ = {} (same slowest frequency), critically damped, {}",
+                    sig(lambda_pd),
+                    jacobian_words(jacobian)
                 ),
             },
             Contender {
@@ -113,8 +162,11 @@ fn build<F: NavigationFunction<2>>(
                     torque_limit,
                 },
                 tuning: format!(
-                    "λ = {lambda_ct:.4}, k_v = {:.4} (critical, rate {omega:.4} 1/s), Jacobian {jacobian:?}",
-                    4.0 * lambda_ct
+                    "λ = {} 1/s, k_v = {} 1/s (critically damped, rate {} 1/s), {}",
+                    sig(lambda_ct),
+                    sig(4.0 * lambda_ct),
+                    sig(omega),
+                    jacobian_words(jacobian)
                 ),
             },
         ])

@@ -51,3 +51,50 @@ pub(crate) fn locate_crossing<const D: usize, const C: usize>(
     let which = (0..count).min_by(|&a, &b| g[a].total_cmp(&g[b])).unwrap_or(0);
     (hi, limits[which])
 }
+
+/// The first time in `[lo, hi]` at which `holds` becomes true, when it is
+/// false at `lo` and true at `hi`: scanned at [`SCAN`] points, then bisected
+/// to the resolution of f64 (the goal tolerance's crossing, located like
+/// the FOV events).
+pub(crate) fn bisect_first(lo: f64, hi: f64, holds: impl Fn(f64) -> bool) -> f64 {
+    if hi <= lo {
+        return hi;
+    }
+    let (t0, t1) = (lo, hi);
+    let (mut lo, mut hi) = (lo, hi);
+    for k in 1..SCAN {
+        let t = t0 + (t1 - t0) * k as f64 / SCAN as f64;
+        if holds(t) {
+            hi = t;
+            break;
+        }
+        lo = t;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if holds(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bisect_first_finds_the_first_crossing() {
+        let t = bisect_first(0.0, 1.0, |t| t >= 0.3141592653589793);
+        assert!((t - 0.3141592653589793).abs() < 1e-15, "{t}");
+        // Two crossings: the scan finds the first.
+        let t = bisect_first(0.0, 1.0, |t| (0.2..0.3).contains(&t) || t > 0.9);
+        assert!((t - 0.2).abs() < 1e-15, "{t}");
+        assert!((bisect_first(1.0, 1.0, |_| true) - 1.0).abs() < 1e-15);
+    }
+}

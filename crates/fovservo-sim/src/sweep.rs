@@ -552,14 +552,20 @@ sweep_row_from_fields!(Row);
 
 /// A log-binned histogram for streaming quantiles: 100 bins a decade over
 /// [1e-9, 1e9], so a quantile is exact to within ±1.2% relative; values ≤ 0
-/// and below 1e-9 share the lowest bin.
+/// and below 1e-9 share the lowest bin. Up to [`EXACT_UP_TO`] values are
+/// also kept, and while they are, quantiles are exact order statistics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Histogram {
     counts: Vec<u64>,
     total: u64,
     min: f64,
     max: f64,
+    /// Every value while there are at most [`EXACT_UP_TO`].
+    values: Option<Vec<f64>>,
 }
+
+/// Up to this many values a [`Histogram`]'s quantiles are exact.
+pub const EXACT_UP_TO: u64 = 200_000;
 
 const DECADES_LO: f64 = -9.0;
 const PER_DECADE: f64 = 100.0;
@@ -572,11 +578,18 @@ impl Default for Histogram {
             total: 0,
             min: f64::INFINITY,
             max: f64::NEG_INFINITY,
+            values: Some(Vec::new()),
         }
     }
 }
 
 impl Histogram {
+    /// Whether the quantiles are exact (all values kept) rather than bin
+    /// centres (±1.2%).
+    pub fn is_exact(&self) -> bool {
+        self.values.is_some()
+    }
+
     /// Adds a value.
     pub fn add(&mut self, v: f64) {
         if !v.is_finite() {
@@ -591,6 +604,11 @@ impl Histogram {
         };
         self.counts[bin] += 1;
         self.total += 1;
+        if self.total > EXACT_UP_TO {
+            self.values = None;
+        } else if let Some(values) = &mut self.values {
+            values.push(v);
+        }
         self.min = self.min.min(v);
         self.max = self.max.max(v);
     }
@@ -615,8 +633,9 @@ impl Histogram {
         (self.total > 0).then_some(self.max)
     }
 
-    /// The q-quantile (0 ≤ q ≤ 1), as the geometric centre of its bin,
-    /// clamped to [min, max].
+    /// The q-quantile (0 ≤ q ≤ 1): the value of rank ⌈q·n⌉, exact while
+    /// the values are kept ([`Histogram::is_exact`]), else the geometric
+    /// centre of its bin, clamped to [min, max].
     pub fn quantile(&self, q: f64) -> Option<f64> {
         if self.total == 0 {
             return None;
@@ -628,6 +647,12 @@ impl Histogram {
             return Some(self.max);
         }
         let rank = ((q * self.total as f64).ceil() as u64).clamp(1, self.total);
+        if let Some(values) = &self.values {
+            let mut sorted = values.clone();
+            let k = (rank - 1) as usize;
+            let (_, v, _) = sorted.select_nth_unstable_by(k, f64::total_cmp);
+            return Some(*v);
+        }
         let mut seen = 0;
         for (i, &c) in self.counts.iter().enumerate() {
             seen += c;
@@ -940,9 +965,18 @@ mod tests {
         for i in 1..=1000 {
             h.add(i as f64);
         }
-        let q = h.quantile(0.5).unwrap();
-        assert!((q / 500.0 - 1.0).abs() < 0.025, "{q}");
+        // Small enough to keep: exact order statistics.
+        assert!(h.is_exact());
+        assert_eq!(h.quantile(0.5), Some(500.0));
+        assert_eq!(h.quantile(0.95), Some(950.0));
         assert_eq!(h.quantile(1.0), Some(1000.0));
         assert_eq!(h.quantile(0.0), Some(1.0));
+        // Beyond the cap, bin centres within ±1.2%.
+        for i in 1001..=EXACT_UP_TO + 1 {
+            h.add((i % 1000 + 1) as f64);
+        }
+        assert!(!h.is_exact());
+        let q = h.quantile(0.5).unwrap();
+        assert!((q / 500.0 - 1.0).abs() < 0.025, "{q}");
     }
 }

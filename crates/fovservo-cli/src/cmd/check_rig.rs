@@ -16,6 +16,10 @@ use crate::plot;
 
 /// Arguments of `fovservo check-rig`.
 #[derive(clap::Args)]
+#[command(
+    after_help = "Exits 1 when a hypothesis fails (the report says which and why).\n\
+Examples:\n  fovservo check-rig general-quad\n  fovservo check-rig paper-case1\n  fovservo check-rig stereo-basic --flows 2000"
+)]
 pub struct Args {
     /// A scenario file or a built-in preset.
     pub scenario: String,
@@ -197,6 +201,21 @@ pub fn run(args: Args) -> ExitCode {
             if inside { "INSIDE" } else { "outside" }
         );
     }
+    // The goal in task space, for the plot: the file's point, or the
+    // triangulated image.
+    let goal_point = file
+        .goal
+        .point
+        .as_deref()
+        .and_then(|g| (g.len() == 2).then(|| Vec2::new(g[0], g[1])))
+        .or_else(|| {
+            file.goal
+                .image
+                .as_deref()
+                .and_then(|g| (g.len() == 2).then(|| Vec2::new(g[0], g[1])))
+                .and_then(|y| rig.triangulate(y).ok())
+        });
+    let uses_chain = file.nav.as_ref().is_some_and(|n| n.kind == "chain");
     let mut written = Vec::new();
     let dir = args
         .out
@@ -266,12 +285,16 @@ pub fn run(args: Args) -> ExitCode {
                         "NOT certified"
                     }
                 );
-                match plot::rig_check(
+                let title = format!("{name}: visible set and certified flows");
+                match plot::rig_check::rig_check_view(
                     outdir.path(),
                     "check_rig",
-                    &rig,
-                    &c.paths,
-                    &format!("{name}: visible set and certified flows"),
+                    &plot::RigCheckView {
+                        rig: &rig,
+                        paths: &c.paths,
+                        goal: goal_point,
+                        title: &title,
+                    },
                 ) {
                     Ok(w) => written.extend(w),
                     Err(e) => return fail(format!("plotting: {e}"), 1),
@@ -283,12 +306,19 @@ pub fn run(args: Args) -> ExitCode {
         }
     } else {
         let _ = writeln!(r, "\nThe box NF (eq. 2.21) is not a navigation function on this rig's visible set; a scenario with nav.kind = \"box\" on it is refused.");
-        match plot::rig_check(
+        if uses_chain {
+            let _ = writeln!(r, "This scenario uses the chain NF (nav.kind = \"chain\", eq. 2.17), built for this rig's parallel cameras: it does not rest on Conjecture 2.1, so these failures do not concern it.");
+        }
+        let title = format!("{name}: visible set (hypotheses fail)");
+        match plot::rig_check::rig_check_view(
             outdir.path(),
             "check_rig",
-            &rig,
-            &[],
-            &format!("{name}: visible set (hypotheses fail)"),
+            &plot::RigCheckView {
+                rig: &rig,
+                paths: &[],
+                goal: goal_point,
+                title: &title,
+            },
         ) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),

@@ -8,7 +8,8 @@ use std::io::{self, IsTerminal};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use fovservo::ClassicalJacobian;
+use fovservo::{CameraMap, ClassicalJacobian};
+use fovservo_sim::closed_loop::Outcome;
 use fovservo_sim::compare::{contenders, with_law};
 use fovservo_sim::sweep::{self, Starts, Summary};
 use serde_json::{json, Value};
@@ -141,6 +142,11 @@ pub fn run(args: Args) -> ExitCode {
         let csim = with_law(&sim, c.law, args.shield_classical);
         let lp = csim.closed_loop();
         let mut summary = Summary::default();
+        // How much closer to a FOV limit than its start a run went, at
+        // most, over the starts that stayed in view (the smallest margin
+        // alone is the start's own for the start nearest an edge).
+        let mut margin_lost: Option<f64> = None;
+        let rig = sim.model.rig().copied();
         if !args.quiet && io::stderr().is_terminal() {
             eprintln!("running {} …", c.law.name());
         }
@@ -153,6 +159,18 @@ pub fn run(args: Args) -> ExitCode {
             |rows, _| {
                 for row in rows {
                     summary.add(row);
+                    let stayed = !matches!(row.outcome, Outcome::LeftFov | Outcome::BehindCamera);
+                    if let (true, Some(rig)) = (stayed, &rig) {
+                        let start = rig
+                            .image_margins(row.image)
+                            .iter()
+                            .copied()
+                            .fold(f64::INFINITY, f64::min);
+                        if start.is_finite() && row.min_margin.is_finite() {
+                            let lost = (start - row.min_margin).max(0.0);
+                            margin_lost = Some(margin_lost.map_or(lost, |m| m.max(lost)));
+                        }
+                    }
                     if first_exit.is_none() && row.exit_limit.is_some() {
                         first_exit = Some(row.index);
                     }
@@ -163,13 +181,15 @@ pub fn run(args: Args) -> ExitCode {
             Ok(stopped) => interrupted |= stopped,
             Err(e) => return fail(e, 1),
         }
-        results.push(controller_json(
+        let mut entry = controller_json(
             &summary,
             c.law.name(),
             &c.tuning,
             csim.shield.is_some(),
             interrupted,
-        ));
+        );
+        entry["largest_fov_margin_lost"] = json!(margin_lost);
+        results.push(entry);
     }
     let report = json!({
         "fovservo": env!("CARGO_PKG_VERSION"),
@@ -181,7 +201,7 @@ pub fn run(args: Args) -> ExitCode {
         "shield_classical": args.shield_classical,
         "controllers": results,
         "interrupted": interrupted,
-        "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
+        "note": crate::cmd::sweep::QUANTILE_NOTE,
     });
     let mut md = String::new();
     let _ = writeln!(md, "# {name}: NF against classical IBVS\n");
@@ -197,7 +217,7 @@ pub fn run(args: Args) -> ExitCode {
         if args.shield_classical { " --shield-classical" } else { "" },
         args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
     );
-    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | time to converge, median [s] | 95th pct [s] | worst FOV margin | path ratio, median | certified starts | exits among certified |");
+    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | time to converge, median [s] | 95th pct [s] | largest FOV margin lost | path ratio, median | certified starts | exits among certified |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|");
     for v in &results {
         let cert = &v["certificate"];
@@ -220,12 +240,37 @@ pub fn run(args: Args) -> ExitCode {
             pct(v, "time_limit"),
             num(&v["time_to_converge"]["p50"]),
             num(&v["time_to_converge"]["p95"]),
-            v["worst_fov_margin"]
+            v["largest_fov_margin_lost"]
                 .as_f64()
-                .map_or("–".into(), |m| format!("{m:.2e}")),
+                .map_or("–".into(), |m| crate::human::sig(m, 3)),
             num(&v["path_ratio"]["p50"]),
         );
     }
+    let any_certified_exit = results.iter().any(|v| {
+        v["certificate"]["exits_among_certified"]
+            .as_u64()
+            .is_some_and(|n| n > 0)
+    });
+    let _ = writeln!(
+        md,
+        "\nColumns: the shares of the starts by outcome; **time limit**: still on its way to the goal when the \
+simulation's end time (sim.t_end) came. **Time to converge** over the converged starts, {}. \
+**Largest FOV margin lost**: how much closer to a field-of-view limit than at its start any run that stayed in view went, \
+in normalised image units (pixels / focal length; 0 = never closer than it started). **Path ratio**: path length / \
+straight distance from start to goal. **Certified starts**: starts whose energy certificate of the second-order NF law \
+holds (E < α at the start: the energy never grows, so in continuous time and without torque limits the point stays \
+in view); **exits among certified**: how many of those left the view all the same{}.",
+        if results.iter().all(|v| v["time_to_converge"]["exact"].as_bool() != Some(false)) {
+            "exact order statistics"
+        } else {
+            "from a log histogram (within 1.2%)"
+        },
+        if any_certified_exit {
+            " — possible only where the continuous-time argument does not apply (a sampled or noisy camera, a calibration error, a torque limit)"
+        } else {
+            ""
+        }
+    );
     let _ = writeln!(
         md,
         "\nTuning (each classical law matched to the NF law's slowest local rate at the goal):\n"
@@ -268,13 +313,14 @@ pub fn run(args: Args) -> ExitCode {
             let lp = csim.closed_loop();
             for (k, &i) in picks.iter().enumerate() {
                 let Some(st) = starts.start(i) else { continue };
-                let mut trace = Vec::new();
+                let mut trace = fovservo_sim::closed_loop::DenseTrace::default();
                 match lp.run(st, &mut trace) {
                     Ok(result) => runs.push(Run {
                         controller: c.law.name().to_string(),
                         start: k,
                         result,
-                        trace,
+                        trace: trace.samples,
+                        dense: trace.dense,
                     }),
                     Err(e) => return crate::cmd::simulate::interrupted_or(e.to_string()),
                 }

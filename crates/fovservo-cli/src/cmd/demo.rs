@@ -21,6 +21,7 @@ const START_VELOCITY: &str = "[1.5, 0.0]";
 
 /// Arguments of `fovservo demo`.
 #[derive(clap::Args)]
+#[command(after_help = "Examples:\n  fovservo demo\n  fovservo demo --out my-demo")]
 pub struct Args {
     /// Output folder.
     #[arg(long, default_value = "fovservo-out/demo")]

@@ -17,6 +17,7 @@ use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 
 /// Arguments of `fovservo figure`.
 #[derive(clap::Args)]
+#[command(after_help = "Examples:\n  fovservo figure 1\n  fovservo figure 2 --out fig2")]
 pub struct Args {
     /// 1 (Case 1, parallel axes) or 2 (Case 2, orthogonal axes).
     #[arg(value_parser = clap::value_parser!(u8).range(1..=2))]

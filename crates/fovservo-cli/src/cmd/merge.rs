@@ -18,6 +18,9 @@ use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 
 /// Arguments of `fovservo merge`.
 #[derive(clap::Args)]
+#[command(
+    after_help = "Examples:\n  fovservo sweep paper-case2 --starts random:2000 --shard 1/2 --out shard1\n  fovservo sweep paper-case2 --starts random:2000 --shard 2/2 --out shard2\n  fovservo merge shard1 shard2 --out merged"
+)]
 pub struct Args {
     /// Shard output folders (each with starts.csv and summary.json).
     #[arg(required = true)]

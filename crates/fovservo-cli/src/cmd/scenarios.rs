@@ -8,6 +8,7 @@ use crate::output::{fail, finish, EXIT_INVALID};
 
 /// Arguments of `fovservo scenarios`.
 #[derive(clap::Args)]
+#[command(after_help = "Examples:\n  fovservo scenarios\n  fovservo scenarios show paper-case1 > my.toml")]
 pub struct Args {
     #[command(subcommand)]
     action: Option<Action>,

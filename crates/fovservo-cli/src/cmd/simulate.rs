@@ -15,7 +15,7 @@ use crate::report::{self, Run};
 #[derive(clap::Args)]
 #[command(
     after_help = "Writes trace.csv, summary.json and plots (task, image, time; SVG and PNG) to DIR.\n\
-Examples:\n  fovservo simulate paper-case1\n  fovservo simulate my.toml --set controller.alpha=2 --set sim.t_end=30"
+Examples:\n  fovservo simulate paper-case1\n  fovservo scenarios show paper-case1 > my.toml\n  fovservo simulate my.toml --set controller.alpha=50 --set sim.t_end=30"
 )]
 pub struct Args {
     /// A scenario file or a built-in preset (see `fovservo scenarios`).
@@ -221,7 +221,7 @@ pub fn run_all(sim: &Simulation, quiet: bool) -> Result<Vec<Run>, String> {
     };
     let mut runs = Vec::new();
     for (i, start) in sim.starts.iter().enumerate() {
-        let mut trace = Vec::new();
+        let mut trace = fovservo_sim::closed_loop::DenseTrace::default();
         let result = lp
             .run(*start, &mut trace)
             .map_err(|e| format!("start {i}: {e}"))?;
@@ -229,7 +229,8 @@ pub fn run_all(sim: &Simulation, quiet: bool) -> Result<Vec<Run>, String> {
             controller: sim.law.name().to_string(),
             start: i,
             result,
-            trace,
+            trace: trace.samples,
+            dense: trace.dense,
         });
         if let Some(b) = &bar {
             if started.elapsed() > Duration::from_secs(1) && b.is_hidden() {
@@ -285,6 +286,7 @@ pub fn draw(dir: &Path, scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> 
                 label: r.controller.clone(),
                 color: plot::color_for(&r.controller, kind_index),
                 samples: &r.trace,
+                dense: &r.dense,
                 outcome: r.result.outcome,
                 goal_image: goal,
                 alpha: if r.controller == sim.law.name() {

@@ -163,7 +163,15 @@ pub fn progress(quiet: bool, n: usize) -> Option<indicatif::ProgressBar> {
     (!quiet && io::stderr().is_terminal()).then(|| {
         let b = indicatif::ProgressBar::new(n as u64);
         b.set_style(
-            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} starts  {per_sec}  ETA {eta}")
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} starts  {rate}  ETA {eta}")
+                .map(|st| {
+                    st.with_key(
+                        "rate",
+                        |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                            let _ = w.write_str(&crate::human::rate(state.per_sec(), "starts"));
+                        },
+                    )
+                })
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         b
@@ -233,6 +241,9 @@ impl WorstJson for fovservo_sim::stereo::sweep::StereoRow {
     }
 }
 
+/// How the summary's quantiles are computed.
+pub const QUANTILE_NOTE: &str = "quantiles are exact order statistics (rank ceil(q n)) up to 200000 values (\"exact\": true); beyond, the centre of a log-histogram bin, 100 bins a decade (within 1.2%)";
+
 /// `summary.json` from a fold over rows (planar or stereo).
 pub fn summary_json<R: WorstJson>(s: &Summary<R>, meta: &Value) -> Value {
     let names = ["converged", "left_fov", "behind_camera", "time_limit"];
@@ -241,6 +252,7 @@ pub fn summary_json<R: WorstJson>(s: &Summary<R>, meta: &Value) -> Value {
         json!({
             "min": h.min(), "p50": h.quantile(0.5), "p90": h.quantile(0.9),
             "p95": h.quantile(0.95), "p99": h.quantile(0.99), "max": h.max(), "count": h.len(),
+            "exact": h.is_exact(),
         })
     };
     let mut outcomes = serde_json::Map::new();
@@ -277,7 +289,7 @@ pub fn summary_json<R: WorstJson>(s: &Summary<R>, meta: &Value) -> Value {
                     "starts_with_no_safe_command": s.shield[5] })
         } else { Value::Null },
         "worst": worst,
-        "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
+        "note": QUANTILE_NOTE,
     })
 }
 
@@ -330,15 +342,33 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
     s.push('\n');
     let t = &summary["time_to_converge"];
     if let (Some(p50), Some(p95)) = (t["p50"].as_f64(), t["p95"].as_f64()) {
+        // Exact quantiles to the millisecond; binned ones (±1.2%) to the
+        // three digits they have.
+        let exact = t["exact"].as_bool().unwrap_or(false);
+        let q = |v: f64| {
+            if exact {
+                format!("{v:.3}")
+            } else {
+                format!("≈{}", crate::human::sig(v, 3))
+            }
+        };
         s.push_str(&format!(
-            "time to converge: median {p50:.3} s, 95th percentile {p95:.3} s, max {:.3} s\n",
+            "time to converge (converged starts): median {} s, 95th percentile {} s, max {:.3} s\n",
+            q(p50),
+            q(p95),
             t["max"].as_f64().unwrap_or(0.0)
         ));
     }
     if let Some(m) = summary["worst_fov_margin"].as_f64() {
         s.push_str(&format!(
-            "worst FOV margin of the starts that stayed in view: {m:.3e}\n"
+            "worst FOV margin of the starts that stayed in view: {} (normalised image units; 0 = on the edge)\n",
+            crate::human::sig(m, 3)
         ));
+    }
+    if summary["outcomes"]["time_limit"].as_u64().is_some_and(|n| n > 0) {
+        s.push_str(
+            "time_limit: still on its way to the goal when the simulation's end time (sim.t_end) came.\n",
+        );
     }
     if let Some(n) = summary["left_safe_set_in_view"].as_u64().filter(|n| *n > 0) {
         s.push_str(&format!(

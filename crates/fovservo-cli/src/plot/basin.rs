@@ -11,15 +11,30 @@ use fovservo_sim::Model;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{both, bounds, draw_goal, draw_legend, equal_aspect, geometry, plane_chart};
+use super::geometry;
+use super::style::{
+    self, bounds, draw_goal, draw_key, equal_aspect, log_label, plane_chart, with_key_panel, Glyph, Key,
+    Scale,
+};
 
-/// Outcome colours (colour-blind-safe).
-fn outcome_color(o: Outcome) -> RGBColor {
+/// Outcome colours (Okabe–Ito: told apart with the common colour-vision
+/// deficiencies, and none of them on the time map's ramp).
+pub fn outcome_color(o: Outcome) -> RGBColor {
     match o {
         Outcome::Converged => RGBColor(0, 114, 178),
         Outcome::LeftFov => RGBColor(213, 94, 0),
         Outcome::BehindCamera => RGBColor(0, 0, 0),
-        Outcome::TimeLimit => RGBColor(230, 159, 0),
+        Outcome::TimeLimit => RGBColor(204, 121, 167),
+    }
+}
+
+/// What an outcome means, in plain words.
+pub fn outcome_words(o: Outcome) -> &'static str {
+    match o {
+        Outcome::Converged => "converged",
+        Outcome::LeftFov => "left a camera's view",
+        Outcome::BehindCamera => "went behind a camera",
+        Outcome::TimeLimit => "time limit: still moving at t_end",
     }
 }
 
@@ -115,6 +130,8 @@ pub fn basin(
     basin_view(dir, stem, &view, by, title)
 }
 
+const KEY_W: u32 = 270;
+
 /// Draws one basin map (SVG and PNG) of any plane.
 pub fn basin_view(
     dir: &Path,
@@ -123,96 +140,199 @@ pub fn basin_view(
     by: ColorBy,
     title: &str,
 ) -> Result<Vec<PathBuf>, Box<dyn Error>> {
-    let size = (900u32, 780u32);
-    both(dir, stem, size, &|r| draw(r, view, by, title, size), &|r| {
-        draw(r, view, by, title, size)
-    })
+    let size = (900 + KEY_W, 780u32);
+    style::both(dir, stem, size, &|r, s| draw(r, s, view, by, title))
+}
+
+/// Tick values of a logarithmic colour bar on `[lo, hi]`: 1, 2, 5 times the
+/// decades, or every digit when that gives fewer than three.
+fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let pick = |ms: &[f64]| {
+        let mut out = Vec::new();
+        let (e0, e1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+        for e in e0..=e1 {
+            for m in ms {
+                let v = m * 10f64.powi(e);
+                if v >= lo * (1.0 - 1e-9) && v <= hi * (1.0 + 1e-9) {
+                    out.push(v);
+                }
+            }
+        }
+        out
+    };
+    let t = pick(&[1.0, 2.0, 5.0]);
+    if t.len() >= 3 {
+        t
+    } else {
+        pick(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
+    }
 }
 
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
+    s: Scale,
     view: &BasinView,
     by: ColorBy,
     title: &str,
-    size: (u32, u32),
 ) -> Result<(), Box<dyn Error>>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
+    let root = style::titled(&root, s, title, 20)?;
+    let (left, right) = with_key_panel(&root, s, KEY_W);
+    let (w, h) = left.dim_in_pixel();
     let boundary = &view.boundary;
     let rows = &view.points;
     let (lo, hi) = bounds(boundary.iter().copied().chain(rows.iter().map(|r| r.at)));
-    let (lo, hi) = equal_aspect(lo, hi, f64::from(size.0 - 90), f64::from(size.1 - 110));
-    let mut chart = plane_chart(&root, title, 20, (lo, hi), view.axes)?;
-    let times: Vec<f64> = rows
+    let (lo, hi) = equal_aspect(
+        lo,
+        hi,
+        f64::from(w) - f64::from(s.px(80)),
+        f64::from(h) - f64::from(s.px(70)),
+    );
+    let mut chart = plane_chart(&left, s, "", 20, (lo, hi), view.axes)?;
+    let mut times: Vec<f64> = rows
         .iter()
+        .filter(|r| r.outcome == Outcome::Converged)
         .filter_map(|r| r.time_to_converge.filter(|t| *t > 0.0))
         .collect();
-    let (tlo, thi) = {
-        let mut t = times.clone();
-        t.sort_by(f64::total_cmp);
-        if t.is_empty() {
-            (1.0, 10.0)
-        } else {
-            let q = |p: f64| t[((t.len() - 1) as f64 * p) as usize];
-            (q(0.01).max(1e-6), q(0.99).max(q(0.01).max(1e-6) * 1.0001))
-        }
+    times.sort_by(f64::total_cmp);
+    // The bar spans the 1st to the 99th percentile (exact order statistics
+    // of the plotted starts); faster and slower starts take its end colours.
+    let (tlo, thi) = if times.is_empty() {
+        (1.0, 10.0)
+    } else {
+        let q = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
+        let a = q(0.01).max(1e-6);
+        (a, q(0.99).max(a * 1.01))
     };
+    let frac = |t: f64| (t.max(1e-12).ln() - tlo.ln()) / (thi.ln() - tlo.ln());
     let color = |r: &BasinPoint| match by {
         ColorBy::Outcome => outcome_color(r.outcome),
         ColorBy::Time => match (r.outcome, r.time_to_converge) {
-            (Outcome::Converged, Some(t)) => ramp(((t.max(1e-9)).ln() - tlo.ln()) / (thi.ln() - tlo.ln())),
+            (Outcome::Converged, Some(t)) => ramp(frac(t)),
             _ => outcome_color(r.outcome),
         },
     };
-    let radius = if rows.len() > 5000 { 1 } else { 2 };
+    let radius = if rows.len() > 5000 { 15 } else { 22 } * s.0 / 10;
     chart.draw_series(
         rows.iter()
             .map(|r| Circle::new((r.at[0], r.at[1]), radius, color(r).filled())),
     )?;
-    if !boundary.is_empty() {
-        let mut ring: Vec<(f64, f64)> = boundary.iter().map(|p| (p[0], p[1])).collect();
-        ring.push(ring[0]);
-        chart
-            .draw_series(LineSeries::new(ring, BLACK.stroke_width(2)))?
-            .label("safe set boundary")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
-    }
-    draw_goal(&mut chart, view.goal, "goal", RGBColor(200, 0, 0))?;
+    let mut keys = Vec::new();
+    let n = rows.len();
+    let outcomes = [
+        Outcome::Converged,
+        Outcome::LeftFov,
+        Outcome::BehindCamera,
+        Outcome::TimeLimit,
+    ];
     match by {
         ColorBy::Outcome => {
-            for o in [
-                Outcome::Converged,
-                Outcome::LeftFov,
-                Outcome::BehindCamera,
-                Outcome::TimeLimit,
-            ] {
-                let n = rows.iter().filter(|r| r.outcome == o).count();
-                let c = outcome_color(o);
-                chart
-                    .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
-                    .label(format!("{} ({n})", o.as_str()))
-                    .legend(move |(x, y)| Circle::new((x + 9, y), 5, c.filled()));
+            keys.push(Key::new(Glyph::None, format!("Outcome of {n} starts")));
+            for o in outcomes {
+                let k = rows.iter().filter(|r| r.outcome == o).count();
+                if k > 0 || o != Outcome::BehindCamera {
+                    keys.push(Key::new(
+                        Glyph::Dot(outcome_color(o)),
+                        format!("{} ({k})", outcome_words(o)),
+                    ));
+                }
             }
         }
         ColorBy::Time => {
-            for (k, f) in [0.0, 0.5, 1.0].into_iter().enumerate() {
-                let t = (tlo.ln() + f * (thi.ln() - tlo.ln())).exp();
-                let c = ramp(f);
-                let label = match k {
-                    0 => format!("converged in {t:.3} s (1st pct)"),
-                    1 => format!("{t:.3} s"),
-                    _ => format!("{t:.3} s (99th pct)"),
-                };
-                chart
-                    .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
-                    .label(label)
-                    .legend(move |(x, y)| Circle::new((x + 9, y), 5, c.filled()));
+            keys.push(Key::new(Glyph::None, format!("{n} starts")));
+            for o in outcomes.into_iter().skip(1) {
+                let k = rows.iter().filter(|r| r.outcome == o).count();
+                if k > 0 || o == Outcome::TimeLimit {
+                    keys.push(Key::new(
+                        Glyph::Dot(outcome_color(o)),
+                        format!("{} ({k})", outcome_words(o)),
+                    ));
+                }
             }
         }
     }
-    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+    if !boundary.is_empty() {
+        let mut ring: Vec<(f64, f64)> = boundary.iter().map(|p| (p[0], p[1])).collect();
+        ring.push(ring[0]);
+        chart.draw_series(std::iter::once(PathElement::new(ring, s.stroke(BLACK, 2))))?;
+        keys.push(Key::new(Glyph::Line(BLACK, 2, false), "edge of the safe set"));
+    }
+    let goal_color = RGBColor(0, 0, 0);
+    draw_goal(&mut chart, s, view.goal, goal_color)?;
+    if view.goal.is_some() {
+        keys.push(Key::new(Glyph::Goal(goal_color), "goal"));
+    }
+    draw_key(&right, s, &keys, 30)?;
+    if let ColorBy::Time = by {
+        // The colour bar, below the key: log scale, labelled in seconds.
+        let top = s.off(60 + 26 * keys.len() as i32);
+        let bar_h = s.off(300);
+        let (x0, x1) = (s.off(20), s.off(44));
+        right.draw(&Text::new(
+            format!("converged: time to converge [s], {} starts", times.len()),
+            (s.off(6), top - s.off(30)),
+            s.font(14).color(&BLACK),
+        ))?;
+        let steps = 200;
+        for i in 0..steps {
+            let f0 = i as f64 / steps as f64;
+            let y_hi = top + bar_h - (f64::from(bar_h) * (i + 1) as f64 / steps as f64) as i32;
+            let y_lo = top + bar_h - (f64::from(bar_h) * f0) as i32;
+            right.draw(&Rectangle::new(
+                [(x0, y_hi), (x1, y_lo)],
+                ramp(f0 + 0.5 / steps as f64).filled(),
+            ))?;
+        }
+        right.draw(&Rectangle::new(
+            [(x0, top), (x1, top + bar_h)],
+            s.stroke(BLACK, 1),
+        ))?;
+        for t in log_ticks(tlo, thi) {
+            let y = top + bar_h - (f64::from(bar_h) * frac(t)) as i32;
+            right.draw(&PathElement::new(
+                vec![(x1, y), (x1 + s.off(6), y)],
+                s.stroke(BLACK, 1),
+            ))?;
+            right.draw(&Text::new(
+                log_label(&t),
+                (x1 + s.off(10), y - s.off(8)),
+                s.font(13).color(&BLACK),
+            ))?;
+        }
+        for (y, text) in [
+            (
+                top - s.off(14),
+                format!("≥ {} (99th percentile)", log_label(&round3(thi))),
+            ),
+            (
+                top + bar_h + s.off(4),
+                format!("≤ {} (1st percentile)", log_label(&round3(tlo))),
+            ),
+        ] {
+            right.draw(&Text::new(
+                text,
+                (s.off(6), y),
+                s.font(12).color(&RGBColor(60, 60, 60)),
+            ))?;
+        }
+        right.draw(&Text::new(
+            "log scale",
+            (s.off(6), top + bar_h + s.off(22)),
+            s.font(12).color(&RGBColor(60, 60, 60)),
+        ))?;
+    }
     root.present()?;
     Ok(())
+}
+
+/// `v` to three significant digits (for labels).
+fn round3(v: f64) -> f64 {
+    if !(v.is_finite() && v > 0.0) {
+        return v;
+    }
+    let e = v.log10().floor() as i32 - 2;
+    (v / 10f64.powi(e)).round() * 10f64.powi(e)
 }

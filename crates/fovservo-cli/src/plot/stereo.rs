@@ -12,7 +12,11 @@ use fovservo_sim::stereo::StereoSample;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{both, bounds, draw_goal, draw_legend, equal_aspect, marker, plane_chart, Res};
+use super::layers::{self, PathRun};
+use super::style::{
+    self, bounds, draw_goal, draw_key, equal_aspect, marker_keys, plane_chart, with_key_panel, Glyph, Key,
+    Res, Scale,
+};
 
 /// One 3-D trajectory to draw.
 pub struct StereoTrajectory<'a> {
@@ -26,18 +30,55 @@ pub struct StereoTrajectory<'a> {
     pub outcome: Outcome,
 }
 
+/// Both cameras' pixel intrinsics (the same for both: a rectified pair),
+/// for image plots in pixels.
+#[derive(Debug, Clone, Copy)]
+pub struct PixelAxes {
+    /// Focal length \[px\].
+    pub focal: f64,
+    /// Principal point (column, row) \[px\].
+    pub principal: [f64; 2],
+}
+
 /// One panel: a region outline, projected paths, the goal.
 struct Panel {
     title: String,
-    axes: (&'static str, &'static str),
+    axes: (String, String),
     region: Vec<Vec2>,
     region_label: &'static str,
     goal: Vec2,
-    project: fn(&StereoSample) -> Vec2,
+    project: Box<dyn Fn(&StereoSample) -> Vec2>,
+    /// The second axis points down (image rows).
+    rows_down: bool,
+}
+
+/// At most this many runs are drawn; beyond, a representative subset.
+const MAX_DRAWN: usize = 40;
+
+const KEY_W: u32 = 270;
+
+/// Which runs to draw: all up to [`MAX_DRAWN`]; beyond, every run that did
+/// not converge (up to a quarter of the budget) and evenly spaced others.
+fn subset(runs: &[StereoTrajectory]) -> Vec<usize> {
+    if runs.len() <= MAX_DRAWN {
+        return (0..runs.len()).collect();
+    }
+    let failed: Vec<usize> = (0..runs.len())
+        .filter(|&i| runs[i].outcome != Outcome::Converged)
+        .take(MAX_DRAWN / 4)
+        .collect();
+    let rest: Vec<usize> = (0..runs.len()).filter(|i| !failed.contains(i)).collect();
+    let want = MAX_DRAWN - failed.len();
+    let mut pick: Vec<usize> = (0..want).map(|k| rest[k * rest.len() / want]).collect();
+    pick.extend(failed);
+    pick.sort_unstable();
+    pick.dedup();
+    pick
 }
 
 fn draw_panels<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
+    s: Scale,
     title: &str,
     panels: &[Panel],
     runs: &[StereoTrajectory],
@@ -46,23 +87,29 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let root = root.titled(title, (super::FONT, 22))?;
-    let areas = root.split_evenly((1, panels.len()));
+    let root = style::titled(&root, s, title, 22)?;
+    let (left, right) = with_key_panel(&root, s, KEY_W);
+    let areas = left.split_evenly((1, panels.len()));
+    let drawn = subset(runs);
+    let mut keys = Vec::new();
     for (area, p) in areas.iter().zip(panels) {
         let (w, h) = area.dim_in_pixel();
         let pts = p
             .region
             .iter()
             .copied()
-            .chain(runs.iter().flat_map(|r| r.samples.iter().map(p.project)));
+            .chain(drawn.iter().flat_map(|&i| runs[i].samples.iter().map(&p.project)));
         let (lo, hi) = bounds(pts);
-        let mut chart = plane_chart(
-            area,
-            &p.title,
-            18,
-            equal_aspect(lo, hi, w as f64 - 70.0, h as f64 - 90.0),
-            p.axes,
-        )?;
+        let (mut lo, mut hi) = equal_aspect(
+            lo,
+            hi,
+            f64::from(w) - f64::from(s.px(80)),
+            f64::from(h) - f64::from(s.px(100)),
+        );
+        if p.rows_down {
+            std::mem::swap(&mut lo[1], &mut hi[1]);
+        }
+        let mut chart = plane_chart(area, s, &p.title, 18, (lo, hi), (&p.axes.0, &p.axes.1))?;
         let closed: Vec<(f64, f64)> = p
             .region
             .iter()
@@ -71,40 +118,52 @@ where
             .collect();
         chart.draw_series(std::iter::once(Polygon::new(
             closed.clone(),
-            RGBColor(0, 114, 178).mix(0.08),
+            layers::VISIBLE.mix(0.4).filled(),
         )))?;
-        chart
-            .draw_series(std::iter::once(PathElement::new(closed, BLACK.stroke_width(2))))?
-            .label(p.region_label)
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK.stroke_width(2)));
-        for (i, r) in runs.iter().enumerate() {
-            let path: Vec<(f64, f64)> = r
-                .samples
-                .iter()
-                .map(p.project)
-                .filter(|v| v.iter().all(|c| c.is_finite()))
-                .map(|v| (v[0], v[1]))
-                .collect();
-            let color = r.color;
-            let series = chart.draw_series(std::iter::once(PathElement::new(
-                path.clone(),
-                color.stroke_width(2),
-            )))?;
-            if i == 0 || runs[..i].iter().all(|o| o.label != r.label) {
-                series
-                    .label(r.label.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+        chart.draw_series(std::iter::once(PathElement::new(closed, s.stroke(BLACK, 2))))?;
+        let path_runs: Vec<PathRun> = drawn
+            .iter()
+            .map(|&i| PathRun {
+                label: &runs[i].label,
+                color: runs[i].color,
+                points: runs[i].samples.iter().map(&p.project).collect(),
+                outcome: runs[i].outcome,
+            })
+            .collect();
+        // Numbers only help with a few runs.
+        let k = if drawn.len() <= 12 {
+            layers::paths(&mut chart, s, &path_runs)?
+        } else {
+            let mut unnumbered = Vec::new();
+            for r in &path_runs {
+                unnumbered.extend(layers::paths(&mut chart, s, std::slice::from_ref(r))?);
             }
-            if let Some(&(x, y)) = path.first() {
-                chart.draw_series(std::iter::once(Circle::new((x, y), 3, color.stroke_width(1))))?;
+            unnumbered.dedup_by(|a, b| a.label == b.label);
+            unnumbered
+        };
+        draw_goal(&mut chart, s, Some(p.goal), BLACK)?;
+        if keys.is_empty() {
+            keys.push(Key::new(Glyph::None, "Runs"));
+            if drawn.len() < runs.len() {
+                keys.push(Key::new(
+                    Glyph::None,
+                    format!("showing {} of {} runs", drawn.len(), runs.len()),
+                ));
             }
-            if let Some(&(x, y)) = path.last() {
-                marker(&mut chart, Vec2::new(x, y), r.outcome, color)?;
+            let mut seen: Vec<String> = Vec::new();
+            for key in k {
+                if !seen.contains(&key.label) {
+                    seen.push(key.label.clone());
+                    keys.push(key);
+                }
             }
+            let outcomes: Vec<Outcome> = drawn.iter().map(|&i| runs[i].outcome).collect();
+            keys.extend(marker_keys(&outcomes, (2..=12).contains(&drawn.len())));
+            keys.push(Key::new(Glyph::Goal(BLACK), "goal"));
+            keys.push(Key::new(Glyph::Fill(layers::VISIBLE.mix(0.4)), p.region_label));
         }
-        draw_goal(&mut chart, Some(p.goal), "goal", BLACK)?;
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
+    draw_key(&right, s, &keys, 40)?;
     root.present()?;
     Ok(())
 }
@@ -195,13 +254,27 @@ pub fn stereo_basins(
     Ok(out)
 }
 
-/// `<stem>_views` (top x–z, side y–z) and `<stem>_images` (camera 1 and 2).
+/// `<stem>_views` (top x–z, side y–z) and `<stem>_images` (camera 1 and 2),
+/// images in normalised coordinates (see [`stereo_plots_px`]).
 pub fn stereo_plots(
     dir: &Path,
     stem: &str,
     name: &str,
     phi: &StereoPullback,
     runs: &[StereoTrajectory],
+) -> Result<Vec<PathBuf>, Box<dyn Error>> {
+    stereo_plots_px(dir, stem, name, phi, runs, None)
+}
+
+/// `<stem>_views` (top x–z, side y–z) and `<stem>_images` (camera 1 and 2,
+/// in pixels when `pixels` are given, rows pointing down as in an image).
+pub fn stereo_plots_px(
+    dir: &Path,
+    stem: &str,
+    name: &str,
+    phi: &StereoPullback,
+    runs: &[StereoTrajectory],
+    pixels: Option<PixelAxes>,
 ) -> Result<Vec<PathBuf>, Box<dyn Error>> {
     let rig = phi.rig();
     let (c, r) = (rig.columns(), rig.rows());
@@ -236,62 +309,64 @@ pub fn stereo_plots(
     let views = [
         Panel {
             title: "top view".into(),
-            axes: ("rig x [m]", "rig z (depth) [m]"),
+            axes: ("rig x [m]".into(), "rig z (depth) [m]".into()),
             region: top,
             region_label: "safe set",
             goal: Vec2::new(goal_x[0], goal_x[2]),
-            project: |s| Vec2::new(s.x[0], s.x[2]),
+            project: Box::new(|s| Vec2::new(s.x[0], s.x[2])),
+            rows_down: false,
         },
         Panel {
             title: "side view".into(),
-            axes: ("rig y (down the rows) [m]", "rig z (depth) [m]"),
+            axes: ("rig y (down the rows) [m]".into(), "rig z (depth) [m]".into()),
             region: side,
             region_label: "safe set",
             goal: Vec2::new(goal_x[1], goal_x[2]),
-            project: |s| Vec2::new(s.x[1], s.x[2]),
+            project: Box::new(|s| Vec2::new(s.x[1], s.x[2])),
+            rows_down: false,
         },
     ];
+    // Image coordinates: pixels (u = f·y + c) when known.
+    let (f, [cu, cv], unit) = match pixels {
+        Some(p) => (p.focal, p.principal, "[px]"),
+        None => (1.0, [0.0, 0.0], "(normalised)"),
+    };
+    let to_px = move |col: f64, row: f64| Vec2::new(f * col + cu, f * row + cv);
     let rect = vec![
-        Vec2::new(c.min(), r.min()),
-        Vec2::new(c.max(), r.min()),
-        Vec2::new(c.max(), r.max()),
-        Vec2::new(c.min(), r.max()),
+        to_px(c.min(), r.min()),
+        to_px(c.max(), r.min()),
+        to_px(c.max(), r.max()),
+        to_px(c.min(), r.max()),
     ];
     let images = [
         Panel {
             title: "camera 1 (at +δ/2)".into(),
-            axes: ("y1 = column", "y3 = row"),
+            axes: (format!("column u {unit}"), format!("row v {unit}, pointing down")),
             region: rect.clone(),
-            region_label: "image limits",
-            goal: Vec2::new(goal_y[0], goal_y[2]),
-            project: |s| Vec2::new(s.y[0], s.y[2]),
+            region_label: "image (the camera's field of view)",
+            goal: to_px(goal_y[0], goal_y[2]),
+            project: Box::new(move |s| to_px(s.y[0], s.y[2])),
+            rows_down: true,
         },
         Panel {
             title: "camera 2 (at −δ/2)".into(),
-            axes: ("y2 = column", "y3 = row"),
+            axes: (format!("column u {unit}"), format!("row v {unit}, pointing down")),
             region: rect,
-            region_label: "image limits",
-            goal: Vec2::new(goal_y[1], goal_y[2]),
-            project: |s| Vec2::new(s.y[1], s.y[2]),
+            region_label: "image (the camera's field of view)",
+            goal: to_px(goal_y[1], goal_y[2]),
+            project: Box::new(move |s| to_px(s.y[1], s.y[2])),
+            rows_down: true,
         },
     ];
     let mut out = Vec::new();
-    let size = (1400, 700);
+    let size = (1400 + KEY_W, 700);
     let t1 = format!("{name}: top and side views");
-    out.extend(both(
-        dir,
-        &format!("{stem}_views"),
-        size,
-        &|root| draw_panels(root, &t1, &views, runs),
-        &|root| draw_panels(root, &t1, &views, runs),
-    )?);
+    out.extend(style::both(dir, &format!("{stem}_views"), size, &|root, s| {
+        draw_panels(root, s, &t1, &views, runs)
+    })?);
     let t2 = format!("{name}: both camera images");
-    out.extend(both(
-        dir,
-        &format!("{stem}_images"),
-        size,
-        &|root| draw_panels(root, &t2, &images, runs),
-        &|root| draw_panels(root, &t2, &images, runs),
-    )?);
+    out.extend(style::both(dir, &format!("{stem}_images"), size, &|root, s| {
+        draw_panels(root, s, &t2, &images, runs)
+    })?);
     Ok(out)
 }

@@ -174,6 +174,46 @@ pub struct Sample<const N: usize = 2> {
 pub trait Observer<const N: usize = 2> {
     /// A sample at a multiple of `sample_dt` (and the final time).
     fn sample(&mut self, _sample: &Sample<N>) {}
+
+    /// Whether the run also reports dense samples ([`Observer::dense`]);
+    /// they cost a command evaluation each, so only plots ask for them.
+    fn wants_dense(&self) -> bool {
+        false
+    }
+
+    /// A dense sample, in time order: the start, then
+    /// [`DENSE_PER_STEP`] points evenly spaced inside every accepted
+    /// integrator step (the last at its end or at the located event), read
+    /// off the step's dense output — curves drawn through them are smooth
+    /// where the motion is fast, whatever `sample_dt` is.
+    fn dense(&mut self, _sample: &Sample<N>) {}
+}
+
+/// Dense samples per accepted integrator step (see [`Observer::dense`]).
+pub const DENSE_PER_STEP: usize = 4;
+
+/// A trace on the `sample_dt` grid (for files) and the dense trace (for
+/// plots).
+#[derive(Debug, Clone, Default)]
+pub struct DenseTrace<const N: usize = 2> {
+    /// Samples at multiples of `sample_dt` (and the final time).
+    pub samples: Vec<Sample<N>>,
+    /// Dense samples ([`Observer::dense`]).
+    pub dense: Vec<Sample<N>>,
+}
+
+impl<const N: usize> Observer<N> for DenseTrace<N> {
+    fn sample(&mut self, s: &Sample<N>) {
+        self.samples.push(*s);
+    }
+
+    fn wants_dense(&self) -> bool {
+        true
+    }
+
+    fn dense(&mut self, s: &Sample<N>) {
+        self.dense.push(*s);
+    }
 }
 
 impl<const N: usize> Observer<N> for () {}
@@ -445,6 +485,10 @@ where
 
         let (first, m) = self.sample_at(0.0, &state, self.command_at(&servo, &state, held));
         observer.sample(&first);
+        let dense = observer.wants_dense();
+        if dense {
+            observer.dense(&first);
+        }
         recorder.record(&mut metrics, &first, &m, true);
         let mut last = first;
         if converged(&first) {
@@ -480,6 +524,25 @@ where
                 || events::outside(&values_at(0.5 * (step.t0 + step.t1)), limits.len());
             let t_stop_step = crossed.then(|| events::locate_crossing(&step, limits, values_at));
             let t_hi = t_stop_step.map_or(step.t1, |(t, _)| t);
+            if dense {
+                for j in 1..=DENSE_PER_STEP {
+                    let t = step.t0 + (t_hi - step.t0) * (j as f64 / DENSE_PER_STEP as f64);
+                    let t = if j == DENSE_PER_STEP { t_hi } else { t };
+                    let s = step.at(t);
+                    observer.dense(&self.sample_at(t, &s, self.command_at(&servo, &s, held)).0);
+                }
+            }
+            // The first time within tolerance, located on the dense output
+            // between the last time checked (not converged) and `t` (like
+            // the FOV events), rather than read off the sample grid.
+            let mut checked = step.t0;
+            let locate = |lo: f64, hi: f64| {
+                let at = |t: f64| {
+                    let s = step.at(t);
+                    converged(&self.sample_at(t, &s, self.command_at(&servo, &s, held)).0)
+                };
+                events::bisect_first(lo, hi, at)
+            };
             // Samples inside this step.
             loop {
                 let ts = next_sample_index as f64 * settings.sample_dt;
@@ -493,8 +556,12 @@ where
                 prev_x = smp.x;
                 observer.sample(&smp);
                 recorder.record(&mut metrics, &smp, &m, true);
-                if metrics.time_to_converge.is_none() && converged(&smp) {
-                    metrics.time_to_converge = Some(ts);
+                if metrics.time_to_converge.is_none() {
+                    if converged(&smp) {
+                        metrics.time_to_converge = Some(locate(checked, ts));
+                    } else {
+                        checked = ts;
+                    }
                 }
                 last = smp;
                 next_sample_index += 1;
@@ -536,7 +603,7 @@ where
             recorder.record(&mut metrics, &end, &m, plant.order() == 1);
             let done = converged(&end);
             if done && metrics.time_to_converge.is_none() {
-                metrics.time_to_converge = Some(step.t1);
+                metrics.time_to_converge = Some(locate(checked, step.t1));
             }
             if done && settings.stop_on_goal {
                 // The closing row carries the command in force there (the
