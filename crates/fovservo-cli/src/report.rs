@@ -160,10 +160,11 @@ pub fn table(runs: &[Run], sim: &Simulation) -> String {
     }
     let _ = write!(
         s,
-        "\ntime: when the run converged (image error within {} and, for a second-order plant, the point at rest), \
-left the view (the crossing, located exactly), or was stopped at sim.t_end = {} s (outcome time_limit: still on its way).\n\
-min margin: the image's smallest distance to a field-of-view limit over the run, in normalised image units \
-(pixels / focal length; 0 = on the edge).\n\
+        "\ntime: when the run converged (image error within {} and, for a second-order plant, at rest),\n\
+      left the view (the crossing, located exactly), or was stopped at sim.t_end = {} s\n\
+      (outcome time_limit: still on its way).\n\
+min margin: the image's smallest distance to a field-of-view limit over the run, in normalised\n\
+      image units (pixels / focal length; 0 = on the edge).\n\
 path ratio: length of the path / straight distance from start to goal (1 = a straight line).\n\
 final error: ‖y − y*‖ at the end, normalised image units.\n",
         crate::human::sci(sim.settings.goal_tolerance, 1),

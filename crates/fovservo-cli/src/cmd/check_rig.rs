@@ -294,6 +294,7 @@ pub fn run(args: Args) -> ExitCode {
                         paths: &c.paths,
                         goal: goal_point,
                         title: &title,
+                        note: None,
                     },
                 ) {
                     Ok(w) => written.extend(w),
@@ -318,6 +319,10 @@ pub fn run(args: Args) -> ExitCode {
                 paths: &[],
                 goal: goal_point,
                 title: &title,
+                note: uses_chain.then(|| {
+                    "This scenario uses the chain NF (eq. 2.17), which does not need these hypotheses."
+                        .to_string()
+                }),
             },
         ) {
             Ok(w) => written.extend(w),

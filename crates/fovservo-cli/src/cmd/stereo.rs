@@ -149,7 +149,14 @@ pub fn simulate(sc: &StereoScenario, args: &simulate::Args) -> ExitCode {
                 outcome: r.outcome,
             })
             .collect();
-        match plot::stereo::stereo_plots(dir, "stereo", &name, &sc.phi, &trajectories) {
+        match plot::stereo::stereo_plots_px(
+            dir,
+            "stereo",
+            &name,
+            &sc.phi,
+            &trajectories,
+            plot::stereo::pixel_axes(&sc.file),
+        ) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
@@ -367,7 +374,14 @@ pub fn sweep(sc: &StereoScenario, args: &sweep::Args, shard: (usize, usize)) -> 
                 outcome: *o,
             })
             .collect();
-        match plot::stereo::stereo_plots(dir, "sweep", &name, &sc.phi, &trajectories) {
+        match plot::stereo::stereo_plots_px(
+            dir,
+            "sweep",
+            &name,
+            &sc.phi,
+            &trajectories,
+            plot::stereo::pixel_axes(&sc.file),
+        ) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
@@ -736,7 +750,14 @@ pub fn check(sc: &StereoScenario, args: &check_rig::Args) -> ExitCode {
         })
         .collect();
     let mut written = vec![report_path];
-    match plot::stereo::stereo_plots(outdir.path(), "check_rig", &name, &sc.phi, &trajectories) {
+    match plot::stereo::stereo_plots_px(
+        outdir.path(),
+        "check_rig",
+        &name,
+        &sc.phi,
+        &trajectories,
+        plot::stereo::pixel_axes(&sc.file),
+    ) {
         Ok(w) => written.extend(w),
         Err(e) => return fail(format!("plotting: {e}"), 1),
     }

@@ -30,6 +30,8 @@ pub struct RigCheckView<'a> {
     pub goal: Option<Vec2>,
     /// The figure's title.
     pub title: &'a str,
+    /// A closing line of the key (what the failures mean for the scenario).
+    pub note: Option<String>,
 }
 
 /// The figure without a goal (see [`rig_check_view`]).
@@ -48,6 +50,7 @@ pub fn rig_check(
             paths,
             goal: None,
             title,
+            note: None,
         },
     )
 }
@@ -244,6 +247,9 @@ where
         },
         format!("3. the pinhole line misses V: {}", mark(hyp.baseline_misses)),
     ));
+    if let Some(note) = &view.note {
+        keys.push(Key::new(Glyph::Note, note.clone()));
+    }
     draw_key(&right, s, &keys, 30)?;
     root.present()?;
     Ok(())

@@ -92,7 +92,10 @@ where
     keys.push(Key::new(Glyph::None, "Lines"));
     keys.push(Key::new(Glyph::Dot(ink), "converged (solid line)"));
     keys.push(Key::new(Glyph::Cross(ink), "left the view (dashed line)"));
-    keys.push(Key::new(Glyph::None, "The rest of the starts ran out of time."));
+    keys.push(Key::new(
+        Glyph::Note,
+        "The rest of the starts reached the time limit still moving.",
+    ));
     draw_key(&right, s, &keys, 30)?;
     root.present()?;
     Ok(())

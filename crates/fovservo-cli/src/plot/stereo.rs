@@ -40,6 +40,16 @@ pub struct PixelAxes {
     pub principal: [f64; 2],
 }
 
+/// The pixel axes of a stereo scenario file (from `rig.intrinsics`), if it
+/// gives them.
+pub fn pixel_axes(file: &fovservo_sim::scenario::ScenarioFile) -> Option<PixelAxes> {
+    let k = file.rig.as_ref()?.intrinsics?;
+    Some(PixelAxes {
+        focal: k.focal,
+        principal: k.principal.unwrap_or([0.5 * k.width, 0.5 * k.height]),
+    })
+}
+
 /// One panel: a region outline, projected paths, the goal.
 struct Panel {
     title: String,

@@ -366,8 +366,10 @@ pub enum Glyph {
     Goal(RGBColor),
     /// A camera's pinhole.
     Pinhole,
-    /// No glyph: a heading or a note.
+    /// No glyph: a heading.
     None,
+    /// No glyph: a note in plain text.
+    Note,
 }
 
 /// One legend line: a glyph and plain words.
@@ -427,7 +429,7 @@ where
             area.draw(&Circle::new((x, y), s.px(2), c.filled()))?;
         }
         Glyph::Pinhole => area.draw(&TriangleMarker::new((x, y), s.px(7), BLACK.filled()))?,
-        Glyph::None => {}
+        Glyph::None | Glyph::Note => {}
     }
     Ok(())
 }

@@ -331,7 +331,7 @@ where
         Glyph::Line(BLACK, 1, false),
         "FOV margin 0: the edge of a camera's view (normalised image units)",
     ));
-    keys.push(Key::new(Glyph::None, "Log scales: error, φ and command"));
+    keys.push(Key::new(Glyph::Note, "Log scales: error, φ and command."));
     draw_key(&right, s, &keys, 40)?;
     root.present()?;
     Ok(())
