@@ -150,7 +150,7 @@ pub fn table(runs: &[Run], sim: &Simulation) -> String {
             s,
             "{:<20} {:>5} {:<14} {:>9.3} {:>11.4} {:>10.3} {:>11}",
             r.controller,
-            r.start + 1,
+            r.start,
             r.result.outcome.as_str(),
             t,
             margin,

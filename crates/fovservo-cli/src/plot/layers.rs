@@ -147,7 +147,7 @@ where
                 s.stroke_f(color, super::style::group_width(gk)),
             )))?;
             // Starts shared by several controllers are numbered once.
-            let number = (labels.first() == Some(label) && n > 1).then_some(i + 1);
+            let number = (labels.first() == Some(label) && n > 1).then_some(i);
             if number.is_some() {
                 numbered += 1;
             }

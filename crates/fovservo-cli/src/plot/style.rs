@@ -584,7 +584,7 @@ where
     Ok(())
 }
 
-/// The start marker of run number `n` (1-based): a hollow ring with the
+/// The start marker of start number `n` (numbered from 0, as in the table and files): a hollow ring with the
 /// number beside it.
 pub fn start_marker<DB: DrawingBackend>(
     chart: &mut Plane<'_, DB>,

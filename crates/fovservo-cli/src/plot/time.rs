@@ -300,7 +300,7 @@ where
         seen.push(&t.label);
         let n = series.iter().filter(|u| u.label == t.label).count();
         let text = if n > 1 {
-            format!("{} ({n} runs, dark to light = run 1 to {n})", t.label)
+            format!("{} ({n} runs, dark to light = start 0 to {})", t.label, n - 1)
         } else {
             t.label.clone()
         };
