@@ -124,7 +124,7 @@ fn planar_points(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (Stri
             },
         );
         let stop = crate::cmd::sweep::stop_on_interrupt();
-        for c in &list {
+        for c in list.iter().filter(|c| in_robustness(c.law.name())) {
             let csim = with_law(&sim, c.law, false);
             let lp = csim.closed_loop();
             let (s, stopped) = sweep::summarize(&lp, &starts, 0..starts.count(), stop).map_err(|e| (e, 1))?;
@@ -135,6 +135,13 @@ fn planar_points(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (Stri
         }
     }
     Ok(points)
+}
+
+/// Whether `robustness` sweeps a contender of `compare`: every one but the
+/// MPC, whose solve per frame (about 3 ms, BENCHMARKS.md) would make a sweep
+/// over error sizes take tens of minutes; `compare` runs it.
+fn in_robustness(name: &str) -> bool {
+    name != "mpc"
 }
 
 /// Runs `fovservo robustness`.
@@ -299,7 +306,10 @@ pub(crate) fn stereo_points(
                 max_speed: 0.0,
             },
         );
-        for law in crate::cmd::compare::stereo_contenders(&sc, &sim, fovservo::ClassicalJacobian::Current)? {
+        for law in crate::cmd::compare::stereo_contenders(&sc, &sim, fovservo::ClassicalJacobian::Current)?
+            .into_iter()
+            .filter(|l| in_robustness(l.name()))
+        {
             let lp = StereoLoop {
                 law,
                 ..sc.closed_loop(&sim)
