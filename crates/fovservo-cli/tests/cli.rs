@@ -329,14 +329,7 @@ fn stereo_scenarios_run_through_simulate_sweep_compare_eval_and_check_rig() {
     let csv = std::fs::read_to_string(dir.join("sw/starts.csv")).unwrap();
     assert_eq!(csv.lines().count(), 301);
     let out = fovservo(
-        &[
-            "compare",
-            "stereo-basic",
-            "--starts",
-            "random:100",
-            "--out",
-            "cmp",
-        ],
+        &["compare", "stereo-basic", "--starts", "random:6", "--out", "cmp"],
         &dir,
     );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

@@ -2,8 +2,9 @@
 //! command's `--help` and every `fovservo …` command line in the README and
 //! docs/. Each runs through `sh` (quotes, redirections and `\` continuations
 //! as a user types them) in a scratch folder with the freshly built binary
-//! first on PATH; start counts above 20 are cut to 20 so the test stays
-//! short (every flag, value and preset is exercised as written).
+//! first on PATH; start counts above 4 are cut to 4 so the test stays
+//! short in a debug build, where `compare`'s MPC solves a QP at every step
+//! (every flag, value and preset is exercised as written).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -104,7 +105,10 @@ fn is_pattern(cmd: &str) -> bool {
         || cmd.contains("...")
 }
 
-/// Cuts `random:N` and `grid:N` above 20 to 20.
+/// The most starts an example runs.
+const CUT: usize = 4;
+
+/// Cuts `random:N` and `grid:N` above `CUT` to `CUT`.
 fn shorten(cmd: &str) -> String {
     let mut out = String::new();
     let mut rest = cmd;
@@ -117,7 +121,7 @@ fn shorten(cmd: &str) -> String {
                 let digits: String = rest[p.len()..].chars().take_while(char::is_ascii_digit).collect();
                 let n: usize = digits.parse().unwrap_or(0);
                 out.push_str(p);
-                out.push_str(&n.min(20).to_string());
+                out.push_str(&n.min(CUT).to_string());
                 rest = &rest[p.len() + digits.len()..];
             }
             None => {
@@ -226,7 +230,7 @@ fn the_example_finder_reads_what_users_see() {
     );
     assert_eq!(
         shorten("sweep g --starts grid:2500 --out grid"),
-        "sweep g --starts grid:20 --out grid"
+        "sweep g --starts grid:4 --out grid"
     );
     assert!(is_pattern("fovservo sweep PRESET --starts random:10000"));
     assert!(!is_pattern("fovservo sweep paper-case1 --starts random:10000"));
