@@ -645,18 +645,45 @@ where
     L: fovservo_sim::sweep::SweepLoop<N>,
     S: fovservo_sim::sweep::SweepSpace<N> + Sync,
 {
+    run_rows_tallied(py, lp, starts, range, |_| None).map(|(r, summary, csv, _)| (r, summary, csv))
+}
+
+/// What [`run_rows_tallied`] returns: the run's result, its summary, its
+/// rows as CSV text and `compare`'s tally.
+type Tallied<const N: usize> = (
+    Result<bool, String>,
+    fovservo_sim::sweep::Summary<fovservo_sim::sweep::Row<N>>,
+    String,
+    cli_compare::Tally,
+);
+
+/// [`run_rows`], and `compare`'s tally of the rows (`start_margin` for the
+/// FOV margin lost).
+fn run_rows_tallied<L, S, const N: usize>(
+    py: Python<'_>,
+    lp: &L,
+    starts: &fovservo_sim::sweep::Starts<'_, S, N>,
+    range: std::ops::Range<usize>,
+    start_margin: impl Fn(&fovservo_sim::sweep::Row<N>) -> Option<f64> + Sync,
+) -> PyResult<Tallied<N>>
+where
+    L: fovservo_sim::sweep::SweepLoop<N>,
+    S: fovservo_sim::sweep::SweepSpace<N> + Sync,
+{
     use fovservo_sim::sweep::{Row, Summary};
     interruptible(py, |stop| {
         let mut summary = Summary::default();
+        let mut tally = cli_compare::Tally::default();
         let mut csv = format!("{}\n", Row::<N>::header());
         let r = fovservo_sim::sweep::run(lp, starts, range, stop, |rows, _| {
             for row in rows {
                 summary.add(row);
+                tally.add(row, start_margin(row));
                 csv.push_str(&row.to_csv());
                 csv.push('\n');
             }
         });
-        (r, summary, csv)
+        (r, summary, csv, tally)
     })
 }
 
@@ -857,16 +884,22 @@ fn compare<'py>(
             for c in &list {
                 let csim = with_law(&sim, c.law, shield_classical);
                 let lp = csim.closed_loop();
-                let (r, summary, csv) = run_rows(py, &lp, &starts_gen, 0..starts_gen.count())?;
+                let rig = sim.model.rig().copied();
+                let (r, summary, csv, tally) =
+                    run_rows_tallied(py, &lp, &starts_gen, 0..starts_gen.count(), |row| {
+                        rig.as_ref().map(|r| cli_compare::start_margin(r, row))
+                    })?;
                 interrupted(r)?;
                 // A stop raises KeyboardInterrupt instead (interrupted: false).
-                results.push(cli_compare::controller_json(
+                let mut entry = cli_compare::controller_json(
                     &summary,
                     c.law.name(),
                     &c.tuning,
                     csim.shield.is_some(),
                     false,
-                ));
+                );
+                tally.annotate(&mut entry, c.fallback);
+                results.push(entry);
                 rows.set_item(c.law.name(), csv_columns(py, &csv)?)?;
             }
             json!({
@@ -879,7 +912,7 @@ fn compare<'py>(
                 "shield_classical": shield_classical,
                 "controllers": results,
                 "interrupted": false,
-                "note": "quantiles from a log histogram with 100 bins a decade (±1.2%)",
+                "note": cli_sweep::QUANTILE_NOTE,
             })
         }
         AnyScenario::Stereo(sc) => {

@@ -103,6 +103,48 @@ pub fn failed_solves_json(fallback: Option<&str>, solves: u64, starts: u64) -> V
     }
 }
 
+/// What `compare` adds to a controller's summary from its rows: the failed
+/// solves of an optimisation-based law and the largest FOV margin lost (the
+/// command line and the Python package share it, so their JSON agrees).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Tally {
+    failed_solves: u64,
+    starts_with_failures: u64,
+    margin_lost: Option<f64>,
+}
+
+impl Tally {
+    /// Counts one row; `start_margin` is the start's own FOV margin (see
+    /// [`start_margin`]), against which the run's least margin is measured
+    /// (rows that left the view are not counted).
+    pub fn add<const N: usize>(&mut self, row: &sweep::Row<N>, start_margin: Option<f64>) {
+        self.failed_solves += row.failed_solves as u64;
+        self.starts_with_failures += u64::from(row.failed_solves > 0);
+        let stayed = !matches!(row.outcome, Outcome::LeftFov | Outcome::BehindCamera);
+        if let (true, Some(start)) = (stayed, start_margin) {
+            if start.is_finite() && row.min_margin.is_finite() {
+                let lost = (start - row.min_margin).max(0.0);
+                self.margin_lost = Some(self.margin_lost.map_or(lost, |m| m.max(lost)));
+            }
+        }
+    }
+
+    /// Adds `failed_solves` (with the law's fallback) and
+    /// `largest_fov_margin_lost` to a controller's entry.
+    pub fn annotate(&self, entry: &mut Value, fallback: Option<&str>) {
+        entry["failed_solves"] = failed_solves_json(fallback, self.failed_solves, self.starts_with_failures);
+        entry["largest_fov_margin_lost"] = json!(self.margin_lost);
+    }
+}
+
+/// The smallest FOV margin of a row's start image on `rig`.
+pub fn start_margin<C: CameraMap<N>, const N: usize>(rig: &C, row: &sweep::Row<N>) -> f64 {
+    rig.image_margins(row.image)
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+}
+
 fn failed_solves_cell(v: &Value) -> String {
     let f = &v["failed_solves"];
     match (f["count"].as_u64(), f["starts"].as_u64()) {
@@ -162,12 +204,10 @@ pub fn run(args: Args) -> ExitCode {
         let csim = with_law(&sim, c.law, args.shield_classical);
         let lp = csim.closed_loop();
         let mut summary = Summary::default();
-        let mut failed_solves: u64 = 0;
-        let mut starts_with_failures: u64 = 0;
         // How much closer to a FOV limit than its start a run went, at
         // most, over the starts that stayed in view (the smallest margin
         // alone is the start's own for the start nearest an edge).
-        let mut margin_lost: Option<f64> = None;
+        let mut tally = Tally::default();
         let rig = sim.model.rig().copied();
         if !args.quiet && io::stderr().is_terminal() {
             eprintln!("running {} …", c.law.name());
@@ -175,20 +215,7 @@ pub fn run(args: Args) -> ExitCode {
         let r = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
             for row in rows {
                 summary.add(row);
-                failed_solves += row.failed_solves as u64;
-                starts_with_failures += u64::from(row.failed_solves > 0);
-                let stayed = !matches!(row.outcome, Outcome::LeftFov | Outcome::BehindCamera);
-                if let (true, Some(rig)) = (stayed, &rig) {
-                    let start = rig
-                        .image_margins(row.image)
-                        .iter()
-                        .copied()
-                        .fold(f64::INFINITY, f64::min);
-                    if start.is_finite() && row.min_margin.is_finite() {
-                        let lost = (start - row.min_margin).max(0.0);
-                        margin_lost = Some(margin_lost.map_or(lost, |m| m.max(lost)));
-                    }
-                }
+                tally.add(row, rig.as_ref().map(|r| start_margin(r, row)));
                 if first_exit.is_none() && row.exit_limit.is_some() {
                     first_exit = Some(row.index);
                 }
@@ -205,17 +232,7 @@ pub fn run(args: Args) -> ExitCode {
             csim.shield.is_some(),
             interrupted,
         );
-        if let Some(o) = entry.as_object_mut() {
-            o.insert(
-                "failed_solves".into(),
-                json!(failed_solves_json(
-                    c.fallback,
-                    failed_solves,
-                    starts_with_failures
-                )),
-            );
-        }
-        entry["largest_fov_margin_lost"] = json!(margin_lost);
+        tally.annotate(&mut entry, c.fallback);
         results.push(entry);
     }
     let report = json!({
