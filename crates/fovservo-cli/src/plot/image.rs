@@ -9,10 +9,9 @@ use fovservo_sim::Model;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::layers::{self, PathRun};
+use super::layers;
 use super::style::{
-    self, bounds, draw_goal, draw_key, equal_aspect, marker_keys, plane_chart, with_key_panel, Glyph, Key,
-    Res, Scale,
+    self, bounds, draw_key, equal_aspect, plane_chart, with_key_panel, Glyph, Key, Res, Scale,
 };
 use super::{geometry, Trajectory};
 
@@ -103,21 +102,14 @@ where
         Glyph::Line(style::GUIDE, 1, false),
         "navigation function's level sets φ = 0.1, 0.3, 0.5, 0.7, 0.9, 0.99",
     ));
-    let runs: Vec<PathRun> = trajectories
-        .iter()
-        .map(|t| PathRun {
-            label: &t.label,
-            color: t.color,
-            points: t.drawn().iter().map(|smp| smp.y).collect(),
-            outcome: t.outcome,
-        })
-        .collect();
-    let mut all = vec![Key::new(Glyph::None, "Runs")];
-    all.extend(layers::paths(&mut chart, s, &runs)?);
-    draw_goal(&mut chart, s, model.goal_image(), BLACK)?;
-    let outcomes: Vec<_> = trajectories.iter().map(|t| t.outcome).collect();
-    all.extend(marker_keys(&outcomes, trajectories.len() > 1));
-    all.push(Key::new(Glyph::Goal(BLACK), "goal image y*"));
+    let mut all = layers::runs_and_goal(
+        &mut chart,
+        s,
+        trajectories,
+        |smp| smp.y,
+        model.goal_image(),
+        "goal image y*",
+    )?;
     all.push(Key::new(Glyph::None, "Image plane"));
     all.extend(keys);
     draw_key(&right, s, &all, 40)?;

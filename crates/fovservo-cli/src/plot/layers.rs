@@ -6,7 +6,11 @@ use fovservo_sim::closed_loop::Outcome;
 use plotters::prelude::*;
 
 use super::geometry;
-use super::style::{end_marker, run_shade, start_marker, Glyph, Key, Plane, Res, Scale, GUIDE};
+use super::style::{
+    draw_goal, end_marker, marker_keys, run_shade, start_marker, Glyph, Key, Plane, Res, Scale, GUIDE,
+};
+use super::Trajectory;
+use fovservo_sim::Sample;
 
 /// The shade of the visible set V.
 pub const VISIBLE: RGBColor = RGBColor(200, 220, 240);
@@ -166,5 +170,37 @@ where
         ));
     }
     let _ = numbered;
+    Ok(keys)
+}
+
+/// The runs in the plane `point` picks from each sample (task point or
+/// image), the goal there, and the keys of both: a "Runs" heading, one key
+/// a controller, the outcome markers and the goal labelled `goal_label`.
+pub fn runs_and_goal<DB: DrawingBackend>(
+    chart: &mut Plane<'_, DB>,
+    s: Scale,
+    trajectories: &[Trajectory],
+    point: fn(&Sample) -> Vec2,
+    goal: Option<Vec2>,
+    goal_label: &str,
+) -> Result<Vec<Key>, Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let runs: Vec<PathRun> = trajectories
+        .iter()
+        .map(|t| PathRun {
+            label: &t.label,
+            color: t.color,
+            points: t.drawn().iter().map(point).collect(),
+            outcome: t.outcome,
+        })
+        .collect();
+    let mut keys = vec![Key::new(Glyph::None, "Runs")];
+    keys.extend(paths(chart, s, &runs)?);
+    draw_goal(chart, s, goal, BLACK)?;
+    let outcomes: Vec<_> = trajectories.iter().map(|t| t.outcome).collect();
+    keys.extend(marker_keys(&outcomes, trajectories.len() > 1));
+    keys.push(Key::new(Glyph::Goal(BLACK), goal_label));
     Ok(keys)
 }

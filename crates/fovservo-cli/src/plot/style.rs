@@ -152,7 +152,8 @@ pub const OKABE_ITO: [RGBColor; 7] = [
 ];
 
 /// One colour per controller, the same in every plot: NF laws blue and
-/// green, the classical ones vermilion, purple and orange. Names that are
+/// green, the classical ones vermilion, purple and orange, CBF-QP sky blue
+/// and MPC grey. Names that are
 /// not a law's take the remaining colours by `index`.
 pub fn color_for(name: &str, index: usize) -> RGBColor {
     match name {
@@ -161,6 +162,8 @@ pub fn color_for(name: &str, index: usize) -> RGBColor {
         "classical-velocity" | "classical" => OKABE_ITO[1],
         "classical-pd" => OKABE_ITO[3],
         "classical-ct" => OKABE_ITO[4],
+        "cbf-qp" => OKABE_ITO[5],
+        "mpc" => OKABE_ITO[6],
         _ if name.starts_with("nf") => OKABE_ITO[0],
         _ => OKABE_ITO[5 + index % 2],
     }

@@ -9,10 +9,9 @@ use fovservo_sim::{Arm2, Model};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::layers::{self, PathRun};
+use super::layers;
 use super::style::{
-    self, bounds, draw_goal, draw_key, equal_aspect, marker_keys, plane_chart, with_key_panel, Glyph, Key,
-    Res, Scale,
+    self, bounds, draw_key, equal_aspect, plane_chart, with_key_panel, Glyph, Key, Res, Scale,
 };
 use super::{geometry, Trajectory};
 
@@ -99,21 +98,14 @@ where
     if let Some(arm) = arm {
         keys.extend(draw_arm(&mut chart, s, arm, trajectories, lo, hi)?);
     }
-    let runs: Vec<PathRun> = trajectories
-        .iter()
-        .map(|t| PathRun {
-            label: &t.label,
-            color: t.color,
-            points: t.drawn().iter().map(|smp| smp.x).collect(),
-            outcome: t.outcome,
-        })
-        .collect();
-    let mut run_keys = vec![Key::new(Glyph::None, "Runs")];
-    run_keys.extend(layers::paths(&mut chart, s, &runs)?);
-    draw_goal(&mut chart, s, model.goal_point(), BLACK)?;
-    let outcomes: Vec<_> = trajectories.iter().map(|t| t.outcome).collect();
-    run_keys.extend(marker_keys(&outcomes, trajectories.len() > 1));
-    run_keys.push(Key::new(Glyph::Goal(BLACK), "goal"));
+    let mut run_keys = layers::runs_and_goal(
+        &mut chart,
+        s,
+        trajectories,
+        |smp| smp.x,
+        model.goal_point(),
+        "goal",
+    )?;
     run_keys.push(Key::new(Glyph::None, "Scene"));
     run_keys.extend(keys);
     draw_key(&right, s, &run_keys, 40)?;
