@@ -93,7 +93,7 @@ fn simulate_writes_trace_summary_and_plots() {
 #[test]
 fn invalid_scenario_exits_2_and_writes_nothing() {
     let dir = scratch("invalid");
-    let src = fovservo_sim::presets::get("paper-case1")
+    let src = fovservo_sim::presets::get("case1-paper")
         .unwrap()
         .replace("k = 4.0", "k = 2.0");
     std::fs::write(dir.join("bad.toml"), src).unwrap();
@@ -108,7 +108,7 @@ fn invalid_scenario_exits_2_and_writes_nothing() {
     let out = fovservo(
         &[
             "simulate",
-            "paper-case1",
+            "case1-paper",
             "--set",
             "controller.alpha=-1",
             "--out",
@@ -181,7 +181,7 @@ fn json_summary_on_stdout_and_a_closed_pipe_is_not_a_panic() {
     assert_eq!(v["runs"].as_array().unwrap().len(), 4);
     // `fovservo scenarios show … | head -1`.
     let mut child = Command::new(env!("CARGO_BIN_EXE_fovservo"))
-        .args(["scenarios", "show", "paper-case1"])
+        .args(["scenarios", "show", "case1-paper"])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()

@@ -187,7 +187,7 @@ fn eval_matches_every_reference_vector() {
 
 #[test]
 fn invalid_lines_get_an_error_and_a_nonzero_exit() {
-    let toml = fovservo_sim::presets::get("paper-case1").unwrap();
+    let toml = fovservo_sim::presets::get("case1-paper").unwrap();
     let lines = [
         "{\"x\": [0.3, 3.0]}",
         "not json",

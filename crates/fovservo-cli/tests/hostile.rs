@@ -251,7 +251,7 @@ fn stdout_errors_exit_1_and_a_closed_reader_stays_quiet() {
     }
     // eval with stdout closed: refused instead of answering into nothing.
     let cmd = format!(
-        "echo '{{\"x\": [0.3, 3.0]}}' | {} eval paper-case1 >&-",
+        "echo '{{\"x\": [0.3, 3.0]}}' | {} eval case1-paper >&-",
         env!("CARGO_BIN_EXE_fovservo")
     );
     let o = Command::new("sh").args(["-c", &cmd]).output().unwrap();
@@ -259,7 +259,7 @@ fn stdout_errors_exit_1_and_a_closed_reader_stays_quiet() {
     assert!(stderr(&o).contains("stdout is closed"), "{}", stderr(&o));
     // A reader that goes away is no error.
     let mut child = bin()
-        .args(["scenarios", "show", "paper-case1"])
+        .args(["scenarios", "show", "case1-paper"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -374,18 +374,18 @@ fn huge_counts_and_rates_are_refused_with_the_argument_named() {
             "sim.t_end",
         ),
         (
-            vec!["simulate", "paper-case1", "--set", "sim.max_step=1e-300"],
+            vec!["simulate", "case1-paper", "--set", "sim.max_step=1e-300"],
             "sim.max_step",
         ),
         (
-            vec!["sweep", "paper-case1", "--max-speed", "1e308"],
+            vec!["sweep", "case1-paper", "--max-speed", "1e308"],
             "--max-speed",
         ),
         // An option that cannot apply is refused, not ignored.
         (
             vec![
                 "compare",
-                "paper-case1",
+                "case1-paper",
                 "--starts",
                 "random:10",
                 "--shield-classical",
@@ -519,7 +519,7 @@ fn a_file_named_like_a_preset_is_mentioned() {
 #[test]
 fn eval_answers_a_co_process_line_by_line() {
     let mut child = bin()
-        .args(["eval", "paper-case1"])
+        .args(["eval", "case1-paper"])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -551,7 +551,7 @@ fn eval_answers_a_co_process_line_by_line() {
 #[test]
 fn eval_goes_on_after_a_bad_line_and_explains_every_null() {
     let mut child = bin()
-        .args(["eval", "paper-case1"])
+        .args(["eval", "case1-paper"])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()
@@ -751,7 +751,7 @@ fn interrupted_compare_and_robustness_write_what_is_done() {
         (
             vec![
                 "compare",
-                "paper-case1",
+                "case1-paper",
                 "--starts",
                 "random:400000",
                 "--quiet",
@@ -764,7 +764,7 @@ fn interrupted_compare_and_robustness_write_what_is_done() {
         (
             vec![
                 "robustness",
-                "paper-case1",
+                "case1-paper",
                 "--error",
                 "baseline",
                 "--sizes=0,0.1",

@@ -101,7 +101,7 @@ fn an_interrupted_sweep_writes_what_is_done_and_exits_non_zero() {
     let child = bin()
         .args([
             "sweep",
-            "paper-case1",
+            "case1-paper",
             "--starts",
             "random:2000000",
             "--quiet",

@@ -126,9 +126,12 @@ fn build<F: NavigationFunction<2>>(
             Contender {
                 law: Law::NfFirst(nf),
                 tuning: format!(
-                    "g = {}, {}; slowest local rate {} 1/s",
+                    "g = {}, {}{}{}; slowest local rate {} 1/s",
                     sig(nf.gain()),
                     metric_words(&nf.metric()),
+                    if nf.barrier() { ", barrier 1/(1 − φ)" } else { "" },
+                    nf.rate_floor()
+                        .map_or(String::new(), |f| format!(", rate floor λ = {} 1/s", sig(f.rate))),
                     sig(rate)
                 ),
                 fallback: None,

@@ -337,6 +337,9 @@ pub struct Row<const N: usize = 2> {
     /// Largest disagreement of the two measured rows \[px\] (a sampled
     /// stereo camera; empty otherwise).
     pub max_row_disagreement_px: Option<f64>,
+    /// The per-start α' when `controller.alpha_per_start` raised the law's
+    /// α to certify this start ([`crate::closed_loop::Metrics::raised_alpha`]).
+    pub raised_alpha: Option<f64>,
 }
 
 /// The columns of `starts.csv` after the start, its velocity and its image.
@@ -386,6 +389,7 @@ impl<const N: usize> Row<N> {
             shield: r.metrics.shield.map(ShieldCounts::from_report),
             failed_solves: r.metrics.failed_solves,
             max_row_disagreement_px: r.metrics.max_row_disagreement_px,
+            raised_alpha: r.metrics.raised_alpha,
         }
     }
 
@@ -444,8 +448,9 @@ impl<const N: usize> Row<N> {
             final_image_error: f.num(t + 8)?,
             shield: f.shield(t + 9)?,
             max_row_disagreement_px: f.opt(t + 14)?,
-            // Not a CSV column; compare reports it per controller.
+            // Not CSV columns; compare and the sweep summary report them.
             failed_solves: 0,
+            raised_alpha: None,
         })
     }
 }
@@ -608,6 +613,10 @@ pub trait SweepRow: Copy + Send + Sized {
     fn final_image_error(&self) -> f64;
     /// Shield: (frames, frames scaled, smallest factor).
     fn shield(&self) -> Option<ShieldCounts>;
+    /// Whether `controller.alpha_per_start` raised α for this start.
+    fn raised_alpha(&self) -> bool {
+        false
+    }
 }
 
 impl<const N: usize> SweepRow for Row<N> {
@@ -649,6 +658,9 @@ impl<const N: usize> SweepRow for Row<N> {
     }
     fn shield(&self) -> Option<ShieldCounts> {
         self.shield
+    }
+    fn raised_alpha(&self) -> bool {
+        self.raised_alpha.is_some()
     }
 }
 
@@ -803,6 +815,9 @@ pub struct Summary<R = Row> {
     pub certified: [u64; 2],
     /// Exits among certified starts (must be 0 for the NF law).
     pub certified_exits: u64,
+    /// Starts whose α `controller.alpha_per_start` raised to certify them
+    /// (counted among the certified ones).
+    pub raised_alpha: u64,
     /// Worst start of each outcome (same order as `outcomes`).
     pub worst: [Option<Worst<R>>; 4],
     /// Shield: frames seen, frames scaled, starts with a scaled frame,
@@ -842,6 +857,7 @@ impl<R> Default for Summary<R> {
             left_safe_set: 0,
             certified: [0; 2],
             certified_exits: 0,
+            raised_alpha: 0,
             worst: std::array::from_fn(|_| None),
             shield: [0; 6],
             certified_left_safe_set: 0,
@@ -884,6 +900,7 @@ impl<R: SweepRow> Summary<R> {
             Some(false) => self.certified[1] += 1,
             None => {}
         }
+        self.raised_alpha += u64::from(r.raised_alpha());
         if let Some(c) = r.shield() {
             self.shield[0] += c.frames as u64;
             self.shield[1] += c.scaled as u64;
@@ -1045,7 +1062,7 @@ mod tests {
 
     #[test]
     fn rows_round_trip_through_csv() {
-        let s = Scenario::load("paper-case1").unwrap();
+        let s = Scenario::load("case1-paper").unwrap();
         let sim = s.simulation().unwrap();
         let lp = sim.closed_loop();
         let starts = Starts::new(

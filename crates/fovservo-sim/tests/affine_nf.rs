@@ -38,7 +38,7 @@ fn with_nav(name: &str, form: &str, k: Option<f64>) -> String {
 
 #[test]
 fn the_form_key_selects_the_affine_nf_on_every_rig_kind() {
-    let s = Scenario::from_toml(&with_nav("paper-case1", "affine", Some(2.0))).unwrap();
+    let s = Scenario::from_toml(&with_nav("case1-paper", "affine", Some(2.0))).unwrap();
     let Model::ParallelChain(p) = s.model else {
         panic!()
     };
@@ -48,7 +48,7 @@ fn the_form_key_selects_the_affine_nf_on_every_rig_kind() {
     let Model::RigBox(p) = s.model else { panic!() };
     assert_eq!(p.image_nf().form(), Form::Affine);
     assert!(p.image_nf().k().is_some_and(|k| (k - 2.0).abs() < 1e-15));
-    let s = Scenario::from_toml(&with_nav("paper-case1", "paper", None)).unwrap();
+    let s = Scenario::from_toml(&with_nav("case1-paper", "paper", None)).unwrap();
     let Model::ParallelChain(p) = s.model else {
         panic!()
     };
@@ -63,13 +63,13 @@ fn the_form_key_selects_the_affine_nf_on_every_rig_kind() {
 
 #[test]
 fn bad_forms_and_exponents_name_the_key_the_value_and_what_is_allowed() {
-    let e = Scenario::from_toml(&with_nav("paper-case1", "squared", None)).unwrap_err();
+    let e = Scenario::from_toml(&with_nav("case1-paper", "squared", None)).unwrap_err();
     assert_eq!(e.key, "nav.form");
     assert!(
         e.message.contains("\"squared\"") && e.message.contains("\"affine\""),
         "{e}"
     );
-    let e = Scenario::from_toml(&with_nav("paper-case1", "affine", Some(1.2))).unwrap_err();
+    let e = Scenario::from_toml(&with_nav("case1-paper", "affine", Some(1.2))).unwrap_err();
     assert_eq!(e.key, "nav.k");
     assert!(e.message.contains("1.2") && e.message.contains("1.5"), "{e}");
     let e = Scenario::from_toml(&with_nav("paper-case2", "affine", Some(1.5))).unwrap_err();
@@ -134,7 +134,7 @@ fn alpha_per_start_certifies_every_moving_start() {
     use fovservo_sim::closed_loop::Outcome;
     use fovservo_sim::sweep::{Layout, Space, StartSpec, Starts};
     use fovservo_sim::AnyLoop;
-    let sc = Scenario::load("paper-case1").unwrap();
+    let sc = Scenario::load("case1-paper").unwrap();
     let mut sim = sc.simulation().unwrap();
     sim.settings.t_end = 20.0;
     let spec = StartSpec {

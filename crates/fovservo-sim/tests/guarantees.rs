@@ -96,8 +96,9 @@ fn random_starts(model: &Model, n: usize, seed: u64) -> Vec<Vec2> {
 fn nf_controllers_never_leave_the_view_from_random_starts() {
     let cases: &[(&str, &[&str])] = &[
         ("paper-case1", &[]),
+        ("case1-paper", &[]),
         (
-            "paper-case1",
+            "case1-paper",
             &[
                 "controller.order=1",
                 "controller.alpha=",
@@ -107,7 +108,7 @@ fn nf_controllers_never_leave_the_view_from_random_starts() {
             ],
         ),
         (
-            "paper-case1",
+            "case1-paper",
             &[
                 "controller.order=1",
                 "controller.alpha=",
@@ -172,7 +173,7 @@ fn the_barrier_keeps_the_guarantees_and_reaches_the_goal() {
     // Second order on ψ = ln((1 + ε)/(1 + ε − φ)): E = αψ + ½q̇ᵀMq̇ never
     // rises, no start leaves the view, and the flat layer at k = 4 no longer
     // stalls the paper's Case 1 and the arm.
-    for name in ["paper-case1", "arm-case1"] {
+    for name in ["case1-paper", "arm-case1"] {
         let source = presets::get(name)
             .unwrap()
             .replace("[controller]\n", "[controller]\nbarrier = true\n");

@@ -267,8 +267,13 @@ pub fn run(args: Args) -> ExitCode {
         let cert = &v["certificate"];
         let certified = cert["held"].as_u64().unwrap_or(0) + cert["failed"].as_u64().unwrap_or(0);
         let (held, exits) = if certified > 0 {
+            let raised = cert["raised_alpha"].as_u64().unwrap_or(0);
             (
-                format!("{}", cert["held"]),
+                if raised > 0 {
+                    format!("{} ({raised} with raised α)", cert["held"])
+                } else {
+                    format!("{}", cert["held"])
+                },
                 format!("{}", cert["exits_among_certified"]),
             )
         } else {
@@ -304,7 +309,8 @@ simulation's end time (sim.t_end) came. **Time to converge** over the converged 
 in normalised image units (pixels / focal length; 0 = never closer than it started). **Path ratio**: path length / \
 straight distance from start to goal. **Certified starts**: starts whose energy certificate of the second-order NF law \
 holds (E < α at the start: the energy never grows, so in continuous time and without torque limits the point stays \
-in view); **exits among certified**: how many of those left the view all the same{}.",
+in view); **exits among certified**: how many of those left the view all the same{}; \
+**with raised α**: certified only because `controller.alpha_per_start` raised α for that start, once before the motion.",
         if results.iter().all(|v| v["time_to_converge"]["exact"].as_bool() != Some(false)) {
             "exact order statistics"
         } else {

@@ -1,5 +1,6 @@
-//! `fovservo demo`: the paper's Case 1, NF against classical IBVS and the
-//! CBF-QP safety filter on it.
+//! `fovservo demo`: the paper's Case 1 rig (the `paper-case1` preset, its
+//! fastest NF law: affine-factor chain NF, k = 1.5, barrier potential), NF
+//! against classical IBVS and the CBF-QP safety filter on it.
 //!
 //! Both second-order laws drive the same point mass from the same moving
 //! starts. The classical law (`τ = −λ Dc⁻¹ (y − y*) − B ẋ`) is tuned to the
@@ -62,6 +63,7 @@ pub fn run(args: Args) -> ExitCode {
             velocity,
             "controller.kind=\"classical\"".into(),
             "controller.alpha=".into(),
+            "controller.barrier=".into(),
             format!("controller.gain={stiffness}"),
             "controller.jacobian=\"current\"".into(),
             format!("controller.damping={}", 2.0 * stiffness.sqrt()),

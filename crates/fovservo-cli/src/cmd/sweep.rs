@@ -271,6 +271,7 @@ pub fn summary_json<R: WorstJson>(s: &Summary<R>, meta: &Value) -> Value {
         "path_ratio": q(&s.path_ratio),
         "final_image_error": q(&s.final_image_error),
         "certificate": { "held": s.certified[0], "failed": s.certified[1], "exits_among_certified": s.certified_exits,
+                         "raised_alpha": s.raised_alpha,
                          "left_safe_set_among_certified": s.certified_left_safe_set,
                          "no_safe_command_among_certified": s.certified_no_safe_command },
         "shield": if s.shield[0] > 0 {

@@ -39,6 +39,11 @@ pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> 
         ],
         ("nf", 2) => &[
             (
+                "controller.rate_floor",
+                c.rate_floor.is_some(),
+                "by a second-order law",
+            ),
+            (
                 "controller.jacobian",
                 c.jacobian.is_some(),
                 "by the NF controller",
@@ -58,6 +63,11 @@ pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> 
         ("classical", order) => &[
             ("controller.metric", c.metric.is_some(), "by the classical law"),
             ("controller.barrier", c.barrier.is_some(), "by the classical law"),
+            (
+                "controller.rate_floor",
+                c.rate_floor.is_some(),
+                "by the classical law",
+            ),
             (
                 "controller.alpha",
                 c.alpha.is_some(),
@@ -218,7 +228,24 @@ pub(crate) fn planar_law<F: NavigationFunction<2>>(
     let core =
         |key: &str, shown: String, e: fovservo::Error| err(key, format!("{shown} is not allowed: {e}"));
     match (c.kind.as_str(), c.order) {
-        ("nf", 1) => first_order_law(c).map(Law::NfFirst),
+        ("nf", 1) => {
+            let law = first_order_law(c)?;
+            if c.rate_floor != Some(true) {
+                return Ok(Law::NfFirst(law));
+            }
+            if law.metric() != Metric::Image {
+                return Err(err(
+                    "controller.rate_floor",
+                    "needs metric = \"image\" (the floor's rate argument is proven for the image metric); \
+                     set controller.metric = \"image\" or remove rate_floor",
+                ));
+            }
+            let rate = tuning::nf_first_order_rate(phi, law.gain(), law.metric())
+                .map_err(|e| err("controller.rate_floor", e))?;
+            law.with_rate_floor(rate, phi.image_nf().goal())
+                .map(Law::NfFirst)
+                .map_err(|e| err("controller.rate_floor", e.to_string()))
+        }
         ("nf", 2) => {
             let alpha = positive("controller.alpha", c.alpha.unwrap_or(1.0))?;
             let damping = matrix(
@@ -336,6 +363,10 @@ pub(crate) fn stereo_law(
     let h_task = phi.hessian(goal).map_err(|e| err("goal", e.to_string()))?;
     let mass = plant.mass();
     match (c.kind.as_str(), c.order) {
+        ("nf", 1) if c.rate_floor.is_some() => Err(err(
+            "controller.rate_floor",
+            "is for planar scenarios only; remove it",
+        )),
         ("nf", 1) => first_order_law(c).map(Law::NfFirst),
         ("nf", 2) => {
             let alpha = positive("controller.alpha", c.alpha.unwrap_or(1.0))?;

@@ -139,6 +139,12 @@ pub struct ControllerSection {
     /// paths, faster off the goal; default false).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub barrier: Option<bool>,
+    /// NF first order, image metric: the rate floor — scale the command up
+    /// wherever the image error would close more slowly than the law's own
+    /// slowest local rate at the goal (`fovservo::FirstOrder::with_rate_floor`;
+    /// same paths, φ still never rises; default false).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_floor: Option<bool>,
     /// First order: ‖u‖ limit \[m/s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speed_limit: Option<f64>,

@@ -472,12 +472,12 @@ mod tests {
 
     #[test]
     fn errors_name_key_value_and_line() {
-        let src = presets::get("paper-case1").unwrap().replace("k = 4.0", "k = 3.0");
+        let src = presets::get("case1-paper").unwrap().replace("k = 4.0", "k = 3.0");
         let e = Scenario::from_toml(&src).unwrap_err();
         assert_eq!(e.key, "nav.k");
         assert!(e.message.contains("3"), "{e}");
         assert!(e.line.is_some(), "{e}");
-        let src = presets::get("paper-case1")
+        let src = presets::get("case1-paper")
             .unwrap()
             .replace("collar = 0.1", "collr = 0.1");
         let e = Scenario::from_toml(&src).unwrap_err();

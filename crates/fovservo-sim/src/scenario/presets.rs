@@ -3,6 +3,7 @@
 /// (name, TOML source) of every preset.
 const PRESETS: &[(&str, &str)] = &[
     ("paper-case1", include_str!("../../presets/paper-case1.toml")),
+    ("case1-paper", include_str!("../../presets/case1-paper.toml")),
     ("paper-case2", include_str!("../../presets/paper-case2.toml")),
     ("general-quad", include_str!("../../presets/general-quad.toml")),
     ("arm-case1", include_str!("../../presets/arm-case1.toml")),

@@ -21,6 +21,41 @@
 //! a positive rescaling of the same field — the same paths, φ still never
 //! rises — that equals the plain law at the goal (φ = 0) and is faster
 //! everywhere else; pair it with a speed limit.
+//!
+//! **Rate floor** ([`FirstOrder::with_rate_floor`]). The same field, scaled
+//! up where it would close the image error more slowly than a rate λ:
+//!
+//! ```text
+//! e = y − y*,   p = eᵀ Dc M ∇φ   (= eᵀ∇φ̃ with the image metric)
+//! u = −s M ∇φ,   s = max(s₀, λ‖e‖²/p) where p > 0, else s₀
+//! ```
+//!
+//! with `s₀` the plain (`g`) or barrier (`g/(1 − φ)`) scale. What is proven:
+//!
+//! - *Invariance is kept*: s > 0 everywhere, so `dφ/dt = −s ∇φᵀM∇φ ≤ 0`
+//!   and every sublevel set of φ (the safe set among them) stays invariant,
+//!   as for the plain law; the direction, hence the path, is the NF's.
+//! - *The error closes at least at rate λ*: wherever p > 0,
+//!   `d‖e‖²/dt = 2eᵀDc u = −2sp ≤ −2λ‖e‖²`. So along any path on which
+//!   p > 0, `‖e(t)‖ ≤ ‖e(0)‖ e^{−λt}` — and the classical law with the exact
+//!   current Jacobian has `‖e(t)‖ = ‖e(0)‖ e^{−λt}` exactly: at the same
+//!   λ, the NF reaches any image tolerance no later than the classical law
+//!   from the same start (continuous time, no speed limit).
+//! - *p > 0 off the goal for the affine-factor chain NF with the image
+//!   metric*: there `∇φ̃ = c (2βe − γ∇β/k)` with c > 0, γ = ‖e‖²,
+//!   β = Π sᵢ the m = N + 1 affine slacks, and `eᵀ∇β = β Σ aᵢᵀe/sᵢ =
+//!   β Σ (1 − sᵢ(y*)/sᵢ(y))`, each term < 1 since sᵢ(y*) > 0; so
+//!   `eᵀ∇φ̃ = cγβ (2 − Σ(1 − sᵢ*/sᵢ)/k) > cγβ (2 − m/k) ≥ 0` for the
+//!   admitted k ≥ m/2. For other NFs and metrics the floor acts where p > 0
+//!   only (checked at every step).
+//! - *The local rate at the goal is unchanged* when λ is at most the plain
+//!   law's slowest local rate `g λ_min(H)`, `H = ∇²φ̃(y*)` (image metric):
+//!   there `p = eᵀ∇φ̃ = eᵀHe + O(‖e‖³) ≥ λ_min(H)‖e‖² (1 + O(‖e‖))`, so
+//!   `λ‖e‖²/p ≤ g (1 + O(‖e‖))`, `s = g (1 + O(‖e‖))`, `u = −g M∇φ + O(‖e‖²)`:
+//!   the linearisation is the plain law's.
+//!
+//! A speed limit or the sampled-data shield scale the command down after
+//! the floor: invariance still holds, the rate is then evidence only.
 
 use crate::camera_map::CameraMap;
 use crate::control::saturate;
@@ -61,6 +96,17 @@ pub struct FirstOrder<const N: usize = 2> {
     metric: Metric<N>,
     speed_limit: Option<Real>,
     barrier: bool,
+    rate_floor: Option<RateFloor<N>>,
+}
+
+/// The rate floor of [`FirstOrder::with_rate_floor`]: the rate λ \[1/s\] and
+/// the goal image y*.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RateFloor<const N: usize = 2> {
+    /// λ \[1/s\].
+    pub rate: Real,
+    /// The goal image y*.
+    pub goal_image: VecN<N>,
 }
 
 impl<const N: usize> FirstOrder<N> {
@@ -99,6 +145,7 @@ impl<const N: usize> FirstOrder<N> {
             metric,
             speed_limit,
             barrier: false,
+            rate_floor: None,
         })
     }
 
@@ -127,6 +174,37 @@ impl<const N: usize> FirstOrder<N> {
         self.barrier
     }
 
+    /// The same law with the rate floor λ towards the goal image `y*`
+    /// (module docs: the image error then closes at least as `e^{−λt}`
+    /// wherever `eᵀDcM∇φ > 0`).
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for λ ≤ 0, [`Error::NonFinite`] for a
+    /// non-finite goal image.
+    pub fn with_rate_floor(self, rate: Real, goal_image: VecN<N>) -> Result<Self, Error> {
+        error::positive("rate floor", rate)?;
+        for &v in goal_image.iter() {
+            error::finite("rate floor goal image", v)?;
+        }
+        Ok(Self {
+            rate_floor: Some(RateFloor { rate, goal_image }),
+            ..self
+        })
+    }
+
+    /// The rate floor, if any.
+    pub fn rate_floor(&self) -> Option<RateFloor<N>> {
+        self.rate_floor
+    }
+
+    /// The same law without a rate floor.
+    pub fn without_rate_floor(self) -> Self {
+        Self {
+            rate_floor: None,
+            ..self
+        }
+    }
+
     /// The command from quantities already evaluated at the point.
     ///
     /// # Errors
@@ -151,6 +229,19 @@ impl<const N: usize> FirstOrder<N> {
         } else {
             self.gain
         };
+        let scale = match self.rate_floor {
+            Some(f) => {
+                let e = at.y - f.goal_image;
+                let p = e.dot(&(at.dc * direction));
+                let floor = f.rate * e.norm_squared() / p;
+                if p > 0.0 && floor.is_finite() {
+                    scale.max(floor)
+                } else {
+                    scale
+                }
+            }
+            None => scale,
+        };
         let u = saturate::norm(-direction * scale, self.speed_limit);
         if u.iter().all(|v| v.is_finite()) {
             Ok(u)
@@ -174,5 +265,62 @@ impl<const N: usize> FirstOrder<N> {
         point_in_world: VecN<N>,
     ) -> Result<VecN<N>, Error> {
         self.command_from(&phi.evaluate(point_in_world)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{ChainNf, Form, Fov, Rig, Vec2};
+
+    /// The rate floor on the affine chain NF with the image metric: the
+    /// command is a positive multiple of the plain law's (same path), the
+    /// image error closes at least at the floor's rate, and the law is the
+    /// plain one near the goal.
+    #[test]
+    fn rate_floor_keeps_the_direction_and_closes_the_error_at_its_rate() {
+        let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5).unwrap()).unwrap();
+        let goal = Vec2::new(-0.1, 0.15);
+        let nf = ChainNf::<2>::with_form(-0.5, 0.5, &[0.0, 0.1, 0.0], 1.5, goal, Form::Affine).unwrap();
+        let phi = Pullback::new(rig, nf).unwrap();
+        let g = 1.0;
+        let plain = FirstOrder::new(g, Metric::Image, None)
+            .unwrap()
+            .with_barrier(true);
+        let h = phi.image_nf().hessian(&goal).unwrap();
+        let rate = g * min_symmetric_eigenvalue(&h);
+        let floored = plain.with_rate_floor(rate, goal).unwrap();
+        let mut n_raised = 0;
+        for i in 0..40 {
+            for j in 0..40 {
+                let x = Vec2::new(-4.0 + 8.0 * i as f64 / 39.0, 0.5 + 9.4 * j as f64 / 39.0);
+                let Ok(at) = phi.evaluate(x) else { continue };
+                let (Ok(u0), Ok(u1)) = (plain.command_from(&at), floored.command_from(&at)) else {
+                    continue;
+                };
+                // Same direction, at least the plain speed.
+                let cross = u0[0] * u1[1] - u0[1] * u1[0];
+                assert!(cross.abs() <= 1e-9 * u0.norm() * u1.norm(), "{x:?}");
+                assert!(u1.dot(&u0) >= u0.norm_squared() * (1.0 - 1e-12), "{x:?}");
+                n_raised += usize::from(u1.norm() > u0.norm() * (1.0 + 1e-9));
+                // d‖e‖²/dt / 2 = eᵀ Dc u ≤ −λ ‖e‖².
+                let e = at.y - goal;
+                assert!(
+                    e.dot(&(at.dc * u1)) <= -rate * e.norm_squared() * (1.0 - 1e-9),
+                    "{x:?}"
+                );
+            }
+        }
+        assert!(n_raised > 0, "the floor never acted");
+        // Near the goal the floor does not act beyond first order.
+        for d in [Vec2::new(1e-4, 0.0), Vec2::new(0.0, 1e-4), Vec2::new(7e-5, -7e-5)] {
+            let at = phi.evaluate(phi.goal_point() + d).unwrap();
+            let (u0, u1) = (
+                plain.command_from(&at).unwrap(),
+                floored.command_from(&at).unwrap(),
+            );
+            assert!((u1 - u0).norm() <= 1e-3 * u0.norm(), "{d:?}");
+        }
+        assert!(plain.with_rate_floor(0.0, goal).is_err());
     }
 }

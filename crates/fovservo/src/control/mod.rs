@@ -28,7 +28,7 @@ mod second_order;
 mod shield;
 
 pub use cbf::{CbfForce, CbfVelocity, ImageDynamics};
-pub use first_order::{FirstOrder, Metric};
+pub use first_order::{FirstOrder, Metric, RateFloor};
 pub use ibvs::{Classical, ClassicalJacobian};
 pub use mechanism::{Mechanism, PointMass};
 pub use second_order::{Certificate, SecondOrder, BARRIER_EPSILON};
