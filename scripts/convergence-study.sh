@@ -11,7 +11,7 @@ row() {
   local label=$1 vmax=$2; shift 2
   local out
   out=$(mktemp -d)
-  "$bin" sweep paper-case1 --starts "random:$n" --no-plots --quiet --out "$out" "$@"
+  "$bin" sweep case1-paper --starts "random:$n" --no-plots --quiet --out "$out" "$@"
   python3 - "$label" "$vmax" "$out" <<'PY'
 import csv, json, math, statistics, sys
 label, vmax, out = sys.argv[1], float(sys.argv[2]), sys.argv[3]
@@ -37,7 +37,7 @@ row "first order, image metric, g = 1, k = 8" 0 "${kin[@]}" --set 'controller.me
 row "first order, image metric, g = 1, k = 16 (preset case1-kinematic)" 0 "${kin[@]}" --set 'controller.metric="image"' --set nav.k=16
 row "first order, identity metric, g = 1, k = 4, barrier" 0 "${kin[@]}" --set 'controller.metric="identity"' --set controller.barrier=true
 row "first order, image metric, g = 1, k = 4, barrier" 0 "${kin[@]}" --set 'controller.metric="image"' --set controller.barrier=true
-row "second order, α = 100, critical damping, k = 4 (preset paper-case1)" 0
+row "second order, α = 100, critical damping, k = 4 (preset case1-paper, formerly paper-case1)" 0
 row "second order, α = 100, critical damping, k = 8" 0 --set nav.k=8
 row "second order, α = 100, critical damping, k = 16" 0 --set nav.k=16
 row "second order, α = 400, critical damping, k = 16" 0 --set nav.k=16 --set controller.alpha=400

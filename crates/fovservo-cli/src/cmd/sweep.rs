@@ -357,6 +357,21 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
             crate::human::sig(m, 3)
         ));
     }
+    let cert = &summary["certificate"];
+    if let (Some(held), Some(failed)) = (cert["held"].as_u64(), cert["failed"].as_u64()) {
+        if held + failed > 0 {
+            let raised = cert["raised_alpha"].as_u64().unwrap_or(0);
+            s.push_str(&format!(
+                "energy certificate: held for {held} starts{}, failed for {failed}; exits among certified: {}\n",
+                if raised > 0 {
+                    format!(" ({raised} of them with α raised for the start, controller.alpha_per_start)")
+                } else {
+                    String::new()
+                },
+                cert["exits_among_certified"].as_u64().unwrap_or(0)
+            ));
+        }
+    }
     if summary["outcomes"]["time_limit"].as_u64().is_some_and(|n| n > 0) {
         s.push_str(
             "time_limit: still on its way to the goal when the simulation's end time (sim.t_end) came.\n",
