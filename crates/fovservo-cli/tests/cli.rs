@@ -235,7 +235,10 @@ fn robustness_writes_a_table_and_a_plot() {
 #[test]
 fn check_rig_certifies_a_good_rig_and_explains_four_bad_ones() {
     let dir = scratch("check-rig");
-    let good = fovservo(&["check-rig", "general-quad", "--out", "o"], &dir);
+    let good = fovservo(
+        &["check-rig", "general-quad", "--flows", "500", "--out", "o"],
+        &dir,
+    );
     assert!(good.status.success());
     let text = String::from_utf8(good.stdout).unwrap();
     assert!(!text.contains("FAILS") && text.contains("numerically"), "{text}");

@@ -4,7 +4,7 @@
 //! docs/proofs.md).
 
 use fovservo::{Form, NavigationFunction};
-use fovservo_sim::certify::certify_nf;
+use fovservo_sim::certify::{certify, certify_box, Effort};
 use fovservo_sim::scenario::source_of;
 use fovservo_sim::{AnyScenario, Model, Scenario};
 
@@ -94,7 +94,13 @@ fn the_affine_box_nf_certifies_on_the_box_presets() {
         for k in [2.0, 4.0] {
             let s = Scenario::from_toml(&with_nav(name, "affine", Some(k))).unwrap();
             let Model::RigBox(p) = s.model else { panic!() };
-            let c = certify_nf(p.rig(), *p.image_nf(), 24, 5).unwrap();
+            let effort = Effort {
+                grid: 24,
+                flows: 25,
+                seed: 3,
+                keep_paths: 0,
+            };
+            let c = certify_box(p.rig(), *p.image_nf(), effort).unwrap();
             assert!(c.holds(), "{name}, k = {k}: {c:?}");
             assert!(c.newton.0 > 0, "{name}: no Newton run converged: {c:?}");
             assert!(p.image_nf().value(&p.image_nf().goal()).unwrap().abs() < 1e-15);
@@ -104,7 +110,6 @@ fn the_affine_box_nf_certifies_on_the_box_presets() {
 
 #[test]
 fn the_affine_prism_nf_certifies() {
-    use fovservo_sim::stereo::certify::{certify, Effort};
     for k in [2.5, 4.0] {
         let AnyScenario::Stereo(s) =
             AnyScenario::from_toml(&with_nav("stereo-basic", "affine", Some(k))).unwrap()

@@ -76,7 +76,7 @@ fn a_random_sweep_never_leaves_the_view() {
 
 #[test]
 fn the_prism_nf_certifies_on_a_smaller_sample() {
-    use fovservo_sim::stereo::certify::{certify, Effort};
+    use fovservo_sim::certify::{certify, Effort};
     for name in ["stereo-basic", "stereo-point-mass"] {
         let sc = stereo(name);
         let c = certify(

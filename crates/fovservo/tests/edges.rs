@@ -185,3 +185,77 @@ fn image_and_jacobian_never_returns_non_finite_numbers() {
         }
     }
 }
+
+/// Every NF names each of its constraints in words, with its numbers, and
+/// the violation message a scenario prints comes from the NF itself.
+#[test]
+fn each_nf_names_its_constraints() {
+    use fovservo::nav::write_violation;
+    use fovservo::stereo::{PrismNf, Vec3};
+    use fovservo::IntervalNf;
+    fn words<const N: usize>(nf: &impl NavigationFunction<N>, i: usize) -> String {
+        let mut s = String::new();
+        nf.write_constraint(i, &mut s).unwrap();
+        s
+    }
+    let chain = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
+    assert_eq!(words(&chain, 0), "y1 ≥ -0.5 (the lower limit)");
+    assert_eq!(words(&chain, 1), "y2 − y1 ≥ 0.1 (the collar)");
+    assert_eq!(words(&chain, 2), "y2 ≤ 0.5 (the upper limit)");
+    assert_eq!(words(&chain, 3), "constraint 3");
+    let e = chain.value(&Vec2::new(0.0, 0.05)).unwrap_err();
+    let mut s = String::new();
+    write_violation(&chain, &e, &mut s).unwrap();
+    assert!(
+        s.starts_with("it violates y2 − y1 ≥ 0.1 (the collar) by 0.05"),
+        "{s}"
+    );
+    let b = BoxNf::new([-0.5, -0.4], [0.5, 0.3], Mat2::identity(), Vec2::zeros()).unwrap();
+    let names: Vec<String> = (0..4).map(|i| words(&b, i)).collect();
+    assert_eq!(
+        names,
+        [
+            "y1 ≥ -0.5 (camera 1's lower limit)",
+            "y1 ≤ 0.5 (camera 1's upper limit)",
+            "y2 ≥ -0.4 (camera 2's lower limit)",
+            "y2 ≤ 0.3 (camera 2's upper limit)"
+        ]
+    );
+    // The constraint an error names is the one the point violates.
+    for (y, i) in [
+        (Vec2::new(-0.6, 0.0), 0),
+        (Vec2::new(0.6, 0.0), 1),
+        (Vec2::new(0.0, -0.5), 2),
+        (Vec2::new(0.0, 0.4), 3),
+    ] {
+        let Err(Error::OutsideDomain { constraint, .. }) = b.value(&y) else {
+            panic!("{y} is outside")
+        };
+        assert_eq!(constraint, i, "{y}");
+    }
+    let prism = PrismNf::new(
+        Fov::new(-0.6, 0.6).unwrap(),
+        Fov::new(-0.45, 0.45).unwrap(),
+        0.05,
+        6.0,
+        Vec3::new(-0.1, 0.1, 0.0),
+    )
+    .unwrap();
+    for (y, expect) in [
+        (Vec3::new(-0.7, 0.1, 0.0), "y1 ≥ -0.6 (camera 1's left edge)"),
+        (
+            Vec3::new(0.0, 0.01, 0.0),
+            "y2 − y1 ≥ 0.05 (the collar: the depth limit δ/ρ)",
+        ),
+        (Vec3::new(-0.1, 0.7, 0.0), "y2 ≤ 0.6 (camera 2's right edge)"),
+        (Vec3::new(-0.1, 0.1, -0.5), "y3 ≥ -0.45 (the top row)"),
+        (Vec3::new(-0.1, 0.1, 0.5), "y3 ≤ 0.45 (the bottom row)"),
+    ] {
+        let Err(Error::OutsideDomain { constraint, .. }) = prism.value(&y) else {
+            panic!("{y} is outside")
+        };
+        assert_eq!(words(&prism, constraint), expect);
+    }
+    let interval = IntervalNf::new(0.2).unwrap();
+    assert_eq!(words(&interval, 1), "y ≤ 0.8 (the upper limit less the collar)");
+}

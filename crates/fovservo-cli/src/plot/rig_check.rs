@@ -28,6 +28,8 @@ pub struct RigCheckView<'a> {
     pub paths: &'a [Vec<Vec2>],
     /// The goal point, when the scenario has one.
     pub goal: Option<Vec2>,
+    /// How many flows were run (the paths are the first of them).
+    pub flows_run: usize,
     /// The figure's title.
     pub title: &'a str,
     /// A closing line of the key (what the failures mean for the scenario).
@@ -49,6 +51,7 @@ pub fn rig_check(
             rig,
             paths,
             goal: None,
+            flows_run: paths.len(),
             title,
             note: None,
         },
@@ -197,7 +200,14 @@ where
     if shown > 0 {
         keys.push(Key::new(
             Glyph::Line(FLOW, 1, false),
-            format!("all {shown} gradient-descent flows of the navigation function (start: dot)"),
+            if shown == view.flows_run {
+                format!("all {shown} gradient-descent flows of the navigation function (start: dot)")
+            } else {
+                format!(
+                    "{shown} of the {} gradient-descent flows of the navigation function (start: dot)",
+                    view.flows_run
+                )
+            },
         ));
     }
     draw_goal(&mut chart, s, view.goal, BLACK)?;

@@ -125,22 +125,21 @@ impl Model {
     }
 
     /// Says in words which constraint of the safe set an
-    /// [`fovservo::Error::OutsideDomain`] names; other errors as they are.
+    /// [`fovservo::Error::OutsideDomain`] names (each NF names its own,
+    /// [`NavigationFunction::write_constraint`]); other errors as they are.
     pub fn explain(&self, e: &fovservo::Error) -> String {
-        let fovservo::Error::OutsideDomain { constraint, slack } = *e else {
-            return e.to_string();
-        };
-        let what = match (self, constraint) {
-            (Model::ParallelChain(_), 0) => "y1 ≥ y_min (inside camera 1's view)",
-            (Model::ParallelChain(_), 1) => "y2 − y1 ≥ collar (not farther than baseline/collar)",
-            (Model::ParallelChain(_), 2) => "y2 ≤ y_max (inside camera 2's view)",
-            (Model::RigBox(_), 0) => "y1 ≥ y_min of camera 1",
-            (Model::RigBox(_), 1) => "y1 ≤ y_max of camera 1",
-            (Model::RigBox(_), 2) => "y2 ≥ y_min of camera 2",
-            (Model::RigBox(_), 3) => "y2 ≤ y_max of camera 2",
-            _ => return e.to_string(),
-        };
-        format!("it violates {what} by {}", -slack)
+        match self {
+            Model::ParallelChain(p) => violation(p.image_nf(), e),
+            Model::RigBox(p) => violation(p.image_nf(), e),
+            Model::ImageChain(m) => match m {
+                ChainModel::N1(nf) => violation(nf, e),
+                ChainModel::N2(nf) => violation(nf, e),
+                ChainModel::N3(nf) => violation(nf, e),
+                ChainModel::N4(nf) => violation(nf, e),
+                ChainModel::N5(nf) => violation(nf, e),
+                ChainModel::N6(nf) => violation(nf, e),
+            },
+        }
     }
 
     /// The rig of a scenario file alone, without the NF's checks (for
@@ -184,6 +183,15 @@ impl Model {
             }
         }
     }
+}
+
+/// "it violates CONSTRAINT by AMOUNT" for a point outside `nf`'s domain
+/// ([`fovservo::nav::write_violation`]); other errors as they are.
+pub(crate) fn violation<const N: usize, F: NavigationFunction<N>>(nf: &F, e: &fovservo::Error) -> String {
+    let mut s = String::new();
+    // Writing into a String cannot fail.
+    let _ = fovservo::nav::write_violation(nf, e, &mut s);
+    s
 }
 
 /// The stereo pair's rig, prism NF and goal, validated.

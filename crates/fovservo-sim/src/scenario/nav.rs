@@ -304,25 +304,6 @@ pub(crate) fn image_chain(nav: &NavSection, goal: &[f64]) -> Result<Model, Scena
     Ok(Model::ImageChain(m))
 }
 
-/// The prism's constraints, in `PrismNf`'s order.
-const FACET_NAMES: [&str; 5] = [
-    "y1 ≥ u_min (camera 1's left edge)",
-    "y2 − y1 ≥ collar (the depth limit δ/ρ)",
-    "y2 ≤ u_max (camera 2's right edge)",
-    "y3 ≥ v_min (the top row)",
-    "y3 ≤ v_max (the bottom row)",
-];
-
-/// A core error about the safe set in words.
-pub(crate) fn explain_prism(e: &fovservo::Error) -> String {
-    match *e {
-        fovservo::Error::OutsideDomain { constraint, slack } => {
-            format!("it violates {} by {}", FACET_NAMES[constraint.min(4)], -slack)
-        }
-        e => e.to_string(),
-    }
-}
-
 /// The NF used for metrics when a classical stereo scenario has no
 /// `[nav]`: the prism NF with k = 6 and a collar of 5% of the column width
 /// (at most half the goal's disparity).
@@ -400,7 +381,10 @@ pub(crate) fn prism_nf(nav: &NavSection, rig: &StereoRig, goal: Vec3) -> Result<
     let collar = positive("nav.collar", collar)?;
     PrismNf::with_form(rig.columns(), rig.rows(), collar, k, goal, form).map_err(|e| match e {
         fovservo::Error::GoalNotInside { constraint, slack } => {
-            let what = FACET_NAMES[constraint.min(4)];
+            let mut what = String::new();
+            let (c, r) = (rig.columns(), rig.rows());
+            // Writing into a String cannot fail.
+            let _ = PrismNf::write_facet((c.min(), c.max()), (r.min(), r.max()), collar, constraint, &mut what);
             err(
                 "goal",
                 format!(

@@ -7,7 +7,7 @@ use fovservo::Vec2;
 
 use super::file::{ControllerSection, ScenarioFile, StartSection};
 use super::model::Model;
-use super::nav::explain_prism;
+
 use super::values::{err, vector};
 use super::ScenarioError;
 use crate::closed_loop::{Law, Start};
@@ -206,7 +206,7 @@ pub(crate) fn stereo_starts(
                     x[0],
                     x[1],
                     x[2],
-                    explain_prism(e)
+                    super::model::violation(phi.image_nf(), e)
                 ),
             ));
         }

@@ -445,6 +445,18 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
         self.goal
     }
 
+    fn write_constraint(&self, i: usize, out: &mut dyn core::fmt::Write) -> core::fmt::Result {
+        let rho = self.collars.get(i).copied().unwrap_or(0.0);
+        match i {
+            _ if i > N => write!(out, "constraint {i}"),
+            0 if rho == 0.0 => write!(out, "y1 ≥ {} (the lower limit)", self.lower),
+            0 => write!(out, "y1 − {} ≥ {rho} (the lower limit's collar)", self.lower),
+            _ if i == N && rho == 0.0 => write!(out, "y{N} ≤ {} (the upper limit)", self.upper),
+            _ if i == N => write!(out, "{} − y{N} ≥ {rho} (the upper limit's collar)", self.upper),
+            _ => write!(out, "y{} − y{i} ≥ {rho} (the collar)", i + 1),
+        }
+    }
+
     fn boundary_distance(&self, y: &VecN<N>) -> Real {
         (0..=N)
             .map(|i| {

@@ -61,6 +61,15 @@ impl IntervalNf {
 }
 
 impl NavigationFunction<1> for IntervalNf {
+    fn write_constraint(&self, i: usize, out: &mut dyn core::fmt::Write) -> core::fmt::Result {
+        let edge = 1.0 - self.collar;
+        match i {
+            0 => write!(out, "y ≥ −{edge} (the lower limit less the collar)"),
+            1 => write!(out, "y ≤ {edge} (the upper limit less the collar)"),
+            _ => write!(out, "constraint {i}"),
+        }
+    }
+
     fn goal(&self) -> VecN<1> {
         VecN::<1>::zeros()
     }

@@ -183,6 +183,36 @@ pub trait NavigationFunction<const N: usize> {
     fn contains(&self, y: &VecN<N>) -> bool {
         self.check(y).is_ok()
     }
+
+    /// Writes constraint `i` of [`Error::OutsideDomain`] (and
+    /// [`Error::GoalNotInside`]) in words, with its numbers, e.g.
+    /// `y2 − y1 ≥ 0.1 (the collar)`: each NF names its own constraints, so
+    /// a message never turns an index back into words elsewhere. An `i` the
+    /// domain does not have writes `constraint i`.
+    ///
+    /// # Errors
+    /// The writer's.
+    fn write_constraint(&self, i: usize, out: &mut dyn core::fmt::Write) -> core::fmt::Result;
+}
+
+/// "it violates CONSTRAINT by AMOUNT" for an [`Error::OutsideDomain`] or
+/// [`Error::GoalNotInside`] of `nf`; any other error as its own message.
+///
+/// # Errors
+/// The writer's.
+pub fn write_violation<const N: usize, F: NavigationFunction<N> + ?Sized>(
+    nf: &F,
+    e: &Error,
+    out: &mut dyn core::fmt::Write,
+) -> core::fmt::Result {
+    match *e {
+        Error::OutsideDomain { constraint, slack } | Error::GoalNotInside { constraint, slack } => {
+            out.write_str("it violates ")?;
+            nf.write_constraint(constraint, out)?;
+            write!(out, " by {}", -slack)
+        }
+        ref e => write!(out, "{e}"),
+    }
 }
 
 /// Checks that every entry of `y` is finite.

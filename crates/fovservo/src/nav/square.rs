@@ -377,6 +377,16 @@ impl BoxNf {
 }
 
 impl NavigationFunction<2> for BoxNf {
+    fn write_constraint(&self, i: usize, out: &mut dyn core::fmt::Write) -> core::fmt::Result {
+        match i {
+            0 => write!(out, "y1 ≥ {} (camera 1's lower limit)", self.lower[0]),
+            1 => write!(out, "y1 ≤ {} (camera 1's upper limit)", self.upper[0]),
+            2 => write!(out, "y2 ≥ {} (camera 2's lower limit)", self.lower[1]),
+            3 => write!(out, "y2 ≤ {} (camera 2's upper limit)", self.upper[1]),
+            _ => write!(out, "constraint {i}"),
+        }
+    }
+
     fn goal(&self) -> Vec2 {
         self.goal
     }

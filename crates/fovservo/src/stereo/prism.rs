@@ -153,6 +153,30 @@ impl PrismNf {
         Ok(nf)
     }
 
+    /// Writes facet `i` (the constraint of [`Error::OutsideDomain`] and
+    /// [`Error::GoalNotInside`]) of the prism with column limits `columns`,
+    /// row limits `rows` and collar ρ in words, also where the NF could not
+    /// be built ([`NavigationFunction::write_constraint`] calls it).
+    ///
+    /// # Errors
+    /// The writer's.
+    pub fn write_facet(
+        columns: (Real, Real),
+        rows: (Real, Real),
+        collar: Real,
+        i: usize,
+        out: &mut dyn core::fmt::Write,
+    ) -> core::fmt::Result {
+        match i {
+            0 => write!(out, "y1 ≥ {} (camera 1's left edge)", columns.0),
+            1 => write!(out, "y2 − y1 ≥ {collar} (the collar: the depth limit δ/ρ)"),
+            2 => write!(out, "y2 ≤ {} (camera 2's right edge)", columns.1),
+            3 => write!(out, "y3 ≥ {} (the top row)", rows.0),
+            4 => write!(out, "y3 ≤ {} (the bottom row)", rows.1),
+            _ => write!(out, "constraint {i}"),
+        }
+    }
+
     /// The collar ρ.
     pub fn collar(&self) -> Real {
         self.rho[1]
@@ -210,6 +234,13 @@ impl PrismNf {
 }
 
 impl NavigationFunction<3> for PrismNf {
+    fn write_constraint(&self, i: usize, out: &mut dyn core::fmt::Write) -> core::fmt::Result {
+        let b = self.b;
+        let columns = (-b[0], b[2]);
+        let rows = (-b[3], b[4]);
+        Self::write_facet(columns, rows, self.rho[1], i, out)
+    }
+
     fn goal(&self) -> Vec3 {
         self.goal
     }
