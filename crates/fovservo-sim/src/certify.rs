@@ -515,9 +515,11 @@ mod tests {
     fn a_face_holds_its_side_and_m_to_the_n_minus_1_points() {
         let pts: Vec<VecN<3>> = face(VecN::<3>::zeros(), VecN::<3>::repeat(2.0), 5, 1, 2.0).collect();
         assert_eq!(pts.len(), 25);
-        assert!(pts
-            .iter()
-            .all(|p| p[1].to_bits() == 2.0f64.to_bits() && p[0] > 0.0 && p[0] < 2.0 && p[2] > 0.0 && p[2] < 2.0));
+        assert!(pts.iter().all(|p| p[1].to_bits() == 2.0f64.to_bits()
+            && p[0] > 0.0
+            && p[0] < 2.0
+            && p[2] > 0.0
+            && p[2] < 2.0));
     }
 
     #[test]

@@ -13,8 +13,7 @@ use plotters::prelude::*;
 
 use super::geometry;
 use super::style::{
-    self, bounds, draw_goal, draw_key, equal_aspect, log_label, plane_chart, with_key_panel, Glyph, Key,
-    Scale,
+    self, bounds, draw_goal, draw_key, equal_plane_chart, log_label, with_key_panel, Glyph, Key, Scale,
 };
 
 /// Outcome colours (Okabe–Ito: told apart with the common colour-vision
@@ -181,17 +180,10 @@ where
     root.fill(&WHITE)?;
     let root = style::titled(&root, s, title, 20)?;
     let (left, right) = with_key_panel(&root, s, KEY_W);
-    let (w, h) = left.dim_in_pixel();
     let boundary = &view.boundary;
     let rows = &view.points;
     let (lo, hi) = bounds(boundary.iter().copied().chain(rows.iter().map(|r| r.at)));
-    let (lo, hi) = equal_aspect(
-        lo,
-        hi,
-        f64::from(w) - f64::from(s.px(80)),
-        f64::from(h) - f64::from(s.px(70)),
-    );
-    let mut chart = plane_chart(&left, s, "", 20, (lo, hi), view.axes)?;
+    let mut chart = equal_plane_chart(&left, s, 20, (lo, hi), view.axes)?;
     let mut times: Vec<f64> = rows
         .iter()
         .filter(|r| r.outcome == Outcome::Converged)

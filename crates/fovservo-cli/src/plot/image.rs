@@ -10,9 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::layers;
-use super::style::{
-    self, bounds, draw_key, equal_aspect, plane_chart, with_key_panel, Glyph, Key, Res, Scale,
-};
+use super::style::{self, bounds, draw_key, equal_plane_chart, with_key_panel, Glyph, Key, Res, Scale};
 use super::{geometry, Trajectory};
 
 const KEY_W: u32 = 290;
@@ -45,7 +43,6 @@ where
     root.fill(&WHITE)?;
     let root = style::titled(&root, s, title, 22)?;
     let (left, right) = with_key_panel(&root, s, KEY_W);
-    let (w, h) = left.dim_in_pixel();
     let (domain, outer) = geometry::image_domain(model);
     let (lo, hi) = bounds(
         domain
@@ -58,16 +55,9 @@ where
                     .flat_map(|t| t.drawn().iter().map(|smp| smp.y)),
             ),
     );
-    let (lo, hi) = equal_aspect(
-        lo,
-        hi,
-        f64::from(w) - f64::from(s.px(80)),
-        f64::from(h) - f64::from(s.px(70)),
-    );
-    let mut chart = plane_chart(
+    let mut chart = equal_plane_chart(
         &left,
         s,
-        "",
         22,
         (lo, hi),
         (

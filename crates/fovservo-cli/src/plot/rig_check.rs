@@ -13,7 +13,7 @@ use plotters::prelude::*;
 
 use super::layers;
 use super::style::{
-    self, bounds, draw_goal, draw_key, equal_aspect, plane_chart, with_key_panel, Glyph, Key, Res, Scale,
+    self, bounds, draw_goal, draw_key, equal_plane_chart, with_key_panel, Glyph, Key, Res, Scale,
 };
 
 const KEY_W: u32 = 300;
@@ -72,7 +72,6 @@ where
     let rig = view.rig;
     let root = style::titled(&root, s, view.title, 20)?;
     let (left, right) = with_key_panel(&root, s, KEY_W);
-    let (w, h) = left.dim_in_pixel();
     let vs = rig.visible_set();
     let hyp = vs.hypothesis();
     let pinholes = [rig.camera(0).pinhole(), rig.camera(1).pinhole()];
@@ -108,13 +107,7 @@ where
         }
     }
     let (lo, hi) = bounds(pts.into_iter());
-    let (lo, hi) = equal_aspect(
-        lo,
-        hi,
-        f64::from(w) - f64::from(s.px(80)),
-        f64::from(h) - f64::from(s.px(70)),
-    );
-    let mut chart = plane_chart(&left, s, "", 20, (lo, hi), ("x1 [m]", "x2 [m]"))?;
+    let mut chart = equal_plane_chart(&left, s, 20, (lo, hi), ("x1 [m]", "x2 [m]"))?;
     // An unbounded V says so where it leaves the frame.
     if let (Some(cone), Some(apex)) = (vs.recession_cone(), finite.first()) {
         let dir = (cone.from.normalize() + cone.to.normalize()).normalize();

@@ -632,6 +632,32 @@ pub fn bounds(points: impl Iterator<Item = Vec2>) -> (Vec2, Vec2) {
     (lo, hi)
 }
 
+/// A [`plane_chart`] without a title on all of `root`, with `[lo, hi]`
+/// padded and widened to equal scales on both axes ([`equal_aspect`], less
+/// the label areas).
+///
+/// # Errors
+/// As [`plane_chart`].
+pub fn equal_plane_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    s: Scale,
+    caption_size: u32,
+    (lo, hi): (Vec2, Vec2),
+    axes: (&str, &str),
+) -> Result<Plane<'a, DB>, Box<dyn Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let (w, h) = root.dim_in_pixel();
+    let (lo, hi) = equal_aspect(
+        lo,
+        hi,
+        f64::from(w) - f64::from(s.px(80)),
+        f64::from(h) - f64::from(s.px(70)),
+    );
+    plane_chart(root, s, "", caption_size, (lo, hi), axes)
+}
+
 /// Pads `[lo, hi]` by 8% and widens it to the aspect ratio `w/h` (equal
 /// scales on both axes).
 pub fn equal_aspect(lo: Vec2, hi: Vec2, w: f64, h: f64) -> (Vec2, Vec2) {

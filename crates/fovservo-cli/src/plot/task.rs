@@ -10,9 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::layers;
-use super::style::{
-    self, bounds, draw_key, equal_aspect, plane_chart, with_key_panel, Glyph, Key, Res, Scale,
-};
+use super::style::{self, bounds, draw_key, equal_plane_chart, with_key_panel, Glyph, Key, Res, Scale};
 use super::{geometry, Trajectory};
 
 /// Width of the key panel beside the chart.
@@ -52,7 +50,6 @@ where
     let Some(rig) = model.rig() else { return Ok(()) };
     let root = style::titled(&root, s, title, 22)?;
     let (left, right) = with_key_panel(&root, s, KEY_W);
-    let (w, h) = left.dim_in_pixel();
     let safe = geometry::safe_set(model);
     let pinholes = [rig.camera(0).pinhole(), rig.camera(1).pinhole()];
     let (lo, hi) = bounds(
@@ -72,13 +69,7 @@ where
                     .flat_map(|t| t.drawn().iter().map(|smp| smp.x)),
             ),
     );
-    let (lo, hi) = equal_aspect(
-        lo,
-        hi,
-        f64::from(w) - f64::from(s.px(80)),
-        f64::from(h) - f64::from(s.px(70)),
-    );
-    let mut chart = plane_chart(&left, s, "", 22, (lo, hi), ("x1 [m]", "x2 [m]"))?;
+    let mut chart = equal_plane_chart(&left, s, 22, (lo, hi), ("x1 [m]", "x2 [m]"))?;
     let mut keys = layers::rig_frame(&mut chart, s, rig, lo, hi)?;
     let f = |x: Vec2| model.phi_task(x);
     layers::level_sets(&mut chart, s, &f, lo, hi, 220, &[0.1, 0.3, 0.5, 0.7, 0.9, 0.99])?;

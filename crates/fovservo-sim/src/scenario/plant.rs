@@ -22,15 +22,7 @@ pub(crate) fn planar_plant(p: Option<&PlantSection>, order: u8) -> Result<Plant,
             }
         });
     };
-    let arm_only = [
-        ("plant.links", p.links.is_some()),
-        ("plant.masses", p.masses.is_some()),
-        ("plant.com", p.com.is_some()),
-        ("plant.inertia", p.inertia.is_some()),
-        ("plant.base", p.base.is_some()),
-        ("plant.elbow", p.elbow.is_some()),
-        ("plant.joint_limits", p.joint_limits.is_some()),
-    ];
+    let arm_only = arm_keys(p);
     let reject = |keys: &[(&str, bool)], kind: &str| -> Result<(), ScenarioError> {
         match keys.iter().find(|(_, present)| *present) {
             Some((k, _)) => Err(err(
@@ -169,15 +161,7 @@ pub(crate) fn stereo_plant(file: &ScenarioFile, order: u8) -> Result<StereoPlant
             }
         });
     };
-    for (key, present) in [
-        ("plant.links", p.links.is_some()),
-        ("plant.masses", p.masses.is_some()),
-        ("plant.com", p.com.is_some()),
-        ("plant.inertia", p.inertia.is_some()),
-        ("plant.base", p.base.is_some()),
-        ("plant.elbow", p.elbow.is_some()),
-        ("plant.joint_limits", p.joint_limits.is_some()),
-    ] {
+    for (key, present) in arm_keys(p) {
         unused(key, present, "by a stereo scenario (the arm is planar)")?;
     }
     let plant = match p.kind.as_str() {
@@ -223,4 +207,17 @@ pub(crate) fn stereo_plant(file: &ScenarioFile, order: u8) -> Result<StereoPlant
         ));
     }
     Ok(plant)
+}
+
+/// The keys only the 2-link arm takes, and whether each is set.
+fn arm_keys(p: &PlantSection) -> [(&'static str, bool); 7] {
+    [
+        ("plant.links", p.links.is_some()),
+        ("plant.masses", p.masses.is_some()),
+        ("plant.com", p.com.is_some()),
+        ("plant.inertia", p.inertia.is_some()),
+        ("plant.base", p.base.is_some()),
+        ("plant.elbow", p.elbow.is_some()),
+        ("plant.joint_limits", p.joint_limits.is_some()),
+    ]
 }

@@ -542,6 +542,17 @@ mod tests {
     use crate::math::Vec2;
     use crate::nav::testing;
 
+    /// A 12³ lattice of [−1, 5/6]³ (the conformance suite skips the points
+    /// outside the domain).
+    fn cube_samples() -> Vec<VecN<3>> {
+        (0..12 * 12 * 12)
+            .map(|n| {
+                let at = |m: usize| -1.0 + m as Real / 6.0;
+                VecN::<3>::new(at(n / 144), at((n / 12) % 12), at(n % 12))
+            })
+            .collect()
+    }
+
     fn case1() -> ChainNf<2> {
         ChainNf::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap()
     }
@@ -573,19 +584,7 @@ mod tests {
             VecN::<3>::new(-0.5, 0.0, 0.4),
         )
         .unwrap();
-        let mut samples = Vec::new();
-        for i in 0..12 {
-            for j in 0..12 {
-                for l in 0..12 {
-                    samples.push(VecN::<3>::new(
-                        -1.0 + i as Real / 6.0,
-                        -1.0 + j as Real / 6.0,
-                        -1.0 + l as Real / 6.0,
-                    ));
-                }
-            }
-        }
-        testing::check(&nf, &samples);
+        testing::check(&nf, &cube_samples());
     }
 
     #[test]
@@ -681,19 +680,7 @@ mod tests {
             Form::Affine,
         )
         .unwrap();
-        let mut samples = Vec::new();
-        for i in 0..12 {
-            for j in 0..12 {
-                for l in 0..12 {
-                    samples.push(VecN::<3>::new(
-                        -1.0 + i as Real / 6.0,
-                        -1.0 + j as Real / 6.0,
-                        -1.0 + l as Real / 6.0,
-                    ));
-                }
-            }
-        }
-        testing::check(&nf, &samples);
+        testing::check(&nf, &cube_samples());
     }
 
     #[test]
