@@ -65,13 +65,13 @@ fn a_thousand_random_rigs_that_satisfy_the_hypotheses_all_certify() {
 }
 
 /// The one certifier serves the chain NF of the parallel rig too (which
-/// needs no Conjecture 2.1): the paper's form (`paper-case1`) and the
+/// needs no Conjecture 2.1): the paper's form (`case1-paper`) and the
 /// affine-factor form with k = 1.5 (`case1-kinematic`).
 #[test]
 fn the_chain_nf_certifies_on_the_case1_presets_in_both_forms() {
     use fovservo_sim::certify::certify;
     use fovservo_sim::scenario::Model;
-    for name in ["paper-case1", "case1-kinematic"] {
+    for name in ["case1-paper", "case1-kinematic"] {
         let s = fovservo_sim::Scenario::load(name).unwrap();
         let Model::ParallelChain(p) = s.model else {
             panic!("{name} is not a Case 1 chain scenario")
