@@ -72,18 +72,35 @@ fn in_front_of_camera1(rig: &Rig, lateral: Real, depth: Real) -> Vec2 {
         .inverse_apply(Vec2::new(lateral * depth, depth))
 }
 
+/// A random general rig and a world point at least 0.2 m in front of both
+/// cameras.
+fn rig_and_point() -> impl Strategy<Value = (Rig, Vec2)> {
+    (
+        -3.0..3.0f64,
+        -3.0..3.0f64,
+        -1.0..1.0f64,
+        -1.0..1.0f64,
+        -1.0..1.0f64,
+        -1.0..1.0f64,
+        0.3..3.0f64,
+    )
+        .prop_map(|(t1, t2, a, b, c, lateral, depth)| {
+            let rig = random_rig(t1, t2, a, b, c);
+            let x = in_front_of_camera1(&rig, lateral, depth);
+            (rig, x)
+        })
+        .prop_filter("both depths > 0.2 m", |(rig, x)| {
+            let d = rig.depths(*x);
+            d[0] > 0.2 && d[1] > 0.2
+        })
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { max_global_rejects: 100_000, ..ProptestConfig::default() })]
 
     #[test]
-    fn rig_jacobian_and_hessians_match_finite_differences(
-        t1 in -3.0..3.0f64, t2 in -3.0..3.0f64, a in -1.0..1.0f64, b in -1.0..1.0f64, c in -1.0..1.0f64,
-        lateral in -1.0..1.0f64, depth in 0.3..3.0f64,
-    ) {
-        let rig = random_rig(t1, t2, a, b, c);
-        let x = in_front_of_camera1(&rig, lateral, depth);
+    fn rig_jacobian_and_hessians_match_finite_differences((rig, x) in rig_and_point()) {
         let d = rig.depths(x);
-        prop_assume!(d[0] > 0.2 && d[1] > 0.2);
         let dc = rig.jacobian(x).unwrap();
         let [h1, h2] = rig.image_hessians(x).unwrap();
         for (i, h) in [h1, h2].iter().enumerate() {
@@ -103,14 +120,7 @@ proptest! {
     }
 
     #[test]
-    fn triangulation_inverts_the_camera_map(
-        t1 in -3.0..3.0f64, t2 in -3.0..3.0f64, a in -1.0..1.0f64, b in -1.0..1.0f64, c in -1.0..1.0f64,
-        lateral in -1.0..1.0f64, depth in 0.3..3.0f64,
-    ) {
-        let rig = random_rig(t1, t2, a, b, c);
-        let x = in_front_of_camera1(&rig, lateral, depth);
-        let d = rig.depths(x);
-        prop_assume!(d[0] > 0.2 && d[1] > 0.2);
+    fn triangulation_inverts_the_camera_map((rig, x) in rig_and_point()) {
         prop_assume!(rig.det_jacobian(x).unwrap().abs() > 1e-3);
         let back = rig.triangulate(rig.image(x).unwrap()).unwrap();
         prop_assert!((back - x).norm() < 1e-9 * (1.0 + x.norm()), "{x} -> {back}");
