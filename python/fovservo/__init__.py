@@ -16,16 +16,56 @@ boundary), and its gradient is pulled back through the camera map,
   ``rows`` (the columns of ``starts.csv``);
 * :func:`compare` — NF against classical IBVS on the same starts
   (``compare.json`` plus ``rows`` per controller);
-* :class:`Servo` — the measurement-first servo: pixels in, command out.
+* :class:`Servo` — the measurement-first servo: pixels in, command out
+  (``Servo.from_scenario``, ``Servo.planar``, ``Servo.stereo`` from pixel
+  intrinsics, ``Servo.new`` from the classes below);
+* the core's classes, thin wrappers with the paper's equations in their
+  docstrings: rigs :class:`Rig` (Case 1, Case 2, general) and
+  :class:`StereoRig`; navigation functions :class:`ChainNf`, :class:`BoxNf`,
+  :class:`PrismNf`, :class:`IntervalNf` (base :class:`NavigationFunction`;
+  the paper's form and the affine-factor form); :class:`Pullback`
+  (``φ = φ̃ ∘ c``, eq. 2.14); the laws :class:`FirstOrder`,
+  :class:`SecondOrder`, :class:`Classical` (eq. 1.1), :class:`CbfVelocity`,
+  :class:`CbfForce` and :class:`Mpc` — for a simulator loop of your own.
 
 Bad scenarios raise ``ValueError`` with the command line's message.
 """
 
 from ._fovservo import Scenario, Servo, __version__, compare, simulate, sweep
+from ._fovservo import (
+    BoxNf,
+    CbfForce,
+    CbfVelocity,
+    ChainNf,
+    Classical,
+    FirstOrder,
+    IntervalNf,
+    Mpc,
+    NavigationFunction,
+    PrismNf,
+    Pullback,
+    Rig,
+    SecondOrder,
+    StereoRig,
+)
 from ._fovservo import preset_description, preset_toml
 from ._fovservo import presets_list as _presets_list
 
 __all__ = [
+    "BoxNf",
+    "CbfForce",
+    "CbfVelocity",
+    "ChainNf",
+    "Classical",
+    "FirstOrder",
+    "IntervalNf",
+    "Mpc",
+    "NavigationFunction",
+    "PrismNf",
+    "Pullback",
+    "Rig",
+    "SecondOrder",
+    "StereoRig",
     "Scenario",
     "Servo",
     "compare",

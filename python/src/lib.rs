@@ -16,6 +16,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use serde_json::Value;
 
+mod laws;
+mod model;
 mod servo;
 
 use fovservo_cli::cmd::{compare as cli_compare, simulate as cli_simulate, sweep as cli_sweep};
@@ -970,6 +972,20 @@ fn preset_description(name: &str) -> Option<String> {
 fn _fovservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Scenario>()?;
     m.add_class::<servo::Servo>()?;
+    m.add_class::<model::PyRig>()?;
+    m.add_class::<model::PyStereoRig>()?;
+    m.add_class::<model::PyNf>()?;
+    m.add_class::<model::PyChainNf>()?;
+    m.add_class::<model::PyBoxNf>()?;
+    m.add_class::<model::PyPrismNf>()?;
+    m.add_class::<model::PyIntervalNf>()?;
+    m.add_class::<model::PyPullback>()?;
+    m.add_class::<laws::PyFirstOrder>()?;
+    m.add_class::<laws::PySecondOrder>()?;
+    m.add_class::<laws::PyClassical>()?;
+    m.add_class::<laws::PyCbfVelocity>()?;
+    m.add_class::<laws::PyCbfForce>()?;
+    m.add_class::<laws::PyMpc>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;

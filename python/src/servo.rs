@@ -1,11 +1,13 @@
 //! The measurement-first servo as a Python class.
 
 use fovservo::servo::{
-    Dropped, Joints, Normalised, PinholeIntrinsics, Pixel, PlanarPixels, Servo as CoreServo, ServoCommand,
-    ServoLaw, StereoCalibration, StereoPixels,
+    Dropped, Joints, Normalised, PinholeIntrinsics, Pixel, PlanarCalibration, PlanarPixels,
+    Servo as CoreServo, ServoCommand, ServoLaw, StereoCalibration, StereoPixels,
 };
 use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
-use fovservo::{BoxNf, ChainNf, FirstOrder, Intrinsics, Metric, PointMass, Rig, VecN};
+use fovservo::{
+    BoxNf, ChainNf, FirstOrder, Form, Fov, Intrinsics, Mat2, Metric, PointMass, Pullback, Rig, Vec2, VecN,
+};
 use fovservo_sim::closed_loop::LoopServo;
 use fovservo_sim::{AnyLoop, AnyScenario, Plant, StereoPlant};
 use numpy::PyArray1;
@@ -24,7 +26,11 @@ enum Inner {
     Box(LoopServo<BoxNf, Rig, Plant, 2>),
     /// A scenario's stereo pair (the simulator's servo).
     Stereo(LoopServo<PrismNf, StereoRig, StereoPlant, 3>),
-    /// A stereo pair built from intrinsics, baseline and goal.
+    /// A planar rig with the chain NF, built from its parts.
+    PlanarChain(CoreServo<ChainNf<2>, Rig, PlanarCalibration, PointMass<2>, 2>),
+    /// A planar rig with the box NF, built from its parts.
+    PlanarBox(CoreServo<BoxNf, Rig, PlanarCalibration, PointMass<2>, 2>),
+    /// A stereo pair built from its parts.
     StereoDirect(CoreServo<PrismNf, StereoRig, StereoCalibration, PointMass<3>, 3>),
 }
 
@@ -34,6 +40,8 @@ macro_rules! each {
             Inner::Chain($s) => $body,
             Inner::Box($s) => $body,
             Inner::Stereo($s) => $body,
+            Inner::PlanarChain($s) => $body,
+            Inner::PlanarBox($s) => $body,
             Inner::StereoDirect($s) => $body,
         }
     };
@@ -54,12 +62,16 @@ macro_rules! each {
 ///   `τ = −α J_fkᵀ ∇φ − B q̇ + g(q)`, with its energy certificate (§4,
 ///   footnote 1);
 /// * classical IBVS: `u = −λ J⁺ (y − y*)` (eq. 1.1), and as a force;
+/// * CBF-QP: the classical law filtered so that every facet of the safe
+///   image set stays forward invariant; MPC: a short-horizon QP each frame;
 ///
 /// and, when on, the sampled-data shield scales the command by σ* ∈ [0, 1].
 /// Build one with `Servo.from_scenario(scenario)` (the exact servo the
-/// simulator's closed loop calls) or `Servo.stereo(...)` (a rectified pair
-/// from its intrinsics). Camera 1 gives `y1` (the right camera of a
-/// parallel or stereo rig, at +δ/2), camera 2 gives `y2` (the left one).
+/// simulator's closed loop calls), `Servo.planar(...)` or
+/// `Servo.stereo(...)` (a first-order NF servo from pixel intrinsics), or
+/// `Servo.new(pullback, law, intrinsics)` from the core classes. Camera 1
+/// gives `y1` (the right camera of a parallel or stereo rig, at +δ/2),
+/// camera 2 gives `y2` (the left one).
 #[pyclass(module = "fovservo._fovservo")]
 pub struct Servo {
     inner: Inner,
@@ -87,8 +99,44 @@ fn arr<'py, const N: usize>(py: Python<'py>, v: &VecN<N>) -> Bound<'py, PyArray1
     PyArray1::from_slice(py, v.as_slice())
 }
 
-fn core_error(e: impl std::fmt::Display) -> PyErr {
-    PyValueError::new_err(e.to_string())
+use crate::model::core_error;
+
+/// Both cameras' intrinsics of a rectified pair (alike; principal point at
+/// the centre unless given).
+fn stereo_calibration(
+    focal: f64,
+    width: f64,
+    height: f64,
+    principal: Option<(f64, f64)>,
+    row_tolerance_px: Option<f64>,
+) -> PyResult<StereoCalibration> {
+    let (cx, cy) = principal.unwrap_or((width / 2.0, height / 2.0));
+    let camera = PinholeIntrinsics {
+        columns: Intrinsics::new(focal, cx, width).map_err(core_error)?,
+        rows: Intrinsics::new(focal, cy, height).map_err(core_error)?,
+    };
+    StereoCalibration::new(camera, camera, row_tolerance_px).map_err(core_error)
+}
+
+/// The first-order NF law of `Servo.stereo` and `Servo.planar`.
+fn first_order<const N: usize>(
+    gain: f64,
+    metric: &str,
+    speed_limit: Option<f64>,
+    barrier: bool,
+) -> PyResult<FirstOrder<N>> {
+    let metric = match metric {
+        "image" => Metric::Image,
+        "identity" => Metric::Identity,
+        m => {
+            return Err(PyValueError::new_err(format!(
+                "metric {m:?}: expected \"image\" or \"identity\""
+            )))
+        }
+    };
+    Ok(FirstOrder::new(gain, metric, speed_limit)
+        .map_err(core_error)?
+        .with_barrier(barrier))
 }
 
 /// The dict of a frame's outcome.
@@ -206,13 +254,17 @@ impl Servo {
     /// (`focal` [px], image `width` × `height` [px], principal point at the
     /// centre unless given), `baseline` δ [m], the goal image
     /// `goal = (y1, y2, y3)` (normalised: `y1`, `y2` the right and left
-    /// columns, `y3` the fused row) of the prism NF with `collar` and
-    /// exponent `k`, and the first-order NF law `u = −g (DcᵀDc)⁻¹ ∇φ`
-    /// (`metric="image"`) or `u = −g ∇φ` (`metric="identity"`), with an
-    /// optional speed limit [m/s]. Rows may disagree by `row_tolerance_px`.
+    /// columns, `y3` the fused row) of the prism NF with `collar`, exponent
+    /// `k` and `form` (`"paper"`: `g_i = d_i² − ρ_i²`, k ≥ 5; `"affine"`:
+    /// `g_i = d_i − ρ_i`, k ≥ 2.5), and the first-order NF law
+    /// `u = −g (DcᵀDc)⁻¹ ∇φ` (`metric="image"`) or `u = −g ∇φ`
+    /// (`metric="identity"`), with an optional speed limit [m/s] and the
+    /// barrier rescaling `1/(1 − φ)`. Rows may disagree by
+    /// `row_tolerance_px`.
     #[staticmethod]
     #[pyo3(signature = (focal, width, height, baseline, goal, gain=1.0, metric="image", speed_limit=None,
-                        collar=0.05, k=6.0, row_tolerance_px=Some(2.0), principal=None))]
+                        collar=0.05, k=6.0, row_tolerance_px=Some(2.0), principal=None, form="paper",
+                        barrier=false))]
     #[allow(clippy::too_many_arguments)]
     fn stereo(
         focal: f64,
@@ -227,27 +279,16 @@ impl Servo {
         k: f64,
         row_tolerance_px: Option<f64>,
         principal: Option<(f64, f64)>,
+        form: &str,
+        barrier: bool,
     ) -> PyResult<Self> {
-        let (cx, cy) = principal.unwrap_or((width / 2.0, height / 2.0));
-        let camera = PinholeIntrinsics {
-            columns: Intrinsics::new(focal, cx, width).map_err(core_error)?,
-            rows: Intrinsics::new(focal, cy, height).map_err(core_error)?,
-        };
-        let calibration = StereoCalibration::new(camera, camera, row_tolerance_px).map_err(core_error)?;
+        let calibration = stereo_calibration(focal, width, height, principal, row_tolerance_px)?;
         let (columns, rows) = calibration.limits();
         let rig = StereoRig::new(baseline, columns, rows).map_err(core_error)?;
         let goal: Vec3 = vec::<3>("goal", Some(goal))?;
-        let nf = PrismNf::new(columns, rows, collar, k, goal).map_err(core_error)?;
-        let metric = match metric {
-            "image" => Metric::Image,
-            "identity" => Metric::Identity,
-            m => {
-                return Err(PyValueError::new_err(format!(
-                    "metric {m:?}: expected \"image\" or \"identity\""
-                )))
-            }
-        };
-        let law = ServoLaw::NfFirst(FirstOrder::new(gain, metric, speed_limit).map_err(core_error)?);
+        let nf = PrismNf::with_form(columns, rows, collar, k, goal, crate::model::form_of(form)?)
+            .map_err(core_error)?;
+        let law = ServoLaw::NfFirst(first_order(gain, metric, speed_limit, barrier)?);
         let phi = StereoPullback::new(rig, nf).map_err(core_error)?;
         let mechanism = PointMass::new(1.0, Vec3::zeros()).map_err(core_error)?;
         Ok(Self {
@@ -255,17 +296,191 @@ impl Servo {
         })
     }
 
+    /// A servo for a planar rig of two identical cameras (`focal` [px],
+    /// image `width` [px], principal point at the centre unless given; the
+    /// FOV `y ∈ [−c/f, (w − c)/f]` follows from them), `rig` `"parallel"`
+    /// (Case 1, eq. 2.11–2.12) or `"orthogonal"` (Case 2, eq. 2.18) with
+    /// `baseline` δ [m], the goal image `goal = (y1, y2)`, the NF `nf`:
+    /// `"chain"` (Prop. 2.1, eq. 2.17, collars `[0, collar, 0]`; `form`
+    /// `"paper"` needs k > 3.5, default 4; `"affine"` k ≥ 1.5, default 1.5)
+    /// or `"box"` (eq. 2.21, K = I; `"affine"` needs k ≥ 2, default 2), and
+    /// the first-order NF law `u = −g M ∇φ` (`metric` `"image"`:
+    /// `M = (DcᵀDc)⁻¹`, `"identity"`: `M = I`), with an optional speed limit
+    /// [m/s] and the barrier rescaling. Camera 1 (`pixels[0]`) gives `y1`.
+    #[staticmethod]
+    #[pyo3(signature = (focal, width, baseline, goal, rig="parallel", nf="chain", form="paper", collar=0.1,
+                        k=None, gain=1.0, metric="image", speed_limit=None, barrier=false, principal=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn planar(
+        focal: f64,
+        width: f64,
+        baseline: f64,
+        goal: Vec<f64>,
+        rig: &str,
+        nf: &str,
+        form: &str,
+        collar: f64,
+        k: Option<f64>,
+        gain: f64,
+        metric: &str,
+        speed_limit: Option<f64>,
+        barrier: bool,
+        principal: Option<f64>,
+    ) -> PyResult<Self> {
+        let camera = Intrinsics::new(focal, principal.unwrap_or(width / 2.0), width).map_err(core_error)?;
+        let calibration = PlanarCalibration {
+            camera1: camera,
+            camera2: camera,
+        };
+        let fov = Fov::from_intrinsics(&camera);
+        let rig = match rig {
+            "parallel" => Rig::parallel(baseline, fov),
+            "orthogonal" => Rig::orthogonal(baseline, fov),
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "rig {other:?}: expected \"parallel\" or \"orthogonal\" (Rig.general with Servo.new)"
+                )))
+            }
+        }
+        .map_err(core_error)?;
+        let goal: Vec2 = vec::<2>("goal", Some(goal))?;
+        let form = crate::model::form_of(form)?;
+        let law = ServoLaw::NfFirst(first_order(gain, metric, speed_limit, barrier)?);
+        let mechanism = PointMass::new(1.0, Vec2::zeros()).map_err(core_error)?;
+        let inner = match nf {
+            "chain" => {
+                let k = k.unwrap_or(if form == Form::Affine { 1.5 } else { 4.0 });
+                let nf = ChainNf::<2>::with_form(fov.min(), fov.max(), &[0.0, collar, 0.0], k, goal, form)
+                    .map_err(core_error)?;
+                let phi = Pullback::new(rig, nf).map_err(core_error)?;
+                Inner::PlanarChain(CoreServo::new(phi, calibration, law, mechanism))
+            }
+            "box" => {
+                let (lo, hi) = ([fov.min(); 2], [fov.max(); 2]);
+                let nf = match form {
+                    Form::Paper if k.is_some() => return Err(PyValueError::new_err(
+                        "k: the paper's box NF (eq. 2.21) has no exponent; give form=\"affine\" to use one",
+                    )),
+                    Form::Paper => BoxNf::new(lo, hi, Mat2::identity(), goal),
+                    Form::Affine => BoxNf::affine(lo, hi, Mat2::identity(), k.unwrap_or(2.0), goal),
+                }
+                .map_err(core_error)?;
+                let phi = Pullback::new(rig, nf).map_err(core_error)?;
+                Inner::PlanarBox(CoreServo::new(phi, calibration, law, mechanism))
+            }
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "nf {other:?}: expected \"chain\" or \"box\""
+                )))
+            }
+        };
+        Ok(Self { inner })
+    }
+
+    /// A servo from the core classes: a `Pullback` (rig and NF; the goal is
+    /// the NF's), a law (`FirstOrder`, `SecondOrder`, `Classical` as the
+    /// velocity law of eq. 1.1, `CbfVelocity`, `CbfForce` or `Mpc`), the
+    /// pixel intrinsics and the controller's model of the robot, a point
+    /// mass `mass` [kg] under the gravity acceleration `gravity` [m/s²].
+    ///
+    /// Planar: `intrinsics = (focal, principal, width)` [px] for both
+    /// cameras, or a pair of such triples (camera 1, camera 2). Stereo:
+    /// `intrinsics = (focal, width, height)` (principal point at the
+    /// centre) or `(focal, width, height, cx, cy)`, both cameras alike, and
+    /// `row_tolerance_px`. Latency compensation is on unless
+    /// `latency_compensation=False`; no shield.
+    #[staticmethod]
+    #[pyo3(signature = (pullback, law, intrinsics, mass=1.0, gravity=None, row_tolerance_px=Some(2.0),
+                        latency_compensation=true))]
+    fn new(
+        pullback: &crate::model::PyPullback,
+        law: &Bound<'_, PyAny>,
+        intrinsics: &Bound<'_, PyAny>,
+        mass: f64,
+        gravity: Option<Vec<f64>>,
+        row_tolerance_px: Option<f64>,
+        latency_compensation: bool,
+    ) -> PyResult<Self> {
+        use crate::model::AnyPullback;
+        let planar = || -> PyResult<PlanarCalibration> {
+            let one = |t: (f64, f64, f64)| Intrinsics::new(t.0, t.1, t.2).map_err(core_error);
+            if let Ok(t) = intrinsics.extract::<(f64, f64, f64)>() {
+                let k = one(t)?;
+                return Ok(PlanarCalibration {
+                    camera1: k,
+                    camera2: k,
+                });
+            }
+            let pair: ((f64, f64, f64), (f64, f64, f64)) = intrinsics.extract().map_err(|_| {
+                PyValueError::new_err(
+                    "intrinsics of a planar rig: (focal, principal, width) [px], or a pair of them (camera 1, camera 2)",
+                )
+            })?;
+            Ok(PlanarCalibration {
+                camera1: one(pair.0)?,
+                camera2: one(pair.1)?,
+            })
+        };
+        let inner = match &pullback.inner {
+            AnyPullback::Chain(p) => Inner::PlanarChain(
+                CoreServo::new(
+                    *p,
+                    planar()?,
+                    crate::laws::servo_law2(law)?,
+                    PointMass::new(mass, vec::<2>("gravity", gravity)?).map_err(core_error)?,
+                )
+                .with_latency_compensation(latency_compensation),
+            ),
+            AnyPullback::Box(p) => Inner::PlanarBox(
+                CoreServo::new(
+                    *p,
+                    planar()?,
+                    crate::laws::servo_law2(law)?,
+                    PointMass::new(mass, vec::<2>("gravity", gravity)?).map_err(core_error)?,
+                )
+                .with_latency_compensation(latency_compensation),
+            ),
+            AnyPullback::Prism(p) => {
+                let v: Vec<f64> = intrinsics.extract().map_err(|_| {
+                    PyValueError::new_err(
+                        "intrinsics of a stereo pair: (focal, width, height) or (focal, width, height, cx, cy) [px]",
+                    )
+                })?;
+                let (focal, width, height, principal) = match v[..] {
+                    [f, w, h] => (f, w, h, None),
+                    [f, w, h, cx, cy] => (f, w, h, Some((cx, cy))),
+                    _ => {
+                        return Err(PyValueError::new_err(format!(
+                            "intrinsics of a stereo pair: (focal, width, height) or (focal, width, height, cx, cy) [px], got {} numbers",
+                            v.len()
+                        )))
+                    }
+                };
+                Inner::StereoDirect(
+                    CoreServo::new(
+                        *p,
+                        stereo_calibration(focal, width, height, principal, row_tolerance_px)?,
+                        crate::laws::servo_law3(law)?,
+                        PointMass::new(mass, vec::<3>("gravity", gravity)?).map_err(core_error)?,
+                    )
+                    .with_latency_compensation(latency_compensation),
+                )
+            }
+        };
+        Ok(Self { inner })
+    }
+
     /// The dimension N: 2 (planar rig) or 3 (stereo pair).
     #[getter]
     fn dim(&self) -> usize {
         match self.inner {
-            Inner::Chain(_) | Inner::Box(_) => 2,
-            _ => 3,
+            Inner::Chain(_) | Inner::Box(_) | Inner::PlanarChain(_) | Inner::PlanarBox(_) => 2,
+            Inner::Stereo(_) | Inner::StereoDirect(_) => 3,
         }
     }
 
     /// The law's name: `nf-first-order`, `nf-second-order`,
-    /// `classical-velocity`, `classical-pd`, `classical-ct`.
+    /// `classical-velocity`, `classical-pd`, `classical-ct`, `cbf-qp`, `mpc`.
     #[getter]
     fn law(&self) -> &'static str {
         each!(&self.inner, s => s.law().name())
@@ -281,12 +496,7 @@ impl Servo {
     #[getter]
     fn goal_image<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         use fovservo::NavigationFunction;
-        match &self.inner {
-            Inner::Chain(s) => arr(py, &s.pullback().image_nf().goal()),
-            Inner::Box(s) => arr(py, &s.pullback().image_nf().goal()),
-            Inner::Stereo(s) => arr(py, &s.pullback().image_nf().goal()),
-            Inner::StereoDirect(s) => arr(py, &s.pullback().image_nf().goal()),
-        }
+        each!(&self.inner, s => arr(py, &s.pullback().image_nf().goal()))
     }
 
     /// The per-frame call: the frame's `pixels`, taken at `t_frame` [s] and
@@ -321,6 +531,14 @@ impl Servo {
                 outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
             }
             Inner::Box(s) => {
+                let f = planar_pixels(pixels.extract()?)?;
+                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
+            }
+            Inner::PlanarChain(s) => {
+                let f = planar_pixels(pixels.extract()?)?;
+                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
+            }
+            Inner::PlanarBox(s) => {
                 let f = planar_pixels(pixels.extract()?)?;
                 outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
             }
@@ -361,6 +579,8 @@ impl Servo {
         match &mut self.inner {
             Inner::Chain(s) => go!(s, 2),
             Inner::Box(s) => go!(s, 2),
+            Inner::PlanarChain(s) => go!(s, 2),
+            Inner::PlanarBox(s) => go!(s, 2),
             Inner::Stereo(s) => go!(s, 3),
             Inner::StereoDirect(s) => go!(s, 3),
         }
@@ -379,6 +599,8 @@ impl Servo {
         match &mut self.inner {
             Inner::Chain(s) => outcome::<2>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
             Inner::Box(s) => outcome::<2>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
+            Inner::PlanarChain(s) => outcome::<2>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
+            Inner::PlanarBox(s) => outcome::<2>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
             Inner::Stereo(s) => outcome::<3>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
             Inner::StereoDirect(s) => outcome::<3>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
         }
@@ -403,6 +625,16 @@ impl Servo {
                     .map_err(core_error)?,
             )),
             Inner::Box(s) => Ok(arr(
+                py,
+                &s.command_at_image(vec::<2>("y", Some(y))?, joints(q, q_dot)?)
+                    .map_err(core_error)?,
+            )),
+            Inner::PlanarChain(s) => Ok(arr(
+                py,
+                &s.command_at_image(vec::<2>("y", Some(y))?, joints(q, q_dot)?)
+                    .map_err(core_error)?,
+            )),
+            Inner::PlanarBox(s) => Ok(arr(
                 py,
                 &s.command_at_image(vec::<2>("y", Some(y))?, joints(q, q_dot)?)
                     .map_err(core_error)?,
@@ -432,6 +664,8 @@ impl Servo {
         match &self.inner {
             Inner::Chain(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
             Inner::Box(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
+            Inner::PlanarChain(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
+            Inner::PlanarBox(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
             Inner::Stereo(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
             Inner::StereoDirect(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
         }

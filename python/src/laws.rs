@@ -1,0 +1,1348 @@
+//! The core's controllers as Python classes: thin wrappers that convert
+//! numpy arrays to the core's fixed-size vectors and call the core's laws.
+//!
+//! A law's dimension is fixed by its matrices or goal (2 planar, 3
+//! stereo); a law with none (the first-order law with the image or
+//! identity metric, the second-order law with a scalar damping) holds both
+//! and takes the pullback's.
+
+use fovservo::control::mpc::{Mpc, DEFAULT_HORIZON, DEFAULT_STEP};
+use fovservo::control::{CbfForce, CbfVelocity, ImageDynamics, SafeImage};
+use fovservo::servo::ServoLaw;
+use fovservo::{
+    CameraMap, Classical, ClassicalJacobian, FirstOrder, MatN, Mechanism, Metric, NavigationFunction,
+    PointMass, Pullback, SecondOrder, VecN,
+};
+use numpy::PyArray1;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::model::{
+    arr1, arr2, core_error, matn, vecn, AnyNf, AnyPullback, PyNf, PyPullback, PyRig, PyStereoRig,
+};
+
+/// A law of dimension 2, 3, or one valid in both.
+#[derive(Clone, Copy)]
+pub(crate) enum ByDim<A, B> {
+    Two(A),
+    Three(B),
+    Both(A, B),
+}
+
+impl<A, B> ByDim<A, B> {
+    pub(crate) fn two(&self) -> PyResult<&A> {
+        match self {
+            ByDim::Two(a) | ByDim::Both(a, _) => Ok(a),
+            ByDim::Three(_) => Err(PyValueError::new_err(
+                "this law is 3-D (stereo); the pullback or input is 2-D (planar)",
+            )),
+        }
+    }
+
+    pub(crate) fn three(&self) -> PyResult<&B> {
+        match self {
+            ByDim::Three(b) | ByDim::Both(_, b) => Ok(b),
+            ByDim::Two(_) => Err(PyValueError::new_err(
+                "this law is 2-D (planar); the pullback or input is 3-D (stereo)",
+            )),
+        }
+    }
+
+    fn dim(&self) -> Option<usize> {
+        match self {
+            ByDim::Two(_) => Some(2),
+            ByDim::Three(_) => Some(3),
+            ByDim::Both(..) => None,
+        }
+    }
+}
+
+/// Runs `$body` with `$p` the core pullback and `$l` the law of its
+/// dimension.
+macro_rules! on_pullback {
+    ($pb:expr, $law:expr, |$p:ident, $l:ident| $body:expr) => {
+        match &$pb.inner {
+            AnyPullback::Chain($p) => {
+                let $l = $law.two()?;
+                $body
+            }
+            AnyPullback::Box($p) => {
+                let $l = $law.two()?;
+                $body
+            }
+            AnyPullback::Prism($p) => {
+                let $l = $law.three()?;
+                $body
+            }
+        }
+    };
+}
+
+/// The length of a sequence (the dimension an input gives).
+fn length(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let v: Vec<f64> = obj
+        .extract()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be a sequence of numbers")))?;
+    Ok(v.len())
+}
+
+fn optional_vec<const N: usize>(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<VecN<N>>> {
+    match obj.filter(|o| !o.is_none()) {
+        None => Ok(None),
+        Some(o) => {
+            if let Ok(v) = o.extract::<f64>() {
+                return Ok(Some(VecN::<N>::repeat(v)));
+            }
+            vecn::<N>(name, o).map(Some)
+        }
+    }
+}
+
+fn point_mass<const N: usize>(mass: f64, gravity: Option<&Bound<'_, PyAny>>) -> PyResult<PointMass<N>> {
+    let g = optional_vec::<N>("gravity", gravity)?.unwrap_or_else(VecN::<N>::zeros);
+    PointMass::new(mass, g).map_err(core_error)
+}
+
+// ---------------------------------------------------------------- first order
+
+/// The first-order NF law for a kinematic plant `ẋ = u` (§4):
+///
+/// ```text
+/// u = −g M(x) ∇φ(x),   ∇φ = Dcᵀ ∇φ̃                       (eq. 2.14)
+/// M = I                 metric="identity": gradient flow in task space
+/// M = (DcᵀDc)⁻¹         metric="image": u = −g Dc⁻¹∇φ̃, the image follows ẏ = −g ∇φ̃(y)
+/// M                     a constant symmetric positive definite matrix
+/// barrier=True          u = −g M ∇φ / (1 − φ)   (descends −ln(1 − φ): the same paths, faster)
+/// ```
+///
+/// `dφ/dt = −g ∇φᵀ M ∇φ ≤ 0` for every positive definite M, so φ never
+/// rises and the point never reaches the FOV boundary φ = 1 (proven, §4);
+/// a speed limit [m/s] scales `u` by a positive factor, which keeps this.
+/// `FirstOrder(gain=1.0, metric="image", speed_limit=None, barrier=False)`.
+#[pyclass(module = "fovservo._fovservo", name = "FirstOrder", frozen)]
+pub struct PyFirstOrder {
+    pub(crate) inner: ByDim<FirstOrder<2>, FirstOrder<3>>,
+}
+
+#[pymethods]
+impl PyFirstOrder {
+    #[new]
+    #[pyo3(signature = (gain=1.0, metric=None, speed_limit=None, barrier=false))]
+    fn new(
+        gain: f64,
+        metric: Option<&Bound<'_, PyAny>>,
+        speed_limit: Option<f64>,
+        barrier: bool,
+    ) -> PyResult<Self> {
+        let named = match metric.filter(|m| !m.is_none()) {
+            None => Some(Metric::<2>::Image),
+            Some(m) => match m.extract::<String>() {
+                Ok(s) if s == "image" => Some(Metric::Image),
+                Ok(s) if s == "identity" => Some(Metric::Identity),
+                Ok(s) => {
+                    return Err(PyValueError::new_err(format!(
+                    "metric {s:?}: expected \"image\", \"identity\" or a symmetric positive definite matrix"
+                )))
+                }
+                Err(_) => None,
+            },
+        };
+        let law2 = |m: Metric<2>| {
+            FirstOrder::new(gain, m, speed_limit)
+                .map(|l| l.with_barrier(barrier))
+                .map_err(core_error)
+        };
+        let law3 = |m: Metric<3>| {
+            FirstOrder::new(gain, m, speed_limit)
+                .map(|l| l.with_barrier(barrier))
+                .map_err(core_error)
+        };
+        let inner = match named {
+            Some(Metric::Image) => ByDim::Both(law2(Metric::Image)?, law3(Metric::Image)?),
+            Some(_) => ByDim::Both(law2(Metric::Identity)?, law3(Metric::Identity)?),
+            None => {
+                let m = metric.expect("a matrix metric");
+                let rows: Vec<Vec<f64>> = m.extract().map_err(|_| {
+                    PyValueError::new_err("metric must be \"image\", \"identity\" or a matrix")
+                })?;
+                match rows.len() {
+                    2 => ByDim::Two(law2(Metric::Matrix(matn::<2>("metric", m)?))?),
+                    3 => ByDim::Three(law3(Metric::Matrix(matn::<3>("metric", m)?))?),
+                    n => {
+                        return Err(PyValueError::new_err(format!(
+                            "metric must be a 2×2 or 3×3 matrix, got {n} rows"
+                        )))
+                    }
+                }
+            }
+        };
+        Ok(Self { inner })
+    }
+
+    /// The gain g.
+    #[getter]
+    fn gain(&self) -> PyResult<f64> {
+        Ok(match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.gain(),
+            ByDim::Three(l) => l.gain(),
+        })
+    }
+
+    /// `"image"`, `"identity"` or the metric matrix.
+    #[getter]
+    fn metric(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
+        let m = match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => match l.metric() {
+                Metric::Image => return Ok("image".into_pyobject(py)?.into_any().unbind()),
+                Metric::Identity => return Ok("identity".into_pyobject(py)?.into_any().unbind()),
+                Metric::Matrix(m) => arr2(py, &m)?,
+            },
+            ByDim::Three(l) => match l.metric() {
+                Metric::Matrix(m) => arr2(py, &m)?,
+                _ => unreachable!("a 3-D-only law has a matrix metric"),
+            },
+        };
+        Ok(m.unbind())
+    }
+
+    /// The speed limit [m/s], or None.
+    #[getter]
+    fn speed_limit(&self) -> Option<f64> {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.speed_limit(),
+            ByDim::Three(l) => l.speed_limit(),
+        }
+    }
+
+    /// Whether the barrier rescaling `1/(1 − φ)` is on.
+    #[getter]
+    fn barrier(&self) -> bool {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.barrier(),
+            ByDim::Three(l) => l.barrier(),
+        }
+    }
+
+    /// 2 or 3 when a metric matrix fixes it, None when the law takes the
+    /// pullback's.
+    #[getter]
+    fn dim(&self) -> Option<usize> {
+        self.inner.dim()
+    }
+
+    /// `u = −g M(x) ∇φ(x)` at the world point `x` [m] for the pullback φ.
+    /// `ValueError` outside the safe set, or where the image metric's `Dc`
+    /// is singular.
+    fn command<'py>(
+        &self,
+        py: Python<'py>,
+        pullback: &PyPullback,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        on_pullback!(pullback, self.inner, |p, l| Ok(arr1(
+            py,
+            &l.command(p, vecn("x", x)?).map_err(core_error)?
+        )))
+    }
+
+    /// The command from the quantities at the point, as `pullback.evaluate`
+    /// returns them (`y`, `dc`, `phi`, `grad_image`; `∇φ = Dcᵀ∇φ̃` is
+    /// recomputed).
+    fn command_from<'py>(
+        &self,
+        py: Python<'py>,
+        at: &Bound<'py, PyDict>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let get = |k: &str| {
+            at.get_item(k)?
+                .ok_or_else(|| PyValueError::new_err(format!("at: missing key {k:?}")))
+        };
+        let y = get("y")?;
+        let n = length("y", &y)?;
+        let phi: f64 = get("phi")?.extract()?;
+        match n {
+            2 => {
+                let at = fovservo::PulledBack::from_image(
+                    vecn::<2>("y", &y)?,
+                    matn::<2>("dc", &get("dc")?)?,
+                    phi,
+                    vecn::<2>("grad_image", &get("grad_image")?)?,
+                );
+                Ok(arr1(
+                    py,
+                    &self.inner.two()?.command_from(&at).map_err(core_error)?,
+                ))
+            }
+            3 => {
+                let at = fovservo::PulledBack::from_image(
+                    vecn::<3>("y", &y)?,
+                    matn::<3>("dc", &get("dc")?)?,
+                    phi,
+                    vecn::<3>("grad_image", &get("grad_image")?)?,
+                );
+                Ok(arr1(
+                    py,
+                    &self.inner.three()?.command_from(&at).map_err(core_error)?,
+                ))
+            }
+            n => Err(PyValueError::new_err(format!(
+                "y must have 2 or 3 numbers, got {n}"
+            ))),
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "FirstOrder(gain={:?}, speed_limit={:?}, barrier={})",
+            self.gain().unwrap_or(f64::NAN),
+            self.speed_limit(),
+            if self.barrier() { "True" } else { "False" }
+        )
+    }
+}
+
+// ---------------------------------------------------------------- second order
+
+/// The second-order NF law for a fully actuated Lagrangian plant, and its
+/// energy certificate (§4, footnote 1):
+///
+/// ```text
+/// plant   M(q) q̈ + C(q, q̇) q̇ + g(q) = τ
+/// law     τ = −α ∇_q φ(q) − B q̇ + g(q),      ∇_q φ = J_fkᵀ Dcᵀ ∇φ̃
+/// energy  E = α φ(q) + ½ q̇ᵀ M(q) q̇,         dE/dt = −q̇ᵀ B q̇ ≤ 0
+/// barrier ψ = ln((1 + ε)/(1 + ε − φ)), ε = 1e-7: τ = −α ∇ψ − B q̇ + g, E = αψ + ½ q̇ᵀMq̇
+/// ```
+///
+/// A start with `E(0) < α` (α ψ(1) with the barrier) can never reach the
+/// FOV boundary (proven). The methods taking a pullback model the robot as
+/// a point mass carrying the feature (`q = x`, `J_fk = I`, `M = m I`,
+/// `g(q) = −m a` for the gravity acceleration `a`).
+/// `SecondOrder(alpha, damping, torque_limit=None, barrier=False)`:
+/// `damping` B a number (B = b I) or a symmetric positive definite matrix;
+/// `torque_limit` per axis (a number for all axes).
+#[pyclass(module = "fovservo._fovservo", name = "SecondOrder", frozen)]
+pub struct PySecondOrder {
+    pub(crate) inner: ByDim<SecondOrder<2>, SecondOrder<3>>,
+}
+
+fn so_torque<F: NavigationFunction<N>, C: CameraMap<N>, const N: usize>(
+    law: &SecondOrder<N>,
+    p: &Pullback<F, C, N>,
+    q: &Bound<'_, PyAny>,
+    q_dot: Option<&Bound<'_, PyAny>>,
+    mass: f64,
+    gravity: Option<&Bound<'_, PyAny>>,
+) -> PyResult<VecN<N>> {
+    let m = point_mass::<N>(mass, gravity)?;
+    let qd = optional_vec::<N>("q_dot", q_dot)?.unwrap_or_else(VecN::<N>::zeros);
+    law.torque(p, &m, vecn::<N>("q", q)?, qd).map_err(core_error)
+}
+
+fn so_certificate<'py, F: NavigationFunction<N>, C: CameraMap<N>, const N: usize>(
+    py: Python<'py>,
+    law: &SecondOrder<N>,
+    p: &Pullback<F, C, N>,
+    q: &Bound<'py, PyAny>,
+    q_dot: Option<&Bound<'py, PyAny>>,
+    mass: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let m = point_mass::<N>(mass, None)?;
+    let qd = optional_vec::<N>("q_dot", q_dot)?.unwrap_or_else(VecN::<N>::zeros);
+    let c = law
+        .certificate(p, &m, vecn::<N>("q", q)?, qd)
+        .map_err(core_error)?;
+    let d = PyDict::new(py);
+    d.set_item("phi", c.phi)?;
+    d.set_item("energy", c.energy)?;
+    d.set_item("level", c.level)?;
+    d.set_item("margin", c.margin())?;
+    d.set_item("holds", c.holds())?;
+    Ok(d)
+}
+
+fn so_speed<F: NavigationFunction<N>, C: CameraMap<N>, const N: usize>(
+    law: &SecondOrder<N>,
+    p: &Pullback<F, C, N>,
+    q: &Bound<'_, PyAny>,
+    direction: &Bound<'_, PyAny>,
+    mass: f64,
+) -> PyResult<f64> {
+    let m = point_mass::<N>(mass, None)?;
+    law.max_safe_speed(p, &m, vecn::<N>("q", q)?, vecn::<N>("direction", direction)?)
+        .map_err(core_error)
+}
+
+#[pymethods]
+impl PySecondOrder {
+    #[new]
+    #[pyo3(signature = (alpha, damping, torque_limit=None, barrier=false))]
+    fn new(
+        alpha: f64,
+        damping: &Bound<'_, PyAny>,
+        torque_limit: Option<&Bound<'_, PyAny>>,
+        barrier: bool,
+    ) -> PyResult<Self> {
+        let limit_dim = match torque_limit.filter(|t| !t.is_none()) {
+            Some(t) if t.extract::<f64>().is_err() => Some(length("torque_limit", t)?),
+            _ => None,
+        };
+        let law2 = |b: MatN<2>| -> PyResult<SecondOrder<2>> {
+            Ok(
+                SecondOrder::new(alpha, b, optional_vec::<2>("torque_limit", torque_limit)?)
+                    .map_err(core_error)?
+                    .with_barrier(barrier),
+            )
+        };
+        let law3 = |b: MatN<3>| -> PyResult<SecondOrder<3>> {
+            Ok(
+                SecondOrder::new(alpha, b, optional_vec::<3>("torque_limit", torque_limit)?)
+                    .map_err(core_error)?
+                    .with_barrier(barrier),
+            )
+        };
+        let inner = if let Ok(b) = damping.extract::<f64>() {
+            match limit_dim {
+                None => ByDim::Both(law2(MatN::<2>::identity() * b)?, law3(MatN::<3>::identity() * b)?),
+                Some(2) => ByDim::Two(law2(MatN::<2>::identity() * b)?),
+                Some(3) => ByDim::Three(law3(MatN::<3>::identity() * b)?),
+                Some(n) => {
+                    return Err(PyValueError::new_err(format!(
+                        "torque_limit must have 2 or 3 numbers, got {n}"
+                    )))
+                }
+            }
+        } else {
+            let rows: Vec<Vec<f64>> = damping
+                .extract()
+                .map_err(|_| PyValueError::new_err("damping must be a number or a matrix"))?;
+            match rows.len() {
+                2 => ByDim::Two(law2(matn::<2>("damping", damping)?)?),
+                3 => ByDim::Three(law3(matn::<3>("damping", damping)?)?),
+                n => {
+                    return Err(PyValueError::new_err(format!(
+                        "damping must be a 2×2 or 3×3 matrix, got {n} rows"
+                    )))
+                }
+            }
+        };
+        Ok(Self { inner })
+    }
+
+    /// α.
+    #[getter]
+    fn alpha(&self) -> f64 {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.alpha(),
+            ByDim::Three(l) => l.alpha(),
+        }
+    }
+
+    /// Whether the barrier potential ψ is used.
+    #[getter]
+    fn barrier(&self) -> bool {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.barrier(),
+            ByDim::Three(l) => l.barrier(),
+        }
+    }
+
+    /// 2 or 3 when a matrix or the torque limits fix it, else None.
+    #[getter]
+    fn dim(&self) -> Option<usize> {
+        self.inner.dim()
+    }
+
+    /// `τ = −α ∇_q φ − B q̇ + g(q)` for a point mass `mass` [kg] under the
+    /// gravity acceleration `gravity` [m/s²] (zeros if None) at `q` (the
+    /// feature's position) with rate `q_dot`, scaled to the torque limits.
+    #[pyo3(signature = (pullback, q, q_dot=None, mass=1.0, gravity=None))]
+    fn torque<'py>(
+        &self,
+        py: Python<'py>,
+        pullback: &PyPullback,
+        q: &Bound<'py, PyAny>,
+        q_dot: Option<&Bound<'py, PyAny>>,
+        mass: f64,
+        gravity: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        on_pullback!(pullback, self.inner, |p, l| Ok(arr1(
+            py,
+            &so_torque(l, p, q, q_dot, mass, gravity)?
+        )))
+    }
+
+    /// The torque from a precomputed `∇_q φ`, the rate `q̇` and the gravity
+    /// force `g(q)`: `−α ∇_q φ − B q̇ + g(q)` (the barrier's `dψ/dφ` is
+    /// the caller's: see `gradient_scale`).
+    fn torque_from<'py>(
+        &self,
+        py: Python<'py>,
+        grad_q: &Bound<'py, PyAny>,
+        q_dot: &Bound<'py, PyAny>,
+        gravity: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        match length("grad_q", grad_q)? {
+            2 => Ok(arr1(
+                py,
+                &self
+                    .inner
+                    .two()?
+                    .torque_from(
+                        vecn("grad_q", grad_q)?,
+                        vecn("q_dot", q_dot)?,
+                        vecn("gravity", gravity)?,
+                    )
+                    .map_err(core_error)?,
+            )),
+            3 => Ok(arr1(
+                py,
+                &self
+                    .inner
+                    .three()?
+                    .torque_from(
+                        vecn("grad_q", grad_q)?,
+                        vecn("q_dot", q_dot)?,
+                        vecn("gravity", gravity)?,
+                    )
+                    .map_err(core_error)?,
+            )),
+            n => Err(PyValueError::new_err(format!(
+                "grad_q must have 2 or 3 numbers, got {n}"
+            ))),
+        }
+    }
+
+    /// The energy certificate of a start `(q, q̇)` of a point mass `mass`:
+    /// a dict with `phi`, `energy` `E = αP(φ) + ½ q̇ᵀMq̇`, `level` `αP(1)`,
+    /// `margin` (level − energy) and `holds` (E < level).
+    #[pyo3(signature = (pullback, q, q_dot=None, mass=1.0))]
+    fn certificate<'py>(
+        &self,
+        py: Python<'py>,
+        pullback: &PyPullback,
+        q: &Bound<'py, PyAny>,
+        q_dot: Option<&Bound<'py, PyAny>>,
+        mass: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        on_pullback!(pullback, self.inner, |p, l| so_certificate(
+            py, l, p, q, q_dot, mass
+        ))
+    }
+
+    /// The largest start speed along `direction` for which the certificate
+    /// holds: `sqrt(2α(1 − φ)/dᵀMd)` (`sqrt(2α(ψ(1) − ψ(φ))/dᵀMd)` with the
+    /// barrier), d the unit direction.
+    #[pyo3(signature = (pullback, q, direction, mass=1.0))]
+    fn max_safe_speed(
+        &self,
+        pullback: &PyPullback,
+        q: &Bound<'_, PyAny>,
+        direction: &Bound<'_, PyAny>,
+        mass: f64,
+    ) -> PyResult<f64> {
+        on_pullback!(pullback, self.inner, |p, l| so_speed(l, p, q, direction, mass))
+    }
+
+    /// The potential the law descends: φ, or ψ with the barrier.
+    fn potential(&self, phi: f64) -> f64 {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.potential(phi),
+            ByDim::Three(l) => l.potential(phi),
+        }
+    }
+
+    /// `dψ/dφ`: 1, or `1/(1 + ε − φ)` with the barrier.
+    fn gradient_scale(&self, phi: f64) -> f64 {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.gradient_scale(phi),
+            ByDim::Three(l) => l.gradient_scale(phi),
+        }
+    }
+
+    /// The least gain that certifies a start with `phi` and kinetic energy
+    /// `kinetic`: `max(α, (1 + margin) K / (P(1) − P(φ₀)))`; None when
+    /// φ₀ ≥ 1 or the inputs are not finite.
+    #[pyo3(signature = (phi, kinetic, margin=0.0))]
+    fn certifying_alpha(&self, phi: f64, kinetic: f64, margin: f64) -> Option<f64> {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.certifying_alpha(phi, kinetic, margin),
+            ByDim::Three(l) => l.certifying_alpha(phi, kinetic, margin),
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "SecondOrder(alpha={:?}, barrier={})",
+            self.alpha(),
+            if self.barrier() { "True" } else { "False" }
+        )
+    }
+}
+
+// ---------------------------------------------------------------- classical
+
+fn jacobian_kind(name: &str) -> PyResult<ClassicalJacobian> {
+    Ok(match name {
+        "current" => ClassicalJacobian::Current,
+        "goal" => ClassicalJacobian::Goal,
+        "mean" => ClassicalJacobian::Mean,
+        "transpose" => ClassicalJacobian::Transpose,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "jacobian {other:?}: expected \"current\", \"goal\", \"mean\" or \"transpose\""
+            )))
+        }
+    })
+}
+
+fn jacobian_name(j: ClassicalJacobian) -> &'static str {
+    match j {
+        ClassicalJacobian::Current => "current",
+        ClassicalJacobian::Goal => "goal",
+        ClassicalJacobian::Mean => "mean",
+        ClassicalJacobian::Transpose => "transpose",
+    }
+}
+
+/// Classical image-based visual servoing, the baseline (eq. 1.1):
+///
+/// ```text
+/// first order    u = −λ J⁺ (y − y*)                 J: current, at the goal, or their mean
+/// transpose      u = −λ Jᵀ (y − y*)                 gradient descent on ½‖y − y*‖² (1.2)
+/// second order   τ = −λ J⁺ (y − y*) − B q̇ + g(q)   the same law used as a force
+/// ```
+///
+/// With the exact current Jacobian the image path is a straight segment
+/// (`ẏ = −λ(y − y*)`); the law has no guarantee near the FOV boundary.
+/// `Classical(goal_image, goal_jacobian, gain=1.0, jacobian="current",
+/// speed_limit=None)`, or `Classical.for_point(rig, goal_image, ...)` (the
+/// point moved directly, `J = Dc`, the goal Jacobian `Dc(c⁻¹(y*))`).
+#[pyclass(module = "fovservo._fovservo", name = "Classical", frozen)]
+pub struct PyClassical {
+    pub(crate) inner: ByDim<Classical<2>, Classical<3>>,
+}
+
+#[pymethods]
+impl PyClassical {
+    #[new]
+    #[pyo3(signature = (goal_image, goal_jacobian, gain=1.0, jacobian="current", speed_limit=None))]
+    fn new(
+        goal_image: &Bound<'_, PyAny>,
+        goal_jacobian: &Bound<'_, PyAny>,
+        gain: f64,
+        jacobian: &str,
+        speed_limit: Option<f64>,
+    ) -> PyResult<Self> {
+        let j = jacobian_kind(jacobian)?;
+        let inner = match length("goal_image", goal_image)? {
+            2 => ByDim::Two(
+                Classical::new(
+                    gain,
+                    j,
+                    vecn("goal_image", goal_image)?,
+                    matn("goal_jacobian", goal_jacobian)?,
+                    speed_limit,
+                )
+                .map_err(core_error)?,
+            ),
+            3 => ByDim::Three(
+                Classical::new(
+                    gain,
+                    j,
+                    vecn("goal_image", goal_image)?,
+                    matn("goal_jacobian", goal_jacobian)?,
+                    speed_limit,
+                )
+                .map_err(core_error)?,
+            ),
+            n => {
+                return Err(PyValueError::new_err(format!(
+                    "goal_image must have 2 or 3 numbers, got {n}"
+                )))
+            }
+        };
+        Ok(Self { inner })
+    }
+
+    /// The law for a point moved directly (`J = Dc`) by the rig `rig` (a
+    /// `Rig` or a `StereoRig`), with the goal Jacobian `Dc(c⁻¹(y*))`.
+    #[staticmethod]
+    #[pyo3(signature = (rig, goal_image, gain=1.0, jacobian="current", speed_limit=None))]
+    fn for_point(
+        rig: &Bound<'_, PyAny>,
+        goal_image: &Bound<'_, PyAny>,
+        gain: f64,
+        jacobian: &str,
+        speed_limit: Option<f64>,
+    ) -> PyResult<Self> {
+        let j = jacobian_kind(jacobian)?;
+        let inner = if let Ok(r) = rig.cast::<PyRig>() {
+            ByDim::Two(
+                Classical::for_point(
+                    &r.get().inner,
+                    vecn("goal_image", goal_image)?,
+                    gain,
+                    j,
+                    speed_limit,
+                )
+                .map_err(core_error)?,
+            )
+        } else if let Ok(r) = rig.cast::<PyStereoRig>() {
+            ByDim::Three(
+                Classical::for_point(
+                    &r.get().inner,
+                    vecn("goal_image", goal_image)?,
+                    gain,
+                    j,
+                    speed_limit,
+                )
+                .map_err(core_error)?,
+            )
+        } else {
+            return Err(PyValueError::new_err("rig must be a Rig or a StereoRig"));
+        };
+        Ok(Self { inner })
+    }
+
+    /// λ.
+    #[getter]
+    fn gain(&self) -> f64 {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.gain(),
+            ByDim::Three(l) => l.gain(),
+        }
+    }
+
+    /// `"current"`, `"goal"`, `"mean"` or `"transpose"`.
+    #[getter]
+    fn jacobian(&self) -> &'static str {
+        jacobian_name(match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.jacobian(),
+            ByDim::Three(l) => l.jacobian(),
+        })
+    }
+
+    /// The goal image y*.
+    #[getter]
+    fn goal_image<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => arr1(py, &l.goal_image()),
+            ByDim::Three(l) => arr1(py, &l.goal_image()),
+        }
+    }
+
+    /// The limit on ‖u‖ [m/s], or None.
+    #[getter]
+    fn speed_limit(&self) -> Option<f64> {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.speed_limit(),
+            ByDim::Three(l) => l.speed_limit(),
+        }
+    }
+
+    /// 2 or 3.
+    #[getter]
+    fn dim(&self) -> Option<usize> {
+        self.inner.dim()
+    }
+
+    /// `u = −λ J⁺ (y − y*)` (eq. 1.1) from the measured image `y` and the
+    /// current image Jacobian (`Dc` for a point), scaled to the speed limit;
+    /// `ValueError` where the Jacobian used is singular.
+    fn velocity<'py>(
+        &self,
+        py: Python<'py>,
+        y: &Bound<'py, PyAny>,
+        jacobian: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        match self.inner {
+            ByDim::Two(l) => Ok(arr1(
+                py,
+                &l.velocity(vecn("y", y)?, matn("jacobian", jacobian)?)
+                    .map_err(core_error)?,
+            )),
+            ByDim::Three(l) => Ok(arr1(
+                py,
+                &l.velocity(vecn("y", y)?, matn("jacobian", jacobian)?)
+                    .map_err(core_error)?,
+            )),
+            ByDim::Both(..) => unreachable!("a classical law has a goal image"),
+        }
+    }
+
+    /// `τ = −λ J⁺ (y − y*) − B q̇ + g`, the law used as a force, scaled to
+    /// the per-axis `torque_limit`; `damping` B a number or a matrix,
+    /// `gravity` the force `g(q)` (zeros if None).
+    #[pyo3(signature = (y, jacobian, q_dot, damping, gravity=None, torque_limit=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn force<'py>(
+        &self,
+        py: Python<'py>,
+        y: &Bound<'py, PyAny>,
+        jacobian: &Bound<'py, PyAny>,
+        q_dot: &Bound<'py, PyAny>,
+        damping: &Bound<'py, PyAny>,
+        gravity: Option<&Bound<'py, PyAny>>,
+        torque_limit: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        fn go<const N: usize>(
+            l: &Classical<N>,
+            y: &Bound<'_, PyAny>,
+            jacobian: &Bound<'_, PyAny>,
+            q_dot: &Bound<'_, PyAny>,
+            damping: &Bound<'_, PyAny>,
+            gravity: Option<&Bound<'_, PyAny>>,
+            torque_limit: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<VecN<N>> {
+            let b = match damping.extract::<f64>() {
+                Ok(b) => MatN::<N>::identity() * b,
+                Err(_) => matn::<N>("damping", damping)?,
+            };
+            l.force(
+                vecn("y", y)?,
+                matn("jacobian", jacobian)?,
+                vecn("q_dot", q_dot)?,
+                b,
+                optional_vec("gravity", gravity)?.unwrap_or_else(VecN::<N>::zeros),
+                optional_vec("torque_limit", torque_limit)?,
+            )
+            .map_err(core_error)
+        }
+        match &self.inner {
+            ByDim::Two(l) => Ok(arr1(
+                py,
+                &go(l, y, jacobian, q_dot, damping, gravity, torque_limit)?,
+            )),
+            ByDim::Three(l) => Ok(arr1(
+                py,
+                &go(l, y, jacobian, q_dot, damping, gravity, torque_limit)?,
+            )),
+            ByDim::Both(..) => unreachable!("a classical law has a goal image"),
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Classical(gain={:?}, jacobian={:?}, goal_image={:?})",
+            self.gain(),
+            self.jacobian(),
+            match &self.inner {
+                ByDim::Two(l) | ByDim::Both(l, _) => l.goal_image().as_slice().to_vec(),
+                ByDim::Three(l) => l.goal_image().as_slice().to_vec(),
+            }
+        )
+    }
+}
+
+// ---------------------------------------------------------------- CBF-QP
+
+fn filtered<'py, const N: usize>(
+    py: Python<'py>,
+    f: &fovservo::control::cbf::Filtered<N>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("command", arr1(py, &f.command))?;
+    d.set_item("nominal", arr1(py, &f.nominal))?;
+    d.set_item("active", f.active)?;
+    Ok(d)
+}
+
+/// The facets of a polytope NF of dimension N.
+fn nf_facets2(nf: &PyNf) -> PyResult<fovservo::control::ImageFacets<2>> {
+    use fovservo::control::PolytopeNf;
+    match &nf.inner {
+        AnyNf::C2(c) => Ok(c.facets()),
+        AnyNf::Box(b) => Ok(b.facets()),
+        _ => Err(PyValueError::new_err("a 2-D law takes a 2-D ChainNf or a BoxNf")),
+    }
+}
+
+fn nf_facets3(nf: &PyNf) -> PyResult<fovservo::control::ImageFacets<3>> {
+    use fovservo::control::PolytopeNf;
+    match &nf.inner {
+        AnyNf::C3(c) => Ok(c.facets()),
+        AnyNf::Prism(p) => Ok(p.facets()),
+        _ => Err(PyValueError::new_err(
+            "a 3-D law takes a PrismNf or a 3-D ChainNf",
+        )),
+    }
+}
+
+fn cbf_velocity_at<'py, F, C, const N: usize>(
+    py: Python<'py>,
+    law: &CbfVelocity<N>,
+    p: &Pullback<F, C, N>,
+    x: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyDict>>
+where
+    F: NavigationFunction<N>,
+    C: CameraMap<N>,
+    Pullback<F, C, N>: SafeImage<N>,
+{
+    let (y, dc) = p
+        .rig()
+        .image_and_jacobian(vecn::<N>("x", x)?)
+        .map_err(|u| core_error(fovservo::Error::Unseen(u)))?;
+    filtered(py, &law.velocity(y, dc, &p.image_facets()).map_err(core_error)?)
+}
+
+/// The first-order CBF-QP (the modern baseline; the core's `control::cbf`):
+/// the classical velocity law `u_nom = −λ J⁺ e` projected onto the commands
+/// that keep every facet `h_j(y) = w_jᵀ y + c_j ≥ 0` of the safe image set
+/// forward invariant,
+///
+/// ```text
+/// u = argmin ‖u − u_nom‖²  s.t.  (Dcᵀ w_j)ᵀ u ≥ −γ h_j   ∀j      (ḣ_j ≥ −γ h_j, Ames et al. 2017)
+/// ```
+///
+/// solved exactly by enumerating the active sets (no iterations), then
+/// scaled to the nominal law's speed limit (which keeps every constraint).
+/// Always feasible inside the safe set (proven); no convergence promise.
+/// `CbfVelocity(nominal, rate)`: `nominal` a `Classical`, γ > 0 [1/s].
+#[pyclass(module = "fovservo._fovservo", name = "CbfVelocity", frozen)]
+pub struct PyCbfVelocity {
+    pub(crate) inner: ByDim<CbfVelocity<2>, CbfVelocity<3>>,
+}
+
+#[pymethods]
+impl PyCbfVelocity {
+    #[new]
+    fn new(nominal: &PyClassical, rate: f64) -> PyResult<Self> {
+        Ok(Self {
+            inner: match nominal.inner {
+                ByDim::Two(l) => ByDim::Two(CbfVelocity::new(l, rate).map_err(core_error)?),
+                ByDim::Three(l) => ByDim::Three(CbfVelocity::new(l, rate).map_err(core_error)?),
+                ByDim::Both(..) => unreachable!("a classical law has a goal image"),
+            },
+        })
+    }
+
+    /// γ [1/s].
+    #[getter]
+    fn rate(&self) -> f64 {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.rate(),
+            ByDim::Three(l) => l.rate(),
+        }
+    }
+
+    /// 2 or 3.
+    #[getter]
+    fn dim(&self) -> Option<usize> {
+        self.inner.dim()
+    }
+
+    /// The filtered velocity at image `y` with image Jacobian `dc`, the
+    /// facets those of the polytope NF `nf`: a dict with `command`,
+    /// `nominal` (the classical command it replaced) and `active` (how many
+    /// constraints were active). `ValueError` when the QP is infeasible.
+    fn velocity<'py>(
+        &self,
+        py: Python<'py>,
+        y: &Bound<'py, PyAny>,
+        dc: &Bound<'py, PyAny>,
+        nf: &PyNf,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        match &self.inner {
+            ByDim::Two(l) => filtered(
+                py,
+                &l.velocity(vecn("y", y)?, matn("dc", dc)?, &nf_facets2(nf)?)
+                    .map_err(core_error)?,
+            ),
+            ByDim::Three(l) => filtered(
+                py,
+                &l.velocity(vecn("y", y)?, matn("dc", dc)?, &nf_facets3(nf)?)
+                    .map_err(core_error)?,
+            ),
+            ByDim::Both(..) => unreachable!("a CBF law has a goal image"),
+        }
+    }
+
+    /// `velocity` at the world point `x` of the pullback's rig and NF
+    /// (`y = c(x)`, `Dc(x)`): what the servo computes for an exact camera.
+    fn velocity_at<'py>(
+        &self,
+        py: Python<'py>,
+        pullback: &PyPullback,
+        x: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        on_pullback!(pullback, self.inner, |p, l| cbf_velocity_at(py, l, p, x))
+    }
+}
+
+fn image_dynamics<F, C, const N: usize>(
+    p: &Pullback<F, C, N>,
+    q: VecN<N>,
+    q_dot: VecN<N>,
+    m: &PointMass<N>,
+) -> PyResult<(VecN<N>, MatN<N>, ImageDynamics<N>)>
+where
+    F: NavigationFunction<N>,
+    C: CameraMap<N>,
+{
+    let unseen = |u| core_error(fovservo::Error::Unseen(u));
+    let (y, dc) = p.rig().image_and_jacobian(q).map_err(unseen)?;
+    let hessians = p.rig().image_hessians(q).map_err(unseen)?;
+    let model = ImageDynamics::new(dc, &hessians, m, q, q_dot).map_err(core_error)?;
+    Ok((y, dc, model))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cbf_force_at<'py, F, C, const N: usize>(
+    py: Python<'py>,
+    law: &CbfForce<N>,
+    p: &Pullback<F, C, N>,
+    q: &Bound<'py, PyAny>,
+    q_dot: Option<&Bound<'py, PyAny>>,
+    mass: f64,
+    gravity: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>>
+where
+    F: NavigationFunction<N>,
+    C: CameraMap<N>,
+    Pullback<F, C, N>: SafeImage<N>,
+{
+    let m = point_mass::<N>(mass, gravity)?;
+    let q = vecn::<N>("q", q)?;
+    let qd = optional_vec::<N>("q_dot", q_dot)?.unwrap_or_else(VecN::<N>::zeros);
+    let (y, dc, model) = image_dynamics(p, q, qd, &m)?;
+    let j = dc * m.feature_jacobian(q);
+    let out = law
+        .torque(y, j, qd, m.gravity(q), &model, &p.image_facets())
+        .map_err(core_error)?;
+    filtered(py, &out)
+}
+
+/// The second-order CBF-QP: the classical PD force `τ_nom = −λ (Dc J)⁺ e −
+/// B q̇ + g(q)` filtered by the exponential CBF with a double pole at −γ on
+/// every facet, and the torque bounds:
+///
+/// ```text
+/// ÿ = G τ + ÿ₀,  G = Dc J M⁻¹,  ÿ₀ = Dc J q̈(τ = 0) + κ,  κ_i = ẋᵀ ∇²c_i ẋ
+/// τ = argmin ‖τ − τ_nom‖²  s.t.  (Gᵀ w_j)ᵀ τ ≥ −w_jᵀ ÿ₀ − 2γ ḣ_j − γ² h_j  ∀j,   −τ_max ≤ τ ≤ τ_max
+/// ```
+///
+/// It can be infeasible inside the safe set (momentum the bounded torque
+/// cannot stop), then `ValueError`. `CbfForce(nominal, damping, rate,
+/// torque_limit=None)`: `damping` B a number or a matrix.
+#[pyclass(module = "fovservo._fovservo", name = "CbfForce", frozen)]
+pub struct PyCbfForce {
+    pub(crate) inner: ByDim<CbfForce<2>, CbfForce<3>>,
+}
+
+#[pymethods]
+impl PyCbfForce {
+    #[new]
+    #[pyo3(signature = (nominal, damping, rate, torque_limit=None))]
+    fn new(
+        nominal: &PyClassical,
+        damping: &Bound<'_, PyAny>,
+        rate: f64,
+        torque_limit: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        fn go<const N: usize>(
+            l: Classical<N>,
+            damping: &Bound<'_, PyAny>,
+            rate: f64,
+            torque_limit: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<CbfForce<N>> {
+            let b = match damping.extract::<f64>() {
+                Ok(b) => MatN::<N>::identity() * b,
+                Err(_) => matn::<N>("damping", damping)?,
+            };
+            CbfForce::new(l, b, optional_vec("torque_limit", torque_limit)?, rate).map_err(core_error)
+        }
+        Ok(Self {
+            inner: match nominal.inner {
+                ByDim::Two(l) => ByDim::Two(go(l, damping, rate, torque_limit)?),
+                ByDim::Three(l) => ByDim::Three(go(l, damping, rate, torque_limit)?),
+                ByDim::Both(..) => unreachable!("a classical law has a goal image"),
+            },
+        })
+    }
+
+    /// γ [1/s].
+    #[getter]
+    fn rate(&self) -> f64 {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.rate(),
+            ByDim::Three(l) => l.rate(),
+        }
+    }
+
+    /// 2 or 3.
+    #[getter]
+    fn dim(&self) -> Option<usize> {
+        self.inner.dim()
+    }
+
+    /// The filtered torque for a point mass `mass` [kg] (gravity
+    /// acceleration `gravity`) at `q` with rate `q_dot`, the facets those of
+    /// the pullback's NF: a dict with `command`, `nominal`, `active`.
+    #[pyo3(signature = (pullback, q, q_dot=None, mass=1.0, gravity=None))]
+    fn torque<'py>(
+        &self,
+        py: Python<'py>,
+        pullback: &PyPullback,
+        q: &Bound<'py, PyAny>,
+        q_dot: Option<&Bound<'py, PyAny>>,
+        mass: f64,
+        gravity: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        on_pullback!(pullback, self.inner, |p, l| cbf_force_at(
+            py, l, p, q, q_dot, mass, gravity
+        ))
+    }
+}
+
+// ---------------------------------------------------------------- MPC
+
+fn plan_dict<'py, const N: usize>(
+    py: Python<'py>,
+    plan: &fovservo::control::mpc::Plan<N>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let rows = |v: &[VecN<N>]| -> PyResult<Bound<'py, PyAny>> {
+        let flat: Vec<f64> = v.iter().flat_map(|r| r.iter().copied()).collect();
+        Ok(PyArray1::from_vec(py, flat).reshape([v.len(), N])?.into_any())
+    };
+    use numpy::PyArrayMethods;
+    let d = PyDict::new(py);
+    d.set_item("command", arr1(py, &plan.command))?;
+    d.set_item("commands", rows(&plan.commands)?)?;
+    d.set_item("predicted", rows(&plan.predicted)?)?;
+    Ok(d)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn mpc_plan<'py, F, C, const N: usize>(
+    py: Python<'py>,
+    law: &Mpc<N>,
+    p: &Pullback<F, C, N>,
+    x: &Bound<'py, PyAny>,
+    q_dot: Option<&Bound<'py, PyAny>>,
+    mass: f64,
+    gravity: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>>
+where
+    F: NavigationFunction<N>,
+    C: CameraMap<N>,
+    Pullback<F, C, N>: SafeImage<N>,
+{
+    let facets = p.image_facets();
+    let x = vecn::<N>("x", x)?;
+    let plan = if law.order() == 1 {
+        let (y, dc) = p
+            .rig()
+            .image_and_jacobian(x)
+            .map_err(|u| core_error(fovservo::Error::Unseen(u)))?;
+        law.plan_velocity(y, dc, &facets)
+    } else {
+        let m = point_mass::<N>(mass, gravity)?;
+        let qd = optional_vec::<N>("q_dot", q_dot)?.unwrap_or_else(VecN::<N>::zeros);
+        let (y, _, model) = image_dynamics(p, x, qd, &m)?;
+        law.plan_force(y, &model, m.gravity(x), &facets)
+    }
+    .map_err(core_error)?;
+    plan_dict(py, &plan)
+}
+
+/// The image-based MPC, the second modern baseline (the core's
+/// `control::mpc`, feature `mpc`, which this package enables: the simulator
+/// it is built with needs it): each frame a short-horizon convex QP over
+/// the commands, the image dynamics frozen at the current state, the FOV
+/// facets and the collar as linear constraints on the predicted images,
+/// solved by the clarabel interior-point solver:
+///
+/// ```text
+/// first order     y_{k+1} = y_k + Δ Dc u_k,                 r_k = y* + (1 − λΔ)^k (y₀ − y*)
+/// second order    y_{k+1} = y_k + Δ ẏ_k + ½Δ² (G τ_k + ÿ₀),  r_k critically damped at ω
+/// QP              min Σ ‖y_k − r_k‖² + ε Σ s² ‖v_k − v̄‖²  s.t.  w_jᵀ y_k + c_j ≥ 0,  ‖u_k‖ ≤ v_max or |τ_k,i| ≤ τ_max,i
+/// ```
+///
+/// It allocates and iterates (a baseline, not the real-time core); its
+/// guarantees are those of its frozen model over the horizon.
+/// `Mpc.velocity(goal_image, rate, horizon=10, step=1/30,
+/// speed_limit=None)`, `Mpc.force(goal_image, frequency, damping,
+/// horizon=10, step=1/30, torque_limit=None)`.
+#[pyclass(module = "fovservo._fovservo", name = "Mpc", frozen)]
+pub struct PyMpc {
+    pub(crate) inner: ByDim<Mpc<2>, Mpc<3>>,
+}
+
+#[pymethods]
+impl PyMpc {
+    /// The first-order MPC: reference rate λ [1/s] (λΔ < 1), horizon H
+    /// steps of Δ [s], optional speed limit [m/s].
+    #[staticmethod]
+    #[pyo3(signature = (goal_image, rate, horizon=DEFAULT_HORIZON, step=DEFAULT_STEP, speed_limit=None))]
+    fn velocity(
+        goal_image: &Bound<'_, PyAny>,
+        rate: f64,
+        horizon: usize,
+        step: f64,
+        speed_limit: Option<f64>,
+    ) -> PyResult<Self> {
+        let inner = match length("goal_image", goal_image)? {
+            2 => ByDim::Two(
+                Mpc::velocity(vecn("goal_image", goal_image)?, rate, horizon, step, speed_limit)
+                    .map_err(core_error)?,
+            ),
+            3 => ByDim::Three(
+                Mpc::velocity(vecn("goal_image", goal_image)?, rate, horizon, step, speed_limit)
+                    .map_err(core_error)?,
+            ),
+            n => {
+                return Err(PyValueError::new_err(format!(
+                    "goal_image must have 2 or 3 numbers, got {n}"
+                )))
+            }
+        };
+        Ok(Self { inner })
+    }
+
+    /// The second-order MPC: reference frequency ω [rad/s], the damping B
+    /// of the fallback `−B q̇ + g(q)` (a number or a matrix), horizon, step,
+    /// per-axis torque limits.
+    #[staticmethod]
+    #[pyo3(signature = (goal_image, frequency, damping, horizon=DEFAULT_HORIZON, step=DEFAULT_STEP, torque_limit=None))]
+    fn force(
+        goal_image: &Bound<'_, PyAny>,
+        frequency: f64,
+        damping: &Bound<'_, PyAny>,
+        horizon: usize,
+        step: f64,
+        torque_limit: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        fn go<const N: usize>(
+            goal: &Bound<'_, PyAny>,
+            frequency: f64,
+            damping: &Bound<'_, PyAny>,
+            horizon: usize,
+            step: f64,
+            torque_limit: Option<&Bound<'_, PyAny>>,
+        ) -> PyResult<Mpc<N>> {
+            let b = match damping.extract::<f64>() {
+                Ok(b) => MatN::<N>::identity() * b,
+                Err(_) => matn::<N>("damping", damping)?,
+            };
+            Mpc::force(
+                vecn("goal_image", goal)?,
+                frequency,
+                horizon,
+                step,
+                optional_vec("torque_limit", torque_limit)?,
+                b,
+            )
+            .map_err(core_error)
+        }
+        let inner = match length("goal_image", goal_image)? {
+            2 => ByDim::Two(go(goal_image, frequency, damping, horizon, step, torque_limit)?),
+            3 => ByDim::Three(go(goal_image, frequency, damping, horizon, step, torque_limit)?),
+            n => {
+                return Err(PyValueError::new_err(format!(
+                    "goal_image must have 2 or 3 numbers, got {n}"
+                )))
+            }
+        };
+        Ok(Self { inner })
+    }
+
+    /// 1 (velocity) or 2 (torque).
+    #[getter]
+    fn order(&self) -> u8 {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.order(),
+            ByDim::Three(l) => l.order(),
+        }
+    }
+
+    /// The horizon H (steps).
+    #[getter]
+    fn horizon(&self) -> usize {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.horizon(),
+            ByDim::Three(l) => l.horizon(),
+        }
+    }
+
+    /// The step Δ [s].
+    #[getter]
+    fn step(&self) -> f64 {
+        match &self.inner {
+            ByDim::Two(l) | ByDim::Both(l, _) => l.step(),
+            ByDim::Three(l) => l.step(),
+        }
+    }
+
+    /// 2 or 3.
+    #[getter]
+    fn dim(&self) -> Option<usize> {
+        self.inner.dim()
+    }
+
+    /// The plan at the world point `x` (first order) or the point mass's
+    /// state `(x, q_dot)` of mass `mass` under `gravity` (second order), the
+    /// facets those of the pullback's NF: a dict with `command` (apply it,
+    /// receding horizon), `commands` (H, N) and `predicted` (H, N), the
+    /// images on the frozen model. `ValueError` when infeasible or when
+    /// the solver fails.
+    #[pyo3(signature = (pullback, x, q_dot=None, mass=1.0, gravity=None))]
+    fn plan<'py>(
+        &self,
+        py: Python<'py>,
+        pullback: &PyPullback,
+        x: &Bound<'py, PyAny>,
+        q_dot: Option<&Bound<'py, PyAny>>,
+        mass: f64,
+        gravity: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        on_pullback!(pullback, self.inner, |p, l| mpc_plan(
+            py, l, p, x, q_dot, mass, gravity
+        ))
+    }
+}
+
+// ---------------------------------------------------------------- servo laws
+
+/// The law of a Python law object as the servo's `ServoLaw` (2-D).
+pub(crate) fn servo_law2(law: &Bound<'_, PyAny>) -> PyResult<ServoLaw<2>> {
+    if let Ok(l) = law.cast::<PyFirstOrder>() {
+        Ok(ServoLaw::NfFirst(*l.get().inner.two()?))
+    } else if let Ok(l) = law.cast::<PySecondOrder>() {
+        Ok(ServoLaw::NfSecond(*l.get().inner.two()?))
+    } else if let Ok(l) = law.cast::<PyClassical>() {
+        Ok(ServoLaw::ClassicalVelocity(*l.get().inner.two()?))
+    } else if let Ok(l) = law.cast::<PyCbfVelocity>() {
+        Ok(ServoLaw::CbfVelocity(*l.get().inner.two()?))
+    } else if let Ok(l) = law.cast::<PyCbfForce>() {
+        Ok(ServoLaw::CbfForce(*l.get().inner.two()?))
+    } else if let Ok(l) = law.cast::<PyMpc>() {
+        Ok(ServoLaw::Mpc(*l.get().inner.two()?))
+    } else {
+        Err(law_type_error())
+    }
+}
+
+/// The law of a Python law object as the servo's `ServoLaw` (3-D).
+pub(crate) fn servo_law3(law: &Bound<'_, PyAny>) -> PyResult<ServoLaw<3>> {
+    if let Ok(l) = law.cast::<PyFirstOrder>() {
+        Ok(ServoLaw::NfFirst(*l.get().inner.three()?))
+    } else if let Ok(l) = law.cast::<PySecondOrder>() {
+        Ok(ServoLaw::NfSecond(*l.get().inner.three()?))
+    } else if let Ok(l) = law.cast::<PyClassical>() {
+        Ok(ServoLaw::ClassicalVelocity(*l.get().inner.three()?))
+    } else if let Ok(l) = law.cast::<PyCbfVelocity>() {
+        Ok(ServoLaw::CbfVelocity(*l.get().inner.three()?))
+    } else if let Ok(l) = law.cast::<PyCbfForce>() {
+        Ok(ServoLaw::CbfForce(*l.get().inner.three()?))
+    } else if let Ok(l) = law.cast::<PyMpc>() {
+        Ok(ServoLaw::Mpc(*l.get().inner.three()?))
+    } else {
+        Err(law_type_error())
+    }
+}
+
+fn law_type_error() -> PyErr {
+    PyValueError::new_err("law must be a FirstOrder, SecondOrder, Classical, CbfVelocity, CbfForce or Mpc")
+}
