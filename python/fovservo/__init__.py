@@ -18,7 +18,7 @@ boundary), and its gradient is pulled back through the camera map,
   (``compare.json`` plus ``rows`` per controller);
 * :class:`Servo` — the measurement-first servo: pixels in, command out
   (``Servo.from_scenario``, ``Servo.planar``, ``Servo.stereo`` from pixel
-  intrinsics, ``Servo.new`` from the classes below);
+  intrinsics, ``Servo(pullback, law, intrinsics)`` from the classes below);
 * the core's classes, thin wrappers with the paper's equations in their
   docstrings: rigs :class:`Rig` (Case 1, Case 2, general) and
   :class:`StereoRig`; navigation functions :class:`ChainNf`, :class:`BoxNf`,

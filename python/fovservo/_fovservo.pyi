@@ -402,8 +402,8 @@ class Servo:
     ) -> Servo:
         """A planar rig of two identical cameras from their pixel intrinsics,
         the chain or box NF's goal image and the first-order NF law."""
-    @staticmethod
-    def new(
+    def __init__(
+        self,
         pullback: Pullback,
         law: Law,
         intrinsics: Any,
@@ -411,7 +411,7 @@ class Servo:
         gravity: Optional[Sequence[float]] = None,
         row_tolerance_px: Optional[float] = 2.0,
         latency_compensation: bool = True,
-    ) -> Servo:
+    ) -> None:
         """A servo from the core classes: pullback, law, pixel intrinsics
         (planar ``(f, c, w)`` or a pair; stereo ``(f, w, h)`` or
         ``(f, w, h, cx, cy)``) and a point mass as the robot's model."""

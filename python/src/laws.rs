@@ -119,7 +119,9 @@ fn point_mass<const N: usize>(mass: f64, gravity: Option<&Bound<'_, PyAny>>) -> 
 /// `dφ/dt = −g ∇φᵀ M ∇φ ≤ 0` for every positive definite M, so φ never
 /// rises and the point never reaches the FOV boundary φ = 1 (proven, §4);
 /// a speed limit [m/s] scales `u` by a positive factor, which keeps this.
-/// `FirstOrder(gain=1.0, metric="image", speed_limit=None, barrier=False)`.
+/// `FirstOrder(gain=1.0, metric=None, speed_limit=None, barrier=False)`:
+/// `metric` `"image"` (the default, also for None), `"identity"` or a
+/// 2×2 / 3×3 matrix (which fixes the law's dimension).
 #[pyclass(module = "fovservo._fovservo", name = "FirstOrder", frozen)]
 pub struct PyFirstOrder {
     pub(crate) inner: ByDim<FirstOrder<2>, FirstOrder<3>>,

@@ -69,9 +69,19 @@ macro_rules! each {
 /// Build one with `Servo.from_scenario(scenario)` (the exact servo the
 /// simulator's closed loop calls), `Servo.planar(...)` or
 /// `Servo.stereo(...)` (a first-order NF servo from pixel intrinsics), or
-/// `Servo.new(pullback, law, intrinsics)` from the core classes. Camera 1
+/// `Servo(pullback, law, intrinsics)` from the core classes. Camera 1
 /// gives `y1` (the right camera of a parallel or stereo rig, at +δ/2),
 /// camera 2 gives `y2` (the left one).
+///
+/// `Servo(pullback, law, intrinsics, mass=1.0, gravity=None,
+/// row_tolerance_px=2.0, latency_compensation=True)`: a `Pullback` (rig and
+/// NF; the goal is the NF's), a law (`FirstOrder`, `SecondOrder`,
+/// `Classical` as the velocity law of eq. 1.1, `CbfVelocity`, `CbfForce`
+/// or `Mpc`), the pixel intrinsics — planar `(focal, principal, width)`
+/// [px] for both cameras or a pair of such triples (camera 1, camera 2);
+/// stereo `(focal, width, height)` or `(focal, width, height, cx, cy)` —
+/// and the controller's model of the robot, a point mass `mass` [kg] under
+/// the gravity acceleration `gravity` [m/s²]; no shield.
 #[pyclass(module = "fovservo._fovservo")]
 pub struct Servo {
     inner: Inner,
@@ -338,7 +348,7 @@ impl Servo {
             "orthogonal" => Rig::orthogonal(baseline, fov),
             other => {
                 return Err(PyValueError::new_err(format!(
-                    "rig {other:?}: expected \"parallel\" or \"orthogonal\" (Rig.general with Servo.new)"
+                    "rig {other:?}: expected \"parallel\" or \"orthogonal\" (for Rig.general build Servo(pullback, law, intrinsics))"
                 )))
             }
         }
@@ -389,7 +399,7 @@ impl Servo {
     /// centre) or `(focal, width, height, cx, cy)`, both cameras alike, and
     /// `row_tolerance_px`. Latency compensation is on unless
     /// `latency_compensation=False`; no shield.
-    #[staticmethod]
+    #[new]
     #[pyo3(signature = (pullback, law, intrinsics, mass=1.0, gravity=None, row_tolerance_px=Some(2.0),
                         latency_compensation=true))]
     fn new(

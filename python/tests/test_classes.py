@@ -219,9 +219,9 @@ def test_pullback_and_rig_derivatives_by_finite_differences(rig, nf, points):
 
 
 def test_core_errors_are_value_errors_with_the_core_message():
-    with pytest.raises(ValueError, match=r"k = 3\.5|3\.5") as e:
+    with pytest.raises(ValueError) as e:
         fovservo.ChainNf(-0.5, 0.5, [0.0, 0.1, 0.0], 3.5, [-0.1, 0.15])
-    assert "k" in str(e.value)
+    assert str(e.value) == "k = 3.5 is too small: Prop. 2.1 needs k > (2n + 3)/2 = 3.5"
     with pytest.raises(ValueError, match="affine") as e:
         fovservo.ChainNf(-0.5, 0.5, [0.0, 0.1, 0.0], 1.0, [-0.1, 0.15], form="affine")
     with pytest.raises(ValueError, match="goal"):
@@ -333,7 +333,7 @@ def test_second_order_equals_the_simulators_servo():
 
 
 def test_laws_in_a_servo_built_from_the_classes():
-    """Each law class, given to `Servo.new`, gives what the class gives at
+    """Each law class, given to `Servo(...)`, gives what the class gives at
     the same exact image (the servo triangulates, then calls the core law)."""
     rig = fovservo.Rig.parallel(0.3, (-0.64, 0.64))
     nf = fovservo.ChainNf(-0.64, 0.64, [0.0, 0.05, 0.0], 16.0, [-0.2, 0.1])
@@ -346,7 +346,7 @@ def test_laws_in_a_servo_built_from_the_classes():
         "mpc": (fovservo.Mpc.velocity(nf.goal, rate=1.0), lambda l, x: l.plan(phi, x)["command"]),
     }
     for name, (law, call) in laws.items():
-        servo = fovservo.Servo.new(phi, law, (500.0, 320.0, 640.0))
+        servo = fovservo.Servo(phi, law, (500.0, 320.0, 640.0))
         assert servo.law == name and servo.dim == 2 and servo.order == 1
         for x in [[0.6, 1.5], [-1.0, 2.0], [0.45, 3.0]]:
             y = rig.image(x)
@@ -370,7 +370,7 @@ def test_laws_in_a_servo_built_from_the_classes():
     cf = fovservo.CbfForce(nominal, 4.0, rate=3.0)
     for law, call in [(so, lambda x, v: so.torque(phi, x, v, mass=2.0)),
                       (cf, lambda x, v: cf.torque(phi, x, v, mass=2.0)["command"])]:
-        servo = fovservo.Servo.new(phi, law, (500.0, 320.0, 640.0), mass=2.0)
+        servo = fovservo.Servo(phi, law, (500.0, 320.0, 640.0), mass=2.0)
         assert servo.order == 2
         for x, v in [([0.6, 1.5], [0.1, 0.0]), ([0.0, 2.5], [-0.1, 0.2])]:
             close(call(x, v), servo.command_at_image(rig.image(x), q=x, q_dot=v), f"{servo.law} at {x}",
@@ -383,7 +383,7 @@ def test_stereo_laws_and_mpc_plan():
     phi = fovservo.Pullback(rig, nf)
     x = [0.3, -0.2, 2.0]
     law = fovservo.FirstOrder(speed_limit=0.5, barrier=True)
-    servo = fovservo.Servo.new(phi, law, (500.0, 640.0, 480.0))
+    servo = fovservo.Servo(phi, law, (500.0, 640.0, 480.0))
     close(law.command(phi, x), servo.command_at_image(rig.image(x)), "stereo u", 1e-12, 1e-15)
     nominal = fovservo.Classical.for_point(rig, nf.goal)
     assert nominal.dim == 3 and nominal.jacobian == "current"
