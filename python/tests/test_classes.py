@@ -497,3 +497,35 @@ def test_the_classes_example_runs():
     for line in lines:
         assert float(line.split("distance to the goal ")[1].split()[0]) < 1e-2
         assert float(line.split("smallest FOV margin ")[1]) > 0
+
+
+def test_python_loop_of_the_second_order_class_reproduces_the_simulation():
+    """The point mass (m ẍ = τ) under the second-order NF law, each torque
+    held for a 30 Hz frame (exact: x ← x + v Δt + ½ a Δt², v ← v + a Δt):
+    the class in a Python loop follows the simulator's run to 1e-9."""
+    sc = fovservo.Scenario.preset("sampled-point-mass").with_set(
+        {"camera.noise": 0.0, "camera.quantize": False, "camera.latency": 0, "controller.shield": False,
+         "controller.damping": 15.0, "start.points": [[0.3, 1.8]], "sim.t_end": 2.0})
+    tr = fovservo.simulate(sc)["trace"]
+    rig = fovservo.Rig.parallel(1.0, (-0.5, 0.5))
+    phi = fovservo.Pullback(rig, fovservo.ChainNf(-0.5, 0.5, [0.0, 0.1, 0.0], 4.0, [-0.1, 0.15]))
+    law = fovservo.SecondOrder(alpha=100.0, damping=15.0)
+    rate = 30.0
+    x, v = np.array([0.3, 1.8]), np.zeros(2)
+    states, accels = [], []
+    k = 0
+    while k / rate <= tr["t"][-1]:
+        a = law.torque(phi, x, v, mass=1.0) / 1.0
+        states.append((x.copy(), v.copy()))
+        accels.append(a)
+        x, v = x + v / rate + 0.5 * a / rate**2, v + a / rate
+        k += 1
+    for i in range(len(tr["t"])):
+        t = tr["t"][i]
+        j = min(int(np.floor(t * rate + 1e-9)), len(accels) - 1)
+        (xj, vj), s = states[j], t - j / rate
+        np.testing.assert_allclose([tr["x1"][i], tr["x2"][i]], xj + vj * s + 0.5 * accels[j] * s * s,
+                                   rtol=0, atol=1e-9, err_msg=f"x at t = {t}")
+        np.testing.assert_allclose([tr["v1"][i], tr["v2"][i]], vj + accels[j] * s, rtol=0, atol=1e-9,
+                                   err_msg=f"v at t = {t}")
+    assert len(tr["t"]) > 30
