@@ -5,7 +5,11 @@
 //! Everything goes through the public library API of the workspace crates:
 //! `fovservo-sim` for scenarios, closed loops and sweeps, `fovservo-cli` for
 //! the exact JSON the command line writes (`eval` lines, `summary.json`),
-//! and the core's measurement-first [`fovservo::servo::Servo`].
+//! and the core's measurement-first [`fovservo::servo::Servo`] (`servo`).
+//! `model` and `laws` wrap the core's rigs, navigation functions, pullback
+//! and controllers as classes: numpy arrays in, the core's fixed-size
+//! vectors to its own functions, arrays out; the core's errors as
+//! `ValueError`.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
