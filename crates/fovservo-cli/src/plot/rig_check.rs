@@ -13,7 +13,7 @@ use plotters::prelude::*;
 
 use super::layers;
 use super::style::{
-    self, bounds, draw_goal, draw_key, equal_aspect, plane_chart, with_key_panel, Glyph, Key, Res, Scale,
+    self, bounds, draw_goal, draw_key, equal_plane_chart, with_key_panel, Glyph, Key, Res, Scale,
 };
 
 const KEY_W: u32 = 300;
@@ -28,6 +28,8 @@ pub struct RigCheckView<'a> {
     pub paths: &'a [Vec<Vec2>],
     /// The goal point, when the scenario has one.
     pub goal: Option<Vec2>,
+    /// How many flows were run (the paths are the first of them).
+    pub flows_run: usize,
     /// The figure's title.
     pub title: &'a str,
     /// A closing line of the key (what the failures mean for the scenario).
@@ -49,6 +51,7 @@ pub fn rig_check(
             rig,
             paths,
             goal: None,
+            flows_run: paths.len(),
             title,
             note: None,
         },
@@ -69,7 +72,6 @@ where
     let rig = view.rig;
     let root = style::titled(&root, s, view.title, 20)?;
     let (left, right) = with_key_panel(&root, s, KEY_W);
-    let (w, h) = left.dim_in_pixel();
     let vs = rig.visible_set();
     let hyp = vs.hypothesis();
     let pinholes = [rig.camera(0).pinhole(), rig.camera(1).pinhole()];
@@ -105,13 +107,7 @@ where
         }
     }
     let (lo, hi) = bounds(pts.into_iter());
-    let (lo, hi) = equal_aspect(
-        lo,
-        hi,
-        f64::from(w) - f64::from(s.px(80)),
-        f64::from(h) - f64::from(s.px(70)),
-    );
-    let mut chart = plane_chart(&left, s, "", 20, (lo, hi), ("x1 [m]", "x2 [m]"))?;
+    let mut chart = equal_plane_chart(&left, s, 20, (lo, hi), ("x1 [m]", "x2 [m]"))?;
     // An unbounded V says so where it leaves the frame.
     if let (Some(cone), Some(apex)) = (vs.recession_cone(), finite.first()) {
         let dir = (cone.from.normalize() + cone.to.normalize()).normalize();
@@ -197,7 +193,14 @@ where
     if shown > 0 {
         keys.push(Key::new(
             Glyph::Line(FLOW, 1, false),
-            format!("all {shown} gradient-descent flows of the navigation function (start: dot)"),
+            if shown == view.flows_run {
+                format!("all {shown} gradient-descent flows of the navigation function (start: dot)")
+            } else {
+                format!(
+                    "{shown} of the {} gradient-descent flows of the navigation function (start: dot)",
+                    view.flows_run
+                )
+            },
         ));
     }
     draw_goal(&mut chart, s, view.goal, BLACK)?;

@@ -445,6 +445,18 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
         self.goal
     }
 
+    fn write_constraint(&self, i: usize, out: &mut dyn core::fmt::Write) -> core::fmt::Result {
+        let rho = self.collars.get(i).copied().unwrap_or(0.0);
+        match i {
+            _ if i > N => write!(out, "constraint {i}"),
+            0 if rho == 0.0 => write!(out, "y1 ≥ {} (the lower limit)", self.lower),
+            0 => write!(out, "y1 − {} ≥ {rho} (the lower limit's collar)", self.lower),
+            _ if i == N && rho == 0.0 => write!(out, "y{N} ≤ {} (the upper limit)", self.upper),
+            _ if i == N => write!(out, "{} − y{N} ≥ {rho} (the upper limit's collar)", self.upper),
+            _ => write!(out, "y{} − y{i} ≥ {rho} (the collar)", i + 1),
+        }
+    }
+
     fn boundary_distance(&self, y: &VecN<N>) -> Real {
         (0..=N)
             .map(|i| {
@@ -530,6 +542,17 @@ mod tests {
     use crate::math::Vec2;
     use crate::nav::testing;
 
+    /// A 12³ lattice of [−1, 5/6]³ (the conformance suite skips the points
+    /// outside the domain).
+    fn cube_samples() -> Vec<VecN<3>> {
+        (0..12 * 12 * 12)
+            .map(|n| {
+                let at = |m: usize| -1.0 + m as Real / 6.0;
+                VecN::<3>::new(at(n / 144), at((n / 12) % 12), at(n % 12))
+            })
+            .collect()
+    }
+
     fn case1() -> ChainNf<2> {
         ChainNf::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap()
     }
@@ -561,19 +584,7 @@ mod tests {
             VecN::<3>::new(-0.5, 0.0, 0.4),
         )
         .unwrap();
-        let mut samples = Vec::new();
-        for i in 0..12 {
-            for j in 0..12 {
-                for l in 0..12 {
-                    samples.push(VecN::<3>::new(
-                        -1.0 + i as Real / 6.0,
-                        -1.0 + j as Real / 6.0,
-                        -1.0 + l as Real / 6.0,
-                    ));
-                }
-            }
-        }
-        testing::check(&nf, &samples);
+        testing::check(&nf, &cube_samples());
     }
 
     #[test]
@@ -669,19 +680,7 @@ mod tests {
             Form::Affine,
         )
         .unwrap();
-        let mut samples = Vec::new();
-        for i in 0..12 {
-            for j in 0..12 {
-                for l in 0..12 {
-                    samples.push(VecN::<3>::new(
-                        -1.0 + i as Real / 6.0,
-                        -1.0 + j as Real / 6.0,
-                        -1.0 + l as Real / 6.0,
-                    ));
-                }
-            }
-        }
-        testing::check(&nf, &samples);
+        testing::check(&nf, &cube_samples());
     }
 
     #[test]
