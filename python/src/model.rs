@@ -460,6 +460,15 @@ macro_rules! any_nf {
     };
 }
 
+/// A core error of `nf` as `ValueError`: a point outside the domain with
+/// the violated constraint in words (the core's `nav::write_violation`).
+pub(crate) fn nf_error<const N: usize, F: NavigationFunction<N>>(nf: &F, e: Error) -> PyErr {
+    let mut s = String::new();
+    // Writing into a String cannot fail.
+    let _ = fovservo::nav::write_violation(nf, &e, &mut s);
+    PyValueError::new_err(s)
+}
+
 fn nf_dim<const N: usize, F: NavigationFunction<N>>(_: &F) -> usize {
     N
 }
@@ -472,7 +481,7 @@ fn nf_goal<'py, const N: usize, F: NavigationFunction<N>>(
 }
 
 fn nf_value<const N: usize, F: NavigationFunction<N>>(nf: &F, y: &Bound<'_, PyAny>) -> PyResult<f64> {
-    nf.value(&vecn::<N>("y", y)?).map_err(core_error)
+    nf.value(&vecn::<N>("y", y)?).map_err(|e| nf_error(nf, e))
 }
 
 fn nf_gradient<'py, const N: usize, F: NavigationFunction<N>>(
@@ -480,7 +489,10 @@ fn nf_gradient<'py, const N: usize, F: NavigationFunction<N>>(
     nf: &F,
     y: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    Ok(arr1(py, &nf.gradient(&vecn::<N>("y", y)?).map_err(core_error)?))
+    Ok(arr1(
+        py,
+        &nf.gradient(&vecn::<N>("y", y)?).map_err(|e| nf_error(nf, e))?,
+    ))
 }
 
 fn nf_value_and_gradient<'py, const N: usize, F: NavigationFunction<N>>(
@@ -488,7 +500,9 @@ fn nf_value_and_gradient<'py, const N: usize, F: NavigationFunction<N>>(
     nf: &F,
     y: &Bound<'py, PyAny>,
 ) -> PyResult<(f64, Bound<'py, PyArray1<f64>>)> {
-    let (v, g) = nf.value_and_gradient(&vecn::<N>("y", y)?).map_err(core_error)?;
+    let (v, g) = nf
+        .value_and_gradient(&vecn::<N>("y", y)?)
+        .map_err(|e| nf_error(nf, e))?;
     Ok((v, arr1(py, &g)))
 }
 
@@ -497,11 +511,11 @@ fn nf_hessian<'py, const N: usize, F: NavigationFunction<N>>(
     nf: &F,
     y: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    arr2(py, &nf.hessian(&vecn::<N>("y", y)?).map_err(core_error)?)
+    arr2(py, &nf.hessian(&vecn::<N>("y", y)?).map_err(|e| nf_error(nf, e))?)
 }
 
 fn nf_check<const N: usize, F: NavigationFunction<N>>(nf: &F, y: &Bound<'_, PyAny>) -> PyResult<()> {
-    nf.check(&vecn::<N>("y", y)?).map_err(core_error)
+    nf.check(&vecn::<N>("y", y)?).map_err(|e| nf_error(nf, e))
 }
 
 fn nf_contains<const N: usize, F: NavigationFunction<N>>(nf: &F, y: &Bound<'_, PyAny>) -> PyResult<bool> {
@@ -529,8 +543,9 @@ fn facets_list<'py, const N: usize>(
 /// `y*`, value 0), is a Morse function and equals 1 on the whole boundary
 /// (Appendix §4.2). Points `y` are sequences or numpy arrays of `dim`
 /// numbers (normalised image coordinates). Outside the domain every
-/// evaluation raises `ValueError` naming the violated constraint and its
-/// slack, with the core's message; inside, none returns NaN or ±∞.
+/// evaluation raises `ValueError` saying in words which constraint it
+/// violates and by how much (the core's `nav::write_violation`, as the
+/// command line); inside, none returns NaN or ±∞.
 #[pyclass(module = "fovservo._fovservo", name = "NavigationFunction", subclass, frozen)]
 pub struct PyNf {
     pub(crate) inner: AnyNf,
@@ -976,14 +991,18 @@ fn pb_evaluate<'py, F: NavigationFunction<N>, C: fovservo::CameraMap<N>, const N
     p: &Pullback<F, C, N>,
     x: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    pb_dict(py, &p.evaluate(vecn::<N>("x", x)?).map_err(core_error)?)
+    pb_dict(
+        py,
+        &p.evaluate(vecn::<N>("x", x)?)
+            .map_err(|e| nf_error(p.image_nf(), e))?,
+    )
 }
 
 fn pb_value<F: NavigationFunction<N>, C: fovservo::CameraMap<N>, const N: usize>(
     p: &Pullback<F, C, N>,
     x: &Bound<'_, PyAny>,
 ) -> PyResult<f64> {
-    p.value(vecn::<N>("x", x)?).map_err(core_error)
+    p.value(vecn::<N>("x", x)?).map_err(|e| nf_error(p.image_nf(), e))
 }
 
 fn pb_gradient<'py, F: NavigationFunction<N>, C: fovservo::CameraMap<N>, const N: usize>(
@@ -991,7 +1010,11 @@ fn pb_gradient<'py, F: NavigationFunction<N>, C: fovservo::CameraMap<N>, const N
     p: &Pullback<F, C, N>,
     x: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    Ok(arr1(py, &p.gradient(vecn::<N>("x", x)?).map_err(core_error)?))
+    Ok(arr1(
+        py,
+        &p.gradient(vecn::<N>("x", x)?)
+            .map_err(|e| nf_error(p.image_nf(), e))?,
+    ))
 }
 
 fn pb_hessian<'py, F: NavigationFunction<N>, C: fovservo::CameraMap<N>, const N: usize>(
@@ -999,7 +1022,11 @@ fn pb_hessian<'py, F: NavigationFunction<N>, C: fovservo::CameraMap<N>, const N:
     p: &Pullback<F, C, N>,
     x: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    arr2(py, &p.hessian(vecn::<N>("x", x)?).map_err(core_error)?)
+    arr2(
+        py,
+        &p.hessian(vecn::<N>("x", x)?)
+            .map_err(|e| nf_error(p.image_nf(), e))?,
+    )
 }
 
 #[pymethods]

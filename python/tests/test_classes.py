@@ -254,8 +254,12 @@ def test_core_errors_are_value_errors_with_the_core_message():
     assert "behind" in rig.visibility([0.0, -3.0])
     assert rig.visibility([5.0, 1.0]) is not None and not rig.visible([5.0, 1.0])
     nf = fovservo.ChainNf(-0.5, 0.5, [0.0, 0.1, 0.0], 4.0, [-0.1, 0.15])
-    with pytest.raises(ValueError, match="constraint") as outside:
+    with pytest.raises(ValueError, match="violates") as outside:
         nf.value([0.2, 0.1])
+    assert "y2 − y1" in str(outside.value)  # the collar, in words
+    rig_point = [0.0, 20.0]  # a disparity of δ/x2 = 0.05 < the collar 0.1
+    with pytest.raises(ValueError, match="violates"):
+        fovservo.Pullback(rig, nf).value(rig_point)
     with pytest.raises(ValueError) as checked:
         nf.check([0.2, 0.1])
     assert str(checked.value) == str(outside.value)
