@@ -36,34 +36,64 @@ fn finite(x: f64) -> Value {
     }
 }
 
+/// CSV text of `header` and `records`, written by the `csv` crate (a
+/// field that needs quoting is quoted).
+pub fn csv_text(header: &[&str], records: impl IntoIterator<Item = Vec<String>>) -> String {
+    let mut w = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
+    // Writing to memory cannot fail.
+    let _ = w.write_record(header);
+    for r in records {
+        let _ = w.write_record(&r);
+    }
+    String::from_utf8_lossy(&w.into_inner().unwrap_or_default()).into_owned()
+}
+
 /// The CSV trace of all runs.
 pub fn trace_csv(runs: &[Run]) -> String {
-    let mut s = String::from("run,controller,t,x1,x2,v1,v2,y1,y2,phi,margin,u1,u2,energy,q1,q2\n");
-    for (i, r) in runs.iter().enumerate() {
-        for p in &r.trace {
-            let opt = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
-            let _ = writeln!(
-                s,
-                "{i},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                r.controller,
-                p.t,
-                p.x[0],
-                p.x[1],
-                p.v[0],
-                p.v[1],
-                p.y[0],
-                p.y[1],
+    let header = [
+        "run",
+        "controller",
+        "t",
+        "x1",
+        "x2",
+        "v1",
+        "v2",
+        "y1",
+        "y2",
+        "phi",
+        "margin",
+        "u1",
+        "u2",
+        "energy",
+        "q1",
+        "q2",
+    ];
+    let opt = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
+    let records = runs.iter().enumerate().flat_map(|(i, r)| {
+        r.trace.iter().map(move |p| {
+            vec![
+                i.to_string(),
+                r.controller.clone(),
+                p.t.to_string(),
+                p.x[0].to_string(),
+                p.x[1].to_string(),
+                p.v[0].to_string(),
+                p.v[1].to_string(),
+                p.y[0].to_string(),
+                p.y[1].to_string(),
                 opt(p.phi),
-                p.margin,
-                p.command[0],
-                p.command[1],
+                p.margin.to_string(),
+                p.command[0].to_string(),
+                p.command[1].to_string(),
                 opt(p.energy),
-                p.q[0],
-                p.q[1]
-            );
-        }
-    }
-    s
+                p.q[0].to_string(),
+                p.q[1].to_string(),
+            ]
+        })
+    });
+    csv_text(&header, records)
 }
 
 fn metrics_json(m: &Metrics, focal_px: Option<f64>) -> Value {
@@ -106,6 +136,7 @@ pub fn run_json(run: &Run, sim: &Simulation) -> Value {
         "controller": run.controller,
         "start": { "point": v2(start.point), "velocity": v2(start.velocity) },
         "outcome": r.outcome.as_str(),
+        "failure": r.failure.map(|f| json!({ "kind": f.kind().as_str(), "t": f.t(), "message": f.to_string() })),
         "exit": r.exit.map(|e| json!({ "t": e.t, "x": v2(e.x), "y": v2(e.y), "limit": e.limit.name() })),
         "final": {
             "t": r.last.t, "x": v2(r.last.x), "v": v2(r.last.v), "y": v2(r.last.y),
@@ -158,11 +189,17 @@ pub fn table(runs: &[Run], sim: &Simulation) -> String {
             crate::human::sci((r.result.last.y - goal).norm(), 2)
         );
     }
+    for r in runs {
+        if let Some(f) = r.result.failure {
+            let _ = writeln!(s, "start {} ({}): {f}", r.start, r.controller);
+        }
+    }
     let _ = write!(
         s,
         "\ntime: when the run converged (image error within {} and, for a second-order plant, at rest),\n\
       left the view (the crossing, located exactly), or was stopped at sim.t_end = {} s\n\
-      (outcome time_limit: still on its way).\n\
+      (outcome time_limit: still on its way), or where the integrator could not go on\n\
+      (outcome integration_failed).\n\
 min margin: the image's smallest distance to a field-of-view limit over the run, in normalised\n\
       image units (pixels / focal length; 0 = on the edge).\n\
 path ratio: length of the path / straight distance from start to goal (1 = a straight line).\n\

@@ -381,6 +381,22 @@ fn huge_counts_and_rates_are_refused_with_the_argument_named() {
             vec!["sweep", "paper-case1", "--max-speed", "1e308"],
             "--max-speed",
         ),
+        // Every start would be too stiff to integrate: refused first.
+        (
+            vec![
+                "simulate",
+                "paper-case1",
+                "--set",
+                "plant.friction=1e6",
+                "--set",
+                "plant.mass=1e-6",
+            ],
+            "plant.friction: 1e6 N s/m with plant.mass = 1e-6 kg is not allowed",
+        ),
+        (
+            vec!["sweep", "paper-case1", "--set", "sim.max_steps=0"],
+            "sim.max_steps",
+        ),
         // An option that cannot apply is refused, not ignored.
         (
             vec![
@@ -655,6 +671,20 @@ fn merge_refuses_shards_that_do_not_hold_exactly_their_range() {
             "rows, but its summary.json counts",
         ),
         (
+            "a malformed row",
+            Box::new(|d: &Path| {
+                edit(&d.join("s1/starts.csv"), |t| {
+                    let mut lines: Vec<String> = t.lines().map(String::from).collect();
+                    let mut f: Vec<String> = lines[2].split(',').map(String::from).collect();
+                    // t_end, after index, x, v, y, outcome, time_to_converge.
+                    f[9] = "\"1,5\"".into();
+                    lines[2] = f.join(",");
+                    lines.join("\n") + "\n"
+                })
+            }),
+            "starts.csv: line 3: column t_end: \"1,5\" is not a number",
+        ),
+        (
             "a row duplicated",
             Box::new(|d: &Path| {
                 edit(&d.join("s2/starts.csv"), |t| {
@@ -824,4 +854,260 @@ fn sigterm_stops_a_long_run_inside_a_start() {
     assert_eq!(o.status.code(), Some(143), "{}", stderr(&o));
     assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
     assert!(!dir.join("o").exists(), "an interrupted simulate left a folder");
+}
+
+/// A start the integrator cannot finish (here: over `sim.max_steps`) is an
+/// outcome of that start, counted and named in every table; the other
+/// starts go on, and shards of such a sweep merge.
+#[test]
+fn a_start_that_fails_to_integrate_is_an_outcome_of_that_start() {
+    let dir = scratch("failed-start");
+    // paper-case2's runs take 110 to 160 steps.
+    let set = ["--set", "sim.max_steps=120"];
+    let mut args = vec![
+        "sweep",
+        "paper-case2",
+        "--starts",
+        "random:30",
+        "--no-plots",
+        "--out",
+        "s",
+    ];
+    args.extend(set);
+    let o = run(&args, &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(text.contains("integration_failed"), "{text}");
+    assert!(!text.contains('{') && !text.contains("StepSize"), "{text}");
+    let v: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("s/summary.json")).unwrap()).unwrap();
+    let failed = v["outcomes"]["integration_failed"].as_u64().unwrap();
+    let converged = v["outcomes"]["converged"].as_u64().unwrap();
+    assert!(failed > 0 && converged > 0, "{}", v["outcomes"]);
+    assert_eq!(v["total"], 30);
+    assert_eq!(v["worst"]["integration_failed"]["failure"], "too_many_steps");
+    let rows = std::fs::read_to_string(dir.join("s/starts.csv")).unwrap();
+    assert!(rows.lines().next().unwrap().ends_with(",failure"));
+    let named = rows
+        .lines()
+        .filter(|l| l.contains(",integration_failed,") && l.ends_with(",too_many_steps"))
+        .count();
+    assert_eq!(named as u64, failed);
+    // Shards of it merge into the same counts.
+    for (i, out) in [("1/2", "a"), ("2/2", "b")] {
+        let mut args = vec![
+            "sweep",
+            "paper-case2",
+            "--starts",
+            "random:30",
+            "--no-plots",
+            "--quiet",
+            "--shard",
+            i,
+            "--out",
+            out,
+        ];
+        args.extend(set);
+        let o = run(&args, &dir);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let o = run(&["merge", "a", "b", "--no-plots", "--quiet", "--out", "m"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("m/summary.json")).unwrap()).unwrap();
+    assert_eq!(m["outcomes"], v["outcomes"]);
+    assert_eq!(
+        std::fs::read_to_string(dir.join("m/starts.csv")).unwrap(),
+        rows,
+        "merged rows differ from the unsharded sweep's"
+    );
+    // compare: a column of the table, counted per controller.
+    let mut args = vec![
+        "compare",
+        "paper-case2",
+        "--starts",
+        "random:8",
+        "--no-plots",
+        "--out",
+        "c",
+    ];
+    args.extend(set);
+    let o = run(&args, &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let md = std::fs::read_to_string(dir.join("c/compare.md")).unwrap();
+    assert!(md.contains("| integration failed % |"), "{md}");
+    let c: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("c/compare.json")).unwrap()).unwrap();
+    assert!(
+        c["controllers"][0]["outcomes"]["integration_failed"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
+    // simulate: the run's failure in its summary and in the table.
+    let mut args = vec!["simulate", "paper-case2", "--no-plots", "--out", "r"];
+    args.extend(set);
+    let o = run(&args, &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("r/summary.json")).unwrap()).unwrap();
+    let failures: Vec<&Value> = r["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|run| run["outcome"] == "integration_failed")
+        .collect();
+    assert!(!failures.is_empty());
+    for f in failures {
+        assert_eq!(f["failure"]["kind"], "too_many_steps");
+    }
+}
+
+/// SIGTERM stops sweep, compare and robustness like Ctrl-C (files whole,
+/// marked interrupted, exit 143).
+#[test]
+fn sigterm_is_handled_like_ctrl_c_by_sweep_compare_and_robustness() {
+    let dir = scratch("term");
+    for (args, file) in [
+        (
+            vec![
+                "sweep",
+                "paper-case1",
+                "--starts",
+                "random:400000",
+                "--quiet",
+                "--no-plots",
+                "--out",
+                "s",
+            ],
+            "s/summary.json",
+        ),
+        (
+            vec![
+                "compare",
+                "paper-case1",
+                "--starts",
+                "random:400000",
+                "--quiet",
+                "--no-plots",
+                "--out",
+                "c",
+            ],
+            "c/compare.json",
+        ),
+        (
+            vec![
+                "robustness",
+                "paper-case1",
+                "--error",
+                "baseline",
+                "--sizes=0,0.1",
+                "--starts",
+                "random:400000",
+                "--out",
+                "r",
+            ],
+            "r/robustness.json",
+        ),
+    ] {
+        let child = bin()
+            .args(&args)
+            .current_dir(&dir)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(2500));
+        signal(&child, "-TERM");
+        let o = wait_within(child, Duration::from_secs(60), &format!("{args:?} after SIGTERM"));
+        assert_eq!(o.status.code(), Some(143), "{args:?}: {}", stderr(&o));
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap();
+        assert_eq!(v["interrupted"], true, "{file}");
+        assert_no_debris(&dir);
+    }
+}
+
+/// A second Ctrl-C exits at once: a sweep stopped by the first one is
+/// drawing its basin maps (seconds in a debug build) when the second comes,
+/// and exits 130 right away without writing its set. compare and
+/// robustness exit 130 too, and never leave a torn file.
+#[test]
+fn a_second_ctrl_c_exits_at_once() {
+    let dir = scratch("second");
+    for (args, file) in [
+        (
+            vec![
+                "sweep",
+                "paper-case1",
+                "--starts",
+                "random:400000",
+                "--quiet",
+                "--out",
+                "s",
+            ],
+            "s/summary.json",
+        ),
+        (
+            vec![
+                "compare",
+                "paper-case1",
+                "--starts",
+                "random:400000",
+                "--quiet",
+                "--out",
+                "c",
+            ],
+            "c/compare.json",
+        ),
+        (
+            vec![
+                "robustness",
+                "paper-case1",
+                "--error",
+                "baseline",
+                "--sizes=0,0.1",
+                "--starts",
+                "random:400000",
+                "--out",
+                "r",
+            ],
+            "r/robustness.json",
+        ),
+    ] {
+        let child = bin()
+            .args(&args)
+            .current_dir(&dir)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(2500));
+        signal(&child, "-INT");
+        std::thread::sleep(Duration::from_millis(300));
+        let second = Instant::now();
+        let _ = Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status();
+        let o = wait_within(
+            child,
+            Duration::from_secs(30),
+            &format!("{args:?} after two Ctrl-C"),
+        );
+        assert_eq!(o.status.code(), Some(130), "{args:?}: {}", stderr(&o));
+        assert!(
+            second.elapsed() < Duration::from_secs(10),
+            "{args:?}: {:?} after the second Ctrl-C",
+            second.elapsed()
+        );
+        let path = dir.join(file);
+        if args[0] == "sweep" {
+            assert!(
+                !path.exists(),
+                "the sweep went on writing its set after the second Ctrl-C"
+            );
+        } else if path.exists() {
+            let v: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            assert_eq!(v["interrupted"], true, "{file}");
+        }
+    }
 }

@@ -20,7 +20,7 @@ use fovservo::stereo::{StereoPullback, Vec3};
 use fovservo::{NavigationFunction, Vec2, VecN};
 use rayon::prelude::*;
 
-use crate::closed_loop::{Outcome, RunError, RunResult, Start};
+use crate::closed_loop::{FailureKind, Outcome, RunError, RunResult, Start};
 use crate::noise::Gaussian;
 use crate::scenario::{AnyLoop, Model};
 use crate::stereo::StereoLoop;
@@ -337,24 +337,46 @@ pub struct Row<const N: usize = 2> {
     /// Largest disagreement of the two measured rows \[px\] (a sampled
     /// stereo camera; empty otherwise).
     pub max_row_disagreement_px: Option<f64>,
+    /// Why the integration failed ([`Outcome::IntegrationFailed`]).
+    pub failure: Option<FailureKind>,
 }
 
 /// The columns of `starts.csv` after the start, its velocity and its image.
-const ROW_COLUMNS: &str = "outcome,time_to_converge,t_end,min_margin,min_one_minus_phi,path_ratio,certificate_held,exit_limit,final_image_error,shield_frames,shield_scaled,shield_min_factor,shield_energy_not_kept,shield_no_safe_command,max_row_disagreement_px";
-
-/// The number of those columns.
-const ROW_TAIL: usize = 15;
+const ROW_COLUMNS: [&str; 16] = [
+    "outcome",
+    "time_to_converge",
+    "t_end",
+    "min_margin",
+    "min_one_minus_phi",
+    "path_ratio",
+    "certificate_held",
+    "exit_limit",
+    "final_image_error",
+    "shield_frames",
+    "shield_scaled",
+    "shield_min_factor",
+    "shield_energy_not_kept",
+    "shield_no_safe_command",
+    "max_row_disagreement_px",
+    "failure",
+];
 
 impl<const N: usize> Row<N> {
-    /// The CSV header: `index,x1..xN,v1..vN,y1..yN,outcome,…`.
-    pub fn header() -> String {
-        let mut h = String::from("index");
+    /// The column names: `index,x1..xN,v1..vN,y1..yN,outcome,…`.
+    pub fn columns() -> Vec<String> {
+        let mut h = vec![String::from("index")];
         for name in ["x", "v", "y"] {
             for k in 1..=N {
-                h.push_str(&format!(",{name}{k}"));
+                h.push(format!("{name}{k}"));
             }
         }
-        format!("{h},{ROW_COLUMNS}")
+        h.extend(ROW_COLUMNS.iter().map(|c| c.to_string()));
+        h
+    }
+
+    /// The CSV header line (no newline).
+    pub fn header() -> String {
+        Self::columns().join(",")
     }
 
     /// The row from a run.
@@ -386,11 +408,13 @@ impl<const N: usize> Row<N> {
             shield: r.metrics.shield.map(ShieldCounts::from_report),
             failed_solves: r.metrics.failed_solves,
             max_row_disagreement_px: r.metrics.max_row_disagreement_px,
+            failure: r.failure.map(|f| f.kind()),
         }
     }
 
-    /// The row as one CSV line (no newline); floats round-trip exactly.
-    pub fn to_csv(&self) -> String {
+    /// The row's fields, in the order of [`Row::columns`]; floats
+    /// round-trip exactly, an absent value is empty.
+    pub fn record(&self) -> Vec<String> {
         let o = opt_text;
         let mut fields = vec![self.index.to_string()];
         for v in [self.start.point, self.start.velocity, self.image] {
@@ -409,16 +433,58 @@ impl<const N: usize> Row<N> {
         ]);
         fields.extend(shield_text(self.shield));
         fields.push(o(self.max_row_disagreement_px));
-        fields.join(",")
+        fields.push(self.failure.map(|f| f.as_str()).unwrap_or("").to_string());
+        fields
+    }
+
+    /// The row as one CSV line (no newline), as [`RowWriter`] writes it.
+    pub fn to_csv(&self) -> String {
+        let mut w = csv::WriterBuilder::new()
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_writer(Vec::new());
+        // Writing to memory cannot fail.
+        let _ = w.write_record(self.record());
+        let bytes = w.into_inner().unwrap_or_default();
+        String::from_utf8_lossy(&bytes).trim_end_matches('\n').to_string()
     }
 
     /// Parses a line written by [`Row::to_csv`].
     ///
     /// # Errors
-    /// A message naming the bad field.
-    pub fn from_csv(line: &str) -> Result<Self, String> {
-        let f = Fields::split(line, 1 + 3 * N + ROW_TAIL)?;
-        let vector = |at: usize| -> Result<VecN<N>, String> {
+    /// A [`RowError`] naming the bad column.
+    pub fn from_csv(line: &str) -> Result<Self, RowError> {
+        let mut r = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .from_reader(line.as_bytes());
+        let mut record = csv::StringRecord::new();
+        match r.read_record(&mut record) {
+            Ok(true) => Self::from_record(&record),
+            Ok(false) => Err(RowError::FieldCount {
+                expected: Self::columns().len(),
+                got: 0,
+            }),
+            Err(e) => Err(RowError::Csv(e.to_string())),
+        }
+    }
+
+    /// The row of a CSV record of [`Row::columns`].
+    ///
+    /// # Errors
+    /// A [`RowError`] naming the bad column.
+    pub fn from_record(record: &csv::StringRecord) -> Result<Self, RowError> {
+        let columns = Self::columns();
+        if record.len() != columns.len() {
+            return Err(RowError::FieldCount {
+                expected: columns.len(),
+                got: record.len(),
+            });
+        }
+        let f = Fields {
+            record,
+            columns: &columns,
+        };
+        let vector = |at: usize| -> Result<VecN<N>, RowError> {
             let mut v = VecN::<N>::zeros();
             for k in 0..N {
                 v[k] = f.num(at + k)?;
@@ -444,37 +510,228 @@ impl<const N: usize> Row<N> {
             final_image_error: f.num(t + 8)?,
             shield: f.shield(t + 9)?,
             max_row_disagreement_px: f.opt(t + 14)?,
+            failure: f.failure(t + 15)?,
             // Not a CSV column; compare reports it per controller.
             failed_solves: 0,
         })
     }
 }
 
-/// The fields of one `starts.csv` line, with readers that name the bad
-/// field (shared by the planar and the stereo rows).
-pub(crate) struct Fields<'a>(Vec<&'a str>);
+/// Why a `starts.csv` row cannot be read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RowError {
+    /// Not as many fields as columns.
+    #[error("expected {expected} fields, got {got}")]
+    FieldCount {
+        /// Columns of the header.
+        expected: usize,
+        /// Fields of the row.
+        got: usize,
+    },
+    /// A field that must be a number.
+    #[error("column {column}: {value:?} is not a number")]
+    NotANumber {
+        /// The column's name.
+        column: String,
+        /// The field.
+        value: String,
+    },
+    /// A field that must be a whole number.
+    #[error("column {column}: {value:?} is not a whole number ≥ 0")]
+    NotACount {
+        /// The column's name.
+        column: String,
+        /// The field.
+        value: String,
+    },
+    /// A field that must be one of a few names.
+    #[error("column {column}: {value:?} is not one of {allowed}")]
+    NotAName {
+        /// The column's name.
+        column: String,
+        /// The field.
+        value: String,
+        /// The names allowed.
+        allowed: String,
+    },
+    /// The CSV itself is malformed (quoting, encoding).
+    #[error("{0}")]
+    Csv(String),
+}
 
-impl<'a> Fields<'a> {
-    /// Splits a line that must have `n` fields.
-    pub(crate) fn split(line: &'a str, n: usize) -> Result<Self, String> {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() == n {
-            Ok(Self(f))
-        } else {
-            Err(format!("expected {n} fields, got {}", f.len()))
+/// Why a `starts.csv` file cannot be read: the line and what is wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// A row that is not a row of this kind of sweep.
+    #[error("line {line}: {error}")]
+    Row {
+        /// 1-based line of the file.
+        line: u64,
+        /// What is wrong.
+        error: RowError,
+    },
+    /// The header is not the one this kind of row writes.
+    #[error("line 1: the header does not match {expected:?}: the file holds another kind of sweep (planar or stereo) or comes from another fovservo version")]
+    Header {
+        /// The header expected.
+        expected: String,
+    },
+    /// The file could not be read.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+}
+
+impl ReadError {
+    fn of_csv(e: csv::Error) -> Self {
+        let line = e.position().map_or(0, csv::Position::line);
+        let message = e.to_string();
+        match e.into_kind() {
+            csv::ErrorKind::Io(e) => ReadError::Io(e),
+            csv::ErrorKind::UnequalLengths {
+                expected_len, len, ..
+            } => ReadError::Row {
+                line,
+                error: RowError::FieldCount {
+                    expected: expected_len as usize,
+                    got: len as usize,
+                },
+            },
+            csv::ErrorKind::Utf8 { .. } => ReadError::Row {
+                line,
+                error: RowError::Csv("not valid UTF-8".into()),
+            },
+            _ => ReadError::Row {
+                line,
+                error: RowError::Csv(message),
+            },
         }
+    }
+}
+
+/// Writes `starts.csv`: the header, then one row at a time.
+pub struct RowWriter<W: std::io::Write> {
+    out: csv::Writer<W>,
+}
+
+impl<W: std::io::Write> RowWriter<W> {
+    /// A writer of rows of kind `R` into `w`; writes the header.
+    ///
+    /// # Errors
+    /// The write error.
+    pub fn new<R: SweepRow>(w: W) -> std::io::Result<Self> {
+        let mut out = csv::WriterBuilder::new()
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_writer(w);
+        out.write_record(R::columns()).map_err(io_error)?;
+        Ok(Self { out })
+    }
+
+    /// Writes one row.
+    ///
+    /// # Errors
+    /// The write error.
+    pub fn write<R: SweepRow>(&mut self, row: &R) -> std::io::Result<()> {
+        self.out.write_record(row.record()).map_err(io_error)
+    }
+
+    /// Flushes and hands back the inner writer.
+    ///
+    /// # Errors
+    /// The write error.
+    pub fn finish(self) -> std::io::Result<W> {
+        self.out.into_inner().map_err(|e| e.into_error())
+    }
+}
+
+fn io_error(e: csv::Error) -> std::io::Error {
+    let message = e.to_string();
+    match e.into_kind() {
+        csv::ErrorKind::Io(e) => e,
+        _ => std::io::Error::other(message),
+    }
+}
+
+/// Reads the rows of a `starts.csv` in file order, each with its line;
+/// checks the header first.
+///
+/// # Errors
+/// The first line that is not a row of kind `R`, or a read error.
+pub fn read_rows<R: SweepRow>(
+    input: impl std::io::Read,
+    mut each: impl FnMut(u64, R) -> Result<(), String>,
+) -> Result<(), ReadOrCheck> {
+    let mut r = csv::ReaderBuilder::new().has_headers(true).from_reader(input);
+    let header = r
+        .headers()
+        .map_err(|e| ReadOrCheck::Read(ReadError::of_csv(e)))?
+        .clone();
+    let expected = R::columns();
+    if header.iter().ne(expected.iter().map(String::as_str)) {
+        return Err(ReadOrCheck::Read(ReadError::Header {
+            expected: expected.join(","),
+        }));
+    }
+    let mut record = csv::StringRecord::new();
+    loop {
+        match r.read_record(&mut record) {
+            Ok(false) => return Ok(()),
+            Ok(true) => {
+                let line = record.position().map_or(0, csv::Position::line);
+                let row = R::from_record(&record)
+                    .map_err(|error| ReadOrCheck::Read(ReadError::Row { line, error }))?;
+                each(line, row).map_err(|message| ReadOrCheck::Check { line, message })?;
+            }
+            Err(e) => return Err(ReadOrCheck::Read(ReadError::of_csv(e))),
+        }
+    }
+}
+
+/// What stopped [`read_rows`]: the file, or the caller's check of a row.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadOrCheck {
+    /// The file is not a `starts.csv` of this kind.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// The caller refused the row at `line`.
+    #[error("line {line}: {message}")]
+    Check {
+        /// 1-based line.
+        line: u64,
+        /// Why.
+        message: String,
+    },
+}
+
+/// The fields of one `starts.csv` record, with readers that name the bad
+/// column (shared by the planar and the stereo rows).
+struct Fields<'a> {
+    record: &'a csv::StringRecord,
+    columns: &'a [String],
+}
+
+impl Fields<'_> {
+    fn get(&self, i: usize) -> &str {
+        self.record.get(i).unwrap_or("")
+    }
+
+    fn column(&self, i: usize) -> String {
+        self.columns
+            .get(i)
+            .cloned()
+            .unwrap_or_else(|| format!("{}", i + 1))
     }
 
     /// A number.
-    pub(crate) fn num(&self, i: usize) -> Result<f64, String> {
-        self.0[i]
-            .parse::<f64>()
-            .map_err(|_| format!("field {i} ({:?}) is not a number", self.0[i]))
+    fn num(&self, i: usize) -> Result<f64, RowError> {
+        self.get(i).parse::<f64>().map_err(|_| RowError::NotANumber {
+            column: self.column(i),
+            value: self.get(i).to_string(),
+        })
     }
 
     /// A number or empty.
-    pub(crate) fn opt(&self, i: usize) -> Result<Option<f64>, String> {
-        if self.0[i].is_empty() {
+    fn opt(&self, i: usize) -> Result<Option<f64>, RowError> {
+        if self.get(i).is_empty() {
             Ok(None)
         } else {
             self.num(i).map(Some)
@@ -482,40 +739,70 @@ impl<'a> Fields<'a> {
     }
 
     /// A whole number.
-    pub(crate) fn count(&self, i: usize) -> Result<usize, String> {
-        self.0[i]
-            .parse::<usize>()
-            .map_err(|_| format!("field {i} ({:?}) is not a count", self.0[i]))
+    fn count(&self, i: usize) -> Result<usize, RowError> {
+        self.get(i).parse::<usize>().map_err(|_| RowError::NotACount {
+            column: self.column(i),
+            value: self.get(i).to_string(),
+        })
+    }
+
+    fn not_a_name(&self, i: usize, allowed: &[&str]) -> RowError {
+        RowError::NotAName {
+            column: self.column(i),
+            value: self.get(i).to_string(),
+            allowed: allowed.join(", "),
+        }
     }
 
     /// An outcome name.
-    pub(crate) fn outcome(&self, i: usize) -> Result<Outcome, String> {
-        Outcome::parse(self.0[i]).ok_or_else(|| format!("unknown outcome {:?}", self.0[i]))
+    fn outcome(&self, i: usize) -> Result<Outcome, RowError> {
+        Outcome::parse(self.get(i)).ok_or_else(|| {
+            let all: Vec<&str> = Outcome::ALL.iter().map(Outcome::as_str).collect();
+            self.not_a_name(i, &all)
+        })
     }
 
     /// `true`, `false` or empty.
-    pub(crate) fn flag(&self, i: usize) -> Result<Option<bool>, String> {
-        match self.0[i] {
+    fn flag(&self, i: usize) -> Result<Option<bool>, RowError> {
+        match self.get(i) {
             "" => Ok(None),
             "true" => Ok(Some(true)),
             "false" => Ok(Some(false)),
-            o => Err(format!("bad certificate {o:?}")),
+            _ => Err(self.not_a_name(i, &["true", "false", "empty"])),
         }
     }
 
     /// A FOV limit's name ([`fovservo::FovLimit::name`]) or empty.
-    pub(crate) fn limit(&self, i: usize) -> Result<Option<&'static str>, String> {
-        match self.0[i] {
+    fn limit(&self, i: usize) -> Result<Option<&'static str>, RowError> {
+        match self.get(i) {
             "" => Ok(None),
             l => fovservo::FovLimit::parse(l)
                 .map(|limit| Some(limit.name()))
-                .ok_or_else(|| format!("unknown limit {l:?}")),
+                .ok_or_else(|| self.not_a_name(i, &["a FOV limit (y1<ymin, …)", "empty"])),
+        }
+    }
+
+    /// A failure's name ([`FailureKind::as_str`]) or empty.
+    fn failure(&self, i: usize) -> Result<Option<FailureKind>, RowError> {
+        match self.get(i) {
+            "" => Ok(None),
+            l => FailureKind::parse(l).map(Some).ok_or_else(|| {
+                self.not_a_name(
+                    i,
+                    &[
+                        "step_size_underflow",
+                        "undefined_dynamics",
+                        "too_many_steps",
+                        "empty",
+                    ],
+                )
+            }),
         }
     }
 
     /// The shield's counts from fields i..i+5, or empty.
-    pub(crate) fn shield(&self, i: usize) -> Result<Option<ShieldCounts>, String> {
-        if self.0[i].is_empty() {
+    fn shield(&self, i: usize) -> Result<Option<ShieldCounts>, RowError> {
+        if self.get(i).is_empty() {
             Ok(None)
         } else {
             Ok(Some(ShieldCounts {
@@ -577,19 +864,19 @@ pub(crate) fn shield_text(s: Option<ShieldCounts>) -> [String; 5] {
 }
 
 /// What the summary and the shard merge read from a row of any rig: its
-/// fields and its `starts.csv` line.
+/// fields and its `starts.csv` record.
 pub trait SweepRow: Copy + Send + Sized {
-    /// The `starts.csv` header.
-    fn header() -> String;
+    /// The `starts.csv` column names.
+    fn columns() -> Vec<String>;
     /// Index of the start in the sweep.
     fn index(&self) -> usize;
-    /// The row as one CSV line; floats round-trip exactly.
-    fn to_csv_line(&self) -> String;
-    /// Parses a line written by [`SweepRow::to_csv_line`].
+    /// The row's fields; floats round-trip exactly.
+    fn record(&self) -> Vec<String>;
+    /// Parses a record written from [`SweepRow::record`].
     ///
     /// # Errors
-    /// A message naming the bad field.
-    fn from_csv_line(line: &str) -> Result<Self, String>;
+    /// A [`RowError`] naming the bad column.
+    fn from_record(record: &csv::StringRecord) -> Result<Self, RowError>;
     /// How it ended.
     fn outcome(&self) -> Outcome;
     /// First time within the goal tolerance.
@@ -611,17 +898,17 @@ pub trait SweepRow: Copy + Send + Sized {
 }
 
 impl<const N: usize> SweepRow for Row<N> {
-    fn header() -> String {
-        Row::<N>::header()
+    fn columns() -> Vec<String> {
+        Row::<N>::columns()
     }
     fn index(&self) -> usize {
         self.index
     }
-    fn to_csv_line(&self) -> String {
-        self.to_csv()
+    fn record(&self) -> Vec<String> {
+        Row::record(self)
     }
-    fn from_csv_line(line: &str) -> Result<Self, String> {
-        Row::<N>::from_csv(line)
+    fn from_record(record: &csv::StringRecord) -> Result<Self, RowError> {
+        Row::<N>::from_record(record)
     }
     fn outcome(&self) -> Outcome {
         self.outcome
@@ -781,8 +1068,9 @@ pub struct Worst<R = Row> {
 pub struct Summary<R = Row> {
     /// Rows seen.
     pub total: u64,
-    /// Counts by outcome: converged, left_fov, behind_camera, time_limit.
-    pub outcomes: [u64; 4],
+    /// Counts by outcome, in the order of [`Outcome::ALL`]: converged,
+    /// left_fov, behind_camera, time_limit, integration_failed.
+    pub outcomes: [u64; 5],
     /// Time to converge of converged starts.
     pub time_to_converge: Histogram,
     /// Smallest FOV margin of each start.
@@ -804,7 +1092,7 @@ pub struct Summary<R = Row> {
     /// Exits among certified starts (must be 0 for the NF law).
     pub certified_exits: u64,
     /// Worst start of each outcome (same order as `outcomes`).
-    pub worst: [Option<Worst<R>>; 4],
+    pub worst: [Option<Worst<R>>; 5],
     /// Shield: frames seen, frames scaled, starts with a scaled frame,
     /// frames with [`fovservo::control::ShieldEvent::EnergyNotKept`], frames
     /// with [`fovservo::control::ShieldEvent::NoSafeCommand`], starts with such a frame.
@@ -825,6 +1113,7 @@ pub fn outcome_index(o: Outcome) -> usize {
         Outcome::LeftFov => 1,
         Outcome::BehindCamera => 2,
         Outcome::TimeLimit => 3,
+        Outcome::IntegrationFailed => 4,
     }
 }
 
@@ -832,7 +1121,7 @@ impl<R> Default for Summary<R> {
     fn default() -> Self {
         Self {
             total: 0,
-            outcomes: [0; 4],
+            outcomes: [0; 5],
             time_to_converge: Histogram::default(),
             min_margin: Histogram::default(),
             worst_margin: None,
@@ -863,15 +1152,17 @@ impl<R: SweepRow> Summary<R> {
             self.path_ratio.add(r.path_ratio());
         }
         let exited = matches!(outcome, Outcome::LeftFov | Outcome::BehindCamera);
+        let failed = outcome == Outcome::IntegrationFailed;
         let min_margin = r.min_margin();
-        if !exited {
+        // A failed run's end is where the integrator stopped, not a result.
+        if !exited && !failed {
             self.final_image_error.add(r.final_image_error());
             self.min_margin.add(min_margin);
             self.worst_margin = Some(self.worst_margin.map_or(min_margin, |w| w.min(min_margin)));
         }
         match r.min_one_minus_phi() {
             Some(v) => self.min_one_minus_phi.add(v),
-            None if !exited => self.left_safe_set += 1,
+            None if !exited && !failed => self.left_safe_set += 1,
             None => {}
         }
         match r.certificate_held() {
@@ -897,13 +1188,14 @@ impl<R: SweepRow> Summary<R> {
             let min = c.min_factor;
             self.shield_min_factor = Some(self.shield_min_factor.map_or(min, |m| m.min(min)));
         }
-        if r.certificate_held() == Some(true) && !exited && r.min_one_minus_phi().is_none() {
+        if r.certificate_held() == Some(true) && !exited && !failed && r.min_one_minus_phi().is_none() {
             self.certified_left_safe_set += 1;
         }
-        // Worst: slowest convergence; earliest exit; largest remaining error.
+        // Worst: slowest convergence; earliest exit or failure; largest
+        // remaining error.
         let value = match outcome {
             Outcome::Converged => r.time_to_converge().unwrap_or(r.t_end()),
-            Outcome::LeftFov | Outcome::BehindCamera => -r.t_end(),
+            Outcome::LeftFov | Outcome::BehindCamera | Outcome::IntegrationFailed => -r.t_end(),
             Outcome::TimeLimit => r.final_image_error(),
         };
         if self.worst[k].is_none_or(|w| value > w.value) {
@@ -1064,6 +1356,128 @@ mod tests {
             let back = Row::from_csv(&row.to_csv()).unwrap();
             assert_eq!(row, back);
         }
+    }
+
+    #[test]
+    fn a_start_that_fails_to_integrate_is_an_outcome_not_the_end_of_the_sweep() {
+        let s = Scenario::load("paper-case1").unwrap();
+        let mut sim = s.simulation().unwrap();
+        // paper-case1's runs take some 700 steps: 30 cuts every one.
+        sim.settings.max_steps = Some(30);
+        let lp = sim.closed_loop();
+        let starts = Starts::new(
+            &sim.model,
+            StartSpec {
+                layout: Layout::Random(5),
+                space: Space::Task,
+                seed: 2,
+                max_speed: 0.0,
+            },
+        );
+        let mut rows = Vec::new();
+        let stopped = run(&lp, &starts, 0..5, &AtomicBool::new(false), |r, _| {
+            rows.extend_from_slice(r)
+        })
+        .unwrap();
+        assert!(!stopped);
+        assert_eq!(rows.len(), 5);
+        let mut summary = Summary::default();
+        for r in &rows {
+            assert_eq!(r.outcome, Outcome::IntegrationFailed);
+            assert_eq!(r.failure, Some(FailureKind::TooManySteps));
+            assert!(r.t_end > 0.0 && r.t_end < sim.settings.t_end);
+            assert_eq!(Row::from_csv(&r.to_csv()).unwrap(), *r);
+            summary.add(r);
+        }
+        assert_eq!(summary.outcomes, [0, 0, 0, 0, 5]);
+        assert!(summary.worst[4].is_some());
+        // Failed runs are not results: no final error, no margin counted.
+        assert!(summary.final_image_error.is_empty() && summary.worst_margin.is_none());
+    }
+
+    #[test]
+    fn starts_csv_is_read_by_a_csv_reader_that_names_the_line_and_column() {
+        let s = Scenario::load("paper-case2").unwrap();
+        let sim = s.simulation().unwrap();
+        let lp = sim.closed_loop();
+        let starts = Starts::new(
+            &sim.model,
+            StartSpec {
+                layout: Layout::Random(3),
+                space: Space::Task,
+                seed: 1,
+                max_speed: 0.0,
+            },
+        );
+        let mut rows: Vec<Row> = Vec::new();
+        run(&lp, &starts, 0..3, &AtomicBool::new(false), |r, _| {
+            rows.extend_from_slice(r)
+        })
+        .unwrap();
+        let mut w = RowWriter::new::<Row>(Vec::new()).unwrap();
+        for r in &rows {
+            w.write(r).unwrap();
+        }
+        let text = String::from_utf8(w.finish().unwrap()).unwrap();
+        let mut back = Vec::new();
+        read_rows::<Row>(text.as_bytes(), |_, r| {
+            back.push(r);
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(back, rows);
+        let lines: Vec<&str> = text.lines().collect();
+        let spoil = |k: usize, with: String| {
+            let mut l = lines.clone();
+            l[k] = &with;
+            let t = l.join("\n") + "\n";
+            read_rows::<Row>(t.as_bytes(), |_, _| Ok(()))
+                .unwrap_err()
+                .to_string()
+        };
+        // Field 8 (after index, x, v, y and outcome) is time_to_converge.
+        let with_field = |k: usize, value: &str| {
+            let mut f: Vec<&str> = lines[k].split(',').collect();
+            f[8] = value;
+            f.join(",")
+        };
+        let e = spoil(2, with_field(2, "x"));
+        assert!(
+            e.starts_with("line 3: column time_to_converge: \"x\" is not a number"),
+            "{e}"
+        );
+        // A quoted field with a comma is one field (the count still
+        // matches), and still not a number.
+        let e = spoil(1, with_field(1, "\"1,5\""));
+        assert!(
+            e.starts_with("line 2: column time_to_converge: \"1,5\" is not a number"),
+            "{e}"
+        );
+        // A row cut short.
+        let e = spoil(3, lines[3][..lines[3].len() / 2].to_string());
+        assert!(e.starts_with("line 4: expected"), "{e}");
+        // An unknown outcome, with the names allowed.
+        let e = spoil(1, lines[1].replacen(",converged,", ",arrived,", 1));
+        assert!(
+            e.contains("column outcome: \"arrived\" is not one of converged, left_fov"),
+            "{e}"
+        );
+        // Another kind of sweep's header.
+        let e = read_rows::<Row<3>>(text.as_bytes(), |_, _| Ok(()))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("line 1: the header"), "{e}");
+        // The caller's check is reported at its line too.
+        let e = read_rows::<Row>(text.as_bytes(), |_, r| {
+            if r.index == 1 {
+                Err("no".into())
+            } else {
+                Ok(())
+            }
+        })
+        .unwrap_err()
+        .to_string();
+        assert_eq!(e, "line 3: no");
     }
 
     #[test]

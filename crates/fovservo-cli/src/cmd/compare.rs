@@ -120,7 +120,10 @@ impl Tally {
     pub fn add<const N: usize>(&mut self, row: &sweep::Row<N>, start_margin: Option<f64>) {
         self.failed_solves += row.failed_solves as u64;
         self.starts_with_failures += u64::from(row.failed_solves > 0);
-        let stayed = !matches!(row.outcome, Outcome::LeftFov | Outcome::BehindCamera);
+        let stayed = !matches!(
+            row.outcome,
+            Outcome::LeftFov | Outcome::BehindCamera | Outcome::IntegrationFailed
+        );
         if let (true, Some(start)) = (stayed, start_margin) {
             if start.is_finite() && row.min_margin.is_finite() {
                 let lost = (start - row.min_margin).max(0.0);
@@ -261,8 +264,8 @@ pub fn run(args: Args) -> ExitCode {
         if args.shield_classical { " --shield-classical" } else { "" },
         args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
     );
-    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | time to converge, median [s] | 95th pct [s] | largest FOV margin lost | path ratio, median | certified starts | exits among certified | failed solves |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | integration failed % | time to converge, median [s] | 95th pct [s] | largest FOV margin lost | path ratio, median | certified starts | exits among certified | failed solves |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for v in &results {
         let cert = &v["certificate"];
         let certified = cert["held"].as_u64().unwrap_or(0) + cert["failed"].as_u64().unwrap_or(0);
@@ -276,12 +279,13 @@ pub fn run(args: Args) -> ExitCode {
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} | {} |",
             v["name"].as_str().unwrap_or(""),
             pct(v, "converged"),
             pct(v, "left_fov"),
             pct(v, "behind_camera"),
             pct(v, "time_limit"),
+            pct(v, "integration_failed"),
             num(&v["time_to_converge"]["p50"]),
             num(&v["time_to_converge"]["p95"]),
             v["largest_fov_margin_lost"]
@@ -299,7 +303,8 @@ pub fn run(args: Args) -> ExitCode {
     let _ = writeln!(
         md,
         "\nColumns: the shares of the starts by outcome; **time limit**: still on its way to the goal when the \
-simulation's end time (sim.t_end) came. **Time to converge** over the converged starts, {}. \
+simulation's end time (sim.t_end) came; **integration failed**: the integrator could not go on (too stiff or \
+undefined dynamics; the run up to there is counted, the reason is in the worst start's `failure`). **Time to converge** over the converged starts, {}. \
 **Largest FOV margin lost**: how much closer to a field-of-view limit than at its start any run that stayed in view went, \
 in normalised image units (pixels / focal length; 0 = never closer than it started). **Path ratio**: path length / \
 straight distance from start to goal. **Certified starts**: starts whose energy certificate of the second-order NF law \
@@ -502,19 +507,20 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
     let mut s = format!("{name}: {} starts\n", args.start.starts);
     let _ = writeln!(
         s,
-        "{:<20} {:>10} {:>9} {:>9} {:>11} {:>12}",
-        "controller", "converged", "left_fov", "behind", "time_limit", "median t [s]"
+        "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>12}",
+        "controller", "converged", "left_fov", "behind", "time_limit", "failed", "median t [s]"
     );
     for c in &contenders {
         let o = &c["outcomes"];
         let _ = writeln!(
             s,
-            "{:<20} {:>10} {:>9} {:>9} {:>11} {:>12}",
+            "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>12}",
             c["controller"].as_str().unwrap_or(""),
             o["converged"].as_u64().unwrap_or(0),
             o["left_fov"].as_u64().unwrap_or(0),
             o["behind_camera"].as_u64().unwrap_or(0),
             o["time_limit"].as_u64().unwrap_or(0),
+            o["integration_failed"].as_u64().unwrap_or(0),
             c["time_to_converge"]["p50"]
                 .as_f64()
                 .map_or("-".into(), |t| format!("{t:.3}"))

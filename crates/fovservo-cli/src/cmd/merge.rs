@@ -8,7 +8,7 @@ use std::io::{self, BufRead, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use fovservo_sim::sweep::{Row, Summary, SweepRow};
+use fovservo_sim::sweep::{Row, RowWriter, Summary, SweepRow};
 use fovservo_sim::AnyScenario;
 use serde_json::{json, Value};
 
@@ -157,39 +157,25 @@ fn read_shard<R: CsvRow>(d: &Path, rows: &mut Vec<R>) -> Result<Shard, String> {
     let f = std::fs::File::open(&csv_path).map_err(|e| format!("{}: {e}", csv_path.display()))?;
     let mut last: Option<usize> = None;
     let mut count = 0u64;
-    for (n, line) in io::BufReader::new(f).lines().enumerate() {
-        let at = || format!("{} line {}", csv_path.display(), n + 1);
-        let line = line.map_err(|e| format!("{}: {e}", at()))?;
-        if n == 0 {
-            if line != R::header() {
-                return Err(format!(
-                    "{}: its header does not match the first shard's: the folders hold different kinds of sweep (planar and stereo), or come from different fovservo versions",
-                    csv_path.display()
-                ));
-            }
-            continue;
-        }
-        let r = R::from_csv_line(&line).map_err(|e| format!("{}: {e}", at()))?;
+    fovservo_sim::sweep::read_rows(io::BufReader::new(f), |_, r: R| {
         let i = r.index();
         if (i as u64) < range.0 || (i as u64) >= range.1 {
             return Err(format!(
-                "{}: start {i} is outside this shard's range {}..{} (rows of another shard?)",
-                at(),
-                range.0,
-                range.1
+                "start {i} is outside this shard's range {}..{} (rows of another shard?)",
+                range.0, range.1
             ));
         }
-        if last.is_some_and(|l| i <= l) {
+        if let Some(l) = last.filter(|&l| i <= l) {
             return Err(format!(
-                "{}: start {i} after start {}: rows must be in increasing order, each once",
-                at(),
-                last.unwrap_or(0)
+                "start {i} after start {l}: rows must be in increasing order, each once"
             ));
         }
         last = Some(i);
         count += 1;
         rows.push(r);
-    }
+        Ok(())
+    })
+    .map_err(|e| format!("{}: {e}", csv_path.display()))?;
     if count != total {
         return Err(format!(
             "{}: {count} rows, but its summary.json counts {total} starts: the file was cut or edited",
@@ -279,11 +265,11 @@ fn merge<R: CsvRow>(args: Args) -> ExitCode {
     let write_csv = || -> Result<PathBuf, String> {
         let file = outdir.create_file("starts.csv")?;
         let shown = |e: io::Error| format!("{}: {e}", args.out.join("starts.csv").display());
-        let mut w = BufWriter::new(file);
-        writeln!(w, "{}", R::header()).map_err(shown)?;
+        let mut w = RowWriter::new::<R>(BufWriter::new(file)).map_err(shown)?;
         for r in &rows {
-            writeln!(w, "{}", r.to_csv_line()).map_err(shown)?;
+            w.write(r).map_err(shown)?;
         }
+        let mut w = w.finish().map_err(shown)?;
         w.flush().map_err(shown)?;
         w.get_ref().sync_all().map_err(shown)?;
         Ok(outdir.path().join("starts.csv"))

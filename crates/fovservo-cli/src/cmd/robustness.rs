@@ -66,6 +66,8 @@ pub struct Point {
     pub converged: f64,
     /// Fraction that left the view.
     pub left: f64,
+    /// Fraction whose integration failed.
+    pub failed: f64,
     /// Median final image error of the starts that stayed in view.
     pub median_error: Option<f64>,
 }
@@ -79,6 +81,7 @@ impl Point {
             size,
             converged: s.outcomes[0] as f64 / total,
             left: (s.outcomes[1] + s.outcomes[2]) as f64 / total,
+            failed: s.outcomes[4] as f64 / total,
             median_error: s.final_image_error.quantile(0.5),
         }
     }
@@ -183,7 +186,7 @@ pub fn run(args: Args) -> ExitCode {
     };
     let mut md = format!(
         "# {name}: {} calibration error\n\nCommand: `fovservo robustness {} --error {} --sizes={} --starts {} --seed {}{}`\n\n\
-         | {} error [{unit}] | controller | converged % | left the view % | median final image error |\n|---|---|---|---|---|\n",
+         | {} error [{unit}] | controller | converged % | left the view % | integration failed % | median final image error |\n|---|---|---|---|---|---|\n",
         args.error,
         args.scenario,
         args.error,
@@ -194,24 +197,26 @@ pub fn run(args: Args) -> ExitCode {
         args.error
     );
     let mut csv =
-        String::from("error,controller,converged_fraction,left_fraction,median_final_image_error\n");
+        String::from("error,controller,converged_fraction,left_fraction,integration_failed_fraction,median_final_image_error\n");
     for p in &points {
         let e = p.median_error.map_or("–".into(), |v| format!("{v:.2e}"));
         let _ = writeln!(
             md,
-            "| {} | {} | {:.2} | {:.2} | {e} |",
+            "| {} | {} | {:.2} | {:.2} | {:.2} | {e} |",
             p.size,
             p.controller,
             100.0 * p.converged,
-            100.0 * p.left
+            100.0 * p.left,
+            100.0 * p.failed
         );
         let _ = writeln!(
             csv,
-            "{},{},{},{},{}",
+            "{},{},{},{},{},{}",
             p.size,
             p.controller,
             p.converged,
             p.left,
+            p.failed,
             p.median_error.map(|v| v.to_string()).unwrap_or_default()
         );
     }
@@ -220,7 +225,7 @@ pub fn run(args: Args) -> ExitCode {
     }
     let mut written = Vec::new();
     let summary = json!({ "scenario": name, "error": args.error, "sizes": args.sizes, "interrupted": interrupted,
-        "points": points.iter().map(|p| json!({"controller": p.controller, "size": p.size, "converged": p.converged, "left": p.left, "median_final_image_error": p.median_error})).collect::<Vec<_>>() });
+        "points": points.iter().map(|p| json!({"controller": p.controller, "size": p.size, "converged": p.converged, "left": p.left, "integration_failed": p.failed, "median_final_image_error": p.median_error})).collect::<Vec<_>>() });
     for (f, text) in [
         ("robustness.md", md.clone()),
         ("robustness.csv", csv),

@@ -417,6 +417,7 @@ fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
         "controller": law,
         "start": i,
         "outcome": r.outcome.as_str(),
+        "failure": r.failure.map(|f| json!({ "kind": f.kind().as_str(), "t": f.t(), "message": f.to_string() })),
         "time_to_converge": r.metrics.time_to_converge,
         "t_end": r.last.t,
         "final_point": v3(r.last.x),
@@ -439,33 +440,41 @@ fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
 }
 
 fn trace_csv(runs: &[(String, usize, Vec<StereoSample>)]) -> String {
-    let mut s = String::from("controller,start,t,x,y,z,vx,vy,vz,y1,y2,y3,phi,margin,u1,u2,u3,energy\n");
+    let header = [
+        "controller",
+        "start",
+        "t",
+        "x",
+        "y",
+        "z",
+        "vx",
+        "vy",
+        "vz",
+        "y1",
+        "y2",
+        "y3",
+        "phi",
+        "margin",
+        "u1",
+        "u2",
+        "u3",
+        "energy",
+    ];
     let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
-    for (law, i, trace) in runs {
-        for p in trace {
-            let _ = writeln!(
-                s,
-                "{law},{i},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                p.t,
-                p.x[0],
-                p.x[1],
-                p.x[2],
-                p.v[0],
-                p.v[1],
-                p.v[2],
-                p.y[0],
-                p.y[1],
-                p.y[2],
-                o(p.phi),
-                p.margin,
-                p.command[0],
-                p.command[1],
-                p.command[2],
-                o(p.energy)
-            );
-        }
-    }
-    s
+    let records = runs.iter().flat_map(|(law, i, trace)| {
+        trace.iter().map(move |p| {
+            let mut r = vec![law.clone(), i.to_string(), p.t.to_string()];
+            for v in [p.x, p.v, p.y] {
+                r.extend(v.iter().map(f64::to_string));
+            }
+            r.push(o(p.phi));
+            r.push(p.margin.to_string());
+            r.extend(p.command.iter().map(f64::to_string));
+            r.push(o(p.energy));
+            r
+        })
+    });
+    crate::report::csv_text(&header, records)
 }
 
 /// `fovservo simulate` on a stereo scenario.
@@ -610,6 +619,11 @@ pub fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
                 .fold(f64::INFINITY, f64::min),
             r.metrics.path_ratio
         );
+    }
+    for (i, r) in results.iter().enumerate() {
+        if let Some(f) = r.failure {
+            let _ = writeln!(s, "start {i}: {f}");
+        }
     }
     s.push_str("\nwrote:\n");
     for w in &written {

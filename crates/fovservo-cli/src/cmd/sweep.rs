@@ -114,37 +114,46 @@ impl StartArgs {
 /// appears in the output folder only with the rest of the run's files.
 pub struct RowsFile {
     path: PathBuf,
-    out: BufWriter<std::fs::File>,
+    shown: PathBuf,
+    out: sweep::RowWriter<BufWriter<std::fs::File>>,
 }
 
 impl RowsFile {
-    /// Creates the staged `starts.csv` and writes the header.
+    /// Creates the staged `starts.csv` for rows of kind `R` and writes the
+    /// header.
     ///
     /// # Errors
     /// The file that could not be written.
-    pub fn create(dir: &OutDir, header: &str) -> Result<Self, String> {
+    pub fn create<R: sweep::SweepRow>(dir: &OutDir) -> Result<Self, String> {
         let file = dir.create_file("starts.csv")?;
         let path = dir.path().join("starts.csv");
         let shown = dir.final_dir().join("starts.csv");
-        let mut out = BufWriter::new(file);
-        writeln!(out, "{header}").map_err(|e| format!("{}: {e}", shown.display()))?;
-        Ok(Self { path, out })
+        let out = sweep::RowWriter::new::<R>(BufWriter::new(file))
+            .map_err(|e| format!("{}: {e}", shown.display()))?;
+        Ok(Self { path, shown, out })
     }
 
-    /// Where rows go.
-    pub fn writer(&mut self) -> &mut BufWriter<std::fs::File> {
-        &mut self.out
+    /// Writes one row.
+    ///
+    /// # Errors
+    /// The write error.
+    pub fn write<R: sweep::SweepRow>(&mut self, row: &R) -> io::Result<()> {
+        self.out.write(row)
     }
 
     /// Flushes and syncs; the staged path.
     ///
     /// # Errors
     /// The file that could not be written.
-    pub fn finish(mut self) -> Result<PathBuf, String> {
+    pub fn finish(self) -> Result<PathBuf, String> {
+        let shown = self.shown;
         self.out
-            .flush()
-            .and_then(|_| self.out.get_ref().sync_all())
-            .map_err(|e| format!("starts.csv: {e}"))?;
+            .finish()
+            .and_then(|mut w| {
+                w.flush()?;
+                w.get_ref().sync_all()
+            })
+            .map_err(|e| format!("{}: {e}", shown.display()))?;
         Ok(self.path)
     }
 }
@@ -228,6 +237,7 @@ impl<const N: usize> WorstJson for Row<N> {
             "velocity": r.start.velocity.as_slice(), "image": r.image.as_slice(),
             "t_end": r.t_end, "time_to_converge": r.time_to_converge, "exit_limit": r.exit_limit,
             "final_image_error": r.final_image_error, "min_margin": r.min_margin,
+            "failure": r.failure.map(|f| f.as_str()),
         })
     }
 }
@@ -237,7 +247,7 @@ pub const QUANTILE_NOTE: &str = "quantiles are exact order statistics (rank ceil
 
 /// `summary.json` from a fold over rows (planar or stereo).
 pub fn summary_json<R: WorstJson>(s: &Summary<R>, meta: &Value) -> Value {
-    let names = ["converged", "left_fov", "behind_camera", "time_limit"];
+    let names = fovservo_sim::Outcome::ALL.map(|o| o.as_str());
     let total = s.total.max(1) as f64;
     let q = |h: &sweep::Histogram| {
         json!({
@@ -323,8 +333,12 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
     let mut s = String::new();
     let total = summary["total"].as_u64().unwrap_or(0);
     s.push_str(&format!("{total} starts:"));
-    for k in ["converged", "left_fov", "behind_camera", "time_limit"] {
+    for o in fovservo_sim::Outcome::ALL {
+        let k = o.as_str();
         let n = summary["outcomes"][k].as_u64().unwrap_or(0);
+        if n == 0 && o == fovservo_sim::Outcome::IntegrationFailed {
+            continue;
+        }
         s.push_str(&format!(
             "  {k} {n} ({:.2}%)",
             100.0 * n as f64 / total.max(1) as f64
@@ -360,6 +374,22 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
         s.push_str(
             "time_limit: still on its way to the goal when the simulation's end time (sim.t_end) came.\n",
         );
+    }
+    if let Some(n) = summary["outcomes"]["integration_failed"]
+        .as_u64()
+        .filter(|n| *n > 0)
+    {
+        let worst = &summary["worst"]["integration_failed"];
+        let why = worst["failure"]
+            .as_str()
+            .and_then(fovservo_sim::closed_loop::FailureKind::parse)
+            .map_or("", |k| k.describe());
+        s.push_str(&format!(
+            "integration_failed: for {n} starts the integrator could not go on (starts.csv's failure column says why; \
+             the earliest, start {} at t = {} s: {why}); their other columns hold the run up to there.\n",
+            worst["index"],
+            worst["t_end"].as_f64().map_or("?".into(), |t| crate::human::sig(t, 3)),
+        ));
     }
     if let Some(n) = summary["left_safe_set_in_view"].as_u64().filter(|n| *n > 0) {
         s.push_str(&format!(
@@ -531,7 +561,7 @@ impl Job<'_> {
         });
 
         let stop = stop_on_interrupt();
-        let mut csv = match RowsFile::create(&outdir, &Row::<N>::header()) {
+        let mut csv = match RowsFile::create::<Row<N>>(&outdir) {
             Ok(f) => f,
             Err(e) => return fail(e, 1),
         };
@@ -548,7 +578,7 @@ impl Job<'_> {
                     kept.push(*r);
                 }
                 if write_error.is_none() {
-                    if let Err(e) = writeln!(csv.writer(), "{}", r.to_csv()) {
+                    if let Err(e) = csv.write(r) {
                         write_error = Some(e);
                     }
                 }

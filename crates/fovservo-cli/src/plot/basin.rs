@@ -25,6 +25,7 @@ pub fn outcome_color(o: Outcome) -> RGBColor {
         Outcome::LeftFov => RGBColor(213, 94, 0),
         Outcome::BehindCamera => RGBColor(0, 0, 0),
         Outcome::TimeLimit => RGBColor(204, 121, 167),
+        Outcome::IntegrationFailed => RGBColor(86, 180, 233),
     }
 }
 
@@ -35,6 +36,7 @@ pub fn outcome_words(o: Outcome) -> &'static str {
         Outcome::LeftFov => "left a camera's view",
         Outcome::BehindCamera => "went behind a camera",
         Outcome::TimeLimit => "time limit: still moving at t_end",
+        Outcome::IntegrationFailed => "integration failed (see starts.csv's failure column)",
     }
 }
 
@@ -222,18 +224,13 @@ where
     )?;
     let mut keys = Vec::new();
     let n = rows.len();
-    let outcomes = [
-        Outcome::Converged,
-        Outcome::LeftFov,
-        Outcome::BehindCamera,
-        Outcome::TimeLimit,
-    ];
+    let outcomes = Outcome::ALL;
     match by {
         ColorBy::Outcome => {
             keys.push(Key::new(Glyph::None, format!("Outcome of {n} starts")));
             for o in outcomes {
                 let k = rows.iter().filter(|r| r.outcome == o).count();
-                if k > 0 || o != Outcome::BehindCamera {
+                if k > 0 || !matches!(o, Outcome::BehindCamera | Outcome::IntegrationFailed) {
                     keys.push(Key::new(
                         Glyph::Dot(outcome_color(o)),
                         format!("{} ({k})", outcome_words(o)),

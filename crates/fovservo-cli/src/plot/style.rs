@@ -365,6 +365,8 @@ pub enum Glyph {
     Square(RGBColor),
     /// A cross (left the view).
     Cross(RGBColor),
+    /// A hollow triangle (the integration failed).
+    Triangle(RGBColor),
     /// The goal.
     Goal(RGBColor),
     /// A camera's pinhole.
@@ -427,6 +429,7 @@ where
             s.stroke(c, 2),
         ))?,
         Glyph::Cross(c) => area.draw(&Cross::new((x, y), s.px(6), s.stroke(c, 3)))?,
+        Glyph::Triangle(c) => area.draw(&TriangleMarker::new((x, y), s.px(7), s.stroke(c, 2)))?,
         Glyph::Goal(c) => {
             area.draw(&Circle::new((x, y), s.px(7), s.stroke(c, 2)))?;
             area.draw(&Circle::new((x, y), s.px(2), c.filled()))?;
@@ -534,6 +537,12 @@ pub fn marker_keys(outcomes: &[Outcome], numbered: bool) -> Vec<Key> {
     {
         keys.push(Key::new(Glyph::Cross(ink), "end: left the view"));
     }
+    if outcomes.contains(&Outcome::IntegrationFailed) {
+        keys.push(Key::new(
+            Glyph::Triangle(ink),
+            "end: the integration failed there",
+        ));
+    }
     keys
 }
 
@@ -582,6 +591,13 @@ where
         }
         Outcome::LeftFov | Outcome::BehindCamera => {
             chart.draw_series(std::iter::once(Cross::new(at, s.px(7), s.stroke(color, 3))))?;
+        }
+        Outcome::IntegrationFailed => {
+            chart.draw_series(std::iter::once(TriangleMarker::new(
+                at,
+                s.px(8),
+                s.stroke(color, 2),
+            )))?;
         }
     }
     Ok(())

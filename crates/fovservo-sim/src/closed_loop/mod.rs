@@ -79,6 +79,10 @@ pub struct Settings {
     /// without torque saturation; see that method). The run's metrics record
     /// the raised α. `None`: the law's α for every start.
     pub alpha_per_start: Option<f64>,
+    /// The most accepted integration steps of a run (`None`:
+    /// [`step_budget`]); a run beyond it ends as
+    /// [`Outcome::IntegrationFailed`].
+    pub max_steps: Option<usize>,
 }
 
 impl Default for Settings {
@@ -92,6 +96,7 @@ impl Default for Settings {
             ode: Tolerances::default(),
             seed: 1,
             alpha_per_start: None,
+            max_steps: None,
         }
     }
 }
@@ -116,6 +121,9 @@ pub enum Outcome {
     BehindCamera,
     /// `t_end` reached first.
     TimeLimit,
+    /// The integrator could not go on ([`RunResult::failure`] says why):
+    /// an outcome of this start, not the end of a sweep.
+    IntegrationFailed,
 }
 
 impl Outcome {
@@ -126,19 +134,22 @@ impl Outcome {
             Outcome::LeftFov => "left_fov",
             Outcome::BehindCamera => "behind_camera",
             Outcome::TimeLimit => "time_limit",
+            Outcome::IntegrationFailed => "integration_failed",
         }
     }
 
+    /// Every outcome, in the order of the summaries.
+    pub const ALL: [Outcome; 5] = [
+        Outcome::Converged,
+        Outcome::LeftFov,
+        Outcome::BehindCamera,
+        Outcome::TimeLimit,
+        Outcome::IntegrationFailed,
+    ];
+
     /// The outcome of a name written by [`Outcome::as_str`].
     pub fn parse(name: &str) -> Option<Self> {
-        [
-            Outcome::Converged,
-            Outcome::LeftFov,
-            Outcome::BehindCamera,
-            Outcome::TimeLimit,
-        ]
-        .into_iter()
-        .find(|o| o.as_str() == name)
+        Self::ALL.into_iter().find(|o| o.as_str() == name)
     }
 }
 
@@ -245,6 +256,139 @@ pub struct RunResult<const N: usize = 2> {
     pub goal_point: VecN<N>,
     /// Metrics.
     pub metrics: Metrics,
+    /// Why the integration stopped early ([`Outcome::IntegrationFailed`]).
+    pub failure: Option<Failure>,
+}
+
+/// Why a run's integration stopped before its end.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Failure {
+    /// The integrator failed (step size underflow, dynamics undefined).
+    Ode(OdeError),
+    /// The run took more than [`step_budget`] accepted steps: the dynamics
+    /// are too stiff (or too fast) for an explicit integrator.
+    TooManySteps {
+        /// Time reached \[s\].
+        t: f64,
+        /// Steps taken.
+        steps: usize,
+    },
+}
+
+/// A time for a message: three significant digits (`3.70e-7`, `12.5`).
+fn seconds(t: f64) -> String {
+    if t == 0.0 || (1e-3..1e6).contains(&t.abs()) {
+        format!("{}", (t * 1e3).round() / 1e3)
+    } else {
+        format!("{t:.2e}")
+    }
+}
+
+/// What kind of [`Failure`], as `starts.csv` names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FailureKind {
+    /// [`OdeError::StepSizeUnderflow`].
+    StepSizeUnderflow,
+    /// [`OdeError::UndefinedAtState`].
+    UndefinedDynamics,
+    /// [`Failure::TooManySteps`].
+    TooManySteps,
+}
+
+impl FailureKind {
+    const ALL: [FailureKind; 3] = [
+        FailureKind::StepSizeUnderflow,
+        FailureKind::UndefinedDynamics,
+        FailureKind::TooManySteps,
+    ];
+
+    /// The name in `starts.csv`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            FailureKind::StepSizeUnderflow => "step_size_underflow",
+            FailureKind::UndefinedDynamics => "undefined_dynamics",
+            FailureKind::TooManySteps => "too_many_steps",
+        }
+    }
+
+    /// The kind of a name written by [`FailureKind::as_str`].
+    pub fn parse(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.as_str() == name)
+    }
+
+    /// What it means, in a sentence.
+    pub fn describe(&self) -> &'static str {
+        match self {
+            FailureKind::StepSizeUnderflow => {
+                "the step size shrank below what f64 resolves (the dynamics are too stiff or too fast for the tolerances)"
+            }
+            FailureKind::UndefinedDynamics => "the dynamics are undefined at the state reached",
+            FailureKind::TooManySteps => {
+                "the run needed more integration steps than sim.max_steps allows (the dynamics are too stiff for an explicit integrator, or sim.max_steps is too small)"
+            }
+        }
+    }
+}
+
+impl Failure {
+    /// Its kind.
+    pub fn kind(&self) -> FailureKind {
+        match self {
+            Failure::Ode(OdeError::StepSizeUnderflow { .. }) => FailureKind::StepSizeUnderflow,
+            Failure::Ode(OdeError::UndefinedAtState { .. }) => FailureKind::UndefinedDynamics,
+            Failure::TooManySteps { .. } => FailureKind::TooManySteps,
+        }
+    }
+
+    /// The time the integration stopped at \[s\].
+    pub fn t(&self) -> f64 {
+        match *self {
+            Failure::Ode(OdeError::StepSizeUnderflow { t } | OdeError::UndefinedAtState { t }) => t,
+            Failure::TooManySteps { t, .. } => t,
+        }
+    }
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Failure::Ode(OdeError::StepSizeUnderflow { t }) => write!(
+                f,
+                "integration failed at t = {} s: the step size shrank below what f64 resolves \
+                 (the dynamics are too stiff or too fast for the tolerances)",
+                seconds(t)
+            ),
+            Failure::Ode(OdeError::UndefinedAtState { t }) => write!(
+                f,
+                "integration failed at t = {} s: the dynamics are undefined at the current state",
+                seconds(t)
+            ),
+            Failure::TooManySteps { t, steps } => write!(
+                f,
+                "integration stopped at t = {} s after {steps} steps, the most sim.max_steps allows: \
+                 the dynamics are too stiff for an explicit integrator, or sim.max_steps is too small",
+                seconds(t)
+            ),
+        }
+    }
+}
+
+/// The most accepted integration steps one run may take: 10⁵ (the
+/// presets take at most a few thousand), plus ten times the
+/// `t_end / max_step` the step bound alone needs, plus ten a camera frame
+/// (each frame restarts the integrator). A run beyond it ends as
+/// [`Outcome::IntegrationFailed`] instead of running for hours on a stiff
+/// plant (a fast mode such as `plant.friction / plant.mass` = 10¹²/s).
+pub fn step_budget(settings: &Settings, rate: Option<f64>) -> usize {
+    let steps = 10.0 * settings.t_end / settings.ode.h_max;
+    let frames = 10.0 * settings.t_end * rate.unwrap_or(0.0);
+    let extra = steps + frames;
+    100_000
+        + if extra.is_finite() {
+            extra.min(1e12) as usize
+        } else {
+            0
+        }
 }
 
 /// Why a run could not be carried out at all.
@@ -252,8 +396,6 @@ pub struct RunResult<const N: usize = 2> {
 pub enum RunError {
     /// The start is not a valid state.
     BadStart(String),
-    /// The integrator failed.
-    Integration(OdeError),
     /// A stop was requested ([`crate::interrupt`]) while the run was going.
     Interrupted {
         /// Simulated time reached \[s\].
@@ -265,15 +407,6 @@ impl std::fmt::Display for RunError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             RunError::BadStart(m) => write!(f, "invalid start: {m}"),
-            RunError::Integration(OdeError::StepSizeUnderflow { t }) => write!(
-                f,
-                "integration failed at t = {t} s: the step size shrank below what f64 resolves \
-                 (the dynamics are too stiff or too fast for the tolerances)"
-            ),
-            RunError::Integration(OdeError::UndefinedAtState { t }) => write!(
-                f,
-                "integration failed at t = {t} s: the dynamics are undefined at the current state"
-            ),
             RunError::Interrupted { t } => write!(f, "interrupted at t = {t} s"),
         }
     }
@@ -448,7 +581,8 @@ where
     ///
     /// # Errors
     /// [`RunError::BadStart`] when the start cannot be put on the plant,
-    /// [`RunError::Integration`] when the integrator fails.
+    /// [`RunError::Interrupted`] on a stop request. An integration that
+    /// fails is an outcome of the run ([`Outcome::IntegrationFailed`]).
     pub fn run(&self, start: Start<N>, observer: &mut impl Observer<N>) -> Result<RunResult<N>, RunError> {
         if !start
             .point
@@ -551,20 +685,32 @@ where
         let mut exit: Option<Exit<N>> = None;
         let mut outcome = None;
         let mut prev_x = first.x;
+        let mut failure = None;
+        let budget = settings
+            .max_steps
+            .unwrap_or_else(|| step_budget(&settings, sampling.map(|s| s.rate)));
 
         'outer: while ode.t() < settings.t_end {
             let stop = next_frame.min(settings.t_end);
-            let step: Step<N, 2> = ode
-                .step(
-                    &Rhs {
-                        lp: self,
-                        servo: &servo,
-                        held,
-                    },
-                    stop,
-                )
-                .map_err(RunError::Integration)?;
+            let rhs = Rhs {
+                lp: self,
+                servo: &servo,
+                held,
+            };
+            let step: Step<N, 2> = match ode.step(&rhs, stop) {
+                Ok(step) => step,
+                Err(e) => {
+                    failure = Some(Failure::Ode(e));
+                    break 'outer;
+                }
+            };
             metrics.steps += 1;
+            if metrics.steps > budget {
+                failure = Some(Failure::TooManySteps {
+                    t: step.t1,
+                    steps: metrics.steps,
+                });
+            }
             if crate::interrupt::requested() {
                 return Err(RunError::Interrupted { t: ode.t() });
             }
@@ -682,6 +828,9 @@ where
             } else {
                 end
             };
+            if failure.is_some() {
+                break 'outer;
+            }
             if let Some(p) = period {
                 if ode.t() >= next_frame - 1e-12 && ode.t() < settings.t_end {
                     held = Some(take_frame(next_frame, &state, &mut servo));
@@ -689,6 +838,21 @@ where
                     next_frame += p;
                 }
             }
+        }
+        if outcome.is_some() {
+            // The step over the budget ended the run at an event or the goal.
+            failure = None;
+        }
+        if failure.is_some() {
+            // The state where the integrator stopped closes the trace.
+            let y_end = ode.y();
+            let (end, m) = self.sample_at(ode.t(), &y_end, self.command_at(&servo, &y_end, held));
+            if (end.t - last.t).abs() > 1e-12 && end.y.iter().all(|v| v.is_finite()) {
+                observer.sample(&end);
+                recorder.record(&mut metrics, &end, &m, true);
+                last = end;
+            }
+            outcome = Some(Outcome::IntegrationFailed);
         }
         // The final time as a trace row, when it is not a sample time.
         if outcome.is_none() {
@@ -720,6 +884,7 @@ where
             last,
             goal_point,
             metrics,
+            failure,
         })
     }
 }

@@ -267,6 +267,10 @@ pub struct SimSection {
     /// Largest integration step \[s\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_step: Option<f64>,
+    /// The most accepted integration steps of a run (default
+    /// [`crate::closed_loop::step_budget`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_steps: Option<u64>,
     /// Noise seed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,

@@ -6,7 +6,7 @@ use fovservo::stereo::Vec3;
 use fovservo::{Pose2, Vec2};
 
 use super::file::{PlantSection, ScenarioFile};
-use super::values::{err, non_negative, positive, unused, vector};
+use super::values::{err, non_negative, positive, short, unused, vector};
 use super::ScenarioError;
 use crate::plant::{Arm2, Plant, PlantModel, StereoPlant};
 
@@ -56,9 +56,10 @@ pub(crate) fn planar_plant(p: Option<&PlantSection>, order: u8) -> Result<Plant,
         "point-mass" => {
             reject(&arm_only, "point-mass")?;
             let gravity = p.gravity.clone().unwrap_or(vec![0.0, 0.0]);
+            let (mass, friction) = friction_and_mass(p.mass, p.friction)?;
             Plant::PointMass {
-                mass: positive("plant.mass", p.mass.unwrap_or(1.0))?,
-                friction: non_negative("plant.friction", p.friction.unwrap_or(0.0))?,
+                mass,
+                friction,
                 gravity: vector::<2>("plant.gravity", &gravity)?,
             }
         }
@@ -195,11 +196,14 @@ pub(crate) fn stereo_plant(file: &ScenarioFile, order: u8) -> Result<StereoPlant
             )?;
             StereoPlant::Kinematic
         }
-        "point-mass" => StereoPlant::PointMass {
-            mass: positive("plant.mass", p.mass.unwrap_or(1.0))?,
-            friction: non_negative("plant.friction", p.friction.unwrap_or(0.0))?,
-            gravity: vector::<3>("plant.gravity", p.gravity.as_deref().unwrap_or(&[0.0, 0.0, 0.0]))?,
-        },
+        "point-mass" => {
+            let (mass, friction) = friction_and_mass(p.mass, p.friction)?;
+            StereoPlant::PointMass {
+                mass,
+                friction,
+                gravity: vector::<3>("plant.gravity", p.gravity.as_deref().unwrap_or(&[0.0, 0.0, 0.0]))?,
+            }
+        }
         "arm2" => {
             return Err(err(
                 "plant.kind",
@@ -223,4 +227,34 @@ pub(crate) fn stereo_plant(file: &ScenarioFile, order: u8) -> Result<StereoPlant
         ));
     }
     Ok(plant)
+}
+
+/// The fastest velocity decay `plant.friction / plant.mass` \[1/s\] a point
+/// mass may have: an explicit integrator needs steps shorter than the time
+/// constant mass / friction, so beyond this every start would take more
+/// steps than a run's budget ([`crate::closed_loop::step_budget`]).
+pub(crate) const MAX_FRICTION_RATE: f64 = 1e4;
+
+/// A point mass's mass and friction, each in range, and their ratio too.
+///
+/// # Errors
+/// A [`ScenarioError`] naming `plant.friction`.
+fn friction_and_mass(mass: Option<f64>, friction: Option<f64>) -> Result<(f64, f64), ScenarioError> {
+    let mass = positive("plant.mass", mass.unwrap_or(1.0))?;
+    let friction = non_negative("plant.friction", friction.unwrap_or(0.0))?;
+    if friction / mass > MAX_FRICTION_RATE {
+        return Err(err(
+            "plant.friction",
+            format!(
+                "{} N s/m with plant.mass = {} kg is not allowed: the velocity would decay at friction / mass = {}/s, \
+                 faster than an explicit integrator can follow; friction / mass must be at most {}/s \
+                 (raise plant.mass or lower plant.friction)",
+                short(friction),
+                short(mass),
+                short(friction / mass),
+                short(MAX_FRICTION_RATE)
+            ),
+        ));
+    }
+    Ok((mass, friction))
 }

@@ -125,5 +125,15 @@ pub(crate) fn build_settings(file: &ScenarioFile) -> Result<Settings, ScenarioEr
         },
         seed: s.seed.unwrap_or(d.seed),
         alpha_per_start: d.alpha_per_start,
+        max_steps: match s.max_steps {
+            None => None,
+            Some(0) => {
+                return Err(err(
+                    "sim.max_steps",
+                    "0 is not allowed: a run needs at least one step",
+                ))
+            }
+            Some(n) => Some(usize::try_from(n).unwrap_or(usize::MAX)),
+        },
     })
 }
