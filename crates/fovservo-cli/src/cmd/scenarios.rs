@@ -35,7 +35,7 @@ pub fn run(args: Args) -> ExitCode {
             s
         }
         Some(Action::Show { name }) => match presets::get(&name) {
-            Some(src) => src.to_string(),
+            Some(src) => with_goal_point(src),
             None => {
                 return fail(
                     format!(
@@ -48,4 +48,45 @@ pub fn run(args: Args) -> ExitCode {
         },
     };
     finish(&text, ExitCode::SUCCESS)
+}
+
+/// A preset's TOML with its goal as a world point (`goal.point`, which a
+/// user can read and edit) where the preset gives the goal image on a rig:
+/// the point is the goal image triangulated, printed with the fewest digits
+/// whose image is the preset's goal image to 1e-12.
+pub fn with_goal_point(src: &str) -> String {
+    let Ok(fovservo_sim::AnyScenario::Planar(sc)) = fovservo_sim::AnyScenario::from_toml(src) else {
+        return src.to_string();
+    };
+    let (Some(rig), Some(goal), Some(image)) = (sc.model.rig(), sc.model.goal_point(), sc.model.goal_image())
+    else {
+        return src.to_string();
+    };
+    // The point with the fewest significant digits that still images to y*.
+    let Some(text) = (3..=17).find_map(|digits| {
+        let round = |v: f64| format!("{v:.*e}", digits - 1).parse::<f64>().unwrap_or(v);
+        let p = fovservo::Vec2::new(round(goal[0]), round(goal[1]));
+        let back = rig.image(p).ok()?;
+        ((back - image).norm() <= 1e-12).then(|| format!("[{:?}, {:?}]", p[0], p[1]))
+    }) else {
+        return src.to_string();
+    };
+    let mut in_goal = false;
+    let mut out = String::with_capacity(src.len() + 100);
+    for line in src.lines() {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            in_goal = t.starts_with("[goal]");
+        }
+        if in_goal && t.starts_with("image") && t[5..].trim_start().starts_with('=') {
+            out.push_str(&format!(
+                "point = {text}   # the goal as a world point [m]; its image y* = [{}, {}] (or give image = [y1*, y2*] instead)\n",
+                image[0], image[1]
+            ));
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
 }
