@@ -131,7 +131,10 @@ fn presets_round_trip_through_scenarios_show() {
         assert!(listing.contains(name));
         let out = fovservo(&["scenarios", "show", name], &dir);
         let text = String::from_utf8(out.stdout).unwrap();
-        assert_eq!(text, fovservo_sim::presets::get(name).unwrap());
+        // The preset as it is, but for a goal image shown as its world point
+        // (tests/scenarios_show.rs checks that it is the same goal).
+        let preset = fovservo_sim::presets::get(name).unwrap();
+        assert_eq!(text, fovservo_cli::cmd::scenarios::with_goal_point(preset));
         let path = dir.join(format!("{name}.toml"));
         std::fs::write(&path, &text).unwrap();
         let file_of = |s: fovservo_sim::AnyScenario| match s {
@@ -140,7 +143,9 @@ fn presets_round_trip_through_scenarios_show() {
         };
         let a = fovservo_sim::AnyScenario::load(path.to_str().unwrap()).unwrap();
         let b = fovservo_sim::AnyScenario::load(name).unwrap();
-        assert_eq!(file_of(a), file_of(b));
+        let (mut a, b) = (file_of(a), file_of(b));
+        a.goal = b.goal.clone();
+        assert_eq!(a, b);
     }
     assert_eq!(
         fovservo(&["scenarios", "show", "nope"], &dir).status.code(),

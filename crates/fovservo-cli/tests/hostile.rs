@@ -1111,3 +1111,26 @@ fn a_second_ctrl_c_exits_at_once() {
         }
     }
 }
+
+/// `merge` onto a full disk (a file-size limit): non-zero, a plain message,
+/// no temporary file, and the previous merge's set whole.
+#[test]
+fn a_merge_that_cannot_write_leaves_no_debris() {
+    let dir = scratch("merge-full");
+    shards(&dir);
+    let o = run(&["merge", "s1", "s2", "--out", "m"], &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = std::fs::read(dir.join("m/summary.json")).unwrap();
+    let bin = env!("CARGO_BIN_EXE_fovservo");
+    let cmd = format!("ulimit -f 8; exec {bin} merge s1 s2 --out m");
+    let o = Command::new("sh")
+        .args(["-c", &cmd])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "{cmd}: exit 0");
+    let e = stderr(&o);
+    assert!(e.contains("File too large") && !e.contains('{'), "{e}");
+    assert_no_debris(&dir);
+    assert_eq!(std::fs::read(dir.join("m/summary.json")).unwrap(), before);
+}
