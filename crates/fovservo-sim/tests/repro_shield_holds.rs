@@ -98,16 +98,18 @@ fn the_unchecked_brake() {
     );
 }
 
-/// Issue 11 §1, third state, with the barrier law (refused with a sampled
-/// camera in scenarios, so the law is built here): σ = 2⁻⁸ passed the h/4
-/// check, yet camera 2 saw y2 = 0.50905 at s = 0.0040 s. The point is 0.1 ms
-/// from camera 2's edge at 8.8 m/s: no held force turns it, and the exact
-/// check says so instead of passing σ = 2⁻⁸.
+/// Issue 11 §1, third state, with the barrier law (allowed with a sampled
+/// camera since the shield checks every held force exactly; built from the
+/// scenario, `barrier = true`): σ = 2⁻⁸ passed the h/4 check, yet camera 2
+/// saw y2 = 0.50905 at s = 0.0040 s. The point is 0.1 ms from camera 2's
+/// edge at 8.8 m/s: no held force turns it, and the exact check says so
+/// (`NoSafeCommand`) instead of passing σ = 2⁻⁸.
 #[test]
 fn the_barrier_between_the_samples() {
     use fovservo::Vec2;
     use fovservo_sim::{AnyLoop, Law};
-    let s = exact([0.9, 3.0], [0.0, 0.0], false);
+    let (x, v) = (Vec2::new(0.150564, 1.302533), Vec2::new(8.8039, 5.0041));
+    let s = exact([x[0], x[1]], [v[0], v[1]], true);
     let sim = s.simulation().unwrap();
     let AnyLoop::Chain(lp) = sim.closed_loop() else {
         panic!("a chain scenario")
@@ -115,9 +117,8 @@ fn the_barrier_between_the_samples() {
     let Law::NfSecond(law) = lp.law else {
         panic!("the NF second-order law")
     };
-    let law = law.with_barrier(true);
+    assert!(law.barrier());
     let shield = lp.shield.expect("the shield is on");
-    let (x, v) = (Vec2::new(0.150564, 1.302533), Vec2::new(8.8039, 5.0041));
     let y = lp.controller.rig().image(x).unwrap();
     let at = lp.controller.evaluate(x).unwrap();
     let nf = -at.grad_task * (law.alpha() * law.gradient_scale(at.phi));
@@ -134,6 +135,17 @@ fn the_barrier_between_the_samples() {
         lp.controller.rig().image(x + v * t + a * (0.5 * t * t)).unwrap()[1] > 0.5
     });
     assert!(outside);
+    // The closed loop from there: certified (E(0) < α ψ(1)), yet no command
+    // held for a frame keeps it, and the run says so: the frame is reported,
+    // and a run with such a frame has no guarantee.
+    let (r, _) = run(&s);
+    assert!(r.metrics.certificate.unwrap().holds());
+    let shield = r.metrics.shield.unwrap();
+    assert_eq!(shield.first_no_safe_command, Some(0.0), "{shield:?}");
+    // It leaves camera 2's view 0.11 ms later, within the first frame.
+    let exit = r.exit.unwrap();
+    assert_eq!(r.outcome, Outcome::LeftFov);
+    assert!(exit.t < 2e-4 && exit.y[1] >= 0.5 - 1e-12, "{exit:?}");
 }
 
 /// Start 95 078 of the exact-camera sweep of 10⁵ starts up to 6 m/s (the

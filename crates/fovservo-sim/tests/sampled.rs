@@ -134,3 +134,52 @@ fn the_point_mass_shield_keeps_the_view_and_the_energy_level() {
         "{exits} of {total} point-mass starts left the view with the shield"
     );
 }
+
+/// A focal-length error (issue 11 §6): the controller normalises its pixel
+/// bounds, the goal's pixels and the collar's disparity with the focal
+/// length it believes, as it does the measurements; so its NF is the true
+/// one scaled by 1/(1 + e), the measured image is inside it exactly when the
+/// true image is inside the true set, the shield's error bound is in the
+/// same units, and the point settles on the true goal.
+#[test]
+fn a_focal_error_normalises_the_limits_and_the_goal_as_the_measurements() {
+    for e in [-0.05, 0.05] {
+        let s = with("sampled-case1", |t| {
+            table(table(t, "camera"), "calibration").insert("focal_error".into(), toml::Value::Float(e));
+            let cam = table(t, "camera");
+            cam.insert("noise".into(), toml::Value::Float(0.0));
+            cam.insert("quantize".into(), toml::Value::Boolean(false));
+            cam.insert("latency".into(), toml::Value::Integer(0));
+        });
+        let sim = s.simulation().unwrap();
+        let (fovservo_sim::Model::ParallelChain(truth), fovservo_sim::Model::ParallelChain(believed)) =
+            (sim.model, sim.controller_model)
+        else {
+            panic!("a chain scenario")
+        };
+        let (t, b) = (truth.image_nf(), believed.image_nf());
+        let scale = 1.0 + e;
+        assert!((b.ends().0 - t.ends().0 / scale).abs() < 1e-15);
+        assert!((b.ends().1 - t.ends().1 / scale).abs() < 1e-15);
+        assert!((b.collars()[1] - t.collars()[1] / scale).abs() < 1e-15);
+        let goal = fovservo::NavigationFunction::goal(t);
+        assert!((fovservo::NavigationFunction::goal(b) - goal / scale).norm() < 1e-15);
+        for start in 0..sim.starts.len() {
+            let (r, tr) = trace(&s, start);
+            assert_eq!(
+                r.outcome,
+                fovservo_sim::Outcome::Converged,
+                "e = {e}, start {start}"
+            );
+            assert!((tr.last().unwrap().y - goal).norm() <= sim.settings.goal_tolerance);
+        }
+    }
+    // The shield's ε is in the believed units: (3σ + ½)/((1 + e) f).
+    let s = with("sampled-case1", |t| {
+        table(table(t, "camera"), "calibration").insert("focal_error".into(), toml::Value::Float(0.25));
+    });
+    let sim = s.simulation().unwrap();
+    let k = sim.camera.intrinsics.unwrap();
+    let expected = (3.0 * 0.5 + 0.5) / (1.25 * k.focal);
+    assert!((sim.shield.unwrap().error() - expected).abs() < 1e-15);
+}

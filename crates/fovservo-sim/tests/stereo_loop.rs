@@ -223,8 +223,10 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
         let r = lp.run(*start, &mut ()).unwrap();
         assert_eq!(r.outcome, Outcome::Converged, "from {:?}", start.point);
     }
-    // A focal error moves the goal the controller aims at: it ends off the
-    // true goal, and the scenario says so rather than converging.
+    // A focal error: the controller normalises the measurements, the view's
+    // pixel bounds and the goal's pixels with the same believed focal
+    // length, so its NF is the true one scaled by 1/(1 + e) and the point
+    // settles on the true goal.
     let off = fovservo_sim::presets::get("stereo-basic")
         .unwrap()
         .replace("[start]", "[camera.calibration]\nfocal_error = 0.05\n\n[start]");
@@ -233,10 +235,24 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
         AnyScenario::Planar(_) => unreachable!(),
     };
     let sim = sc.simulation().unwrap();
+    let (truth, believed) = (sc.model.image_nf(), sim.controller.image_nf());
+    for i in 0..5 {
+        let ((a, b, rho), (a2, b2, rho2)) = (truth.facet(i), believed.facet(i));
+        assert_eq!(a, a2);
+        assert!(
+            (b2 - b / 1.05).abs() < 1e-15 && (rho2 - rho / 1.05).abs() < 1e-15,
+            "facet {i}"
+        );
+    }
+    let goal = fovservo::NavigationFunction::goal(truth);
+    assert!((fovservo::NavigationFunction::goal(believed) - goal / 1.05).norm() < 1e-15);
     let r = sc.closed_loop(&sim).run(sim.starts[0], &mut ()).unwrap();
-    assert_ne!(r.outcome, Outcome::Converged);
-    let goal = fovservo::NavigationFunction::goal(sc.model.image_nf());
-    assert!((r.last.y - goal * 1.05).norm() < 1e-3, "{:?}", r.last.y);
+    assert_eq!(r.outcome, Outcome::Converged);
+    assert!(
+        (r.last.y - goal).norm() <= sim.settings.goal_tolerance,
+        "{:?}",
+        r.last.y
+    );
 }
 
 #[test]
@@ -334,4 +350,75 @@ fn the_point_mass_shield_keeps_a_sampled_stereo_point_mass_in_view() {
         summary.outcomes
     );
     assert!(summary.shield[1] > 0, "the shield never scaled a frame");
+}
+
+/// A residual rectification error (issue 11 §6): camera 2's rows are 6 px
+/// low. Camera 2 sees the point 6 px lower (the run's view is where both
+/// rows are inside), the controller keeps its fused row 3 px inside each end
+/// of the rows, and the shield's row error bound holds half the accepted
+/// disagreement (8 px tolerance: 4 px).
+#[test]
+fn a_row_offset_is_what_camera_2_sees() {
+    let source = fovservo_sim::presets::get("stereo-sampled")
+        .unwrap()
+        .replace(
+            "noise = 0.5\nquantize = true",
+            "noise = 0.0\nrow_offset = 6.0\nrow_tolerance = 8.0",
+        )
+        .replace(
+            "points = [[0.6, -0.5, 2.5], [-0.9, 0.6, 3.0], [0.1, 0.2, 0.5], [1.2, -0.9, 3.8]]",
+            // Camera 1's row 8 px above the bottom edge (v_max = 0.48), so
+            // camera 2's is 2 px above it; camera 1's 2 px below the top.
+            "points = [[0.0, 0.928, 2.0], [0.0, -0.952, 2.0]]",
+        );
+    let sc = match AnyScenario::from_toml(&source).unwrap() {
+        AnyScenario::Stereo(s) => s,
+        AnyScenario::Planar(_) => unreachable!(),
+    };
+    let sim = sc.simulation().unwrap();
+    let (truth, believed) = (sc.model.image_nf(), sim.controller.image_nf());
+    let shrink = 3.0 / 500.0;
+    assert!((believed.facet(3).1 - (truth.facet(3).1 - shrink)).abs() < 1e-15);
+    assert!((believed.facet(4).1 - (truth.facet(4).1 - shrink)).abs() < 1e-15);
+    assert_eq!(believed.facet(0), truth.facet(0));
+    let shield = sim.shield.unwrap();
+    assert!(shield.coordinate_error(0).abs() < 1e-15);
+    assert!((shield.coordinate_error(2) - 8.0 / 1000.0).abs() < 1e-15);
+    let lp = sc.closed_loop(&sim);
+    let mut settings = sim.settings;
+    settings.t_end = 10.0;
+    let lp = StereoLoop { settings, ..lp };
+    for start in &sim.starts {
+        let mut trace = Vec::new();
+        let r = lp.run(*start, &mut trace).unwrap();
+        assert!(
+            !matches!(r.outcome, Outcome::LeftFov | Outcome::BehindCamera),
+            "{:?} from {:?}",
+            r.outcome,
+            start.point
+        );
+        assert!(trace.len() > 20, "{} samples", trace.len());
+        // The margins are those of both cameras' rows (camera 2's 6 px low).
+        for s in &trace {
+            let (y, z) = (s.x[1], s.x[2]);
+            let (row1, row2) = (y / z, y / z + 6.0 / 500.0);
+            assert!(row1 > -0.48 && row2 < 0.48, "rows {row1}, {row2} at t = {}", s.t);
+            assert!(
+                s.margin <= 0.48 - row2 + 1e-12,
+                "margin {} at t = {}",
+                s.margin,
+                s.t
+            );
+        }
+        assert!((r.metrics.max_row_disagreement_px.unwrap() - 6.0).abs() < 1e-9);
+    }
+    // An offset that leaves the goal outside the fused rows is refused.
+    let huge = source.replace("row_offset = 6.0", "row_offset = 460.0");
+    let e = AnyScenario::from_toml(&huge)
+        .and_then(|s| match s {
+            AnyScenario::Stereo(s) => s.simulation().map(|_| ()),
+            AnyScenario::Planar(_) => unreachable!(),
+        })
+        .unwrap_err();
+    assert!(e.to_string().contains("row offset"), "{e}");
 }

@@ -4,15 +4,16 @@
 //! ```text
 //! planar   u_i = f y_i + c + n_i                 i = 1, 2 (one column per camera)
 //! stereo   u_r = f y1 + c_x + n,  u_l = f y2 + c_x + n      (camera 1 right, 2 left)
-//!          v_r = f y3 + c_y + n,  v_l = f y3 + c_y + o + n  (o: residual row offset)
+//!          v_r = f y3 + c_y + n,  v_l = f y3 + c_y + o + n  (o: residual row offset:
+//!          camera 2 sees the point o px lower, and the view is where both rows are in it)
 //! noise    n ~ N(0, σ_px²) per number, then optional rounding to whole pixels
 //! belief   the controller normalises with f · focal_scale (a focal-length error)
 //! ```
 
 use fovservo::servo::{PinholeIntrinsics, Pixel};
-use fovservo::stereo::{StereoRig, Vec3};
+use fovservo::stereo::{Mat3, StereoRig, Vec3};
 use fovservo::{
-    Calibration, CameraMap, Intrinsics, PlanarCalibration, PlanarPixels, Rig, StereoCalibration,
+    Calibration, CameraMap, Fov, Intrinsics, PlanarCalibration, PlanarPixels, Rig, StereoCalibration,
     StereoPixels, Vec2, VecN,
 };
 
@@ -81,6 +82,13 @@ pub trait SimulatedPair<const N: usize>: CameraMap<N> + Copy {
     /// The calibration the controller believes (the focal length scaled by
     /// `focal_scale`); unit intrinsics without pixels.
     fn calibration(camera: &CameraModel) -> Self::Calibration;
+
+    /// What both cameras truly see: the rig whose FOV limits are the view
+    /// (the run's exits and margins). The rig itself, but for a stereo pair
+    /// with a residual row offset (below).
+    fn seen(&self, _camera: &CameraModel) -> Self {
+        *self
+    }
 
     /// The pixels both cameras measure of the true image `y` (noise and
     /// rounding of `sampling`).
@@ -152,6 +160,37 @@ impl SimulatedPair<3> for StereoRig {
         };
         let tolerance = camera.row_tolerance_px.filter(|t| *t > 0.0);
         StereoCalibration::new(one, one, tolerance).expect("the row tolerance is positive (filtered above)")
+    }
+
+    /// Camera 2's rows lie `o` px below camera 1's (`row_offset_px`): it sees
+    /// the point at row `y3 + o/f` (f the true row focal length), where y3
+    /// is camera 1's row `Y/Z`. Both rows are in view exactly when
+    /// `y3 ∈ [v_min + max(0, −o/f), v_max − max(0, o/f)]`: the pair with
+    /// those row limits is what both cameras see (an exit through camera 2's
+    /// row edge reads as camera 1's `y3` limit of the narrowed pair). An
+    /// offset that leaves no row in view of both keeps the pair as it is (the
+    /// scenario refuses it first).
+    fn seen(&self, camera: &CameraModel) -> Self {
+        let Some(rows) = camera.rows.or(camera.intrinsics) else {
+            return *self;
+        };
+        let o = camera.row_offset_px / rows.focal;
+        if o == 0.0 {
+            return *self;
+        }
+        let r = self.rows();
+        let narrowed = Fov::new(r.min() + (-o).max(0.0), r.max() - o.max(0.0)).ok();
+        // The pose, read back: R's columns are the rig axes in the world.
+        let p = self.to_world(Vec3::zeros());
+        let orientation = Mat3::from_columns(&[
+            self.to_world(Vec3::x()) - p,
+            self.to_world(Vec3::y()) - p,
+            self.to_world(Vec3::z()) - p,
+        ]);
+        narrowed
+            .and_then(|rows| StereoRig::new(self.baseline(), self.columns(), rows).ok())
+            .and_then(|rig| rig.with_pose(orientation, p).ok())
+            .unwrap_or(*self)
     }
 
     /// The numbers are drawn in the order camera 1 column, camera 2 column,

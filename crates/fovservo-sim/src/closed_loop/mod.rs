@@ -419,7 +419,7 @@ where
         } else {
             self.plant.feature_velocity(q, qd)
         };
-        let rig = self.truth.rig();
+        let rig = self.truth.rig().seen(&self.camera);
         let y = rig.image(x).unwrap_or_else(|_| VecN::<N>::repeat(f64::NAN));
         let phi = self.truth.value(x).ok();
         let margins = rig.image_margins(y);
@@ -498,7 +498,9 @@ where
         let goal_image = self.truth.image_nf().goal();
         let goal_point = self.truth.goal_point();
         let settings = self.settings;
-        let rig = self.truth.rig();
+        // What both cameras truly see (a stereo pair's row offset narrows it).
+        let seen = self.truth.rig().seen(&self.camera);
+        let rig = &seen;
         let limits = rig.limits();
         let mut state = State::<N>::from_columns(&[q0, qd0]);
         let mut ode = Dopri5::new(0.0, state, settings.ode);

@@ -1,8 +1,10 @@
 //! `[camera]`: continuous or sampled, pixels, noise, rounding, the stereo
 //! pair's rows, and what the controller believes (`[camera.calibration]`).
 
-use fovservo::stereo::StereoPullback;
-use fovservo::{Intrinsics, PlanarCamera, Pose2, Pullback, Rig, Vec2};
+use fovservo::stereo::{PrismNf, StereoPullback};
+use fovservo::{
+    BoxNf, ChainNf, Fov, Intrinsics, NavigationFunction, PlanarCamera, Pose2, Pullback, Rig, Vec2,
+};
 
 use super::file::{CalibrationSection, CameraModelSection, ScenarioFile};
 use super::model::Model;
@@ -138,42 +140,150 @@ fn calibrated_rig(rig: &Rig, cal: &CalibrationSection) -> Result<Rig, ScenarioEr
     Rig::general(cams[0], cams[1]).map_err(|e| err("camera.calibration", e.to_string()))
 }
 
-pub(crate) fn calibrated_model(model: &Model, cal: &CalibrationSection) -> Result<Model, ScenarioError> {
+/// What a controller believes of its own image space (issue 11 §6): it
+/// normalises every pixel quantity with the focal length it believes,
+/// `f' = (1 + e) f` — the measurements, and equally the view's pixel bounds,
+/// the goal's pixels and the collar's pixel disparity. The simulator's
+/// scenario gives these in true normalised units (pixels over the true f), so
+/// the controller's are the same numbers over `s = f'/f`: its NF is the true
+/// NF's image set and goal scaled by `1/s`, and a measured image ŷ = y/s is
+/// inside the believed set exactly when y is inside the true one. A stereo
+/// pair whose rows disagree by a residual `|o|` px also shrinks its fused-row
+/// interval by `|o|/2` px at each end (`row_shrink`, normalised with the
+/// believed row focal length): the fused row is the mean of both cameras'
+/// rows, so a fused row inside the shrunk interval puts both rows inside the
+/// view, whatever the sign of the offset. This is the one place the belief
+/// is built, for every NF kind.
+pub(crate) trait Believed: Sized {
+    /// The NF as a controller with focal scale `s` (and, for a stereo pair,
+    /// the fused-row shrink `row_shrink` in true normalised units) builds it.
+    fn believed(&self, s: f64, row_shrink: f64) -> Result<Self, fovservo::Error>;
+}
+
+impl Believed for ChainNf<2> {
+    fn believed(&self, s: f64, _row_shrink: f64) -> Result<Self, fovservo::Error> {
+        let (lo, hi) = self.ends();
+        let collars: Vec<f64> = self.collars().iter().map(|r| r / s).collect();
+        ChainNf::with_form(lo / s, hi / s, &collars, self.k(), self.goal() / s, self.form())
+    }
+}
+
+impl Believed for BoxNf {
+    fn believed(&self, s: f64, _row_shrink: f64) -> Result<Self, fovservo::Error> {
+        let (lo, hi) = (self.lower() / s, self.upper() / s);
+        let (lo, hi, goal) = ([lo[0], lo[1]], [hi[0], hi[1]], self.goal() / s);
+        match self.k() {
+            None => BoxNf::new(lo, hi, self.gain(), goal),
+            Some(k) => BoxNf::affine(lo, hi, self.gain(), k, goal),
+        }
+    }
+}
+
+impl Believed for PrismNf {
+    fn believed(&self, s: f64, row_shrink: f64) -> Result<Self, fovservo::Error> {
+        // Facets 0, 2: the column limits (b = −u_min, u_max); 3, 4: the rows.
+        let columns = Fov::new(-self.facet(0).1 / s, self.facet(2).1 / s)?;
+        let rows = Fov::new(
+            (-self.facet(3).1 + row_shrink) / s,
+            (self.facet(4).1 - row_shrink) / s,
+        )?;
+        PrismNf::with_form(
+            columns,
+            rows,
+            self.collar() / s,
+            self.k(),
+            self.goal() / s,
+            self.form(),
+        )
+    }
+}
+
+/// The controller's model: the believed rig (baseline and pose errors) with
+/// the believed NF (focal scale `s`, [`Believed`]).
+pub(crate) fn calibrated_model(
+    model: &Model,
+    cal: &CalibrationSection,
+    s: f64,
+) -> Result<Model, ScenarioError> {
     let wrap = |e: fovservo::Error| {
         err(
             "camera.calibration",
             format!("the believed rig cannot see the goal: {e}"),
         )
     };
+    let nf = |e: fovservo::Error| {
+        err(
+            "camera.calibration.focal_error",
+            format!(
+                "{} is not allowed here: the NF the controller builds with the believed focal length fails: {e}",
+                short(s - 1.0)
+            ),
+        )
+    };
     Ok(match model {
-        Model::ParallelChain(p) => {
-            Model::ParallelChain(Pullback::new(calibrated_rig(p.rig(), cal)?, *p.image_nf()).map_err(wrap)?)
-        }
-        Model::RigBox(p) => {
-            Model::RigBox(Pullback::new(calibrated_rig(p.rig(), cal)?, *p.image_nf()).map_err(wrap)?)
-        }
+        Model::ParallelChain(p) => Model::ParallelChain(
+            Pullback::new(
+                calibrated_rig(p.rig(), cal)?,
+                p.image_nf().believed(s, 0.0).map_err(nf)?,
+            )
+            .map_err(wrap)?,
+        ),
+        Model::RigBox(p) => Model::RigBox(
+            Pullback::new(
+                calibrated_rig(p.rig(), cal)?,
+                p.image_nf().believed(s, 0.0).map_err(nf)?,
+            )
+            .map_err(wrap)?,
+        ),
         Model::ImageChain(_) => *model,
     })
 }
 
-/// The measurement error bound per image coordinate: 3σ/f of noise plus
-/// half a pixel of quantization [normalised units].
+/// The measurement error bound per image coordinate: 3σ/f' of noise plus
+/// half a pixel of quantization, in the controller's normalised units (its
+/// believed focal length f' = `focal_scale` · f, [`Believed`]).
 pub fn measurement_error_bound(camera: &CameraModel) -> f64 {
     match (camera.sampling, camera.intrinsics) {
-        (Some(s), Some(k)) => 3.0 * s.noise_px / k.focal + if s.quantize { 0.5 / k.focal } else { 0.0 },
+        (Some(s), Some(k)) => pixel_error(s.noise_px, s.quantize) / (k.focal * camera.focal_scale),
         _ => 0.0,
     }
 }
 
+/// 3σ plus half a pixel when rounded \[px\].
+fn pixel_error(noise_px: f64, quantize: bool) -> f64 {
+    3.0 * noise_px + if quantize { 0.5 } else { 0.0 }
+}
+
+/// The stereo shield's measurement error bounds \[normalised, believed\]: the
+/// columns' `(3σ + ½)/f'`, and the fused row's, which adds half the row
+/// disagreement the servo accepts (`row_tolerance/2f'`): a frame is used
+/// when its rows differ by at most the tolerance, and then each camera's row
+/// is within half of it (and its noise) of the fused row, so the error box
+/// holds both cameras' rows.
+pub(crate) fn stereo_error_bounds(camera: Option<&StereoCamera>, focal_scale: f64) -> (f64, f64) {
+    let Some((cam, focal)) = camera.and_then(|c| c.pixels.map(|(f, _)| (c, f * focal_scale))) else {
+        return (0.0, 0.0);
+    };
+    let columns = pixel_error(cam.noise_px, cam.quantize) / focal;
+    (
+        columns,
+        columns + cam.row_tolerance_px.unwrap_or(0.0) / (2.0 * focal),
+    )
+}
+
 /// What the controller believes: `[camera.calibration] baseline_error`
-/// (believed δ = (1 + e) δ) and `focal_error` (believed f = (1 + e) f).
+/// (believed δ = (1 + e) δ) and `focal_error` (believed f = (1 + e) f, the
+/// NF built with it, [`Believed`]), and the rows shrunk by half the
+/// residual `[camera] row_offset`.
 pub(crate) fn stereo_calibrated(
     file: &ScenarioFile,
     phi: &StereoPullback,
 ) -> Result<(StereoPullback, f64), ScenarioError> {
-    let Some(cal) = file.camera.as_ref().and_then(|c| c.calibration) else {
-        return Ok((*phi, 1.0));
-    };
+    let cal = file
+        .camera
+        .as_ref()
+        .and_then(|c| c.calibration)
+        .unwrap_or_default();
     unused(
         "camera.calibration.pose_error",
         cal.pose_error.is_some(),
@@ -186,7 +296,27 @@ pub(crate) fn stereo_calibrated(
         .rig()
         .with_baseline(baseline)
         .map_err(|e| err("camera.calibration.baseline_error", e.to_string()))?;
-    let controller = StereoPullback::new(believed, *phi.image_nf()).map_err(|e| {
+    // The residual row offset: the fused row is the rows' mean, so the
+    // controller keeps it |o|/2 px inside each end (in true normalised units
+    // here; `believed` divides by the focal scale).
+    let row_shrink = file
+        .camera
+        .as_ref()
+        .and_then(|c| c.row_offset)
+        .zip(file.rig.as_ref().and_then(|r| r.intrinsics))
+        .map_or(0.0, |(o, k)| 0.5 * o.abs() / k.focal);
+    let nf = phi.image_nf().believed(focal_scale, row_shrink).map_err(|e| {
+        err(
+            "camera.calibration",
+            format!(
+                "the NF the controller builds with the believed focal length (× {}) and the row offset's \
+                 shrink ({} at each end of the rows) fails: {e}",
+                short(focal_scale),
+                short(row_shrink)
+            ),
+        )
+    })?;
+    let controller = StereoPullback::new(believed, nf).map_err(|e| {
         err(
             "camera.calibration",
             format!("the believed rig does not see the goal: {e}"),

@@ -5,27 +5,20 @@ use super::values::{err, non_negative};
 use super::ScenarioError;
 use crate::closed_loop::Law;
 
-/// What a rig's shield messages say: the shield's name and the measured
-/// evidence against the barrier with a sampled camera.
+/// What a rig's shield messages say: the shield's name.
 pub(crate) struct ShieldWords {
     /// "sampled-data shield" or "stereo shield".
     pub(crate) name: &'static str,
-    /// The run that showed the barrier's level unsafe with a held force.
-    pub(crate) barrier_evidence: &'static str,
 }
 
 /// The planar rigs' words.
 pub(crate) const PLANAR: ShieldWords = ShieldWords {
     name: "sampled-data shield",
-    barrier_evidence:
-        "sampled-point-mass with an exact camera: 76 of 10000 starts at rest left the view, each after \
-                       a frame with no safe command",
 };
 
 /// The stereo pair's words.
 pub(crate) const STEREO: ShieldWords = ShieldWords {
     name: "stereo shield",
-    barrier_evidence: "stereo-point-mass at α = 4, 30 Hz: 6 of 2000 starts left the view",
 };
 
 /// The shield of a scenario: it covers the first-order laws and the NF law
@@ -34,8 +27,8 @@ pub(crate) const STEREO: ShieldWords = ShieldWords {
 /// the default margin. `point_mass`: the plant is a point mass.
 ///
 /// # Errors
-/// A [`ScenarioError`] naming the key: the barrier with a sampled camera, a
-/// margin without the shield, a shield on a law or plant it does not cover
+/// A [`ScenarioError`] naming the key: the barrier with a sampled camera
+/// but without the shield, a margin without the shield, a shield on a law or plant it does not cover
 /// or on a continuous camera, a bad margin.
 pub(crate) fn build_shield<const N: usize>(
     c: &ControllerSection,
@@ -48,21 +41,29 @@ pub(crate) fn build_shield<const N: usize>(
     let first_order = matches!(law, Law::NfFirst(_) | Law::ClassicalVelocity(_));
     let point_mass_nf = matches!(law, Law::NfSecond(_)) && point_mass;
     let default_on = (matches!(law, Law::NfFirst(_)) || point_mass_nf) && rate.is_some();
-    if matches!(law, Law::NfSecond(l) if l.barrier()) && rate.is_some() {
-        // The shield's exact check covers each held force, but not the next
-        // frame: the barrier's level α ψ(1) ≈ 16 α admits speeds that no held
-        // force can turn within a frame (docs/sampled.md).
+    let on = c.shield.unwrap_or(default_on);
+    if matches!(law, Law::NfSecond(l) if l.barrier()) && rate.is_some() && !(on && point_mass_nf) {
+        // The barrier's level α ψ(1) ≈ 16 α admits speeds a held force
+        // carries out of view within a frame; with the shield every held
+        // force is checked exactly (each facet along the held parabola, the
+        // energy by a proven bound, `fovservo::control::Shield`), without it
+        // nothing is.
         return Err(err(
             "controller.barrier",
             format!(
-                "is not allowed for a second-order law with a sampled camera: the shield checks each held force \
-                 exactly, but the barrier's energy level (16 α) admits speeds that no force held for a frame can \
-                 turn ({}); use it with a continuous camera, or barrier = false",
-                words.barrier_evidence
+                "is not allowed for a second-order law with a sampled camera {}: the barrier's energy level \
+                 (16 α) admits speeds that carry the point out of view within one held frame, and only the {}'s \
+                 exact check of every held force (on a point mass) covers that; set shield = true on a point \
+                 mass, use a continuous camera, or set barrier = false",
+                if point_mass_nf {
+                    "without the shield"
+                } else {
+                    "on this plant"
+                },
+                words.name
             ),
         ));
     }
-    let on = c.shield.unwrap_or(default_on);
     if !on {
         if c.shield_margin.is_some() {
             // A key that cannot apply is refused, whatever its value.

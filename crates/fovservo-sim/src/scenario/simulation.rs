@@ -4,8 +4,10 @@
 use fovservo::stereo::StereoPullback;
 use fovservo::{Rig, Vec2};
 
-use super::camera::measurement_error_bound;
-use super::camera::{calibrated_model, planar_camera, stereo_calibrated, stereo_camera};
+use super::camera::{
+    calibrated_model, measurement_error_bound, planar_camera, stereo_calibrated, stereo_camera,
+    stereo_error_bounds,
+};
 use super::controller::{check_held_damping, planar_law, stereo_law};
 use super::file::ScenarioFile;
 use super::plant::{planar_plant, stereo_plant};
@@ -125,7 +127,7 @@ pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, S
         .as_ref()
         .and_then(|c| c.calibration)
         .unwrap_or_default();
-    let controller_model = calibrated_model(model, &cal)?;
+    let controller_model = calibrated_model(model, &cal, camera.focal_scale)?;
     if let Plant::Arm(arm) = &plant {
         super::arm::check_arm(arm, model)?;
         if camera.sampling.is_some() {
@@ -230,12 +232,10 @@ pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<Stereo
             check_held_damping(&b, mass, cam.rate)?;
         }
     }
-    // ε = (3σ + ½ if rounded)/f per image coordinate.
-    let error = camera.as_ref().map_or(0.0, |cam| {
-        cam.pixels.map_or(0.0, |(focal, _)| {
-            (3.0 * cam.noise_px + if cam.quantize { 0.5 } else { 0.0 }) / focal
-        })
-    });
+    let (controller, focal_scale) = stereo_calibrated(file, phi)?;
+    // ε = (3σ + ½ if rounded)/f' per image coordinate (f' believed), the
+    // fused row's with half the accepted row disagreement besides.
+    let (error, row_error) = stereo_error_bounds(camera.as_ref(), focal_scale);
     let shield = build_shield(
         c,
         &law,
@@ -243,8 +243,15 @@ pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<Stereo
         camera.as_ref().map(|cam| cam.rate),
         error,
         &STEREO,
-    )?;
-    let (controller, focal_scale) = stereo_calibrated(file, phi)?;
+    )?
+    .map(|s| s.with_coordinate_error(2, row_error))
+    .transpose()
+    .map_err(|e| {
+        err(
+            "camera.row_tolerance",
+            format!("gives a row error bound the shield refuses: {e}"),
+        )
+    })?;
     Ok(StereoSimulation {
         controller,
         focal_scale,

@@ -9,8 +9,9 @@
 //! during the hold stays inside the safe set shrunk by a margin δ.
 //!
 //! ```text
-//! measurement  ŷ = y + e,  |e_i| ≤ ε per coordinate (noise 3σ_px/f, quantization 0.5/f)
-//! estimates    x̂_j = ĉ⁻¹(ŷ + ε_j) + Σ_{i=k−d}^{k−1} Δ_i,   ε_j ∈ {−ε, +ε}ᴺ (the 2ᴺ corners;
+//! measurement  ŷ = y + e,  |e_i| ≤ ε_i per coordinate (noise 3σ_px/f, quantization 0.5/f;
+//!              one ε for all, or one per coordinate: Shield::with_coordinate_error)
+//! estimates    x̂_j = ĉ⁻¹(ŷ + ε_j) + Σ_{i=k−d}^{k−1} Δ_i,   ε_j ∈ Π_i {−ε_i, +ε_i} (the 2ᴺ corners;
 //!              the centre alone when ε = 0), Δ_i the displacement of hold i
 //! need         min(δ, min_j dist(c(x̂_j), ∂I))      (from inside the band: do not come closer)
 //! safe set     S = {x : dist(c(x), ∂I) ≥ need} = {d_i(x) > 0} ∩ ⋂_f {h_f(x) ≥ 0}   (half-spaces,
@@ -141,6 +142,31 @@
 //! The closed loop applies the returned command either way (time does not
 //! stop for a robot) and records each event, so a run reports how many
 //! frames had no safe command; a run with such frames has no guarantee.
+//!
+//! # The barrier law
+//! The second-order barrier law (`SecondOrder::with_barrier`, potential
+//! `α ψ(φ)` with `ψ = ln((1 + ε)/(1 + ε − φ))`) goes through the same shield
+//! unchanged, and the same checks are exact for it:
+//! - *Positions.* The check is the law's force pushed through the plant
+//!   model: `x_j(s) = x̂_j + v s + ½ a s²` and each facet a quadratic in s,
+//!   least at s = h or at the vertex. Nothing in it depends on the law.
+//! - *Energy.* The bound uses only that the potential is an increasing
+//!   function of φ: an upper bound `φ̄` of φ over the hold's image box gives
+//!   `α ψ(min(φ̄, 1))`, for ψ = id (plain law) as for the barrier's ψ; the
+//!   kinetic term is the same. The level is `α ψ(1) ≈ 16.1 α`.
+//!
+//! What is not covered, for either law, is the next frame: a held force is
+//! checked for its own hold. The barrier's level admits kinetic energies up
+//! to 16 α, so a certified point may move so fast, so near the boundary,
+//! that no force held for a frame turns it (issue 11's state
+//! x = (0.150564, 1.302533) m, v = (8.8039, 5.0041) m/s, 0.1 ms from camera
+//! 2's edge: certified, and every candidate, stops included, leaves the
+//! view within the hold). The shield reports that frame
+//! ([`ShieldEvent::NoSafeCommand`]) and the run has no guarantee from it on;
+//! every frame it does not report is checked exactly. The scenario layer
+//! therefore allows the barrier with a sampled camera only where this shield
+//! checks every held force (on a point mass, shield on), and refuses it
+//! where nothing would (shield off, other plants).
 
 mod energy;
 mod facets;
@@ -263,9 +289,13 @@ pub enum ShieldEvent {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Shield {
     hold: Real,
-    error: Real,
+    /// ε per image coordinate (the first N of them for an N-dimensional rig).
+    errors: [Real; MAX_COORDINATES],
     margin: Real,
 }
+
+/// The most image coordinates of a rig (the stereo pair's three).
+const MAX_COORDINATES: usize = 3;
 
 /// What the shield did.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -302,7 +332,9 @@ fn least_after_start(q: [Real; 3], h: Real) -> Real {
 
 impl Shield {
     /// A shield for hold period `h > 0` \[s\], measurement error bound
-    /// `ε ≥ 0` per image coordinate and margin `δ ≥ 0` (normalised units).
+    /// `ε ≥ 0` of every image coordinate (see
+    /// [`Shield::with_coordinate_error`] for one of its own) and margin
+    /// `δ ≥ 0` (normalised units).
     ///
     /// # Errors
     /// [`Error::NotPositive`] for `h ≤ 0`, `ε < 0` or `δ < 0`, [`Error::NonFinite`].
@@ -314,12 +346,48 @@ impl Shield {
                 return Err(Error::NotPositive { name, value: v });
             }
         }
-        Ok(Self { hold, error, margin })
+        Ok(Self {
+            hold,
+            errors: [error; MAX_COORDINATES],
+            margin,
+        })
     }
 
-    /// The measurement error bound ε.
+    /// The same shield with the error bound of image coordinate `i` set to
+    /// `error` (normalised units): the error box is then `ŷ_i ± ε_i` per
+    /// coordinate, still a box, so everything in the module doc holds as
+    /// for one ε. A stereo pair's fused row, for instance, is within half
+    /// the accepted row disagreement of each camera's row, besides the noise.
+    ///
+    /// # Errors
+    /// [`Error::WrongDimension`] for `i ≥ 3`, [`Error::NotPositive`] for
+    /// `error < 0`, [`Error::NonFinite`].
+    pub fn with_coordinate_error(self, i: usize, error: Real) -> Result<Self, Error> {
+        if i >= MAX_COORDINATES {
+            return Err(Error::WrongDimension {
+                given: i + 1,
+                expected: MAX_COORDINATES,
+            });
+        }
+        let name = "shield measurement error";
+        error::finite(name, error)?;
+        if error < 0.0 {
+            return Err(Error::NotPositive { name, value: error });
+        }
+        let mut errors = self.errors;
+        errors[i] = error;
+        Ok(Self { errors, ..self })
+    }
+
+    /// The largest measurement error bound over the image coordinates.
     pub fn error(&self) -> Real {
-        self.error
+        self.errors.iter().copied().fold(0.0, Real::max)
+    }
+
+    /// The measurement error bound of image coordinate `i` (0 past the
+    /// third).
+    pub fn coordinate_error(&self, i: usize) -> Real {
+        self.errors.get(i).copied().unwrap_or(0.0)
     }
 
     /// The hold period h.
@@ -340,14 +408,19 @@ impl Shield {
         y_measured: VecN<N>,
         moved: VecN<N>,
     ) -> Option<Estimates<N>> {
-        let count = if self.error > 0.0 { 1 << N } else { 1 };
+        let errors = VecN::<N>::from_fn(|i, _| self.coordinate_error(i));
+        let count = if errors.iter().any(|e| *e > 0.0) {
+            1 << N
+        } else {
+            1
+        };
         let mut starts = [VecN::<N>::zeros(); MAX_ESTIMATES];
         let mut now = Real::INFINITY;
         for (k, slot) in starts.iter_mut().enumerate().take(count) {
             let y = if count == 1 {
                 y_measured
             } else {
-                y_measured + corner::<N>(k) * self.error
+                y_measured + corner::<N>(k).component_mul(&errors)
             };
             *slot = phi.triangulate(y)? + moved;
             now = now.min(phi.distance(*slot));
