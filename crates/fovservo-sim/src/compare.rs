@@ -248,7 +248,9 @@ fn build<F: NavigationFunction<2>>(
 /// A message when the goal is singular for the plant.
 pub fn contenders(sim: &Simulation, jacobian: ClassicalJacobian) -> Result<Vec<Contender>, String> {
     let step = mpc_step(sim.camera.sampling.map(|s| s.rate));
-    match &sim.model {
+    // The contenders are built from the controller's belief (calibration
+    // errors), as the scenario's law is.
+    match &sim.controller_model {
         Model::ParallelChain(p) => build(p, &sim.plant, &sim.law, jacobian, step),
         Model::RigBox(p) => build(p, &sim.plant, &sim.law, jacobian, step),
         Model::ImageChain(_) => Err("a comparison needs a rig".into()),

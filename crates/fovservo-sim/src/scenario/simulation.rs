@@ -140,7 +140,9 @@ pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, S
             ));
         }
     }
-    let law = match model {
+    // The law is built from what the controller believes (its goal, its
+    // tuning at the goal), as a real controller's would be.
+    let law = match &controller_model {
         Model::ParallelChain(p) => planar_law(controller, p, &plant)?,
         Model::RigBox(p) => planar_law(controller, p, &plant)?,
         Model::ImageChain(_) => {
@@ -216,7 +218,9 @@ pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<Stereo
         )
     })?;
     let plant = stereo_plant(file, c.order)?;
-    let law = stereo_law(c, phi, &plant)?;
+    // The law from what the controller believes (goal, tuning at the goal).
+    let (controller, focal_scale) = stereo_calibrated(file, phi)?;
+    let law = stereo_law(c, &controller, &plant)?;
     let settings = build_settings(file)?;
     if let Some(cam) = &camera {
         check_camera_timing(cam.rate, cam.latency, settings.t_end)?;
@@ -232,7 +236,6 @@ pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<Stereo
             check_held_damping(&b, mass, cam.rate)?;
         }
     }
-    let (controller, focal_scale) = stereo_calibrated(file, phi)?;
     // ε = (3σ + ½ if rounded)/f' per image coordinate (f' believed), the
     // fused row's with half the accepted row disagreement besides.
     let (error, row_error) = stereo_error_bounds(camera.as_ref(), focal_scale);
