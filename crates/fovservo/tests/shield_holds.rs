@@ -8,8 +8,9 @@
 //! NF, the cameras do not share their depth) and a rectified stereo pair
 //! placed off the world origin (prism NF). The number of cases per property
 //! is proptest's default (256) unless `PROPTEST_CASES` says otherwise; the
-//! issue's 10⁶ per shield is `PROPTEST_CASES=1000000 cargo test -p fovservo
-//! --test shield_holds`.
+//! issue's 10⁶ per shield is `PROPTEST_CASES=1000000 cargo test --release -p
+//! fovservo --test shield_holds -- NAME`, one property at a time
+//! (docs/sampled.md lists the runs and what has been measured).
 
 use fovservo::control::{SafeImage, Shield};
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
