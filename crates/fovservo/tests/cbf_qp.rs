@@ -22,25 +22,30 @@ fn constraints<const N: usize>(rows: &[(Vec<f64>, f64)]) -> Constraints<N> {
     c
 }
 
-/// Checks the KKT conditions of a returned projection.
+/// Checks the KKT conditions of a returned projection, each residual
+/// relative to the size of the numbers it is made of (the solver's own
+/// feasibility test is relative to `‖a_j‖ ‖z‖ + |b_j| + 1`): a nearly
+/// singular active set puts the optimum far away (‖z‖ ≈ 5000, λ ≈ 5·10⁷
+/// in the saved regression case), where an absolute 1e-9 is below the
+/// round-off of the exact answer.
 fn check_kkt<const N: usize>(target: VecN<N>, c: &Constraints<N>, p: &fovservo::control::cbf::Projection<N>) {
     let mut stationarity = p.point - target;
+    let mut scale = 1.0 + target.norm() + p.point.norm();
     for j in 0..c.len() {
         let (a, b) = c.row(j);
         let slack = a.dot(&p.point) - b;
         let lambda = p.multipliers[j];
-        assert!(slack >= -KKT * (1.0 + b.abs()), "primal: row {j} slack {slack}");
+        let size = a.norm() * p.point.norm() + b.abs() + 1.0;
+        assert!(slack >= -KKT * size, "primal: row {j} slack {slack}");
         assert!(lambda >= 0.0, "dual: λ_{j} = {lambda}");
         assert!(
-            (lambda * slack).abs() <= KKT * (1.0 + lambda),
+            (lambda * slack).abs() <= KKT * (1.0 + lambda) * size,
             "complementarity: row {j}"
         );
         stationarity -= a * lambda;
+        scale += lambda * a.norm();
     }
-    assert!(
-        stationarity.norm() <= KKT * (1.0 + target.norm()),
-        "stationarity {stationarity}"
-    );
+    assert!(stationarity.norm() <= KKT * scale, "stationarity {stationarity}");
 }
 
 fn rows_strategy(n: usize) -> impl Strategy<Value = Vec<(Vec<f64>, f64)>> {
