@@ -30,10 +30,7 @@ fn list(v: &[f64]) -> String {
 }
 
 fn shield() -> PredictiveShield {
-    PredictiveShield {
-        horizon: 2.0 / 30.0,
-        margin_px: 2.0,
-    }
+    PredictiveShield::preset()
 }
 
 fn main() {
@@ -93,7 +90,7 @@ fn main() {
                     latency: 1,
                     noise_px: 0.0,
                     seed: 0,
-                    shield: Some(shield()),
+                    shield: shield(),
                 },
                 trace_dt: 1.0 / 30.0,
             };
@@ -149,11 +146,11 @@ fn main() {
                 let qd = Q7::from_column_slice(&rest[off + 7..off + 14]);
                 let base = -servo.law.damping() * qd + servo.panda.gravity(q);
                 let (tau, sigma, used) = match (pixels, law) {
-                    (None, _) => (base, 0.0, false),
-                    (Some(p), "nf") => {
-                        let c = servo.sampled_command(&p, &qf, &q, &qd, Some(&shield()));
+                    (p, "nf") => {
+                        let c = servo.sampled_command(p.as_ref(), &qf, &q, &qd, Some(&shield()));
                         (c.torque, c.sigma, c.used_frame)
                     }
+                    (None, _) => (base, 0.0, false),
                     (Some(p), _) => {
                         let cmd = servo.normalise(&p).ok().and_then(|y| {
                             let rig = servo.pullback.rig();

@@ -3,6 +3,7 @@
 //! ```text
 //! cargo run --release -p fovservo-sim --example panda_sweep -- [continuous|sampled] [N] [seed]
 //! ```
+use fovservo_sim::arm::panda::Q7;
 use fovservo_sim::arm::servo::{Gains, PandaServo};
 use fovservo_sim::arm::sim::{sweep, RunSettings, StartSpace};
 
@@ -42,6 +43,31 @@ fn main() {
     };
     let mut settings = settings;
     settings.t_end = env("TEND", settings.t_end);
+    if let Some(only) = std::env::var("ONLY").ok().and_then(|v| v.parse::<usize>().ok()) {
+        // One start of the sweep, with its trace at the frame times.
+        let (starts, _) = fovservo_sim::arm::sim::random_starts_in(&servo, space, n, seed);
+        let mut s = settings;
+        s.trace_dt = 1.0 / 30.0;
+        if let fovservo_sim::arm::sim::Camera::Sampled { seed: ref mut sd, .. } = s.camera {
+            *sd = sd.wrapping_add(only as u64);
+        }
+        let q0 = starts[only];
+        let r = fovservo_sim::arm::sim::run(&servo, q0, Q7::zeros(), &s).expect("the start is accepted");
+        for row in &r.trace {
+            println!(
+                "t {:.3} margin {:.1} px q {:?} |q_dot| {:.3}",
+                row.t,
+                servo.fov_margin_px(&row.pixels),
+                row.q.as_slice(),
+                row.q_dot.norm()
+            );
+        }
+        println!(
+            "{:?} unshielded {} stops {}",
+            r.outcome, r.unshielded_frames, r.stops
+        );
+        return;
+    }
     let (s, runs) = sweep(&servo, space, n, seed, &settings);
     println!("{s:#?}");
     for (i, r) in runs

@@ -253,3 +253,18 @@ fn bad_urdf_input_is_refused_with_the_name_at_fault() {
     let e = chain_from_urdf::<7>("<robot", "a", "b", g).unwrap_err();
     assert!(matches!(e, UrdfError::Parse(_)), "{e}");
 }
+
+#[test]
+fn the_mass_matrix_stays_above_its_proven_floor() {
+    let p = Panda::vendored();
+    let floor = p.mass_matrix_floor();
+    assert!((floor - 0.025).abs() < 1e-12, "{floor}");
+    let mut rng = Rng(0x5EED_F100);
+    let mut least = f64::INFINITY;
+    for _ in 0..500 {
+        let (q, _) = rng.state(&p);
+        least = least.min(p.mass_matrix(q).symmetric_eigenvalues().min());
+    }
+    println!("λ_min(M) over 500 random states: {least:.4} kg m² (proven floor {floor})");
+    assert!(least >= floor, "{least} < {floor}");
+}

@@ -83,3 +83,90 @@ fn a_sampled_start_converges_in_view() {
     assert_eq!(r.outcome, PandaOutcome::Converged, "{r:?}");
     assert!(r.min_fov_margin_px > 0.0);
 }
+
+#[test]
+fn the_held_damping_takes_each_mode_to_its_continuous_decay_over_the_hold() {
+    let s = PandaServo::preset(Gains::sampled()).unwrap();
+    let h = 1.0 / 30.0;
+    let b = Gains::sampled().damping;
+    // A start with a mode lighter than b h / 2 (the rest posture has none).
+    let (starts, _) = random_starts_in(&s, StartSpace::Joints, 20, 5);
+    let q = *starts
+        .iter()
+        .find(|q| s.panda.mass_matrix(**q).symmetric_eigenvalues().min() < b * h / 2.0)
+        .expect("a start with a light mode");
+    let m = s.panda.mass_matrix(q);
+    let eig = m.symmetric_eigen();
+    let minv = m.try_inverse().unwrap();
+    let mut light = 0;
+    for k in 0..7 {
+        let v: Q7 = eig.eigenvectors.column(k).into();
+        let lambda = eig.eigenvalues[k];
+        // At frozen q: v → v − h M⁻¹ τ_d = e^{−b h/λ} v.
+        let after = v - minv * s.held_damping(&q, &v, h) * h;
+        let expected = v * (-b * h / lambda).exp();
+        assert!(
+            (after - expected).norm() < 1e-9,
+            "mode {k}: {after:?} vs {expected:?}"
+        );
+        // The plain −B q̇ held for the frame reverses a light mode's velocity.
+        let plain = v - minv * v * (b * h);
+        if lambda < b * h / 2.0 {
+            light += 1;
+            assert!(plain.dot(&v) < -v.norm_squared(), "mode {k} (λ = {lambda})");
+        }
+    }
+    assert!(light > 0);
+}
+
+#[test]
+fn the_shield_replaces_a_command_that_would_leave_the_view_within_the_hold() {
+    use fovservo_sim::arm::sim::PredictiveShield;
+    let s = PandaServo::preset(Gains::sampled()).unwrap();
+    let shield = PredictiveShield::preset();
+    let fine = PredictiveShield { steps: 32, ..shield };
+    // The start nearest a column border of the right camera, moving towards it.
+    let (starts, _) = random_starts_in(&s, StartSpace::Image, 8, 3);
+    let column_margin = |q: &Q7| {
+        let u = s.pixels(s.panda.feature_point(*q)).unwrap().right.u;
+        u.min(640.0 - u)
+    };
+    let q = *starts
+        .iter()
+        .min_by(|a, b| column_margin(a).total_cmp(&column_margin(b)))
+        .unwrap();
+    let towards = if s.pixels(s.panda.feature_point(q)).unwrap().right.u > 320.0 {
+        1.0
+    } else {
+        -1.0
+    };
+    let j = s.panda.feature_jacobian(q);
+    let pinv = j.transpose() * (j * j.transpose()).try_inverse().unwrap();
+    // The marker moving along the rig's x (image columns), ever faster (`speed`
+    // scales a unit direction of the rig frame).
+    let out = s
+        .pullback
+        .rig()
+        .to_world(fovservo::stereo::Vec3::new(towards, 0.0, 0.0))
+        - s.pullback.rig().to_world(fovservo::stereo::Vec3::zeros());
+    let pixels = s.pixels(s.panda.feature_point(q)).unwrap();
+    // Where the unshielded law would leave within the hold: the shield's
+    // accepted command keeps the margin under a 4× finer prediction, and
+    // some such state is saved.
+    let mut saved = 0;
+    for speed in (1..=80).map(|k| 0.05 * f64::from(k)) {
+        let qd = pinv * out * speed;
+        let plain = s.sampled_command(Some(&pixels), &q, &q, &qd, None);
+        if s.predicted_margin(&q, &qd, &plain.torque, &fine, false) >= 0.0 {
+            continue;
+        }
+        let c = s.sampled_command(Some(&pixels), &q, &q, &qd, Some(&shield));
+        if c.shielded {
+            let kept = s.predicted_margin(&q, &qd, &c.torque, &fine, false);
+            assert!(kept >= shield.margin_px * 0.99, "speed factor {speed}: {kept} px");
+            saved += 1;
+        }
+    }
+    let tested = saved > 0;
+    assert!(tested, "no state where the unshielded law leaves was saved");
+}

@@ -25,6 +25,26 @@ pub fn is_preset(name: &str) -> bool {
     PRESETS.contains(&name)
 }
 
+/// One line per Panda preset for `fovservo scenarios`.
+pub const DESCRIPTIONS: [(&str, &str); 2] = [
+    (
+        "panda-stereo",
+        "7-DOF Panda, eye-to-hand stereo pair, continuous exact camera (fovservo sweep only)",
+    ),
+    (
+        "panda-stereo-sampled",
+        "the same at 30 Hz, one frame late, 0.5 px noise, predictive shield (fovservo sweep only)",
+    ),
+];
+
+/// The error for a Panda preset given to a command other than `sweep`.
+pub fn not_a_scenario(name: &str) -> String {
+    format!(
+        "{name} is a Panda preset: its joint space (7 joints for a 3-D marker) is not the square scenario \
+         loop's, so it has no TOML and runs only under `fovservo sweep {name} --starts random:N` (docs/panda.md)"
+    )
+}
+
 /// Runs the sweep of a Panda preset.
 pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
     let n = match parse_layout(&args.start.starts) {
@@ -78,12 +98,12 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
         Err(e) => return fail(e, 1),
     };
     let mut csv = String::from(
-        "index,outcome,time_to_goal,min_fov_margin_px,final_pixel_error_px,min_sigma,min_limit_distance,energy_rise,certificate_room\n",
+        "index,outcome,time_to_goal,min_fov_margin_px,final_pixel_error_px,min_sigma,min_limit_distance,energy_rise,certificate_room,unshielded_frames,shield_stops\n",
     );
     for (i, r) in runs.iter().enumerate() {
         let _ = writeln!(
             csv,
-            "{i},{},{},{},{},{},{},{},{}",
+            "{i},{},{},{},{},{},{},{},{},{},{}",
             r.outcome.name(),
             r.time_to_goal,
             r.min_fov_margin_px,
@@ -91,7 +111,9 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
             r.min_sigma,
             r.min_limit_distance,
             r.energy_rise,
-            r.certificate_room
+            r.certificate_room,
+            r.unshielded_frames,
+            r.stops
         );
     }
     let converged_share = if s.runs > 0 {
@@ -116,6 +138,9 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
         "min_joint_limit_distance_rad": s.min_limit_distance,
         "max_energy_rise": s.max_energy_rise,
         "peak_torque_nm": s.peak_torque.as_slice(),
+        "runs_with_unshielded_frames": s.runs_with_unshielded_frames,
+        "unshielded_frames": s.unshielded_frames,
+        "shield_stops": s.stops,
         "rest_posture": servo.rest.as_slice(),
     });
     let text = serde_json::to_string_pretty(&summary).unwrap_or_default();

@@ -32,7 +32,13 @@ pub fn run(args: Args) -> ExitCode {
                 let d = presets::description(name).unwrap_or_default();
                 s.push_str(&format!("  {name:<18} {d}\n"));
             }
+            for (name, d) in crate::cmd::panda::DESCRIPTIONS {
+                s.push_str(&format!("  {name:<18} {d}\n"));
+            }
             s
+        }
+        Some(Action::Show { name }) if crate::cmd::panda::is_preset(&name) => {
+            return fail(crate::cmd::panda::not_a_scenario(&name), EXIT_INVALID)
         }
         Some(Action::Show { name }) => match presets::get(&name) {
             Some(src) => src.to_string(),

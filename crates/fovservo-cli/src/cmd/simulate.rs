@@ -62,6 +62,9 @@ pub fn load_with_overrides(name: &str, sets: &[String]) -> Result<Scenario, Stri
 /// A message: the file cannot be read, a `--set` argument is malformed
 /// (named, with what a value may be), or the scenario is invalid.
 pub fn load_any(name: &str, sets: &[String]) -> Result<AnyScenario, String> {
+    if crate::cmd::panda::is_preset(name) && !std::path::Path::new(name).exists() {
+        return Err(crate::cmd::panda::not_a_scenario(name));
+    }
     note_shadowed_file(name);
     if sets.is_empty() {
         return AnyScenario::load(name).map_err(|e| e.to_string());

@@ -82,6 +82,31 @@ impl Panda {
         (p, SerialChain::<7>::point_jacobian_from(&kin, 6, p))
     }
 
+    /// A lower bound of `λ_min(M(q))` that holds at every q (proven):
+    /// `μ / 4` with μ the least eigenvalue of the links' rotational inertias
+    /// about their centres of mass.
+    ///
+    /// ```text
+    /// q̇ᵀ M q̇ = Σ_i m_i |v_ci|² + ω_iᵀ I_i ω_i ≥ μ Σ_i |ω_i|²      (kinetic energy of the links)
+    /// ω_i = Σ_{k ≤ i} z_k q̇_k  ⇒  z_i q̇_i = ω_i − ω_{i−1}  (ω_0 = 0, |z_i| = 1)
+    /// |q̇|² = Σ_i |ω_i − ω_{i−1}|² ≤ ‖D‖² Σ_i |ω_i|²,   ‖D‖ ≤ 2     (D the difference operator)
+    /// ⇒ q̇ᵀ M q̇ ≥ (μ / 4) |q̇|²
+    /// ```
+    ///
+    /// For the vendored URDF (0.1 kg m² on every axis of every link) it is
+    /// 0.025 kg m². It is the floor a sound bound of the joint
+    /// accelerations under a held torque would divide by (docs/panda.md,
+    /// "Why the sampled shield is not proven").
+    pub fn mass_matrix_floor(&self) -> f64 {
+        let mu = self
+            .chain
+            .links
+            .iter()
+            .map(|l| l.inertial.inertia.symmetric_eigenvalues().min())
+            .fold(f64::INFINITY, f64::min);
+        mu.max(0.0) / 4.0
+    }
+
     /// Link 7's orientation in the world.
     pub fn hand_rotation(&self, q: &Q7) -> Mat3 {
         self.chain.kinematics(q).frames[6].rotation

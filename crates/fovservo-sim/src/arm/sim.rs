@@ -37,8 +37,9 @@ pub enum Camera {
         noise_px: f64,
         /// Seed of the noise.
         seed: u64,
-        /// The predictive shield, if any.
-        shield: Option<PredictiveShield>,
+        /// The predictive shield. A sampled arm loop has no continuous-time
+        /// guarantee, so it is never run without one.
+        shield: PredictiveShield,
     },
 }
 
@@ -76,10 +77,7 @@ impl RunSettings {
                 latency: 1,
                 noise_px: 0.5,
                 seed,
-                shield: Some(PredictiveShield {
-                    horizon: 2.0 / 30.0,
-                    margin_px: 2.0,
-                }),
+                shield: PredictiveShield::preset(),
             },
             trace_dt: 0.0,
         }
@@ -146,6 +144,10 @@ pub struct PandaRun {
     pub energy_rise: f64,
     /// The certificate's room `α ψ(1) − E(0)` at the start.
     pub certificate_room: f64,
+    /// Sampled loop: frames whose command did not keep the shield's check.
+    pub unshielded_frames: usize,
+    /// Sampled loop: frames on which the shield applied a stop.
+    pub stops: usize,
     /// The trace, when asked for.
     pub trace: Vec<TraceRow>,
 }
@@ -182,24 +184,86 @@ impl System<7, 2> for Held<'_> {
 /// What the sampled loop's servo remembers: the joint state at each frame.
 #[derive(Debug, Clone, Copy)]
 struct Frame {
-    pixels: StereoPixels,
+    pixels: Option<StereoPixels>,
     q: Q7,
 }
 
-/// The sampled loop's predictive shield: before a torque is held for a
-/// frame, the controller's model predicts the motion under it (RK4 over
-/// `horizon`), and the NF and shaping part of the torque is scaled by the
-/// largest `σ ∈ {1, ½, ¼, 0}` whose predicted marker keeps `margin_px`
-/// from every image border (σ = 0 leaves `−B q̇ + g(q)`). It is exact for
-/// the model's own motion only up to the integrator and the noise of the
-/// frame; in MuJoCo it is evidence.
+/// The sampled loop's predictive shield (evidence, not a proof).
+///
+/// Before a torque is held for a frame, the controller's model predicts the
+/// motion under it from the encoders' exact joint state (the loop's own
+/// integrator, [`PandaServo::predicted_margin`], the marker's FOV margin
+/// checked at four points of every step), and a
+/// candidate is accepted when the predicted marker keeps `margin_px` from
+/// every image border and from the boundary of the NF's safe set (its
+/// distance in the normalised image times the focal length: the safe set
+/// is the image less the preset's border and the disparity collar; a
+/// marker on its boundary gets no law, measured: start 192 of the sweep sat
+/// there 17 s), and every joint stays strictly inside its limits (a
+/// held barrier torque does not keep them by itself) over the hold **and**
+/// over the frame after it under
+/// the brake computed there (a one-frame look-ahead, so that the next frame
+/// still has a safe command). The candidates, in order:
+///
+/// ```text
+/// scaled   τ(σ) = σ (τ_law − τ_base) + τ_base,   σ ∈ {1, ½, ¼, ⅛, 0},   τ_base = −τ_d + g(q)
+/// stops    τ(T) = −M(q) q̇ / T + C(q, q̇) q̇ + g(q),  T ∈ {2h, h, h/2}
+///          (computed-torque braking: q̈(0) = −q̇/T, the arm decelerates along its own joint velocity)
+/// pulls    τ(σ) as above with σ ∈ {2, 4, 8}: a stronger pull of the NF term, tried last
+/// ```
+///
+/// `τ_d` is the hold-consistent damping ([`PandaServo::held_damping`]):
+/// the law's `−B q̇` held for a frame is unstable on the Panda's light
+/// modes. The look-ahead's brake is the stop with T = h at the end of the
+/// hold.
+/// When no candidate keeps the look-ahead, the candidates are tried again
+/// over the hold alone; when none keeps even that, the one whose predicted
+/// margin is largest is applied and the frame is counted as *unshielded*
+/// ([`PandaRun::unshielded_frames`]).
+///
+/// # What is and is not shown
+/// The check is exact for the model's motion only up to the integrator's
+/// error (relative tolerance 10⁻⁸) and between the checked instants; the model is the plant in fovservo's simulator and
+/// agrees with MuJoCo's to 1e-7 rad over 10 s (docs/panda.md). No sound
+/// bound of the excursion is used: bounds of the joint-space dynamics
+/// (λ_min(M) over the joint range, ‖J M⁻¹‖, the variation of M⁻¹ over a
+/// hold) that hold for every state give excursions of tens of
+/// centimetres over one 1/30 s frame for this arm (docs/panda.md, "Why the
+/// shield is not proven"), so the shield is **evidence**, measured by the
+/// sweeps and the MuJoCo run. It trusts the model's forward kinematics and
+/// the rig's calibration: the pixels enter only the law, not the check.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PredictiveShield {
-    /// How far ahead to predict \[s\] (hold plus latency).
-    pub horizon: f64,
+    /// The hold h \[s\] (one frame).
+    pub hold: f64,
     /// The margin the predicted marker must keep \[px\].
     pub margin_px: f64,
+    /// The prediction's steps are at most `hold / steps` long.
+    pub steps: usize,
 }
+
+impl PredictiveShield {
+    /// The `panda-stereo-sampled` preset's shield: a 30 Hz frame, 2 px, steps of at most h/8.
+    pub fn preset() -> Self {
+        Self {
+            hold: 1.0 / 30.0,
+            margin_px: 2.0,
+            steps: 8,
+        }
+    }
+}
+
+/// The scaled candidates' factors σ, largest first (0 is the plain brake).
+const SCALES: [f64; 5] = [1.0, 0.5, 0.25, 0.125, 0.0];
+
+/// The factors above 1, tried last: near the boundary the NF's own pull
+/// back is steeper than any stop, and a state moving out too fast for σ = 1
+/// is turned by a stronger pull (as in the point-mass shield; measured in
+/// the test `the_shield_replaces_a_command_that_would_leave_the_view_within_the_hold`).
+const AMPLIFIED: [f64; 3] = [2.0, 4.0, 8.0];
+
+/// The stops' times in frames, gentlest first.
+const STOP_FRAMES: [f64; 3] = [2.0, 1.0, 0.5];
 
 /// What [`PandaServo::sampled_command`] decided.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -208,8 +272,12 @@ pub struct SampledCommand {
     pub torque: Q7,
     /// Whether the frame was usable.
     pub used_frame: bool,
-    /// The shield's σ (1 without a shield).
+    /// The shield's σ (1 without a shield; 0 for a stop).
     pub sigma: f64,
+    /// `Some(T)` when the shield applied the stop of time T \[s\].
+    pub stop: Option<f64>,
+    /// Whether the command kept the shield's check (always true without a shield).
+    pub shielded: bool,
 }
 
 impl PandaServo {
@@ -217,80 +285,192 @@ impl PandaServo {
     /// `x̂ = c⁻¹(ŷ)`, moved to now by the arm's own kinematics,
     /// `x̂_now = x̂ + fk(q_now) − fk(q_frame)` (latency compensation from the
     /// encoders), then the law at `c(x̂_now)`, through the shield when one is
-    /// given. Falls back to `−B q̇ + g(q)` when the frame cannot be used.
+    /// given. Without a usable frame the law's part is `−B q̇ + g(q)`, and
+    /// the shield still checks it (and may replace it by a stop).
     pub fn sampled_command(
         &self,
-        pixels: &StereoPixels,
+        pixels: Option<&StereoPixels>,
         q_frame: &Q7,
         q: &Q7,
         q_dot: &Q7,
         shield: Option<&PredictiveShield>,
     ) -> SampledCommand {
-        let base = -self.law.damping() * q_dot + self.panda.gravity(*q);
-        let fallback = SampledCommand {
-            torque: base,
-            used_frame: false,
-            sigma: 0.0,
+        let hold = shield.map(|s| s.hold);
+        let damping = |q: &Q7, q_dot: &Q7| match hold {
+            Some(h) => self.held_damping(q, q_dot, h),
+            None => self.law.damping() * q_dot,
         };
-        let Ok(y) = self.normalise(pixels) else {
-            return fallback;
-        };
-        let Ok(x) = self.pullback.rig().triangulate(y) else {
-            return fallback;
-        };
-        let now = x + self.panda.feature_point(*q) - self.panda.feature_point(*q_frame);
-        let Ok((y_now, dc)) = self.pullback.rig().image_and_jacobian(now) else {
-            return fallback;
-        };
-        let Ok((tau, _)) = self.torque_at_image(y_now, dc, q, q_dot) else {
-            return fallback;
-        };
+        // The law's own damping −B q̇ is replaced by the hold-consistent one.
+        let swap = self.law.damping() * q_dot - damping(q, q_dot);
+        let base = self.panda.gravity(*q) - damping(q, q_dot);
+        let law = pixels.and_then(|p| {
+            let y = self.normalise(p).ok()?;
+            let x = self.pullback.rig().triangulate(y).ok()?;
+            let now = x + self.panda.feature_point(*q) - self.panda.feature_point(*q_frame);
+            let (y_now, dc) = self.pullback.rig().image_and_jacobian(now).ok()?;
+            self.torque_at_image(y_now, dc, q, q_dot)
+                .ok()
+                .map(|(t, _)| t + swap)
+        });
+        let used_frame = law.is_some();
+        let tau = law.unwrap_or(base);
         let Some(shield) = shield else {
             return SampledCommand {
                 torque: tau,
-                used_frame: true,
-                sigma: 1.0,
+                used_frame,
+                sigma: if used_frame { 1.0 } else { 0.0 },
+                stop: None,
+                shielded: true,
             };
         };
+        let h = shield.hold;
         let push = tau - base;
-        for sigma in [1.0, 0.5, 0.25] {
-            let candidate = base + push * sigma;
-            if self.predicted_margin(q, q_dot, &candidate, shield.horizon) >= shield.margin_px {
-                return SampledCommand {
-                    torque: candidate,
-                    used_frame: true,
-                    sigma,
-                };
+        let candidates = SCALES
+            .iter()
+            .filter(|&&s| used_frame || s == 0.0)
+            .map(|&s| (base + push * s, s, None))
+            .chain(STOP_FRAMES.iter().map(|&k| {
+                let t = k * h;
+                (self.stop_torque(q, q_dot, t), 0.0, Some(t))
+            }))
+            .chain(
+                AMPLIFIED
+                    .iter()
+                    .filter(|_| used_frame)
+                    .map(|&s| (base + push * s, s, None)),
+            );
+        let candidates: Vec<(Q7, f64, Option<f64>)> = candidates.collect();
+        // From inside the band, do not come closer (as the point-mass shield).
+        let need = shield.margin_px.min(self.margin_now(q));
+        let mut best: Option<(f64, usize)> = None;
+        for lookahead in [true, false] {
+            for (i, (torque, sigma, stop)) in candidates.iter().enumerate() {
+                let margin = self.predicted_margin(q, q_dot, torque, shield, lookahead);
+                if margin >= need {
+                    return SampledCommand {
+                        torque: *torque,
+                        used_frame,
+                        sigma: *sigma,
+                        stop: *stop,
+                        shielded: true,
+                    };
+                }
+                if !lookahead && best.is_none_or(|(m, _)| margin > m) {
+                    best = Some((margin, i));
+                }
             }
         }
+        let (torque, sigma, stop) = candidates[best.map_or(0, |(_, i)| i)];
         SampledCommand {
-            torque: base,
-            used_frame: true,
-            sigma: 0.0,
+            torque,
+            used_frame,
+            sigma,
+            stop,
+            shielded: false,
         }
     }
 
-    /// The smallest FOV margin \[px\] of the marker the model predicts over
-    /// `horizon` under a held torque (RK4, 8 steps, checked at every step).
-    pub fn predicted_margin(&self, q: &Q7, q_dot: &Q7, tau: &Q7, horizon: f64) -> f64 {
-        let f = |q: &Q7, v: &Q7| (*v, self.panda.acceleration(*q, *v, *tau));
-        let steps = 8;
-        let h = horizon / steps as f64;
-        let (mut q, mut v) = (*q, *q_dot);
+    /// The damping torque for a hold of `h` \[s\], consistent with the
+    /// continuous damping `B = b I` of the law: with `M(q) = V Λ Vᵀ`,
+    ///
+    /// ```text
+    /// τ_d = V diag(λ_i (1 − e^{−b h / λ_i}) / h) Vᵀ q̇
+    /// ```
+    ///
+    /// so that, at frozen q and without other forces, the held torque takes
+    /// each mode's velocity from v to `e^{−b h/λ_i} v` over the hold, as the
+    /// continuous damping would. For a heavy mode (`b h ≪ λ_i`) it is `b q̇`;
+    /// for a light one it tends to `λ_i q̇ / h`, which stops the mode within
+    /// the hold instead of reversing it. The plain `−B q̇` held for a frame
+    /// reverses and grows every mode with `b h / λ_i > 2`: on the Panda
+    /// (b = 6 N m s/rad, h = 1/30 s) that is any mode lighter than 0.1
+    /// kg m², and it made the wrist chatter out of the view (measured: start
+    /// 147 of `panda-stereo-sampled`, |q̇| from 5 to 300 rad/s in 0.3 s).
+    pub fn held_damping(&self, q: &Q7, q_dot: &Q7, h: f64) -> Q7 {
+        let b = self.law.damping()[(0, 0)];
+        let eig = self.panda.mass_matrix(*q).symmetric_eigen();
+        let factors = eig.eigenvalues.map(|l| {
+            if l > 0.0 {
+                l * (1.0 - (-b * h / l).exp()) / h
+            } else {
+                0.0
+            }
+        });
+        let v = &eig.eigenvectors;
+        v * factors.component_mul(&(v.transpose() * q_dot))
+    }
+
+    /// The shield's margin \[px\] at q: the least of the distance to the
+    /// image borders and to the NF's safe set (normalised distance times
+    /// the focal length); −1 outside, or with a joint at or past a limit.
+    pub fn margin_now(&self, q: &Q7) -> f64 {
+        let focal = self.calibration.intrinsics().0.columns.focal;
+        let x = self.panda.feature_point(*q);
+        let inside = (0..7).all(|i| q[i] > self.limits.lower[i] && q[i] < self.limits.upper[i]);
+        match (self.pixels(x), self.pullback.rig().image(x)) {
+            (Ok(p), Ok(y)) if inside && self.pullback.rig().visibility(x).is_ok() => self
+                .fov_margin_px(&p)
+                .min(self.pullback.image_nf().boundary_distance(&y) * focal),
+            _ => -1.0,
+        }
+    }
+
+    /// The computed-torque stop `−M(q) q̇ / T + C(q, q̇) q̇ + g(q)`: the
+    /// model's joint acceleration at q is `−q̇ / T`.
+    pub fn stop_torque(&self, q: &Q7, q_dot: &Q7, time: f64) -> Q7 {
+        -(self.panda.mass_matrix(*q) * q_dot) / time + self.panda.chain.bias(q, q_dot)
+    }
+
+    /// The smallest margin \[px\] of the marker to the image borders and to
+    /// the NF's safe set that the model predicts over one hold under the
+    /// held torque `tau`, and with `lookahead` over the
+    /// next hold too, under the stop of time h computed where the first hold
+    /// ends; −1 when the marker leaves the view or a joint reaches a limit.
+    /// The prediction is the loop's own integrator (Dormand–Prince, relative
+    /// tolerance 10⁻⁸, steps of at most `hold / steps`), checked at the end
+    /// and three inner points of every step on its dense output: a fixed-step
+    /// RK4 with 8 steps a frame accepted commands that the joint-limit
+    /// barrier's stiff torque turned into exits (test
+    /// `the_shield_replaces_a_command_that_would_leave_the_view_within_the_hold`).
+    pub fn predicted_margin(
+        &self,
+        q: &Q7,
+        q_dot: &Q7,
+        tau: &Q7,
+        shield: &PredictiveShield,
+        lookahead: bool,
+    ) -> f64 {
+        let tol = Tolerances {
+            rtol: 1e-8,
+            atol: 1e-9,
+            h_max: shield.hold / shield.steps.max(1) as f64,
+        };
+        let mut y = OdeState::<7, 2>::zeros();
+        y.set_column(0, q);
+        y.set_column(1, q_dot);
+        let mut ode = Dopri5::new(0.0, y, tol);
         let mut margin = f64::INFINITY;
-        for _ in 0..steps {
-            let (k1q, k1v) = f(&q, &v);
-            let (k2q, k2v) = f(&(q + k1q * (h / 2.0)), &(v + k1v * (h / 2.0)));
-            let (k3q, k3v) = f(&(q + k2q * (h / 2.0)), &(v + k2v * (h / 2.0)));
-            let (k4q, k4v) = f(&(q + k3q * h), &(v + k3v * h));
-            q += (k1q + k2q * 2.0 + k3q * 2.0 + k4q) * (h / 6.0);
-            v += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0);
-            let x = self.panda.feature_point(q);
-            let m = match self.pixels(x) {
-                Ok(p) if self.pullback.rig().visibility(x).is_ok() => self.fov_margin_px(&p),
-                _ => -1.0,
-            };
-            margin = margin.min(m);
+        let mut tau = *tau;
+        let margin_at = |s: &OdeState<7, 2>| self.margin_now(&s.column(0).into());
+        for hold in 0..(if lookahead { 2 } else { 1 }) {
+            if hold == 1 {
+                let s = ode.y();
+                tau = self.stop_torque(&s.column(0).into(), &s.column(1).into(), shield.hold);
+            }
+            let t_end = shield.hold * (hold + 1) as f64;
+            let sys = Held(self, tau);
+            while ode.t() < t_end - 1e-12 {
+                let Ok(step) = ode.step(&sys, t_end) else {
+                    return -1.0;
+                };
+                for k in 1..=4 {
+                    let t = step.t0 + (step.t1 - step.t0) * k as f64 / 4.0;
+                    margin = margin.min(margin_at(&step.at(t)));
+                }
+                if margin.is_nan() || margin < 0.0 {
+                    return -1.0;
+                }
+            }
         }
         margin
     }
@@ -323,6 +503,8 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
         peak_torque: Q7::zeros(),
         energy_rise: 0.0,
         certificate_room: cert.margin(),
+        unshielded_frames: 0,
+        stops: 0,
         trace: Vec::new(),
     };
     let mut next_trace = 0.0;
@@ -414,9 +596,11 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
                 let s = ode.y();
                 let (q, qd): (Q7, Q7) = (s.column(0).into(), s.column(1).into());
                 // Take this frame.
-                let mut p = servo.pixels(servo.panda.feature_point(q)).unwrap_or_default();
-                for v in [&mut p.left.u, &mut p.left.v, &mut p.right.u, &mut p.right.v] {
-                    *v += noise_px * noise.normal();
+                let mut p = servo.pixels(servo.panda.feature_point(q)).ok();
+                if let Some(p) = p.as_mut() {
+                    for v in [&mut p.left.u, &mut p.left.v, &mut p.right.u, &mut p.right.v] {
+                        *v += noise_px * noise.normal();
+                    }
                 }
                 frames.push(Frame { pixels: p, q });
                 if settings.trace_dt > 0.0 {
@@ -430,14 +614,18 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
                     }
                 }
                 // Use the one taken `latency` frames ago.
-                let tau = if k >= latency {
-                    let f = frames[k - latency];
-                    servo
-                        .sampled_command(&f.pixels, &f.q, &q, &qd, shield.as_ref())
-                        .torque
-                } else {
-                    -servo.law.damping() * qd + servo.panda.gravity(q)
+                let (pixels, q_frame) = match k.checked_sub(latency) {
+                    Some(i) => (frames[i].pixels, frames[i].q),
+                    None => (None, q),
                 };
+                let command = servo.sampled_command(pixels.as_ref(), &q_frame, &q, &qd, Some(&shield));
+                if !command.shielded {
+                    report.unshielded_frames += 1;
+                }
+                if command.stop.is_some() {
+                    report.stops += 1;
+                }
+                let tau = command.torque;
                 report.peak_torque = report.peak_torque.zip_map(&tau, |a, b| a.max(b.abs()));
                 report.min_sigma = report.min_sigma.min(sigma_min(&servo.panda.feature_jacobian(q)));
                 let t_next = ((k + 1) as f64 * dt).min(settings.t_end);
@@ -583,6 +771,12 @@ pub struct SweepSummary {
     pub max_energy_rise: f64,
     /// Peak |τ_i| per joint over all runs \[N m\].
     pub peak_torque: Q7,
+    /// Sampled loop: runs with at least one unshielded frame.
+    pub runs_with_unshielded_frames: usize,
+    /// Sampled loop: unshielded frames over all runs.
+    pub unshielded_frames: usize,
+    /// Sampled loop: frames with a stop over all runs.
+    pub stops: usize,
 }
 
 /// Runs `n` random starts in parallel.
@@ -643,6 +837,9 @@ pub fn sweep(
         peak_torque: runs
             .iter()
             .fold(Q7::zeros(), |a, r| a.zip_map(&r.peak_torque, f64::max)),
+        runs_with_unshielded_frames: runs.iter().filter(|r| r.unshielded_frames > 0).count(),
+        unshielded_frames: runs.iter().map(|r| r.unshielded_frames).sum(),
+        stops: runs.iter().map(|r| r.stops).sum(),
     };
     (summary, runs)
 }
