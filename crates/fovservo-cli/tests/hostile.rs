@@ -621,6 +621,62 @@ fn eval_goes_on_after_a_bad_line_and_explains_every_null() {
     }
 }
 
+/// A point of the wrong dimension is an invalid line (an error object with
+/// its line number, exit 1) on every kind of scenario: a 3-vector on a
+/// planar rig (above), a 2-vector on the stereo pair, a 2-vector on a
+/// 1-D chain NF without a rig.
+#[test]
+fn eval_refuses_a_point_of_the_wrong_dimension_on_every_kind_of_scenario() {
+    let dir = scratch("eval-dimension");
+    std::fs::write(
+        dir.join("chain1.toml"),
+        "name = \"chain1\"\n[goal]\nimage = [0.0]\n[nav]\nkind = \"chain\"\nlower = -1.0\nupper = 1.0\ncollars = [0.1, 0.1]\nk = 3.0\n",
+    )
+    .unwrap();
+    for (scenario, line, expect) in [
+        (
+            "stereo-basic",
+            "{\"x\": [0.1, 0.2]}",
+            "line 1: \"x\" must have 3 numbers",
+        ),
+        (
+            "chain1.toml",
+            "{\"y\": [0.1, 0.2]}",
+            "line 1: \"y\" must have 1 number for this chain NF, got 2",
+        ),
+    ] {
+        let mut child = bin()
+            .args(["eval", scenario])
+            .current_dir(&dir)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        writeln!(child.stdin.take().unwrap(), "{line}").unwrap();
+        let o = child.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(1), "{scenario}");
+        let v: Value = serde_json::from_str(String::from_utf8(o.stdout).unwrap().trim()).unwrap();
+        assert!(
+            v["error"].as_str().is_some_and(|e| e.starts_with(expect)),
+            "{scenario}: {v}"
+        );
+        assert!(v["phi"].is_null(), "{scenario}: {v}");
+    }
+    // The right dimension on the same 1-D chain is evaluated.
+    let mut child = bin()
+        .args(["eval", "chain1.toml"])
+        .current_dir(&dir)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    writeln!(child.stdin.take().unwrap(), "{{\"y\": [0.1]}}").unwrap();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success());
+    let v: Value = serde_json::from_str(String::from_utf8(o.stdout).unwrap().trim()).unwrap();
+    assert!(v["phi"].is_number(), "{v}");
+}
+
 /// Two shards of a 40-start sweep, `s1` and `s2`.
 fn shards(dir: &Path) {
     for (i, out) in [("1/2", "s1"), ("2/2", "s2")] {

@@ -368,7 +368,8 @@ fn eval_chain<const N: usize, F: NavigationFunction<N>>(nf: &F, input: Input, he
     };
     if y.len() != N {
         out.note(format!(
-            "\"y\" must have {N} numbers for this chain NF, got {}",
+            "\"y\" must have {N} number{} for this chain NF, got {}",
+            if N == 1 { "" } else { "s" },
             y.len()
         ));
         out.invalid = true;
