@@ -22,6 +22,17 @@ use crate::model::{
     arr1, arr2, core_error, matn, vecn, AnyNf, AnyPullback, PyNf, PyPullback, PyRig, PyStereoRig,
 };
 
+/// The same expression on whichever law a [`ByDim`] holds (the planar one
+/// when it holds both): `on_law!(&self.inner, l => l.alpha())`.
+macro_rules! on_law {
+    ($inner:expr, $l:ident => $e:expr) => {
+        match $inner {
+            ByDim::Two($l) | ByDim::Both($l, _) => $e,
+            ByDim::Three($l) => $e,
+        }
+    };
+}
+
 /// A law of dimension 2, 3, or one valid in both.
 #[derive(Clone, Copy)]
 pub(crate) enum ByDim<A, B> {
@@ -185,10 +196,7 @@ impl PyFirstOrder {
     /// The gain g.
     #[getter]
     fn gain(&self) -> PyResult<f64> {
-        Ok(match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.gain(),
-            ByDim::Three(l) => l.gain(),
-        })
+        Ok(on_law!(&self.inner, l => l.gain()))
     }
 
     /// `"image"`, `"identity"` or the metric matrix.
@@ -211,19 +219,13 @@ impl PyFirstOrder {
     /// The speed limit [m/s], or None.
     #[getter]
     fn speed_limit(&self) -> Option<f64> {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.speed_limit(),
-            ByDim::Three(l) => l.speed_limit(),
-        }
+        on_law!(&self.inner, l => l.speed_limit())
     }
 
     /// Whether the barrier rescaling `1/(1 − φ)` is on.
     #[getter]
     fn barrier(&self) -> bool {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.barrier(),
-            ByDim::Three(l) => l.barrier(),
-        }
+        on_law!(&self.inner, l => l.barrier())
     }
 
     /// 2 or 3 when a metric matrix fixes it, None when the law takes the
@@ -434,19 +436,13 @@ impl PySecondOrder {
     /// α.
     #[getter]
     fn alpha(&self) -> f64 {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.alpha(),
-            ByDim::Three(l) => l.alpha(),
-        }
+        on_law!(&self.inner, l => l.alpha())
     }
 
     /// Whether the barrier potential ψ is used.
     #[getter]
     fn barrier(&self) -> bool {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.barrier(),
-            ByDim::Three(l) => l.barrier(),
-        }
+        on_law!(&self.inner, l => l.barrier())
     }
 
     /// 2 or 3 when a matrix or the torque limits fix it, else None.
@@ -548,18 +544,12 @@ impl PySecondOrder {
 
     /// The potential the law descends: φ, or ψ with the barrier.
     fn potential(&self, phi: f64) -> f64 {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.potential(phi),
-            ByDim::Three(l) => l.potential(phi),
-        }
+        on_law!(&self.inner, l => l.potential(phi))
     }
 
     /// `dψ/dφ`: 1, or `1/(1 + ε − φ)` with the barrier.
     fn gradient_scale(&self, phi: f64) -> f64 {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.gradient_scale(phi),
-            ByDim::Three(l) => l.gradient_scale(phi),
-        }
+        on_law!(&self.inner, l => l.gradient_scale(phi))
     }
 
     /// The least gain that certifies a start with `phi` and kinetic energy
@@ -567,10 +557,7 @@ impl PySecondOrder {
     /// φ₀ ≥ 1 or the inputs are not finite.
     #[pyo3(signature = (phi, kinetic, margin=0.0))]
     fn certifying_alpha(&self, phi: f64, kinetic: f64, margin: f64) -> Option<f64> {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.certifying_alpha(phi, kinetic, margin),
-            ByDim::Three(l) => l.certifying_alpha(phi, kinetic, margin),
-        }
+        on_law!(&self.inner, l => l.certifying_alpha(phi, kinetic, margin))
     }
 
     fn __repr__(&self) -> String {
@@ -710,37 +697,25 @@ impl PyClassical {
     /// λ.
     #[getter]
     fn gain(&self) -> f64 {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.gain(),
-            ByDim::Three(l) => l.gain(),
-        }
+        on_law!(&self.inner, l => l.gain())
     }
 
     /// `"current"`, `"goal"`, `"mean"` or `"transpose"`.
     #[getter]
     fn jacobian(&self) -> &'static str {
-        jacobian_name(match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.jacobian(),
-            ByDim::Three(l) => l.jacobian(),
-        })
+        jacobian_name(on_law!(&self.inner, l => l.jacobian()))
     }
 
     /// The goal image y*.
     #[getter]
     fn goal_image<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => arr1(py, &l.goal_image()),
-            ByDim::Three(l) => arr1(py, &l.goal_image()),
-        }
+        on_law!(&self.inner, l => arr1(py, &l.goal_image()))
     }
 
     /// The limit on ‖u‖ [m/s], or None.
     #[getter]
     fn speed_limit(&self) -> Option<f64> {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.speed_limit(),
-            ByDim::Three(l) => l.speed_limit(),
-        }
+        on_law!(&self.inner, l => l.speed_limit())
     }
 
     /// 2 or 3.
@@ -829,10 +804,7 @@ impl PyClassical {
             "Classical(gain={:?}, jacobian={:?}, goal_image={:?})",
             self.gain(),
             self.jacobian(),
-            match &self.inner {
-                ByDim::Two(l) | ByDim::Both(l, _) => l.goal_image().as_slice().to_vec(),
-                ByDim::Three(l) => l.goal_image().as_slice().to_vec(),
-            }
+            on_law!(&self.inner, l => l.goal_image().as_slice().to_vec())
         )
     }
 }
@@ -923,10 +895,7 @@ impl PyCbfVelocity {
     /// γ [1/s].
     #[getter]
     fn rate(&self) -> f64 {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.rate(),
-            ByDim::Three(l) => l.rate(),
-        }
+        on_law!(&self.inner, l => l.rate())
     }
 
     /// 2 or 3.
@@ -1067,10 +1036,7 @@ impl PyCbfForce {
     /// γ [1/s].
     #[getter]
     fn rate(&self) -> f64 {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.rate(),
-            ByDim::Three(l) => l.rate(),
-        }
+        on_law!(&self.inner, l => l.rate())
     }
 
     /// 2 or 3.
@@ -1253,28 +1219,19 @@ impl PyMpc {
     /// 1 (velocity) or 2 (torque).
     #[getter]
     fn order(&self) -> u8 {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.order(),
-            ByDim::Three(l) => l.order(),
-        }
+        on_law!(&self.inner, l => l.order())
     }
 
     /// The horizon H (steps).
     #[getter]
     fn horizon(&self) -> usize {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.horizon(),
-            ByDim::Three(l) => l.horizon(),
-        }
+        on_law!(&self.inner, l => l.horizon())
     }
 
     /// The step Δ [s].
     #[getter]
     fn step(&self) -> f64 {
-        match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => l.step(),
-            ByDim::Three(l) => l.step(),
-        }
+        on_law!(&self.inner, l => l.step())
     }
 
     /// 2 or 3.
