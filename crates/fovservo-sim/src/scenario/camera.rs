@@ -241,7 +241,7 @@ pub(crate) fn calibrated_model(
 
 /// The measurement error bound per image coordinate: 3σ/f' of noise plus
 /// half a pixel of quantization, in the controller's normalised units (its
-/// believed focal length f' = `focal_scale` · f, [`Believed`]).
+/// believed focal length f' = `focal_scale` · f, `Believed`).
 pub fn measurement_error_bound(camera: &CameraModel) -> f64 {
     match (camera.sampling, camera.intrinsics) {
         (Some(s), Some(k)) => pixel_error(s.noise_px, s.quantize) / (k.focal * camera.focal_scale),
