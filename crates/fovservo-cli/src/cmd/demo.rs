@@ -142,6 +142,23 @@ pub fn run(args: Args) -> ExitCode {
         0 => "none left the view".to_string(),
         k => format!("{k} LEFT THE VIEW"),
     };
+    // Where the filter never acts, a CBF-QP run is its nominal classical
+    // run up to rounding (and its lines hide the classical ones in the
+    // plots): say so rather than leave two identical rows unexplained.
+    let same_as_classical = {
+        let cbf: Vec<&Run> = runs.iter().filter(|r| r.controller == "cbf-qp").collect();
+        let classical: Vec<&Run> = runs.iter().filter(|r| r.controller == "classical-pd").collect();
+        !cbf.is_empty()
+            && cbf.len() == classical.len()
+            && cbf.iter().zip(&classical).all(|(c, p)| {
+                c.start == p.start && c.result.outcome == p.result.outcome && same_path(&c.trace, &p.trace)
+            })
+    };
+    let cbf_note = if same_as_classical {
+        ";\nits runs coincide with classical-pd's (positions within 1e-9 m), so they hide them in the plots"
+    } else {
+        ""
+    };
     let n = nf_sim.starts.len();
     let mut text = format!(
         "fovservo demo — the paper's Case 1 (parallel cameras 1 m apart, FOV y ∈ [−0.5, 0.5]), point mass,\n\
@@ -152,7 +169,7 @@ pub fn run(args: Args) -> ExitCode {
     text.push_str(&report::table(&runs, &nf_sim));
     text.push_str(&format!(
         "\nNF: {nf_ok} of {n} converged, {nf_view}. Classical: {cl_out} of {n} left the view. \
-         CBF-QP: {cbf_ok} of {n} converged, {cbf_out} left the view.\n\nwrote:\n"
+         CBF-QP: {cbf_ok} of {n} converged, {cbf_out} left the view{cbf_note}.\n\nwrote:\n"
     ));
     for w in &written {
         text.push_str(&format!("  {}\n", w.display()));
@@ -162,4 +179,13 @@ pub fn run(args: Args) -> ExitCode {
          `fovservo simulate stereo-basic` servos a point in 3-D with a stereo pair.\n",
     );
     finish(&text, ExitCode::SUCCESS)
+}
+
+/// Whether two traces are one path up to rounding: sample times within
+/// 1e-6 s (the last sample is a located event) and positions within 1e-9 m.
+fn same_path(a: &[fovservo_sim::Sample], b: &[fovservo_sim::Sample]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(p, q)| (p.t - q.t).abs() <= 1e-6 && (p.x - q.x).norm() <= 1e-9)
 }
