@@ -368,10 +368,11 @@ in view); **exits among certified**: how many of those left the view all the sam
             .into_iter()
             .filter(|&i| i < n)
             .collect();
-        if let Some(i) = first_exit {
+        picks.dedup();
+        // The first exit, unless it is already drawn (it may be start 0).
+        if let Some(i) = first_exit.filter(|i| !picks.contains(i)) {
             picks.push(i);
         }
-        picks.dedup();
         let mut runs: Vec<Run> = Vec::new();
         for c in &list {
             let csim = with_law(&sim, c.law, args.shield_classical);

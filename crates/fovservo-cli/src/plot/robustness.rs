@@ -67,26 +67,34 @@ where
     let mut keys = vec![Key::new(Glyph::None, "Controllers")];
     for (k, n) in names.iter().enumerate() {
         let color = color_for(n, k);
+        // Later controllers thinner and with smaller marks, so that two
+        // controllers with the same numbers (a filter that never acts)
+        // both show.
+        let width = style::group_width(k) + 0.4;
+        let mark = s.px(5u32.saturating_sub(k as u32).max(2));
         let pts: Vec<&(String, f64, f64, f64)> = points.iter().filter(|p| p.0 == *n).collect();
         chart.draw_series(std::iter::once(PathElement::new(
             pts.iter().map(|p| (p.1, 100.0 * p.2)).collect::<Vec<_>>(),
-            s.stroke(color, 2),
+            s.stroke_f(color, width),
         )))?;
         chart.draw_series(
             pts.iter()
-                .map(|p| Circle::new((p.1, 100.0 * p.2), s.px(4), color.filled())),
+                .map(|p| Circle::new((p.1, 100.0 * p.2), mark, color.filled())),
         )?;
         chart.draw_series(DashedLineSeries::new(
             pts.iter().map(|p| (p.1, 100.0 * p.3)),
             s.px(7),
             s.px(5),
-            s.stroke(color, 2),
+            s.stroke_f(color, width),
         ))?;
         chart.draw_series(
             pts.iter()
-                .map(|p| Cross::new((p.1, 100.0 * p.3), s.px(5), s.stroke(color, 2))),
+                .map(|p| Cross::new((p.1, 100.0 * p.3), mark + s.px(1), s.stroke_f(color, width))),
         )?;
-        keys.push(Key::new(Glyph::Line(color, 3, false), (*n).to_string()));
+        keys.push(Key::new(
+            Glyph::Line(color, width.round().max(1.0) as u32, false),
+            (*n).to_string(),
+        ));
     }
     let ink = RGBColor(60, 60, 60);
     keys.push(Key::new(Glyph::None, "Lines"));

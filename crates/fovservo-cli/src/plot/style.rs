@@ -148,7 +148,8 @@ pub const OKABE_ITO: [RGBColor; 7] = [
     RGBColor(204, 121, 167), // reddish purple
     RGBColor(230, 159, 0),   // orange
     RGBColor(86, 180, 233),  // sky blue
-    RGBColor(120, 120, 120), // grey (Okabe–Ito's black, lightened to read as a trace)
+    RGBColor(64, 64, 64),    // dark grey (Okabe–Ito's black, lightened to read as a trace; darker than the
+                             // level sets' and guides' light grey, GUIDE)
 ];
 
 /// One colour per controller, the same in every plot: NF laws blue and
