@@ -150,6 +150,18 @@ fn a_focal_error_normalises_the_limits_and_the_goal_as_the_measurements() {
             cam.insert("noise".into(), toml::Value::Float(0.0));
             cam.insert("quantize".into(), toml::Value::Boolean(false));
             cam.insert("latency".into(), toml::Value::Integer(0));
+            // The law sampled-case1 had when this test was written (the
+            // paper's form, k = 16, no barrier, no rate floor): the
+            // preset's barrier law stalls at the boundary under an exact
+            // camera (the shield's σ ladder ends at 2⁻¹⁰ of a command that
+            // grows like 1/(1 − φ); an open problem, docs/sampled.md), which
+            // is not what this test is about.
+            let nav = table(t, "nav");
+            nav.insert("form".into(), toml::Value::String("paper".into()));
+            nav.insert("k".into(), toml::Value::Float(16.0));
+            let ctl = table(t, "controller");
+            ctl.insert("barrier".into(), toml::Value::Boolean(false));
+            ctl.insert("rate_floor".into(), toml::Value::Boolean(false));
         });
         let sim = s.simulation().unwrap();
         let (fovservo_sim::Model::ParallelChain(truth), fovservo_sim::Model::ParallelChain(believed)) =
