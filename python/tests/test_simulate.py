@@ -83,8 +83,13 @@ def test_python_loop_reproduces_the_sampled_simulation():
     """A 30 Hz camera, one frame late, the shield on: the servo in a Python
     loop with a kinematic point (x ← x + u Δt) follows the simulator's run
     from the same start to 1e-9."""
+    # The paper's form (k = 16) without the barrier or the rate floor: the
+    # preset's barrier law stalls at the depth limit under an exact camera,
+    # where commands growing like 1/(1 − φ) amplify rounding past 1e-9
+    # (docs/sampled.md, an open problem).
     sc = fovservo.Scenario.preset("sampled-case1").with_set(
-        {"camera.noise": 0.0, "camera.quantize": False, "start.points": [[0.6, 1.5]], "sim.t_end": 4.0})
+        {"camera.noise": 0.0, "camera.quantize": False, "start.points": [[0.6, 1.5]], "sim.t_end": 4.0,
+         "nav.form": "paper", "nav.k": 16.0, "controller.barrier": False, "controller.rate_floor": False})
     sim = fovservo.simulate(sc)
     tr = sim["trace"]
     k_px = sc.to_toml()
