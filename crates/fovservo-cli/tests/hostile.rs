@@ -830,6 +830,26 @@ fn a_busy_output_folder_is_refused_naming_its_holder() {
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
+/// Runs `args` in `dir`, sends `sig` after 2.5 s, and checks the exit
+/// `code`, that `file` is whole and marked interrupted, and that no debris
+/// is left.
+fn stop_a_long_run(dir: &Path, args: &[&str], file: &str, sig: &str, code: i32) {
+    let child = bin()
+        .args(args)
+        .current_dir(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(2500));
+    signal(&child, sig);
+    let o = wait_within(child, Duration::from_secs(60), &format!("{args:?} after {sig}"));
+    assert_eq!(o.status.code(), Some(code), "{args:?}: {}", stderr(&o));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap();
+    assert_eq!(v["interrupted"], true, "{file}");
+    assert_no_debris(dir);
+}
+
 #[test]
 fn interrupted_compare_and_robustness_write_what_is_done() {
     let dir = scratch("interrupt");
@@ -862,20 +882,7 @@ fn interrupted_compare_and_robustness_write_what_is_done() {
             "r/robustness.json",
         ),
     ] {
-        let child = bin()
-            .args(&args)
-            .current_dir(&dir)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(Duration::from_millis(2500));
-        signal(&child, "-INT");
-        let o = wait_within(child, Duration::from_secs(60), &format!("{args:?} after Ctrl-C"));
-        assert_eq!(o.status.code(), Some(130), "{args:?}: {}", stderr(&o));
-        let v: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap();
-        assert_eq!(v["interrupted"], true, "{file}");
-        assert_no_debris(&dir);
+        stop_a_long_run(&dir, &args, file, "-INT", 130);
     }
 }
 
@@ -1066,20 +1073,7 @@ fn sigterm_is_handled_like_ctrl_c_by_sweep_compare_and_robustness() {
             "r/robustness.json",
         ),
     ] {
-        let child = bin()
-            .args(&args)
-            .current_dir(&dir)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(Duration::from_millis(2500));
-        signal(&child, "-TERM");
-        let o = wait_within(child, Duration::from_secs(60), &format!("{args:?} after SIGTERM"));
-        assert_eq!(o.status.code(), Some(143), "{args:?}: {}", stderr(&o));
-        let v: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap();
-        assert_eq!(v["interrupted"], true, "{file}");
-        assert_no_debris(&dir);
+        stop_a_long_run(&dir, &args, file, "-TERM", 143);
     }
 }
 
