@@ -185,12 +185,18 @@ fn build<F: NavigationFunction<2>>(
             Contender {
                 law: Law::NfSecond(nf),
                 tuning: format!(
-                    "α = {}, B = [[{}, {}], [{}, {}]]; slowest local frequency {} rad/s",
+                    "α = {}, B = [[{}, {}], [{}, {}]]{}{}; slowest local frequency {} rad/s",
                     sig(nf.alpha()),
                     sig(nf.damping()[(0, 0)]),
                     sig(nf.damping()[(0, 1)]),
                     sig(nf.damping()[(1, 0)]),
                     sig(nf.damping()[(1, 1)]),
+                    if nf.barrier() { ", barrier ψ" } else { "" },
+                    if nf.shaping() > 0.0 {
+                        format!(", shaping (1 + {}√φ)", sig(nf.shaping()))
+                    } else {
+                        String::new()
+                    },
                     sig(omega)
                 ),
                 fallback: None,

@@ -10,7 +10,7 @@ use fovservo::control::cbf::{project, Constraints};
 use fovservo::control::{CbfForce, CbfVelocity, ImageDynamics, PolytopeNf};
 use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
 use fovservo::{
-    BoxNf, ChainNf, Classical, ClassicalJacobian, FirstOrder, Fov, Mat2, Mechanism, Metric,
+    BoxNf, ChainNf, Classical, ClassicalJacobian, FirstOrder, Form, Fov, Mat2, Mechanism, Metric,
     NavigationFunction, PointMass, Pullback, Rig, SecondOrder, Vec2,
 };
 
@@ -60,6 +60,22 @@ fn bench(c: &mut Criterion) {
     g.bench_function("nf second order, point mass", |b| {
         b.iter(|| second.torque(&phi, &mass, black_box(x), black_box(v)))
     });
+    // paper-case1's law: affine-factor chain NF, k = 1.5, barrier, shaping 8.
+    let affine = ChainNf::<2>::with_form(
+        -0.5,
+        0.5,
+        &[0.0, 0.1, 0.0],
+        1.5,
+        Vec2::new(-0.1, 0.15),
+        Form::Affine,
+    )
+    .unwrap();
+    let phi_affine = Pullback::new(rig, affine).unwrap();
+    let shaped = second.with_barrier(true).with_shaping(8.0).unwrap();
+    g.bench_function(
+        "nf second order, point mass, paper-case1 law (affine k = 1.5, barrier, shaping)",
+        |b| b.iter(|| shaped.torque(&phi_affine, &mass, black_box(x), black_box(v))),
+    );
     g.bench_function("classical velocity (c, Dc, J⁻¹e)", |b| {
         b.iter(|| {
             let x = black_box(x);

@@ -304,6 +304,60 @@ fn energy_certificate_and_max_safe_speed_agree() {
     assert!((tau - expect).norm() < 1e-12);
 }
 
+/// The shaped potential: P' = (1 + c√φ)w(φ) is the derivative of the closed
+/// form P (plain and barrier), P(0) = 0, P strictly increasing up to a finite
+/// P(1); c = 0 is the unshaped law bit for bit; the torque uses P'; the
+/// certificate and the largest safe speed agree with this P.
+#[test]
+fn shaped_potential_is_the_integral_of_its_scale() {
+    let phi = case1();
+    let mass = PointMass::new(1.0, Vec2::zeros()).unwrap();
+    let plain = SecondOrder::new(2.0, Mat2::identity() * 1.5, None).unwrap();
+    assert!(plain.with_shaping(-1.0).is_err() && plain.with_shaping(Real::NAN).is_err());
+    let eps = fovservo::control::BARRIER_EPSILON;
+    for barrier in [false, true] {
+        let base = plain.with_barrier(barrier);
+        let unshaped = base.with_shaping(0.0).unwrap();
+        assert_eq!(unshaped, base);
+        for c in [0.5, 8.0, 50.0] {
+            let law = base.with_shaping(c).unwrap();
+            assert!((law.shaping() - c).abs() < Real::EPSILON * c);
+            assert!(law.potential(0.0).abs() < Real::MIN_POSITIVE);
+            assert!((law.gradient_scale(0.0) - base.gradient_scale(0.0)).abs() < Real::MIN_POSITIVE);
+            let mut last = 0.0;
+            for i in 1..1000 {
+                let p = i as Real / 1000.0;
+                let h = 1e-6 * p.min(1.0 - p);
+                let fd = (law.potential(p + h) - law.potential(p - h)) / (2.0 * h);
+                let w = if barrier { 1.0 / (1.0 + eps - p) } else { 1.0 };
+                let scale = law.gradient_scale(p);
+                assert!((scale - (1.0 + c * p.sqrt()) * w).abs() < 1e-12 * scale);
+                assert!((fd - scale).abs() < 1e-5 * scale, "c {c} φ {p}: {fd} vs {scale}");
+                let v = law.potential(p);
+                assert!(v > last && v >= base.potential(p), "c {c} φ {p}");
+                last = v;
+            }
+            let top = law.potential(1.0);
+            assert!(top.is_finite() && top > last);
+            // The torque is −α P'(φ) ∇φ − B q̇ (point mass, no gravity).
+            let q = Vec2::new(0.3, 2.5);
+            let qd = Vec2::new(0.1, -0.2);
+            let p = phi.value(q).unwrap();
+            let tau = law.torque(&phi, &mass, q, qd).unwrap();
+            let expect = -phi.gradient(q).unwrap() * (2.0 * law.gradient_scale(p)) - qd * 1.5;
+            assert!((tau - expect).norm() < 1e-12 * expect.norm());
+            // Certificate level α P(1) and the largest safe speed agree.
+            let dir = Vec2::new(1.0, -2.0);
+            let vmax = law.max_safe_speed(&phi, &mass, q, dir).unwrap();
+            let at = law.certificate(&phi, &mass, q, dir.normalize() * vmax).unwrap();
+            assert!(at.margin().abs() < 1e-9 * at.level, "{}", at.margin());
+            assert!((at.level - 2.0 * top).abs() < 1e-12 * at.level);
+            // A raised α keeps the shaping.
+            assert!((law.with_alpha(8.0).unwrap().shaping() - c).abs() < Real::EPSILON * c);
+        }
+    }
+}
+
 #[test]
 fn visible_set_of_the_special_rigs() {
     let ortho = Rig::orthogonal(1.0, Fov::new(-0.5, 0.5).unwrap())

@@ -20,6 +20,7 @@ pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> 
     const FIRST: &str = "by a first-order law";
     let keys: &[(&str, bool, &str)] = match (c.kind.as_str(), c.order) {
         ("nf", 1) => &[
+            ("controller.shaping", c.shaping.is_some(), "by a first-order law"),
             (
                 "controller.jacobian",
                 c.jacobian.is_some(),
@@ -62,6 +63,7 @@ pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> 
         ],
         ("classical", order) => &[
             ("controller.metric", c.metric.is_some(), "by the classical law"),
+            ("controller.shaping", c.shaping.is_some(), "by the classical law"),
             ("controller.barrier", c.barrier.is_some(), "by the classical law"),
             (
                 "controller.rate_floor",
@@ -211,6 +213,31 @@ fn matrix(
     Ok(m)
 }
 
+/// `controller.shaping` of a second-order NF law (a number from 0 to
+/// [`MAX_SHAPING`], default 0).
+fn shaped<const N: usize>(
+    c: &ControllerSection,
+    law: SecondOrder<N>,
+) -> Result<SecondOrder<N>, ScenarioError> {
+    let Some(v) = c.shaping else { return Ok(law) };
+    if !(v.is_finite() && (0.0..=MAX_SHAPING).contains(&v)) {
+        return Err(err(
+            "controller.shaping",
+            format!(
+                "{} is not allowed: give a number from 0 to {}",
+                short(v),
+                short(MAX_SHAPING)
+            ),
+        ));
+    }
+    law.with_shaping(v)
+        .map_err(|e| err("controller.shaping", e.to_string()))
+}
+
+/// The largest `controller.shaping`: beyond it the push near the boundary
+/// makes the motion needlessly stiff to integrate.
+const MAX_SHAPING: f64 = 1e3;
+
 pub(crate) fn planar_law<F: NavigationFunction<2>>(
     c: &ControllerSection,
     phi: &Pullback<F>,
@@ -253,8 +280,8 @@ pub(crate) fn planar_law<F: NavigationFunction<2>>(
                 c.damping.as_ref().unwrap_or(&ScalarOrMatrix::Scalar(1.0)),
                 || critical_damping(phi, plant, |h| h * alpha),
             )?;
-            SecondOrder::new(alpha, damping, torque_limit)
-                .map(|l| Law::NfSecond(l.with_barrier(c.barrier.unwrap_or(false))))
+            let law = SecondOrder::new(alpha, damping, torque_limit)
+                .map(|l| l.with_barrier(c.barrier.unwrap_or(false)))
                 .map_err(|e| {
                     let key = if matches!(e, fovservo::Error::NotPositive { name: "alpha", .. }) {
                         "controller.alpha"
@@ -266,7 +293,8 @@ pub(crate) fn planar_law<F: NavigationFunction<2>>(
                         format!("alpha = {}, damping = {}", short(alpha), matrix_text(&damping)),
                         e,
                     )
-                })
+                })?;
+            shaped(c, law).map(Law::NfSecond)
         }
         ("classical", order @ (1 | 2)) => {
             let jacobian = classical_jacobian(c)?;
@@ -373,9 +401,10 @@ pub(crate) fn stereo_law(
             let damping = damping_value("controller.damping", c.damping.as_ref(), || {
                 stereo_critical_damping(mass, &(h_task * alpha))
             })?;
-            SecondOrder::<3>::new(alpha, damping, torque_limit)
-                .map(|l| Law::NfSecond(l.with_barrier(c.barrier.unwrap_or(false))))
-                .map_err(|e| core("controller.alpha", format!("alpha = {alpha}"), e))
+            let law = SecondOrder::<3>::new(alpha, damping, torque_limit)
+                .map(|l| l.with_barrier(c.barrier.unwrap_or(false)))
+                .map_err(|e| core("controller.alpha", format!("alpha = {alpha}"), e))?;
+            shaped(c, law).map(Law::NfSecond)
         }
         ("classical", order @ (1 | 2)) => {
             let jacobian = classical_jacobian(c)?;

@@ -154,6 +154,10 @@ pub struct ControllerSection {
     /// the same α for every start.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alpha_per_start: Option<f64>,
+    /// NF second order: the potential's shaping c ≥ 0, `P'(φ) = (1 + c√φ) w(φ)`
+    /// (`fovservo::SecondOrder::with_shaping`; default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shaping: Option<f64>,
     /// Second order: per-axis |τ| limit [N or N m].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub torque_limit: Option<ScalarOrPair>,

@@ -11,6 +11,11 @@
 //! the FOV boundary φ = 1**. The largest safe start speed in a direction `d`
 //! (unit) is `sqrt(2 α (1 − φ(q)) / dᵀ M d)`.
 //!
+//! **Shaping** ([`SecondOrder::with_shaping`]): the same law on a potential
+//! `P(φ)` with `P' = (1 + c√φ)` (times the barrier's `1/(1 + ε − φ)`), so
+//! that the push grows away from the goal; the factor is 1 at the goal, which
+//! keeps the local rate there, and the energy `αP(φ) + ½q̇ᵀMq̇` still never rises.
+//!
 //! A torque limit scales the whole torque (gravity compensation included);
 //! the energy argument then no longer holds exactly, which the simulator
 //! reports.
@@ -51,6 +56,7 @@ pub struct SecondOrder<const N: usize = 2> {
     damping: MatN<N>,
     torque_limit: Option<VecN<N>>,
     barrier: bool,
+    shaping: Real,
 }
 
 /// The energy certificate of a start `(q, q̇)`: safe when `E < α`.
@@ -111,6 +117,7 @@ impl<const N: usize> SecondOrder<N> {
             damping,
             torque_limit,
             barrier: false,
+            shaping: 0.0,
         })
     }
 
@@ -174,22 +181,101 @@ impl<const N: usize> SecondOrder<N> {
         self.barrier
     }
 
-    /// The potential the law descends: φ, or ψ with the barrier.
+    /// The potential the law descends: φ, or ψ with the barrier, with the
+    /// shaping of [`SecondOrder::with_shaping`] (`P(φ) = ∫₀^φ P'(s) ds`):
+    ///
+    /// ```text
+    /// plain     P = φ + (2c/3) φ^{3/2}
+    /// barrier   P = ln(a/(a − φ)) + c (√a ln((√a + √φ)²/(a − φ)) − 2√φ),   a = 1 + ε
+    /// ```
     pub fn potential(&self, phi: Real) -> Real {
+        let c = self.shaping;
+        let r = phi.max(0.0).sqrt();
         if self.barrier {
-            ((1.0 + BARRIER_EPSILON) / (1.0 + BARRIER_EPSILON - phi)).ln()
+            let a = 1.0 + BARRIER_EPSILON;
+            let room = a - phi;
+            let base = (a / room).ln();
+            if c == 0.0 {
+                return base;
+            }
+            let sa = a.sqrt();
+            base + c * (sa * ((sa + r) * (sa + r) / room).ln() - 2.0 * r)
         } else {
-            phi
+            phi + c * (2.0 / 3.0) * phi.max(0.0) * r
         }
     }
 
-    /// `dψ/dφ`: 1, or `1/(1 + ε − φ)` with the barrier (∇ψ = this × ∇φ).
+    /// `dP/dφ = (1 + c√φ) w(φ)`, `w = 1`, or `1/(1 + ε − φ)` with the barrier
+    /// (∇P = this × ∇φ); c the shaping (0 by default).
     pub fn gradient_scale(&self, phi: Real) -> Real {
+        let shape = 1.0 + self.shaping * phi.max(0.0).sqrt();
         if self.barrier {
-            1.0 / (1.0 + BARRIER_EPSILON - phi)
+            shape / (1.0 + BARRIER_EPSILON - phi)
         } else {
-            1.0
+            shape
         }
+    }
+
+    /// The law with the potential shaped by `c ≥ 0` (0, the default, is the
+    /// unshaped law):
+    ///
+    /// ```text
+    /// P'(φ) = (1 + c√φ) w(φ),   w = 1, or 1/(1 + ε − φ) with the barrier
+    /// τ = −α P'(φ) ∇_q φ − B q̇ + g,      E = α P(φ) + ½ q̇ᵀ M q̇
+    /// ```
+    ///
+    /// (P in closed form: [`SecondOrder::potential`].) Near the goal
+    /// `φ ≈ ½ δxᵀHδx`, so √φ grows like the distance to the goal and the
+    /// force like its square away from it — the hardening of the classical
+    /// force `−λ J⁺e`, whose `J⁺` grows with depth — while the NF force
+    /// `−α Dcᵀ∇φ̃` alone softens with depth. Measured on `paper-case1`
+    /// (docs/compare.md): c = 8 brings the median time to converge from
+    /// 7.42 s to below the classical PD law's at the same local rate.
+    ///
+    /// # What is proven
+    /// - *P∘φ is a navigation function of the same safe set, with the same
+    ///   critical points and the same Hessian at the goal.* P is continuous
+    ///   and strictly increasing on \[0, 1\] (`P' ≥ w > 0`), `P(0) = 0`, so
+    ///   `{P∘φ < P(1)} = {φ < 1}` and every sublevel set of P∘φ is one of φ.
+    ///   `∇(P∘φ) = P'(φ)∇φ` with `P' > 0`: the critical points are φ's;
+    ///   at one with φ > 0, `∇²(P∘φ) = P'(φ)∇²φ` (∇φ = 0), the same
+    ///   non-degeneracy and index. At the goal,
+    ///   `P(φ) = w(0)(φ + (2c/3)φ^{3/2}) + O(φ²)` and `φ^{3/2} = O(‖δx‖³)`;
+    ///   its second derivative `(3/2)√φ ∇²φ + (3/4)∇φ∇φᵀ/√φ` is `O(‖δx‖)`
+    ///   (‖∇φ‖² = O(φ)), so P∘φ is C² with `∇²(P∘φ)(x*) = w(0)∇²φ(x*)`, the
+    ///   unshaped law's (`w(0) = 1`, or `1/(1 + ε)` with the barrier).
+    /// - *The linearisation at the goal is the unshaped law's*: the stiffness
+    ///   is `α w(0) H`, as without shaping, the damping B is unchanged, so the local
+    ///   frequencies, the critical damping and every law `compare` tunes to
+    ///   them are unchanged.
+    /// - *The energy argument holds as for φ*: `dE/dt = α P'(φ)∇φᵀq̇ +
+    ///   q̇ᵀ(τ − Cq̇ − g) = −q̇ᵀBq̇ ≤ 0` (Ṁ − 2C skew), so `P(φ(t)) ≤ E(0)/α`
+    ///   and a start with `E(0) < α P(1)` never reaches φ = 1; every start at
+    ///   rest inside is certified (`P(φ₀) < P(1)`), and
+    ///   [`SecondOrder::certifying_alpha`] certifies every start with finite
+    ///   speed, with this P.
+    /// - *Solutions exist and are unique*: √φ is Lipschitz on the safe set
+    ///   (`‖∇√φ‖ = ‖∇φ‖/(2√φ) ≤ (sup ‖∇²φ‖/2)^{1/2}` for φ ≥ 0, C²), so the
+    ///   torque is locally Lipschitz in (q, q̇).
+    ///
+    /// A torque limit breaks the energy argument as for the unshaped law;
+    /// a larger c makes saturation likelier.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a negative or non-finite `c`.
+    pub fn with_shaping(self, c: Real) -> Result<Self, Error> {
+        if !(c.is_finite() && c >= 0.0) {
+            return Err(Error::NotPositive {
+                name: "shaping",
+                value: c,
+            });
+        }
+        Ok(Self { shaping: c, ..self })
+    }
+
+    /// The shaping c (0: none).
+    pub fn shaping(&self) -> Real {
+        self.shaping
     }
 
     /// The least gain that certifies a start, `α' = max(α, (1 + margin) K / (P(1) − P(φ₀)))`
@@ -239,7 +325,11 @@ impl<const N: usize> SecondOrder<N> {
             self.damping * (alpha / self.alpha).sqrt(),
             self.torque_limit,
         )?;
-        Ok(scaled.with_barrier(self.barrier))
+        Ok(Self {
+            alpha: scaled.alpha,
+            damping: scaled.damping,
+            ..*self
+        })
     }
 
     /// The certificate from `φ(q)` and the kinetic energy `½ q̇ᵀ M q̇`.
