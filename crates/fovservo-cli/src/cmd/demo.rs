@@ -64,6 +64,7 @@ pub fn run(args: Args) -> ExitCode {
             "controller.kind=\"classical\"".into(),
             "controller.alpha=".into(),
             "controller.barrier=".into(),
+            "controller.shaping=".into(),
             format!("controller.gain={stiffness}"),
             "controller.jacobian=\"current\"".into(),
             format!("controller.damping={}", 2.0 * stiffness.sqrt()),

@@ -18,6 +18,67 @@ use crate::tuning;
 /// key and what to use instead.
 pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> {
     const FIRST: &str = "by a first-order law";
+    let baseline = matches!(c.kind.as_str(), "cbf-qp" | "mpc");
+    let general: &[(&str, bool, &str)] = &[
+        (
+            "controller.cbf_rate",
+            c.cbf_rate.is_some() && c.kind != "cbf-qp",
+            "but by a cbf-qp controller",
+        ),
+        (
+            "controller.horizon",
+            c.horizon.is_some() && c.kind != "mpc",
+            "but by an mpc controller",
+        ),
+        (
+            "controller.metric",
+            c.metric.is_some() && baseline,
+            "by a baseline law",
+        ),
+        (
+            "controller.barrier",
+            c.barrier.is_some() && baseline,
+            "by a baseline law",
+        ),
+        (
+            "controller.rate_floor",
+            c.rate_floor.is_some() && baseline,
+            "by a baseline law",
+        ),
+        (
+            "controller.shaping",
+            c.shaping.is_some() && baseline,
+            "by a baseline law",
+        ),
+        (
+            "controller.alpha",
+            c.alpha.is_some() && baseline,
+            "by a baseline law (use gain, the rate of its nominal law)",
+        ),
+        (
+            "controller.jacobian",
+            c.jacobian.is_some() && c.kind == "mpc",
+            "by the MPC (it linearises the image at the current state)",
+        ),
+        (
+            "controller.speed_limit",
+            c.speed_limit.is_some() && baseline && c.order == 2,
+            "by a second-order law (use torque_limit)",
+        ),
+        (
+            "controller.damping",
+            c.damping.is_some() && baseline && c.order == 1,
+            FIRST,
+        ),
+        (
+            "controller.torque_limit",
+            c.torque_limit.is_some() && baseline && c.order == 1,
+            "by a first-order law (use speed_limit)",
+        ),
+    ];
+    if let Some((key, _, why)) = general.iter().find(|(_, present, _)| *present) {
+        return Err(err(key, format!("is not used {why}; remove it")));
+    }
     let keys: &[(&str, bool, &str)] = match (c.kind.as_str(), c.order) {
         ("nf", 1) => &[
             ("controller.shaping", c.shaping.is_some(), "by a first-order law"),
@@ -242,6 +303,7 @@ pub(crate) fn planar_law<F: NavigationFunction<2>>(
     c: &ControllerSection,
     phi: &Pullback<F>,
     plant: &Plant,
+    frame_rate: Option<f64>,
 ) -> Result<Law, ScenarioError> {
     reject_unused(c)?;
     let torque_limit = match c.torque_limit {
@@ -329,12 +391,129 @@ pub(crate) fn planar_law<F: NavigationFunction<2>>(
                 })
             }
         }
-        ("nf" | "classical", o) => Err(err("controller.order", format!("{o} is not allowed: use 1 or 2"))),
+        (kind @ ("cbf-qp" | "mpc"), order @ (1 | 2)) => {
+            baseline_law(c, phi, plant, kind, order, torque_limit, frame_rate)
+        }
+        ("nf" | "classical" | "cbf-qp" | "mpc", o) => {
+            Err(err("controller.order", format!("{o} is not allowed: use 1 or 2")))
+        }
         (other, _) => Err(err(
             "controller.kind",
-            format!("\"{other}\" is not a controller kind; use \"nf\" or \"classical\""),
+            format!(
+                "\"{other}\" is not a controller kind; use \"nf\", \"classical\", \"cbf-qp\" or \"mpc\" \
+                 (the last two planar only)"
+            ),
         )),
     }
+}
+
+/// The baselines of `compare` from a scenario file: `cbf-qp` (the classical
+/// law, velocity or PD force, filtered by the CBF on every facet) and `mpc`
+/// (image MPC at the camera rate), with the keys and defaults of
+/// docs/scenario.md. `gain` is the nominal law's λ (first order, 1/s), or the
+/// PD stiffness λ (second order); the CBF's γ defaults to that law's rate, the
+/// MPC's reference rate is λ (first order) or √(λ/m) (second order), as
+/// `compare` tunes them.
+fn baseline_law<F: NavigationFunction<2>>(
+    c: &ControllerSection,
+    phi: &Pullback<F>,
+    plant: &Plant,
+    kind: &str,
+    order: u8,
+    torque_limit: Option<Vec2>,
+    frame_rate: Option<f64>,
+) -> Result<Law, ScenarioError> {
+    use fovservo::control::mpc::{self, Mpc};
+    use fovservo::control::{CbfForce, CbfVelocity};
+    let gain = positive("controller.gain", c.gain.unwrap_or(1.0))?;
+    let (q_goal, _, mass) = tuning::at_goal(phi, plant)
+        .map_err(|e| err("goal.image", format!("the law cannot be tuned: {e}")))?;
+    // The rate of the nominal law: λ (velocity), √(λ / m_max) for a PD force
+    // on the largest mass (compare's tuning rule, read backwards).
+    let m_max = mass.symmetric_eigen().eigenvalues.max();
+    let rate = if order == 1 { gain } else { (gain / m_max).sqrt() };
+    let speed_limit = if order == 1 {
+        c.speed_limit
+            .map(|v| positive("controller.speed_limit", v))
+            .transpose()?
+    } else {
+        None
+    };
+    let damping = || {
+        matrix(
+            "controller.damping",
+            c.damping
+                .as_ref()
+                .unwrap_or(&ScalarOrMatrix::Named("critical".into())),
+            || critical_damping(phi, plant, |_| Mat2::identity() * gain),
+        )
+        .and_then(|d| {
+            SecondOrder::new(1.0, d, None).map_err(|e| {
+                err(
+                    "controller.damping",
+                    format!("{} is not allowed: {e}", matrix_text(&d)),
+                )
+            })?;
+            Ok(d)
+        })
+    };
+    let core = |key: &str, e: fovservo::Error| err(key, format!("is not allowed: {e}"));
+    if kind == "cbf-qp" {
+        let gamma = positive("controller.cbf_rate", c.cbf_rate.unwrap_or(rate))?;
+        let goal_point = phi.goal_point();
+        let goal_jacobian = phi
+            .rig()
+            .jacobian(goal_point)
+            .map_err(|u| err("goal.image", u.to_string()))?
+            * plant.feature_jacobian(q_goal);
+        let nominal = Classical::new(
+            gain,
+            classical_jacobian(c)?,
+            phi.image_nf().goal(),
+            goal_jacobian,
+            speed_limit,
+        )
+        .map_err(|e| core("controller.gain", e))?;
+        return if order == 1 {
+            CbfVelocity::new(nominal, gamma)
+                .map(Law::CbfVelocity)
+                .map_err(|e| core("controller.cbf_rate", e))
+        } else {
+            CbfForce::new(nominal, damping()?, torque_limit, gamma)
+                .map(Law::CbfForce)
+                .map_err(|e| core("controller.cbf_rate", e))
+        };
+    }
+    let horizon = match c.horizon {
+        None => mpc::DEFAULT_HORIZON,
+        Some(h) if (1..=mpc::MAX_HORIZON as i64).contains(&h) => h as usize,
+        Some(h) => {
+            return Err(err(
+                "controller.horizon",
+                format!(
+                    "{h} is not allowed: give a whole number of camera periods from 1 to {}",
+                    mpc::MAX_HORIZON
+                ),
+            ))
+        }
+    };
+    let step = crate::compare::mpc_step(frame_rate);
+    let goal = phi.image_nf().goal();
+    let built = if order == 1 {
+        Mpc::velocity(goal, rate, horizon, step, speed_limit)
+    } else {
+        Mpc::force(goal, rate, horizon, step, torque_limit, damping()?)
+    };
+    built.map(Law::Mpc).map_err(|e| {
+        err(
+            "controller.gain",
+            format!(
+                "{} is not allowed for the MPC with steps of {} s: {e}",
+                short(gain),
+                short(step)
+            ),
+        )
+    })
 }
 
 /// Critical damping of the linearisation `m ë = −K e` at the goal:
@@ -426,6 +605,14 @@ pub(crate) fn stereo_law(
                 torque_limit,
             })
         }
+        ("cbf-qp" | "mpc", _) => Err(err(
+            "controller.kind",
+            format!(
+                "\"{}\" is for planar scenarios only (a stereo comparison runs it: fovservo compare); use \"nf\" \
+                 or \"classical\"",
+                c.kind
+            ),
+        )),
         ("nf" | "classical", o) => Err(err("controller.order", format!("{o} is not allowed: use 1 or 2"))),
         (other, _) => Err(err(
             "controller.kind",

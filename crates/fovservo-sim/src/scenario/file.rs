@@ -116,7 +116,7 @@ pub struct BaseSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSection {
-    /// `"nf" | "classical"`.
+    /// `"nf" | "classical" | "cbf-qp" | "mpc"`.
     pub kind: String,
     /// 1 or 2.
     pub order: u8,
@@ -158,6 +158,15 @@ pub struct ControllerSection {
     /// (`fovservo::SecondOrder::with_shaping`; default 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shaping: Option<f64>,
+    /// CBF-QP: the barrier rate γ \[1/s\] of `ḣ ≥ −γh` (first order) or
+    /// `ḧ + 2γḣ + γ²h ≥ 0` (second order); default: the rate of the nominal
+    /// law (λ, or √(λ/m) for a force).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cbf_rate: Option<f64>,
+    /// MPC: the horizon in camera periods (default
+    /// `fovservo::control::mpc::DEFAULT_HORIZON`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<i64>,
     /// Second order: per-axis |τ| limit [N or N m].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub torque_limit: Option<ScalarOrPair>,

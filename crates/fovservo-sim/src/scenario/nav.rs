@@ -14,7 +14,7 @@ use super::ScenarioError;
 /// chain NF with k = 4 and a collar of 5% of the FOV width (at most half the
 /// goal's disparity) on a parallel rig, the box NF with K = I otherwise.
 pub(crate) fn default_nav(file: &ScenarioFile, rig: &Rig, goal: &[f64]) -> Result<NavSection, ScenarioError> {
-    let classical = file.controller.as_ref().is_some_and(|c| c.kind == "classical");
+    let classical = file.controller.as_ref().is_some_and(|c| c.kind != "nf");
     if !classical {
         return Err(ScenarioError::new(
             "nav",
@@ -312,7 +312,7 @@ pub(crate) fn stereo_nav(
     rig: &StereoRig,
     goal: Vec3,
 ) -> Result<NavSection, ScenarioError> {
-    let classical = file.controller.as_ref().is_some_and(|c| c.kind == "classical");
+    let classical = file.controller.as_ref().is_some_and(|c| c.kind != "nf");
     match (&file.nav, classical) {
         (Some(n), _) => Ok(n.clone()),
         (None, true) => Ok(NavSection {

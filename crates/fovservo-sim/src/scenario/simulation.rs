@@ -143,8 +143,8 @@ pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, S
     // The law is built from what the controller believes (its goal, its
     // tuning at the goal), as a real controller's would be.
     let law = match &controller_model {
-        Model::ParallelChain(p) => planar_law(controller, p, &plant)?,
-        Model::RigBox(p) => planar_law(controller, p, &plant)?,
+        Model::ParallelChain(p) => planar_law(controller, p, &plant, camera.sampling.map(|s| s.rate))?,
+        Model::RigBox(p) => planar_law(controller, p, &plant, camera.sampling.map(|s| s.rate))?,
         Model::ImageChain(_) => {
             return Err(err(
                 "rig",
@@ -161,6 +161,7 @@ pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, S
         let damping = match law {
             Law::NfSecond(l) => Some(l.damping()),
             Law::ClassicalForce { damping, .. } => Some(damping),
+            Law::CbfForce(l) => Some(l.damping()),
             _ => None,
         };
         if let Some(b) = damping {
