@@ -27,24 +27,30 @@
 //! | `camera` | the simulated pair: sampling, pixels, the controller's calibration |
 //! | `frames` | the frame scheduler: latency queue, the servo's frames |
 //! | `metrics` | per-run metrics, the shield's statistics |
-//! | this | the run: integrator driver, events, samples |
+//! | `trace` | samples and the observers that receive them |
+//! | `outcome` | how a run ended, failures, errors |
+//! | `driver` | one run: the integrator from frame to frame, events, samples, the outcome |
+//! | this | the loop's parts, its settings, starts and results |
 
 mod camera;
+mod driver;
 mod frames;
 mod metrics;
+mod outcome;
+mod trace;
 
 pub use camera::{CameraModel, Measured, Sampling, SimulatedPair};
 pub use metrics::{Metrics, ShieldReport};
+pub use outcome::{Exit, Failure, FailureKind, Outcome, RunError, RunResult};
+pub use trace::{DenseTrace, Observer, Sample, DENSE_PER_STEP};
 
 use fovservo::control::SafeImage;
-use fovservo::{FovLimit, Joints, NavigationFunction, Pullback, Rig, Servo, ServoLaw, VecN};
+use fovservo::{Joints, NavigationFunction, Pullback, Rig, Servo, ServoLaw, VecN};
 use nalgebra::SMatrix;
 
-use crate::events;
-use crate::ode::{Dopri5, OdeError, Step, System, Tolerances};
+use crate::ode::{System, Tolerances};
 use crate::plant::{Plant, PlantModel};
-use frames::{FrameOf, Frames, Shot};
-use metrics::Recorder;
+use frames::FrameOf;
 
 /// The ODE state: columns `q` and `q̇` (the kinematic plant leaves q̇ at 0).
 pub type State<const N: usize = 2> = SMatrix<f64, N, 2>;
@@ -110,269 +116,6 @@ pub struct Start<const N: usize = 2> {
     pub velocity: VecN<N>,
 }
 
-/// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Outcome {
-    /// Image error (and speed) below tolerance.
-    Converged,
-    /// A FOV limit was crossed.
-    LeftFov,
-    /// The point went behind a camera.
-    BehindCamera,
-    /// `t_end` reached first.
-    TimeLimit,
-    /// The integrator could not go on ([`RunResult::failure`] says why):
-    /// an outcome of this start, not the end of a sweep.
-    IntegrationFailed,
-}
-
-impl Outcome {
-    /// The name used in reports.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Outcome::Converged => "converged",
-            Outcome::LeftFov => "left_fov",
-            Outcome::BehindCamera => "behind_camera",
-            Outcome::TimeLimit => "time_limit",
-            Outcome::IntegrationFailed => "integration_failed",
-        }
-    }
-
-    /// Every outcome, in the order of the summaries.
-    pub const ALL: [Outcome; 5] = [
-        Outcome::Converged,
-        Outcome::LeftFov,
-        Outcome::BehindCamera,
-        Outcome::TimeLimit,
-        Outcome::IntegrationFailed,
-    ];
-
-    /// The outcome of a name written by [`Outcome::as_str`].
-    pub fn parse(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|o| o.as_str() == name)
-    }
-}
-
-/// The located FOV exit.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Exit<const N: usize = 2> {
-    /// Time \[s\].
-    pub t: f64,
-    /// Feature point.
-    pub x: VecN<N>,
-    /// Image (normalised); NaN behind a camera.
-    pub y: VecN<N>,
-    /// Which limit (`y1<ymin`, …, `behind camera 1|2` as text).
-    pub limit: FovLimit,
-}
-
-/// One trace sample.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sample<const N: usize = 2> {
-    /// Time \[s\].
-    pub t: f64,
-    /// Configuration q (= x for point plants).
-    pub q: VecN<N>,
-    /// Feature point x.
-    pub x: VecN<N>,
-    /// Feature velocity.
-    pub v: VecN<N>,
-    /// True image y (NaN behind a camera).
-    pub y: VecN<N>,
-    /// φ(x) on the true rig (`None` outside the NF's domain).
-    pub phi: Option<f64>,
-    /// Smallest normalised FOV margin (negative outside).
-    pub margin: f64,
-    /// The command (velocity or torque) in force.
-    pub command: VecN<N>,
-    /// `E = αψ(φ) + ½q̇ᵀMq̇` for the NF second-order law.
-    pub energy: Option<f64>,
-}
-
-/// Receives the trace; `()` ignores it.
-pub trait Observer<const N: usize = 2> {
-    /// A sample at a multiple of `sample_dt` (and the final time).
-    fn sample(&mut self, _sample: &Sample<N>) {}
-
-    /// Whether the run also reports dense samples ([`Observer::dense`]);
-    /// they cost a command evaluation each, so only plots ask for them.
-    fn wants_dense(&self) -> bool {
-        false
-    }
-
-    /// A dense sample, in time order: the start, then
-    /// [`DENSE_PER_STEP`] points evenly spaced inside every accepted
-    /// integrator step (the last at its end or at the located event), read
-    /// off the step's dense output — curves drawn through them are smooth
-    /// where the motion is fast, whatever `sample_dt` is.
-    fn dense(&mut self, _sample: &Sample<N>) {}
-}
-
-/// Dense samples per accepted integrator step (see [`Observer::dense`]).
-pub const DENSE_PER_STEP: usize = 4;
-
-/// A trace on the `sample_dt` grid (for files) and the dense trace (for
-/// plots).
-#[derive(Debug, Clone, Default)]
-pub struct DenseTrace<const N: usize = 2> {
-    /// Samples at multiples of `sample_dt` (and the final time).
-    pub samples: Vec<Sample<N>>,
-    /// Dense samples ([`Observer::dense`]).
-    pub dense: Vec<Sample<N>>,
-}
-
-impl<const N: usize> Observer<N> for DenseTrace<N> {
-    fn sample(&mut self, s: &Sample<N>) {
-        self.samples.push(*s);
-    }
-
-    fn wants_dense(&self) -> bool {
-        true
-    }
-
-    fn dense(&mut self, s: &Sample<N>) {
-        self.dense.push(*s);
-    }
-}
-
-impl<const N: usize> Observer<N> for () {}
-
-impl<const N: usize> Observer<N> for Vec<Sample<N>> {
-    fn sample(&mut self, s: &Sample<N>) {
-        self.push(*s);
-    }
-}
-
-/// Everything a run produced but its trace.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RunResult<const N: usize = 2> {
-    /// How it ended.
-    pub outcome: Outcome,
-    /// The located exit, if any.
-    pub exit: Option<Exit<N>>,
-    /// The final sample.
-    pub last: Sample<N>,
-    /// The goal point x* on the true rig.
-    pub goal_point: VecN<N>,
-    /// Metrics.
-    pub metrics: Metrics,
-    /// Why the integration stopped early ([`Outcome::IntegrationFailed`]).
-    pub failure: Option<Failure>,
-}
-
-/// Why a run's integration stopped before its end.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Failure {
-    /// The integrator failed (step size underflow, dynamics undefined).
-    Ode(OdeError),
-    /// The run took more than [`step_budget`] accepted steps: the dynamics
-    /// are too stiff (or too fast) for an explicit integrator.
-    TooManySteps {
-        /// Time reached \[s\].
-        t: f64,
-        /// Steps taken.
-        steps: usize,
-    },
-}
-
-/// A time for a message: three significant digits (`3.70e-7`, `12.5`).
-fn seconds(t: f64) -> String {
-    if t == 0.0 || (1e-3..1e6).contains(&t.abs()) {
-        format!("{}", (t * 1e3).round() / 1e3)
-    } else {
-        format!("{t:.2e}")
-    }
-}
-
-/// What kind of [`Failure`], as `starts.csv` names it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FailureKind {
-    /// [`OdeError::StepSizeUnderflow`].
-    StepSizeUnderflow,
-    /// [`OdeError::UndefinedAtState`].
-    UndefinedDynamics,
-    /// [`Failure::TooManySteps`].
-    TooManySteps,
-}
-
-impl FailureKind {
-    const ALL: [FailureKind; 3] = [
-        FailureKind::StepSizeUnderflow,
-        FailureKind::UndefinedDynamics,
-        FailureKind::TooManySteps,
-    ];
-
-    /// The name in `starts.csv`.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            FailureKind::StepSizeUnderflow => "step_size_underflow",
-            FailureKind::UndefinedDynamics => "undefined_dynamics",
-            FailureKind::TooManySteps => "too_many_steps",
-        }
-    }
-
-    /// The kind of a name written by [`FailureKind::as_str`].
-    pub fn parse(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|k| k.as_str() == name)
-    }
-
-    /// What it means, in a sentence.
-    pub fn describe(&self) -> &'static str {
-        match self {
-            FailureKind::StepSizeUnderflow => {
-                "the step size shrank below what f64 resolves (the dynamics are too stiff or too fast for the tolerances)"
-            }
-            FailureKind::UndefinedDynamics => "the dynamics are undefined at the state reached",
-            FailureKind::TooManySteps => {
-                "the run needed more integration steps than sim.max_steps allows (the dynamics are too stiff for an explicit integrator, or sim.max_steps is too small)"
-            }
-        }
-    }
-}
-
-impl Failure {
-    /// Its kind.
-    pub fn kind(&self) -> FailureKind {
-        match self {
-            Failure::Ode(OdeError::StepSizeUnderflow { .. }) => FailureKind::StepSizeUnderflow,
-            Failure::Ode(OdeError::UndefinedAtState { .. }) => FailureKind::UndefinedDynamics,
-            Failure::TooManySteps { .. } => FailureKind::TooManySteps,
-        }
-    }
-
-    /// The time the integration stopped at \[s\].
-    pub fn t(&self) -> f64 {
-        match *self {
-            Failure::Ode(OdeError::StepSizeUnderflow { t } | OdeError::UndefinedAtState { t }) => t,
-            Failure::TooManySteps { t, .. } => t,
-        }
-    }
-}
-
-impl std::fmt::Display for Failure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match *self {
-            Failure::Ode(OdeError::StepSizeUnderflow { t }) => write!(
-                f,
-                "integration failed at t = {} s: the step size shrank below what f64 resolves \
-                 (the dynamics are too stiff or too fast for the tolerances)",
-                seconds(t)
-            ),
-            Failure::Ode(OdeError::UndefinedAtState { t }) => write!(
-                f,
-                "integration failed at t = {} s: the dynamics are undefined at the current state",
-                seconds(t)
-            ),
-            Failure::TooManySteps { t, steps } => write!(
-                f,
-                "integration stopped at t = {} s after {steps} steps, the most sim.max_steps allows: \
-                 the dynamics are too stiff for an explicit integrator, or sim.max_steps is too small",
-                seconds(t)
-            ),
-        }
-    }
-}
-
 /// The most accepted integration steps one run may take: 10⁵ (the
 /// presets take at most a few thousand), plus ten times the
 /// `t_end / max_step` the step bound alone needs, plus ten a camera frame
@@ -390,29 +133,6 @@ pub fn step_budget(settings: &Settings, rate: Option<f64>) -> usize {
             0
         }
 }
-
-/// Why a run could not be carried out at all.
-#[derive(Debug, Clone, PartialEq)]
-pub enum RunError {
-    /// The start is not a valid state.
-    BadStart(String),
-    /// A stop was requested ([`crate::interrupt`]) while the run was going.
-    Interrupted {
-        /// Simulated time reached \[s\].
-        t: f64,
-    },
-}
-
-impl std::fmt::Display for RunError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            RunError::BadStart(m) => write!(f, "invalid start: {m}"),
-            RunError::Interrupted { t } => write!(f, "interrupted at t = {t} s"),
-        }
-    }
-}
-
-impl std::error::Error for RunError {}
 
 /// A closed loop ready to run: the true rig, the controller's (calibrated)
 /// pullback, the true pullback for metrics, the plant and the law — for any
@@ -584,6 +304,21 @@ where
     /// [`RunError::Interrupted`] on a stop request. An integration that
     /// fails is an outcome of the run ([`Outcome::IntegrationFailed`]).
     pub fn run(&self, start: Start<N>, observer: &mut impl Observer<N>) -> Result<RunResult<N>, RunError> {
+        let (q0, qd0) = self.initial_state(start)?;
+        let certificate = match self.law {
+            ServoLaw::NfSecond(l) => l.certificate(&self.truth, &self.plant, q0, qd0).ok(),
+            _ => None,
+        };
+        if let Some((lp, alpha)) = self.with_certifying_alpha(certificate, q0, qd0) {
+            let mut r = lp.run(start, observer)?;
+            r.metrics.raised_alpha = Some(alpha);
+            return Ok(r);
+        }
+        driver::Driver::new(self, observer, q0, qd0, certificate).run(start)
+    }
+
+    /// The plant's state `(q, q̇)` at a start.
+    fn initial_state(&self, start: Start<N>) -> Result<(VecN<N>, VecN<N>), RunError> {
         if !start
             .point
             .iter()
@@ -603,291 +338,39 @@ where
                 .configuration_velocity(q0, start.velocity)
                 .ok_or_else(|| RunError::BadStart("the arm is singular at the start".into()))?
         };
-        let certificate = match self.law {
-            ServoLaw::NfSecond(l) => l.certificate(&self.truth, &plant, q0, qd0).ok(),
-            _ => None,
-        };
-        if let (Some(margin), ServoLaw::NfSecond(l), Some(c)) =
+        Ok((q0, qd0))
+    }
+
+    /// With [`Settings::alpha_per_start`], the loop whose second-order NF
+    /// law has α raised to certify a start whose certificate fails (and that
+    /// α); `None` when the law's own α serves or cannot be raised.
+    fn with_certifying_alpha(
+        &self,
+        certificate: Option<fovservo::Certificate>,
+        q0: VecN<N>,
+        qd0: VecN<N>,
+    ) -> Option<(Self, f64)> {
+        let (Some(margin), ServoLaw::NfSecond(l), Some(c)) =
             (self.settings.alpha_per_start, self.law, certificate)
-        {
-            let kinetic = 0.5 * qd0.dot(&(plant.mass_matrix(q0) * qd0));
-            let raised = (!c.holds())
-                .then(|| l.certifying_alpha(c.phi, kinetic, margin))
-                .flatten()
-                .and_then(|alpha| l.with_alpha(alpha).ok());
-            if let Some(law) = raised {
-                let lp = Self {
-                    law: ServoLaw::NfSecond(law),
-                    settings: Settings {
-                        alpha_per_start: None,
-                        ..self.settings
-                    },
-                    ..*self
-                };
-                let mut r = lp.run(start, observer)?;
-                r.metrics.raised_alpha = Some(law.alpha());
-                return Ok(r);
-            }
-        }
-        let goal_image = self.truth.image_nf().goal();
-        let goal_point = self.truth.goal_point();
-        let settings = self.settings;
-        // What both cameras truly see (a stereo pair's row offset narrows it).
-        let seen = self.truth.rig().seen(&self.camera);
-        let rig = &seen;
-        let limits = rig.limits();
-        let mut state = State::<N>::from_columns(&[q0, qd0]);
-        let mut ode = Dopri5::new(0.0, state, settings.ode);
-        let mut frames = Frames::<N, C>::new(settings.seed);
-        let mut servo = self.servo();
-        let sampling = self.camera.sampling;
-        let period = sampling.map(|s| 1.0 / s.rate);
-        let mut held: Option<VecN<N>> = None;
-        let mut next_frame = f64::INFINITY;
-        let image_margin_count = limits.iter().filter(|l| !l.is_behind()).count();
-        let mut metrics = Metrics::new(image_margin_count, certificate);
-        let mut recorder = Recorder::new();
-        let converged = |s: &Sample<N>| {
-            (s.y - goal_image).norm() <= settings.goal_tolerance
-                && (plant.order() == 1 || s.v.norm() <= settings.speed_tolerance)
+        else {
+            return None;
         };
-        let mut take_frame = |t: f64, state: &State<N>, servo: &mut LoopServo<F, C, P, N>| {
-            let (q, qd) = split(state);
-            let y = rig.image(plant.feature_point(q)).ok();
-            let s = sampling.expect("frames are taken with a sampled camera");
-            frames.frame(
-                Shot {
-                    t,
-                    y,
-                    joints: Joints { q, q_dot: qd },
-                },
-                &self.camera,
-                &s,
-                servo,
-            )
+        if c.holds() {
+            return None;
+        }
+        let kinetic = 0.5 * qd0.dot(&(self.plant.mass_matrix(q0) * qd0));
+        let law = l
+            .certifying_alpha(c.phi, kinetic, margin)
+            .and_then(|alpha| l.with_alpha(alpha).ok())?;
+        let lp = Self {
+            law: ServoLaw::NfSecond(law),
+            settings: Settings {
+                alpha_per_start: None,
+                ..self.settings
+            },
+            ..*self
         };
-
-        if let Some(p) = period {
-            held = Some(take_frame(0.0, &state, &mut servo));
-            next_frame = p;
-        }
-
-        let (first, m) = self.sample_at(0.0, &state, self.command_at(&servo, &state, held));
-        observer.sample(&first);
-        let dense = observer.wants_dense();
-        if dense {
-            observer.dense(&first);
-        }
-        recorder.record(&mut metrics, &first, &m, true);
-        let mut last = first;
-        if converged(&first) {
-            metrics.time_to_converge = Some(0.0);
-        }
-        let mut next_sample_index: u64 = 1;
-        let mut exit: Option<Exit<N>> = None;
-        let mut outcome = None;
-        let mut prev_x = first.x;
-        let mut failure = None;
-        let budget = settings
-            .max_steps
-            .unwrap_or_else(|| step_budget(&settings, sampling.map(|s| s.rate)));
-
-        'outer: while ode.t() < settings.t_end {
-            let stop = next_frame.min(settings.t_end);
-            let rhs = Rhs {
-                lp: self,
-                servo: &servo,
-                held,
-            };
-            let step: Step<N, 2> = match ode.step(&rhs, stop) {
-                Ok(step) => step,
-                Err(e) => {
-                    failure = Some(Failure::Ode(e));
-                    break 'outer;
-                }
-            };
-            metrics.steps += 1;
-            if metrics.steps > budget {
-                failure = Some(Failure::TooManySteps {
-                    t: step.t1,
-                    steps: metrics.steps,
-                });
-            }
-            if crate::interrupt::requested() {
-                return Err(RunError::Interrupted { t: ode.t() });
-            }
-            // Event location on the dense output.
-            let values_at = |t: f64| {
-                let s = step.at(t);
-                rig.limit_values(plant.feature_point(s.column(0).into_owned()))
-            };
-            let crossed = events::outside(&values_at(step.t1), limits.len())
-                || events::outside(&values_at(0.5 * (step.t0 + step.t1)), limits.len());
-            let t_stop_step = crossed.then(|| events::locate_crossing(&step, limits, values_at));
-            let t_hi = t_stop_step.map_or(step.t1, |(t, _)| t);
-            if dense {
-                for j in 1..=DENSE_PER_STEP {
-                    let t = step.t0 + (t_hi - step.t0) * (j as f64 / DENSE_PER_STEP as f64);
-                    let t = if j == DENSE_PER_STEP { t_hi } else { t };
-                    let s = step.at(t);
-                    observer.dense(&self.sample_at(t, &s, self.command_at(&servo, &s, held)).0);
-                }
-            }
-            // The first time within tolerance, located on the dense output
-            // between the last time checked (not converged) and `t` (like
-            // the FOV events), rather than read off the sample grid.
-            let mut checked = step.t0;
-            let locate = |lo: f64, hi: f64| {
-                let at = |t: f64| {
-                    let s = step.at(t);
-                    converged(&self.sample_at(t, &s, self.command_at(&servo, &s, held)).0)
-                };
-                events::bisect_first(lo, hi, at)
-            };
-            // Samples inside this step.
-            loop {
-                let ts = next_sample_index as f64 * settings.sample_dt;
-                if ts > t_hi + 1e-12 || ts > settings.t_end + 1e-12 {
-                    break;
-                }
-                let ts = ts.min(t_hi);
-                let s = step.at(ts);
-                let (smp, m) = self.sample_at(ts, &s, self.command_at(&servo, &s, held));
-                metrics.path_length += (smp.x - prev_x).norm();
-                prev_x = smp.x;
-                observer.sample(&smp);
-                recorder.record(&mut metrics, &smp, &m, true);
-                if metrics.time_to_converge.is_none() {
-                    if converged(&smp) {
-                        metrics.time_to_converge = Some(locate(checked, ts));
-                    } else {
-                        checked = ts;
-                    }
-                }
-                last = smp;
-                next_sample_index += 1;
-            }
-            if let Some((t_event, which)) = t_stop_step {
-                let s = step.at(t_event);
-                let (smp, m) = self.sample_at(t_event, &s, self.command_at(&servo, &s, held));
-                metrics.path_length += (smp.x - prev_x).norm();
-                if (smp.t - last.t).abs() > 1e-12 {
-                    observer.sample(&smp);
-                }
-                recorder.record(&mut metrics, &smp, &m, true);
-                last = smp;
-                exit = Some(Exit {
-                    t: t_event,
-                    x: smp.x,
-                    y: smp.y,
-                    limit: which,
-                });
-                outcome = Some(if which.is_behind() {
-                    Outcome::BehindCamera
-                } else {
-                    Outcome::LeftFov
-                });
-                break 'outer;
-            }
-            state = step.y1;
-            if period.is_none() && self.law.is_optimising() && self.continuous_solve_failed(&servo, &state) {
-                metrics.failed_solves += 1;
-            }
-            // Convergence at the step end. The command there is only needed as
-            // the kinematic plant's velocity, which the integrator already has
-            // (first same as last); a second-order torque is left to the samples.
-            let end_command = match (plant.order(), ode.derivative()) {
-                (1, Some(d)) => d.column(0).into_owned(),
-                (1, None) => self.command_at(&servo, &state, held),
-                _ => VecN::<N>::zeros(),
-            };
-            let (end, m) = self.sample_at(step.t1, &state, end_command);
-            metrics.path_length += (end.x - prev_x).norm();
-            prev_x = end.x;
-            recorder.record(&mut metrics, &end, &m, plant.order() == 1);
-            let done = converged(&end);
-            if done && metrics.time_to_converge.is_none() {
-                metrics.time_to_converge = Some(locate(checked, step.t1));
-            }
-            if done && settings.stop_on_goal {
-                // The closing row carries the command in force there (the
-                // step-end sample of a second-order plant left it out).
-                let end = if plant.order() == 1 {
-                    end
-                } else {
-                    self.sample_at(step.t1, &state, self.command_at(&servo, &state, held))
-                        .0
-                };
-                if (end.t - last.t).abs() > 1e-12 {
-                    observer.sample(&end);
-                }
-                last = end;
-                outcome = Some(Outcome::Converged);
-                break 'outer;
-            }
-            last = if (end.t - last.t).abs() <= 1e-12 {
-                last
-            } else {
-                end
-            };
-            if failure.is_some() {
-                break 'outer;
-            }
-            if let Some(p) = period {
-                if ode.t() >= next_frame - 1e-12 && ode.t() < settings.t_end {
-                    held = Some(take_frame(next_frame, &state, &mut servo));
-                    ode.reset(state);
-                    next_frame += p;
-                }
-            }
-        }
-        if outcome.is_some() {
-            // The step over the budget ended the run at an event or the goal.
-            failure = None;
-        }
-        if failure.is_some() {
-            // The state where the integrator stopped closes the trace.
-            let y_end = ode.y();
-            let (end, m) = self.sample_at(ode.t(), &y_end, self.command_at(&servo, &y_end, held));
-            if (end.t - last.t).abs() > 1e-12 && end.y.iter().all(|v| v.is_finite()) {
-                observer.sample(&end);
-                recorder.record(&mut metrics, &end, &m, true);
-                last = end;
-            }
-            outcome = Some(Outcome::IntegrationFailed);
-        }
-        // The final time as a trace row, when it is not a sample time.
-        if outcome.is_none() {
-            let y_end = ode.y();
-            let (end, _) = self.sample_at(ode.t(), &y_end, self.command_at(&servo, &y_end, held));
-            if (end.t - last.t).abs() > 1e-12 {
-                observer.sample(&end);
-            }
-            last = end;
-            outcome = Some(if converged(&last) {
-                Outcome::Converged
-            } else {
-                Outcome::TimeLimit
-            });
-        }
-        metrics.dropped_frames = frames.dropped;
-        metrics.failed_solves += frames.failed_solves;
-        metrics.max_row_disagreement_px = frames.max_row_disagreement;
-        metrics.shield = frames.shield.finish();
-        let straight = (start.point - goal_point).norm();
-        metrics.path_ratio = if straight > 0.0 {
-            metrics.path_length / straight
-        } else {
-            1.0
-        };
-        Ok(RunResult {
-            outcome: outcome.unwrap_or(Outcome::TimeLimit),
-            exit,
-            last,
-            goal_point,
-            metrics,
-            failure,
-        })
+        Some((lp, law.alpha()))
     }
 }
 
