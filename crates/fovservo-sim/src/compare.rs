@@ -18,19 +18,20 @@
 use fovservo::control::mpc::{self, Mpc};
 use fovservo::control::{CbfForce, CbfVelocity};
 use fovservo::{
-    Classical, ClassicalJacobian, FirstOrder, Mat2, Metric, NavigationFunction, Pullback, SecondOrder, Vec2,
+    CameraMap, Classical, ClassicalJacobian, FirstOrder, MatN, Metric, NavigationFunction, Pullback,
+    SecondOrder, VecN,
 };
 
 use crate::closed_loop::Law;
-use crate::plant::Plant;
-use crate::scenario::{Model, Simulation};
-use crate::tuning;
+use crate::plant::PlantModel;
+use crate::scenario::{Model, Simulation, StereoSimulation};
+use crate::tuning::{self, Symmetric, TuningError};
 
 /// One controller of a comparison.
 #[derive(Debug, Clone)]
-pub struct Contender {
+pub struct Contender<const N: usize = 2> {
     /// The law.
-    pub law: Law,
+    pub law: Law<N>,
     /// How it was tuned, in words and numbers.
     pub tuning: String,
     /// What the servo applies when the law's solve is infeasible or fails
@@ -85,7 +86,7 @@ fn metric_words<const N: usize>(m: &Metric<N>) -> &'static str {
     }
 }
 
-fn limits(law: &Law) -> (Option<f64>, Option<Vec2>) {
+fn limits<const N: usize>(law: &Law<N>) -> (Option<f64>, Option<VecN<N>>) {
     match law {
         Law::NfFirst(l) => (l.speed_limit(), None),
         Law::NfSecond(l) => (None, l.torque_limit()),
@@ -99,23 +100,40 @@ fn limits(law: &Law) -> (Option<f64>, Option<Vec2>) {
     }
 }
 
-fn build<F: NavigationFunction<2>>(
-    phi: &Pullback<F>,
-    plant: &Plant,
-    scenario_law: &Law,
+/// A matrix as `[[a, b], [c, d]]`, each entry to four significant digits.
+fn matrix_words<const N: usize>(m: &MatN<N>) -> String {
+    let rows: Vec<String> = (0..N)
+        .map(|i| {
+            let row: Vec<String> = (0..N).map(|j| sig(m[(i, j)])).collect();
+            format!("[{}]", row.join(", "))
+        })
+        .collect();
+    format!("[{}]", rows.join(", "))
+}
+
+/// The contenders of one plant, tuned to the scenario's NF law (or to a
+/// default NF law when the scenario's law is not an NF law).
+fn build<F, C, P, const N: usize>(
+    phi: &Pullback<F, C, N>,
+    plant: &P,
+    scenario_law: &Law<N>,
     jacobian: ClassicalJacobian,
     step: f64,
-) -> Result<Vec<Contender>, String> {
+) -> Result<Vec<Contender<N>>, TuningError>
+where
+    F: NavigationFunction<N>,
+    C: CameraMap<N>,
+    P: PlantModel<N>,
+    MatN<N>: Symmetric,
+{
     let horizon = mpc::DEFAULT_HORIZON;
     let (speed_limit, torque_limit) = limits(scenario_law);
     let goal_image = phi.image_nf().goal();
     let (q_goal, _, mass) = tuning::at_goal(phi, plant)?;
-    let goal_jacobian =
-        phi.rig().jacobian(phi.goal_point()).map_err(|e| e.to_string())? * plant.feature_jacobian(q_goal);
-    let classical = |gain: f64, limit: Option<f64>| {
-        Classical::new(gain, jacobian, goal_image, goal_jacobian, limit).map_err(|e| e.to_string())
-    };
-    let e = |e: fovservo::Error| e.to_string();
+    let goal_jacobian = phi.rig().jacobian(phi.goal_point())? * plant.feature_jacobian(q_goal);
+    let classical =
+        |gain: f64, limit: Option<f64>| Classical::new(gain, jacobian, goal_image, goal_jacobian, limit);
+    let e = TuningError::AtGoal;
     if plant.order() == 1 {
         let nf = match scenario_law {
             Law::NfFirst(l) => *l,
@@ -171,26 +189,23 @@ fn build<F: NavigationFunction<2>>(
             _ => {
                 let alpha = 100.0;
                 let (_, h, m) = tuning::at_goal(phi, plant)?;
-                let b = tuning::critical_damping(h * alpha, m).ok_or("singular mass matrix")?;
+                let b = tuning::critical_damping(h * alpha, m).ok_or(TuningError::SingularMass)?;
                 SecondOrder::new(alpha, b, torque_limit).map_err(e)?
             }
         };
         let omega = tuning::nf_second_order_frequency(phi, plant, nf.alpha())?;
-        let m_max = mass.symmetric_eigen().eigenvalues.max();
+        let m_max = mass.eigen_range().1;
         let lambda_pd = omega * omega * m_max;
-        let damping =
-            tuning::critical_damping(Mat2::identity() * lambda_pd, mass).ok_or("singular mass matrix")?;
+        let damping = tuning::critical_damping(MatN::<N>::identity() * lambda_pd, mass)
+            .ok_or(TuningError::SingularMass)?;
         let lambda_ct = 0.5 * omega;
         Ok(vec![
             Contender {
                 law: Law::NfSecond(nf),
                 tuning: format!(
-                    "α = {}, B = [[{}, {}], [{}, {}]]; slowest local frequency {} rad/s",
+                    "α = {}, B = {}; slowest local frequency {} rad/s",
                     sig(nf.alpha()),
-                    sig(nf.damping()[(0, 0)]),
-                    sig(nf.damping()[(0, 1)]),
-                    sig(nf.damping()[(1, 0)]),
-                    sig(nf.damping()[(1, 1)]),
+                    matrix_words(&nf.damping()),
                     sig(omega)
                 ),
                 fallback: None,
@@ -254,10 +269,23 @@ pub fn contenders(sim: &Simulation, jacobian: ClassicalJacobian) -> Result<Vec<C
     // The contenders are built from the controller's belief (calibration
     // errors), as the scenario's law is.
     match &sim.controller_model {
-        Model::ParallelChain(p) => build(p, &sim.plant, &sim.law, jacobian, step),
-        Model::RigBox(p) => build(p, &sim.plant, &sim.law, jacobian, step),
+        Model::ParallelChain(p) => Ok(build(p, &sim.plant, &sim.law, jacobian, step)?),
+        Model::RigBox(p) => Ok(build(p, &sim.plant, &sim.law, jacobian, step)?),
         Model::ImageChain(_) => Err("a comparison needs a rig".into()),
     }
+}
+
+/// The contenders of a stereo scenario, on the same tuning rule as the
+/// planar ones ([`contenders`]), built from the controller's belief.
+///
+/// # Errors
+/// A message when the goal is singular for the plant.
+pub fn stereo_contenders(
+    sim: &StereoSimulation,
+    jacobian: ClassicalJacobian,
+) -> Result<Vec<Contender<3>>, String> {
+    let step = mpc_step(sim.camera.map(|c| c.rate));
+    Ok(build(&sim.controller, &sim.plant, &sim.law, jacobian, step)?)
 }
 
 /// The MPC's step \[s\]: the camera period, or
@@ -306,5 +334,30 @@ mod tests {
         assert!((cl.gain() - nf.gain() * h[(0, 0)]).abs() < 1e-9 * h[(0, 0)]);
         let s2 = Scenario::load("paper-case1").unwrap().simulation().unwrap();
         assert_eq!(contenders(&s2, ClassicalJacobian::Current).unwrap().len(), 5);
+    }
+
+    #[test]
+    fn stereo_gets_the_planar_contenders_on_the_same_rule() {
+        let names = |c: &[Contender<3>]| c.iter().map(|c| c.law.name()).collect::<Vec<_>>();
+        let first = crate::scenario::StereoScenario::load("stereo-basic").unwrap();
+        let c = stereo_contenders(&first.simulation().unwrap(), ClassicalJacobian::Current).unwrap();
+        assert_eq!(
+            names(&c),
+            ["nf-first-order", "classical-velocity", "cbf-qp", "mpc"]
+        );
+        let second = crate::scenario::StereoScenario::load("stereo-point-mass").unwrap();
+        let sim = second.simulation().unwrap();
+        let c = stereo_contenders(&sim, ClassicalJacobian::Current).unwrap();
+        assert_eq!(
+            names(&c),
+            ["nf-second-order", "classical-pd", "classical-ct", "cbf-qp", "mpc"]
+        );
+        // Classical PD stiffness λ = ω² m: the NF's slowest frequency at the goal.
+        let (Law::NfSecond(nf), Law::ClassicalForce { law, .. }) = (c[0].law, c[1].law) else {
+            panic!()
+        };
+        let omega = tuning::nf_second_order_frequency(&sim.controller, &sim.plant, nf.alpha()).unwrap();
+        let (_, _, m) = tuning::at_goal(&sim.controller, &sim.plant).unwrap();
+        assert!((law.gain() - omega * omega * m[(0, 0)]).abs() < 1e-9 * law.gain());
     }
 }

@@ -17,7 +17,6 @@ use crate::cmd::simulate::draw;
 use crate::cmd::sweep::{summary_json, StartArgs};
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 use crate::report::Run;
-use fovservo::NavigationFunction;
 use fovservo_sim::stereo::{StereoLaw, StereoLoop, StereoScenario};
 use std::fmt::Write as _;
 
@@ -440,9 +439,9 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
         Err(e) => return fail(e, EXIT_INVALID),
     };
     let jacobian = classical_jacobian(&args.classical_jacobian);
-    let laws = match stereo_contenders(sc, &sim, jacobian) {
-        Ok(c) => c,
-        Err((e, code)) => return fail(e, code),
+    let laws: Vec<StereoLaw> = match fovservo_sim::compare::stereo_contenders(&sim, jacobian) {
+        Ok(c) => c.into_iter().map(|c| c.law).collect(),
+        Err(e) => return fail(e, 1),
     };
     let starts = Starts::new(&sc.model, spec);
     let name = sc.name();
@@ -538,106 +537,4 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
     }
     let _ = writeln!(s, "\nwrote:\n  {}", path.display());
     finish(&s, done)
-}
-
-/// The scenario's NF law and the classical law of the same order, its gain
-/// at the NF's slowest local rate at the goal (first order: `g λ_min` of the
-/// metric's Hessian; second order: the stiffness `α λ_min(∇²φ)`), with the
-/// same speed limit, or damping and force limit.
-///
-/// # Errors
-/// A message and exit code when the scenario has no NF law or the NF has no
-/// Hessian at the goal.
-pub fn stereo_contenders(
-    sc: &StereoScenario,
-    sim: &fovservo_sim::scenario::StereoSimulation,
-    jacobian: fovservo::ClassicalJacobian,
-) -> Result<Vec<StereoLaw>, (String, u8)> {
-    let nf = sc.model.image_nf();
-    let goal = sc.model.goal_point();
-    let min_eig = |m| fovservo::math::min_symmetric_eigenvalue(&m);
-    let dc_goal = sc.model.rig().jacobian(goal).map_err(|e| (e.to_string(), 1))?;
-    let (h_img, h_task) = match (nf.hessian(&nf.goal()), sc.model.hessian(goal)) {
-        (Ok(a), Ok(b)) => (a, b),
-        _ => return Err(("the NF's Hessian at the goal is not defined".into(), 1)),
-    };
-    let classical =
-        match sim.law {
-            StereoLaw::NfFirst(l) => {
-                let rate = l.gain()
-                    * match l.metric() {
-                        fovservo::Metric::Image => min_eig(h_img),
-                        _ => min_eig(h_task),
-                    };
-                fovservo::Classical::<3>::new(rate, jacobian, nf.goal(), dc_goal, l.speed_limit())
-                    .map(StereoLaw::ClassicalVelocity)
-            }
-            StereoLaw::NfSecond(l) => {
-                let stiffness = l.alpha() * min_eig(h_task);
-                fovservo::Classical::<3>::new(stiffness, jacobian, nf.goal(), dc_goal, None).map(|law| {
-                    StereoLaw::ClassicalForce {
-                        law,
-                        damping: l.damping(),
-                        torque_limit: l.torque_limit(),
-                    }
-                })
-            }
-            _ => return Err((
-                "this needs an NF controller in the scenario (the classical contender is derived from it)"
-                    .into(),
-                EXIT_INVALID,
-            )),
-        };
-    let classical = classical.map_err(|e| (e.to_string(), 1))?;
-    // The baselines of `fovservo_sim::compare`, on the same tuning rule: the
-    // CBF-QP filters the classical law (γ = the local rate, or both poles at
-    // the slowest frequency ω = sqrt(stiffness / m)), the MPC tracks the
-    // classical image path at that rate over 10 camera periods.
-    let e = |e: fovservo::Error| (e.to_string(), 1);
-    let step = fovservo_sim::compare::mpc_step(sim.camera.map(|c| c.rate));
-    let horizon = fovservo::control::mpc::DEFAULT_HORIZON;
-    let goal_image = nf.goal();
-    let baselines = match classical {
-        StereoLaw::ClassicalVelocity(law) => vec![
-            StereoLaw::CbfVelocity(fovservo::control::CbfVelocity::new(law, law.gain()).map_err(e)?),
-            StereoLaw::Mpc(
-                fovservo::control::mpc::Mpc::velocity(
-                    goal_image,
-                    law.gain(),
-                    horizon,
-                    step,
-                    law.speed_limit(),
-                )
-                .map_err(e)?,
-            ),
-        ],
-        StereoLaw::ClassicalForce {
-            law,
-            damping,
-            torque_limit,
-        } => {
-            let mass = fovservo::Mechanism::<3>::mass_matrix(&sim.plant, goal)[(0, 0)];
-            let omega = (law.gain() / mass).sqrt();
-            vec![
-                StereoLaw::CbfForce(
-                    fovservo::control::CbfForce::new(law, damping, torque_limit, omega).map_err(e)?,
-                ),
-                StereoLaw::Mpc(
-                    fovservo::control::mpc::Mpc::force(
-                        goal_image,
-                        omega,
-                        horizon,
-                        step,
-                        torque_limit,
-                        damping,
-                    )
-                    .map_err(e)?,
-                ),
-            ]
-        }
-        _ => Vec::new(),
-    };
-    let mut all = vec![sim.law, classical];
-    all.extend(baselines);
-    Ok(all)
 }

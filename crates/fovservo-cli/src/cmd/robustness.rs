@@ -311,8 +311,10 @@ pub(crate) fn stereo_points(
                 max_speed: 0.0,
             },
         );
-        for law in crate::cmd::compare::stereo_contenders(&sc, &sim, fovservo::ClassicalJacobian::Current)?
+        for law in fovservo_sim::compare::stereo_contenders(&sim, fovservo::ClassicalJacobian::Current)
+            .map_err(|e| (e, 1))?
             .into_iter()
+            .map(|c| c.law)
             .filter(|l| in_robustness(l.name()))
         {
             let lp = StereoLoop {
