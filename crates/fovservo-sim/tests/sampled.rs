@@ -150,18 +150,6 @@ fn a_focal_error_normalises_the_limits_and_the_goal_as_the_measurements() {
             cam.insert("noise".into(), toml::Value::Float(0.0));
             cam.insert("quantize".into(), toml::Value::Boolean(false));
             cam.insert("latency".into(), toml::Value::Integer(0));
-            // The law sampled-case1 had when this test was written (the
-            // paper's form, k = 16, no barrier, no rate floor): the
-            // preset's barrier law stalls at the boundary under an exact
-            // camera (the shield's σ ladder ends at 2⁻¹⁰ of a command that
-            // grows like 1/(1 − φ); an open problem, docs/sampled.md), which
-            // is not what this test is about.
-            let nav = table(t, "nav");
-            nav.insert("form".into(), toml::Value::String("paper".into()));
-            nav.insert("k".into(), toml::Value::Float(16.0));
-            let ctl = table(t, "controller");
-            ctl.insert("barrier".into(), toml::Value::Boolean(false));
-            ctl.insert("rate_floor".into(), toml::Value::Boolean(false));
         });
         let sim = s.simulation().unwrap();
         let (fovservo_sim::Model::ParallelChain(truth), fovservo_sim::Model::ParallelChain(believed)) =
@@ -194,4 +182,59 @@ fn a_focal_error_normalises_the_limits_and_the_goal_as_the_measurements() {
     let k = sim.camera.intrinsics.unwrap();
     let expected = (3.0 * 0.5 + 0.5) / (1.25 * k.focal);
     assert!((sim.shield.unwrap().error() - expected).abs() < 1e-15);
+}
+
+fn exact_camera(t: &mut toml::Table) {
+    let cam = table(t, "camera");
+    cam.insert("noise".into(), toml::Value::Float(0.0));
+    cam.insert("quantize".into(), toml::Value::Boolean(false));
+    cam.insert("latency".into(), toml::Value::Integer(0));
+}
+
+/// Every preset start converges with no frame the shield could not
+/// certify.
+fn converges_certified(s: &Scenario, what: &str) {
+    let sim = s.simulation().unwrap();
+    for start in 0..sim.starts.len() {
+        let (r, _) = trace(s, start);
+        let shield = r.metrics.shield.expect("shielded");
+        assert_eq!(shield.no_safe_command, 0, "{what}, start {start}");
+        assert_eq!(
+            r.outcome,
+            fovservo_sim::Outcome::Converged,
+            "{what}, start {start}: {shield:?}"
+        );
+    }
+}
+
+/// The first-order barrier law of `sampled-case1` under an exact camera (no
+/// noise, rounding or latency): its command grows like 1/(1 − φ), and a hold
+/// cut only where it reaches the shrunk set's boundary (the margin is ε = 0
+/// here) bounced from facet to facet at up to 170 m/s, ending every start at
+/// the time limit against an edge. The descending shield stops each hold at
+/// the least φ along its line.
+#[test]
+fn the_barrier_law_converges_under_an_exact_camera() {
+    converges_certified(&with("sampled-case1", exact_camera), "exact camera");
+}
+
+/// A rotated camera 2 makes the believed rig general, where the chain NF's
+/// collar mixes two depths and is no half-plane: the shield checks it as a
+/// quadratic along each hold (it found no safe command on any frame before).
+#[test]
+fn a_rotated_camera_2_is_shielded_through_its_collar() {
+    for theta in [0.01, -0.01] {
+        let s = with("sampled-case1", |t| {
+            let mut pose = toml::Table::new();
+            for (k, v) in [("theta", theta), ("tx", 0.0), ("ty", 0.0)] {
+                pose.insert(k.into(), toml::Value::Float(v));
+            }
+            table(table(t, "camera"), "calibration").insert("pose_error".into(), toml::Value::Table(pose));
+        });
+        let fovservo_sim::Model::ParallelChain(believed) = s.simulation().unwrap().controller_model else {
+            panic!("a chain scenario")
+        };
+        assert_eq!(believed.rig().kind(), fovservo::RigKind::General);
+        converges_certified(&s, &format!("rotation {theta}"));
+    }
 }

@@ -929,7 +929,12 @@ where
                 diagnostics.phi = phi;
                 match shield {
                     Some(shield) => {
-                        let s = shield.scale_velocity(&self.pullback, y, moved, u);
+                        // The NF law descends φ: its hold stops at the least φ along its line.
+                        let s = if matches!(self.law, ServoLaw::NfFirst(_)) {
+                            shield.scale_velocity_descending(&self.pullback, y, moved, u)
+                        } else {
+                            shield.scale_velocity(&self.pullback, y, moved, u)
+                        };
                         diagnostics.shield_factor = Some(s.factor);
                         diagnostics.shield_event = s.event;
                         s.command

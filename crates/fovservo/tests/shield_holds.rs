@@ -4,9 +4,12 @@
 //! the measurement's error box: it must stay in the shrunk safe set, and, for
 //! a point mass whose start the shield certifies, below the energy level.
 //!
-//! Shields: kinematic and point mass, each on Case 1 (chain NF), Case 2 (box
-//! NF, the cameras do not share their depth) and a rectified stereo pair
-//! placed off the world origin (prism NF). The number of cases per property
+//! Shields: kinematic and point mass, each on Case 1 (chain NF), Case 1's
+//! chain NF on a rig with camera 2 turned (its collar a facet of two
+//! depths), Case 2 (box NF, the cameras do not share their depth) and a
+//! rectified stereo pair placed off the world origin (prism NF). The
+//! kinematic properties drive both [`Shield::scale_velocity`] and, on the
+//! NF's own direction, [`Shield::scale_velocity_descending`]. The number of cases per property
 //! is proptest's default (256) unless `PROPTEST_CASES` says otherwise; the
 //! issue's 10⁶ per shield is `PROPTEST_CASES=1000000 cargo test --release -p
 //! fovservo --test shield_holds -- NAME`, one property at a time
@@ -14,7 +17,9 @@
 
 use fovservo::control::{SafeImage, Shield};
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
-use fovservo::{BoxNf, ChainNf, Fov, Mat2, Pullback, PulledBack, Real, Rig, SecondOrder, Vec2, VecN};
+use fovservo::{
+    BoxNf, ChainNf, Fov, Mat2, PlanarCamera, Pose2, Pullback, PulledBack, Real, Rig, SecondOrder, Vec2, VecN,
+};
 use proptest::prelude::*;
 
 /// Points checked along each hold.
@@ -30,6 +35,20 @@ const ENERGY_ROUNDING: Real = 1e-9;
 
 fn case1() -> Pullback<ChainNf<2>> {
     let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5).unwrap()).unwrap();
+    let nf = ChainNf::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
+    Pullback::new(rig, nf).unwrap()
+}
+
+/// Case 1's chain NF on a rig whose camera 2 is turned by 0.05 rad: the
+/// cameras no longer share their depth, so the collar is a facet of two
+/// depths (no half-plane).
+fn turned() -> Pullback<ChainNf<2>> {
+    let fov = Fov::new(-0.5, 0.5).unwrap();
+    let case1 = Rig::parallel(1.0, fov).unwrap();
+    let [c1, c2] = *case1.cameras();
+    let t = c2.cam_from_world.translation();
+    let c2 = PlanarCamera::new(Pose2::new(c2.cam_from_world.angle() + 0.05, t[0], t[1]), fov);
+    let rig = Rig::general(c1, c2).unwrap();
     let nf = ChainNf::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
     Pullback::new(rig, nf).unwrap()
 }
@@ -155,7 +174,38 @@ fn check_velocity<const N: usize, P: SafeImage<N>>(
     };
     let shield = Shield::new(HOLD, c.error, c.margin).unwrap();
     let u = vector::<N>(&c.command, 60.0);
-    let s = shield.scale_velocity(phi, y, VecN::<N>::zeros(), u);
+    let safe = shield.scale_velocity(phi, y, VecN::<N>::zeros(), u);
+    // The descending variant (the NF law's) on the NF's own direction.
+    let descent = phi
+        .triangulate(y)
+        .and_then(|x| phi.gradient(x).ok())
+        .map(|g| -g * (u.norm() / g.norm().max(Real::MIN_POSITIVE)));
+    let descending = descent.map(|d| (d, shield.scale_velocity_descending(phi, y, VecN::<N>::zeros(), d)));
+    for (u, s) in core::iter::once((u, safe)).chain(descending) {
+        check_velocity_hold(phi, y, c, now, u, s)?;
+    }
+    if let Some((d, s)) = descending {
+        // Never beyond the safe factor.
+        let plain = shield.scale_velocity(phi, y, VecN::<N>::zeros(), d);
+        prop_assert!(
+            s.factor <= plain.factor,
+            "descending {} above safe {}",
+            s.factor,
+            plain.factor
+        );
+    }
+    Ok(())
+}
+
+/// One kinematic hold checked densely from every true start.
+fn check_velocity_hold<const N: usize, P: SafeImage<N>>(
+    phi: &P,
+    y: VecN<N>,
+    c: &Case,
+    now: Real,
+    u: VecN<N>,
+    s: fovservo::control::Shielded<N>,
+) -> Result<(), TestCaseError> {
     prop_assert!((s.command - u * s.factor).norm() <= 1e-12 * u.norm(), "turned");
     if s.event.is_some() {
         return Ok(());
@@ -251,6 +301,18 @@ proptest! {
     }
 
     #[test]
+    fn kinematic_shield_turned_chain(c in cases(2)) {
+        let phi = turned();
+        check_velocity(&phi, case1_image(&c.unit_image), &c)?;
+    }
+
+    #[test]
+    fn point_mass_shield_turned_chain(c in cases(2)) {
+        let phi = turned();
+        check_force(&phi, |x| phi.evaluate(x).ok(), case1_image(&c.unit_image), &c)?;
+    }
+
+    #[test]
     fn kinematic_shield_case2_box(c in cases(2)) {
         let phi = case2();
         check_velocity(&phi, case2_image(&c.unit_image), &c)?;
@@ -310,6 +372,7 @@ fn half_spaces_are_the_shrunk_set() {
     };
     let c1 = case1();
     let c2 = case2();
+    let tc = turned();
     let st = stereo();
     let mut u = || unit();
     let planar: Vec<Vec2> = (0..8000)
@@ -317,6 +380,7 @@ fn half_spaces_are_the_shrunk_set() {
         .collect();
     agree(&c1, planar.iter().copied());
     agree(&c2, planar.iter().copied());
+    agree(&tc, planar.iter().copied());
     let spatial: Vec<Vec3> = (0..8000)
         .map(|_| Vec3::new(-6.0 + 12.0 * u(), -4.0 + 8.0 * u(), -8.0 + 12.0 * u()))
         .collect();

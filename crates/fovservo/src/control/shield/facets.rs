@@ -18,11 +18,14 @@
 //! | any planar rig, box (eq. 2.21) | `lo_i + n ≤ y_i ≤ hi_i − n` | `(r₀ − (lo_i + n) r₁)·x + t₀ − (lo_i + n) t₁ ≥ 0` and likewise for `hi_i` (camera i's pose `(R, t)`, rows r₀, r₁) |
 //! | rectified stereo, prism | `y1 ≥ u_min + n`, `y2 − y1 ≥ ρ + √2 n`, `y2 ≤ u_max − n`, `v_min + n ≤ y3 ≤ v_max − n` | the same with `X_rig = Rᵀ (x − p)` (rig pose R, p): planes of the world |
 //!
+//! | general rig (cameras of different depths), chain | `y1 ≥ y_min + n`, `y2 ≤ y_max − n` as for a box rig; the collar `y2 − y1 ≥ ρ + √2 n` | two half-planes, and the collar `n₁ d₂ + n₂ d₁ ≥ 0` ([`MixedFacet`]: quadratic in x, not a half-plane) |
+//!
 //! On the set where every depth `d_i > 0`, each task half-space holds
 //! exactly when its image facet does, so the shrunk safe set
 //! `{x : dist(c(x), ∂I) ≥ need}` is `{d_i > 0 ∀i} ∩ ⋂_j {h_j ≥ 0}`: an
-//! intersection of half-spaces (and open half-spaces for the depths). The
-//! shield checks both kinds along a hold.
+//! intersection of half-spaces (and open half-spaces for the depths), with,
+//! on a general rig, the collar of two depths besides. The shield checks
+//! every kind along a hold.
 
 use crate::camera::PlanarCamera;
 use crate::error::Error;
@@ -126,14 +129,44 @@ impl<const N: usize> ImageFacets<N> {
     }
 }
 
+/// A shrunk facet whose image coordinates are seen with two different
+/// depths (a chain NF's collar `y2 − y1 ≥ ρ + √2 n` on a rig whose cameras
+/// do not share their depth, e.g. a rotated camera 2): the slack is
+/// `first(x) + second(x) ≥ 0`, a sum of two ratios of affine functions, one
+/// per depth (the facet's offset folded into `first`). It is not a
+/// half-space; cleared of its positive denominators it is the quadratic
+/// `n₁ d₂ + n₂ d₁ ≥ 0` of task space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MixedFacet<const N: usize> {
+    /// The coordinates seen with the first depth, with the facet's offset.
+    pub first: Ratio<N>,
+    /// The coordinates seen with the second depth.
+    pub second: Ratio<N>,
+    /// `|w|`, the norm of the facet's image weights (slack / `|w|` is the
+    /// distance to it).
+    pub norm: Real,
+}
+
+impl<const N: usize> MixedFacet<N> {
+    /// The slack `first(x) + second(x)` in image units (the depths must be
+    /// positive).
+    pub fn slack(&self, x: VecN<N>) -> Real {
+        let r = |q: &Ratio<N>| q.numerator.at(x) / q.denominator.at(x);
+        r(&self.first) + r(&self.second)
+    }
+}
+
 /// The shrunk safe set in task space: closed half-spaces `h_j(x) ≥ 0` (the
-/// facets) and open ones `d_i(x) > 0` (the depths).
+/// facets), open ones `d_i(x) > 0` (the depths) and, on rigs whose cameras do
+/// not share their depth, facets of two depths ([`MixedFacet`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HalfSpaces<const N: usize> {
     facets: [Affine<N>; MAX_FACETS],
     count: usize,
     depths: [Affine<N>; 2],
     depth_count: usize,
+    mixed: [Option<MixedFacet<N>>; MAX_FACETS],
+    mixed_count: usize,
 }
 
 impl<const N: usize> HalfSpaces<N> {
@@ -147,9 +180,17 @@ impl<const N: usize> HalfSpaces<N> {
         &self.depths[..self.depth_count]
     }
 
+    /// The facets of two depths (none for Case 1, box NFs and the stereo
+    /// pair).
+    pub fn mixed(&self) -> impl Iterator<Item = &MixedFacet<N>> {
+        self.mixed[..self.mixed_count].iter().flatten()
+    }
+
     /// Whether `x` is in the set.
     pub fn contains(&self, x: VecN<N>) -> bool {
-        self.facets().iter().all(|h| h.at(x) >= 0.0) && self.depths().iter().all(|d| d.at(x) > 0.0)
+        self.depths().iter().all(|d| d.at(x) > 0.0)
+            && self.facets().iter().all(|h| h.at(x) >= 0.0)
+            && self.mixed().all(|m| m.slack(x) >= 0.0)
     }
 }
 
@@ -373,10 +414,16 @@ pub trait SafeImage<const N: usize> {
     /// An upper bound of `φ̃` over an image box (1 when it reaches the boundary).
     fn value_bound(&self, lo: VecN<N>, hi: VecN<N>) -> Real;
 
+    /// `∇φ(x)`.
+    ///
+    /// # Errors
+    /// Outside the NF's domain.
+    fn gradient(&self, x: VecN<N>) -> Result<VecN<N>, Error>;
+
     /// The shrunk safe set `{x : distance(x) ≥ need}` as half-spaces (module
-    /// doc), or `None` when a facet mixes image coordinates with different
-    /// denominators (for example a chain NF on a rig whose cameras do not
-    /// share their depth), where it is not one.
+    /// doc) and, where a facet mixes image coordinates of two different
+    /// depths (a chain NF on a rig whose cameras do not share their depth),
+    /// [`MixedFacet`]s; `None` when a facet involves more than two depths.
     fn safe_half_spaces(&self, need: Real) -> Option<HalfSpaces<N>> {
         let ratios = self.image_ratios();
         let zero = Affine {
@@ -388,6 +435,8 @@ pub trait SafeImage<const N: usize> {
             count: 0,
             depths: [zero; 2],
             depth_count: 0,
+            mixed: [None; MAX_FACETS],
+            mixed_count: 0,
         };
         for r in &ratios {
             if !out.depths().iter().any(|d| d.same_as(&r.denominator)) {
@@ -399,21 +448,40 @@ pub trait SafeImage<const N: usize> {
             }
         }
         for f in self.image_facets().as_slice() {
-            let mut denominator: Option<Affine<N>> = None;
-            let mut h = zero;
+            // The facet's coordinates grouped by depth: Σ_i w_i ℓ_i per group.
+            let mut groups: [Option<(Affine<N>, Affine<N>)>; 2] = [None; 2];
             for (i, r) in ratios.iter().enumerate() {
                 if f.weights[i] == 0.0 {
                     continue;
                 }
-                match denominator {
-                    Some(d) if !d.same_as(&r.denominator) => return None,
-                    _ => denominator = Some(r.denominator),
-                }
-                h = h.scaled_sum(f.weights[i], &r.numerator);
+                let slot = groups
+                    .iter()
+                    .position(|g| g.is_none_or(|(_, d)| d.same_as(&r.denominator)))?;
+                let (h, _) = groups[slot].get_or_insert((zero, r.denominator));
+                *h = h.scaled_sum(f.weights[i], &r.numerator);
             }
-            let d = denominator?;
-            out.facets[out.count] = h.scaled_sum(f.offset - need * f.weights.norm(), &d);
-            out.count += 1;
+            let offset = f.offset - need * f.weights.norm();
+            match groups {
+                [Some((h, d)), None] => {
+                    out.facets[out.count] = h.scaled_sum(offset, &d);
+                    out.count += 1;
+                }
+                [Some((h1, d1)), Some((h2, d2))] => {
+                    out.mixed[out.mixed_count] = Some(MixedFacet {
+                        first: Ratio {
+                            numerator: h1.scaled_sum(offset, &d1),
+                            denominator: d1,
+                        },
+                        second: Ratio {
+                            numerator: h2,
+                            denominator: d2,
+                        },
+                        norm: f.weights.norm(),
+                    });
+                    out.mixed_count += 1;
+                }
+                _ => return None,
+            }
         }
         Some(out)
     }
@@ -448,6 +516,9 @@ impl<F: PolytopeNf<2>> SafeImage<2> for Pullback<F> {
     fn value(&self, x: Vec2) -> Result<Real, Error> {
         Pullback::value(self, x)
     }
+    fn gradient(&self, x: Vec2) -> Result<Vec2, Error> {
+        Pullback::gradient(self, x)
+    }
     fn image_ratios(&self) -> [Ratio<2>; 2] {
         self.rig().cameras().map(|c| planar_ratio(&c))
     }
@@ -471,6 +542,9 @@ impl SafeImage<3> for StereoPullback {
     }
     fn value(&self, x: Vec3) -> Result<Real, Error> {
         StereoPullback::value(self, x)
+    }
+    fn gradient(&self, x: Vec3) -> Result<Vec3, Error> {
+        StereoPullback::gradient(self, x)
     }
     /// `y = ((X − δ/2)/Z, (X + δ/2)/Z, Y/Z)` with `(X, Y, Z) = Rᵀ (x − p)`,
     /// affine in the world point `x`.

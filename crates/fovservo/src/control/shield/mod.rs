@@ -16,10 +16,35 @@
 //! need         min(δ, min_j dist(c(x̂_j), ∂I))      (from inside the band: do not come closer)
 //! safe set     S = {x : dist(c(x), ∂I) ≥ need} = {d_i(x) > 0} ∩ ⋂_f {h_f(x) ≥ 0}   (half-spaces,
 //!              see [`SafeImage::safe_half_spaces`] and the table in its module)
+//!              ∩ ⋂_m {n₁/d₁ + n₂/d₂ ≥ 0}   (facets of two depths, MixedFacet: a chain NF's
+//!              collar on a rig whose cameras do not share their depth)
 //! kinematic    x_j(s) = x̂_j + s σ u                    h_f affine in s: check s = h
+//!                                                      Q_m = n₁d₂ + n₂d₁ quadratic in s: s = h, vertex
 //! point mass   x_j(s) = x̂_j + v s + ½ a(σ) s²          h_f quadratic in s: check s = h and the
 //!                                                      vertex when it lies in (0, h)
+//!                                                      Q_m quartic in s: Bernstein bounds
 //! ```
+//!
+//! # Facets of two depths
+//! On a general rig (a rotated camera 2, for instance: what a controller
+//! with a camera-pose error believes) the chain NF's collar
+//! `y2 − y1 ≥ ρ + √2 n` compares coordinates seen with two depths `d₁ ≠ d₂`:
+//! it is not a half-plane. Multiplied by `d₁ d₂ > 0` it is
+//! `Q = n₁ d₂ + n₂ d₁ ≥ 0` (`n₁/d₁` the collar's first ratio with its offset,
+//! `n₂/d₂` the second; module `facets`). Along a held velocity every `n_i`
+//! and `d_i` is affine in s, so Q is a quadratic, least over `[0, h]` at
+//! an end or its vertex; along a held force they are quadratics and Q a
+//! quartic, bounded below over the hold by its Bernstein coefficients,
+//! halving the hold until the bound decides (module `poly`: **proven** lower
+//! bounds, never samples; undecided after 2¹⁰ pieces counts as failing). The
+//! depths are checked positive first, so `Q ≥ 0` is the facet. With an error
+//! box the hull of the corners moves as one; each ratio `n_i/d_i` is
+//! quasi-linear (a ratio of affine functions with a positive denominator), so
+//! over the moved hull it is least at a corner, and the collar's slack is at
+//! least `min_j n₁/d₁(x_j(s)) + min_k n₂/d₂(x_k(s))`: the shield checks `Q`
+//! for every pair `(j, k)` of corners, which is sufficient (and exact for an
+//! exact camera, one corner). The floor of a pair that starts negative is its
+//! own start value of `Q` (as for the half-spaces, rounding).
 //!
 //! # Why the checks are exact
 //! *The error box.* The true image lies in the box `ŷ ± ε`. Its preimage is
@@ -56,6 +81,49 @@
 //! segment"; that holds only when both cameras share the denominator (Case 1,
 //! the rectified pair): for Case 2 and general rigs the image of a held
 //! velocity is a conic arc, up to 9.7 % of its chord away from it.
+//!
+//! # The kinematic factor in closed form
+//! Along `x̂_j + σ w` (`w = h u`) every half-space and depth is affine in σ,
+//! and every facet of two depths is a quadratic `Q_jk(σ)` (pairs of
+//! corners). The factors that keep a facet from σ = 0 on form an interval
+//! `[0, σ̄]`: for an affine facet `σ̄ = max(h_f, 0)/(−∇h_f·w)` when it
+//! decreases (+∞ otherwise); for a quadratic, the least positive root of
+//! `Q(σ) − min(0, Q(0))` (module `poly`, `first_drop`, by the quadratic
+//! formula). So `σ* = min(1, min over facets and corners of σ̄)`, a minimum
+//! of ratios and roots: no ladder, no sampling. σ* is taken `10⁻¹²` short of
+//! the facet it reaches, and the chosen command is then checked exactly like
+//! any other (affine facets and depths at the end of the hold, each
+//! quadratic at the end and its vertex); if rounding fails it, the shield
+//! checks σ = 0 (stay) alike, and only when that fails too it reports
+//! [`ShieldEvent::NoSafeCommand`].
+//!
+//! # Descent along the hold (the NF first-order law)
+//! A first-order NF command descends φ, and the barrier law's grows like
+//! `1/(1 − φ)`: a hold cut only where it reaches the boundary of the shrunk
+//! set carries the point straight across the image, and with a margin of 0
+//! (an exact camera) onto the boundary, where the next command is larger
+//! still. Measured before this rule (`fovservo simulate sampled-case1 --set
+//! camera.noise=0 --set camera.quantize=false --set camera.latency=0`): the
+//! point bounced from facet to facet at up to 170 m/s and every start ended
+//! at the time limit against an edge. [`Shield::scale_velocity_descending`]
+//! therefore also stops the hold at the least φ along its line: with
+//! `f(σ) = φ(x̂ + σ w)`, if `f'(σ*) > 0` it takes the σ in `(0, σ*)` where
+//! the slope `∇φ · w` changes sign (bisection on the sign, to 2⁻⁶⁰ of σ*,
+//! keeping a σ whose slope is negative), and keeps it only if
+//! `f(σ) < f(0)`. This is a progress rule, not a safety one: any
+//! `σ ∈ [0, σ*]` is safe (the admissible factors are an interval), and the
+//! chosen one is checked exactly again.
+//! *Why it stops at the minimum, for the chain and prism NFs on projective
+//! rigs* (**proven**): φ̃'s sublevel sets are convex in image space (the
+//! convex-over-concave form of the chain and prism NFs: `φ̃ ≤ t` reads
+//! `(1 − tᵏ)^{1/m} γ^{k/m} ≤ t^{k/m} β^{1/m}`, a convex function below a
+//! concave one, for k ≥ m/2 with β a product of m positive affine factors),
+//! and on a projective rig (Case 1, the rectified pair) the image of the
+//! hold's line is a segment, traversed monotonically. So f is unimodal on
+//! `[0, σ*]`: it falls to its least value and then rises, the slope changes
+//! sign once, and the bisection finds the least φ of the hold, which is
+//! below φ(x̂). On other rigs and for the box NF the bisection finds a
+//! sign change of the slope, and the rule keeps it only if φ fell.
 //!
 //! What is not covered: measurement errors beyond ε (a 3σ bound holds for
 //! 99.7% of Gaussian draws per coordinate), and plants other than the model
@@ -128,8 +196,9 @@
 //!   one with the least bound is applied. The position is still safe for
 //!   this hold; the certificate is not.
 //! - [`ShieldEvent::NoSafeCommand`]: no candidate keeps every position in S
-//!   (or the measurement does not triangulate, or the rig and NF pair has no
-//!   half-space form). This happens when the point cannot be turned within a
+//!   (or the measurement does not triangulate, or a facet of the rig and NF
+//!   pair involves more than two depths, which no rig the library builds
+//!   has). This happens when the point cannot be turned within a
 //!   frame (fast, next to the boundary), and when the error box straddles
 //!   the boundary of S while the point moves towards it: a true position may
 //!   then lie on the boundary, so no outward motion at all can be certified.
@@ -170,8 +239,11 @@
 
 mod energy;
 mod facets;
+mod poly;
 
-pub use facets::{Affine, HalfSpaces, ImageFacet, ImageFacets, PolytopeNf, Ratio, SafeImage, MAX_FACETS};
+pub use facets::{
+    Affine, HalfSpaces, ImageFacet, ImageFacets, MixedFacet, PolytopeNf, Ratio, SafeImage, MAX_FACETS,
+};
 
 use crate::control::SecondOrder;
 use crate::error::{self, Error};
@@ -330,6 +402,88 @@ fn least_after_start(q: [Real; 3], h: Real) -> Real {
     end
 }
 
+/// The bisections of [`Shield::scale_velocity_descending`] (σ to 2⁻⁶⁰ of σ\*).
+const DESCENT_BISECTIONS: usize = 60;
+
+/// The cleared form `Q = n₁ d₂ + n₂ d₁` of a facet of two depths along the
+/// kinematic holds `x_i + σ w` (its first ratio) and `x_j + σ w` (its second):
+/// a quadratic in σ.
+fn mixed_line<const N: usize>(m: &MixedFacet<N>, xi: VecN<N>, xj: VecN<N>, w: VecN<N>) -> [Real; 3] {
+    let line = |f: &Affine<N>, x: VecN<N>| [f.at(x), f.linear.dot(&w)];
+    let a = poly::times_lines(line(&m.first.numerator, xi), line(&m.second.denominator, xj));
+    let b = poly::times_lines(line(&m.second.numerator, xj), line(&m.first.denominator, xi));
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// The same along the point-mass holds `x + v s + ½ a s²`: a quartic in s.
+fn mixed_parabola<const N: usize>(
+    m: &MixedFacet<N>,
+    xi: VecN<N>,
+    xj: VecN<N>,
+    v: VecN<N>,
+    acc: VecN<N>,
+) -> [Real; 5] {
+    let a = poly::times_quadratics(
+        m.first.numerator.along(xi, v, acc),
+        m.second.denominator.along(xj, v, acc),
+    );
+    let b = poly::times_quadratics(
+        m.second.numerator.along(xj, v, acc),
+        m.first.denominator.along(xi, v, acc),
+    );
+    core::array::from_fn(|k| a[k] + b[k])
+}
+
+/// The worst normalised slack over `(0, h]` of the facets of two depths
+/// along the point-mass holds from every pair of starts (≥ 0: kept; the
+/// quartic's floor is its own start value when that is negative), −∞ when a
+/// depth reaches 0. Exact by [`poly::least_bound`].
+fn mixed_worst<const N: usize>(
+    planes: &HalfSpaces<N>,
+    starts: &[VecN<N>],
+    v: VecN<N>,
+    acc: VecN<N>,
+    h: Real,
+) -> Real {
+    let mut worst = Real::INFINITY;
+    for m in planes.mixed() {
+        for xi in starts {
+            for xj in starts {
+                let q = mixed_parabola(m, *xi, *xj, v, acc);
+                let floor = q[0].min(0.0);
+                let scale = (m.first.denominator.at(*xi) * m.second.denominator.at(*xj) * m.norm)
+                    .abs()
+                    .max(Real::MIN_POSITIVE);
+                worst = worst.min((poly::least_bound(q, h, floor) - floor) / scale);
+            }
+        }
+    }
+    worst
+}
+
+/// Whether the kinematic holds `x + σ w`, σ ∈ [0, 1], from every start keep
+/// every facet (exact: affine facets and depths at the end, facets of two
+/// depths as quadratics at the end and the vertex).
+fn velocity_holds<const N: usize>(starts: &[VecN<N>], planes: &HalfSpaces<N>, disp: VecN<N>) -> bool {
+    if !disp.iter().all(|c| c.is_finite()) {
+        return false;
+    }
+    starts.iter().all(|x| {
+        planes.depths().iter().all(|d| d.at(x + disp) > 0.0)
+            && planes
+                .facets()
+                .iter()
+                .all(|f| f.at(x + disp) >= f.at(*x).min(0.0))
+    }) && planes.mixed().all(|m| {
+        starts.iter().all(|xi| {
+            starts.iter().all(|xj| {
+                let q = mixed_line(m, *xi, *xj, disp);
+                least_after_start(q, 1.0) >= q[0].min(0.0)
+            })
+        })
+    })
+}
+
 impl Shield {
     /// A shield for hold period `h > 0` \[s\], measurement error bound
     /// `ε ≥ 0` of every image coordinate (see
@@ -430,14 +584,20 @@ impl Shield {
 
     /// Scales a velocity command `u` (module doc): `y_measured` is the frame
     /// the command was computed from, `moved` the displacement the commands
-    /// applied since then have made, `h Σ u_i`. Every facet value is affine
-    /// in σ along the hold, so the admissible factors are an interval
-    /// `[0, σ*]` and σ* is computed in closed form:
+    /// applied since then have made, `h Σ u_i`. Every half-space is affine
+    /// and every facet of two depths quadratic in σ along the hold, so the
+    /// admissible factors are an interval `[0, σ*]` and σ* is computed in
+    /// closed form (module doc, "The kinematic factor in closed form"):
     ///
     /// ```text
     /// h_f(x̂_j + σ h u) = h_f(x̂_j) + σ h (∇h_f · u) ≥ min(0, h_f(x̂_j))
-    /// σ* = min(1, min_{j,f: ∇h_f·u < 0} max(h_f(x̂_j), 0) / (h |∇h_f · u|)) · (1 − 10⁻¹²)
+    /// Q_jk(σ) ≥ min(0, Q_jk(0))                       (facets of two depths, corner pairs)
+    /// σ* = min(1, min_{j,f: ∇h_f·u < 0} max(h_f(x̂_j), 0) / (h |∇h_f · u|),
+    ///             min_{j,k,m} least positive root of Q_jk − min(0, Q_jk(0))) · (1 − 10⁻¹²)
     /// ```
+    ///
+    /// The command `σ* u` is checked exactly before it is returned, and
+    /// σ = 0 after it if rounding fails it.
     ///
     /// A measurement that does not triangulate admits only σ = 0 and reports
     /// [`ShieldEvent::NoSafeCommand`].
@@ -473,18 +633,21 @@ impl Shield {
             };
         }
         let h = self.hold;
+        let w = u * h;
+        let starts = est.as_slice();
         let mut sigma: Real = 1.0;
-        for x in est.as_slice() {
-            for f in planes.facets() {
-                let rate = h * f.linear.dot(&u);
+        for x in starts {
+            for f in planes.facets().iter().chain(planes.depths()) {
+                let rate = f.linear.dot(&w);
                 if rate < 0.0 {
                     sigma = sigma.min(f.at(*x).max(0.0) / -rate);
                 }
             }
-            for d in planes.depths() {
-                let rate = h * d.linear.dot(&u);
-                if rate < 0.0 {
-                    sigma = sigma.min(d.at(*x).max(0.0) / -rate);
+        }
+        for m in planes.mixed() {
+            for xi in starts {
+                for xj in starts {
+                    sigma = sigma.min(poly::first_drop(mixed_line(m, *xi, *xj, w)));
                 }
             }
         }
@@ -493,12 +656,81 @@ impl Shield {
         } else {
             sigma * (1.0 - SHORT_OF_FACET)
         };
-        Shielded {
-            command: u * sigma,
-            factor: sigma,
-            kept: need,
-            event: None,
-            stop: None,
+        // The chosen command is checked exactly like any other; staying
+        // (σ = 0) is the last candidate, checked alike.
+        for factor in [sigma, 0.0] {
+            if velocity_holds(starts, &planes, w * factor) {
+                return Shielded {
+                    command: u * factor,
+                    factor,
+                    kept: need,
+                    event: None,
+                    stop: None,
+                };
+            }
+        }
+        refuse
+    }
+
+    /// [`Shield::scale_velocity`] for a command that descends φ (the NF
+    /// first-order law): the safe factor σ\* is lowered, where the held motion
+    /// would pass the least φ along its line, to that least point, so that
+    /// a hold never climbs back up the level sets it has come down
+    /// (module doc, "Descent along the hold"). The result keeps every
+    /// guarantee of [`Shield::scale_velocity`]: its factor is in `[0, σ*]`,
+    /// an interval of safe factors, and it is checked exactly again.
+    pub fn scale_velocity_descending<const N: usize, P: SafeImage<N>>(
+        &self,
+        phi: &P,
+        y_measured: VecN<N>,
+        moved: VecN<N>,
+        u: VecN<N>,
+    ) -> Shielded<N> {
+        let safe = self.scale_velocity(phi, y_measured, moved, u);
+        if safe.event.is_some() || safe.factor <= 0.0 {
+            return safe;
+        }
+        let Some(x0) = phi.triangulate(y_measured).map(|x| x + moved) else {
+            return safe;
+        };
+        let w = u * self.hold;
+        // The slope of φ(x0 + σ w) in σ; an error (outside the domain) counts as rising.
+        let slope = |sigma: Real| phi.gradient(x0 + w * sigma).map_or(Real::INFINITY, |g| g.dot(&w));
+        let at_start = slope(0.0);
+        if at_start.is_nan() || at_start >= 0.0 || slope(safe.factor) <= 0.0 {
+            // Not a descent direction, or still descending at σ*: σ* stands.
+            return safe;
+        }
+        // Bisection on the sign of the slope: lo descends, hi rises.
+        let (mut lo, mut hi) = (0.0, safe.factor);
+        for _ in 0..DESCENT_BISECTIONS {
+            let mid = 0.5 * (lo + hi);
+            if !(mid > lo && mid < hi) {
+                break;
+            }
+            if slope(mid) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let descends = match (phi.value(x0), phi.value(x0 + w * lo)) {
+            (Ok(now), Ok(then)) => then < now,
+            _ => false,
+        };
+        if !descends || lo <= 0.0 {
+            return safe;
+        }
+        let Some(est) = self.estimates(phi, y_measured, moved) else {
+            return safe;
+        };
+        match phi.safe_half_spaces(safe.kept) {
+            Some(planes) if velocity_holds(est.as_slice(), &planes, w * lo) => Shielded {
+                command: u * lo,
+                factor: lo,
+                ..safe
+            },
+            _ => safe,
         }
     }
 
@@ -637,7 +869,7 @@ impl Shield {
                     // The worst normalised facet value over the hold (≥ 0: every
                     // position stays in the shrunk set), or −∞ when a depth reaches 0.
                     let position = |a: VecN<N>| -> Real {
-                        let mut worst = Real::INFINITY;
+                        let mut worst = mixed_worst(&planes, starts, velocity, a, h);
                         for x in starts {
                             for d in planes.depths() {
                                 if least_after_start(d.along(*x, velocity, a), h) <= 0.0 {
@@ -664,6 +896,11 @@ impl Shield {
                         } else {
                             acceleration(gravity - law.damping() * v_end)
                         };
+                        let ends: [VecN<N>; MAX_ESTIMATES] = core::array::from_fn(|k| {
+                            starts
+                                .get(k)
+                                .map_or(VecN::<N>::zeros(), |x| x + velocity * h + a * (0.5 * h * h))
+                        });
                         starts.iter().all(|x| {
                             let end = x + velocity * h + a * (0.5 * h * h);
                             planes
@@ -674,7 +911,7 @@ impl Shield {
                                     let q = f.along(end, v_end, a_brake);
                                     least_after_start(q, h) >= f.at(*x).min(0.0)
                                 })
-                        })
+                        }) && mixed_worst(&planes, &ends[..starts.len()], v_end, a_brake, h) >= 0.0
                     };
                     let members: &mut dyn Iterator<Item = Candidate> = match family {
                         Family::Scaled => &mut scaled.clone(),
