@@ -220,7 +220,8 @@ fn the_barrier_law_converges_under_an_exact_camera() {
 
 /// A rotated camera 2 makes the believed rig general, where the chain NF's
 /// collar mixes two depths and is no half-plane: the shield checks it as a
-/// quadratic along each hold (it found no safe command on any frame before).
+/// quadratic along each held velocity and a quartic along each held force
+/// (it found no safe command on any frame before, kinematic and point mass).
 #[test]
 fn a_rotated_camera_2_is_shielded_through_its_collar() {
     for theta in [0.01, -0.01] {
@@ -237,4 +238,13 @@ fn a_rotated_camera_2_is_shielded_through_its_collar() {
         assert_eq!(believed.rig().kind(), fovservo::RigKind::General);
         converges_certified(&s, &format!("rotation {theta}"));
     }
+    // The point mass: the collar as a quartic along each held force.
+    let s = with("sampled-point-mass", |t| {
+        let mut pose = toml::Table::new();
+        for (k, v) in [("theta", 0.01), ("tx", 0.0), ("ty", 0.0)] {
+            pose.insert(k.into(), toml::Value::Float(v));
+        }
+        table(table(t, "camera"), "calibration").insert("pose_error".into(), toml::Value::Table(pose));
+    });
+    converges_certified(&s, "point mass, rotation 0.01");
 }

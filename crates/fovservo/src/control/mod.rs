@@ -33,6 +33,6 @@ pub use ibvs::{Classical, ClassicalJacobian};
 pub use mechanism::{Mechanism, PointMass};
 pub use second_order::{Certificate, SecondOrder, BARRIER_EPSILON};
 pub use shield::{
-    Affine, HalfSpaces, ImageFacet, ImageFacets, PolytopeNf, Ratio, SafeImage, Shield, ShieldEvent, Shielded,
-    MAX_FACETS,
+    Affine, HalfSpaces, ImageFacet, ImageFacets, MixedFacet, PolytopeNf, Ratio, SafeImage, Shield,
+    ShieldEvent, Shielded, MAX_FACETS,
 };
