@@ -203,9 +203,15 @@ where
             Contender {
                 law: Law::NfSecond(nf),
                 tuning: format!(
-                    "α = {}, B = {}; slowest local frequency {} rad/s",
+                    "α = {}, B = {}{}{}; slowest local frequency {} rad/s",
                     sig(nf.alpha()),
                     matrix_words(&nf.damping()),
+                    if nf.barrier() { ", barrier ψ" } else { "" },
+                    if nf.shaping() > 0.0 {
+                        format!(", shaping (1 + {}√φ)", sig(nf.shaping()))
+                    } else {
+                        String::new()
+                    },
                     sig(omega)
                 ),
                 fallback: None,
