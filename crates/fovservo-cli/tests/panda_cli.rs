@@ -1,6 +1,7 @@
 //! The Panda presets on the command line: listed by `fovservo scenarios`,
-//! refused with a pointer to `fovservo sweep` by the commands that take TOML
-//! scenarios.
+//! shown, simulated and compared in the stereo scenarios' layout, and
+//! refused with a pointer to those commands by the ones that take TOML
+//! scenarios only.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -13,25 +14,96 @@ fn fovservo(args: &[&str], cwd: &PathBuf) -> Output {
         .unwrap()
 }
 
-#[test]
-fn panda_presets_are_listed_and_other_commands_point_to_sweep() {
-    let dir = std::env::temp_dir().join(format!("fovservo-cli-{}-panda", std::process::id()));
+fn scratch(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("fovservo-cli-{}-panda-{tag}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn panda_presets_are_listed_shown_and_refused_where_a_toml_is_needed() {
+    let dir = scratch("list");
     let list = fovservo(&["scenarios"], &dir);
     assert!(list.status.success());
     let listing = String::from_utf8(list.stdout).unwrap();
     for name in ["panda-stereo", "panda-stereo-sampled"] {
         assert!(listing.contains(name), "{listing}");
-        for args in [
-            vec!["scenarios", "show", name],
-            vec!["simulate", name],
-            vec!["compare", name],
-        ] {
-            let out = fovservo(&args, &dir);
-            assert_eq!(out.status.code(), Some(2), "{args:?}");
-            let err = String::from_utf8_lossy(&out.stderr);
-            assert!(err.contains(&format!("fovservo sweep {name}")), "{args:?}: {err}");
-        }
+        let show = fovservo(&["scenarios", "show", name], &dir);
+        assert!(show.status.success(), "{}", String::from_utf8_lossy(&show.stderr));
+        let text = String::from_utf8(show.stdout).unwrap();
+        assert!(text.contains("cannot be loaded back"), "{text}");
+        assert!(text.contains("rank_floor = 0.05"), "{text}");
+        assert_eq!(
+            text.contains("kind = \"predictive\""),
+            name.ends_with("sampled"),
+            "{text}"
+        );
+        // A command that takes TOML scenarios only points to the Panda's.
+        let out = fovservo(&["robustness", name, "--error", "focal"], &dir);
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(&format!("fovservo compare {name}")), "{err}");
+        let out = fovservo(&["compare", name, "--set", "controller.alpha=5"], &dir);
+        assert_eq!(out.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&out.stderr).contains("--set controller.alpha=5"));
+        let out = fovservo(&["compare", name, "--max-speed", "0.5"], &dir);
+        assert_eq!(out.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&out.stderr).contains("--max-speed 0.5"));
     }
+}
+
+#[test]
+fn panda_stereo_simulates_and_compares_three_laws_in_the_stereo_layout() {
+    let dir = scratch("run");
+    let out = fovservo(
+        &["simulate", "panda-stereo", "--no-plots", "--out", "sim", "--json"],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("sim/summary.json")).unwrap()).unwrap();
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 4);
+    for r in runs {
+        assert_eq!(r["controller"], "nf-second-order");
+        assert_eq!(r["outcome"], "converged", "{r}");
+        assert_eq!(r["certificate"]["holds"], true);
+        assert!(r["panda"]["min_sigma_min_of_feature_jacobian"].as_f64().unwrap() >= 0.05);
+    }
+    let trace = std::fs::read_to_string(dir.join("sim/trace.csv")).unwrap();
+    assert!(trace.starts_with("controller,start,t,x,y,z"), "{}", &trace[..80]);
+    let out = fovservo(
+        &[
+            "compare",
+            "panda-stereo",
+            "--starts",
+            "random:1",
+            "--space",
+            "image",
+            "--no-plots",
+            "--out",
+            "cmp",
+        ],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8(out.stdout).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("cmp/compare.json")).unwrap()).unwrap();
+    let names: Vec<&str> = report["contenders"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["controller"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["nf-second-order", "classical-pd", "cbf-qp"]);
+    for c in report["contenders"].as_array().unwrap() {
+        assert_eq!(c["total"], 1);
+        assert_eq!(c["outcomes"]["converged"], 1, "{c}");
+        assert_eq!(c["singular"], 0);
+        assert!(table.contains(c["controller"].as_str().unwrap()), "{table}");
+    }
+    assert!(report["contenders"][2]["failed_solves"]["fallback"].is_string());
+    assert!(report["contenders"][1]["failed_solves"].is_null());
 }

@@ -161,6 +161,9 @@ pub fn run(args: Args) -> ExitCode {
     if let Err(e) = sweep::parse_layout(&args.start.starts) {
         return fail(e, EXIT_INVALID);
     }
+    if crate::cmd::panda::is_preset(&args.scenario) && !std::path::Path::new(&args.scenario).exists() {
+        return crate::cmd::panda::run_compare(&args);
+    }
     let jacobian = classical_jacobian(&args.classical_jacobian);
     let scenario = match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
         Ok(fovservo_sim::AnyScenario::Planar(s)) => s,

@@ -1,19 +1,31 @@
-//! `fovservo sweep panda-stereo` and `panda-stereo-sampled`: the 7-DOF
+//! `fovservo sweep|simulate|compare panda-stereo` and
+//! `panda-stereo-sampled`, and `fovservo scenarios show` of them: the 7-DOF
 //! Panda in the eye-to-hand stereo rig (crates/fovservo-sim/src/arm/).
 //!
 //! The arm's joint space is not the task space, so these presets are not
-//! TOML scenarios of the square scenario loop; they have their own sweep
-//! (`fovservo_sim::arm::sim::sweep`) and write `summary.json` and
-//! `starts.csv` to the output folder.
+//! TOML scenarios of the square scenario loop. `sweep` has its own fold
+//! (`fovservo_sim::arm::sim::sweep`, `summary.json` and `starts.csv`);
+//! `simulate` and `compare` run the arm through the shared sweep driver,
+//! summaries, JSON and stereo plots (`fovservo_sim::arm::preset`), in the
+//! stereo scenarios' layout.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use fovservo::NavigationFunction;
+use fovservo_sim::arm::law::{JointLaw, NfLaw};
+use fovservo_sim::arm::preset::{PandaLoop, PandaPreset, PandaSpace};
 use fovservo_sim::arm::servo::{Gains, PandaServo};
-use fovservo_sim::arm::sim::{sweep, RunSettings, StartSpace};
-use fovservo_sim::sweep::{parse_layout, Layout};
-use serde_json::json;
+use fovservo_sim::arm::sim::{sweep, Camera, PandaOutcome, PandaRun, RunSettings, StartSpace};
+use fovservo_sim::closed_loop::{RunResult, Sample};
+use fovservo_sim::sweep::{
+    parse_layout, run_indexed, Layout, Row, Space, StartSpec, Starts, Summary, SweepLoop,
+};
+use serde_json::{json, Value};
+
+use crate::cmd::sweep::summary_json;
+use crate::plot::stereo::StereoTrajectory;
 
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 
@@ -29,21 +41,13 @@ pub fn is_preset(name: &str) -> bool {
 pub const DESCRIPTIONS: [(&str, &str); 2] = [
     (
         "panda-stereo",
-        "7-DOF Panda, eye-to-hand stereo pair, continuous exact camera (fovservo sweep only)",
+        "7-DOF Panda, eye-to-hand stereo pair, continuous exact camera (built in code, no TOML)",
     ),
     (
         "panda-stereo-sampled",
-        "the same at 30 Hz, one frame late, 0.5 px noise, predictive shield (fovservo sweep only)",
+        "the same at 30 Hz, one frame late, 0.5 px noise, predictive shield (built in code, no TOML)",
     ),
 ];
-
-/// The error for a Panda preset given to a command other than `sweep`.
-pub fn not_a_scenario(name: &str) -> String {
-    format!(
-        "{name} is a Panda preset: its joint space (7 joints for a 3-D marker) is not the square scenario \
-         loop's, so it has no TOML and runs only under `fovservo sweep {name} --starts random:N` (docs/panda.md)"
-    )
-}
 
 /// Runs the sweep of a Panda preset.
 pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
@@ -173,4 +177,571 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
         )
     };
     finish(&report, ExitCode::SUCCESS)
+}
+
+/// The error for a Panda preset given to a command that does not take it.
+pub fn not_a_scenario(name: &str) -> String {
+    format!(
+        "{name} is a Panda preset: its joint space (7 joints for a 3-D marker) is not the square scenario \
+         loop's, so it has no TOML; it runs under `fovservo simulate {name}`, `fovservo compare {name}` and \
+         `fovservo sweep {name} --starts random:N` (docs/panda.md)"
+    )
+}
+
+/// The preset, or the error and exit code.
+fn load(name: &str, seed: u64) -> Result<PandaPreset, ExitCode> {
+    match PandaPreset::get(name, seed) {
+        Some(Ok(p)) => Ok(p),
+        Some(Err(e)) => Err(fail(e, EXIT_INVALID)),
+        None => Err(fail(format!("{name} is not a Panda preset"), EXIT_INVALID)),
+    }
+}
+
+/// Refuses the options the Panda presets do not take.
+fn refuse_sets(name: &str, sets: &[String]) -> Result<(), ExitCode> {
+    if sets.is_empty() {
+        return Ok(());
+    }
+    Err(fail(
+        format!(
+            "--set {}: {name} is built in code and has no TOML keys to override; its gains are in docs/panda.md \
+             (`fovservo scenarios show {name}` prints them)",
+            sets[0]
+        ),
+        EXIT_INVALID,
+    ))
+}
+
+/// The pixel axes of the presets' cameras (f = 500 px, principal point at the centre).
+fn pixel_axes(servo: &PandaServo) -> crate::plot::stereo::PixelAxes {
+    let (left, _) = servo.calibration.intrinsics();
+    crate::plot::stereo::PixelAxes {
+        focal: left.columns.focal,
+        principal: [0.5 * left.columns.width, 0.5 * left.rows.width],
+    }
+}
+
+/// The trace period of `simulate` and of `compare`'s plots \[s\].
+const TRACE_DT: f64 = 0.02;
+
+/// The starts `fovservo simulate` runs for a Panda preset: 4 random starts
+/// (seed 1) in the image, as `compare --starts random:4 --space image`.
+const SIMULATE_STARTS: StartSpec = StartSpec {
+    layout: Layout::Random(4),
+    space: Space::Image,
+    seed: 1,
+    max_speed: 0.0,
+};
+
+/// One law's traced runs, for the plots.
+struct Traced {
+    law: String,
+    runs: Vec<(usize, RunResult<3>, Vec<Sample<3>>)>,
+}
+
+/// The stereo plots (both views in pixels, the rig's task-space views) and
+/// the time series of traced runs.
+fn draw(
+    dir: &std::path::Path,
+    name: &str,
+    preset: &PandaPreset,
+    traced: &[Traced],
+) -> Result<Vec<PathBuf>, String> {
+    let alpha = Some(preset.servo.law.alpha());
+    let trajectories: Vec<(StereoTrajectory, bool)> = traced
+        .iter()
+        .enumerate()
+        .flat_map(|(k, t)| {
+            t.runs.iter().map(move |(_, r, samples)| {
+                (
+                    StereoTrajectory {
+                        label: t.law.clone(),
+                        color: crate::plot::color_for(&t.law, k.min(1)),
+                        samples,
+                        outcome: r.outcome,
+                    },
+                    t.law == "nf-second-order",
+                )
+            })
+        })
+        .collect();
+    let goal = preset.servo.pullback.image_nf().goal();
+    let series: Vec<crate::plot::TimeSeries> = trajectories
+        .iter()
+        .map(|(t, nf)| crate::plot::TimeSeries {
+            label: t.label.clone(),
+            color: t.color,
+            alpha: if *nf { alpha } else { None },
+            rows: t
+                .samples
+                .iter()
+                .map(|s| crate::plot::TimeRow {
+                    t: s.t,
+                    image_error: (s.y - goal).norm(),
+                    phi: s.phi,
+                    margin: s.margin,
+                    command: s.command.norm(),
+                    energy: s.energy,
+                })
+                .collect(),
+        })
+        .collect();
+    let plain: Vec<StereoTrajectory> = trajectories.into_iter().map(|(t, _)| t).collect();
+    let mut out = crate::plot::stereo::stereo_plots_px(
+        dir,
+        "stereo",
+        name,
+        &preset.servo.pullback,
+        &plain,
+        Some(pixel_axes(&preset.servo)),
+    )
+    .map_err(|e| format!("plotting: {e}"))?;
+    out.extend(
+        crate::plot::time_series_of(dir, "time", &format!("{name}: time series"), &series)
+            .map_err(|e| format!("plotting: {e}"))?,
+    );
+    Ok(out)
+}
+
+/// What a Panda run adds to the shared per-run JSON.
+fn panda_json(r: &PandaRun) -> Value {
+    json!({
+        "outcome": r.outcome.name(),
+        "time_to_goal_s": r.time_to_goal,
+        "min_fov_margin_px": r.min_fov_margin_px,
+        "final_pixel_error_px": r.final_pixel_error,
+        "min_sigma_min_of_feature_jacobian": r.min_sigma,
+        "min_joint_limit_distance_rad": r.min_limit_distance,
+        "peak_torque_nm": r.peak_torque.as_slice(),
+        "final_joint_state": {"t": r.last.0, "q": r.last.1.as_slice(), "q_dot": r.last.2.as_slice()},
+        "unshielded_frames": r.unshielded_frames,
+        "shield_stops": r.stops,
+    })
+}
+
+/// `fovservo simulate` on a Panda preset: the NF law on 4 random starts
+/// ([`SIMULATE_STARTS`]), written as the stereo scenarios' `simulate`
+/// writes its runs (`trace.csv`, `summary.json`, stereo and time plots).
+pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
+    if let Err(code) = refuse_sets(&args.scenario, &args.set) {
+        return code;
+    }
+    let preset = match load(&args.scenario, 1) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
+    let name = preset.name;
+    let space = PandaSpace(&preset.servo);
+    let starts = Starts::new(&space, SIMULATE_STARTS);
+    let law = NfLaw;
+    let lp = PandaLoop {
+        servo: &preset.servo,
+        law: &law,
+        settings: preset.settings,
+    };
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(name));
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    crate::output::signals::stop_on_interrupt();
+    let mut traced = Traced {
+        law: law.name().to_string(),
+        runs: Vec::new(),
+    };
+    let mut extra = Vec::new();
+    let mut points = Vec::new();
+    for i in 0..starts.count() {
+        let Some(start) = starts.start(i) else { continue };
+        match lp.run_traced(start, TRACE_DT) {
+            Ok((r, samples, panda)) => {
+                traced.runs.push((i, r, samples));
+                extra.push(panda_json(&panda));
+                points.push(start.point);
+            }
+            Err(e) => return crate::cmd::simulate::interrupted_or(format!("start {i}: {e}")),
+        }
+    }
+    let v3 = crate::cmd::simulate::v3;
+    let rig = preset.servo.pullback.rig();
+    let summary = json!({
+        "fovservo": env!("CARGO_PKG_VERSION"),
+        "scenario": name,
+        "rig": {"kind": "stereo", "baseline": rig.baseline(),
+                "columns": [rig.columns().min(), rig.columns().max()],
+                "rows": [rig.rows().min(), rig.rows().max()]},
+        "goal_image": v3(preset.servo.pullback.image_nf().goal()),
+        "goal_point": v3(preset.servo.pullback.goal_point()),
+        "rest_posture": preset.servo.rest.as_slice(),
+        "controller": {"name": law.name(), "tuning": law.tuning(&preset.servo)},
+        "starts": {"spec": "random:4", "space": "image", "seed": SIMULATE_STARTS.seed},
+        "runs": traced.runs.iter().zip(&extra).map(|((i, r, _), p)| {
+            let mut j = crate::cmd::simulate::run_json(law.name(), *i, r);
+            j["panda"] = p.clone();
+            j
+        }).collect::<Vec<_>>(),
+    });
+    let trace: Vec<(String, usize, Vec<Sample<3>>)> = traced
+        .runs
+        .iter()
+        .map(|(i, _, s)| (traced.law.clone(), *i, s.clone()))
+        .collect();
+    let mut written = Vec::new();
+    for (f, text) in [
+        ("trace.csv", crate::cmd::simulate::trace_csv(&trace)),
+        (
+            "summary.json",
+            serde_json::to_string_pretty(&summary).unwrap_or_default(),
+        ),
+    ] {
+        match outdir.write(f, text.as_bytes()) {
+            Ok(p) => written.push(p),
+            Err(e) => return fail(e, 1),
+        }
+    }
+    if !args.no_plots {
+        match draw(outdir.path(), name, &preset, std::slice::from_ref(&traced)) {
+            Ok(w) => written.extend(w),
+            Err(e) => return fail(e, 1),
+        }
+    }
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
+    if args.json {
+        return finish(
+            &format!("{}\n", serde_json::to_string_pretty(&summary).unwrap_or_default()),
+            ExitCode::SUCCESS,
+        );
+    }
+    if args.quiet {
+        return ExitCode::SUCCESS;
+    }
+    let mut s = format!(
+        "{name}: {}, 7-DOF Panda, stereo rig δ = {} m\n",
+        law.name(),
+        rig.baseline()
+    );
+    let _ = writeln!(
+        s,
+        "{:>5}  {:>28}  {:>13}  {:>10}  {:>12}  {:>10}  {:>9}",
+        "start", "marker [m]", "outcome", "t_goal [s]", "min margin", "path ratio", "min σ(J)"
+    );
+    for (((i, r, _), p), e) in traced.runs.iter().zip(&points).zip(&extra) {
+        let _ = writeln!(
+            s,
+            "{:>5}  {:>28}  {:>13}  {:>10}  {:>12.4e}  {:>10.3}  {:>9.4}",
+            i,
+            format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]),
+            e["outcome"].as_str().unwrap_or(""),
+            r.metrics
+                .time_to_converge
+                .map_or("-".into(), |t| format!("{t:.3}")),
+            r.metrics.min_margin(),
+            r.metrics.path_ratio,
+            e["min_sigma_min_of_feature_jacobian"]
+                .as_f64()
+                .unwrap_or(f64::NAN)
+        );
+    }
+    s.push_str("\nwrote:\n");
+    for w in &written {
+        let _ = writeln!(s, "  {}", w.display());
+    }
+    finish(&s, ExitCode::SUCCESS)
+}
+
+/// `fovservo compare` on a Panda preset: the NF law, classical IBVS in
+/// joint space and the CBF-QP on it (`fovservo_sim::arm::law`), on the same
+/// starts, written as the stereo scenarios' `compare` writes (`compare.json`
+/// with one summary per controller, the table), with the stereo and time
+/// plots of four representative starts.
+pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
+    if let Err(code) = refuse_sets(&args.scenario, &args.set) {
+        return code;
+    }
+    if args.shield_classical {
+        return fail(
+            format!(
+                "--shield-classical is for planar scenarios; {} runs its shield with the NF law only",
+                args.scenario
+            ),
+            EXIT_INVALID,
+        );
+    }
+    let spec = match args.start.spec(2) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    if args.start.max_speed != 0.0 {
+        return fail(
+            format!(
+                "--max-speed {}: {} starts at rest (its certificate and inverse kinematics are for q̇ = 0)",
+                args.start.max_speed, args.scenario
+            ),
+            EXIT_INVALID,
+        );
+    }
+    if args.classical_jacobian != "current" {
+        return fail(
+            format!(
+                "--classical-jacobian {}: the Panda's classical law uses (Dc J)⁺ at the current point only",
+                args.classical_jacobian
+            ),
+            EXIT_INVALID,
+        );
+    }
+    let preset = match load(&args.scenario, args.start.seed) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
+    let laws = match preset.contenders() {
+        Ok(l) => l,
+        Err(e) => return fail(e, 1),
+    };
+    let name = preset.name;
+    let space = PandaSpace(&preset.servo);
+    let starts = Starts::new(&space, spec);
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-compare")));
+    let outdir = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let stop = crate::cmd::sweep::stop_on_interrupt();
+    let goal_image = preset.servo.pullback.image_nf().goal();
+    let mut contenders = Vec::new();
+    let mut interrupted = false;
+    for law in &laws {
+        if interrupted {
+            break;
+        }
+        let lp = PandaLoop {
+            servo: &preset.servo,
+            law: law.as_ref(),
+            settings: preset.settings,
+        };
+        let mut summary: Summary<Row<3>> = Summary::default();
+        let (mut solves, mut with, mut singular) = (0u64, 0u64, 0u64);
+        let (mut min_sigma, mut min_px) = (f64::INFINITY, f64::INFINITY);
+        let r = run_indexed(
+            0..starts.count(),
+            stop,
+            |i| {
+                let Some(start) = starts.start(i) else {
+                    return Ok(None);
+                };
+                let image = lp.image(start.point)?;
+                let (r, _, panda) = lp.run_traced(start, 0.0).map_err(|e| format!("start {i}: {e}"))?;
+                Ok(Some((Row::from_run(i, start, image, goal_image, &r), panda)))
+            },
+            |rows, _| {
+                for (row, panda) in rows {
+                    summary.add(row);
+                    solves += row.failed_solves as u64;
+                    with += u64::from(row.failed_solves > 0);
+                    singular += u64::from(matches!(panda.outcome, PandaOutcome::Singular(_)));
+                    min_sigma = min_sigma.min(panda.min_sigma);
+                    min_px = min_px.min(panda.min_fov_margin_px);
+                }
+            },
+        );
+        match r {
+            Ok(stopped) => interrupted |= stopped,
+            Err(e) => return fail(e, 1),
+        }
+        let mut j = summary_json(&summary, &json!({"controller": law.name()}));
+        j["controller"] = json!(law.name());
+        j["tuning"] = json!(law.tuning(&preset.servo));
+        j["interrupted"] = json!(interrupted);
+        j["failed_solves"] = crate::cmd::compare::failed_solves_json(
+            law.is_optimising()
+                .then_some("damping and gravity compensation, τ = −B q̇ + g(q)"),
+            solves,
+            with,
+        );
+        j["singular"] = json!(singular);
+        j["min_sigma_min_of_feature_jacobian"] = json!(min_sigma);
+        j["min_fov_margin_px"] = json!(min_px);
+        contenders.push(j);
+    }
+    let out = json!({"scenario": name, "starts": args.start.starts, "space": args.start.space,
+                     "seed": args.start.seed, "candidates": starts.count(),
+                     "camera": if preset.settings.camera == Camera::Continuous { "continuous" } else { "sampled" },
+                     "contenders": contenders, "interrupted": interrupted,
+                     "note": "singular: runs stopped where σ_min of the feature Jacobian fell below the rank floor; \
+                              they are counted among integration_failed in outcomes (the shared outcomes have no rank loss)"});
+    let mut written = match outdir.write(
+        "compare.json",
+        serde_json::to_string_pretty(&out).unwrap_or_default().as_bytes(),
+    ) {
+        Ok(p) => vec![p],
+        Err(e) => return fail(e, 1),
+    };
+    if !args.no_plots && !interrupted {
+        let n = starts.count();
+        let mut picks: Vec<usize> = [0, n / 4, n / 2, 3 * n / 4]
+            .into_iter()
+            .filter(|&i| i < n)
+            .collect();
+        picks.dedup();
+        let mut traced = Vec::new();
+        for law in &laws {
+            let lp = PandaLoop {
+                servo: &preset.servo,
+                law: law.as_ref(),
+                settings: preset.settings,
+            };
+            let mut t = Traced {
+                law: law.name().to_string(),
+                runs: Vec::new(),
+            };
+            for &i in &picks {
+                let Some(start) = starts.start(i) else { continue };
+                match lp.run_traced(start, TRACE_DT) {
+                    Ok((r, samples, _)) => t.runs.push((i, r, samples)),
+                    Err(e) => return crate::cmd::simulate::interrupted_or(format!("start {i}: {e}")),
+                }
+            }
+            traced.push(t);
+        }
+        match draw(outdir.path(), name, &preset, &traced) {
+            Ok(w) => written.extend(w),
+            Err(e) => return fail(e, 1),
+        }
+    }
+    let written = match outdir.commit(&written) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
+    let done = if interrupted {
+        crate::cmd::sweep::interrupted_code()
+    } else {
+        ExitCode::SUCCESS
+    };
+    if args.quiet {
+        return done;
+    }
+    let mut s = format!("{name}: {} starts\n", args.start.starts);
+    let _ = writeln!(
+        s,
+        "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>9} {:>12} {:>14}",
+        "controller",
+        "converged",
+        "left_fov",
+        "behind",
+        "time_limit",
+        "failed",
+        "singular",
+        "median t [s]",
+        "min margin px"
+    );
+    for c in &contenders {
+        let o = &c["outcomes"];
+        let singular = c["singular"].as_u64().unwrap_or(0);
+        let _ = writeln!(
+            s,
+            "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>9} {:>12} {:>14.2}",
+            c["controller"].as_str().unwrap_or(""),
+            o["converged"].as_u64().unwrap_or(0),
+            o["left_fov"].as_u64().unwrap_or(0),
+            o["behind_camera"].as_u64().unwrap_or(0),
+            o["time_limit"].as_u64().unwrap_or(0),
+            o["integration_failed"]
+                .as_u64()
+                .unwrap_or(0)
+                .saturating_sub(singular),
+            singular,
+            c["time_to_converge"]["p50"]
+                .as_f64()
+                .map_or("-".into(), |t| format!("{t:.3}")),
+            c["min_fov_margin_px"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    for c in &contenders {
+        let _ = writeln!(
+            s,
+            "- {}: {}",
+            c["controller"].as_str().unwrap_or(""),
+            c["tuning"].as_str().unwrap_or("")
+        );
+    }
+    if interrupted {
+        s.push_str("INTERRUPTED: compare.json holds the starts done so far.\n");
+    }
+    s.push_str("\nwrote:\n");
+    for w in &written {
+        let _ = writeln!(s, "  {}", w.display());
+    }
+    finish(&s, done)
+}
+
+/// `fovservo scenarios show` of a Panda preset: its set-up as TOML-formatted
+/// text. The presets are built in code: the text documents them and cannot
+/// be loaded back.
+pub fn show(name: &str) -> Result<String, ExitCode> {
+    let preset = load(name, 1)?;
+    let s = &preset.servo;
+    let rig = s.pullback.rig();
+    let nf = s.pullback.image_nf();
+    let goal = s.pullback.goal_point();
+    let (camera, t_end, tol) = (
+        preset.settings.camera,
+        preset.settings.t_end,
+        preset.settings.goal_tolerance_px,
+    );
+    let list = |v: &[f64]| {
+        format!(
+            "[{}]",
+            v.iter().map(|x| format!("{x:.6}")).collect::<Vec<_>>().join(", ")
+        )
+    };
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "# {name}: a Panda preset, built in code (crates/fovservo-sim/src/arm/). This text documents it;\n\
+         # it is not a scenario file and cannot be loaded back (the arm's 7 joints are not the square\n\
+         # scenario loop's). Run it with `fovservo simulate|compare|sweep {name}` (docs/panda.md).\n"
+    );
+    let _ = writeln!(t, "name = \"{name}\"\n\n[plant]\nkind = \"panda\"\nurdf = \"crates/fovservo-sim/data/franka_panda/panda.urdf\"");
+    let _ = writeln!(
+        t,
+        "marker = {}   # in link 7's frame [m] (the flange)",
+        list(s.panda.marker.as_slice())
+    );
+    let _ = writeln!(
+        t,
+        "lower = {}   # joint limits [rad]",
+        list(s.panda.lower().as_slice())
+    );
+    let _ = writeln!(t, "upper = {}", list(s.panda.upper().as_slice()));
+    let _ = writeln!(t, "\n[rig]\nkind = \"stereo\"\nbaseline = {}\ncolumns = [{}, {}]\nrows = [{}, {}]   # normalised, after the border", rig.baseline(), rig.columns().min(), rig.columns().max(), rig.rows().min(), rig.rows().max());
+    let _ = writeln!(t, "pose_translation = [0.45, -1.0, 0.5]   # [m]; rows point down (−z), the optical axis along +y\nintrinsics = {{ focal = 500.0, width = 640.0, height = 480.0 }}");
+    let _ = writeln!(t, "\n[nf]\nkind = \"prism\"\ncollar = {}\nk = {}\n\n[goal]\npoint = {}   # [m]\nimage = {}\nrest_posture = {}   # q*, the IK of the goal nearest \"ready\"", nf.collar(), nf.k(), list(goal.as_slice()), list(nf.goal().as_slice()), list(s.rest.as_slice()));
+    let _ = writeln!(t, "\n[controller]\nkind = \"nf-second-order\"\nalpha = {}\ndamping = {}   # B = b I [N m s/rad]\nbarrier = {}\nposture = {}   # [N m/rad] on joint 7\nlimit_gain = {}\nlimit_zone = {}   # [rad]\nrank_floor = {}   # σ_min(J) [m/rad]; a run that crosses it ends as singular", s.law.alpha(), s.law.damping()[(0, 0)], s.law.barrier(), s.posture_gain.max(), s.limits.gain, s.limits.zone, s.rank_floor);
+    match camera {
+        Camera::Continuous => {
+            let _ = writeln!(
+                t,
+                "\n[camera]\nkind = \"continuous\"   # the exact marker at every instant"
+            );
+        }
+        Camera::Sampled {
+            rate,
+            latency,
+            noise_px,
+            shield,
+            ..
+        } => {
+            let _ = writeln!(t, "\n[camera]\nkind = \"sampled\"\nrate = {rate}   # [Hz]\nlatency = {latency}   # frames\nnoise_px = {noise_px}\n\n[shield]\nkind = \"predictive\"\nhold = {}   # [s]\nmargin_px = {}\nsteps = {}", shield.hold, shield.margin_px, shield.steps);
+        }
+    }
+    let _ = writeln!(t, "\n[sim]\nt_end = {t_end}   # [s]\ngoal_tolerance_px = {tol}");
+    Ok(t)
 }

@@ -38,7 +38,10 @@ pub fn run(args: Args) -> ExitCode {
             s
         }
         Some(Action::Show { name }) if crate::cmd::panda::is_preset(&name) => {
-            return fail(crate::cmd::panda::not_a_scenario(&name), EXIT_INVALID)
+            match crate::cmd::panda::show(&name) {
+                Ok(text) => text,
+                Err(code) => return code,
+            }
         }
         Some(Action::Show { name }) => match presets::get(&name) {
             Some(src) => with_goal_point(src),

@@ -340,6 +340,9 @@ pub fn draw(dir: &Path, scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> 
 
 /// Runs `fovservo simulate`.
 pub fn run(args: Args) -> ExitCode {
+    if crate::cmd::panda::is_preset(&args.scenario) && !Path::new(&args.scenario).exists() {
+        return crate::cmd::panda::run_simulate(&args);
+    }
     let scenario = match load_any(&args.scenario, &args.set) {
         Ok(AnyScenario::Planar(s)) => s,
         Ok(AnyScenario::Stereo(s)) => {
@@ -415,7 +418,7 @@ fn print(text: &str) -> ExitCode {
     finish(text, ExitCode::SUCCESS)
 }
 
-fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
+pub(crate) fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
     json!({
         "controller": law,
         "start": i,
@@ -442,7 +445,7 @@ fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
     })
 }
 
-fn trace_csv(runs: &[(String, usize, Vec<StereoSample>)]) -> String {
+pub(crate) fn trace_csv(runs: &[(String, usize, Vec<StereoSample>)]) -> String {
     let header = [
         "controller",
         "start",

@@ -8,5 +8,7 @@ pub mod urdf;
 
 pub use chain::SerialChain;
 pub use panda::Panda;
+pub mod law;
+pub mod preset;
 pub mod servo;
 pub mod sim;

@@ -352,13 +352,17 @@ impl PandaServo {
         ))
     }
 
-    /// The classical IBVS law as a force with damping, in joint space:
-    /// `τ = −λ (Dc J)⁺ (y − y*) − B q̇ + g(q)` with `(Dc J)⁺` the 7 × 3
-    /// Moore–Penrose inverse (no FOV guarantee; the baseline of the MuJoCo
-    /// cross-check).
+    /// The classical IBVS law as a force with damping, in joint space, with
+    /// the NF law's posture and limit terms:
+    /// `τ = −λ (Dc J)⁺ (y − y*) − ∇P − ∇L − B q̇ + g(q)` with `(Dc J)⁺` the
+    /// 7 × 3 Moore–Penrose inverse (no FOV guarantee; the baseline of
+    /// `fovservo compare` and of the MuJoCo cross-check). The posture acts
+    /// on joint 7 only, in the null space of J (module docs), so it does not
+    /// move the marker; the limit barrier keeps the joints inside their
+    /// limits as for the NF law.
     ///
     /// # Errors
-    /// [`Error::NotRepresentable`] when `Dc J` is singular.
+    /// [`Error::NotRepresentable`] when `Dc J` is singular or q is at a limit.
     pub fn classical_torque_at_image(
         &self,
         gain: f64,
@@ -371,8 +375,20 @@ impl PandaServo {
         let inv = (a * a.transpose()).try_inverse().ok_or(Error::NotRepresentable {
             what: "the classical law's pseudo-inverse at a singular Dc J",
         })?;
+        let (_, grad_shape) = self.shaping(q).ok_or(Error::NotRepresentable {
+            what: "the joint-limit barrier at a limit",
+        })?;
         let e = y - self.pullback.image_nf().goal();
-        Ok(-(a.transpose() * (inv * e)) * gain - self.law.damping() * q_dot + self.panda.gravity(*q))
+        Ok(
+            -(a.transpose() * (inv * e)) * gain - grad_shape - self.law.damping() * q_dot
+                + self.panda.gravity(*q),
+        )
+    }
+
+    /// What the servo applies when a law has nothing to say (an infeasible
+    /// CBF-QP): damping and gravity compensation, `τ = −B q̇ + g(q)`.
+    pub fn fallback(&self, q: &Q7, q_dot: &Q7) -> Q7 {
+        self.panda.gravity(*q) - self.law.damping() * q_dot
     }
 
     /// The torque with the exact marker position (a continuous, exact camera).

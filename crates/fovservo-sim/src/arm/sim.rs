@@ -9,12 +9,15 @@
 //! the same Dormand–Prince integrator ([`crate::ode`]) and checks the FOV on
 //! its dense output.
 
+use fovservo::camera_map::{LimitValues, MAX_LIMITS};
 use fovservo::servo::StereoPixels;
 use fovservo::stereo::Vec3;
+use fovservo::CameraMap;
 use fovservo::Mechanism;
 use fovservo::NavigationFunction;
 use rayon::prelude::*;
 
+use super::law::{JointLaw, NfLaw};
 use super::panda::Q7;
 use super::servo::{sigma_min, PandaServo, Refusal};
 use crate::noise::Gaussian;
@@ -95,6 +98,10 @@ pub enum PandaOutcome {
     FovExit(f64),
     /// The integration failed (the law undefined, a joint at its limit).
     Failed(f64),
+    /// The feature Jacobian's σ_min fell below the servo's rank floor at
+    /// this time \[s\]: the run is stopped there (module docs of
+    /// [`super::servo`], "Rank").
+    Singular(f64),
 }
 
 impl PandaOutcome {
@@ -105,6 +112,7 @@ impl PandaOutcome {
             PandaOutcome::Timeout => "timeout",
             PandaOutcome::FovExit(_) => "fov-exit",
             PandaOutcome::Failed(_) => "failed",
+            PandaOutcome::Singular(_) => "singular",
         }
     }
 }
@@ -120,6 +128,8 @@ pub struct TraceRow {
     pub q_dot: Q7,
     /// The true pixels.
     pub pixels: StereoPixels,
+    /// The torque in force.
+    pub torque: Q7,
 }
 
 /// What a run measured.
@@ -148,17 +158,52 @@ pub struct PandaRun {
     pub unshielded_frames: usize,
     /// Sampled loop: frames on which the shield applied a stop.
     pub stops: usize,
+    /// The smallest normalised margin to each image limit of the rig, in
+    /// the order of [`CameraMap::image_margins`].
+    pub min_margins: LimitValues,
+    /// The smallest `1 − φ` (`None` when the marker left the NF's domain).
+    pub min_one_minus_phi: Option<f64>,
+    /// The marker's path length \[m\].
+    pub path_length: f64,
+    /// The marker's peak speed \[m/s\].
+    pub peak_speed: f64,
+    /// Accepted integration steps.
+    pub steps: usize,
+    /// The last state observed: `(t, q, q̇)` (at an exit, the first checked
+    /// point outside, a quarter of an integration step at most past the
+    /// crossing).
+    pub last: (f64, Q7, Q7),
+    /// Optimisation-based laws: solves that failed (the fallback applied),
+    /// per accepted step of a continuous camera, per frame of a sampled one.
+    pub failed_solves: usize,
     /// The trace, when asked for.
     pub trace: Vec<TraceRow>,
 }
 
-struct Continuous<'a>(&'a PandaServo);
+/// The torque of `law` with the exact marker (continuous camera): the
+/// fallback for a failed solve (counted by the caller), `None` where the law
+/// is undefined.
+fn continuous_torque(servo: &PandaServo, law: &dyn JointLaw, q: &Q7, qd: &Q7) -> Option<(Q7, bool)> {
+    let x = servo.panda.feature_point(*q);
+    let (y, dc) = servo.pullback.rig().image_and_jacobian(x).ok()?;
+    match law.torque(servo, y, dc, q, qd) {
+        Ok(t) => Some((t, false)),
+        Err(fovservo::Error::Infeasible { .. } | fovservo::Error::SolverFailed { .. })
+            if law.is_optimising() =>
+        {
+            Some((servo.fallback(q, qd), true))
+        }
+        Err(_) => None,
+    }
+}
+
+struct Continuous<'a>(&'a PandaServo, &'a dyn JointLaw);
 
 impl System<7, 2> for Continuous<'_> {
     fn rhs(&self, _t: f64, y: &OdeState<7, 2>) -> Option<OdeState<7, 2>> {
         let q: Q7 = y.column(0).into();
         let qd: Q7 = y.column(1).into();
-        let (tau, _) = self.0.torque(&q, &qd).ok()?;
+        let (tau, _) = continuous_torque(self.0, self.1, &q, &qd)?;
         let qdd = self.0.panda.acceleration(q, qd, tau);
         let mut out = OdeState::<7, 2>::zeros();
         out.set_column(0, &qd);
@@ -295,6 +340,23 @@ impl PandaServo {
         q_dot: &Q7,
         shield: Option<&PredictiveShield>,
     ) -> SampledCommand {
+        self.sampled_command_with(&NfLaw, pixels, q_frame, q, q_dot, shield)
+            .0
+    }
+
+    /// [`PandaServo::sampled_command`] for any [`JointLaw`]; also whether
+    /// the law's solve failed (the fallback `−B q̇ + g(q)` was taken as
+    /// the law's part).
+    pub fn sampled_command_with(
+        &self,
+        joint_law: &dyn JointLaw,
+        pixels: Option<&StereoPixels>,
+        q_frame: &Q7,
+        q: &Q7,
+        q_dot: &Q7,
+        shield: Option<&PredictiveShield>,
+    ) -> (SampledCommand, bool) {
+        let mut failed_solve = false;
         let hold = shield.map(|s| s.hold);
         let damping = |q: &Q7, q_dot: &Q7| match hold {
             Some(h) => self.held_damping(q, q_dot, h),
@@ -308,20 +370,30 @@ impl PandaServo {
             let x = self.pullback.rig().triangulate(y).ok()?;
             let now = x + self.panda.feature_point(*q) - self.panda.feature_point(*q_frame);
             let (y_now, dc) = self.pullback.rig().image_and_jacobian(now).ok()?;
-            self.torque_at_image(y_now, dc, q, q_dot)
-                .ok()
-                .map(|(t, _)| t + swap)
+            match joint_law.torque(self, y_now, dc, q, q_dot) {
+                Ok(t) => Some(t + swap),
+                Err(fovservo::Error::Infeasible { .. } | fovservo::Error::SolverFailed { .. })
+                    if joint_law.is_optimising() =>
+                {
+                    failed_solve = true;
+                    None
+                }
+                Err(_) => None,
+            }
         });
         let used_frame = law.is_some();
         let tau = law.unwrap_or(base);
         let Some(shield) = shield else {
-            return SampledCommand {
-                torque: tau,
-                used_frame,
-                sigma: if used_frame { 1.0 } else { 0.0 },
-                stop: None,
-                shielded: true,
-            };
+            return (
+                SampledCommand {
+                    torque: tau,
+                    used_frame,
+                    sigma: if used_frame { 1.0 } else { 0.0 },
+                    stop: None,
+                    shielded: true,
+                },
+                failed_solve,
+            );
         };
         let h = shield.hold;
         let push = tau - base;
@@ -347,13 +419,16 @@ impl PandaServo {
             for (i, (torque, sigma, stop)) in candidates.iter().enumerate() {
                 let margin = self.predicted_margin(q, q_dot, torque, shield, lookahead);
                 if margin >= need {
-                    return SampledCommand {
-                        torque: *torque,
-                        used_frame,
-                        sigma: *sigma,
-                        stop: *stop,
-                        shielded: true,
-                    };
+                    return (
+                        SampledCommand {
+                            torque: *torque,
+                            used_frame,
+                            sigma: *sigma,
+                            stop: *stop,
+                            shielded: true,
+                        },
+                        failed_solve,
+                    );
                 }
                 if !lookahead && best.is_none_or(|(m, _)| margin > m) {
                     best = Some((margin, i));
@@ -361,13 +436,16 @@ impl PandaServo {
             }
         }
         let (torque, sigma, stop) = candidates[best.map_or(0, |(_, i)| i)];
-        SampledCommand {
-            torque,
-            used_frame,
-            sigma,
-            stop,
-            shielded: false,
-        }
+        (
+            SampledCommand {
+                torque,
+                used_frame,
+                sigma,
+                stop,
+                shielded: false,
+            },
+            failed_solve,
+        )
     }
 
     /// The damping torque for a hold of `h` \[s\], consistent with the
@@ -476,11 +554,31 @@ impl PandaServo {
     }
 }
 
-/// Runs one start.
+/// Runs one start under the NF law ([`run_with`]).
 ///
 /// # Errors
 /// [`Refusal`] for a start [`PandaServo::check_start`] refuses.
 pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Result<PandaRun, Refusal> {
+    run_with(servo, &NfLaw, q0, qd0, settings)
+}
+
+/// Runs one start under `law`. Every law gets the starts the NF law's
+/// checks accept ([`PandaServo::check_start`]: inside the limits, away from
+/// rank loss, certified), so that laws are compared on the same starts. A
+/// sampled camera's predictive shield goes with the laws that own it
+/// ([`JointLaw::shielded`]). The run stops, as [`PandaOutcome::Singular`],
+/// where the feature Jacobian's σ_min falls below the servo's rank floor
+/// (checked at every point where the FOV is).
+///
+/// # Errors
+/// [`Refusal`] for a start [`PandaServo::check_start`] refuses.
+pub fn run_with(
+    servo: &PandaServo,
+    law: &dyn JointLaw,
+    q0: Q7,
+    qd0: Q7,
+    settings: &RunSettings,
+) -> Result<PandaRun, Refusal> {
     let cert = servo.check_start(&q0, &qd0)?;
     let e0 = cert.energy;
     let goal_pixels = servo.pixels_of_image(servo.pullback.image_nf().goal());
@@ -505,26 +603,49 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
         certificate_room: cert.margin(),
         unshielded_frames: 0,
         stops: 0,
+        min_margins: [f64::INFINITY; MAX_LIMITS],
+        min_one_minus_phi: Some(f64::INFINITY),
+        path_length: 0.0,
+        peak_speed: 0.0,
+        steps: 0,
+        last: (0.0, q0, qd0),
+        failed_solves: 0,
         trace: Vec::new(),
     };
     let mut next_trace = 0.0;
+    let mut last_x = servo.panda.feature_point(q0);
     // The sampled loop records its trace at the frame times instead.
     let continuous = settings.camera == Camera::Continuous;
-    // Observes a state: margins, errors, trace. Returns false on an FOV exit.
+    // Observes a state: margins, errors, rank, trace. Returns false when the
+    // run ends there (an FOV exit or the rank floor crossed).
     let mut observe = |t: f64, q: Q7, qd: Q7, report: &mut PandaRun| -> bool {
-        let x = servo.panda.feature_point(q);
+        let (x, j) = servo.panda.marker_and_jacobian(&q);
+        report.last = (t, q, qd);
+        report.path_length += (x - last_x).norm();
+        last_x = x;
+        report.peak_speed = report.peak_speed.max((j * qd).norm());
         let Ok(p) = servo.pixels(x) else {
             report.outcome = PandaOutcome::FovExit(t);
             return false;
         };
-        let margin = servo
-            .fov_margin_px(&p)
-            .min(if servo.pullback.rig().visibility(x).is_ok() {
-                f64::INFINITY
-            } else {
-                -1.0
-            });
+        let rig = servo.pullback.rig();
+        let margin = servo.fov_margin_px(&p).min(if rig.visibility(x).is_ok() {
+            f64::INFINITY
+        } else {
+            -1.0
+        });
         report.min_fov_margin_px = report.min_fov_margin_px.min(margin);
+        if let Ok(y) = rig.image(x) {
+            for (best, m) in report.min_margins.iter_mut().zip(rig.image_margins(y)) {
+                if m.is_finite() {
+                    *best = best.min(m);
+                }
+            }
+        }
+        report.min_one_minus_phi = match (report.min_one_minus_phi, servo.pullback.value(x)) {
+            (Some(a), Ok(phi)) => Some(a.min(1.0 - phi)),
+            _ => None,
+        };
         if margin < 0.0 {
             report.outcome = PandaOutcome::FovExit(t);
             return false;
@@ -537,23 +658,33 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
         let lo = q - servo.limits.lower;
         let hi = servo.limits.upper - q;
         report.min_limit_distance = report.min_limit_distance.min(lo.min()).min(hi.min());
+        let sigma = sigma_min(&j);
+        report.min_sigma = report.min_sigma.min(sigma);
         if continuous && settings.trace_dt > 0.0 && t >= next_trace {
+            let torque = continuous_torque(servo, law, &q, &qd).map_or(Q7::zeros(), |(t, _)| t);
             report.trace.push(TraceRow {
                 t,
                 q,
                 q_dot: qd,
                 pixels: p,
+                torque,
             });
             next_trace += settings.trace_dt;
         }
+        if sigma < servo.rank_floor {
+            report.outcome = PandaOutcome::Singular(t);
+            return false;
+        }
         true
     };
-    observe(0.0, q0, qd0, &mut report);
-    let mut ok = true;
+    let mut ok = observe(0.0, q0, qd0, &mut report);
     match settings.camera {
         Camera::Continuous => {
-            let sys = Continuous(servo);
+            let sys = Continuous(servo, law);
             while ok && ode.t() < settings.t_end {
+                if crate::interrupt::requested() {
+                    break;
+                }
                 let step = match ode.step(&sys, settings.t_end) {
                     Ok(s) => s,
                     Err(_) => {
@@ -562,6 +693,7 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
                         break;
                     }
                 };
+                report.steps += 1;
                 for k in 1..=4 {
                     let t = step.t0 + (step.t1 - step.t0) * k as f64 / 4.0;
                     let s = step.at(t);
@@ -571,9 +703,9 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
                     }
                 }
                 let (q, qd): (Q7, Q7) = (step.y1.column(0).into(), step.y1.column(1).into());
-                report.min_sigma = report.min_sigma.min(sigma_min(&servo.panda.feature_jacobian(q)));
-                if let Ok((tau, _)) = servo.torque(&q, &qd) {
+                if let Some((tau, failed)) = continuous_torque(servo, law, &q, &qd) {
                     report.peak_torque = report.peak_torque.zip_map(&tau, |a, b| a.max(b.abs()));
+                    report.failed_solves += usize::from(failed);
                 }
                 if let Ok(c) = servo.certificate(&q, &qd) {
                     report.energy_rise = report.energy_rise.max(c.energy - e0);
@@ -587,12 +719,16 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
             seed,
             shield,
         } => {
+            let shield = law.shielded().then_some(shield);
             let mut noise = Gaussian::new(seed);
             let dt = 1.0 / rate;
             let latency = latency.max(1);
             let mut frames: Vec<Frame> = Vec::new();
             let mut k = 0usize;
             while ok && ode.t() < settings.t_end - 1e-12 {
+                if crate::interrupt::requested() {
+                    break;
+                }
                 let s = ode.y();
                 let (q, qd): (Q7, Q7) = (s.column(0).into(), s.column(1).into());
                 // Take this frame.
@@ -603,22 +739,14 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
                     }
                 }
                 frames.push(Frame { pixels: p, q });
-                if settings.trace_dt > 0.0 {
-                    if let Ok(pixels) = servo.pixels(servo.panda.feature_point(q)) {
-                        report.trace.push(TraceRow {
-                            t: ode.t(),
-                            q,
-                            q_dot: qd,
-                            pixels,
-                        });
-                    }
-                }
                 // Use the one taken `latency` frames ago.
                 let (pixels, q_frame) = match k.checked_sub(latency) {
                     Some(i) => (frames[i].pixels, frames[i].q),
                     None => (None, q),
                 };
-                let command = servo.sampled_command(pixels.as_ref(), &q_frame, &q, &qd, Some(&shield));
+                let (command, failed) =
+                    servo.sampled_command_with(law, pixels.as_ref(), &q_frame, &q, &qd, shield.as_ref());
+                report.failed_solves += usize::from(failed);
                 if !command.shielded {
                     report.unshielded_frames += 1;
                 }
@@ -626,8 +754,18 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
                     report.stops += 1;
                 }
                 let tau = command.torque;
+                if settings.trace_dt > 0.0 {
+                    if let Ok(pixels) = servo.pixels(servo.panda.feature_point(q)) {
+                        report.trace.push(TraceRow {
+                            t: ode.t(),
+                            q,
+                            q_dot: qd,
+                            pixels,
+                            torque: tau,
+                        });
+                    }
+                }
                 report.peak_torque = report.peak_torque.zip_map(&tau, |a, b| a.max(b.abs()));
-                report.min_sigma = report.min_sigma.min(sigma_min(&servo.panda.feature_jacobian(q)));
                 let t_next = ((k + 1) as f64 * dt).min(settings.t_end);
                 let sys = Held(servo, tau);
                 ode.reset(s);
@@ -640,6 +778,7 @@ pub fn run(servo: &PandaServo, q0: Q7, qd0: Q7, settings: &RunSettings) -> Resul
                             break;
                         }
                     };
+                    report.steps += 1;
                     for j in 1..=4 {
                         let t = step.t0 + (step.t1 - step.t0) * j as f64 / 4.0;
                         let s = step.at(t);
@@ -755,6 +894,8 @@ pub struct SweepSummary {
     pub timeouts: usize,
     /// Failed integrations.
     pub failed: usize,
+    /// Runs stopped where σ_min(J) fell below the rank floor.
+    pub singular: usize,
     /// Random draws refused before the starts were found.
     pub refused_draws: usize,
     /// Smallest FOV margin over all runs \[px\].
@@ -823,6 +964,7 @@ pub fn sweep(
         fov_exits: count("fov-exit"),
         timeouts: count("timeout"),
         failed: count("failed"),
+        singular: count("singular"),
         refused_draws: refused,
         min_fov_margin_px: fold(&|r| r.min_fov_margin_px, true),
         median_time_to_goal: times.get(times.len() / 2).copied().unwrap_or(f64::NAN),

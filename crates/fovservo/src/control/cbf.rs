@@ -84,6 +84,7 @@ use crate::control::shield::ImageFacets;
 use crate::control::Classical;
 use crate::error::{self, Error};
 use crate::math::{MatN, Real, VecN};
+use nalgebra::SMatrix;
 #[cfg(not(feature = "std"))]
 #[allow(unused_imports)]
 use nalgebra::{ComplexField as _, RealField as _};
@@ -423,17 +424,20 @@ impl<const N: usize> CbfVelocity<N> {
 /// ```text
 /// ẏ = velocity,   ÿ = input · τ + drift
 /// ```
+///
+/// `D` is the joint dimension (the task dimension N for the point masses
+/// and the planar arm, 7 for the Panda): `input` is `N × D`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ImageDynamics<const N: usize> {
+pub struct ImageDynamics<const N: usize, const D: usize = N> {
     /// `ẏ = Dc J q̇`.
     pub velocity: VecN<N>,
-    /// `G = Dc J M⁻¹`.
-    pub input: MatN<N>,
+    /// `G = Dc J M⁻¹` (N × D).
+    pub input: SMatrix<Real, N, D>,
     /// `ÿ₀ = Dc J q̈(τ = 0) + κ` (gravity, Coriolis and the maps' curvature).
     pub drift: VecN<N>,
 }
 
-impl<const N: usize> ImageDynamics<N> {
+impl<const N: usize, const D: usize> ImageDynamics<N, D> {
     /// The model at joint state `(q, q̇)` with the image Jacobian `Dc` and
     /// the image Hessians `∇²c_i` at the feature point:
     ///
@@ -448,12 +452,12 @@ impl<const N: usize> ImageDynamics<N> {
     ///
     /// # Errors
     /// [`Error::NotPositiveDefinite`] when the mass matrix is singular.
-    pub fn new<M: crate::control::Mechanism<N>>(
+    pub fn new<M: crate::control::Mechanism<N, D>>(
         dc: MatN<N>,
         hessians: &[MatN<N>; N],
         mechanism: &M,
-        q: VecN<N>,
-        q_dot: VecN<N>,
+        q: VecN<D>,
+        q_dot: VecN<D>,
     ) -> Result<Self, Error> {
         let j = mechanism.feature_jacobian(q);
         let x_dot = j * q_dot;
@@ -471,13 +475,41 @@ impl<const N: usize> ImageDynamics<N> {
             VecN::<N>::zeros()
         };
         let curvature = VecN::<N>::from_fn(|i, _| x_dot.dot(&(hessians[i] * x_dot)));
-        let a0 = mechanism.acceleration(q, q_dot, VecN::<N>::zeros());
+        let a0 = mechanism.acceleration(q, q_dot, VecN::<D>::zeros());
         Ok(Self {
             velocity: dc * x_dot,
             input: dc * j * m_inv,
             drift: dc * (j * a0 + j_dot_q_dot) + curvature,
         })
     }
+}
+
+/// The exponential-CBF rows of the second-order filter, one per facet, on a
+/// command of any dimension D (the joint torques):
+/// `(Gᵀ w_j)ᵀ τ ≥ −w_jᵀ ÿ₀ − 2γ ḣ_j − γ² h_j` (module docs). [`CbfForce`]
+/// adds its torque box to these; a redundant arm (D > N) filters its
+/// torque with them through [`project`] in ℝᴰ.
+///
+/// # Errors
+/// As [`Constraints::push`] (more facets than [`MAX_ROWS`], a row that is
+/// not finite).
+pub fn exponential_barrier_rows<const N: usize, const D: usize>(
+    rate: Real,
+    y: VecN<N>,
+    model: &ImageDynamics<N, D>,
+    facets: &ImageFacets<N>,
+) -> Result<Constraints<D>, Error> {
+    let g = rate;
+    let mut c = Constraints::new();
+    for f in facets.as_slice() {
+        let h = f.weights.dot(&y) + f.offset;
+        let h_dot = f.weights.dot(&model.velocity);
+        c.push(
+            model.input.transpose() * f.weights,
+            -f.weights.dot(&model.drift) - 2.0 * g * h_dot - g * g * h,
+        )?;
+    }
+    Ok(c)
 }
 
 /// The relative step of the central difference for `J̇ q̇` in
@@ -558,16 +590,7 @@ impl<const N: usize> CbfForce<N> {
         model: &ImageDynamics<N>,
         facets: &ImageFacets<N>,
     ) -> Result<Constraints<N>, Error> {
-        let g = self.rate;
-        let mut c = Constraints::new();
-        for f in facets.as_slice() {
-            let h = f.weights.dot(&y) + f.offset;
-            let h_dot = f.weights.dot(&model.velocity);
-            c.push(
-                model.input.transpose() * f.weights,
-                -f.weights.dot(&model.drift) - 2.0 * g * h_dot - g * g * h,
-            )?;
-        }
+        let mut c = exponential_barrier_rows(self.rate, y, model, facets)?;
         if let Some(l) = self.torque_limit {
             c.push_box(l)?;
         }

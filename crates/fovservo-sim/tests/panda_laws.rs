@@ -1,0 +1,200 @@
+//! The Panda's laws side by side (`fovservo_sim::arm::law`): the classical
+//! law's tuning against the NF's linearisation, the CBF-QP's barrier
+//! conditions against the arm's own motion, the rank floor as an outcome,
+//! and the presets on the shared sweep path.
+
+use fovservo::stereo::Vec3;
+use fovservo::Mechanism;
+use fovservo_sim::arm::law::{goal_frequency, CbfLaw, ClassicalLaw, JointLaw, NfLaw};
+use fovservo_sim::arm::panda::{M7, Q7};
+use fovservo_sim::arm::preset::{PandaLoop, PandaPreset, PandaSpace};
+use fovservo_sim::arm::servo::{sigma_min, Gains, PandaServo};
+use fovservo_sim::arm::sim::{random_starts_in, run, run_with, PandaOutcome, RunSettings, StartSpace};
+use fovservo_sim::closed_loop::Outcome;
+use fovservo_sim::sweep::{Layout, Space, StartSpec, Starts, SweepLoop};
+
+/// The joint stiffness `−∂(τ − g)/∂q` of a law at rest at q*, by central
+/// differences with the exact camera.
+fn stiffness(servo: &PandaServo, law: &dyn JointLaw) -> M7 {
+    let h = 1e-6;
+    let tau = |q: &Q7| {
+        let x = servo.panda.feature_point(*q);
+        let (y, dc) = servo.pullback.rig().image_and_jacobian(x).unwrap();
+        law.torque(servo, y, dc, q, &Q7::zeros()).unwrap() - servo.panda.gravity(*q)
+    };
+    let mut k = M7::zeros();
+    for i in 0..7 {
+        let e = Q7::from_fn(|r, _| if r == i { h } else { 0.0 });
+        k.set_column(
+            i,
+            &(-(tau(&(servo.rest + e)) - tau(&(servo.rest - e))) / (2.0 * h)),
+        );
+    }
+    0.5 * (k + k.transpose())
+}
+
+/// The squared natural frequencies of `M q̈ + K q = 0` at q*, ascending.
+fn squared_frequencies(servo: &PandaServo, k: &M7) -> Vec<f64> {
+    let m = servo.panda.mass_matrix(servo.rest);
+    let l = m.cholesky().unwrap().l();
+    let li = l.try_inverse().unwrap();
+    let mut w: Vec<f64> = (li * k * li.transpose())
+        .symmetric_eigenvalues()
+        .iter()
+        .copied()
+        .collect();
+    w.sort_by(f64::total_cmp);
+    w
+}
+
+#[test]
+fn the_classical_law_has_the_nf_laws_slowest_frequency_at_the_goal() {
+    // Without the posture stiffness both laws' joint stiffness is Jᵀ K_x J
+    // (rank 3): the three nonzero frequencies are the modes that move the
+    // marker.
+    let servo = PandaServo::preset(Gains {
+        posture: 0.0,
+        ..Gains::default()
+    })
+    .unwrap();
+    let classical = ClassicalLaw::tuned(&servo).unwrap();
+    let nf = squared_frequencies(&servo, &stiffness(&servo, &NfLaw));
+    let cl = squared_frequencies(&servo, &stiffness(&servo, &classical));
+    // Four modes of the self-motion have no stiffness (finite differences
+    // leave round-off of order 1e-4 of the largest).
+    for w in [&nf, &cl] {
+        assert!(w[..4].iter().all(|v| v.abs() < 1e-4 * w[6]), "{w:?}");
+    }
+    let omega2 = goal_frequency(&servo).unwrap().powi(2);
+    assert!((nf[4] - omega2).abs() < 1e-5 * omega2, "{} vs {omega2}", nf[4]);
+    assert!((cl[4] - omega2).abs() < 1e-5 * omega2, "{} vs {omega2}", cl[4]);
+    // The laws differ elsewhere: the check is not of one law against itself.
+    assert!((nf[6] - cl[6]).abs() > 1e-3 * nf[6], "{nf:?} {cl:?}");
+}
+
+#[test]
+fn the_cbf_torque_keeps_every_facet_condition_on_the_arms_own_motion() {
+    use fovservo::control::PolytopeNf;
+    let servo = PandaServo::preset(Gains::default()).unwrap();
+    let cbf = CbfLaw::tuned(&servo).unwrap();
+    let gamma = cbf.rate;
+    let rig = servo.pullback.rig();
+    let facets = servo.pullback.image_nf().facets();
+    let (starts, _) = random_starts_in(&servo, StartSpace::Image, 12, 11);
+    let mut active = 0;
+    for (n, q) in starts.iter().enumerate() {
+        let j = servo.panda.feature_jacobian(*q);
+        let pinv = j.transpose() * (j * j.transpose()).try_inverse().unwrap();
+        // The marker moving fast towards the nearest image edge or the collar.
+        let x = servo.panda.feature_point(*q);
+        let y = rig.image(x).unwrap();
+        let nearest = facets
+            .as_slice()
+            .iter()
+            .min_by(|a, b| (a.weights.dot(&y) + a.offset).total_cmp(&(b.weights.dot(&y) + b.offset)))
+            .unwrap();
+        let dc = rig.jacobian(x).unwrap();
+        let towards = -(dc.try_inverse().unwrap() * nearest.weights).normalize();
+        let qd = pinv * towards * (0.2 + 0.1 * n as f64);
+        let (y, dc) = rig.image_and_jacobian(x).unwrap();
+        let tau = cbf.torque(&servo, y, dc, q, &qd).unwrap();
+        let nominal = cbf.nominal.torque(&servo, y, dc, q, &qd).unwrap();
+        if (tau - nominal).norm() > 1e-9 * nominal.norm() {
+            active += 1;
+        }
+        // ÿ under τ by differences of the image along q(t) = q + q̇ t + ½ q̈ t².
+        let qdd = servo.panda.acceleration(*q, qd, tau);
+        let image = |t: f64| {
+            rig.image(servo.panda.feature_point(q + qd * t + qdd * (0.5 * t * t)))
+                .unwrap()
+        };
+        let d = 1e-4;
+        let (y_dot, y_ddot) = (
+            (image(d) - image(-d)) / (2.0 * d),
+            (image(d) - image(0.0) * 2.0 + image(-d)) / (d * d),
+        );
+        for f in facets.as_slice() {
+            let h = f.weights.dot(&y) + f.offset;
+            let psi = f.weights.dot(&y_ddot) + 2.0 * gamma * f.weights.dot(&y_dot) + gamma * gamma * h;
+            let scale = f.weights.norm() * (y_ddot.norm() + gamma * y_dot.norm() + gamma * gamma);
+            assert!(psi >= -1e-5 * scale, "start {n}: ψ = {psi} (scale {scale})");
+        }
+    }
+    assert!(active > 0, "no state where the filter acted");
+}
+
+#[test]
+fn a_run_that_crosses_the_rank_floor_ends_there_as_singular() {
+    let mut servo = PandaServo::preset(Gains::default()).unwrap();
+    let (starts, _) = random_starts_in(&servo, StartSpace::Image, 6, 2);
+    let settings = RunSettings::continuous();
+    // A start along whose run σ_min(J) falls below its start value.
+    let (q0, low) = starts
+        .iter()
+        .find_map(|q| {
+            let r = run(&servo, *q, Q7::zeros(), &settings).unwrap();
+            let s0 = sigma_min(&servo.panda.feature_jacobian(*q));
+            (r.min_sigma < s0 - 1e-3).then_some((*q, r.min_sigma))
+        })
+        .expect("a start whose σ_min falls");
+    let s0 = sigma_min(&servo.panda.feature_jacobian(q0));
+    servo.rank_floor = 0.5 * (low + s0);
+    let r = run_with(&servo, &NfLaw, q0, Q7::zeros(), &settings).unwrap();
+    let PandaOutcome::Singular(t) = r.outcome else {
+        panic!("{:?}", r.outcome)
+    };
+    assert!(t > 0.0 && t < settings.t_end);
+    assert!(r.min_sigma < servo.rank_floor && r.min_sigma > low - 1e-9);
+    assert_eq!(r.outcome.name(), "singular");
+}
+
+#[test]
+fn the_three_laws_run_the_same_starts_of_the_shared_sweep_path() {
+    let preset = PandaPreset::get("panda-stereo", 1).unwrap().unwrap();
+    let laws = preset.contenders().unwrap();
+    let names: Vec<&str> = laws.iter().map(|l| l.name()).collect();
+    assert_eq!(names, ["nf-second-order", "classical-pd", "cbf-qp"]);
+    let space = PandaSpace(&preset.servo);
+    let spec = StartSpec {
+        layout: Layout::Random(2),
+        space: Space::Image,
+        seed: 5,
+        max_speed: 0.0,
+    };
+    let starts = Starts::new(&space, spec);
+    let a = starts.start(1).unwrap();
+    assert_eq!(
+        Starts::new(&space, spec).start(1).unwrap(),
+        a,
+        "a start is a function of its index"
+    );
+    for law in &laws {
+        let lp = PandaLoop {
+            servo: &preset.servo,
+            law: law.as_ref(),
+            settings: preset.settings,
+        };
+        for i in 0..2 {
+            let start = starts.start(i).unwrap();
+            let r = lp.run_start(start).unwrap();
+            assert_eq!(r.outcome, Outcome::Converged, "{} start {i}: {r:?}", law.name());
+            assert!(r.metrics.min_margin() > 0.0);
+            assert!((r.last.y - lp.goal_image()).norm() < 0.01);
+            // The certificate and the energy are the NF law's only.
+            assert_eq!(r.metrics.certificate.is_some(), law.has_certificate());
+            assert_eq!(r.last.energy.is_some(), law.has_certificate());
+        }
+    }
+    // A marker point the arm cannot start from is no start.
+    let far = Vec3::new(0.45, 3.0, 0.45);
+    let refused = PandaLoop {
+        servo: &preset.servo,
+        law: laws[0].as_ref(),
+        settings: preset.settings,
+    }
+    .run_start(fovservo_sim::closed_loop::Start {
+        point: far,
+        velocity: Vec3::zeros(),
+    });
+    assert!(refused.is_err());
+}
