@@ -19,6 +19,11 @@ boundary), and its gradient is pulled back through the camera map,
 * :class:`Servo` — the measurement-first servo: pixels in, command out
   (``Servo.from_scenario``, ``Servo.planar``, ``Servo.stereo`` from pixel
   intrinsics, ``Servo(pullback, law, intrinsics)`` from the classes below);
+* :class:`PandaServo` — the 7-DOF Panda's joint-space servo of the presets
+  ``panda-stereo`` and ``panda-stereo-sampled`` (NF, classical or CBF-QP):
+  both cameras' pixels and the joint state in, torques and diagnostics out;
+  the model's motion under a held torque (``hold_torque``) and fovservo's
+  own closed loop (``simulate``) for a loop of your own;
 * the core's classes, thin wrappers with the paper's equations in their
   docstrings: rigs :class:`Rig` (Case 1, Case 2, general) and
   :class:`StereoRig`; navigation functions :class:`ChainNf`, :class:`BoxNf`,
@@ -31,7 +36,7 @@ boundary), and its gradient is pulled back through the camera map,
 Bad scenarios raise ``ValueError`` with the command line's message.
 """
 
-from ._fovservo import Scenario, Servo, __version__, compare, simulate, sweep
+from ._fovservo import PandaServo, Scenario, Servo, __version__, compare, simulate, sweep
 from ._fovservo import (
     BoxNf,
     CbfForce,
@@ -61,6 +66,7 @@ __all__ = [
     "IntervalNf",
     "Mpc",
     "NavigationFunction",
+    "PandaServo",
     "PrismNf",
     "Pullback",
     "Rig",

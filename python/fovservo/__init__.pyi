@@ -8,6 +8,7 @@ from ._fovservo import (
     IntervalNf as IntervalNf,
     Mpc as Mpc,
     NavigationFunction as NavigationFunction,
+    PandaServo as PandaServo,
     PrismNf as PrismNf,
     Pullback as Pullback,
     Rig as Rig,

@@ -11,7 +11,7 @@ import numpy.typing as npt
 __version__: str
 
 ArrayLike = npt.ArrayLike
-FloatArray = npt.NDArray[np.float64]
+FloatArray = npt.FloatArray
 Sets = Union[None, str, Sequence[str], Mapping[str, Any]]
 
 class Scenario:
@@ -357,6 +357,47 @@ class Mpc:
     ) -> dict[str, Any]: ...
 
 Law = Union[FirstOrder, SecondOrder, Classical, CbfVelocity, CbfForce, Mpc]
+
+class PandaServo:
+    """The 7-DOF Panda's joint-space servo of a Panda preset: pixels and joint state in, torques out."""
+
+    def __init__(self, preset: str = "panda-stereo-sampled", law: str = "nf") -> None: ...
+    @property
+    def preset(self) -> str: ...
+    @property
+    def law(self) -> str: ...
+    @property
+    def tuning(self) -> str: ...
+    @property
+    def hold(self) -> float | None: ...
+    @property
+    def rest(self) -> FloatArray: ...
+    @property
+    def rank_floor(self) -> float: ...
+    @property
+    def goal_pixels(self) -> list[list[float]]: ...
+    def marker(self, q: Sequence[float]) -> FloatArray: ...
+    def pixels(self, q: Sequence[float]) -> list[list[float]] | None: ...
+    def starts(self, n: int, seed: int = 1, space: str = "task") -> list[FloatArray]: ...
+    def command(
+        self,
+        pixels: Sequence[Sequence[float]] | None,
+        q: Sequence[float],
+        q_dot: Sequence[float],
+        q_frame: Sequence[float] | None = None,
+    ) -> dict[str, Any]: ...
+    def check_start(self, q: Sequence[float], q_dot: Sequence[float] | None = None) -> dict[str, Any]: ...
+    def hold_torque(
+        self, q: Sequence[float], q_dot: Sequence[float], torque: Sequence[float], h: float
+    ) -> tuple[FloatArray, FloatArray]: ...
+    def simulate(
+        self,
+        q0: Sequence[float],
+        noise_px: float | None = None,
+        seed: int = 1,
+        trace_dt: float = 0.02,
+        t_end: float | None = None,
+    ) -> dict[str, Any]: ...
 
 class Servo:
     """The measurement-first servo: pixels from both cameras in, command out."""

@@ -22,6 +22,7 @@ use serde_json::Value;
 
 mod laws;
 mod model;
+mod panda;
 mod servo;
 
 use fovservo_cli::cmd::{compare as cli_compare, simulate as cli_simulate, sweep as cli_sweep};
@@ -976,6 +977,7 @@ fn preset_description(name: &str) -> Option<String> {
 fn _fovservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Scenario>()?;
     m.add_class::<servo::Servo>()?;
+    m.add_class::<panda::PandaServo>()?;
     m.add_class::<model::PyRig>()?;
     m.add_class::<model::PyStereoRig>()?;
     m.add_class::<model::PyNf>()?;

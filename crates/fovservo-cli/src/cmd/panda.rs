@@ -134,6 +134,8 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
         "fov_exits": s.fov_exits,
         "timeouts": s.timeouts,
         "failed": s.failed,
+        "singular": s.singular,
+        "rank_floor": servo.rank_floor,
         "refused_draws": s.refused_draws,
         "min_fov_margin_px": s.min_fov_margin_px,
         "median_time_to_goal_s": s.median_time_to_goal,
@@ -164,13 +166,15 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
         String::new()
     } else {
         format!(
-            "{}: {} runs, {} converged ({:.1} %), {} FOV exits, {} timeouts; min FOV margin {:.2} px; median time to goal {:.2} s; written to {}",
+            "{}: {} runs, {} converged ({:.1} %), {} FOV exits, {} timeouts, {} singular (σ_min(J) below {} m/rad); min FOV margin {:.2} px; median time to goal {:.2} s; written to {}",
             args.scenario,
             s.runs,
             s.converged,
             100.0 * converged_share,
             s.fov_exits,
             s.timeouts,
+            s.singular,
+            servo.rank_floor,
             s.min_fov_margin_px,
             s.median_time_to_goal,
             dir.display()

@@ -49,7 +49,7 @@ use super::panda::{J37, Q7};
 use super::servo::PandaServo;
 
 /// A torque law of the Panda servo, evaluated at a measured image.
-pub trait JointLaw: Sync {
+pub trait JointLaw: Send + Sync {
     /// The controller's name in reports (`nf-second-order`, `classical-pd`,
     /// `cbf-qp`, as the other rigs' second-order controllers).
     fn name(&self) -> &'static str;

@@ -990,3 +990,33 @@ pub fn sweep(
 pub fn marker(servo: &PandaServo, q: &Q7) -> Vec3 {
     servo.panda.feature_point(*q)
 }
+
+/// The model's motion under a torque held for `h` seconds from `(q, q̇)`,
+/// with the closed loop's integrator and tolerances (the plant of the
+/// sampled loop between two frames; the Python package's `PandaServo.hold`).
+///
+/// # Errors
+/// The integrator's error (a state where the dynamics are undefined).
+pub fn hold_torque(
+    servo: &PandaServo,
+    q: &Q7,
+    q_dot: &Q7,
+    tau: &Q7,
+    h: f64,
+) -> Result<(Q7, Q7), crate::ode::OdeError> {
+    let mut y = OdeState::<7, 2>::zeros();
+    y.set_column(0, q);
+    y.set_column(1, q_dot);
+    let tol = Tolerances {
+        rtol: 1e-9,
+        atol: 1e-10,
+        h_max: 0.004,
+    };
+    let mut ode = Dopri5::new(0.0, y, tol);
+    let sys = Held(servo, *tau);
+    while ode.t() < h - 1e-12 {
+        ode.step(&sys, h)?;
+    }
+    let s = ode.y();
+    Ok((s.column(0).into(), s.column(1).into()))
+}
