@@ -54,7 +54,7 @@ def test_the_command_reports_what_the_servo_saw_and_refuses_bad_input():
     assert not blind["used_frame"] and blind["phi"] is None
     with pytest.raises(ValueError, match="q must have 7 numbers"):
         s.command(s.goal_pixels, rest[:6], np.zeros(7))
-    with pytest.raises(ValueError, match=r"q_dot\[2\] = nan"):
+    with pytest.raises(ValueError, match=r"q_dot\[2\] = NaN"):
         s.command(s.goal_pixels, rest, [0, 0, float("nan"), 0, 0, 0, 0])
     with pytest.raises(ValueError, match="pixels must be"):
         s.command([[1.0, 2.0]], rest, np.zeros(7))
