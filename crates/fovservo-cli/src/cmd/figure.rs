@@ -88,6 +88,7 @@ pub fn run(args: Args) -> ExitCode {
         "controller.order=1".into(),
         "controller.alpha=".into(),
         "controller.damping=".into(),
+        "controller.shaping=".into(),
         "controller.gain=1.0".into(),
         "controller.metric=\"identity\"".into(),
         "start.velocity=".into(),
