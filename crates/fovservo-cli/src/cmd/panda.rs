@@ -324,7 +324,7 @@ fn panda_json(r: &PandaRun) -> Value {
 }
 
 /// `fovservo simulate` on a Panda preset: the NF law on 4 random starts
-/// ([`SIMULATE_STARTS`]), written as the stereo scenarios' `simulate`
+/// (`random:4`, seed 1, image space), written as the stereo scenarios' `simulate`
 /// writes its runs (`trace.csv`, `summary.json`, stereo and time plots).
 pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
     if let Err(code) = refuse_sets(&args.scenario, &args.set) {
