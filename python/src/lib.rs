@@ -926,7 +926,12 @@ fn compare<'py>(
             use fovservo_sim::stereo::StereoLoop;
             let sim = sc.simulation().map_err(value_error)?;
             let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
-            let laws = cli_compare::stereo_contenders(sc, &sim, jacobian).map_err(|(e, _)| value_error(e))?;
+            let laws: Vec<fovservo_sim::stereo::StereoLaw> =
+                fovservo_sim::compare::stereo_contenders(&sim, jacobian)
+                    .map_err(value_error)?
+                    .into_iter()
+                    .map(|c| c.law)
+                    .collect();
             let starts_gen = Starts::new(&sc.model, spec);
             let mut list = Vec::new();
             for law in laws {
