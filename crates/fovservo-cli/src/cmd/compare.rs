@@ -59,6 +59,96 @@ fn num(v: &Value) -> String {
     v.as_f64().map_or("–".into(), |x| format!("{x:.3}"))
 }
 
+/// The most starts for which `compare` keeps every start's time to
+/// converge (8 bytes a start and controller) to give the median over the
+/// starts every controller converged from.
+const MAX_COMMON_STARTS: usize = 1_000_000;
+
+/// Each controller's time to converge by start, for a like-for-like time to
+/// goal: the median over the starts from which *every* controller
+/// converged (the per-controller median is over different sets of starts
+/// when one law converges from fewer).
+struct CommonStarts {
+    /// Per controller, per start: the time to converge, NaN when it did not.
+    times: Vec<Vec<f64>>,
+    starts: usize,
+}
+
+impl CommonStarts {
+    fn new(starts: usize) -> Self {
+        Self {
+            times: Vec::new(),
+            starts,
+        }
+    }
+
+    /// Whether the starts are few enough to be kept.
+    fn kept(&self) -> bool {
+        self.starts <= MAX_COMMON_STARTS
+    }
+
+    /// A new controller's column.
+    fn begin(&mut self) {
+        if self.kept() {
+            self.times.push(vec![f64::NAN; self.starts]);
+        }
+    }
+
+    /// A start of the current controller.
+    fn add(&mut self, index: usize, outcome: Outcome, time_to_converge: Option<f64>) {
+        let t = match (outcome, time_to_converge) {
+            (Outcome::Converged, Some(t)) => t,
+            _ => return,
+        };
+        if let Some(cell) = self.times.last_mut().and_then(|c| c.get_mut(index)) {
+            *cell = t;
+        }
+    }
+
+    /// The starts every controller converged from, and each controller's
+    /// median time over them (the mean of the two middle times for an even
+    /// count); `None` when the starts were too many to keep.
+    fn medians(&self) -> Option<(usize, Vec<Option<f64>>)> {
+        if !self.kept() {
+            return None;
+        }
+        let common: Vec<usize> = (0..self.starts)
+            .filter(|&i| self.times.iter().all(|c| c[i].is_finite()))
+            .collect();
+        let medians = self
+            .times
+            .iter()
+            .map(|c| {
+                let mut t: Vec<f64> = common.iter().map(|&i| c[i]).collect();
+                t.sort_by(f64::total_cmp);
+                let n = t.len();
+                (n > 0).then(|| {
+                    if n % 2 == 1 {
+                        t[n / 2]
+                    } else {
+                        0.5 * (t[n / 2 - 1] + t[n / 2])
+                    }
+                })
+            })
+            .collect();
+        Some((common.len(), medians))
+    }
+
+    /// Adds `time_to_converge_common` to each controller's JSON entry.
+    fn annotate(&self, entries: &mut [Value]) {
+        let Some((n, medians)) = self.medians() else {
+            for e in entries.iter_mut() {
+                e["time_to_converge_common"] = json!({"starts": null, "p50": null,
+                    "note": format!("not kept beyond {MAX_COMMON_STARTS} starts")});
+            }
+            return;
+        };
+        for (e, m) in entries.iter_mut().zip(medians) {
+            e["time_to_converge_common"] = json!({"starts": n, "p50": m});
+        }
+    }
+}
+
 /// The `--classical-jacobian` choice (clap admits only the four names).
 pub fn classical_jacobian(name: &str) -> ClassicalJacobian {
     match name {
@@ -202,10 +292,12 @@ pub fn run(args: Args) -> ExitCode {
     let mut results: Vec<Value> = Vec::new();
     let mut first_exit: Option<usize> = None;
     let mut interrupted = false;
+    let mut common = CommonStarts::new(starts.count());
     for c in &list {
         if interrupted {
             break;
         }
+        common.begin();
         let csim = with_law(&sim, c.law, args.shield_classical);
         let lp = csim.closed_loop();
         let mut summary = Summary::default();
@@ -220,6 +312,7 @@ pub fn run(args: Args) -> ExitCode {
         let r = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
             for row in rows {
                 summary.add(row);
+                common.add(row.index, row.outcome, row.time_to_converge);
                 tally.add(row, rig.as_ref().map(|r| start_margin(r, row)));
                 if first_exit.is_none() && row.exit_limit.is_some() {
                     first_exit = Some(row.index);
@@ -240,6 +333,7 @@ pub fn run(args: Args) -> ExitCode {
         tally.annotate(&mut entry, c.fallback);
         results.push(entry);
     }
+    common.annotate(&mut results);
     let report = json!({
         "fovservo": env!("CARGO_PKG_VERSION"),
         "scenario": name,
@@ -266,8 +360,8 @@ pub fn run(args: Args) -> ExitCode {
         if args.shield_classical { " --shield-classical" } else { "" },
         args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
     );
-    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | integration failed % | time to converge, median [s] | 95th pct [s] | largest FOV margin lost | path ratio, median | certified starts | exits among certified | failed solves |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | integration failed % | time to converge, median [s] | median where all converged [s] | 95th pct [s] | largest FOV margin lost | path ratio, median | certified starts | exits among certified | failed solves |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for v in &results {
         let cert = &v["certificate"];
         let certified = cert["held"].as_u64().unwrap_or(0) + cert["failed"].as_u64().unwrap_or(0);
@@ -286,7 +380,7 @@ pub fn run(args: Args) -> ExitCode {
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} | {} |",
             v["name"].as_str().unwrap_or(""),
             pct(v, "converged"),
             pct(v, "left_fov"),
@@ -294,6 +388,7 @@ pub fn run(args: Args) -> ExitCode {
             pct(v, "time_limit"),
             pct(v, "integration_failed"),
             num(&v["time_to_converge"]["p50"]),
+            num(&v["time_to_converge_common"]["p50"]),
             num(&v["time_to_converge"]["p95"]),
             v["largest_fov_margin_lost"]
                 .as_f64()
@@ -311,7 +406,8 @@ pub fn run(args: Args) -> ExitCode {
         md,
         "\nColumns: the shares of the starts by outcome; **time limit**: still on its way to the goal when the \
 simulation's end time (sim.t_end) came; **integration failed**: the integrator could not go on (too stiff or \
-undefined dynamics; the run up to there is counted, the reason is in the worst start's `failure`). **Time to converge** over the converged starts, {}. \
+undefined dynamics; the run up to there is counted, the reason is in the worst start's `failure`). **Time to converge** over the converged starts, {}; \
+**median where all converged**: over the {} starts from which every controller converged (a like-for-like time to goal). \
 **Largest FOV margin lost**: how much closer to a field-of-view limit than at its start any run that stayed in view went, \
 in normalised image units (pixels / focal length; 0 = never closer than it started). **Path ratio**: path length / \
 straight distance from start to goal. **Certified starts**: starts whose energy certificate of the second-order NF law \
@@ -323,6 +419,9 @@ in view); **exits among certified**: how many of those left the view all the sam
         } else {
             "from a log histogram (within 1.2%)"
         },
+        common
+            .medians()
+            .map_or_else(|| format!("(not kept beyond {MAX_COMMON_STARTS})"), |(n, _)| n.to_string()),
         if any_certified_exit {
             " — possible only where the continuous-time argument does not apply (a sampled or noisy camera, a calibration error, a torque limit)"
         } else {
@@ -459,10 +558,12 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
     let stop = crate::cmd::sweep::stop_on_interrupt();
     let mut contenders = Vec::new();
     let mut interrupted = false;
+    let mut common = CommonStarts::new(starts.count());
     for law in laws {
         if interrupted {
             break;
         }
+        common.begin();
         let lp = StereoLoop {
             law,
             ..sc.closed_loop(&sim)
@@ -472,6 +573,7 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
         let run = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
             for r in rows {
                 s.add(r);
+                common.add(r.index, r.outcome, r.time_to_converge);
                 count += r.failed_solves as u64;
                 with += u64::from(r.failed_solves > 0);
             }
@@ -493,6 +595,7 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
             Err(e) => return fail(e, 1),
         }
     }
+    common.annotate(&mut contenders);
     let out = json!({"scenario": name, "starts": args.start.starts, "contenders": contenders,
                      "interrupted": interrupted});
     let path = match outdir
@@ -516,14 +619,21 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
     let mut s = format!("{name}: {} starts\n", args.start.starts);
     let _ = writeln!(
         s,
-        "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>12}",
-        "controller", "converged", "left_fov", "behind", "time_limit", "failed", "median t [s]"
+        "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>12} {:>16}",
+        "controller",
+        "converged",
+        "left_fov",
+        "behind",
+        "time_limit",
+        "failed",
+        "median t [s]",
+        "where all conv."
     );
     for c in &contenders {
         let o = &c["outcomes"];
         let _ = writeln!(
             s,
-            "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>12}",
+            "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>12} {:>16}",
             c["controller"].as_str().unwrap_or(""),
             o["converged"].as_u64().unwrap_or(0),
             o["left_fov"].as_u64().unwrap_or(0),
@@ -532,7 +642,16 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
             o["integration_failed"].as_u64().unwrap_or(0),
             c["time_to_converge"]["p50"]
                 .as_f64()
+                .map_or("-".into(), |t| format!("{t:.3}")),
+            c["time_to_converge_common"]["p50"]
+                .as_f64()
                 .map_or("-".into(), |t| format!("{t:.3}"))
+        );
+    }
+    if let Some((n, _)) = common.medians() {
+        let _ = writeln!(
+            s,
+            "(where all conv.: the median over the {n} starts every controller converged from)"
         );
     }
     if interrupted {
@@ -540,4 +659,33 @@ pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
     }
     let _ = writeln!(s, "\nwrote:\n  {}", path.display());
     finish(&s, done)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_common_median_is_over_the_starts_every_controller_converged_from() {
+        let mut c = CommonStarts::new(5);
+        c.begin();
+        for (i, t) in [1.0, 2.0, 3.0, 4.0, 5.0].into_iter().enumerate() {
+            c.add(i, Outcome::Converged, Some(t));
+        }
+        c.begin();
+        c.add(0, Outcome::LeftFov, Some(0.5));
+        for (i, t) in [(1, 9.0), (2, 7.0), (4, 8.0)] {
+            c.add(i, Outcome::Converged, Some(t));
+        }
+        // Starts 1, 2 and 4: medians 3 (of 2, 3, 5) and 8 (of 9, 7, 8).
+        assert_eq!(c.medians(), Some((3, vec![Some(3.0), Some(8.0)])));
+        c.begin();
+        c.add(1, Outcome::Converged, Some(1.0));
+        c.add(4, Outcome::Converged, Some(2.0));
+        // Starts 1 and 4: the mean of the two middle times.
+        assert_eq!(c.medians(), Some((2, vec![Some(3.5), Some(8.5), Some(1.5)])));
+        c.begin();
+        assert_eq!(c.medians(), Some((0, vec![None; 4])));
+        assert_eq!(CommonStarts::new(MAX_COMMON_STARTS + 1).medians(), None);
+    }
 }
