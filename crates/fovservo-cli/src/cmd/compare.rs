@@ -106,8 +106,8 @@ impl CommonStarts {
     }
 
     /// The starts every controller converged from, and each controller's
-    /// median time over them (the mean of the two middle times for an even
-    /// count); `None` when the starts were too many to keep.
+    /// median time over them (the ⌈n/2⌉-th smallest, as the other
+    /// columns' medians); `None` when the starts were too many to keep.
     fn medians(&self) -> Option<(usize, Vec<Option<f64>>)> {
         if !self.kept() {
             return None;
@@ -122,13 +122,7 @@ impl CommonStarts {
                 let mut t: Vec<f64> = common.iter().map(|&i| c[i]).collect();
                 t.sort_by(f64::total_cmp);
                 let n = t.len();
-                (n > 0).then(|| {
-                    if n % 2 == 1 {
-                        t[n / 2]
-                    } else {
-                        0.5 * (t[n / 2 - 1] + t[n / 2])
-                    }
-                })
+                (n > 0).then(|| t[(n - 1) / 2])
             })
             .collect();
         Some((common.len(), medians))
@@ -682,8 +676,8 @@ mod tests {
         c.begin();
         c.add(1, Outcome::Converged, Some(1.0));
         c.add(4, Outcome::Converged, Some(2.0));
-        // Starts 1 and 4: the mean of the two middle times.
-        assert_eq!(c.medians(), Some((2, vec![Some(3.5), Some(8.5), Some(1.5)])));
+        // Starts 1 and 4: the lower of the two middle times (⌈n/2⌉-th).
+        assert_eq!(c.medians(), Some((2, vec![Some(2.0), Some(8.0), Some(1.0)])));
         c.begin();
         assert_eq!(c.medians(), Some((0, vec![None; 4])));
         assert_eq!(CommonStarts::new(MAX_COMMON_STARTS + 1).medians(), None);
