@@ -690,7 +690,7 @@ where
                 csv.push('\n');
             }
         });
-        (r, summary, csv, tally)
+        (r.map_err(|e| e.to_string()), summary, csv, tally)
     })
 }
 

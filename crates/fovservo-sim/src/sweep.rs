@@ -1221,13 +1221,41 @@ impl<R: SweepRow> Summary<R> {
     }
 }
 
+/// Why a start of a sweep could not be run (an outcome of a run, such as a
+/// FOV exit or a failed integration, is a row, not an error).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StartError {
+    /// The start is not seen by both cameras of the true rig.
+    #[error("start {index}: {error}")]
+    Unseen {
+        /// The start's index.
+        index: usize,
+        /// Why it is not seen.
+        error: fovservo::Unseen,
+    },
+    /// The run could not be carried out (a bad start, an interrupt).
+    #[error("start {index}: {error}")]
+    Run {
+        /// The start's index.
+        index: usize,
+        /// Why.
+        error: RunError,
+    },
+}
+
+impl From<StartError> for String {
+    fn from(e: StartError) -> Self {
+        e.to_string()
+    }
+}
+
 /// What a sweep runs a start on: the closed loop of either rig.
 pub trait SweepLoop<const N: usize>: Sync {
     /// The start's image on the true rig.
     ///
     /// # Errors
     /// The point is not seen.
-    fn image(&self, x: VecN<N>) -> Result<VecN<N>, String>;
+    fn image(&self, x: VecN<N>) -> Result<VecN<N>, fovservo::Unseen>;
     /// The goal image y* on the true rig.
     fn goal_image(&self) -> VecN<N>;
     /// Runs one start without a trace.
@@ -1238,8 +1266,8 @@ pub trait SweepLoop<const N: usize>: Sync {
 }
 
 impl SweepLoop<2> for AnyLoop {
-    fn image(&self, x: Vec2) -> Result<Vec2, String> {
-        self.rig().image(x).map_err(|e| e.to_string())
+    fn image(&self, x: Vec2) -> Result<Vec2, fovservo::Unseen> {
+        self.rig().image(x)
     }
     fn goal_image(&self) -> Vec2 {
         match self {
@@ -1253,8 +1281,8 @@ impl SweepLoop<2> for AnyLoop {
 }
 
 impl SweepLoop<3> for StereoLoop {
-    fn image(&self, x: Vec3) -> Result<Vec3, String> {
-        self.truth.rig().image(x).map_err(|e| e.to_string())
+    fn image(&self, x: Vec3) -> Result<Vec3, fovservo::Unseen> {
+        self.truth.rig().image(x)
     }
     fn goal_image(&self) -> Vec3 {
         self.truth.image_nf().goal()
@@ -1276,7 +1304,7 @@ pub fn run<L: SweepLoop<N>, S: SweepSpace<N> + Sync, const N: usize>(
     range: std::ops::Range<usize>,
     stop: &AtomicBool,
     on_rows: impl FnMut(&[Row<N>], usize),
-) -> Result<bool, String> {
+) -> Result<bool, StartError> {
     let goal_image = lp.goal_image();
     run_indexed(
         range,
@@ -1285,8 +1313,12 @@ pub fn run<L: SweepLoop<N>, S: SweepSpace<N> + Sync, const N: usize>(
             let Some(start) = starts.start(i) else {
                 return Ok(None);
             };
-            let image = lp.image(start.point)?;
-            let r = lp.run_start(start).map_err(|e| format!("start {i}: {e}"))?;
+            let image = lp
+                .image(start.point)
+                .map_err(|error| StartError::Unseen { index: i, error })?;
+            let r = lp
+                .run_start(start)
+                .map_err(|error| StartError::Run { index: i, error })?;
             Ok(Some(Row::from_run(i, start, image, goal_image, &r)))
         },
         on_rows,
@@ -1303,7 +1335,7 @@ pub fn summarize<L: SweepLoop<N>, S: SweepSpace<N> + Sync, const N: usize>(
     starts: &Starts<'_, S, N>,
     range: std::ops::Range<usize>,
     stop: &AtomicBool,
-) -> Result<(Summary<Row<N>>, bool), String> {
+) -> Result<(Summary<Row<N>>, bool), StartError> {
     let mut summary = Summary::default();
     let stopped = run(lp, starts, range, stop, |rows, _| {
         rows.iter().for_each(|r| summary.add(r))
@@ -1316,12 +1348,12 @@ pub fn summarize<L: SweepLoop<N>, S: SweepSpace<N> + Sync, const N: usize>(
 ///
 /// # Errors
 /// The first error of `run_one`.
-pub fn run_indexed<R: Send>(
+pub fn run_indexed<R: Send, E: Send>(
     range: std::ops::Range<usize>,
     stop: &AtomicBool,
-    run_one: impl Fn(usize) -> Result<Option<R>, String> + Sync,
+    run_one: impl Fn(usize) -> Result<Option<R>, E> + Sync,
     mut on_rows: impl FnMut(&[R], usize),
-) -> Result<bool, String> {
+) -> Result<bool, E> {
     const CHUNK: usize = 2048;
     let mut next = range.start;
     while next < range.end {
@@ -1329,7 +1361,7 @@ pub fn run_indexed<R: Send>(
             return Ok(true);
         }
         let end = (next + CHUNK).min(range.end);
-        let results: Vec<Result<Option<R>, String>> = (next..end).into_par_iter().map(&run_one).collect();
+        let results: Vec<Result<Option<R>, E>> = (next..end).into_par_iter().map(&run_one).collect();
         if stop.load(Ordering::Relaxed) {
             // Runs stopped part-way return an error: keep the whole prefix
             // of the chunk, so that the rows written stay contiguous.
@@ -1339,7 +1371,7 @@ pub fn run_indexed<R: Send>(
             on_rows(&rows, n);
             return Ok(true);
         }
-        let rows: Result<Vec<Option<R>>, String> = results.into_iter().collect();
+        let rows: Result<Vec<Option<R>>, E> = results.into_iter().collect();
         let rows: Vec<R> = rows?.into_iter().flatten().collect();
         on_rows(&rows, end - next);
         next = end;

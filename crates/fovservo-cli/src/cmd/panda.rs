@@ -20,7 +20,7 @@ use fovservo_sim::arm::servo::{Gains, PandaServo};
 use fovservo_sim::arm::sim::{sweep, Camera, PandaOutcome, PandaRun, RunSettings, StartSpace};
 use fovservo_sim::closed_loop::{RunResult, Sample};
 use fovservo_sim::sweep::{
-    parse_layout, run_indexed, Layout, Row, Space, StartSpec, Starts, Summary, SweepLoop,
+    parse_layout, run_indexed, Layout, Row, Space, StartError, StartSpec, Starts, Summary, SweepLoop,
 };
 use serde_json::{json, Value};
 
@@ -534,15 +534,19 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
         let mut summary: Summary<Row<3>> = Summary::default();
         let (mut solves, mut with, mut singular) = (0u64, 0u64, 0u64);
         let (mut min_sigma, mut min_px) = (f64::INFINITY, f64::INFINITY);
-        let r = run_indexed(
+        let r: Result<bool, StartError> = run_indexed(
             0..starts.count(),
             stop,
             |i| {
                 let Some(start) = starts.start(i) else {
                     return Ok(None);
                 };
-                let image = lp.image(start.point)?;
-                let (r, _, panda) = lp.run_traced(start, 0.0).map_err(|e| format!("start {i}: {e}"))?;
+                let image = lp
+                    .image(start.point)
+                    .map_err(|error| StartError::Unseen { index: i, error })?;
+                let (r, _, panda) = lp
+                    .run_traced(start, 0.0)
+                    .map_err(|error| StartError::Run { index: i, error })?;
                 Ok(Some((Row::from_run(i, start, image, goal_image, &r), panda)))
             },
             |rows, _| {

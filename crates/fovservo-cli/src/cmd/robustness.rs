@@ -130,7 +130,8 @@ fn planar_points(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (Stri
         for c in list.iter().filter(|c| in_robustness(c.law.name())) {
             let csim = with_law(&sim, c.law, false);
             let lp = csim.closed_loop();
-            let (s, stopped) = sweep::summarize(&lp, &starts, 0..starts.count(), stop).map_err(|e| (e, 1))?;
+            let (s, stopped) =
+                sweep::summarize(&lp, &starts, 0..starts.count(), stop).map_err(|e| (e.to_string(), 1))?;
             if stopped {
                 return Ok(points);
             }
@@ -327,7 +328,7 @@ pub(crate) fn stereo_points(
                 0..starts.count(),
                 crate::cmd::sweep::stop_on_interrupt(),
             )
-            .map_err(|e| (e, 1))?;
+            .map_err(|e| (e.to_string(), 1))?;
             if stopped {
                 return Ok(points);
             }

@@ -290,8 +290,8 @@ fn crossed_limit<C: CameraMap<3>>(rig: &C, x: Vec3) -> FovLimit {
 }
 
 impl SweepLoop<3> for PandaLoop<'_> {
-    fn image(&self, x: Vec3) -> Result<Vec3, String> {
-        self.servo.pullback.rig().image(x).map_err(|e| e.to_string())
+    fn image(&self, x: Vec3) -> Result<Vec3, fovservo::Unseen> {
+        self.servo.pullback.rig().image(x)
     }
 
     fn goal_image(&self) -> Vec3 {
