@@ -40,10 +40,19 @@ fn panda_presets_are_listed_shown_and_refused_where_a_toml_is_needed() {
             "{text}"
         );
         // A command that takes TOML scenarios only points to the Panda's.
-        let out = fovservo(&["robustness", name, "--error", "focal"], &dir);
-        assert_eq!(out.status.code(), Some(2));
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(err.contains(&format!("fovservo compare {name}")), "{err}");
+        for args in [
+            vec!["robustness", name, "--error", "focal"],
+            vec!["check-rig", name],
+            vec!["eval", name],
+        ] {
+            let out = fovservo(&args, &dir);
+            assert_eq!(out.status.code(), Some(2), "{args:?}");
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(
+                err.contains(&format!("fovservo compare {name}")),
+                "{args:?}: {err}"
+            );
+        }
         let out = fovservo(&["compare", name, "--set", "controller.alpha=5"], &dir);
         assert_eq!(out.status.code(), Some(2));
         assert!(String::from_utf8_lossy(&out.stderr).contains("--set controller.alpha=5"));
@@ -51,6 +60,18 @@ fn panda_presets_are_listed_shown_and_refused_where_a_toml_is_needed() {
         assert_eq!(out.status.code(), Some(2));
         assert!(String::from_utf8_lossy(&out.stderr).contains("--max-speed 0.5"));
     }
+}
+
+#[test]
+fn a_misspelt_preset_lists_the_panda_presets_too() {
+    let dir = scratch("misspelt");
+    let out = fovservo(&["simulate", "panda-stero"], &dir);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("paper-case1") && err.contains("panda-stereo-sampled"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -103,6 +103,9 @@ struct Checked {
 
 /// Runs `fovservo check-rig`.
 pub fn run(args: Args) -> ExitCode {
+    if crate::cmd::panda::is_preset(&args.scenario) && !std::path::Path::new(&args.scenario).exists() {
+        return fail(crate::cmd::panda::not_a_scenario(&args.scenario), EXIT_INVALID);
+    }
     let file = match read_file(&args.scenario) {
         Ok(f) => f,
         Err(e) => return fail(e, EXIT_INVALID),

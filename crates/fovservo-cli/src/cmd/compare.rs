@@ -354,8 +354,11 @@ pub fn run(args: Args) -> ExitCode {
         if args.shield_classical { " --shield-classical" } else { "" },
         args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
     );
-    let _ = writeln!(md, "| controller | converged % | left FOV % | behind camera % | time limit % | integration failed % | time to converge, median [s] | median where all converged [s] | 95th pct [s] | largest FOV margin lost | path ratio, median | certified starts | exits among certified | failed solves |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| controller | starts | converged % | left FOV % | behind camera % | time limit % | integration failed % | time to converge, median [s] | median where all converged [s] | 95th pct [s] | largest FOV margin lost | path ratio, median | certified starts | exits among certified | failed solves |");
+    let _ = writeln!(
+        md,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for v in &results {
         let cert = &v["certificate"];
         let certified = cert["held"].as_u64().unwrap_or(0) + cert["failed"].as_u64().unwrap_or(0);
@@ -374,8 +377,14 @@ pub fn run(args: Args) -> ExitCode {
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} | {} |",
+            "| {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} | {} |",
             v["name"].as_str().unwrap_or(""),
+            if v["interrupted"].as_bool() == Some(true) {
+                " (interrupted)"
+            } else {
+                ""
+            },
+            v["total"],
             pct(v, "converged"),
             pct(v, "left_fov"),
             pct(v, "behind_camera"),

@@ -426,6 +426,9 @@ const MAX_LINE: usize = 1 << 20;
 /// gets each answer at once, while a file piped in is still written in
 /// large blocks.
 pub fn run(args: Args) -> ExitCode {
+    if crate::cmd::panda::is_preset(&args.scenario) && !std::path::Path::new(&args.scenario).exists() {
+        return fail(crate::cmd::panda::not_a_scenario(&args.scenario), EXIT_INVALID);
+    }
     if crate::output::stdout_was_closed() {
         return fail(
             "stdout is closed, so the answers would be lost; redirect it (>/dev/null to discard them)",

@@ -166,7 +166,7 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
         String::new()
     } else {
         format!(
-            "{}: {} runs, {} converged ({:.1} %), {} FOV exits, {} timeouts, {} singular (σ_min(J) below {} m/rad); min FOV margin {:.2} px; median time to goal {:.2} s; written to {}",
+            "{}: {} runs, {} converged ({:.1} %), {} FOV exits, {} timeouts, {} singular (σ_min(J) below {} m/rad); min FOV margin {:.2} px; median time to goal {:.2} s; written to {}\n",
             args.scenario,
             s.runs,
             s.converged,

@@ -74,7 +74,7 @@ pub struct StartArgs {
     /// Uniform in `task` space or in `image` space (triangulated).
     #[arg(long, default_value = "task", value_parser = ["task", "image"])]
     pub space: String,
-    /// Give each start a random velocity up to this speed \[m/s\] (second-order plants).
+    /// Give each start a random velocity up to this speed, in m/s (second-order plants).
     #[arg(long, default_value_t = 0.0)]
     pub max_speed: f64,
 }

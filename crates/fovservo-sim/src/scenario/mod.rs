@@ -269,8 +269,9 @@ pub fn source_of(name_or_path: &str) -> Result<String, ScenarioError> {
                 return Err(ScenarioError::new(
                     "",
                     format!(
-                        "no scenario {name_or_path:?}: no such file, and no preset of that name; the presets are: {}",
-                        presets::names().join(", ")
+                        "no scenario {name_or_path:?}: no such file, and no preset of that name; the presets are: {}; and the Panda presets (simulate, compare, sweep only): {}",
+                        presets::names().join(", "),
+                        crate::arm::preset::PRESETS.join(", ")
                     ),
                 ));
             }
