@@ -888,6 +888,7 @@ fn compare<'py>(
             let starts_gen = Starts::new(&sim.model, spec);
             let name = sc.file.name.clone().unwrap_or_else(|| "scenario".into());
             let mut results = Vec::new();
+            let mut csvs = Vec::new();
             for c in &list {
                 let csim = with_law(&sim, c.law, shield_classical);
                 let lp = csim.closed_loop();
@@ -908,7 +909,9 @@ fn compare<'py>(
                 tally.annotate(&mut entry, c.fallback);
                 results.push(entry);
                 rows.set_item(c.law.name(), csv_columns(py, &csv)?)?;
+                csvs.push(csv);
             }
+            annotate_common::<2>(&csvs, starts_gen.count(), &mut results)?;
             json!({
                 "fovservo": env!("CARGO_PKG_VERSION"),
                 "scenario": name,
@@ -934,6 +937,7 @@ fn compare<'py>(
                     .collect();
             let starts_gen = Starts::new(&sc.model, spec);
             let mut list = Vec::new();
+            let mut csvs = Vec::new();
             for law in laws {
                 let lp = StereoLoop {
                     law,
@@ -945,13 +949,35 @@ fn compare<'py>(
                 j["controller"] = json!(law.name());
                 list.push(j);
                 rows.set_item(law.name(), csv_columns(py, &csv)?)?;
+                csvs.push(csv);
             }
+            annotate_common::<3>(&csvs, starts_gen.count(), &mut list)?;
             json!({"scenario": sc.name(), "starts": starts, "contenders": list})
         }
     };
     let d = json_loads(py, &report.to_string())?.cast_into::<PyDict>()?;
     d.set_item("rows", rows)?;
     Ok(d)
+}
+
+/// `compare`'s median time over the starts every controller converged from
+/// (`time_to_converge_common`), from each controller's `starts.csv` text.
+fn annotate_common<const N: usize>(
+    csvs: &[String],
+    starts: usize,
+    entries: &mut [serde_json::Value],
+) -> PyResult<()> {
+    let mut common = cli_compare::CommonStarts::new(starts);
+    for csv in csvs {
+        common.begin();
+        for line in csv.lines().skip(1) {
+            let row = fovservo_sim::sweep::Row::<N>::from_csv(line)
+                .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+            common.add(row.index, row.outcome, row.time_to_converge);
+        }
+    }
+    common.annotate(entries);
+    Ok(())
 }
 
 /// The names of the built-in presets.

@@ -62,20 +62,21 @@ fn num(v: &Value) -> String {
 /// The most starts for which `compare` keeps every start's time to
 /// converge (8 bytes a start and controller) to give the median over the
 /// starts every controller converged from.
-const MAX_COMMON_STARTS: usize = 1_000_000;
+pub const MAX_COMMON_STARTS: usize = 1_000_000;
 
 /// Each controller's time to converge by start, for a like-for-like time to
 /// goal: the median over the starts from which *every* controller
 /// converged (the per-controller median is over different sets of starts
 /// when one law converges from fewer).
-struct CommonStarts {
+pub struct CommonStarts {
     /// Per controller, per start: the time to converge, NaN when it did not.
     times: Vec<Vec<f64>>,
     starts: usize,
 }
 
 impl CommonStarts {
-    fn new(starts: usize) -> Self {
+    /// For `starts` starts (kept up to [`MAX_COMMON_STARTS`]).
+    pub fn new(starts: usize) -> Self {
         Self {
             times: Vec::new(),
             starts,
@@ -83,19 +84,19 @@ impl CommonStarts {
     }
 
     /// Whether the starts are few enough to be kept.
-    fn kept(&self) -> bool {
+    pub fn kept(&self) -> bool {
         self.starts <= MAX_COMMON_STARTS
     }
 
     /// A new controller's column.
-    fn begin(&mut self) {
+    pub fn begin(&mut self) {
         if self.kept() {
             self.times.push(vec![f64::NAN; self.starts]);
         }
     }
 
     /// A start of the current controller.
-    fn add(&mut self, index: usize, outcome: Outcome, time_to_converge: Option<f64>) {
+    pub fn add(&mut self, index: usize, outcome: Outcome, time_to_converge: Option<f64>) {
         let t = match (outcome, time_to_converge) {
             (Outcome::Converged, Some(t)) => t,
             _ => return,
@@ -108,7 +109,7 @@ impl CommonStarts {
     /// The starts every controller converged from, and each controller's
     /// median time over them (the ⌈n/2⌉-th smallest, as the other
     /// columns' medians); `None` when the starts were too many to keep.
-    fn medians(&self) -> Option<(usize, Vec<Option<f64>>)> {
+    pub fn medians(&self) -> Option<(usize, Vec<Option<f64>>)> {
         if !self.kept() {
             return None;
         }
@@ -129,7 +130,7 @@ impl CommonStarts {
     }
 
     /// Adds `time_to_converge_common` to each controller's JSON entry.
-    fn annotate(&self, entries: &mut [Value]) {
+    pub fn annotate(&self, entries: &mut [Value]) {
         let Some((n, medians)) = self.medians() else {
             for e in entries.iter_mut() {
                 e["time_to_converge_common"] = json!({"starts": null, "p50": null,
