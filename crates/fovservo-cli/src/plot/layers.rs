@@ -131,6 +131,18 @@ where
             labels.push(r.label);
         }
     }
+    let point_groups: Vec<Vec<&[Vec2]>> = labels
+        .iter()
+        .map(|l| {
+            runs.iter()
+                .filter(|r| r.label == *l)
+                .map(|r| r.points.as_slice())
+                .collect()
+        })
+        .collect();
+    let repeated = super::style::repeats(&point_groups, |a, b| {
+        super::style::same_to_plot(a[0], b[0]) && super::style::same_to_plot(a[1], b[1])
+    });
     let mut numbered = 0usize;
     for (gk, label) in labels.iter().enumerate() {
         let group: Vec<&PathRun> = runs.iter().filter(|r| r.label == *label).collect();
@@ -159,11 +171,7 @@ where
             end_marker(chart, s, Vec2::new(last.0, last.1), r.outcome, color)?;
         }
         let base = group.first().map_or(BLACK, |r| r.color);
-        let text = if n > 1 {
-            format!("{label} ({n} runs, dark to light)")
-        } else {
-            (*label).to_string()
-        };
+        let text = super::style::runs_key(label, n, "dark to light", repeated[gk].map(|j| labels[j]));
         keys.push(Key::new(
             Glyph::Line(base, super::style::group_width(gk).round().max(1.0) as u32, false),
             text,

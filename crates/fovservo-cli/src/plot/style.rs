@@ -153,17 +153,19 @@ pub const OKABE_ITO: [RGBColor; 7] = [
 ];
 
 /// One colour per controller, the same in every plot: NF laws blue and
-/// green, the classical ones vermilion, purple and orange, CBF-QP sky blue
-/// and MPC grey. Names that are
-/// not a law's take the remaining colours by `index`.
+/// green, the classical ones vermilion, purple and sky blue, CBF-QP orange
+/// and MPC grey. CBF-QP is not sky blue because it shares compare's
+/// first-order plots with the first-order NF law, whose lighter runs tend
+/// to sky blue. Names that are not a law's take the remaining colours by
+/// `index`.
 pub fn color_for(name: &str, index: usize) -> RGBColor {
     match name {
         "nf-first-order" | "nf-first" | "nf" => OKABE_ITO[0],
         "nf-second-order" | "nf-second" => OKABE_ITO[2],
         "classical-velocity" | "classical" => OKABE_ITO[1],
         "classical-pd" => OKABE_ITO[3],
-        "classical-ct" => OKABE_ITO[4],
-        "cbf-qp" => OKABE_ITO[5],
+        "classical-ct" => OKABE_ITO[5],
+        "cbf-qp" => OKABE_ITO[4],
         "mpc" => OKABE_ITO[6],
         _ if name.starts_with("nf") => OKABE_ITO[0],
         _ => OKABE_ITO[5 + index % 2],
@@ -186,7 +188,48 @@ pub fn run_shade(base: RGBColor, i: usize, n: usize) -> RGBColor {
 /// appearance): later ones thinner, so that a controller whose runs
 /// coincide with an earlier one's shows as a core line inside it.
 pub fn group_width(k: usize) -> f64 {
-    [2.6, 1.6, 1.0, 0.8].get(k).copied().unwrap_or(0.8)
+    [3.4, 2.3, 1.5, 0.9, 0.6].get(k).copied().unwrap_or(0.6)
+}
+
+/// For each controller's runs (in the order drawn), the first earlier
+/// controller whose runs they repeat: as many runs, each with as many
+/// points, and every point `same` as the earlier run's. Such runs are drawn
+/// inside the earlier ones, and the key says so, since a reader would
+/// otherwise look for lines that are hidden.
+pub fn repeats<P>(groups: &[Vec<&[P]>], same: impl Fn(&P, &P) -> bool) -> Vec<Option<usize>> {
+    let equal = |a: &Vec<&[P]>, b: &Vec<&[P]>| {
+        !a.is_empty()
+            && a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| x.len() == y.len() && x.iter().zip(y.iter()).all(|(p, q)| same(p, q)))
+    };
+    groups
+        .iter()
+        .enumerate()
+        .map(|(k, g)| (0..k).find(|&j| equal(&groups[j], g)))
+        .collect()
+}
+
+/// Whether two numbers agree to plotting precision (a millionth, relative).
+pub fn same_to_plot(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-6 * (1.0 + a.abs().max(b.abs()))
+}
+
+/// The key text of a controller's runs: the label, the run count and, when
+/// it repeats an earlier controller's runs, which one.
+pub fn runs_key(label: &str, n: usize, order: &str, repeats: Option<&str>) -> String {
+    let runs = if n > 1 {
+        format!("{n} runs, {order}")
+    } else {
+        String::new()
+    };
+    match (repeats, runs.is_empty()) {
+        (Some(r), true) => format!("{label} (the same run as {r}'s, drawn inside it)"),
+        (Some(r), false) => format!("{label} ({runs}; the same runs as {r}'s, drawn inside them)"),
+        (None, false) => format!("{label} ({runs})"),
+        (None, true) => label.to_string(),
+    }
 }
 
 /// Light grey of level sets and guides.
@@ -706,6 +749,22 @@ pub fn thin<T: Copy>(v: &[T], max: usize) -> Vec<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn runs_that_repeat_an_earlier_controllers_are_named_in_the_key() {
+        let a: [&[f64]; 2] = [&[0.0, 1.0, 2.0], &[5.0, 4.0]];
+        let b: [&[f64]; 2] = [&[0.0, 1.0, 2.0], &[5.0, 4.0 + 1e-9]];
+        let c: [&[f64]; 2] = [&[0.0, 1.0, 2.0], &[5.0, 4.1]];
+        let d: [&[f64]; 1] = [&[0.0, 1.0, 2.0]];
+        let groups = vec![a.to_vec(), b.to_vec(), c.to_vec(), d.to_vec()];
+        let r = repeats(&groups, |x, y| same_to_plot(*x, *y));
+        assert_eq!(r, vec![None, Some(0), None, None]);
+        assert_eq!(
+            runs_key("cbf-qp", 2, "dark to light", Some("classical-velocity")),
+            "cbf-qp (2 runs, dark to light; the same runs as classical-velocity's, drawn inside them)"
+        );
+        assert_eq!(runs_key("mpc", 1, "dark to light", None), "mpc");
+    }
 
     #[test]
     fn tick_precision_follows_spacing() {

@@ -292,6 +292,22 @@ where
     }
     // The key: one line per controller, then what the line styles mean.
     let mut keys = vec![Key::new(Glyph::None, "Runs")];
+    let row_groups: Vec<Vec<&[TimeRow]>> = groups
+        .iter()
+        .map(|g| {
+            series
+                .iter()
+                .filter(|t| t.label == *g)
+                .map(|t| t.rows.as_slice())
+                .collect()
+        })
+        .collect();
+    let repeated = style::repeats(&row_groups, |a, b| {
+        style::same_to_plot(a.t, b.t)
+            && style::same_to_plot(a.image_error, b.image_error)
+            && style::same_to_plot(a.margin, b.margin)
+            && style::same_to_plot(a.command, b.command)
+    });
     let mut seen: Vec<&str> = Vec::new();
     for t in series {
         if seen.contains(&t.label.as_str()) {
@@ -299,12 +315,9 @@ where
         }
         seen.push(&t.label);
         let n = series.iter().filter(|u| u.label == t.label).count();
-        let text = if n > 1 {
-            format!("{} ({n} runs, dark to light = start 0 to {})", t.label, n - 1)
-        } else {
-            t.label.clone()
-        };
         let k = groups.iter().position(|g| *g == t.label).unwrap_or(0);
+        let order = format!("dark to light = start 0 to {}", n.saturating_sub(1));
+        let text = style::runs_key(&t.label, n, &order, repeated[k].map(|j| groups[j]));
         keys.push(Key::new(
             Glyph::Line(t.color, style::group_width(k).round().max(1.0) as u32, false),
             text,
