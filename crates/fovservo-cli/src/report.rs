@@ -202,7 +202,7 @@ pub fn table(runs: &[Run], sim: &Simulation) -> String {
       (outcome integration_failed).\n\
 min margin: the image's smallest distance to a field-of-view limit over the run, in normalised\n\
       image units (pixels / focal length; 0 = on the edge).\n\
-path ratio: length of the path / straight distance from start to goal (1 = a straight line).\n\
+path ratio: length of the path / straight distance between its ends, start and where the run ended (1 = a straight line).\n\
 final error: ‖y − y*‖ at the end, normalised image units.\n",
         crate::human::sci(sim.settings.goal_tolerance, 1),
         crate::human::num(sim.settings.t_end),

@@ -321,7 +321,7 @@ pub struct Row<const N: usize = 2> {
     pub min_margin: f64,
     /// Smallest 1 − φ (None where φ was undefined).
     pub min_one_minus_phi: Option<f64>,
-    /// Path length / straight-line distance.
+    /// Path length / straight-line distance between the path's ends (≥ 1).
     pub path_ratio: f64,
     /// Energy certificate at the start (NF second order).
     pub certificate_held: Option<bool>,

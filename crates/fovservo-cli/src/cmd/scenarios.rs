@@ -27,13 +27,20 @@ enum Action {
 pub fn run(args: Args) -> ExitCode {
     let text = match args.action {
         None => {
+            let mut rows: Vec<(&str, String)> = presets::names()
+                .iter()
+                .map(|&name| (name, presets::description(name).unwrap_or_default()))
+                .collect();
+            rows.extend(
+                crate::cmd::panda::DESCRIPTIONS
+                    .iter()
+                    .map(|&(n, d)| (n, d.to_string())),
+            );
+            // The names' column as wide as the longest name.
+            let w = rows.iter().map(|(n, _)| n.chars().count()).max().unwrap_or(0);
             let mut s = String::from("Built-in scenarios (fovservo scenarios show NAME prints one):\n");
-            for name in presets::names() {
-                let d = presets::description(name).unwrap_or_default();
-                s.push_str(&format!("  {name:<18} {d}\n"));
-            }
-            for (name, d) in crate::cmd::panda::DESCRIPTIONS {
-                s.push_str(&format!("  {name:<18} {d}\n"));
+            for (name, d) in rows {
+                s.push_str(&format!("  {name:<w$} {d}\n"));
             }
             s
         }

@@ -503,7 +503,11 @@ fn stereo_plots(
     let trajectories: Vec<StereoTrajectory> = traces
         .iter()
         .map(|(t, o)| StereoTrajectory {
-            label: format!("{law} ({} of {total} starts)", traces.len()),
+            label: if traces.len() as u64 == total {
+                format!("{law} (all {total} starts)")
+            } else {
+                format!("{law} (the first {} of the sweep's {total} starts)", traces.len())
+            },
             color: crate::plot::color_for(law, 0),
             samples: t,
             outcome: *o,

@@ -156,8 +156,12 @@ where
             keys.push(Key::new(Glyph::None, "Runs"));
             if drawn.len() < runs.len() {
                 keys.push(Key::new(
-                    Glyph::None,
-                    format!("showing {} of {} runs", drawn.len(), runs.len()),
+                    Glyph::Note,
+                    format!(
+                        "{} of the {} runs simulated are drawn: those that did not converge, and others evenly spread",
+                        drawn.len(),
+                        runs.len()
+                    ),
                 ));
             }
             let mut seen: Vec<String> = Vec::new();

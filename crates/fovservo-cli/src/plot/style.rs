@@ -152,9 +152,13 @@ pub const OKABE_ITO: [RGBColor; 7] = [
                              // level sets' and guides' light grey, GUIDE)
 ];
 
+/// Wine red for MPC: not a grey, so that it is not read as one of the
+/// scene's edges and guides.
+pub const MPC: RGBColor = RGBColor(136, 34, 85);
+
 /// One colour per controller, the same in every plot: NF laws blue and
 /// green, the classical ones vermilion, purple and sky blue, CBF-QP orange
-/// and MPC grey. CBF-QP is not sky blue because it shares compare's
+/// and MPC wine red ([`MPC`]). CBF-QP is not sky blue because it shares compare's
 /// first-order plots with the first-order NF law, whose lighter runs tend
 /// to sky blue. Names that are not a law's take the remaining colours by
 /// `index`.
@@ -166,7 +170,7 @@ pub fn color_for(name: &str, index: usize) -> RGBColor {
         "classical-pd" => OKABE_ITO[3],
         "classical-ct" => OKABE_ITO[5],
         "cbf-qp" => OKABE_ITO[4],
-        "mpc" => OKABE_ITO[6],
+        "mpc" => MPC,
         _ if name.starts_with("nf") => OKABE_ITO[0],
         _ => OKABE_ITO[5 + index % 2],
     }
@@ -188,7 +192,7 @@ pub fn run_shade(base: RGBColor, i: usize, n: usize) -> RGBColor {
 /// appearance): later ones thinner, so that a controller whose runs
 /// coincide with an earlier one's shows as a core line inside it.
 pub fn group_width(k: usize) -> f64 {
-    [3.4, 2.3, 1.5, 0.9, 0.6].get(k).copied().unwrap_or(0.6)
+    [2.6, 1.7, 1.1, 0.7, 0.5].get(k).copied().unwrap_or(0.5)
 }
 
 /// For each controller's runs (in the order drawn), the first earlier

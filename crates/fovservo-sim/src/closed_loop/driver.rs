@@ -380,7 +380,10 @@ where
         metrics.max_row_disagreement_px = self.frames.max_row_disagreement;
         metrics.shield = self.frames.shield.finish();
         let goal_point = self.lp.truth.goal_point();
-        let straight = (start.point - goal_point).norm();
+        // Between the path's own ends: a run stops within the goal
+        // tolerance, short of the goal point, so a ratio to the goal's
+        // distance could fall below 1 for a straight path.
+        let straight = (self.last.x - start.point).norm();
         metrics.path_ratio = if straight > 0.0 {
             metrics.path_length / straight
         } else {

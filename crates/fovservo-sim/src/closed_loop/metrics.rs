@@ -22,7 +22,9 @@ pub struct Metrics {
     pub min_one_minus_phi: Option<f64>,
     /// Feature path length \[m\].
     pub path_length: f64,
-    /// Path length over the straight-line distance start → goal.
+    /// Path length over the straight-line distance between the path's ends
+    /// (start → where the run ended: within the goal tolerance when it
+    /// converged); ≥ 1, and 1 for a straight path.
     pub path_ratio: f64,
     /// Peak feature speed \[m/s\].
     pub peak_speed: f64,
