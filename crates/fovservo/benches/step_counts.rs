@@ -20,7 +20,7 @@ use std::hint::black_box;
 
 use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
 use fovservo::{
-    ChainNf, Classical, ClassicalJacobian, Error, FirstOrder, Fov, Mat2, Metric, NavigationFunction,
+    ChainNf, Classical, ClassicalJacobian, Error, FirstOrder, Form, Fov, Mat2, Metric, NavigationFunction,
     PointMass, Pullback, Rig, SecondOrder, Vec2,
 };
 use gungraun::{library_benchmark, library_benchmark_group, main};
@@ -36,6 +36,10 @@ struct Planar {
     classical: Classical,
     x: Vec2,
     v: Vec2,
+    /// The presets' chain (`paper-case1`, `case1-kinematic`): affine form, k = 1.5.
+    affine: Pullback<ChainNf<2>>,
+    /// `paper-case1`'s law: second order, barrier, shaping c = 8.
+    shaped: SecondOrder,
 }
 
 fn planar() -> Planar {
@@ -52,6 +56,24 @@ fn planar() -> Planar {
         classical: Classical::for_point(&rig, chain.goal(), 1.0, ClassicalJacobian::Current, None).unwrap(),
         x: Vec2::new(0.3, 3.0),
         v: Vec2::new(0.1, -0.2),
+        affine: Pullback::new(
+            rig,
+            ChainNf::<2>::with_form(
+                -0.5,
+                0.5,
+                &[0.0, 0.1, 0.0],
+                1.5,
+                Vec2::new(-0.1, 0.15),
+                Form::Affine,
+            )
+            .unwrap(),
+        )
+        .unwrap(),
+        shaped: SecondOrder::new(100.0, Mat2::identity() * 5.0, None)
+            .unwrap()
+            .with_barrier(true)
+            .with_shaping(8.0)
+            .unwrap(),
     }
 }
 
@@ -102,6 +124,21 @@ fn nf_second_order_point_mass(f: Planar) -> Result<Vec2, Error> {
 
 #[library_benchmark]
 #[bench::planar(setup = planar)]
+fn nf_first_order_identity_affine_k1_5(f: Planar) -> Result<Vec2, Error> {
+    black_box(f.identity.command(&f.affine, black_box(f.x)))
+}
+
+#[library_benchmark]
+#[bench::planar(setup = planar)]
+fn nf_second_order_paper_case1(f: Planar) -> Result<Vec2, Error> {
+    black_box(
+        f.shaped
+            .torque(&f.affine, &f.mass, black_box(f.x), black_box(f.v)),
+    )
+}
+
+#[library_benchmark]
+#[bench::planar(setup = planar)]
 fn classical_velocity(f: Planar) -> Result<Vec2, Error> {
     let (y, dc) = f.rig.image_and_jacobian(black_box(f.x))?;
     black_box(f.classical.velocity(y, dc))
@@ -126,6 +163,8 @@ library_benchmark_group!(
         nf_first_order_identity,
         nf_first_order_image,
         nf_second_order_point_mass,
+        nf_first_order_identity_affine_k1_5,
+        nf_second_order_paper_case1,
         classical_velocity,
         stereo_nf_first_order_image_barrier,
         stereo_classical_velocity

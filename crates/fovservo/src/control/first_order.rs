@@ -209,6 +209,7 @@ impl<const N: usize> FirstOrder<N> {
     ///
     /// # Errors
     /// [`Error::Singular`] for the image metric where `Dc` is singular.
+    #[inline(always)]
     pub fn command_from(&self, at: &PulledBack<N>) -> Result<VecN<N>, Error> {
         let direction = match self.metric {
             Metric::Identity => at.grad_task,
@@ -258,7 +259,7 @@ impl<const N: usize> FirstOrder<N> {
     ///
     /// # Errors
     /// As [`Pullback::evaluate`] and [`FirstOrder::command_from`].
-    #[inline]
+    #[inline(always)]
     pub fn command<F: NavigationFunction<N>, C: CameraMap<N>>(
         &self,
         phi: &Pullback<F, C, N>,

@@ -65,7 +65,7 @@
 
 use crate::error::{self, Error};
 use crate::math::{MatN, Real, VecN};
-use crate::nav::{check_finite, finish_hessian, Form, NavigationFunction};
+use crate::nav::{check_finite, finish_hessian, power, Form, NavigationFunction};
 #[cfg(not(feature = "std"))]
 #[allow(unused_imports)]
 use nalgebra::{ComplexField as _, RealField as _};
@@ -96,34 +96,10 @@ pub struct ChainNf<const N: usize> {
     /// ρ_0..ρ_N; only the first N + 1 entries are used.
     collars: [Real; CHAIN_MAX + 1],
     k: Real,
+    /// The forms of `γᵏ` and `S^{1/k}` for this k.
+    exponent: power::Exponent,
     goal: VecN<N>,
     form: Form,
-}
-
-/// Whether `k > 0` is a whole number below 2³¹, without a call: `fract`
-/// is a libm call on baseline x86-64 (no SSE4.1 rounding), and it sat on the
-/// NF's hot path twice.
-#[inline]
-fn whole(k: Real) -> bool {
-    k - Real::from(k as i32) == 0.0
-}
-
-/// `x^n` by squaring, inline: `powi` with an exponent known only at run
-/// time is a library call. The same multiplications as that call, in the
-/// same order, so the same bits.
-#[inline]
-fn powi(mut x: Real, mut n: u32) -> Real {
-    let mut r = 1.0;
-    loop {
-        if n & 1 == 1 {
-            r *= x;
-        }
-        n /= 2;
-        if n == 0 {
-            return r;
-        }
-        x *= x;
-    }
 }
 
 impl<const N: usize> ChainNf<N> {
@@ -207,6 +183,7 @@ impl<const N: usize> ChainNf<N> {
             upper,
             collars: stored,
             k,
+            exponent: power::Exponent::new(k),
             goal,
             form,
         };
@@ -240,37 +217,21 @@ impl<const N: usize> ChainNf<N> {
         self.form
     }
 
-    /// `γ^k`, by repeated multiplication when k is a whole number (the
-    /// usual case; several times cheaper than `powf`).
-    #[inline]
+    /// `γ^k` (cheap forms for whole and half-whole k: [`power`]).
+    #[inline(always)]
     fn gamma_pow_k(&self, gamma: Real) -> Real {
-        let k = self.k;
-        if whole(k) && k <= 64.0 {
-            powi(gamma, k as u32)
-        } else {
-            gamma.powf(k)
-        }
+        self.exponent.pow(gamma)
     }
 
-    /// `s^{1/k}`: by repeated square roots when k is 4, 8, 16, 32 or 64
-    /// (exact to rounding and several times cheaper than `powf`).
-    #[inline]
+    /// `s^{1/k}` (square roots for k = 4, 8, …, a cube root for k = 3/2:
+    /// [`power`]).
+    #[inline(always)]
     fn root_k(&self, s: Real) -> Real {
-        let k = self.k;
-        let halvings = if (4.0..=64.0).contains(&k) && whole(k) && (k as u32).is_power_of_two() {
-            (k as u32).trailing_zeros()
-        } else {
-            return s.powf(1.0 / k);
-        };
-        let mut r = s;
-        for _ in 0..halvings {
-            r = r.sqrt();
-        }
-        r
+        self.exponent.root(s)
     }
 
     /// `φ̃` and `∇φ̃` for n = 2, written out.
-    #[inline]
+    #[inline(always)]
     fn value_and_gradient_2(&self, a: Real, b: Real) -> Result<(Real, Real, Real), Error> {
         let [r0, r1, r2] = [self.collars[0], self.collars[1], self.collars[2]];
         let slacks = [a - self.lower - r0, b - a - r1, self.upper - b - r2];
@@ -280,13 +241,9 @@ impl<const N: usize> ChainNf<N> {
                 value: if a.is_finite() { b } else { a },
             });
         }
-        if let Some((constraint, &slack)) = slacks
-            .iter()
-            .enumerate()
-            .filter(|(_, s)| **s < 0.0)
-            .min_by(|x, y| x.1.total_cmp(y.1))
-        {
-            return Err(Error::OutsideDomain { constraint, slack });
+        // The test first, branch-free; which constraint, only when one fails.
+        if (slacks[0] < 0.0) | (slacks[1] < 0.0) | (slacks[2] < 0.0) {
+            return Err(Self::outside(&slacks));
         }
         let (e0, e1) = (a - self.goal[0], b - self.goal[1]);
         let gamma = e0 * e0 + e1 * e1;
@@ -306,15 +263,29 @@ impl<const N: usize> ChainNf<N> {
         let root = self.root_k(inv_s);
         let value = (gamma * root).min(1.0);
         let factor = root * inv_s;
-        let c = gamma / self.k;
+        let c = self.exponent.over_k(gamma);
         let (ga, gb) = (
             (2.0 * e0 * beta - c * db_a) * factor,
             (2.0 * e1 * beta - c * db_b) * factor,
         );
-        if !(value.is_finite() && ga.is_finite() && gb.is_finite()) {
+        if !(value.is_finite() & ga.is_finite() & gb.is_finite()) {
             return Err(Error::NotRepresentable { what: "the chain NF" });
         }
         Ok((value, ga, gb))
+    }
+
+    /// The error for slacks of which at least one is negative: the most
+    /// violated constraint.
+    #[cold]
+    #[inline(never)]
+    fn outside(slacks: &[Real]) -> Error {
+        let (constraint, &slack) = slacks
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| **s < 0.0)
+            .min_by(|x, y| x.1.total_cmp(y.1))
+            .unwrap_or((0, &slacks[0]));
+        Error::OutsideDomain { constraint, slack }
     }
 
     /// `y_i` of the extended chain (`y_0 = lower`, `y_{N+1} = upper`).

@@ -21,6 +21,7 @@
 
 mod chain;
 mod interval;
+pub(crate) mod power;
 mod pullback;
 mod square;
 

@@ -34,6 +34,7 @@ pub struct PulledBack<const N: usize = 2> {
 impl<const N: usize> PulledBack<N> {
     /// Assembles the record from `y`, `Dc`, `φ̃(y)` and `∇φ̃(y)` (computing
     /// `∇φ = Dcᵀ ∇φ̃`).
+    #[inline(always)]
     pub fn from_image(y: VecN<N>, dc: MatN<N>, phi: Real, grad_image: VecN<N>) -> Self {
         Self {
             y,
@@ -107,7 +108,7 @@ impl<const N: usize, C: CameraMap<N>, F: NavigationFunction<N>> Pullback<F, C, N
     /// # Errors
     /// [`Error::Unseen`] when a camera has the point behind it,
     /// [`Error::OutsideDomain`] when its image is outside the NF's domain.
-    #[inline]
+    #[inline(always)]
     pub fn evaluate(&self, point_in_world: VecN<N>) -> Result<PulledBack<N>, Error> {
         let (y, dc) = self.rig.image_and_jacobian(point_in_world)?;
         self.evaluate_image(y, dc)
@@ -118,7 +119,7 @@ impl<const N: usize, C: CameraMap<N>, F: NavigationFunction<N>> Pullback<F, C, N
     ///
     /// # Errors
     /// [`Error::OutsideDomain`] when `y` is outside the NF's domain.
-    #[inline]
+    #[inline(always)]
     pub fn evaluate_image(&self, y: VecN<N>, dc: MatN<N>) -> Result<PulledBack<N>, Error> {
         let (phi, grad_image) = self.nf.value_and_gradient(&y)?;
         Ok(PulledBack::from_image(y, dc, phi, grad_image))

@@ -53,7 +53,7 @@
 use crate::camera::Fov;
 use crate::error::{self, Error};
 use crate::math::Real;
-use crate::nav::{check_finite, finish_hessian, Form, NavigationFunction};
+use crate::nav::{check_finite, finish_hessian, power, Form, NavigationFunction};
 
 use super::{Mat3, Vec3};
 #[cfg(not(feature = "std"))]
@@ -270,8 +270,8 @@ impl NavigationFunction<3> for PrismNf {
         let (g, d, others) = self.factors(y);
         let beta: Real = g.iter().product();
         let grad_beta = (0..FACETS).fold(Vec3::zeros(), |acc, i| acc + self.a[i] * (d[i] * others[i]));
-        let s = gamma.powf(self.k) + beta;
-        let root = s.powf(-1.0 / self.k);
+        let s = power::pow(gamma, self.k) + beta;
+        let root = power::inv_root(s, self.k);
         let value = (gamma * root).min(1.0);
         let grad = (e * (2.0 * beta) - grad_beta * (gamma / self.k)) * (root / s);
         if !value.is_finite() || !grad.iter().all(|v| v.is_finite()) {

@@ -1,0 +1,216 @@
+//! `tᵏ` and `t^{1/k}` for the exponents the chain-type NFs use, without a
+//! general power where a cheaper exact form exists.
+//!
+//! ```text
+//! k whole, k ≤ 64          tᵏ = t·t·…  (square and multiply)
+//! k = n + ½, n ≤ 64        tᵏ = tⁿ √t
+//! k = 2ʰ, h = 1..=6        t^{1/k} = √…√t  (h square roots)
+//! k = 3/2                  t^{1/k} = t^{2/3} = (∛t)²
+//! otherwise                powf
+//! ```
+//!
+//! Each form is the exact power up to rounding: a few roundings (≤ 1 ulp
+//! each, for `sqrt` exactly rounded) instead of `powf`'s one, so the results
+//! may differ from `powf` in the last bits only. The presets use k = 1.5
+//! (affine chain), 2.5 (affine prism), 4 and 8 (paper forms): each takes a
+//! cheap form for `tᵏ`, and all but 2.5 for `t^{1/k}`.
+
+use crate::math::Real;
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
+
+/// Whether `k` is a whole number in `0..2³¹`, without a call: `fract` is a
+/// libm call on baseline x86-64 (no SSE4.1 rounding).
+#[inline(always)]
+fn whole(k: Real) -> bool {
+    k >= 0.0 && k < 2_147_483_648.0 && k - Real::from(k as i32) == 0.0
+}
+
+/// `xⁿ` by squaring, inline: `powi` with an exponent known only at run
+/// time is a library call. The same multiplications as that call, in the
+/// same order, so the same bits.
+#[inline(always)]
+fn powi(mut x: Real, mut n: u32) -> Real {
+    let mut r = 1.0;
+    loop {
+        if n & 1 == 1 {
+            r *= x;
+        }
+        n /= 2;
+        if n == 0 {
+            return r;
+        }
+        x *= x;
+    }
+}
+
+/// An exponent k > 0 with the forms of `tᵏ` and `t^{1/k}` chosen once
+/// (at an NF's construction), so that a call only branches on them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Exponent {
+    k: Real,
+    /// 1/k, rounded (exact for k a power of two).
+    inv_k: Real,
+    pow: PowForm,
+    root: RootForm,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum PowForm {
+    /// k = n.
+    Whole(u32),
+    /// k = n + ½.
+    HalfWhole(u32),
+    General,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum RootForm {
+    /// k = 2ʰ: h square roots.
+    Sqrts(u32),
+    /// k = 3/2: `(∛t)²`.
+    CubeRootSquared,
+    General,
+}
+
+impl Exponent {
+    /// The forms for k (module docs).
+    #[inline(always)]
+    pub(crate) fn new(k: Real) -> Self {
+        let pow = if k <= 64.0 && whole(k) {
+            PowForm::Whole(k as u32)
+        } else if k <= 64.0 && whole(k - 0.5) {
+            PowForm::HalfWhole((k - 0.5) as u32)
+        } else {
+            PowForm::General
+        };
+        let root = if k == 1.5 {
+            RootForm::CubeRootSquared
+        } else if (2.0..=64.0).contains(&k) && whole(k) && (k as u32).is_power_of_two() {
+            RootForm::Sqrts((k as u32).trailing_zeros())
+        } else {
+            RootForm::General
+        };
+        Self {
+            k,
+            inv_k: 1.0 / k,
+            pow,
+            root,
+        }
+    }
+
+    /// `t/k` as `t · (1/k)`: a multiplication instead of a division, the
+    /// same bits when k is a power of two, else within one rounding.
+    #[inline(always)]
+    pub(crate) fn over_k(&self, t: Real) -> Real {
+        t * self.inv_k
+    }
+
+    /// `tᵏ` for `t ≥ 0`.
+    #[inline(always)]
+    pub(crate) fn pow(&self, t: Real) -> Real {
+        match self.pow {
+            PowForm::Whole(n) => powi(t, n),
+            PowForm::HalfWhole(n) => powi(t, n) * t.sqrt(),
+            PowForm::General => t.powf(self.k),
+        }
+    }
+
+    /// `t^{1/k}` for `t ≥ 0`.
+    #[inline(always)]
+    pub(crate) fn root(&self, t: Real) -> Real {
+        match self.root {
+            RootForm::Sqrts(h) => {
+                let mut r = t;
+                for _ in 0..h {
+                    r = r.sqrt();
+                }
+                r
+            }
+            RootForm::CubeRootSquared => {
+                let c = t.cbrt();
+                c * c
+            }
+            RootForm::General => t.powf(1.0 / self.k),
+        }
+    }
+
+    /// `s^{−1/k}` for `s > 0`: `(1/s)^{1/k}` where [`Exponent::root`] has
+    /// a cheap form, else `powf(s, −1/k)`.
+    #[inline(always)]
+    pub(crate) fn inv_root(&self, s: Real) -> Real {
+        match self.root {
+            RootForm::General => s.powf(-1.0 / self.k),
+            _ => self.root(1.0 / s),
+        }
+    }
+}
+
+/// `tᵏ` for `t ≥ 0`, `k > 0` ([`Exponent::pow`], the form chosen per call).
+#[inline(always)]
+pub(crate) fn pow(t: Real, k: Real) -> Real {
+    Exponent::new(k).pow(t)
+}
+
+/// `t^{1/k}` ([`Exponent::root`], the form chosen per call).
+#[cfg(test)]
+fn root(t: Real, k: Real) -> Real {
+    Exponent::new(k).root(t)
+}
+
+/// `s^{−1/k}` ([`Exponent::inv_root`], the form chosen per call).
+#[inline(always)]
+pub(crate) fn inv_root(s: Real, k: Real) -> Real {
+    Exponent::new(k).inv_root(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every cheap form agrees with `powf` to a few ulps, over many
+    /// magnitudes, and the general exponents fall through to `powf` exactly.
+    #[test]
+    fn the_cheap_forms_are_the_power_to_rounding() {
+        let ks = [1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 8.0, 16.0, 16.5, 32.0, 64.0];
+        let mut t = 1e-30;
+        while t < 1e30 {
+            for &k in &ks {
+                let (p, r) = (pow(t, k), root(t, k));
+                let (p0, r0) = (t.powf(k), t.powf(1.0 / k));
+                // Squaring doubles the relative error each time: ≈ k ulps.
+                if p0.is_normal() {
+                    assert!(
+                        (p - p0).abs() <= 2.0 * k * Real::EPSILON * p0,
+                        "t^{k} at {t}: {p} vs {p0}"
+                    );
+                }
+                assert!(
+                    (r - r0).abs() <= 4.0 * Real::EPSILON * r0,
+                    "t^(1/{k}) at {t}: {r} vs {r0}"
+                );
+            }
+            for k in [1.7, 2.25, 2.6, 7.3, 100.0, 64.5] {
+                assert_eq!(pow(t, k), t.powf(k), "k = {k}");
+            }
+            for k in [1.7, 2.5, 3.0, 6.0, 100.0, 128.0] {
+                assert_eq!(root(t, k), t.powf(1.0 / k), "k = {k}");
+                assert_eq!(inv_root(t, k), t.powf(-1.0 / k), "k = {k}");
+            }
+            for &k in &ks {
+                let (r, r0) = (inv_root(t, k), t.powf(-1.0 / k));
+                assert!(
+                    (r - r0).abs() <= 4.0 * Real::EPSILON * r0,
+                    "t^(-1/{k}) at {t}: {r} vs {r0}"
+                );
+            }
+            t *= 3.7;
+        }
+        assert_eq!(pow(0.0, 4.0), 0.0);
+        assert_eq!(pow(0.0, 1.5), 0.0);
+        assert_eq!(root(0.0, 8.0), 0.0);
+        assert_eq!(root(0.0, 1.5), 0.0);
+        assert!(root(Real::INFINITY, 4.0).is_infinite());
+    }
+}
