@@ -186,10 +186,11 @@ mod tests {
                         "t^{k} at {t}: {p} vs {p0}"
                     );
                 }
-                assert!(
-                    (r - r0).abs() <= 4.0 * Real::EPSILON * r0,
-                    "t^(1/{k}) at {t}: {r} vs {r0}"
-                );
+                // powf's exponent fl(1/k) is itself off by up to ½ ulp of
+                // 1/k, which moves t^(1/k) by |ln t|·(ε/2)/k relative (the
+                // cube root uses the exact 2/3).
+                let tol = (4.0 + t.ln().abs() / k) * Real::EPSILON;
+                assert!((r - r0).abs() <= tol * r0, "t^(1/{k}) at {t}: {r} vs {r0}");
             }
             for k in [1.7, 2.25, 2.6, 7.3, 100.0, 64.5] {
                 assert_eq!(pow(t, k), t.powf(k), "k = {k}");
@@ -200,10 +201,8 @@ mod tests {
             }
             for &k in &ks {
                 let (r, r0) = (inv_root(t, k), t.powf(-1.0 / k));
-                assert!(
-                    (r - r0).abs() <= 4.0 * Real::EPSILON * r0,
-                    "t^(-1/{k}) at {t}: {r} vs {r0}"
-                );
+                let tol = (4.0 + t.ln().abs() / k) * Real::EPSILON;
+                assert!((r - r0).abs() <= tol * r0, "t^(-1/{k}) at {t}: {r} vs {r0}");
             }
             t *= 3.7;
         }
