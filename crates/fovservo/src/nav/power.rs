@@ -24,7 +24,7 @@ use nalgebra::{ComplexField as _, RealField as _};
 /// libm call on baseline x86-64 (no SSE4.1 rounding).
 #[inline(always)]
 fn whole(k: Real) -> bool {
-    k >= 0.0 && k < 2_147_483_648.0 && k - Real::from(k as i32) == 0.0
+    (0.0..2_147_483_648.0).contains(&k) && k - Real::from(k as i32) == 0.0
 }
 
 /// `xⁿ` by squaring, inline: `powi` with an exponent known only at run
@@ -85,7 +85,8 @@ impl Exponent {
         } else {
             PowForm::General
         };
-        let root = if k == 1.5 {
+        // Exactly 3/2 (the bits): the cube-root form is t^{2/3} only then.
+        let root = if k.to_bits() == 1.5_f64.to_bits() {
             RootForm::CubeRootSquared
         } else if (2.0..=64.0).contains(&k) && whole(k) && (k as u32).is_power_of_two() {
             RootForm::Sqrts((k as u32).trailing_zeros())
@@ -193,11 +194,11 @@ mod tests {
                 assert!((r - r0).abs() <= tol * r0, "t^(1/{k}) at {t}: {r} vs {r0}");
             }
             for k in [1.7, 2.25, 2.6, 7.3, 100.0, 64.5] {
-                assert_eq!(pow(t, k), t.powf(k), "k = {k}");
+                assert_eq!(pow(t, k).to_bits(), t.powf(k).to_bits(), "k = {k}");
             }
             for k in [1.7, 2.5, 3.0, 6.0, 100.0, 128.0] {
-                assert_eq!(root(t, k), t.powf(1.0 / k), "k = {k}");
-                assert_eq!(inv_root(t, k), t.powf(-1.0 / k), "k = {k}");
+                assert_eq!(root(t, k).to_bits(), t.powf(1.0 / k).to_bits(), "k = {k}");
+                assert_eq!(inv_root(t, k).to_bits(), t.powf(-1.0 / k).to_bits(), "k = {k}");
             }
             for &k in &ks {
                 let (r, r0) = (inv_root(t, k), t.powf(-1.0 / k));
@@ -206,10 +207,9 @@ mod tests {
             }
             t *= 3.7;
         }
-        assert_eq!(pow(0.0, 4.0), 0.0);
-        assert_eq!(pow(0.0, 1.5), 0.0);
-        assert_eq!(root(0.0, 8.0), 0.0);
-        assert_eq!(root(0.0, 1.5), 0.0);
+        for v in [pow(0.0, 4.0), pow(0.0, 1.5), root(0.0, 8.0), root(0.0, 1.5)] {
+            assert_eq!(v.to_bits(), 0.0_f64.to_bits());
+        }
         assert!(root(Real::INFINITY, 4.0).is_infinite());
     }
 }
