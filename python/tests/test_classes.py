@@ -299,7 +299,7 @@ def test_help_reads_well():
 
 def test_first_order_equals_the_simulators_servo():
     """case1-kinematic: affine chain, k = 1.5, image metric, barrier."""
-    sc = fovservo.Scenario.preset("case1-kinematic").with_set({"controller.rate_floor": False})
+    sc = fovservo.Scenario.preset("case1-kinematic").with_set({"controller.rate_floor": False, "controller.shaping": 0.0})
     servo = fovservo.Servo.from_scenario(sc)
     rig = fovservo.Rig.parallel(1.0, (-0.5, 0.5))
     goal = rig.image([0.1, 4.0])
@@ -406,7 +406,7 @@ def test_servo_planar_from_intrinsics_equals_the_scenarios_servo():
     same scenario (the sampled Case 1 with the shield off)."""
     sc = fovservo.Scenario.preset("sampled-case1").with_set(
         {"controller.shield": False, "nav.form": "paper", "nav.k": 16.0, "controller.barrier": False,
-         "controller.rate_floor": False})
+         "controller.rate_floor": False, "controller.shaping": 0.0})
     want = fovservo.Servo.from_scenario(sc)
     got = fovservo.Servo.planar(focal=500.0, width=640.0, baseline=0.3, goal=[-0.2, 0.1], collar=0.05, k=16.0)
     assert got.dim == 2 and got.law == "nf-first-order"
@@ -444,7 +444,7 @@ def test_python_loop_of_the_classes_reproduces_the_simulation():
     sc = fovservo.Scenario.preset("sampled-case1").with_set(
         {"camera.noise": 0.0, "camera.quantize": False, "camera.latency": 0, "controller.shield": False,
          "nav.form": "paper", "nav.k": 16.0, "controller.barrier": False, "controller.rate_floor": False,
-         "start.points": [[0.6, 1.5]], "sim.t_end": 3.0})
+         "controller.shaping": 0.0, "start.points": [[0.6, 1.5]], "sim.t_end": 3.0})
     tr = fovservo.simulate(sc)["trace"]
     rig = fovservo.Rig.parallel(0.3, (-0.64, 0.64))
     phi = fovservo.Pullback(rig, fovservo.ChainNf(-0.64, 0.64, [0.0, 0.05, 0.0], 16.0, [-0.2, 0.1]))

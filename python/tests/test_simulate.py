@@ -89,7 +89,8 @@ def test_python_loop_reproduces_the_sampled_simulation():
     # (docs/sampled.md, an open problem).
     sc = fovservo.Scenario.preset("sampled-case1").with_set(
         {"camera.noise": 0.0, "camera.quantize": False, "start.points": [[0.6, 1.5]], "sim.t_end": 4.0,
-         "nav.form": "paper", "nav.k": 16.0, "controller.barrier": False, "controller.rate_floor": False})
+         "nav.form": "paper", "nav.k": 16.0, "controller.barrier": False, "controller.rate_floor": False,
+         "controller.shaping": 0.0})
     sim = fovservo.simulate(sc)
     tr = sim["trace"]
     k_px = sc.to_toml()

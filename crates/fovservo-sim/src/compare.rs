@@ -144,10 +144,15 @@ where
             Contender {
                 law: Law::NfFirst(nf),
                 tuning: format!(
-                    "g = {}, {}{}{}; slowest local rate {} 1/s",
+                    "g = {}, {}{}{}{}; slowest local rate {} 1/s",
                     sig(nf.gain()),
                     metric_words(&nf.metric()),
                     if nf.barrier() { ", barrier 1/(1 − φ)" } else { "" },
+                    if nf.shaping() > 0.0 {
+                        format!(", time scaling (1 + {}√φ)", sig(nf.shaping()))
+                    } else {
+                        String::new()
+                    },
                     nf.rate_floor()
                         .map_or(String::new(), |f| format!(", rate floor λ = {} 1/s", sig(f.rate))),
                     sig(rate)

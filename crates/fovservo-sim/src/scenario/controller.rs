@@ -81,7 +81,6 @@ pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> 
     }
     let keys: &[(&str, bool, &str)] = match (c.kind.as_str(), c.order) {
         ("nf", 1) => &[
-            ("controller.shaping", c.shaping.is_some(), "by a first-order law"),
             (
                 "controller.jacobian",
                 c.jacobian.is_some(),
@@ -163,7 +162,7 @@ pub(crate) fn first_order_law<const N: usize>(c: &ControllerSection) -> Result<F
     if let Some(v) = c.speed_limit {
         positive("controller.speed_limit", v)?;
     }
-    FirstOrder::<N>::new(gain, metric(c)?, c.speed_limit)
+    let law = FirstOrder::<N>::new(gain, metric(c)?, c.speed_limit)
         .map(|l| l.with_barrier(c.barrier.unwrap_or(false)))
         .map_err(|e| {
             err(
@@ -173,7 +172,13 @@ pub(crate) fn first_order_law<const N: usize>(c: &ControllerSection) -> Result<F
                     c.speed_limit
                 ),
             )
-        })
+        })?;
+    match shaping_value(c)? {
+        Some(v) => law
+            .with_shaping(v)
+            .map_err(|e| err("controller.shaping", e.to_string())),
+        None => Ok(law),
+    }
 }
 
 /// A damping force held for a frame of period h: `v_{k+1} = (1 − B h/m) v_k`
@@ -280,7 +285,18 @@ fn shaped<const N: usize>(
     c: &ControllerSection,
     law: SecondOrder<N>,
 ) -> Result<SecondOrder<N>, ScenarioError> {
-    let Some(v) = c.shaping else { return Ok(law) };
+    let Some(v) = shaping_value(c)? else {
+        return Ok(law);
+    };
+    law.with_shaping(v)
+        .map_err(|e| err("controller.shaping", e.to_string()))
+}
+
+/// `controller.shaping`, checked to lie in `[0, MAX_SHAPING]`: the
+/// potential's shaping of a second-order NF law, the time scaling
+/// `1 + c√φ` of a first-order one.
+fn shaping_value(c: &ControllerSection) -> Result<Option<f64>, ScenarioError> {
+    let Some(v) = c.shaping else { return Ok(None) };
     if !(v.is_finite() && (0.0..=MAX_SHAPING).contains(&v)) {
         return Err(err(
             "controller.shaping",
@@ -291,8 +307,7 @@ fn shaped<const N: usize>(
             ),
         ));
     }
-    law.with_shaping(v)
-        .map_err(|e| err("controller.shaping", e.to_string()))
+    Ok(Some(v))
 }
 
 /// The largest `controller.shaping`: beyond it the push near the boundary

@@ -155,7 +155,9 @@ pub struct ControllerSection {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alpha_per_start: Option<f64>,
     /// NF second order: the potential's shaping c ≥ 0, `P'(φ) = (1 + c√φ) w(φ)`
-    /// (`fovservo::SecondOrder::with_shaping`; default 0).
+    /// (`fovservo::SecondOrder::with_shaping`); NF first order: the time
+    /// scaling `u = −(1 + c√φ) g M∇φ` (`fovservo::FirstOrder::with_shaping`,
+    /// the same paths). Default 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shaping: Option<f64>,
     /// CBF-QP: the barrier rate γ \[1/s\] of `ḣ ≥ −γh` (first order) or

@@ -62,6 +62,9 @@ use crate::control::saturate;
 use crate::error::{self, Error};
 use crate::math::{determinant, min_symmetric_eigenvalue, solve, MatN, Real, VecN};
 use crate::nav::{NavigationFunction, Pullback, PulledBack};
+#[cfg(not(feature = "std"))]
+#[allow(unused_imports)]
+use nalgebra::{ComplexField as _, RealField as _};
 
 /// The metric `M(x)` of the first-order law (N = 2 planar, 3 stereo).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -97,6 +100,7 @@ pub struct FirstOrder<const N: usize = 2> {
     speed_limit: Option<Real>,
     barrier: bool,
     rate_floor: Option<RateFloor<N>>,
+    shaping: Real,
 }
 
 /// The rate floor of [`FirstOrder::with_rate_floor`]: the rate λ \[1/s\] and
@@ -146,6 +150,7 @@ impl<const N: usize> FirstOrder<N> {
             speed_limit,
             barrier: false,
             rate_floor: None,
+            shaping: 0.0,
         })
     }
 
@@ -205,6 +210,72 @@ impl<const N: usize> FirstOrder<N> {
         }
     }
 
+    /// The same law with the time scaling `s(φ) = 1 + c√φ`, `c ≥ 0` (0,
+    /// the default, is the unscaled law):
+    ///
+    /// ```text
+    /// u = −s(φ) g M ∇φ            (× 1/(1 − φ) with the barrier; the rate floor after)
+    /// ```
+    ///
+    /// the first-order analogue of [`crate::SecondOrder::with_shaping`]: near
+    /// the goal φ ≈ ½δxᵀ∇²φ δx, so √φ grows like the distance to the goal
+    /// and the command like its square, while the factor is 1 at the goal.
+    /// Measured on `sampled-case1` (docs/compare.md): the sampled loop
+    /// spends most of a run in the last factor of 30 of the image error,
+    /// at the local rate; the scaling shortens exactly that part.
+    ///
+    /// # What is proven
+    /// - *The paths are the unscaled law's*: `s ≥ 1 > 0`, so the field is a
+    ///   positive multiple of the unscaled one at every point; an orbit of
+    ///   `ẋ = s(x) f(x)` is an orbit of `ẋ = f(x)` run with the clock
+    ///   `dτ = s dt`, the same curve, traversed faster (s ≥ 1: no later at
+    ///   any point of it).
+    /// - *Invariance is kept*: `dφ/dt = −s g ∇φᵀM∇φ ≤ 0` (times the
+    ///   barrier's positive factor), so every sublevel set of φ, the safe
+    ///   set among them, stays invariant, and φ never reaches 1.
+    /// - *The local rate at the goal is unchanged*: `s − 1 = c√φ = O(‖δx‖)`
+    ///   (φ is C² with a minimum 0 at the goal) and `∇φ = O(‖δx‖)`, so
+    ///   `u = −g M∇φ + O(‖δx‖²)`: the same linearisation, the same slowest
+    ///   local rate, so every law `compare` tunes to it is unchanged; the
+    ///   rate floor's argument (module docs) holds as before, with the
+    ///   larger scale `s₀ s(φ)`.
+    /// - *Solutions exist and are unique*: √φ is Lipschitz where φ ≥ 0 and
+    ///   φ is C² (`‖∇√φ‖ = ‖∇φ‖/(2√φ) ≤ (sup ‖∇²φ‖/2)^{1/2}`, from
+    ///   `‖∇φ‖² ≤ 2φ sup‖∇²φ‖` for a non-negative C² function), so the
+    ///   field stays locally Lipschitz.
+    ///
+    /// A speed limit or the sampled-data shield scale the command down
+    /// afterwards, as for the unscaled law: invariance still holds (the
+    /// shield checks every held command exactly), the time gain is then
+    /// evidence only.
+    ///
+    /// # Errors
+    /// [`Error::NotPositive`] for a negative or non-finite `c`.
+    pub fn with_shaping(self, c: Real) -> Result<Self, Error> {
+        if !(c.is_finite() && c >= 0.0) {
+            return Err(Error::NotPositive {
+                name: "shaping",
+                value: c,
+            });
+        }
+        Ok(Self { shaping: c, ..self })
+    }
+
+    /// The time scaling's c (0: none).
+    pub fn shaping(&self) -> Real {
+        self.shaping
+    }
+
+    /// The time scaling `s(φ) = 1 + c√φ` of [`FirstOrder::with_shaping`]
+    /// (1 for c = 0; φ < 0, a rounding below the goal, counts as 0).
+    pub fn time_scale(&self, phi: Real) -> Real {
+        if self.shaping == 0.0 {
+            1.0
+        } else {
+            1.0 + self.shaping * phi.max(0.0).sqrt()
+        }
+    }
+
     /// The command from quantities already evaluated at the point.
     ///
     /// # Errors
@@ -229,6 +300,7 @@ impl<const N: usize> FirstOrder<N> {
         } else {
             self.gain
         };
+        let scale = scale * self.time_scale(at.phi);
         let scale = match self.rate_floor {
             Some(f) => {
                 let e = at.y - f.goal_image;
@@ -322,5 +394,80 @@ mod tests {
             assert!((u1 - u0).norm() <= 1e-3 * u0.norm(), "{d:?}");
         }
         assert!(plain.with_rate_floor(0.0, goal).is_err());
+    }
+
+    /// The time scaling of [`FirstOrder::with_shaping`]: at every point the
+    /// command is the unscaled law's times `1 + c√φ` exactly (same
+    /// direction, never slower, φ still decreasing), it is the unscaled law
+    /// to first order at the goal (same local rate), and a bad c is refused.
+    #[test]
+    fn time_scaling_is_a_positive_rescaling_equal_to_the_plain_law_at_the_goal() {
+        let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5).unwrap()).unwrap();
+        let goal = Vec2::new(-0.1, 0.15);
+        let nf = ChainNf::<2>::with_form(-0.5, 0.5, &[0.0, 0.1, 0.0], 1.5, goal, Form::Affine).unwrap();
+        let phi = Pullback::new(rig, nf).unwrap();
+        let h = phi.image_nf().hessian(&goal).unwrap();
+        let rate = min_symmetric_eigenvalue(&h);
+        let c = 10.0;
+        for floor in [false, true] {
+            let plain = FirstOrder::new(1.0, Metric::Image, None)
+                .unwrap()
+                .with_barrier(true);
+            let plain = if floor {
+                plain.with_rate_floor(rate, goal).unwrap()
+            } else {
+                plain
+            };
+            let scaled = plain.with_shaping(c).unwrap();
+            assert_eq!(scaled.shaping(), c);
+            let mut n_checked = 0;
+            for i in 0..30 {
+                for j in 0..30 {
+                    let x = Vec2::new(-4.0 + 8.0 * i as f64 / 29.0, 0.5 + 9.4 * j as f64 / 29.0);
+                    let Ok(at) = phi.evaluate(x) else { continue };
+                    let (Ok(u0), Ok(u1)) = (plain.command_from(&at), scaled.command_from(&at)) else {
+                        continue;
+                    };
+                    let s = 1.0 + c * at.phi.max(0.0).sqrt();
+                    assert_eq!(scaled.time_scale(at.phi), s);
+                    if floor {
+                        // The floor acts after the scaling: the scaled law is
+                        // the larger of s·(barrier scale) and the floor, still
+                        // along the same direction and never slower.
+                        let cross = u0[0] * u1[1] - u0[1] * u1[0];
+                        assert!(cross.abs() <= 1e-9 * u0.norm() * u1.norm(), "{x:?}");
+                        assert!(u1.dot(&u0) >= u0.norm_squared() * (1.0 - 1e-12), "{x:?}");
+                        assert!(u1.norm() <= s * u0.norm() * (1.0 + 1e-12), "{x:?}");
+                    } else {
+                        assert!((u1 - u0 * s).norm() <= 1e-12 * u1.norm(), "{x:?}");
+                    }
+                    // φ still decreases along the scaled command.
+                    assert!(at.grad_task.dot(&u1) <= 0.0, "{x:?}");
+                    n_checked += 1;
+                }
+            }
+            assert!(n_checked > 100, "only {n_checked} points");
+            // At the goal the factor is 1 to first order: the difference of
+            // the commands is o(‖u‖), shrinking with the distance.
+            let mut last = f64::INFINITY;
+            for r in [1e-2, 1e-3, 1e-4] {
+                let at = phi
+                    .evaluate(phi.goal_point() + Vec2::new(0.7 * r, -0.7 * r))
+                    .unwrap();
+                let (u0, u1) = (
+                    plain.command_from(&at).unwrap(),
+                    scaled.command_from(&at).unwrap(),
+                );
+                let rel = (u1 - u0).norm() / u0.norm();
+                assert!(rel < last, "{r}: {rel} ≥ {last}");
+                last = rel;
+            }
+            assert!(last < 1e-2, "{last}");
+        }
+        let law = FirstOrder::<2>::new(1.0, Metric::Image, None).unwrap();
+        assert_eq!(law.time_scale(0.5), 1.0);
+        for bad in [-1.0, f64::NAN, f64::INFINITY] {
+            assert!(law.with_shaping(bad).is_err(), "{bad}");
+        }
     }
 }
