@@ -239,10 +239,11 @@ impl<const N: usize> FirstOrder<N> {
     ///   local rate, so every law `compare` tunes to it is unchanged; the
     ///   rate floor's argument (module docs) holds as before, with the
     ///   larger scale `s₀ s(φ)`.
-    /// - *Solutions exist and are unique*: √φ is Lipschitz where φ ≥ 0 and
-    ///   φ is C² (`‖∇√φ‖ = ‖∇φ‖/(2√φ) ≤ (sup ‖∇²φ‖/2)^{1/2}`, from
-    ///   `‖∇φ‖² ≤ 2φ sup‖∇²φ‖` for a non-negative C² function), so the
-    ///   field stays locally Lipschitz.
+    /// - *Solutions exist and are unique*: where φ > 0, √φ is as smooth as
+    ///   φ; φ = 0 only at the goal, where on a ball B inside the domain
+    ///   `‖∇φ‖² ≤ 2φ L` (L = sup over B of ‖∇²φ‖, φ ≥ 0 and C²) gives
+    ///   `‖∇√φ‖ = ‖∇φ‖/(2√φ) ≤ (L/2)^{1/2}`: √φ is Lipschitz there, so
+    ///   the field stays locally Lipschitz.
     ///
     /// A speed limit or the sampled-data shield scale the command down
     /// afterwards, as for the unscaled law: invariance still holds (the
@@ -269,11 +270,7 @@ impl<const N: usize> FirstOrder<N> {
     /// The time scaling `s(φ) = 1 + c√φ` of [`FirstOrder::with_shaping`]
     /// (1 for c = 0; φ < 0, a rounding below the goal, counts as 0).
     pub fn time_scale(&self, phi: Real) -> Real {
-        if self.shaping == 0.0 {
-            1.0
-        } else {
-            1.0 + self.shaping * phi.max(0.0).sqrt()
-        }
+        1.0 + self.shaping * phi.max(0.0).sqrt()
     }
 
     /// The command from quantities already evaluated at the point.
@@ -419,7 +416,7 @@ mod tests {
                 plain
             };
             let scaled = plain.with_shaping(c).unwrap();
-            assert_eq!(scaled.shaping(), c);
+            assert_eq!(scaled.shaping().to_bits(), c.to_bits());
             let mut n_checked = 0;
             for i in 0..30 {
                 for j in 0..30 {
@@ -429,7 +426,7 @@ mod tests {
                         continue;
                     };
                     let s = 1.0 + c * at.phi.max(0.0).sqrt();
-                    assert_eq!(scaled.time_scale(at.phi), s);
+                    assert_eq!(scaled.time_scale(at.phi).to_bits(), s.to_bits());
                     if floor {
                         // The floor acts after the scaling: the scaled law is
                         // the larger of s·(barrier scale) and the floor, still
@@ -465,7 +462,7 @@ mod tests {
             assert!(last < 1e-2, "{last}");
         }
         let law = FirstOrder::<2>::new(1.0, Metric::Image, None).unwrap();
-        assert_eq!(law.time_scale(0.5), 1.0);
+        assert_eq!(law.time_scale(0.5).to_bits(), 1.0f64.to_bits());
         for bad in [-1.0, f64::NAN, f64::INFINITY] {
             assert!(law.with_shaping(bad).is_err(), "{bad}");
         }
