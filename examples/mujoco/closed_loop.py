@@ -12,7 +12,12 @@ latency) and held until the next frame.
 
     MUJOCO_GL=egl python closed_loop.py --law nf --starts 50 --out out/nf.json
     MUJOCO_GL=egl python closed_loop.py --law classical --starts 50 --out out/classical.json
+    MUJOCO_GL=egl python closed_loop.py --law cbf-qp --starts 50 --out out/cbf-qp.json
     python closed_loop.py --exact --starts 1 --out out/exact.json     # no rendering: exact pinhole pixels
+
+The laws are those of `fovservo compare panda-stereo-sampled`: `nf` (with the
+predictive shield), `classical` (classical-pd, λ tuned to the NF's slowest
+local frequency at the goal) and `cbf-qp` (that law filtered by the CBF-QP).
 """
 
 import argparse
@@ -148,6 +153,7 @@ def run(model, setup, rig, q0, law_proc, exact, t_end, renderer, tol_px=2.0):
     last_above = 0.0
     centroid_err = []
     dropped = 0
+    failed_solves = 0
     trace = []
     outcome = "timeout"
     steps = int(round(t_end * RATE))
@@ -183,6 +189,7 @@ def run(model, setup, rig, q0, law_proc, exact, t_end, renderer, tol_px=2.0):
         law_proc.stdin.flush()
         reply = law_proc.stdout.readline().split()
         tau = np.array([float(v) for v in reply[:7]])
+        failed_solves += int(reply[9])
         data.qfrc_applied[:] = 0.0
         data.qfrc_applied[dofs] = tau
         exited = False
@@ -212,6 +219,7 @@ def run(model, setup, rig, q0, law_proc, exact, t_end, renderer, tol_px=2.0):
         "min_fov_margin_px": min_margin,
         "final_pixel_error": err,
         "dropped_frames": dropped,
+        "failed_solves": failed_solves,
         "centroid_error_px_max": max(centroid_err) if centroid_err else None,
         "centroid_error_px_mean": float(np.mean(centroid_err)) if centroid_err else None,
         "trace": trace,
@@ -221,7 +229,7 @@ def run(model, setup, rig, q0, law_proc, exact, t_end, renderer, tol_px=2.0):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--law", default="nf", choices=["nf", "classical"])
+    ap.add_argument("--law", default="nf", choices=["nf", "classical", "cbf-qp"])
     ap.add_argument("--starts", type=int, default=50)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--t-end", type=float, default=15.0)

@@ -3,21 +3,38 @@
 //!
 //! ```text
 //! panda_servo setup N SEED     one JSON line: rig, cameras, goal pixels, N random starts (image space)
-//! panda_servo reference SEED   the fovservo trajectory of start 0 with exact measurements (JSON lines)
-//! panda_servo serve LAW        LAW = nf | classical; then per frame one line on stdin:
+//! panda_servo reference SEED [LAW]   the fovservo trajectory of start 0 with exact measurements (JSON lines)
+//! panda_servo serve LAW        LAW = nf | classical | cbf-qp; then per frame one line on stdin:
 //!                              uL vL uR vR  qf1..qf7  q1..q7  qd1..qd7   (or `none q1..q7 qd1..qd7`)
-//!                              and one line out: τ1..τ7 sigma used
+//!                              and one line out: τ1..τ7 sigma used failed_solve
 //! ```
+//!
+//! Every law is the one `fovservo compare panda-stereo-sampled` runs
+//! ([`PandaPreset::contenders`]: the NF law with the predictive shield, the
+//! classical and CBF-QP laws tuned to the NF's slowest local frequency at the
+//! goal, without a shield), through the same per-frame command
+//! ([`PandaServo::sampled_command_with`]).
 use std::io::{BufRead, Write};
 
 use fovservo::servo::{Pixel, StereoPixels};
 use fovservo::Mechanism;
+use fovservo_sim::arm::law::JointLaw;
 use fovservo_sim::arm::panda::Q7;
-use fovservo_sim::arm::servo::{Gains, PandaServo};
-use fovservo_sim::arm::sim::{random_starts_in, run, Camera, PredictiveShield, RunSettings, StartSpace};
+use fovservo_sim::arm::preset::PandaPreset;
+use fovservo_sim::arm::servo::PandaServo;
+use fovservo_sim::arm::sim::{random_starts_in, run_with, Camera, PredictiveShield, RunSettings, StartSpace};
 
-/// The classical law's gain λ \[1/s · N m\] (the same stiffness scale as α near the goal).
-const CLASSICAL_GAIN: f64 = 6.0;
+/// The co-process's name of each law, in the order of [`PandaPreset::contenders`].
+const LAWS: [&str; 3] = ["nf", "classical", "cbf-qp"];
+
+/// The `panda-stereo-sampled` preset's law named `name` (one of [`LAWS`]).
+fn law(preset: &PandaPreset, name: &str) -> Box<dyn JointLaw> {
+    let Some(i) = LAWS.iter().position(|l| *l == name) else {
+        fail(&format!("LAW is `{name}`; allowed: {}", LAWS.join(", ")))
+    };
+    let mut laws = preset.contenders().unwrap_or_else(|e| fail(&e.to_string()));
+    laws.swap_remove(i)
+}
 
 fn fail(msg: &str) -> ! {
     eprintln!("error: {msg}");
@@ -35,7 +52,12 @@ fn shield() -> PredictiveShield {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let servo = PandaServo::preset(Gains::sampled()).unwrap_or_else(|e| fail(&e.to_string()));
+    let preset = match PandaPreset::get("panda-stereo-sampled", 0) {
+        Some(Ok(p)) => p,
+        Some(Err(e)) => fail(&e.to_string()),
+        None => fail("no preset panda-stereo-sampled"),
+    };
+    let servo: PandaServo = preset.servo;
     let arg = |i: usize, name: &str| -> u64 {
         args.get(i)
             .and_then(|s| s.parse().ok())
@@ -78,6 +100,7 @@ fn main() {
         }
         Some("reference") => {
             let seed = arg(2, "SEED");
+            let joint_law = law(&preset, args.get(3).map_or("nf", String::as_str));
             let (starts, _) = random_starts_in(&servo, StartSpace::Image, 1, seed);
             let Some(q0) = starts.first() else {
                 fail("no start found")
@@ -94,7 +117,8 @@ fn main() {
                 },
                 trace_dt: 1.0 / 30.0,
             };
-            let r = run(&servo, *q0, Q7::zeros(), &settings).unwrap_or_else(|e| fail(&e.to_string()));
+            let r = run_with(&servo, joint_law.as_ref(), *q0, Q7::zeros(), &settings)
+                .unwrap_or_else(|e| fail(&e.to_string()));
             for row in &r.trace {
                 println!(
                     "{{\"t\":{},\"q\":{},\"q_dot\":{}}}",
@@ -105,10 +129,8 @@ fn main() {
             }
         }
         Some("serve") => {
-            let law = args.get(2).map(String::as_str).unwrap_or("nf");
-            if law != "nf" && law != "classical" {
-                fail(&format!("LAW is `{law}`; allowed: nf, classical"));
-            }
+            let joint_law = law(&preset, args.get(2).map_or("nf", String::as_str));
+            let shield = joint_law.shielded().then(shield);
             let stdin = std::io::stdin();
             let mut out = std::io::stdout().lock();
             for line in stdin.lock().lines() {
@@ -121,7 +143,7 @@ fn main() {
                 let (pixels, rest) = if words[0] == "none" {
                     (None, nums(&words[1..]))
                 } else {
-                    let v = nums(&words[..4]);
+                    let v = nums(&words[..4.min(words.len())]);
                     if v.len() != 4 {
                         fail("a frame line starts with 4 pixel numbers or `none`");
                     }
@@ -144,32 +166,19 @@ fn main() {
                 let qf = Q7::from_column_slice(&rest[..7]);
                 let q = Q7::from_column_slice(&rest[off..off + 7]);
                 let qd = Q7::from_column_slice(&rest[off + 7..off + 14]);
-                let base = -servo.law.damping() * qd + servo.panda.gravity(q);
-                let (tau, sigma, used) = match (pixels, law) {
-                    (p, "nf") => {
-                        let c = servo.sampled_command(p.as_ref(), &qf, &q, &qd, Some(&shield()));
-                        (c.torque, c.sigma, c.used_frame)
-                    }
-                    (None, _) => (base, 0.0, false),
-                    (Some(p), _) => {
-                        let cmd = servo.normalise(&p).ok().and_then(|y| {
-                            let rig = servo.pullback.rig();
-                            let x = rig.triangulate(y).ok()?;
-                            let now = x + servo.panda.feature_point(q) - servo.panda.feature_point(qf);
-                            let (y_now, dc) = rig.image_and_jacobian(now).ok()?;
-                            servo
-                                .classical_torque_at_image(CLASSICAL_GAIN, y_now, dc, &q, &qd)
-                                .ok()
-                        });
-                        match cmd {
-                            Some(t) => (t, 1.0, true),
-                            None => (base, 0.0, false),
-                        }
-                    }
-                };
+                let (c, failed) = servo.sampled_command_with(
+                    joint_law.as_ref(),
+                    pixels.as_ref(),
+                    &qf,
+                    &q,
+                    &qd,
+                    shield.as_ref(),
+                );
+                let (tau, sigma, used) = (c.torque, c.sigma, c.used_frame);
                 let mut s: Vec<String> = tau.iter().map(|v| format!("{v:.17e}")).collect();
                 s.push(format!("{sigma}"));
                 s.push(format!("{}", used as u8));
+                s.push(format!("{}", failed as u8));
                 if writeln!(out, "{}", s.join(" "))
                     .and_then(|_| out.flush())
                     .is_err()
@@ -178,6 +187,8 @@ fn main() {
                 }
             }
         }
-        _ => fail("usage: panda_servo setup N SEED | reference SEED | serve nf|classical"),
+        _ => fail(
+            "usage: panda_servo setup N SEED | reference SEED [LAW] | serve LAW (LAW: nf, classical, cbf-qp)",
+        ),
     }
 }

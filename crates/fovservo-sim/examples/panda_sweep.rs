@@ -3,9 +3,55 @@
 //! ```text
 //! cargo run --release -p fovservo-sim --example panda_sweep -- [continuous|sampled] [N] [seed]
 //! ```
+use fovservo::Mechanism;
 use fovservo_sim::arm::panda::Q7;
+use fovservo_sim::arm::preset::{start_configuration, PandaSpace};
 use fovservo_sim::arm::servo::{Gains, PandaServo};
-use fovservo_sim::arm::sim::{sweep, RunSettings, StartSpace};
+use fovservo_sim::arm::sim::{run, sweep, RunSettings, StartSpace};
+use fovservo_sim::sweep::{Space, SweepSpace};
+
+/// `SPACE=task`: the NF law on marker starts uniform in the task-space safe
+/// set (as `fovservo compare`'s default draw, with this example's own
+/// random numbers): outcomes, median time to goal, median path ratio
+/// (the marker's path length over the straight distance to the goal).
+fn task_space(servo: &PandaServo, n: usize, seed: u64, settings: &RunSettings) {
+    let space = PandaSpace(servo);
+    let (lo, hi) = space.bounds(Space::Task);
+    let mut rng = fovservo_sim::noise::Gaussian::new(seed);
+    let goal = servo.panda.feature_point(servo.rest);
+    let (mut times, mut ratios, mut counts) = (Vec::new(), Vec::new(), std::collections::BTreeMap::new());
+    let mut drawn = 0;
+    while drawn < n {
+        let p = lo
+            + (hi - lo).component_mul(&fovservo::stereo::Vec3::new(
+                rng.uniform(),
+                rng.uniform(),
+                rng.uniform(),
+            ));
+        let Some(x) = space.start_at(Space::Task, p) else {
+            continue;
+        };
+        let Ok(q0) = start_configuration(servo, x) else {
+            continue;
+        };
+        drawn += 1;
+        let r = run(servo, q0, Q7::zeros(), settings).expect("the start is accepted");
+        *counts.entry(r.outcome.name()).or_insert(0) += 1;
+        if r.outcome.name() == "converged" {
+            times.push(r.time_to_goal);
+        }
+        ratios.push(r.path_length / (x - goal).norm());
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    println!(
+        "task space, {n} starts, seed {seed}: {counts:?}; median time to goal (converged) {:.3} s; median path ratio {:.3}",
+        median(&mut times),
+        median(&mut ratios)
+    );
+}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -23,6 +69,7 @@ fn main() {
     gains.posture = env("POSTURE", gains.posture);
     gains.barrier = env("BARRIER", if gains.barrier { 1.0 } else { 0.0 }) > 0.5;
     gains.posture_task = env("POSTURE_TASK", gains.posture_task);
+    gains.shaping = env("SHAPING", gains.shaping);
     let servo = match PandaServo::preset(gains) {
         Ok(s) => s,
         Err(e) => {
@@ -36,6 +83,10 @@ fn main() {
     } else {
         RunSettings::continuous()
     };
+    if std::env::var("SPACE").is_ok_and(|v| v == "task") {
+        task_space(&servo, n, seed, &settings);
+        return;
+    }
     let space = if std::env::var("SPACE").is_ok_and(|v| v == "joints") {
         StartSpace::Joints
     } else {

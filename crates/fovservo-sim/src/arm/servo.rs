@@ -50,6 +50,16 @@
 //! `σ_min(J)` met along every run, so a sweep reports how far the reachable
 //! motion stayed from rank loss. That last number is evidence, not a
 //! certificate over the whole sublevel set `{V ≤ E(0)}`.
+//!
+//! No certificate over that set can exist here: the example
+//! `panda_rank_witness` finds, for each of 50 starts of either preset, a
+//! configuration with `V(q) ≤ E(0)` inside the joint box where
+//! `σ_min(J) < 0.0012` m/rad (measured; docs/panda.md, "Rank"). V bounds
+//! the marker (through φ) and the distance to the limits (through L), not
+//! the arm's self-motion, and that self-motion passes through rank loss. The
+//! motion stays in the connected component of the set that holds q(0); that
+//! component is not computed, so nothing stronger than the start/goal check
+//! and the run monitor is claimed.
 
 use fovservo::servo::{Calibration, PinholeIntrinsics, Pixel, StereoCalibration, StereoPixels};
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
@@ -168,6 +178,12 @@ pub struct Gains {
     pub rank_floor: f64,
     /// Descend the barrier potential ψ(φ) (true) or φ itself.
     pub barrier: bool,
+    /// The potential's shaping c ≥ 0 ([`SecondOrder::with_shaping`]:
+    /// `dP/dφ = 1 + c√φ`, times the barrier's factor): a push that grows
+    /// away from the goal, 1 at the goal (the local rate there is kept).
+    /// P∘φ is an NF of the same set, so the energy argument is unchanged
+    /// with αP(φ) in place of αψ(φ) (proven: the core's docs).
+    pub shaping: f64,
     /// A border \[px\] taken off every image edge of the safe set: a marker
     /// seen as a blob of this radius is measured whole only while its
     /// centre keeps this far from the edges (a clipped blob's centroid is
@@ -200,6 +216,7 @@ impl Default for Gains {
             limit_zone: 0.2,
             rank_floor: 0.05,
             barrier: false,
+            shaping: 0.0,
             border_px: 0.0,
         }
     }
@@ -287,8 +304,9 @@ impl PandaServo {
         let goal_image = rig.image(goal).map_err(Error::from)?;
         let nf = PrismNf::new(cols, rows, 0.05, 8.0, goal_image)?;
         let pullback = StereoPullback::new(rig, nf)?;
-        let law =
-            SecondOrder::new(gains.alpha, M7::identity() * gains.damping, None)?.with_barrier(gains.barrier);
+        let law = SecondOrder::new(gains.alpha, M7::identity() * gains.damping, None)?
+            .with_barrier(gains.barrier)
+            .with_shaping(gains.shaping)?;
         let limits = LimitBarrier {
             lower: panda.lower(),
             upper: panda.upper(),
