@@ -198,3 +198,52 @@ fn the_three_laws_run_the_same_starts_of_the_shared_sweep_path() {
     });
     assert!(refused.is_err());
 }
+
+#[test]
+fn the_shaping_gain_keeps_the_goal_rate_raises_the_level_and_refuses_a_negative_value() {
+    let plain = PandaServo::preset(Gains::default()).unwrap();
+    let shaped = PandaServo::preset(Gains {
+        shaping: 4.0,
+        ..Gains::default()
+    })
+    .unwrap();
+    // dP/dφ = 1 + c√φ is 1 at the goal: the same slowest local frequency.
+    let (a, b) = (goal_frequency(&plain).unwrap(), goal_frequency(&shaped).unwrap());
+    assert!((a - b).abs() < 1e-12 * a, "{a} against {b}");
+    // P(1) = 1 + 2c/3 with the plain potential: the level is α (1 + 8/3).
+    let q = plain.rest;
+    let level = shaped.certificate(&q, &Q7::zeros()).unwrap().level;
+    let alpha = Gains::default().alpha;
+    assert!(
+        (level - alpha * (1.0 + 8.0 / 3.0)).abs() < 1e-9 * level,
+        "level {level}"
+    );
+    // The shaped law is the gradient of its potential: at a start off the
+    // goal, the torque (less gravity, at rest) is −α P'(φ) ∇φ − ∇(posture + limits);
+    // compare the NF part with a central difference of the certificate's energy.
+    let (starts, _) = random_starts_in(&shaped, StartSpace::Image, 1, 5);
+    let q0 = starts[0];
+    let (tau, _) = shaped.torque(&q0, &Q7::zeros()).unwrap();
+    let force = tau - shaped.panda.gravity(q0);
+    let h = 1e-6;
+    for i in 0..7 {
+        let mut e = Q7::zeros();
+        e[i] = h;
+        let up = shaped.certificate(&(q0 + e), &Q7::zeros()).unwrap().energy;
+        let down = shaped.certificate(&(q0 - e), &Q7::zeros()).unwrap().energy;
+        let grad = (up - down) / (2.0 * h);
+        assert!(
+            (force[i] + grad).abs() < 1e-4 * (1.0 + grad.abs()),
+            "joint {}: torque {} against −∂V/∂q {}",
+            i + 1,
+            force[i],
+            -grad
+        );
+    }
+    let err = PandaServo::preset(Gains {
+        shaping: -1.0,
+        ..Gains::default()
+    })
+    .unwrap_err();
+    assert!(err.to_string().contains("shaping"), "{err}");
+}
