@@ -830,9 +830,10 @@ fn sweep<'py>(
 /// local rate at the goal (first order: `g λ_min` of the metric's Hessian;
 /// second order: the stiffness `α λ_min(∇²φ)`). `classical_jacobian` is
 /// `"current"`, `"goal"`, `"mean"` or `"transpose"`; `shield_classical`
-/// gives the classical velocity law the scenario's sampled-data shield
-/// (planar). Returns `compare.json` as a dict plus `rows`: for each
-/// controller by name, the columns of its `starts.csv` as numpy arrays. The
+/// gives the classical velocity law the scenario's sampled-data shield.
+/// Returns `compare.json` as a dict (the same layout for planar and stereo
+/// scenarios) plus `rows`: for each controller by name, the columns of its
+/// `starts.csv` as numpy arrays. The
 /// GIL is released; Ctrl-C stops it and raises `KeyboardInterrupt`.
 #[pyfunction]
 #[pyo3(signature = (scenario, starts="random:2000", seed=7, set=None, space="task", max_speed=0.0,
@@ -849,9 +850,7 @@ fn compare<'py>(
     classical_jacobian: &str,
     shield_classical: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use fovservo_sim::compare::{contenders, with_law};
-    use fovservo_sim::sweep::{self as ssweep, Starts};
-    use serde_json::json;
+    use fovservo_sim::sweep as ssweep;
     if space != "task" && space != "image" {
         return Err(value_error(format!(
             "space {space:?}: expected \"task\" or \"image\""
@@ -872,6 +871,51 @@ fn compare<'py>(
         space: space.to_string(),
         max_speed,
     };
+    let rows = PyDict::new(py);
+    let run = CompareRun {
+        starts,
+        start_args: &start_args,
+        jacobian,
+        classical_jacobian,
+        shield_classical,
+    };
+    let report = match &any {
+        AnyScenario::Planar(sc) => {
+            let sim = sc.simulation().map_err(value_error)?;
+            compare_rig(py, &cli_compare::PlanarCompare { scenario: sc, sim }, &run, &rows)?
+        }
+        AnyScenario::Stereo(sc) => {
+            let sim = sc.simulation().map_err(value_error)?;
+            compare_rig(py, &cli_compare::StereoCompare { scenario: sc, sim }, &run, &rows)?
+        }
+    };
+    let d = json_loads(py, &report.to_string())?.cast_into::<PyDict>()?;
+    d.set_item("rows", rows)?;
+    Ok(d)
+}
+
+/// The arguments of a [`compare`] call.
+struct CompareRun<'a> {
+    starts: &'a str,
+    start_args: &'a cli_sweep::StartArgs,
+    jacobian: fovservo::ClassicalJacobian,
+    classical_jacobian: &'a str,
+    shield_classical: bool,
+}
+
+/// `compare.json` of a scenario of either rig, as the CLI's one body
+/// writes it, and each controller's rows into `rows`.
+fn compare_rig<'py, R, const N: usize>(
+    py: Python<'py>,
+    rig: &R,
+    run: &CompareRun<'_>,
+    rows: &Bound<'py, PyDict>,
+) -> PyResult<Value>
+where
+    R: cli_compare::CompareRig<N> + Sync,
+{
+    use fovservo_sim::sweep::Starts;
+    use serde_json::json;
     let interrupted = |r: Result<bool, String>| -> PyResult<()> {
         match r {
             Ok(false) => Ok(()),
@@ -879,85 +923,38 @@ fn compare<'py>(
             Err(e) => Err(PyRuntimeError::new_err(e)),
         }
     };
-    let rows = PyDict::new(py);
-    let report = match &any {
-        AnyScenario::Planar(sc) => {
-            let sim = sc.simulation().map_err(value_error)?;
-            let spec = start_args.spec(sim.plant.order()).map_err(value_error)?;
-            let list = contenders(&sim, jacobian).map_err(value_error)?;
-            let starts_gen = Starts::new(&sim.model, spec);
-            let name = sc.file.name.clone().unwrap_or_else(|| "scenario".into());
-            let mut results = Vec::new();
-            let mut csvs = Vec::new();
-            for c in &list {
-                let csim = with_law(&sim, c.law, shield_classical);
-                let lp = csim.closed_loop();
-                let rig = sim.model.rig().copied();
-                let (r, summary, csv, tally) =
-                    run_rows_tallied(py, &lp, &starts_gen, 0..starts_gen.count(), |row| {
-                        rig.as_ref().map(|r| cli_compare::start_margin(r, row))
-                    })?;
-                interrupted(r)?;
-                // A stop raises KeyboardInterrupt instead (interrupted: false).
-                let mut entry = cli_compare::controller_json(
-                    &summary,
-                    c.law.name(),
-                    &c.tuning,
-                    csim.shield.is_some(),
-                    false,
-                );
-                tally.annotate(&mut entry, c.fallback);
-                results.push(entry);
-                rows.set_item(c.law.name(), csv_columns(py, &csv)?)?;
-                csvs.push(csv);
-            }
-            annotate_common::<2>(&csvs, starts_gen.count(), &mut results)?;
-            json!({
-                "fovservo": env!("CARGO_PKG_VERSION"),
-                "scenario": name,
-                "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
-                "starts": { "spec": starts, "space": space, "seed": seed, "max_speed": max_speed, "candidates": starts_gen.count() },
-                "camera": if sim.camera.sampling.is_some() { "sampled" } else { "continuous" },
-                "classical_jacobian": classical_jacobian,
-                "shield_classical": shield_classical,
-                "controllers": results,
-                "interrupted": false,
-                "note": cli_sweep::QUANTILE_NOTE,
-            })
-        }
-        AnyScenario::Stereo(sc) => {
-            use fovservo_sim::stereo::StereoLoop;
-            let sim = sc.simulation().map_err(value_error)?;
-            let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
-            let laws: Vec<fovservo_sim::stereo::StereoLaw> =
-                fovservo_sim::compare::stereo_contenders(&sim, jacobian)
-                    .map_err(value_error)?
-                    .into_iter()
-                    .map(|c| c.law)
-                    .collect();
-            let starts_gen = Starts::new(&sc.model, spec);
-            let mut list = Vec::new();
-            let mut csvs = Vec::new();
-            for law in laws {
-                let lp = StereoLoop {
-                    law,
-                    ..sc.closed_loop(&sim)
-                };
-                let (r, summary, csv) = run_rows(py, &lp, &starts_gen, 0..starts_gen.count())?;
-                interrupted(r)?;
-                let mut j = cli_sweep::summary_json(&summary, &json!({"controller": law.name()}));
-                j["controller"] = json!(law.name());
-                list.push(j);
-                rows.set_item(law.name(), csv_columns(py, &csv)?)?;
-                csvs.push(csv);
-            }
-            annotate_common::<3>(&csvs, starts_gen.count(), &mut list)?;
-            json!({"scenario": sc.name(), "starts": starts, "contenders": list})
-        }
-    };
-    let d = json_loads(py, &report.to_string())?.cast_into::<PyDict>()?;
-    d.set_item("rows", rows)?;
-    Ok(d)
+    let spec = run.start_args.spec(rig.order()).map_err(value_error)?;
+    let list = rig.contenders(run.jacobian).map_err(value_error)?;
+    let starts_gen = Starts::new(rig.space(), spec);
+    let name = rig.file().name.clone().unwrap_or_else(|| "scenario".into());
+    let mut results = Vec::new();
+    let mut csvs = Vec::new();
+    for c in &list {
+        let (lp, shielded) = rig.with_law(c.law, run.shield_classical);
+        let (r, summary, csv, tally) =
+            run_rows_tallied(py, &lp, &starts_gen, 0..starts_gen.count(), |row| rig.start_margin(row))?;
+        interrupted(r)?;
+        // A stop raises KeyboardInterrupt instead (interrupted: false).
+        let mut entry = cli_compare::controller_json(&summary, c.law.name(), &c.tuning, shielded, false);
+        tally.annotate(&mut entry, c.fallback);
+        results.push(entry);
+        rows.set_item(c.law.name(), csv_columns(py, &csv)?)?;
+        csvs.push(csv);
+    }
+    annotate_common::<N>(&csvs, starts_gen.count(), &mut results)?;
+    let a = run.start_args;
+    Ok(json!({
+        "fovservo": env!("CARGO_PKG_VERSION"),
+        "scenario": name,
+        "scenario_toml": toml::to_string(rig.file()).unwrap_or_default(),
+        "starts": { "spec": run.starts, "space": a.space, "seed": a.seed, "max_speed": a.max_speed, "candidates": starts_gen.count() },
+        "camera": if rig.sampled() { "sampled" } else { "continuous" },
+        "classical_jacobian": run.classical_jacobian,
+        "shield_classical": run.shield_classical,
+        "controllers": results,
+        "interrupted": false,
+        "note": cli_sweep::QUANTILE_NOTE,
+    }))
 }
 
 /// `compare`'s median time over the starts every controller converged from

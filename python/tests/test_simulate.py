@@ -171,7 +171,8 @@ def test_compare_smoke():
     for c in out["controllers"]:
         assert c["total"] == 40 and len(out["rows"][c["name"]]["index"]) == 40
     st = fovservo.compare(fovservo.Scenario.preset("stereo-basic"), starts="random:20")
-    assert len(st["contenders"]) == 4 and set(st["rows"]) == {c["controller"] for c in st["contenders"]}
+    assert len(st["controllers"]) == 4 and set(st["rows"]) == {c["name"] for c in st["controllers"]}
+    assert set(st) == set(out) and set(st["controllers"][0]) == set(out["controllers"][0])
 
 
 def test_compare_matches_the_cli(cli, tmp_path):

@@ -8,20 +8,21 @@ use fovservo_sim::closed_loop::{Metrics, RunResult, Sample};
 use fovservo_sim::{Scenario, Simulation};
 use serde_json::{json, Value};
 
-/// One simulated start: its label, result and trace.
-pub struct Run {
+/// One simulated start: its label, result and trace (`N`: 2 for a planar
+/// rig, 3 for the stereo pair).
+pub struct Run<const N: usize = 2> {
     /// Controller name (`nf-second-order`, …).
     pub controller: String,
     /// Index of the start within its controller.
     pub start: usize,
     /// The result.
-    pub result: RunResult,
+    pub result: RunResult<N>,
     /// The trace on the `sample_dt` grid (what `trace.csv` holds).
-    pub trace: Vec<Sample>,
+    pub trace: Vec<Sample<N>>,
     /// Dense samples for plots (the integrator's steps, see
     /// `fovservo_sim::closed_loop::Observer::dense`); empty: plots use
     /// `trace`.
-    pub dense: Vec<Sample>,
+    pub dense: Vec<Sample<N>>,
 }
 
 fn v2(v: Vec2) -> Value {

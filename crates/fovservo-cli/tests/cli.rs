@@ -341,6 +341,44 @@ fn stereo_scenarios_run_through_simulate_sweep_compare_eval_and_check_rig() {
         &dir,
     );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The one compare body: the planar files, table, tuning lines and JSON
+    // layout, the plots the stereo pair's own.
+    for f in [
+        "compare.json",
+        "compare.md",
+        "stereo_views.png",
+        "stereo_images.png",
+        "time.png",
+    ] {
+        assert!(dir.join("cmp").join(f).exists(), "{f}");
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("| controller | starts | converged % |"), "{text}");
+    assert!(text.contains("- `classical-velocity`: λ = "), "{text}");
+    let planar = fovservo(
+        &[
+            "compare",
+            "case1-kinematic",
+            "--starts",
+            "random:6",
+            "--out",
+            "cmp-planar",
+            "--no-plots",
+        ],
+        &dir,
+    );
+    assert!(
+        planar.status.success(),
+        "{}",
+        String::from_utf8_lossy(&planar.stderr)
+    );
+    let read = |d: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.join(d).join("compare.json")).unwrap()).unwrap()
+    };
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    let (stereo, planar) = (read("cmp"), read("cmp-planar"));
+    assert_eq!(keys(&stereo), keys(&planar));
+    assert_eq!(keys(&stereo["controllers"][0]), keys(&planar["controllers"][0]));
     let out = fovservo(
         &[
             "check-rig",

@@ -112,19 +112,29 @@ fn panda_stereo_simulates_and_compares_three_laws_in_the_stereo_layout() {
     let table = String::from_utf8(out.stdout).unwrap();
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("cmp/compare.json")).unwrap()).unwrap();
-    let names: Vec<&str> = report["contenders"]
+    let names: Vec<&str> = report["controllers"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|c| c["controller"].as_str().unwrap())
+        .map(|c| c["name"].as_str().unwrap())
         .collect();
     assert_eq!(names, ["nf-second-order", "classical-pd", "cbf-qp"]);
-    for c in report["contenders"].as_array().unwrap() {
+    for c in report["controllers"].as_array().unwrap() {
         assert_eq!(c["total"], 1);
         assert_eq!(c["outcomes"]["converged"], 1, "{c}");
         assert_eq!(c["singular"], 0);
-        assert!(table.contains(c["controller"].as_str().unwrap()), "{table}");
+        assert!(
+            table.contains(&format!("| {} |", c["name"].as_str().unwrap())),
+            "{table}"
+        );
     }
-    assert!(report["contenders"][2]["failed_solves"]["fallback"].is_string());
-    assert!(report["contenders"][1]["failed_solves"].is_null());
+    assert!(report["controllers"][2]["failed_solves"]["fallback"].is_string());
+    assert!(report["controllers"][1]["failed_solves"].is_null());
+    // The shared table of every rig, with the Panda's own columns after it.
+    assert!(table.contains("| controller | starts | converged % |"), "{table}");
+    assert!(
+        table.contains("| of them singular | least FOV margin [px] |"),
+        "{table}"
+    );
+    assert!(dir.join("cmp/compare.md").exists());
 }

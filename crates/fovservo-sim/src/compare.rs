@@ -265,19 +265,37 @@ where
     }
 }
 
+/// Why the contenders of a scenario cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CompareError {
+    /// The scenario is an image-space NF without a rig.
+    #[error("a comparison needs a rig")]
+    NoRig,
+    /// The laws cannot be tuned at the goal.
+    #[error(transparent)]
+    Tuning(#[from] TuningError),
+}
+
+impl From<CompareError> for String {
+    fn from(e: CompareError) -> Self {
+        e.to_string()
+    }
+}
+
 /// The contenders for a simulation's plant, tuned to its NF law (or to a
 /// default NF law when the scenario's controller is classical).
 ///
 /// # Errors
-/// A message when the goal is singular for the plant.
-pub fn contenders(sim: &Simulation, jacobian: ClassicalJacobian) -> Result<Vec<Contender>, String> {
+/// [`CompareError::NoRig`] without a rig; [`CompareError::Tuning`] when
+/// the goal is singular for the plant.
+pub fn contenders(sim: &Simulation, jacobian: ClassicalJacobian) -> Result<Vec<Contender>, CompareError> {
     let step = mpc_step(sim.camera.sampling.map(|s| s.rate));
     // The contenders are built from the controller's belief (calibration
     // errors), as the scenario's law is.
     match &sim.controller_model {
         Model::ParallelChain(p) => Ok(build(p, &sim.plant, &sim.law, jacobian, step)?),
         Model::RigBox(p) => Ok(build(p, &sim.plant, &sim.law, jacobian, step)?),
-        Model::ImageChain(_) => Err("a comparison needs a rig".into()),
+        Model::ImageChain(_) => Err(CompareError::NoRig),
     }
 }
 
@@ -285,11 +303,11 @@ pub fn contenders(sim: &Simulation, jacobian: ClassicalJacobian) -> Result<Vec<C
 /// planar ones ([`contenders`]), built from the controller's belief.
 ///
 /// # Errors
-/// A message when the goal is singular for the plant.
+/// [`CompareError::Tuning`] when the goal is singular for the plant.
 pub fn stereo_contenders(
     sim: &StereoSimulation,
     jacobian: ClassicalJacobian,
-) -> Result<Vec<Contender<3>>, String> {
+) -> Result<Vec<Contender<3>>, CompareError> {
     let step = mpc_step(sim.camera.map(|c| c.rate));
     Ok(build(&sim.controller, &sim.plant, &sim.law, jacobian, step)?)
 }
@@ -304,15 +322,25 @@ pub fn mpc_step(frame_rate: Option<f64>) -> f64 {
 /// NF law only (it is a feature of the NF controller here); pass
 /// `shield_classical` to give the classical velocity law the same shield.
 pub fn with_law(sim: &Simulation, law: Law, shield_classical: bool) -> Simulation {
-    let shield = match law {
-        Law::NfFirst(_) => sim.shield,
-        Law::ClassicalVelocity(_) if shield_classical => sim.shield,
-        _ => None,
-    };
     Simulation {
         law,
-        shield,
+        shield: shield_for(&law, sim.shield, shield_classical),
         ..sim.clone()
+    }
+}
+
+/// The shield a contender runs with, on either rig: the scenario's
+/// `shield` for the first-order NF law, and for the classical velocity law
+/// when `shield_classical`; none for the others (see [`with_law`]).
+pub fn shield_for<const N: usize>(
+    law: &Law<N>,
+    shield: Option<fovservo::control::Shield>,
+    shield_classical: bool,
+) -> Option<fovservo::control::Shield> {
+    match law {
+        Law::NfFirst(_) => shield,
+        Law::ClassicalVelocity(_) if shield_classical => shield,
+        _ => None,
     }
 }
 

@@ -56,32 +56,60 @@ pub struct StartSpec {
     pub max_speed: f64,
 }
 
-/// Why a start specification is wrong.
-pub fn parse_layout(s: &str) -> Result<Layout, String> {
-    let (kind, n) = s
-        .split_once(':')
-        .ok_or_else(|| format!("--starts {s:?}: expected grid:N or random:N"))?;
+/// Why a `--starts` layout (`grid:N` or `random:N`) is wrong; each names
+/// the argument as given.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LayoutError {
+    /// Not `grid:N` or `random:N`.
+    #[error("--starts {0:?}: expected grid:N or random:N")]
+    Form(String),
+    /// N is not a whole number.
+    #[error("--starts {0:?}: N must be a whole number ≥ 1")]
+    NotWhole(String),
+    /// N exceeds [`MAX_STARTS`].
+    #[error("--starts {0:?}: N is too large; at most {MAX_STARTS} starts (10⁹) a sweep")]
+    TooMany(String),
+    /// N is 0.
+    #[error("--starts {0:?}: N must be ≥ 1")]
+    Zero(String),
+    /// N does not fit this machine's `usize`.
+    #[error("--starts {0:?}: N is too large for this machine")]
+    TooLargeForMachine(String),
+}
+
+impl From<LayoutError> for String {
+    fn from(e: LayoutError) -> Self {
+        e.to_string()
+    }
+}
+
+/// Parses a `--starts` layout, `grid:N` or `random:N` with 1 ≤ N ≤
+/// [`MAX_STARTS`].
+///
+/// # Errors
+/// A [`LayoutError`] saying what is wrong with `s`.
+pub fn parse_layout(s: &str) -> Result<Layout, LayoutError> {
+    let form = || LayoutError::Form(s.to_string());
+    let (kind, n) = s.split_once(':').ok_or_else(form)?;
     if kind != "grid" && kind != "random" {
-        return Err(format!("--starts {s:?}: expected grid:N or random:N"));
+        return Err(form());
     }
     let digits = n.trim();
     if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
-        return Err(format!("--starts {s:?}: N must be a whole number ≥ 1"));
+        return Err(LayoutError::NotWhole(s.to_string()));
     }
     // Digits only: a parse failure is an overflow.
     let n = digits
         .parse::<u64>()
         .ok()
         .filter(|&n| n <= MAX_STARTS)
-        .ok_or_else(|| {
-            format!("--starts {s:?}: N is too large; at most {MAX_STARTS} starts (10⁹) a sweep")
-        })?;
+        .ok_or_else(|| LayoutError::TooMany(s.to_string()))?;
     if n == 0 {
-        return Err(format!("--starts {s:?}: N must be ≥ 1"));
+        return Err(LayoutError::Zero(s.to_string()));
     }
     // n ≤ 10⁹ fits a usize on every platform with 64-bit or 32-bit words;
     // a grid's side squared (or cubed) stays below 1.01 · 10⁹.
-    let n = usize::try_from(n).map_err(|_| format!("--starts {s:?}: N is too large for this machine"))?;
+    let n = usize::try_from(n).map_err(|_| LayoutError::TooLargeForMachine(s.to_string()))?;
     Ok(if kind == "grid" {
         Layout::Grid(n)
     } else {
@@ -1578,11 +1606,16 @@ mod tests {
             "grid:18446744073709551616",
             "random:1000000001",
         ] {
-            assert!(parse_layout(s).unwrap_err().contains("too large"), "{s}");
+            assert!(matches!(parse_layout(s), Err(LayoutError::TooMany(_))), "{s}");
         }
         for s in ["grid:x", "grid:-1", "grid:", "grid:1e3"] {
-            assert!(parse_layout(s).unwrap_err().contains("whole number"), "{s}");
+            assert!(matches!(parse_layout(s), Err(LayoutError::NotWhole(_))), "{s}");
         }
+        assert_eq!(
+            parse_layout("random:0").unwrap_err().to_string(),
+            "--starts \"random:0\": N must be ≥ 1"
+        );
+        assert!(matches!(parse_layout("ring:3"), Err(LayoutError::Form(_))));
         // The largest grid's side squared fits, and so does every index.
         let side = (MAX_STARTS as f64).sqrt().ceil() as u64;
         assert!(side.checked_mul(side).is_some_and(|n| n < 2 * MAX_STARTS));

@@ -3,22 +3,26 @@
 //! tuning). Writes `compare.json`, `compare.md` and overlay plots of
 //! representative trajectories.
 
+use std::fmt::Write as _;
 use std::io::{self, IsTerminal};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use fovservo::{CameraMap, ClassicalJacobian};
-use fovservo_sim::closed_loop::Outcome;
-use fovservo_sim::compare::{contenders, with_law};
-use fovservo_sim::sweep::{self, Starts, Summary};
+use fovservo_sim::closed_loop::{DenseTrace, Law, Outcome, RunError, RunResult, Start};
+use fovservo_sim::compare::{contenders, shield_for, with_law, CompareError, Contender};
+use fovservo_sim::scenario::ScenarioFile;
+use fovservo_sim::scenario::StereoSimulation;
+use fovservo_sim::stereo::{StereoLoop, StereoScenario};
+use fovservo_sim::sweep::{self, Starts, Summary, SweepLoop, SweepSpace};
+use fovservo_sim::{AnyLoop, AnyScenario, Scenario, Simulation};
 use serde_json::{json, Value};
 
-use crate::cmd::simulate::draw;
+use crate::cmd::simulate::{draw, draw_stereo, run_color};
 use crate::cmd::sweep::{summary_json, StartArgs};
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
+use crate::plot::stereo::StereoTrajectory;
 use crate::report::Run;
-use fovservo_sim::stereo::{StereoLaw, StereoLoop, StereoScenario};
-use std::fmt::Write as _;
 
 /// Arguments of `fovservo compare`.
 #[derive(clap::Args)]
@@ -240,109 +244,181 @@ fn failed_solves_cell(v: &Value) -> String {
     }
 }
 
-/// Runs `fovservo compare`.
-pub fn run(args: Args) -> ExitCode {
-    if let Err(e) = sweep::parse_layout(&args.start.starts) {
-        return fail(e, EXIT_INVALID);
+/// What `compare` needs of a scenario, on either rig (`N`: 2 planar, 3
+/// the stereo pair): one body ([`compare`]) serves both.
+pub trait CompareRig<const N: usize> {
+    /// Where the starts are drawn.
+    type Space: SweepSpace<N> + Sync;
+    /// A contender's closed loop.
+    type Loop: SweepLoop<N>;
+    /// The scenario file as parsed.
+    fn file(&self) -> &ScenarioFile;
+    /// The plant's order (1 kinematic, 2 a mass).
+    fn order(&self) -> u8;
+    /// Whether the camera is sampled.
+    fn sampled(&self) -> bool;
+    /// The contenders, tuned to the scenario's NF law.
+    ///
+    /// # Errors
+    /// As [`fovservo_sim::compare::contenders`].
+    fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<N>>, CompareError>;
+    /// The safe set the starts are drawn from.
+    fn space(&self) -> &Self::Space;
+    /// The closed loop of `law`, and whether it runs with the shield
+    /// ([`fovservo_sim::compare::shield_for`]).
+    fn with_law(&self, law: Law<N>, shield_classical: bool) -> (Self::Loop, bool);
+    /// The smallest FOV margin of a row's start on the true rig.
+    fn start_margin(&self, row: &sweep::Row<N>) -> Option<f64>;
+    /// Runs one start of `lp` with a dense trace.
+    ///
+    /// # Errors
+    /// As the closed loop's run.
+    fn traced(&self, lp: &Self::Loop, start: Start<N>) -> Result<(RunResult<N>, DenseTrace<N>), RunError>;
+    /// The overlay plots of `runs`; `nf` is the NF contender's law.
+    ///
+    /// # Errors
+    /// A message when a plot cannot be written.
+    fn draw(
+        &self,
+        dir: &Path,
+        nf: Law<N>,
+        shield_classical: bool,
+        runs: &[Run<N>],
+    ) -> Result<Vec<PathBuf>, String>;
+}
+
+/// A planar scenario with its simulation.
+pub struct PlanarCompare<'a> {
+    /// The scenario.
+    pub scenario: &'a Scenario,
+    /// Its simulation.
+    pub sim: Simulation,
+}
+
+impl CompareRig<2> for PlanarCompare<'_> {
+    type Space = fovservo_sim::Model;
+    type Loop = AnyLoop;
+    fn file(&self) -> &ScenarioFile {
+        &self.scenario.file
     }
-    if crate::cmd::panda::is_preset(&args.scenario) && !std::path::Path::new(&args.scenario).exists() {
-        return crate::cmd::panda::run_compare(&args);
+    fn order(&self) -> u8 {
+        self.sim.plant.order()
     }
-    let jacobian = classical_jacobian(&args.classical_jacobian);
-    let scenario = match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
-        Ok(fovservo_sim::AnyScenario::Planar(s)) => s,
-        Ok(fovservo_sim::AnyScenario::Stereo(s)) => return run_stereo(&s, &args),
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let sim = match scenario.simulation() {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let spec = match args.start.spec(sim.plant.order()) {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    if args.shield_classical && sim.camera.sampling.is_none() {
-        return fail(
-            "--shield-classical: the shield acts on a sampled camera and this scenario's is continuous; \
-             set camera.rate [Hz] (--set camera.rate=30), or drop the flag",
-            EXIT_INVALID,
-        );
+    fn sampled(&self) -> bool {
+        self.sim.camera.sampling.is_some()
     }
-    let list = match contenders(&sim, jacobian) {
-        Ok(c) => c,
-        Err(e) => return fail(e, 1),
-    };
-    let starts = Starts::new(&sim.model, spec);
-    let name = scenario.file.name.clone().unwrap_or_else(|| "scenario".into());
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-compare")));
-    let outdir = match OutDir::create(&dir) {
-        Ok(o) => o,
-        Err(e) => return fail(e, 1),
-    };
-    let stop = crate::cmd::sweep::stop_on_interrupt();
-    let mut results: Vec<Value> = Vec::new();
-    let mut first_exit: Option<usize> = None;
-    let mut interrupted = false;
-    let mut common = CommonStarts::new(starts.count());
-    for c in &list {
-        if interrupted {
-            break;
-        }
-        common.begin();
-        let csim = with_law(&sim, c.law, args.shield_classical);
-        let lp = csim.closed_loop();
-        let mut summary = Summary::default();
-        // How much closer to a FOV limit than its start a run went, at
-        // most, over the starts that stayed in view (the smallest margin
-        // alone is the start's own for the start nearest an edge).
-        let mut tally = Tally::default();
-        let rig = sim.model.rig().copied();
-        if !args.quiet && io::stderr().is_terminal() {
-            eprintln!("running {} …", c.law.name());
-        }
-        let r = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
-            for row in rows {
-                summary.add(row);
-                common.add(row.index, row.outcome, row.time_to_converge);
-                tally.add(row, rig.as_ref().map(|r| start_margin(r, row)));
-                if first_exit.is_none() && row.exit_limit.is_some() {
-                    first_exit = Some(row.index);
-                }
-            }
-        });
-        match r {
-            Ok(stopped) => interrupted |= stopped,
-            Err(e) => return fail(e, 1),
-        }
-        let mut entry = controller_json(
-            &summary,
-            c.law.name(),
-            &c.tuning,
-            csim.shield.is_some(),
-            interrupted,
-        );
-        tally.annotate(&mut entry, c.fallback);
-        results.push(entry);
+    fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<2>>, CompareError> {
+        contenders(&self.sim, jacobian)
     }
-    common.annotate(&mut results);
-    let report = json!({
-        "fovservo": env!("CARGO_PKG_VERSION"),
-        "scenario": name,
-        "scenario_toml": toml::to_string(&scenario.file).unwrap_or_default(),
-        "starts": { "spec": args.start.starts, "space": args.start.space, "seed": args.start.seed, "max_speed": args.start.max_speed, "candidates": starts.count() },
-        "camera": if sim.camera.sampling.is_some() { "sampled" } else { "continuous" },
-        "classical_jacobian": args.classical_jacobian,
-        "shield_classical": args.shield_classical,
-        "controllers": results,
-        "interrupted": interrupted,
-        "note": crate::cmd::sweep::QUANTILE_NOTE,
-    });
+    fn space(&self) -> &fovservo_sim::Model {
+        &self.sim.model
+    }
+    fn with_law(&self, law: Law<2>, shield_classical: bool) -> (AnyLoop, bool) {
+        let csim = with_law(&self.sim, law, shield_classical);
+        (csim.closed_loop(), csim.shield.is_some())
+    }
+    fn start_margin(&self, row: &sweep::Row<2>) -> Option<f64> {
+        self.sim.model.rig().map(|r| start_margin(r, row))
+    }
+    fn traced(&self, lp: &AnyLoop, start: Start<2>) -> Result<(RunResult<2>, DenseTrace<2>), RunError> {
+        let mut trace = DenseTrace::default();
+        lp.run(start, &mut trace).map(|r| (r, trace))
+    }
+    fn draw(
+        &self,
+        dir: &Path,
+        nf: Law<2>,
+        shield_classical: bool,
+        runs: &[Run<2>],
+    ) -> Result<Vec<PathBuf>, String> {
+        draw(
+            dir,
+            self.scenario,
+            &with_law(&self.sim, nf, shield_classical),
+            runs,
+        )
+    }
+}
+
+/// A stereo scenario with its simulation.
+pub struct StereoCompare<'a> {
+    /// The scenario.
+    pub scenario: &'a StereoScenario,
+    /// Its simulation.
+    pub sim: StereoSimulation,
+}
+
+impl CompareRig<3> for StereoCompare<'_> {
+    type Space = fovservo::stereo::StereoPullback;
+    type Loop = StereoLoop;
+    fn file(&self) -> &ScenarioFile {
+        &self.scenario.file
+    }
+    fn order(&self) -> u8 {
+        self.sim.law.order()
+    }
+    fn sampled(&self) -> bool {
+        self.sim.camera.is_some()
+    }
+    fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<3>>, CompareError> {
+        fovservo_sim::compare::stereo_contenders(&self.sim, jacobian)
+    }
+    fn space(&self) -> &fovservo::stereo::StereoPullback {
+        &self.scenario.model
+    }
+    fn with_law(&self, law: Law<3>, shield_classical: bool) -> (StereoLoop, bool) {
+        let shield = shield_for(&law, self.sim.shield, shield_classical);
+        let lp = StereoLoop {
+            law,
+            shield,
+            ..self.scenario.closed_loop(&self.sim)
+        };
+        (lp, shield.is_some())
+    }
+    fn start_margin(&self, row: &sweep::Row<3>) -> Option<f64> {
+        Some(start_margin(self.scenario.model.rig(), row))
+    }
+    fn traced(&self, lp: &StereoLoop, start: Start<3>) -> Result<(RunResult<3>, DenseTrace<3>), RunError> {
+        let mut trace = DenseTrace::default();
+        lp.run(start, &mut trace).map(|r| (r, trace))
+    }
+    fn draw(&self, dir: &Path, nf: Law<3>, _: bool, runs: &[Run<3>]) -> Result<Vec<PathBuf>, String> {
+        let names: Vec<&str> = runs.iter().map(|r| r.controller.as_str()).collect();
+        let trajectories: Vec<StereoTrajectory> = runs
+            .iter()
+            .map(|r| StereoTrajectory {
+                label: r.controller.clone(),
+                color: run_color(&names, &r.controller),
+                samples: &r.trace,
+                outcome: r.result.outcome,
+            })
+            .collect();
+        draw_stereo(dir, self.scenario, &nf, &trajectories)
+    }
+}
+
+/// A column `compare.md` adds after the shared ones (the Panda's rank
+/// loss and pixel margin).
+pub struct ExtraColumn {
+    /// The header.
+    pub header: &'static str,
+    /// The cell of a controller's entry.
+    pub cell: fn(&Value) -> String,
+}
+
+/// `compare.md`, which `compare` also prints: the command, the table of
+/// every controller's entry in `results` (the planar, stereo and Panda
+/// comparisons share it; `extra` columns after the shared ones), what the
+/// columns mean and each law's tuning.
+pub fn markdown(
+    title: &str,
+    args: &Args,
+    results: &[Value],
+    common: &CommonStarts,
+    extra: &[ExtraColumn],
+) -> String {
     let mut md = String::new();
-    let _ = writeln!(md, "# {name}: NF against classical IBVS, CBF-QP and MPC\n");
+    let _ = writeln!(md, "# {title}\n");
     let _ = writeln!(
         md,
         "Command: `fovservo compare {} --starts {} --seed {} --space {} --max-speed {} --classical-jacobian {}{}{}`\n",
@@ -355,12 +431,17 @@ pub fn run(args: Args) -> ExitCode {
         if args.shield_classical { " --shield-classical" } else { "" },
         args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
     );
-    let _ = writeln!(md, "| controller | starts | converged % | left FOV % | behind camera % | time limit % | integration failed % | time to converge, median [s] | median where all converged [s] | 95th pct [s] | largest FOV margin lost | path ratio, median | certified starts | exits among certified | failed solves |");
     let _ = writeln!(
         md,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "| controller | starts | converged % | left FOV % | behind camera % | time limit % | integration failed % | time to converge, median [s] | median where all converged [s] | 95th pct [s] | largest FOV margin lost | path ratio, median | certified starts | exits among certified | failed solves |{}",
+        extra.iter().map(|c| format!(" {} |", c.header)).collect::<String>()
     );
-    for v in &results {
+    let _ = writeln!(
+        md,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|{}",
+        "---|".repeat(extra.len())
+    );
+    for v in results {
         let cert = &v["certificate"];
         let certified = cert["held"].as_u64().unwrap_or(0) + cert["failed"].as_u64().unwrap_or(0);
         let (held, exits) = if certified > 0 {
@@ -378,7 +459,7 @@ pub fn run(args: Args) -> ExitCode {
         };
         let _ = writeln!(
             md,
-            "| {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} | {} |",
+            "| {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {held} | {exits} | {} |{}",
             v["name"].as_str().unwrap_or(""),
             if v["interrupted"].as_bool() == Some(true) {
                 " (interrupted)"
@@ -399,6 +480,10 @@ pub fn run(args: Args) -> ExitCode {
                 .map_or("–".into(), |m| crate::human::sig(m, 3)),
             num(&v["path_ratio"]["p50"]),
             failed_solves_cell(v),
+            extra
+                .iter()
+                .map(|c| format!(" {} |", (c.cell)(v)))
+                .collect::<String>(),
         );
     }
     let any_certified_exit = results.iter().any(|v| {
@@ -436,7 +521,7 @@ in view); **exits among certified**: how many of those left the view all the sam
         md,
         "\nTuning (every other law matched to the NF law's slowest local rate at the goal):\n"
     );
-    for v in &results {
+    for v in results {
         let _ = writeln!(
             md,
             "- `{}`: {}",
@@ -444,7 +529,7 @@ in view); **exits among certified**: how many of those left the view all the sam
             v["tuning"].as_str().unwrap_or("")
         );
     }
-    for v in &results {
+    for v in results {
         if let Some(f) = v["failed_solves"]["fallback"].as_str() {
             let _ = writeln!(
                 md,
@@ -453,6 +538,137 @@ in view); **exits among certified**: how many of those left the view all the sam
             );
         }
     }
+    md
+}
+
+/// The output folder of a comparison of scenario `name`: `--out`, or
+/// `fovservo-out/<name>-compare`.
+///
+/// # Errors
+/// As [`OutDir::create`].
+pub fn out_dir(args: &Args, name: &str) -> Result<OutDir, String> {
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-compare")));
+    OutDir::create(&dir)
+}
+
+/// Runs `fovservo compare`.
+pub fn run(args: Args) -> ExitCode {
+    if let Err(e) = sweep::parse_layout(&args.start.starts) {
+        return fail(e, EXIT_INVALID);
+    }
+    if crate::cmd::panda::is_preset(&args.scenario) && !std::path::Path::new(&args.scenario).exists() {
+        return crate::cmd::panda::run_compare(&args);
+    }
+    match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
+        Ok(AnyScenario::Planar(scenario)) => match scenario.simulation() {
+            Ok(sim) => compare(
+                &PlanarCompare {
+                    scenario: &scenario,
+                    sim,
+                },
+                &args,
+            ),
+            Err(e) => fail(e, EXIT_INVALID),
+        },
+        Ok(AnyScenario::Stereo(scenario)) => match scenario.simulation() {
+            Ok(sim) => compare(
+                &StereoCompare {
+                    scenario: &scenario,
+                    sim,
+                },
+                &args,
+            ),
+            Err(e) => fail(e, EXIT_INVALID),
+        },
+        Err(e) => fail(e, EXIT_INVALID),
+    }
+}
+
+/// `fovservo compare` on a scenario of either rig: every contender's sweep
+/// over the same starts, `compare.json`, `compare.md` and overlay plots.
+pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCode {
+    let jacobian = classical_jacobian(&args.classical_jacobian);
+    let spec = match args.start.spec(rig.order()) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    if args.shield_classical && !rig.sampled() {
+        return fail(
+            "--shield-classical: the shield acts on a sampled camera and this scenario's is continuous; \
+             set camera.rate [Hz] (--set camera.rate=30), or drop the flag",
+            EXIT_INVALID,
+        );
+    }
+    let list = match rig.contenders(jacobian) {
+        Ok(c) => c,
+        Err(e) => return fail(e, 1),
+    };
+    let starts = Starts::new(rig.space(), spec);
+    let name = rig.file().name.clone().unwrap_or_else(|| "scenario".into());
+    let outdir = match out_dir(args, &name) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let stop = crate::cmd::sweep::stop_on_interrupt();
+    let mut results: Vec<Value> = Vec::new();
+    let mut first_exit: Option<usize> = None;
+    let mut interrupted = false;
+    let mut common = CommonStarts::new(starts.count());
+    for c in &list {
+        if interrupted {
+            break;
+        }
+        common.begin();
+        let (lp, shielded) = rig.with_law(c.law, args.shield_classical);
+        let mut summary = Summary::default();
+        // How much closer to a FOV limit than its start a run went, at
+        // most, over the starts that stayed in view (the smallest margin
+        // alone is the start's own for the start nearest an edge).
+        let mut tally = Tally::default();
+        if !args.quiet && io::stderr().is_terminal() {
+            eprintln!("running {} …", c.law.name());
+        }
+        let r = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
+            for row in rows {
+                summary.add(row);
+                common.add(row.index, row.outcome, row.time_to_converge);
+                tally.add(row, rig.start_margin(row));
+                if first_exit.is_none() && row.exit_limit.is_some() {
+                    first_exit = Some(row.index);
+                }
+            }
+        });
+        match r {
+            Ok(stopped) => interrupted |= stopped,
+            Err(e) => return fail(e, 1),
+        }
+        let mut entry = controller_json(&summary, c.law.name(), &c.tuning, shielded, interrupted);
+        tally.annotate(&mut entry, c.fallback);
+        results.push(entry);
+    }
+    common.annotate(&mut results);
+    let report = json!({
+        "fovservo": env!("CARGO_PKG_VERSION"),
+        "scenario": name,
+        "scenario_toml": toml::to_string(rig.file()).unwrap_or_default(),
+        "starts": { "spec": args.start.starts, "space": args.start.space, "seed": args.start.seed, "max_speed": args.start.max_speed, "candidates": starts.count() },
+        "camera": if rig.sampled() { "sampled" } else { "continuous" },
+        "classical_jacobian": args.classical_jacobian,
+        "shield_classical": args.shield_classical,
+        "controllers": results,
+        "interrupted": interrupted,
+        "note": crate::cmd::sweep::QUANTILE_NOTE,
+    });
+    let md = markdown(
+        &format!("{name}: NF against classical IBVS, CBF-QP and MPC"),
+        args,
+        &results,
+        &common,
+        &[],
+    );
     let mut written = Vec::new();
     for (file, text) in [
         (
@@ -478,15 +694,13 @@ in view); **exits among certified**: how many of those left the view all the sam
         if let Some(i) = first_exit.filter(|i| !picks.contains(i)) {
             picks.push(i);
         }
-        let mut runs: Vec<Run> = Vec::new();
+        let mut runs: Vec<Run<N>> = Vec::new();
         for c in &list {
-            let csim = with_law(&sim, c.law, args.shield_classical);
-            let lp = csim.closed_loop();
+            let (lp, _) = rig.with_law(c.law, args.shield_classical);
             for (k, &i) in picks.iter().enumerate() {
                 let Some(st) = starts.start(i) else { continue };
-                let mut trace = fovservo_sim::closed_loop::DenseTrace::default();
-                match lp.run(st, &mut trace) {
-                    Ok(result) => runs.push(Run {
+                match rig.traced(&lp, st) {
+                    Ok((result, trace)) => runs.push(Run {
                         controller: c.law.name().to_string(),
                         start: k,
                         result,
@@ -497,8 +711,7 @@ in view); **exits among certified**: how many of those left the view all the sam
                 }
             }
         }
-        let nf_sim = with_law(&sim, list[0].law, args.shield_classical);
-        match draw(outdir.path(), &scenario, &nf_sim, &runs) {
+        match rig.draw(outdir.path(), list[0].law, args.shield_classical, &runs) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(e, 1),
         }
@@ -524,145 +737,6 @@ in view); **exits among certified**: how many of those left the view all the sam
         text.push_str(&format!("  {}\n", w.display()));
     }
     finish(&text, done)
-}
-
-/// `fovservo compare` on a stereo scenario: the NF law against the
-/// classical law of the same order, on the same starts, the classical gain
-/// set to the NF's slowest local rate at the goal.
-pub(crate) fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
-    if args.shield_classical {
-        return fail(
-            "--shield-classical is for planar scenarios; a stereo comparison runs each law as its scenario says",
-            EXIT_INVALID,
-        );
-    }
-    let sim = match sc.simulation() {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let spec = match args.start.spec(sim.law.order()) {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let jacobian = classical_jacobian(&args.classical_jacobian);
-    let laws: Vec<StereoLaw> = match fovservo_sim::compare::stereo_contenders(&sim, jacobian) {
-        Ok(c) => c.into_iter().map(|c| c.law).collect(),
-        Err(e) => return fail(e, 1),
-    };
-    let starts = Starts::new(&sc.model, spec);
-    let name = sc.name();
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-compare")));
-    let outdir = match OutDir::create(&dir) {
-        Ok(o) => o,
-        Err(e) => return fail(e, 1),
-    };
-    let stop = crate::cmd::sweep::stop_on_interrupt();
-    let mut contenders = Vec::new();
-    let mut interrupted = false;
-    let mut common = CommonStarts::new(starts.count());
-    for law in laws {
-        if interrupted {
-            break;
-        }
-        common.begin();
-        let lp = StereoLoop {
-            law,
-            ..sc.closed_loop(&sim)
-        };
-        let mut s = Summary::default();
-        let (mut count, mut with) = (0u64, 0u64);
-        let run = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
-            for r in rows {
-                s.add(r);
-                common.add(r.index, r.outcome, r.time_to_converge);
-                count += r.failed_solves as u64;
-                with += u64::from(r.failed_solves > 0);
-            }
-        });
-        match run.map(|stopped| (s, stopped)) {
-            Ok((s, stopped)) => {
-                let mut j = summary_json(&s, &json!({"controller": law.name()}));
-                j["controller"] = json!(law.name());
-                j["interrupted"] = json!(stopped);
-                let fallback = law.is_optimising().then_some(if law.order() == 1 {
-                    "zero velocity"
-                } else {
-                    "damping and gravity compensation, τ = −B q̇ + g(q)"
-                });
-                j["failed_solves"] = failed_solves_json(fallback, count, with);
-                interrupted |= stopped;
-                contenders.push(j);
-            }
-            Err(e) => return fail(e, 1),
-        }
-    }
-    common.annotate(&mut contenders);
-    let out = json!({"scenario": name, "starts": args.start.starts, "contenders": contenders,
-                     "interrupted": interrupted});
-    let path = match outdir
-        .write(
-            "compare.json",
-            serde_json::to_string_pretty(&out).unwrap_or_default().as_bytes(),
-        )
-        .and_then(|p| outdir.commit(&[p]))
-    {
-        Ok(p) => p[0].clone(),
-        Err(e) => return fail(e, 1),
-    };
-    let done = if interrupted {
-        crate::cmd::sweep::interrupted_code()
-    } else {
-        ExitCode::SUCCESS
-    };
-    if args.quiet {
-        return done;
-    }
-    let mut s = format!("{name}: {} starts\n", args.start.starts);
-    let _ = writeln!(
-        s,
-        "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>12} {:>16}",
-        "controller",
-        "converged",
-        "left_fov",
-        "behind",
-        "time_limit",
-        "failed",
-        "median t [s]",
-        "where all conv."
-    );
-    for c in &contenders {
-        let o = &c["outcomes"];
-        let _ = writeln!(
-            s,
-            "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>12} {:>16}",
-            c["controller"].as_str().unwrap_or(""),
-            o["converged"].as_u64().unwrap_or(0),
-            o["left_fov"].as_u64().unwrap_or(0),
-            o["behind_camera"].as_u64().unwrap_or(0),
-            o["time_limit"].as_u64().unwrap_or(0),
-            o["integration_failed"].as_u64().unwrap_or(0),
-            c["time_to_converge"]["p50"]
-                .as_f64()
-                .map_or("-".into(), |t| format!("{t:.3}")),
-            c["time_to_converge_common"]["p50"]
-                .as_f64()
-                .map_or("-".into(), |t| format!("{t:.3}"))
-        );
-    }
-    if let Some((n, _)) = common.medians() {
-        let _ = writeln!(
-            s,
-            "(where all conv.: the median over the {n} starts every controller converged from)"
-        );
-    }
-    if interrupted {
-        s.push_str("INTERRUPTED: compare.json holds the starts done so far.\n");
-    }
-    let _ = writeln!(s, "\nwrote:\n  {}", path.display());
-    finish(&s, done)
 }
 
 #[cfg(test)]

@@ -7,7 +7,7 @@
 //! (`fovservo_sim::arm::sim::sweep`, `summary.json` and `starts.csv`);
 //! `simulate` and `compare` run the arm through the shared sweep driver,
 //! summaries, JSON and stereo plots (`fovservo_sim::arm::preset`), in the
-//! stereo scenarios' layout.
+//! stereo scenarios' layout (`compare`: the one layout of every rig).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -24,10 +24,15 @@ use fovservo_sim::sweep::{
 };
 use serde_json::{json, Value};
 
-use crate::cmd::sweep::summary_json;
+use crate::cmd::compare::{controller_json, markdown, start_margin, CommonStarts, ExtraColumn, Tally};
 use crate::plot::stereo::StereoTrajectory;
 
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
+
+/// What the Panda `compare` says of its `singular` column.
+const SINGULAR_NOTE: &str =
+    "of them singular: runs stopped where σ_min of the feature Jacobian fell below the rank floor; \
+they are counted among integration failed (the shared outcomes have no rank loss).";
 
 /// The Panda presets' names.
 pub const PRESETS: [&str; 2] = ["panda-stereo", "panda-stereo-sampled"];
@@ -279,14 +284,7 @@ fn draw(
             rows: t
                 .samples
                 .iter()
-                .map(|s| crate::plot::TimeRow {
-                    t: s.t,
-                    image_error: (s.y - goal).norm(),
-                    phi: s.phi,
-                    margin: s.margin,
-                    command: s.command.norm(),
-                    energy: s.energy,
-                })
+                .map(|s| crate::plot::TimeRow::of(s, goal))
                 .collect(),
         })
         .collect();
@@ -461,9 +459,10 @@ pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
 
 /// `fovservo compare` on a Panda preset: the NF law, classical IBVS in
 /// joint space and the CBF-QP on it (`fovservo_sim::arm::law`), on the same
-/// starts, written as the stereo scenarios' `compare` writes (`compare.json`
-/// with one summary per controller, the table), with the stereo and time
-/// plots of four representative starts.
+/// starts, written in the layout of every rig's `compare`
+/// ([`crate::cmd::compare::markdown`], `compare.json` with one summary per
+/// controller and the Panda's rank loss and pixel margin besides), with the
+/// stereo and time plots of four representative starts.
 pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
     if let Err(code) = refuse_sets(&args.scenario, &args.set) {
         return code;
@@ -510,29 +509,29 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
     let name = preset.name;
     let space = PandaSpace(&preset.servo);
     let starts = Starts::new(&space, spec);
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-compare")));
-    let outdir = match OutDir::create(&dir) {
+    let outdir = match crate::cmd::compare::out_dir(args, name) {
         Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
     let stop = crate::cmd::sweep::stop_on_interrupt();
     let goal_image = preset.servo.pullback.image_nf().goal();
-    let mut contenders = Vec::new();
+    let rig = *preset.servo.pullback.rig();
+    let mut results = Vec::new();
     let mut interrupted = false;
+    let mut common = CommonStarts::new(starts.count());
     for law in &laws {
         if interrupted {
             break;
         }
+        common.begin();
         let lp = PandaLoop {
             servo: &preset.servo,
             law: law.as_ref(),
             settings: preset.settings,
         };
         let mut summary: Summary<Row<3>> = Summary::default();
-        let (mut solves, mut with, mut singular) = (0u64, 0u64, 0u64);
+        let mut tally = Tally::default();
+        let mut singular = 0u64;
         let (mut min_sigma, mut min_px) = (f64::INFINITY, f64::INFINITY);
         let r: Result<bool, StartError> = run_indexed(
             0..starts.count(),
@@ -552,8 +551,8 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
             |rows, _| {
                 for (row, panda) in rows {
                     summary.add(row);
-                    solves += row.failed_solves as u64;
-                    with += u64::from(row.failed_solves > 0);
+                    common.add(row.index, row.outcome, row.time_to_converge);
+                    tally.add(row, Some(start_margin(&rig, row)));
                     singular += u64::from(matches!(panda.outcome, PandaOutcome::Singular(_)));
                     min_sigma = min_sigma.min(panda.min_sigma);
                     min_px = min_px.min(panda.min_fov_margin_px);
@@ -564,34 +563,72 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
             Ok(stopped) => interrupted |= stopped,
             Err(e) => return fail(e, 1),
         }
-        let mut j = summary_json(&summary, &json!({"controller": law.name()}));
-        j["controller"] = json!(law.name());
-        j["tuning"] = json!(law.tuning(&preset.servo));
-        j["interrupted"] = json!(interrupted);
-        j["failed_solves"] = crate::cmd::compare::failed_solves_json(
+        let shielded = law.shielded() && preset.settings.camera != Camera::Continuous;
+        let mut j = controller_json(
+            &summary,
+            law.name(),
+            &law.tuning(&preset.servo),
+            shielded,
+            interrupted,
+        );
+        tally.annotate(
+            &mut j,
             law.is_optimising()
                 .then_some("damping and gravity compensation, τ = −B q̇ + g(q)"),
-            solves,
-            with,
         );
         j["singular"] = json!(singular);
         j["min_sigma_min_of_feature_jacobian"] = json!(min_sigma);
         j["min_fov_margin_px"] = json!(min_px);
-        contenders.push(j);
+        results.push(j);
     }
-    let out = json!({"scenario": name, "starts": args.start.starts, "space": args.start.space,
-                     "seed": args.start.seed, "candidates": starts.count(),
-                     "camera": if preset.settings.camera == Camera::Continuous { "continuous" } else { "sampled" },
-                     "contenders": contenders, "interrupted": interrupted,
-                     "note": "singular: runs stopped where σ_min of the feature Jacobian fell below the rank floor; \
-                              they are counted among integration_failed in outcomes (the shared outcomes have no rank loss)"});
-    let mut written = match outdir.write(
-        "compare.json",
-        serde_json::to_string_pretty(&out).unwrap_or_default().as_bytes(),
-    ) {
-        Ok(p) => vec![p],
-        Err(e) => return fail(e, 1),
-    };
+    common.annotate(&mut results);
+    let out = json!({
+        "fovservo": env!("CARGO_PKG_VERSION"),
+        "scenario": name,
+        "scenario_toml": Value::Null,
+        "starts": { "spec": args.start.starts, "space": args.start.space, "seed": args.start.seed, "max_speed": args.start.max_speed, "candidates": starts.count() },
+        "camera": if preset.settings.camera == Camera::Continuous { "continuous" } else { "sampled" },
+        "classical_jacobian": args.classical_jacobian,
+        "shield_classical": args.shield_classical,
+        "controllers": results,
+        "interrupted": interrupted,
+        "note": crate::cmd::sweep::QUANTILE_NOTE,
+        "singular_note": SINGULAR_NOTE,
+    });
+    let md = markdown(
+        &format!("{name}: NF against classical IBVS and CBF-QP in joint space"),
+        args,
+        &results,
+        &common,
+        &[
+            ExtraColumn {
+                header: "of them singular",
+                cell: |v| v["singular"].to_string(),
+            },
+            ExtraColumn {
+                header: "least FOV margin [px]",
+                cell: |v| {
+                    v["min_fov_margin_px"]
+                        .as_f64()
+                        .map_or("–".into(), |m| format!("{m:.2}"))
+                },
+            },
+        ],
+    );
+    let md = format!("{md}\n{SINGULAR_NOTE}\n");
+    let mut written = Vec::new();
+    for (file, text) in [
+        (
+            "compare.json",
+            serde_json::to_string_pretty(&out).unwrap_or_default(),
+        ),
+        ("compare.md", md.clone()),
+    ] {
+        match outdir.write(file, text.as_bytes()) {
+            Ok(p) => written.push(p),
+            Err(e) => return fail(e, 1),
+        }
+    }
     if !args.no_plots && !interrupted {
         let n = starts.count();
         let mut picks: Vec<usize> = [0, n / 4, n / 2, 3 * n / 4]
@@ -636,52 +673,9 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
     if args.quiet {
         return done;
     }
-    let mut s = format!("{name}: {} starts\n", args.start.starts);
-    let _ = writeln!(
-        s,
-        "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>9} {:>12} {:>14}",
-        "controller",
-        "converged",
-        "left_fov",
-        "behind",
-        "time_limit",
-        "failed",
-        "singular",
-        "median t [s]",
-        "min margin px"
-    );
-    for c in &contenders {
-        let o = &c["outcomes"];
-        let singular = c["singular"].as_u64().unwrap_or(0);
-        let _ = writeln!(
-            s,
-            "{:<20} {:>10} {:>9} {:>9} {:>11} {:>7} {:>9} {:>12} {:>14.2}",
-            c["controller"].as_str().unwrap_or(""),
-            o["converged"].as_u64().unwrap_or(0),
-            o["left_fov"].as_u64().unwrap_or(0),
-            o["behind_camera"].as_u64().unwrap_or(0),
-            o["time_limit"].as_u64().unwrap_or(0),
-            o["integration_failed"]
-                .as_u64()
-                .unwrap_or(0)
-                .saturating_sub(singular),
-            singular,
-            c["time_to_converge"]["p50"]
-                .as_f64()
-                .map_or("-".into(), |t| format!("{t:.3}")),
-            c["min_fov_margin_px"].as_f64().unwrap_or(f64::NAN)
-        );
-    }
-    for c in &contenders {
-        let _ = writeln!(
-            s,
-            "- {}: {}",
-            c["controller"].as_str().unwrap_or(""),
-            c["tuning"].as_str().unwrap_or("")
-        );
-    }
+    let mut s = md;
     if interrupted {
-        s.push_str("INTERRUPTED: compare.json holds the starts done so far.\n");
+        s.push_str("\nINTERRUPTED: the files hold the starts done so far (no plots).\n");
     }
     s.push_str("\nwrote:\n");
     for w in &written {

@@ -116,7 +116,7 @@ fn planar_points(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (Stri
                 EXIT_INVALID,
             )
         })?;
-        let list = contenders(&sim, ClassicalJacobian::Current).map_err(|e| (e, 1))?;
+        let list = contenders(&sim, ClassicalJacobian::Current).map_err(|e| (e.to_string(), 1))?;
         let starts = Starts::new(
             &sim.model,
             StartSpec {
@@ -313,7 +313,7 @@ pub(crate) fn stereo_points(
             },
         );
         for law in fovservo_sim::compare::stereo_contenders(&sim, fovservo::ClassicalJacobian::Current)
-            .map_err(|e| (e, 1))?
+            .map_err(|e| (e.to_string(), 1))?
             .into_iter()
             .map(|c| c.law)
             .filter(|l| in_robustness(l.name()))

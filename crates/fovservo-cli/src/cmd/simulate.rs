@@ -274,6 +274,19 @@ pub fn write_outputs(
     Ok(written)
 }
 
+/// The colour of the runs of controller `name` among runs of `names`: the
+/// controller's own colour, its alternative when another controller's runs
+/// come first.
+pub fn run_color(names: &[&str], name: &str) -> plotters::style::RGBColor {
+    let first_of_kind = names.iter().position(|n| *n == name).unwrap_or(0);
+    let kind_index = names[..first_of_kind]
+        .iter()
+        .filter(|n| **n != name)
+        .count()
+        .min(1);
+    plot::color_for(name, kind_index)
+}
+
 /// The three plots of a set of runs.
 pub fn draw(dir: &Path, scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> Result<Vec<PathBuf>, String> {
     let name = scenario.file.name.clone().unwrap_or_else(|| "scenario".into());
@@ -285,26 +298,18 @@ pub fn draw(dir: &Path, scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> 
     };
     let trajectories: Vec<plot::Trajectory> = runs
         .iter()
-        .map(|r| {
-            let first_of_kind = names.iter().position(|n| *n == r.controller).unwrap_or(0);
-            let kind_index = names[..first_of_kind]
-                .iter()
-                .filter(|n| **n != r.controller)
-                .count()
-                .min(1);
-            plot::Trajectory {
-                label: r.controller.clone(),
-                color: plot::color_for(&r.controller, kind_index),
-                samples: &r.trace,
-                dense: &r.dense,
-                outcome: r.result.outcome,
-                goal_image: goal,
-                alpha: if r.controller == sim.law.name() {
-                    alpha(&sim.law)
-                } else {
-                    None
-                },
-            }
+        .map(|r| plot::Trajectory {
+            label: r.controller.clone(),
+            color: run_color(&names, &r.controller),
+            samples: &r.trace,
+            dense: &r.dense,
+            outcome: r.result.outcome,
+            goal_image: goal,
+            alpha: if r.controller == sim.law.name() {
+                alpha(&sim.law)
+            } else {
+                None
+            },
         })
         .collect();
     let mut out = Vec::new();
@@ -483,6 +488,46 @@ pub(crate) fn trace_csv(runs: &[(String, usize, Vec<StereoSample>)]) -> String {
     crate::report::csv_text(&header, records)
 }
 
+/// The plots of a set of stereo runs: the top and side views and both
+/// camera images (`stereo_views`, `stereo_images`), and the time series
+/// (`time`); a run of `law` shows its energy level α.
+pub fn draw_stereo(
+    dir: &Path,
+    sc: &StereoScenario,
+    law: &Law<3>,
+    trajectories: &[StereoTrajectory],
+) -> Result<Vec<PathBuf>, String> {
+    let name = sc.name();
+    let mut written = plot::stereo::stereo_plots_px(
+        dir,
+        "stereo",
+        &name,
+        &sc.model,
+        trajectories,
+        crate::plot::stereo::pixel_axes(&sc.file),
+    )
+    .map_err(|e| format!("plotting: {e}"))?;
+    let goal = sc.model.image_nf().goal();
+    let alpha = match law {
+        Law::NfSecond(l) => Some(l.alpha()),
+        _ => None,
+    };
+    let series: Vec<plot::TimeSeries> = trajectories
+        .iter()
+        .map(|t| plot::TimeSeries {
+            label: t.label.clone(),
+            color: t.color,
+            alpha: alpha.filter(|_| t.label == law.name()),
+            rows: t.samples.iter().map(|s| plot::TimeRow::of(s, goal)).collect(),
+        })
+        .collect();
+    written.extend(
+        plot::time_series_of(dir, "time", &format!("{name}: time series"), &series)
+            .map_err(|e| format!("plotting: {e}"))?,
+    );
+    Ok(written)
+}
+
 /// `fovservo simulate` on a stereo scenario.
 pub fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
     let sim = match sc.simulation() {
@@ -547,45 +592,9 @@ pub fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
                 outcome: r.outcome,
             })
             .collect();
-        match plot::stereo::stereo_plots_px(
-            dir,
-            "stereo",
-            &name,
-            &sc.model,
-            &trajectories,
-            crate::plot::stereo::pixel_axes(&sc.file),
-        ) {
+        match draw_stereo(dir, sc, &sim.law, &trajectories) {
             Ok(w) => written.extend(w),
-            Err(e) => return fail(format!("plotting: {e}"), 1),
-        }
-        let goal = sc.model.image_nf().goal();
-        let alpha = match sim.law {
-            Law::NfSecond(l) => Some(l.alpha()),
-            _ => None,
-        };
-        let series: Vec<plot::TimeSeries> = trajectories
-            .iter()
-            .map(|t| plot::TimeSeries {
-                label: t.label.clone(),
-                color: t.color,
-                alpha,
-                rows: t
-                    .samples
-                    .iter()
-                    .map(|s| plot::TimeRow {
-                        t: s.t,
-                        image_error: (s.y - goal).norm(),
-                        phi: s.phi,
-                        margin: s.margin,
-                        command: s.command.norm(),
-                        energy: s.energy,
-                    })
-                    .collect(),
-            })
-            .collect();
-        match plot::time_series_of(dir, "time", &format!("{name}: time series"), &series) {
-            Ok(w) => written.extend(w),
-            Err(e) => return fail(format!("plotting: {e}"), 1),
+            Err(e) => return fail(e, 1),
         }
     }
     let written = match outdir.commit(&written) {

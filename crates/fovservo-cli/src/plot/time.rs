@@ -30,6 +30,24 @@ pub struct TimeRow {
     pub energy: Option<f64>,
 }
 
+impl TimeRow {
+    /// What the time plot shows of a sample of a run to `goal_image`
+    /// (either rig).
+    pub fn of<const N: usize>(
+        s: &fovservo_sim::closed_loop::Sample<N>,
+        goal_image: fovservo::VecN<N>,
+    ) -> Self {
+        TimeRow {
+            t: s.t,
+            image_error: (s.y - goal_image).norm(),
+            phi: s.phi,
+            margin: s.margin,
+            command: s.command.norm(),
+            energy: s.energy,
+        }
+    }
+}
+
 /// One run's time series, planar or stereo.
 pub struct TimeSeries {
     /// Legend label.
@@ -57,18 +75,7 @@ pub fn time_series(
             label: t.label.clone(),
             color: t.color,
             alpha: t.alpha,
-            rows: t
-                .drawn()
-                .iter()
-                .map(|s| TimeRow {
-                    t: s.t,
-                    image_error: (s.y - t.goal_image).norm(),
-                    phi: s.phi,
-                    margin: s.margin,
-                    command: s.command.norm(),
-                    energy: s.energy,
-                })
-                .collect(),
+            rows: t.drawn().iter().map(|s| TimeRow::of(s, t.goal_image)).collect(),
         })
         .collect();
     time_series_of(dir, stem, title, &series)
