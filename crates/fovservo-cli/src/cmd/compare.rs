@@ -498,8 +498,8 @@ simulation's end time (sim.t_end) came; **integration failed**: the integrator c
 undefined dynamics; the run up to there is counted, the reason is in the worst start's `failure`). **Time to converge** over the converged starts, {}; \
 **median where all converged**: over the {} starts from which every controller converged (a like-for-like time to goal). \
 **Largest FOV margin lost**: how much closer to a field-of-view limit than at its start any run that stayed in view went, \
-in normalised image units (pixels / focal length; 0 = never closer than it started). **Path ratio**: path length / \
-straight distance from start to goal. **Certified starts**: starts whose energy certificate of the second-order NF law \
+in normalised image units (pixels / focal length; 0 = never closer than it started). **Path ratio**: path length / straight \
+distance between its ends, start and where the run ended (1 = a straight path). **Certified starts**: starts whose energy certificate of the second-order NF law \
 holds (E < α at the start: the energy never grows, so in continuous time and without torque limits the point stays \
 in view); **exits among certified**: how many of those left the view all the same{}; \
 **with raised α**: certified only because `controller.alpha_per_start` raised α for that start, once before the motion.",
