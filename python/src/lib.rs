@@ -932,7 +932,9 @@ where
     for c in &list {
         let (lp, shielded) = rig.with_law(c.law, run.shield_classical);
         let (r, summary, csv, tally) =
-            run_rows_tallied(py, &lp, &starts_gen, 0..starts_gen.count(), |row| rig.start_margin(row))?;
+            run_rows_tallied(py, &lp, &starts_gen, 0..starts_gen.count(), |row| {
+                rig.start_margin(row)
+            })?;
         interrupted(r)?;
         // A stop raises KeyboardInterrupt instead (interrupted: false).
         let mut entry = cli_compare::controller_json(&summary, c.law.name(), &c.tuning, shielded, false);

@@ -54,6 +54,9 @@ pub struct Args {
     /// Override a scenario key (TOML value), as for `simulate`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Skip the plot.
+    #[arg(long)]
+    pub no_plots: bool,
 }
 
 /// One point of the study.
@@ -240,20 +243,22 @@ pub fn run(args: Args) -> ExitCode {
             Err(e) => return fail(e, 1),
         }
     }
-    let title = format!("{name}: outcome against {} calibration error", args.error);
-    let xdesc = format!("{} error [{unit}]", args.error);
-    match plot::robustness(
-        outdir.path(),
-        "robustness",
-        &title,
-        &xdesc,
-        &points
-            .iter()
-            .map(|p| (p.controller.clone(), p.size, p.converged, p.left))
-            .collect::<Vec<_>>(),
-    ) {
-        Ok(w) => written.extend(w),
-        Err(e) => return fail(format!("plotting: {e}"), 1),
+    if !args.no_plots {
+        let title = format!("{name}: outcome against {} calibration error", args.error);
+        let xdesc = format!("{} error [{unit}]", args.error);
+        match plot::robustness(
+            outdir.path(),
+            "robustness",
+            &title,
+            &xdesc,
+            &points
+                .iter()
+                .map(|p| (p.controller.clone(), p.size, p.converged, p.left))
+                .collect::<Vec<_>>(),
+        ) {
+            Ok(w) => written.extend(w),
+            Err(e) => return fail(format!("plotting: {e}"), 1),
+        }
     }
     let written = match outdir.commit(&written) {
         Ok(w) => w,

@@ -75,7 +75,7 @@ pub struct StartArgs {
     #[arg(long, default_value = "task", value_parser = ["task", "image"])]
     pub space: String,
     /// Give each start a random velocity up to this speed, in m/s (second-order plants).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub max_speed: f64,
 }
 

@@ -138,19 +138,76 @@ const MAX_QUOTED_LINE: usize = 200;
 /// A TOML error as text: the parser's message with the offending line and
 /// a caret, or — when that line is long — the line and column only, so that
 /// a message never echoes kilobytes of input.
+///
+/// An empty file (blank lines and comments only) says so, and a value of the wrong type names its key
+/// (`nav.k: invalid type: string "four", expected a number`) in the
+/// project's words rather than serde's (`f64`, `u64`, `sequence`).
 pub fn toml_error(e: &toml::de::Error, source: &str) -> String {
+    if source
+        .lines()
+        .all(|l| l.trim().is_empty() || l.trim().starts_with('#'))
+    {
+        return "the file is empty (nothing but blank lines and comments): start from a preset, e.g. `fovservo scenarios show paper-case1 > my.toml`".into();
+    }
     let Some(span) = e.span().filter(|sp| sp.start <= source.len()) else {
-        return e.to_string();
+        return in_our_words(&e.to_string());
     };
     let before = source.get(..span.start).unwrap_or("");
     let line = before.matches('\n').count() + 1;
     let line_start = before.rfind('\n').map_or(0, |i| i + 1);
     let line_text = source[line_start..].lines().next().unwrap_or("");
+    let message = in_our_words(e.message().trim());
+    let keyed = match key_of_value(source, span.start) {
+        Some(key) if message.starts_with("invalid type") || message.starts_with("invalid value") => {
+            format!("{key}: {message}")
+        }
+        _ => message,
+    };
     if line_text.chars().count() <= MAX_QUOTED_LINE {
-        return e.to_string();
+        // The parser's text with its line and caret, the message ours.
+        let text = e.to_string();
+        let quoted = text
+            .trim_end()
+            .rsplit_once('\n')
+            .map_or(text.as_str(), |(q, _)| q);
+        return format!("{quoted}\n{keyed}");
     }
     let column = before[line_start..].chars().count() + 1;
-    format!("at line {line}, column {column}: {}", e.message().trim())
+    format!("at line {line}, column {column}: {keyed}")
+}
+
+/// Serde's type names in the words of a scenario file.
+fn in_our_words(message: &str) -> String {
+    message
+        .replace("expected f64", "expected a number")
+        .replace("expected f32", "expected a number")
+        .replace("expected u64", "expected a whole number ≥ 0")
+        .replace("expected u32", "expected a whole number ≥ 0")
+        .replace("expected usize", "expected a whole number ≥ 0")
+        .replace("expected u8", "expected a whole number ≥ 0")
+        .replace("expected a sequence", "expected a list such as [0.1, 4.0]")
+        .replace("expected a boolean", "expected true or false")
+}
+
+/// The dotted key (`section.key`) whose value starts at byte `at`, read off
+/// the line (`key = value`) and the last `[section]` header above it; None
+/// when the line is not a plain `key = value`.
+fn key_of_value(source: &str, at: usize) -> Option<String> {
+    let before = source.get(..at)?;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let (key, _) = source[line_start..].lines().next()?.split_once('=')?;
+    let key = key.trim();
+    if key.is_empty() || key.starts_with('#') || key.starts_with('[') || key.contains(['{', '"']) {
+        return None;
+    }
+    let section = before[..line_start].lines().rev().find_map(|l| {
+        let t = l.trim();
+        (t.starts_with('[') && !t.starts_with("[[")).then(|| t.trim_matches(['[', ']']).trim().to_string())
+    });
+    Some(match section {
+        Some(s) if !s.is_empty() => format!("{s}.{key}"),
+        _ => key.to_string(),
+    })
 }
 
 /// The longest scenario name \[characters\].
