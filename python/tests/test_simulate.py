@@ -57,6 +57,9 @@ def test_simulate_matches_the_cli(cli, tmp_path):
 def test_servo_gives_the_simulators_continuous_commands(name):
     """Every trace row's command is the servo's command at that row's image and state."""
     sc = fovservo.Scenario.preset(name)
+    if name == "case1-kinematic":
+        # Its runs converge in about 0.2 s: the preset's 0.05 s samples leave too few rows.
+        sc = sc.with_set({"sim.sample_dt": 0.01})
     servo = fovservo.Servo.from_scenario(sc)
     tr = fovservo.simulate(sc)["trace"]
     n = servo.dim
