@@ -253,13 +253,10 @@ impl<const N: usize> FirstOrder<N> {
     /// # Errors
     /// [`Error::NotPositive`] for a negative or non-finite `c`.
     pub fn with_shaping(self, c: Real) -> Result<Self, Error> {
-        if !(c.is_finite() && c >= 0.0) {
-            return Err(Error::NotPositive {
-                name: "shaping",
-                value: c,
-            });
-        }
-        Ok(Self { shaping: c, ..self })
+        Ok(Self {
+            shaping: super::shaping_constant(c)?,
+            ..self
+        })
     }
 
     /// The time scaling's c (0: none).

@@ -28,6 +28,7 @@ mod second_order;
 mod shield;
 
 pub use cbf::{CbfForce, CbfVelocity, ImageDynamics};
+
 pub use first_order::{FirstOrder, Metric, RateFloor};
 pub use ibvs::{Classical, ClassicalJacobian};
 pub use mechanism::{Mechanism, PointMass};
@@ -36,3 +37,16 @@ pub use shield::{
     Affine, HalfSpaces, ImageFacet, ImageFacets, MixedFacet, PolytopeNf, Ratio, SafeImage, Shield,
     ShieldEvent, Shielded, MAX_FACETS,
 };
+
+/// The constant c of a shaping factor `1 + c√φ` (the first-order time
+/// scaling and the second-order potential shaping), checked: finite and ≥ 0.
+fn shaping_constant(c: crate::math::Real) -> Result<crate::math::Real, crate::error::Error> {
+    if c.is_finite() && c >= 0.0 {
+        Ok(c)
+    } else {
+        Err(crate::error::Error::NotPositive {
+            name: "shaping",
+            value: c,
+        })
+    }
+}
