@@ -438,3 +438,70 @@ fn compare_lists_the_cbf_and_mpc_baselines_with_their_failed_solves() {
         );
     }
 }
+
+#[test]
+fn compare_runs_only_the_controllers_named_and_refuses_an_unknown_name() {
+    let dir = scratch("compare-controllers");
+    let run = |names: &str| {
+        fovservo(
+            &[
+                "compare",
+                "case1-kinematic",
+                "--starts",
+                "random:3",
+                "--no-plots",
+                "--controllers",
+                names,
+                "--out",
+                "o",
+            ],
+            &dir,
+        )
+    };
+    let out = run("mpc,nf-first-order");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("o/compare.json")).unwrap()).unwrap();
+    let names: Vec<&str> = json["controllers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    // In the comparison's order, not the order named.
+    assert_eq!(names, ["nf-first-order", "mpc"]);
+    let md = std::fs::read_to_string(dir.join("o/compare.md")).unwrap();
+    assert!(md.contains("--controllers mpc,nf-first-order`"), "{md}");
+    for (names, says) in [
+        ("mpcc", "\"mpcc\" is not a controller of this comparison; choose from nf-first-order, classical-velocity, cbf-qp, mpc"),
+        ("mpc,mpc", "mpc is named twice"),
+    ] {
+        let out = run(names);
+        assert_eq!(out.status.code(), Some(2), "{names}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{names}: {err}");
+    }
+}
+
+#[test]
+fn a_grid_sweep_says_which_lattice_points_are_starts() {
+    let dir = scratch("grid-note");
+    let out = fovservo(
+        &[
+            "sweep",
+            "paper-case1",
+            "--starts",
+            "grid:3",
+            "--no-plots",
+            "--out",
+            "o",
+        ],
+        &dir,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("grid:3: the starts are the 2 of the lattice's 4 points that lie inside the safe set"),
+        "{text}"
+    );
+}

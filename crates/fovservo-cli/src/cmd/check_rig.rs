@@ -289,7 +289,9 @@ fn check_planar(
     let (mut r, all) = describe_planar(name, rig);
     let goal_point = planar_goal_point(file, rig);
     let started = Instant::now();
-    let certified_nf = match Scenario::from_file(file.clone()).map(|s| s.model) {
+    let model = Scenario::from_file(file.clone()).map(|s| s.model);
+    let safe = model.as_ref().map(plot::geometry::safe_set).unwrap_or_default();
+    let certified_nf = match model {
         Ok(Model::RigBox(p)) => Some((
             certify::certify_box(p.rig(), *p.image_nf(), effort),
             format!("box NF (eq. 2.21, {} form)", p.image_nf().form().name()),
@@ -358,6 +360,7 @@ fn check_planar(
         "check_rig",
         &plot::RigCheckView {
             rig,
+            safe: &safe,
             paths: &paths,
             goal: goal_point,
             flows_run,

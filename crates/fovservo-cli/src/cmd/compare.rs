@@ -53,6 +53,41 @@ pub struct Args {
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Run only these controllers, by their names in compare.md
+    /// (comma-separated, e.g. nf-second-order,classical-pd) [default: all].
+    #[arg(long, value_delimiter = ',', value_name = "NAMES")]
+    pub controllers: Vec<String>,
+}
+
+/// Which of the `available` controllers (by name) `--controllers` keeps:
+/// all when `wanted` is empty.
+///
+/// # Errors
+/// A name that is not one of `available`, with the names allowed; a name
+/// given twice.
+pub fn chosen(available: &[&str], wanted: &[String]) -> Result<Vec<bool>, String> {
+    if wanted.is_empty() {
+        return Ok(vec![true; available.len()]);
+    }
+    let mut keep = vec![false; available.len()];
+    for w in wanted {
+        let name = w.trim();
+        match available.iter().position(|a| *a == name) {
+            Some(i) if keep[i] => {
+                return Err(format!(
+                    "--controllers: {name} is named twice; name each controller once"
+                ))
+            }
+            Some(i) => keep[i] = true,
+            None => {
+                return Err(format!(
+                    "--controllers: {name:?} is not a controller of this comparison; choose from {}",
+                    available.join(", ")
+                ))
+            }
+        }
+    }
+    Ok(keep)
 }
 
 fn pct(v: &Value, k: &str) -> String {
@@ -430,6 +465,11 @@ pub fn markdown(
         args.classical_jacobian,
         if args.shield_classical { " --shield-classical" } else { "" },
         args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
+            + &if args.controllers.is_empty() {
+                String::new()
+            } else {
+                format!(" --controllers {}", args.controllers.join(","))
+            }
     );
     let _ = writeln!(
         md,
@@ -486,6 +526,9 @@ pub fn markdown(
                 .collect::<String>(),
         );
     }
+    let any_raised = results
+        .iter()
+        .any(|v| v["certificate"]["raised_alpha"].as_u64().is_some_and(|n| n > 0));
     let any_certified_exit = results.iter().any(|v| {
         v["certificate"]["exits_among_certified"]
             .as_u64()
@@ -501,8 +544,7 @@ undefined dynamics; the run up to there is counted, the reason is in the worst s
 in normalised image units (pixels / focal length; 0 = never closer than it started). **Path ratio**: path length / straight \
 distance between its ends, start and where the run ended (1 = a straight path). **Certified starts**: starts whose energy certificate of the second-order NF law \
 holds (E < α at the start: the energy never grows, so in continuous time and without torque limits the point stays \
-in view); **exits among certified**: how many of those left the view all the same{}; \
-**with raised α**: certified only because `controller.alpha_per_start` raised α for that start, once before the motion.",
+in view); **exits among certified**: how many of those left the view all the same{}{}.",
         if results.iter().all(|v| v["time_to_converge"]["exact"].as_bool() != Some(false)) {
             "exact order statistics"
         } else {
@@ -513,6 +555,11 @@ in view); **exits among certified**: how many of those left the view all the sam
             .map_or_else(|| format!("(not kept beyond {MAX_COMMON_STARTS})"), |(n, _)| n.to_string()),
         if any_certified_exit {
             " — possible only where the continuous-time argument does not apply (a sampled or noisy camera, a calibration error, a torque limit)"
+        } else {
+            ""
+        },
+        if any_raised {
+            "; **with raised α**: certified only because `controller.alpha_per_start` raised α for that start, once before the motion"
         } else {
             ""
         }
@@ -606,6 +653,17 @@ pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCo
         Ok(c) => c,
         Err(e) => return fail(e, 1),
     };
+    // The NF law draws the safe set and the goal even when left out.
+    let nf = list[0].law;
+    let names: Vec<&str> = list.iter().map(|c| c.law.name()).collect();
+    let list: Vec<Contender<N>> = match chosen(&names, &args.controllers) {
+        Ok(keep) => list
+            .into_iter()
+            .zip(keep)
+            .filter_map(|(c, k)| k.then_some(c))
+            .collect(),
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
     let starts = Starts::new(rig.space(), spec);
     let name = rig.file().name.clone().unwrap_or_else(|| "scenario".into());
     let outdir = match out_dir(args, &name) {
@@ -631,7 +689,11 @@ pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCo
         if !args.quiet && io::stderr().is_terminal() {
             eprintln!("running {} …", c.law.name());
         }
-        let r = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, _| {
+        let bar = crate::cmd::sweep::progress(args.quiet, starts.count());
+        let r = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, done| {
+            if let Some(b) = &bar {
+                b.inc(done as u64);
+            }
             for row in rows {
                 summary.add(row);
                 common.add(row.index, row.outcome, row.time_to_converge);
@@ -641,6 +703,9 @@ pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCo
                 }
             }
         });
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
         match r {
             Ok(stopped) => interrupted |= stopped,
             Err(e) => return fail(e, 1),
@@ -711,7 +776,7 @@ pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCo
                 }
             }
         }
-        match rig.draw(outdir.path(), list[0].law, args.shield_classical, &runs) {
+        match rig.draw(outdir.path(), nf, args.shield_classical, &runs) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(e, 1),
         }

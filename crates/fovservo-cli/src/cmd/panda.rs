@@ -506,6 +506,15 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
         Ok(l) => l,
         Err(e) => return fail(e, 1),
     };
+    let names: Vec<&str> = laws.iter().map(|l| l.name()).collect();
+    let laws: Vec<_> = match crate::cmd::compare::chosen(&names, &args.controllers) {
+        Ok(keep) => laws
+            .into_iter()
+            .zip(keep)
+            .filter_map(|(l, k)| k.then_some(l))
+            .collect(),
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
     let name = preset.name;
     let space = PandaSpace(&preset.servo);
     let starts = Starts::new(&space, spec);
@@ -533,6 +542,7 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
         let mut tally = Tally::default();
         let mut singular = 0u64;
         let (mut min_sigma, mut min_px) = (f64::INFINITY, f64::INFINITY);
+        let bar = crate::cmd::sweep::progress(args.quiet, starts.count());
         let r: Result<bool, StartError> = run_indexed(
             0..starts.count(),
             stop,
@@ -548,7 +558,10 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
                     .map_err(|error| StartError::Run { index: i, error })?;
                 Ok(Some((Row::from_run(i, start, image, goal_image, &r), panda)))
             },
-            |rows, _| {
+            |rows, done| {
+                if let Some(b) = &bar {
+                    b.inc(done as u64);
+                }
                 for (row, panda) in rows {
                     summary.add(row);
                     common.add(row.index, row.outcome, row.time_to_converge);
@@ -559,6 +572,9 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
                 }
             },
         );
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
         match r {
             Ok(stopped) => interrupted |= stopped,
             Err(e) => return fail(e, 1),

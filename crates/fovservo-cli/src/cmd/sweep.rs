@@ -346,6 +346,19 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
         ));
     }
     s.push('\n');
+    if let (Some(n), Some(range)) = (
+        summary["sweep"]["layout"]["grid"].as_u64(),
+        summary["sweep"]["shard"]["range"].as_array(),
+    ) {
+        // A lattice point outside the safe set is no start: say so, or
+        // `grid:9` that runs 5 starts looks like a lost 4.
+        let points = range[1].as_u64().unwrap_or(0) - range[0].as_u64().unwrap_or(0);
+        if points != total {
+            s.push_str(&format!(
+                "grid:{n}: the starts are the {total} of the lattice's {points} points that lie inside the safe set\n"
+            ));
+        }
+    }
     let t = &summary["time_to_converge"];
     if let (Some(p50), Some(p95)) = (t["p50"].as_f64(), t["p95"].as_f64()) {
         // Exact quantiles to the millisecond; binned ones (±1.2%) to the

@@ -114,12 +114,15 @@ pub struct PathRun<'a> {
     pub outcome: Outcome,
 }
 
-/// Draws runs: each controller in its colour, its runs in shades of it with
-/// numbered starts; returns one key line per controller.
+/// Draws runs: each controller in its colour and line width, its runs in
+/// shades of it, the starts numbered when `number` (numbers help with a
+/// few runs only); returns one key line per controller, naming a
+/// controller whose runs repeat an earlier one's.
 pub fn paths<DB: DrawingBackend>(
     chart: &mut Plane<'_, DB>,
     s: Scale,
     runs: &[PathRun],
+    number: bool,
 ) -> Result<Vec<Key>, Box<dyn std::error::Error>>
 where
     DB::ErrorType: 'static,
@@ -143,7 +146,6 @@ where
     let repeated = super::style::repeats(&point_groups, |a, b| {
         super::style::same_to_plot(a[0], b[0]) && super::style::same_to_plot(a[1], b[1])
     });
-    let mut numbered = 0usize;
     for (gk, label) in labels.iter().enumerate() {
         let group: Vec<&PathRun> = runs.iter().filter(|r| r.label == *label).collect();
         let n = group.len();
@@ -163,11 +165,8 @@ where
                 s.stroke_f(color, super::style::group_width(gk)),
             )))?;
             // Starts shared by several controllers are numbered once.
-            let number = (labels.first() == Some(label) && n > 1).then_some(i);
-            if number.is_some() {
-                numbered += 1;
-            }
-            start_marker(chart, s, Vec2::new(first.0, first.1), number, color)?;
+            let shown = (number && labels.first() == Some(label) && n > 1).then_some(i);
+            start_marker(chart, s, Vec2::new(first.0, first.1), shown, color)?;
             end_marker(chart, s, Vec2::new(last.0, last.1), r.outcome, color)?;
         }
         let base = group.first().map_or(BLACK, |r| r.color);
@@ -177,7 +176,6 @@ where
             text,
         ));
     }
-    let _ = numbered;
     Ok(keys)
 }
 
@@ -205,7 +203,7 @@ where
         })
         .collect();
     let mut keys = vec![Key::new(Glyph::None, "Runs")];
-    keys.extend(paths(chart, s, &runs)?);
+    keys.extend(paths(chart, s, &runs, true)?);
     draw_goal(chart, s, goal, BLACK)?;
     let outcomes: Vec<_> = trajectories.iter().map(|t| t.outcome).collect();
     keys.extend(marker_keys(&outcomes, trajectories.len() > 1));

@@ -24,6 +24,9 @@ const FLOW: RGBColor = RGBColor(0, 114, 178);
 pub struct RigCheckView<'a> {
     /// The rig.
     pub rig: &'a Rig,
+    /// The scenario's safe set (its edge, where φ = 1), empty when the
+    /// scenario does not build.
+    pub safe: &'a [Vec2],
     /// Certified descent flows (task space), empty when not certified.
     pub paths: &'a [Vec<Vec2>],
     /// The goal point, when the scenario has one.
@@ -49,6 +52,7 @@ pub fn rig_check(
         stem,
         &RigCheckView {
             rig,
+            safe: &[],
             paths,
             goal: None,
             flows_run: paths.len(),
@@ -108,6 +112,8 @@ where
     }
     let (lo, hi) = bounds(pts.into_iter());
     let mut chart = equal_plane_chart(&left, s, 20, (lo, hi), ("x1 [m]", "x2 [m]"))?;
+    // The scene fills the whole frame, not only the data's box.
+    let (lo, hi) = style::plane_box(&chart);
     // An unbounded V says so where it leaves the frame.
     if let (Some(cone), Some(apex)) = (vs.recession_cone(), finite.first()) {
         let dir = (cone.from.normalize() + cone.to.normalize()).normalize();
@@ -120,7 +126,7 @@ where
             }
             t += 0.01 * span.norm();
         }
-        let at = apex + dir * (t - 0.08 * span.norm()).max(0.0);
+        let at = apex + dir * (t - 0.035 * span.norm()).max(0.0);
         chart.draw_series(std::iter::once(
             EmptyElement::at((at[0], at[1]))
                 + Text::new(
@@ -149,6 +155,15 @@ where
         keys.push(Key::new(
             Glyph::Line(line_color, 2, true),
             "line through the pinholes (the camera map is singular on it)",
+        ));
+    }
+    if !view.safe.is_empty() {
+        let mut ring: Vec<(f64, f64)> = view.safe.iter().map(|p| (p[0], p[1])).collect();
+        ring.push(ring[0]);
+        chart.draw_series(std::iter::once(PathElement::new(ring, s.stroke(BLACK, 2))))?;
+        keys.push(Key::new(
+            Glyph::Line(BLACK, 2, false),
+            "edge of the scenario's safe set (φ = 1), where the flows start",
         ));
     }
     // The corners of V: crossings of a camera-1 and a camera-2 boundary ray

@@ -141,16 +141,7 @@ where
             })
             .collect();
         // Numbers only help with a few runs.
-        let k = if drawn.len() <= 12 {
-            layers::paths(&mut chart, s, &path_runs)?
-        } else {
-            let mut unnumbered = Vec::new();
-            for r in &path_runs {
-                unnumbered.extend(layers::paths(&mut chart, s, std::slice::from_ref(r))?);
-            }
-            unnumbered.dedup_by(|a, b| a.label == b.label);
-            unnumbered
-        };
+        let k = layers::paths(&mut chart, s, &path_runs, drawn.len() <= 12)?;
         draw_goal(&mut chart, s, Some(p.goal), BLACK)?;
         if keys.is_empty() {
             keys.push(Key::new(Glyph::None, "Runs"));

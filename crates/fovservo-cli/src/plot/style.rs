@@ -722,6 +722,16 @@ where
     plane_chart(root, s, "", caption_size, (lo, hi), axes)
 }
 
+/// The box a plane chart shows (its axis ranges): what the scene must be
+/// clipped to, which an equal-scale chart widens beyond the data's bounds.
+pub fn plane_box<DB: DrawingBackend>(chart: &Plane<'_, DB>) -> (Vec2, Vec2) {
+    let (x, y) = (chart.x_range(), chart.y_range());
+    (
+        Vec2::new(x.start.min(x.end), y.start.min(y.end)),
+        Vec2::new(x.start.max(x.end), y.start.max(y.end)),
+    )
+}
+
 /// Pads `[lo, hi]` by 8% and widens it to the aspect ratio `w/h` (equal
 /// scales on both axes).
 pub fn equal_aspect(lo: Vec2, hi: Vec2, w: f64, h: f64) -> (Vec2, Vec2) {

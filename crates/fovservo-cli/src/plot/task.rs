@@ -70,6 +70,8 @@ where
             ),
     );
     let mut chart = equal_plane_chart(&left, s, 22, (lo, hi), ("x1 [m]", "x2 [m]"))?;
+    // The scene fills the whole frame, not only the data's box.
+    let (lo, hi) = style::plane_box(&chart);
     let mut keys = layers::rig_frame(&mut chart, s, rig, lo, hi)?;
     let f = |x: Vec2| model.phi_task(x);
     layers::level_sets(&mut chart, s, &f, lo, hi, 220, &[0.1, 0.3, 0.5, 0.7, 0.9, 0.99])?;

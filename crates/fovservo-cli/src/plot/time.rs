@@ -133,6 +133,21 @@ fn stretches(rows: &[TimeRow], f: impl Fn(&TimeRow) -> Option<f64>, log: bool) -
     out
 }
 
+/// A log axis from `lo` to `hi` widened to the powers of ten around it
+/// when fewer than two lie inside, so that the axis has at least two
+/// labelled ticks (plotters labels the powers of ten only).
+fn two_decades(lo: f64, hi: f64) -> (f64, f64) {
+    let (a, b) = (lo.log10().ceil(), hi.log10().floor());
+    if b - a >= 1.0 {
+        (lo, hi)
+    } else {
+        (
+            lo.min(10f64.powf(lo.log10().floor())),
+            hi.max(10f64.powf(hi.log10().ceil())),
+        )
+    }
+}
+
 /// Where a run that left the view (its last margin is not positive) ends
 /// on a panel: the last drawable point.
 fn exit_point(t: &TimeSeries, f: fn(&TimeRow) -> Option<f64>, log: bool) -> Option<(f64, f64)> {
@@ -231,6 +246,7 @@ where
             let lo = vmin.max(vmax * 1e-12);
             let hi = vmax.max(lo * 10.0) * 1.6;
             let lo = lo / 1.6;
+            let (lo, hi) = two_decades(lo, hi);
             let mut chart = b.build_cartesian_2d(0.0..t_max, (lo..hi).log_scale())?;
             chart
                 .configure_mesh()
@@ -426,5 +442,15 @@ mod tests {
             .filter(|p| p.red() < 100 && p.green() < 100 && p.blue() < 100)
             .count();
         assert!(dark > 200, "only {dark} dark pixels in the title band");
+    }
+
+    #[test]
+    fn a_log_axis_spans_at_least_two_labelled_powers_of_ten() {
+        // 0.03 to 0.5 holds only 0.1: widened to 0.01 to 1.
+        let (lo, hi) = two_decades(0.03, 0.5);
+        assert!((lo - 0.01).abs() < 1e-15 && (hi - 1.0).abs() < 1e-15, "{lo} {hi}");
+        // 0.03 to 2 holds 0.1 and 1: kept.
+        assert_eq!(two_decades(0.03, 2.0), (0.03, 2.0));
+        assert_eq!(two_decades(1e-6, 1.6), (1e-6, 1.6));
     }
 }
