@@ -6,23 +6,25 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+
+mod common;
 use fovservo::control::cbf::{project, Constraints};
 use fovservo::control::{CbfForce, CbfVelocity, ImageDynamics, PolytopeNf};
-use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
+use fovservo::stereo::{StereoPullback, Vec3};
 use fovservo::{
-    BoxNf, ChainNf, Classical, ClassicalJacobian, FirstOrder, Form, Fov, Mat2, Mechanism, Metric,
-    NavigationFunction, PointMass, Pullback, Rig, SecondOrder, Vec2,
+    BoxNf, Classical, ClassicalJacobian, FirstOrder, Form, Fov, Mat2, Mechanism, Metric, NavigationFunction,
+    PointMass, Pullback, Rig, SecondOrder, Vec2,
 };
 
 fn bench(c: &mut Criterion) {
     let fov = Fov::new(-0.5, 0.5).unwrap();
-    let rig = Rig::parallel(1.0, fov).unwrap();
-    let chain = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
+    let rig = common::case1_rig();
+    let chain = common::case1_chain(4.0, Form::Paper);
     let phi = Pullback::new(rig, chain).unwrap();
     let ortho = Rig::orthogonal(1.0, fov).unwrap();
     let boxnf = BoxNf::new([-0.5; 2], [0.5; 2], Mat2::identity(), Vec2::new(0.1, -0.2)).unwrap();
     let phi2 = Pullback::new(ortho, boxnf).unwrap();
-    let x = Vec2::new(0.3, 3.0);
+    let x = Vec2::from(common::CASE1_POINT);
     let y = rig.image(x).unwrap();
     let y2 = ortho.image(Vec2::new(0.2, 0.7)).unwrap();
     let first = FirstOrder::new(1.0, Metric::Identity, None).unwrap();
@@ -61,15 +63,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| second.torque(&phi, &mass, black_box(x), black_box(v)))
     });
     // paper-case1's law: affine-factor chain NF, k = 1.5, barrier, shaping 8.
-    let affine = ChainNf::<2>::with_form(
-        -0.5,
-        0.5,
-        &[0.0, 0.1, 0.0],
-        1.5,
-        Vec2::new(-0.1, 0.15),
-        Form::Affine,
-    )
-    .unwrap();
+    let affine = common::case1_chain(1.5, Form::Affine);
     let phi_affine = Pullback::new(rig, affine).unwrap();
     let shaped = second.with_barrier(true).with_shaping(8.0).unwrap();
     g.bench_function(
@@ -121,11 +115,9 @@ fn bench(c: &mut Criterion) {
 
     // 3-D stereo: stereo-basic's rig (δ = 0.2 m, 640 × 480 px at f = 500),
     // prism NF k = 8, ρ = 0.05, from the world point (0.1, −0.1, 1.5) m.
-    let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
-    let stereo = StereoRig::new(0.2, cols, rows).unwrap();
-    let prism = PrismNf::new(cols, rows, 0.05, 8.0, Vec3::new(-0.1, 0.1, 0.05)).unwrap();
+    let (stereo, prism) = common::stereo_basic();
     let phi3 = StereoPullback::new(stereo, prism).unwrap();
-    let x3 = Vec3::new(0.1, -0.1, 1.5);
+    let x3 = Vec3::from(common::STEREO_POINT);
     let y3 = stereo.image(x3).unwrap();
     let first3 = FirstOrder::<3>::new(1.0, Metric::Image, Some(0.5))
         .unwrap()

@@ -18,12 +18,14 @@
 
 use std::hint::black_box;
 
-use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
+use fovservo::stereo::{StereoPullback, StereoRig, Vec3};
 use fovservo::{
-    ChainNf, Classical, ClassicalJacobian, Error, FirstOrder, Form, Fov, Mat2, Metric, NavigationFunction,
+    ChainNf, Classical, ClassicalJacobian, Error, FirstOrder, Form, Mat2, Metric, NavigationFunction,
     PointMass, Pullback, Rig, SecondOrder, Vec2,
 };
 use gungraun::{library_benchmark, library_benchmark_group, main};
+
+mod common;
 
 /// The paper's Case 1 rig, chain NF k = 4, from the world point (0.3, 3.0) m.
 struct Planar {
@@ -43,9 +45,8 @@ struct Planar {
 }
 
 fn planar() -> Planar {
-    let fov = Fov::new(-0.5, 0.5).unwrap();
-    let rig = Rig::parallel(1.0, fov).unwrap();
-    let chain = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
+    let rig = common::case1_rig();
+    let chain = common::case1_chain(4.0, Form::Paper);
     Planar {
         rig,
         phi: Pullback::new(rig, chain).unwrap(),
@@ -54,21 +55,9 @@ fn planar() -> Planar {
         second: SecondOrder::new(100.0, Mat2::identity() * 5.0, None).unwrap(),
         mass: PointMass::new(1.0, Vec2::zeros()).unwrap(),
         classical: Classical::for_point(&rig, chain.goal(), 1.0, ClassicalJacobian::Current, None).unwrap(),
-        x: Vec2::new(0.3, 3.0),
+        x: Vec2::from(common::CASE1_POINT),
         v: Vec2::new(0.1, -0.2),
-        affine: Pullback::new(
-            rig,
-            ChainNf::<2>::with_form(
-                -0.5,
-                0.5,
-                &[0.0, 0.1, 0.0],
-                1.5,
-                Vec2::new(-0.1, 0.15),
-                Form::Affine,
-            )
-            .unwrap(),
-        )
-        .unwrap(),
+        affine: Pullback::new(rig, common::case1_chain(1.5, Form::Affine)).unwrap(),
         shaped: SecondOrder::new(100.0, Mat2::identity() * 5.0, None)
             .unwrap()
             .with_barrier(true)
@@ -87,9 +76,7 @@ struct Stereo {
 }
 
 fn stereo() -> Stereo {
-    let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
-    let rig = StereoRig::new(0.2, cols, rows).unwrap();
-    let prism = PrismNf::new(cols, rows, 0.05, 8.0, Vec3::new(-0.1, 0.1, 0.05)).unwrap();
+    let (rig, prism) = common::stereo_basic();
     let phi = StereoPullback::new(rig, prism).unwrap();
     let goal_jacobian = rig.jacobian(phi.goal_point()).unwrap();
     Stereo {
@@ -100,7 +87,7 @@ fn stereo() -> Stereo {
             .with_barrier(true),
         classical: Classical::<3>::new(1.0, ClassicalJacobian::Current, prism.goal(), goal_jacobian, None)
             .unwrap(),
-        x: Vec3::new(0.1, -0.1, 1.5),
+        x: Vec3::from(common::STEREO_POINT),
     }
 }
 

@@ -5,6 +5,7 @@
 //! ([`Error::OutsideDomain`]) or outside a camera's view ([`Unseen`]).
 
 use core::fmt;
+use core::fmt::Write as _;
 
 use crate::math::Real;
 
@@ -253,11 +254,13 @@ impl fmt::Display for Error {
             ),
             Error::GoalNotInside { constraint, slack } => write!(
                 f,
-                "the goal is not strictly inside the safe set (constraint {constraint} has slack {slack} ≤ 0)"
+                "the goal is not strictly inside the safe set (constraint {constraint} has slack {} ≤ 0)",
+                Rounded(slack)
             ),
             Error::OutsideDomain { constraint, slack } => write!(
                 f,
-                "the point is outside the navigation function's domain (constraint {constraint} has slack {slack})"
+                "the point is outside the navigation function's domain (constraint {constraint} has slack {})",
+                Rounded(slack)
             ),
             Error::Unseen(u) => u.fmt(f),
             Error::Singular { det } => write!(
@@ -288,6 +291,81 @@ impl fmt::Display for Error {
 
 impl core::error::Error for Error {}
 impl core::error::Error for Unseen {}
+
+/// A number shown with four significant digits, trailing zeros dropped
+/// (`0.05`, `-0.5`, `1.235e-9`, `0`): for the slacks and amounts of
+/// violation messages, which are often a rounding away from a short number
+/// (`0.04999999999999999`).
+///
+/// # Example
+/// ```
+/// use fovservo::error::Rounded;
+/// assert_eq!(Rounded(0.04999999999999999).to_string(), "0.05");
+/// assert_eq!(Rounded(-0.5).to_string(), "-0.5");
+/// assert_eq!(Rounded(1.23456e-9).to_string(), "1.235e-9");
+/// assert_eq!(Rounded(123456.0).to_string(), "1.235e5");
+/// assert_eq!(Rounded(0.0).to_string(), "0");
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rounded(pub Real);
+
+impl fmt::Display for Rounded {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let v = self.0;
+        if v == 0.0 || !v.is_finite() {
+            return write!(f, "{}", if v == 0.0 { 0.0 } else { v });
+        }
+        let a = v.abs();
+        if !(1e-4..1e5).contains(&a) {
+            return write!(f, "{v:.3e}");
+        }
+        // Decimals for four significant digits: 3 − ⌊log10 a⌋.
+        let (mut decimals, mut t) = (3usize, a);
+        while t >= 10.0 && decimals > 0 {
+            t /= 10.0;
+            decimals -= 1;
+        }
+        while t < 1.0 {
+            t *= 10.0;
+            decimals += 1;
+        }
+        let mut buf = Buffer::default();
+        write!(buf, "{v:.decimals$}")?;
+        let text = buf.as_str();
+        let text = if text.contains('.') {
+            text.trim_end_matches('0').trim_end_matches('.')
+        } else {
+            text
+        };
+        f.write_str(text)
+    }
+}
+
+/// A small stack buffer for [`Rounded`] (no allocation, so `no_std`).
+#[derive(Default)]
+struct Buffer {
+    bytes: [u8; 32],
+    len: usize,
+}
+
+impl Buffer {
+    fn as_str(&self) -> &str {
+        // Only whole `&str`s are written.
+        core::str::from_utf8(&self.bytes[..self.len]).unwrap_or("")
+    }
+}
+
+impl fmt::Write for Buffer {
+    fn write_str(&mut self, s: &str) -> fmt::Result {
+        let end = self.len + s.len();
+        if end > self.bytes.len() {
+            return Err(fmt::Error);
+        }
+        self.bytes[self.len..end].copy_from_slice(s.as_bytes());
+        self.len = end;
+        Ok(())
+    }
+}
 
 /// Checks that `value` is finite.
 pub(crate) fn finite(name: &'static str, value: Real) -> Result<Real, Error> {

@@ -106,6 +106,16 @@ pub fn cross(u: Vec2, v: Vec2) -> Real {
     u[0] * v[1] - u[1] * v[0]
 }
 
+/// Whether every value is finite, without a branch or an integer test per
+/// value: `0 · v` is 0 (or −0) for finite v and NaN for ±∞ or NaN, and a
+/// sum of zeros is 0, so the sum is 0 exactly when every value is finite.
+/// For the controller steps' hot paths (a few multiply-adds where
+/// `is_finite` moves each value to an integer register).
+#[inline(always)]
+pub fn all_finite_values(values: impl IntoIterator<Item = Real>) -> bool {
+    values.into_iter().fold(0.0, |acc: Real, v| acc + v * 0.0) == 0.0
+}
+
 /// Whether every entry of a fixed-size matrix or vector is finite.
 pub fn all_finite<const R: usize, const C: usize>(m: &SMatrix<Real, R, C>) -> bool {
     m.iter().all(|v| v.is_finite())

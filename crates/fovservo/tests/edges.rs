@@ -210,6 +210,22 @@ fn each_nf_names_its_constraints() {
         s.starts_with("it violates y2 − y1 ≥ 0.1 (the collar) by 0.05"),
         "{s}"
     );
+    // A constructor's error, named before there is an NF; amounts rounded
+    // to four digits, a goal on a limit said to lie on it.
+    let name = |i: usize, out: &mut dyn core::fmt::Write| {
+        ChainNf::<2>::write_constraint_for(-0.5, 0.5, &[0.0, 0.1, 0.0], i, out)
+    };
+    let mut s = String::new();
+    let e = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(0.1, 0.15)).unwrap_err();
+    fovservo::nav::write_violation_with(&name, &e, &mut s).unwrap();
+    assert_eq!(s, "it violates y2 − y1 ≥ 0.1 (the collar) by 0.05");
+    let mut s = String::new();
+    let e = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.5)).unwrap_err();
+    fovservo::nav::write_violation_with(&name, &e, &mut s).unwrap();
+    assert_eq!(
+        s,
+        "it lies on the boundary of y2 ≤ 0.5 (the upper limit); the goal must be strictly inside"
+    );
     let b = BoxNf::new([-0.5, -0.4], [0.5, 0.3], Mat2::identity(), Vec2::zeros()).unwrap();
     let names: Vec<String> = (0..4).map(|i| words(&b, i)).collect();
     assert_eq!(

@@ -109,6 +109,13 @@ pub(crate) fn rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model,
     )?;
     let goal_err =
         |e: fovservo::Error| ScenarioError::new("goal.image", format!("{:?} is not allowed: {e}", [g1, g2]));
+    // The constructor's GoalNotInside in the NF's own words.
+    let goal_named =
+        |e: fovservo::Error, name: &dyn Fn(usize, &mut dyn std::fmt::Write) -> std::fmt::Result| {
+            let mut s = String::new();
+            let _ = fovservo::nav::write_violation_with(name, &e, &mut s);
+            ScenarioError::new("goal.image", format!("{:?} is not allowed: {s}", [g1, g2]))
+        };
     match (nav.kind.as_str(), rig.kind()) {
         ("chain", RigKind::Parallel { .. }) => {
             unused("nav.gain", nav.gain.is_some(), "by the chain NF")?;
@@ -137,7 +144,9 @@ pub(crate) fn rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model,
                     fovservo::Error::ExponentTooSmall { .. }
                     | fovservo::Error::AffineExponentTooSmall { .. }
                     | fovservo::Error::NonFinite { name: "k", .. } => core_err("nav.k", k, e),
-                    fovservo::Error::GoalNotInside { .. } => goal_err(e),
+                    fovservo::Error::GoalNotInside { .. } => goal_named(e, &|i, out| {
+                        ChainNf::<2>::write_constraint_for(f.min(), f.max(), &[0.0, collar, 0.0], i, out)
+                    }),
                     _ => core_err("nav.collar", collar, e),
                 },
             )?;
@@ -207,7 +216,9 @@ pub(crate) fn rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model,
                 }
             }
             .map_err(|e| match e {
-                fovservo::Error::GoalNotInside { .. } => goal_err(e),
+                fovservo::Error::GoalNotInside { .. } => {
+                    goal_named(e, &|i, out| BoxNf::write_limit(lo, hi, i, out))
+                }
                 fovservo::Error::AffineExponentTooSmall { k, .. }
                 | fovservo::Error::NonFinite { name: "k", value: k } => core_err("nav.k", k, e),
                 _ => core_err("nav.gain", format!("{k:?}"), e),
@@ -289,7 +300,13 @@ pub(crate) fn image_chain(nav: &NavSection, goal: &[f64]) -> Result<Model, Scena
                     fovservo::Error::EmptyRange { .. } => "nav.collars",
                     _ => "nav",
                 };
-                ScenarioError::new(key, format!("is not allowed: {e}"))
+                // Writing into a String cannot fail.
+                let mut why = String::new();
+                let name = |i, out: &mut dyn std::fmt::Write| {
+                    ChainNf::<N>::write_constraint_for(lower, upper, collars, i, out)
+                };
+                let _ = fovservo::nav::write_violation_with(&name, &e, &mut why);
+                ScenarioError::new(key, format!("is not allowed: {why}"))
             },
         )
     }

@@ -60,7 +60,7 @@
 use crate::camera_map::CameraMap;
 use crate::control::saturate;
 use crate::error::{self, Error};
-use crate::math::{determinant, min_symmetric_eigenvalue, solve, MatN, Real, VecN};
+use crate::math::{all_finite_values, determinant, solve, MatN, Real, VecN};
 use crate::nav::{NavigationFunction, Pullback, PulledBack};
 #[cfg(not(feature = "std"))]
 #[allow(unused_imports)]
@@ -126,23 +126,7 @@ impl<const N: usize> FirstOrder<N> {
             error::positive("speed limit", l)?;
         }
         if let Metric::Matrix(m) = metric {
-            for &v in m.iter() {
-                error::finite("metric", v)?;
-            }
-            let asymmetry = (m - m.transpose()).amax();
-            if asymmetry > 1e-12 * m.norm() {
-                return Err(Error::NotSymmetric {
-                    name: "metric",
-                    asymmetry,
-                });
-            }
-            let e = min_symmetric_eigenvalue(&m);
-            if e <= 0.0 {
-                return Err(Error::NotPositiveDefinite {
-                    name: "metric",
-                    value: e,
-                });
-            }
+            super::symmetric_positive_definite("metric", &m)?;
         }
         Ok(Self {
             gain,
@@ -295,7 +279,13 @@ impl<const N: usize> FirstOrder<N> {
         } else {
             self.gain
         };
-        let scale = scale * self.time_scale(at.phi);
+        // The time scaling only when on: with c = 0 it is exactly 1, and the
+        // square root would sit on the step's dependency chain.
+        let scale = if self.shaping > 0.0 {
+            scale * self.time_scale(at.phi)
+        } else {
+            scale
+        };
         let scale = match self.rate_floor {
             Some(f) => {
                 let e = at.y - f.goal_image;
@@ -310,7 +300,7 @@ impl<const N: usize> FirstOrder<N> {
             None => scale,
         };
         let u = saturate::norm(-direction * scale, self.speed_limit);
-        if u.iter().all(|v| v.is_finite()) {
+        if all_finite_values(u.iter().copied()) {
             Ok(u)
         } else {
             Err(Error::NotRepresentable {
@@ -338,6 +328,7 @@ impl<const N: usize> FirstOrder<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::math::min_symmetric_eigenvalue;
     use crate::{ChainNf, Form, Fov, Rig, Vec2};
 
     /// The rate floor on the affine chain NF with the image metric: the

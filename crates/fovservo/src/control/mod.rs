@@ -50,3 +50,24 @@ fn shaping_constant(c: crate::math::Real) -> Result<crate::math::Real, crate::er
         })
     }
 }
+
+/// Checks that `m` (a law's metric or damping, named `name`) is finite,
+/// symmetric to 1e-12 of its norm and positive definite.
+fn symmetric_positive_definite<const N: usize>(
+    name: &'static str,
+    m: &crate::math::MatN<N>,
+) -> Result<(), crate::error::Error> {
+    use crate::error::{self, Error};
+    for &v in m.iter() {
+        error::finite(name, v)?;
+    }
+    let asymmetry = (m - m.transpose()).amax();
+    if asymmetry > 1e-12 * m.norm() {
+        return Err(Error::NotSymmetric { name, asymmetry });
+    }
+    let e = crate::math::min_symmetric_eigenvalue(m);
+    if e <= 0.0 {
+        return Err(Error::NotPositiveDefinite { name, value: e });
+    }
+    Ok(())
+}

@@ -24,7 +24,7 @@ use crate::camera_map::CameraMap;
 use crate::control::saturate;
 use crate::control::Mechanism;
 use crate::error::{self, Error};
-use crate::math::{min_symmetric_eigenvalue, MatN, Real, VecN};
+use crate::math::{MatN, Real, VecN};
 use crate::nav::{NavigationFunction, Pullback};
 #[cfg(not(feature = "std"))]
 #[allow(unused_imports)]
@@ -90,23 +90,7 @@ impl<const N: usize> SecondOrder<N> {
     /// [`Error::NotPositive`], [`Error::NotSymmetric`], [`Error::NotPositiveDefinite`].
     pub fn new(alpha: Real, damping: MatN<N>, torque_limit: Option<VecN<N>>) -> Result<Self, Error> {
         error::positive("alpha", alpha)?;
-        for &v in damping.iter() {
-            error::finite("damping", v)?;
-        }
-        let asymmetry = (damping - damping.transpose()).amax();
-        if asymmetry > 1e-12 * damping.norm() {
-            return Err(Error::NotSymmetric {
-                name: "damping",
-                asymmetry,
-            });
-        }
-        let e = min_symmetric_eigenvalue(&damping);
-        if e <= 0.0 {
-            return Err(Error::NotPositiveDefinite {
-                name: "damping",
-                value: e,
-            });
-        }
+        super::symmetric_positive_definite("damping", &damping)?;
         if let Some(l) = torque_limit {
             for &v in l.iter() {
                 error::positive("torque limit", v)?;

@@ -64,7 +64,7 @@
 //! | k | `k` | exponent, k > (2n + 3)/2 |
 
 use crate::error::{self, Error};
-use crate::math::{MatN, Real, VecN};
+use crate::math::{all_finite_values, MatN, Real, VecN};
 use crate::nav::{check_finite, finish_hessian, power, Form, NavigationFunction};
 #[cfg(not(feature = "std"))]
 #[allow(unused_imports)]
@@ -197,6 +197,30 @@ impl<const N: usize> ChainNf<N> {
         Ok(nf)
     }
 
+    /// Constraint `i` of the chain with these ends and collars in words
+    /// ([`NavigationFunction::write_constraint`]), also before the NF is
+    /// built, e.g. for a constructor's [`Error::GoalNotInside`].
+    ///
+    /// # Errors
+    /// The writer's.
+    pub fn write_constraint_for(
+        lower: Real,
+        upper: Real,
+        collars: &[Real],
+        i: usize,
+        out: &mut dyn core::fmt::Write,
+    ) -> core::fmt::Result {
+        let rho = collars.get(i).copied().unwrap_or(0.0);
+        match i {
+            _ if i > N => write!(out, "constraint {i}"),
+            0 if rho == 0.0 => write!(out, "y1 ≥ {lower} (the lower limit)"),
+            0 => write!(out, "y1 − {lower} ≥ {rho} (the lower limit's collar)"),
+            _ if i == N && rho == 0.0 => write!(out, "y{N} ≤ {upper} (the upper limit)"),
+            _ if i == N => write!(out, "{upper} − y{N} ≥ {rho} (the upper limit's collar)"),
+            _ => write!(out, "y{} − y{i} ≥ {rho} (the collar)", i + 1),
+        }
+    }
+
     /// The end values `(y_0, y_{N+1})`.
     pub fn ends(&self) -> (Real, Real) {
         (self.lower, self.upper)
@@ -223,19 +247,12 @@ impl<const N: usize> ChainNf<N> {
         self.exponent.pow(gamma)
     }
 
-    /// `s^{1/k}` (square roots for k = 4, 8, …, a cube root for k = 3/2:
-    /// [`power`]).
-    #[inline(always)]
-    fn root_k(&self, s: Real) -> Real {
-        self.exponent.root(s)
-    }
-
     /// `φ̃` and `∇φ̃` for n = 2, written out.
     #[inline(always)]
     fn value_and_gradient_2(&self, a: Real, b: Real) -> Result<(Real, Real, Real), Error> {
         let [r0, r1, r2] = [self.collars[0], self.collars[1], self.collars[2]];
         let slacks = [a - self.lower - r0, b - a - r1, self.upper - b - r2];
-        if !(a.is_finite() && b.is_finite()) {
+        if !all_finite_values([a, b]) {
             return Err(Error::NonFinite {
                 name: "y",
                 value: if a.is_finite() { b } else { a },
@@ -257,18 +274,18 @@ impl<const N: usize> ChainNf<N> {
         let db_a = p0 * g1 * g2 - p1 * g0 * g2;
         let db_b = p1 * g0 * g2 - p2 * g0 * g1;
         let s = self.gamma_pow_k(gamma) + beta;
-        // S^(−1/k) as (1/S)^(1/k): one division on the dependency chain
-        // instead of two (1/S^(1/k), then S^(−1/k)/S).
-        let inv_s = 1.0 / s;
-        let root = self.root_k(inv_s);
+        // S^(−1/k) and 1/S, the division beside the roots rather than
+        // before them on the dependency chain (power::Exponent::inv_root_and_recip).
+        let (root, inv_s) = self.exponent.inv_root_and_recip(s);
         let value = (gamma * root).min(1.0);
-        let factor = root * inv_s;
         let c = self.exponent.over_k(gamma);
+        // (w/S)·S^(−1/k) = S^(−1−1/k) w: the division's product taken
+        // while the roots are still running, one multiplication after them.
         let (ga, gb) = (
-            (2.0 * e0 * beta - c * db_a) * factor,
-            (2.0 * e1 * beta - c * db_b) * factor,
+            ((2.0 * e0 * beta - c * db_a) * inv_s) * root,
+            ((2.0 * e1 * beta - c * db_b) * inv_s) * root,
         );
-        if !(value.is_finite() & ga.is_finite() & gb.is_finite()) {
+        if !all_finite_values([value, ga, gb]) {
             return Err(Error::NotRepresentable { what: "the chain NF" });
         }
         Ok((value, ga, gb))
@@ -417,15 +434,7 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
     }
 
     fn write_constraint(&self, i: usize, out: &mut dyn core::fmt::Write) -> core::fmt::Result {
-        let rho = self.collars.get(i).copied().unwrap_or(0.0);
-        match i {
-            _ if i > N => write!(out, "constraint {i}"),
-            0 if rho == 0.0 => write!(out, "y1 ≥ {} (the lower limit)", self.lower),
-            0 => write!(out, "y1 − {} ≥ {rho} (the lower limit's collar)", self.lower),
-            _ if i == N && rho == 0.0 => write!(out, "y{N} ≤ {} (the upper limit)", self.upper),
-            _ if i == N => write!(out, "{} − y{N} ≥ {rho} (the upper limit's collar)", self.upper),
-            _ => write!(out, "y{} − y{i} ≥ {rho} (the collar)", i + 1),
-        }
+        Self::write_constraint_for(self.lower, self.upper, self.collars(), i, out)
     }
 
     fn boundary_distance(&self, y: &VecN<N>) -> Real {
@@ -473,8 +482,7 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
         }
         // One power a call: S^(−1/k) = (1/S)^(1/k); then S^(−1−1/k) = S^(−1/k) · (1/S).
         let s = self.gamma_pow_k(gamma) + beta;
-        let inv_s = 1.0 / s;
-        let s_root = self.root_k(inv_s);
+        let (s_root, inv_s) = self.exponent.inv_root_and_recip(s);
         let value = (gamma * s_root).min(1.0);
         let grad_gamma = e * 2.0;
         let grad = (grad_gamma * beta - f.grad_beta::<N>() * (gamma / k)) * (s_root * inv_s);

@@ -197,7 +197,9 @@ pub trait NavigationFunction<const N: usize> {
 }
 
 /// "it violates CONSTRAINT by AMOUNT" for an [`Error::OutsideDomain`] or
-/// [`Error::GoalNotInside`] of `nf`; any other error as its own message.
+/// [`Error::GoalNotInside`] of `nf` ("it lies on CONSTRAINT's boundary"
+/// for a goal with slack 0), the amount to four digits
+/// ([`crate::error::Rounded`]); any other error as its own message.
 ///
 /// # Errors
 /// The writer's.
@@ -206,11 +208,33 @@ pub fn write_violation<const N: usize, F: NavigationFunction<N> + ?Sized>(
     e: &Error,
     out: &mut dyn core::fmt::Write,
 ) -> core::fmt::Result {
+    write_violation_with(&|i, out| nf.write_constraint(i, out), e, out)
+}
+
+/// [`write_violation`] with the constraints named by `name` (for an error
+/// from an NF's constructor, before there is an NF: e.g.
+/// [`ChainNf::write_constraint_for`], [`BoxNf::write_limit`]).
+///
+/// # Errors
+/// The writer's.
+pub fn write_violation_with(
+    name: &dyn Fn(usize, &mut dyn core::fmt::Write) -> core::fmt::Result,
+    e: &Error,
+    out: &mut dyn core::fmt::Write,
+) -> core::fmt::Result {
     match *e {
+        Error::GoalNotInside {
+            constraint,
+            slack: 0.0,
+        } => {
+            out.write_str("it lies on the boundary of ")?;
+            name(constraint, out)?;
+            out.write_str("; the goal must be strictly inside")
+        }
         Error::OutsideDomain { constraint, slack } | Error::GoalNotInside { constraint, slack } => {
             out.write_str("it violates ")?;
-            nf.write_constraint(constraint, out)?;
-            write!(out, " by {}", -slack)
+            name(constraint, out)?;
+            write!(out, " by {}", crate::error::Rounded(-slack))
         }
         ref e => write!(out, "{e}"),
     }

@@ -29,19 +29,27 @@ fn whole(k: Real) -> bool {
 
 /// `xⁿ` by squaring, inline: `powi` with an exponent known only at run
 /// time is a library call. The same multiplications as that call, in the
-/// same order, so the same bits.
+/// same order, so the same bits, but for the first `1 · x`, which is exact
+/// and left out (one multiplication less on the dependency chain).
 #[inline(always)]
 fn powi(mut x: Real, mut n: u32) -> Real {
-    let mut r = 1.0;
+    if n == 0 {
+        return 1.0;
+    }
+    while n & 1 == 0 {
+        x *= x;
+        n /= 2;
+    }
+    let mut r = x;
     loop {
-        if n & 1 == 1 {
-            r *= x;
-        }
         n /= 2;
         if n == 0 {
             return r;
         }
         x *= x;
+        if n & 1 == 1 {
+            r *= x;
+        }
     }
 }
 
@@ -137,6 +145,31 @@ impl Exponent {
         }
     }
 
+    /// `(s^{−1/k}, 1/s)` for `s > 0`, with the division off the root's
+    /// dependency chain: for k = 2ʰ, `s^{−1/k} = (1/s) · Π_{j=1..h} s^{1/2ʲ}`
+    /// (the exponents sum to `−1 + 1 − 2^{−h}`), the square roots taken of
+    /// `s` itself; for k = 3/2, `s^{−2/3} = ∛s · (1/s)`. Each is the exact
+    /// power up to a few roundings (h + 2 for k = 2ʰ), like
+    /// [`Exponent::inv_root`], which it equals to a few ulps; the general
+    /// form is `inv_root`'s, bit for bit.
+    #[inline(always)]
+    pub(crate) fn inv_root_and_recip(&self, s: Real) -> (Real, Real) {
+        let recip = 1.0 / s;
+        let root = match self.root {
+            RootForm::Sqrts(h) => {
+                let (mut r, mut p) = (s, recip);
+                for _ in 0..h {
+                    r = r.sqrt();
+                    p *= r;
+                }
+                p
+            }
+            RootForm::CubeRootSquared => s.cbrt() * recip,
+            RootForm::General => s.powf(-1.0 / self.k),
+        };
+        (root, recip)
+    }
+
     /// `s^{−1/k}` for `s > 0`: `(1/s)^{1/k}` where [`Exponent::root`] has
     /// a cheap form, else `powf(s, −1/k)`.
     #[inline(always)]
@@ -204,8 +237,41 @@ mod tests {
                 let (r, r0) = (inv_root(t, k), t.powf(-1.0 / k));
                 let tol = (4.0 + t.ln().abs() / k) * Real::EPSILON;
                 assert!((r - r0).abs() <= tol * r0, "t^(-1/{k}) at {t}: {r} vs {r0}");
+                // The split form: h + 2 roundings for k = 2^h (h ≤ 6), the
+                // cube root's 2 + 1 for k = 3/2.
+                let (r2, recip) = Exponent::new(k).inv_root_and_recip(t);
+                assert_eq!(recip.to_bits(), (1.0 / t).to_bits());
+                if r0.is_normal() {
+                    assert!(
+                        (r2 - r0).abs() <= (tol + 8.0 * Real::EPSILON) * r0,
+                        "t^(-1/{k}) split at {t}: {r2} vs {r0}"
+                    );
+                }
+            }
+            for k in [1.7, 2.5, 3.0, 6.0, 100.0, 128.0] {
+                let (r2, _) = Exponent::new(k).inv_root_and_recip(t);
+                assert_eq!(r2.to_bits(), inv_root(t, k).to_bits(), "k = {k}");
             }
             t *= 3.7;
+        }
+        // The loop without the leading 1 · x gives the bits of the one with it.
+        let reference = |mut x: Real, mut n: u32| {
+            let mut r = 1.0;
+            loop {
+                if n & 1 == 1 {
+                    r *= x;
+                }
+                n /= 2;
+                if n == 0 {
+                    return r;
+                }
+                x *= x;
+            }
+        };
+        for n in 0..=64 {
+            for x in [0.0, 0.3, 0.999_999_7, 1.0, 1.7, -2.3, 1e-7, 3e5] {
+                assert_eq!(powi(x, n).to_bits(), reference(x, n).to_bits(), "{x}^{n}");
+            }
         }
         for v in [pow(0.0, 4.0), pow(0.0, 1.5), root(0.0, 8.0), root(0.0, 1.5)] {
             assert_eq!(v.to_bits(), 0.0_f64.to_bits());

@@ -89,6 +89,27 @@ pub struct BoxNf {
 }
 
 impl BoxNf {
+    /// Constraint `i` of the box with these limits in words
+    /// ([`NavigationFunction::write_constraint`]), also before the NF is
+    /// built, e.g. for a constructor's [`Error::GoalNotInside`].
+    ///
+    /// # Errors
+    /// The writer's.
+    pub fn write_limit(
+        lower: [Real; 2],
+        upper: [Real; 2],
+        i: usize,
+        out: &mut dyn core::fmt::Write,
+    ) -> core::fmt::Result {
+        match i {
+            0 => write!(out, "y1 ≥ {} (camera 1's lower limit)", lower[0]),
+            1 => write!(out, "y1 ≤ {} (camera 1's upper limit)", upper[0]),
+            2 => write!(out, "y2 ≥ {} (camera 2's lower limit)", lower[1]),
+            3 => write!(out, "y2 ≤ {} (camera 2's upper limit)", upper[1]),
+            _ => write!(out, "constraint {i}"),
+        }
+    }
+
     /// The box NF with per-camera limits, gain `K` and goal `y*` strictly inside.
     ///
     /// # Errors
@@ -378,13 +399,7 @@ impl BoxNf {
 
 impl NavigationFunction<2> for BoxNf {
     fn write_constraint(&self, i: usize, out: &mut dyn core::fmt::Write) -> core::fmt::Result {
-        match i {
-            0 => write!(out, "y1 ≥ {} (camera 1's lower limit)", self.lower[0]),
-            1 => write!(out, "y1 ≤ {} (camera 1's upper limit)", self.upper[0]),
-            2 => write!(out, "y2 ≥ {} (camera 2's lower limit)", self.lower[1]),
-            3 => write!(out, "y2 ≤ {} (camera 2's upper limit)", self.upper[1]),
-            _ => write!(out, "constraint {i}"),
-        }
+        Self::write_limit(self.lower.into(), self.upper.into(), i, out)
     }
 
     fn goal(&self) -> Vec2 {
