@@ -30,7 +30,7 @@ pub use visible::{Corner, Hypothesis, RecessionCone, VisibleSet, MAX_VERTICES};
 use crate::camera::{renumber, Fov, PlanarCamera};
 use crate::camera_map::{CameraMap, FovLimit, LimitValues, MAX_LIMITS};
 use crate::error::{self, Error, Unseen};
-use crate::math::{all_finite_values, cross, Mat2, Pose2, Real, Vec2};
+use crate::math::{cross, Mat2, Pose2, Real, Vec2};
 
 /// Which construction a rig came from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -200,7 +200,7 @@ impl Rig {
             dc[(i, 0)] = (r[(0, 0)] - yi * r[(1, 0)]) / p[1];
             dc[(i, 1)] = (r[(0, 1)] - yi * r[(1, 1)]) / p[1];
         }
-        if all_finite_values(y.iter().chain(dc.iter()).copied()) {
+        if y.iter().chain(dc.iter()).all(|v| v.is_finite()) {
             Ok((y, dc))
         } else {
             // NaN or overflow: the per-camera path names the camera.
