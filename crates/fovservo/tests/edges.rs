@@ -156,18 +156,17 @@ fn points_on_and_next_to_every_boundary_piece() {
         check_image_point(&c, &b, y);
     }
     // Just outside: a clear error naming the constraint.
-    assert!(matches!(
-        nf.value(&Vec2::new(-0.5 - 1e-15, 0.2)),
-        Err(Error::OutsideDomain { constraint: 0, .. })
-    ));
-    assert!(matches!(
-        nf.value(&Vec2::new(0.0, 0.1 - 1e-15)),
-        Err(Error::OutsideDomain { constraint: 1, .. })
-    ));
-    assert!(matches!(
-        nf.value(&Vec2::new(-0.3, 0.5 + 1e-15)),
-        Err(Error::OutsideDomain { constraint: 2, .. })
-    ));
+    for (y, named) in [
+        (Vec2::new(-0.5 - 1e-15, 0.2), 0),
+        (Vec2::new(0.0, 0.1 - 1e-15), 1),
+        (Vec2::new(-0.3, 0.5 + 1e-15), 2),
+    ] {
+        assert!(
+            matches!(nf.value(&y), Err(Error::OutsideDomain { constraint, .. }) if constraint == named),
+            "{y}: {:?}",
+            nf.value(&y)
+        );
+    }
     assert!(matches!(
         nf.value(&Vec2::new(f64::NAN, 0.2)),
         Err(Error::NonFinite { .. })

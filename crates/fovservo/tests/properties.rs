@@ -8,6 +8,9 @@ use fovservo::{
 };
 use proptest::prelude::*;
 
+mod common;
+use common::case2;
+
 /// Central-difference step in task space \[m\].
 const FD_STEP: Real = 1e-6;
 /// Relative tolerance of analytic derivatives against central differences
@@ -15,21 +18,7 @@ const FD_STEP: Real = 1e-6;
 const FD_TOL: Real = 1e-6;
 
 fn case1() -> Pullback<ChainNf<2>> {
-    let rig = Rig::parallel(0.3, Fov::new(-0.7, 0.6).unwrap()).unwrap();
-    let nf = ChainNf::new(-0.7, 0.6, &[0.0, 0.05, 0.0], 4.0, Vec2::new(-0.2, 0.1)).unwrap();
-    Pullback::new(rig, nf).unwrap()
-}
-
-fn case2() -> Pullback<BoxNf> {
-    let rig = Rig::orthogonal(1.0, Fov::new(-0.5, 0.5).unwrap()).unwrap();
-    let nf = BoxNf::new(
-        [-0.5; 2],
-        [0.5; 2],
-        Mat2::new(1.5, 0.3, 0.3, 0.8),
-        Vec2::new(0.1, -0.2),
-    )
-    .unwrap();
-    Pullback::new(rig, nf).unwrap()
+    common::case1(0.3, (-0.7, 0.6), 0.05, Vec2::new(-0.2, 0.1))
 }
 
 fn fd_gradient(f: impl Fn(Vec2) -> Real, x: Vec2) -> Vec2 {
@@ -48,6 +37,19 @@ fn fd_gradient(f: impl Fn(Vec2) -> Real, x: Vec2) -> Vec2 {
 
 fn close(a: Vec2, b: Vec2) -> bool {
     (a - b).norm() <= FD_TOL * (1.0 + b.norm())
+}
+
+/// ∇φ and every row of ∇²φ at `x` against central differences.
+fn derivatives_match<F: NavigationFunction<2>>(phi: &Pullback<F>, x: Vec2) -> Result<(), TestCaseError> {
+    let g = phi.gradient(x).unwrap();
+    let fd = fd_gradient(|p| phi.value(p).unwrap(), x);
+    prop_assert!(close(g, fd), "{g} vs {fd} at {x}");
+    let h = phi.hessian(x).unwrap();
+    for j in 0..2 {
+        let fdh = fd_gradient(|p| phi.gradient(p).unwrap()[j], x);
+        prop_assert!(close(Vec2::new(h[(j, 0)], h[(j, 1)]), fdh), "{h} vs {fdh}");
+    }
+    Ok(())
 }
 
 /// A world point whose image is `s ∈ [0, 1]²` mapped into the safe set.
@@ -130,14 +132,7 @@ proptest! {
     fn case1_pullback_gradient_and_hessian_match_finite_differences(u in 0.0..1.0f64, v in 0.0..1.0f64) {
         let phi = case1();
         let x = case1_point(u, v);
-        let g = phi.gradient(x).unwrap();
-        let fd = fd_gradient(|p| phi.value(p).unwrap(), x);
-        prop_assert!(close(g, fd), "{g} vs {fd} at {x}");
-        let h = phi.hessian(x).unwrap();
-        for j in 0..2 {
-            let fdh = fd_gradient(|p| phi.gradient(p).unwrap()[j], x);
-            prop_assert!(close(Vec2::new(h[(j, 0)], h[(j, 1)]), fdh), "{h} vs {fdh}");
-        }
+        derivatives_match(&phi, x)?;
         let value = phi.value(x).unwrap();
         prop_assert!((0.0..1.0).contains(&value));
     }
@@ -147,14 +142,7 @@ proptest! {
         let phi = case2();
         let y = Vec2::new(-0.5 + u, -0.5 + v);
         let x = phi.rig().triangulate(y).unwrap();
-        let g = phi.gradient(x).unwrap();
-        let fd = fd_gradient(|p| phi.value(p).unwrap(), x);
-        prop_assert!(close(g, fd), "{g} vs {fd}");
-        let h = phi.hessian(x).unwrap();
-        for j in 0..2 {
-            let fdh = fd_gradient(|p| phi.gradient(p).unwrap()[j], x);
-            prop_assert!(close(Vec2::new(h[(j, 0)], h[(j, 1)]), fdh), "{h} vs {fdh}");
-        }
+        derivatives_match(&phi, x)?;
     }
 
     #[test]

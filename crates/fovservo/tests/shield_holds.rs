@@ -18,9 +18,12 @@
 use fovservo::control::{SafeImage, Shield};
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
 use fovservo::{
-    BoxNf, ChainNf, Fov, Mat2, PlanarCamera, Pose2, Pullback, PulledBack, Real, Rig, SecondOrder, Vec2, VecN,
+    ChainNf, Fov, Mat2, PlanarCamera, Pose2, Pullback, PulledBack, Real, Rig, SecondOrder, Vec2, VecN,
 };
 use proptest::prelude::*;
+
+mod common;
+use common::case2;
 
 /// Points checked along each hold.
 const DENSE: usize = 1000;
@@ -34,9 +37,7 @@ const DISTANCE_ROUNDING: Real = 1e-9;
 const ENERGY_ROUNDING: Real = 1e-9;
 
 fn case1() -> Pullback<ChainNf<2>> {
-    let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5).unwrap()).unwrap();
-    let nf = ChainNf::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
-    Pullback::new(rig, nf).unwrap()
+    common::case1(1.0, (-0.5, 0.5), 0.1, Vec2::new(-0.1, 0.15))
 }
 
 /// Case 1's chain NF on a rig whose camera 2 is turned by 0.05 rad: the
@@ -50,18 +51,6 @@ fn turned() -> Pullback<ChainNf<2>> {
     let c2 = PlanarCamera::new(Pose2::new(c2.cam_from_world.angle() + 0.05, t[0], t[1]), fov);
     let rig = Rig::general(c1, c2).unwrap();
     let nf = ChainNf::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
-    Pullback::new(rig, nf).unwrap()
-}
-
-fn case2() -> Pullback<BoxNf> {
-    let rig = Rig::orthogonal(1.0, Fov::new(-0.5, 0.5).unwrap()).unwrap();
-    let nf = BoxNf::new(
-        [-0.5; 2],
-        [0.5; 2],
-        Mat2::new(1.5, 0.3, 0.3, 0.8),
-        Vec2::new(0.1, -0.2),
-    )
-    .unwrap();
     Pullback::new(rig, nf).unwrap()
 }
 
