@@ -94,30 +94,21 @@ fn random_starts(model: &Model, n: usize, seed: u64) -> Vec<Vec2> {
 
 #[test]
 fn nf_controllers_never_leave_the_view_from_random_starts() {
+    // The first-order law on a kinematic plant, with the default and the
+    // image metric.
+    let kinematic = [
+        "controller.order=1",
+        "controller.alpha=",
+        "controller.damping=",
+        "plant.kind=\"kinematic\"",
+        "plant.mass=",
+    ];
+    let kinematic_image = [&kinematic[..], &["controller.metric=\"image\""]].concat();
     let cases: &[(&str, &[&str])] = &[
         ("paper-case1", &[]),
         ("case1-paper", &[]),
-        (
-            "case1-paper",
-            &[
-                "controller.order=1",
-                "controller.alpha=",
-                "controller.damping=",
-                "plant.kind=\"kinematic\"",
-                "plant.mass=",
-            ],
-        ),
-        (
-            "case1-paper",
-            &[
-                "controller.order=1",
-                "controller.alpha=",
-                "controller.damping=",
-                "plant.kind=\"kinematic\"",
-                "plant.mass=",
-                "controller.metric=\"image\"",
-            ],
-        ),
+        ("case1-paper", &kinematic),
+        ("case1-paper", &kinematic_image),
         ("paper-case2", &[]),
         ("general-quad", &[]),
     ];

@@ -112,14 +112,20 @@ fn sweep_exits(name: &str, shield: bool, n: usize) -> (u64, u64) {
     (summary.outcomes[1] + summary.outcomes[2], summary.total)
 }
 
-#[test]
-fn the_shield_keeps_a_30_hz_noisy_late_camera_in_view() {
-    let (exits, total) = sweep_exits("sampled-case1", true, 400);
-    assert_eq!(total, 400);
+/// `n` starts of `preset` with the shield: all of them swept, none left the
+/// view.
+fn assert_the_shield_keeps_the_view(preset: &str, n: usize) {
+    let (exits, total) = sweep_exits(preset, true, n);
+    assert_eq!(total, n as u64);
     assert_eq!(
         exits, 0,
-        "{exits} of {total} starts left the view with the shield"
+        "{preset}: {exits} of {total} starts left the view with the shield"
     );
+}
+
+#[test]
+fn the_shield_keeps_a_30_hz_noisy_late_camera_in_view() {
+    assert_the_shield_keeps_the_view("sampled-case1", 400);
     // Without it the same starts leave: the test can fail.
     let (exits, _) = sweep_exits("sampled-case1", false, 400);
     assert!(exits > 100, "only {exits} exits without the shield");
@@ -127,12 +133,7 @@ fn the_shield_keeps_a_30_hz_noisy_late_camera_in_view() {
 
 #[test]
 fn the_point_mass_shield_keeps_the_view_and_the_energy_level() {
-    let (exits, total) = sweep_exits("sampled-point-mass", true, 300);
-    assert_eq!(total, 300);
-    assert_eq!(
-        exits, 0,
-        "{exits} of {total} point-mass starts left the view with the shield"
-    );
+    assert_the_shield_keeps_the_view("sampled-point-mass", 300);
 }
 
 /// A focal-length error (issue 11 §6): the controller normalises its pixel

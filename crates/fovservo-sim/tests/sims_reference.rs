@@ -67,22 +67,22 @@ fn check_run(run: &Value, failures: &mut Vec<String>) {
     }
 }
 
-#[test]
-fn nf_runs_match_the_reference() {
+/// Every run of the reference's list `key` checked, the failures listed.
+fn check_runs(key: &str) {
     let data = reference();
     let mut failures = Vec::new();
-    for run in data["nf_runs"].as_array().unwrap() {
+    for run in data[key].as_array().unwrap() {
         check_run(run, &mut failures);
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 #[test]
+fn nf_runs_match_the_reference() {
+    check_runs("nf_runs");
+}
+
+#[test]
 fn classical_runs_match_the_reference() {
-    let data = reference();
-    let mut failures = Vec::new();
-    for run in data["classical_runs"].as_array().unwrap() {
-        check_run(run, &mut failures);
-    }
-    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    check_runs("classical_runs");
 }

@@ -17,6 +17,14 @@ fn stereo(name: &str) -> StereoScenario {
     }
 }
 
+/// The stereo scenario of the TOML text `source`.
+fn stereo_from(source: &str) -> StereoScenario {
+    match AnyScenario::from_toml(source).unwrap() {
+        AnyScenario::Stereo(s) => s,
+        AnyScenario::Planar(_) => panic!("not a stereo scenario"),
+    }
+}
+
 #[test]
 fn presets_converge_in_view() {
     for name in ["stereo-basic", "stereo-point-mass", "stereo-sampled"] {
@@ -141,10 +149,7 @@ fn a_posed_rig_gives_the_same_runs_moved_rigidly() {
             source.lines().find(|l| l.starts_with("points = ")).unwrap(),
             &format!("points = [{}]", starts.join(", ")),
         );
-    let posed = match AnyScenario::from_toml(&source).unwrap() {
-        AnyScenario::Stereo(s) => s,
-        AnyScenario::Planar(_) => unreachable!(),
-    };
+    let posed = stereo_from(&source);
     let posed_sim = posed.simulation().unwrap();
     let (a, b) = (plain.closed_loop(&sim), posed.closed_loop(&posed_sim));
     for (s, t) in sim.starts.iter().zip(&posed_sim.starts) {
@@ -212,10 +217,7 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
     let source = fovservo_sim::presets::get("stereo-basic")
         .unwrap()
         .replace("[start]", "[camera.calibration]\nbaseline_error = 0.3\n\n[start]");
-    let sc = match AnyScenario::from_toml(&source).unwrap() {
-        AnyScenario::Stereo(s) => s,
-        AnyScenario::Planar(_) => unreachable!(),
-    };
+    let sc = stereo_from(&source);
     let sim = sc.simulation().unwrap();
     assert!((sim.controller.rig().baseline() - 0.26).abs() < 1e-12);
     let lp = sc.closed_loop(&sim);
@@ -230,10 +232,7 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
     let off = fovservo_sim::presets::get("stereo-basic")
         .unwrap()
         .replace("[start]", "[camera.calibration]\nfocal_error = 0.05\n\n[start]");
-    let sc = match AnyScenario::from_toml(&off).unwrap() {
-        AnyScenario::Stereo(s) => s,
-        AnyScenario::Planar(_) => unreachable!(),
-    };
+    let sc = stereo_from(&off);
     let sim = sc.simulation().unwrap();
     let (truth, believed) = (sc.model.image_nf(), sim.controller.image_nf());
     for i in 0..5 {
@@ -317,10 +316,7 @@ fn the_point_mass_shield_keeps_a_sampled_stereo_point_mass_in_view() {
             "[camera]\nrate = 30.0\nlatency = 1\nnoise = 0.5\nquantize = true\n\n[start]",
         )
         .replace("t_end = 60.0", "t_end = 5.0");
-    let sc = match AnyScenario::from_toml(&source).unwrap() {
-        AnyScenario::Stereo(s) => s,
-        AnyScenario::Planar(_) => unreachable!(),
-    };
+    let sc = stereo_from(&source);
     let sim = sc.simulation().unwrap();
     assert!(sim.shield.is_some(), "on by default for the NF law");
     let lp = sc.closed_loop(&sim);
@@ -371,10 +367,7 @@ fn a_row_offset_is_what_camera_2_sees() {
             // camera 2's is 2 px above it; camera 1's 2 px below the top.
             "points = [[0.0, 0.928, 2.0], [0.0, -0.952, 2.0]]",
         );
-    let sc = match AnyScenario::from_toml(&source).unwrap() {
-        AnyScenario::Stereo(s) => s,
-        AnyScenario::Planar(_) => unreachable!(),
-    };
+    let sc = stereo_from(&source);
     let sim = sc.simulation().unwrap();
     let (truth, believed) = (sc.model.image_nf(), sim.controller.image_nf());
     let shrink = 3.0 / 500.0;
