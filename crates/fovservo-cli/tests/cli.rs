@@ -1,40 +1,23 @@
 //! The command line as a user runs it: simulate, demo, scenarios, errors.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::PathBuf;
 
-fn fovservo(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fovservo"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .unwrap()
-}
+mod common;
+use common::{assert_files, read_json, run as fovservo, spawn, stderr, words};
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fovservo-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch("cli", name)
 }
 
 #[test]
 fn simulate_writes_trace_summary_and_plots() {
     let dir = scratch("simulate");
     let out = fovservo(&["simulate", "paper-case2", "--out", "o"], &dir);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    for f in [
-        "trace.csv",
-        "summary.json",
-        "task.svg",
-        "task.png",
-        "image.svg",
-        "image.png",
-        "time.svg",
-        "time.png",
-    ] {
-        assert!(dir.join("o").join(f).is_file(), "{f} missing");
-    }
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_files(
+        &dir.join("o"),
+        "trace.csv summary.json task.svg task.png image.svg image.png time.svg time.png",
+    );
     let csv = std::fs::read_to_string(dir.join("o/trace.csv")).unwrap();
     let header = csv.lines().next().unwrap();
     for col in [
@@ -53,8 +36,7 @@ fn simulate_writes_trace_summary_and_plots() {
         .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
         .collect();
     assert!(t[0].abs() < 1e-15 && (t[1] - 0.05).abs() < 1e-12);
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("o/summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value = read_json(&dir.join("o/summary.json"));
     let runs = summary["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 4);
     for r in runs {
@@ -99,21 +81,14 @@ fn invalid_scenario_exits_2_and_writes_nothing() {
     std::fs::write(dir.join("bad.toml"), src).unwrap();
     let out = fovservo(&["simulate", "bad.toml", "--out", "o"], &dir);
     assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = stderr(&out);
     assert!(
         err.contains("nav.k") && err.contains("2") && err.contains("line"),
         "{err}"
     );
     assert!(!dir.join("o").exists());
     let out = fovservo(
-        &[
-            "simulate",
-            "case1-paper",
-            "--set",
-            "controller.alpha=-1",
-            "--out",
-            "o",
-        ],
+        &words("simulate case1-paper --set controller.alpha=-1 --out o"),
         &dir,
     );
     assert_eq!(out.status.code(), Some(2));
@@ -157,7 +132,7 @@ fn presets_round_trip_through_scenarios_show() {
 fn demo_runs_with_no_arguments() {
     let dir = scratch("demo");
     let out = fovservo(&["demo"], &dir);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{}", stderr(&out));
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(
         text.contains("nf-second-order") && text.contains("classical-pd") && text.contains("cbf-qp"),
@@ -185,12 +160,11 @@ fn json_summary_on_stdout_and_a_closed_pipe_is_not_a_panic() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["runs"].as_array().unwrap().len(), 4);
     // `fovservo scenarios show … | head -1`.
-    let mut child = Command::new(env!("CARGO_BIN_EXE_fovservo"))
-        .args(["scenarios", "show", "case1-paper"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = spawn(
+        &["scenarios", "show", "case1-paper"],
+        &dir,
+        std::process::Stdio::piped(),
+    );
     drop(child.stdout.take());
     let status = child.wait_with_output().unwrap();
     assert!(!String::from_utf8_lossy(&status.stderr).contains("panicked"));
@@ -200,20 +174,10 @@ fn json_summary_on_stdout_and_a_closed_pipe_is_not_a_panic() {
 fn robustness_writes_a_table_and_a_plot() {
     let dir = scratch("robustness");
     let out = fovservo(
-        &[
-            "robustness",
-            "paper-case2",
-            "--error",
-            "baseline",
-            "--sizes=-0.2,0,0.2",
-            "--starts",
-            "random:50",
-            "--out",
-            "o",
-        ],
+        &words("robustness paper-case2 --error baseline --sizes=-0.2,0,0.2 --starts random:50 --out o"),
         &dir,
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{}", stderr(&out));
     let md = std::fs::read_to_string(dir.join("o/robustness.md")).unwrap();
     assert_eq!(
         md.lines()
@@ -222,14 +186,10 @@ fn robustness_writes_a_table_and_a_plot() {
         6,
         "{md}"
     );
-    for f in [
-        "robustness.csv",
-        "robustness.json",
-        "robustness.svg",
-        "robustness.png",
-    ] {
-        assert!(dir.join("o").join(f).is_file(), "{f}");
-    }
+    assert_files(
+        &dir.join("o"),
+        "robustness.csv robustness.json robustness.svg robustness.png",
+    );
     let bad = fovservo(
         &["robustness", "paper-case2", "--error", "baseline", "--sizes=-2"],
         &dir,
@@ -303,35 +263,22 @@ fn check_rig_certifies_a_good_rig_and_explains_four_bad_ones() {
 fn stereo_scenarios_run_through_simulate_sweep_compare_eval_and_check_rig() {
     let dir = scratch("stereo");
     let out = fovservo(&["simulate", "stereo-basic", "--out", "sim", "--json"], &dir);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["runs"]
         .as_array()
         .unwrap()
         .iter()
         .all(|r| r["outcome"] == "converged"));
-    for f in [
-        "trace.csv",
-        "summary.json",
-        "stereo_views.png",
-        "stereo_images.svg",
-    ] {
-        assert!(dir.join("sim").join(f).exists(), "{f}");
-    }
+    assert_files(
+        &dir.join("sim"),
+        "trace.csv summary.json stereo_views.png stereo_images.svg",
+    );
     let out = fovservo(
-        &[
-            "sweep",
-            "stereo-basic",
-            "--starts",
-            "random:300",
-            "--out",
-            "sw",
-            "--json",
-            "--no-plots",
-        ],
+        &words("sweep stereo-basic --starts random:300 --out sw --json --no-plots"),
         &dir,
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{}", stderr(&out));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["outcomes"]["converged"], 300);
     let csv = std::fs::read_to_string(dir.join("sw/starts.csv")).unwrap();
@@ -340,56 +287,28 @@ fn stereo_scenarios_run_through_simulate_sweep_compare_eval_and_check_rig() {
         &["compare", "stereo-basic", "--starts", "random:6", "--out", "cmp"],
         &dir,
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{}", stderr(&out));
     // The one compare body: the planar files, table, tuning lines and JSON
     // layout, the plots the stereo pair's own.
-    for f in [
-        "compare.json",
-        "compare.md",
-        "stereo_views.png",
-        "stereo_images.png",
-        "time.png",
-    ] {
-        assert!(dir.join("cmp").join(f).exists(), "{f}");
-    }
+    assert_files(
+        &dir.join("cmp"),
+        "compare.json compare.md stereo_views.png stereo_images.png time.png",
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("| controller | starts | converged % |"), "{text}");
     assert!(text.contains("- `classical-velocity`: λ = "), "{text}");
     let planar = fovservo(
-        &[
-            "compare",
-            "case1-kinematic",
-            "--starts",
-            "random:6",
-            "--out",
-            "cmp-planar",
-            "--no-plots",
-        ],
+        &words("compare case1-kinematic --starts random:6 --out cmp-planar --no-plots"),
         &dir,
     );
-    assert!(
-        planar.status.success(),
-        "{}",
-        String::from_utf8_lossy(&planar.stderr)
-    );
-    let read = |d: &str| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(dir.join(d).join("compare.json")).unwrap()).unwrap()
-    };
+    assert!(planar.status.success(), "{}", stderr(&planar));
+    let read = |d: &str| -> serde_json::Value { read_json(&dir.join(d).join("compare.json")) };
     let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
     let (stereo, planar) = (read("cmp"), read("cmp-planar"));
     assert_eq!(keys(&stereo), keys(&planar));
     assert_eq!(keys(&stereo["controllers"][0]), keys(&planar["controllers"][0]));
     let out = fovservo(
-        &[
-            "check-rig",
-            "stereo-basic",
-            "--flows",
-            "300",
-            "--grid",
-            "12",
-            "--out",
-            "cr",
-        ],
+        &words("check-rig stereo-basic --flows 300 --grid 12 --out cr"),
         &dir,
     );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stdout));
@@ -404,21 +323,12 @@ fn stereo_scenarios_run_through_simulate_sweep_compare_eval_and_check_rig() {
 fn compare_lists_the_cbf_and_mpc_baselines_with_their_failed_solves() {
     let dir = scratch("compare-baselines");
     let out = fovservo(
-        &[
-            "compare",
-            "case1-kinematic",
-            "--starts",
-            "random:4",
-            "--no-plots",
-            "--out",
-            "o",
-        ],
+        &words("compare case1-kinematic --starts random:4 --no-plots --out o"),
         &dir,
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{}", stderr(&out));
     let text = String::from_utf8(out.stdout).unwrap();
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("o/compare.json")).unwrap()).unwrap();
+    let json: serde_json::Value = read_json(&dir.join("o/compare.json"));
     let names: Vec<&str> = json["controllers"]
         .as_array()
         .unwrap()

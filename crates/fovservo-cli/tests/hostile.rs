@@ -11,23 +11,11 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_fovservo"))
-}
-
-fn run(args: &[&str], cwd: &Path) -> Output {
-    bin().args(args).current_dir(cwd).output().unwrap()
-}
+mod common;
+use common::{bin, read_json, run, signal, spawn, stderr, words};
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fovservo-hostile-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+    common::scratch("hostile", name)
 }
 
 /// Every entry below `dir`, as paths relative to it.
@@ -70,14 +58,6 @@ fn wait_within(mut child: Child, limit: Duration, what: &str) -> Output {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-}
-
-fn signal(child: &Child, sig: &str) {
-    let status = Command::new("kill")
-        .args([sig, &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
 }
 
 #[test]
@@ -196,15 +176,10 @@ fn unwritable_targets_fail_with_a_message() {
     let dir = scratch("unwritable");
     std::fs::write(dir.join("a-file"), "keep").unwrap();
     for args in [
-        vec!["check-rig", "paper-case2", "--out", "a-file"],
-        vec!["simulate", "paper-case2", "--no-plots", "--out", "a-file"],
-        vec!["sweep", "paper-case2", "--starts", "random:10", "--out", "a-file"],
-        vec![
-            "check-rig",
-            "paper-case2",
-            "--out",
-            "/proc/fovservo-no-such-place",
-        ],
+        words("check-rig paper-case2 --out a-file"),
+        words("simulate paper-case2 --no-plots --out a-file"),
+        words("sweep paper-case2 --starts random:10 --out a-file"),
+        words("check-rig paper-case2 --out /proc/fovservo-no-such-place"),
     ] {
         let o = run(&args, &dir);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
@@ -223,18 +198,9 @@ fn stdout_errors_exit_1_and_a_closed_reader_stays_quiet() {
     let dir = scratch("stdout");
     let full = || Stdio::from(std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap());
     for args in [
-        vec![
-            "sweep",
-            "paper-case2",
-            "--starts",
-            "random:20",
-            "--no-plots",
-            "--json",
-            "--out",
-            "s",
-        ],
-        vec!["check-rig", "paper-case2", "--grid", "10", "--out", "c"],
-        vec!["scenarios"],
+        words("sweep paper-case2 --starts random:20 --no-plots --json --out s"),
+        words("check-rig paper-case2 --grid 10 --out c"),
+        words("scenarios"),
     ] {
         let o = bin()
             .args(&args)
@@ -321,111 +287,49 @@ fn huge_counts_and_rates_are_refused_with_the_argument_named() {
     let dir = scratch("huge");
     for (args, expect) in [
         (
-            vec!["sweep", "paper-case2", "--starts", "grid:18446744073709551615"],
+            "sweep paper-case2 --starts grid:18446744073709551615",
             "too large",
         ),
         (
-            vec!["sweep", "paper-case2", "--starts", "grid:18446744073709551616"],
+            "sweep paper-case2 --starts grid:18446744073709551616",
             "too large",
         ),
         (
-            vec![
-                "sweep",
-                "paper-case2",
-                "--starts",
-                "random:18446744073709551615",
-                "--shard",
-                "2/2",
-            ],
+            "sweep paper-case2 --starts random:18446744073709551615 --shard 2/2",
             "too large",
         ),
+        ("sweep paper-case2 --shard 1/18446744073709551616", "too large"),
+        ("check-rig paper-case2 --grid 0", "--grid 0"),
+        ("check-rig paper-case2 --grid 18446744073709551615", "--grid"),
+        ("check-rig paper-case2 --flows 4294967296", "--flows"),
+        ("check-rig paper-case2 --flows 0", "--flows 0"),
+        ("check-rig stereo-basic --flows 0", "--flows 0"),
+        ("simulate sampled-case1 --set camera.rate=1e308", "camera.rate"),
+        ("sweep sampled-case1 --set camera.rate=1e12", "camera.rate"),
         (
-            vec!["sweep", "paper-case2", "--shard", "1/18446744073709551616"],
-            "too large",
-        ),
-        (vec!["check-rig", "paper-case2", "--grid", "0"], "--grid 0"),
-        (
-            vec!["check-rig", "paper-case2", "--grid", "18446744073709551615"],
-            "--grid",
-        ),
-        (
-            vec!["check-rig", "paper-case2", "--flows", "4294967296"],
-            "--flows",
-        ),
-        (vec!["check-rig", "paper-case2", "--flows", "0"], "--flows 0"),
-        (vec!["check-rig", "stereo-basic", "--flows", "0"], "--flows 0"),
-        (
-            vec!["simulate", "sampled-case1", "--set", "camera.rate=1e308"],
-            "camera.rate",
-        ),
-        (
-            vec!["sweep", "sampled-case1", "--set", "camera.rate=1e12"],
-            "camera.rate",
-        ),
-        (
-            vec![
-                "simulate",
-                "paper-case2",
-                "--set",
-                "sim.t_end=1e20",
-                "--set",
-                "sim.sample_dt=1e14",
-            ],
+            "simulate paper-case2 --set sim.t_end=1e20 --set sim.sample_dt=1e14",
             "sim.t_end",
         ),
-        (
-            vec!["simulate", "case1-paper", "--set", "sim.max_step=1e-300"],
-            "sim.max_step",
-        ),
-        (
-            vec!["sweep", "case1-paper", "--max-speed", "1e308"],
-            "--max-speed",
-        ),
+        ("simulate case1-paper --set sim.max_step=1e-300", "sim.max_step"),
+        ("sweep case1-paper --max-speed 1e308", "--max-speed"),
         // Every start would be too stiff to integrate: refused first.
         (
-            vec![
-                "simulate",
-                "paper-case1",
-                "--set",
-                "plant.friction=1e6",
-                "--set",
-                "plant.mass=1e-6",
-            ],
+            "simulate paper-case1 --set plant.friction=1e6 --set plant.mass=1e-6",
             "plant.friction: 1e6 N s/m with plant.mass = 1e-6 kg is not allowed",
         ),
-        (
-            vec!["sweep", "paper-case1", "--set", "sim.max_steps=0"],
-            "sim.max_steps",
-        ),
+        ("sweep paper-case1 --set sim.max_steps=0", "sim.max_steps"),
         // An option that cannot apply is refused, not ignored.
         (
-            vec![
-                "compare",
-                "case1-paper",
-                "--starts",
-                "random:10",
-                "--shield-classical",
-            ],
+            "compare case1-paper --starts random:10 --shield-classical",
             "--shield-classical",
         ),
         (
-            vec![
-                "compare",
-                "stereo-basic",
-                "--starts",
-                "random:10",
-                "--shield-classical",
-            ],
+            "compare stereo-basic --starts random:10 --shield-classical",
             "--shield-classical",
         ),
     ] {
-        let child = bin()
-            .args(&args)
-            .current_dir(&dir)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+        let args = words(args);
+        let child = spawn(&args, &dir, Stdio::piped());
         let o = wait_within(child, Duration::from_secs(30), &format!("{args:?}"));
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
@@ -459,24 +363,7 @@ fn set_values_are_toml_values_and_a_bad_one_names_its_argument() {
     }
     // A bare word is a string (the shell strips the quotes of kind="nf").
     let o = run(
-        &[
-            "simulate",
-            "classical-escape",
-            "--no-plots",
-            "--quiet",
-            "--set",
-            "controller.kind=nf",
-            "--set",
-            "controller.alpha=100",
-            "--set",
-            "controller.damping=critical",
-            "--set",
-            "controller.gain=",
-            "--set",
-            "controller.jacobian=",
-            "--set",
-            "sim.t_end=1",
-        ],
+        &words("simulate classical-escape --no-plots --quiet --set controller.kind=nf --set controller.alpha=100 --set controller.damping=critical --set controller.gain= --set controller.jacobian= --set sim.t_end=1"),
         &dir,
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -497,16 +384,7 @@ fn starts_are_numbered_from_0_everywhere() {
     let csv = std::fs::read_to_string(dir.join("o/trace.csv")).unwrap();
     assert!(csv.lines().nth(1).unwrap().starts_with("0,"), "trace.csv");
     let o = run(
-        &[
-            "sweep",
-            "paper-case2",
-            "--starts",
-            "random:5",
-            "--no-plots",
-            "--quiet",
-            "--out",
-            "s",
-        ],
+        &words("sweep paper-case2 --starts random:5 --no-plots --quiet --out s"),
         &dir,
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -601,15 +479,11 @@ fn eval_goes_on_after_a_bad_line_and_explains_every_null() {
         ("paper-case2", "[-0.5, 0.0]"),
         ("stereo-basic", "[-0.1, -0.05, 0.05]"),
     ] {
-        let mut child = bin()
-            .args(["eval", scenario, "--hessian"])
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap();
-        writeln!(child.stdin.take().unwrap(), "{{\"y\": {y}}}").unwrap();
-        let o = child.wait_with_output().unwrap();
-        let v: Value = serde_json::from_str(String::from_utf8(o.stdout).unwrap().trim()).unwrap();
+        let (_, v) = eval_one(
+            &["eval", scenario, "--hessian"],
+            Path::new("."),
+            &format!("{{\"y\": {y}}}"),
+        );
         for k in ["hess_phi_image", "hess_phi_task"] {
             if v[k].is_null() {
                 assert!(
@@ -645,17 +519,8 @@ fn eval_refuses_a_point_of_the_wrong_dimension_on_every_kind_of_scenario() {
             "line 1: \"y\" must have 1 number for this chain NF, got 2",
         ),
     ] {
-        let mut child = bin()
-            .args(["eval", scenario])
-            .current_dir(&dir)
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap();
-        writeln!(child.stdin.take().unwrap(), "{line}").unwrap();
-        let o = child.wait_with_output().unwrap();
-        assert_eq!(o.status.code(), Some(1), "{scenario}");
-        let v: Value = serde_json::from_str(String::from_utf8(o.stdout).unwrap().trim()).unwrap();
+        let (code, v) = eval_one(&["eval", scenario], &dir, line);
+        assert_eq!(code, Some(1), "{scenario}");
         assert!(
             v["error"].as_str().is_some_and(|e| e.starts_with(expect)),
             "{scenario}: {v}"
@@ -663,18 +528,25 @@ fn eval_refuses_a_point_of_the_wrong_dimension_on_every_kind_of_scenario() {
         assert!(v["phi"].is_null(), "{scenario}: {v}");
     }
     // The right dimension on the same 1-D chain is evaluated.
+    let (code, v) = eval_one(&["eval", "chain1.toml"], &dir, "{\"y\": [0.1]}");
+    assert_eq!(code, Some(0));
+    assert!(v["phi"].is_number(), "{v}");
+}
+
+/// `fovservo eval args…` in `dir` given the one input line `line`: its exit
+/// code and its answer.
+fn eval_one(args: &[&str], dir: &Path, line: &str) -> (Option<i32>, Value) {
     let mut child = bin()
-        .args(["eval", "chain1.toml"])
-        .current_dir(&dir)
+        .args(args)
+        .current_dir(dir)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
-    writeln!(child.stdin.take().unwrap(), "{{\"y\": [0.1]}}").unwrap();
+    writeln!(child.stdin.take().unwrap(), "{line}").unwrap();
     let o = child.wait_with_output().unwrap();
-    assert!(o.status.success());
-    let v: Value = serde_json::from_str(String::from_utf8(o.stdout).unwrap().trim()).unwrap();
-    assert!(v["phi"].is_number(), "{v}");
+    let answer = serde_json::from_str(String::from_utf8(o.stdout).unwrap().trim()).unwrap();
+    (o.status.code(), answer)
 }
 
 /// Two shards of a 40-start sweep, `s1` and `s2`.
@@ -710,7 +582,7 @@ fn edit(path: &Path, f: impl FnOnce(String) -> String) {
 fn merge_refuses_shards_that_do_not_hold_exactly_their_range() {
     let dir = scratch("merge");
     let merge = |dir: &Path, extra: &[&str]| {
-        let mut args = vec!["merge", "s1", "s2", "--no-plots", "--quiet", "--out", "m"];
+        let mut args = words("merge s1 s2 --no-plots --quiet --out m");
         args.extend_from_slice(extra);
         run(&args, dir)
     };
@@ -802,7 +674,7 @@ fn merge_refuses_shards_that_do_not_hold_exactly_their_range() {
         &d,
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(d.join("m/summary.json")).unwrap()).unwrap();
+    let v: Value = read_json(&d.join("m/summary.json"));
     assert_eq!(v["partial"], true);
     assert_eq!(v["sweep"]["shard"]["missing_ranges"][0][0], 20);
 }
@@ -812,9 +684,9 @@ fn a_busy_output_folder_is_refused_naming_its_holder() {
     let dir = scratch("busy");
     let held = fovservo_cli::output::OutDir::create(&dir.join("o")).unwrap();
     for args in [
-        vec!["simulate", "paper-case2", "--no-plots", "--out", "o"],
-        vec!["sweep", "paper-case2", "--starts", "random:10", "--out", "o"],
-        vec!["check-rig", "paper-case2", "--grid", "10", "--out", "o"],
+        words("simulate paper-case2 --no-plots --out o"),
+        words("sweep paper-case2 --starts random:10 --out o"),
+        words("check-rig paper-case2 --grid 10 --out o"),
     ] {
         let o = run(&args, &dir);
         assert_eq!(o.status.code(), Some(1), "{args:?}");
@@ -834,83 +706,25 @@ fn a_busy_output_folder_is_refused_naming_its_holder() {
 /// `code`, that `file` is whole and marked interrupted, and that no debris
 /// is left.
 fn stop_a_long_run(dir: &Path, args: &[&str], file: &str, sig: &str, code: i32) {
-    let child = bin()
-        .args(args)
-        .current_dir(dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn(args, dir, Stdio::null());
     std::thread::sleep(Duration::from_millis(2500));
     signal(&child, sig);
     let o = wait_within(child, Duration::from_secs(60), &format!("{args:?} after {sig}"));
     assert_eq!(o.status.code(), Some(code), "{args:?}: {}", stderr(&o));
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap();
+    let v: Value = read_json(&dir.join(file));
     assert_eq!(v["interrupted"], true, "{file}");
     assert_no_debris(dir);
-}
-
-#[test]
-fn interrupted_compare_and_robustness_write_what_is_done() {
-    let dir = scratch("interrupt");
-    for (args, file) in [
-        (
-            vec![
-                "compare",
-                "case1-paper",
-                "--starts",
-                "random:400000",
-                "--quiet",
-                "--no-plots",
-                "--out",
-                "c",
-            ],
-            "c/compare.json",
-        ),
-        (
-            vec![
-                "robustness",
-                "case1-paper",
-                "--error",
-                "baseline",
-                "--sizes=0,0.1",
-                "--starts",
-                "random:400000",
-                "--out",
-                "r",
-            ],
-            "r/robustness.json",
-        ),
-    ] {
-        stop_a_long_run(&dir, &args, file, "-INT", 130);
-    }
 }
 
 #[test]
 fn sigterm_stops_a_long_run_inside_a_start() {
     let dir = scratch("sigterm");
     // One start that runs long: a tight step bound and a long horizon.
-    let child = bin()
-        .args([
-            "simulate",
-            "paper-case2",
-            "--no-plots",
-            "--set",
-            "sim.t_end=100000",
-            "--set",
-            "sim.stop_on_goal=false",
-            "--set",
-            "sim.sample_dt=100",
-            "--set",
-            "sim.max_step=0.001",
-            "--out",
-            "o",
-        ])
-        .current_dir(&dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let args = words(
+        "simulate paper-case2 --no-plots --set sim.t_end=100000 --set sim.stop_on_goal=false \
+         --set sim.sample_dt=100 --set sim.max_step=0.001 --out o",
+    );
+    let child = spawn(&args, &dir, Stdio::null());
     std::thread::sleep(Duration::from_millis(1500));
     signal(&child, "-TERM");
     let o = wait_within(child, Duration::from_secs(20), "simulate after SIGTERM");
@@ -927,23 +741,14 @@ fn a_start_that_fails_to_integrate_is_an_outcome_of_that_start() {
     let dir = scratch("failed-start");
     // paper-case2's runs take 110 to 160 steps.
     let set = ["--set", "sim.max_steps=120"];
-    let mut args = vec![
-        "sweep",
-        "paper-case2",
-        "--starts",
-        "random:30",
-        "--no-plots",
-        "--out",
-        "s",
-    ];
+    let mut args = words("sweep paper-case2 --starts random:30 --no-plots --out s");
     args.extend(set);
     let o = run(&args, &dir);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(text.contains("integration_failed"), "{text}");
     assert!(!text.contains('{') && !text.contains("StepSize"), "{text}");
-    let v: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("s/summary.json")).unwrap()).unwrap();
+    let v: Value = read_json(&dir.join("s/summary.json"));
     let failed = v["outcomes"]["integration_failed"].as_u64().unwrap();
     let converged = v["outcomes"]["converged"].as_u64().unwrap();
     assert!(failed > 0 && converged > 0, "{}", v["outcomes"]);
@@ -976,8 +781,7 @@ fn a_start_that_fails_to_integrate_is_an_outcome_of_that_start() {
     }
     let o = run(&["merge", "a", "b", "--no-plots", "--quiet", "--out", "m"], &dir);
     assert!(o.status.success(), "{}", stderr(&o));
-    let m: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("m/summary.json")).unwrap()).unwrap();
+    let m: Value = read_json(&dir.join("m/summary.json"));
     assert_eq!(m["outcomes"], v["outcomes"]);
     assert_eq!(
         std::fs::read_to_string(dir.join("m/starts.csv")).unwrap(),
@@ -985,22 +789,13 @@ fn a_start_that_fails_to_integrate_is_an_outcome_of_that_start() {
         "merged rows differ from the unsharded sweep's"
     );
     // compare: a column of the table, counted per controller.
-    let mut args = vec![
-        "compare",
-        "paper-case2",
-        "--starts",
-        "random:8",
-        "--no-plots",
-        "--out",
-        "c",
-    ];
+    let mut args = words("compare paper-case2 --starts random:8 --no-plots --out c");
     args.extend(set);
     let o = run(&args, &dir);
     assert!(o.status.success(), "{}", stderr(&o));
     let md = std::fs::read_to_string(dir.join("c/compare.md")).unwrap();
     assert!(md.contains("| integration failed % |"), "{md}");
-    let c: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("c/compare.json")).unwrap()).unwrap();
+    let c: Value = read_json(&dir.join("c/compare.json"));
     assert!(
         c["controllers"][0]["outcomes"]["integration_failed"]
             .as_u64()
@@ -1008,12 +803,11 @@ fn a_start_that_fails_to_integrate_is_an_outcome_of_that_start() {
             > 0
     );
     // simulate: the run's failure in its summary and in the table.
-    let mut args = vec!["simulate", "paper-case2", "--no-plots", "--out", "r"];
+    let mut args = words("simulate paper-case2 --no-plots --out r");
     args.extend(set);
     let o = run(&args, &dir);
     assert!(o.status.success(), "{}", stderr(&o));
-    let r: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("r/summary.json")).unwrap()).unwrap();
+    let r: Value = read_json(&dir.join("r/summary.json"));
     let failures: Vec<&Value> = r["runs"]
         .as_array()
         .unwrap()
@@ -1026,54 +820,47 @@ fn a_start_that_fails_to_integrate_is_an_outcome_of_that_start() {
     }
 }
 
-/// SIGTERM stops sweep, compare and robustness like Ctrl-C (files whole,
-/// marked interrupted, exit 143).
+/// Ctrl-C (SIGINT, exit 130) stops compare and robustness, and SIGTERM
+/// (exit 143) stops sweep, compare and robustness alike: files whole,
+/// marked interrupted, no debris.
 #[test]
-fn sigterm_is_handled_like_ctrl_c_by_sweep_compare_and_robustness() {
-    let dir = scratch("term");
-    for (args, file) in [
+fn interrupted_and_terminated_runs_write_what_is_done() {
+    // One folder a signal, shared by its runs.
+    let (interrupt, term) = (scratch("interrupt"), scratch("term"));
+    for (args, file, sig, code) in [
         (
-            vec![
-                "sweep",
-                "paper-case1",
-                "--starts",
-                "random:400000",
-                "--quiet",
-                "--no-plots",
-                "--out",
-                "s",
-            ],
-            "s/summary.json",
-        ),
-        (
-            vec![
-                "compare",
-                "paper-case1",
-                "--starts",
-                "random:400000",
-                "--quiet",
-                "--no-plots",
-                "--out",
-                "c",
-            ],
+            "compare case1-paper --starts random:400000 --quiet --no-plots --out c",
             "c/compare.json",
+            "-INT",
+            130,
         ),
         (
-            vec![
-                "robustness",
-                "paper-case1",
-                "--error",
-                "baseline",
-                "--sizes=0,0.1",
-                "--starts",
-                "random:400000",
-                "--out",
-                "r",
-            ],
+            "robustness case1-paper --error baseline --sizes=0,0.1 --starts random:400000 --out r",
             "r/robustness.json",
+            "-INT",
+            130,
+        ),
+        (
+            "sweep paper-case1 --starts random:400000 --quiet --no-plots --out s",
+            "s/summary.json",
+            "-TERM",
+            143,
+        ),
+        (
+            "compare paper-case1 --starts random:400000 --quiet --no-plots --out c",
+            "c/compare.json",
+            "-TERM",
+            143,
+        ),
+        (
+            "robustness paper-case1 --error baseline --sizes=0,0.1 --starts random:400000 --out r",
+            "r/robustness.json",
+            "-TERM",
+            143,
         ),
     ] {
-        stop_a_long_run(&dir, &args, file, "-TERM", 143);
+        let dir = if sig == "-INT" { &interrupt } else { &term };
+        stop_a_long_run(dir, &words(args), file, sig, code);
     }
 }
 
@@ -1086,51 +873,20 @@ fn a_second_ctrl_c_exits_at_once() {
     let dir = scratch("second");
     for (args, file) in [
         (
-            vec![
-                "sweep",
-                "paper-case1",
-                "--starts",
-                "random:400000",
-                "--quiet",
-                "--out",
-                "s",
-            ],
+            "sweep paper-case1 --starts random:400000 --quiet --out s",
             "s/summary.json",
         ),
         (
-            vec![
-                "compare",
-                "paper-case1",
-                "--starts",
-                "random:400000",
-                "--quiet",
-                "--out",
-                "c",
-            ],
+            "compare paper-case1 --starts random:400000 --quiet --out c",
             "c/compare.json",
         ),
         (
-            vec![
-                "robustness",
-                "paper-case1",
-                "--error",
-                "baseline",
-                "--sizes=0,0.1",
-                "--starts",
-                "random:400000",
-                "--out",
-                "r",
-            ],
+            "robustness paper-case1 --error baseline --sizes=0,0.1 --starts random:400000 --out r",
             "r/robustness.json",
         ),
     ] {
-        let child = bin()
-            .args(&args)
-            .current_dir(&dir)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+        let args = words(args);
+        let child = spawn(&args, &dir, Stdio::null());
         std::thread::sleep(Duration::from_millis(2500));
         signal(&child, "-INT");
         std::thread::sleep(Duration::from_millis(300));
@@ -1156,7 +912,7 @@ fn a_second_ctrl_c_exits_at_once() {
                 "the sweep went on writing its set after the second Ctrl-C"
             );
         } else if path.exists() {
-            let v: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            let v: Value = read_json(&path);
             assert_eq!(v["interrupted"], true, "{file}");
         }
     }

@@ -2,43 +2,28 @@
 //! interrupted sweep writes whole files of what it did and exits non-zero.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 
 use serde_json::Value;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_fovservo"))
-}
+mod common;
+use common::{read_json, run, signal, spawn, stderr, words};
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("fovservo-sweep-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch("sweep", name)
 }
 
 fn sweep(dir: &Path, out: &str, extra: &[&str]) {
-    let mut c = bin();
-    c.args([
-        "sweep",
-        "paper-case2",
-        "--starts",
-        "random:300",
-        "--seed",
-        "5",
-        "--quiet",
-        "--no-plots",
-        "--out",
-        out,
-    ]);
-    c.args(extra).current_dir(dir);
-    let o = c.output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut args = words("sweep paper-case2 --starts random:300 --seed 5 --quiet --no-plots --out");
+    args.push(out);
+    args.extend(extra);
+    let o = run(&args, dir);
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 /// summary.json without the fields that are timings.
 fn summary(path: &Path) -> Value {
-    let mut v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let mut v = read_json(path);
     let o = v.as_object_mut().unwrap();
     o.remove("elapsed_s");
     o.remove("starts_per_second");
@@ -53,21 +38,8 @@ fn merged_shards_equal_the_unsharded_sweep_bit_for_bit() {
         sweep(&dir, &format!("s{i}"), &["--shard", &format!("{i}/3")]);
     }
     // Merge out of order.
-    let o = bin()
-        .args([
-            "merge",
-            "s3",
-            "s1",
-            "s2",
-            "--out",
-            "merged",
-            "--quiet",
-            "--no-plots",
-        ])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run(&words("merge s3 s1 s2 --out merged --quiet --no-plots"), &dir);
+    assert!(o.status.success(), "{}", stderr(&o));
     let a = std::fs::read(dir.join("whole/starts.csv")).unwrap();
     let b = std::fs::read(dir.join("merged/starts.csv")).unwrap();
     assert!(a == b, "starts.csv differ");
@@ -79,18 +51,10 @@ fn merged_shards_equal_the_unsharded_sweep_bit_for_bit() {
     assert_eq!(s["total"], 300);
     assert_eq!(s["outcomes"]["left_fov"], 0);
     // Overlapping or foreign shards are refused.
-    let o = bin()
-        .args(["merge", "s1", "s1", "--out", "bad", "--no-plots"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let o = run(&words("merge s1 s1 --out bad --no-plots"), &dir);
     assert_eq!(o.status.code(), Some(2));
     sweep(&dir, "other", &["--space", "image", "--shard", "2/3"]);
-    let o = bin()
-        .args(["merge", "s1", "other", "--out", "bad", "--no-plots"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let o = run(&words("merge s1 other --out bad --no-plots"), &dir);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("different sweeps"));
 }
@@ -98,35 +62,12 @@ fn merged_shards_equal_the_unsharded_sweep_bit_for_bit() {
 #[test]
 fn an_interrupted_sweep_writes_what_is_done_and_exits_non_zero() {
     let dir = scratch("interrupt");
-    let child = bin()
-        .args([
-            "sweep",
-            "case1-paper",
-            "--starts",
-            "random:2000000",
-            "--quiet",
-            "--no-plots",
-            "--out",
-            "o",
-        ])
-        .current_dir(&dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let args = words("sweep case1-paper --starts random:2000000 --quiet --no-plots --out o");
+    let child = spawn(&args, &dir, Stdio::null());
     std::thread::sleep(std::time::Duration::from_millis(2500));
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
+    signal(&child, "-INT");
     let out = child.wait_with_output().unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_eq!(out.status.code(), Some(130), "{}", stderr(&out));
     let csv = std::fs::read_to_string(dir.join("o/starts.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert!(!rows.is_empty());
@@ -153,8 +94,8 @@ fn bad_sweep_arguments_exit_2() {
         vec!["sweep", "paper-case2", "--shard", "4/3"],
         vec!["sweep", "paper-case2", "--max-speed", "1.0"],
     ] {
-        let o = bin().args(&args).current_dir(&dir).output().unwrap();
+        let o = run(&args, &dir);
         assert_eq!(o.status.code(), Some(2), "{args:?}");
-        assert!(!String::from_utf8_lossy(&o.stderr).is_empty());
+        assert!(!stderr(&o).is_empty());
     }
 }
