@@ -19,7 +19,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::model::{
-    arr1, arr2, core_error, matn, vecn, AnyNf, AnyPullback, PyNf, PyPullback, PyRig, PyStereoRig,
+    arr1, arr2, core_error, matn, unseen, vecn, AnyNf, AnyPullback, PyNf, PyPullback, PyRig, PyStereoRig,
 };
 
 /// The same expression on whichever law a [`ByDim`] holds (the planar one
@@ -90,12 +90,81 @@ macro_rules! on_pullback {
     };
 }
 
+/// `ByDim::Two($e)` or `ByDim::Three($e)` as the length `$n` of the input
+/// `$name` is 2 or 3 (else the error naming both): the same text in both
+/// arms, each arm's dimension inferred from the law type it builds.
+macro_rules! by_length {
+    ($name:expr, $n:expr => $e:expr) => {
+        match $n {
+            2 => ByDim::Two($e),
+            3 => ByDim::Three($e),
+            n => return Err(length_error($name, n)),
+        }
+    };
+}
+
+/// `$e` with `$l` the law of `$inner` of the dimension the length `$n` of
+/// the input `$name` gives (the same text in both arms).
+macro_rules! at_length {
+    ($inner:expr, $name:expr, $n:expr, |$l:ident| $e:expr) => {
+        match $n {
+            2 => {
+                let $l = $inner.two()?;
+                $e
+            }
+            3 => {
+                let $l = $inner.three()?;
+                $e
+            }
+            n => Err(length_error($name, n)),
+        }
+    };
+}
+
+/// The law `$e` built from each law `$l` that `$inner` holds, of the same
+/// dimension (a CBF law from its classical nominal law).
+macro_rules! map_law {
+    ($inner:expr, $l:ident => $e:expr) => {
+        match $inner {
+            ByDim::Two($l) => ByDim::Two($e),
+            ByDim::Three($l) => ByDim::Three($e),
+            ByDim::Both(a, b) => ByDim::Both(
+                {
+                    let $l = a;
+                    $e
+                },
+                {
+                    let $l = b;
+                    $e
+                },
+            ),
+        }
+    };
+}
+
 /// The length of a sequence (the dimension an input gives).
 fn length(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
     let v: Vec<f64> = obj
         .extract()
         .map_err(|_| PyValueError::new_err(format!("{name} must be a sequence of numbers")))?;
     Ok(v.len())
+}
+
+fn length_error(name: &str, n: usize) -> PyErr {
+    PyValueError::new_err(format!("{name} must have 2 or 3 numbers, got {n}"))
+}
+
+/// The number of rows of a matrix input `name` that may also be `alt`
+/// (the dimension it gives).
+fn rows(name: &str, alt: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let rows: Vec<Vec<f64>> = obj
+        .extract()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be {alt} or a matrix")))?;
+    Ok(rows.len())
+}
+
+fn rows_error(name: &str, n: usize) -> PyErr {
+    PyValueError::new_err(format!("{name} must be a 2×2 or 3×3 matrix, got {n} rows"))
 }
 
 fn optional_vec<const N: usize>(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<VecN<N>>> {
@@ -110,9 +179,30 @@ fn optional_vec<const N: usize>(name: &str, obj: Option<&Bound<'_, PyAny>>) -> P
     }
 }
 
+/// An optional vector input, zeros when absent.
+fn vec_or_zeros<const N: usize>(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<VecN<N>> {
+    Ok(optional_vec::<N>(name, obj)?.unwrap_or_else(VecN::<N>::zeros))
+}
+
+/// A damping B given as a number b (B = b I) or an N×N matrix.
+fn damping_matrix<const N: usize>(damping: &Bound<'_, PyAny>) -> PyResult<MatN<N>> {
+    match damping.extract::<f64>() {
+        Ok(b) => Ok(MatN::<N>::identity() * b),
+        Err(_) => matn::<N>("damping", damping),
+    }
+}
+
 fn point_mass<const N: usize>(mass: f64, gravity: Option<&Bound<'_, PyAny>>) -> PyResult<PointMass<N>> {
-    let g = optional_vec::<N>("gravity", gravity)?.unwrap_or_else(VecN::<N>::zeros);
-    PointMass::new(mass, g).map_err(core_error)
+    PointMass::new(mass, vec_or_zeros::<N>("gravity", gravity)?).map_err(core_error)
+}
+
+/// The image and its Jacobian at the world point `x` (input name `"x"`).
+fn image_at<F, C, const N: usize>(p: &Pullback<F, C, N>, x: VecN<N>) -> PyResult<(VecN<N>, MatN<N>)>
+where
+    F: NavigationFunction<N>,
+    C: CameraMap<N>,
+{
+    p.rig().image_and_jacobian(x).map_err(unseen)
 }
 
 // ---------------------------------------------------------------- first order
@@ -161,33 +251,32 @@ impl PyFirstOrder {
                 Err(_) => None,
             },
         };
-        let law2 = |m: Metric<2>| {
+        fn law<const N: usize>(
+            gain: f64,
+            m: Metric<N>,
+            speed_limit: Option<f64>,
+            barrier: bool,
+        ) -> PyResult<FirstOrder<N>> {
             FirstOrder::new(gain, m, speed_limit)
                 .map(|l| l.with_barrier(barrier))
                 .map_err(core_error)
-        };
-        let law3 = |m: Metric<3>| {
-            FirstOrder::new(gain, m, speed_limit)
-                .map(|l| l.with_barrier(barrier))
-                .map_err(core_error)
+        }
+        let both = |m2: Metric<2>, m3: Metric<3>| -> PyResult<_> {
+            Ok(ByDim::Both(
+                law(gain, m2, speed_limit, barrier)?,
+                law(gain, m3, speed_limit, barrier)?,
+            ))
         };
         let inner = match named {
-            Some(Metric::Image) => ByDim::Both(law2(Metric::Image)?, law3(Metric::Image)?),
-            Some(_) => ByDim::Both(law2(Metric::Identity)?, law3(Metric::Identity)?),
+            Some(Metric::Image) => both(Metric::Image, Metric::Image)?,
+            Some(_) => both(Metric::Identity, Metric::Identity)?,
             None => {
                 let m = metric.expect("a matrix metric");
-                let rows: Vec<Vec<f64>> = m.extract().map_err(|_| {
-                    PyValueError::new_err("metric must be \"image\", \"identity\" or a matrix")
-                })?;
-                match rows.len() {
-                    2 => ByDim::Two(law2(Metric::Matrix(matn::<2>("metric", m)?))?),
-                    3 => ByDim::Three(law3(Metric::Matrix(matn::<3>("metric", m)?))?),
-                    n => {
-                        return Err(PyValueError::new_err(format!(
-                            "metric must be a 2×2 or 3×3 matrix, got {n} rows"
-                        )))
-                    }
-                }
+                let n = match rows("metric", "\"image\", \"identity\"", m)? {
+                    n @ (2 | 3) => n,
+                    n => return Err(rows_error("metric", n)),
+                };
+                by_length!("metric", n => law(gain, Metric::Matrix(matn("metric", m)?), speed_limit, barrier)?)
             }
         };
         Ok(Self { inner })
@@ -202,17 +291,11 @@ impl PyFirstOrder {
     /// `"image"`, `"identity"` or the metric matrix.
     #[getter]
     fn metric(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        let m = match &self.inner {
-            ByDim::Two(l) | ByDim::Both(l, _) => match l.metric() {
-                Metric::Image => return Ok("image".into_pyobject(py)?.into_any().unbind()),
-                Metric::Identity => return Ok("identity".into_pyobject(py)?.into_any().unbind()),
-                Metric::Matrix(m) => arr2(py, &m)?,
-            },
-            ByDim::Three(l) => match l.metric() {
-                Metric::Matrix(m) => arr2(py, &m)?,
-                _ => unreachable!("a 3-D-only law has a matrix metric"),
-            },
-        };
+        let m = on_law!(&self.inner, l => match l.metric() {
+            Metric::Image => "image".into_pyobject(py)?.into_any(),
+            Metric::Identity => "identity".into_pyobject(py)?.into_any(),
+            Metric::Matrix(m) => arr2(py, &m)?,
+        });
         Ok(m.unbind())
     }
 
@@ -263,37 +346,16 @@ impl PyFirstOrder {
                 .ok_or_else(|| PyValueError::new_err(format!("at: missing key {k:?}")))
         };
         let y = get("y")?;
-        let n = length("y", &y)?;
         let phi: f64 = get("phi")?.extract()?;
-        match n {
-            2 => {
-                let at = fovservo::PulledBack::from_image(
-                    vecn::<2>("y", &y)?,
-                    matn::<2>("dc", &get("dc")?)?,
-                    phi,
-                    vecn::<2>("grad_image", &get("grad_image")?)?,
-                );
-                Ok(arr1(
-                    py,
-                    &self.inner.two()?.command_from(&at).map_err(core_error)?,
-                ))
-            }
-            3 => {
-                let at = fovservo::PulledBack::from_image(
-                    vecn::<3>("y", &y)?,
-                    matn::<3>("dc", &get("dc")?)?,
-                    phi,
-                    vecn::<3>("grad_image", &get("grad_image")?)?,
-                );
-                Ok(arr1(
-                    py,
-                    &self.inner.three()?.command_from(&at).map_err(core_error)?,
-                ))
-            }
-            n => Err(PyValueError::new_err(format!(
-                "y must have 2 or 3 numbers, got {n}"
-            ))),
-        }
+        at_length!(self.inner, "y", length("y", &y)?, |l| {
+            let at = fovservo::PulledBack::from_image(
+                vecn("y", &y)?,
+                matn("dc", &get("dc")?)?,
+                phi,
+                vecn("grad_image", &get("grad_image")?)?,
+            );
+            Ok(arr1(py, &l.command_from(&at).map_err(core_error)?))
+        })
     }
 
     fn __repr__(&self) -> String {
@@ -339,7 +401,7 @@ fn so_torque<F: NavigationFunction<N>, C: CameraMap<N>, const N: usize>(
     gravity: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<VecN<N>> {
     let m = point_mass::<N>(mass, gravity)?;
-    let qd = optional_vec::<N>("q_dot", q_dot)?.unwrap_or_else(VecN::<N>::zeros);
+    let qd = vec_or_zeros::<N>("q_dot", q_dot)?;
     law.torque(p, &m, vecn::<N>("q", q)?, qd).map_err(core_error)
 }
 
@@ -352,7 +414,7 @@ fn so_certificate<'py, F: NavigationFunction<N>, C: CameraMap<N>, const N: usize
     mass: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let m = point_mass::<N>(mass, None)?;
-    let qd = optional_vec::<N>("q_dot", q_dot)?.unwrap_or_else(VecN::<N>::zeros);
+    let qd = vec_or_zeros::<N>("q_dot", q_dot)?;
     let c = law
         .certificate(p, &m, vecn::<N>("q", q)?, qd)
         .map_err(core_error)?;
@@ -391,44 +453,33 @@ impl PySecondOrder {
             Some(t) if t.extract::<f64>().is_err() => Some(length("torque_limit", t)?),
             _ => None,
         };
-        let law2 = |b: MatN<2>| -> PyResult<SecondOrder<2>> {
+        fn law<const N: usize>(
+            alpha: f64,
+            damping: &Bound<'_, PyAny>,
+            torque_limit: Option<&Bound<'_, PyAny>>,
+            barrier: bool,
+        ) -> PyResult<SecondOrder<N>> {
+            let b = damping_matrix(damping)?;
             Ok(
-                SecondOrder::new(alpha, b, optional_vec::<2>("torque_limit", torque_limit)?)
+                SecondOrder::new(alpha, b, optional_vec("torque_limit", torque_limit)?)
                     .map_err(core_error)?
                     .with_barrier(barrier),
             )
-        };
-        let law3 = |b: MatN<3>| -> PyResult<SecondOrder<3>> {
-            Ok(
-                SecondOrder::new(alpha, b, optional_vec::<3>("torque_limit", torque_limit)?)
-                    .map_err(core_error)?
-                    .with_barrier(barrier),
-            )
-        };
-        let inner = if let Ok(b) = damping.extract::<f64>() {
-            match limit_dim {
-                None => ByDim::Both(law2(MatN::<2>::identity() * b)?, law3(MatN::<3>::identity() * b)?),
-                Some(2) => ByDim::Two(law2(MatN::<2>::identity() * b)?),
-                Some(3) => ByDim::Three(law3(MatN::<3>::identity() * b)?),
-                Some(n) => {
-                    return Err(PyValueError::new_err(format!(
-                        "torque_limit must have 2 or 3 numbers, got {n}"
-                    )))
-                }
-            }
+        }
+        let n = if damping.extract::<f64>().is_ok() {
+            limit_dim
         } else {
-            let rows: Vec<Vec<f64>> = damping
-                .extract()
-                .map_err(|_| PyValueError::new_err("damping must be a number or a matrix"))?;
-            match rows.len() {
-                2 => ByDim::Two(law2(matn::<2>("damping", damping)?)?),
-                3 => ByDim::Three(law3(matn::<3>("damping", damping)?)?),
-                n => {
-                    return Err(PyValueError::new_err(format!(
-                        "damping must be a 2×2 or 3×3 matrix, got {n} rows"
-                    )))
-                }
+            match rows("damping", "a number", damping)? {
+                n @ (2 | 3) => Some(n),
+                n => return Err(rows_error("damping", n)),
             }
+        };
+        let inner = match n {
+            None => ByDim::Both(
+                law(alpha, damping, torque_limit, barrier)?,
+                law(alpha, damping, torque_limit, barrier)?,
+            ),
+            Some(n) => by_length!("torque_limit", n => law(alpha, damping, torque_limit, barrier)?),
         };
         Ok(Self { inner })
     }
@@ -480,35 +531,14 @@ impl PySecondOrder {
         q_dot: &Bound<'py, PyAny>,
         gravity: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        match length("grad_q", grad_q)? {
-            2 => Ok(arr1(
-                py,
-                &self
-                    .inner
-                    .two()?
-                    .torque_from(
-                        vecn("grad_q", grad_q)?,
-                        vecn("q_dot", q_dot)?,
-                        vecn("gravity", gravity)?,
-                    )
-                    .map_err(core_error)?,
-            )),
-            3 => Ok(arr1(
-                py,
-                &self
-                    .inner
-                    .three()?
-                    .torque_from(
-                        vecn("grad_q", grad_q)?,
-                        vecn("q_dot", q_dot)?,
-                        vecn("gravity", gravity)?,
-                    )
-                    .map_err(core_error)?,
-            )),
-            n => Err(PyValueError::new_err(format!(
-                "grad_q must have 2 or 3 numbers, got {n}"
-            ))),
-        }
+        at_length!(self.inner, "grad_q", length("grad_q", grad_q)?, |l| {
+            let tau = l.torque_from(
+                vecn("grad_q", grad_q)?,
+                vecn("q_dot", q_dot)?,
+                vecn("gravity", gravity)?,
+            );
+            Ok(arr1(py, &tau.map_err(core_error)?))
+        })
     }
 
     /// The energy certificate of a start `(q, q̇)` of a point mass `mass`:
@@ -624,33 +654,14 @@ impl PyClassical {
         speed_limit: Option<f64>,
     ) -> PyResult<Self> {
         let j = jacobian_kind(jacobian)?;
-        let inner = match length("goal_image", goal_image)? {
-            2 => ByDim::Two(
-                Classical::new(
-                    gain,
-                    j,
-                    vecn("goal_image", goal_image)?,
-                    matn("goal_jacobian", goal_jacobian)?,
-                    speed_limit,
-                )
-                .map_err(core_error)?,
-            ),
-            3 => ByDim::Three(
-                Classical::new(
-                    gain,
-                    j,
-                    vecn("goal_image", goal_image)?,
-                    matn("goal_jacobian", goal_jacobian)?,
-                    speed_limit,
-                )
-                .map_err(core_error)?,
-            ),
-            n => {
-                return Err(PyValueError::new_err(format!(
-                    "goal_image must have 2 or 3 numbers, got {n}"
-                )))
-            }
-        };
+        let inner = by_length!("goal_image", length("goal_image", goal_image)? => Classical::new(
+            gain,
+            j,
+            vecn("goal_image", goal_image)?,
+            matn("goal_jacobian", goal_jacobian)?,
+            speed_limit,
+        )
+        .map_err(core_error)?);
         Ok(Self { inner })
     }
 
@@ -665,29 +676,21 @@ impl PyClassical {
         jacobian: &str,
         speed_limit: Option<f64>,
     ) -> PyResult<Self> {
+        fn law<C: CameraMap<N>, const N: usize>(
+            rig: &C,
+            goal_image: &Bound<'_, PyAny>,
+            gain: f64,
+            j: ClassicalJacobian,
+            speed_limit: Option<f64>,
+        ) -> PyResult<Classical<N>> {
+            Classical::for_point(rig, vecn("goal_image", goal_image)?, gain, j, speed_limit)
+                .map_err(core_error)
+        }
         let j = jacobian_kind(jacobian)?;
         let inner = if let Ok(r) = rig.cast::<PyRig>() {
-            ByDim::Two(
-                Classical::for_point(
-                    &r.get().inner,
-                    vecn("goal_image", goal_image)?,
-                    gain,
-                    j,
-                    speed_limit,
-                )
-                .map_err(core_error)?,
-            )
+            ByDim::Two(law(&r.get().inner, goal_image, gain, j, speed_limit)?)
         } else if let Ok(r) = rig.cast::<PyStereoRig>() {
-            ByDim::Three(
-                Classical::for_point(
-                    &r.get().inner,
-                    vecn("goal_image", goal_image)?,
-                    gain,
-                    j,
-                    speed_limit,
-                )
-                .map_err(core_error)?,
-            )
+            ByDim::Three(law(&r.get().inner, goal_image, gain, j, speed_limit)?)
         } else {
             return Err(PyValueError::new_err("rig must be a Rig or a StereoRig"));
         };
@@ -733,19 +736,10 @@ impl PyClassical {
         y: &Bound<'py, PyAny>,
         jacobian: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        match self.inner {
-            ByDim::Two(l) => Ok(arr1(
-                py,
-                &l.velocity(vecn("y", y)?, matn("jacobian", jacobian)?)
-                    .map_err(core_error)?,
-            )),
-            ByDim::Three(l) => Ok(arr1(
-                py,
-                &l.velocity(vecn("y", y)?, matn("jacobian", jacobian)?)
-                    .map_err(core_error)?,
-            )),
-            ByDim::Both(..) => unreachable!("a classical law has a goal image"),
-        }
+        on_law!(&self.inner, l => Ok(arr1(
+            py,
+            &l.velocity(vecn("y", y)?, matn("jacobian", jacobian)?).map_err(core_error)?,
+        )))
     }
 
     /// `τ = −λ J⁺ (y − y*) − B q̇ + g`, the law used as a force, scaled to
@@ -772,31 +766,20 @@ impl PyClassical {
             gravity: Option<&Bound<'_, PyAny>>,
             torque_limit: Option<&Bound<'_, PyAny>>,
         ) -> PyResult<VecN<N>> {
-            let b = match damping.extract::<f64>() {
-                Ok(b) => MatN::<N>::identity() * b,
-                Err(_) => matn::<N>("damping", damping)?,
-            };
             l.force(
                 vecn("y", y)?,
                 matn("jacobian", jacobian)?,
                 vecn("q_dot", q_dot)?,
-                b,
-                optional_vec("gravity", gravity)?.unwrap_or_else(VecN::<N>::zeros),
+                damping_matrix(damping)?,
+                vec_or_zeros("gravity", gravity)?,
                 optional_vec("torque_limit", torque_limit)?,
             )
             .map_err(core_error)
         }
-        match &self.inner {
-            ByDim::Two(l) => Ok(arr1(
-                py,
-                &go(l, y, jacobian, q_dot, damping, gravity, torque_limit)?,
-            )),
-            ByDim::Three(l) => Ok(arr1(
-                py,
-                &go(l, y, jacobian, q_dot, damping, gravity, torque_limit)?,
-            )),
-            ByDim::Both(..) => unreachable!("a classical law has a goal image"),
-        }
+        on_law!(&self.inner, l => Ok(arr1(
+            py,
+            &go(l, y, jacobian, q_dot, damping, gravity, torque_limit)?,
+        )))
     }
 
     fn __repr__(&self) -> String {
@@ -843,6 +826,17 @@ fn nf_facets3(nf: &PyNf) -> PyResult<fovservo::control::ImageFacets<3>> {
     }
 }
 
+fn cbf_velocity<'py, const N: usize>(
+    py: Python<'py>,
+    law: &CbfVelocity<N>,
+    y: &Bound<'py, PyAny>,
+    dc: &Bound<'py, PyAny>,
+    facets: impl FnOnce() -> PyResult<fovservo::control::ImageFacets<N>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (y, dc) = (vecn("y", y)?, matn("dc", dc)?);
+    filtered(py, &law.velocity(y, dc, &facets()?).map_err(core_error)?)
+}
+
 fn cbf_velocity_at<'py, F, C, const N: usize>(
     py: Python<'py>,
     law: &CbfVelocity<N>,
@@ -854,10 +848,7 @@ where
     C: CameraMap<N>,
     Pullback<F, C, N>: SafeImage<N>,
 {
-    let (y, dc) = p
-        .rig()
-        .image_and_jacobian(vecn::<N>("x", x)?)
-        .map_err(|u| core_error(fovservo::Error::Unseen(u)))?;
+    let (y, dc) = image_at(p, vecn::<N>("x", x)?)?;
     filtered(py, &law.velocity(y, dc, &p.image_facets()).map_err(core_error)?)
 }
 
@@ -884,11 +875,7 @@ impl PyCbfVelocity {
     #[new]
     fn new(nominal: &PyClassical, rate: f64) -> PyResult<Self> {
         Ok(Self {
-            inner: match nominal.inner {
-                ByDim::Two(l) => ByDim::Two(CbfVelocity::new(l, rate).map_err(core_error)?),
-                ByDim::Three(l) => ByDim::Three(CbfVelocity::new(l, rate).map_err(core_error)?),
-                ByDim::Both(..) => unreachable!("a classical law has a goal image"),
-            },
+            inner: map_law!(nominal.inner, l => CbfVelocity::new(l, rate).map_err(core_error)?),
         })
     }
 
@@ -916,17 +903,8 @@ impl PyCbfVelocity {
         nf: &PyNf,
     ) -> PyResult<Bound<'py, PyDict>> {
         match &self.inner {
-            ByDim::Two(l) => filtered(
-                py,
-                &l.velocity(vecn("y", y)?, matn("dc", dc)?, &nf_facets2(nf)?)
-                    .map_err(core_error)?,
-            ),
-            ByDim::Three(l) => filtered(
-                py,
-                &l.velocity(vecn("y", y)?, matn("dc", dc)?, &nf_facets3(nf)?)
-                    .map_err(core_error)?,
-            ),
-            ByDim::Both(..) => unreachable!("a CBF law has a goal image"),
+            ByDim::Two(l) | ByDim::Both(l, _) => cbf_velocity(py, l, y, dc, || nf_facets2(nf)),
+            ByDim::Three(l) => cbf_velocity(py, l, y, dc, || nf_facets3(nf)),
         }
     }
 
@@ -952,7 +930,6 @@ where
     F: NavigationFunction<N>,
     C: CameraMap<N>,
 {
-    let unseen = |u| core_error(fovservo::Error::Unseen(u));
     let (y, dc) = p.rig().image_and_jacobian(q).map_err(unseen)?;
     let hessians = p.rig().image_hessians(q).map_err(unseen)?;
     let model = ImageDynamics::new(dc, &hessians, m, q, q_dot).map_err(core_error)?;
@@ -976,7 +953,7 @@ where
 {
     let m = point_mass::<N>(mass, gravity)?;
     let q = vecn::<N>("q", q)?;
-    let qd = optional_vec::<N>("q_dot", q_dot)?.unwrap_or_else(VecN::<N>::zeros);
+    let qd = vec_or_zeros::<N>("q_dot", q_dot)?;
     let (y, dc, model) = image_dynamics(p, q, qd, &m)?;
     let j = dc * m.feature_jacobian(q);
     let out = law
@@ -1018,18 +995,11 @@ impl PyCbfForce {
             rate: f64,
             torque_limit: Option<&Bound<'_, PyAny>>,
         ) -> PyResult<CbfForce<N>> {
-            let b = match damping.extract::<f64>() {
-                Ok(b) => MatN::<N>::identity() * b,
-                Err(_) => matn::<N>("damping", damping)?,
-            };
+            let b = damping_matrix(damping)?;
             CbfForce::new(l, b, optional_vec("torque_limit", torque_limit)?, rate).map_err(core_error)
         }
         Ok(Self {
-            inner: match nominal.inner {
-                ByDim::Two(l) => ByDim::Two(go(l, damping, rate, torque_limit)?),
-                ByDim::Three(l) => ByDim::Three(go(l, damping, rate, torque_limit)?),
-                ByDim::Both(..) => unreachable!("a classical law has a goal image"),
-            },
+            inner: map_law!(nominal.inner, l => go(l, damping, rate, torque_limit)?),
         })
     }
 
@@ -1100,14 +1070,11 @@ where
     let facets = p.image_facets();
     let x = vecn::<N>("x", x)?;
     let plan = if law.order() == 1 {
-        let (y, dc) = p
-            .rig()
-            .image_and_jacobian(x)
-            .map_err(|u| core_error(fovservo::Error::Unseen(u)))?;
+        let (y, dc) = image_at(p, x)?;
         law.plan_velocity(y, dc, &facets)
     } else {
         let m = point_mass::<N>(mass, gravity)?;
-        let qd = optional_vec::<N>("q_dot", q_dot)?.unwrap_or_else(VecN::<N>::zeros);
+        let qd = vec_or_zeros::<N>("q_dot", q_dot)?;
         let (y, _, model) = image_dynamics(p, x, qd, &m)?;
         law.plan_force(y, &model, m.gravity(x), &facets)
     }
@@ -1151,21 +1118,10 @@ impl PyMpc {
         step: f64,
         speed_limit: Option<f64>,
     ) -> PyResult<Self> {
-        let inner = match length("goal_image", goal_image)? {
-            2 => ByDim::Two(
-                Mpc::velocity(vecn("goal_image", goal_image)?, rate, horizon, step, speed_limit)
-                    .map_err(core_error)?,
-            ),
-            3 => ByDim::Three(
-                Mpc::velocity(vecn("goal_image", goal_image)?, rate, horizon, step, speed_limit)
-                    .map_err(core_error)?,
-            ),
-            n => {
-                return Err(PyValueError::new_err(format!(
-                    "goal_image must have 2 or 3 numbers, got {n}"
-                )))
-            }
-        };
+        let inner = by_length!("goal_image", length("goal_image", goal_image)? =>
+            Mpc::velocity(vecn("goal_image", goal_image)?, rate, horizon, step, speed_limit)
+                .map_err(core_error)?
+        );
         Ok(Self { inner })
     }
 
@@ -1190,10 +1146,7 @@ impl PyMpc {
             step: f64,
             torque_limit: Option<&Bound<'_, PyAny>>,
         ) -> PyResult<Mpc<N>> {
-            let b = match damping.extract::<f64>() {
-                Ok(b) => MatN::<N>::identity() * b,
-                Err(_) => matn::<N>("damping", damping)?,
-            };
+            let b = damping_matrix(damping)?;
             Mpc::force(
                 vecn("goal_image", goal)?,
                 frequency,
@@ -1204,15 +1157,9 @@ impl PyMpc {
             )
             .map_err(core_error)
         }
-        let inner = match length("goal_image", goal_image)? {
-            2 => ByDim::Two(go(goal_image, frequency, damping, horizon, step, torque_limit)?),
-            3 => ByDim::Three(go(goal_image, frequency, damping, horizon, step, torque_limit)?),
-            n => {
-                return Err(PyValueError::new_err(format!(
-                    "goal_image must have 2 or 3 numbers, got {n}"
-                )))
-            }
-        };
+        let inner = by_length!("goal_image", length("goal_image", goal_image)? =>
+            go(goal_image, frequency, damping, horizon, step, torque_limit)?
+        );
         Ok(Self { inner })
     }
 
@@ -1264,42 +1211,37 @@ impl PyMpc {
 
 // ---------------------------------------------------------------- servo laws
 
+/// The law of the Python law object `$law` as the servo's `ServoLaw`, of
+/// the dimension `$pick` (`two` or `three`) selects.
+macro_rules! servo_law {
+    ($law:expr, $pick:ident) => {{
+        let law = $law;
+        if let Ok(l) = law.cast::<PyFirstOrder>() {
+            Ok(ServoLaw::NfFirst(*l.get().inner.$pick()?))
+        } else if let Ok(l) = law.cast::<PySecondOrder>() {
+            Ok(ServoLaw::NfSecond(*l.get().inner.$pick()?))
+        } else if let Ok(l) = law.cast::<PyClassical>() {
+            Ok(ServoLaw::ClassicalVelocity(*l.get().inner.$pick()?))
+        } else if let Ok(l) = law.cast::<PyCbfVelocity>() {
+            Ok(ServoLaw::CbfVelocity(*l.get().inner.$pick()?))
+        } else if let Ok(l) = law.cast::<PyCbfForce>() {
+            Ok(ServoLaw::CbfForce(*l.get().inner.$pick()?))
+        } else if let Ok(l) = law.cast::<PyMpc>() {
+            Ok(ServoLaw::Mpc(*l.get().inner.$pick()?))
+        } else {
+            Err(law_type_error())
+        }
+    }};
+}
+
 /// The law of a Python law object as the servo's `ServoLaw` (2-D).
 pub(crate) fn servo_law2(law: &Bound<'_, PyAny>) -> PyResult<ServoLaw<2>> {
-    if let Ok(l) = law.cast::<PyFirstOrder>() {
-        Ok(ServoLaw::NfFirst(*l.get().inner.two()?))
-    } else if let Ok(l) = law.cast::<PySecondOrder>() {
-        Ok(ServoLaw::NfSecond(*l.get().inner.two()?))
-    } else if let Ok(l) = law.cast::<PyClassical>() {
-        Ok(ServoLaw::ClassicalVelocity(*l.get().inner.two()?))
-    } else if let Ok(l) = law.cast::<PyCbfVelocity>() {
-        Ok(ServoLaw::CbfVelocity(*l.get().inner.two()?))
-    } else if let Ok(l) = law.cast::<PyCbfForce>() {
-        Ok(ServoLaw::CbfForce(*l.get().inner.two()?))
-    } else if let Ok(l) = law.cast::<PyMpc>() {
-        Ok(ServoLaw::Mpc(*l.get().inner.two()?))
-    } else {
-        Err(law_type_error())
-    }
+    servo_law!(law, two)
 }
 
 /// The law of a Python law object as the servo's `ServoLaw` (3-D).
 pub(crate) fn servo_law3(law: &Bound<'_, PyAny>) -> PyResult<ServoLaw<3>> {
-    if let Ok(l) = law.cast::<PyFirstOrder>() {
-        Ok(ServoLaw::NfFirst(*l.get().inner.three()?))
-    } else if let Ok(l) = law.cast::<PySecondOrder>() {
-        Ok(ServoLaw::NfSecond(*l.get().inner.three()?))
-    } else if let Ok(l) = law.cast::<PyClassical>() {
-        Ok(ServoLaw::ClassicalVelocity(*l.get().inner.three()?))
-    } else if let Ok(l) = law.cast::<PyCbfVelocity>() {
-        Ok(ServoLaw::CbfVelocity(*l.get().inner.three()?))
-    } else if let Ok(l) = law.cast::<PyCbfForce>() {
-        Ok(ServoLaw::CbfForce(*l.get().inner.three()?))
-    } else if let Ok(l) = law.cast::<PyMpc>() {
-        Ok(ServoLaw::Mpc(*l.get().inner.three()?))
-    } else {
-        Err(law_type_error())
-    }
+    servo_law!(law, three)
 }
 
 fn law_type_error() -> PyErr {

@@ -178,19 +178,11 @@ impl Scenario {
     /// chain NF without a rig).
     #[getter]
     fn dim(&self) -> usize {
-        use fovservo_sim::scenario::ChainModel;
         use fovservo_sim::Model;
         match &self.inner {
             AnyScenario::Stereo(_) => 3,
             AnyScenario::Planar(s) => match &s.model {
-                Model::ImageChain(c) => match c {
-                    ChainModel::N1(_) => 1,
-                    ChainModel::N2(_) => 2,
-                    ChainModel::N3(_) => 3,
-                    ChainModel::N4(_) => 4,
-                    ChainModel::N5(_) => 5,
-                    ChainModel::N6(_) => 6,
-                },
+                Model::ImageChain(c) => c.dimension(),
                 _ => 2,
             },
         }
@@ -703,7 +695,27 @@ struct SweepRun<'a> {
     spec: fovservo_sim::sweep::StartSpec,
 }
 
-impl SweepRun<'_> {
+impl<'a> SweepRun<'a> {
+    /// The sweep of the scenario `name` (its file `file`, its law's name
+    /// and order) over the starts `start_args` gives.
+    fn new(
+        name: String,
+        file: &'a fovservo_sim::scenario::ScenarioFile,
+        law: &'static str,
+        starts: &'a str,
+        start_args: &cli_sweep::StartArgs,
+        order: u8,
+    ) -> PyResult<Self> {
+        let spec = start_args.spec(order).map_err(value_error)?;
+        Ok(Self {
+            name,
+            file,
+            law,
+            starts,
+            spec,
+        })
+    }
+
     /// Runs shard `(index, of)` of the sweep on `lp`: `summary.json` with
     /// the run's timing, and the rows as `starts.csv` text.
     fn report<L, S, const N: usize>(
@@ -771,11 +783,7 @@ fn sweep<'py>(
     max_speed: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     use fovservo_sim::sweep::{self as ssweep, Starts};
-    if space != "task" && space != "image" {
-        return Err(value_error(format!(
-            "space {space:?}: expected \"task\" or \"image\""
-        )));
-    }
+    check_space(space)?;
     ssweep::parse_layout(starts).map_err(value_error)?;
     let (si, sn) = parse_shard(shard)?;
     let sets = sets_of(set)?;
@@ -786,31 +794,18 @@ fn sweep<'py>(
         space: space.to_string(),
         max_speed,
     };
+    let sweep_run = |name, file, law, order| SweepRun::new(name, file, law, starts, &start_args, order);
     let (mut out, csv) = match &any {
         AnyScenario::Planar(sc) => {
             let sim = sc.simulation().map_err(value_error)?;
-            let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
-            let starts_gen = Starts::new(&sim.model, spec);
-            let run = SweepRun {
-                name: sc.name(),
-                file: &sc.file,
-                law: sim.law.name(),
-                starts,
-                spec,
-            };
+            let run = sweep_run(sc.name(), &sc.file, sim.law.name(), sim.law.order())?;
+            let starts_gen = Starts::new(&sim.model, run.spec);
             run.report(py, &sim.closed_loop(), &starts_gen, (si, sn))?
         }
         AnyScenario::Stereo(sc) => {
             let sim = sc.simulation().map_err(value_error)?;
-            let spec = start_args.spec(sim.law.order()).map_err(value_error)?;
-            let starts_gen = Starts::new(&sc.model, spec);
-            let run = SweepRun {
-                name: sc.name(),
-                file: &sc.file,
-                law: sim.law.name(),
-                starts,
-                spec,
-            };
+            let run = sweep_run(sc.name(), &sc.file, sim.law.name(), sim.law.order())?;
+            let starts_gen = Starts::new(&sc.model, run.spec);
             run.report(py, &sc.closed_loop(&sim), &starts_gen, (si, sn))?
         }
     };
@@ -821,6 +816,16 @@ fn sweep<'py>(
     let d = json_loads(py, &out.to_string())?.cast_into::<PyDict>()?;
     d.set_item("rows", csv_columns(py, &csv)?)?;
     Ok(d)
+}
+
+/// A start space's name: `"task"` or `"image"`.
+fn check_space(space: &str) -> PyResult<()> {
+    match space {
+        "task" | "image" => Ok(()),
+        _ => Err(value_error(format!(
+            "space {space:?}: expected \"task\" or \"image\""
+        ))),
+    }
 }
 
 /// NF against classical IBVS on the same starts, as `fovservo compare`
@@ -851,11 +856,7 @@ fn compare<'py>(
     shield_classical: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     use fovservo_sim::sweep as ssweep;
-    if space != "task" && space != "image" {
-        return Err(value_error(format!(
-            "space {space:?}: expected \"task\" or \"image\""
-        )));
-    }
+    check_space(space)?;
     if !["current", "goal", "mean", "transpose"].contains(&classical_jacobian) {
         return Err(value_error(format!(
             "classical_jacobian {classical_jacobian:?}: expected \"current\", \"goal\", \"mean\" or \"transpose\""

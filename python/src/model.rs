@@ -76,11 +76,85 @@ fn fov(name: &str, (lo, hi): (f64, f64)) -> PyResult<Fov> {
     Fov::new(lo, hi).map_err(|e| PyValueError::new_err(format!("{name}: {e}")))
 }
 
+/// A point a camera cannot image, as `ValueError` with the core's reason.
+pub(crate) fn unseen(u: Unseen) -> PyErr {
+    core_error(Error::Unseen(u))
+}
+
 fn unseen_text(r: Result<(), Unseen>) -> Option<String> {
     r.err().map(|u| Error::Unseen(u).to_string())
 }
 
 // ---------------------------------------------------------------- rigs
+
+/// `#[pymethods] impl $class` with the class's own methods `$own` and the
+/// camera-map methods both rigs share, for points and images of `$n`
+/// numbers (the same text for both: each calls its rig's own method).
+macro_rules! camera_map_class {
+    ($class:ident, $n:literal; $($own:tt)*) => {
+        #[pymethods]
+        impl $class {
+            $($own)*
+
+            /// The camera map `y = c(x)` (planar: eq. 2.6; stereo: §3). The
+            /// FOV is not checked (see `visible`); `ValueError` for a point
+            /// on or behind a camera's pinhole plane.
+            fn image<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+                let y = self.inner.image(vecn::<$n>("x", x)?).map_err(unseen)?;
+                Ok(arr1(py, &y))
+            }
+
+            /// The Jacobian `Dc(x)`, row i = image coordinate i (planar:
+            /// camera i, eq. 2.13, 2.19 corrected).
+            fn jacobian<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+                arr2(py, &self.inner.jacobian(vecn::<$n>("x", x)?).map_err(unseen)?)
+            }
+
+            /// `(c(x), Dc(x))` in one projection.
+            fn image_and_jacobian<'py>(
+                &self,
+                py: Python<'py>,
+                x: &Bound<'py, PyAny>,
+            ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>)> {
+                let (y, j) = self.inner.image_and_jacobian(vecn::<$n>("x", x)?).map_err(unseen)?;
+                Ok((arr1(py, &y), arr2(py, &j)?))
+            }
+
+            /// The Hessians `∇²c_i(x)` of the image coordinates in task
+            /// space, an (N, N, N) array (N = 2 planar, 3 stereo).
+            fn image_hessians<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+                arr3(py, &self.inner.image_hessians(vecn::<$n>("x", x)?).map_err(unseen)?)
+            }
+
+            /// Triangulation `x = c⁻¹(y)`, checked to be in front of both
+            /// cameras; `ValueError` where the rays do not meet there
+            /// (parallel rays, zero disparity, a point behind a camera).
+            /// Planar: the rays `(r₀ − yᵢ r₁)·x = −(t₀ − yᵢ t₁)` intersected
+            /// (Cramer's rule); stereo: `c⁻¹(y) = (δ/(y2 − y1)) ((y1 + y2)/2,
+            /// y3, 1)` in the rig frame.
+            fn triangulate<'py>(&self, py: Python<'py>, y: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+                Ok(arr1(py, &self.inner.triangulate(vecn::<$n>("y", y)?).map_err(core_error)?))
+            }
+
+            /// Whether both cameras see the point (`x ∈ V`, eq. 2.8: in
+            /// front of both, every image coordinate within its limits).
+            fn visible(&self, x: &Bound<'_, PyAny>) -> PyResult<bool> {
+                Ok(self.inner.visibility(vecn::<$n>("x", x)?).is_ok())
+            }
+
+            /// Why a camera does not see the point (the first reason, camera
+            /// 1 first), or None when both do.
+            fn visibility(&self, x: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
+                Ok(unseen_text(self.inner.visibility(vecn::<$n>("x", x)?)))
+            }
+
+            /// Why the image `y` lies outside the FOV limits, or None inside.
+            fn check_image(&self, y: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
+                Ok(unseen_text(self.inner.check_image(vecn::<$n>("y", y)?)))
+            }
+        }
+    };
+}
 
 /// Two planar cameras looking at one feature point: the camera map
 /// `c(x) = [π(¹H₀ x), π(²H₀ x)]` (eq. 2.6), camera 1 gives `y1`.
@@ -100,8 +174,9 @@ pub struct PyRig {
     pub(crate) inner: Rig,
 }
 
-#[pymethods]
-impl PyRig {
+camera_map_class! {
+    PyRig, 2;
+
     /// Case 1 (eq. 2.11–2.12): parallel optical axes, camera 1 (giving
     /// `y1`) at `(+δ/2, 0)`, camera 2 at `(−δ/2, 0)`, both looking along
     /// +x2 with the same `fov = (y_min, y_max)`; `baseline` δ > 0 [m].
@@ -174,86 +249,16 @@ impl PyRig {
         arr2(py, &Mat2::new(p[0][0], p[0][1], p[1][0], p[1][1]))
     }
 
-    /// The camera map `y = c(x)` (eq. 2.6). The FOV is not checked (see
-    /// `visible`); raises `ValueError` when a depth is ≤ 0.
-    fn image<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let y = self
-            .inner
-            .image(vecn::<2>("x", x)?)
-            .map_err(|u| core_error(Error::Unseen(u)))?;
-        Ok(arr1(py, &y))
-    }
-
-    /// The Jacobian `Dc(x)`, row i = camera i (eq. 2.13, 2.19 corrected).
-    fn jacobian<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        let j = self
-            .inner
-            .jacobian(vecn::<2>("x", x)?)
-            .map_err(|u| core_error(Error::Unseen(u)))?;
-        arr2(py, &j)
-    }
-
-    /// `(c(x), Dc(x))` in one projection.
-    fn image_and_jacobian<'py>(
-        &self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>)> {
-        let (y, j) = self
-            .inner
-            .image_and_jacobian(vecn::<2>("x", x)?)
-            .map_err(|u| core_error(Error::Unseen(u)))?;
-        Ok((arr1(py, &y), arr2(py, &j)?))
-    }
-
     /// `det Dc(x)`, signed (eq. 2.13: `−δ/x2³` for Case 1; eq. 2.20).
     fn det_jacobian(&self, x: &Bound<'_, PyAny>) -> PyResult<f64> {
         self.inner
             .det_jacobian(vecn::<2>("x", x)?)
-            .map_err(|u| core_error(Error::Unseen(u)))
-    }
-
-    /// The Hessians `∇²y1, ∇²y2` in task space, a (2, 2, 2) array.
-    fn image_hessians<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        let h = self
-            .inner
-            .image_hessians(vecn::<2>("x", x)?)
-            .map_err(|u| core_error(Error::Unseen(u)))?;
-        arr3(py, &h)
+            .map_err(unseen)
     }
 
     /// The depths `(b₁, b₂)` of the point in both cameras [m].
     fn depths<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         Ok(arr1(py, &self.inner.depths(vecn::<2>("x", x)?)))
-    }
-
-    /// Triangulation `x = c⁻¹(y)`: the two rays `(r₀ − yᵢ r₁)·x = −(t₀ −
-    /// yᵢ t₁)` intersected (Cramer's rule) and checked to be in front of both
-    /// cameras; `ValueError` for parallel rays or a point behind a camera.
-    fn triangulate<'py>(
-        &self,
-        py: Python<'py>,
-        y: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.inner.triangulate(vecn::<2>("y", y)?).map_err(core_error)?;
-        Ok(arr1(py, &x))
-    }
-
-    /// Whether both cameras see the point (`x ∈ V`, eq. 2.8).
-    fn visible(&self, x: &Bound<'_, PyAny>) -> PyResult<bool> {
-        Ok(self.inner.visibility(vecn::<2>("x", x)?).is_ok())
-    }
-
-    /// Why a camera does not see the point (the first reason, camera 1
-    /// first), or None when both do.
-    fn visibility(&self, x: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
-        Ok(unseen_text(self.inner.visibility(vecn::<2>("x", x)?)))
-    }
-
-    /// Why the image `y` lies outside `[y_min, y_max]₁ × [y_min, y_max]₂`,
-    /// or None inside.
-    fn check_image(&self, y: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
-        Ok(unseen_text(self.inner.check_image(vecn::<2>("y", y)?)))
     }
 
     /// The image of the line through both pinholes (where `Dc` is
@@ -286,8 +291,9 @@ pub struct PyStereoRig {
     pub(crate) inner: StereoRig,
 }
 
-#[pymethods]
-impl PyStereoRig {
+camera_map_class! {
+    PyStereoRig, 3;
+
     #[new]
     fn new(baseline: f64, columns: (f64, f64), rows: (f64, f64)) -> PyResult<Self> {
         Ok(Self {
@@ -327,79 +333,13 @@ impl PyStereoRig {
         (f.min(), f.max())
     }
 
-    /// `c(X)`; `ValueError` for a point on or behind the pinhole plane.
-    fn image<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let y = self
-            .inner
-            .image(vecn::<3>("x", x)?)
-            .map_err(|u| core_error(Error::Unseen(u)))?;
-        Ok(arr1(py, &y))
-    }
-
-    /// `Dc(X)` (3×3).
-    fn jacobian<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        let j = self
-            .inner
-            .jacobian(vecn::<3>("x", x)?)
-            .map_err(|u| core_error(Error::Unseen(u)))?;
-        arr2(py, &j)
-    }
-
-    /// `(c(X), Dc(X))`.
-    fn image_and_jacobian<'py>(
-        &self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>)> {
-        let (y, j) = self
-            .inner
-            .image_and_jacobian(vecn::<3>("x", x)?)
-            .map_err(|u| core_error(Error::Unseen(u)))?;
-        Ok((arr1(py, &y), arr2(py, &j)?))
-    }
-
     /// `det Dc(X)` (`δ/Z⁴` for the pair in its own frame).
     fn det_jacobian(&self, x: &Bound<'_, PyAny>) -> PyResult<f64> {
         let j = self
             .inner
             .jacobian(vecn::<3>("x", x)?)
-            .map_err(|u| core_error(Error::Unseen(u)))?;
+            .map_err(unseen)?;
         Ok(j.determinant())
-    }
-
-    /// `∇²c_i(X)` for the three image coordinates, a (3, 3, 3) array.
-    fn image_hessians<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        let h = self
-            .inner
-            .image_hessians(vecn::<3>("x", x)?)
-            .map_err(|u| core_error(Error::Unseen(u)))?;
-        arr3(py, &h)
-    }
-
-    /// `c⁻¹(y)`; `ValueError` for zero disparity or a point behind the pair.
-    fn triangulate<'py>(
-        &self,
-        py: Python<'py>,
-        y: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.inner.triangulate(vecn::<3>("y", y)?).map_err(core_error)?;
-        Ok(arr1(py, &x))
-    }
-
-    /// Whether both cameras see `X` (in front, both columns and the row
-    /// within their limits).
-    fn visible(&self, x: &Bound<'_, PyAny>) -> PyResult<bool> {
-        Ok(self.inner.visibility(vecn::<3>("x", x)?).is_ok())
-    }
-
-    /// Why the pair does not see `X`, or None when it does.
-    fn visibility(&self, x: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
-        Ok(unseen_text(self.inner.visibility(vecn::<3>("x", x)?)))
-    }
-
-    /// Why the image `y` lies outside the limits, or None inside.
-    fn check_image(&self, y: &Bound<'_, PyAny>) -> PyResult<Option<String>> {
-        Ok(unseen_text(self.inner.check_image(vecn::<3>("y", y)?)))
     }
 
     /// The six FOV margins `[y1 − u_min, u_max − y1, y2 − u_min, u_max −
@@ -986,47 +926,14 @@ fn pb_dict<'py, const N: usize>(
     Ok(d)
 }
 
-fn pb_evaluate<'py, F: NavigationFunction<N>, C: fovservo::CameraMap<N>, const N: usize>(
-    py: Python<'py>,
-    p: &Pullback<F, C, N>,
-    x: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyDict>> {
-    pb_dict(
-        py,
-        &p.evaluate(vecn::<N>("x", x)?)
-            .map_err(|e| nf_error(p.image_nf(), e))?,
-    )
-}
-
-fn pb_value<F: NavigationFunction<N>, C: fovservo::CameraMap<N>, const N: usize>(
+/// `f(p, x)` at the world point `x`, a point outside the NF's domain an
+/// error in words.
+fn pb_at<F: NavigationFunction<N>, C: fovservo::CameraMap<N>, T, const N: usize>(
     p: &Pullback<F, C, N>,
     x: &Bound<'_, PyAny>,
-) -> PyResult<f64> {
-    p.value(vecn::<N>("x", x)?).map_err(|e| nf_error(p.image_nf(), e))
-}
-
-fn pb_gradient<'py, F: NavigationFunction<N>, C: fovservo::CameraMap<N>, const N: usize>(
-    py: Python<'py>,
-    p: &Pullback<F, C, N>,
-    x: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    Ok(arr1(
-        py,
-        &p.gradient(vecn::<N>("x", x)?)
-            .map_err(|e| nf_error(p.image_nf(), e))?,
-    ))
-}
-
-fn pb_hessian<'py, F: NavigationFunction<N>, C: fovservo::CameraMap<N>, const N: usize>(
-    py: Python<'py>,
-    p: &Pullback<F, C, N>,
-    x: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyAny>> {
-    arr2(
-        py,
-        &p.hessian(vecn::<N>("x", x)?)
-            .map_err(|e| nf_error(p.image_nf(), e))?,
-    )
+    f: impl FnOnce(&Pullback<F, C, N>, VecN<N>) -> Result<T, Error>,
+) -> PyResult<T> {
+    f(p, vecn::<N>("x", x)?).map_err(|e| nf_error(p.image_nf(), e))
 }
 
 #[pymethods]
@@ -1092,32 +999,19 @@ impl PyPullback {
     /// The image-space NF (a copy).
     #[getter]
     fn nf(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
-        Ok(match &self.inner {
-            AnyPullback::Chain(p) => Py::new(
-                py,
-                PyClassInitializer::from(PyNf {
-                    inner: AnyNf::C2(*p.image_nf()),
-                })
-                .add_subclass(PyChainNf),
-            )?
-            .into_any(),
-            AnyPullback::Box(p) => Py::new(
-                py,
-                PyClassInitializer::from(PyNf {
-                    inner: AnyNf::Box(*p.image_nf()),
-                })
-                .add_subclass(PyBoxNf),
-            )?
-            .into_any(),
-            AnyPullback::Prism(p) => Py::new(
-                py,
-                PyClassInitializer::from(PyNf {
-                    inner: AnyNf::Prism(*p.image_nf()),
-                })
-                .add_subclass(PyPrismNf),
-            )?
-            .into_any(),
-        })
+        /// The NF `inner` as an object of its class `S`.
+        fn object<S: pyo3::PyClass<BaseType = PyNf>>(
+            py: Python<'_>,
+            inner: AnyNf,
+            class: S,
+        ) -> PyResult<Py<PyAny>> {
+            Ok(Py::new(py, PyClassInitializer::from(PyNf { inner }).add_subclass(class))?.into_any())
+        }
+        match &self.inner {
+            AnyPullback::Chain(p) => object(py, AnyNf::C2(*p.image_nf()), PyChainNf),
+            AnyPullback::Box(p) => object(py, AnyNf::Box(*p.image_nf()), PyBoxNf),
+            AnyPullback::Prism(p) => object(py, AnyNf::Prism(*p.image_nf()), PyPrismNf),
+        }
     }
 
     /// Everything the controllers need at a world point `x`, computed once:
@@ -1126,22 +1020,22 @@ impl PyPullback {
     /// `ValueError` when a camera has the point behind it or its image is
     /// outside the NF's domain.
     fn evaluate<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-        any_pullback!(&self.inner, p => pb_evaluate(py, p, x))
+        any_pullback!(&self.inner, p => pb_dict(py, &pb_at(p, x, Pullback::evaluate)?))
     }
 
     /// `φ(x) = φ̃(c(x))`.
     fn value(&self, x: &Bound<'_, PyAny>) -> PyResult<f64> {
-        any_pullback!(&self.inner, p => pb_value(p, x))
+        any_pullback!(&self.inner, p => pb_at(p, x, Pullback::value))
     }
 
     /// `∇φ(x) = Dcᵀ ∇φ̃` (eq. 2.14).
     fn gradient<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        any_pullback!(&self.inner, p => pb_gradient(py, p, x))
+        any_pullback!(&self.inner, p => Ok(arr1(py, &pb_at(p, x, Pullback::gradient)?)))
     }
 
     /// `∇²φ(x) = Dcᵀ ∇²φ̃ Dc + Σ_i ∂φ̃/∂y_i ∇²c_i`.
     fn hessian<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        any_pullback!(&self.inner, p => pb_hessian(py, p, x))
+        any_pullback!(&self.inner, p => arr2(py, &pb_at(p, x, Pullback::hessian)?))
     }
 
     fn __repr__(&self) -> String {

@@ -190,6 +190,23 @@ fn planar_pixels(pixels: Vec<f64>) -> PyResult<PlanarPixels> {
     }
 }
 
+/// A frame's pixels of the kind a servo takes, from the Python object.
+trait Pixels: Sized {
+    fn from_py(pixels: &Bound<'_, PyAny>) -> PyResult<Self>;
+}
+
+impl Pixels for PlanarPixels {
+    fn from_py(pixels: &Bound<'_, PyAny>) -> PyResult<Self> {
+        planar_pixels(pixels.extract()?)
+    }
+}
+
+impl Pixels for StereoPixels {
+    fn from_py(pixels: &Bound<'_, PyAny>) -> PyResult<Self> {
+        stereo_pixels(pixels)
+    }
+}
+
 fn stereo_pixels(pixels: &Bound<'_, PyAny>) -> PyResult<StereoPixels> {
     let bad = || {
         PyValueError::new_err(
@@ -431,25 +448,17 @@ impl Servo {
                 camera2: one(pair.1)?,
             })
         };
+        // The servo of the pullback `$p` (its dimension inferred from it).
+        macro_rules! servo {
+            ($p:expr, $calibration:expr, $law:expr) => {{
+                let (calibration, law) = ($calibration, $law);
+                let model = PointMass::new(mass, vec("gravity", gravity)?).map_err(core_error)?;
+                CoreServo::new(*$p, calibration, law, model).with_latency_compensation(latency_compensation)
+            }};
+        }
         let inner = match &pullback.inner {
-            AnyPullback::Chain(p) => Inner::PlanarChain(
-                CoreServo::new(
-                    *p,
-                    planar()?,
-                    crate::laws::servo_law2(law)?,
-                    PointMass::new(mass, vec::<2>("gravity", gravity)?).map_err(core_error)?,
-                )
-                .with_latency_compensation(latency_compensation),
-            ),
-            AnyPullback::Box(p) => Inner::PlanarBox(
-                CoreServo::new(
-                    *p,
-                    planar()?,
-                    crate::laws::servo_law2(law)?,
-                    PointMass::new(mass, vec::<2>("gravity", gravity)?).map_err(core_error)?,
-                )
-                .with_latency_compensation(latency_compensation),
-            ),
+            AnyPullback::Chain(p) => Inner::PlanarChain(servo!(p, planar()?, crate::laws::servo_law2(law)?)),
+            AnyPullback::Box(p) => Inner::PlanarBox(servo!(p, planar()?, crate::laws::servo_law2(law)?)),
             AnyPullback::Prism(p) => {
                 let v: Vec<f64> = intrinsics.extract().map_err(|_| {
                     PyValueError::new_err(
@@ -466,15 +475,8 @@ impl Servo {
                         )))
                     }
                 };
-                Inner::StereoDirect(
-                    CoreServo::new(
-                        *p,
-                        stereo_calibration(focal, width, height, principal, row_tolerance_px)?,
-                        crate::laws::servo_law3(law)?,
-                        PointMass::new(mass, vec::<3>("gravity", gravity)?).map_err(core_error)?,
-                    )
-                    .with_latency_compensation(latency_compensation),
-                )
+                let calibration = stereo_calibration(focal, width, height, principal, row_tolerance_px)?;
+                Inner::StereoDirect(servo!(p, calibration, crate::laws::servo_law3(law)?))
             }
         };
         Ok(Self { inner })
@@ -535,32 +537,10 @@ impl Servo {
         q: Option<Vec<f64>>,
         q_dot: Option<Vec<f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        match &mut self.inner {
-            Inner::Chain(s) => {
-                let f = planar_pixels(pixels.extract()?)?;
-                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
-            }
-            Inner::Box(s) => {
-                let f = planar_pixels(pixels.extract()?)?;
-                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
-            }
-            Inner::PlanarChain(s) => {
-                let f = planar_pixels(pixels.extract()?)?;
-                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
-            }
-            Inner::PlanarBox(s) => {
-                let f = planar_pixels(pixels.extract()?)?;
-                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
-            }
-            Inner::Stereo(s) => {
-                let f = stereo_pixels(pixels)?;
-                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
-            }
-            Inner::StereoDirect(s) => {
-                let f = stereo_pixels(pixels)?;
-                outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
-            }
-        }
+        each!(&mut self.inner, s => {
+            let f = Pixels::from_py(pixels)?;
+            outcome(py, s.frame(&f, t_frame, t_now, joints(q, q_dot)?))
+        })
     }
 
     /// As `command`, from an already normalised image `y` (N numbers).
@@ -606,14 +586,7 @@ impl Servo {
         q: Option<Vec<f64>>,
         q_dot: Option<Vec<f64>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        match &mut self.inner {
-            Inner::Chain(s) => outcome::<2>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
-            Inner::Box(s) => outcome::<2>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
-            Inner::PlanarChain(s) => outcome::<2>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
-            Inner::PlanarBox(s) => outcome::<2>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
-            Inner::Stereo(s) => outcome::<3>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
-            Inner::StereoDirect(s) => outcome::<3>(py, Err(s.unusable(t_now, joints(q, q_dot)?))),
-        }
+        each!(&mut self.inner, s => outcome(py, Err(s.unusable(t_now, joints(q, q_dot)?))))
     }
 
     /// The law at a normalised image `y` with no history, latency or
@@ -628,38 +601,10 @@ impl Servo {
         q: Option<Vec<f64>>,
         q_dot: Option<Vec<f64>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        match &self.inner {
-            Inner::Chain(s) => Ok(arr(
-                py,
-                &s.command_at_image(vec::<2>("y", Some(y))?, joints(q, q_dot)?)
-                    .map_err(core_error)?,
-            )),
-            Inner::Box(s) => Ok(arr(
-                py,
-                &s.command_at_image(vec::<2>("y", Some(y))?, joints(q, q_dot)?)
-                    .map_err(core_error)?,
-            )),
-            Inner::PlanarChain(s) => Ok(arr(
-                py,
-                &s.command_at_image(vec::<2>("y", Some(y))?, joints(q, q_dot)?)
-                    .map_err(core_error)?,
-            )),
-            Inner::PlanarBox(s) => Ok(arr(
-                py,
-                &s.command_at_image(vec::<2>("y", Some(y))?, joints(q, q_dot)?)
-                    .map_err(core_error)?,
-            )),
-            Inner::Stereo(s) => Ok(arr(
-                py,
-                &s.command_at_image(vec::<3>("y", Some(y))?, joints(q, q_dot)?)
-                    .map_err(core_error)?,
-            )),
-            Inner::StereoDirect(s) => Ok(arr(
-                py,
-                &s.command_at_image(vec::<3>("y", Some(y))?, joints(q, q_dot)?)
-                    .map_err(core_error)?,
-            )),
-        }
+        each!(&self.inner, s => {
+            let u = s.command_at_image(vec("y", Some(y))?, joints(q, q_dot)?);
+            Ok(arr(py, &u.map_err(core_error)?))
+        })
     }
 
     /// The fallback command: zero velocity (first order), `−B q̇ + g(q)`
@@ -671,14 +616,7 @@ impl Servo {
         q: Option<Vec<f64>>,
         q_dot: Option<Vec<f64>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        match &self.inner {
-            Inner::Chain(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
-            Inner::Box(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
-            Inner::PlanarChain(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
-            Inner::PlanarBox(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
-            Inner::Stereo(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
-            Inner::StereoDirect(s) => Ok(arr(py, &s.fallback(joints(q, q_dot)?))),
-        }
+        each!(&self.inner, s => Ok(arr(py, &s.fallback(joints(q, q_dot)?))))
     }
 
     /// Forgets every issued command (a new run).
