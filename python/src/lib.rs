@@ -811,7 +811,7 @@ fn sweep<'py>(
                 starts,
                 spec,
             };
-            run.report(py, &sc.closed_loop(&sim), &starts_gen, (si, sn))?
+            run.report(py, &sim.closed_loop(), &starts_gen, (si, sn))?
         }
     };
     if out.get("interrupted").and_then(Value::as_bool) == Some(true) {

@@ -254,7 +254,7 @@ impl Servo {
             }
             AnyScenario::Stereo(s) => {
                 let sim = s.simulation().map_err(core_error)?;
-                Inner::Stereo(s.closed_loop(&sim).servo())
+                Inner::Stereo(sim.closed_loop().servo())
             }
         };
         Ok(Self { inner })

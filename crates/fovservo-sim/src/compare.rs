@@ -313,8 +313,14 @@ pub fn stereo_contenders(
     sim: &StereoSimulation,
     jacobian: ClassicalJacobian,
 ) -> Result<Vec<Contender<3>>, CompareError> {
-    let step = mpc_step(sim.camera.map(|c| c.rate));
-    Ok(build(&sim.controller, &sim.plant, &sim.law, jacobian, step)?)
+    let step = mpc_step(sim.camera.sampling.map(|s| s.rate));
+    Ok(build(
+        &sim.controller_model,
+        &sim.plant,
+        &sim.law,
+        jacobian,
+        step,
+    )?)
 }
 
 /// The MPC's step \[s\]: the camera period, or
@@ -395,8 +401,8 @@ mod tests {
         let (Law::NfSecond(nf), Law::ClassicalForce { law, .. }) = (c[0].law, c[1].law) else {
             panic!()
         };
-        let omega = tuning::nf_second_order_frequency(&sim.controller, &sim.plant, nf.alpha()).unwrap();
-        let (_, _, m) = tuning::at_goal(&sim.controller, &sim.plant).unwrap();
+        let omega = tuning::nf_second_order_frequency(&sim.controller_model, &sim.plant, nf.alpha()).unwrap();
+        let (_, _, m) = tuning::at_goal(&sim.controller_model, &sim.plant).unwrap();
         assert!((law.gain() - omega * omega * m[(0, 0)]).abs() < 1e-9 * law.gain());
     }
 }

@@ -15,15 +15,34 @@ pub mod noise;
 pub mod ode;
 pub mod plant;
 pub mod scenario;
-pub mod stereo;
 pub mod sweep;
 pub mod tuning;
 
 pub use closed_loop::{ClosedLoop, Law, Outcome, RunResult, Sample, Settings, Start};
 pub use plant::{Arm2, Plant, PlantModel, StereoPlant};
 pub use scenario::{
-    presets, AnyLoop, AnyScenario, Model, Scenario, ScenarioError, ScenarioOf, Simulation, StereoScenario,
+    presets, AnyLoop, AnyScenario, Model, Scenario, ScenarioError, ScenarioOf, Simulation, StereoLoop,
+    StereoScenario, StereoSimulation,
 };
+
+/// The stereo pair's names for the one closed loop's and scenario's types
+/// at N = 3 (`[rig] kind = "stereo"`); nothing here is stereo's own code.
+/// See `docs/stereo.md`.
+pub mod stereo {
+    pub use crate::plant::StereoPlant;
+    pub use crate::scenario::{StereoLoop, StereoScenario, StereoSimulation};
+
+    /// The law of a 3-D run.
+    pub type StereoLaw = crate::closed_loop::Law<3>;
+    /// A 3-D start.
+    pub type StereoStart = crate::closed_loop::Start<3>;
+    /// One 3-D trace sample.
+    pub type StereoSample = crate::closed_loop::Sample<3>;
+    /// The located 3-D exit.
+    pub type StereoExit = crate::closed_loop::Exit<3>;
+    /// Everything a 3-D run produced but its trace.
+    pub type StereoRun = crate::closed_loop::RunResult<3>;
+}
 
 /// Compile-time check: what the parallel sweeps and certifiers share
 /// across threads is `Send + Sync` (a type that stops being so fails to
@@ -32,7 +51,8 @@ const _: fn() = || {
     fn shared<T: Send + Sync>() {}
     shared::<ClosedLoop<fovservo::ChainNf<2>>>();
     shared::<ClosedLoop<fovservo::BoxNf>>();
-    shared::<stereo::closed_loop::StereoLoop>();
+    shared::<StereoLoop>();
+    shared::<StereoSimulation>();
     shared::<fovservo::stereo::StereoPullback>();
     shared::<AnyLoop>();
     shared::<AnyScenario>();

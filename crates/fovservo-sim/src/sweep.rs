@@ -22,8 +22,7 @@ use rayon::prelude::*;
 
 use crate::closed_loop::{FailureKind, Outcome, RunError, RunResult, Start};
 use crate::noise::Gaussian;
-use crate::scenario::{AnyLoop, Model};
-use crate::stereo::StereoLoop;
+use crate::scenario::{AnyLoop, Model, StereoLoop};
 
 /// How starts are spread.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -4,8 +4,7 @@
 
 use std::sync::atomic::AtomicBool;
 
-use fovservo_sim::stereo::closed_loop::StereoCamera;
-
+use fovservo_sim::closed_loop::{CameraModel, Sampling};
 use fovservo_sim::stereo::{StereoLoop, StereoScenario};
 use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary};
 use fovservo_sim::{AnyScenario, Outcome};
@@ -22,7 +21,7 @@ fn presets_converge_in_view() {
     for name in ["stereo-basic", "stereo-point-mass", "stereo-sampled"] {
         let sc = stereo(name);
         let sim = sc.simulation().unwrap();
-        let lp = sc.closed_loop(&sim);
+        let lp = sim.closed_loop();
         for start in &sim.starts {
             let mut trace = Vec::new();
             let r = lp.run(*start, &mut trace).unwrap();
@@ -45,7 +44,7 @@ fn a_random_sweep_never_leaves_the_view() {
     ] {
         let sc = stereo(name);
         let sim = sc.simulation().unwrap();
-        let lp = sc.closed_loop(&sim);
+        let lp = sim.closed_loop();
         let starts = Starts::new(
             &sc.model,
             StartSpec {
@@ -98,7 +97,7 @@ fn the_prism_nf_certifies_on_a_smaller_sample() {
 fn stereo_rows_round_trip_through_csv() {
     let sc = stereo("stereo-basic");
     let sim = sc.simulation().unwrap();
-    let lp = sc.closed_loop(&sim);
+    let lp = sim.closed_loop();
     let start = sim.starts[0];
     let r = lp.run(start, &mut ()).unwrap();
     let image = sc.model.rig().image(start.point).unwrap();
@@ -146,7 +145,7 @@ fn a_posed_rig_gives_the_same_runs_moved_rigidly() {
         AnyScenario::Planar(_) => unreachable!(),
     };
     let posed_sim = posed.simulation().unwrap();
-    let (a, b) = (plain.closed_loop(&sim), posed.closed_loop(&posed_sim));
+    let (a, b) = (sim.closed_loop(), posed_sim.closed_loop());
     for (s, t) in sim.starts.iter().zip(&posed_sim.starts) {
         let (mut ta, mut tb) = (Vec::new(), Vec::new());
         let (ra, rb) = (a.run(*s, &mut ta).unwrap(), b.run(*t, &mut tb).unwrap());
@@ -173,9 +172,9 @@ fn a_posed_rig_gives_the_same_runs_moved_rigidly() {
 fn the_sampled_camera_fuses_rows_and_reports_their_disagreement() {
     let sc = stereo("stereo-sampled");
     let sim = sc.simulation().unwrap();
-    let cam = sim.camera.expect("a sampled camera");
+    let cam = sim.camera.sampling.expect("a sampled camera");
     assert!(sim.shield.is_some(), "the shield is on by default for the NF law");
-    let lp = sc.closed_loop(&sim);
+    let lp = sim.closed_loop();
     let r = lp.run(sim.starts[0], &mut ()).unwrap();
     let frames = r.metrics.shield.unwrap().frames;
     assert!(
@@ -189,14 +188,14 @@ fn the_sampled_camera_fuses_rows_and_reports_their_disagreement() {
     assert!(d > 0.0 && d <= 6.0 * cam.noise_px * 2f64.sqrt() + 1.0, "{d}");
     // Without noise the rows agree exactly.
     let exact = StereoLoop {
-        camera: StereoCamera::model(
-            Some(&StereoCamera {
+        camera: CameraModel {
+            sampling: Some(Sampling {
                 noise_px: 0.0,
                 quantize: false,
                 ..cam
             }),
-            sim.focal_scale,
-        ),
+            ..sim.camera
+        },
         ..lp
     };
     let r = exact.run(sim.starts[0], &mut ()).unwrap();
@@ -217,8 +216,8 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
         AnyScenario::Planar(_) => unreachable!(),
     };
     let sim = sc.simulation().unwrap();
-    assert!((sim.controller.rig().baseline() - 0.26).abs() < 1e-12);
-    let lp = sc.closed_loop(&sim);
+    assert!((sim.controller_model.rig().baseline() - 0.26).abs() < 1e-12);
+    let lp = sim.closed_loop();
     for start in &sim.starts {
         let r = lp.run(*start, &mut ()).unwrap();
         assert_eq!(r.outcome, Outcome::Converged, "from {:?}", start.point);
@@ -235,7 +234,7 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
         AnyScenario::Planar(_) => unreachable!(),
     };
     let sim = sc.simulation().unwrap();
-    let (truth, believed) = (sc.model.image_nf(), sim.controller.image_nf());
+    let (truth, believed) = (sc.model.image_nf(), sim.controller_model.image_nf());
     for i in 0..5 {
         let ((a, b, rho), (a2, b2, rho2)) = (truth.facet(i), believed.facet(i));
         assert_eq!(a, a2);
@@ -246,7 +245,7 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
     }
     let goal = fovservo::NavigationFunction::goal(truth);
     assert!((fovservo::NavigationFunction::goal(believed) - goal / 1.05).norm() < 1e-15);
-    let r = sc.closed_loop(&sim).run(sim.starts[0], &mut ()).unwrap();
+    let r = sim.closed_loop().run(sim.starts[0], &mut ()).unwrap();
     assert_eq!(r.outcome, Outcome::Converged);
     assert!(
         (r.last.y - goal).norm() <= sim.settings.goal_tolerance,
@@ -259,20 +258,20 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
 fn a_rectification_error_is_reported_and_a_row_tolerance_refuses_it() {
     let sc = stereo("stereo-sampled");
     let sim = sc.simulation().unwrap();
-    let lp = sc.closed_loop(&sim);
-    let cam = sim.camera.unwrap();
+    let lp = sim.closed_loop();
+    let cam = sim.camera.sampling.unwrap();
     // Camera 2's rows 3 px low, no noise: the rows disagree by exactly 3 px,
     // the fused row is 1.5 px low, and the loop still converges (2 px goal).
     let offset = StereoLoop {
-        camera: StereoCamera::model(
-            Some(&StereoCamera {
+        camera: CameraModel {
+            sampling: Some(Sampling {
                 noise_px: 0.0,
                 quantize: false,
-                row_offset_px: 3.0,
                 ..cam
             }),
-            sim.focal_scale,
-        ),
+            row_offset_px: 3.0,
+            ..sim.camera
+        },
         ..lp
     };
     let r = offset.run(sim.starts[0], &mut ()).unwrap();
@@ -280,16 +279,16 @@ fn a_rectification_error_is_reported_and_a_row_tolerance_refuses_it() {
     assert_eq!(r.outcome, Outcome::Converged);
     // With a 2 px tolerance every frame is refused: the point is held still.
     let strict = StereoLoop {
-        camera: StereoCamera::model(
-            Some(&StereoCamera {
+        camera: CameraModel {
+            sampling: Some(Sampling {
                 noise_px: 0.0,
                 quantize: false,
-                row_offset_px: 3.0,
-                row_tolerance_px: Some(2.0),
                 ..cam
             }),
-            sim.focal_scale,
-        ),
+            row_offset_px: 3.0,
+            row_tolerance_px: Some(2.0),
+            ..sim.camera
+        },
         ..lp
     };
     let mut settings = sim.settings;
@@ -323,7 +322,7 @@ fn the_point_mass_shield_keeps_a_sampled_stereo_point_mass_in_view() {
     };
     let sim = sc.simulation().unwrap();
     assert!(sim.shield.is_some(), "on by default for the NF law");
-    let lp = sc.closed_loop(&sim);
+    let lp = sim.closed_loop();
     let starts = Starts::new(
         &sc.model,
         StartSpec {
@@ -376,7 +375,7 @@ fn a_row_offset_is_what_camera_2_sees() {
         AnyScenario::Planar(_) => unreachable!(),
     };
     let sim = sc.simulation().unwrap();
-    let (truth, believed) = (sc.model.image_nf(), sim.controller.image_nf());
+    let (truth, believed) = (sc.model.image_nf(), sim.controller_model.image_nf());
     let shrink = 3.0 / 500.0;
     assert!((believed.facet(3).1 - (truth.facet(3).1 - shrink)).abs() < 1e-15);
     assert!((believed.facet(4).1 - (truth.facet(4).1 - shrink)).abs() < 1e-15);
@@ -384,7 +383,7 @@ fn a_row_offset_is_what_camera_2_sees() {
     let shield = sim.shield.unwrap();
     assert!(shield.coordinate_error(0).abs() < 1e-15);
     assert!((shield.coordinate_error(2) - 8.0 / 1000.0).abs() < 1e-15);
-    let lp = sc.closed_loop(&sim);
+    let lp = sim.closed_loop();
     let mut settings = sim.settings;
     settings.t_end = 10.0;
     let lp = StereoLoop { settings, ..lp };

@@ -358,7 +358,7 @@ impl CompareRig<3> for StereoCompare<'_> {
         self.sim.law.order()
     }
     fn sampled(&self) -> bool {
-        self.sim.camera.is_some()
+        self.sim.camera.sampling.is_some()
     }
     fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<3>>, CompareError> {
         fovservo_sim::compare::stereo_contenders(&self.sim, jacobian)
@@ -371,7 +371,7 @@ impl CompareRig<3> for StereoCompare<'_> {
         let lp = StereoLoop {
             law,
             shield,
-            ..self.scenario.closed_loop(&self.sim)
+            ..self.sim.closed_loop()
         };
         (lp, shield.is_some())
     }

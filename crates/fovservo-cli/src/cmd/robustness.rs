@@ -325,7 +325,7 @@ pub(crate) fn stereo_points(
         {
             let lp = StereoLoop {
                 law,
-                ..sc.closed_loop(&sim)
+                ..sim.closed_loop()
             };
             let (s, stopped) = sweep::summarize(
                 &lp,

@@ -534,7 +534,7 @@ pub fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    let lp = sc.closed_loop(&sim);
+    let lp = sim.closed_loop();
     let law = sim.law.name().to_string();
     let name = sc.name();
     let dir = args

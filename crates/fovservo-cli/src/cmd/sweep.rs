@@ -466,7 +466,7 @@ pub fn run(args: Args) -> ExitCode {
                 Ok(s) => s,
                 Err(e) => return fail(e, EXIT_INVALID),
             };
-            let lp = sc.closed_loop(&sim);
+            let lp = sim.closed_loop();
             let job = Job {
                 args: &args,
                 shard,

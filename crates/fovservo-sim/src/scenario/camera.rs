@@ -11,7 +11,6 @@ use super::model::Model;
 use super::values::{err, non_negative, positive, relative_error, short, unused};
 use super::ScenarioError;
 use crate::closed_loop::{CameraModel, Sampling};
-use crate::stereo::closed_loop::StereoCamera;
 
 /// Pixel intrinsics from `[camera]`, if given.
 pub(crate) fn intrinsics(c: Option<&CameraModelSection>) -> Result<Option<Intrinsics>, ScenarioError> {
@@ -260,14 +259,14 @@ fn pixel_error(noise_px: f64, quantize: bool) -> f64 {
 /// when its rows differ by at most the tolerance, and then each camera's row
 /// is within half of it (and its noise) of the fused row, so the error box
 /// holds both cameras' rows.
-pub(crate) fn stereo_error_bounds(camera: Option<&StereoCamera>, focal_scale: f64) -> (f64, f64) {
-    let Some((cam, focal)) = camera.and_then(|c| c.pixels.map(|(f, _)| (c, f * focal_scale))) else {
-        return (0.0, 0.0);
+pub(crate) fn stereo_error_bounds(camera: &CameraModel) -> (f64, f64) {
+    let columns = measurement_error_bound(camera);
+    let Some(k) = camera.intrinsics.filter(|_| camera.sampling.is_some()) else {
+        return (columns, columns);
     };
-    let columns = pixel_error(cam.noise_px, cam.quantize) / focal;
     (
         columns,
-        columns + cam.row_tolerance_px.unwrap_or(0.0) / (2.0 * focal),
+        columns + camera.row_tolerance_px.unwrap_or(0.0) / (2.0 * (k.focal * camera.focal_scale)),
     )
 }
 
@@ -325,10 +324,14 @@ pub(crate) fn stereo_calibrated(
     Ok((controller, focal_scale))
 }
 
-/// The sampled camera of a stereo scenario: `[camera]` with rate, latency,
-/// noise and quantize; pixels come from `rig.intrinsics`.
-pub(crate) fn stereo_camera(file: &ScenarioFile) -> Result<Option<StereoCamera>, ScenarioError> {
-    let Some(c) = &file.camera else { return Ok(None) };
+/// The camera of a stereo scenario: `[camera]` with rate, latency, noise
+/// and quantize (none: continuous and exact); pixels come from
+/// `rig.intrinsics`, both cameras alike. The focal scale is the true one
+/// (1); the calibration sets the believed one.
+pub(crate) fn stereo_camera(file: &ScenarioFile) -> Result<CameraModel, ScenarioError> {
+    let Some(c) = &file.camera else {
+        return Ok(CameraModel::default());
+    };
     unused(
         "camera.intrinsics",
         c.intrinsics.is_some(),
@@ -346,7 +349,7 @@ pub(crate) fn stereo_camera(file: &ScenarioFile) -> Result<Option<StereoCamera>,
                 return Err(err(k, "needs a sampled camera: set camera.rate [Hz]"));
             }
         }
-        return Ok(None);
+        return Ok(CameraModel::default());
     };
     let rate = positive("camera.rate", rate)?;
     let noise = non_negative("camera.noise", c.noise.unwrap_or(0.0))?;
@@ -388,13 +391,22 @@ pub(crate) fn stereo_camera(file: &ScenarioFile) -> Result<Option<StereoCamera>,
             ));
         }
     }
-    Ok(Some(StereoCamera {
-        rate,
-        latency: c.latency.unwrap_or(0) as usize,
-        noise_px: noise,
-        quantize,
-        pixels,
+    let axis = |focal: f64, principal: f64| Intrinsics {
+        focal,
+        principal,
+        width: 2.0 * principal,
+    };
+    Ok(CameraModel {
+        sampling: Some(Sampling {
+            rate,
+            latency: c.latency.unwrap_or(0) as usize,
+            noise_px: noise,
+            quantize,
+        }),
+        intrinsics: pixels.map(|(f, [cx, _])| axis(f, cx)),
+        rows: pixels.map(|(f, [_, cy])| axis(f, cy)),
+        focal_scale: 1.0,
         row_offset_px: row_offset,
         row_tolerance_px: row_tolerance,
-    }))
+    })
 }

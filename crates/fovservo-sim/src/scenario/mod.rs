@@ -31,7 +31,7 @@ pub use file::{
     StereoPoseSection,
 };
 pub use model::{ChainModel, Model};
-pub use simulation::{AnyLoop, Simulation, StereoSimulation};
+pub use simulation::{AnyLoop, Simulation, StereoLoop, StereoSimulation};
 pub use values::short;
 
 use std::fmt;

@@ -1,7 +1,7 @@
 //! A validated simulation, per rig: the sections built in order into
 //! everything a run needs, and the closed loop.
 
-use fovservo::stereo::StereoPullback;
+use fovservo::stereo::{PrismNf, StereoPullback, StereoRig};
 use fovservo::{Rig, Vec2};
 
 use super::camera::{
@@ -18,28 +18,37 @@ use super::values::err;
 use super::{Model, ScenarioError};
 use crate::closed_loop::{CameraModel, ClosedLoop, Law, Settings, Start};
 use crate::plant::{Plant, StereoPlant};
-use crate::stereo::closed_loop::{StereoCamera, StereoLoop};
 
-/// A validated simulation: everything a run needs.
+/// A validated simulation of either rig: everything a run needs. `M` is the
+/// validated geometry and NF ([`Model`] for the planar rigs,
+/// [`StereoPullback`] for the stereo pair), `P` the plant, `N` the image
+/// dimension; [`Simulation`] alone is the planar one, [`StereoSimulation`]
+/// the stereo one.
 #[derive(Debug, Clone)]
-pub struct Simulation {
+pub struct Simulation<M = Model, P = Plant, const N: usize = 2> {
     /// The true geometry and NF.
-    pub model: Model,
+    pub model: M,
     /// The controller's (calibrated) geometry with the same NF.
-    pub controller_model: Model,
+    pub controller_model: M,
     /// The plant.
-    pub plant: Plant,
+    pub plant: P,
     /// The law.
-    pub law: Law,
+    pub law: Law<N>,
     /// The camera.
     pub camera: CameraModel,
     /// Settings.
     pub settings: Settings,
     /// The starts.
-    pub starts: Vec<Start>,
+    pub starts: Vec<Start<N>>,
     /// The sampled-data shield, when on.
     pub shield: Option<fovservo::control::Shield>,
 }
+
+/// A validated stereo simulation.
+pub type StereoSimulation = Simulation<StereoPullback, StereoPlant, 3>;
+
+/// The closed loop of a stereo simulation.
+pub type StereoLoop = ClosedLoop<PrismNf, StereoRig, StereoPlant, 3>;
 
 /// A closed loop for either NF kind.
 #[derive(Debug, Clone, Copy)]
@@ -188,30 +197,9 @@ pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, S
     })
 }
 
-/// A validated stereo simulation.
-#[derive(Debug, Clone)]
-pub struct StereoSimulation {
-    /// The plant.
-    pub plant: StereoPlant,
-    /// The law.
-    pub law: Law<3>,
-    /// Settings.
-    pub settings: Settings,
-    /// The starts.
-    pub starts: Vec<Start<3>>,
-    /// The sampled camera (`None`: continuous and exact).
-    pub camera: Option<StereoCamera>,
-    /// The sampled-data shield.
-    pub shield: Option<fovservo::control::Shield>,
-    /// The rig the controller believes (calibration errors).
-    pub controller: StereoPullback,
-    /// Believed focal length over the true one.
-    pub focal_scale: f64,
-}
-
 /// Builds the simulation part of a stereo scenario.
 pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<StereoSimulation, ScenarioError> {
-    let camera = stereo_camera(file)?;
+    let mut camera = stereo_camera(file)?;
     let c = file.controller.as_ref().ok_or_else(|| {
         err(
             "controller",
@@ -221,30 +209,31 @@ pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<Stereo
     let plant = stereo_plant(file, c.order)?;
     // The law from what the controller believes (goal, tuning at the goal).
     let (controller, focal_scale) = stereo_calibrated(file, phi)?;
+    camera.focal_scale = focal_scale;
     let law = stereo_law(c, &controller, &plant)?;
     let settings = build_settings(file)?;
-    if let Some(cam) = &camera {
-        check_camera_timing(cam.rate, cam.latency, settings.t_end)?;
+    if let Some(s) = camera.sampling {
+        check_camera_timing(s.rate, s.latency, settings.t_end)?;
     }
     let starts = stereo_starts(file, phi, &plant, &law)?;
-    if let (StereoPlant::PointMass { mass, .. }, Some(cam)) = (plant, camera.as_ref()) {
+    if let (StereoPlant::PointMass { mass, .. }, Some(s)) = (plant, camera.sampling) {
         let damping = match law {
             Law::NfSecond(l) => Some(l.damping()),
             Law::ClassicalForce { damping, .. } => Some(damping),
             _ => None,
         };
         if let Some(b) = damping {
-            check_held_damping(&b, mass, cam.rate)?;
+            check_held_damping(&b, mass, s.rate)?;
         }
     }
     // ε = (3σ + ½ if rounded)/f' per image coordinate (f' believed), the
     // fused row's with half the accepted row disagreement besides.
-    let (error, row_error) = stereo_error_bounds(camera.as_ref(), focal_scale);
+    let (error, row_error) = stereo_error_bounds(&camera);
     let shield = build_shield(
         c,
         &law,
         matches!(plant, StereoPlant::PointMass { .. }),
-        camera.as_ref().map(|cam| cam.rate),
+        camera.sampling.map(|s| s.rate),
         error,
         &STEREO,
     )?
@@ -256,29 +245,34 @@ pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<Stereo
             format!("gives a row error bound the shield refuses: {e}"),
         )
     })?;
-    Ok(StereoSimulation {
-        controller,
-        focal_scale,
+    Ok(Simulation {
+        model: *phi,
+        controller_model: controller,
         plant,
         law,
+        camera,
         settings,
         starts,
-        camera,
         shield,
     })
 }
 
-impl super::StereoScenario {
-    /// The closed loop of a simulation of this scenario.
-    pub fn closed_loop(&self, sim: &StereoSimulation) -> StereoLoop {
-        StereoLoop {
+impl StereoSimulation {
+    /// The goal image y*.
+    pub fn goal_image(&self) -> fovservo::stereo::Vec3 {
+        fovservo::NavigationFunction::goal(self.model.image_nf())
+    }
+
+    /// The closed loop.
+    pub fn closed_loop(&self) -> StereoLoop {
+        ClosedLoop {
             truth: self.model,
-            plant: sim.plant,
-            law: sim.law,
-            settings: sim.settings,
-            camera: StereoCamera::model(sim.camera.as_ref(), sim.focal_scale),
-            shield: sim.shield,
-            controller: sim.controller,
+            controller: self.controller_model,
+            plant: self.plant,
+            law: self.law,
+            camera: self.camera,
+            settings: self.settings,
+            shield: self.shield,
         }
     }
 }
