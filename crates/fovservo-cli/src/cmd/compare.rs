@@ -5,23 +5,18 @@
 
 use std::fmt::Write as _;
 use std::io::{self, IsTerminal};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use fovservo::{CameraMap, ClassicalJacobian};
-use fovservo_sim::closed_loop::{DenseTrace, Law, Outcome, RunError, RunResult, Start};
-use fovservo_sim::compare::{contenders, shield_for, with_law, CompareError, Contender};
-use fovservo_sim::scenario::ScenarioFile;
-use fovservo_sim::scenario::StereoSimulation;
-use fovservo_sim::stereo::{StereoLoop, StereoScenario};
-use fovservo_sim::sweep::{self, Starts, Summary, SweepLoop, SweepSpace};
-use fovservo_sim::{AnyLoop, AnyScenario, Scenario, Simulation};
+use fovservo::ClassicalJacobian;
+use fovservo_sim::closed_loop::Outcome;
+use fovservo_sim::sweep::{self, Starts, Summary};
+use fovservo_sim::AnyScenario;
 use serde_json::{json, Value};
 
-use crate::cmd::simulate::{draw, draw_stereo, run_color};
+pub use crate::cmd::rig::{start_margin, CompareRig, PlanarCompare, StereoCompare};
 use crate::cmd::sweep::{summary_json, StartArgs};
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
-use crate::plot::stereo::StereoTrajectory;
 use crate::report::Run;
 
 /// Arguments of `fovservo compare`.
@@ -228,172 +223,11 @@ impl Tally {
     }
 }
 
-/// The smallest FOV margin of a row's start image on `rig`.
-pub fn start_margin<C: CameraMap<N>, const N: usize>(rig: &C, row: &sweep::Row<N>) -> f64 {
-    rig.image_margins(row.image)
-        .iter()
-        .copied()
-        .fold(f64::INFINITY, f64::min)
-}
-
 fn failed_solves_cell(v: &Value) -> String {
     let f = &v["failed_solves"];
     match (f["count"].as_u64(), f["starts"].as_u64()) {
         (Some(c), Some(s)) => format!("{c} ({s} starts)"),
         _ => "–".into(),
-    }
-}
-
-/// What `compare` needs of a scenario, on either rig (`N`: 2 planar, 3
-/// the stereo pair): one body ([`compare`]) serves both.
-pub trait CompareRig<const N: usize> {
-    /// Where the starts are drawn.
-    type Space: SweepSpace<N> + Sync;
-    /// A contender's closed loop.
-    type Loop: SweepLoop<N>;
-    /// The scenario file as parsed.
-    fn file(&self) -> &ScenarioFile;
-    /// The plant's order (1 kinematic, 2 a mass).
-    fn order(&self) -> u8;
-    /// Whether the camera is sampled.
-    fn sampled(&self) -> bool;
-    /// The contenders, tuned to the scenario's NF law.
-    ///
-    /// # Errors
-    /// As [`fovservo_sim::compare::contenders`].
-    fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<N>>, CompareError>;
-    /// The safe set the starts are drawn from.
-    fn space(&self) -> &Self::Space;
-    /// The closed loop of `law`, and whether it runs with the shield
-    /// ([`fovservo_sim::compare::shield_for`]).
-    fn with_law(&self, law: Law<N>, shield_classical: bool) -> (Self::Loop, bool);
-    /// The smallest FOV margin of a row's start on the true rig.
-    fn start_margin(&self, row: &sweep::Row<N>) -> Option<f64>;
-    /// Runs one start of `lp` with a dense trace.
-    ///
-    /// # Errors
-    /// As the closed loop's run.
-    fn traced(&self, lp: &Self::Loop, start: Start<N>) -> Result<(RunResult<N>, DenseTrace<N>), RunError>;
-    /// The overlay plots of `runs`; `nf` is the NF contender's law.
-    ///
-    /// # Errors
-    /// A message when a plot cannot be written.
-    fn draw(
-        &self,
-        dir: &Path,
-        nf: Law<N>,
-        shield_classical: bool,
-        runs: &[Run<N>],
-    ) -> Result<Vec<PathBuf>, String>;
-}
-
-/// A planar scenario with its simulation.
-pub struct PlanarCompare<'a> {
-    /// The scenario.
-    pub scenario: &'a Scenario,
-    /// Its simulation.
-    pub sim: Simulation,
-}
-
-impl CompareRig<2> for PlanarCompare<'_> {
-    type Space = fovservo_sim::Model;
-    type Loop = AnyLoop;
-    fn file(&self) -> &ScenarioFile {
-        &self.scenario.file
-    }
-    fn order(&self) -> u8 {
-        self.sim.plant.order()
-    }
-    fn sampled(&self) -> bool {
-        self.sim.camera.sampling.is_some()
-    }
-    fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<2>>, CompareError> {
-        contenders(&self.sim, jacobian)
-    }
-    fn space(&self) -> &fovservo_sim::Model {
-        &self.sim.model
-    }
-    fn with_law(&self, law: Law<2>, shield_classical: bool) -> (AnyLoop, bool) {
-        let csim = with_law(&self.sim, law, shield_classical);
-        (csim.closed_loop(), csim.shield.is_some())
-    }
-    fn start_margin(&self, row: &sweep::Row<2>) -> Option<f64> {
-        self.sim.model.rig().map(|r| start_margin(r, row))
-    }
-    fn traced(&self, lp: &AnyLoop, start: Start<2>) -> Result<(RunResult<2>, DenseTrace<2>), RunError> {
-        let mut trace = DenseTrace::default();
-        lp.run(start, &mut trace).map(|r| (r, trace))
-    }
-    fn draw(
-        &self,
-        dir: &Path,
-        nf: Law<2>,
-        shield_classical: bool,
-        runs: &[Run<2>],
-    ) -> Result<Vec<PathBuf>, String> {
-        draw(
-            dir,
-            self.scenario,
-            &with_law(&self.sim, nf, shield_classical),
-            runs,
-        )
-    }
-}
-
-/// A stereo scenario with its simulation.
-pub struct StereoCompare<'a> {
-    /// The scenario.
-    pub scenario: &'a StereoScenario,
-    /// Its simulation.
-    pub sim: StereoSimulation,
-}
-
-impl CompareRig<3> for StereoCompare<'_> {
-    type Space = fovservo::stereo::StereoPullback;
-    type Loop = StereoLoop;
-    fn file(&self) -> &ScenarioFile {
-        &self.scenario.file
-    }
-    fn order(&self) -> u8 {
-        self.sim.law.order()
-    }
-    fn sampled(&self) -> bool {
-        self.sim.camera.sampling.is_some()
-    }
-    fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<3>>, CompareError> {
-        fovservo_sim::compare::stereo_contenders(&self.sim, jacobian)
-    }
-    fn space(&self) -> &fovservo::stereo::StereoPullback {
-        &self.scenario.model
-    }
-    fn with_law(&self, law: Law<3>, shield_classical: bool) -> (StereoLoop, bool) {
-        let shield = shield_for(&law, self.sim.shield, shield_classical);
-        let lp = StereoLoop {
-            law,
-            shield,
-            ..self.sim.closed_loop()
-        };
-        (lp, shield.is_some())
-    }
-    fn start_margin(&self, row: &sweep::Row<3>) -> Option<f64> {
-        Some(start_margin(self.scenario.model.rig(), row))
-    }
-    fn traced(&self, lp: &StereoLoop, start: Start<3>) -> Result<(RunResult<3>, DenseTrace<3>), RunError> {
-        let mut trace = DenseTrace::default();
-        lp.run(start, &mut trace).map(|r| (r, trace))
-    }
-    fn draw(&self, dir: &Path, nf: Law<3>, _: bool, runs: &[Run<3>]) -> Result<Vec<PathBuf>, String> {
-        let names: Vec<&str> = runs.iter().map(|r| r.controller.as_str()).collect();
-        let trajectories: Vec<StereoTrajectory> = runs
-            .iter()
-            .map(|r| StereoTrajectory {
-                label: r.controller.clone(),
-                color: run_color(&names, &r.controller),
-                samples: &r.trace,
-                outcome: r.result.outcome,
-            })
-            .collect();
-        draw_stereo(dir, self.scenario, &nf, &trajectories)
     }
 }
 

@@ -7,6 +7,7 @@ pub mod eval;
 pub mod figure;
 pub mod merge;
 pub mod panda;
+pub mod rig;
 pub mod robustness;
 pub mod scenarios;
 pub mod simulate;

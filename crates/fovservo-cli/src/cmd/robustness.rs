@@ -13,15 +13,14 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use fovservo::ClassicalJacobian;
-use fovservo_sim::compare::{contenders, with_law};
 use fovservo_sim::sweep::{self, Space, StartSpec, Starts, Summary};
 use fovservo_sim::AnyScenario;
 use serde_json::json;
 
-use crate::cmd::simulate::{load_any, load_with_overrides};
+use crate::cmd::rig::{CompareRig, PlanarCompare, StereoCompare};
+use crate::cmd::simulate::load_any;
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 use crate::plot;
-use fovservo_sim::stereo::StereoLoop;
 
 /// Arguments of `fovservo robustness`.
 #[derive(clap::Args)]
@@ -101,47 +100,94 @@ pub fn error_key(error: &str, size: f64) -> String {
     }
 }
 
-/// The planar study: both laws' sweeps at every error size.
-fn planar_points(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (String, u8)> {
+/// The study: both laws' sweeps at every error size, on either rig.
+fn study(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (String, u8)> {
     let mut points = Vec::new();
     for &size in &args.sizes {
         let mut sets = args.set.clone();
         sets.push(error_key(&args.error, size));
-        let scenario = load_with_overrides(&args.scenario, &sets).map_err(|e| {
+        let bad = |e: String| {
             (
                 format!("error size {}: {e}", fovservo_sim::scenario::short(size)),
                 EXIT_INVALID,
             )
-        })?;
-        let sim = scenario.simulation().map_err(|e| {
-            (
-                format!("error size {}: {e}", fovservo_sim::scenario::short(size)),
-                EXIT_INVALID,
-            )
-        })?;
-        let list = contenders(&sim, ClassicalJacobian::Current).map_err(|e| (e.to_string(), 1))?;
-        let starts = Starts::new(
-            &sim.model,
-            StartSpec {
-                layout,
-                space: Space::Task,
-                seed: args.seed,
-                max_speed: 0.0,
-            },
-        );
-        let stop = crate::cmd::sweep::stop_on_interrupt();
-        for c in list.iter().filter(|c| in_robustness(c.law.name())) {
-            let csim = with_law(&sim, c.law, false);
-            let lp = csim.closed_loop();
-            let (s, stopped) =
-                sweep::summarize(&lp, &starts, 0..starts.count(), stop).map_err(|e| (e.to_string(), 1))?;
-            if stopped {
-                return Ok(points);
+        };
+        let stopped = match load_any(&args.scenario, &sets).map_err(bad)? {
+            AnyScenario::Planar(scenario) => {
+                let sim = scenario.simulation().map_err(|e| bad(e.to_string()))?;
+                at_size(
+                    &PlanarCompare {
+                        scenario: &scenario,
+                        sim,
+                    },
+                    args,
+                    layout,
+                    size,
+                    &mut points,
+                )?
             }
-            points.push(Point::of(c.law.name(), size, &s));
+            AnyScenario::Stereo(scenario) => {
+                let sim = scenario.simulation().map_err(|e| bad(e.to_string()))?;
+                at_size(
+                    &StereoCompare {
+                        scenario: &scenario,
+                        sim,
+                    },
+                    args,
+                    layout,
+                    size,
+                    &mut points,
+                )?
+            }
+        };
+        if stopped {
+            break;
         }
     }
     Ok(points)
+}
+
+/// The sweeps of every law at one error size, appended to `points`;
+/// whether an interrupt stopped them (the shield as
+/// [`CompareRig::ROBUSTNESS_SHIELDS_EVERY_LAW`] says).
+fn at_size<R: CompareRig<N>, const N: usize>(
+    rig: &R,
+    args: &Args,
+    layout: sweep::Layout,
+    size: f64,
+    points: &mut Vec<Point>,
+) -> Result<bool, (String, u8)> {
+    let list = rig
+        .contenders(ClassicalJacobian::Current)
+        .map_err(|e| (e.to_string(), 1))?;
+    let starts = Starts::new(
+        rig.space(),
+        StartSpec {
+            layout,
+            space: Space::Task,
+            seed: args.seed,
+            max_speed: 0.0,
+        },
+    );
+    let stop = crate::cmd::sweep::stop_on_interrupt();
+    for law in list
+        .into_iter()
+        .map(|c| c.law)
+        .filter(|l| in_robustness(l.name()))
+    {
+        let lp = if R::ROBUSTNESS_SHIELDS_EVERY_LAW {
+            rig.loop_with(law, rig.shield())
+        } else {
+            rig.with_law(law, false).0
+        };
+        let (s, stopped) =
+            sweep::summarize(&lp, &starts, 0..starts.count(), stop).map_err(|e| (e.to_string(), 1))?;
+        if stopped {
+            return Ok(true);
+        }
+        points.push(Point::of(law.name(), size, &s));
+    }
+    Ok(false)
 }
 
 /// Whether `robustness` sweeps a contender of `compare`: every one but the
@@ -173,12 +219,13 @@ pub fn run(args: Args) -> ExitCode {
         Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
-    let points = if stereo {
-        stereo_points(&args, layout)
-    } else {
-        planar_points(&args, layout)
-    };
-    let points = match points {
+    if stereo && args.error == "rotation" {
+        return fail(
+            "--error rotation is camera 2's planar orientation; a stereo pair takes baseline or focal",
+            EXIT_INVALID,
+        );
+    }
+    let points = match study(&args, layout) {
         Ok(p) => p,
         Err((e, code)) => return fail(e, code),
     };
@@ -276,69 +323,4 @@ pub fn run(args: Args) -> ExitCode {
             ExitCode::SUCCESS
         },
     )
-}
-
-/// The stereo robustness study: both laws' sweeps at every calibration
-/// error size (`baseline` or `focal`).
-///
-/// # Errors
-/// A message and exit code.
-pub(crate) fn stereo_points(
-    args: &Args,
-    layout: fovservo_sim::sweep::Layout,
-) -> Result<Vec<crate::cmd::robustness::Point>, (String, u8)> {
-    if args.error == "rotation" {
-        return Err((
-            "--error rotation is camera 2's planar orientation; a stereo pair takes baseline or focal".into(),
-            EXIT_INVALID,
-        ));
-    }
-    let mut points = Vec::new();
-    for &size in &args.sizes {
-        let mut sets = args.set.clone();
-        sets.push(error_key(&args.error, size));
-        let bad = |e: String| {
-            (
-                format!("error size {}: {e}", fovservo_sim::scenario::short(size)),
-                EXIT_INVALID,
-            )
-        };
-        let sc = match load_any(&args.scenario, &sets).map_err(bad)? {
-            fovservo_sim::AnyScenario::Stereo(s) => s,
-            fovservo_sim::AnyScenario::Planar(_) => return Err(bad("not a stereo scenario".into())),
-        };
-        let sim = sc.simulation().map_err(|e| bad(e.to_string()))?;
-        let starts = Starts::new(
-            &sc.model,
-            fovservo_sim::sweep::StartSpec {
-                layout,
-                space: fovservo_sim::sweep::Space::Task,
-                seed: args.seed,
-                max_speed: 0.0,
-            },
-        );
-        for law in fovservo_sim::compare::stereo_contenders(&sim, fovservo::ClassicalJacobian::Current)
-            .map_err(|e| (e.to_string(), 1))?
-            .into_iter()
-            .map(|c| c.law)
-            .filter(|l| in_robustness(l.name()))
-        {
-            let lp = StereoLoop {
-                law,
-                ..sim.closed_loop()
-            };
-            let (s, stopped) = sweep::summarize(
-                &lp,
-                &starts,
-                0..starts.count(),
-                crate::cmd::sweep::stop_on_interrupt(),
-            )
-            .map_err(|e| (e.to_string(), 1))?;
-            if stopped {
-                return Ok(points);
-            }
-            points.push(Point::of(law.name(), size, &s));
-        }
-    }
-    Ok(points)
 }

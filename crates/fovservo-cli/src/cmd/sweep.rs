@@ -12,14 +12,13 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use fovservo_sim::scenario::ScenarioFile;
-use fovservo_sim::stereo::{StereoLoop, StereoSample, StereoScenario};
 use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary, SweepLoop, SweepSpace};
-use fovservo_sim::{AnyScenario, Scenario};
+use fovservo_sim::AnyScenario;
 use serde_json::{json, Value};
 
+pub use crate::cmd::rig::plots;
+use crate::cmd::rig::{CompareRig, PlanarCompare, StereoCompare};
 use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
-use crate::plot::basin::{self, ColorBy};
-use crate::plot::stereo::StereoTrajectory;
 
 /// Rows kept for the basin plots at most.
 pub const PLOT_ROWS: usize = 20_000;
@@ -295,40 +294,6 @@ pub fn summary_json<R: WorstJson>(s: &Summary<R>, meta: &Value) -> Value {
     })
 }
 
-/// The basin maps of a set of rows.
-pub fn plots(dir: &Path, scenario: &Scenario, rows: &[Row], name: &str) -> Result<Vec<PathBuf>, String> {
-    let e = |e: Box<dyn std::error::Error>| format!("plotting: {e}");
-    let mut out = Vec::new();
-    let n = rows.len();
-    for (image, space) in [(false, "task"), (true, "image")] {
-        out.extend(
-            basin::basin(
-                dir,
-                &format!("basin_{space}"),
-                &scenario.model,
-                rows,
-                image,
-                ColorBy::Outcome,
-                &format!("{name}: outcome of {n} starts ({space} space)"),
-            )
-            .map_err(e)?,
-        );
-        out.extend(
-            basin::basin(
-                dir,
-                &format!("basin_time_{space}"),
-                &scenario.model,
-                rows,
-                image,
-                ColorBy::Time,
-                &format!("{name}: time to converge ({space} space)"),
-            )
-            .map_err(e)?,
-        );
-    }
-    Ok(out)
-}
-
 /// Prints the short report of a summary.
 pub fn report(summary: &Value, written: &[PathBuf]) -> String {
     let mut s = String::new();
@@ -435,97 +400,50 @@ pub fn run(args: Args) -> ExitCode {
         Err(e) => return fail(e, EXIT_INVALID),
     };
     match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
-        Ok(AnyScenario::Planar(sc)) => {
-            let sim = match sc.simulation() {
-                Ok(s) => s,
-                Err(e) => return fail(e, EXIT_INVALID),
-            };
-            let spec = match args.start.spec(sim.law.order()) {
-                Ok(s) => s,
-                Err(e) => return fail(e, EXIT_INVALID),
-            };
-            let job = Job {
-                args: &args,
+        Ok(AnyScenario::Planar(scenario)) => match scenario.simulation() {
+            Ok(sim) => sweep_rig(
+                &args,
                 shard,
-                name: sc.name(),
-                file: &sc.file,
-                law: sim.law.name(),
-            };
-            job.run(
-                &sim.closed_loop(),
-                &Starts::new(&sim.model, spec),
-                |dir, kept, _| plots(dir, &sc, kept, &job.name),
-            )
-        }
-        Ok(AnyScenario::Stereo(sc)) => {
-            let sim = match sc.simulation() {
-                Ok(s) => s,
-                Err(e) => return fail(e, EXIT_INVALID),
-            };
-            let spec = match args.start.spec(sim.law.order()) {
-                Ok(s) => s,
-                Err(e) => return fail(e, EXIT_INVALID),
-            };
-            let lp = sim.closed_loop();
-            let job = Job {
-                args: &args,
+                &PlanarCompare {
+                    scenario: &scenario,
+                    sim,
+                },
+            ),
+            Err(e) => fail(e, EXIT_INVALID),
+        },
+        Ok(AnyScenario::Stereo(scenario)) => match scenario.simulation() {
+            Ok(sim) => sweep_rig(
+                &args,
                 shard,
-                name: sc.name(),
-                file: &sc.file,
-                law: sim.law.name(),
-            };
-            job.run(&lp, &Starts::new(&sc.model, spec), |dir, kept, total| {
-                stereo_plots(dir, &sc, &lp, kept, total)
-            })
-        }
+                &StereoCompare {
+                    scenario: &scenario,
+                    sim,
+                },
+            ),
+            Err(e) => fail(e, EXIT_INVALID),
+        },
         Err(e) => fail(e, EXIT_INVALID),
     }
 }
 
-/// The trajectories of the first 300 plotted starts in both views and both
-/// images, and the basin maps of the kept rows (a stereo sweep).
-fn stereo_plots(
-    dir: &Path,
-    sc: &StereoScenario,
-    lp: &StereoLoop,
-    kept: &[Row<3>],
-    total: u64,
-) -> Result<Vec<PathBuf>, String> {
-    let traces: Vec<(Vec<StereoSample>, fovservo_sim::Outcome)> = kept
-        .iter()
-        .take(300)
-        .filter_map(|r| {
-            let mut t = Vec::new();
-            lp.run(r.start, &mut t).ok().map(|run| (t, run.outcome))
-        })
-        .collect();
-    let law = lp.law.name();
-    let trajectories: Vec<StereoTrajectory> = traces
-        .iter()
-        .map(|(t, o)| StereoTrajectory {
-            label: if traces.len() as u64 == total {
-                format!("{law} (all {total} starts)")
-            } else {
-                format!("{law} (the first {} of the sweep's {total} starts)", traces.len())
-            },
-            color: crate::plot::color_for(law, 0),
-            samples: t,
-            outcome: *o,
-        })
-        .collect();
-    let name = sc.name();
-    let e = |e: Box<dyn std::error::Error>| format!("plotting: {e}");
-    let mut written = crate::plot::stereo::stereo_plots_px(
-        dir,
-        "sweep",
-        &name,
-        &sc.model,
-        &trajectories,
-        crate::plot::stereo::pixel_axes(&sc.file),
-    )
-    .map_err(e)?;
-    written.extend(crate::plot::stereo::stereo_basins(dir, &name, &sc.model, kept).map_err(e)?);
-    Ok(written)
+/// The sweep of a scenario's own law (behind its shield) on either rig.
+fn sweep_rig<R: CompareRig<N>, const N: usize>(args: &Args, shard: (usize, usize), rig: &R) -> ExitCode {
+    let law = rig.law();
+    let spec = match args.start.spec(law.order()) {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let lp = rig.loop_with(law, rig.shield());
+    let job = Job {
+        args,
+        shard,
+        name: rig.name(),
+        file: rig.file(),
+        law: law.name(),
+    };
+    job.run(&lp, &Starts::new(rig.space(), spec), |dir, kept, total| {
+        rig.sweep_plots(dir, &lp, kept, total)
+    })
 }
 
 /// One sweep as the command runs it: its arguments, shard and scenario.
