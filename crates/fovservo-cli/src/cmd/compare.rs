@@ -11,10 +11,10 @@ use std::process::ExitCode;
 use fovservo::ClassicalJacobian;
 use fovservo_sim::closed_loop::Outcome;
 use fovservo_sim::sweep::{self, Starts, Summary};
-use fovservo_sim::AnyScenario;
 use serde_json::{json, Value};
 
 pub use crate::cmd::rig::{start_margin, CompareRig, PlanarCompare, StereoCompare};
+use crate::cmd::rig::{with_rig, RigJob};
 use crate::cmd::sweep::{summary_json, StartArgs};
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 use crate::report::Run;
@@ -396,27 +396,16 @@ pub fn run(args: Args) -> ExitCode {
     if crate::cmd::panda::is_preset(&args.scenario) && !std::path::Path::new(&args.scenario).exists() {
         return crate::cmd::panda::run_compare(&args);
     }
-    match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
-        Ok(AnyScenario::Planar(scenario)) => match scenario.simulation() {
-            Ok(sim) => compare(
-                &PlanarCompare {
-                    scenario: &scenario,
-                    sim,
-                },
-                &args,
-            ),
-            Err(e) => fail(e, EXIT_INVALID),
-        },
-        Ok(AnyScenario::Stereo(scenario)) => match scenario.simulation() {
-            Ok(sim) => compare(
-                &StereoCompare {
-                    scenario: &scenario,
-                    sim,
-                },
-                &args,
-            ),
-            Err(e) => fail(e, EXIT_INVALID),
-        },
+    struct Job<'a>(&'a Args);
+    impl RigJob for Job<'_> {
+        type Out = ExitCode;
+        fn run<R: CompareRig<N>, const N: usize>(self, rig: &R) -> ExitCode {
+            compare(rig, self.0)
+        }
+    }
+    match crate::cmd::simulate::load_any(&args.scenario, &args.set).map(|s| with_rig(&s, Job(&args))) {
+        Ok(Ok(code)) => code,
+        Ok(Err(e)) => fail(e, EXIT_INVALID),
         Err(e) => fail(e, EXIT_INVALID),
     }
 }

@@ -12,7 +12,7 @@ use fovservo_sim::compare::{contenders, shield_for, with_law, CompareError, Cont
 use fovservo_sim::scenario::{ScenarioFile, StereoSimulation};
 use fovservo_sim::stereo::{StereoLoop, StereoSample, StereoScenario};
 use fovservo_sim::sweep::{self, Row, SweepLoop, SweepSpace};
-use fovservo_sim::{AnyLoop, Scenario, Simulation};
+use fovservo_sim::{AnyLoop, AnyScenario, Scenario, ScenarioError, Simulation};
 
 use crate::cmd::simulate::{draw, draw_stereo, run_color};
 use crate::plot::basin::{self, ColorBy};
@@ -25,6 +25,32 @@ pub fn start_margin<C: CameraMap<N>, const N: usize>(rig: &C, row: &sweep::Row<N
         .iter()
         .copied()
         .fold(f64::INFINITY, f64::min)
+}
+
+/// A job on a scenario of either rig, which [`with_rig`] hands the rig:
+/// the one place that turns `[rig] kind` into a type.
+pub trait RigJob {
+    /// What the job gives.
+    type Out;
+    /// Runs the job on `rig`.
+    fn run<R: CompareRig<N>, const N: usize>(self, rig: &R) -> Self::Out;
+}
+
+/// Validates the simulation of `scenario` and runs `job` on its rig.
+///
+/// # Errors
+/// The simulation's [`ScenarioError`].
+pub fn with_rig<J: RigJob>(scenario: &AnyScenario, job: J) -> Result<J::Out, ScenarioError> {
+    Ok(match scenario {
+        AnyScenario::Planar(scenario) => job.run(&PlanarCompare {
+            scenario,
+            sim: scenario.simulation()?,
+        }),
+        AnyScenario::Stereo(scenario) => job.run(&StereoCompare {
+            scenario,
+            sim: scenario.simulation()?,
+        }),
+    })
 }
 
 /// What the commands need of a scenario, on either rig (`N`: 2 planar, 3

@@ -17,7 +17,7 @@ use fovservo_sim::sweep::{self, Space, StartSpec, Starts, Summary};
 use fovservo_sim::AnyScenario;
 use serde_json::json;
 
-use crate::cmd::rig::{CompareRig, PlanarCompare, StereoCompare};
+use crate::cmd::rig::{with_rig, CompareRig, RigJob};
 use crate::cmd::simulate::load_any;
 use crate::output::{fail, finish, OutDir, EXIT_INVALID};
 use crate::plot;
@@ -112,34 +112,14 @@ fn study(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (String, u8)>
                 EXIT_INVALID,
             )
         };
-        let stopped = match load_any(&args.scenario, &sets).map_err(bad)? {
-            AnyScenario::Planar(scenario) => {
-                let sim = scenario.simulation().map_err(|e| bad(e.to_string()))?;
-                at_size(
-                    &PlanarCompare {
-                        scenario: &scenario,
-                        sim,
-                    },
-                    args,
-                    layout,
-                    size,
-                    &mut points,
-                )?
-            }
-            AnyScenario::Stereo(scenario) => {
-                let sim = scenario.simulation().map_err(|e| bad(e.to_string()))?;
-                at_size(
-                    &StereoCompare {
-                        scenario: &scenario,
-                        sim,
-                    },
-                    args,
-                    layout,
-                    size,
-                    &mut points,
-                )?
-            }
+        let scenario = load_any(&args.scenario, &sets).map_err(bad)?;
+        let job = AtSize {
+            args,
+            layout,
+            size,
+            points: &mut points,
         };
+        let stopped = with_rig(&scenario, job).map_err(|e| bad(e.to_string()))??;
         if stopped {
             break;
         }
@@ -150,44 +130,48 @@ fn study(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (String, u8)>
 /// The sweeps of every law at one error size, appended to `points`;
 /// whether an interrupt stopped them (the shield as
 /// [`CompareRig::ROBUSTNESS_SHIELDS_EVERY_LAW`] says).
-fn at_size<R: CompareRig<N>, const N: usize>(
-    rig: &R,
-    args: &Args,
+struct AtSize<'a> {
+    args: &'a Args,
     layout: sweep::Layout,
     size: f64,
-    points: &mut Vec<Point>,
-) -> Result<bool, (String, u8)> {
-    let list = rig
-        .contenders(ClassicalJacobian::Current)
-        .map_err(|e| (e.to_string(), 1))?;
-    let starts = Starts::new(
-        rig.space(),
-        StartSpec {
-            layout,
-            space: Space::Task,
-            seed: args.seed,
-            max_speed: 0.0,
-        },
-    );
-    let stop = crate::cmd::sweep::stop_on_interrupt();
-    for law in list
-        .into_iter()
-        .map(|c| c.law)
-        .filter(|l| in_robustness(l.name()))
-    {
-        let lp = if R::ROBUSTNESS_SHIELDS_EVERY_LAW {
-            rig.loop_with(law, rig.shield())
-        } else {
-            rig.with_law(law, false).0
-        };
-        let (s, stopped) =
-            sweep::summarize(&lp, &starts, 0..starts.count(), stop).map_err(|e| (e.to_string(), 1))?;
-        if stopped {
-            return Ok(true);
+    points: &'a mut Vec<Point>,
+}
+
+impl RigJob for AtSize<'_> {
+    type Out = Result<bool, (String, u8)>;
+    fn run<R: CompareRig<N>, const N: usize>(self, rig: &R) -> Self::Out {
+        let list = rig
+            .contenders(ClassicalJacobian::Current)
+            .map_err(|e| (e.to_string(), 1))?;
+        let starts = Starts::new(
+            rig.space(),
+            StartSpec {
+                layout: self.layout,
+                space: Space::Task,
+                seed: self.args.seed,
+                max_speed: 0.0,
+            },
+        );
+        let stop = crate::cmd::sweep::stop_on_interrupt();
+        for law in list
+            .into_iter()
+            .map(|c| c.law)
+            .filter(|l| in_robustness(l.name()))
+        {
+            let lp = if R::ROBUSTNESS_SHIELDS_EVERY_LAW {
+                rig.loop_with(law, rig.shield())
+            } else {
+                rig.with_law(law, false).0
+            };
+            let (s, stopped) =
+                sweep::summarize(&lp, &starts, 0..starts.count(), stop).map_err(|e| (e.to_string(), 1))?;
+            if stopped {
+                return Ok(true);
+            }
+            self.points.push(Point::of(law.name(), self.size, &s));
         }
-        points.push(Point::of(law.name(), size, &s));
+        Ok(false)
     }
-    Ok(false)
 }
 
 /// Whether `robustness` sweeps a contender of `compare`: every one but the

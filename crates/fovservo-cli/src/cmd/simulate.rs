@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use fovservo_sim::{AnyScenario, Law, Scenario, Simulation};
+use fovservo_sim::closed_loop::{DenseTrace, RunError, RunResult, Sample, Start};
+use fovservo_sim::scenario::{RigModel, StereoSimulation};
+use fovservo_sim::{AnyScenario, Law, Model, Scenario, ScenarioOf, Simulation};
 
 use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 use crate::plot;
@@ -13,6 +15,7 @@ use crate::report::{self, Run};
 use std::fmt::Write as _;
 
 use crate::plot::stereo::StereoTrajectory;
+use fovservo::stereo::StereoPullback;
 use fovservo::stereo::Vec3;
 use fovservo::NavigationFunction;
 use fovservo_sim::stereo::{StereoRun, StereoSample, StereoScenario};
@@ -217,26 +220,164 @@ pub fn load_simulation(name: &str, sets: &[String]) -> Result<(Scenario, Simulat
     Ok((scenario, sim))
 }
 
+/// What `simulate` needs of a simulation, on either rig (`N`: 2 planar,
+/// 3 the stereo pair): one body ([`simulate`]) serves both. The files'
+/// layouts are the rig's own.
+pub trait Simulated<const N: usize> {
+    /// The validated geometry and NF of the rig.
+    type Model;
+    /// The starts.
+    fn starts(&self) -> &[Start<N>];
+    /// The law.
+    fn law(&self) -> Law<N>;
+    /// Runs one start with a dense trace.
+    ///
+    /// # Errors
+    /// As the closed loop's run.
+    fn traced(&self, start: Start<N>, trace: &mut DenseTrace<N>) -> Result<RunResult<N>, RunError>;
+    /// `trace.csv` and `summary.json` of `runs`.
+    fn files(&self, scenario: &ScenarioOf<Self::Model>, runs: &[Run<N>]) -> (String, Value);
+    /// The plots of `runs`.
+    ///
+    /// # Errors
+    /// A message when a plot cannot be written.
+    fn draw(
+        &self,
+        dir: &Path,
+        scenario: &ScenarioOf<Self::Model>,
+        runs: &[Run<N>],
+    ) -> Result<Vec<PathBuf>, String>;
+    /// The table `simulate` prints.
+    fn table(&self, scenario: &ScenarioOf<Self::Model>, runs: &[Run<N>]) -> String;
+}
+
+impl Simulated<2> for Simulation {
+    type Model = Model;
+    fn starts(&self) -> &[Start] {
+        &self.starts
+    }
+    fn law(&self) -> Law {
+        self.law
+    }
+    fn traced(&self, start: Start, trace: &mut DenseTrace) -> Result<RunResult, RunError> {
+        self.closed_loop().run(start, trace)
+    }
+    fn files(&self, scenario: &Scenario, runs: &[Run]) -> (String, Value) {
+        (
+            report::trace_csv(runs),
+            report::summary_json(scenario, self, runs),
+        )
+    }
+    fn draw(&self, dir: &Path, scenario: &Scenario, runs: &[Run]) -> Result<Vec<PathBuf>, String> {
+        draw(dir, scenario, self, runs)
+    }
+    fn table(&self, _: &Scenario, runs: &[Run]) -> String {
+        report::table(runs, self)
+    }
+}
+
+impl Simulated<3> for StereoSimulation {
+    type Model = StereoPullback;
+    fn starts(&self) -> &[Start<3>] {
+        &self.starts
+    }
+    fn law(&self) -> Law<3> {
+        self.law
+    }
+    fn traced(&self, start: Start<3>, trace: &mut DenseTrace<3>) -> Result<RunResult<3>, RunError> {
+        self.closed_loop().run(start, trace)
+    }
+    fn files(&self, sc: &StereoScenario, runs: &[Run<3>]) -> (String, Value) {
+        let law = self.law.name();
+        let traces: Vec<(String, usize, Vec<Sample<3>>)> = runs
+            .iter()
+            .map(|r| (r.controller.clone(), r.start, r.trace.clone()))
+            .collect();
+        let summary = json!({
+            "fovservo": env!("CARGO_PKG_VERSION"),
+            "scenario": sc.name(),
+            "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
+            "rig": {"kind": "stereo", "baseline": sc.model.rig().baseline(),
+                    "columns": [sc.model.rig().columns().min(), sc.model.rig().columns().max()],
+                    "rows": [sc.model.rig().rows().min(), sc.model.rig().rows().max()]},
+            "goal_image": v3(sc.model.image_nf().goal()),
+            "goal_point": v3(sc.model.goal_point()),
+            "runs": runs.iter().map(|r| run_json(law, r.start, &r.result)).collect::<Vec<_>>(),
+        });
+        (trace_csv(&traces), summary)
+    }
+    fn draw(&self, dir: &Path, sc: &StereoScenario, runs: &[Run<3>]) -> Result<Vec<PathBuf>, String> {
+        let trajectories: Vec<StereoTrajectory> = runs
+            .iter()
+            .map(|r| StereoTrajectory {
+                label: r.controller.clone(),
+                color: plot::color_for(&r.controller, 0),
+                samples: &r.trace,
+                outcome: r.result.outcome,
+            })
+            .collect();
+        draw_stereo(dir, sc, &self.law, &trajectories)
+    }
+    fn table(&self, sc: &StereoScenario, runs: &[Run<3>]) -> String {
+        let mut s = format!(
+            "{}: {}, stereo rig δ = {} m\n",
+            sc.name(),
+            self.law.name(),
+            sc.model.rig().baseline()
+        );
+        let _ = writeln!(
+            s,
+            "{:>5}  {:>28}  {:>13}  {:>10}  {:>12}  {:>10}",
+            "start", "point [m]", "outcome", "t_goal [s]", "min margin", "path ratio"
+        );
+        for (i, (start, r)) in self.starts.iter().zip(runs.iter().map(|r| &r.result)).enumerate() {
+            let p = start.point;
+            let _ = writeln!(
+                s,
+                "{:>5}  {:>28}  {:>13}  {:>10}  {:>12.4e}  {:>10.3}",
+                i,
+                format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]),
+                r.outcome.as_str(),
+                r.metrics
+                    .time_to_converge
+                    .map_or("-".into(), |t| format!("{t:.3}")),
+                r.metrics
+                    .min_margins
+                    .iter()
+                    .copied()
+                    .fold(f64::INFINITY, f64::min),
+                r.metrics.path_ratio
+            );
+        }
+        for (i, r) in runs.iter().enumerate() {
+            if let Some(f) = r.result.failure {
+                let _ = writeln!(s, "start {i}: {f}");
+            }
+        }
+        s
+    }
+}
+
 /// Runs every start of a simulation, with a progress bar on a terminal for
 /// runs longer than a second.
-pub fn run_all(sim: &Simulation, quiet: bool) -> Result<Vec<Run>, String> {
-    let lp = sim.closed_loop();
+pub fn run_all<S: Simulated<N>, const N: usize>(sim: &S, quiet: bool) -> Result<Vec<Run<N>>, String> {
     let started = Instant::now();
-    let bar = if !quiet && io::stderr().is_terminal() && sim.starts.len() > 1 {
-        let b = indicatif::ProgressBar::new(sim.starts.len() as u64);
+    let starts = sim.starts();
+    let bar = if !quiet && io::stderr().is_terminal() && starts.len() > 1 {
+        let b = indicatif::ProgressBar::new(starts.len() as u64);
         b.set_draw_target(indicatif::ProgressDrawTarget::hidden());
         Some(b)
     } else {
         None
     };
     let mut runs = Vec::new();
-    for (i, start) in sim.starts.iter().enumerate() {
-        let mut trace = fovservo_sim::closed_loop::DenseTrace::default();
-        let result = lp
-            .run(*start, &mut trace)
+    for (i, start) in starts.iter().enumerate() {
+        let mut trace = DenseTrace::default();
+        let result = sim
+            .traced(*start, &mut trace)
             .map_err(|e| format!("start {i}: {e}"))?;
         runs.push(Run {
-            controller: sim.law.name().to_string(),
+            controller: sim.law().name().to_string(),
             start: i,
             result,
             trace: trace.samples,
@@ -255,23 +396,57 @@ pub fn run_all(sim: &Simulation, quiet: bool) -> Result<Vec<Run>, String> {
     Ok(runs)
 }
 
-/// Writes trace, summary and plots into `out`'s staging folder; returns the
-/// staged paths.
-pub fn write_outputs(
-    out: &OutDir,
-    scenario: &Scenario,
-    sim: &Simulation,
-    runs: &[Run],
-    plots: bool,
-) -> Result<Vec<PathBuf>, String> {
-    let mut written = vec![out.write("trace.csv", report::trace_csv(runs).as_bytes())?];
-    let text = serde_json::to_string_pretty(&report::summary_json(scenario, sim, runs))
-        .map_err(|e| e.to_string())?;
-    written.push(out.write("summary.json", text.as_bytes())?);
-    if plots {
-        written.extend(draw(out.path(), scenario, sim, runs)?);
-    }
-    Ok(written)
+/// `fovservo simulate` on a validated scenario of either rig, its output
+/// folder named `name` unless `--out` says otherwise.
+pub fn simulate<M: RigModel, const N: usize>(args: &Args, sc: &ScenarioOf<M>, name: &str) -> ExitCode
+where
+    M::Simulation: Simulated<N, Model = M>,
+{
+    let sim = match sc.simulation() {
+        Ok(s) => s,
+        Err(e) => return fail(e, EXIT_INVALID),
+    };
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(name));
+    let out = match OutDir::create(&dir) {
+        Ok(o) => o,
+        Err(e) => return fail(e, 1),
+    };
+    let runs = match run_all(&sim, args.quiet) {
+        Ok(r) => r,
+        Err(e) => return interrupted_or(e),
+    };
+    let (trace, summary) = sim.files(sc, &runs);
+    let summary = serde_json::to_string_pretty(&summary).unwrap_or_default();
+    let files = || -> Result<Vec<PathBuf>, String> {
+        let mut written = vec![
+            out.write("trace.csv", trace.as_bytes())?,
+            out.write("summary.json", summary.as_bytes())?,
+        ];
+        if !args.no_plots {
+            written.extend(sim.draw(out.path(), sc, &runs)?);
+        }
+        Ok(written)
+    };
+    let written = match files().and_then(|w| out.commit(&w)) {
+        Ok(w) => w,
+        Err(e) => return fail(e, 1),
+    };
+    let text = if args.json {
+        format!("{summary}\n")
+    } else if args.quiet {
+        String::new()
+    } else {
+        let mut s = sim.table(sc, &runs);
+        s.push_str("\nwrote:\n");
+        for w in &written {
+            s.push_str(&format!("  {}\n", w.display()));
+        }
+        s
+    };
+    finish(&text, ExitCode::SUCCESS)
 }
 
 /// The colour of the runs of controller `name` among runs of `names`: the
@@ -349,61 +524,25 @@ pub fn run(args: Args) -> ExitCode {
         return crate::cmd::panda::run_simulate(&args);
     }
     let scenario = match load_any(&args.scenario, &args.set) {
-        Ok(AnyScenario::Planar(s)) => s,
-        Ok(AnyScenario::Stereo(s)) => {
-            // The command line stops on Ctrl-C and SIGTERM; the library
-            // function does not install process-wide handlers (a Python
-            // caller keeps its own).
-            signals::stop_on_interrupt();
-            return run_stereo(&s, &args);
-        }
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let sim = match scenario.simulation() {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    let name = scenario.file.name.clone().unwrap_or_else(|| {
-        Path::new(&args.scenario)
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .unwrap_or("scenario")
-            .to_string()
-    });
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(&name));
-    let out = match OutDir::create(&dir) {
-        Ok(o) => o,
-        Err(e) => return fail(e, 1),
-    };
+    // The command line stops on Ctrl-C and SIGTERM; the library functions
+    // do not install process-wide handlers (a Python caller keeps its own).
     signals::stop_on_interrupt();
-    let runs = match run_all(&sim, args.quiet) {
-        Ok(r) => r,
-        Err(e) => return interrupted_or(e),
-    };
-    let written =
-        match write_outputs(&out, &scenario, &sim, &runs, !args.no_plots).and_then(|w| out.commit(&w)) {
-            Ok(w) => w,
-            Err(e) => return fail(e, 1),
-        };
-    let text = if args.json {
-        let mut s =
-            serde_json::to_string_pretty(&report::summary_json(&scenario, &sim, &runs)).unwrap_or_default();
-        s.push('\n');
-        s
-    } else if args.quiet {
-        String::new()
-    } else {
-        let mut s = report::table(&runs, &sim);
-        s.push_str("\nwrote:\n");
-        for w in &written {
-            s.push_str(&format!("  {}\n", w.display()));
+    match scenario {
+        AnyScenario::Planar(s) => {
+            let name = s.file.name.clone().unwrap_or_else(|| {
+                Path::new(&args.scenario)
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or("scenario")
+                    .to_string()
+            });
+            simulate(&args, &s, &name)
         }
-        s
-    };
-    finish(&text, ExitCode::SUCCESS)
+        AnyScenario::Stereo(s) => run_stereo(&s, &args),
+    }
 }
 
 /// The exit of a run that failed: a stop by a signal says so (nothing was
@@ -417,10 +556,6 @@ pub fn interrupted_or(e: String) -> ExitCode {
 
 pub(crate) fn v3(v: Vec3) -> Value {
     json!([v[0], v[1], v[2]])
-}
-
-fn print(text: &str) -> ExitCode {
-    finish(text, ExitCode::SUCCESS)
 }
 
 pub(crate) fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
@@ -530,119 +665,5 @@ pub fn draw_stereo(
 
 /// `fovservo simulate` on a stereo scenario.
 pub fn run_stereo(sc: &StereoScenario, args: &Args) -> ExitCode {
-    let sim = match sc.simulation() {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let lp = sim.closed_loop();
-    let law = sim.law.name().to_string();
-    let name = sc.name();
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(&name));
-    let outdir = match OutDir::create(&dir) {
-        Ok(o) => o,
-        Err(e) => return fail(e, 1),
-    };
-    let mut runs = Vec::new();
-    let mut results = Vec::new();
-    for (i, start) in sim.starts.iter().enumerate() {
-        let mut trace = Vec::new();
-        match lp.run(*start, &mut trace) {
-            Ok(r) => results.push(r),
-            Err(e) => return interrupted_or(format!("start {i}: {e}")),
-        }
-        runs.push((law.clone(), i, trace));
-    }
-    let summary = json!({
-        "fovservo": env!("CARGO_PKG_VERSION"),
-        "scenario": name,
-        "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
-        "rig": {"kind": "stereo", "baseline": sc.model.rig().baseline(),
-                "columns": [sc.model.rig().columns().min(), sc.model.rig().columns().max()],
-                "rows": [sc.model.rig().rows().min(), sc.model.rig().rows().max()]},
-        "goal_image": v3(sc.model.image_nf().goal()),
-        "goal_point": v3(sc.model.goal_point()),
-        "runs": results.iter().enumerate().map(|(i, r)| run_json(&law, i, r)).collect::<Vec<_>>(),
-    });
-    let mut written = Vec::new();
-    let files = [
-        ("trace.csv", trace_csv(&runs)),
-        (
-            "summary.json",
-            serde_json::to_string_pretty(&summary).unwrap_or_default(),
-        ),
-    ];
-    for (f, text) in files {
-        match outdir.write(f, text.as_bytes()) {
-            Ok(p) => written.push(p),
-            Err(e) => return fail(e, 1),
-        }
-    }
-    let dir = outdir.path();
-    if !args.no_plots {
-        let trajectories: Vec<StereoTrajectory> = runs
-            .iter()
-            .zip(&results)
-            .map(|((l, _, t), r)| StereoTrajectory {
-                label: l.clone(),
-                color: plot::color_for(l, 0),
-                samples: t,
-                outcome: r.outcome,
-            })
-            .collect();
-        match draw_stereo(dir, sc, &sim.law, &trajectories) {
-            Ok(w) => written.extend(w),
-            Err(e) => return fail(e, 1),
-        }
-    }
-    let written = match outdir.commit(&written) {
-        Ok(w) => w,
-        Err(e) => return fail(e, 1),
-    };
-    if args.json {
-        return print(&format!(
-            "{}\n",
-            serde_json::to_string_pretty(&summary).unwrap_or_default()
-        ));
-    }
-    if args.quiet {
-        return ExitCode::SUCCESS;
-    }
-    let mut s = format!("{name}: {law}, stereo rig δ = {} m\n", sc.model.rig().baseline());
-    let _ = writeln!(
-        s,
-        "{:>5}  {:>28}  {:>13}  {:>10}  {:>12}  {:>10}",
-        "start", "point [m]", "outcome", "t_goal [s]", "min margin", "path ratio"
-    );
-    for (i, (start, r)) in sim.starts.iter().zip(&results).enumerate() {
-        let p = start.point;
-        let _ = writeln!(
-            s,
-            "{:>5}  {:>28}  {:>13}  {:>10}  {:>12.4e}  {:>10.3}",
-            i,
-            format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]),
-            r.outcome.as_str(),
-            r.metrics
-                .time_to_converge
-                .map_or("-".into(), |t| format!("{t:.3}")),
-            r.metrics
-                .min_margins
-                .iter()
-                .copied()
-                .fold(f64::INFINITY, f64::min),
-            r.metrics.path_ratio
-        );
-    }
-    for (i, r) in results.iter().enumerate() {
-        if let Some(f) = r.failure {
-            let _ = writeln!(s, "start {i}: {f}");
-        }
-    }
-    s.push_str("\nwrote:\n");
-    for w in &written {
-        let _ = writeln!(s, "  {}", w.display());
-    }
-    print(&s)
+    simulate(args, sc, &sc.name())
 }

@@ -13,11 +13,10 @@ use std::time::Instant;
 
 use fovservo_sim::scenario::ScenarioFile;
 use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary, SweepLoop, SweepSpace};
-use fovservo_sim::AnyScenario;
 use serde_json::{json, Value};
 
 pub use crate::cmd::rig::plots;
-use crate::cmd::rig::{CompareRig, PlanarCompare, StereoCompare};
+use crate::cmd::rig::{with_rig, CompareRig, RigJob};
 use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
 
 /// Rows kept for the basin plots at most.
@@ -399,29 +398,16 @@ pub fn run(args: Args) -> ExitCode {
         Ok(s) => s.unwrap_or((1, 1)),
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    match crate::cmd::simulate::load_any(&args.scenario, &args.set) {
-        Ok(AnyScenario::Planar(scenario)) => match scenario.simulation() {
-            Ok(sim) => sweep_rig(
-                &args,
-                shard,
-                &PlanarCompare {
-                    scenario: &scenario,
-                    sim,
-                },
-            ),
-            Err(e) => fail(e, EXIT_INVALID),
-        },
-        Ok(AnyScenario::Stereo(scenario)) => match scenario.simulation() {
-            Ok(sim) => sweep_rig(
-                &args,
-                shard,
-                &StereoCompare {
-                    scenario: &scenario,
-                    sim,
-                },
-            ),
-            Err(e) => fail(e, EXIT_INVALID),
-        },
+    struct Job<'a>(&'a Args, (usize, usize));
+    impl RigJob for Job<'_> {
+        type Out = ExitCode;
+        fn run<R: CompareRig<N>, const N: usize>(self, rig: &R) -> ExitCode {
+            sweep_rig(self.0, self.1, rig)
+        }
+    }
+    match crate::cmd::simulate::load_any(&args.scenario, &args.set).map(|s| with_rig(&s, Job(&args, shard))) {
+        Ok(Ok(code)) => code,
+        Ok(Err(e)) => fail(e, EXIT_INVALID),
         Err(e) => fail(e, EXIT_INVALID),
     }
 }

@@ -2,7 +2,7 @@
 //! everything a run needs, and the closed loop.
 
 use fovservo::stereo::{PrismNf, StereoPullback, StereoRig};
-use fovservo::{Rig, Vec2};
+use fovservo::{Pullback, Rig, Vec2};
 
 use super::camera::{
     calibrated_model, measurement_error_bound, planar_camera, stereo_calibrated, stereo_camera,
@@ -42,6 +42,26 @@ pub struct Simulation<M = Model, P = Plant, const N: usize = 2> {
     pub starts: Vec<Start<N>>,
     /// The sampled-data shield, when on.
     pub shield: Option<fovservo::control::Shield>,
+}
+
+impl<M, P: Copy, const N: usize> Simulation<M, P, N> {
+    /// The closed loop of this simulation on the true NF `truth` and the
+    /// controller's `controller` (the models' pullbacks).
+    fn loop_on<F, C>(
+        &self,
+        truth: Pullback<F, C, N>,
+        controller: Pullback<F, C, N>,
+    ) -> ClosedLoop<F, C, P, N> {
+        ClosedLoop {
+            truth,
+            controller,
+            plant: self.plant,
+            law: self.law,
+            camera: self.camera,
+            settings: self.settings,
+            shield: self.shield,
+        }
+    }
 }
 
 /// A validated stereo simulation.
@@ -92,27 +112,13 @@ impl Simulation {
 
     /// The closed loop.
     pub fn closed_loop(&self) -> AnyLoop {
-        let (plant, law, camera, settings, shield) =
-            (self.plant, self.law, self.camera, self.settings, self.shield);
         match (self.model, self.controller_model) {
-            (Model::ParallelChain(truth), Model::ParallelChain(controller)) => AnyLoop::Chain(ClosedLoop {
-                truth,
-                controller,
-                plant,
-                law,
-                camera,
-                settings,
-                shield,
-            }),
-            (Model::RigBox(truth), Model::RigBox(controller)) => AnyLoop::Box(ClosedLoop {
-                truth,
-                controller,
-                plant,
-                law,
-                camera,
-                settings,
-                shield,
-            }),
+            (Model::ParallelChain(truth), Model::ParallelChain(controller)) => {
+                AnyLoop::Chain(self.loop_on(truth, controller))
+            }
+            (Model::RigBox(truth), Model::RigBox(controller)) => {
+                AnyLoop::Box(self.loop_on(truth, controller))
+            }
             _ => unreachable!("the calibrated model is built from the true one"),
         }
     }
@@ -265,14 +271,6 @@ impl StereoSimulation {
 
     /// The closed loop.
     pub fn closed_loop(&self) -> StereoLoop {
-        ClosedLoop {
-            truth: self.model,
-            controller: self.controller_model,
-            plant: self.plant,
-            law: self.law,
-            camera: self.camera,
-            settings: self.settings,
-            shield: self.shield,
-        }
+        self.loop_on(self.model, self.controller_model)
     }
 }
