@@ -806,7 +806,7 @@ fn sweep<'py>(
             let sim = sc.simulation().map_err(value_error)?;
             let run = sweep_run(sc.name(), &sc.file, sim.law.name(), sim.law.order())?;
             let starts_gen = Starts::new(&sc.model, run.spec);
-            run.report(py, &sc.closed_loop(&sim), &starts_gen, (si, sn))?
+            run.report(py, &sim.closed_loop(), &starts_gen, (si, sn))?
         }
     };
     if out.get("interrupted").and_then(Value::as_bool) == Some(true) {
