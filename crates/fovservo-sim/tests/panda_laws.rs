@@ -247,3 +247,37 @@ fn the_shaping_gain_keeps_the_goal_rate_raises_the_level_and_refuses_a_negative_
     .unwrap_err();
     assert!(err.to_string().contains("shaping"), "{err}");
 }
+
+#[test]
+fn a_start_next_to_the_boundary_leaves_it_at_once_under_the_affine_nf() {
+    // Start 34 of `fovservo compare panda-stereo --starts random:50 --seed
+    // 3` sits with φ within 1e-4 of 1. Under the paper-style NF (k = 8) its
+    // marker moved about 1 mm/s for 12 s (docs/panda.md); the affine NF
+    // (k = 2.5, the presets') has no plateau at the facets.
+    let servo = PandaServo::preset(Gains::default()).unwrap();
+    let nf = servo.pullback.image_nf();
+    assert_eq!(nf.form(), fovservo::Form::Affine);
+    assert!((nf.k() - 2.5).abs() < 1e-15, "k = {}", nf.k());
+    let space = PandaSpace(&servo);
+    let starts = Starts::new(
+        &space,
+        StartSpec {
+            layout: Layout::Random(50),
+            space: Space::Task,
+            seed: 3,
+            max_speed: 0.0,
+        },
+    );
+    let start = starts.start(34).unwrap();
+    let phi0 = servo.pullback.value(start.point).unwrap();
+    assert!(phi0 > 0.99, "φ₀ = {phi0}");
+    let q0 = fovservo_sim::arm::preset::start_configuration(&servo, start.point).unwrap();
+    let mut settings = RunSettings::continuous();
+    settings.t_end = 1.0;
+    settings.trace_dt = 0.5;
+    let r = run(&servo, q0, Q7::zeros(), &settings).unwrap();
+    let last = r.trace.last().unwrap();
+    let phi = servo.pullback.value(servo.panda.feature_point(last.q)).unwrap();
+    // Measured: 0.947 at 1 s (the paper-style NF: still above 0.9999).
+    assert!(phi < 0.99, "φ = {phi} at t = {}", last.t);
+}

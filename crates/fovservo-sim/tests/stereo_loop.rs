@@ -308,10 +308,12 @@ fn a_rectification_error_is_reported_and_a_row_tolerance_refuses_it() {
 #[test]
 fn the_point_mass_shield_keeps_a_sampled_stereo_point_mass_in_view() {
     // stereo-point-mass with a 30 Hz camera one frame late, 0.5 px noise,
-    // the plain law (the barrier is for continuous cameras) and α = 4.
+    // the plain law (the barrier and the shaping are for continuous
+    // cameras) and α = 4.
     let source = fovservo_sim::presets::get("stereo-point-mass")
         .unwrap()
         .replace("alpha = 100.0\nbarrier = true", "alpha = 4.0")
+        .replace("shaping = 300.0", "shaping = 0.0")
         .replace(
             "[start]",
             "[camera]\nrate = 30.0\nlatency = 1\nnoise = 0.5\nquantize = true\n\n[start]",

@@ -725,7 +725,7 @@ pub fn show(name: &str) -> Result<String, ExitCode> {
     let _ = writeln!(t, "upper = {}", list(s.panda.upper().as_slice()));
     let _ = writeln!(t, "\n[rig]\nkind = \"stereo\"\nbaseline = {}\ncolumns = [{}, {}]\nrows = [{}, {}]   # normalised, after the border", rig.baseline(), rig.columns().min(), rig.columns().max(), rig.rows().min(), rig.rows().max());
     let _ = writeln!(t, "pose_translation = [0.45, -1.0, 0.5]   # [m]; rows point down (−z), the optical axis along +y\nintrinsics = {{ focal = 500.0, width = 640.0, height = 480.0 }}");
-    let _ = writeln!(t, "\n[nf]\nkind = \"prism\"\ncollar = {}\nk = {}\n\n[goal]\npoint = {}   # [m]\nimage = {}\nrest_posture = {}   # q*, the IK of the goal nearest \"ready\"", nf.collar(), nf.k(), list(goal.as_slice()), list(nf.goal().as_slice()), list(s.rest.as_slice()));
+    let _ = writeln!(t, "\n[nf]\nkind = \"prism\"\nform = \"{}\"\ncollar = {}\nk = {}\n\n[goal]\npoint = {}   # [m]\nimage = {}\nrest_posture = {}   # q*, the IK of the goal nearest \"ready\"", if nf.form() == fovservo::Form::Affine { "affine" } else { "paper" }, nf.collar(), nf.k(), list(goal.as_slice()), list(nf.goal().as_slice()), list(s.rest.as_slice()));
     let _ = writeln!(t, "\n[controller]\nkind = \"nf-second-order\"\nalpha = {}\ndamping = {}   # B = b I [N m s/rad]\nbarrier = {}\nposture = {}   # [N m/rad] on joint 7\nlimit_gain = {}\nlimit_zone = {}   # [rad]\nrank_floor = {}   # σ_min(J) [m/rad]; a run that crosses it ends as singular", s.law.alpha(), s.law.damping()[(0, 0)], s.law.barrier(), s.posture_gain.max(), s.limits.gain, s.limits.zone, s.rank_floor);
     match camera {
         Camera::Continuous => {

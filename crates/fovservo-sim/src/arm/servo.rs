@@ -35,6 +35,30 @@
 //! limit zones, where the barrier balances the NF, are not excluded; the
 //! sweeps count them as timeouts.
 //!
+//! # The NF: the affine-factor prism, k = 5/2
+//! Both presets pull back [`PrismNf`] in its affine-factor form
+//! ([`Form::Affine`], `β = Π s_i` of the five slacks) with k = 2.5, the
+//! least k for which the core proves the goal its only critical point
+//! (module docs of `fovservo::stereo::prism`). The energy argument below
+//! uses only that φ is 0 at the goal and 1 on the boundary, so it holds for
+//! either form (proven, as before). The paper-style form with k = 8 (the
+//! presets' NF before) has two measured faults on the arm, both in how far
+//! its force falls short of moving the marker:
+//! - it is flat next to four of its five facets (`∇φ̃` vanishes there), so
+//!   a start with φ within 1e-4 of 1 crept for ~10 s before it moved
+//!   (starts 1 and 34 of `fovservo compare panda-stereo --starts random:50
+//!   --seed 3`; start 34 was still 268 px from the goal at 12 s);
+//! - a large k makes the pull weak away from the goal: starts deep in the
+//!   prism (the marker 0.6 m behind the goal, start 0) reached φ ≈ 0.01
+//!   within 1.5 s and then crawled in depth, the direction the stereo pair
+//!   sees least, with the joint damping B holding it back (7.4 px from the
+//!   goal at 12 s).
+//!
+//! Measured on those 50 starts (the classical law retuned to each NF's
+//! slowest local frequency, as `compare` does): k = 8 paper 43 converged,
+//! 6 time limits, 1 singular; k = 2.5 affine 49 converged, 0 time limits,
+//! 1 singular (docs/panda.md has the commands and the medians).
+//!
 //! # Joint limits (proven)
 //! ℓ is C¹ (value and slope 0 at s = w), zero in the interior more than w
 //! from a limit, and `ℓ(s) → ∞` as `s → 0⁺`. Since `L(q(t)) ≤ E(0) < ∞`, no
@@ -63,6 +87,7 @@
 
 use fovservo::servo::{Calibration, PinholeIntrinsics, Pixel, StereoCalibration, StereoPixels};
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
+use fovservo::Form;
 use fovservo::{Certificate, Error, Intrinsics, Mechanism, NavigationFunction, SecondOrder};
 
 use super::panda::{Panda, M7, Q7};
@@ -189,6 +214,11 @@ pub struct Gains {
     /// centre keeps this far from the edges (a clipped blob's centroid is
     /// pulled inwards by several pixels, measured in MuJoCo).
     pub border_px: f64,
+    /// The prism NF's exponent k (2.5 in both presets; module docs, "The NF").
+    pub nf_k: f64,
+    /// The prism NF's form: [`Form::Paper`] (k ≥ 5) or [`Form::Affine`]
+    /// (k ≥ 5/2, no plateau at the facets; both presets).
+    pub nf_form: Form,
 }
 
 impl Gains {
@@ -218,6 +248,8 @@ impl Default for Gains {
             barrier: false,
             shaping: 0.0,
             border_px: 0.0,
+            nf_k: 2.5,
+            nf_form: Form::Affine,
         }
     }
 }
@@ -302,7 +334,7 @@ impl PandaServo {
     ) -> Result<Self, Refusal> {
         let (cols, rows) = (rig.columns(), rig.rows());
         let goal_image = rig.image(goal).map_err(Error::from)?;
-        let nf = PrismNf::new(cols, rows, 0.05, 8.0, goal_image)?;
+        let nf = PrismNf::with_form(cols, rows, 0.05, gains.nf_k, goal_image, gains.nf_form)?;
         let pullback = StereoPullback::new(rig, nf)?;
         let law = SecondOrder::new(gains.alpha, M7::identity() * gains.damping, None)?
             .with_barrier(gains.barrier)
