@@ -416,3 +416,54 @@ fn a_row_offset_is_what_camera_2_sees() {
         .unwrap_err();
     assert!(e.to_string().contains("row offset"), "{e}");
 }
+
+#[test]
+fn the_rate_floor_serves_the_stereo_pair_at_the_plain_laws_local_rate() {
+    let floored = |extra: &str| {
+        let source = fovservo_sim::presets::get("stereo-basic")
+            .unwrap()
+            .replace("metric = \"image\"", &format!("metric = \"image\"\n{extra}"));
+        fovservo_sim::AnyScenario::from_toml(&source)
+    };
+    let sc = match floored("rate_floor = true").unwrap() {
+        AnyScenario::Stereo(s) => s,
+        AnyScenario::Planar(_) => panic!("not a stereo scenario"),
+    };
+    let sim = sc.simulation().unwrap();
+    let fovservo_sim::closed_loop::Law::NfFirst(law) = sim.law else {
+        panic!("not the first-order NF law");
+    };
+    let floor = law.rate_floor().expect("a rate floor");
+    let rate =
+        fovservo_sim::tuning::nf_first_order_rate(&sim.controller_model, law.gain(), law.metric()).unwrap();
+    // The same computation: the same bits.
+    assert!(
+        floor.rate.to_bits() == rate.to_bits() && rate > 0.0,
+        "{} against {rate}",
+        floor.rate
+    );
+    assert_eq!(
+        floor.goal_image,
+        fovservo::NavigationFunction::goal(sim.controller_model.image_nf())
+    );
+    // Evidence that it closes the loop as before: the preset's starts converge.
+    let lp = sim.closed_loop();
+    for start in &sim.starts {
+        let r = lp.run(*start, &mut ()).unwrap();
+        assert_eq!(r.outcome, Outcome::Converged, "from {:?}", start.point);
+    }
+    // The floor's argument is for the image metric: another is refused by name.
+    let source = fovservo_sim::presets::get("stereo-basic")
+        .unwrap()
+        .replace("metric = \"image\"", "metric = \"identity\"\nrate_floor = true");
+    let e = match fovservo_sim::AnyScenario::from_toml(&source) {
+        Ok(AnyScenario::Stereo(s)) => s.simulation().err().map(|e| e.to_string()),
+        Ok(AnyScenario::Planar(_)) => None,
+        Err(e) => Some(e.to_string()),
+    }
+    .expect("refused");
+    assert!(
+        e.contains("controller.rate_floor") && e.contains("metric = \"image\""),
+        "{e}"
+    );
+}

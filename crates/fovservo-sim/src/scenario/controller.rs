@@ -181,6 +181,37 @@ pub(crate) fn first_order_law<const N: usize>(c: &ControllerSection) -> Result<F
     }
 }
 
+/// The first-order NF law of `[controller]` on the pulled-back NF `phi`
+/// (either rig), with the rate floor at the plain law's slowest local rate
+/// when `rate_floor = true` (`fovservo::FirstOrder::with_rate_floor`: its
+/// argument holds for the affine-factor chain and prism NFs with the image
+/// metric, whose k ≥ m/2 for m slacks).
+fn nf_first_order<F, C, const N: usize>(
+    c: &ControllerSection,
+    phi: &Pullback<F, C, N>,
+) -> Result<FirstOrder<N>, ScenarioError>
+where
+    F: NavigationFunction<N>,
+    C: fovservo::CameraMap<N>,
+    fovservo::MatN<N>: tuning::Symmetric,
+{
+    let law = first_order_law(c)?;
+    if c.rate_floor != Some(true) {
+        return Ok(law);
+    }
+    if law.metric() != Metric::Image {
+        return Err(err(
+            "controller.rate_floor",
+            "needs metric = \"image\" (the floor's rate argument is proven for the image metric); \
+             set controller.metric = \"image\" or remove rate_floor",
+        ));
+    }
+    let rate = tuning::nf_first_order_rate(phi, law.gain(), law.metric())
+        .map_err(|e| err("controller.rate_floor", e))?;
+    law.with_rate_floor(rate, phi.image_nf().goal())
+        .map_err(|e| err("controller.rate_floor", e.to_string()))
+}
+
 /// A damping force held for a frame of period h: `v_{k+1} = (1 − B h/m) v_k`
 /// along each eigenvector of B, which diverges once an eigenvalue of
 /// `B h/m` exceeds 2 (latency only makes it worse). Refused with the numbers.
@@ -332,24 +363,7 @@ pub(crate) fn planar_law<F: NavigationFunction<2>>(
     let core =
         |key: &str, shown: String, e: fovservo::Error| err(key, format!("{shown} is not allowed: {e}"));
     match (c.kind.as_str(), c.order) {
-        ("nf", 1) => {
-            let law = first_order_law(c)?;
-            if c.rate_floor != Some(true) {
-                return Ok(Law::NfFirst(law));
-            }
-            if law.metric() != Metric::Image {
-                return Err(err(
-                    "controller.rate_floor",
-                    "needs metric = \"image\" (the floor's rate argument is proven for the image metric); \
-                     set controller.metric = \"image\" or remove rate_floor",
-                ));
-            }
-            let rate = tuning::nf_first_order_rate(phi, law.gain(), law.metric())
-                .map_err(|e| err("controller.rate_floor", e))?;
-            law.with_rate_floor(rate, phi.image_nf().goal())
-                .map(Law::NfFirst)
-                .map_err(|e| err("controller.rate_floor", e.to_string()))
-        }
+        ("nf", 1) => nf_first_order(c, phi).map(Law::NfFirst),
         ("nf", 2) => {
             let alpha = positive("controller.alpha", c.alpha.unwrap_or(1.0))?;
             let damping = matrix(
@@ -585,11 +599,7 @@ pub(crate) fn stereo_law(
     let h_task = phi.hessian(goal).map_err(|e| err("goal", e.to_string()))?;
     let mass = plant.mass();
     match (c.kind.as_str(), c.order) {
-        ("nf", 1) if c.rate_floor.is_some() => Err(err(
-            "controller.rate_floor",
-            "is for planar scenarios only; remove it",
-        )),
-        ("nf", 1) => first_order_law(c).map(Law::NfFirst),
+        ("nf", 1) => nf_first_order(c, phi).map(Law::NfFirst),
         ("nf", 2) => {
             let alpha = positive("controller.alpha", c.alpha.unwrap_or(1.0))?;
             let damping = damping_value("controller.damping", c.damping.as_ref(), || {

@@ -41,9 +41,10 @@
 //!   current Jacobian has `‖e(t)‖ = ‖e(0)‖ e^{−λt}` exactly: at the same
 //!   λ, the NF reaches any image tolerance no later than the classical law
 //!   from the same start (continuous time, no speed limit).
-//! - *p > 0 off the goal for the affine-factor chain NF with the image
-//!   metric*: there `∇φ̃ = c (2βe − γ∇β/k)` with c > 0, γ = ‖e‖²,
-//!   β = Π sᵢ the m = N + 1 affine slacks, and `eᵀ∇β = β Σ aᵢᵀe/sᵢ =
+//! - *p > 0 off the goal for the affine-factor chain NF (m = N + 1 slacks)
+//!   and the affine prism NF (m = 5) with the image metric*: there
+//!   `∇φ̃ = c (2βe − γ∇β/k)` with c > 0, γ = ‖e‖²,
+//!   β = Π sᵢ the m affine slacks, and `eᵀ∇β = β Σ aᵢᵀe/sᵢ =
 //!   β Σ (1 − sᵢ(y*)/sᵢ(y))`, each term < 1 since sᵢ(y*) > 0; so
 //!   `eᵀ∇φ̃ = cγβ (2 − Σ(1 − sᵢ*/sᵢ)/k) > cγβ (2 − m/k) ≥ 0` for the
 //!   admitted k ≥ m/2. For other NFs and metrics the floor acts where p > 0
