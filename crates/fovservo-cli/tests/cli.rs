@@ -329,12 +329,7 @@ fn compare_lists_the_cbf_and_mpc_baselines_with_their_failed_solves() {
     assert!(out.status.success(), "{}", stderr(&out));
     let text = String::from_utf8(out.stdout).unwrap();
     let json: serde_json::Value = read_json(&dir.join("o/compare.json"));
-    let names: Vec<&str> = json["controllers"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| c["name"].as_str().unwrap())
-        .collect();
+    let names = controller_names(&json);
     assert_eq!(names, ["nf-first-order", "classical-velocity", "cbf-qp", "mpc"]);
     for c in &json["controllers"].as_array().unwrap()[2..] {
         assert_eq!(c["failed_solves"]["fallback"], "zero velocity", "{c}");
@@ -353,31 +348,14 @@ fn compare_lists_the_cbf_and_mpc_baselines_with_their_failed_solves() {
 fn compare_runs_only_the_controllers_named_and_refuses_an_unknown_name() {
     let dir = scratch("compare-controllers");
     let run = |names: &str| {
-        fovservo(
-            &[
-                "compare",
-                "case1-kinematic",
-                "--starts",
-                "random:3",
-                "--no-plots",
-                "--controllers",
-                names,
-                "--out",
-                "o",
-            ],
-            &dir,
-        )
+        let args =
+            format!("compare case1-kinematic --starts random:3 --no-plots --controllers {names} --out o");
+        fovservo(&words(&args), &dir)
     };
     let out = run("mpc,nf-first-order");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("o/compare.json")).unwrap()).unwrap();
-    let names: Vec<&str> = json["controllers"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| c["name"].as_str().unwrap())
-        .collect();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let json = read_json(&dir.join("o/compare.json"));
+    let names = controller_names(&json);
     // In the comparison's order, not the order named.
     assert_eq!(names, ["nf-first-order", "mpc"]);
     let md = std::fs::read_to_string(dir.join("o/compare.md")).unwrap();
@@ -388,7 +366,7 @@ fn compare_runs_only_the_controllers_named_and_refuses_an_unknown_name() {
     ] {
         let out = run(names);
         assert_eq!(out.status.code(), Some(2), "{names}");
-        let err = String::from_utf8_lossy(&out.stderr);
+        let err = stderr(&out);
         assert!(err.contains(says), "{names}: {err}");
     }
 }
@@ -414,4 +392,14 @@ fn a_grid_sweep_says_which_lattice_points_are_starts() {
         text.contains("grid:3: the starts are the 2 of the lattice's 4 points that lie inside the safe set"),
         "{text}"
     );
+}
+
+/// The controllers' names in a `compare.json`, in its order.
+fn controller_names(json: &serde_json::Value) -> Vec<&str> {
+    json["controllers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect()
 }
