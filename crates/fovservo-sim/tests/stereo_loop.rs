@@ -419,16 +419,11 @@ fn a_row_offset_is_what_camera_2_sees() {
 
 #[test]
 fn the_rate_floor_serves_the_stereo_pair_at_the_plain_laws_local_rate() {
-    let floored = |extra: &str| {
-        let source = fovservo_sim::presets::get("stereo-basic")
+    let sc = stereo_from(
+        &fovservo_sim::presets::get("stereo-basic")
             .unwrap()
-            .replace("metric = \"image\"", &format!("metric = \"image\"\n{extra}"));
-        fovservo_sim::AnyScenario::from_toml(&source)
-    };
-    let sc = match floored("rate_floor = true").unwrap() {
-        AnyScenario::Stereo(s) => s,
-        AnyScenario::Planar(_) => panic!("not a stereo scenario"),
-    };
+            .replace("metric = \"image\"", "metric = \"image\"\nrate_floor = true"),
+    );
     let sim = sc.simulation().unwrap();
     let fovservo_sim::closed_loop::Law::NfFirst(law) = sim.law else {
         panic!("not the first-order NF law");
