@@ -330,7 +330,7 @@ pub fn mpc_step(frame_rate: Option<f64>) -> f64 {
 }
 
 /// The simulation with another law. The scenario's shield goes with the
-/// NF law only (it is a feature of the NF controller here); pass
+/// NF laws only (it is a feature of the NF controller here); pass
 /// `shield_classical` to give the classical velocity law the same shield.
 pub fn with_law(sim: &Simulation, law: Law, shield_classical: bool) -> Simulation {
     Simulation {
@@ -341,15 +341,17 @@ pub fn with_law(sim: &Simulation, law: Law, shield_classical: bool) -> Simulatio
 }
 
 /// The shield a contender runs with, on either rig: the scenario's
-/// `shield` for the first-order NF law, and for the classical velocity law
-/// when `shield_classical`; none for the others (see [`with_law`]).
+/// `shield` for the NF law of either order (the kinematic shield for the
+/// first-order law, the point-mass shield for the second-order one), and
+/// for the classical velocity law when `shield_classical`; none for the
+/// others (see [`with_law`]).
 pub fn shield_for<const N: usize>(
     law: &Law<N>,
     shield: Option<fovservo::control::Shield>,
     shield_classical: bool,
 ) -> Option<fovservo::control::Shield> {
     match law {
-        Law::NfFirst(_) => shield,
+        Law::NfFirst(_) | Law::NfSecond(_) => shield,
         Law::ClassicalVelocity(_) if shield_classical => shield,
         _ => None,
     }
@@ -404,5 +406,25 @@ mod tests {
         let omega = tuning::nf_second_order_frequency(&sim.controller_model, &sim.plant, nf.alpha()).unwrap();
         let (_, _, m) = tuning::at_goal(&sim.controller_model, &sim.plant).unwrap();
         assert!((law.gain() - omega * omega * m[(0, 0)]).abs() < 1e-9 * law.gain());
+    }
+
+    #[test]
+    fn the_scenarios_shield_goes_with_the_nf_law_of_either_order() {
+        for (name, nf) in [
+            ("sampled-case1", "nf-first-order"),
+            ("sampled-point-mass", "nf-second-order"),
+        ] {
+            let sim = Scenario::load(name).unwrap().simulation().unwrap();
+            assert!(sim.shield.is_some(), "{name} has a shield");
+            for c in contenders(&sim, ClassicalJacobian::Current).unwrap() {
+                let shielded = with_law(&sim, c.law, false).shield.is_some();
+                assert_eq!(shielded, c.law.name() == nf, "{name}: {}", c.law.name());
+                let classical = c.law.name() == "classical-velocity";
+                assert_eq!(
+                    with_law(&sim, c.law, true).shield.is_some(),
+                    c.law.name() == nf || classical
+                );
+            }
+        }
     }
 }
