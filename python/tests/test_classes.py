@@ -512,6 +512,7 @@ def test_python_loop_of_the_second_order_class_reproduces_the_simulation():
     the class in a Python loop follows the simulator's run to 1e-9."""
     sc = fovservo.Scenario.preset("sampled-point-mass").with_set(
         {"camera.noise": 0.0, "camera.quantize": False, "camera.latency": 0, "controller.shield": False,
+         "nav.form": "paper", "nav.k": 4.0, "controller.shaping": 0.0,
          "controller.damping": 15.0, "start.points": [[0.3, 1.8]], "sim.t_end": 2.0})
     tr = fovservo.simulate(sc)["trace"]
     rig = fovservo.Rig.parallel(1.0, (-0.5, 0.5))

@@ -37,6 +37,14 @@ fn simulate_with(point: &str, velocity: &str, extra: &[&str]) -> serde_json::Val
             "sim.t_end=0.5",
             "--set",
             "sim.sample_dt=0.001",
+            // The law these states were found with: the paper's chain NF,
+            // k = 4, unshaped (the preset's law before the affine form).
+            "--set",
+            "nav.form=\"paper\"",
+            "--set",
+            "nav.k=4.0",
+            "--set",
+            "controller.shaping=0.0",
         ])
         .args(extra.iter().flat_map(|e| ["--set", e]))
         .args(["--json", "--no-plots", "--out", "o"])

@@ -164,10 +164,17 @@ fn the_barrier_keeps_the_guarantees_and_reaches_the_goal() {
     // Second order on ψ = ln((1 + ε)/(1 + ε − φ)): E = αψ + ½q̇ᵀMq̇ never
     // rises, no start leaves the view, and the flat layer at k = 4 no longer
     // stalls the paper's Case 1 and the arm.
-    for name in ["case1-paper", "arm-case1"] {
-        let source = presets::get(name)
-            .unwrap()
-            .replace("[controller]\n", "[controller]\nbarrier = true\n");
+    // arm-case1's preset law has the barrier already (affine form, k = 1.5,
+    // shaped); here it runs on the paper's form at k = 4 like case1-paper.
+    let arm_at_k4 = presets::get("arm-case1")
+        .unwrap()
+        .replace("form = \"affine\"", "form = \"paper\"")
+        .replace("k = 1.5", "k = 4.0")
+        .replace("shaping = 16.0", "shaping = 0.0");
+    let case1 = presets::get("case1-paper")
+        .unwrap()
+        .replace("[controller]\n", "[controller]\nbarrier = true\n");
+    for (name, source) in [("case1-paper", case1), ("arm-case1", arm_at_k4)] {
         let sim = Scenario::from_toml(&source).unwrap().simulation().unwrap();
         let Law::NfSecond(l) = sim.law else {
             panic!("{name} is not a second-order NF scenario")

@@ -17,10 +17,15 @@ fn exact(point: [f64; 2], velocity: [f64; 2], barrier: bool) -> Scenario {
         toml::Value::Array(vec![toml::Value::try_from(point).unwrap()]),
     );
     start.insert("velocity".into(), toml::Value::try_from(velocity).unwrap());
-    t["controller"]
-        .as_table_mut()
-        .unwrap()
-        .insert("barrier".into(), barrier.into());
+    let controller = t["controller"].as_table_mut().unwrap();
+    controller.insert("barrier".into(), barrier.into());
+    // The law these states were found with: the paper's chain NF, k = 4,
+    // unshaped (the preset's law before it took the affine form, k = 1.5,
+    // c = 8).
+    controller.insert("shaping".into(), 0.0.into());
+    let nav = t["nav"].as_table_mut().unwrap();
+    nav.insert("form".into(), "paper".into());
+    nav.insert("k".into(), 4.0.into());
     let sim = t["sim"].as_table_mut().unwrap();
     sim.insert("t_end".into(), 0.5.into());
     sim.insert("sample_dt".into(), 0.001.into());
