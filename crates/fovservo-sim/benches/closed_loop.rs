@@ -62,12 +62,7 @@ fn bench(c: &mut Criterion) {
         let lp = sim.closed_loop();
         let starts = Starts::new(
             &sim.model,
-            StartSpec {
-                layout: Layout::Random(10_000),
-                space: Space::Task,
-                seed: 1,
-                max_speed: 0.0,
-            },
+            StartSpec::at_rest(Layout::Random(10_000), Space::Task, 1),
         );
         let stop = AtomicBool::new(false);
         g.bench_function(name, |b| {

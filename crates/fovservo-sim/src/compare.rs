@@ -67,6 +67,15 @@ fn sig(v: f64) -> String {
     }
 }
 
+/// `, {name} (1 + s√φ)` for an NF law's shaping s > 0; nothing for none.
+fn shaping_words(name: &str, s: f64) -> String {
+    if s > 0.0 {
+        format!(", {name} (1 + {}√φ)", sig(s))
+    } else {
+        String::new()
+    }
+}
+
 /// Which Jacobian a classical law uses, in words.
 fn jacobian_words(j: ClassicalJacobian) -> &'static str {
     match j {
@@ -148,11 +157,7 @@ where
                     sig(nf.gain()),
                     metric_words(&nf.metric()),
                     if nf.barrier() { ", barrier 1/(1 − φ)" } else { "" },
-                    if nf.shaping() > 0.0 {
-                        format!(", time scaling (1 + {}√φ)", sig(nf.shaping()))
-                    } else {
-                        String::new()
-                    },
+                    shaping_words("time scaling", nf.shaping()),
                     nf.rate_floor()
                         .map_or(String::new(), |f| format!(", rate floor λ = {} 1/s", sig(f.rate))),
                     sig(rate)
@@ -212,11 +217,7 @@ where
                     sig(nf.alpha()),
                     matrix_words(&nf.damping()),
                     if nf.barrier() { ", barrier ψ" } else { "" },
-                    if nf.shaping() > 0.0 {
-                        format!(", shaping (1 + {}√φ)", sig(nf.shaping()))
-                    } else {
-                        String::new()
-                    },
+                    shaping_words("shaping", nf.shaping()),
                     sig(omega)
                 ),
                 fallback: None,
@@ -358,12 +359,11 @@ pub fn shield_for<const N: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Scenario;
+    use crate::scenario::preset_simulation;
 
     #[test]
     fn classical_is_tuned_to_the_nf_slowest_rate() {
-        let s = Scenario::load("case1-kinematic").unwrap();
-        let sim = s.simulation().unwrap();
+        let sim = preset_simulation("case1-kinematic");
         let c = contenders(&sim, ClassicalJacobian::Current).unwrap();
         assert_eq!(c.len(), 4);
         let names: Vec<&str> = c.iter().map(|c| c.law.name()).collect();
@@ -377,7 +377,7 @@ mod tests {
         };
         let h = p.image_nf().hessian(&p.image_nf().goal()).unwrap();
         assert!((cl.gain() - nf.gain() * h[(0, 0)]).abs() < 1e-9 * h[(0, 0)]);
-        let s2 = Scenario::load("paper-case1").unwrap().simulation().unwrap();
+        let s2 = preset_simulation("paper-case1");
         assert_eq!(contenders(&s2, ClassicalJacobian::Current).unwrap().len(), 5);
     }
 

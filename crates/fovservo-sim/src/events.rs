@@ -27,26 +27,7 @@ pub(crate) fn locate_crossing<const D: usize, const C: usize>(
     values_at: impl Fn(f64) -> LimitValues,
 ) -> (f64, FovLimit) {
     let count = limits.len();
-    let (mut lo, mut hi) = (step.t0, step.t1);
-    for k in 1..=SCAN {
-        let t = step.t0 + (step.t1 - step.t0) * k as f64 / SCAN as f64;
-        if outside(&values_at(t), count) {
-            hi = t;
-            break;
-        }
-        lo = t;
-    }
-    for _ in 0..100 {
-        let mid = 0.5 * (lo + hi);
-        if mid <= lo || mid >= hi {
-            break;
-        }
-        if outside(&values_at(mid), count) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
+    let hi = scan_and_bisect(step.t0, step.t1, SCAN, |t| outside(&values_at(t), count));
     let g = values_at(hi);
     let which = (0..count).min_by(|&a, &b| g[a].total_cmp(&g[b])).unwrap_or(0);
     (hi, limits[which])
@@ -60,9 +41,16 @@ pub(crate) fn bisect_first(lo: f64, hi: f64, holds: impl Fn(f64) -> bool) -> f64
     if hi <= lo {
         return hi;
     }
-    let (t0, t1) = (lo, hi);
-    let (mut lo, mut hi) = (lo, hi);
-    for k in 1..SCAN {
+    scan_and_bisect(lo, hi, SCAN - 1, holds)
+}
+
+/// The first time in `[t0, t1]` at which `holds` is true, when it is true
+/// at `t1`: scanned at `t0 + (t1 − t0) k/SCAN` for k = 1 … `last`, then
+/// bisected between the last point where it was false and the first where
+/// it was true (`t1` if none) to the resolution of f64.
+fn scan_and_bisect(t0: f64, t1: f64, last: usize, holds: impl Fn(f64) -> bool) -> f64 {
+    let (mut lo, mut hi) = (t0, t1);
+    for k in 1..=last {
         let t = t0 + (t1 - t0) * k as f64 / SCAN as f64;
         if holds(t) {
             hi = t;

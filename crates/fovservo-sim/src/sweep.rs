@@ -55,6 +55,18 @@ pub struct StartSpec {
     pub max_speed: f64,
 }
 
+impl StartSpec {
+    /// Starts at rest (`max_speed` 0) in `layout` over `space`.
+    pub fn at_rest(layout: Layout, space: Space, seed: u64) -> Self {
+        Self {
+            layout,
+            space,
+            seed,
+            max_speed: 0.0,
+        }
+    }
+}
+
 /// Why a `--starts` layout (`grid:N` or `random:N`) is wrong; each names
 /// the argument as given.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -895,8 +907,8 @@ pub(crate) fn shield_text(s: Option<ShieldCounts>) -> [String; 5] {
     }
 }
 
-/// What the summary and the shard merge read from a row of any rig: its
-/// fields and its `starts.csv` record.
+/// What the summary and the shard merge need of a row of any rig: its
+/// `starts.csv` record and how it folds into a [`Summary`].
 pub trait SweepRow: Copy + Send + Sized {
     /// The `starts.csv` column names.
     fn columns() -> Vec<String>;
@@ -909,28 +921,8 @@ pub trait SweepRow: Copy + Send + Sized {
     /// # Errors
     /// A [`RowError`] naming the bad column.
     fn from_record(record: &csv::StringRecord) -> Result<Self, RowError>;
-    /// How it ended.
-    fn outcome(&self) -> Outcome;
-    /// First time within the goal tolerance.
-    fn time_to_converge(&self) -> Option<f64>;
-    /// When it ended \[s\].
-    fn t_end(&self) -> f64;
-    /// Smallest normalised FOV margin.
-    fn min_margin(&self) -> f64;
-    /// Smallest 1 − φ.
-    fn min_one_minus_phi(&self) -> Option<f64>;
-    /// Path ratio.
-    fn path_ratio(&self) -> f64;
-    /// Energy certificate at the start.
-    fn certificate_held(&self) -> Option<bool>;
-    /// ‖y − y*‖ at the end.
-    fn final_image_error(&self) -> f64;
-    /// Shield: (frames, frames scaled, smallest factor).
-    fn shield(&self) -> Option<ShieldCounts>;
-    /// Whether `controller.alpha_per_start` raised α for this start.
-    fn raised_alpha(&self) -> bool {
-        false
-    }
+    /// Folds the row into `summary` ([`Summary::add`]).
+    fn add_to(&self, summary: &mut Summary<Self>);
 }
 
 impl<const N: usize> SweepRow for Row<N> {
@@ -946,35 +938,8 @@ impl<const N: usize> SweepRow for Row<N> {
     fn from_record(record: &csv::StringRecord) -> Result<Self, RowError> {
         Row::<N>::from_record(record)
     }
-    fn outcome(&self) -> Outcome {
-        self.outcome
-    }
-    fn time_to_converge(&self) -> Option<f64> {
-        self.time_to_converge
-    }
-    fn t_end(&self) -> f64 {
-        self.t_end
-    }
-    fn min_margin(&self) -> f64 {
-        self.min_margin
-    }
-    fn min_one_minus_phi(&self) -> Option<f64> {
-        self.min_one_minus_phi
-    }
-    fn path_ratio(&self) -> f64 {
-        self.path_ratio
-    }
-    fn certificate_held(&self) -> Option<bool> {
-        self.certificate_held
-    }
-    fn final_image_error(&self) -> f64 {
-        self.final_image_error
-    }
-    fn shield(&self) -> Option<ShieldCounts> {
-        self.shield
-    }
-    fn raised_alpha(&self) -> bool {
-        self.raised_alpha.is_some()
+    fn add_to(&self, summary: &mut Summary<Self>) {
+        summary.add_fields(self);
     }
 }
 
@@ -1186,29 +1151,36 @@ impl<R> Default for Summary<R> {
 impl<R: SweepRow> Summary<R> {
     /// Adds a row (rows must come in index order for bit-identical merges).
     pub fn add(&mut self, r: &R) {
+        r.add_to(self);
+    }
+}
+
+impl<const N: usize> Summary<Row<N>> {
+    /// [`Summary::add`] for a row of either rig.
+    fn add_fields(&mut self, r: &Row<N>) {
         self.total += 1;
-        let outcome = r.outcome();
+        let outcome = r.outcome;
         let k = outcome_index(outcome);
         self.outcomes[k] += 1;
-        if let Some(t) = r.time_to_converge().filter(|_| outcome == Outcome::Converged) {
+        if let Some(t) = r.time_to_converge.filter(|_| outcome == Outcome::Converged) {
             self.time_to_converge.add(t);
-            self.path_ratio.add(r.path_ratio());
+            self.path_ratio.add(r.path_ratio);
         }
         let exited = matches!(outcome, Outcome::LeftFov | Outcome::BehindCamera);
         let failed = outcome == Outcome::IntegrationFailed;
-        let min_margin = r.min_margin();
+        let min_margin = r.min_margin;
         // A failed run's end is where the integrator stopped, not a result.
         if !exited && !failed {
-            self.final_image_error.add(r.final_image_error());
+            self.final_image_error.add(r.final_image_error);
             self.min_margin.add(min_margin);
             self.worst_margin = Some(self.worst_margin.map_or(min_margin, |w| w.min(min_margin)));
         }
-        match r.min_one_minus_phi() {
+        match r.min_one_minus_phi {
             Some(v) => self.min_one_minus_phi.add(v),
             None if !exited && !failed => self.left_safe_set += 1,
             None => {}
         }
-        match r.certificate_held() {
+        match r.certificate_held {
             Some(true) => {
                 self.certified[0] += 1;
                 if exited {
@@ -1218,29 +1190,29 @@ impl<R: SweepRow> Summary<R> {
             Some(false) => self.certified[1] += 1,
             None => {}
         }
-        self.raised_alpha += u64::from(r.raised_alpha());
-        if let Some(c) = r.shield() {
+        self.raised_alpha += u64::from(r.raised_alpha.is_some());
+        if let Some(c) = r.shield {
             self.shield[0] += c.frames as u64;
             self.shield[1] += c.scaled as u64;
             self.shield[2] += u64::from(c.scaled > 0);
             self.shield[3] += c.energy_not_kept as u64;
             self.shield[4] += c.no_safe_command as u64;
             self.shield[5] += u64::from(c.no_safe_command > 0);
-            if r.certificate_held() == Some(true) && c.no_safe_command > 0 {
+            if r.certificate_held == Some(true) && c.no_safe_command > 0 {
                 self.certified_no_safe_command += 1;
             }
             let min = c.min_factor;
             self.shield_min_factor = Some(self.shield_min_factor.map_or(min, |m| m.min(min)));
         }
-        if r.certificate_held() == Some(true) && !exited && !failed && r.min_one_minus_phi().is_none() {
+        if r.certificate_held == Some(true) && !exited && !failed && r.min_one_minus_phi.is_none() {
             self.certified_left_safe_set += 1;
         }
         // Worst: slowest convergence; earliest exit or failure; largest
         // remaining error.
         let value = match outcome {
-            Outcome::Converged => r.time_to_converge().unwrap_or(r.t_end()),
-            Outcome::LeftFov | Outcome::BehindCamera | Outcome::IntegrationFailed => -r.t_end(),
-            Outcome::TimeLimit => r.final_image_error(),
+            Outcome::Converged => r.time_to_converge.unwrap_or(r.t_end),
+            Outcome::LeftFov | Outcome::BehindCamera | Outcome::IntegrationFailed => -r.t_end,
+            Outcome::TimeLimit => r.final_image_error,
         };
         if self.worst[k].is_none_or(|w| value > w.value) {
             self.worst[k] = Some(Worst { row: *r, value });
@@ -1409,12 +1381,12 @@ pub fn run_indexed<R: Send, E: Send>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::preset_simulation;
     use crate::Scenario;
 
     #[test]
     fn rows_round_trip_through_csv() {
-        let s = Scenario::load("case1-paper").unwrap();
-        let sim = s.simulation().unwrap();
+        let sim = preset_simulation("case1-paper");
         let lp = sim.closed_loop();
         let starts = Starts::new(
             &sim.model,
@@ -1436,20 +1408,11 @@ mod tests {
 
     #[test]
     fn a_start_that_fails_to_integrate_is_an_outcome_not_the_end_of_the_sweep() {
-        let s = Scenario::load("paper-case1").unwrap();
-        let mut sim = s.simulation().unwrap();
+        let mut sim = preset_simulation("paper-case1");
         // paper-case1's runs take some 700 steps: 30 cuts every one.
         sim.settings.max_steps = Some(30);
         let lp = sim.closed_loop();
-        let starts = Starts::new(
-            &sim.model,
-            StartSpec {
-                layout: Layout::Random(5),
-                space: Space::Task,
-                seed: 2,
-                max_speed: 0.0,
-            },
-        );
+        let starts = Starts::new(&sim.model, StartSpec::at_rest(Layout::Random(5), Space::Task, 2));
         let mut rows = Vec::new();
         let stopped = run(&lp, &starts, 0..5, &AtomicBool::new(false), |r, _| {
             rows.extend_from_slice(r)
@@ -1473,18 +1436,9 @@ mod tests {
 
     #[test]
     fn starts_csv_is_read_by_a_csv_reader_that_names_the_line_and_column() {
-        let s = Scenario::load("paper-case2").unwrap();
-        let sim = s.simulation().unwrap();
+        let sim = preset_simulation("paper-case2");
         let lp = sim.closed_loop();
-        let starts = Starts::new(
-            &sim.model,
-            StartSpec {
-                layout: Layout::Random(3),
-                space: Space::Task,
-                seed: 1,
-                max_speed: 0.0,
-            },
-        );
+        let starts = Starts::new(&sim.model, StartSpec::at_rest(Layout::Random(3), Space::Task, 1));
         let mut rows: Vec<Row> = Vec::new();
         run(&lp, &starts, 0..3, &AtomicBool::new(false), |r, _| {
             rows.extend_from_slice(r)
@@ -1560,39 +1514,15 @@ mod tests {
     fn starts_are_a_function_of_their_index_and_inside() {
         let s = Scenario::load("paper-case2").unwrap();
         for space in [Space::Task, Space::Image] {
-            let a = Starts::new(
-                &s.model,
-                StartSpec {
-                    layout: Layout::Random(50),
-                    space,
-                    seed: 9,
-                    max_speed: 0.0,
-                },
-            );
-            let b = Starts::new(
-                &s.model,
-                StartSpec {
-                    layout: Layout::Random(50),
-                    space,
-                    seed: 9,
-                    max_speed: 0.0,
-                },
-            );
+            let a = Starts::new(&s.model, StartSpec::at_rest(Layout::Random(50), space, 9));
+            let b = Starts::new(&s.model, StartSpec::at_rest(Layout::Random(50), space, 9));
             for i in (0..50).rev() {
                 let p = a.start(i).unwrap().point;
                 assert_eq!(p, b.start(i).unwrap().point);
                 assert!(s.model.rig().unwrap().visibility(p).is_ok());
             }
         }
-        let g = Starts::new(
-            &s.model,
-            StartSpec {
-                layout: Layout::Grid(100),
-                space: Space::Task,
-                seed: 0,
-                max_speed: 0.0,
-            },
-        );
+        let g = Starts::new(&s.model, StartSpec::at_rest(Layout::Grid(100), Space::Task, 0));
         assert_eq!(g.count(), 100);
         assert!((0..100).filter(|&i| g.start(i).is_some()).count() > 20);
     }

@@ -27,6 +27,12 @@ impl Rng {
     }
 }
 
+/// `n` random states (q within the joint limits, |q̇_i| ≤ 1.5) of `panda` from `seed`.
+fn states(panda: &Panda, seed: u64, n: usize) -> Vec<(Q7, Q7)> {
+    let mut rng = Rng(seed);
+    (0..n).map(|_| rng.state(panda)).collect()
+}
+
 fn rel(a: f64, scale: f64) -> f64 {
     a / scale.max(1.0)
 }
@@ -119,9 +125,7 @@ fn dynamics_agree_with_mujoco_at_random_states() {
 #[test]
 fn the_mass_matrix_is_symmetric_positive_definite() {
     let p = Panda::vendored();
-    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
-    for _ in 0..200 {
-        let (q, _) = rng.state(&p);
+    for (q, _) in states(&p, 0x9E37_79B9_7F4A_7C15, 200) {
         let m = p.mass_matrix(q);
         assert!((m - m.transpose()).amax() < 1e-14);
         let e = m.symmetric_eigenvalues().min();
@@ -132,14 +136,9 @@ fn the_mass_matrix_is_symmetric_positive_definite() {
 #[test]
 fn gravity_is_the_gradient_of_the_potential() {
     let p = Panda::vendored();
-    let mut rng = Rng(11);
     let h = 1e-6;
-    for _ in 0..50 {
-        let (q, _) = rng.state(&p);
-        let fd = Q7::from_fn(|i, _| {
-            let e = Q7::from_fn(|k, _| if k == i { h } else { 0.0 });
-            (p.chain.potential(&(q + e)) - p.chain.potential(&(q - e))) / (2.0 * h)
-        });
+    for (q, _) in states(&p, 11, 50) {
+        let fd = Q7::from_fn(|i, _| central(q, i, h, |q| p.chain.potential(&q)));
         let g = p.gravity(q);
         assert!((fd - g).amax() < 1e-6 * g.amax().max(1.0), "{fd} vs {g}");
     }
@@ -148,14 +147,11 @@ fn gravity_is_the_gradient_of_the_potential() {
 #[test]
 fn the_feature_jacobian_matches_finite_differences() {
     let p = Panda::vendored();
-    let mut rng = Rng(12);
     let h = 1e-6;
-    for _ in 0..50 {
-        let (q, _) = rng.state(&p);
+    for (q, _) in states(&p, 12, 50) {
         let j = p.feature_jacobian(q);
         for i in 0..7 {
-            let e = Q7::from_fn(|k, _| if k == i { h } else { 0.0 });
-            let fd = (p.feature_point(q + e) - p.feature_point(q - e)) / (2.0 * h);
+            let fd = central(q, i, h, |q| p.feature_point(q));
             assert!(
                 (fd - j.column(i)).amax() < 1e-8,
                 "column {i}: {fd} vs {}",
@@ -167,8 +163,7 @@ fn the_feature_jacobian_matches_finite_differences() {
         let g = p.chain.geometric_jacobian(&q, 6, p.marker);
         assert!((g.fixed_rows::<3>(3) - j).amax() < 1e-14);
         for i in 0..7 {
-            let e = Q7::from_fn(|k, _| if k == i { h } else { 0.0 });
-            let dr = (p.hand_rotation(&(q + e)) - p.hand_rotation(&(q - e))) / (2.0 * h);
+            let dr = central(q, i, h, |q| p.hand_rotation(&q));
             let w = dr * p.hand_rotation(&q).transpose();
             let omega = Vec3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
             assert!((omega - g.fixed_view::<3, 1>(0, i)).amax() < 1e-8);
@@ -176,21 +171,25 @@ fn the_feature_jacobian_matches_finite_differences() {
     }
 }
 
+/// `∂f/∂q_k` at `q` by the central difference of step `h`.
+fn central<T>(q: Q7, k: usize, h: f64, f: impl Fn(Q7) -> T) -> T
+where
+    T: std::ops::Sub<Output = T> + std::ops::Div<f64, Output = T>,
+{
+    let e = Q7::from_fn(|i, _| if i == k { h } else { 0.0 });
+    (f(q + e) - f(q - e)) / (2.0 * h)
+}
+
 /// `∂M/∂q_k` by central differences.
 fn mass_derivatives(p: &Panda, q: Q7, h: f64) -> [M7; 7] {
-    core::array::from_fn(|k| {
-        let e = Q7::from_fn(|i, _| if i == k { h } else { 0.0 });
-        (p.mass_matrix(q + e) - p.mass_matrix(q - e)) / (2.0 * h)
-    })
+    core::array::from_fn(|k| central(q, k, h, |q| p.mass_matrix(q)))
 }
 
 #[test]
 fn coriolis_is_the_christoffel_one_and_m_dot_minus_2c_is_skew() {
     let p = Panda::vendored();
-    let mut rng = Rng(13);
     let h = 1e-6;
-    for _ in 0..30 {
-        let (q, qd) = rng.state(&p);
+    for (q, qd) in states(&p, 13, 30) {
         let dm = mass_derivatives(&p, q, h);
         // C_ij = Σ_k ½ (∂M_ij/∂q_k + ∂M_ik/∂q_j − ∂M_jk/∂q_i) q̇_k.
         let c = M7::from_fn(|i, j| {
@@ -259,10 +258,8 @@ fn the_mass_matrix_stays_above_its_proven_floor() {
     let p = Panda::vendored();
     let floor = p.mass_matrix_floor();
     assert!((floor - 0.025).abs() < 1e-12, "{floor}");
-    let mut rng = Rng(0x5EED_F100);
     let mut least = f64::INFINITY;
-    for _ in 0..500 {
-        let (q, _) = rng.state(&p);
+    for (q, _) in states(&p, 0x5EED_F100, 500) {
         least = least.min(p.mass_matrix(q).symmetric_eigenvalues().min());
     }
     println!("λ_min(M) over 500 random states: {least:.4} kg m² (proven floor {floor})");

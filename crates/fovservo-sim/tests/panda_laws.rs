@@ -155,12 +155,7 @@ fn the_three_laws_run_the_same_starts_of_the_shared_sweep_path() {
     let names: Vec<&str> = laws.iter().map(|l| l.name()).collect();
     assert_eq!(names, ["nf-second-order", "classical-pd", "cbf-qp"]);
     let space = PandaSpace(&preset.servo);
-    let spec = StartSpec {
-        layout: Layout::Random(2),
-        space: Space::Image,
-        seed: 5,
-        max_speed: 0.0,
-    };
+    let spec = StartSpec::at_rest(Layout::Random(2), Space::Image, 5);
     let starts = Starts::new(&space, spec);
     let a = starts.start(1).unwrap();
     assert_eq!(
@@ -259,15 +254,7 @@ fn a_start_next_to_the_boundary_leaves_it_at_once_under_the_affine_nf() {
     assert_eq!(nf.form(), fovservo::Form::Affine);
     assert!((nf.k() - 2.5).abs() < 1e-15, "k = {}", nf.k());
     let space = PandaSpace(&servo);
-    let starts = Starts::new(
-        &space,
-        StartSpec {
-            layout: Layout::Random(50),
-            space: Space::Task,
-            seed: 3,
-            max_speed: 0.0,
-        },
-    );
+    let starts = Starts::new(&space, StartSpec::at_rest(Layout::Random(50), Space::Task, 3));
     let start = starts.start(34).unwrap();
     let phi0 = servo.pullback.value(start.point).unwrap();
     assert!(phi0 > 0.99, "φ₀ = {phi0}");

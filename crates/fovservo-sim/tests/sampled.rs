@@ -94,15 +94,7 @@ fn sweep_exits(name: &str, shield: bool, n: usize) -> (u64, u64) {
     });
     let sim = s.simulation().unwrap();
     let lp = sim.closed_loop();
-    let starts = Starts::new(
-        &sim.model,
-        StartSpec {
-            layout: Layout::Random(n),
-            space: Space::Task,
-            seed: 3,
-            max_speed: 0.0,
-        },
-    );
+    let starts = Starts::new(&sim.model, StartSpec::at_rest(Layout::Random(n), Space::Task, 3));
     let mut summary = Summary::default();
     let stop = std::sync::atomic::AtomicBool::new(false);
     sweep::run(&lp, &starts, 0..n, &stop, |rows, _| {

@@ -5,7 +5,7 @@
 use std::sync::atomic::AtomicBool;
 
 use fovservo_sim::closed_loop::{CameraModel, Sampling};
-use fovservo_sim::stereo::{StereoLoop, StereoScenario};
+use fovservo_sim::stereo::{StereoLoop, StereoScenario, StereoSimulation};
 use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary};
 use fovservo_sim::{AnyScenario, Outcome};
 
@@ -21,6 +21,29 @@ fn stereo_from(source: &str) -> StereoScenario {
     match AnyScenario::from_toml(source).unwrap() {
         AnyScenario::Stereo(s) => s,
         AnyScenario::Planar(_) => panic!("not a stereo scenario"),
+    }
+}
+
+/// The TOML text of preset `name` with `from` replaced by `to`.
+fn preset_with(name: &str, from: &str, to: &str) -> String {
+    fovservo_sim::presets::get(name).unwrap().replace(from, to)
+}
+
+/// stereo-basic with `error` (`key = value`) in its `[camera.calibration]`.
+fn calibrated(error: &str) -> StereoScenario {
+    stereo_from(&preset_with(
+        "stereo-basic",
+        "[start]",
+        &format!("[camera.calibration]\n{error}\n\n[start]"),
+    ))
+}
+
+/// Every start of `sim` converges, from a continuous run at rest.
+fn assert_every_start_converges(sim: &StereoSimulation) {
+    let lp = sim.closed_loop();
+    for start in &sim.starts {
+        let r = lp.run(*start, &mut ()).unwrap();
+        assert_eq!(r.outcome, Outcome::Converged, "from {:?}", start.point);
     }
 }
 
@@ -53,15 +76,7 @@ fn a_random_sweep_never_leaves_the_view() {
         let sc = stereo(name);
         let sim = sc.simulation().unwrap();
         let lp = sim.closed_loop();
-        let starts = Starts::new(
-            &sc.model,
-            StartSpec {
-                layout: Layout::Random(n),
-                space: Space::Task,
-                seed: 7,
-                max_speed: 0.0,
-            },
-        );
+        let starts = Starts::new(&sc.model, StartSpec::at_rest(Layout::Random(n), Space::Task, 7));
         let mut summary = Summary::default();
         let stop = AtomicBool::new(false);
         sweep::run(&lp, &starts, 0..starts.count(), &stop, |rows, _| {
@@ -123,10 +138,8 @@ fn a_posed_rig_gives_the_same_runs_moved_rigidly() {
     // stereo-basic as is, and the same rig placed at p with roll, pitch, yaw:
     // the goal and starts moved with it give the same motion, moved.
     let plain = stereo("stereo-basic");
-    let source = fovservo_sim::presets::get("stereo-basic").unwrap().replace(
-        "[nav]",
-        "pose = { position = [1.0, -2.0, 0.5], rotation = [0.2, -0.4, 1.1] }\n\n[nav]",
-    );
+    let pose = "pose = { position = [1.0, -2.0, 0.5], rotation = [0.2, -0.4, 1.1] }\n\n[nav]";
+    let source = preset_with("stereo-basic", "[nav]", pose);
     let rotation = nalgebra::Rotation3::from_euler_angles(0.2, -0.4, 1.1).into_inner();
     let rig = plain
         .model
@@ -213,25 +226,15 @@ fn a_wrong_baseline_only_rescales_the_first_order_law() {
     // A rectified pair with baseline (1 + e)δ triangulates every point at
     // (1 + e) times its depth along the same ray; Dc scales by 1/(1 + e), so
     // the image-metric command scales by (1 + e): the same image path.
-    let source = fovservo_sim::presets::get("stereo-basic")
-        .unwrap()
-        .replace("[start]", "[camera.calibration]\nbaseline_error = 0.3\n\n[start]");
-    let sc = stereo_from(&source);
+    let sc = calibrated("baseline_error = 0.3");
     let sim = sc.simulation().unwrap();
     assert!((sim.controller_model.rig().baseline() - 0.26).abs() < 1e-12);
-    let lp = sim.closed_loop();
-    for start in &sim.starts {
-        let r = lp.run(*start, &mut ()).unwrap();
-        assert_eq!(r.outcome, Outcome::Converged, "from {:?}", start.point);
-    }
+    assert_every_start_converges(&sim);
     // A focal error: the controller normalises the measurements, the view's
     // pixel bounds and the goal's pixels with the same believed focal
     // length, so its NF is the true one scaled by 1/(1 + e) and the point
     // settles on the true goal.
-    let off = fovservo_sim::presets::get("stereo-basic")
-        .unwrap()
-        .replace("[start]", "[camera.calibration]\nfocal_error = 0.05\n\n[start]");
-    let sc = stereo_from(&off);
+    let sc = calibrated("focal_error = 0.05");
     let sim = sc.simulation().unwrap();
     let (truth, believed) = (sc.model.image_nf(), sim.controller_model.image_nf());
     for i in 0..5 {
@@ -261,13 +264,14 @@ fn a_rectification_error_is_reported_and_a_row_tolerance_refuses_it() {
     let cam = sim.camera.sampling.unwrap();
     // Camera 2's rows 3 px low, no noise: the rows disagree by exactly 3 px,
     // the fused row is 1.5 px low, and the loop still converges (2 px goal).
+    let exact = Some(Sampling {
+        noise_px: 0.0,
+        quantize: false,
+        ..cam
+    });
     let offset = StereoLoop {
         camera: CameraModel {
-            sampling: Some(Sampling {
-                noise_px: 0.0,
-                quantize: false,
-                ..cam
-            }),
+            sampling: exact,
             row_offset_px: 3.0,
             ..sim.camera
         },
@@ -279,11 +283,7 @@ fn a_rectification_error_is_reported_and_a_row_tolerance_refuses_it() {
     // With a 2 px tolerance every frame is refused: the point is held still.
     let strict = StereoLoop {
         camera: CameraModel {
-            sampling: Some(Sampling {
-                noise_px: 0.0,
-                quantize: false,
-                ..cam
-            }),
+            sampling: exact,
             row_offset_px: 3.0,
             row_tolerance_px: Some(2.0),
             ..sim.camera
@@ -321,15 +321,7 @@ fn the_point_mass_shield_keeps_a_sampled_stereo_point_mass_in_view() {
     let sim = sc.simulation().unwrap();
     assert!(sim.shield.is_some(), "on by default for the NF law");
     let lp = sim.closed_loop();
-    let starts = Starts::new(
-        &sc.model,
-        StartSpec {
-            layout: Layout::Random(40),
-            space: Space::Task,
-            seed: 5,
-            max_speed: 0.0,
-        },
-    );
+    let starts = Starts::new(&sc.model, StartSpec::at_rest(Layout::Random(40), Space::Task, 5));
     let mut summary = Summary::default();
     sweep::run(
         &lp,
@@ -419,11 +411,11 @@ fn a_row_offset_is_what_camera_2_sees() {
 
 #[test]
 fn the_rate_floor_serves_the_stereo_pair_at_the_plain_laws_local_rate() {
-    let sc = stereo_from(
-        &fovservo_sim::presets::get("stereo-basic")
-            .unwrap()
-            .replace("metric = \"image\"", "metric = \"image\"\nrate_floor = true"),
-    );
+    let sc = stereo_from(&preset_with(
+        "stereo-basic",
+        "metric = \"image\"",
+        "metric = \"image\"\nrate_floor = true",
+    ));
     let sim = sc.simulation().unwrap();
     let fovservo_sim::closed_loop::Law::NfFirst(law) = sim.law else {
         panic!("not the first-order NF law");
@@ -442,15 +434,13 @@ fn the_rate_floor_serves_the_stereo_pair_at_the_plain_laws_local_rate() {
         fovservo::NavigationFunction::goal(sim.controller_model.image_nf())
     );
     // Evidence that it closes the loop as before: the preset's starts converge.
-    let lp = sim.closed_loop();
-    for start in &sim.starts {
-        let r = lp.run(*start, &mut ()).unwrap();
-        assert_eq!(r.outcome, Outcome::Converged, "from {:?}", start.point);
-    }
+    assert_every_start_converges(&sim);
     // The floor's argument is for the image metric: another is refused by name.
-    let source = fovservo_sim::presets::get("stereo-basic")
-        .unwrap()
-        .replace("metric = \"image\"", "metric = \"identity\"\nrate_floor = true");
+    let source = preset_with(
+        "stereo-basic",
+        "metric = \"image\"",
+        "metric = \"identity\"\nrate_floor = true",
+    );
     let e = match fovservo_sim::AnyScenario::from_toml(&source) {
         Ok(AnyScenario::Stereo(s)) => s.simulation().err().map(|e| e.to_string()),
         Ok(AnyScenario::Planar(_)) => None,

@@ -21,7 +21,7 @@ use super::law::{JointLaw, NfLaw};
 use super::panda::Q7;
 use super::servo::{sigma_min, PandaServo, Refusal};
 use crate::noise::Gaussian;
-use crate::ode::{Dopri5, OdeState, System, Tolerances};
+use crate::ode::{Dopri5, OdeState, Step, System, Tolerances};
 
 /// How the camera measures.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -685,23 +685,13 @@ pub fn run_with(
                 if crate::interrupt::requested() {
                     break;
                 }
-                let step = match ode.step(&sys, settings.t_end) {
-                    Ok(s) => s,
-                    Err(_) => {
-                        report.outcome = PandaOutcome::Failed(ode.t());
-                        ok = false;
-                        break;
-                    }
+                let Some((step, seen)) =
+                    observed_step(&mut ode, &sys, settings.t_end, &mut report, &mut observe)
+                else {
+                    ok = false;
+                    break;
                 };
-                report.steps += 1;
-                for k in 1..=4 {
-                    let t = step.t0 + (step.t1 - step.t0) * k as f64 / 4.0;
-                    let s = step.at(t);
-                    if !observe(t, s.column(0).into(), s.column(1).into(), &mut report) {
-                        ok = false;
-                        break;
-                    }
-                }
+                ok = seen;
                 let (q, qd): (Q7, Q7) = (step.y1.column(0).into(), step.y1.column(1).into());
                 if let Some((tau, failed)) = continuous_torque(servo, law, &q, &qd) {
                     report.peak_torque = report.peak_torque.zip_map(&tau, |a, b| a.max(b.abs()));
@@ -770,24 +760,11 @@ pub fn run_with(
                 let sys = Held(servo, tau);
                 ode.reset(s);
                 while ode.t() < t_next - 1e-12 {
-                    let step = match ode.step(&sys, t_next) {
-                        Ok(s) => s,
-                        Err(_) => {
-                            report.outcome = PandaOutcome::Failed(ode.t());
-                            ok = false;
-                            break;
-                        }
-                    };
-                    report.steps += 1;
-                    for j in 1..=4 {
-                        let t = step.t0 + (step.t1 - step.t0) * j as f64 / 4.0;
-                        let s = step.at(t);
-                        if !observe(t, s.column(0).into(), s.column(1).into(), &mut report) {
-                            ok = false;
-                            break;
-                        }
-                    }
-                    if !ok {
+                    if !matches!(
+                        observed_step(&mut ode, &sys, t_next, &mut report, &mut observe),
+                        Some((_, true))
+                    ) {
+                        ok = false;
                         break;
                     }
                 }
@@ -803,6 +780,30 @@ pub fn run_with(
         };
     }
     Ok(report)
+}
+
+/// One integrator step towards `t_stop`, counted in `report` and observed
+/// at four points across it (up to the first where `observe` ends the run):
+/// the step and whether the run goes on; `None` when the integrator failed
+/// (the report's outcome then says when).
+fn observed_step(
+    ode: &mut Dopri5<7, 2>,
+    sys: &impl System<7, 2>,
+    t_stop: f64,
+    report: &mut PandaRun,
+    observe: &mut impl FnMut(f64, Q7, Q7, &mut PandaRun) -> bool,
+) -> Option<(Step<7, 2>, bool)> {
+    let Ok(step) = ode.step(sys, t_stop) else {
+        report.outcome = PandaOutcome::Failed(ode.t());
+        return None;
+    };
+    report.steps += 1;
+    let seen = (1..=4).all(|k| {
+        let t = step.t0 + (step.t1 - step.t0) * k as f64 / 4.0;
+        let s = step.at(t);
+        observe(t, s.column(0).into(), s.column(1).into(), report)
+    });
+    Some((step, seen))
 }
 
 /// `n` random starts at rest that [`PandaServo::check_start`] accepts:

@@ -54,6 +54,12 @@ pub struct ScenarioOf<M> {
 /// A validated planar scenario (a planar rig, or an image-space NF alone).
 pub type Scenario = ScenarioOf<Model>;
 
+/// The validated simulation of the planar built-in preset `name` (for unit tests).
+#[cfg(test)]
+pub(crate) fn preset_simulation(name: &str) -> Simulation {
+    Scenario::load(name).unwrap().simulation().unwrap()
+}
+
 /// A validated stereo scenario.
 pub type StereoScenario = ScenarioOf<StereoPullback>;
 

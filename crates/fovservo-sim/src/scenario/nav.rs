@@ -7,7 +7,7 @@ use fovservo::{BoxNf, ChainNf, Mat2, Pullback, Rig, RigKind, Vec2, VecN};
 
 use super::file::{GoalSection, NavSection, ScenarioFile};
 use super::model::{ChainModel, Model, IMAGE_CHAIN_MAX};
-use super::values::{core_err, err, pair, positive, required, short, unused, vector};
+use super::values::{core_err, err, pair, positive, required, short, unused, unused_any, vector};
 use super::ScenarioError;
 
 /// The NF used for metrics when a classical scenario has no `[nav]`: the
@@ -92,14 +92,11 @@ pub(crate) fn planar_goal(g: &GoalSection, rig: Option<&Rig>) -> Result<Vec<f64>
 pub(crate) fn rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, ScenarioError> {
     let [g1, g2] = pair("goal.image", goal, "[y1, y2] for a rig")?;
     let goal = Vec2::new(g1, g2);
-    unused(
-        "nav.lower",
-        nav.lower.is_some(),
-        "with a [rig] (the FOV gives the limits)",
-    )?;
-    unused(
-        "nav.upper",
-        nav.upper.is_some(),
+    unused_any(
+        &[
+            ("nav.lower", nav.lower.is_some()),
+            ("nav.upper", nav.upper.is_some()),
+        ],
         "with a [rig] (the FOV gives the limits)",
     )?;
     unused(
@@ -356,21 +353,21 @@ pub(crate) fn prism_nf(nav: &NavSection, rig: &StereoRig, goal: Vec3) -> Result<
             format!("\"{}\" is not allowed for a stereo rig: use \"prism\"", nav.kind),
         ));
     }
-    for (key, present) in [
-        ("nav.lower", nav.lower.is_some()),
-        ("nav.upper", nav.upper.is_some()),
-        ("nav.collars", nav.collars.is_some()),
-        ("nav.gain", nav.gain.is_some()),
-    ] {
-        unused(key, present, "by the prism NF (it takes k and collar)")?;
-    }
+    unused_any(
+        &[
+            ("nav.lower", nav.lower.is_some()),
+            ("nav.upper", nav.upper.is_some()),
+            ("nav.collars", nav.collars.is_some()),
+            ("nav.gain", nav.gain.is_some()),
+        ],
+        "by the prism NF (it takes k and collar)",
+    )?;
     let form = nav.form()?;
-    let k = nav.k.ok_or_else(|| {
-        err(
-            "nav.k",
-            "is missing: the exponent k, a number ≥ 5 (form = \"affine\": ≥ 2.5; the prism NF's proof needs it)",
-        )
-    })?;
+    let k = required(
+        "nav.k",
+        nav.k,
+        "the exponent k, a number ≥ 5 (form = \"affine\": ≥ 2.5; the prism NF's proof needs it)",
+    )?;
     if form == fovservo::Form::Affine && !(k.is_finite() && k >= 2.5) {
         return Err(err(
             "nav.k",
@@ -389,12 +386,11 @@ pub(crate) fn prism_nf(nav: &NavSection, rig: &StereoRig, goal: Vec3) -> Result<
             ),
         ));
     }
-    let collar = nav.collar.ok_or_else(|| {
-        err(
-            "nav.collar",
-            "is missing: ρ > 0, the smallest disparity y2 − y1 allowed (depth ≤ δ/ρ)",
-        )
-    })?;
+    let collar = required(
+        "nav.collar",
+        nav.collar,
+        "ρ > 0, the smallest disparity y2 − y1 allowed (depth ≤ δ/ρ)",
+    )?;
     let collar = positive("nav.collar", collar)?;
     PrismNf::with_form(rig.columns(), rig.rows(), collar, k, goal, form).map_err(|e| match e {
         fovservo::Error::GoalNotInside { constraint, slack } => {

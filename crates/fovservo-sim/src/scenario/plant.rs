@@ -6,7 +6,7 @@ use fovservo::stereo::Vec3;
 use fovservo::{Pose2, Vec2};
 
 use super::file::{PlantSection, ScenarioFile};
-use super::values::{err, non_negative, positive, short, unused, vector};
+use super::values::{err, non_negative, positive, required, short, unused_any, vector};
 use super::ScenarioError;
 use crate::plant::{Arm2, Plant, PlantModel, StereoPlant};
 
@@ -23,26 +23,11 @@ pub(crate) fn planar_plant(p: Option<&PlantSection>, order: u8) -> Result<Plant,
         });
     };
     let arm_only = arm_keys(p);
-    let reject = |keys: &[(&str, bool)], kind: &str| -> Result<(), ScenarioError> {
-        match keys.iter().find(|(_, present)| *present) {
-            Some((k, _)) => Err(err(
-                k,
-                format!("is not used by plant kind = \"{kind}\"; remove it"),
-            )),
-            None => Ok(()),
-        }
-    };
+    let reject = |keys: &[(&str, bool)], kind: &str| unused_any(keys, &format!("by plant kind = \"{kind}\""));
     let plant = match p.kind.as_str() {
         "kinematic" => {
             reject(&arm_only, "kinematic")?;
-            reject(
-                &[
-                    ("plant.mass", p.mass.is_some()),
-                    ("plant.friction", p.friction.is_some()),
-                    ("plant.gravity", p.gravity.is_some()),
-                ],
-                "kinematic",
-            )?;
+            reject(&point_mass_keys(p), "kinematic")?;
             Plant::Kinematic
         }
         "point-mass" => {
@@ -63,12 +48,8 @@ pub(crate) fn planar_plant(p: Option<&PlantSection>, order: u8) -> Result<Plant,
                 ],
                 "arm2",
             )?;
-            let links = p
-                .links
-                .ok_or_else(|| err("plant.links", "is missing: [l1, l2], the link lengths [m]"))?;
-            let masses = p
-                .masses
-                .ok_or_else(|| err("plant.masses", "is missing: [m1, m2], the link masses [kg]"))?;
+            let links = required("plant.links", p.links, "[l1, l2], the link lengths [m]")?;
+            let masses = required("plant.masses", p.masses, "[m1, m2], the link masses [kg]")?;
             for (i, &l) in links.iter().enumerate() {
                 positive(&format!("plant.links[{i}]"), l)?;
             }
@@ -162,22 +143,10 @@ pub(crate) fn stereo_plant(file: &ScenarioFile, order: u8) -> Result<StereoPlant
             }
         });
     };
-    for (key, present) in arm_keys(p) {
-        unused(key, present, "by a stereo scenario (the arm is planar)")?;
-    }
+    unused_any(&arm_keys(p), "by a stereo scenario (the arm is planar)")?;
     let plant = match p.kind.as_str() {
         "kinematic" => {
-            unused("plant.mass", p.mass.is_some(), "by plant kind = \"kinematic\"")?;
-            unused(
-                "plant.friction",
-                p.friction.is_some(),
-                "by plant kind = \"kinematic\"",
-            )?;
-            unused(
-                "plant.gravity",
-                p.gravity.is_some(),
-                "by plant kind = \"kinematic\"",
-            )?;
+            unused_any(&point_mass_keys(p), "by plant kind = \"kinematic\"")?;
             StereoPlant::Kinematic
         }
         "point-mass" => {
@@ -214,6 +183,15 @@ pub(crate) fn stereo_plant(file: &ScenarioFile, order: u8) -> Result<StereoPlant
 }
 
 /// The keys only the 2-link arm takes, and whether each is set.
+/// The keys of a point mass (refused for a kinematic plant), and whether each is given.
+fn point_mass_keys(p: &PlantSection) -> [(&'static str, bool); 3] {
+    [
+        ("plant.mass", p.mass.is_some()),
+        ("plant.friction", p.friction.is_some()),
+        ("plant.gravity", p.gravity.is_some()),
+    ]
+}
+
 fn arm_keys(p: &PlantSection) -> [(&'static str, bool); 7] {
     [
         ("plant.links", p.links.is_some()),

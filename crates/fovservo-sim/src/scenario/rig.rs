@@ -14,28 +14,14 @@ fn fov(key: &str, v: &[f64]) -> Result<Fov, ScenarioError> {
 }
 
 pub(crate) fn planar_rig(r: &RigSection, from_pixels: Option<Fov>) -> Result<Rig, ScenarioError> {
-    let only = |key: &str, present: bool, kind: &str| {
-        if present {
-            Err(ScenarioError::new(
-                key,
-                format!("is not used by kind = \"{kind}\"; remove it"),
-            ))
-        } else {
-            Ok(())
-        }
-    };
+    let only = |key: &str, present: bool, kind: &str| unused(key, present, &format!("by kind = \"{kind}\""));
     only("rig.rows", r.rows.is_some(), &r.kind)?;
     only("rig.intrinsics", r.intrinsics.is_some(), &r.kind)?;
     only("rig.pose", r.pose.is_some(), &r.kind)?;
     match r.kind.as_str() {
         "parallel" | "orthogonal" => {
             only("rig.camera", r.camera.is_some(), &r.kind)?;
-            let baseline = required(
-                "rig.baseline",
-                r.baseline,
-                "the distance δ between the pinholes [m], a number > 0",
-            )?;
-            let baseline = positive("rig.baseline", baseline)?;
+            let baseline = baseline(r)?;
             let pixel_fov = from_pixels.map(|f| vec![f.min(), f.max()]);
             let fov_v = r.fov.as_deref().or(pixel_fov.as_deref()).ok_or_else(|| {
                 ScenarioError::new(
@@ -132,6 +118,16 @@ fn limits(key: &str, v: &[f64], what: &str) -> Result<Fov, ScenarioError> {
     }
 }
 
+/// `rig.baseline`: required, > 0 and in range, for either rig.
+fn baseline(r: &RigSection) -> Result<f64, ScenarioError> {
+    let baseline = required(
+        "rig.baseline",
+        r.baseline,
+        "the distance δ between the pinholes [m], a number > 0",
+    )?;
+    positive("rig.baseline", baseline)
+}
+
 /// The rig of a stereo `[rig]` table.
 pub(crate) fn stereo_rig(r: &RigSection) -> Result<StereoRig, ScenarioError> {
     unused(
@@ -139,13 +135,7 @@ pub(crate) fn stereo_rig(r: &RigSection) -> Result<StereoRig, ScenarioError> {
         r.camera.is_some(),
         "by kind = \"stereo\" (the pair is rectified)",
     )?;
-    let baseline = r.baseline.ok_or_else(|| {
-        err(
-            "rig.baseline",
-            "is missing: the distance δ between the pinholes [m], a number > 0",
-        )
-    })?;
-    let baseline = positive("rig.baseline", baseline)?;
+    let baseline = baseline(r)?;
     let from_pixels = match r.intrinsics {
         None => None,
         Some(k) => {

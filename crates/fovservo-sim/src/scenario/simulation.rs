@@ -9,12 +9,12 @@ use super::camera::{
     stereo_error_bounds,
 };
 use super::controller::{check_held_damping, planar_law, stereo_law};
-use super::file::ScenarioFile;
+use super::file::{ControllerSection, ScenarioFile};
 use super::plant::{planar_plant, stereo_plant};
 use super::settings::{build_settings, check_camera_timing};
 use super::shield::{build_shield, PLANAR, STEREO};
 use super::start::{planar_starts, stereo_starts};
-use super::values::err;
+use super::values::{err, required};
 use super::{Model, ScenarioError};
 use crate::closed_loop::{CameraModel, ClosedLoop, Law, Settings, Start};
 use crate::plant::{Plant, StereoPlant};
@@ -124,17 +124,32 @@ impl Simulation {
     }
 }
 
+/// The `[controller]` table, which every simulation needs.
+fn controller_section(file: &ScenarioFile) -> Result<&ControllerSection, ScenarioError> {
+    required(
+        "controller",
+        file.controller.as_ref(),
+        "add a [controller] table with kind = \"nf\" | \"classical\" and order = 1 | 2",
+    )
+}
+
+/// The damping B of a force law, which a sampled camera holds for a frame
+/// ([`check_held_damping`]); `None` for a law without one.
+fn held_damping<const N: usize>(law: &Law<N>) -> Option<fovservo::MatN<N>> {
+    match law {
+        Law::NfSecond(l) => Some(l.damping()),
+        Law::ClassicalForce { damping, .. } => Some(*damping),
+        Law::CbfForce(l) => Some(l.damping()),
+        _ => None,
+    }
+}
+
 /// Refuses an arm whose elbow branch does not cover the safe set away from
 /// its singularities (q2 = 0, π) and within its joint limits (DESIGN: the
 /// forward kinematics must be a diffeomorphism onto the safe set).
 /// Builds the simulation part of a scenario.
 pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, ScenarioError> {
-    let controller = file.controller.as_ref().ok_or_else(|| {
-        err(
-            "controller",
-            "is missing: add a [controller] table with kind = \"nf\" | \"classical\" and order = 1 | 2",
-        )
-    })?;
+    let controller = controller_section(file)?;
     let plant = planar_plant(file.plant.as_ref(), controller.order)?;
     let camera = planar_camera(file.camera.as_ref())?;
     let cal = file
@@ -173,13 +188,7 @@ pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, S
     }
     let starts = planar_starts(file, model, controller, &plant, &law)?;
     if let (Plant::PointMass { mass, .. }, Some(sampling)) = (&plant, camera.sampling) {
-        let damping = match law {
-            Law::NfSecond(l) => Some(l.damping()),
-            Law::ClassicalForce { damping, .. } => Some(damping),
-            Law::CbfForce(l) => Some(l.damping()),
-            _ => None,
-        };
-        if let Some(b) = damping {
+        if let Some(b) = held_damping(&law) {
             check_held_damping(&b, *mass, sampling.rate)?;
         }
     }
@@ -206,12 +215,7 @@ pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, S
 /// Builds the simulation part of a stereo scenario.
 pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<StereoSimulation, ScenarioError> {
     let mut camera = stereo_camera(file)?;
-    let c = file.controller.as_ref().ok_or_else(|| {
-        err(
-            "controller",
-            "is missing: add a [controller] table with kind = \"nf\" | \"classical\" and order = 1 | 2",
-        )
-    })?;
+    let c = controller_section(file)?;
     let plant = stereo_plant(file, c.order)?;
     // The law from what the controller believes (goal, tuning at the goal).
     let (controller, focal_scale) = stereo_calibrated(file, phi)?;
@@ -223,12 +227,7 @@ pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<Stereo
     }
     let starts = stereo_starts(file, phi, &plant, &law)?;
     if let (StereoPlant::PointMass { mass, .. }, Some(s)) = (plant, camera.sampling) {
-        let damping = match law {
-            Law::NfSecond(l) => Some(l.damping()),
-            Law::ClassicalForce { damping, .. } => Some(damping),
-            _ => None,
-        };
-        if let Some(b) = damping {
+        if let Some(b) = held_damping(&law) {
             check_held_damping(&b, mass, s.rate)?;
         }
     }

@@ -89,13 +89,32 @@ const DEFAULT_RANGE: (f64, f64, &str) = (1e-15, 1e9, "");
 pub(crate) fn positive(key: &str, v: f64) -> Result<f64, ScenarioError> {
     let (lo, hi, unit) = range_of(key);
     let lo = if lo > 0.0 { lo } else { DEFAULT_RANGE.0 };
-    if v.is_finite() && v > 0.0 && (lo..=hi).contains(&v) {
+    within(key, v, (lo, hi, unit), "outside", ">")
+}
+
+/// A key's value: finite, ≥ 0 and at most the key's upper bound.
+pub(crate) fn non_negative(key: &str, v: f64) -> Result<f64, ScenarioError> {
+    let (_, hi, unit) = range_of(key);
+    within(key, v, (0.0, hi, unit), "beyond", "≥")
+}
+
+/// `v` when finite and in `[lo, hi]`; else the error naming the range (for
+/// a finite `v` > 0: it is past a bound, `past` that) or the sign a value
+/// needs (a number `sign` 0).
+fn within(
+    key: &str,
+    v: f64,
+    (lo, hi, unit): (f64, f64, &str),
+    past: &str,
+    sign: &str,
+) -> Result<f64, ScenarioError> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
         Ok(v)
     } else if v.is_finite() && v > 0.0 {
         Err(err(
             key,
             format!(
-                "{} is not allowed: it must be from {} to {}{unit} (outside that, f64 arithmetic loses the \
+                "{} is not allowed: it must be from {} to {}{unit} ({past} that, f64 arithmetic loses the \
                  simulation's other terms)",
                 short(v),
                 short(lo),
@@ -105,30 +124,7 @@ pub(crate) fn positive(key: &str, v: f64) -> Result<f64, ScenarioError> {
     } else {
         Err(err(
             key,
-            format!("{} is not allowed: it must be a number > 0", short(v)),
-        ))
-    }
-}
-
-/// A key's value: finite, ≥ 0 and at most the key's upper bound.
-pub(crate) fn non_negative(key: &str, v: f64) -> Result<f64, ScenarioError> {
-    let (_, hi, unit) = range_of(key);
-    if v.is_finite() && (0.0..=hi).contains(&v) {
-        Ok(v)
-    } else if v.is_finite() && v > 0.0 {
-        Err(err(
-            key,
-            format!(
-                "{} is not allowed: it must be from 0 to {}{unit} (beyond that, f64 arithmetic loses the \
-                 simulation's other terms)",
-                short(v),
-                short(hi)
-            ),
-        ))
-    } else {
-        Err(err(
-            key,
-            format!("{} is not allowed: it must be a number ≥ 0", short(v)),
+            format!("{} is not allowed: it must be a number {sign} 0", short(v)),
         ))
     }
 }
@@ -200,4 +196,11 @@ pub(crate) fn unused(key: &str, present: bool, why: &str) -> Result<(), Scenario
     } else {
         Ok(())
     }
+}
+
+/// [`unused`] for the first key given of `keys` (`(key, present)`), which
+/// the choice made elsewhere does not use for the same reason.
+pub(crate) fn unused_any(keys: &[(&str, bool)], why: &str) -> Result<(), ScenarioError> {
+    keys.iter()
+        .try_for_each(|&(key, present)| unused(key, present, why))
 }
