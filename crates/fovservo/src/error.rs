@@ -7,7 +7,7 @@
 use core::fmt;
 use core::fmt::Write as _;
 
-use crate::math::Real;
+use crate::math::{Real, VecN};
 
 /// Why a camera does not see a point (eq. 2.8: `x ∉ V`).
 ///
@@ -384,6 +384,29 @@ pub(crate) fn positive(name: &'static str, value: Real) -> Result<Real, Error> {
     } else {
         Err(Error::NotPositive { name, value })
     }
+}
+
+/// Checks an optional limit: absent (no limit), or finite and strictly
+/// positive.
+pub(crate) fn positive_if_given(name: &'static str, value: Option<Real>) -> Result<Option<Real>, Error> {
+    if let Some(v) = value {
+        positive(name, v)?;
+    }
+    Ok(value)
+}
+
+/// Checks optional per-axis limits: absent (no limits), or every entry
+/// finite and strictly positive.
+pub(crate) fn each_positive_if_given<const N: usize>(
+    name: &'static str,
+    value: Option<VecN<N>>,
+) -> Result<Option<VecN<N>>, Error> {
+    if let Some(l) = value {
+        for &v in l.iter() {
+            positive(name, v)?;
+        }
+    }
+    Ok(value)
 }
 
 /// Checks that `[lower, upper]` is a finite non-empty range.

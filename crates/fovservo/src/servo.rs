@@ -201,9 +201,7 @@ impl StereoCalibration {
         right: PinholeIntrinsics,
         row_tolerance_px: Option<Real>,
     ) -> Result<Self, Error> {
-        if let Some(t) = row_tolerance_px {
-            error::positive("row tolerance [px]", t)?;
-        }
+        error::positive_if_given("row tolerance [px]", row_tolerance_px)?;
         Ok(Self {
             left,
             right,

@@ -546,11 +546,7 @@ impl<const N: usize> CbfForce<N> {
         for &v in damping.iter() {
             error::finite("damping", v)?;
         }
-        if let Some(l) = torque_limit {
-            for &v in l.iter() {
-                error::positive("torque limit", v)?;
-            }
-        }
+        error::each_positive_if_given("torque limit", torque_limit)?;
         Ok(Self {
             nominal,
             damping,

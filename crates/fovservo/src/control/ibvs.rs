@@ -75,9 +75,7 @@ impl<const N: usize> Classical<N> {
         for &v in goal_image.iter().chain(goal_jacobian.iter()) {
             error::finite("goal", v)?;
         }
-        if let Some(l) = speed_limit {
-            error::positive("speed limit", l)?;
-        }
+        error::positive_if_given("speed limit", speed_limit)?;
         Ok(Self {
             gain,
             jacobian,

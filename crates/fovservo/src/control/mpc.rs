@@ -166,9 +166,7 @@ impl<const N: usize> Mpc<N> {
                 upper: 1.0,
             });
         }
-        if let Some(l) = speed_limit {
-            error::positive("speed limit", l)?;
-        }
+        error::positive_if_given("speed limit", speed_limit)?;
         for &v in goal_image.iter() {
             error::finite("goal", v)?;
         }
@@ -196,11 +194,7 @@ impl<const N: usize> Mpc<N> {
     ) -> Result<Self, Error> {
         error::positive("MPC frequency ω [rad/s]", frequency)?;
         check_horizon(horizon, step)?;
-        if let Some(l) = torque_limit {
-            for &v in l.iter() {
-                error::positive("torque limit", v)?;
-            }
-        }
+        error::each_positive_if_given("torque limit", torque_limit)?;
         for &v in goal_image.iter().chain(damping.iter()) {
             error::finite("goal or damping", v)?;
         }

@@ -91,11 +91,7 @@ impl<const N: usize> SecondOrder<N> {
     pub fn new(alpha: Real, damping: MatN<N>, torque_limit: Option<VecN<N>>) -> Result<Self, Error> {
         error::positive("alpha", alpha)?;
         super::symmetric_positive_definite("damping", &damping)?;
-        if let Some(l) = torque_limit {
-            for &v in l.iter() {
-                error::positive("torque limit", v)?;
-            }
-        }
+        error::each_positive_if_given("torque limit", torque_limit)?;
         Ok(Self {
             alpha,
             damping,
