@@ -19,7 +19,8 @@
 //! | b | `depth` | distance along the optical axis \[m\] |
 
 use crate::error::{self, Error, Unseen};
-use crate::math::{Mat2, Pose2, Real, Vec2};
+use crate::math::{self, Mat2, Pose2, Real, Vec2};
+use nalgebra::SMatrix;
 
 /// A field of view as normalised image limits `[y_min, y_max]`.
 ///
@@ -214,12 +215,7 @@ impl PlanarCamera {
         let y = self.image(point_in_world)?;
         let p = self.point_in_cam(point_in_world);
         let r = self.cam_from_world.rotation();
-        let j = Vec2::new(r[(0, 0)] - y * r[(1, 0)], r[(0, 1)] - y * r[(1, 1)]) / p[1];
-        if j.iter().all(|v| v.is_finite()) {
-            Ok(j)
-        } else {
-            Err(Unseen::Unrepresentable { camera: 1 })
-        }
+        representable(Vec2::new(r[(0, 0)] - y * r[(1, 0)], r[(0, 1)] - y * r[(1, 1)]) / p[1])
     }
 
     /// The Hessian of the image, `∇²y = −(r₁ ∇yᵀ + ∇y r₁ᵀ)/b`.
@@ -231,12 +227,7 @@ impl PlanarCamera {
         let b = self.depth(point_in_world);
         let r = self.cam_from_world.rotation();
         let r1 = Vec2::new(r[(1, 0)], r[(1, 1)]);
-        let h = -(r1 * grad.transpose() + grad * r1.transpose()) / b;
-        if h.iter().all(|v| v.is_finite()) {
-            Ok(h)
-        } else {
-            Err(Unseen::Unrepresentable { camera: 1 })
-        }
+        representable(-(r1 * grad.transpose() + grad * r1.transpose()) / b)
     }
 
     /// Whether the camera sees the point, and if not, why.
@@ -296,6 +287,18 @@ impl PlanarCamera {
             Vec2::new(r[(0, 0)] - y * r[(1, 0)], r[(0, 1)] - y * r[(1, 1)]),
             -(t[0] - y * t[1]),
         )
+    }
+}
+
+/// `m` when every entry is finite, else [`Unseen::Unrepresentable`] (camera
+/// number 1; the rig renumbers).
+pub(crate) fn representable<const R: usize, const C: usize>(
+    m: SMatrix<Real, R, C>,
+) -> Result<SMatrix<Real, R, C>, Unseen> {
+    if math::all_finite(&m) {
+        Ok(m)
+    } else {
+        Err(Unseen::Unrepresentable { camera: 1 })
     }
 }
 
