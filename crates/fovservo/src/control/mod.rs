@@ -34,8 +34,8 @@ pub use ibvs::{Classical, ClassicalJacobian};
 pub use mechanism::{Mechanism, PointMass};
 pub use second_order::{Certificate, SecondOrder, BARRIER_EPSILON};
 pub use shield::{
-    Affine, HalfSpaces, ImageFacet, ImageFacets, MixedFacet, PolytopeNf, Ratio, SafeImage, Shield,
-    ShieldEvent, Shielded, MAX_FACETS,
+    Affine, AffineRatios, HalfSpaces, ImageFacet, ImageFacets, MixedFacet, PolytopeNf, Ratio, SafeImage,
+    Shield, ShieldEvent, Shielded, MAX_FACETS,
 };
 
 /// The constant c of a shaping factor `1 + c√φ` (the first-order time

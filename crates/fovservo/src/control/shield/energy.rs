@@ -107,82 +107,79 @@ fn image_box<const N: usize>(
     (lo, hi)
 }
 
-/// `U[s0, s1]` of the module doc.
-pub(crate) fn piece_bound<const N: usize, P: SafeImage<N>>(
-    phi: &P,
-    ratios: &[Ratio<N>; N],
-    law: &SecondOrder<N>,
+/// The bounds of the energy of `law` for a point mass `mass` on `phi`
+/// (module doc), with the image ratios of `phi` taken once.
+pub(crate) struct EnergyBound<'a, const N: usize, P> {
+    phi: &'a P,
+    ratios: [Ratio<N>; N],
+    law: &'a SecondOrder<N>,
     mass: Real,
-    hold: &Hold<'_, N>,
-    s0: Real,
-    s1: Real,
-) -> Real {
-    let (lo, hi) = image_box(ratios, hold, s0, s1);
-    let bound = if lo.iter().chain(hi.iter()).all(|v| v.is_finite()) {
-        phi.value_bound(lo, hi).min(1.0)
-    } else {
-        1.0
-    };
-    let speed = |s: Real| (hold.velocity + hold.acceleration * s).norm_squared();
-    let kinetic = 0.5 * mass * speed(s0).max(speed(s1));
-    law.certificate_from(bound, kinetic).energy
 }
 
-/// An upper bound of the energy over the whole hold `[0, h]`: the largest
-/// bound of [`RANKING_PIECES`] equal pieces (to rank commands that fail).
-pub(crate) fn hold_bound<const N: usize, P: SafeImage<N>>(
-    phi: &P,
-    law: &SecondOrder<N>,
-    mass: Real,
-    hold: &Hold<'_, N>,
-    h: Real,
-) -> Real {
-    let ratios = phi.image_ratios();
-    (0..RANKING_PIECES)
-        .map(|k| {
-            let s0 = h * k as Real / RANKING_PIECES as Real;
-            let s1 = h * (k + 1) as Real / RANKING_PIECES as Real;
-            piece_bound(phi, &ratios, law, mass, hold, s0, s1)
-        })
-        .fold(Real::NEG_INFINITY, Real::max)
-}
-
-/// The pieces of [`hold_bound`].
-pub(crate) const RANKING_PIECES: usize = 16;
-
-/// Whether the energy stays below `level` over the whole hold `[0, h]`
-/// (`Ok`), or else an upper bound of it over the hold ([`hold_bound`],
-/// `Err`).
-pub(crate) fn stays_below<const N: usize, P: SafeImage<N>>(
-    phi: &P,
-    law: &SecondOrder<N>,
-    mass: Real,
-    hold: &Hold<'_, N>,
-    h: Real,
-    level: Real,
-) -> Result<(), Real> {
-    let ratios = phi.image_ratios();
-    // Depth-first over the pieces; at most MAX_DEPTH + 1 wait on the stack.
-    let mut stack = [(0.0, 0.0, 0usize); MAX_DEPTH + 2];
-    stack[0] = (0.0, h, 0);
-    let mut top = 1;
-    while top > 0 {
-        top -= 1;
-        let (s0, s1, depth) = stack[top];
-        let u = piece_bound(phi, &ratios, law, mass, hold, s0, s1);
-        if u < level {
-            continue;
+impl<'a, const N: usize, P: SafeImage<N>> EnergyBound<'a, N, P> {
+    pub(crate) fn new(phi: &'a P, law: &'a SecondOrder<N>, mass: Real) -> Self {
+        Self {
+            phi,
+            ratios: phi.image_ratios(),
+            law,
+            mass,
         }
-        if depth == MAX_DEPTH {
-            return Err(hold_bound(phi, law, mass, hold, h).max(u));
-        }
-        let mid = 0.5 * (s0 + s1);
-        stack[top] = (mid, s1, depth + 1);
-        stack[top + 1] = (s0, mid, depth + 1);
-        top += 2;
     }
-    Ok(())
+
+    /// `U[s0, s1]` of the module doc.
+    pub(crate) fn piece_bound(&self, hold: &Hold<'_, N>, s0: Real, s1: Real) -> Real {
+        let (lo, hi) = image_box(&self.ratios, hold, s0, s1);
+        let bound = if lo.iter().chain(hi.iter()).all(|v| v.is_finite()) {
+            self.phi.value_bound(lo, hi).min(1.0)
+        } else {
+            1.0
+        };
+        let speed = |s: Real| (hold.velocity + hold.acceleration * s).norm_squared();
+        let kinetic = 0.5 * self.mass * speed(s0).max(speed(s1));
+        self.law.certificate_from(bound, kinetic).energy
+    }
+
+    /// An upper bound of the energy over the whole hold `[0, h]`: the largest
+    /// bound of [`RANKING_PIECES`] equal pieces (to rank commands that fail).
+    pub(crate) fn hold_bound(&self, hold: &Hold<'_, N>, h: Real) -> Real {
+        (0..RANKING_PIECES)
+            .map(|k| {
+                let s0 = h * k as Real / RANKING_PIECES as Real;
+                let s1 = h * (k + 1) as Real / RANKING_PIECES as Real;
+                self.piece_bound(hold, s0, s1)
+            })
+            .fold(Real::NEG_INFINITY, Real::max)
+    }
+
+    /// Whether the energy stays below `level` over the whole hold `[0, h]`
+    /// (`Ok`), or else an upper bound of it over the hold
+    /// ([`EnergyBound::hold_bound`], `Err`).
+    pub(crate) fn stays_below(&self, hold: &Hold<'_, N>, h: Real, level: Real) -> Result<(), Real> {
+        // Depth-first over the pieces; at most MAX_DEPTH + 1 wait on the stack.
+        let mut stack = [(0.0, 0.0, 0usize); MAX_DEPTH + 2];
+        stack[0] = (0.0, h, 0);
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let (s0, s1, depth) = stack[top];
+            let u = self.piece_bound(hold, s0, s1);
+            if u < level {
+                continue;
+            }
+            if depth == MAX_DEPTH {
+                return Err(self.hold_bound(hold, h).max(u));
+            }
+            let mid = 0.5 * (s0 + s1);
+            stack[top] = (mid, s1, depth + 1);
+            stack[top + 1] = (s0, mid, depth + 1);
+            top += 2;
+        }
+        Ok(())
+    }
 }
+
+/// The pieces of [`EnergyBound::hold_bound`].
+pub(crate) const RANKING_PIECES: usize = 16;
 
 #[cfg(test)]
 mod tests {

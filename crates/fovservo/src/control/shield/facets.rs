@@ -28,10 +28,12 @@
 //! every kind along a hold.
 
 use crate::camera::PlanarCamera;
+use crate::camera_map::CameraMap;
 use crate::error::Error;
 use crate::math::{Real, Vec2, VecN};
 use crate::nav::{BoxNf, ChainNf, Form, NavigationFunction, Pullback, CHAIN_MAX};
-use crate::stereo::{PrismNf, StereoPullback, Vec3};
+use crate::rig::Rig;
+use crate::stereo::{PrismNf, StereoRig, Vec3};
 #[cfg(not(feature = "std"))]
 #[allow(unused_imports)]
 use nalgebra::{ComplexField as _, RealField as _};
@@ -503,63 +505,35 @@ fn planar_ratio(camera: &PlanarCamera) -> Ratio<2> {
     }
 }
 
-impl<F: PolytopeNf<2>> SafeImage<2> for Pullback<F> {
-    fn triangulate(&self, y: Vec2) -> Option<Vec2> {
-        self.rig().triangulate(y).ok()
-    }
-    fn distance(&self, x: Vec2) -> Real {
-        match self.rig().image(x) {
-            Ok(y) => self.image_nf().boundary_distance(&y),
-            Err(_) => Real::NEG_INFINITY,
-        }
-    }
-    fn value(&self, x: Vec2) -> Result<Real, Error> {
-        Pullback::value(self, x)
-    }
-    fn gradient(&self, x: Vec2) -> Result<Vec2, Error> {
-        Pullback::gradient(self, x)
-    }
+/// A camera map whose image coordinates are ratios of affine functions of
+/// the task-space point, `y_i = ℓ_i(x) / d_i(x)` (every rig the library
+/// builds: the module doc's table). With it, the pullback of any
+/// [`PolytopeNf`] is a [`SafeImage`].
+pub trait AffineRatios<const N: usize>: CameraMap<N> {
+    /// Each image coordinate as `y_i = ℓ_i(x) / d_i(x)`.
+    fn image_ratios(&self) -> [Ratio<N>; N];
+}
+
+impl AffineRatios<2> for Rig {
     fn image_ratios(&self) -> [Ratio<2>; 2] {
-        self.rig().cameras().map(|c| planar_ratio(&c))
-    }
-    fn image_facets(&self) -> ImageFacets<2> {
-        self.image_nf().facets()
-    }
-    fn value_bound(&self, lo: Vec2, hi: Vec2) -> Real {
-        self.image_nf().value_bound(lo, hi)
+        self.cameras().map(|c| planar_ratio(&c))
     }
 }
 
-impl SafeImage<3> for StereoPullback {
-    fn triangulate(&self, y: Vec3) -> Option<Vec3> {
-        self.rig().triangulate(y).ok()
-    }
-    fn distance(&self, x: Vec3) -> Real {
-        match self.rig().image(x) {
-            Ok(y) => self.image_nf().boundary_distance(&y),
-            Err(_) => Real::NEG_INFINITY,
-        }
-    }
-    fn value(&self, x: Vec3) -> Result<Real, Error> {
-        StereoPullback::value(self, x)
-    }
-    fn gradient(&self, x: Vec3) -> Result<Vec3, Error> {
-        StereoPullback::gradient(self, x)
-    }
+impl AffineRatios<3> for StereoRig {
     /// `y = ((X − δ/2)/Z, (X + δ/2)/Z, Y/Z)` with `(X, Y, Z) = Rᵀ (x − p)`,
     /// affine in the world point `x`.
     fn image_ratios(&self) -> [Ratio<3>; 3] {
-        let rig = self.rig();
-        let origin = rig.to_rig(Vec3::zeros());
+        let origin = self.to_rig(Vec3::zeros());
         let row = |k: usize| {
-            let linear = Vec3::from_fn(|j, _| rig.to_rig(Vec3::ith(j, 1.0))[k] - origin[k]);
+            let linear = Vec3::from_fn(|j, _| self.to_rig(Vec3::ith(j, 1.0))[k] - origin[k]);
             Affine {
                 linear,
                 offset: origin[k],
             }
         };
         let (x, y, z) = (row(0), row(1), row(2));
-        let half = 0.5 * rig.baseline();
+        let half = 0.5 * self.baseline();
         let shifted = |by: Real| Affine {
             linear: x.linear,
             offset: x.offset + by,
@@ -579,10 +553,31 @@ impl SafeImage<3> for StereoPullback {
             },
         ]
     }
-    fn image_facets(&self) -> ImageFacets<3> {
+}
+
+impl<const N: usize, F: PolytopeNf<N>, C: AffineRatios<N>> SafeImage<N> for Pullback<F, C, N> {
+    fn triangulate(&self, y: VecN<N>) -> Option<VecN<N>> {
+        self.rig().triangulate(y).ok()
+    }
+    fn distance(&self, x: VecN<N>) -> Real {
+        match self.rig().image(x) {
+            Ok(y) => self.image_nf().boundary_distance(&y),
+            Err(_) => Real::NEG_INFINITY,
+        }
+    }
+    fn value(&self, x: VecN<N>) -> Result<Real, Error> {
+        Pullback::value(self, x)
+    }
+    fn gradient(&self, x: VecN<N>) -> Result<VecN<N>, Error> {
+        Pullback::gradient(self, x)
+    }
+    fn image_ratios(&self) -> [Ratio<N>; N] {
+        self.rig().image_ratios()
+    }
+    fn image_facets(&self) -> ImageFacets<N> {
         self.image_nf().facets()
     }
-    fn value_bound(&self, lo: Vec3, hi: Vec3) -> Real {
+    fn value_bound(&self, lo: VecN<N>, hi: VecN<N>) -> Real {
         self.image_nf().value_bound(lo, hi)
     }
 }

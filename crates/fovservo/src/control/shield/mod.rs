@@ -242,14 +242,15 @@ mod facets;
 mod poly;
 
 pub use facets::{
-    Affine, HalfSpaces, ImageFacet, ImageFacets, MixedFacet, PolytopeNf, Ratio, SafeImage, MAX_FACETS,
+    Affine, AffineRatios, HalfSpaces, ImageFacet, ImageFacets, MixedFacet, PolytopeNf, Ratio, SafeImage,
+    MAX_FACETS,
 };
 
 use crate::control::SecondOrder;
 use crate::error::{self, Error};
 use crate::math::{Real, VecN};
 
-use energy::Hold;
+use energy::{EnergyBound, Hold};
 #[cfg(not(feature = "std"))]
 #[allow(unused_imports)]
 use nalgebra::{ComplexField as _, RealField as _};
@@ -794,7 +795,8 @@ impl Shield {
             velocity,
             acceleration: VecN::<N>::zeros(),
         };
-        let certified = energy::piece_bound(phi, &phi.image_ratios(), law, mass, &at_rest, 0.0, 0.0) < level;
+        let bounds = EnergyBound::new(phi, law, mass);
+        let certified = bounds.piece_bound(&at_rest, 0.0, 0.0) < level;
         let energy_at = |x: VecN<N>, v: VecN<N>| {
             phi.value(x)
                 .map(|p| law.certificate_from(p, 0.5 * mass * v.norm_squared()).energy)
@@ -938,7 +940,7 @@ impl Shield {
                             acceleration: a,
                         };
                         let energy = if certified {
-                            energy::stays_below(phi, law, mass, &hold, h, level)
+                            bounds.stays_below(&hold, h, level)
                         } else {
                             let v_end = velocity + a * h;
                             let rises = starts.iter().any(|x| {
