@@ -15,11 +15,9 @@
 //! fovservo --test shield_holds -- NAME`, one property at a time
 //! (docs/sampled.md lists the runs and what has been measured).
 
-use fovservo::control::{SafeImage, Shield};
+use fovservo::control::{AffineRatios, PolytopeNf, SafeImage, Shield};
 use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
-use fovservo::{
-    ChainNf, Fov, Mat2, PlanarCamera, Pose2, Pullback, PulledBack, Real, Rig, SecondOrder, Vec2, VecN,
-};
+use fovservo::{ChainNf, Fov, Mat2, MatN, PlanarCamera, Pose2, Pullback, Real, Rig, SecondOrder, Vec2, VecN};
 use proptest::prelude::*;
 
 mod common;
@@ -220,9 +218,8 @@ fn check_velocity_hold<const N: usize, P: SafeImage<N>>(
 
 /// The point-mass shield: a certified hold `x + v s + ½ a s²` stays in the
 /// shrunk set and, from a start the shield certifies, below the level.
-fn check_force<const N: usize, P: SafeImage<N>>(
-    phi: &P,
-    evaluate: impl Fn(VecN<N>) -> Option<PulledBack<N>>,
+fn check_force<const N: usize, F: PolytopeNf<N>, C: AffineRatios<N>>(
+    phi: &Pullback<F, C, N>,
     y: VecN<N>,
     c: &Case,
 ) -> Result<(), TestCaseError> {
@@ -234,7 +231,7 @@ fn check_force<const N: usize, P: SafeImage<N>>(
         .with_barrier(c.barrier);
     let mass = 1.0;
     let shield = Shield::new(HOLD, c.error, c.margin).unwrap();
-    let Some(at) = phi.triangulate(y).and_then(&evaluate) else {
+    let Some(at) = phi.triangulate(y).and_then(|x| phi.evaluate(x).ok()) else {
         return Ok(());
     };
     let v = vector::<N>(&c.velocity, 6.0);
@@ -280,56 +277,31 @@ fn check_force<const N: usize, P: SafeImage<N>>(
     Ok(())
 }
 
-use fovservo::MatN;
+/// One property a row: the test's name, the dimension, the NF, the image
+/// from unit numbers, and the shield checked (`check_velocity`: kinematic,
+/// `check_force`: point mass).
+macro_rules! shield_properties {
+    ($($name:ident: $n:literal, $phi:ident, $image:ident, $check:ident;)*) => {
+        proptest! {
+            $(
+                #[test]
+                fn $name(c in cases($n)) {
+                    $check(&$phi(), $image(&c.unit_image), &c)?;
+                }
+            )*
+        }
+    };
+}
 
-proptest! {
-    #[test]
-    fn kinematic_shield_case1(c in cases(2)) {
-        let phi = case1();
-        check_velocity(&phi, case1_image(&c.unit_image), &c)?;
-    }
-
-    #[test]
-    fn kinematic_shield_turned_chain(c in cases(2)) {
-        let phi = turned();
-        check_velocity(&phi, case1_image(&c.unit_image), &c)?;
-    }
-
-    #[test]
-    fn point_mass_shield_turned_chain(c in cases(2)) {
-        let phi = turned();
-        check_force(&phi, |x| phi.evaluate(x).ok(), case1_image(&c.unit_image), &c)?;
-    }
-
-    #[test]
-    fn kinematic_shield_case2_box(c in cases(2)) {
-        let phi = case2();
-        check_velocity(&phi, case2_image(&c.unit_image), &c)?;
-    }
-
-    #[test]
-    fn kinematic_shield_stereo(c in cases(3)) {
-        let phi = stereo();
-        check_velocity(&phi, stereo_image(&c.unit_image), &c)?;
-    }
-
-    #[test]
-    fn point_mass_shield_case1(c in cases(2)) {
-        let phi = case1();
-        check_force(&phi, |x| phi.evaluate(x).ok(), case1_image(&c.unit_image), &c)?;
-    }
-
-    #[test]
-    fn point_mass_shield_case2_box(c in cases(2)) {
-        let phi = case2();
-        check_force(&phi, |x| phi.evaluate(x).ok(), case2_image(&c.unit_image), &c)?;
-    }
-
-    #[test]
-    fn point_mass_shield_stereo(c in cases(3)) {
-        let phi = stereo();
-        check_force(&phi, |x| phi.evaluate(x).ok(), stereo_image(&c.unit_image), &c)?;
-    }
+shield_properties! {
+    kinematic_shield_case1: 2, case1, case1_image, check_velocity;
+    kinematic_shield_turned_chain: 2, turned, case1_image, check_velocity;
+    point_mass_shield_turned_chain: 2, turned, case1_image, check_force;
+    kinematic_shield_case2_box: 2, case2, case2_image, check_velocity;
+    kinematic_shield_stereo: 3, stereo, stereo_image, check_velocity;
+    point_mass_shield_case1: 2, case1, case1_image, check_force;
+    point_mass_shield_case2_box: 2, case2, case2_image, check_force;
+    point_mass_shield_stereo: 3, stereo, stereo_image, check_force;
 }
 
 /// The shrunk set's half-spaces agree with the image-space distance at

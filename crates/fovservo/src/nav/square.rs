@@ -466,15 +466,18 @@ mod tests {
         testing::check(&nf, &grid(50, Vec2::new(-0.6, -0.3), Vec2::new(0.4, 0.5)));
     }
 
+    /// A point on each side of the box `[-0.5, 0.5]²`.
+    const ON_THE_SIDES: [Vec2; 4] = [
+        Vec2::new(0.5, 0.0),
+        Vec2::new(-0.5, 0.3),
+        Vec2::new(0.2, 0.5),
+        Vec2::new(0.0, -0.5),
+    ];
+
     #[test]
     fn sides_have_value_one_and_finite_gradient() {
         let nf = BoxNf::new([-0.5, -0.5], [0.5, 0.5], Mat2::identity(), Vec2::new(0.1, -0.2)).unwrap();
-        for y in [
-            Vec2::new(0.5, 0.0),
-            Vec2::new(-0.5, 0.3),
-            Vec2::new(0.2, 0.5),
-            Vec2::new(0.0, -0.5),
-        ] {
+        for y in ON_THE_SIDES {
             let (v, g) = nf.value_and_gradient(&y).unwrap();
             assert!((v - 1.0).abs() < 1e-15, "{v}");
             assert!(g.iter().all(|c| c.is_finite()) && g.norm() > 0.0);
@@ -538,12 +541,7 @@ mod tests {
         let k = Mat2::new(2.0, 0.7, 0.7, 1.0);
         let aff = BoxNf::affine([-0.5, -0.5], [0.5, 0.5], k, 2.0, g).unwrap();
         let paper = BoxNf::new([-0.5, -0.5], [0.5, 0.5], k, g).unwrap();
-        for y in [
-            Vec2::new(0.5, 0.0),
-            Vec2::new(-0.5, 0.3),
-            Vec2::new(0.2, 0.5),
-            Vec2::new(0.0, -0.5),
-        ] {
+        for y in ON_THE_SIDES {
             let (v, grad) = aff.value_and_gradient(&y).unwrap();
             assert!((v - 1.0).abs() < 1e-15 && grad.norm() > 0.1, "{v} {grad}");
         }

@@ -332,14 +332,13 @@ mod tests {
         out
     }
 
-    #[test]
-    fn prism_nf_passes_the_nf_conformance_suite() {
+    /// The NF conformance suite on the prism NF in `form`, with the
+    /// exponents `ks` for two goals (one near the middle, one near a corner).
+    fn check_conformance(form: Form, ks: [Real; 2]) {
         let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
-        for (k, goal) in [
-            (6.0, Vec3::new(-0.1, 0.1, 0.05)),
-            (8.0, Vec3::new(-0.5, 0.3, -0.4)),
-        ] {
-            let nf = PrismNf::new(cols, rows, 0.05, k, goal).unwrap();
+        let goals = [Vec3::new(-0.1, 0.1, 0.05), Vec3::new(-0.5, 0.3, -0.4)];
+        for (k, goal) in ks.into_iter().zip(goals) {
+            let nf = PrismNf::with_form(cols, rows, 0.05, k, goal, form).unwrap();
             testing::check(
                 &nf,
                 &lattice(18, Vec3::new(-0.64, -0.64, -0.48), Vec3::new(0.64, 0.64, 0.48)),
@@ -348,18 +347,13 @@ mod tests {
     }
 
     #[test]
+    fn prism_nf_passes_the_nf_conformance_suite() {
+        check_conformance(Form::Paper, [6.0, 8.0]);
+    }
+
+    #[test]
     fn affine_prism_nf_passes_the_nf_conformance_suite() {
-        let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
-        for (k, goal) in [
-            (2.5, Vec3::new(-0.1, 0.1, 0.05)),
-            (4.0, Vec3::new(-0.5, 0.3, -0.4)),
-        ] {
-            let nf = PrismNf::with_form(cols, rows, 0.05, k, goal, Form::Affine).unwrap();
-            testing::check(
-                &nf,
-                &lattice(18, Vec3::new(-0.64, -0.64, -0.48), Vec3::new(0.64, 0.64, 0.48)),
-            );
-        }
+        check_conformance(Form::Affine, [2.5, 4.0]);
     }
 
     #[test]
