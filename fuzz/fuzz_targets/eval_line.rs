@@ -31,29 +31,30 @@ fn stereo() -> &'static Vec<fovservo::stereo::StereoPullback> {
         [basic.to_string(), posed]
             .iter()
             .map(|src| match fovservo_sim::AnyScenario::from_toml(src).unwrap() {
-                fovservo_sim::AnyScenario::Stereo(s) => s.phi,
+                fovservo_sim::AnyScenario::Stereo(s) => s.model,
                 fovservo_sim::AnyScenario::Planar(_) => unreachable!(),
             })
             .collect()
     })
 }
 
+/// One output of `eval`: a single line holding one JSON object.
+fn check_output(out: &str) {
+    assert!(!out.contains('\n'));
+    let v: serde_json::Value = serde_json::from_str(out).expect("output is JSON");
+    assert!(v.is_object());
+}
+
 fuzz_target!(|data: &[u8]| {
     let line = String::from_utf8_lossy(data);
     for phi in stereo() {
         for hessian in [false, true] {
-            let (out, _) = fovservo_cli::cmd::eval::evaluate_stereo_line(phi, &line, hessian);
-            assert!(!out.contains('\n'));
-            let v: serde_json::Value = serde_json::from_str(&out).expect("output is JSON");
-            assert!(v.is_object());
+            check_output(&fovservo_cli::cmd::eval::evaluate_stereo_line(phi, &line, hessian).0);
         }
     }
     for model in models() {
         for hessian in [false, true] {
-            let (out, _) = fovservo_cli::cmd::eval::evaluate_line(model, &line, hessian);
-            assert!(!out.contains('\n'));
-            let v: serde_json::Value = serde_json::from_str(&out).expect("output is JSON");
-            assert!(v.is_object());
+            check_output(&fovservo_cli::cmd::eval::evaluate_line(model, &line, hessian).0);
         }
     }
 });
