@@ -601,18 +601,19 @@ impl PySecondOrder {
 
 // ---------------------------------------------------------------- classical
 
-fn jacobian_kind(name: &str) -> PyResult<ClassicalJacobian> {
-    Ok(match name {
-        "current" => ClassicalJacobian::Current,
-        "goal" => ClassicalJacobian::Goal,
-        "mean" => ClassicalJacobian::Mean,
-        "transpose" => ClassicalJacobian::Transpose,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "jacobian {other:?}: expected \"current\", \"goal\", \"mean\" or \"transpose\""
-            )))
-        }
-    })
+/// The classical law's Jacobian named `name`; `what` names the argument
+/// in the error.
+pub(crate) fn jacobian_kind(what: &str, name: &str) -> PyResult<ClassicalJacobian> {
+    crate::model::choose(
+        what,
+        name,
+        &[
+            ("current", ClassicalJacobian::Current),
+            ("goal", ClassicalJacobian::Goal),
+            ("mean", ClassicalJacobian::Mean),
+            ("transpose", ClassicalJacobian::Transpose),
+        ],
+    )
 }
 
 fn jacobian_name(j: ClassicalJacobian) -> &'static str {
@@ -653,7 +654,7 @@ impl PyClassical {
         jacobian: &str,
         speed_limit: Option<f64>,
     ) -> PyResult<Self> {
-        let j = jacobian_kind(jacobian)?;
+        let j = jacobian_kind("jacobian", jacobian)?;
         let inner = by_length!("goal_image", length("goal_image", goal_image)? => Classical::new(
             gain,
             j,
@@ -686,7 +687,7 @@ impl PyClassical {
             Classical::for_point(rig, vecn("goal_image", goal_image)?, gain, j, speed_limit)
                 .map_err(core_error)
         }
-        let j = jacobian_kind(jacobian)?;
+        let j = jacobian_kind("jacobian", jacobian)?;
         let inner = if let Ok(r) = rig.cast::<PyRig>() {
             ByDim::Two(law(&r.get().inner, goal_image, gain, j, speed_limit)?)
         } else if let Ok(r) = rig.cast::<PyStereoRig>() {

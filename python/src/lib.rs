@@ -25,7 +25,9 @@ mod model;
 mod panda;
 mod servo;
 
-use fovservo_cli::cmd::{compare as cli_compare, simulate as cli_simulate, sweep as cli_sweep};
+use fovservo_cli::cmd::{
+    args as cli_args, compare as cli_compare, simulate as cli_simulate, sweep as cli_sweep,
+};
 use fovservo_sim::{presets, AnyScenario};
 
 fn value_error(message: impl std::fmt::Display) -> PyErr {
@@ -578,11 +580,15 @@ fn simulate<'py>(
             let dir = TempDir::new()?;
             let args = cli_simulate::Args {
                 scenario: String::new(),
-                out: Some(dir.path.clone()),
-                set: Vec::new(),
-                quiet: true,
-                json: false,
-                no_plots: true,
+                run: cli_args::RunArgs {
+                    out: Some(dir.path.clone()),
+                    set: Vec::new(),
+                },
+                report: cli_args::ReportArgs {
+                    quiet: true,
+                    json: false,
+                    no_plots: true,
+                },
             };
             let code = interruptible(py, |_| cli_simulate::run_stereo(sc, &args))?;
             let read = |f: &str| std::fs::read_to_string(dir.path.join(f));
@@ -782,18 +788,11 @@ fn sweep<'py>(
     space: &str,
     max_speed: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use fovservo_sim::sweep::{self as ssweep, Starts};
-    check_space(space)?;
-    ssweep::parse_layout(starts).map_err(value_error)?;
+    use fovservo_sim::sweep::Starts;
+    let start_args = start_args(starts, seed, space, max_speed)?;
     let (si, sn) = parse_shard(shard)?;
     let sets = sets_of(set)?;
     let any = scenario.with_overrides(&sets)?;
-    let start_args = cli_sweep::StartArgs {
-        starts: starts.to_string(),
-        seed,
-        space: space.to_string(),
-        max_speed,
-    };
     let sweep_run = |name, file, law, order| SweepRun::new(name, file, law, starts, &start_args, order);
     let (mut out, csv) = match &any {
         AnyScenario::Planar(sc) => {
@@ -818,14 +817,20 @@ fn sweep<'py>(
     Ok(d)
 }
 
-/// A start space's name: `"task"` or `"image"`.
-fn check_space(space: &str) -> PyResult<()> {
-    match space {
-        "task" | "image" => Ok(()),
-        _ => Err(value_error(format!(
-            "space {space:?}: expected \"task\" or \"image\""
-        ))),
-    }
+/// The starts of a sweep or a comparison as the CLI's `--starts`,
+/// `--seed`, `--space` and `--max-speed` give them, with the start space
+/// (`"task"` or `"image"`) and the layout checked.
+fn start_args(starts: &str, seed: u64, space: &str, max_speed: f64) -> PyResult<cli_sweep::StartArgs> {
+    crate::model::choose("space", space, &[("task", ()), ("image", ())])?;
+    fovservo_sim::sweep::parse_layout(starts).map_err(value_error)?;
+    Ok(cli_sweep::StartArgs {
+        layout: cli_args::LayoutArgs {
+            starts: starts.to_string(),
+            seed,
+        },
+        space: space.to_string(),
+        max_speed,
+    })
 }
 
 /// NF against classical IBVS on the same starts, as `fovservo compare`
@@ -855,26 +860,12 @@ fn compare<'py>(
     classical_jacobian: &str,
     shield_classical: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use fovservo_sim::sweep as ssweep;
-    check_space(space)?;
-    if !["current", "goal", "mean", "transpose"].contains(&classical_jacobian) {
-        return Err(value_error(format!(
-            "classical_jacobian {classical_jacobian:?}: expected \"current\", \"goal\", \"mean\" or \"transpose\""
-        )));
-    }
-    ssweep::parse_layout(starts).map_err(value_error)?;
-    let jacobian = cli_compare::classical_jacobian(classical_jacobian);
+    let jacobian = crate::laws::jacobian_kind("classical_jacobian", classical_jacobian)?;
+    let start_args = start_args(starts, seed, space, max_speed)?;
     let sets = sets_of(set)?;
     let any = scenario.with_overrides(&sets)?;
-    let start_args = cli_sweep::StartArgs {
-        starts: starts.to_string(),
-        seed,
-        space: space.to_string(),
-        max_speed,
-    };
     let rows = PyDict::new(py);
     let run = CompareRun {
-        starts,
         start_args: &start_args,
         jacobian,
         classical_jacobian,
@@ -897,7 +888,6 @@ fn compare<'py>(
 
 /// The arguments of a [`compare`] call.
 struct CompareRun<'a> {
-    starts: &'a str,
     start_args: &'a cli_sweep::StartArgs,
     jacobian: fovservo::ClassicalJacobian,
     classical_jacobian: &'a str,
@@ -916,7 +906,6 @@ where
     R: cli_compare::CompareRig<N> + Sync,
 {
     use fovservo_sim::sweep::Starts;
-    use serde_json::json;
     let interrupted = |r: Result<bool, String>| -> PyResult<()> {
         match r {
             Ok(false) => Ok(()),
@@ -945,19 +934,16 @@ where
         csvs.push(csv);
     }
     annotate_common::<N>(&csvs, starts_gen.count(), &mut results)?;
-    let a = run.start_args;
-    Ok(json!({
-        "fovservo": env!("CARGO_PKG_VERSION"),
-        "scenario": name,
-        "scenario_toml": toml::to_string(rig.file()).unwrap_or_default(),
-        "starts": { "spec": run.starts, "space": a.space, "seed": a.seed, "max_speed": a.max_speed, "candidates": starts_gen.count() },
-        "camera": if rig.sampled() { "sampled" } else { "continuous" },
-        "classical_jacobian": run.classical_jacobian,
-        "shield_classical": run.shield_classical,
-        "controllers": results,
-        "interrupted": false,
-        "note": cli_sweep::QUANTILE_NOTE,
-    }))
+    Ok(cli_compare::ReportHead {
+        name: &name,
+        scenario_toml: toml::to_string(rig.file()).unwrap_or_default().into(),
+        start: run.start_args,
+        candidates: starts_gen.count(),
+        sampled: rig.sampled(),
+        classical_jacobian: run.classical_jacobian,
+        shield_classical: run.shield_classical,
+    }
+    .json(&results, false))
 }
 
 /// `compare`'s median time over the starts every controller converged from

@@ -67,6 +67,24 @@ fn arr3<'py, const N: usize>(py: Python<'py>, ms: &[MatN<N>]) -> PyResult<Bound<
     Ok(PyArray1::from_vec(py, flat).reshape([ms.len(), N, N])?.into_any())
 }
 
+/// The value that `name` stands for among `choices` (name, value), or a
+/// `ValueError` naming the argument `what`, what was given and the names
+/// allowed: `what "x": expected "a", "b" or "c"`.
+pub(crate) fn choose<T: Copy>(what: &str, name: &str, choices: &[(&str, T)]) -> PyResult<T> {
+    if let Some((_, v)) = choices.iter().find(|(n, _)| *n == name) {
+        return Ok(*v);
+    }
+    let quoted: Vec<String> = choices.iter().map(|(n, _)| format!("{n:?}")).collect();
+    let allowed = match quoted.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    };
+    Err(PyValueError::new_err(format!(
+        "{what} {name:?}: expected {allowed}"
+    )))
+}
+
 pub(crate) fn form_of(name: &str) -> PyResult<Form> {
     Form::from_name(name)
         .ok_or_else(|| PyValueError::new_err(format!("form {name:?}: expected \"paper\" or \"affine\"")))

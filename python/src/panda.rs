@@ -98,16 +98,7 @@ impl PandaServo {
                 ))
             })?
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        let index = match law {
-            "nf" => 0,
-            "classical" => 1,
-            "cbf-qp" => 2,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "law {other:?}: expected \"nf\", \"classical\" or \"cbf-qp\""
-                )))
-            }
-        };
+        let index = crate::model::choose("law", law, &[("nf", 0), ("classical", 1), ("cbf-qp", 2)])?;
         let law = p
             .contenders()
             .map_err(|e| PyValueError::new_err(e.to_string()))?
@@ -188,15 +179,7 @@ impl PandaServo {
         seed: u64,
         space: &str,
     ) -> PyResult<Vec<Bound<'py, PyArray1<f64>>>> {
-        let space = match space {
-            "task" => Space::Task,
-            "image" => Space::Image,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "space {other:?}: expected \"task\" or \"image\""
-                )))
-            }
-        };
+        let space = crate::model::choose("space", space, &[("task", Space::Task), ("image", Space::Image)])?;
         let servo = &self.preset.servo;
         let sweep_space = PandaSpace(servo);
         let starts = Starts::new(

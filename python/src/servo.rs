@@ -135,15 +135,11 @@ fn first_order<const N: usize>(
     speed_limit: Option<f64>,
     barrier: bool,
 ) -> PyResult<FirstOrder<N>> {
-    let metric = match metric {
-        "image" => Metric::Image,
-        "identity" => Metric::Identity,
-        m => {
-            return Err(PyValueError::new_err(format!(
-                "metric {m:?}: expected \"image\" or \"identity\""
-            )))
-        }
-    };
+    let metric = crate::model::choose(
+        "metric",
+        metric,
+        &[("image", Metric::Image), ("identity", Metric::Identity)],
+    )?;
     Ok(FirstOrder::new(gain, metric, speed_limit)
         .map_err(core_error)?
         .with_barrier(barrier))

@@ -99,6 +99,15 @@ const STAGING: &str = ".fovservo-staging-";
 /// At most this many bytes of a lock file are read to name its holder.
 const HOLDER_BYTES: u64 = 512;
 
+/// Appends `wrote:` and the `written` paths, one a line indented by two
+/// spaces, to `text`.
+pub fn push_wrote(text: &mut String, written: &[PathBuf]) {
+    text.push_str("wrote:\n");
+    for w in written {
+        text.push_str(&format!("  {}\n", w.display()));
+    }
+}
+
 /// An output folder being written: files go to [`OutDir::path`] (a private
 /// staging folder) and appear in the folder only at [`OutDir::commit`].
 /// Dropped without a commit, it removes the staging folder, and the output
@@ -112,6 +121,18 @@ pub struct OutDir {
 }
 
 impl OutDir {
+    /// [`OutDir::create`] on the folder `--out` names, or else on
+    /// `fovservo-out/<folder>`.
+    ///
+    /// # Errors
+    /// As [`OutDir::create`].
+    pub fn create_or_default(out: Option<&Path>, folder: &str) -> Result<Self, String> {
+        match out {
+            Some(dir) => Self::create(dir),
+            None => Self::create(&Path::new("fovservo-out").join(folder)),
+        }
+    }
+
     /// Creates (if need be) and locks `dir`, and a fresh staging folder in it.
     ///
     /// # Errors
@@ -228,6 +249,22 @@ impl OutDir {
         Ok(path)
     }
 
+    /// Writes each `(name, text)` as [`OutDir::write`] does and adds its
+    /// staged path to `written`.
+    ///
+    /// # Errors
+    /// A message naming the first file that could not be written.
+    pub fn write_all<'a, T: AsRef<[u8]>>(
+        &self,
+        files: impl IntoIterator<Item = (&'a str, T)>,
+        written: &mut Vec<PathBuf>,
+    ) -> Result<(), String> {
+        for (name, text) in files {
+            written.push(self.write(name, text.as_ref())?);
+        }
+        Ok(())
+    }
+
     /// Creates file `name` of this run for streaming writes.
     ///
     /// # Errors
@@ -235,6 +272,18 @@ impl OutDir {
     pub fn create_file(&self, name: &str) -> Result<File, String> {
         File::create_new(self.path().join(name))
             .map_err(|e| format!("{}: {e}", self.dir.join(name).display()))
+    }
+
+    /// [`OutDir::commit`], then a blank line and the files as
+    /// [`push_wrote`] lists them after `text`.
+    ///
+    /// # Errors
+    /// As [`OutDir::commit`].
+    pub fn commit_listed(self, written: &[PathBuf], text: &mut String) -> Result<(), String> {
+        let written = self.commit(written)?;
+        text.push('\n');
+        push_wrote(text, &written);
+        Ok(())
     }
 
     /// Moves the staged files into the output folder, removes the files of

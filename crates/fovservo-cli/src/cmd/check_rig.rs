@@ -135,11 +135,7 @@ pub fn run(args: Args) -> ExitCode {
             Err(e) => return fail(e, EXIT_INVALID),
         }
     };
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-check-rig")));
-    let outdir = match OutDir::create(&dir) {
+    let outdir = match OutDir::create_or_default(args.out.as_deref(), &format!("{name}-check-rig")) {
         Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
@@ -161,13 +157,8 @@ pub fn run(args: Args) -> ExitCode {
         Err(e) => return fail(e, 1),
     };
     written.extend(plots);
-    let written = match outdir.commit(&written) {
-        Ok(w) => w,
-        Err(e) => return fail(e, 1),
-    };
-    report.push_str("\nwrote:\n");
-    for w in &written {
-        let _ = writeln!(report, "  {}", w.display());
+    if let Err(e) = outdir.commit_listed(&written, &mut report) {
+        return fail(e, 1);
     }
     finish(
         &report,

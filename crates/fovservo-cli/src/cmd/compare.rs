@@ -14,16 +14,18 @@ use fovservo_sim::compare::Contender;
 use fovservo_sim::sweep::{self, Starts, Summary};
 use serde_json::{json, Value};
 
+use crate::cmd::args::{RunArgs, StartArgs};
 pub use crate::cmd::rig::{start_margin, CompareRig, PlanarCompare, StereoCompare};
 use crate::cmd::rig::{with_rig, RigJob};
-use crate::cmd::sweep::{summary_json, StartArgs};
-use crate::output::{fail, finish, OutDir, EXIT_INVALID};
+use crate::cmd::sweep::summary_json;
+use crate::output::{fail, finish, push_wrote, OutDir, EXIT_INVALID};
 use crate::report::Run;
 
 /// Arguments of `fovservo compare`.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Examples:\n  fovservo compare paper-case1 --starts random:2000 --max-speed 1.0\n  fovservo compare sampled-case1 --starts random:1000"
+    after_help = "Examples:\n  fovservo compare paper-case1 --starts random:2000 --max-speed 1.0\n  fovservo compare sampled-case1 --starts random:1000",
+    mut_arg("out", |a| a.help("Output folder [default: fovservo-out/<scenario>-compare]"))
 )]
 pub struct Args {
     /// A scenario file or a built-in preset.
@@ -37,12 +39,9 @@ pub struct Args {
     /// Give the classical velocity law the scenario's sampled-data shield too.
     #[arg(long)]
     pub shield_classical: bool,
-    /// Output folder [default: fovservo-out/<scenario>-compare].
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Override a scenario key (TOML value), as for `simulate`.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    /// The output folder and the overrides.
+    #[command(flatten)]
+    pub run: RunArgs,
     /// Print nothing but errors.
     #[arg(long)]
     pub quiet: bool,
@@ -293,13 +292,13 @@ pub fn markdown(
         md,
         "Command: `fovservo compare {} --starts {} --seed {} --space {} --max-speed {} --classical-jacobian {}{}{}`\n",
         args.scenario,
-        args.start.starts,
-        args.start.seed,
+        args.start.layout.starts,
+        args.start.layout.seed,
         args.start.space,
         args.start.max_speed,
         args.classical_jacobian,
         if args.shield_classical { " --shield-classical" } else { "" },
-        args.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
+        args.run.set.iter().map(|s| format!(" --set {s}")).collect::<String>()
             + &if args.controllers.is_empty() {
                 String::new()
             } else {
@@ -429,16 +428,12 @@ in view); **exits among certified**: how many of those left the view all the sam
 /// # Errors
 /// As [`OutDir::create`].
 pub fn out_dir(args: &Args, name: &str) -> Result<OutDir, String> {
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-compare")));
-    OutDir::create(&dir)
+    args.run.out_dir(&format!("{name}-compare"))
 }
 
 /// Runs `fovservo compare`.
 pub fn run(args: Args) -> ExitCode {
-    if let Err(e) = sweep::parse_layout(&args.start.starts) {
+    if let Err(e) = sweep::parse_layout(&args.start.layout.starts) {
         return fail(e, EXIT_INVALID);
     }
     if crate::cmd::panda::is_preset(&args.scenario) && !std::path::Path::new(&args.scenario).exists() {
@@ -451,7 +446,7 @@ pub fn run(args: Args) -> ExitCode {
             compare(rig, self.0)
         }
     }
-    match crate::cmd::simulate::load_any(&args.scenario, &args.set).map(|s| with_rig(&s, Job(&args))) {
+    match crate::cmd::simulate::load_any(&args.scenario, &args.run.set).map(|s| with_rig(&s, Job(&args))) {
         Ok(Ok(code)) => code,
         Ok(Err(e)) => fail(e, EXIT_INVALID),
         Err(e) => fail(e, EXIT_INVALID),
@@ -539,18 +534,16 @@ pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCo
         results.push(entry);
     }
     common.annotate(&mut results);
-    let report = json!({
-        "fovservo": env!("CARGO_PKG_VERSION"),
-        "scenario": name,
-        "scenario_toml": toml::to_string(rig.file()).unwrap_or_default(),
-        "starts": { "spec": args.start.starts, "space": args.start.space, "seed": args.start.seed, "max_speed": args.start.max_speed, "candidates": starts.count() },
-        "camera": if rig.sampled() { "sampled" } else { "continuous" },
-        "classical_jacobian": args.classical_jacobian,
-        "shield_classical": args.shield_classical,
-        "controllers": results,
-        "interrupted": interrupted,
-        "note": crate::cmd::sweep::QUANTILE_NOTE,
-    });
+    let report = ReportHead {
+        name: &name,
+        scenario_toml: toml::to_string(rig.file()).unwrap_or_default().into(),
+        start: &args.start,
+        candidates: starts.count(),
+        sampled: rig.sampled(),
+        classical_jacobian: &args.classical_jacobian,
+        shield_classical: args.shield_classical,
+    }
+    .json(&results, interrupted);
     let md = markdown(
         &format!("{name}: NF against classical IBVS, CBF-QP and MPC"),
         args,
@@ -559,26 +552,21 @@ pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCo
         &[],
     );
     let mut written = Vec::new();
-    for (file, text) in [
-        (
-            "compare.json",
-            serde_json::to_string_pretty(&report).unwrap_or_default(),
-        ),
-        ("compare.md", md.clone()),
-    ] {
-        match outdir.write(file, text.as_bytes()) {
-            Ok(p) => written.push(p),
-            Err(e) => return fail(e, 1),
-        }
+    if let Err(e) = outdir.write_all(
+        [
+            (
+                "compare.json",
+                serde_json::to_string_pretty(&report).unwrap_or_default(),
+            ),
+            ("compare.md", md.clone()),
+        ],
+        &mut written,
+    ) {
+        return fail(e, 1);
     }
     if !args.no_plots && !interrupted {
         // Representative starts: four spread over the sweep, and the first exit.
-        let n = starts.count();
-        let mut picks: Vec<usize> = [0, n / 4, n / 2, 3 * n / 4]
-            .into_iter()
-            .filter(|&i| i < n)
-            .collect();
-        picks.dedup();
+        let mut picks = picks(starts.count());
         // The first exit, unless it is already drawn (it may be start 0).
         if let Some(i) = first_exit.filter(|i| !picks.contains(i)) {
             picks.push(i);
@@ -605,7 +593,70 @@ pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCo
             Err(e) => return fail(e, 1),
         }
     }
-    let written = match outdir.commit(&written) {
+    commit_and_report(outdir, &written, md, interrupted, args.quiet)
+}
+
+/// What `compare.json` says of a comparison besides its controllers (the
+/// CLI's commands and the Python package write it alike).
+pub struct ReportHead<'a> {
+    /// The scenario's name.
+    pub name: &'a str,
+    /// The scenario as TOML (null for a preset built in code).
+    pub scenario_toml: Value,
+    /// The starts' arguments.
+    pub start: &'a StartArgs,
+    /// How many starts were drawn.
+    pub candidates: usize,
+    /// Whether the camera is sampled.
+    pub sampled: bool,
+    /// `--classical-jacobian`.
+    pub classical_jacobian: &'a str,
+    /// `--shield-classical`.
+    pub shield_classical: bool,
+}
+
+impl ReportHead<'_> {
+    /// `compare.json`: this head, the `controllers`' entries and whether
+    /// the comparison was `interrupted`.
+    pub fn json(&self, controllers: &[Value], interrupted: bool) -> Value {
+        let a = self.start;
+        json!({
+            "fovservo": env!("CARGO_PKG_VERSION"),
+            "scenario": self.name,
+            "scenario_toml": self.scenario_toml,
+            "starts": { "spec": a.layout.starts, "space": a.space, "seed": a.layout.seed, "max_speed": a.max_speed, "candidates": self.candidates },
+            "camera": if self.sampled { "sampled" } else { "continuous" },
+            "classical_jacobian": self.classical_jacobian,
+            "shield_classical": self.shield_classical,
+            "controllers": controllers,
+            "interrupted": interrupted,
+            "note": crate::cmd::sweep::QUANTILE_NOTE,
+        })
+    }
+}
+
+/// The starts a comparison draws: four spread over its `n` starts (the
+/// first, a quarter, half and three quarters through), each once.
+pub fn picks(n: usize) -> Vec<usize> {
+    let mut picks: Vec<usize> = [0, n / 4, n / 2, 3 * n / 4]
+        .into_iter()
+        .filter(|&i| i < n)
+        .collect();
+    picks.dedup();
+    picks
+}
+
+/// The end of a comparison: commits `outdir` with the files `written`
+/// and, unless `quiet`, prints the table `md`, a note if it was
+/// `interrupted`, and the files. The exit code says whether it was.
+pub fn commit_and_report(
+    outdir: OutDir,
+    written: &[PathBuf],
+    md: String,
+    interrupted: bool,
+    quiet: bool,
+) -> ExitCode {
+    let written = match outdir.commit(written) {
         Ok(w) => w,
         Err(e) => return fail(e, 1),
     };
@@ -614,17 +665,15 @@ pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCo
     } else {
         ExitCode::SUCCESS
     };
-    if args.quiet {
+    if quiet {
         return done;
     }
     let mut text = md;
     if interrupted {
         text.push_str("\nINTERRUPTED: the files hold the starts done so far (no plots).\n");
     }
-    text.push_str("\nwrote:\n");
-    for w in &written {
-        text.push_str(&format!("  {}\n", w.display()));
-    }
+    text.push('\n');
+    push_wrote(&mut text, &written);
     finish(&text, done)
 }
 

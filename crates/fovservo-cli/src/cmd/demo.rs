@@ -119,26 +119,20 @@ pub fn run(args: Args) -> ExitCode {
         Ok(w) => w,
         Err(e) => return fail(e, 1),
     };
-    let nf_ok = runs
-        .iter()
-        .filter(|r| r.controller == "nf-second-order" && r.result.outcome.as_str() == "converged")
-        .count();
-    let cl_out = runs
-        .iter()
-        .filter(|r| r.controller == "classical-pd" && r.result.exit.is_some())
-        .count();
-    let cbf_out = runs
-        .iter()
-        .filter(|r| r.controller == "cbf-qp" && r.result.exit.is_some())
-        .count();
-    let cbf_ok = runs
-        .iter()
-        .filter(|r| r.controller == "cbf-qp" && r.result.outcome.as_str() == "converged")
-        .count();
-    let nf_out = runs
-        .iter()
-        .filter(|r| r.controller == "nf-second-order" && r.result.exit.is_some())
-        .count();
+    // A controller's runs that converged, and those that left the view.
+    let converged = |law: &str| {
+        runs.iter()
+            .filter(|r| r.controller == law && r.result.outcome.as_str() == "converged")
+            .count()
+    };
+    let left = |law: &str| {
+        runs.iter()
+            .filter(|r| r.controller == law && r.result.exit.is_some())
+            .count()
+    };
+    let (nf_ok, nf_out) = (converged("nf-second-order"), left("nf-second-order"));
+    let cl_out = left("classical-pd");
+    let (cbf_ok, cbf_out) = (converged("cbf-qp"), left("cbf-qp"));
     let nf_view = match nf_out {
         0 => "none left the view".to_string(),
         k => format!("{k} LEFT THE VIEW"),

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod args;
 pub mod check_rig;
 pub mod compare;
 pub mod demo;

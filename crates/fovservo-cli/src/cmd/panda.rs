@@ -27,7 +27,7 @@ use serde_json::{json, Value};
 use crate::cmd::compare::{controller_json, markdown, start_margin, CommonStarts, ExtraColumn, Tally};
 use crate::plot::stereo::StereoTrajectory;
 
-use crate::output::{fail, finish, OutDir, EXIT_INVALID};
+use crate::output::{fail, finish, push_wrote, EXIT_INVALID};
 
 /// What the Panda `compare` says of its `singular` column.
 const SINGULAR_NOTE: &str =
@@ -56,20 +56,20 @@ pub const DESCRIPTIONS: [(&str, &str); 2] = [
 
 /// Runs the sweep of a Panda preset.
 pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
-    let n = match parse_layout(&args.start.starts) {
+    let n = match parse_layout(&args.start.layout.starts) {
         Ok(Layout::Random(n)) => n,
         Ok(_) => {
             return fail(
                 format!(
                     "--starts {} is not available for {}: the Panda presets take random:N only",
-                    args.start.starts, args.scenario
+                    args.start.layout.starts, args.scenario
                 ),
                 EXIT_INVALID,
             )
         }
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    if !args.set.is_empty() || args.shard.is_some() || args.start.max_speed != 0.0 {
+    if !args.run.set.is_empty() || args.shard.is_some() || args.start.max_speed != 0.0 {
         return fail(
             format!(
                 "{} takes no --set, --shard or --max-speed (its starts are at rest)",
@@ -93,16 +93,12 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
         Err(e) => return fail(e, EXIT_INVALID),
     };
     let settings = if sampled {
-        RunSettings::sampled(args.start.seed)
+        RunSettings::sampled(args.start.layout.seed)
     } else {
         RunSettings::continuous()
     };
-    let (s, runs) = sweep(&servo, space, n, args.start.seed, &settings);
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{}-sweep", args.scenario)));
-    let outdir = match OutDir::create(&dir) {
+    let (s, runs) = sweep(&servo, space, n, args.start.layout.seed, &settings);
+    let outdir = match args.run.out_dir(&format!("{}-sweep", args.scenario)) {
         Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
@@ -132,7 +128,7 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
     };
     let summary = json!({
         "scenario": args.scenario,
-        "seed": args.start.seed,
+        "seed": args.start.layout.seed,
         "runs": s.runs,
         "converged": s.converged,
         "converged_share": converged_share,
@@ -156,35 +152,32 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
     });
     let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
     let mut written = Vec::new();
-    for (name, bytes) in [("summary.json", text.as_bytes()), ("starts.csv", csv.as_bytes())] {
-        match outdir.write(name, bytes) {
-            Ok(p) => written.push(p),
-            Err(e) => return fail(e, 1),
-        }
+    if let Err(e) = outdir.write_all([("summary.json", &text), ("starts.csv", &csv)], &mut written) {
+        return fail(e, 1);
     }
+    let dir = outdir.final_dir().to_path_buf();
     if let Err(e) = outdir.commit(&written) {
         return fail(e, 1);
     }
-    let report = if args.json {
-        text
-    } else if args.quiet {
-        String::new()
-    } else {
-        format!(
-            "{}: {} runs, {} converged ({:.1} %), {} FOV exits, {} timeouts, {} singular (σ_min(J) below {} m/rad); min FOV margin {:.2} px; median time to goal {:.2} s; written to {}\n",
-            args.scenario,
-            s.runs,
-            s.converged,
-            100.0 * converged_share,
-            s.fov_exits,
-            s.timeouts,
-            s.singular,
-            servo.rank_floor,
-            s.min_fov_margin_px,
-            s.median_time_to_goal,
-            dir.display()
-        )
-    };
+    let report = args.report.text(
+        || text,
+        || {
+            format!(
+                "{}: {} runs, {} converged ({:.1} %), {} FOV exits, {} timeouts, {} singular (σ_min(J) below {} m/rad); min FOV margin {:.2} px; median time to goal {:.2} s; written to {}\n",
+                args.scenario,
+                s.runs,
+                s.converged,
+                100.0 * converged_share,
+                s.fov_exits,
+                s.timeouts,
+                s.singular,
+                servo.rank_floor,
+                s.min_fov_margin_px,
+                s.median_time_to_goal,
+                dir.display()
+            )
+        },
+    );
     finish(&report, ExitCode::SUCCESS)
 }
 
@@ -325,7 +318,7 @@ fn panda_json(r: &PandaRun) -> Value {
 /// (`random:4`, seed 1, image space), written as the stereo scenarios' `simulate`
 /// writes its runs (`trace.csv`, `summary.json`, stereo and time plots).
 pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
-    if let Err(code) = refuse_sets(&args.scenario, &args.set) {
+    if let Err(code) = refuse_sets(&args.scenario, &args.run.set) {
         return code;
     }
     let preset = match load(&args.scenario, 1) {
@@ -341,11 +334,7 @@ pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
         law: &law,
         settings: preset.settings,
     };
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(name));
-    let outdir = match OutDir::create(&dir) {
+    let outdir = match args.run.out_dir(name) {
         Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
@@ -392,19 +381,19 @@ pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
         .map(|(i, _, s)| (traced.law.clone(), *i, s.clone()))
         .collect();
     let mut written = Vec::new();
-    for (f, text) in [
-        ("trace.csv", crate::cmd::simulate::trace_csv(&trace)),
-        (
-            "summary.json",
-            serde_json::to_string_pretty(&summary).unwrap_or_default(),
-        ),
-    ] {
-        match outdir.write(f, text.as_bytes()) {
-            Ok(p) => written.push(p),
-            Err(e) => return fail(e, 1),
-        }
+    if let Err(e) = outdir.write_all(
+        [
+            ("trace.csv", crate::cmd::simulate::trace_csv(&trace)),
+            (
+                "summary.json",
+                serde_json::to_string_pretty(&summary).unwrap_or_default(),
+            ),
+        ],
+        &mut written,
+    ) {
+        return fail(e, 1);
     }
-    if !args.no_plots {
+    if !args.report.no_plots {
         match draw(outdir.path(), name, &preset, std::slice::from_ref(&traced)) {
             Ok(w) => written.extend(w),
             Err(e) => return fail(e, 1),
@@ -414,13 +403,13 @@ pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
         Ok(w) => w,
         Err(e) => return fail(e, 1),
     };
-    if args.json {
+    if args.report.json {
         return finish(
             &format!("{}\n", serde_json::to_string_pretty(&summary).unwrap_or_default()),
             ExitCode::SUCCESS,
         );
     }
-    if args.quiet {
+    if args.report.quiet {
         return ExitCode::SUCCESS;
     }
     let mut s = format!(
@@ -450,10 +439,8 @@ pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
                 .unwrap_or(f64::NAN)
         );
     }
-    s.push_str("\nwrote:\n");
-    for w in &written {
-        let _ = writeln!(s, "  {}", w.display());
-    }
+    s.push('\n');
+    push_wrote(&mut s, &written);
     finish(&s, ExitCode::SUCCESS)
 }
 
@@ -464,7 +451,7 @@ pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
 /// controller and the Panda's rank loss and pixel margin besides), with the
 /// stereo and time plots of four representative starts.
 pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
-    if let Err(code) = refuse_sets(&args.scenario, &args.set) {
+    if let Err(code) = refuse_sets(&args.scenario, &args.run.set) {
         return code;
     }
     if args.shield_classical {
@@ -498,7 +485,7 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
             EXIT_INVALID,
         );
     }
-    let preset = match load(&args.scenario, args.start.seed) {
+    let preset = match load(&args.scenario, args.start.layout.seed) {
         Ok(p) => p,
         Err(code) => return code,
     };
@@ -598,19 +585,17 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
         results.push(j);
     }
     common.annotate(&mut results);
-    let out = json!({
-        "fovservo": env!("CARGO_PKG_VERSION"),
-        "scenario": name,
-        "scenario_toml": Value::Null,
-        "starts": { "spec": args.start.starts, "space": args.start.space, "seed": args.start.seed, "max_speed": args.start.max_speed, "candidates": starts.count() },
-        "camera": if preset.settings.camera == Camera::Continuous { "continuous" } else { "sampled" },
-        "classical_jacobian": args.classical_jacobian,
-        "shield_classical": args.shield_classical,
-        "controllers": results,
-        "interrupted": interrupted,
-        "note": crate::cmd::sweep::QUANTILE_NOTE,
-        "singular_note": SINGULAR_NOTE,
-    });
+    let mut out = crate::cmd::compare::ReportHead {
+        name,
+        scenario_toml: Value::Null,
+        start: &args.start,
+        candidates: starts.count(),
+        sampled: preset.settings.camera != Camera::Continuous,
+        classical_jacobian: &args.classical_jacobian,
+        shield_classical: args.shield_classical,
+    }
+    .json(&results, interrupted);
+    out["singular_note"] = SINGULAR_NOTE.into();
     let md = markdown(
         &format!("{name}: NF against classical IBVS and CBF-QP in joint space"),
         args,
@@ -633,25 +618,20 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
     );
     let md = format!("{md}\n{SINGULAR_NOTE}\n");
     let mut written = Vec::new();
-    for (file, text) in [
-        (
-            "compare.json",
-            serde_json::to_string_pretty(&out).unwrap_or_default(),
-        ),
-        ("compare.md", md.clone()),
-    ] {
-        match outdir.write(file, text.as_bytes()) {
-            Ok(p) => written.push(p),
-            Err(e) => return fail(e, 1),
-        }
+    if let Err(e) = outdir.write_all(
+        [
+            (
+                "compare.json",
+                serde_json::to_string_pretty(&out).unwrap_or_default(),
+            ),
+            ("compare.md", md.clone()),
+        ],
+        &mut written,
+    ) {
+        return fail(e, 1);
     }
     if !args.no_plots && !interrupted {
-        let n = starts.count();
-        let mut picks: Vec<usize> = [0, n / 4, n / 2, 3 * n / 4]
-            .into_iter()
-            .filter(|&i| i < n)
-            .collect();
-        picks.dedup();
+        let picks = crate::cmd::compare::picks(starts.count());
         let mut traced = Vec::new();
         for law in &laws {
             let lp = PandaLoop {
@@ -677,27 +657,7 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
             Err(e) => return fail(e, 1),
         }
     }
-    let written = match outdir.commit(&written) {
-        Ok(w) => w,
-        Err(e) => return fail(e, 1),
-    };
-    let done = if interrupted {
-        crate::cmd::sweep::interrupted_code()
-    } else {
-        ExitCode::SUCCESS
-    };
-    if args.quiet {
-        return done;
-    }
-    let mut s = md;
-    if interrupted {
-        s.push_str("\nINTERRUPTED: the files hold the starts done so far (no plots).\n");
-    }
-    s.push_str("\nwrote:\n");
-    for w in &written {
-        let _ = writeln!(s, "  {}", w.display());
-    }
-    finish(&s, done)
+    crate::cmd::compare::commit_and_report(outdir, &written, md, interrupted, args.quiet)
 }
 
 /// `fovservo scenarios show` of a Panda preset: its set-up as TOML-formatted

@@ -9,7 +9,6 @@
 //! otherwise the scenario's.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use fovservo::ClassicalJacobian;
@@ -17,15 +16,17 @@ use fovservo_sim::sweep::{self, Space, StartSpec, Starts, Summary};
 use fovservo_sim::AnyScenario;
 use serde_json::json;
 
+use crate::cmd::args::{LayoutArgs, RunArgs};
 use crate::cmd::rig::{with_rig, CompareRig, RigJob};
 use crate::cmd::simulate::load_any;
-use crate::output::{fail, finish, OutDir, EXIT_INVALID};
+use crate::output::{fail, finish, EXIT_INVALID};
 use crate::plot;
 
 /// Arguments of `fovservo robustness`.
 #[derive(clap::Args)]
 #[command(
-    after_help = "Example:\n  fovservo robustness sampled-case1 --error baseline --sizes=-0.5,-0.3,-0.1,0,0.1,0.3,0.5,1 --starts random:2000"
+    after_help = "Example:\n  fovservo robustness sampled-case1 --error baseline --sizes=-0.5,-0.3,-0.1,0,0.1,0.3,0.5,1 --starts random:2000",
+    mut_arg("out", |a| a.help("Output folder [default: fovservo-out/<scenario>-robustness-<error>]"))
 )]
 pub struct Args {
     /// A scenario file or a built-in preset.
@@ -41,18 +42,12 @@ pub struct Args {
         default_value = "-0.3,-0.2,-0.1,0,0.1,0.2,0.3"
     )]
     pub sizes: Vec<f64>,
-    /// `random:N` or `grid:N`.
-    #[arg(long, default_value = "random:1000")]
-    pub starts: String,
-    /// Seed of the random starts.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Output folder [default: fovservo-out/<scenario>-robustness-<error>].
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Override a scenario key (TOML value), as for `simulate`.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
+    /// The layout and the seed of the starts.
+    #[command(flatten)]
+    pub layout: LayoutArgs,
+    /// The output folder and the overrides.
+    #[command(flatten)]
+    pub run: RunArgs,
     /// Skip the plot.
     #[arg(long)]
     pub no_plots: bool,
@@ -104,7 +99,7 @@ pub fn error_key(error: &str, size: f64) -> String {
 fn study(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (String, u8)> {
     let mut points = Vec::new();
     for &size in &args.sizes {
-        let mut sets = args.set.clone();
+        let mut sets = args.run.set.clone();
         sets.push(error_key(&args.error, size));
         let bad = |e: String| {
             (
@@ -148,7 +143,7 @@ impl RigJob for AtSize<'_> {
             StartSpec {
                 layout: self.layout,
                 space: Space::Task,
-                seed: self.args.seed,
+                seed: self.args.layout.seed,
                 max_speed: 0.0,
             },
         );
@@ -183,23 +178,19 @@ fn in_robustness(name: &str) -> bool {
 
 /// Runs `fovservo robustness`.
 pub fn run(args: Args) -> ExitCode {
-    let layout = match sweep::parse_layout(&args.starts) {
+    let layout = match sweep::parse_layout(&args.layout.starts) {
         Ok(l) => l,
         Err(e) => return fail(e, EXIT_INVALID),
     };
     if args.sizes.is_empty() || args.sizes.iter().any(|s| !s.is_finite()) {
         return fail("--sizes: give finite numbers, comma separated", EXIT_INVALID);
     }
-    let (name, stereo) = match load_any(&args.scenario, &args.set) {
+    let (name, stereo) = match load_any(&args.scenario, &args.run.set) {
         Ok(AnyScenario::Planar(base)) => (base.file.name.clone().unwrap_or_else(|| "scenario".into()), false),
         Ok(AnyScenario::Stereo(base)) => (base.name(), true),
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{name}-robustness-{}", args.error)));
-    let outdir = match OutDir::create(&dir) {
+    let outdir = match args.run.out_dir(&format!("{name}-robustness-{}", args.error)) {
         Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
@@ -226,9 +217,9 @@ pub fn run(args: Args) -> ExitCode {
         args.scenario,
         args.error,
         args.sizes.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(","),
-        args.starts,
-        args.seed,
-        args.set.iter().map(|s| format!(" --set {s}")).collect::<String>(),
+        args.layout.starts,
+        args.layout.seed,
+        args.run.set.iter().map(|s| format!(" --set {s}")).collect::<String>(),
         args.error
     );
     let mut csv =
@@ -261,18 +252,18 @@ pub fn run(args: Args) -> ExitCode {
     let mut written = Vec::new();
     let summary = json!({ "scenario": name, "error": args.error, "sizes": args.sizes, "interrupted": interrupted,
         "points": points.iter().map(|p| json!({"controller": p.controller, "size": p.size, "converged": p.converged, "left": p.left, "integration_failed": p.failed, "median_final_image_error": p.median_error})).collect::<Vec<_>>() });
-    for (f, text) in [
-        ("robustness.md", md.clone()),
-        ("robustness.csv", csv),
-        (
-            "robustness.json",
-            serde_json::to_string_pretty(&summary).unwrap_or_default(),
-        ),
-    ] {
-        match outdir.write(f, text.as_bytes()) {
-            Ok(p) => written.push(p),
-            Err(e) => return fail(e, 1),
-        }
+    if let Err(e) = outdir.write_all(
+        [
+            ("robustness.md", md.clone()),
+            ("robustness.csv", csv),
+            (
+                "robustness.json",
+                serde_json::to_string_pretty(&summary).unwrap_or_default(),
+            ),
+        ],
+        &mut written,
+    ) {
+        return fail(e, 1);
     }
     if !args.no_plots {
         let title = format!("{name}: outcome against {} calibration error", args.error);
@@ -291,13 +282,8 @@ pub fn run(args: Args) -> ExitCode {
             Err(e) => return fail(format!("plotting: {e}"), 1),
         }
     }
-    let written = match outdir.commit(&written) {
-        Ok(w) => w,
-        Err(e) => return fail(e, 1),
-    };
-    md.push_str("\nwrote:\n");
-    for w in &written {
-        md.push_str(&format!("  {}\n", w.display()));
+    if let Err(e) = outdir.commit_listed(&written, &mut md) {
+        return fail(e, 1);
     }
     finish(
         &md,

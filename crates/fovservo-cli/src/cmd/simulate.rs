@@ -9,7 +9,8 @@ use fovservo_sim::closed_loop::{DenseTrace, RunError, RunResult, Sample, Start};
 use fovservo_sim::scenario::{RigModel, StereoSimulation};
 use fovservo_sim::{AnyScenario, Law, Model, Scenario, ScenarioOf, Simulation};
 
-use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
+use crate::cmd::args::{ReportArgs, RunArgs};
+use crate::output::{fail, finish, push_wrote, signals, EXIT_INVALID};
 use crate::plot;
 use crate::report::{self, Run};
 use std::fmt::Write as _;
@@ -30,22 +31,12 @@ Examples:\n  fovservo simulate paper-case1\n  fovservo scenarios show paper-case
 pub struct Args {
     /// A scenario file or a built-in preset (see `fovservo scenarios`).
     pub scenario: String,
-    /// Output folder [default: fovservo-out/<scenario name>].
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Override a scenario key, e.g. `--set controller.gain=2` (a TOML value;
-    /// `--set controller.alpha=` removes the key).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Print nothing but errors.
-    #[arg(long)]
-    pub quiet: bool,
-    /// Print the summary as JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
-    /// Skip the plots.
-    #[arg(long)]
-    pub no_plots: bool,
+    /// The output folder and the overrides.
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// What it prints and plots.
+    #[command(flatten)]
+    pub report: ReportArgs,
 }
 
 /// Loads a scenario with `--set` overrides applied.
@@ -406,15 +397,11 @@ where
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("fovservo-out").join(name));
-    let out = match OutDir::create(&dir) {
+    let out = match args.run.out_dir(name) {
         Ok(o) => o,
         Err(e) => return fail(e, 1),
     };
-    let runs = match run_all(&sim, args.quiet) {
+    let runs = match run_all(&sim, args.report.quiet) {
         Ok(r) => r,
         Err(e) => return interrupted_or(e),
     };
@@ -425,7 +412,7 @@ where
             out.write("trace.csv", trace.as_bytes())?,
             out.write("summary.json", summary.as_bytes())?,
         ];
-        if !args.no_plots {
+        if !args.report.no_plots {
             written.extend(sim.draw(out.path(), sc, &runs)?);
         }
         Ok(written)
@@ -434,18 +421,15 @@ where
         Ok(w) => w,
         Err(e) => return fail(e, 1),
     };
-    let text = if args.json {
-        format!("{summary}\n")
-    } else if args.quiet {
-        String::new()
-    } else {
-        let mut s = sim.table(sc, &runs);
-        s.push_str("\nwrote:\n");
-        for w in &written {
-            s.push_str(&format!("  {}\n", w.display()));
-        }
-        s
-    };
+    let text = args.report.text(
+        || format!("{summary}\n"),
+        || {
+            let mut s = sim.table(sc, &runs);
+            s.push('\n');
+            push_wrote(&mut s, &written);
+            s
+        },
+    );
     finish(&text, ExitCode::SUCCESS)
 }
 
@@ -462,15 +446,21 @@ pub fn run_color(names: &[&str], name: &str) -> plotters::style::RGBColor {
     plot::color_for(name, kind_index)
 }
 
+/// The energy level α the time plot shows for a run of `law`: the
+/// second-order NF law's, none for the others.
+fn energy_level<const N: usize>(law: &Law<N>) -> Option<f64> {
+    match law {
+        Law::NfSecond(l) => Some(l.alpha()),
+        _ => None,
+    }
+}
+
 /// The three plots of a set of runs.
 pub fn draw(dir: &Path, scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> Result<Vec<PathBuf>, String> {
     let name = scenario.file.name.clone().unwrap_or_else(|| "scenario".into());
     let names: Vec<&str> = runs.iter().map(|r| r.controller.as_str()).collect();
     let goal = sim.goal_image();
-    let alpha = |law: &Law| match law {
-        Law::NfSecond(l) => Some(l.alpha()),
-        _ => None,
-    };
+    let alpha = energy_level(&sim.law);
     let trajectories: Vec<plot::Trajectory> = runs
         .iter()
         .map(|r| plot::Trajectory {
@@ -480,11 +470,7 @@ pub fn draw(dir: &Path, scenario: &Scenario, sim: &Simulation, runs: &[Run]) -> 
             dense: &r.dense,
             outcome: r.result.outcome,
             goal_image: goal,
-            alpha: if r.controller == sim.law.name() {
-                alpha(&sim.law)
-            } else {
-                None
-            },
+            alpha: alpha.filter(|_| r.controller == sim.law.name()),
         })
         .collect();
     let mut out = Vec::new();
@@ -523,7 +509,7 @@ pub fn run(args: Args) -> ExitCode {
     if crate::cmd::panda::is_preset(&args.scenario) && !Path::new(&args.scenario).exists() {
         return crate::cmd::panda::run_simulate(&args);
     }
-    let scenario = match load_any(&args.scenario, &args.set) {
+    let scenario = match load_any(&args.scenario, &args.run.set) {
         Ok(s) => s,
         Err(e) => return fail(e, EXIT_INVALID),
     };
@@ -643,10 +629,7 @@ pub fn draw_stereo(
     )
     .map_err(|e| format!("plotting: {e}"))?;
     let goal = sc.model.image_nf().goal();
-    let alpha = match law {
-        Law::NfSecond(l) => Some(l.alpha()),
-        _ => None,
-    };
+    let alpha = energy_level(law);
     let series: Vec<plot::TimeSeries> = trajectories
         .iter()
         .map(|t| plot::TimeSeries {

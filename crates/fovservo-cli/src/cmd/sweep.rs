@@ -12,17 +12,17 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use fovservo_sim::scenario::ScenarioFile;
-use fovservo_sim::sweep::{self, Layout, Row, Space, StartSpec, Starts, Summary, SweepLoop, SweepSpace};
+use fovservo_sim::sweep::{self, Layout, Row, Starts, Summary, SweepLoop, SweepSpace};
 use serde_json::{json, Value};
 
+pub use crate::cmd::args::StartArgs;
+use crate::cmd::args::{ReportArgs, RunArgs};
 pub use crate::cmd::rig::plots;
 use crate::cmd::rig::{with_rig, CompareRig, RigJob};
-use crate::output::{fail, finish, signals, OutDir, EXIT_INVALID};
+use crate::output::{fail, finish, push_wrote, signals, OutDir, EXIT_INVALID};
 
 /// Rows kept for the basin plots at most.
 pub const PLOT_ROWS: usize = 20_000;
-/// The largest `--max-speed` \[m/s\] (as `start.velocity` in a scenario).
-const MAX_SPEED: f64 = 1e3;
 /// Exit code of an interrupted sweep.
 const EXIT_INTERRUPTED: u8 = 130;
 
@@ -32,7 +32,10 @@ const EXIT_INTERRUPTED: u8 = 130;
     after_help = "Writes starts.csv (one row a start), summary.json and basin maps to DIR.\n\
 Starts: random:N (N uniform starts) or grid:N (a ⌈√N⌉² lattice over the safe set's box, outside points dropped).\n\
 Shards: --shard I/N runs the I-th of N contiguous slices (I from 1); `fovservo merge DIR...` combines them.\n\
-Examples:\n  fovservo sweep paper-case2 --starts random:10000\n  fovservo sweep paper-case1 --starts grid:2500 --space image --max-speed 0.5"
+Examples:\n  fovservo sweep paper-case2 --starts random:10000\n  fovservo sweep paper-case1 --starts grid:2500 --space image --max-speed 0.5",
+    mut_arg("out", |a| a.help("Output folder [default: fovservo-out/<scenario>-sweep]")),
+    mut_arg("json", |a| a.help("Print summary.json on stdout")),
+    mut_arg("no_plots", |a| a.help("Skip the basin maps"))
 )]
 pub struct Args {
     /// A scenario file or a built-in preset.
@@ -43,69 +46,12 @@ pub struct Args {
     /// Run the I-th of N slices, `I/N` with 1 ≤ I ≤ N.
     #[arg(long)]
     pub shard: Option<String>,
-    /// Output folder [default: fovservo-out/<scenario>-sweep].
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Override a scenario key (TOML value), as for `simulate`.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Print nothing but errors.
-    #[arg(long)]
-    pub quiet: bool,
-    /// Print summary.json on stdout.
-    #[arg(long)]
-    pub json: bool,
-    /// Skip the basin maps.
-    #[arg(long)]
-    pub no_plots: bool,
-}
-
-/// Where a sweep's starts come from (shared by `sweep` and `compare`).
-#[derive(clap::Args, Clone)]
-pub struct StartArgs {
-    /// `random:N` or `grid:N`.
-    #[arg(long, default_value = "random:1000")]
-    pub starts: String,
-    /// Seed of the random starts and velocities.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Uniform in `task` space or in `image` space (triangulated).
-    #[arg(long, default_value = "task", value_parser = ["task", "image"])]
-    pub space: String,
-    /// Give each start a random velocity up to this speed, in m/s (second-order plants).
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    pub max_speed: f64,
-}
-
-impl StartArgs {
-    /// The validated specification; `order` is the plant's order.
-    ///
-    /// # Errors
-    /// A message naming the bad argument.
-    pub fn spec(&self, order: u8) -> Result<StartSpec, String> {
-        let layout = sweep::parse_layout(&self.starts)?;
-        if !(self.max_speed.is_finite() && (0.0..=MAX_SPEED).contains(&self.max_speed)) {
-            return Err(format!(
-                "--max-speed {}: must be a number from 0 to {MAX_SPEED} [m/s]",
-                fovservo_sim::scenario::short(self.max_speed)
-            ));
-        }
-        if self.max_speed > 0.0 && order == 1 {
-            return Err(
-                "--max-speed needs a second-order plant: a kinematic plant has no start velocity".into(),
-            );
-        }
-        Ok(StartSpec {
-            layout,
-            space: if self.space == "image" {
-                Space::Image
-            } else {
-                Space::Task
-            },
-            seed: self.seed,
-            max_speed: self.max_speed,
-        })
-    }
+    /// The output folder and the overrides.
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// What it prints and plots.
+    #[command(flatten)]
+    pub report: ReportArgs,
 }
 
 /// `starts.csv` while a sweep writes it, in the run's staging folder: it
@@ -392,10 +338,7 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
     if summary["interrupted"].as_bool() == Some(true) {
         s.push_str("INTERRUPTED: the files hold the starts done so far.\n");
     }
-    s.push_str("wrote:\n");
-    for w in written {
-        s.push_str(&format!("  {}\n", w.display()));
-    }
+    push_wrote(&mut s, written);
     s
 }
 
@@ -404,7 +347,7 @@ pub fn run(args: Args) -> ExitCode {
     if crate::cmd::panda::is_preset(&args.scenario) {
         return crate::cmd::panda::run_sweep(&args);
     }
-    if let Err(e) = sweep::parse_layout(&args.start.starts) {
+    if let Err(e) = sweep::parse_layout(&args.start.layout.starts) {
         return fail(e, EXIT_INVALID);
     }
     let shard = match args.shard.as_deref().map(parse_shard).transpose() {
@@ -418,7 +361,9 @@ pub fn run(args: Args) -> ExitCode {
             sweep_rig(self.0, self.1, rig)
         }
     }
-    match crate::cmd::simulate::load_any(&args.scenario, &args.set).map(|s| with_rig(&s, Job(&args, shard))) {
+    match crate::cmd::simulate::load_any(&args.scenario, &args.run.set)
+        .map(|s| with_rig(&s, Job(&args, shard)))
+    {
         Ok(Ok(code)) => code,
         Ok(Err(e)) => fail(e, EXIT_INVALID),
         Err(e) => fail(e, EXIT_INVALID),
@@ -471,15 +416,11 @@ impl Job<'_> {
         let count = starts.count();
         let (si, sn) = self.shard;
         let range = shard_range(count, si, sn);
-        let dir = args
-            .out
-            .clone()
-            .unwrap_or_else(|| PathBuf::from("fovservo-out").join(format!("{}-sweep", self.name)));
-        let outdir = match OutDir::create(&dir) {
+        let outdir = match args.run.out_dir(&format!("{}-sweep", self.name)) {
             Ok(o) => o,
             Err(e) => return fail(e, 1),
         };
-        let layout = match sweep::parse_layout(&args.start.starts) {
+        let layout = match sweep::parse_layout(&args.start.layout.starts) {
             Ok(Layout::Grid(n)) => json!({"grid": n}),
             Ok(Layout::Random(n)) => json!({"random": n}),
             Err(e) => return fail(e, EXIT_INVALID),
@@ -488,10 +429,10 @@ impl Job<'_> {
             "scenario": self.name,
             "scenario_toml": toml::to_string(self.file).unwrap_or_default(),
             "controller": self.law,
-            "starts": args.start.starts,
+            "starts": args.start.layout.starts,
             "layout": layout,
             "space": args.start.space,
-            "seed": args.start.seed,
+            "seed": args.start.layout.seed,
             "max_speed": args.start.max_speed,
             "candidates": count,
             "shard": { "index": si, "of": sn, "range": [range.start, range.end] },
@@ -502,7 +443,7 @@ impl Job<'_> {
             Ok(f) => f,
             Err(e) => return fail(e, 1),
         };
-        let bar = progress(args.quiet, range.end - range.start);
+        let bar = progress(args.report.quiet, range.end - range.start);
         let stride = (range.end - range.start).div_ceil(PLOT_ROWS).max(1);
         let mut summary = Summary::default();
         let mut kept: Vec<Row<N>> = Vec::new();
@@ -544,7 +485,7 @@ impl Job<'_> {
         let text = serde_json::to_string_pretty(&out).unwrap_or_default();
         let files = || -> Result<Vec<PathBuf>, String> {
             let mut written = vec![csv_path, outdir.write("summary.json", text.as_bytes())?];
-            if !args.no_plots {
+            if !args.report.no_plots {
                 written.extend(draw(outdir.path(), &kept, summary.total)?);
             }
             Ok(written)
@@ -553,13 +494,9 @@ impl Job<'_> {
             Ok(w) => w,
             Err(e) => return fail(e, 1),
         };
-        let text = if args.json {
-            format!("{text}\n")
-        } else if args.quiet {
-            String::new()
-        } else {
-            report(&out, &written)
-        };
+        let text = args
+            .report
+            .text(|| format!("{text}\n"), || report(&out, &written));
         finish(
             &text,
             if interrupted {

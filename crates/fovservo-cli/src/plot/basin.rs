@@ -12,9 +12,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::geometry;
-use super::style::{
-    self, bounds, draw_goal, draw_key, equal_plane_chart, log_label, with_key_panel, Glyph, Key, Scale,
-};
+use super::style::{self, bounds, draw_goal, draw_key, equal_plane_chart, log_label, Glyph, Key, Scale};
 
 /// Outcome colours (Okabe–Ito: told apart with the common colour-vision
 /// deficiencies, and none of them on the time map's ramp).
@@ -179,9 +177,7 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
-    let root = style::titled(&root, s, title, 20)?;
-    let (left, right) = with_key_panel(&root, s, KEY_W);
+    let (root, left, right) = style::keyed(&root, s, title, 20, KEY_W)?;
     let boundary = &view.boundary;
     let rows = &view.points;
     let (lo, hi) = bounds(boundary.iter().copied().chain(rows.iter().map(|r| r.at)));

@@ -10,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::layers;
-use super::style::{self, bounds, draw_key, equal_plane_chart, with_key_panel, Glyph, Key, Res, Scale};
+use super::style::{self, bounds, equal_plane_chart, Glyph, Key, Res, Scale};
 use super::{geometry, Trajectory};
 
 const KEY_W: u32 = 290;
@@ -40,9 +40,7 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
-    let root = style::titled(&root, s, title, 22)?;
-    let (left, right) = with_key_panel(&root, s, KEY_W);
+    let (root, left, right) = style::keyed(&root, s, title, 22, KEY_W)?;
     let (domain, outer) = geometry::image_domain(model);
     let (lo, hi) = bounds(
         domain
@@ -92,17 +90,13 @@ where
         Glyph::Line(style::GUIDE, 1, false),
         "navigation function's level sets φ = 0.1, 0.3, 0.5, 0.7, 0.9, 0.99",
     ));
-    let mut all = layers::runs_and_goal(
+    let all = layers::runs_and_goal(
         &mut chart,
         s,
         trajectories,
         |smp| smp.y,
-        model.goal_image(),
-        "goal image y*",
+        (model.goal_image(), "goal image y*"),
+        ("Image plane", keys),
     )?;
-    all.push(Key::new(Glyph::None, "Image plane"));
-    all.extend(keys);
-    draw_key(&right, s, &all, 40)?;
-    root.present()?;
-    Ok(())
+    style::present_with_key(&root, &right, s, &all, 40)
 }

@@ -180,15 +180,17 @@ where
 }
 
 /// The runs in the plane `point` picks from each sample (task point or
-/// image), the goal there, and the keys of both: a "Runs" heading, one key
-/// a controller, the outcome markers and the goal labelled `goal_label`.
+/// image), the goal there, and the plot's whole key: a "Runs" heading, one
+/// key a controller, the outcome markers and the goal labelled
+/// `goal_label`, then the plane's own keys `plane.1` under the heading
+/// `plane.0`.
 pub fn runs_and_goal<DB: DrawingBackend>(
     chart: &mut Plane<'_, DB>,
     s: Scale,
     trajectories: &[Trajectory],
     point: fn(&Sample) -> Vec2,
-    goal: Option<Vec2>,
-    goal_label: &str,
+    (goal, goal_label): (Option<Vec2>, &str),
+    plane: (&str, Vec<Key>),
 ) -> Result<Vec<Key>, Box<dyn std::error::Error>>
 where
     DB::ErrorType: 'static,
@@ -208,5 +210,7 @@ where
     let outcomes: Vec<_> = trajectories.iter().map(|t| t.outcome).collect();
     keys.extend(marker_keys(&outcomes, trajectories.len() > 1));
     keys.push(Key::new(Glyph::Goal(BLACK), goal_label));
+    keys.push(Key::new(Glyph::None, plane.0));
+    keys.extend(plane.1);
     Ok(keys)
 }

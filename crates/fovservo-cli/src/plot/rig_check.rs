@@ -12,9 +12,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::layers;
-use super::style::{
-    self, bounds, draw_goal, draw_key, equal_plane_chart, with_key_panel, Glyph, Key, Res, Scale,
-};
+use super::style::{self, bounds, draw_goal, equal_plane_chart, Glyph, Key, Res, Scale};
 
 const KEY_W: u32 = 300;
 const FAIL: RGBColor = RGBColor(213, 94, 0);
@@ -72,10 +70,8 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, s: Scale, view: &RigCh
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
     let rig = view.rig;
-    let root = style::titled(&root, s, view.title, 20)?;
-    let (left, right) = with_key_panel(&root, s, KEY_W);
+    let (root, left, right) = style::keyed(&root, s, view.title, 20, KEY_W)?;
     let vs = rig.visible_set();
     let hyp = vs.hypothesis();
     let pinholes = [rig.camera(0).pinhole(), rig.camera(1).pinhole()];
@@ -268,7 +264,5 @@ where
     if let Some(note) = &view.note {
         keys.push(Key::new(Glyph::Note, note.clone()));
     }
-    draw_key(&right, s, &keys, 30)?;
-    root.present()?;
-    Ok(())
+    style::present_with_key(&root, &right, s, &keys, 30)
 }

@@ -8,7 +8,7 @@ use fovservo::Vec2;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::style::{self, color_for, draw_key, plane_chart, with_key_panel, Glyph, Key, Res, Scale};
+use super::style::{self, color_for, plane_chart, Glyph, Key, Res, Scale};
 
 const KEY_W: u32 = 250;
 
@@ -34,9 +34,7 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
-    let root = style::titled(&root, s, title, 20)?;
-    let (left, right) = with_key_panel(&root, s, KEY_W);
+    let (root, left, right) = style::keyed(&root, s, title, 20, KEY_W)?;
     let (lo, hi) = points
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
@@ -104,7 +102,5 @@ where
         Glyph::Note,
         "The rest of the starts reached the time limit still moving.",
     ));
-    draw_key(&right, s, &keys, 30)?;
-    root.present()?;
-    Ok(())
+    style::present_with_key(&root, &right, s, &keys, 30)
 }

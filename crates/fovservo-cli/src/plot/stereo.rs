@@ -13,10 +13,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::layers::{self, PathRun};
-use super::style::{
-    self, bounds, draw_goal, draw_key, equal_aspect, marker_keys, plane_chart, with_key_panel, Glyph, Key,
-    Res, Scale,
-};
+use super::style::{self, bounds, draw_goal, equal_aspect, marker_keys, plane_chart, Glyph, Key, Res, Scale};
 
 /// One 3-D trajectory to draw.
 pub struct StereoTrajectory<'a> {
@@ -96,9 +93,7 @@ fn draw_panels<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
-    let root = style::titled(&root, s, title, 22)?;
-    let (left, right) = with_key_panel(&root, s, KEY_W);
+    let (root, left, right) = style::keyed(&root, s, title, 22, KEY_W)?;
     let areas = left.split_evenly((1, panels.len()));
     let drawn = subset(runs);
     let mut keys = Vec::new();
@@ -168,9 +163,7 @@ where
             keys.push(Key::new(Glyph::Fill(layers::VISIBLE.mix(0.4)), p.region_label));
         }
     }
-    draw_key(&right, s, &keys, 40)?;
-    root.present()?;
-    Ok(())
+    style::present_with_key(&root, &right, s, &keys, 40)
 }
 
 /// The safe set's outline in the top (x–z) and side (y–z) views of the rig

@@ -551,6 +551,57 @@ fn wrap(text: &str, font: &FontDesc, max_w: i32) -> Vec<String> {
     out
 }
 
+/// A figure with a key: fills `root` white, writes `title` at `title_px`
+/// above, and splits the rest into the plot area and a key panel `key_w`
+/// wide on the right. Returns (the titled area, the plot area, the key
+/// panel).
+///
+/// # Errors
+/// The backend's.
+#[allow(clippy::type_complexity)]
+pub fn keyed<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    s: Scale,
+    title: &str,
+    title_px: u32,
+    key_w: u32,
+) -> Result<
+    (
+        DrawingArea<DB, Shift>,
+        DrawingArea<DB, Shift>,
+        DrawingArea<DB, Shift>,
+    ),
+    Box<dyn Error>,
+>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = titled(root, s, title, title_px)?;
+    let (left, right) = with_key_panel(&root, s, key_w);
+    Ok((root, left, right))
+}
+
+/// The end of a figure with a key: draws `keys` into the key panel `right`
+/// from `top` (as [`draw_key`]) and presents `root`.
+///
+/// # Errors
+/// The backend's.
+pub fn present_with_key<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    right: &DrawingArea<DB, Shift>,
+    s: Scale,
+    keys: &[Key],
+    top: u32,
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    draw_key(right, s, keys, top)?;
+    root.present()?;
+    Ok(())
+}
+
 /// Splits a figure into the chart (left) and a key panel `key_w` pixels
 /// wide (right).
 pub fn with_key_panel<DB: DrawingBackend>(

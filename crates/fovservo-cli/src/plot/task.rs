@@ -10,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::layers;
-use super::style::{self, bounds, draw_key, equal_plane_chart, with_key_panel, Glyph, Key, Res, Scale};
+use super::style::{self, bounds, equal_plane_chart, Glyph, Key, Res, Scale};
 use super::{geometry, Trajectory};
 
 /// Width of the key panel beside the chart.
@@ -46,10 +46,11 @@ fn draw<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
-    let Some(rig) = model.rig() else { return Ok(()) };
-    let root = style::titled(&root, s, title, 22)?;
-    let (left, right) = with_key_panel(&root, s, KEY_W);
+    let Some(rig) = model.rig() else {
+        root.fill(&WHITE)?;
+        return Ok(());
+    };
+    let (root, left, right) = style::keyed(&root, s, title, 22, KEY_W)?;
     let safe = geometry::safe_set(model);
     let pinholes = [rig.camera(0).pinhole(), rig.camera(1).pinhole()];
     let (lo, hi) = bounds(
@@ -91,19 +92,15 @@ where
     if let Some(arm) = arm {
         keys.extend(draw_arm(&mut chart, s, arm, trajectories, lo, hi)?);
     }
-    let mut run_keys = layers::runs_and_goal(
+    let all = layers::runs_and_goal(
         &mut chart,
         s,
         trajectories,
         |smp| smp.x,
-        model.goal_point(),
-        "goal",
+        (model.goal_point(), "goal"),
+        ("Scene", keys),
     )?;
-    run_keys.push(Key::new(Glyph::None, "Scene"));
-    run_keys.extend(keys);
-    draw_key(&right, s, &run_keys, 40)?;
-    root.present()?;
-    Ok(())
+    style::present_with_key(&root, &right, s, &all, 40)
 }
 
 /// The arm at each start (light grey) and at the end of the first run (dark).

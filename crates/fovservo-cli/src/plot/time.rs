@@ -5,12 +5,12 @@
 use std::error::Error;
 use std::path::{Path, PathBuf};
 
+use plotters::coord::ranged1d::ValueFormatter;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::style::{
-    self, draw_key, linear_labels, log_label, run_shade, with_key_panel, Glyph, Key, Res, Scale, LABELS,
-};
+use super::style::{self, linear_labels, log_label, run_shade, Glyph, Key, Res, Scale, LABELS};
 use super::Trajectory;
 
 /// One time-series row: what the time plot shows of a sample.
@@ -162,9 +162,7 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, s: Scale, title: &str,
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)?;
-    let root = style::titled(&root, s, title, 22)?;
-    let (left, right) = with_key_panel(&root, s, KEY_W);
+    let (root, left, right) = style::keyed(&root, s, title, 22, KEY_W)?;
     let has_energy = series
         .iter()
         .any(|t| t.alpha.is_some() && t.rows.iter().any(|r| r.energy.is_some()));
@@ -248,20 +246,7 @@ where
             let lo = lo / 1.6;
             let (lo, hi) = two_decades(lo, hi);
             let mut chart = b.build_cartesian_2d(0.0..t_max, (lo..hi).log_scale())?;
-            chart
-                .configure_mesh()
-                .x_desc(x_desc)
-                .y_desc(p.name)
-                .x_labels(LABELS)
-                .y_labels(6)
-                .x_label_formatter(&fx)
-                .y_label_formatter(&log_label)
-                .label_style(s.font(13))
-                .axis_desc_style(s.font(14))
-                .bold_line_style(s.stroke_rgba(BLACK.mix(0.08), 1))
-                .light_line_style(WHITE.mix(0.0))
-                .set_all_tick_mark_size(s.px(4))
-                .draw()?;
+            panel_mesh(&mut chart, s, (x_desc, p.name), &fx, &log_label)?;
             for ((t, &c), &line_w) in series.iter().zip(&colors).zip(&widths) {
                 for st in stretches(&t.rows, p.value, true) {
                     chart.draw_series(std::iter::once(PathElement::new(st, s.stroke_f(c, line_w))))?;
@@ -285,20 +270,7 @@ where
             let (ylo, yhi) = ((vmin - pad).min(0.0 - pad), vmax + pad);
             let fy = linear_labels(ylo, yhi, 6);
             let mut chart = b.build_cartesian_2d(0.0..t_max, ylo..yhi)?;
-            chart
-                .configure_mesh()
-                .x_desc(x_desc)
-                .y_desc(p.name)
-                .x_labels(LABELS)
-                .y_labels(6)
-                .x_label_formatter(&fx)
-                .y_label_formatter(&fy)
-                .label_style(s.font(13))
-                .axis_desc_style(s.font(14))
-                .bold_line_style(s.stroke_rgba(BLACK.mix(0.08), 1))
-                .light_line_style(WHITE.mix(0.0))
-                .set_all_tick_mark_size(s.px(4))
-                .draw()?;
+            panel_mesh(&mut chart, s, (x_desc, p.name), &fx, &fy)?;
             chart.draw_series(std::iter::once(PathElement::new(
                 vec![(0.0, 0.0), (t_max, 0.0)],
                 s.stroke(BLACK, 1),
@@ -368,8 +340,37 @@ where
         "FOV margin 0: the edge of a camera's view (normalised image units)",
     ));
     keys.push(Key::new(Glyph::Note, "Log scales: error, φ and command."));
-    draw_key(&right, s, &keys, 40)?;
-    root.present()?;
+    style::present_with_key(&root, &right, s, &keys, 40)
+}
+
+/// A panel's mesh, linear or logarithmic in y: the axes described by
+/// `desc` (x, y), `LABELS` time labels by `fx`, six value labels by `fy`.
+fn panel_mesh<DB, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, Y>>,
+    s: Scale,
+    desc: (&str, &str),
+    fx: &dyn Fn(&f64) -> String,
+    fy: &dyn Fn(&f64) -> String,
+) -> Res
+where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    chart
+        .configure_mesh()
+        .x_desc(desc.0)
+        .y_desc(desc.1)
+        .x_labels(LABELS)
+        .y_labels(6)
+        .x_label_formatter(fx)
+        .y_label_formatter(fy)
+        .label_style(s.font(13))
+        .axis_desc_style(s.font(14))
+        .bold_line_style(s.stroke_rgba(BLACK.mix(0.08), 1))
+        .light_line_style(WHITE.mix(0.0))
+        .set_all_tick_mark_size(s.px(4))
+        .draw()?;
     Ok(())
 }
 
