@@ -414,7 +414,7 @@ mod tests {
             ("sampled-case1", "nf-first-order"),
             ("sampled-point-mass", "nf-second-order"),
         ] {
-            let sim = Scenario::load(name).unwrap().simulation().unwrap();
+            let sim = preset_simulation(name);
             assert!(sim.shield.is_some(), "{name} has a shield");
             for c in contenders(&sim, ClassicalJacobian::Current).unwrap() {
                 let shielded = with_law(&sim, c.law, false).shield.is_some();
