@@ -332,6 +332,35 @@ mod tests {
     use crate::math::min_symmetric_eigenvalue;
     use crate::{ChainNf, Form, Fov, Rig, Vec2};
 
+    /// Calls `f(x, record, u_a, u_b)` at the n × n grid of world points over
+    /// [−4, 4] × [0.5, 9.9] m where φ is defined and both laws give a command.
+    fn on_grid(
+        phi: &Pullback<ChainNf<2>>,
+        n: usize,
+        a: &FirstOrder,
+        b: &FirstOrder,
+        mut f: impl FnMut(Vec2, &PulledBack, Vec2, Vec2),
+    ) {
+        let last = (n - 1) as f64;
+        for i in 0..n {
+            for j in 0..n {
+                let x = Vec2::new(-4.0 + 8.0 * i as f64 / last, 0.5 + 9.4 * j as f64 / last);
+                let Ok(at) = phi.evaluate(x) else { continue };
+                let (Ok(u0), Ok(u1)) = (a.command_from(&at), b.command_from(&at)) else {
+                    continue;
+                };
+                f(x, &at, u0, u1);
+            }
+        }
+    }
+
+    /// `u1` along `u0` (the same path) and at least as fast.
+    fn assert_same_direction_not_slower(x: Vec2, u0: Vec2, u1: Vec2) {
+        let cross = u0[0] * u1[1] - u0[1] * u1[0];
+        assert!(cross.abs() <= 1e-9 * u0.norm() * u1.norm(), "{x:?}");
+        assert!(u1.dot(&u0) >= u0.norm_squared() * (1.0 - 1e-12), "{x:?}");
+    }
+
     /// The rate floor on the affine chain NF with the image metric: the
     /// command is a positive multiple of the plain law's (same path), the
     /// image error closes at least at the floor's rate, and the law is the
@@ -350,26 +379,16 @@ mod tests {
         let rate = g * min_symmetric_eigenvalue(&h);
         let floored = plain.with_rate_floor(rate, goal).unwrap();
         let mut n_raised = 0;
-        for i in 0..40 {
-            for j in 0..40 {
-                let x = Vec2::new(-4.0 + 8.0 * i as f64 / 39.0, 0.5 + 9.4 * j as f64 / 39.0);
-                let Ok(at) = phi.evaluate(x) else { continue };
-                let (Ok(u0), Ok(u1)) = (plain.command_from(&at), floored.command_from(&at)) else {
-                    continue;
-                };
-                // Same direction, at least the plain speed.
-                let cross = u0[0] * u1[1] - u0[1] * u1[0];
-                assert!(cross.abs() <= 1e-9 * u0.norm() * u1.norm(), "{x:?}");
-                assert!(u1.dot(&u0) >= u0.norm_squared() * (1.0 - 1e-12), "{x:?}");
-                n_raised += usize::from(u1.norm() > u0.norm() * (1.0 + 1e-9));
-                // d‖e‖²/dt / 2 = eᵀ Dc u ≤ −λ ‖e‖².
-                let e = at.y - goal;
-                assert!(
-                    e.dot(&(at.dc * u1)) <= -rate * e.norm_squared() * (1.0 - 1e-9),
-                    "{x:?}"
-                );
-            }
-        }
+        on_grid(&phi, 40, &plain, &floored, |x, at, u0, u1| {
+            assert_same_direction_not_slower(x, u0, u1);
+            n_raised += usize::from(u1.norm() > u0.norm() * (1.0 + 1e-9));
+            // d‖e‖²/dt / 2 = eᵀ Dc u ≤ −λ ‖e‖².
+            let e = at.y - goal;
+            assert!(
+                e.dot(&(at.dc * u1)) <= -rate * e.norm_squared() * (1.0 - 1e-9),
+                "{x:?}"
+            );
+        });
         assert!(n_raised > 0, "the floor never acted");
         // Near the goal the floor does not act beyond first order.
         for d in [Vec2::new(1e-4, 0.0), Vec2::new(0.0, 1e-4), Vec2::new(7e-5, -7e-5)] {
@@ -408,31 +427,22 @@ mod tests {
             let scaled = plain.with_shaping(c).unwrap();
             assert_eq!(scaled.shaping().to_bits(), c.to_bits());
             let mut n_checked = 0;
-            for i in 0..30 {
-                for j in 0..30 {
-                    let x = Vec2::new(-4.0 + 8.0 * i as f64 / 29.0, 0.5 + 9.4 * j as f64 / 29.0);
-                    let Ok(at) = phi.evaluate(x) else { continue };
-                    let (Ok(u0), Ok(u1)) = (plain.command_from(&at), scaled.command_from(&at)) else {
-                        continue;
-                    };
-                    let s = 1.0 + c * at.phi.max(0.0).sqrt();
-                    assert_eq!(scaled.time_scale(at.phi).to_bits(), s.to_bits());
-                    if floor {
-                        // The floor acts after the scaling: the scaled law is
-                        // the larger of s·(barrier scale) and the floor, still
-                        // along the same direction and never slower.
-                        let cross = u0[0] * u1[1] - u0[1] * u1[0];
-                        assert!(cross.abs() <= 1e-9 * u0.norm() * u1.norm(), "{x:?}");
-                        assert!(u1.dot(&u0) >= u0.norm_squared() * (1.0 - 1e-12), "{x:?}");
-                        assert!(u1.norm() <= s * u0.norm() * (1.0 + 1e-12), "{x:?}");
-                    } else {
-                        assert!((u1 - u0 * s).norm() <= 1e-12 * u1.norm(), "{x:?}");
-                    }
-                    // φ still decreases along the scaled command.
-                    assert!(at.grad_task.dot(&u1) <= 0.0, "{x:?}");
-                    n_checked += 1;
+            on_grid(&phi, 30, &plain, &scaled, |x, at, u0, u1| {
+                let s = 1.0 + c * at.phi.max(0.0).sqrt();
+                assert_eq!(scaled.time_scale(at.phi).to_bits(), s.to_bits());
+                if floor {
+                    // The floor acts after the scaling: the scaled law is
+                    // the larger of s·(barrier scale) and the floor, still
+                    // along the same direction and never slower.
+                    assert_same_direction_not_slower(x, u0, u1);
+                    assert!(u1.norm() <= s * u0.norm() * (1.0 + 1e-12), "{x:?}");
+                } else {
+                    assert!((u1 - u0 * s).norm() <= 1e-12 * u1.norm(), "{x:?}");
                 }
-            }
+                // φ still decreases along the scaled command.
+                assert!(at.grad_task.dot(&u1) <= 0.0, "{x:?}");
+                n_checked += 1;
+            });
             assert!(n_checked > 100, "only {n_checked} points");
             // At the goal the factor is 1 to first order: the difference of
             // the commands is o(‖u‖), shrinking with the distance.

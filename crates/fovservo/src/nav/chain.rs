@@ -553,17 +553,23 @@ mod tests {
         testing::check(&case1(), &grid(60, -0.5, 0.5));
     }
 
-    #[test]
-    fn chain3_conforms() {
-        let nf = ChainNf::<3>::new(
+    /// The 3-link chain of the conformance tests (y ∈ [−1, 1]³, collars
+    /// 0.05, 0.1, 0.1, 0.05, goal (−0.5, 0, 0.4)) in the given form.
+    fn chain3(k: Real, form: Form) -> ChainNf<3> {
+        ChainNf::<3>::with_form(
             -1.0,
             1.0,
             &[0.05, 0.1, 0.1, 0.05],
-            5.0,
+            k,
             VecN::<3>::new(-0.5, 0.0, 0.4),
+            form,
         )
-        .unwrap();
-        testing::check(&nf, &cube_samples());
+        .unwrap()
+    }
+
+    #[test]
+    fn chain3_conforms() {
+        testing::check(&chain3(5.0, Form::Paper), &cube_samples());
     }
 
     #[test]
@@ -650,16 +656,7 @@ mod tests {
 
     #[test]
     fn affine_chain3_conforms() {
-        let nf = ChainNf::<3>::with_form(
-            -1.0,
-            1.0,
-            &[0.05, 0.1, 0.1, 0.05],
-            2.0,
-            VecN::<3>::new(-0.5, 0.0, 0.4),
-            Form::Affine,
-        )
-        .unwrap();
-        testing::check(&nf, &cube_samples());
+        testing::check(&chain3(2.0, Form::Affine), &cube_samples());
     }
 
     #[test]

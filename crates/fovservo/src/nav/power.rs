@@ -53,6 +53,18 @@ fn powi(mut x: Real, mut n: u32) -> Real {
     }
 }
 
+/// `t^e` by the library's general power, out of line and cold: the
+/// exponents with a cheap form never reach it, and a call inlined into a
+/// controller step made the compiler save the step's live registers to the
+/// stack before the form was even tested, on every path (10 stores and
+/// their reloads per planar NF step, `callgrind_annotate` of the counts
+/// bench). The same call, so the same bits.
+#[cold]
+#[inline(never)]
+fn general_pow(t: Real, e: Real) -> Real {
+    t.powf(e)
+}
+
 /// An exponent k > 0 with the forms of `tᵏ` and `t^{1/k}` chosen once
 /// (at an NF's construction), so that a call only branches on them.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -120,9 +132,22 @@ impl Exponent {
     #[inline(always)]
     pub(crate) fn pow(&self, t: Real) -> Real {
         match self.pow {
+            // k = 2, 4, 8 (the paper forms' 4 and 8 among them) written out:
+            // the squarings `powi` does, in its order (the same bits), without
+            // its loop's tests on the step's path.
+            PowForm::Whole(2) => t * t,
+            PowForm::Whole(4) => {
+                let t2 = t * t;
+                t2 * t2
+            }
+            PowForm::Whole(8) => {
+                let t2 = t * t;
+                let t4 = t2 * t2;
+                t4 * t4
+            }
             PowForm::Whole(n) => powi(t, n),
             PowForm::HalfWhole(n) => powi(t, n) * t.sqrt(),
-            PowForm::General => t.powf(self.k),
+            PowForm::General => general_pow(t, self.k),
         }
     }
 
@@ -130,6 +155,9 @@ impl Exponent {
     #[inline(always)]
     pub(crate) fn root(&self, t: Real) -> Real {
         match self.root {
+            RootForm::Sqrts(1) => t.sqrt(),
+            RootForm::Sqrts(2) => t.sqrt().sqrt(),
+            RootForm::Sqrts(3) => t.sqrt().sqrt().sqrt(),
             RootForm::Sqrts(h) => {
                 let mut r = t;
                 for _ in 0..h {
@@ -141,7 +169,7 @@ impl Exponent {
                 let c = t.cbrt();
                 c * c
             }
-            RootForm::General => t.powf(1.0 / self.k),
+            RootForm::General => general_pow(t, 1.0 / self.k),
         }
     }
 
@@ -156,6 +184,20 @@ impl Exponent {
     pub(crate) fn inv_root_and_recip(&self, s: Real) -> (Real, Real) {
         let recip = 1.0 / s;
         let root = match self.root {
+            // h = 1, 2, 3 written out (the loop's products in its order, the
+            // same bits): no loop counter or tests between the roots.
+            RootForm::Sqrts(1) => recip * s.sqrt(),
+            RootForm::Sqrts(2) => {
+                let r1 = s.sqrt();
+                let r2 = r1.sqrt();
+                recip * r1 * r2
+            }
+            RootForm::Sqrts(3) => {
+                let r1 = s.sqrt();
+                let r2 = r1.sqrt();
+                let r3 = r2.sqrt();
+                recip * r1 * r2 * r3
+            }
             RootForm::Sqrts(h) => {
                 let (mut r, mut p) = (s, recip);
                 for _ in 0..h {
@@ -165,7 +207,7 @@ impl Exponent {
                 p
             }
             RootForm::CubeRootSquared => s.cbrt() * recip,
-            RootForm::General => s.powf(-1.0 / self.k),
+            RootForm::General => general_pow(s, -1.0 / self.k),
         };
         (root, recip)
     }
@@ -175,7 +217,7 @@ impl Exponent {
     #[inline(always)]
     pub(crate) fn inv_root(&self, s: Real) -> Real {
         match self.root {
-            RootForm::General => s.powf(-1.0 / self.k),
+            RootForm::General => general_pow(s, -1.0 / self.k),
             _ => self.root(1.0 / s),
         }
     }
@@ -271,6 +313,39 @@ mod tests {
         for n in 0..=64 {
             for x in [0.0, 0.3, 0.999_999_7, 1.0, 1.7, -2.3, 1e-7, 3e5] {
                 assert_eq!(powi(x, n).to_bits(), reference(x, n).to_bits(), "{x}^{n}");
+            }
+        }
+        // The written-out k = 2, 4, 8 give the bits of the loops they replace.
+        for k in [2.0, 4.0, 8.0] {
+            let e = Exponent::new(k);
+            let h = (k as u32).trailing_zeros();
+            for t in [
+                0.0,
+                1e-300,
+                3e-9,
+                0.3,
+                0.999_999_7,
+                1.0,
+                1.7,
+                3e5,
+                1e300,
+                Real::INFINITY,
+            ] {
+                assert_eq!(e.pow(t).to_bits(), powi(t, k as u32).to_bits(), "{t}^{k}");
+                let (mut r, mut p) = (t, 1.0 / t);
+                let mut plain = t;
+                for _ in 0..h {
+                    r = r.sqrt();
+                    p *= r;
+                    plain = plain.sqrt();
+                }
+                assert_eq!(e.root(t).to_bits(), plain.to_bits(), "{t}^(1/{k})");
+                let (root, recip) = e.inv_root_and_recip(t);
+                assert_eq!(
+                    (root.to_bits(), recip.to_bits()),
+                    (p.to_bits(), (1.0 / t).to_bits()),
+                    "{t}^(-1/{k})"
+                );
             }
         }
         for v in [pow(0.0, 4.0), pow(0.0, 1.5), root(0.0, 8.0), root(0.0, 1.5)] {
