@@ -332,6 +332,14 @@ mod tests {
     use crate::math::min_symmetric_eigenvalue;
     use crate::{ChainNf, Form, Fov, Rig, Vec2};
 
+    /// Case 1's affine chain NF (k = 1.5) on its rig, and its goal image.
+    fn affine_case1() -> (Pullback<ChainNf<2>>, Vec2) {
+        let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5).unwrap()).unwrap();
+        let goal = Vec2::new(-0.1, 0.15);
+        let nf = ChainNf::<2>::with_form(-0.5, 0.5, &[0.0, 0.1, 0.0], 1.5, goal, Form::Affine).unwrap();
+        (Pullback::new(rig, nf).unwrap(), goal)
+    }
+
     /// Calls `f(x, record, u_a, u_b)` at the n × n grid of world points over
     /// [−4, 4] × [0.5, 9.9] m where φ is defined and both laws give a command.
     fn on_grid(
@@ -367,10 +375,7 @@ mod tests {
     /// plain one near the goal.
     #[test]
     fn rate_floor_keeps_the_direction_and_closes_the_error_at_its_rate() {
-        let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5).unwrap()).unwrap();
-        let goal = Vec2::new(-0.1, 0.15);
-        let nf = ChainNf::<2>::with_form(-0.5, 0.5, &[0.0, 0.1, 0.0], 1.5, goal, Form::Affine).unwrap();
-        let phi = Pullback::new(rig, nf).unwrap();
+        let (phi, goal) = affine_case1();
         let g = 1.0;
         let plain = FirstOrder::new(g, Metric::Image, None)
             .unwrap()
@@ -408,10 +413,7 @@ mod tests {
     /// to first order at the goal (same local rate), and a bad c is refused.
     #[test]
     fn time_scaling_is_a_positive_rescaling_equal_to_the_plain_law_at_the_goal() {
-        let rig = Rig::parallel(1.0, Fov::new(-0.5, 0.5).unwrap()).unwrap();
-        let goal = Vec2::new(-0.1, 0.15);
-        let nf = ChainNf::<2>::with_form(-0.5, 0.5, &[0.0, 0.1, 0.0], 1.5, goal, Form::Affine).unwrap();
-        let phi = Pullback::new(rig, nf).unwrap();
+        let (phi, goal) = affine_case1();
         let h = phi.image_nf().hessian(&goal).unwrap();
         let rate = min_symmetric_eigenvalue(&h);
         let c = 10.0;
