@@ -24,13 +24,18 @@ fuzz_target!(|data: &[u8]| {
         }
         Ok(fovservo_sim::AnyScenario::Stereo(scenario)) => {
             if let Ok(sim) = scenario.simulation() {
-                let lp = scenario.closed_loop(&sim);
+                let lp = sim.closed_loop();
+                let servo = lp.servo();
                 for start in sim.starts.iter().take(4) {
-                    let y = lp.phi.rig().image(start.point);
+                    let y = lp.truth.rig().image(start.point);
                     assert!(y.is_ok(), "a validated start must be visible");
                     if let Ok(y) = y {
                         // The first command is a number or an error, never a panic.
-                        let _ = lp.command(y, start.velocity);
+                        let joints = fovservo::Joints {
+                            q: start.point,
+                            q_dot: start.velocity,
+                        };
+                        let _ = servo.command_at_image(y, joints);
                     }
                 }
             }
