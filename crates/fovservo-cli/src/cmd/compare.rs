@@ -85,6 +85,30 @@ pub fn chosen(available: &[&str], wanted: &[String]) -> Result<Vec<bool>, String
     Ok(keep)
 }
 
+/// Writes a comparison's `compare.json` (the report) and `compare.md` and
+/// adds their staged paths to `written` (every rig's `compare`, the
+/// Panda's too).
+///
+/// # Errors
+/// As [`OutDir::write_all`].
+pub fn write_report(
+    outdir: &OutDir,
+    report: &Value,
+    md: &str,
+    written: &mut Vec<PathBuf>,
+) -> Result<(), String> {
+    outdir.write_all(
+        [
+            (
+                "compare.json",
+                serde_json::to_string_pretty(report).unwrap_or_default(),
+            ),
+            ("compare.md", md.to_string()),
+        ],
+        written,
+    )
+}
+
 fn pct(v: &Value, k: &str) -> String {
     format!("{:.2}", 100.0 * v["fractions"][k].as_f64().unwrap_or(0.0))
 }
@@ -552,16 +576,7 @@ pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCo
         &[],
     );
     let mut written = Vec::new();
-    if let Err(e) = outdir.write_all(
-        [
-            (
-                "compare.json",
-                serde_json::to_string_pretty(&report).unwrap_or_default(),
-            ),
-            ("compare.md", md.clone()),
-        ],
-        &mut written,
-    ) {
+    if let Err(e) = write_report(&outdir, &report, &md, &mut written) {
         return fail(e, 1);
     }
     if !args.no_plots && !interrupted {

@@ -618,16 +618,7 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
     );
     let md = format!("{md}\n{SINGULAR_NOTE}\n");
     let mut written = Vec::new();
-    if let Err(e) = outdir.write_all(
-        [
-            (
-                "compare.json",
-                serde_json::to_string_pretty(&out).unwrap_or_default(),
-            ),
-            ("compare.md", md.clone()),
-        ],
-        &mut written,
-    ) {
+    if let Err(e) = crate::cmd::compare::write_report(&outdir, &out, &md, &mut written) {
         return fail(e, 1);
     }
     if !args.no_plots && !interrupted {
