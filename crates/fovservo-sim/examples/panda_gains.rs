@@ -29,7 +29,11 @@ fn gains_with(mut g: Gains, key: &str, value: &str) -> Result<Gains, String> {
         "damping" => g.damping = number()?,
         "shaping" => g.shaping = number()?,
         "border_px" => g.border_px = number()?,
-        "barrier" => g.barrier = value == "true",
+        "barrier" => {
+            g.barrier = value
+                .parse()
+                .map_err(|_| format!("{key}={value}: true or false"))?
+        }
         "form" => {
             g.nf_form = match value {
                 "affine" => Form::Affine,
