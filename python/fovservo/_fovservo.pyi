@@ -226,6 +226,7 @@ class FirstOrder(_Law):
         metric: Union[None, str, ArrayLike] = None,
         speed_limit: Optional[float] = None,
         barrier: bool = False,
+        goal_image: Optional[ArrayLike] = None,
     ) -> None: ...
     @property
     def gain(self) -> float: ...

@@ -214,15 +214,20 @@ where
 /// M = I                 metric="identity": gradient flow in task space
 /// M = (DcᵀDc)⁻¹         metric="image": u = −g Dc⁻¹∇φ̃, the image follows ẏ = −g ∇φ̃(y)
 /// M                     a constant symmetric positive definite matrix
+/// metric="straight"     u = −g Dc⁻¹ (y − y*): the image straight to goal_image y*, φ the certificate
 /// barrier=True          u = −g M ∇φ / (1 − φ)   (descends −ln(1 − φ): the same paths, faster)
 /// ```
 ///
 /// `dφ/dt = −g ∇φᵀ M ∇φ ≤ 0` for every positive definite M, so φ never
 /// rises and the point never reaches the FOV boundary φ = 1 (proven, §4);
 /// a speed limit [m/s] scales `u` by a positive factor, which keeps this.
-/// `FirstOrder(gain=1.0, metric=None, speed_limit=None, barrier=False)`:
-/// `metric` `"image"` (the default, also for None), `"identity"` or a
-/// 2×2 / 3×3 matrix (which fixes the law's dimension).
+/// `FirstOrder(gain=1.0, metric=None, speed_limit=None, barrier=False, goal_image=None)`:
+/// `metric` `"image"` (the default, also for None), `"identity"`, a
+/// 2×2 / 3×3 matrix (which fixes the law's dimension), or `"straight"` with
+/// `goal_image` y* (its length fixes the dimension): `u = −g Dc⁻¹ (y − y*)`,
+/// the image straight to the goal, where `(y − y*)ᵀ∇φ̃ > 0` (everywhere off
+/// the goal for the affine-factor chain and prism NFs), the image metric's
+/// command elsewhere; φ never rises either way (proven).
 #[pyclass(module = "fovservo._fovservo", name = "FirstOrder", frozen)]
 pub struct PyFirstOrder {
     pub(crate) inner: ByDim<FirstOrder<2>, FirstOrder<3>>,
@@ -231,26 +236,46 @@ pub struct PyFirstOrder {
 #[pymethods]
 impl PyFirstOrder {
     #[new]
-    #[pyo3(signature = (gain=1.0, metric=None, speed_limit=None, barrier=false))]
+    #[pyo3(signature = (gain=1.0, metric=None, speed_limit=None, barrier=false, goal_image=None))]
     fn new(
         gain: f64,
         metric: Option<&Bound<'_, PyAny>>,
         speed_limit: Option<f64>,
         barrier: bool,
+        goal_image: Option<Vec<f64>>,
     ) -> PyResult<Self> {
         let named = match metric.filter(|m| !m.is_none()) {
             None => Some(Metric::<2>::Image),
             Some(m) => match m.extract::<String>() {
                 Ok(s) if s == "image" => Some(Metric::Image),
                 Ok(s) if s == "identity" => Some(Metric::Identity),
+                Ok(s) if s == "straight" => {
+                    let g = goal_image.ok_or_else(|| {
+                        PyValueError::new_err(
+                            "metric \"straight\" needs goal_image: the goal image y* (2 numbers planar, 3 stereo)",
+                        )
+                    })?;
+                    let inner = by_length!("goal_image", g.len() => law(
+                        gain,
+                        Metric::Straight { goal_image: crate::model::vec_from("goal_image", &g)? },
+                        speed_limit,
+                        barrier,
+                    )?);
+                    return Ok(Self { inner });
+                }
                 Ok(s) => {
                     return Err(PyValueError::new_err(format!(
-                    "metric {s:?}: expected \"image\", \"identity\" or a symmetric positive definite matrix"
+                    "metric {s:?}: expected \"image\", \"identity\", \"straight\" or a symmetric positive definite matrix"
                 )))
                 }
                 Err(_) => None,
             },
         };
+        if goal_image.is_some() {
+            return Err(PyValueError::new_err(
+                "goal_image is used only with metric=\"straight\"; remove it or set metric=\"straight\"",
+            ));
+        }
         fn law<const N: usize>(
             gain: f64,
             m: Metric<N>,
@@ -295,6 +320,7 @@ impl PyFirstOrder {
             Metric::Image => "image".into_pyobject(py)?.into_any(),
             Metric::Identity => "identity".into_pyobject(py)?.into_any(),
             Metric::Matrix(m) => arr2(py, &m)?,
+            Metric::Straight { .. } => "straight".into_pyobject(py)?.into_any(),
         });
         Ok(m.unbind())
     }

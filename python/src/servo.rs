@@ -129,16 +129,22 @@ fn stereo_calibration(
 }
 
 /// The first-order NF law of `Servo.stereo` and `Servo.planar`.
+/// `metric = "straight"` runs the image straight to `goal_image`.
 fn first_order<const N: usize>(
     gain: f64,
     metric: &str,
     speed_limit: Option<f64>,
     barrier: bool,
+    goal_image: VecN<N>,
 ) -> PyResult<FirstOrder<N>> {
     let metric = crate::model::choose(
         "metric",
         metric,
-        &[("image", Metric::Image), ("identity", Metric::Identity)],
+        &[
+            ("image", Metric::Image),
+            ("identity", Metric::Identity),
+            ("straight", Metric::Straight { goal_image }),
+        ],
     )?;
     Ok(FirstOrder::new(gain, metric, speed_limit)
         .map_err(core_error)?
@@ -280,8 +286,9 @@ impl Servo {
     /// columns, `y3` the fused row) of the prism NF with `collar`, exponent
     /// `k` and `form` (`"paper"`: `g_i = d_i² − ρ_i²`, k ≥ 5; `"affine"`:
     /// `g_i = d_i − ρ_i`, k ≥ 2.5), and the first-order NF law
-    /// `u = −g (DcᵀDc)⁻¹ ∇φ` (`metric="image"`) or `u = −g ∇φ`
-    /// (`metric="identity"`), with an optional speed limit [m/s] and the
+    /// `u = −g (DcᵀDc)⁻¹ ∇φ` (`metric="image"`), `u = −g ∇φ`
+    /// (`metric="identity"`) or `u = −g Dc⁻¹ (y − goal)` (`metric="straight"`:
+    /// the image straight to the goal, φ the certificate), with an optional speed limit [m/s] and the
     /// barrier rescaling `1/(1 − φ)`. Rows may disagree by
     /// `row_tolerance_px`.
     #[staticmethod]
@@ -311,7 +318,7 @@ impl Servo {
         let goal: Vec3 = vec::<3>("goal", Some(goal))?;
         let nf = PrismNf::with_form(columns, rows, collar, k, goal, crate::model::form_of(form)?)
             .map_err(core_error)?;
-        let law = ServoLaw::NfFirst(first_order(gain, metric, speed_limit, barrier)?);
+        let law = ServoLaw::NfFirst(first_order(gain, metric, speed_limit, barrier, goal)?);
         let phi = StereoPullback::new(rig, nf).map_err(core_error)?;
         let mechanism = PointMass::new(1.0, Vec3::zeros()).map_err(core_error)?;
         Ok(Self {
@@ -328,7 +335,8 @@ impl Servo {
     /// `"paper"` needs k > 3.5, default 4; `"affine"` k ≥ 1.5, default 1.5)
     /// or `"box"` (eq. 2.21, K = I; `"affine"` needs k ≥ 2, default 2), and
     /// the first-order NF law `u = −g M ∇φ` (`metric` `"image"`:
-    /// `M = (DcᵀDc)⁻¹`, `"identity"`: `M = I`), with an optional speed limit
+    /// `M = (DcᵀDc)⁻¹`, `"identity"`: `M = I`, `"straight"`: the image
+    /// straight to the goal), with an optional speed limit
     /// [m/s] and the barrier rescaling. Camera 1 (`pixels[0]`) gives `y1`.
     #[staticmethod]
     #[pyo3(signature = (focal, width, baseline, goal, rig="parallel", nf="chain", form="paper", collar=0.1,
@@ -368,7 +376,7 @@ impl Servo {
         .map_err(core_error)?;
         let goal: Vec2 = vec::<2>("goal", Some(goal))?;
         let form = crate::model::form_of(form)?;
-        let law = ServoLaw::NfFirst(first_order(gain, metric, speed_limit, barrier)?);
+        let law = ServoLaw::NfFirst(first_order(gain, metric, speed_limit, barrier, goal)?);
         let mechanism = PointMass::new(1.0, Vec2::zeros()).map_err(core_error)?;
         let inner = match nf {
             "chain" => {

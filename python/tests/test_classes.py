@@ -401,6 +401,35 @@ def test_stereo_laws_and_mpc_plan():
         assert all(w @ yk + c >= -1e-9 for w, c in nf.facets())
 
 
+def test_straight_metric_runs_the_image_straight():
+    """metric="straight": the image moves along −g s (y − y*) on the affine
+    prism (the law of stereo-basic), in the class, in Servo.stereo and in the
+    preset's own servo; goal_image is required, and refused elsewhere."""
+    rig = fovservo.StereoRig(0.2, (-0.64, 0.64), (-0.48, 0.48))
+    goal = [-0.1, 0.1, 0.05]
+    nf = fovservo.PrismNf((-0.64, 0.64), (-0.48, 0.48), 0.05, 2.5, goal, form="affine")
+    phi = fovservo.Pullback(rig, nf)
+    law = fovservo.FirstOrder(gain=3.0, metric="straight", goal_image=goal)
+    assert law.dim == 3 and law.metric == "straight"
+    servo = fovservo.Servo.stereo(focal=500.0, width=640.0, height=480.0, baseline=0.2, goal=goal,
+                                  form="affine", k=2.5, gain=3.0, metric="straight")
+    for x in [[0.3, -0.2, 2.0], [-0.5, 0.4, 3.0], [0.0, 0.05, 0.6]]:
+        u = law.command(phi, x)
+        y, dc = rig.image_and_jacobian(x)
+        close(dc @ u, -3.0 * (y - np.array(goal)), f"ẏ at {x}", 1e-12, 1e-14)
+        close(servo.command_at_image(y), u, f"Servo.stereo at {x}", 1e-12, 1e-15)
+        assert phi.evaluate(x)["grad_image"] @ (dc @ u) < 0.0
+    preset = fovservo.Servo.from_scenario(fovservo.Scenario.preset("stereo-basic"))
+    y = rig.image([0.3, -0.2, 2.0])
+    assert np.linalg.norm(preset.command_at_image(y)) > 0
+    with pytest.raises(ValueError, match="goal_image"):
+        fovservo.FirstOrder(metric="straight")
+    with pytest.raises(ValueError, match="goal_image"):
+        fovservo.FirstOrder(metric="image", goal_image=goal)
+    with pytest.raises(ValueError, match="goal_image"):
+        fovservo.FirstOrder(metric="straight", goal_image=[0.0, 0.0, 0.0, 0.0])
+
+
 def test_servo_planar_from_intrinsics_equals_the_scenarios_servo():
     """`Servo.planar` from pixel intrinsics is the simulator's servo of the
     same scenario (the sampled Case 1 with the shield off)."""

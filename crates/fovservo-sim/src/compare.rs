@@ -92,6 +92,7 @@ fn metric_words<const N: usize>(m: &Metric<N>) -> &'static str {
         Metric::Identity => "task-space gradient (metric I)",
         Metric::Image => "image-space gradient (metric (DcᵀDc)⁻¹)",
         Metric::Matrix(_) => "a constant metric matrix",
+        Metric::Straight { .. } => "straight image path to the goal, φ the certificate",
     }
 }
 

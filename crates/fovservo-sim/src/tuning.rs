@@ -5,6 +5,7 @@
 //! ```text
 //! NF, first order     δẋ = −g M H δx            rates: eig(g M H), H = ∇²φ(x*)
 //!                     (image metric: M H = Dc⁻¹ ∇²φ̃ Dc, rates eig(g ∇²φ̃(y*)))
+//!                     (straight metric: δẋ = −g δx, rate g)
 //! classical velocity  δẋ = −λ δx                 rate λ
 //! NF, second order    M q̈ + B q̇ + α H_q δq = 0    H_q = J_fkᵀ H J_fk
 //! classical PD        M q̈ + B q̇ + λ δq = 0
@@ -142,8 +143,9 @@ where
     MatN<N>: Symmetric,
 {
     let goal = phi.goal_point();
-    let h = phi.hessian(goal)?;
     let m = match metric {
+        // The straight image path: δẋ = −g δx (fovservo::FirstOrder).
+        Metric::Straight { .. } => return Ok(gain),
         Metric::Identity => MatN::<N>::identity(),
         Metric::Matrix(m) => m,
         Metric::Image => {
@@ -153,6 +155,7 @@ where
                 .ok_or(TuningError::SingularDc)?
         }
     };
+    let h = phi.hessian(goal)?;
     // eig(M H) are real and positive (similar to M^{1/2} H M^{1/2}).
     let s = sqrtm(m);
     Ok((s * h * s).eigen_range().0 * gain)

@@ -413,7 +413,7 @@ fn a_row_offset_is_what_camera_2_sees() {
 fn the_rate_floor_serves_the_stereo_pair_at_the_plain_laws_local_rate() {
     let sc = stereo_from(&preset_with(
         "stereo-basic",
-        "metric = \"image\"",
+        "metric = \"straight\"",
         "metric = \"image\"\nrate_floor = true",
     ));
     let sim = sc.simulation().unwrap();
@@ -438,7 +438,7 @@ fn the_rate_floor_serves_the_stereo_pair_at_the_plain_laws_local_rate() {
     // The floor's argument is for the image metric: another is refused by name.
     let source = preset_with(
         "stereo-basic",
-        "metric = \"image\"",
+        "metric = \"straight\"",
         "metric = \"identity\"\nrate_floor = true",
     );
     let e = match fovservo_sim::AnyScenario::from_toml(&source) {
@@ -449,6 +449,23 @@ fn the_rate_floor_serves_the_stereo_pair_at_the_plain_laws_local_rate() {
     .expect("refused");
     assert!(
         e.contains("controller.rate_floor") && e.contains("metric = \"image\""),
+        "{e}"
+    );
+    // The straight path closes the error at the gain's rate already: the
+    // floor is refused there, saying why.
+    let source = preset_with(
+        "stereo-basic",
+        "metric = \"straight\"",
+        "metric = \"straight\"\nrate_floor = true",
+    );
+    let e = match fovservo_sim::AnyScenario::from_toml(&source) {
+        Ok(AnyScenario::Stereo(s)) => s.simulation().err().map(|e| e.to_string()),
+        Ok(AnyScenario::Planar(_)) => None,
+        Err(e) => Some(e.to_string()),
+    }
+    .expect("refused");
+    assert!(
+        e.contains("controller.rate_floor") && e.contains("straight") && e.contains("remove rate_floor"),
         "{e}"
     );
 }

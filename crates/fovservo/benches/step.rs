@@ -137,6 +137,22 @@ fn bench(c: &mut Criterion) {
     g.bench_function("nf first order, image metric, barrier (world point)", |b| {
         b.iter(|| first3.command_from(&phi3.evaluate(black_box(x3)).unwrap()))
     });
+    // stereo-basic's law now: the straight image path, barrier, time scaling.
+    let straight3 = FirstOrder::<3>::new(
+        12.64,
+        Metric::Straight {
+            goal_image: prism.goal(),
+        },
+        Some(0.5),
+    )
+    .unwrap()
+    .with_barrier(true)
+    .with_shaping(100.0)
+    .unwrap();
+    g.bench_function(
+        "nf first order, straight metric, barrier, shaping (world point)",
+        |b| b.iter(|| straight3.command_from(&phi3.evaluate(black_box(x3)).unwrap())),
+    );
     g.bench_function("classical velocity (world point)", |b| {
         b.iter(|| {
             let x = black_box(x3);

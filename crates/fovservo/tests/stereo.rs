@@ -288,3 +288,55 @@ fn the_prism_refuses_k_below_five() {
     }
     assert!(PrismNf::new(cols, rows, 0.05, 5.0, goal).is_ok());
 }
+
+/// The straight metric on the affine prism (k = 5/2, the smallest the proof
+/// admits): at every sampled point of the prism the branch `eᵀ∇φ̃ > 0` is
+/// taken, so the image moves exactly along `−g e` (the straight segment to
+/// the goal image, classical IBVS's path), and φ strictly decreases along
+/// the command. (The sign of eᵀ∇φ̃ off the goal is proven in
+/// `fovservo::FirstOrder`'s docs; the sample is evidence of the code.)
+#[test]
+fn the_straight_metric_runs_the_image_straight_and_descends_phi() {
+    use fovservo::{FirstOrder, Form, Metric, Pullback};
+    let goal = Vec3::new(-0.1, 0.1, 0.05);
+    let prism = PrismNf::with_form(
+        Fov::new(-0.6, 0.6).unwrap(),
+        Fov::new(-0.45, 0.45).unwrap(),
+        0.05,
+        2.5,
+        goal,
+        Form::Affine,
+    )
+    .unwrap();
+    let rig = rig();
+    let phi = Pullback::new(rig, prism).unwrap();
+    let g = 3.0;
+    let law = FirstOrder::<3>::new(g, Metric::Straight { goal_image: goal }, None)
+        .unwrap()
+        .with_barrier(true)
+        .with_shaping(10.0)
+        .unwrap();
+    let mut checked = 0;
+    for i in 0..3000 {
+        let Some(y) = prism_point(i) else { continue };
+        let Ok(x) = rig.triangulate(y) else { continue };
+        let at = phi.evaluate(x).unwrap();
+        let e = at.y - goal;
+        assert!(e.dot(&at.grad_image) > 0.0, "eᵀ∇φ̃ ≤ 0 at {y:?}");
+        let u = law.command_from(&at).unwrap();
+        let ydot = at.dc * u;
+        let s = g * law.time_scale(at.phi) / (1.0 - at.phi);
+        assert!(
+            (ydot + e * s).norm() <= 1e-9 * s * e.norm(),
+            "{y:?}: ẏ = {ydot:?}"
+        );
+        assert!(at.grad_image.dot(&ydot) < 0.0, "φ rises at {y:?}");
+        checked += 1;
+    }
+    assert!(checked > 1000, "{checked}");
+    // The goal image must be finite.
+    let bad = Metric::Straight {
+        goal_image: Vec3::new(f64::NAN, 0.0, 0.0),
+    };
+    assert!(FirstOrder::<3>::new(1.0, bad, None).is_err());
+}

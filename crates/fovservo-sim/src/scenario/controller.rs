@@ -157,12 +157,15 @@ pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> 
 
 /// The first-order NF law of `[controller]` (gain, metric, speed limit,
 /// barrier), in any dimension.
-pub(crate) fn first_order_law<const N: usize>(c: &ControllerSection) -> Result<FirstOrder<N>, ScenarioError> {
+pub(crate) fn first_order_law<const N: usize>(
+    c: &ControllerSection,
+    goal_image: fovservo::VecN<N>,
+) -> Result<FirstOrder<N>, ScenarioError> {
     let gain = positive("controller.gain", c.gain.unwrap_or(1.0))?;
     if let Some(v) = c.speed_limit {
         positive("controller.speed_limit", v)?;
     }
-    let law = FirstOrder::<N>::new(gain, metric(c)?, c.speed_limit)
+    let law = FirstOrder::<N>::new(gain, metric(c, goal_image)?, c.speed_limit)
         .map(|l| l.with_barrier(c.barrier.unwrap_or(false)))
         .map_err(|e| {
             err(
@@ -195,16 +198,26 @@ where
     C: fovservo::CameraMap<N>,
     fovservo::MatN<N>: tuning::Symmetric,
 {
-    let law = first_order_law(c)?;
+    let law = first_order_law(c, phi.image_nf().goal())?;
     if c.rate_floor != Some(true) {
         return Ok(law);
     }
-    if law.metric() != Metric::Image {
-        return Err(err(
-            "controller.rate_floor",
-            "needs metric = \"image\" (the floor's rate argument is proven for the image metric); \
-             set controller.metric = \"image\" or remove rate_floor",
-        ));
+    match law.metric() {
+        Metric::Image => {}
+        Metric::Straight { .. } => {
+            return Err(err(
+                "controller.rate_floor",
+                "is not used with metric = \"straight\": that law closes the image error at the gain's \
+                 rate already (fovservo::FirstOrder, straight image path); remove rate_floor",
+            ))
+        }
+        Metric::Identity | Metric::Matrix(_) => {
+            return Err(err(
+                "controller.rate_floor",
+                "needs metric = \"image\" (the floor's rate argument is proven for the image metric); \
+                 set controller.metric = \"image\" or remove rate_floor",
+            ))
+        }
     }
     let rate = tuning::nf_first_order_rate(phi, law.gain(), law.metric())
         .map_err(|e| err("controller.rate_floor", e))?;
@@ -236,14 +249,19 @@ pub(crate) fn check_held_damping<const N: usize>(
     Ok(())
 }
 
-/// `controller.metric` of a first-order NF law (default identity).
-pub(crate) fn metric<const N: usize>(c: &ControllerSection) -> Result<Metric<N>, ScenarioError> {
+/// `controller.metric` of a first-order NF law (default identity);
+/// `"straight"` runs the image straight to `goal_image`, the NF's goal image.
+pub(crate) fn metric<const N: usize>(
+    c: &ControllerSection,
+    goal_image: fovservo::VecN<N>,
+) -> Result<Metric<N>, ScenarioError> {
     match c.metric.as_deref().unwrap_or("identity") {
         "identity" => Ok(Metric::Identity),
         "image" => Ok(Metric::Image),
+        "straight" => Ok(Metric::Straight { goal_image }),
         other => Err(err(
             "controller.metric",
-            format!("\"{other}\" is not allowed: use \"identity\" or \"image\""),
+            format!("\"{other}\" is not allowed: use \"identity\", \"image\" or \"straight\""),
         )),
     }
 }

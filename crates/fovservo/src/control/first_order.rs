@@ -57,6 +57,54 @@
 //!
 //! A speed limit or the sampled-data shield scale the command down after
 //! the floor: invariance still holds, the rate is then evidence only.
+//!
+//! **Straight image path** ([`Metric::Straight`]). With `e = y − y*` and
+//! `p = eᵀ∇φ̃(y)`, the metric
+//!
+//! ```text
+//! M = Dc⁻¹ P Dc⁻ᵀ,   P = e eᵀ / p          where p > 0
+//! u = −s M ∇φ = −s Dc⁻¹ P ∇φ̃ = −s Dc⁻¹ e,   ẏ = Dc u = −s e
+//! ```
+//!
+//! (s the law's positive scale: gain, barrier, time scaling) makes the image
+//! run straight to the goal image, the path of classical IBVS with the exact
+//! current Jacobian. Where `p ≤ 0` (not off the goal for the NFs below) the
+//! command is the image metric's, `u = −s Dc⁻¹∇φ̃`. What is proven:
+//!
+//! - *φ never rises, for every NF*: where p > 0, `dφ/dt = ∇φ̃ᵀẏ = −s p < 0`;
+//!   elsewhere `dφ/dt = −s ‖∇φ̃‖² ≤ 0`. So every sublevel set of φ, the safe
+//!   set among them, stays invariant: the point never reaches the FOV
+//!   boundary φ = 1. φ is the certificate; the NF's landscape no longer sets
+//!   the path.
+//! - *p > 0 off the goal* for the affine-factor chain NF (m = N + 1 slacks)
+//!   and the affine prism NF (m = 5) with k ≥ m/2: the argument of the rate
+//!   floor above, `eᵀ∇φ̃ = cγβ (2 − Σ(1 − sᵢ*/sᵢ)/k) > 0`. There the law is
+//!   `ẏ = −s e` everywhere, so `d‖e‖²/dt = −2s‖e‖² ≤ −2g‖e‖²` (s ≥ g without
+//!   a speed limit): the image error closes at least as `e^{−gt}` from
+//!   **every** start in the safe set — no saddles, no measure-zero
+//!   exceptions. The straight segment from y to y* stays in the safe image
+//!   set because that set, an intersection of the half-spaces `sᵢ > 0`, is
+//!   convex; φ's descent says the same without convexity.
+//! - *The local rate at the goal is g in every direction*: near y*, p > 0
+//!   and `ẏ = −g e (1 + O(‖e‖))` (the barrier and time scaling are
+//!   `1 + O(‖e‖)`), so `δẋ = −g δx`: the classical law's linearisation at
+//!   λ = g.
+//! - *No later than classical IBVS*: the classical law `u = −λ Dc⁻¹ e` at
+//!   λ = g follows the same image segment, hence the same task path, at
+//!   speed `min(v_max, g‖Dc⁻¹e‖)`; this law's speed at each point of that
+//!   path is `min(v_max, s‖Dc⁻¹e‖)` with `s ≥ g`. Parametrised by arc length
+//!   σ, the time to reach σ is `∫dσ/speed`, so this law reaches every point
+//!   of the path, the goal tolerance among them, no later (continuous time,
+//!   exact camera, the same speed limit).
+//!
+//! For those NFs the field is `u = −s Dc⁻¹ e` on the whole safe set (at the
+//! goal both branches give 0), locally Lipschitz (s as in
+//! [`FirstOrder::with_shaping`]), so solutions exist and are unique. For
+//! other NFs the field can jump where p changes sign; each branch descends
+//! φ, and so does any convex combination of them on the switching surface
+//! (there p = 0), so φ still never rises. A speed limit or a sampled
+//! camera's shield scale the command down like any other; the time gain is
+//! then evidence only.
 
 use crate::camera_map::CameraMap;
 use crate::control::saturate;
@@ -76,6 +124,15 @@ pub enum Metric<const N: usize = 2> {
     Image,
     /// A constant symmetric positive definite matrix.
     Matrix(MatN<N>),
+    /// `M = Dc⁻¹ (e eᵀ/eᵀ∇φ̃) Dc⁻ᵀ`, `e = y − y*`: the image runs straight to
+    /// the goal image, `ẏ = −g e`, with φ as certificate (module docs:
+    /// *Straight image path*); the image metric's command where
+    /// `eᵀ∇φ̃ ≤ 0`.
+    Straight {
+        /// The goal image y*: the minimum of the image NF φ̃
+        /// ([`NavigationFunction::goal`]).
+        goal_image: VecN<N>,
+    },
 }
 
 /// `u = −g M(x) ∇φ(x)`, with an optional speed limit.
@@ -126,8 +183,14 @@ impl<const N: usize> FirstOrder<N> {
         if let Some(l) = speed_limit {
             error::positive("speed limit", l)?;
         }
-        if let Metric::Matrix(m) = metric {
-            super::symmetric_positive_definite("metric", &m)?;
+        match metric {
+            Metric::Matrix(m) => super::symmetric_positive_definite("metric", &m)?,
+            Metric::Straight { goal_image } => {
+                for &v in goal_image.iter() {
+                    error::finite("straight metric goal image", v)?;
+                }
+            }
+            Metric::Identity | Metric::Image => {}
         }
         Ok(Self {
             gain,
@@ -258,15 +321,24 @@ impl<const N: usize> FirstOrder<N> {
     /// The command from quantities already evaluated at the point.
     ///
     /// # Errors
-    /// [`Error::Singular`] for the image metric where `Dc` is singular.
+    /// [`Error::Singular`] for the image and straight metrics where `Dc` is
+    /// singular.
     #[inline(always)]
     pub fn command_from(&self, at: &PulledBack<N>) -> Result<VecN<N>, Error> {
         let direction = match self.metric {
             Metric::Identity => at.grad_task,
             Metric::Matrix(m) => m * at.grad_task,
-            Metric::Image => solve(&at.dc, at.grad_image).ok_or(Error::Singular {
-                det: determinant(&at.dc),
-            })?,
+            Metric::Image => image_direction(at, at.grad_image)?,
+            Metric::Straight { goal_image } => {
+                let e = at.y - goal_image;
+                // p = eᵀ∇φ̃ > 0: P∇φ̃ = e; otherwise the image metric's ∇φ̃.
+                let toward = if e.dot(&at.grad_image) > 0.0 {
+                    e
+                } else {
+                    at.grad_image
+                };
+                image_direction(at, toward)?
+            }
         };
         let scale = if self.barrier {
             let gap = 1.0 - at.phi;
@@ -309,6 +381,14 @@ impl<const N: usize> FirstOrder<N> {
             })
         }
     }
+}
+
+/// `Dc⁻¹ v`: the task velocity that moves the image along `v`.
+#[inline(always)]
+fn image_direction<const N: usize>(at: &PulledBack<N>, v: VecN<N>) -> Result<VecN<N>, Error> {
+    solve(&at.dc, v).ok_or(Error::Singular {
+        det: determinant(&at.dc),
+    })
 }
 
 impl<const N: usize> FirstOrder<N> {
@@ -468,5 +548,47 @@ mod tests {
         for bad in [-1.0, f64::NAN, f64::INFINITY] {
             assert!(law.with_shaping(bad).is_err(), "{bad}");
         }
+    }
+
+    /// The straight metric on Case 1's affine chain NF (k = 3/2 = m/2): on a
+    /// grid of the safe set the image moves exactly along `−g e` and φ
+    /// falls; with a goal image that is not the NF's minimum, `eᵀ∇φ̃ ≤ 0`
+    /// somewhere, and there the command is the image metric's, which still
+    /// descends φ.
+    #[test]
+    fn the_straight_metric_moves_the_image_along_the_error_or_falls_back_to_the_image_gradient() {
+        let (phi, goal) = affine_case1();
+        let g = 2.0;
+        let straight = FirstOrder::new(g, Metric::Straight { goal_image: goal }, None).unwrap();
+        let image = FirstOrder::new(g, Metric::Image, None).unwrap();
+        let mut n = 0;
+        on_grid(&phi, 40, &image, &straight, |x, at, _, u| {
+            let e = at.y - goal;
+            assert!(
+                (at.dc * u + e * g).norm() <= 1e-9 * g * e.norm().max(1e-300),
+                "{x:?}"
+            );
+            assert!(at.grad_task.dot(&u) < 0.0 || e.norm() == 0.0, "{x:?}");
+            n += 1;
+        });
+        assert!(n > 300, "{n}");
+        // A goal image off the NF's minimum: the fallback branch.
+        let off = goal + Vec2::new(0.25, -0.2);
+        let wrong = FirstOrder::new(g, Metric::Straight { goal_image: off }, None).unwrap();
+        let (mut fell_back, mut straight_on) = (0, 0);
+        on_grid(&phi, 40, &image, &wrong, |x, at, u_image, u| {
+            if (at.y - off).dot(&at.grad_image) > 0.0 {
+                assert!(
+                    (at.dc * u + (at.y - off) * g).norm() <= 1e-9 * g * (at.y - off).norm(),
+                    "{x:?}"
+                );
+                straight_on += 1;
+            } else {
+                assert_eq!(u, u_image, "{x:?}");
+                fell_back += 1;
+            }
+            assert!(at.grad_task.dot(&u) <= 0.0, "φ rises at {x:?}");
+        });
+        assert!(fell_back > 0 && straight_on > 0, "{fell_back} {straight_on}");
     }
 }
