@@ -121,14 +121,23 @@ fn matrix_words<const N: usize>(m: &MatN<N>) -> String {
     format!("[{}]", rows.join(", "))
 }
 
+/// The default second-order NF law's time scaling c when the scenario's law
+/// is not an NF law: `paper-case1`'s (docs/compare.md).
+const DEFAULT_SECOND_ORDER_SHAPING: f64 = 8.0;
+
 /// The contenders of one plant, tuned to the scenario's NF law (or to a
-/// default NF law when the scenario's law is not an NF law).
+/// default NF law when the scenario's law is not an NF law: first order
+/// `g = 1` with the image metric; second order `paper-case1`'s law, α = 100
+/// critically damped at the goal with the time scaling c = 8, and the
+/// barrier potential for a continuous camera — behind a sampled camera the
+/// barrier needs the shield, which a non-NF scenario need not have).
 fn build<F, C, P, const N: usize>(
     phi: &Pullback<F, C, N>,
     plant: &P,
     scenario_law: &Law<N>,
     jacobian: ClassicalJacobian,
     step: f64,
+    sampled: bool,
 ) -> Result<Vec<Contender<N>>, TuningError>
 where
     F: NavigationFunction<N>,
@@ -201,7 +210,11 @@ where
                 let alpha = 100.0;
                 let (_, h, m) = tuning::at_goal(phi, plant)?;
                 let b = tuning::critical_damping(h * alpha, m).ok_or(TuningError::SingularMass)?;
-                SecondOrder::new(alpha, b, torque_limit).map_err(e)?
+                SecondOrder::new(alpha, b, torque_limit)
+                    .map_err(e)?
+                    .with_barrier(!sampled)
+                    .with_shaping(DEFAULT_SECOND_ORDER_SHAPING)
+                    .map_err(e)?
             }
         };
         let omega = tuning::nf_second_order_frequency(phi, plant, nf.alpha())?;
@@ -297,11 +310,12 @@ impl From<CompareError> for String {
 /// the goal is singular for the plant.
 pub fn contenders(sim: &Simulation, jacobian: ClassicalJacobian) -> Result<Vec<Contender>, CompareError> {
     let step = mpc_step(sim.camera.sampling.map(|s| s.rate));
+    let sampled = sim.camera.sampling.is_some();
     // The contenders are built from the controller's belief (calibration
     // errors), as the scenario's law is.
     match &sim.controller_model {
-        Model::ParallelChain(p) => Ok(build(p, &sim.plant, &sim.law, jacobian, step)?),
-        Model::RigBox(p) => Ok(build(p, &sim.plant, &sim.law, jacobian, step)?),
+        Model::ParallelChain(p) => Ok(build(p, &sim.plant, &sim.law, jacobian, step, sampled)?),
+        Model::RigBox(p) => Ok(build(p, &sim.plant, &sim.law, jacobian, step, sampled)?),
         Model::ImageChain(_) => Err(CompareError::NoRig),
     }
 }
@@ -322,6 +336,7 @@ pub fn stereo_contenders(
         &sim.law,
         jacobian,
         step,
+        sim.camera.sampling.is_some(),
     )?)
 }
 
@@ -363,6 +378,31 @@ pub fn shield_for<const N: usize>(
 mod tests {
     use super::*;
     use crate::scenario::preset_simulation;
+
+    /// A classical scenario's NF row is paper-case1's law: α = 100
+    /// critically damped, shaping c = 8, and the barrier potential for a
+    /// continuous camera only (a sampled one needs the shield for it).
+    #[test]
+    fn a_classical_scenarios_nf_row_is_paper_case1s_law() {
+        let second = |sim: &Simulation| match contenders(sim, ClassicalJacobian::Current).unwrap()[0].law {
+            Law::NfSecond(l) => l,
+            other => panic!("{}", other.name()),
+        };
+        let nf = second(&preset_simulation("classical-escape"));
+        assert!(nf.barrier());
+        assert_eq!(nf.shaping().to_bits(), DEFAULT_SECOND_ORDER_SHAPING.to_bits());
+        assert_eq!(nf.alpha().to_bits(), 100.0f64.to_bits());
+        let sampled = crate::presets::get("classical-escape")
+            .unwrap()
+            .replace("[start]", "[camera]\nrate = 30.0\n\n[start]");
+        let sim = crate::Scenario::from_toml(&sampled)
+            .unwrap()
+            .simulation()
+            .unwrap();
+        let nf = second(&sim);
+        assert!(!nf.barrier());
+        assert_eq!(nf.shaping().to_bits(), DEFAULT_SECOND_ORDER_SHAPING.to_bits());
+    }
 
     #[test]
     fn classical_is_tuned_to_the_nf_slowest_rate() {
