@@ -21,17 +21,7 @@ pub fn sig(v: f64, n: usize) -> String {
     } else {
         v
     };
-    let s = format!("{v:.digits$}");
-    let s = if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    };
-    if s == "-0" {
-        "0".into()
-    } else {
-        s
-    }
+    fovservo_sim::text::trim_decimals(format!("{v:.digits$}"))
 }
 
 /// `v` in scientific notation with `d` decimals ("3.13e-6").

@@ -54,17 +54,7 @@ fn sig(v: f64) -> String {
         return format!("{v}");
     }
     let digits = (3 - v.abs().log10().floor() as i32).max(0) as usize;
-    let s = format!("{v:.digits$}");
-    let s = if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    };
-    if s == "-0" {
-        "0".into()
-    } else {
-        s
-    }
+    crate::text::trim_decimals(format!("{v:.digits$}"))
 }
 
 /// `, {name} (1 + s√φ)` for an NF law's shaping s > 0; nothing for none.

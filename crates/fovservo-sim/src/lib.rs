@@ -16,6 +16,7 @@ pub mod ode;
 pub mod plant;
 pub mod scenario;
 pub mod sweep;
+pub mod text;
 pub mod tuning;
 
 pub use closed_loop::{ClosedLoop, Law, Outcome, RunResult, Sample, Settings, Start};
