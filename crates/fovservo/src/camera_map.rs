@@ -73,18 +73,7 @@ impl FovLimit {
 
     /// The limit of a name written by [`FovLimit::name`].
     pub fn parse(name: &str) -> Option<Self> {
-        const ALL: [FovLimit; 9] = [
-            FovLimit::Left { camera: 1 },
-            FovLimit::Right { camera: 1 },
-            FovLimit::Left { camera: 2 },
-            FovLimit::Right { camera: 2 },
-            FovLimit::Top,
-            FovLimit::Bottom,
-            FovLimit::Behind { camera: 1 },
-            FovLimit::Behind { camera: 2 },
-            FovLimit::BehindPair,
-        ];
-        ALL.into_iter().find(|l| l.name() == name)
+        every_limit().find(|l| l.name() == name)
     }
 
     /// Whether the limit is a pinhole plane (the point goes behind a camera)
@@ -208,22 +197,29 @@ pub trait CameraMap<const N: usize> {
     }
 }
 
+/// Every FOV limit: those of the planar rig and of the stereo pair (some
+/// twice).
+fn every_limit() -> impl Iterator<Item = FovLimit> {
+    crate::rig::PLANAR_LIMITS
+        .into_iter()
+        .chain(crate::stereo::STEREO_LIMITS)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn limit_names_round_trip() {
-        for l in [
-            FovLimit::Left { camera: 1 },
-            FovLimit::Right { camera: 2 },
-            FovLimit::Top,
-            FovLimit::Bottom,
-            FovLimit::Behind { camera: 2 },
-            FovLimit::BehindPair,
-        ] {
+        for l in every_limit() {
             assert_eq!(FovLimit::parse(l.name()), Some(l));
         }
         assert_eq!(FovLimit::parse("nowhere"), None);
+        // All nine limits are some rig's (each name parses).
+        let distinct = every_limit()
+            .enumerate()
+            .filter(|&(i, l)| every_limit().take(i).all(|m| m != l))
+            .count();
+        assert_eq!(distinct, 9);
     }
 }

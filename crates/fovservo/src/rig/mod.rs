@@ -309,7 +309,7 @@ impl Rig {
     }
 }
 
-const PLANAR_LIMITS: [FovLimit; 6] = [
+pub(crate) const PLANAR_LIMITS: [FovLimit; 6] = [
     FovLimit::Left { camera: 1 },
     FovLimit::Right { camera: 1 },
     FovLimit::Left { camera: 2 },

@@ -371,7 +371,7 @@ impl StereoRig {
     }
 }
 
-const STEREO_LIMITS: [FovLimit; 7] = [
+pub(crate) const STEREO_LIMITS: [FovLimit; 7] = [
     FovLimit::Left { camera: 1 },
     FovLimit::Right { camera: 1 },
     FovLimit::Left { camera: 2 },
