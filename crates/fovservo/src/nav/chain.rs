@@ -328,6 +328,19 @@ impl<const N: usize> ChainNf<N> {
             .fold((0, Real::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
     }
 
+    /// What the gradient and the Hessian start from at `y`, once it is
+    /// checked inside the domain: `e = y − y*`, `γ = ‖e‖²`, the factors
+    /// and β.
+    #[inline(always)]
+    fn at(&self, y: &VecN<N>) -> Result<(VecN<N>, Real, Factors, Real), Error> {
+        self.check(y)?;
+        let e = y - self.goal;
+        let gamma = e.norm_squared();
+        let f = self.factors(y);
+        let beta = f.beta();
+        Ok((e, gamma, f, beta))
+    }
+
     /// The factors g_i, their slopes g_i'(s_i), and β; with `prod_except(i)` = Π_{l≠i} g_l.
     fn factors(&self, y: &VecN<N>) -> Factors {
         let mut f = Factors {
@@ -471,11 +484,7 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
             g[1] = g1;
             return Ok((value, g));
         }
-        self.check(y)?;
-        let e = y - self.goal;
-        let gamma = e.norm_squared();
-        let f = self.factors(y);
-        let beta = f.beta();
+        let (e, gamma, f, beta) = self.at(y)?;
         let k = self.k;
         if gamma == 0.0 {
             return Ok((0.0, VecN::<N>::zeros()));
@@ -493,11 +502,7 @@ impl<const N: usize> NavigationFunction<N> for ChainNf<N> {
     }
 
     fn hessian(&self, y: &VecN<N>) -> Result<MatN<N>, Error> {
-        self.check(y)?;
-        let e = y - self.goal;
-        let gamma = e.norm_squared();
-        let f = self.factors(y);
-        let beta = f.beta();
+        let (e, gamma, f, beta) = self.at(y)?;
         let k = self.k;
         let s = self.gamma_pow_k(gamma) + beta;
         let p = -1.0 - 1.0 / k;
