@@ -1309,19 +1309,34 @@ pub fn run<L: SweepLoop<N>, S: SweepSpace<N> + Sync, const N: usize>(
         range,
         stop,
         |i| {
-            let Some(start) = starts.start(i) else {
-                return Ok(None);
-            };
-            let image = lp
-                .image(start.point)
-                .map_err(|error| StartError::Unseen { index: i, error })?;
-            let r = lp
-                .run_start(start)
-                .map_err(|error| StartError::Run { index: i, error })?;
-            Ok(Some(Row::from_run(i, start, image, goal_image, &r)))
+            let row = start_row(lp, starts, i, goal_image, |s| lp.run_start(s).map(|r| (r, ())))?;
+            Ok(row.map(|(row, ())| row))
         },
         on_rows,
     )
+}
+
+/// The row of start `i` (None past the last start of a grid) on `lp`,
+/// the start run by `run`, which gives its result and whatever else the
+/// caller keeps of the run.
+///
+/// # Errors
+/// The start is not seen, or `run` fails (both naming the index).
+pub fn start_row<L: SweepLoop<N>, S: SweepSpace<N>, T, const N: usize>(
+    lp: &L,
+    starts: &Starts<'_, S, N>,
+    i: usize,
+    goal_image: VecN<N>,
+    run: impl FnOnce(Start<N>) -> Result<(RunResult<N>, T), RunError>,
+) -> Result<Option<(Row<N>, T)>, StartError> {
+    let Some(start) = starts.start(i) else {
+        return Ok(None);
+    };
+    let image = lp
+        .image(start.point)
+        .map_err(|error| StartError::Unseen { index: i, error })?;
+    let (r, kept) = run(start).map_err(|error| StartError::Run { index: i, error })?;
+    Ok(Some((Row::from_run(i, start, image, goal_image, &r), kept)))
 }
 
 /// Runs starts `range` (as [`run`]) and folds their rows into a

@@ -20,7 +20,7 @@ use fovservo_sim::arm::servo::{Gains, PandaServo};
 use fovservo_sim::arm::sim::{sweep, Camera, PandaOutcome, PandaRun, RunSettings, StartSpace};
 use fovservo_sim::closed_loop::{RunResult, Sample};
 use fovservo_sim::sweep::{
-    parse_layout, run_indexed, Layout, Row, Space, StartError, StartSpec, Starts, Summary, SweepLoop,
+    parse_layout, run_indexed, start_row, Layout, Row, Space, StartError, StartSpec, Starts, Summary,
 };
 use serde_json::{json, Value};
 
@@ -534,16 +534,9 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
             0..starts.count(),
             stop,
             |i| {
-                let Some(start) = starts.start(i) else {
-                    return Ok(None);
-                };
-                let image = lp
-                    .image(start.point)
-                    .map_err(|error| StartError::Unseen { index: i, error })?;
-                let (r, _, panda) = lp
-                    .run_traced(start, 0.0)
-                    .map_err(|error| StartError::Run { index: i, error })?;
-                Ok(Some((Row::from_run(i, start, image, goal_image, &r), panda)))
+                start_row(&lp, &starts, i, goal_image, |s| {
+                    lp.run_traced(s, 0.0).map(|(r, _, panda)| (r, panda))
+                })
             },
             |rows, done| {
                 if let Some(b) = &bar {
