@@ -44,6 +44,18 @@ template <class T> inline void keep(const T &v) { asm volatile("" : : "m"(v) : "
 struct Vec2 { double x, z; };
 struct Vec3 { double x, y, z; };
 
+// A call of `law` at `point`, which the optimiser may not assume; the
+// result is kept.
+template <class P, class F> auto from_point(const P &point, F law) {
+  return [&point, law] {
+    P p = point;
+    opaque(p);
+    auto u = law(p);
+    keep(u);
+    return u;
+  };
+}
+
 // Median over `batches` of the mean time of `calls` calls of f [ns per call].
 template <class F> double median_ns(F f, int calls, int batches) {
   std::vector<double> per_call;
@@ -182,20 +194,8 @@ int main(int argc, char **argv) {
     return v;
   };
 
-  auto closed_planar = [&] {
-    Vec2 p = p2;
-    opaque(p);
-    Vec2 u = classical_planar(p, h2, goal2, gain);
-    keep(u);
-    return u;
-  };
-  auto closed_stereo = [&] {
-    Vec3 p = p3;
-    opaque(p);
-    Vec3 u = classical_stereo(p, h3, goal3, gain);
-    keep(u);
-    return u;
-  };
+  auto closed_planar = from_point(p2, [&](Vec2 p) { return classical_planar(p, h2, goal2, gain); });
+  auto closed_stereo = from_point(p3, [&](Vec3 p) { return classical_stereo(p, h3, goal3, gain); });
 
   // The two implementations agree (camera velocity = −point velocity).
   {
