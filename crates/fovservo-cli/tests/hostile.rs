@@ -35,6 +35,27 @@ fn tree(dir: &Path) -> Vec<String> {
     out
 }
 
+/// Every file below `dir` but the lock, with its bytes.
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    tree(dir)
+        .into_iter()
+        .filter(|n| !n.starts_with(".fovservo.lock"))
+        .map(|n| {
+            let bytes = std::fs::read(dir.join(&n)).unwrap();
+            (n, bytes)
+        })
+        .collect()
+}
+
+/// The shell command line `cmd` run to its end in `dir`.
+fn sh(cmd: &str, dir: &Path) -> Output {
+    Command::new("sh")
+        .args(["-c", cmd])
+        .current_dir(dir)
+        .output()
+        .unwrap()
+}
+
 /// No temporary or staging file anywhere below `dir`.
 fn assert_no_debris(dir: &Path) {
     let debris: Vec<String> = tree(dir)
@@ -123,14 +144,7 @@ fn a_failed_write_leaves_the_previous_set_whole_and_no_debris() {
     let dir = scratch("full");
     let o = run(&["simulate", "paper-case2", "--out", "o"], &dir);
     assert!(o.status.success(), "{}", stderr(&o));
-    let before: Vec<(String, Vec<u8>)> = tree(&dir.join("o"))
-        .into_iter()
-        .filter(|n| !n.starts_with(".fovservo.lock"))
-        .map(|n| {
-            let bytes = std::fs::read(dir.join("o").join(&n)).unwrap();
-            (n, bytes)
-        })
-        .collect();
+    let before = files(&dir.join("o"));
     let bin = env!("CARGO_BIN_EXE_fovservo");
     for cmd in [
         // The limits [512-byte blocks] stop a run at its trace, an SVG, a PNG.
@@ -139,11 +153,7 @@ fn a_failed_write_leaves_the_previous_set_whole_and_no_debris() {
         format!("ulimit -f 600; exec {bin} simulate paper-case2 --out o"),
         format!("ulimit -f 8; exec {bin} sweep paper-case2 --starts random:3000 --no-plots --quiet --out o"),
     ] {
-        let o = Command::new("sh")
-            .args(["-c", &cmd])
-            .current_dir(&dir)
-            .output()
-            .unwrap();
+        let o = sh(&cmd, &dir);
         assert!(!o.status.success(), "{cmd}: exit 0");
         let e = stderr(&o);
         assert!(e.contains("error") && e.contains("File too large"), "{cmd}: {e}");
@@ -152,14 +162,7 @@ fn a_failed_write_leaves_the_previous_set_whole_and_no_debris() {
             "{cmd}: a Debug dump or a staging path: {e}"
         );
         assert_no_debris(&dir);
-        let after: Vec<(String, Vec<u8>)> = tree(&dir.join("o"))
-            .into_iter()
-            .filter(|n| !n.starts_with(".fovservo.lock"))
-            .map(|n| {
-                let bytes = std::fs::read(dir.join("o").join(&n)).unwrap();
-                (n, bytes)
-            })
-            .collect();
+        let after = files(&dir.join("o"));
         assert!(after == before, "{cmd}: the previous run's files changed");
     }
     // A complete second run replaces the set: no plot of the first stays.
@@ -929,11 +932,7 @@ fn a_merge_that_cannot_write_leaves_no_debris() {
     let before = std::fs::read(dir.join("m/summary.json")).unwrap();
     let bin = env!("CARGO_BIN_EXE_fovservo");
     let cmd = format!("ulimit -f 8; exec {bin} merge s1 s2 --out m");
-    let o = Command::new("sh")
-        .args(["-c", &cmd])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let o = sh(&cmd, &dir);
     assert!(!o.status.success(), "{cmd}: exit 0");
     let e = stderr(&o);
     assert!(e.contains("File too large") && !e.contains('{'), "{e}");

@@ -3,22 +3,11 @@
 //! refused with a pointer to those commands by the ones that take TOML
 //! scenarios only.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
+use common::{run as fovservo, words};
 
-fn fovservo(args: &[&str], cwd: &PathBuf) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fovservo"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .unwrap()
-}
-
-fn scratch(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("fovservo-cli-{}-panda-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+fn scratch(tag: &str) -> std::path::PathBuf {
+    common::scratch("cli", &format!("panda-{tag}"))
 }
 
 #[test]
@@ -95,17 +84,7 @@ fn panda_stereo_simulates_and_compares_three_laws_in_the_stereo_layout() {
     let trace = std::fs::read_to_string(dir.join("sim/trace.csv")).unwrap();
     assert!(trace.starts_with("controller,start,t,x,y,z"), "{}", &trace[..80]);
     let out = fovservo(
-        &[
-            "compare",
-            "panda-stereo",
-            "--starts",
-            "random:1",
-            "--space",
-            "image",
-            "--no-plots",
-            "--out",
-            "cmp",
-        ],
+        &words("compare panda-stereo --starts random:1 --space image --no-plots --out cmp"),
         &dir,
     );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
