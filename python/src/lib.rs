@@ -28,7 +28,9 @@ mod servo;
 use fovservo_cli::cmd::{
     args as cli_args, compare as cli_compare, simulate as cli_simulate, sweep as cli_sweep,
 };
-use fovservo_sim::{presets, AnyScenario};
+use fovservo_cli::report::{self, RigInfo, Run};
+use fovservo_sim::scenario::RigModel;
+use fovservo_sim::{presets, AnyScenario, ScenarioOf, Simulation};
 
 fn value_error(message: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(message.to_string())
@@ -526,15 +528,51 @@ fn interruptible<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> T + 
     out.map_err(|_| PyRuntimeError::new_err("the simulation thread panicked"))
 }
 
+/// Every start of `sc` as `fovservo simulate` runs it, on either rig, with
+/// a stop point between starts: `summary.json` and `trace.csv` as text,
+/// from the CLI's one writer.
+fn simulate_files<M, P, const N: usize>(py: Python<'_>, sc: &ScenarioOf<M>) -> PyResult<(String, String)>
+where
+    M: RigModel<Simulation = Simulation<M, P, N>> + RigInfo<N>,
+    Simulation<M, P, N>: cli_simulate::Simulated<N, Model = M> + Sync,
+{
+    use cli_simulate::Simulated as _;
+    let sim = sc.simulation().map_err(value_error)?;
+    let runs = interruptible(py, |stop| {
+        let mut runs = Vec::new();
+        for (i, start) in sim.starts().iter().enumerate() {
+            if stop.load(Ordering::Relaxed) {
+                break;
+            }
+            let mut trace = Vec::new();
+            let result = sim
+                .traced(*start, &mut trace)
+                .map_err(|e| format!("start {}: {e}", i + 1))?;
+            runs.push(Run {
+                controller: sim.law().name().to_string(),
+                start: i,
+                result,
+                trace,
+                dense: Vec::new(),
+            });
+        }
+        Ok::<_, String>(runs)
+    })?
+    .map_err(PyRuntimeError::new_err)?;
+    Ok((
+        report::summary_json(sc, &sim, &runs).to_string(),
+        report::trace_csv(&runs),
+    ))
+}
+
 /// Simulates every start of a scenario, as `fovservo simulate`.
 ///
 /// Returns the summary as `summary.json` (a dict), plus the key `trace`: a
 /// dict of numpy arrays, the columns of `trace.csv` (`controller` a list of
 /// str; empty cells NaN). `set` overrides keys as `--set` does (a dict
 /// `{"sim.t_end": 5}` or a list of `"key=value"`). The GIL is released
-/// while it runs; Ctrl-C raises `KeyboardInterrupt` (planar: between
-/// starts; a single run, and a stereo scenario's runs, have no stop point,
-/// so it is raised when they end).
+/// while it runs; Ctrl-C raises `KeyboardInterrupt` between starts (a
+/// single run has no stop point, so it is raised when it ends).
 #[pyfunction]
 #[pyo3(signature = (scenario, set=None))]
 fn simulate<'py>(
@@ -545,62 +583,8 @@ fn simulate<'py>(
     let sets = sets_of(set)?;
     let any = scenario.with_overrides(&sets)?;
     let (summary, trace) = match &any {
-        AnyScenario::Planar(sc) => {
-            let sim = sc.simulation().map_err(value_error)?;
-            // As the CLI's `run_all`, with a stop point between starts.
-            let runs = interruptible(py, |stop| {
-                let lp = sim.closed_loop();
-                let mut runs = Vec::new();
-                for (i, start) in sim.starts.iter().enumerate() {
-                    if stop.load(Ordering::Relaxed) {
-                        break;
-                    }
-                    let mut trace = Vec::new();
-                    let result = lp
-                        .run(*start, &mut trace)
-                        .map_err(|e| format!("start {}: {e}", i + 1))?;
-                    runs.push(fovservo_cli::report::Run {
-                        controller: sim.law.name().to_string(),
-                        start: i,
-                        result,
-                        trace,
-                        dense: Vec::new(),
-                    });
-                }
-                Ok::<_, String>(runs)
-            })?
-            .map_err(PyRuntimeError::new_err)?;
-            let summary = fovservo_cli::report::summary_json(sc, &sim, &runs);
-            (summary.to_string(), fovservo_cli::report::trace_csv(&runs))
-        }
-        AnyScenario::Stereo(sc) => {
-            sc.simulation().map_err(value_error)?;
-            // The stereo summary is built inside the CLI's command: run it
-            // into a private folder (no plots, quiet) and read its files.
-            let dir = TempDir::new()?;
-            let args = cli_simulate::Args {
-                scenario: String::new(),
-                run: cli_args::RunArgs {
-                    out: Some(dir.path.clone()),
-                    set: Vec::new(),
-                },
-                report: cli_args::ReportArgs {
-                    quiet: true,
-                    json: false,
-                    no_plots: true,
-                },
-            };
-            let code = interruptible(py, |_| cli_simulate::run_stereo(sc, &args))?;
-            let read = |f: &str| std::fs::read_to_string(dir.path.join(f));
-            match (read("summary.json"), read("trace.csv")) {
-                (Ok(s), Ok(t)) => (s, t),
-                _ => {
-                    return Err(PyRuntimeError::new_err(format!(
-                        "the stereo simulation failed ({code:?}); see the message above"
-                    )))
-                }
-            }
-        }
+        AnyScenario::Planar(sc) => simulate_files(py, sc)?,
+        AnyScenario::Stereo(sc) => simulate_files(py, sc)?,
     };
     let d = json_loads(py, &summary)?.cast_into::<PyDict>()?;
     d.set_item("trace", csv_columns(py, &trace)?)?;

@@ -5,14 +5,16 @@ import pytest
 
 import fovservo
 
-TRACE_COLUMNS = "run,controller,t,x1,x2,v1,v2,y1,y2,phi,margin,u1,u2,energy,q1,q2".split(",")
-STEREO_COLUMNS = "controller,start,t,x,y,z,vx,vy,vz,y1,y2,y3,phi,margin,u1,u2,u3,energy".split(",")
+TRACE_COLUMNS = "run,controller,start,t,x1,x2,v1,v2,y1,y2,phi,margin,u1,u2,energy,q1,q2".split(",")
+STEREO_COLUMNS = ("run,controller,start,t,x1,x2,x3,v1,v2,v3,y1,y2,y3,phi,margin,u1,u2,u3,energy,"
+                  "q1,q2,q3").split(",")
 
 
 def test_simulate_smoke():
     sc = fovservo.Scenario.preset("paper-case2")
     out = fovservo.simulate(sc)
-    assert set(out) >= {"fovservo", "scenario", "runs", "trace"}
+    assert set(out) >= {"fovservo", "name", "scenario", "scenario_toml", "rig", "goal_image", "goal_point", "runs",
+                        "trace"}
     assert list(out["trace"]) == TRACE_COLUMNS
     n = len(out["trace"]["t"])
     assert n > 10 and all(len(v) == n for v in out["trace"].values())
@@ -35,6 +37,9 @@ def test_simulate_stereo_smoke():
     assert list(out["trace"]) == STEREO_COLUMNS
     assert out["runs"][0]["outcome"] == "converged"
     assert out["rig"]["kind"] == "stereo"
+    planar = fovservo.simulate(fovservo.Scenario.preset("paper-case2"))
+    assert set(out) == set(planar) and set(out["runs"][0]) == set(planar["runs"][0])
+    assert set(out["runs"][0]["metrics"]) == set(planar["runs"][0]["metrics"])
 
 
 def test_simulate_matches_the_cli(cli, tmp_path):
@@ -49,7 +54,7 @@ def test_simulate_matches_the_cli(cli, tmp_path):
     lines = (tmp_path / "trace.csv").read_text().splitlines()
     assert len(lines) - 1 == len(trace["t"])
     last = lines[-1].split(",")
-    assert float(last[2]) == trace["t"][-1] and float(last[3]) == trace["x1"][-1]
+    assert float(last[3]) == trace["t"][-1] and float(last[4]) == trace["x1"][-1]
 
 
 @pytest.mark.parametrize("name", ["paper-case1", "paper-case2", "case1-kinematic", "general-quad", "stereo-basic",
@@ -63,11 +68,8 @@ def test_servo_gives_the_simulators_continuous_commands(name):
     servo = fovservo.Servo.from_scenario(sc)
     tr = fovservo.simulate(sc)["trace"]
     n = servo.dim
-    pos = ["x1", "x2"] if n == 2 else ["x", "y", "z"]
-    vel = ["v1", "v2"] if n == 2 else ["vx", "vy", "vz"]
-    img = ["y1", "y2"] if n == 2 else ["y1", "y2", "y3"]
-    cmd = ["u1", "u2"] if n == 2 else ["u1", "u2", "u3"]
-    run = tr["run"] if n == 2 else tr["start"]
+    pos, vel, img, cmd = ([f"{c}{k}" for k in range(1, n + 1)] for c in "xvyu")
+    run = tr["run"]
     # The closing row of each run (converged: the simulator stops there)
     # records no command; every other row does.
     last = np.append(run[1:] != run[:-1], True)

@@ -21,7 +21,7 @@ fn simulate_writes_trace_summary_and_plots() {
     let csv = std::fs::read_to_string(dir.join("o/trace.csv")).unwrap();
     let header = csv.lines().next().unwrap();
     for col in [
-        "run", "t", "x1", "x2", "v1", "v2", "y1", "y2", "phi", "margin", "u1", "u2", "energy",
+        "run", "start", "t", "x1", "x2", "v1", "v2", "y1", "y2", "phi", "margin", "u1", "u2", "energy",
     ] {
         assert!(
             header.split(',').any(|c| c == col),
@@ -33,7 +33,7 @@ fn simulate_writes_trace_summary_and_plots() {
         .lines()
         .skip(1)
         .filter(|l| l.starts_with("0,"))
-        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
         .collect();
     assert!(t[0].abs() < 1e-15 && (t[1] - 0.05).abs() < 1e-12);
     let summary: serde_json::Value = read_json(&dir.join("o/summary.json"));
@@ -274,6 +274,20 @@ fn stereo_scenarios_run_through_simulate_sweep_compare_eval_and_check_rig() {
         &dir.join("sim"),
         "trace.csv summary.json stereo_views.png stereo_images.svg",
     );
+    // Every rig's layout, a third coordinate each.
+    let csv = std::fs::read_to_string(dir.join("sim/trace.csv")).unwrap();
+    assert_eq!(
+        csv.lines().next().unwrap(),
+        "run,controller,start,t,x1,x2,x3,v1,v2,v3,y1,y2,y3,phi,margin,u1,u2,u3,energy,q1,q2,q3"
+    );
+    assert_eq!(v["rig"]["kind"], "stereo");
+    assert_eq!(v["rig"]["dim"], 3);
+    assert!(v["scenario"]["rig"].is_object() && v["scenario_toml"].is_string());
+    for r in v["runs"].as_array().unwrap() {
+        assert_eq!(r["start"]["point"].as_array().unwrap().len(), 3);
+        assert_eq!(r["final"]["x"].as_array().unwrap().len(), 3);
+        assert!(r["metrics"]["min_fov_margin"]["y3_max"].is_number(), "{r}");
+    }
     let out = fovservo(
         &words("sweep stereo-basic --starts random:300 --out sw --json --no-plots"),
         &dir,

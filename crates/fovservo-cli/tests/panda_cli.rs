@@ -89,11 +89,15 @@ fn panda_stereo_simulates_and_compares_three_laws_in_the_stereo_layout() {
     for r in runs {
         assert_eq!(r["controller"], "nf-second-order");
         assert_eq!(r["outcome"], "converged", "{r}");
-        assert_eq!(r["certificate"]["holds"], true);
+        assert_eq!(r["metrics"]["certificate"]["held"], true);
         assert!(r["panda"]["min_sigma_min_of_feature_jacobian"].as_f64().unwrap() >= 0.05);
     }
     let trace = std::fs::read_to_string(dir.join("sim/trace.csv")).unwrap();
-    assert!(trace.starts_with("controller,start,t,x,y,z"), "{}", &trace[..80]);
+    assert!(
+        trace.starts_with("run,controller,start,t,x1,x2,x3,"),
+        "{}",
+        &trace[..80]
+    );
     let out = fovservo(
         &[
             "compare",

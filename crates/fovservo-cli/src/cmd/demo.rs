@@ -105,7 +105,7 @@ pub fn run(args: Args) -> ExitCode {
                 .into_iter()
                 .find(|s| s.law.name() == r.controller)
                 .unwrap_or(&classical_sim);
-            report::run_json(r, sim)
+            report::run_json(r, &report::Header::of(&nf, sim))
         }).collect::<Vec<_>>(),
     });
     let text = serde_json::to_string_pretty(&summary).unwrap_or_default();

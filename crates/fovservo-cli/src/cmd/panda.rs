@@ -26,6 +26,7 @@ use serde_json::{json, Value};
 
 use crate::cmd::compare::{controller_json, markdown, start_margin, CommonStarts, ExtraColumn, Tally};
 use crate::plot::stereo::StereoTrajectory;
+use crate::report::{self, Header, Run};
 
 use crate::output::{fail, finish, push_wrote, EXIT_INVALID};
 
@@ -351,39 +352,46 @@ pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
             Ok((r, samples, panda)) => {
                 traced.runs.push((i, r, samples));
                 extra.push(panda_json(&panda));
-                points.push(start.point);
+                points.push(start);
             }
             Err(e) => return crate::cmd::simulate::interrupted_or(format!("start {i}: {e}")),
         }
     }
-    let v3 = crate::cmd::simulate::v3;
-    let rig = preset.servo.pullback.rig();
-    let summary = json!({
-        "fovservo": env!("CARGO_PKG_VERSION"),
-        "scenario": name,
-        "rig": {"kind": "stereo", "baseline": rig.baseline(),
-                "columns": [rig.columns().min(), rig.columns().max()],
-                "rows": [rig.rows().min(), rig.rows().max()]},
-        "goal_image": v3(preset.servo.pullback.image_nf().goal()),
-        "goal_point": v3(preset.servo.pullback.goal_point()),
-        "rest_posture": preset.servo.rest.as_slice(),
-        "controller": {"name": law.name(), "tuning": law.tuning(&preset.servo)},
-        "starts": {"spec": "random:4", "space": "image", "seed": SIMULATE_STARTS.seed},
-        "runs": traced.runs.iter().zip(&extra).map(|((i, r, _), p)| {
-            let mut j = crate::cmd::simulate::run_json(law.name(), *i, r);
-            j["panda"] = p.clone();
-            j
-        }).collect::<Vec<_>>(),
-    });
-    let trace: Vec<(String, usize, Vec<Sample<3>>)> = traced
+    // Every rig's layout (`crate::report`), the Panda's block besides. The
+    // runs' `start` indexes `points`, the starts simulated, in order.
+    let runs: Vec<Run<3>> = traced
         .runs
         .iter()
-        .map(|(i, _, s)| (traced.law.clone(), *i, s.clone()))
+        .enumerate()
+        .map(|(k, (_, r, samples))| Run {
+            controller: traced.law.clone(),
+            start: k,
+            result: *r,
+            trace: samples.clone(),
+            dense: Vec::new(),
+        })
         .collect();
+    let header = Header {
+        name: name.to_string(),
+        file: None,
+        rig: &preset.servo.pullback,
+        starts: &points,
+        camera: None,
+    };
+    let mut summary = report::summary_of(&header, &runs);
+    summary["rest_posture"] = json!(preset.servo.rest.as_slice());
+    summary["controller"] = json!({"name": law.name(), "tuning": law.tuning(&preset.servo)});
+    summary["starts"] = json!({"spec": "random:4", "space": "image", "seed": SIMULATE_STARTS.seed});
+    if let Some(rs) = summary["runs"].as_array_mut() {
+        for (j, p) in rs.iter_mut().zip(&extra) {
+            j["panda"] = p.clone();
+        }
+    }
+    let rig = preset.servo.pullback.rig();
     let mut written = Vec::new();
     if let Err(e) = outdir.write_all(
         [
-            ("trace.csv", crate::cmd::simulate::trace_csv(&trace)),
+            ("trace.csv", report::trace_csv(&runs)),
             (
                 "summary.json",
                 serde_json::to_string_pretty(&summary).unwrap_or_default(),
@@ -427,7 +435,7 @@ pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
             s,
             "{:>5}  {:>28}  {:>13}  {:>10}  {:>12.4e}  {:>10.3}  {:>9.4}",
             i,
-            format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]),
+            format!("[{:.3}, {:.3}, {:.3}]", p.point[0], p.point[1], p.point[2]),
             e["outcome"].as_str().unwrap_or(""),
             r.metrics
                 .time_to_converge

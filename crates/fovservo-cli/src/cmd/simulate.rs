@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use fovservo_sim::closed_loop::{DenseTrace, RunError, RunResult, Sample, Start};
+use fovservo_sim::closed_loop::{DenseTrace, Observer, RunError, RunResult, Start};
 use fovservo_sim::scenario::{RigModel, StereoSimulation};
 use fovservo_sim::{AnyScenario, Law, Model, Scenario, ScenarioOf, Simulation};
 
@@ -13,14 +13,11 @@ use crate::cmd::args::{ReportArgs, RunArgs};
 use crate::output::{fail, finish, push_wrote, signals, EXIT_INVALID};
 use crate::plot;
 use crate::report::{self, Run};
-use std::fmt::Write as _;
 
 use crate::plot::stereo::StereoTrajectory;
 use fovservo::stereo::StereoPullback;
-use fovservo::stereo::Vec3;
 use fovservo::NavigationFunction;
-use fovservo_sim::stereo::{StereoRun, StereoSample, StereoScenario};
-use serde_json::{json, Value};
+use fovservo_sim::stereo::StereoScenario;
 
 /// Arguments of `fovservo simulate`.
 #[derive(clap::Args)]
@@ -212,8 +209,8 @@ pub fn load_simulation(name: &str, sets: &[String]) -> Result<(Scenario, Simulat
 }
 
 /// What `simulate` needs of a simulation, on either rig (`N`: 2 planar,
-/// 3 the stereo pair): one body ([`simulate`]) serves both. The files'
-/// layouts are the rig's own.
+/// 3 the stereo pair): one body ([`simulate`]) serves both, and one writer
+/// ([`report::trace_csv`], [`report::summary_json`]) the files.
 pub trait Simulated<const N: usize> {
     /// The validated geometry and NF of the rig.
     type Model;
@@ -221,13 +218,11 @@ pub trait Simulated<const N: usize> {
     fn starts(&self) -> &[Start<N>];
     /// The law.
     fn law(&self) -> Law<N>;
-    /// Runs one start with a dense trace.
+    /// Runs one start into `trace` (a [`DenseTrace`] for plots).
     ///
     /// # Errors
     /// As the closed loop's run.
-    fn traced(&self, start: Start<N>, trace: &mut DenseTrace<N>) -> Result<RunResult<N>, RunError>;
-    /// `trace.csv` and `summary.json` of `runs`.
-    fn files(&self, scenario: &ScenarioOf<Self::Model>, runs: &[Run<N>]) -> (String, Value);
+    fn traced(&self, start: Start<N>, trace: &mut impl Observer<N>) -> Result<RunResult<N>, RunError>;
     /// The plots of `runs`.
     ///
     /// # Errors
@@ -238,8 +233,6 @@ pub trait Simulated<const N: usize> {
         scenario: &ScenarioOf<Self::Model>,
         runs: &[Run<N>],
     ) -> Result<Vec<PathBuf>, String>;
-    /// The table `simulate` prints.
-    fn table(&self, scenario: &ScenarioOf<Self::Model>, runs: &[Run<N>]) -> String;
 }
 
 impl Simulated<2> for Simulation {
@@ -250,20 +243,11 @@ impl Simulated<2> for Simulation {
     fn law(&self) -> Law {
         self.law
     }
-    fn traced(&self, start: Start, trace: &mut DenseTrace) -> Result<RunResult, RunError> {
+    fn traced(&self, start: Start, trace: &mut impl Observer) -> Result<RunResult, RunError> {
         self.closed_loop().run(start, trace)
-    }
-    fn files(&self, scenario: &Scenario, runs: &[Run]) -> (String, Value) {
-        (
-            report::trace_csv(runs),
-            report::summary_json(scenario, self, runs),
-        )
     }
     fn draw(&self, dir: &Path, scenario: &Scenario, runs: &[Run]) -> Result<Vec<PathBuf>, String> {
         draw(dir, scenario, self, runs)
-    }
-    fn table(&self, _: &Scenario, runs: &[Run]) -> String {
-        report::table(runs, self)
     }
 }
 
@@ -275,27 +259,8 @@ impl Simulated<3> for StereoSimulation {
     fn law(&self) -> Law<3> {
         self.law
     }
-    fn traced(&self, start: Start<3>, trace: &mut DenseTrace<3>) -> Result<RunResult<3>, RunError> {
+    fn traced(&self, start: Start<3>, trace: &mut impl Observer<3>) -> Result<RunResult<3>, RunError> {
         self.closed_loop().run(start, trace)
-    }
-    fn files(&self, sc: &StereoScenario, runs: &[Run<3>]) -> (String, Value) {
-        let law = self.law.name();
-        let traces: Vec<(String, usize, Vec<Sample<3>>)> = runs
-            .iter()
-            .map(|r| (r.controller.clone(), r.start, r.trace.clone()))
-            .collect();
-        let summary = json!({
-            "fovservo": env!("CARGO_PKG_VERSION"),
-            "scenario": sc.name(),
-            "scenario_toml": toml::to_string(&sc.file).unwrap_or_default(),
-            "rig": {"kind": "stereo", "baseline": sc.model.rig().baseline(),
-                    "columns": [sc.model.rig().columns().min(), sc.model.rig().columns().max()],
-                    "rows": [sc.model.rig().rows().min(), sc.model.rig().rows().max()]},
-            "goal_image": v3(sc.model.image_nf().goal()),
-            "goal_point": v3(sc.model.goal_point()),
-            "runs": runs.iter().map(|r| run_json(law, r.start, &r.result)).collect::<Vec<_>>(),
-        });
-        (trace_csv(&traces), summary)
     }
     fn draw(&self, dir: &Path, sc: &StereoScenario, runs: &[Run<3>]) -> Result<Vec<PathBuf>, String> {
         let trajectories: Vec<StereoTrajectory> = runs
@@ -308,44 +273,6 @@ impl Simulated<3> for StereoSimulation {
             })
             .collect();
         draw_stereo(dir, sc, &self.law, &trajectories)
-    }
-    fn table(&self, sc: &StereoScenario, runs: &[Run<3>]) -> String {
-        let mut s = format!(
-            "{}: {}, stereo rig δ = {} m\n",
-            sc.name(),
-            self.law.name(),
-            sc.model.rig().baseline()
-        );
-        let _ = writeln!(
-            s,
-            "{:>5}  {:>28}  {:>13}  {:>10}  {:>12}  {:>10}",
-            "start", "point [m]", "outcome", "t_goal [s]", "min margin", "path ratio"
-        );
-        for (i, (start, r)) in self.starts.iter().zip(runs.iter().map(|r| &r.result)).enumerate() {
-            let p = start.point;
-            let _ = writeln!(
-                s,
-                "{:>5}  {:>28}  {:>13}  {:>10}  {:>12.4e}  {:>10.3}",
-                i,
-                format!("[{:.3}, {:.3}, {:.3}]", p[0], p[1], p[2]),
-                r.outcome.as_str(),
-                r.metrics
-                    .time_to_converge
-                    .map_or("-".into(), |t| format!("{t:.3}")),
-                r.metrics
-                    .min_margins
-                    .iter()
-                    .copied()
-                    .fold(f64::INFINITY, f64::min),
-                r.metrics.path_ratio
-            );
-        }
-        for (i, r) in runs.iter().enumerate() {
-            if let Some(f) = r.result.failure {
-                let _ = writeln!(s, "start {i}: {f}");
-            }
-        }
-        s
     }
 }
 
@@ -389,9 +316,10 @@ pub fn run_all<S: Simulated<N>, const N: usize>(sim: &S, quiet: bool) -> Result<
 
 /// `fovservo simulate` on a validated scenario of either rig, its output
 /// folder named `name` unless `--out` says otherwise.
-pub fn simulate<M: RigModel, const N: usize>(args: &Args, sc: &ScenarioOf<M>, name: &str) -> ExitCode
+pub fn simulate<M, P, const N: usize>(args: &Args, sc: &ScenarioOf<M>, name: &str) -> ExitCode
 where
-    M::Simulation: Simulated<N, Model = M>,
+    M: RigModel<Simulation = Simulation<M, P, N>> + report::RigInfo<N>,
+    Simulation<M, P, N>: Simulated<N, Model = M>,
 {
     let sim = match sc.simulation() {
         Ok(s) => s,
@@ -405,8 +333,8 @@ where
         Ok(r) => r,
         Err(e) => return interrupted_or(e),
     };
-    let (trace, summary) = sim.files(sc, &runs);
-    let summary = serde_json::to_string_pretty(&summary).unwrap_or_default();
+    let trace = report::trace_csv(&runs);
+    let summary = serde_json::to_string_pretty(&report::summary_json(sc, &sim, &runs)).unwrap_or_default();
     let files = || -> Result<Vec<PathBuf>, String> {
         let mut written = vec![
             out.write("trace.csv", trace.as_bytes())?,
@@ -424,7 +352,7 @@ where
     let text = args.report.text(
         || format!("{summary}\n"),
         || {
-            let mut s = sim.table(sc, &runs);
+            let mut s = report::table(&runs, &sim);
             s.push('\n');
             push_wrote(&mut s, &written);
             s
@@ -538,75 +466,6 @@ pub fn interrupted_or(e: String) -> ExitCode {
         Some(code) => fail("interrupted; nothing was written", code),
         None => fail(e, 1),
     }
-}
-
-pub(crate) fn v3(v: Vec3) -> Value {
-    json!([v[0], v[1], v[2]])
-}
-
-pub(crate) fn run_json(law: &str, i: usize, r: &StereoRun) -> Value {
-    json!({
-        "controller": law,
-        "start": i,
-        "outcome": r.outcome.as_str(),
-        "failure": r.failure.map(|f| json!({ "kind": f.kind().as_str(), "t": f.t(), "message": f.to_string() })),
-        "time_to_converge": r.metrics.time_to_converge,
-        "t_end": r.last.t,
-        "final_point": v3(r.last.x),
-        "goal_point": v3(r.goal_point),
-        "exit": r.exit.map(|e| json!({"t": e.t, "x": v3(e.x), "limit": e.limit.name()})),
-        "min_margins": r.metrics.min_margins,
-        "min_one_minus_phi": r.metrics.min_one_minus_phi,
-        "path_length": r.metrics.path_length,
-        "path_ratio": r.metrics.path_ratio,
-        "peak_speed": r.metrics.peak_speed,
-        "certificate": r.metrics.certificate.map(|c| json!({"phi": c.phi, "energy": c.energy, "level": c.level, "holds": c.holds()})),
-        "max_energy_rise": r.metrics.max_energy_rise,
-        "dropped_frames": r.metrics.dropped_frames,
-        "max_row_disagreement_px": r.metrics.max_row_disagreement_px,
-        "shield": r.metrics.shield.map(|s| json!({"frames": s.frames, "scaled": s.scaled, "min_factor": s.min_factor, "mean_factor": s.mean_factor,
-                "energy_not_kept": s.energy_not_kept, "no_safe_command": s.no_safe_command,
-                "first_no_safe_command": s.first_no_safe_command})),
-        "steps": r.metrics.steps,
-    })
-}
-
-pub(crate) fn trace_csv(runs: &[(String, usize, Vec<StereoSample>)]) -> String {
-    let header = [
-        "controller",
-        "start",
-        "t",
-        "x",
-        "y",
-        "z",
-        "vx",
-        "vy",
-        "vz",
-        "y1",
-        "y2",
-        "y3",
-        "phi",
-        "margin",
-        "u1",
-        "u2",
-        "u3",
-        "energy",
-    ];
-    let o = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
-    let records = runs.iter().flat_map(|(law, i, trace)| {
-        trace.iter().map(move |p| {
-            let mut r = vec![law.clone(), i.to_string(), p.t.to_string()];
-            for v in [p.x, p.v, p.y] {
-                r.extend(v.iter().map(f64::to_string));
-            }
-            r.push(o(p.phi));
-            r.push(p.margin.to_string());
-            r.extend(p.command.iter().map(f64::to_string));
-            r.push(o(p.energy));
-            r
-        })
-    });
-    crate::report::csv_text(&header, records)
 }
 
 /// The plots of a set of stereo runs: the top and side views and both
