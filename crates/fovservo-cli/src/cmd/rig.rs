@@ -73,10 +73,6 @@ pub trait CompareRig<const N: usize> {
     fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<N>>, CompareError>;
     /// The safe set the starts are drawn from.
     fn space(&self) -> &Self::Space;
-    /// Whether `robustness` runs every law behind the scenario's shield
-    /// (the stereo pair, as its own study did) rather than by
-    /// [`fovservo_sim::compare::shield_for`] (the planar rigs).
-    const ROBUSTNESS_SHIELDS_EVERY_LAW: bool;
     /// The scenario's name (`scenario` when the file has none).
     fn name(&self) -> String {
         self.file().name.clone().unwrap_or_else(|| "scenario".into())
@@ -135,7 +131,6 @@ pub struct PlanarCompare<'a> {
 impl CompareRig<2> for PlanarCompare<'_> {
     type Space = fovservo_sim::Model;
     type Loop = AnyLoop;
-    const ROBUSTNESS_SHIELDS_EVERY_LAW: bool = false;
     fn file(&self) -> &ScenarioFile {
         &self.scenario.file
     }
@@ -208,7 +203,6 @@ pub struct StereoCompare<'a> {
 impl CompareRig<3> for StereoCompare<'_> {
     type Space = fovservo::stereo::StereoPullback;
     type Loop = StereoLoop;
-    const ROBUSTNESS_SHIELDS_EVERY_LAW: bool = true;
     fn file(&self) -> &ScenarioFile {
         &self.scenario.file
     }

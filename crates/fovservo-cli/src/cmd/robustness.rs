@@ -123,8 +123,9 @@ fn study(args: &Args, layout: sweep::Layout) -> Result<Vec<Point>, (String, u8)>
 }
 
 /// The sweeps of every law at one error size, appended to `points`;
-/// whether an interrupt stopped them (the shield as
-/// [`CompareRig::ROBUSTNESS_SHIELDS_EVERY_LAW`] says).
+/// whether an interrupt stopped them. On every rig the shield goes as in
+/// `compare` ([`fovservo_sim::compare::shield_for`]): with the NF law only,
+/// the classical law and the CBF-QP without it (docs/calibration.md).
 struct AtSize<'a> {
     args: &'a Args,
     layout: sweep::Layout,
@@ -153,11 +154,7 @@ impl RigJob for AtSize<'_> {
             .map(|c| c.law)
             .filter(|l| in_robustness(l.name()))
         {
-            let lp = if R::ROBUSTNESS_SHIELDS_EVERY_LAW {
-                rig.loop_with(law, rig.shield())
-            } else {
-                rig.with_law(law, false).0
-            };
+            let lp = rig.with_law(law, false).0;
             let (s, stopped) =
                 sweep::summarize(&lp, &starts, 0..starts.count(), stop).map_err(|e| (e.to_string(), 1))?;
             if stopped {
