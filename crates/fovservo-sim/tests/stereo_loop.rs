@@ -435,35 +435,28 @@ fn the_rate_floor_serves_the_stereo_pair_at_the_plain_laws_local_rate() {
     );
     // Evidence that it closes the loop as before: the preset's starts converge.
     assert_every_start_converges(&sim);
-    // The floor's argument is for the image metric: another is refused by name.
-    let source = preset_with(
-        "stereo-basic",
-        "metric = \"straight\"",
-        "metric = \"identity\"\nrate_floor = true",
-    );
-    let e = match fovservo_sim::AnyScenario::from_toml(&source) {
-        Ok(AnyScenario::Stereo(s)) => s.simulation().err().map(|e| e.to_string()),
-        Ok(AnyScenario::Planar(_)) => None,
-        Err(e) => Some(e.to_string()),
-    }
-    .expect("refused");
+    // The floor's argument is for the image metric: another is refused by
+    // name; the straight path closes the error at the gain's rate already,
+    // and the refusal says so.
+    let refusal = |metric: &str| {
+        let source = preset_with(
+            "stereo-basic",
+            "metric = \"straight\"",
+            &format!("metric = \"{metric}\"\nrate_floor = true"),
+        );
+        match fovservo_sim::AnyScenario::from_toml(&source) {
+            Ok(AnyScenario::Stereo(s)) => s.simulation().err().map(|e| e.to_string()),
+            Ok(AnyScenario::Planar(_)) => None,
+            Err(e) => Some(e.to_string()),
+        }
+        .expect("refused")
+    };
+    let e = refusal("identity");
     assert!(
         e.contains("controller.rate_floor") && e.contains("metric = \"image\""),
         "{e}"
     );
-    // The straight path closes the error at the gain's rate already: the
-    // floor is refused there, saying why.
-    let source = preset_with(
-        "stereo-basic",
-        "metric = \"straight\"",
-        "metric = \"straight\"\nrate_floor = true",
-    );
-    let e = match fovservo_sim::AnyScenario::from_toml(&source) {
-        Ok(AnyScenario::Stereo(s)) => s.simulation().err().map(|e| e.to_string()),
-        Ok(AnyScenario::Planar(_)) => None,
-        Err(e) => Some(e.to_string()),
-    }
-    .expect("refused");
+    let e = refusal("straight");
     assert!(
         e.contains("controller.rate_floor") && e.contains("straight") && e.contains("remove rate_floor"),
         "{e}"
