@@ -214,7 +214,7 @@ where
 /// M = I                 metric="identity": gradient flow in task space
 /// M = (DcᵀDc)⁻¹         metric="image": u = −g Dc⁻¹∇φ̃, the image follows ẏ = −g ∇φ̃(y)
 /// M                     a constant symmetric positive definite matrix
-/// metric="straight"     u = −g Dc⁻¹ (y − y*): the image straight to goal_image y*, φ the certificate
+/// metric="straight"     u = −s Dc⁻¹ (y − y*), s = g × barrier factor: the image straight to goal_image y*, φ the certificate
 /// barrier=True          u = −g M ∇φ / (1 − φ)   (descends −ln(1 − φ): the same paths, faster)
 /// ```
 ///
@@ -226,8 +226,9 @@ where
 /// 2×2 / 3×3 matrix (which fixes the law's dimension), or `"straight"` with
 /// `goal_image` y* (its length fixes the dimension): `u = −g Dc⁻¹ (y − y*)`,
 /// the image straight to the goal, where `(y − y*)ᵀ∇φ̃ > 0` (everywhere off
-/// the goal for the affine-factor chain and prism NFs), the image metric's
-/// command elsewhere; φ never rises either way (proven).
+/// the goal for every chain and prism NF), the image metric's command
+/// elsewhere; φ never rises either way (proven). `goal_image` must be the
+/// NF's goal image: another point becomes the target (the view still kept).
 #[pyclass(module = "fovservo._fovservo", name = "FirstOrder", frozen)]
 pub struct PyFirstOrder {
     pub(crate) inner: ByDim<FirstOrder<2>, FirstOrder<3>>,
@@ -323,6 +324,15 @@ impl PyFirstOrder {
             Metric::Straight { .. } => "straight".into_pyobject(py)?.into_any(),
         });
         Ok(m.unbind())
+    }
+
+    /// The goal image y* of `metric="straight"` (None for the other metrics).
+    #[getter]
+    fn goal_image(&self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
+        Ok(on_law!(&self.inner, l => match l.metric() {
+            Metric::Straight { goal_image } => Some(arr1(py, &goal_image).into_any().unbind()),
+            _ => None,
+        }))
     }
 
     /// The speed limit [m/s], or None.

@@ -411,6 +411,8 @@ def test_straight_metric_runs_the_image_straight():
     phi = fovservo.Pullback(rig, nf)
     law = fovservo.FirstOrder(gain=3.0, metric="straight", goal_image=goal)
     assert law.dim == 3 and law.metric == "straight"
+    np.testing.assert_array_equal(law.goal_image, goal)
+    assert fovservo.FirstOrder().goal_image is None
     servo = fovservo.Servo.stereo(focal=500.0, width=640.0, height=480.0, baseline=0.2, goal=goal,
                                   form="affine", k=2.5, gain=3.0, metric="straight")
     for x in [[0.3, -0.2, 2.0], [-0.5, 0.4, 3.0], [0.0, 0.05, 0.6]]:

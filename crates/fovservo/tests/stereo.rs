@@ -289,23 +289,30 @@ fn the_prism_refuses_k_below_five() {
     assert!(PrismNf::new(cols, rows, 0.05, 5.0, goal).is_ok());
 }
 
-/// The straight metric on the affine prism (k = 5/2, the smallest the proof
-/// admits): at every sampled point of the prism the branch `eᵀ∇φ̃ > 0` is
-/// taken, so the image moves exactly along `−g e` (the straight segment to
-/// the goal image, classical IBVS's path), and φ strictly decreases along
-/// the command. (The sign of eᵀ∇φ̃ off the goal is proven in
-/// `fovservo::FirstOrder`'s docs; the sample is evidence of the code.)
+/// The straight metric on the prism at the smallest k the proof admits for
+/// each form (affine 5/2, paper 5): at every sampled point of the prism the
+/// branch `eᵀ∇φ̃ > 0` is taken, so the image moves exactly along `−g e` (the
+/// straight segment to the goal image, classical IBVS's path), and φ
+/// strictly decreases along the command. (The sign of eᵀ∇φ̃ off the goal is
+/// proven in `fovservo::FirstOrder`'s docs; the sample is evidence of the
+/// code.)
 #[test]
 fn the_straight_metric_runs_the_image_straight_and_descends_phi() {
-    use fovservo::{FirstOrder, Form, Metric, Pullback};
+    for (form, k) in [(fovservo::Form::Affine, 2.5), (fovservo::Form::Paper, 5.0)] {
+        straight_on_the_prism(form, k);
+    }
+}
+
+fn straight_on_the_prism(form: fovservo::Form, k: f64) {
+    use fovservo::{FirstOrder, Metric, Pullback};
     let goal = Vec3::new(-0.1, 0.1, 0.05);
     let prism = PrismNf::with_form(
         Fov::new(-0.6, 0.6).unwrap(),
         Fov::new(-0.45, 0.45).unwrap(),
         0.05,
-        2.5,
+        k,
         goal,
-        Form::Affine,
+        form,
     )
     .unwrap();
     let rig = rig();
@@ -322,7 +329,7 @@ fn the_straight_metric_runs_the_image_straight_and_descends_phi() {
         let Ok(x) = rig.triangulate(y) else { continue };
         let at = phi.evaluate(x).unwrap();
         let e = at.y - goal;
-        assert!(e.dot(&at.grad_image) > 0.0, "eᵀ∇φ̃ ≤ 0 at {y:?}");
+        assert!(e.dot(&at.grad_image) > 0.0, "{form:?} k = {k}: eᵀ∇φ̃ ≤ 0 at {y:?}");
         let u = law.command_from(&at).unwrap();
         let ydot = at.dc * u;
         let s = g * law.time_scale(at.phi) / (1.0 - at.phi);

@@ -1,7 +1,7 @@
 //! First-order NF controller for a kinematic plant `ẋ = u` (§4).
 //!
 //! ```text
-//! u = −g M(x) ∇φ(x),   ∇φ = Dcᵀ ∇φ̃          M positive definite
+//! u = −g M(x) ∇φ(x),   ∇φ = Dcᵀ ∇φ̃          M positive (semi)definite
 //! M = I                 gradient flow in task space
 //! M = (Dcᵀ Dc)⁻¹        u = −g Dc⁻¹ ∇φ̃: the image follows ẏ = −g ∇φ̃(y)
 //! ```
@@ -76,13 +76,18 @@
 //!   set among them, stays invariant: the point never reaches the FOV
 //!   boundary φ = 1. φ is the certificate; the NF's landscape no longer sets
 //!   the path.
-//! - *p > 0 off the goal* for the affine-factor chain NF (m = N + 1 slacks)
-//!   and the affine prism NF (m = 5) with k ≥ m/2: the argument of the rate
-//!   floor above, `eᵀ∇φ̃ = cγβ (2 − Σ(1 − sᵢ*/sᵢ)/k) > 0`. There the law is
-//!   `ẏ = −s e` everywhere, so `d‖e‖²/dt = −2s‖e‖² ≤ −2g‖e‖²` (s ≥ g without
-//!   a speed limit): the image error closes at least as `e^{−gt}` from
-//!   **every** start in the safe set — no saddles, no measure-zero
-//!   exceptions. The straight segment from y to y* stays in the safe image
+//! - *p > 0 off the goal for every chain and prism NF the constructors
+//!   admit*: the argument of the rate floor above,
+//!   `eᵀ∇φ̃ = cγβ (2 − Σ(1 − fⱼ*/fⱼ)/k) > cγβ (2 − m/k)`, needs only that β
+//!   is a product of m positive affine factors fⱼ of y and k ≥ m/2. The
+//!   affine form has one factor a facet (`g = s`: m = N + 1 for the chain,
+//!   5 for the prism, k ≥ m/2 required); the paper form has two
+//!   (`g = s (s + 2ρ)`, both positive inside: m = 2(N + 1) and 10), and its
+//!   constructors require k > N + 3/2 and k ≥ 5, both ≥ m/2. There the law is
+//!   `ẏ = −s e` everywhere, so `d‖e‖²/dt = −2s‖e‖² < 0`: the image error
+//!   falls monotonically along the segment to the goal from **every** start
+//!   in the safe set — no saddles, no measure-zero exceptions — and without
+//!   a speed limit (s ≥ g) at least as `e^{−gt}`. The straight segment from y to y* stays in the safe image
 //!   set because that set, an intersection of the half-spaces `sᵢ > 0`, is
 //!   convex; φ's descent says the same without convexity.
 //! - *The local rate at the goal is g in every direction*: near y*, p > 0
@@ -102,9 +107,15 @@
 //! [`FirstOrder::with_shaping`]), so solutions exist and are unique. For
 //! other NFs the field can jump where p changes sign; each branch descends
 //! φ, and so does any convex combination of them on the switching surface
-//! (there p = 0), so φ still never rises. A speed limit or a sampled
-//! camera's shield scale the command down like any other; the time gain is
-//! then evidence only.
+//! (there p = 0), so φ still never rises. A sampled camera's shield scales
+//! the command down like any other: invariance is then the shield's (it
+//! checks every held command exactly), the time gain evidence only.
+//!
+//! `M` here is positive semidefinite (rank one), not definite, and depends
+//! on ∇φ̃; the argument above does not need more. `goal_image` must be the
+//! NF's goal image y*: another point y′ of the safe set would become the
+//! target wherever `(y − y′)ᵀ∇φ̃ > 0` — φ still never rises, so the point
+//! stays in view, but it may stop at y′, away from the goal.
 
 use crate::camera_map::CameraMap;
 use crate::control::saturate;
@@ -124,13 +135,15 @@ pub enum Metric<const N: usize = 2> {
     Image,
     /// A constant symmetric positive definite matrix.
     Matrix(MatN<N>),
-    /// `M = Dc⁻¹ (e eᵀ/eᵀ∇φ̃) Dc⁻ᵀ`, `e = y − y*`: the image runs straight to
-    /// the goal image, `ẏ = −g e`, with φ as certificate (module docs:
-    /// *Straight image path*); the image metric's command where
+    /// `M = Dc⁻¹ (e eᵀ/eᵀ∇φ̃) Dc⁻ᵀ` (positive semidefinite), `e = y − y*`:
+    /// the image runs straight to the goal image, `ẏ = −s e` (s the gain
+    /// times the barrier and time-scaling factors), with φ as certificate
+    /// (module docs: *Straight image path*); the image metric's command where
     /// `eᵀ∇φ̃ ≤ 0`.
     Straight {
         /// The goal image y*: the minimum of the image NF φ̃
-        /// ([`NavigationFunction::goal`]).
+        /// ([`NavigationFunction::goal`]); another point becomes the target
+        /// (module docs).
         goal_image: VecN<N>,
     },
 }
@@ -331,12 +344,15 @@ impl<const N: usize> FirstOrder<N> {
             Metric::Image => image_direction(at, at.grad_image)?,
             Metric::Straight { goal_image } => {
                 let e = at.y - goal_image;
+                let p = e.dot(&at.grad_image);
+                if p.is_nan() {
+                    return Err(Error::NonFinite {
+                        name: "(y − y*)ᵀ∇φ̃ of the straight metric",
+                        value: p,
+                    });
+                }
                 // p = eᵀ∇φ̃ > 0: P∇φ̃ = e; otherwise the image metric's ∇φ̃.
-                let toward = if e.dot(&at.grad_image) > 0.0 {
-                    e
-                } else {
-                    at.grad_image
-                };
+                let toward = if p > 0.0 { e } else { at.grad_image };
                 image_direction(at, toward)?
             }
         };
@@ -573,7 +589,12 @@ mod tests {
         });
         assert!(n > 300, "{n}");
         // A goal image off the NF's minimum: the fallback branch.
-        let off = goal + Vec2::new(0.25, -0.2);
+        // y* + (0.1, 0.1) is inside Case 1's set (the collar y2 − y1 ≥ 0.1 holds).
+        let off = goal + Vec2::new(0.1, 0.1);
+        assert!(
+            phi.image_nf().value(&off).is_ok_and(|v| v < 1.0),
+            "{off:?} not inside"
+        );
         let wrong = FirstOrder::new(g, Metric::Straight { goal_image: off }, None).unwrap();
         let (mut fell_back, mut straight_on) = (0, 0);
         on_grid(&phi, 40, &image, &wrong, |x, at, u_image, u| {
@@ -590,5 +611,9 @@ mod tests {
             assert!(at.grad_task.dot(&u) <= 0.0, "φ rises at {x:?}");
         });
         assert!(fell_back > 0 && straight_on > 0, "{fell_back} {straight_on}");
+        // A non-finite image is refused, not sent down the fallback branch.
+        let mut at = phi.evaluate(phi.goal_point() + Vec2::new(0.2, 0.3)).unwrap();
+        at.y[0] = f64::NAN;
+        assert!(matches!(straight.command_from(&at), Err(Error::NonFinite { .. })));
     }
 }
