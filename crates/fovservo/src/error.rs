@@ -376,6 +376,18 @@ pub(crate) fn finite(name: &'static str, value: Real) -> Result<Real, Error> {
     }
 }
 
+/// Checks that every one of `values` is finite (the first that is not is
+/// named in the error).
+pub(crate) fn each_finite<'a>(
+    name: &'static str,
+    values: impl IntoIterator<Item = &'a Real>,
+) -> Result<(), Error> {
+    for &v in values {
+        finite(name, v)?;
+    }
+    Ok(())
+}
+
 /// Checks that `value` is finite and strictly positive.
 pub(crate) fn positive(name: &'static str, value: Real) -> Result<Real, Error> {
     finite(name, value)?;

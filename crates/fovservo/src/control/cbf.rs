@@ -138,9 +138,7 @@ impl<const N: usize> Constraints<N> {
                 expected: MAX_ROWS,
             });
         }
-        for &v in a.iter() {
-            error::finite("constraint row", v)?;
-        }
+        error::each_finite("constraint row", a.iter())?;
         error::finite("constraint bound", b)?;
         self.rows[self.count] = a;
         self.bounds[self.count] = b;

@@ -199,9 +199,7 @@ impl<const N: usize> FirstOrder<N> {
         match metric {
             Metric::Matrix(m) => super::symmetric_positive_definite("metric", &m)?,
             Metric::Straight { goal_image } => {
-                for &v in goal_image.iter() {
-                    error::finite("straight metric goal image", v)?;
-                }
+                error::each_finite("straight metric goal image", goal_image.iter())?
             }
             Metric::Identity | Metric::Image => {}
         }
@@ -249,9 +247,7 @@ impl<const N: usize> FirstOrder<N> {
     /// non-finite goal image.
     pub fn with_rate_floor(self, rate: Real, goal_image: VecN<N>) -> Result<Self, Error> {
         error::positive("rate floor", rate)?;
-        for &v in goal_image.iter() {
-            error::finite("rate floor goal image", v)?;
-        }
+        error::each_finite("rate floor goal image", goal_image.iter())?;
         Ok(Self {
             rate_floor: Some(RateFloor { rate, goal_image }),
             ..self

@@ -167,9 +167,7 @@ impl<const N: usize> Mpc<N> {
             });
         }
         error::positive_if_given("speed limit", speed_limit)?;
-        for &v in goal_image.iter() {
-            error::finite("goal", v)?;
-        }
+        error::each_finite("goal", goal_image.iter())?;
         Ok(Self {
             kind: Kind::Velocity { rate, speed_limit },
             horizon,

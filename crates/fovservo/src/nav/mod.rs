@@ -242,10 +242,7 @@ pub fn write_violation_with(
 
 /// Checks that every entry of `y` is finite.
 pub(crate) fn check_finite<const N: usize>(y: &VecN<N>) -> Result<(), Error> {
-    for &v in y.iter() {
-        crate::error::finite("y", v)?;
-    }
-    Ok(())
+    crate::error::each_finite("y", y.iter())
 }
 
 /// Symmetrises a matrix and checks it is finite.

@@ -254,9 +254,7 @@ impl StereoRig {
     /// [`Error::Singular`] for zero disparity, [`Error::Unseen`] for a
     /// negative one (behind the pair), [`Error::NonFinite`].
     pub fn triangulate(&self, y: Vec3) -> Result<Vec3, Error> {
-        for &v in y.iter() {
-            error::finite("y", v)?;
-        }
+        error::each_finite("y", y.iter())?;
         let disparity = y[1] - y[0];
         if disparity == 0.0 {
             return Err(Error::Singular { det: 0.0 });
