@@ -217,11 +217,16 @@ where
             Contender {
                 law: Law::NfSecond(nf),
                 tuning: format!(
-                    "α = {}, B = {}{}{}; slowest local frequency {} rad/s",
+                    "α = {}, B = {}{}{}{}; slowest local frequency {} rad/s",
                     sig(nf.alpha()),
                     matrix_words(&nf.damping()),
                     if nf.barrier() { ", barrier ψ" } else { "" },
                     shaping_words("shaping", nf.shaping()),
+                    if nf.shaped_damping() {
+                        format!(", damping × √(1 + {}√φ)", sig(nf.shaping()))
+                    } else {
+                        String::new()
+                    },
                     sig(omega)
                 ),
                 fallback: None,

@@ -170,7 +170,9 @@ fn the_barrier_keeps_the_guarantees_and_reaches_the_goal() {
         .unwrap()
         .replace("form = \"affine\"", "form = \"paper\"")
         .replace("k = 1.5", "k = 4.0")
-        .replace("shaping = 16.0", "shaping = 0.0");
+        .replace("shaping = 32.0", "shaping = 0.0")
+        .replace("shaped_damping = true", "shaped_damping = false");
+    assert!(arm_at_k4.contains("shaping = 0.0") && arm_at_k4.contains("shaped_damping = false"));
     let case1 = presets::get("case1-paper")
         .unwrap()
         .replace("[controller]\n", "[controller]\nbarrier = true\n");

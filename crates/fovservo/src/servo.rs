@@ -730,8 +730,11 @@ where
             }
             ServoLaw::NfSecond(law) => {
                 let at = self.pullback.evaluate_image(y, dc)?;
-                let grad_q = m.feature_jacobian(q).transpose() * at.grad_task * law.gradient_scale(at.phi);
-                Ok((law.torque_from(grad_q, q_dot, m.gravity(q))?, Some(at.phi)))
+                let grad_phi_q = m.feature_jacobian(q).transpose() * at.grad_task;
+                Ok((
+                    law.torque_at(at.phi, grad_phi_q, q_dot, m.gravity(q))?,
+                    Some(at.phi),
+                ))
             }
             ServoLaw::ClassicalVelocity(law) => Ok((law.velocity(y, dc)?, None)),
             ServoLaw::ClassicalForce {
@@ -891,6 +894,8 @@ where
                 // held motion keeps the margin and the energy below its
                 // level; damping and gravity compensation always in full.
                 let at = self.pullback.evaluate(predicted_point)?;
+                // The damping this frame's torque holds (shaped at φ).
+                let law = law.held_at(at.phi);
                 let m = &self.mechanism;
                 let nf_force = -(m.feature_jacobian(q).transpose() * at.grad_task)
                     * (law.alpha() * law.gradient_scale(at.phi));

@@ -346,6 +346,66 @@ fn shaped_potential_is_the_integral_of_its_scale() {
     }
 }
 
+/// The shaped damping: B(φ) = √(1 + c√φ) B in the torque, 1 at the goal
+/// (the same linearisation), off by default and with c = 0 the plain law bit
+/// for bit; the certificate does not depend on it; `held_at` is the law
+/// with the frame's damping, constant.
+#[test]
+fn shaped_damping_scales_b_with_the_push() {
+    let phi = case1();
+    let mass = PointMass::new(1.0, Vec2::zeros()).unwrap();
+    let b = Mat2::new(1.5, 0.2, 0.2, 0.9);
+    let q = Vec2::new(0.3, 2.5);
+    let qd = Vec2::new(0.1, -0.2);
+    let p = phi.value(q).unwrap();
+    assert!(p > 0.01);
+    for barrier in [false, true] {
+        let base = SecondOrder::new(2.0, b, None).unwrap().with_barrier(barrier);
+        assert!(!base.shaped_damping());
+        // c = 0: the factor is 1, the torque the plain law's to the bit.
+        let flat = base.with_shaped_damping(true);
+        assert!((flat.damping_scale(p) - 1.0).abs() < Real::MIN_POSITIVE);
+        assert_eq!(
+            flat.torque(&phi, &mass, q, qd).unwrap(),
+            base.torque(&phi, &mass, q, qd).unwrap()
+        );
+        for c in [0.5, 8.0, 32.0] {
+            let plain = base.with_shaping(c).unwrap();
+            let law = plain.with_shaped_damping(true);
+            assert!(law.shaped_damping() && !plain.shaped_damping());
+            assert!((plain.damping_scale(p) - 1.0).abs() < Real::MIN_POSITIVE);
+            assert!((law.damping_scale(0.0) - 1.0).abs() < Real::MIN_POSITIVE);
+            let d = (1.0 + c * p.sqrt()).sqrt();
+            assert!((law.damping_scale(p) - d).abs() < 1e-15 * d);
+            assert!((law.damping_at(p) - b * d).norm() < 1e-14 * b.norm() * d);
+            // −α P'(φ)∇φ − B(φ) q̇ against the law without it.
+            let tau = law.torque(&phi, &mass, q, qd).unwrap();
+            let expect = plain.torque(&phi, &mass, q, qd).unwrap() - b * qd * (d - 1.0);
+            assert!((tau - expect).norm() < 1e-12 * expect.norm(), "c {c}");
+            let grad = phi.gradient(q).unwrap();
+            assert_eq!(law.torque_at(p, grad, qd, Vec2::zeros()).unwrap(), tau);
+            // The held law: constant damping B(φ), the same torque at φ.
+            let held = law.held_at(p);
+            assert!(!held.shaped_damping() && held.damping() == law.damping_at(p));
+            assert_eq!(held.torque_at(p, grad, qd, Vec2::zeros()).unwrap(), tau);
+            assert_eq!(plain.held_at(p), plain);
+            // The energy E = αP(φ) + ½q̇ᵀMq̇ and its level do not involve B.
+            assert_eq!(
+                law.certificate(&phi, &mass, q, qd).unwrap(),
+                plain.certificate(&phi, &mass, q, qd).unwrap()
+            );
+            // dE/dt = −q̇ᵀB(φ)q̇ ≤ 0 along the law: αP'(φ)∇φ·q̇ + q̇ᵀτ (point
+            // mass, no gravity), by the torque the law returns.
+            let de = 2.0 * law.gradient_scale(p) * grad.dot(&qd) + qd.dot(&tau);
+            assert!(
+                (de + qd.dot(&(b * qd)) * d).abs() < 1e-12 * (1.0 + de.abs()),
+                "{de}"
+            );
+            assert!(de < 0.0);
+        }
+    }
+}
+
 #[test]
 fn visible_set_of_the_special_rigs() {
     let ortho = Rig::orthogonal(1.0, Fov::new(-0.5, 0.5).unwrap())

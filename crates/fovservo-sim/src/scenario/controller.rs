@@ -51,6 +51,11 @@ pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> 
             "by a baseline law",
         ),
         (
+            "controller.shaped_damping",
+            c.shaped_damping.is_some() && baseline,
+            "by a baseline law",
+        ),
+        (
             "controller.alpha",
             c.alpha.is_some() && baseline,
             "by a baseline law (use gain, the rate of its nominal law)",
@@ -92,6 +97,7 @@ pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> 
                 "by a first-order law (use gain)",
             ),
             ("controller.damping", c.damping.is_some(), FIRST),
+            ("controller.shaped_damping", c.shaped_damping.is_some(), FIRST),
             (
                 "controller.torque_limit",
                 c.torque_limit.is_some(),
@@ -124,6 +130,11 @@ pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> 
         ("classical", order) => &[
             ("controller.metric", c.metric.is_some(), "by the classical law"),
             ("controller.shaping", c.shaping.is_some(), "by the classical law"),
+            (
+                "controller.shaped_damping",
+                c.shaped_damping.is_some(),
+                "by the classical law",
+            ),
             ("controller.barrier", c.barrier.is_some(), "by the classical law"),
             (
                 "controller.rate_floor",
@@ -329,15 +340,24 @@ fn matrix(
 }
 
 /// `controller.shaping` of a second-order NF law (a number from 0 to
-/// [`MAX_SHAPING`], default 0).
+/// [`MAX_SHAPING`], default 0) and `controller.shaped_damping` (which
+/// needs a shaping c > 0).
 fn shaped<const N: usize>(
     c: &ControllerSection,
     law: SecondOrder<N>,
 ) -> Result<SecondOrder<N>, ScenarioError> {
-    let Some(v) = shaping_value(c)? else {
-        return Ok(law);
-    };
-    law.with_shaping(v)
+    let shaping = shaping_value(c)?.unwrap_or(0.0);
+    let on = c.shaped_damping.unwrap_or(false);
+    if on && shaping == 0.0 {
+        return Err(err(
+            "controller.shaped_damping",
+            "is true but needs controller.shaping > 0 (the damping is scaled by √(1 + c√φ), 1 for c = 0); \
+             set controller.shaping or remove controller.shaped_damping"
+                .to_string(),
+        ));
+    }
+    law.with_shaping(shaping)
+        .map(|l| l.with_shaped_damping(on))
         .map_err(|e| err("controller.shaping", e.to_string()))
 }
 

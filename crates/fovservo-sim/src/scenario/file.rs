@@ -160,6 +160,11 @@ pub struct ControllerSection {
     /// the same paths). Default 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shaping: Option<f64>,
+    /// NF second order with shaping c > 0: the damping shaped with the push,
+    /// `B(φ) = √(1 + c√φ) B` (`fovservo::SecondOrder::with_shaped_damping`).
+    /// Default false.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shaped_damping: Option<bool>,
     /// CBF-QP: the barrier rate γ \[1/s\] of `ḣ ≥ −γh` (first order) or
     /// `ḧ + 2γḣ + γ²h ≥ 0` (second order); default: the rate of the nominal
     /// law (λ, or √(λ/m) for a force).

@@ -16,6 +16,11 @@
 //! that the push grows away from the goal; the factor is 1 at the goal, which
 //! keeps the local rate there, and the energy `αP(φ) + ½q̇ᵀMq̇` still never rises.
 //!
+//! **Shaped damping** ([`SecondOrder::with_shaped_damping`]): the damping
+//! grows with the push, `B(φ) = √(1 + c√φ) B`, so that the damping ratio
+//! stays what it is at the goal where the shaping stiffens the law; any
+//! positive definite damping keeps `dE/dt = −q̇ᵀB(φ)q̇ ≤ 0`.
+//!
 //! A torque limit scales the whole torque (gravity compensation included);
 //! the energy argument then no longer holds exactly, which the simulator
 //! reports.
@@ -57,6 +62,7 @@ pub struct SecondOrder<const N: usize = 2> {
     torque_limit: Option<VecN<N>>,
     barrier: bool,
     shaping: Real,
+    shaped_damping: bool,
 }
 
 /// The energy certificate of a start `(q, q̇)`: safe when `E < α`.
@@ -98,6 +104,7 @@ impl<const N: usize> SecondOrder<N> {
             torque_limit,
             barrier: false,
             shaping: 0.0,
+            shaped_damping: false,
         })
     }
 
@@ -116,7 +123,10 @@ impl<const N: usize> SecondOrder<N> {
         self.torque_limit
     }
 
-    /// The torque from a precomputed `∇_q φ` and gravity force.
+    /// The torque from a precomputed `∇_q P` (the potential's gradient,
+    /// [`SecondOrder::gradient_scale`] × `∇_q φ`) and gravity force, with
+    /// the damping B ([`SecondOrder::damping`]; for the shaped damping use
+    /// [`SecondOrder::torque_at`]).
     ///
     /// # Errors
     /// [`Error::NotRepresentable`] when the torque overflows (a velocity near
@@ -133,6 +143,28 @@ impl<const N: usize> SecondOrder<N> {
             Ok(tau)
         } else {
             Err(Error::NotRepresentable { what: "the torque" })
+        }
+    }
+
+    /// `τ = −α P'(φ) ∇_q φ − B(φ) q̇ + g` from `φ(q)`, `∇_q φ` and the gravity
+    /// force: the law's torque with its shaping and, when on, its shaped
+    /// damping ([`SecondOrder::damping_at`]); scaled to the torque limits.
+    ///
+    /// # Errors
+    /// As [`SecondOrder::torque_from`].
+    #[inline]
+    pub fn torque_at(
+        &self,
+        phi: Real,
+        grad_phi_q: VecN<N>,
+        q_dot: VecN<N>,
+        gravity: VecN<N>,
+    ) -> Result<VecN<N>, Error> {
+        let grad_q = grad_phi_q * self.gradient_scale(phi);
+        if self.shaped_damping {
+            self.held_at(phi).torque_from(grad_q, q_dot, gravity)
+        } else {
+            self.torque_from(grad_q, q_dot, gravity)
         }
     }
 
@@ -255,6 +287,80 @@ impl<const N: usize> SecondOrder<N> {
         self.shaping
     }
 
+    /// The law with the damping shaped with the push (on) or constant (off,
+    /// the default):
+    ///
+    /// ```text
+    /// B(φ) = √(1 + c√φ) B,     τ = −α P'(φ) ∇_q φ − B(φ) q̇ + g,     E = α P(φ) + ½ q̇ᵀ M q̇
+    /// ```
+    ///
+    /// with c the shaping ([`SecondOrder::with_shaping`]). The shaping makes
+    /// the push `1 + c√φ` times the unshaped one away from the goal; a
+    /// damping critical for a stiffness K scales as √K, so this factor keeps
+    /// the damping ratio of the goal's linearisation where the push has
+    /// grown, instead of leaving the far field underdamped. With c = 0 the
+    /// factor is 1 and the law is the plain one.
+    ///
+    /// # What is proven
+    /// - *The energy argument holds as with B*: `B(φ)` is symmetric
+    ///   positive definite (a factor ≥ 1 times B), so `dE/dt = α P'(φ)∇φᵀq̇ +
+    ///   q̇ᵀ(τ − Cq̇ − g) = −q̇ᵀB(φ)q̇ ≤ 0` (Ṁ − 2C skew): every certificate of
+    ///   the law with constant B ([`SecondOrder::certificate`],
+    ///   [`SecondOrder::certifying_alpha`]) holds unchanged, and
+    ///   `dE/dt = 0` only where `q̇ = 0`, so LaSalle's argument leaves the
+    ///   same invariant set (the critical points of φ).
+    /// - *The linearisation at the goal is the constant-damping law's*:
+    ///   `B(φ) q̇ = B q̇ + O(‖δx‖ ‖q̇‖)` (√φ = O(‖δx‖)), a second-order term, so
+    ///   the local frequencies, the critical damping and every law `compare`
+    ///   tunes to them are unchanged.
+    /// - *Solutions exist and are unique*: √φ is Lipschitz on the safe set
+    ///   ([`SecondOrder::with_shaping`]) and √ is Lipschitz on \[1, ∞), so
+    ///   the factor, and the torque, are locally Lipschitz in (q, q̇).
+    ///
+    /// A sampled camera holds the torque between frames:
+    /// [`SecondOrder::held_at`] is the law whose constant damping is the
+    /// frame's `B(φ)`, which the shield checks the held motion with.
+    pub fn with_shaped_damping(self, on: bool) -> Self {
+        Self {
+            shaped_damping: on,
+            ..self
+        }
+    }
+
+    /// Whether the damping is shaped with the push.
+    pub fn shaped_damping(&self) -> bool {
+        self.shaped_damping
+    }
+
+    /// The damping's factor at φ: `√(1 + c√φ)` with the shaped damping, else 1.
+    pub fn damping_scale(&self, phi: Real) -> Real {
+        if self.shaped_damping {
+            (1.0 + self.shaping * phi.max(0.0).sqrt()).sqrt()
+        } else {
+            1.0
+        }
+    }
+
+    /// The damping at φ: `B(φ) = damping_scale(φ) B`.
+    pub fn damping_at(&self, phi: Real) -> MatN<N> {
+        if self.shaped_damping {
+            self.damping * self.damping_scale(phi)
+        } else {
+            self.damping
+        }
+    }
+
+    /// The law with its damping held at `B(φ)` ([`SecondOrder::damping_at`]),
+    /// the shaped damping off: what a torque computed at φ and held over a
+    /// camera frame applies. Itself when the shaped damping is off.
+    pub fn held_at(&self, phi: Real) -> Self {
+        Self {
+            damping: self.damping_at(phi),
+            shaped_damping: false,
+            ..*self
+        }
+    }
+
     /// The least gain that certifies a start, `α' = max(α, (1 + margin) K / (P(1) − P(φ₀)))`
     /// with `K = ½ q̇ᵀMq̇` the start's kinetic energy and P the potential (φ,
     /// or ψ with the barrier); `None` when `φ₀ ≥ 1` (no gain certifies a
@@ -338,7 +444,8 @@ impl<const N: usize> SecondOrder<N> {
         Ok((at.phi, mechanism.feature_jacobian(q).transpose() * at.grad_task))
     }
 
-    /// `τ = −α ∇_q φ − B q̇ + g(q)`, scaled to the torque limits.
+    /// `τ = −α P'(φ) ∇_q φ − B(φ) q̇ + g(q)` ([`SecondOrder::torque_at`]),
+    /// scaled to the torque limits.
     ///
     /// # Errors
     /// As [`Pullback::evaluate`].
@@ -350,7 +457,7 @@ impl<const N: usize> SecondOrder<N> {
         q_dot: VecN<N>,
     ) -> Result<VecN<N>, Error> {
         let (value, grad_q) = Self::joint_gradient(phi, mechanism, q)?;
-        self.torque_from(grad_q * self.gradient_scale(value), q_dot, mechanism.gravity(q))
+        self.torque_at(value, grad_q, q_dot, mechanism.gravity(q))
     }
 
     /// The energy certificate of a start `(q, q̇)`.
