@@ -164,14 +164,13 @@ fn the_barrier_keeps_the_guarantees_and_reaches_the_goal() {
     // Second order on ψ = ln((1 + ε)/(1 + ε − φ)): E = αψ + ½q̇ᵀMq̇ never
     // rises, no start leaves the view, and the flat layer at k = 4 no longer
     // stalls the paper's Case 1 and the arm.
-    // arm-case1's preset law (affine form, k = 1.5, plain potential, shaped)
-    // here runs with the barrier on the paper's form at k = 4 like case1-paper.
+    // arm-case1's preset law has the barrier already (affine form, k = 1.5,
+    // shaped); here it runs on the paper's form at k = 4 like case1-paper.
     let arm_at_k4 = presets::get("arm-case1")
         .unwrap()
         .replace("form = \"affine\"", "form = \"paper\"")
         .replace("k = 1.5", "k = 4.0")
-        .replace("barrier = false", "barrier = true")
-        .replace("shaping = 48.0", "shaping = 0.0")
+        .replace("shaping = 32.0", "shaping = 0.0")
         .replace("shaped_damping = true", "shaped_damping = false");
     assert!(
         arm_at_k4.contains("barrier = true")

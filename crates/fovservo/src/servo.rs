@@ -1136,4 +1136,52 @@ mod tests {
         );
         assert!(out.diagnostics.certificate_room.unwrap() > 0.0);
     }
+
+    /// With the shaped damping the frame's torque carries `B(φ)`, with and
+    /// without the shield: where the shield keeps the NF term whole (factor
+    /// 1), its command is the law's own torque, damping at φ included.
+    #[test]
+    fn shaped_damping_reaches_the_frame_torque_and_the_shield() {
+        let rig = Rig::parallel(1.0, crate::Fov::new(-0.64, 0.64).unwrap()).unwrap();
+        let nf = ChainNf::<2>::new(-0.64, 0.64, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
+        let phi = Pullback::new(rig, nf).unwrap();
+        let law = SecondOrder::new(100.0, crate::Mat2::identity() * 2.0, None)
+            .unwrap()
+            .with_shaping(8.0)
+            .unwrap()
+            .with_shaped_damping(true);
+        let mass = PointMass::new(1.0, Vec2::zeros()).unwrap();
+        let k = Intrinsics::new(500.0, 320.0, 640.0).unwrap();
+        let calibration = PlanarCalibration {
+            camera1: k,
+            camera2: k,
+        };
+        let (x, v) = (Vec2::new(0.3, 3.0), Vec2::new(0.02, -0.01));
+        let y = rig.image(x).unwrap();
+        let frame = PlanarPixels {
+            camera1: k.to_pixel(y[0]),
+            camera2: k.to_pixel(y[1]),
+        };
+        let expected = law.torque(&phi, &mass, x, v).unwrap();
+        let at = phi.evaluate(x).unwrap();
+        let without = law.with_shaped_damping(false).torque(&phi, &mass, x, v).unwrap();
+        // The shaped damping is what differs, by (1 − √(1 + c√φ)) B v.
+        assert!(((without - expected) - law.damping() * v * (law.damping_scale(at.phi) - 1.0)).norm() < 1e-9);
+        assert!((without - expected).norm() > 1e-3);
+        let shield = Shield::new(1.0 / 1000.0, 0.0, 0.0).unwrap();
+        for shielded in [None, Some(shield)] {
+            let mut servo = Servo::new(phi, calibration, ServoLaw::NfSecond(law), mass).with_shield(shielded);
+            let out = servo.frame(&frame, 0.0, 0.0, Joints { q: x, q_dot: v }).unwrap();
+            if shielded.is_some() {
+                assert!((out.diagnostics.shield_factor.unwrap() - 1.0).abs() < 1e-12);
+            }
+            assert!(
+                (out.command - expected).norm() < 1e-9 * expected.norm(),
+                "shield {}: {} vs {}",
+                shielded.is_some(),
+                out.command,
+                expected
+            );
+        }
+    }
 }

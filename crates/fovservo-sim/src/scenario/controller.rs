@@ -252,7 +252,9 @@ pub(crate) fn check_held_damping<const N: usize>(
             format!(
                 "the largest damping {b_max:.4} N s/m held for a frame (1/{rate} s) on {mass} kg gives B h/m = \
                  {ratio:.3} ≥ 2: each held damping force reverses and grows the velocity, so every start \
-                 diverges; lower alpha or damping, or raise camera.rate above {:.1} Hz",
+                 diverges; lower alpha or damping, or raise camera.rate above {:.1} Hz (with \
+                 controller.shaped_damping, the damping at the view's edge, √(1 + c) B, counts: lower \
+                 controller.shaping or remove controller.shaped_damping)",
                 b_max / (2.0 * mass)
             ),
         ));

@@ -133,11 +133,13 @@ fn controller_section(file: &ScenarioFile) -> Result<&ControllerSection, Scenari
     )
 }
 
-/// The damping B of a force law, which a sampled camera holds for a frame
-/// ([`check_held_damping`]); `None` for a law without one.
+/// The largest damping a force law holds for a frame behind a sampled
+/// camera ([`check_held_damping`]): B, or with the shaped damping its value
+/// at the view's edge, `B(1) = √(1 + c) B` (φ < 1 inside, and the factor
+/// grows with φ); `None` for a law without one.
 fn held_damping<const N: usize>(law: &Law<N>) -> Option<fovservo::MatN<N>> {
     match law {
-        Law::NfSecond(l) => Some(l.damping()),
+        Law::NfSecond(l) => Some(l.damping_at(1.0)),
         Law::ClassicalForce { damping, .. } => Some(*damping),
         Law::CbfForce(l) => Some(l.damping()),
         _ => None,

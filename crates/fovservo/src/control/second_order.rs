@@ -151,7 +151,8 @@ impl<const N: usize> SecondOrder<N> {
     /// damping ([`SecondOrder::damping_at`]); scaled to the torque limits.
     ///
     /// # Errors
-    /// As [`SecondOrder::torque_from`].
+    /// As [`SecondOrder::torque_from`]; [`Error::NonFinite`] for a
+    /// non-finite φ.
     #[inline]
     pub fn torque_at(
         &self,
@@ -160,6 +161,7 @@ impl<const N: usize> SecondOrder<N> {
         q_dot: VecN<N>,
         gravity: VecN<N>,
     ) -> Result<VecN<N>, Error> {
+        error::finite("phi", phi)?;
         let grad_q = grad_phi_q * self.gradient_scale(phi);
         if self.shaped_damping {
             self.held_at(phi).torque_from(grad_q, q_dot, gravity)
@@ -317,9 +319,19 @@ impl<const N: usize> SecondOrder<N> {
     ///   ([`SecondOrder::with_shaping`]) and √ is Lipschitz on \[1, ∞), so
     ///   the factor, and the torque, are locally Lipschitz in (q, q̇).
     ///
+    /// The factor's √ is a motivation (the stiffness away from the goal is
+    /// `P'∇²φ + P''∇φ∇φᵀ` and M(q) changes), not part of the proof; measured
+    /// on `arm-case1` in docs/compare.md. A torque limit breaks the energy
+    /// argument as for the unshaped law (and LaSalle's step, q̇ = 0 only at a
+    /// critical point, needs the torque unsaturated); a larger damping makes
+    /// saturation likelier.
+    ///
     /// A sampled camera holds the torque between frames:
     /// [`SecondOrder::held_at`] is the law whose constant damping is the
-    /// frame's `B(φ)`, which the shield checks the held motion with.
+    /// frame's `B(φ)`, which the shield checks the held motion with; the
+    /// scenario's check that a held damping cannot reverse the velocity in a
+    /// frame takes the largest, `B(1) = √(1 + c) B`. A dropped frame's brake
+    /// (`Servo::fallback`) damps with B itself: also dissipative.
     pub fn with_shaped_damping(self, on: bool) -> Self {
         Self {
             shaped_damping: on,
