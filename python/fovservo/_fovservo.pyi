@@ -451,7 +451,12 @@ class Servo:
     ) -> None:
         """A servo from the core classes: pullback, law, pixel intrinsics
         (planar ``(f, c, w)`` or a pair; stereo ``(f, w, h)`` or
-        ``(f, w, h, cx, cy)``) and a point mass as the robot's model."""
+        ``(f, w, h, cx, cy)``) and a point mass as the robot's model.
+
+        ``ValueError`` for a ``FirstOrder`` law with ``metric="straight"``
+        whose ``goal_image`` is not ``pullback.goal_image`` (equal within
+        1e-12 × max(1, |y*_i|) per coordinate, rounding only): it would stop
+        the point away from the goal."""
     @property
     def dim(self) -> int: ...
     @property

@@ -6,7 +6,8 @@ use fovservo::servo::{
 };
 use fovservo::stereo::{PrismNf, StereoPullback, StereoRig, Vec3};
 use fovservo::{
-    BoxNf, ChainNf, FirstOrder, Form, Fov, Intrinsics, Mat2, Metric, PointMass, Pullback, Rig, Vec2, VecN,
+    BoxNf, CameraMap, ChainNf, FirstOrder, Form, Fov, Intrinsics, Mat2, Metric, NavigationFunction,
+    PointMass, Pullback, Rig, Vec2, VecN,
 };
 use fovservo_sim::closed_loop::LoopServo;
 use fovservo_sim::{AnyLoop, AnyScenario, Plant, StereoPlant};
@@ -81,7 +82,9 @@ macro_rules! each {
 /// [px] for both cameras or a pair of such triples (camera 1, camera 2);
 /// stereo `(focal, width, height)` or `(focal, width, height, cx, cy)` —
 /// and the controller's model of the robot, a point mass `mass` [kg] under
-/// the gravity acceleration `gravity` [m/s²]; no shield.
+/// the gravity acceleration `gravity` [m/s²]; no shield. A `FirstOrder`
+/// law with `metric="straight"` must have the pullback's goal image as its
+/// `goal_image` (else `ValueError`).
 #[pyclass(module = "fovservo._fovservo")]
 pub struct Servo {
     inner: Inner,
@@ -149,6 +152,44 @@ fn first_order<const N: usize>(
     Ok(FirstOrder::new(gain, metric, speed_limit)
         .map_err(core_error)?
         .with_barrier(barrier))
+}
+
+/// How far apart, relative to `max(1, |y*_i|)` in each coordinate, a
+/// first-order law's `goal_image` and the pullback's goal image may lie for
+/// `Servo(pullback, law, …)` to take them as the same point: rounding
+/// only (normalised image coordinates; a pixel is `1/f`, about 2e-3).
+const STRAIGHT_GOAL_TOLERANCE: f64 = 1e-12;
+
+/// Refuses a first-order law with `metric="straight"` whose `goal_image`
+/// is not the pullback's goal image `y*` (the NF's goal): that law would
+/// steer the image straight to another point, so the point stays in view
+/// but may stop away from the goal. Equal within
+/// [`STRAIGHT_GOAL_TOLERANCE`] relative to `max(1, |y*_i|)` per coordinate.
+fn straight_goal_is_the_nfs<F, C, const N: usize>(law: &ServoLaw<N>, p: &Pullback<F, C, N>) -> PyResult<()>
+where
+    F: NavigationFunction<N>,
+    C: CameraMap<N>,
+{
+    let ServoLaw::NfFirst(l) = law else {
+        return Ok(());
+    };
+    let Metric::Straight { goal_image } = l.metric() else {
+        return Ok(());
+    };
+    let goal = p.image_nf().goal();
+    let same = goal_image
+        .iter()
+        .zip(goal.iter())
+        .all(|(a, b)| (a - b).abs() <= STRAIGHT_GOAL_TOLERANCE * b.abs().max(1.0));
+    if same {
+        return Ok(());
+    }
+    Err(PyValueError::new_err(format!(
+        "law.goal_image ({:?}) is not the pullback's goal image ({:?}): build the law with \
+         goal_image=pullback.goal_image or use metric=\"image\"",
+        goal_image.as_slice(),
+        goal.as_slice()
+    )))
 }
 
 /// The dict of a frame's outcome.
@@ -420,6 +461,13 @@ impl Servo {
     /// centre) or `(focal, width, height, cx, cy)`, both cameras alike, and
     /// `row_tolerance_px`. Latency compensation is on unless
     /// `latency_compensation=False`; no shield.
+    ///
+    /// A `FirstOrder` law with `metric="straight"` steers the image straight
+    /// to its own `goal_image`: unless that is the pullback's goal image
+    /// (equal in each coordinate within 1e-12 × max(1, |y*_i|), a relative
+    /// tolerance for rounding only), the point would stay in view but could
+    /// stop away from the goal, so that raises `ValueError` (build the law
+    /// with `goal_image=pullback.goal_image`, or use `metric="image"`).
     #[new]
     #[pyo3(signature = (pullback, law, intrinsics, mass=1.0, gravity=None, row_tolerance_px=Some(2.0),
                         latency_compensation=true))]
@@ -456,6 +504,7 @@ impl Servo {
         macro_rules! servo {
             ($p:expr, $calibration:expr, $law:expr) => {{
                 let (calibration, law) = ($calibration, $law);
+                straight_goal_is_the_nfs(&law, $p)?;
                 let model = PointMass::new(mass, vec("gravity", gravity)?).map_err(core_error)?;
                 CoreServo::new(*$p, calibration, law, model).with_latency_compensation(latency_compensation)
             }};
@@ -511,7 +560,6 @@ impl Servo {
     /// The goal image y* (normalised).
     #[getter]
     fn goal_image<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        use fovservo::NavigationFunction;
         each!(&self.inner, s => arr(py, &s.pullback().image_nf().goal()))
     }
 

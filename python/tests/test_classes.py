@@ -432,6 +432,38 @@ def test_straight_metric_runs_the_image_straight():
         fovservo.FirstOrder(metric="straight", goal_image=[0.0, 0.0, 0.0, 0.0])
 
 
+def test_servo_refuses_a_straight_law_with_another_goal():
+    """Servo(pullback, law, …) takes a metric="straight" law only with the
+    pullback's goal image (within 1e-12 relative, rounding only): another
+    goal_image would stop the point away from the goal. Planar and stereo;
+    the other metrics and laws carry no goal of their own to check."""
+    planar = fovservo.Rig.parallel(0.3, (-0.64, 0.64))
+    planar_goal = planar.image([0.1, 2.0])
+    chain = fovservo.Pullback(planar, fovservo.ChainNf(-0.64, 0.64, [0.0, 0.05, 0.0], 1.5, planar_goal,
+                                                       form="affine"))
+    stereo = fovservo.StereoRig(0.2, (-0.64, 0.64), (-0.48, 0.48))
+    stereo_goal = [-0.1, 0.1, 0.05]
+    prism = fovservo.Pullback(stereo, fovservo.PrismNf((-0.64, 0.64), (-0.48, 0.48), 0.05, 2.5, stereo_goal,
+                                                       form="affine"))
+    for phi, intrinsics, y in [(chain, (500.0, 320.0, 640.0), planar.image([0.5, 3.0])),
+                               (prism, (500.0, 640.0, 480.0), stereo.image([0.3, -0.2, 2.0]))]:
+        goal = np.asarray(phi.goal_image)
+        same = fovservo.Servo(phi, fovservo.FirstOrder(gain=2.0, metric="straight", goal_image=phi.goal_image),
+                              intrinsics)
+        np.testing.assert_array_equal(same.goal_image, goal)
+        rounded = goal * (1.0 + 4e-16) + 1e-16
+        fovservo.Servo(phi, fovservo.FirstOrder(metric="straight", goal_image=rounded), intrinsics)
+        other = goal + np.r_[1e-6, np.zeros(len(goal) - 1)]
+        with pytest.raises(ValueError) as e:
+            fovservo.Servo(phi, fovservo.FirstOrder(metric="straight", goal_image=other), intrinsics)
+        msg = str(e.value)
+        assert "law.goal_image" in msg and "pullback's goal image" in msg, msg
+        assert repr(float(other[0])) in msg and repr(float(goal[0])) in msg, msg
+        assert "goal_image=pullback.goal_image" in msg and 'metric="image"' in msg, msg
+        fovservo.Servo(phi, fovservo.FirstOrder(metric="image"), intrinsics)
+        assert np.linalg.norm(same.command_at_image(y)) > 0
+
+
 def test_servo_planar_from_intrinsics_equals_the_scenarios_servo():
     """`Servo.planar` from pixel intrinsics is the simulator's servo of the
     same scenario (the sampled Case 1 with the shield off)."""
