@@ -142,6 +142,53 @@ macro_rules! map_law {
     };
 }
 
+/// A law class: the `#[pyclass]` `$py` (Python name `$name`) over the
+/// core law `$law` of dimension 2, 3 or both (`inner`), with its scalar
+/// properties as `#[pyo3(get)]` fields, each read from the core law's
+/// method of the same name when the class is built (`$py::from_law`;
+/// the class is frozen, so they cannot drift from `inner`), and `dim`:
+/// 2 or 3, None when the law holds both.
+macro_rules! law_class {
+    (
+        $(#[$doc:meta])*
+        $py:ident = $name:literal, $law:ident {
+            $($(#[$field_doc:meta])* $field:ident: $t:ty,)*
+        }
+        $(#[$dim_doc:meta])*
+        dim
+    ) => {
+        $(#[$doc])*
+        #[pyclass(module = "fovservo._fovservo", name = $name, frozen)]
+        pub struct $py {
+            pub(crate) inner: ByDim<$law<2>, $law<3>>,
+            $($(#[$field_doc])* #[pyo3(get)] $field: $t,)*
+            $(#[$dim_doc])*
+            #[pyo3(get)]
+            dim: Option<usize>,
+        }
+
+        impl $py {
+            /// The class holding `inner`.
+            fn from_law(inner: ByDim<$law<2>, $law<3>>) -> Self {
+                Self {
+                    $($field: on_law!(&inner, l => l.$field()),)*
+                    dim: inner.dim(),
+                    inner,
+                }
+            }
+        }
+    };
+}
+
+/// `"True"` or `"False"`, as Python writes a bool.
+fn py_bool(b: bool) -> &'static str {
+    if b {
+        "True"
+    } else {
+        "False"
+    }
+}
+
 /// The length of a sequence (the dimension an input gives).
 fn length(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
     let v: Vec<f64> = obj
@@ -154,17 +201,18 @@ fn length_error(name: &str, n: usize) -> PyErr {
     PyValueError::new_err(format!("{name} must have 2 or 3 numbers, got {n}"))
 }
 
-/// The number of rows of a matrix input `name` that may also be `alt`
-/// (the dimension it gives).
-fn rows(name: &str, alt: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+/// The dimension, 2 or 3, that a matrix input `name` (which may also be
+/// `alt`) gives by its number of rows.
+fn matrix_dim(name: &str, alt: &str, obj: &Bound<'_, PyAny>) -> PyResult<usize> {
     let rows: Vec<Vec<f64>> = obj
         .extract()
         .map_err(|_| PyValueError::new_err(format!("{name} must be {alt} or a matrix")))?;
-    Ok(rows.len())
-}
-
-fn rows_error(name: &str, n: usize) -> PyErr {
-    PyValueError::new_err(format!("{name} must be a 2×2 or 3×3 matrix, got {n} rows"))
+    match rows.len() {
+        n @ (2 | 3) => Ok(n),
+        n => Err(PyValueError::new_err(format!(
+            "{name} must be a 2×2 or 3×3 matrix, got {n} rows"
+        ))),
+    }
 }
 
 fn optional_vec<const N: usize>(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<VecN<N>>> {
@@ -196,6 +244,44 @@ fn point_mass<const N: usize>(mass: f64, gravity: Option<&Bound<'_, PyAny>>) -> 
     PointMass::new(mass, vec_or_zeros::<N>("gravity", gravity)?).map_err(core_error)
 }
 
+/// The state of the point mass that the methods taking a pullback model
+/// the robot as, as Python gives it: its position (input `"q"`, or `"x"`
+/// for the MPC), its rate `q_dot` (zeros if None), `mass` [kg] and the
+/// gravity acceleration `gravity` [m/s²] (zeros if None).
+struct PointState<'a, 'py> {
+    position: (&'static str, &'a Bound<'py, PyAny>),
+    q_dot: Option<&'a Bound<'py, PyAny>>,
+    mass: f64,
+    gravity: Option<&'a Bound<'py, PyAny>>,
+}
+
+impl<'a, 'py> PointState<'a, 'py> {
+    fn new(
+        position: (&'static str, &'a Bound<'py, PyAny>),
+        q_dot: Option<&'a Bound<'py, PyAny>>,
+        mass: f64,
+        gravity: Option<&'a Bound<'py, PyAny>>,
+    ) -> Self {
+        Self {
+            position,
+            q_dot,
+            mass,
+            gravity,
+        }
+    }
+
+    fn position<const N: usize>(&self) -> PyResult<VecN<N>> {
+        vecn::<N>(self.position.0, self.position.1)
+    }
+
+    /// The point mass, the rate and the position (checked in that order).
+    fn get<const N: usize>(&self) -> PyResult<(PointMass<N>, VecN<N>, VecN<N>)> {
+        let m = point_mass::<N>(self.mass, self.gravity)?;
+        let qd = vec_or_zeros::<N>("q_dot", self.q_dot)?;
+        Ok((m, qd, self.position()?))
+    }
+}
+
 /// The image and its Jacobian at the world point `x` (input name `"x"`).
 fn image_at<F, C, const N: usize>(p: &Pullback<F, C, N>, x: VecN<N>) -> PyResult<(VecN<N>, MatN<N>)>
 where
@@ -207,31 +293,41 @@ where
 
 // ---------------------------------------------------------------- first order
 
-/// The first-order NF law for a kinematic plant `ẋ = u` (§4):
-///
-/// ```text
-/// u = −g M(x) ∇φ(x),   ∇φ = Dcᵀ ∇φ̃                       (eq. 2.14)
-/// M = I                 metric="identity": gradient flow in task space
-/// M = (DcᵀDc)⁻¹         metric="image": u = −g Dc⁻¹∇φ̃, the image follows ẏ = −g ∇φ̃(y)
-/// M                     a constant symmetric positive definite matrix
-/// metric="straight"     u = −s Dc⁻¹ (y − y*), s = g × barrier factor: the image straight to goal_image y*, φ the certificate
-/// barrier=True          u = −g M ∇φ / (1 − φ)   (descends −ln(1 − φ): the same paths, faster)
-/// ```
-///
-/// `dφ/dt = −g ∇φᵀ M ∇φ ≤ 0` for every positive definite M, so φ never
-/// rises and the point never reaches the FOV boundary φ = 1 (proven, §4);
-/// a speed limit [m/s] scales `u` by a positive factor, which keeps this.
-/// `FirstOrder(gain=1.0, metric=None, speed_limit=None, barrier=False, goal_image=None)`:
-/// `metric` `"image"` (the default, also for None), `"identity"`, a
-/// 2×2 / 3×3 matrix (which fixes the law's dimension), or `"straight"` with
-/// `goal_image` y* (its length fixes the dimension): `u = −g Dc⁻¹ (y − y*)`,
-/// the image straight to the goal, where `(y − y*)ᵀ∇φ̃ > 0` (everywhere off
-/// the goal for every chain and prism NF), the image metric's command
-/// elsewhere; φ never rises either way (proven). `goal_image` must be the
-/// NF's goal image: another point becomes the target (the view still kept).
-#[pyclass(module = "fovservo._fovservo", name = "FirstOrder", frozen)]
-pub struct PyFirstOrder {
-    pub(crate) inner: ByDim<FirstOrder<2>, FirstOrder<3>>,
+law_class! {
+    /// The first-order NF law for a kinematic plant `ẋ = u` (§4):
+    ///
+    /// ```text
+    /// u = −g M(x) ∇φ(x),   ∇φ = Dcᵀ ∇φ̃                       (eq. 2.14)
+    /// M = I                 metric="identity": gradient flow in task space
+    /// M = (DcᵀDc)⁻¹         metric="image": u = −g Dc⁻¹∇φ̃, the image follows ẏ = −g ∇φ̃(y)
+    /// M                     a constant symmetric positive definite matrix
+    /// metric="straight"     u = −s Dc⁻¹ (y − y*), s = g × barrier factor: the image straight to goal_image y*, φ the certificate
+    /// barrier=True          u = −g M ∇φ / (1 − φ)   (descends −ln(1 − φ): the same paths, faster)
+    /// ```
+    ///
+    /// `dφ/dt = −g ∇φᵀ M ∇φ ≤ 0` for every positive definite M, so φ never
+    /// rises and the point never reaches the FOV boundary φ = 1 (proven, §4);
+    /// a speed limit [m/s] scales `u` by a positive factor, which keeps this.
+    /// `FirstOrder(gain=1.0, metric=None, speed_limit=None, barrier=False, goal_image=None)`:
+    /// `metric` `"image"` (the default, also for None), `"identity"`, a
+    /// 2×2 / 3×3 matrix (which fixes the law's dimension), or `"straight"` with
+    /// `goal_image` y* (its length fixes the dimension): `u = −g Dc⁻¹ (y − y*)`,
+    /// the image straight to the goal, where `(y − y*)ᵀ∇φ̃ > 0` (everywhere off
+    /// the goal for every chain and prism NF), the image metric's command
+    /// elsewhere; φ never rises either way (proven). `goal_image` must be the
+    /// NF's goal image: another point becomes the target (the view still kept),
+    /// and `Servo(pullback, law, …)` refuses it (`ValueError`).
+    PyFirstOrder = "FirstOrder", FirstOrder {
+        /// The gain g.
+        gain: f64,
+        /// The speed limit [m/s], or None.
+        speed_limit: Option<f64>,
+        /// Whether the barrier rescaling `1/(1 − φ)` is on.
+        barrier: bool,
+    }
+    /// 2 or 3 when a metric matrix fixes it, None when the law takes the
+    /// pullback's.
+    dim
 }
 
 #[pymethods]
@@ -262,7 +358,7 @@ impl PyFirstOrder {
                         speed_limit,
                         barrier,
                     )?);
-                    return Ok(Self { inner });
+                    return Ok(Self::from_law(inner));
                 }
                 Ok(s) => {
                     return Err(PyValueError::new_err(format!(
@@ -298,20 +394,11 @@ impl PyFirstOrder {
             Some(_) => both(Metric::Identity, Metric::Identity)?,
             None => {
                 let m = metric.expect("a matrix metric");
-                let n = match rows("metric", "\"image\", \"identity\"", m)? {
-                    n @ (2 | 3) => n,
-                    n => return Err(rows_error("metric", n)),
-                };
+                let n = matrix_dim("metric", "\"image\", \"identity\"", m)?;
                 by_length!("metric", n => law(gain, Metric::Matrix(matn("metric", m)?), speed_limit, barrier)?)
             }
         };
-        Ok(Self { inner })
-    }
-
-    /// The gain g.
-    #[getter]
-    fn gain(&self) -> PyResult<f64> {
-        Ok(on_law!(&self.inner, l => l.gain()))
+        Ok(Self::from_law(inner))
     }
 
     /// `"image"`, `"identity"` or the metric matrix.
@@ -333,25 +420,6 @@ impl PyFirstOrder {
             Metric::Straight { goal_image } => Some(arr1(py, &goal_image).into_any().unbind()),
             _ => None,
         }))
-    }
-
-    /// The speed limit [m/s], or None.
-    #[getter]
-    fn speed_limit(&self) -> Option<f64> {
-        on_law!(&self.inner, l => l.speed_limit())
-    }
-
-    /// Whether the barrier rescaling `1/(1 − φ)` is on.
-    #[getter]
-    fn barrier(&self) -> bool {
-        on_law!(&self.inner, l => l.barrier())
-    }
-
-    /// 2 or 3 when a metric matrix fixes it, None when the law takes the
-    /// pullback's.
-    #[getter]
-    fn dim(&self) -> Option<usize> {
-        self.inner.dim()
     }
 
     /// `u = −g M(x) ∇φ(x)` at the world point `x` [m] for the pullback φ.
@@ -397,63 +465,60 @@ impl PyFirstOrder {
     fn __repr__(&self) -> String {
         format!(
             "FirstOrder(gain={:?}, speed_limit={:?}, barrier={})",
-            self.gain().unwrap_or(f64::NAN),
-            self.speed_limit(),
-            if self.barrier() { "True" } else { "False" }
+            self.gain,
+            self.speed_limit,
+            py_bool(self.barrier)
         )
     }
 }
 
 // ---------------------------------------------------------------- second order
 
-/// The second-order NF law for a fully actuated Lagrangian plant, and its
-/// energy certificate (§4, footnote 1):
-///
-/// ```text
-/// plant   M(q) q̈ + C(q, q̇) q̇ + g(q) = τ
-/// law     τ = −α ∇_q φ(q) − B q̇ + g(q),      ∇_q φ = J_fkᵀ Dcᵀ ∇φ̃
-/// energy  E = α φ(q) + ½ q̇ᵀ M(q) q̇,         dE/dt = −q̇ᵀ B q̇ ≤ 0
-/// barrier ψ = ln((1 + ε)/(1 + ε − φ)), ε = 1e-7: τ = −α ∇ψ − B q̇ + g, E = αψ + ½ q̇ᵀMq̇
-/// ```
-///
-/// A start with `E(0) < α` (α ψ(1) with the barrier) can never reach the
-/// FOV boundary (proven). The methods taking a pullback model the robot as
-/// a point mass carrying the feature (`q = x`, `J_fk = I`, `M = m I`,
-/// `g(q) = −m a` for the gravity acceleration `a`).
-/// `SecondOrder(alpha, damping, torque_limit=None, barrier=False)`:
-/// `damping` B a number (B = b I) or a symmetric positive definite matrix;
-/// `torque_limit` per axis (a number for all axes).
-#[pyclass(module = "fovservo._fovservo", name = "SecondOrder", frozen)]
-pub struct PySecondOrder {
-    pub(crate) inner: ByDim<SecondOrder<2>, SecondOrder<3>>,
+law_class! {
+    /// The second-order NF law for a fully actuated Lagrangian plant, and its
+    /// energy certificate (§4, footnote 1):
+    ///
+    /// ```text
+    /// plant   M(q) q̈ + C(q, q̇) q̇ + g(q) = τ
+    /// law     τ = −α ∇_q φ(q) − B q̇ + g(q),      ∇_q φ = J_fkᵀ Dcᵀ ∇φ̃
+    /// energy  E = α φ(q) + ½ q̇ᵀ M(q) q̇,         dE/dt = −q̇ᵀ B q̇ ≤ 0
+    /// barrier ψ = ln((1 + ε)/(1 + ε − φ)), ε = 1e-7: τ = −α ∇ψ − B q̇ + g, E = αψ + ½ q̇ᵀMq̇
+    /// ```
+    ///
+    /// A start with `E(0) < α` (α ψ(1) with the barrier) can never reach the
+    /// FOV boundary (proven). The methods taking a pullback model the robot as
+    /// a point mass carrying the feature (`q = x`, `J_fk = I`, `M = m I`,
+    /// `g(q) = −m a` for the gravity acceleration `a`).
+    /// `SecondOrder(alpha, damping, torque_limit=None, barrier=False)`:
+    /// `damping` B a number (B = b I) or a symmetric positive definite matrix;
+    /// `torque_limit` per axis (a number for all axes).
+    PySecondOrder = "SecondOrder", SecondOrder {
+        /// α.
+        alpha: f64,
+        /// Whether the barrier potential ψ is used.
+        barrier: bool,
+    }
+    /// 2 or 3 when a matrix or the torque limits fix it, else None.
+    dim
 }
 
 fn so_torque<F: NavigationFunction<N>, C: CameraMap<N>, const N: usize>(
     law: &SecondOrder<N>,
     p: &Pullback<F, C, N>,
-    q: &Bound<'_, PyAny>,
-    q_dot: Option<&Bound<'_, PyAny>>,
-    mass: f64,
-    gravity: Option<&Bound<'_, PyAny>>,
+    state: &PointState<'_, '_>,
 ) -> PyResult<VecN<N>> {
-    let m = point_mass::<N>(mass, gravity)?;
-    let qd = vec_or_zeros::<N>("q_dot", q_dot)?;
-    law.torque(p, &m, vecn::<N>("q", q)?, qd).map_err(core_error)
+    let (m, qd, q) = state.get::<N>()?;
+    law.torque(p, &m, q, qd).map_err(core_error)
 }
 
 fn so_certificate<'py, F: NavigationFunction<N>, C: CameraMap<N>, const N: usize>(
     py: Python<'py>,
     law: &SecondOrder<N>,
     p: &Pullback<F, C, N>,
-    q: &Bound<'py, PyAny>,
-    q_dot: Option<&Bound<'py, PyAny>>,
-    mass: f64,
+    state: &PointState<'_, 'py>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let m = point_mass::<N>(mass, None)?;
-    let qd = vec_or_zeros::<N>("q_dot", q_dot)?;
-    let c = law
-        .certificate(p, &m, vecn::<N>("q", q)?, qd)
-        .map_err(core_error)?;
+    let (m, qd, q) = state.get::<N>()?;
+    let c = law.certificate(p, &m, q, qd).map_err(core_error)?;
     let d = PyDict::new(py);
     d.set_item("phi", c.phi)?;
     d.set_item("energy", c.energy)?;
@@ -505,10 +570,7 @@ impl PySecondOrder {
         let n = if damping.extract::<f64>().is_ok() {
             limit_dim
         } else {
-            match rows("damping", "a number", damping)? {
-                n @ (2 | 3) => Some(n),
-                n => return Err(rows_error("damping", n)),
-            }
+            Some(matrix_dim("damping", "a number", damping)?)
         };
         let inner = match n {
             None => ByDim::Both(
@@ -517,25 +579,7 @@ impl PySecondOrder {
             ),
             Some(n) => by_length!("torque_limit", n => law(alpha, damping, torque_limit, barrier)?),
         };
-        Ok(Self { inner })
-    }
-
-    /// α.
-    #[getter]
-    fn alpha(&self) -> f64 {
-        on_law!(&self.inner, l => l.alpha())
-    }
-
-    /// Whether the barrier potential ψ is used.
-    #[getter]
-    fn barrier(&self) -> bool {
-        on_law!(&self.inner, l => l.barrier())
-    }
-
-    /// 2 or 3 when a matrix or the torque limits fix it, else None.
-    #[getter]
-    fn dim(&self) -> Option<usize> {
-        self.inner.dim()
+        Ok(Self::from_law(inner))
     }
 
     /// `τ = −α ∇_q φ − B q̇ + g(q)` for a point mass `mass` [kg] under the
@@ -551,9 +595,10 @@ impl PySecondOrder {
         mass: f64,
         gravity: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let state = PointState::new(("q", q), q_dot, mass, gravity);
         on_pullback!(pullback, self.inner, |p, l| Ok(arr1(
             py,
-            &so_torque(l, p, q, q_dot, mass, gravity)?
+            &so_torque(l, p, &state)?
         )))
     }
 
@@ -589,9 +634,8 @@ impl PySecondOrder {
         q_dot: Option<&Bound<'py, PyAny>>,
         mass: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
-        on_pullback!(pullback, self.inner, |p, l| so_certificate(
-            py, l, p, q, q_dot, mass
-        ))
+        let state = PointState::new(("q", q), q_dot, mass, None);
+        on_pullback!(pullback, self.inner, |p, l| so_certificate(py, l, p, &state))
     }
 
     /// The largest start speed along `direction` for which the certificate
@@ -629,8 +673,8 @@ impl PySecondOrder {
     fn __repr__(&self) -> String {
         format!(
             "SecondOrder(alpha={:?}, barrier={})",
-            self.alpha(),
-            if self.barrier() { "True" } else { "False" }
+            self.alpha,
+            py_bool(self.barrier)
         )
     }
 }
@@ -661,22 +705,28 @@ fn jacobian_name(j: ClassicalJacobian) -> &'static str {
     }
 }
 
-/// Classical image-based visual servoing, the baseline (eq. 1.1):
-///
-/// ```text
-/// first order    u = −λ J⁺ (y − y*)                 J: current, at the goal, or their mean
-/// transpose      u = −λ Jᵀ (y − y*)                 gradient descent on ½‖y − y*‖² (1.2)
-/// second order   τ = −λ J⁺ (y − y*) − B q̇ + g(q)   the same law used as a force
-/// ```
-///
-/// With the exact current Jacobian the image path is a straight segment
-/// (`ẏ = −λ(y − y*)`); the law has no guarantee near the FOV boundary.
-/// `Classical(goal_image, goal_jacobian, gain=1.0, jacobian="current",
-/// speed_limit=None)`, or `Classical.for_point(rig, goal_image, ...)` (the
-/// point moved directly, `J = Dc`, the goal Jacobian `Dc(c⁻¹(y*))`).
-#[pyclass(module = "fovservo._fovservo", name = "Classical", frozen)]
-pub struct PyClassical {
-    pub(crate) inner: ByDim<Classical<2>, Classical<3>>,
+law_class! {
+    /// Classical image-based visual servoing, the baseline (eq. 1.1):
+    ///
+    /// ```text
+    /// first order    u = −λ J⁺ (y − y*)                 J: current, at the goal, or their mean
+    /// transpose      u = −λ Jᵀ (y − y*)                 gradient descent on ½‖y − y*‖² (1.2)
+    /// second order   τ = −λ J⁺ (y − y*) − B q̇ + g(q)   the same law used as a force
+    /// ```
+    ///
+    /// With the exact current Jacobian the image path is a straight segment
+    /// (`ẏ = −λ(y − y*)`); the law has no guarantee near the FOV boundary.
+    /// `Classical(goal_image, goal_jacobian, gain=1.0, jacobian="current",
+    /// speed_limit=None)`, or `Classical.for_point(rig, goal_image, ...)` (the
+    /// point moved directly, `J = Dc`, the goal Jacobian `Dc(c⁻¹(y*))`).
+    PyClassical = "Classical", Classical {
+        /// λ.
+        gain: f64,
+        /// The limit on ‖u‖ [m/s], or None.
+        speed_limit: Option<f64>,
+    }
+    /// 2 or 3.
+    dim
 }
 
 #[pymethods]
@@ -699,7 +749,7 @@ impl PyClassical {
             speed_limit,
         )
         .map_err(core_error)?);
-        Ok(Self { inner })
+        Ok(Self::from_law(inner))
     }
 
     /// The law for a point moved directly (`J = Dc`) by the rig `rig` (a
@@ -731,13 +781,7 @@ impl PyClassical {
         } else {
             return Err(PyValueError::new_err("rig must be a Rig or a StereoRig"));
         };
-        Ok(Self { inner })
-    }
-
-    /// λ.
-    #[getter]
-    fn gain(&self) -> f64 {
-        on_law!(&self.inner, l => l.gain())
+        Ok(Self::from_law(inner))
     }
 
     /// `"current"`, `"goal"`, `"mean"` or `"transpose"`.
@@ -750,18 +794,6 @@ impl PyClassical {
     #[getter]
     fn goal_image<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         on_law!(&self.inner, l => arr1(py, &l.goal_image()))
-    }
-
-    /// The limit on ‖u‖ [m/s], or None.
-    #[getter]
-    fn speed_limit(&self) -> Option<f64> {
-        on_law!(&self.inner, l => l.speed_limit())
-    }
-
-    /// 2 or 3.
-    #[getter]
-    fn dim(&self) -> Option<usize> {
-        self.inner.dim()
     }
 
     /// `u = −λ J⁺ (y − y*)` (eq. 1.1) from the measured image `y` and the
@@ -794,35 +826,23 @@ impl PyClassical {
         gravity: Option<&Bound<'py, PyAny>>,
         torque_limit: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        fn go<const N: usize>(
-            l: &Classical<N>,
-            y: &Bound<'_, PyAny>,
-            jacobian: &Bound<'_, PyAny>,
-            q_dot: &Bound<'_, PyAny>,
-            damping: &Bound<'_, PyAny>,
-            gravity: Option<&Bound<'_, PyAny>>,
-            torque_limit: Option<&Bound<'_, PyAny>>,
-        ) -> PyResult<VecN<N>> {
-            l.force(
+        on_law!(&self.inner, l => {
+            let tau = l.force(
                 vecn("y", y)?,
                 matn("jacobian", jacobian)?,
                 vecn("q_dot", q_dot)?,
                 damping_matrix(damping)?,
                 vec_or_zeros("gravity", gravity)?,
                 optional_vec("torque_limit", torque_limit)?,
-            )
-            .map_err(core_error)
-        }
-        on_law!(&self.inner, l => Ok(arr1(
-            py,
-            &go(l, y, jacobian, q_dot, damping, gravity, torque_limit)?,
-        )))
+            );
+            Ok(arr1(py, &tau.map_err(core_error)?))
+        })
     }
 
     fn __repr__(&self) -> String {
         format!(
             "Classical(gain={:?}, jacobian={:?}, goal_image={:?})",
-            self.gain(),
+            self.gain,
             self.jacobian(),
             on_law!(&self.inner, l => l.goal_image().as_slice().to_vec())
         )
@@ -889,43 +909,35 @@ where
     filtered(py, &law.velocity(y, dc, &p.image_facets()).map_err(core_error)?)
 }
 
-/// The first-order CBF-QP (the modern baseline; the core's `control::cbf`):
-/// the classical velocity law `u_nom = −λ J⁺ e` projected onto the commands
-/// that keep every facet `h_j(y) = w_jᵀ y + c_j ≥ 0` of the safe image set
-/// forward invariant,
-///
-/// ```text
-/// u = argmin ‖u − u_nom‖²  s.t.  (Dcᵀ w_j)ᵀ u ≥ −γ h_j   ∀j      (ḣ_j ≥ −γ h_j, Ames et al. 2017)
-/// ```
-///
-/// solved exactly by enumerating the active sets (no iterations), then
-/// scaled to the nominal law's speed limit (which keeps every constraint).
-/// Always feasible inside the safe set (proven); no convergence promise.
-/// `CbfVelocity(nominal, rate)`: `nominal` a `Classical`, γ > 0 [1/s].
-#[pyclass(module = "fovservo._fovservo", name = "CbfVelocity", frozen)]
-pub struct PyCbfVelocity {
-    pub(crate) inner: ByDim<CbfVelocity<2>, CbfVelocity<3>>,
+law_class! {
+    /// The first-order CBF-QP (the modern baseline; the core's `control::cbf`):
+    /// the classical velocity law `u_nom = −λ J⁺ e` projected onto the commands
+    /// that keep every facet `h_j(y) = w_jᵀ y + c_j ≥ 0` of the safe image set
+    /// forward invariant,
+    ///
+    /// ```text
+    /// u = argmin ‖u − u_nom‖²  s.t.  (Dcᵀ w_j)ᵀ u ≥ −γ h_j   ∀j      (ḣ_j ≥ −γ h_j, Ames et al. 2017)
+    /// ```
+    ///
+    /// solved exactly by enumerating the active sets (no iterations), then
+    /// scaled to the nominal law's speed limit (which keeps every constraint).
+    /// Always feasible inside the safe set (proven); no convergence promise.
+    /// `CbfVelocity(nominal, rate)`: `nominal` a `Classical`, γ > 0 [1/s].
+    PyCbfVelocity = "CbfVelocity", CbfVelocity {
+        /// γ [1/s].
+        rate: f64,
+    }
+    /// 2 or 3.
+    dim
 }
 
 #[pymethods]
 impl PyCbfVelocity {
     #[new]
     fn new(nominal: &PyClassical, rate: f64) -> PyResult<Self> {
-        Ok(Self {
-            inner: map_law!(nominal.inner, l => CbfVelocity::new(l, rate).map_err(core_error)?),
-        })
-    }
-
-    /// γ [1/s].
-    #[getter]
-    fn rate(&self) -> f64 {
-        on_law!(&self.inner, l => l.rate())
-    }
-
-    /// 2 or 3.
-    #[getter]
-    fn dim(&self) -> Option<usize> {
-        self.inner.dim()
+        Ok(Self::from_law(
+            map_law!(nominal.inner, l => CbfVelocity::new(l, rate).map_err(core_error)?),
+        ))
     }
 
     /// The filtered velocity at image `y` with image Jacobian `dc`, the
@@ -973,24 +985,18 @@ where
     Ok((y, dc, model))
 }
 
-#[allow(clippy::too_many_arguments)]
 fn cbf_force_at<'py, F, C, const N: usize>(
     py: Python<'py>,
     law: &CbfForce<N>,
     p: &Pullback<F, C, N>,
-    q: &Bound<'py, PyAny>,
-    q_dot: Option<&Bound<'py, PyAny>>,
-    mass: f64,
-    gravity: Option<&Bound<'py, PyAny>>,
+    state: &PointState<'_, 'py>,
 ) -> PyResult<Bound<'py, PyDict>>
 where
     F: NavigationFunction<N>,
     C: CameraMap<N>,
     Pullback<F, C, N>: SafeImage<N>,
 {
-    let m = point_mass::<N>(mass, gravity)?;
-    let q = vecn::<N>("q", q)?;
-    let qd = vec_or_zeros::<N>("q_dot", q_dot)?;
+    let (m, qd, q) = state.get::<N>()?;
     let (y, dc, model) = image_dynamics(p, q, qd, &m)?;
     let j = dc * m.feature_jacobian(q);
     let out = law
@@ -999,21 +1005,25 @@ where
     filtered(py, &out)
 }
 
-/// The second-order CBF-QP: the classical PD force `τ_nom = −λ (Dc J)⁺ e −
-/// B q̇ + g(q)` filtered by the exponential CBF with a double pole at −γ on
-/// every facet, and the torque bounds:
-///
-/// ```text
-/// ÿ = G τ + ÿ₀,  G = Dc J M⁻¹,  ÿ₀ = Dc J q̈(τ = 0) + κ,  κ_i = ẋᵀ ∇²c_i ẋ
-/// τ = argmin ‖τ − τ_nom‖²  s.t.  (Gᵀ w_j)ᵀ τ ≥ −w_jᵀ ÿ₀ − 2γ ḣ_j − γ² h_j  ∀j,   −τ_max ≤ τ ≤ τ_max
-/// ```
-///
-/// It can be infeasible inside the safe set (momentum the bounded torque
-/// cannot stop), then `ValueError`. `CbfForce(nominal, damping, rate,
-/// torque_limit=None)`: `damping` B a number or a matrix.
-#[pyclass(module = "fovservo._fovservo", name = "CbfForce", frozen)]
-pub struct PyCbfForce {
-    pub(crate) inner: ByDim<CbfForce<2>, CbfForce<3>>,
+law_class! {
+    /// The second-order CBF-QP: the classical PD force `τ_nom = −λ (Dc J)⁺ e −
+    /// B q̇ + g(q)` filtered by the exponential CBF with a double pole at −γ on
+    /// every facet, and the torque bounds:
+    ///
+    /// ```text
+    /// ÿ = G τ + ÿ₀,  G = Dc J M⁻¹,  ÿ₀ = Dc J q̈(τ = 0) + κ,  κ_i = ẋᵀ ∇²c_i ẋ
+    /// τ = argmin ‖τ − τ_nom‖²  s.t.  (Gᵀ w_j)ᵀ τ ≥ −w_jᵀ ÿ₀ − 2γ ḣ_j − γ² h_j  ∀j,   −τ_max ≤ τ ≤ τ_max
+    /// ```
+    ///
+    /// It can be infeasible inside the safe set (momentum the bounded torque
+    /// cannot stop), then `ValueError`. `CbfForce(nominal, damping, rate,
+    /// torque_limit=None)`: `damping` B a number or a matrix.
+    PyCbfForce = "CbfForce", CbfForce {
+        /// γ [1/s].
+        rate: f64,
+    }
+    /// 2 or 3.
+    dim
 }
 
 #[pymethods]
@@ -1026,30 +1036,10 @@ impl PyCbfForce {
         rate: f64,
         torque_limit: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        fn go<const N: usize>(
-            l: Classical<N>,
-            damping: &Bound<'_, PyAny>,
-            rate: f64,
-            torque_limit: Option<&Bound<'_, PyAny>>,
-        ) -> PyResult<CbfForce<N>> {
+        Ok(Self::from_law(map_law!(nominal.inner, l => {
             let b = damping_matrix(damping)?;
-            CbfForce::new(l, b, optional_vec("torque_limit", torque_limit)?, rate).map_err(core_error)
-        }
-        Ok(Self {
-            inner: map_law!(nominal.inner, l => go(l, damping, rate, torque_limit)?),
-        })
-    }
-
-    /// γ [1/s].
-    #[getter]
-    fn rate(&self) -> f64 {
-        on_law!(&self.inner, l => l.rate())
-    }
-
-    /// 2 or 3.
-    #[getter]
-    fn dim(&self) -> Option<usize> {
-        self.inner.dim()
+            CbfForce::new(l, b, optional_vec("torque_limit", torque_limit)?, rate).map_err(core_error)?
+        })))
     }
 
     /// The filtered torque for a point mass `mass` [kg] (gravity
@@ -1065,9 +1055,8 @@ impl PyCbfForce {
         mass: f64,
         gravity: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        on_pullback!(pullback, self.inner, |p, l| cbf_force_at(
-            py, l, p, q, q_dot, mass, gravity
-        ))
+        let state = PointState::new(("q", q), q_dot, mass, gravity);
+        on_pullback!(pullback, self.inner, |p, l| cbf_force_at(py, l, p, &state))
     }
 }
 
@@ -1089,15 +1078,11 @@ fn plan_dict<'py, const N: usize>(
     Ok(d)
 }
 
-#[allow(clippy::too_many_arguments)]
 fn mpc_plan<'py, F, C, const N: usize>(
     py: Python<'py>,
     law: &Mpc<N>,
     p: &Pullback<F, C, N>,
-    x: &Bound<'py, PyAny>,
-    q_dot: Option<&Bound<'py, PyAny>>,
-    mass: f64,
-    gravity: Option<&Bound<'py, PyAny>>,
+    state: &PointState<'_, 'py>,
 ) -> PyResult<Bound<'py, PyDict>>
 where
     F: NavigationFunction<N>,
@@ -1105,13 +1090,11 @@ where
     Pullback<F, C, N>: SafeImage<N>,
 {
     let facets = p.image_facets();
-    let x = vecn::<N>("x", x)?;
     let plan = if law.order() == 1 {
-        let (y, dc) = image_at(p, x)?;
+        let (y, dc) = image_at(p, state.position()?)?;
         law.plan_velocity(y, dc, &facets)
     } else {
-        let m = point_mass::<N>(mass, gravity)?;
-        let qd = vec_or_zeros::<N>("q_dot", q_dot)?;
+        let (m, qd, x) = state.get::<N>()?;
         let (y, _, model) = image_dynamics(p, x, qd, &m)?;
         law.plan_force(y, &model, m.gravity(x), &facets)
     }
@@ -1119,27 +1102,35 @@ where
     plan_dict(py, &plan)
 }
 
-/// The image-based MPC, the second modern baseline (the core's
-/// `control::mpc`, feature `mpc`, which this package enables: the simulator
-/// it is built with needs it): each frame a short-horizon convex QP over
-/// the commands, the image dynamics frozen at the current state, the FOV
-/// facets and the collar as linear constraints on the predicted images,
-/// solved by the clarabel interior-point solver:
-///
-/// ```text
-/// first order     y_{k+1} = y_k + Δ Dc u_k,                 r_k = y* + (1 − λΔ)^k (y₀ − y*)
-/// second order    y_{k+1} = y_k + Δ ẏ_k + ½Δ² (G τ_k + ÿ₀),  r_k critically damped at ω
-/// QP              min Σ ‖y_k − r_k‖² + ε Σ s² ‖v_k − v̄‖²  s.t.  w_jᵀ y_k + c_j ≥ 0,  ‖u_k‖ ≤ v_max or |τ_k,i| ≤ τ_max,i
-/// ```
-///
-/// It allocates and iterates (a baseline, not the real-time core); its
-/// guarantees are those of its frozen model over the horizon.
-/// `Mpc.velocity(goal_image, rate, horizon=10, step=1/30,
-/// speed_limit=None)`, `Mpc.force(goal_image, frequency, damping,
-/// horizon=10, step=1/30, torque_limit=None)`.
-#[pyclass(module = "fovservo._fovservo", name = "Mpc", frozen)]
-pub struct PyMpc {
-    pub(crate) inner: ByDim<Mpc<2>, Mpc<3>>,
+law_class! {
+    /// The image-based MPC, the second modern baseline (the core's
+    /// `control::mpc`, feature `mpc`, which this package enables: the simulator
+    /// it is built with needs it): each frame a short-horizon convex QP over
+    /// the commands, the image dynamics frozen at the current state, the FOV
+    /// facets and the collar as linear constraints on the predicted images,
+    /// solved by the clarabel interior-point solver:
+    ///
+    /// ```text
+    /// first order     y_{k+1} = y_k + Δ Dc u_k,                 r_k = y* + (1 − λΔ)^k (y₀ − y*)
+    /// second order    y_{k+1} = y_k + Δ ẏ_k + ½Δ² (G τ_k + ÿ₀),  r_k critically damped at ω
+    /// QP              min Σ ‖y_k − r_k‖² + ε Σ s² ‖v_k − v̄‖²  s.t.  w_jᵀ y_k + c_j ≥ 0,  ‖u_k‖ ≤ v_max or |τ_k,i| ≤ τ_max,i
+    /// ```
+    ///
+    /// It allocates and iterates (a baseline, not the real-time core); its
+    /// guarantees are those of its frozen model over the horizon.
+    /// `Mpc.velocity(goal_image, rate, horizon=10, step=1/30,
+    /// speed_limit=None)`, `Mpc.force(goal_image, frequency, damping,
+    /// horizon=10, step=1/30, torque_limit=None)`.
+    PyMpc = "Mpc", Mpc {
+        /// 1 (velocity) or 2 (torque).
+        order: u8,
+        /// The horizon H (steps).
+        horizon: usize,
+        /// The step Δ [s].
+        step: f64,
+    }
+    /// 2 or 3.
+    dim
 }
 
 #[pymethods]
@@ -1159,7 +1150,7 @@ impl PyMpc {
             Mpc::velocity(vecn("goal_image", goal_image)?, rate, horizon, step, speed_limit)
                 .map_err(core_error)?
         );
-        Ok(Self { inner })
+        Ok(Self::from_law(inner))
     }
 
     /// The second-order MPC: reference frequency ω [rad/s], the damping B
@@ -1175,53 +1166,19 @@ impl PyMpc {
         step: f64,
         torque_limit: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        fn go<const N: usize>(
-            goal: &Bound<'_, PyAny>,
-            frequency: f64,
-            damping: &Bound<'_, PyAny>,
-            horizon: usize,
-            step: f64,
-            torque_limit: Option<&Bound<'_, PyAny>>,
-        ) -> PyResult<Mpc<N>> {
+        let inner = by_length!("goal_image", length("goal_image", goal_image)? => {
             let b = damping_matrix(damping)?;
             Mpc::force(
-                vecn("goal_image", goal)?,
+                vecn("goal_image", goal_image)?,
                 frequency,
                 horizon,
                 step,
                 optional_vec("torque_limit", torque_limit)?,
                 b,
             )
-            .map_err(core_error)
-        }
-        let inner = by_length!("goal_image", length("goal_image", goal_image)? =>
-            go(goal_image, frequency, damping, horizon, step, torque_limit)?
-        );
-        Ok(Self { inner })
-    }
-
-    /// 1 (velocity) or 2 (torque).
-    #[getter]
-    fn order(&self) -> u8 {
-        on_law!(&self.inner, l => l.order())
-    }
-
-    /// The horizon H (steps).
-    #[getter]
-    fn horizon(&self) -> usize {
-        on_law!(&self.inner, l => l.horizon())
-    }
-
-    /// The step Δ [s].
-    #[getter]
-    fn step(&self) -> f64 {
-        on_law!(&self.inner, l => l.step())
-    }
-
-    /// 2 or 3.
-    #[getter]
-    fn dim(&self) -> Option<usize> {
-        self.inner.dim()
+            .map_err(core_error)?
+        });
+        Ok(Self::from_law(inner))
     }
 
     /// The plan at the world point `x` (first order) or the point mass's
@@ -1240,9 +1197,8 @@ impl PyMpc {
         mass: f64,
         gravity: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        on_pullback!(pullback, self.inner, |p, l| mpc_plan(
-            py, l, p, x, q_dot, mass, gravity
-        ))
+        let state = PointState::new(("x", x), q_dot, mass, gravity);
+        on_pullback!(pullback, self.inner, |p, l| mpc_plan(py, l, p, &state))
     }
 }
 

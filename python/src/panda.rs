@@ -73,6 +73,9 @@ fn arr<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v)
 }
 
+/// A joint state `(q, q_dot)` as two numpy arrays.
+type JointArrays<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 fn pixel_list(p: &StereoPixels) -> Vec<Vec<f64>> {
     vec![vec![p.left.u, p.left.v], vec![p.right.u, p.right.v]]
 }
@@ -298,7 +301,7 @@ impl PandaServo {
         q_dot: Vec<f64>,
         torque: Vec<f64>,
         h: f64,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    ) -> PyResult<JointArrays<'py>> {
         if !(h.is_finite() && h > 0.0) {
             return Err(PyValueError::new_err(format!(
                 "h = {h}: must be a positive number of seconds"
