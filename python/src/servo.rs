@@ -157,7 +157,8 @@ fn first_order<const N: usize>(
 /// How far apart, relative to `max(1, |y*_i|)` in each coordinate, a
 /// first-order law's `goal_image` and the pullback's goal image may lie for
 /// `Servo(pullback, law, …)` to take them as the same point: rounding
-/// only (normalised image coordinates; a pixel is `1/f`, about 2e-3).
+/// only (normalised image coordinates, where a pixel is `1/f`: 2e-3 at
+/// f = 500 px).
 const STRAIGHT_GOAL_TOLERANCE: f64 = 1e-12;
 
 /// Refuses a first-order law with `metric="straight"` whose `goal_image`
