@@ -489,14 +489,22 @@ law_class! {
     /// FOV boundary (proven). The methods taking a pullback model the robot as
     /// a point mass carrying the feature (`q = x`, `J_fk = I`, `M = m I`,
     /// `g(q) = −m a` for the gravity acceleration `a`).
-    /// `SecondOrder(alpha, damping, torque_limit=None, barrier=False)`:
+    /// `SecondOrder(alpha, damping, torque_limit=None, barrier=False, shaping=0.0, shaped_damping=False)`:
     /// `damping` B a number (B = b I) or a symmetric positive definite matrix;
-    /// `torque_limit` per axis (a number for all axes).
+    /// `torque_limit` per axis (a number for all axes); `shaping` c ≥ 0 the
+    /// potential P with `P' = (1 + c√φ) w(φ)` (w = 1, or the barrier's
+    /// `1/(1 + ε − φ)`): the same NF's set, the same local rate; with
+    /// `shaped_damping=True` (needs c > 0) the damping `B(φ) = √(1 + c√φ) B`.
+    /// Both keep `dE/dt ≤ 0` for `E = αP(φ) + ½q̇ᵀMq̇` (proven).
     PySecondOrder = "SecondOrder", SecondOrder {
         /// α.
         alpha: f64,
         /// Whether the barrier potential ψ is used.
         barrier: bool,
+        /// The potential's shaping c (0: none).
+        shaping: f64,
+        /// Whether the damping is shaped with the push, `B(φ) = √(1 + c√φ) B`.
+        shaped_damping: bool,
     }
     /// 2 or 3 when a matrix or the torque limits fix it, else None.
     dim
@@ -543,13 +551,22 @@ fn so_speed<F: NavigationFunction<N>, C: CameraMap<N>, const N: usize>(
 #[pymethods]
 impl PySecondOrder {
     #[new]
-    #[pyo3(signature = (alpha, damping, torque_limit=None, barrier=false))]
+    #[pyo3(signature = (alpha, damping, torque_limit=None, barrier=false, shaping=0.0, shaped_damping=false))]
     fn new(
         alpha: f64,
         damping: &Bound<'_, PyAny>,
         torque_limit: Option<&Bound<'_, PyAny>>,
         barrier: bool,
+        shaping: f64,
+        shaped_damping: bool,
     ) -> PyResult<Self> {
+        if shaped_damping && shaping == 0.0 {
+            return Err(PyValueError::new_err(
+                "shaped_damping=True needs shaping > 0 (the damping is scaled by √(1 + c√φ), 1 for c = 0): \
+                 give shaping or leave shaped_damping False",
+            ));
+        }
+
         let limit_dim = match torque_limit.filter(|t| !t.is_none()) {
             Some(t) if t.extract::<f64>().is_err() => Some(length("torque_limit", t)?),
             _ => None,
@@ -559,14 +576,19 @@ impl PySecondOrder {
             damping: &Bound<'_, PyAny>,
             torque_limit: Option<&Bound<'_, PyAny>>,
             barrier: bool,
+            (shaping, shaped_damping): (f64, bool),
         ) -> PyResult<SecondOrder<N>> {
             let b = damping_matrix(damping)?;
             Ok(
                 SecondOrder::new(alpha, b, optional_vec("torque_limit", torque_limit)?)
                     .map_err(core_error)?
-                    .with_barrier(barrier),
+                    .with_barrier(barrier)
+                    .with_shaping(shaping)
+                    .map_err(core_error)?
+                    .with_shaped_damping(shaped_damping),
             )
         }
+        let shape = (shaping, shaped_damping);
         let n = if damping.extract::<f64>().is_ok() {
             limit_dim
         } else {
@@ -574,10 +596,10 @@ impl PySecondOrder {
         };
         let inner = match n {
             None => ByDim::Both(
-                law(alpha, damping, torque_limit, barrier)?,
-                law(alpha, damping, torque_limit, barrier)?,
+                law(alpha, damping, torque_limit, barrier, shape)?,
+                law(alpha, damping, torque_limit, barrier, shape)?,
             ),
-            Some(n) => by_length!("torque_limit", n => law(alpha, damping, torque_limit, barrier)?),
+            Some(n) => by_length!("torque_limit", n => law(alpha, damping, torque_limit, barrier, shape)?),
         };
         Ok(Self::from_law(inner))
     }
@@ -657,9 +679,14 @@ impl PySecondOrder {
         on_law!(&self.inner, l => l.potential(phi))
     }
 
-    /// `dψ/dφ`: 1, or `1/(1 + ε − φ)` with the barrier.
+    /// `dP/dφ = (1 + c√φ) w(φ)`: w = 1, or `1/(1 + ε − φ)` with the barrier.
     fn gradient_scale(&self, phi: f64) -> f64 {
         on_law!(&self.inner, l => l.gradient_scale(phi))
+    }
+
+    /// The damping's factor at φ: `√(1 + c√φ)` with the shaped damping, else 1.
+    fn damping_scale(&self, phi: f64) -> f64 {
+        on_law!(&self.inner, l => l.damping_scale(phi))
     }
 
     /// The least gain that certifies a start with `phi` and kinetic energy
@@ -672,9 +699,11 @@ impl PySecondOrder {
 
     fn __repr__(&self) -> String {
         format!(
-            "SecondOrder(alpha={:?}, barrier={})",
+            "SecondOrder(alpha={:?}, barrier={}, shaping={:?}, shaped_damping={})",
             self.alpha,
-            py_bool(self.barrier)
+            py_bool(self.barrier),
+            self.shaping,
+            py_bool(self.shaped_damping)
         )
     }
 }

@@ -336,6 +336,34 @@ def test_second_order_equals_the_simulators_servo():
     assert law.certifying_alpha(1.0, 1.0) is None and law.certifying_alpha(0.5, 1.0) == 100.0
 
 
+def test_shaped_second_order_equals_the_simulators_servo():
+    """The shaping and the shaped damping, as the class builds them and as a
+    scenario does: the same torque; the damping's factor √(1 + c√φ)."""
+    sc = fovservo.Scenario.preset("case1-paper").with_set(
+        {"controller.damping": 15.0, "controller.shaping": 8.0, "controller.shaped_damping": True}
+    )
+    servo = fovservo.Servo.from_scenario(sc)
+    rig = fovservo.Rig.parallel(1.0, (-0.5, 0.5))
+    phi = fovservo.Pullback(rig, fovservo.ChainNf(-0.5, 0.5, [0.0, 0.1, 0.0], 4.0, rig.image([0.1, 4.0])))
+    law = fovservo.SecondOrder(alpha=100.0, damping=15.0, shaping=8.0, shaped_damping=True)
+    plain = fovservo.SecondOrder(alpha=100.0, damping=15.0, shaping=8.0)
+    assert law.shaping == 8.0 and law.shaped_damping and not plain.shaped_damping
+    assert "shaped_damping=True" in repr(law)
+    for x, v in [([0.9, 3.0], [0.0, 0.0]), ([0.3, 1.8], [0.2, -0.1])]:
+        tau = law.torque(phi, x, v)
+        close(tau, servo.command_at_image(sc.eval(x=x)["y"], q=x, q_dot=v), f"τ at {x}", 1e-12, 1e-15)
+        p = phi.value(x)
+        d = np.sqrt(1.0 + 8.0 * np.sqrt(p))
+        close(law.damping_scale(p), d, "factor", 1e-15, 0.0)
+        assert plain.damping_scale(p) == 1.0
+        # Only the damping term differs: −(d − 1) B v.
+        close(tau - plain.torque(phi, x, v), -(d - 1.0) * 15.0 * np.asarray(v), "B(φ) − B", 1e-12, 1e-14)
+    with pytest.raises(ValueError, match="shaped_damping=True needs shaping > 0"):
+        fovservo.SecondOrder(alpha=100.0, damping=15.0, shaped_damping=True)
+    with pytest.raises(ValueError, match="shaping"):
+        fovservo.SecondOrder(alpha=100.0, damping=15.0, shaping=-1.0)
+
+
 def test_laws_in_a_servo_built_from_the_classes():
     """Each law class, given to `Servo(...)`, gives what the class gives at
     the same exact image (the servo triangulates, then calls the core law)."""
