@@ -541,9 +541,7 @@ impl<const N: usize> CbfForce<N> {
         torque_limit: Option<VecN<N>>,
         rate: Real,
     ) -> Result<Self, Error> {
-        for &v in damping.iter() {
-            error::finite("damping", v)?;
-        }
+        error::each_finite("damping", damping.iter())?;
         error::each_positive_if_given("torque limit", torque_limit)?;
         Ok(Self {
             nominal,

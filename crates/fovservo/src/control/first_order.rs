@@ -267,58 +267,48 @@ impl<const N: usize> FirstOrder<N> {
         }
     }
 
-    /// The same law with the time scaling `s(φ) = 1 + c√φ`, `c ≥ 0` (0,
-    /// the default, is the unscaled law):
-    ///
-    /// ```text
-    /// u = −s(φ) g M ∇φ            (× 1/(1 − φ) with the barrier; the rate floor after)
-    /// ```
-    ///
-    /// the first-order analogue of [`crate::SecondOrder::with_shaping`]: near
-    /// the goal φ ≈ ½δxᵀ∇²φ δx, so √φ grows like the distance to the goal
-    /// and the command like its square, while the factor is 1 at the goal.
-    /// Measured on `sampled-case1` (docs/compare.md): the sampled loop
-    /// spends most of a run in the last factor of 30 of the image error,
-    /// at the local rate; the scaling shortens exactly that part.
-    ///
-    /// # What is proven
-    /// - *The paths are the unscaled law's*: `s ≥ 1 > 0`, so the field is a
-    ///   positive multiple of the unscaled one at every point; an orbit of
-    ///   `ẋ = s(x) f(x)` is an orbit of `ẋ = f(x)` run with the clock
-    ///   `dτ = s dt`, the same curve, traversed faster (s ≥ 1: no later at
-    ///   any point of it).
-    /// - *Invariance is kept*: `dφ/dt = −s g ∇φᵀM∇φ ≤ 0` (times the
-    ///   barrier's positive factor), so every sublevel set of φ, the safe
-    ///   set among them, stays invariant, and φ never reaches 1.
-    /// - *The local rate at the goal is unchanged*: `s − 1 = c√φ = O(‖δx‖)`
-    ///   (φ is C² with a minimum 0 at the goal) and `∇φ = O(‖δx‖)`, so
-    ///   `u = −g M∇φ + O(‖δx‖²)`: the same linearisation, the same slowest
-    ///   local rate, so every law `compare` tunes to it is unchanged; the
-    ///   rate floor's argument (module docs) holds as before, with the
-    ///   larger scale `s₀ s(φ)`.
-    /// - *Solutions exist and are unique*: where φ > 0, √φ is as smooth as
-    ///   φ; φ = 0 only at the goal, where on a ball B inside the domain
-    ///   `‖∇φ‖² ≤ 2φ L` (L = sup over B of ‖∇²φ‖, φ ≥ 0 and C²) gives
-    ///   `‖∇√φ‖ = ‖∇φ‖/(2√φ) ≤ (L/2)^{1/2}`: √φ is Lipschitz there, so
-    ///   the field stays locally Lipschitz.
-    ///
-    /// A speed limit or the sampled-data shield scale the command down
-    /// afterwards, as for the unscaled law: invariance still holds (the
-    /// shield checks every held command exactly), the time gain is then
-    /// evidence only.
-    ///
-    /// # Errors
-    /// [`Error::NotPositive`] for a negative or non-finite `c`.
-    pub fn with_shaping(self, c: Real) -> Result<Self, Error> {
-        Ok(Self {
-            shaping: super::shaping_constant(c)?,
-            ..self
-        })
-    }
-
-    /// The time scaling's c (0: none).
-    pub fn shaping(&self) -> Real {
-        self.shaping
+    shaping_methods! {
+        /// The same law with the time scaling `s(φ) = 1 + c√φ`, `c ≥ 0` (0,
+        /// the default, is the unscaled law):
+        ///
+        /// ```text
+        /// u = −s(φ) g M ∇φ            (× 1/(1 − φ) with the barrier; the rate floor after)
+        /// ```
+        ///
+        /// the first-order analogue of [`crate::SecondOrder::with_shaping`]: near
+        /// the goal φ ≈ ½δxᵀ∇²φ δx, so √φ grows like the distance to the goal
+        /// and the command like its square, while the factor is 1 at the goal.
+        /// Measured on `sampled-case1` (docs/compare.md): the sampled loop
+        /// spends most of a run in the last factor of 30 of the image error,
+        /// at the local rate; the scaling shortens exactly that part.
+        ///
+        /// # What is proven
+        /// - *The paths are the unscaled law's*: `s ≥ 1 > 0`, so the field is a
+        ///   positive multiple of the unscaled one at every point; an orbit of
+        ///   `ẋ = s(x) f(x)` is an orbit of `ẋ = f(x)` run with the clock
+        ///   `dτ = s dt`, the same curve, traversed faster (s ≥ 1: no later at
+        ///   any point of it).
+        /// - *Invariance is kept*: `dφ/dt = −s g ∇φᵀM∇φ ≤ 0` (times the
+        ///   barrier's positive factor), so every sublevel set of φ, the safe
+        ///   set among them, stays invariant, and φ never reaches 1.
+        /// - *The local rate at the goal is unchanged*: `s − 1 = c√φ = O(‖δx‖)`
+        ///   (φ is C² with a minimum 0 at the goal) and `∇φ = O(‖δx‖)`, so
+        ///   `u = −g M∇φ + O(‖δx‖²)`: the same linearisation, the same slowest
+        ///   local rate, so every law `compare` tunes to it is unchanged; the
+        ///   rate floor's argument (module docs) holds as before, with the
+        ///   larger scale `s₀ s(φ)`.
+        /// - *Solutions exist and are unique*: where φ > 0, √φ is as smooth as
+        ///   φ; φ = 0 only at the goal, where on a ball B inside the domain
+        ///   `‖∇φ‖² ≤ 2φ L` (L = sup over B of ‖∇²φ‖, φ ≥ 0 and C²) gives
+        ///   `‖∇√φ‖ = ‖∇φ‖/(2√φ) ≤ (L/2)^{1/2}`: √φ is Lipschitz there, so
+        ///   the field stays locally Lipschitz.
+        ///
+        /// A speed limit or the sampled-data shield scale the command down
+        /// afterwards, as for the unscaled law: invariance still holds (the
+        /// shield checks every held command exactly), the time gain is then
+        /// evidence only.
+        ;
+        /// The time scaling's c (0: none).
     }
 
     /// The time scaling `s(φ) = 1 + c√φ` of [`FirstOrder::with_shaping`]

@@ -72,9 +72,7 @@ impl<const N: usize> Classical<N> {
         speed_limit: Option<Real>,
     ) -> Result<Self, Error> {
         error::positive("gain", gain)?;
-        for &v in goal_image.iter().chain(goal_jacobian.iter()) {
-            error::finite("goal", v)?;
-        }
+        error::each_finite("goal", goal_image.iter().chain(goal_jacobian.iter()))?;
         error::positive_if_given("speed limit", speed_limit)?;
         Ok(Self {
             gain,

@@ -64,9 +64,7 @@ impl<const N: usize> PointMass<N> {
     /// [`Error::NotPositive`], [`Error::NonFinite`].
     pub fn new(mass: Real, gravity: VecN<N>) -> Result<Self, Error> {
         error::positive("mass", mass)?;
-        for &g in gravity.iter() {
-            error::finite("gravity", g)?;
-        }
+        error::each_finite("gravity", gravity.iter())?;
         Ok(Self { mass, gravity })
     }
 

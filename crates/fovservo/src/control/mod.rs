@@ -17,6 +17,30 @@
 //! memory (latency buffers, filters) lives with the caller. Command limits
 //! scale the vector and never turn it ([`saturate`]).
 
+/// `with_shaping` and `shaping` of a law with a `shaping: Real` field (the
+/// first-order time scaling, the second-order potential shaping): one body
+/// for both laws, each with its own documentation (the builder's, then,
+/// after `;`, the getter's).
+macro_rules! shaping_methods {
+    ($(#[$builder:meta])* ; $(#[$getter:meta])*) => {
+        $(#[$builder])*
+        ///
+        /// # Errors
+        /// [`Error::NotPositive`] for a negative or non-finite `c`.
+        pub fn with_shaping(self, c: Real) -> Result<Self, Error> {
+            Ok(Self {
+                shaping: super::shaping_constant(c)?,
+                ..self
+            })
+        }
+
+        $(#[$getter])*
+        pub fn shaping(&self) -> Real {
+            self.shaping
+        }
+    };
+}
+
 pub mod cbf;
 mod first_order;
 mod ibvs;
@@ -58,9 +82,7 @@ fn symmetric_positive_definite<const N: usize>(
     m: &crate::math::MatN<N>,
 ) -> Result<(), crate::error::Error> {
     use crate::error::{self, Error};
-    for &v in m.iter() {
-        error::finite(name, v)?;
-    }
+    error::each_finite(name, m.iter())?;
     let asymmetry = (m - m.transpose()).amax();
     if asymmetry > 1e-12 * m.norm() {
         return Err(Error::NotSymmetric { name, asymmetry });

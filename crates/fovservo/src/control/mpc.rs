@@ -193,9 +193,7 @@ impl<const N: usize> Mpc<N> {
         error::positive("MPC frequency ω [rad/s]", frequency)?;
         check_horizon(horizon, step)?;
         error::each_positive_if_given("torque limit", torque_limit)?;
-        for &v in goal_image.iter().chain(damping.iter()) {
-            error::finite("goal or damping", v)?;
-        }
+        error::each_finite("goal or damping", goal_image.iter().chain(damping.iter()))?;
         Ok(Self {
             kind: Kind::Force {
                 frequency,

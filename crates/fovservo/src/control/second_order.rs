@@ -196,63 +196,53 @@ impl<const N: usize> SecondOrder<N> {
         }
     }
 
-    /// The law with the potential shaped by `c ≥ 0` (0, the default, is the
-    /// unshaped law):
-    ///
-    /// ```text
-    /// P'(φ) = (1 + c√φ) w(φ),   w = 1, or 1/(1 + ε − φ) with the barrier
-    /// τ = −α P'(φ) ∇_q φ − B q̇ + g,      E = α P(φ) + ½ q̇ᵀ M q̇
-    /// ```
-    ///
-    /// (P in closed form: [`SecondOrder::potential`].) Near the goal
-    /// `φ ≈ ½ δxᵀHδx`, so √φ grows like the distance to the goal and the
-    /// force like its square away from it — the hardening of the classical
-    /// force `−λ J⁺e`, whose `J⁺` grows with depth — while the NF force
-    /// `−α Dcᵀ∇φ̃` alone softens with depth. Measured on `paper-case1`
-    /// (docs/compare.md): c = 8 brings the median time to converge from
-    /// 7.42 s to below the classical PD law's at the same local rate.
-    ///
-    /// # What is proven
-    /// - *P∘φ is a navigation function of the same safe set, with the same
-    ///   critical points and the same Hessian at the goal.* P is continuous
-    ///   and strictly increasing on \[0, 1\] (`P' ≥ w > 0`), `P(0) = 0`, so
-    ///   `{P∘φ < P(1)} = {φ < 1}` and every sublevel set of P∘φ is one of φ.
-    ///   `∇(P∘φ) = P'(φ)∇φ` with `P' > 0`: the critical points are φ's;
-    ///   at one with φ > 0, `∇²(P∘φ) = P'(φ)∇²φ` (∇φ = 0), the same
-    ///   non-degeneracy and index. At the goal,
-    ///   `P(φ) = w(0)(φ + (2c/3)φ^{3/2}) + O(φ²)` and `φ^{3/2} = O(‖δx‖³)`;
-    ///   its second derivative `(3/2)√φ ∇²φ + (3/4)∇φ∇φᵀ/√φ` is `O(‖δx‖)`
-    ///   (‖∇φ‖² = O(φ)), so P∘φ is C² with `∇²(P∘φ)(x*) = w(0)∇²φ(x*)`, the
-    ///   unshaped law's (`w(0) = 1`, or `1/(1 + ε)` with the barrier).
-    /// - *The linearisation at the goal is the unshaped law's*: the stiffness
-    ///   is `α w(0) H`, as without shaping, the damping B is unchanged, so the local
-    ///   frequencies, the critical damping and every law `compare` tunes to
-    ///   them are unchanged.
-    /// - *The energy argument holds as for φ*: `dE/dt = α P'(φ)∇φᵀq̇ +
-    ///   q̇ᵀ(τ − Cq̇ − g) = −q̇ᵀBq̇ ≤ 0` (Ṁ − 2C skew), so `P(φ(t)) ≤ E(0)/α`
-    ///   and a start with `E(0) < α P(1)` never reaches φ = 1; every start at
-    ///   rest inside is certified (`P(φ₀) < P(1)`), and
-    ///   [`SecondOrder::certifying_alpha`] certifies every start with finite
-    ///   speed, with this P.
-    /// - *Solutions exist and are unique*: √φ is Lipschitz on the safe set
-    ///   (`‖∇√φ‖ = ‖∇φ‖/(2√φ) ≤ (sup ‖∇²φ‖/2)^{1/2}` for φ ≥ 0, C²), so the
-    ///   torque is locally Lipschitz in (q, q̇).
-    ///
-    /// A torque limit breaks the energy argument as for the unshaped law;
-    /// a larger c makes saturation likelier.
-    ///
-    /// # Errors
-    /// [`Error::NotPositive`] for a negative or non-finite `c`.
-    pub fn with_shaping(self, c: Real) -> Result<Self, Error> {
-        Ok(Self {
-            shaping: super::shaping_constant(c)?,
-            ..self
-        })
-    }
-
-    /// The shaping c (0: none).
-    pub fn shaping(&self) -> Real {
-        self.shaping
+    shaping_methods! {
+        /// The law with the potential shaped by `c ≥ 0` (0, the default, is the
+        /// unshaped law):
+        ///
+        /// ```text
+        /// P'(φ) = (1 + c√φ) w(φ),   w = 1, or 1/(1 + ε − φ) with the barrier
+        /// τ = −α P'(φ) ∇_q φ − B q̇ + g,      E = α P(φ) + ½ q̇ᵀ M q̇
+        /// ```
+        ///
+        /// (P in closed form: [`SecondOrder::potential`].) Near the goal
+        /// `φ ≈ ½ δxᵀHδx`, so √φ grows like the distance to the goal and the
+        /// force like its square away from it — the hardening of the classical
+        /// force `−λ J⁺e`, whose `J⁺` grows with depth — while the NF force
+        /// `−α Dcᵀ∇φ̃` alone softens with depth. Measured on `paper-case1`
+        /// (docs/compare.md): c = 8 brings the median time to converge from
+        /// 7.42 s to below the classical PD law's at the same local rate.
+        ///
+        /// # What is proven
+        /// - *P∘φ is a navigation function of the same safe set, with the same
+        ///   critical points and the same Hessian at the goal.* P is continuous
+        ///   and strictly increasing on \[0, 1\] (`P' ≥ w > 0`), `P(0) = 0`, so
+        ///   `{P∘φ < P(1)} = {φ < 1}` and every sublevel set of P∘φ is one of φ.
+        ///   `∇(P∘φ) = P'(φ)∇φ` with `P' > 0`: the critical points are φ's;
+        ///   at one with φ > 0, `∇²(P∘φ) = P'(φ)∇²φ` (∇φ = 0), the same
+        ///   non-degeneracy and index. At the goal,
+        ///   `P(φ) = w(0)(φ + (2c/3)φ^{3/2}) + O(φ²)` and `φ^{3/2} = O(‖δx‖³)`;
+        ///   its second derivative `(3/2)√φ ∇²φ + (3/4)∇φ∇φᵀ/√φ` is `O(‖δx‖)`
+        ///   (‖∇φ‖² = O(φ)), so P∘φ is C² with `∇²(P∘φ)(x*) = w(0)∇²φ(x*)`, the
+        ///   unshaped law's (`w(0) = 1`, or `1/(1 + ε)` with the barrier).
+        /// - *The linearisation at the goal is the unshaped law's*: the stiffness
+        ///   is `α w(0) H`, as without shaping, the damping B is unchanged, so the local
+        ///   frequencies, the critical damping and every law `compare` tunes to
+        ///   them are unchanged.
+        /// - *The energy argument holds as for φ*: `dE/dt = α P'(φ)∇φᵀq̇ +
+        ///   q̇ᵀ(τ − Cq̇ − g) = −q̇ᵀBq̇ ≤ 0` (Ṁ − 2C skew), so `P(φ(t)) ≤ E(0)/α`
+        ///   and a start with `E(0) < α P(1)` never reaches φ = 1; every start at
+        ///   rest inside is certified (`P(φ₀) < P(1)`), and
+        ///   [`SecondOrder::certifying_alpha`] certifies every start with finite
+        ///   speed, with this P.
+        /// - *Solutions exist and are unique*: √φ is Lipschitz on the safe set
+        ///   (`‖∇√φ‖ = ‖∇φ‖/(2√φ) ≤ (sup ‖∇²φ‖/2)^{1/2}` for φ ≥ 0, C²), so the
+        ///   torque is locally Lipschitz in (q, q̇).
+        ///
+        /// A torque limit breaks the energy argument as for the unshaped law;
+        /// a larger c makes saturation likelier.
+        ;
+        /// The shaping c (0: none).
     }
 
     /// The least gain that certifies a start, `α' = max(α, (1 + margin) K / (P(1) − P(φ₀)))`

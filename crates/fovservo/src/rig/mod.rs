@@ -146,14 +146,18 @@ impl Rig {
     /// # Errors
     /// [`Unseen::BehindCamera`] when either depth is ≤ 0.
     pub fn image(&self, point_in_world: Vec2) -> Result<Vec2, Unseen> {
-        Ok(Vec2::new(
-            self.cameras[0]
-                .image(point_in_world)
-                .map_err(|u| renumber(u, 1))?,
-            self.cameras[1]
-                .image(point_in_world)
-                .map_err(|u| renumber(u, 2))?,
-        ))
+        let [y1, y2] = self.per_camera(|cam| cam.image(point_in_world))?;
+        Ok(Vec2::new(y1, y2))
+    }
+
+    /// `f` of camera 1, then camera 2; the first [`Unseen`] reason, with
+    /// the rig's camera number.
+    #[inline]
+    fn per_camera<T>(&self, f: impl Fn(&PlanarCamera) -> Result<T, Unseen>) -> Result<[T; 2], Unseen> {
+        Ok([
+            f(&self.cameras[0]).map_err(|u| renumber(u, 1))?,
+            f(&self.cameras[1]).map_err(|u| renumber(u, 2))?,
+        ])
     }
 
     /// The depths `(b₁, b₂)` of the point in both cameras.
@@ -169,12 +173,7 @@ impl Rig {
     /// # Errors
     /// [`Unseen::BehindCamera`] when either depth is ≤ 0.
     pub fn jacobian(&self, point_in_world: Vec2) -> Result<Mat2, Unseen> {
-        let r1 = self.cameras[0]
-            .jacobian(point_in_world)
-            .map_err(|u| renumber(u, 1))?;
-        let r2 = self.cameras[1]
-            .jacobian(point_in_world)
-            .map_err(|u| renumber(u, 2))?;
+        let [r1, r2] = self.per_camera(|cam| cam.jacobian(point_in_world))?;
         Ok(Mat2::new(r1[0], r1[1], r2[0], r2[1]))
     }
 
@@ -213,14 +212,7 @@ impl Rig {
     /// # Errors
     /// [`Unseen::BehindCamera`] when either depth is ≤ 0.
     pub fn image_hessians(&self, point_in_world: Vec2) -> Result<[Mat2; 2], Unseen> {
-        Ok([
-            self.cameras[0]
-                .hessian(point_in_world)
-                .map_err(|u| renumber(u, 1))?,
-            self.cameras[1]
-                .hessian(point_in_world)
-                .map_err(|u| renumber(u, 2))?,
-        ])
+        self.per_camera(|cam| cam.hessian(point_in_world))
     }
 
     /// `det Dc(x)`, signed (eq. 2.13, 2.20).

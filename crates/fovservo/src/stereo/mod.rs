@@ -139,9 +139,7 @@ impl StereoRig {
     /// # Ok::<(), fovservo::Error>(())
     /// ```
     pub fn with_pose(self, orientation: Mat3, position: Vec3) -> Result<Self, Error> {
-        for &v in orientation.iter().chain(position.iter()) {
-            error::finite("rig pose", v)?;
-        }
+        error::each_finite("rig pose", orientation.iter().chain(position.iter()))?;
         let off = (orientation.transpose() * orientation - Mat3::identity()).amax();
         let det = orientation.determinant();
         let error = off.max(1.0 - det);
