@@ -49,6 +49,16 @@ pub trait System<const N: usize, const C: usize = 1> {
     fn rhs(&self, t: f64, y: &OdeState<N, C>) -> Option<OdeState<N, C>>;
 }
 
+/// A closure `|t, y| f(t, y)` is a right-hand side.
+impl<const N: usize, const C: usize, T> System<N, C> for T
+where
+    T: Fn(f64, &OdeState<N, C>) -> Option<OdeState<N, C>>,
+{
+    fn rhs(&self, t: f64, y: &OdeState<N, C>) -> Option<OdeState<N, C>> {
+        self(t, y)
+    }
+}
+
 /// Why integration stopped early.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum OdeError {

@@ -19,7 +19,7 @@ use fovservo::{Certificate, FovLimit, Joints, NavigationFunction, Pullback, VecN
 use super::frames::{FrameOf, Frames, Shot};
 use super::metrics::Recorder;
 use super::{
-    split, step_budget, ClosedLoop, Exit, Failure, LoopServo, Metrics, Observer, Outcome, Rhs, RunError,
+    split, step_budget, ClosedLoop, Exit, Failure, LoopServo, Metrics, Observer, Outcome, RunError,
     RunResult, Sample, SimulatedPair, Start, State, DENSE_PER_STEP,
 };
 use crate::events;
@@ -166,10 +166,20 @@ where
     fn advance(&mut self) -> Result<bool, RunError> {
         let settings = self.lp.settings;
         let stop = self.next_frame.min(settings.t_end);
-        let rhs = Rhs {
-            lp: self.lp,
-            servo: &self.servo,
-            held: self.held,
+        let (lp, servo, held) = (self.lp, &self.servo, self.held);
+        // Outside the NF's domain (or behind a camera) the law has nothing to
+        // say; the loop applies the same fallback as for an unusable frame.
+        // The right-hand side is then defined everywhere, so a start whose
+        // energy certificate fails integrates through its FOV exit, where
+        // the event is located. A held command (sampled camera) is not
+        // recomputed from the state.
+        let rhs = |_t: f64, s: &State<N>| {
+            let (q, qd) = split(s);
+            let command = match held {
+                Some(c) => c,
+                None => lp.continuous_command(servo, q, qd),
+            };
+            Some(lp.derivative(q, qd, command))
         };
         let step: Step<N, 2> = match self.ode.step(&rhs, stop) {
             Ok(step) => step,

@@ -48,7 +48,7 @@ use fovservo::control::SafeImage;
 use fovservo::{Joints, NavigationFunction, Pullback, Rig, Servo, ServoLaw, VecN};
 use nalgebra::SMatrix;
 
-use crate::ode::{System, Tolerances};
+use crate::ode::Tolerances;
 use crate::plant::{Plant, PlantModel};
 use frames::FrameOf;
 
@@ -155,38 +155,8 @@ pub struct ClosedLoop<F, C = Rig, P = Plant, const N: usize = 2> {
     pub shield: Option<fovservo::control::Shield>,
 }
 
-struct Rhs<'a, F, C: SimulatedPair<N>, P, const N: usize> {
-    lp: &'a ClosedLoop<F, C, P, N>,
-    servo: &'a LoopServo<F, C, P, N>,
-    /// `Some(command)`: held (sampled camera); `None`: computed from the state.
-    held: Option<VecN<N>>,
-}
-
 fn split<const N: usize>(s: &State<N>) -> (VecN<N>, VecN<N>) {
     (s.column(0).into_owned(), s.column(1).into_owned())
-}
-
-impl<F, C, P, const N: usize> System<N, 2> for Rhs<'_, F, C, P, N>
-where
-    F: NavigationFunction<N> + Copy,
-    C: SimulatedPair<N>,
-    P: PlantModel<N>,
-    Pullback<F, C, N>: SafeImage<N>,
-    FrameOf<N, C>: Copy,
-{
-    fn rhs(&self, _t: f64, s: &State<N>) -> Option<State<N>> {
-        let (q, qd) = split(s);
-        // Outside the NF's domain (or behind a camera) the law has nothing to
-        // say; the loop applies the same fallback as for an unusable frame.
-        // The right-hand side is then defined everywhere, so a start whose
-        // energy certificate fails integrates through its FOV exit, where
-        // the event is located.
-        let command = match self.held {
-            Some(c) => c,
-            None => self.lp.continuous_command(self.servo, q, qd),
-        };
-        Some(self.lp.derivative(q, qd, command))
-    }
 }
 
 impl<F, C, P, const N: usize> ClosedLoop<F, C, P, N>
