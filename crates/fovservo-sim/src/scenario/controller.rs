@@ -8,7 +8,7 @@ use fovservo::{
 };
 
 use super::file::{ControllerSection, ScalarOrMatrix, ScalarOrPair};
-use super::values::{err, matrix_text, positive, range_of, short};
+use super::values::{err, first_unused, matrix_text, positive, range_of, short, unused_rows};
 use super::ScenarioError;
 use crate::closed_loop::Law;
 use crate::plant::{Plant, StereoPlant};
@@ -19,139 +19,44 @@ use crate::tuning;
 pub(crate) fn reject_unused(c: &ControllerSection) -> Result<(), ScenarioError> {
     const FIRST: &str = "by a first-order law";
     let baseline = matches!(c.kind.as_str(), "cbf-qp" | "mpc");
-    let general: &[(&str, bool, &str)] = &[
-        (
-            "controller.cbf_rate",
-            c.cbf_rate.is_some() && c.kind != "cbf-qp",
-            "but by a cbf-qp controller",
-        ),
-        (
-            "controller.horizon",
-            c.horizon.is_some() && c.kind != "mpc",
-            "but by an mpc controller",
-        ),
-        (
-            "controller.metric",
-            c.metric.is_some() && baseline,
-            "by a baseline law",
-        ),
-        (
-            "controller.barrier",
-            c.barrier.is_some() && baseline,
-            "by a baseline law",
-        ),
-        (
-            "controller.rate_floor",
-            c.rate_floor.is_some() && baseline,
-            "by a baseline law",
-        ),
-        (
-            "controller.shaping",
-            c.shaping.is_some() && baseline,
-            "by a baseline law",
-        ),
-        (
-            "controller.alpha",
-            c.alpha.is_some() && baseline,
-            "by a baseline law (use gain, the rate of its nominal law)",
-        ),
-        (
-            "controller.jacobian",
-            c.jacobian.is_some() && c.kind == "mpc",
-            "by the MPC (it linearises the image at the current state)",
-        ),
-        (
-            "controller.speed_limit",
-            c.speed_limit.is_some() && baseline && c.order == 2,
-            "by a second-order law (use torque_limit)",
-        ),
-        (
-            "controller.damping",
-            c.damping.is_some() && baseline && c.order == 1,
-            FIRST,
-        ),
-        (
-            "controller.torque_limit",
-            c.torque_limit.is_some() && baseline && c.order == 1,
-            "by a first-order law (use speed_limit)",
-        ),
-    ];
-    if let Some((key, _, why)) = general.iter().find(|(_, present, _)| *present) {
-        return Err(err(key, format!("is not used {why}; remove it")));
-    }
-    let keys: &[(&str, bool, &str)] = match (c.kind.as_str(), c.order) {
-        ("nf", 1) => &[
-            (
-                "controller.jacobian",
-                c.jacobian.is_some(),
-                "by the NF controller",
-            ),
-            (
-                "controller.alpha",
-                c.alpha.is_some(),
-                "by a first-order law (use gain)",
-            ),
-            ("controller.damping", c.damping.is_some(), FIRST),
-            (
-                "controller.torque_limit",
-                c.torque_limit.is_some(),
-                "by a first-order law (use speed_limit)",
-            ),
-        ],
-        ("nf", 2) => &[
-            (
-                "controller.rate_floor",
-                c.rate_floor.is_some(),
-                "by a second-order law",
-            ),
-            (
-                "controller.jacobian",
-                c.jacobian.is_some(),
-                "by the NF controller",
-            ),
-            ("controller.metric", c.metric.is_some(), "by a second-order law"),
-            (
-                "controller.gain",
-                c.gain.is_some(),
-                "by the second-order NF law (use alpha)",
-            ),
-            (
-                "controller.speed_limit",
-                c.speed_limit.is_some(),
-                "by a second-order law (use torque_limit)",
-            ),
-        ],
-        ("classical", order) => &[
-            ("controller.metric", c.metric.is_some(), "by the classical law"),
-            ("controller.shaping", c.shaping.is_some(), "by the classical law"),
-            ("controller.barrier", c.barrier.is_some(), "by the classical law"),
-            (
-                "controller.rate_floor",
-                c.rate_floor.is_some(),
-                "by the classical law",
-            ),
-            (
-                "controller.alpha",
-                c.alpha.is_some(),
-                "by the classical law (use gain, the λ of eq. 1.1)",
-            ),
-            (
-                "controller.speed_limit",
-                c.speed_limit.is_some() && order == 2,
-                "by a second-order law (use torque_limit)",
-            ),
-            ("controller.damping", c.damping.is_some() && order == 1, FIRST),
-            (
-                "controller.torque_limit",
-                c.torque_limit.is_some() && order == 1,
-                "by a first-order law (use speed_limit)",
-            ),
-        ],
-        _ => &[],
-    };
-    match keys.iter().find(|(_, present, _)| *present) {
-        Some((key, _, why)) => Err(err(key, format!("is not used {why}; remove it"))),
-        None => Ok(()),
+    first_unused(&unused_rows!["controller", c;
+        cbf_rate if c.kind != "cbf-qp" => "but by a cbf-qp controller",
+        horizon if c.kind != "mpc" => "but by an mpc controller",
+        metric if baseline => "by a baseline law",
+        barrier if baseline => "by a baseline law",
+        rate_floor if baseline => "by a baseline law",
+        shaping if baseline => "by a baseline law",
+        alpha if baseline => "by a baseline law (use gain, the rate of its nominal law)",
+        jacobian if c.kind == "mpc" => "by the MPC (it linearises the image at the current state)",
+        speed_limit if baseline && c.order == 2 => "by a second-order law (use torque_limit)",
+        damping if baseline && c.order == 1 => FIRST,
+        torque_limit if baseline && c.order == 1 => "by a first-order law (use speed_limit)",
+    ])?;
+    match (c.kind.as_str(), c.order) {
+        ("nf", 1) => first_unused(&unused_rows!["controller", c;
+            jacobian => "by the NF controller",
+            alpha => "by a first-order law (use gain)",
+            damping => FIRST,
+            torque_limit => "by a first-order law (use speed_limit)",
+        ]),
+        ("nf", 2) => first_unused(&unused_rows!["controller", c;
+            rate_floor => "by a second-order law",
+            jacobian => "by the NF controller",
+            metric => "by a second-order law",
+            gain => "by the second-order NF law (use alpha)",
+            speed_limit => "by a second-order law (use torque_limit)",
+        ]),
+        ("classical", order) => first_unused(&unused_rows!["controller", c;
+            metric => "by the classical law",
+            shaping => "by the classical law",
+            barrier => "by the classical law",
+            rate_floor => "by the classical law",
+            alpha => "by the classical law (use gain, the λ of eq. 1.1)",
+            speed_limit if order == 2 => "by a second-order law (use torque_limit)",
+            damping if order == 1 => FIRST,
+            torque_limit if order == 1 => "by a first-order law (use speed_limit)",
+        ]),
+        _ => Ok(()),
     }
 }
 

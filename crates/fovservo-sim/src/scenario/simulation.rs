@@ -12,7 +12,7 @@ use super::controller::{check_held_damping, planar_law, stereo_law};
 use super::file::{ControllerSection, ScenarioFile};
 use super::plant::{planar_plant, stereo_plant};
 use super::settings::{build_settings, check_camera_timing};
-use super::shield::{build_shield, PLANAR, STEREO};
+use super::shield::{build_shield, ShieldWords, PLANAR, STEREO};
 use super::start::{planar_starts, stereo_starts};
 use super::values::{err, required};
 use super::{Model, ScenarioError};
@@ -144,10 +144,7 @@ fn held_damping<const N: usize>(law: &Law<N>) -> Option<fovservo::MatN<N>> {
     }
 }
 
-/// Refuses an arm whose elbow branch does not cover the safe set away from
-/// its singularities (q2 = 0, π) and within its joint limits (DESIGN: the
-/// forward kinematics must be a diffeomorphism onto the safe set).
-/// Builds the simulation part of a scenario.
+/// Builds the simulation part of a planar scenario.
 pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, ScenarioError> {
     let controller = controller_section(file)?;
     let plant = planar_plant(file.plant.as_ref(), controller.order)?;
@@ -182,33 +179,20 @@ pub(crate) fn planar(file: &ScenarioFile, model: &Model) -> Result<Simulation, S
             ))
         }
     };
-    let settings = build_settings(file)?;
-    if let Some(s) = camera.sampling {
-        check_camera_timing(s.rate, s.latency, settings.t_end)?;
-    }
-    let starts = planar_starts(file, model, controller, &plant, &law)?;
-    if let (Plant::PointMass { mass, .. }, Some(sampling)) = (&plant, camera.sampling) {
-        if let Some(b) = held_damping(&law) {
-            check_held_damping(&b, *mass, sampling.rate)?;
-        }
-    }
-    let shield = build_shield(
-        controller,
-        &law,
-        matches!(plant, Plant::PointMass { .. }),
-        camera.sampling.map(|s| s.rate),
-        measurement_error_bound(&camera),
-        &PLANAR,
-    )?;
-    Ok(Simulation {
+    let point_mass = match plant {
+        Plant::PointMass { mass, .. } => Some(mass),
+        _ => None,
+    };
+    let error = measurement_error_bound(&camera);
+    let built = Built {
         model: *model,
         controller_model,
         plant,
         law,
         camera,
-        settings,
-        starts,
-        shield,
+    };
+    built.finish(file, controller, point_mass, error, &PLANAR, |plant, law| {
+        planar_starts(file, model, controller, plant, law)
     })
 }
 
@@ -221,45 +205,97 @@ pub(crate) fn stereo(file: &ScenarioFile, phi: &StereoPullback) -> Result<Stereo
     let (controller, focal_scale) = stereo_calibrated(file, phi)?;
     camera.focal_scale = focal_scale;
     let law = stereo_law(c, &controller, &plant)?;
-    let settings = build_settings(file)?;
-    if let Some(s) = camera.sampling {
-        check_camera_timing(s.rate, s.latency, settings.t_end)?;
-    }
-    let starts = stereo_starts(file, phi, &plant, &law)?;
-    if let (StereoPlant::PointMass { mass, .. }, Some(s)) = (plant, camera.sampling) {
-        if let Some(b) = held_damping(&law) {
-            check_held_damping(&b, mass, s.rate)?;
-        }
-    }
+    let point_mass = match plant {
+        StereoPlant::PointMass { mass, .. } => Some(mass),
+        StereoPlant::Kinematic => None,
+    };
     // ε = (3σ + ½ if rounded)/f' per image coordinate (f' believed), the
     // fused row's with half the accepted row disagreement besides.
     let (error, row_error) = stereo_error_bounds(&camera);
-    let shield = build_shield(
-        c,
-        &law,
-        matches!(plant, StereoPlant::PointMass { .. }),
-        camera.sampling.map(|s| s.rate),
-        error,
-        &STEREO,
-    )?
-    .map(|s| s.with_coordinate_error(2, row_error))
-    .transpose()
-    .map_err(|e| {
-        err(
-            "camera.row_tolerance",
-            format!("gives a row error bound the shield refuses: {e}"),
-        )
-    })?;
-    Ok(Simulation {
+    let built = Built {
         model: *phi,
         controller_model: controller,
         plant,
         law,
         camera,
-        settings,
-        starts,
-        shield,
-    })
+    };
+    let mut sim = built.finish(file, c, point_mass, error, &STEREO, |plant, law| {
+        stereo_starts(file, phi, plant, law)
+    })?;
+    sim.shield = sim
+        .shield
+        .map(|s| s.with_coordinate_error(2, row_error))
+        .transpose()
+        .map_err(|e| {
+            err(
+                "camera.row_tolerance",
+                format!("gives a row error bound the shield refuses: {e}"),
+            )
+        })?;
+    Ok(sim)
+}
+
+/// A simulation's models, plant, law and camera, built (and checked) in
+/// each rig's own way.
+struct Built<M, P, const N: usize> {
+    model: M,
+    controller_model: M,
+    plant: P,
+    law: Law<N>,
+    camera: CameraModel,
+}
+
+impl<M, P, const N: usize> Built<M, P, N> {
+    /// The rest of the simulation, in the order every rig checks it: the
+    /// settings and the camera's timing, the starts (`starts` of the plant
+    /// and law), a damping force held by a sampled camera on a point mass
+    /// of mass `point_mass`, the shield with the measurement error bound
+    /// `error` \[normalised\].
+    fn finish(
+        self,
+        file: &ScenarioFile,
+        controller: &ControllerSection,
+        point_mass: Option<f64>,
+        error: f64,
+        words: &ShieldWords,
+        starts: impl FnOnce(&P, &Law<N>) -> Result<Vec<Start<N>>, ScenarioError>,
+    ) -> Result<Simulation<M, P, N>, ScenarioError> {
+        let Built {
+            model,
+            controller_model,
+            plant,
+            law,
+            camera,
+        } = self;
+        let settings = build_settings(file)?;
+        if let Some(s) = camera.sampling {
+            check_camera_timing(s.rate, s.latency, settings.t_end)?;
+        }
+        let starts = starts(&plant, &law)?;
+        if let (Some(mass), Some(s)) = (point_mass, camera.sampling) {
+            if let Some(b) = held_damping(&law) {
+                check_held_damping(&b, mass, s.rate)?;
+            }
+        }
+        let shield = build_shield(
+            controller,
+            &law,
+            point_mass.is_some(),
+            camera.sampling.map(|s| s.rate),
+            error,
+            words,
+        )?;
+        Ok(Simulation {
+            model,
+            controller_model,
+            plant,
+            law,
+            camera,
+            settings,
+            starts,
+            shield,
+        })
+    }
 }
 
 impl StereoSimulation {

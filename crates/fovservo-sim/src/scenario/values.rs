@@ -198,6 +198,27 @@ pub(crate) fn unused(key: &str, present: bool, why: &str) -> Result<(), Scenario
     }
 }
 
+/// [`unused`] for the first of `rows` (`(key, refused, why)`) refused.
+pub(crate) fn first_unused(rows: &[(&str, bool, &str)]) -> Result<(), ScenarioError> {
+    rows.iter()
+        .try_for_each(|&(key, refused, why)| unused(key, refused, why))
+}
+
+/// Rows `(key, refused, why)` for [`first_unused`] from the optional fields
+/// of a section struct: `field if condition => why` is the key
+/// `"table.field"`, refused when `section.field` is given and the condition
+/// holds (always, without `if`).
+macro_rules! unused_rows {
+    ($table:literal, $section:ident; $($field:ident $(if $when:expr)? => $why:expr),* $(,)?) => {
+        [$((
+            concat!($table, ".", stringify!($field)),
+            $section.$field.is_some() $(&& $when)?,
+            $why,
+        )),*]
+    };
+}
+pub(crate) use unused_rows;
+
 /// [`unused`] for the first key given of `keys` (`(key, present)`), which
 /// the choice made elsewhere does not use for the same reason.
 pub(crate) fn unused_any(keys: &[(&str, bool)], why: &str) -> Result<(), ScenarioError> {
