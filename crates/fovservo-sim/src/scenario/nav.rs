@@ -7,7 +7,9 @@ use fovservo::{BoxNf, ChainNf, Mat2, Pullback, Rig, RigKind, Vec2, VecN};
 
 use super::file::{GoalSection, NavSection, ScenarioFile};
 use super::model::{ChainModel, Model, IMAGE_CHAIN_MAX};
-use super::values::{core_err, err, pair, positive, required, short, unused, unused_any, vector};
+use super::values::{
+    core_err, err, first_unused, pair, positive, required, short, unused, unused_any, unused_rows, vector,
+};
 use super::ScenarioError;
 
 /// The NF used for metrics when a classical scenario has no `[nav]`: the
@@ -92,18 +94,11 @@ pub(crate) fn planar_goal(g: &GoalSection, rig: Option<&Rig>) -> Result<Vec<f64>
 pub(crate) fn rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model, ScenarioError> {
     let [g1, g2] = pair("goal.image", goal, "[y1, y2] for a rig")?;
     let goal = Vec2::new(g1, g2);
-    unused_any(
-        &[
-            ("nav.lower", nav.lower.is_some()),
-            ("nav.upper", nav.upper.is_some()),
-        ],
-        "with a [rig] (the FOV gives the limits)",
-    )?;
-    unused(
-        "nav.collars",
-        nav.collars.is_some(),
-        "with a [rig]; use nav.collar",
-    )?;
+    first_unused(&unused_rows!["nav", nav;
+        lower => "with a [rig] (the FOV gives the limits)",
+        upper => "with a [rig] (the FOV gives the limits)",
+        collars => "with a [rig]; use nav.collar",
+    ])?;
     let goal_err =
         |e: fovservo::Error| ScenarioError::new("goal.image", format!("{:?} is not allowed: {e}", [g1, g2]));
     // The constructor's GoalNotInside in the NF's own words.
@@ -161,14 +156,11 @@ pub(crate) fn rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model,
         )),
         ("box", _) => {
             let form = nav.form()?;
-            if form == fovservo::Form::Paper {
-                unused(
-                    "nav.k",
-                    nav.k.is_some(),
-                    "by the paper's box NF (eq. 2.21; form = \"affine\" takes k ≥ 2)",
-                )?;
-            }
-            unused("nav.collar", nav.collar.is_some(), "by the box NF")?;
+            first_unused(&unused_rows!["nav", nav;
+                k if form == fovservo::Form::Paper
+                    => "by the paper's box NF (eq. 2.21; form = \"affine\" takes k ≥ 2)",
+                collar => "by the box NF",
+            ])?;
             let hyp = rig.visible_set().hypothesis();
             if !hyp.all() {
                 let mut failed = Vec::new();
@@ -240,12 +232,10 @@ pub(crate) fn image_chain(nav: &NavSection, goal: &[f64]) -> Result<Model, Scena
             ),
         ));
     }
-    unused(
-        "nav.collar",
-        nav.collar.is_some(),
-        "without a [rig]; give nav.collars = [ρ_0, ..., ρ_n]",
-    )?;
-    unused("nav.gain", nav.gain.is_some(), "by the chain NF")?;
+    first_unused(&unused_rows!["nav", nav;
+        collar => "without a [rig]; give nav.collars = [ρ_0, ..., ρ_n]",
+        gain => "by the chain NF",
+    ])?;
     let lower = required("nav.lower", nav.lower, "y_0, the chain's lower end")?;
     let upper = required("nav.upper", nav.upper, "y_{n+1}, the chain's upper end")?;
     let form = nav.form()?;
