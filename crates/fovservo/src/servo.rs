@@ -732,7 +732,7 @@ where
                 let at = self.pullback.evaluate_image(y, dc)?;
                 let grad_phi_q = m.feature_jacobian(q).transpose() * at.grad_task;
                 Ok((
-                    law.torque_of_phi(at.phi, grad_phi_q, q_dot, m.gravity(q))?,
+                    law.torque_at(at.phi, grad_phi_q, q_dot, m.gravity(q))?,
                     Some(at.phi),
                 ))
             }

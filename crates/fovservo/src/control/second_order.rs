@@ -153,7 +153,7 @@ impl<const N: usize> SecondOrder<N> {
     /// # Errors
     /// As [`SecondOrder::torque_from`]; [`Error::NonFinite`] for a
     /// non-finite φ.
-    #[inline]
+    #[inline(always)]
     pub fn torque_at(
         &self,
         phi: Real,
@@ -162,18 +162,6 @@ impl<const N: usize> SecondOrder<N> {
         gravity: VecN<N>,
     ) -> Result<VecN<N>, Error> {
         error::finite("phi", phi)?;
-        self.torque_of_phi(phi, grad_phi_q, q_dot, gravity)
-    }
-
-    /// [`SecondOrder::torque_at`] for a φ the NF returned (finite).
-    #[inline(always)]
-    pub(crate) fn torque_of_phi(
-        &self,
-        phi: Real,
-        grad_phi_q: VecN<N>,
-        q_dot: VecN<N>,
-        gravity: VecN<N>,
-    ) -> Result<VecN<N>, Error> {
         let grad_q = grad_phi_q * self.gradient_scale(phi);
         if self.shaped_damping {
             self.held_at(phi).torque_from(grad_q, q_dot, gravity)
@@ -471,7 +459,7 @@ impl<const N: usize> SecondOrder<N> {
         q_dot: VecN<N>,
     ) -> Result<VecN<N>, Error> {
         let (value, grad_q) = Self::joint_gradient(phi, mechanism, q)?;
-        self.torque_of_phi(value, grad_q, q_dot, mechanism.gravity(q))
+        self.torque_at(value, grad_q, q_dot, mechanism.gravity(q))
     }
 
     /// The energy certificate of a start `(q, q̇)`.
