@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 mod common;
-use common::{assert_files, read_json, run as fovservo, spawn, stderr, words};
+use common::{assert_files, read_json, run as fovservo, run_ok, spawn, stderr, words};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("cli", name)
@@ -99,9 +99,7 @@ fn invalid_scenario_exits_2_and_writes_nothing() {
 #[test]
 fn presets_round_trip_through_scenarios_show() {
     let dir = scratch("presets");
-    let list = fovservo(&["scenarios"], &dir);
-    assert!(list.status.success());
-    let listing = String::from_utf8(list.stdout).unwrap();
+    let listing = run_ok(&["scenarios"], &dir);
     for name in fovservo_sim::presets::names() {
         assert!(listing.contains(name));
         let out = fovservo(&["scenarios", "show", name], &dir);
@@ -131,9 +129,7 @@ fn presets_round_trip_through_scenarios_show() {
 #[test]
 fn demo_runs_with_no_arguments() {
     let dir = scratch("demo");
-    let out = fovservo(&["demo"], &dir);
-    assert!(out.status.success(), "{}", stderr(&out));
-    let text = String::from_utf8(out.stdout).unwrap();
+    let text = run_ok(&["demo"], &dir);
     assert!(
         text.contains("nf-second-order") && text.contains("classical-pd") && text.contains("cbf-qp"),
         "{text}"
@@ -152,12 +148,11 @@ fn demo_runs_with_no_arguments() {
 #[test]
 fn json_summary_on_stdout_and_a_closed_pipe_is_not_a_panic() {
     let dir = scratch("json");
-    let out = fovservo(
+    let v: serde_json::Value = serde_json::from_str(&run_ok(
         &["simulate", "general-quad", "--json", "--no-plots", "--out", "o"],
         &dir,
-    );
-    assert!(out.status.success());
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    ))
+    .unwrap();
     assert_eq!(v["runs"].as_array().unwrap().len(), 4);
     // `fovservo scenarios show … | head -1`.
     let mut child = spawn(
@@ -173,11 +168,10 @@ fn json_summary_on_stdout_and_a_closed_pipe_is_not_a_panic() {
 #[test]
 fn robustness_writes_a_table_and_a_plot() {
     let dir = scratch("robustness");
-    let out = fovservo(
+    run_ok(
         &words("robustness paper-case2 --error baseline --sizes=-0.2,0,0.2 --starts random:50 --out o"),
         &dir,
     );
-    assert!(out.status.success(), "{}", stderr(&out));
     let md = std::fs::read_to_string(dir.join("o/robustness.md")).unwrap();
     assert_eq!(
         md.lines()
@@ -200,12 +194,10 @@ fn robustness_writes_a_table_and_a_plot() {
 #[test]
 fn check_rig_certifies_a_good_rig_and_explains_four_bad_ones() {
     let dir = scratch("check-rig");
-    let good = fovservo(
+    let text = run_ok(
         &["check-rig", "general-quad", "--flows", "500", "--out", "o"],
         &dir,
     );
-    assert!(good.status.success());
-    let text = String::from_utf8(good.stdout).unwrap();
     assert!(!text.contains("FAILS") && text.contains("numerically"), "{text}");
     assert!(dir.join("o/check_rig.png").is_file());
     let bad = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad-rigs");
@@ -336,12 +328,10 @@ fn stereo_scenarios_run_through_simulate_sweep_compare_eval_and_check_rig() {
 #[test]
 fn compare_lists_the_cbf_and_mpc_baselines_with_their_failed_solves() {
     let dir = scratch("compare-baselines");
-    let out = fovservo(
+    let text = run_ok(
         &words("compare case1-kinematic --starts random:4 --no-plots --out o"),
         &dir,
     );
-    assert!(out.status.success(), "{}", stderr(&out));
-    let text = String::from_utf8(out.stdout).unwrap();
     let json: serde_json::Value = read_json(&dir.join("o/compare.json"));
     let names = controller_names(&json);
     assert_eq!(names, ["nf-first-order", "classical-velocity", "cbf-qp", "mpc"]);
@@ -388,7 +378,7 @@ fn compare_runs_only_the_controllers_named_and_refuses_an_unknown_name() {
 #[test]
 fn a_grid_sweep_says_which_lattice_points_are_starts() {
     let dir = scratch("grid-note");
-    let out = fovservo(
+    let text = run_ok(
         &[
             "sweep",
             "paper-case1",
@@ -400,8 +390,6 @@ fn a_grid_sweep_says_which_lattice_points_are_starts() {
         ],
         &dir,
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let text = String::from_utf8(out.stdout).unwrap();
     assert!(
         text.contains("grid:3: the starts are the 2 of the lattice's 4 points that lie inside the safe set"),
         "{text}"

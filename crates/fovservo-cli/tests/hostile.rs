@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 
 mod common;
-use common::{bin, read_json, run, signal, spawn, stderr, words};
+use common::{bin, read_json, run, run_ok, signal, spawn, stderr, words};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch("hostile", name)
@@ -379,18 +379,15 @@ fn set_values_are_toml_values_and_a_bad_one_names_its_argument() {
 #[test]
 fn starts_are_numbered_from_0_everywhere() {
     let dir = scratch("numbering");
-    let o = run(&["simulate", "paper-case2", "--no-plots", "--out", "o"], &dir);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let table = String::from_utf8_lossy(&o.stdout);
+    let table = run_ok(&["simulate", "paper-case2", "--no-plots", "--out", "o"], &dir);
     let first = table.lines().nth(1).unwrap();
     assert_eq!(first.split_whitespace().nth(1), Some("0"), "{table}");
     let csv = std::fs::read_to_string(dir.join("o/trace.csv")).unwrap();
     assert!(csv.lines().nth(1).unwrap().starts_with("0,"), "trace.csv");
-    let o = run(
+    run_ok(
         &words("sweep paper-case2 --starts random:5 --no-plots --quiet --out s"),
         &dir,
     );
-    assert!(o.status.success(), "{}", stderr(&o));
     let rows = std::fs::read_to_string(dir.join("s/starts.csv")).unwrap();
     assert!(
         rows.lines().nth(1).unwrap().starts_with("0,"),
@@ -746,9 +743,7 @@ fn a_start_that_fails_to_integrate_is_an_outcome_of_that_start() {
     let set = ["--set", "sim.max_steps=120"];
     let mut args = words("sweep paper-case2 --starts random:30 --no-plots --out s");
     args.extend(set);
-    let o = run(&args, &dir);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    let text = run_ok(&args, &dir);
     assert!(text.contains("integration_failed"), "{text}");
     assert!(!text.contains('{') && !text.contains("StepSize"), "{text}");
     let v: Value = read_json(&dir.join("s/summary.json"));

@@ -4,7 +4,7 @@
 //! scenarios only.
 
 mod common;
-use common::{run as fovservo, words};
+use common::{run as fovservo, run_ok, words};
 
 fn scratch(tag: &str) -> std::path::PathBuf {
     common::scratch("cli", &format!("panda-{tag}"))
@@ -13,14 +13,10 @@ fn scratch(tag: &str) -> std::path::PathBuf {
 #[test]
 fn panda_presets_are_listed_shown_and_refused_where_a_toml_is_needed() {
     let dir = scratch("list");
-    let list = fovservo(&["scenarios"], &dir);
-    assert!(list.status.success());
-    let listing = String::from_utf8(list.stdout).unwrap();
+    let listing = run_ok(&["scenarios"], &dir);
     for name in ["panda-stereo", "panda-stereo-sampled"] {
         assert!(listing.contains(name), "{listing}");
-        let show = fovservo(&["scenarios", "show", name], &dir);
-        assert!(show.status.success(), "{}", String::from_utf8_lossy(&show.stderr));
-        let text = String::from_utf8(show.stdout).unwrap();
+        let text = run_ok(&["scenarios", "show", name], &dir);
         assert!(text.contains("cannot be loaded back"), "{text}");
         assert!(text.contains("rank_floor = 0.05"), "{text}");
         assert_eq!(
@@ -87,12 +83,10 @@ fn panda_stereo_simulates_and_compares_three_laws_in_the_stereo_layout() {
         "{}",
         &trace[..80]
     );
-    let out = fovservo(
+    let table = run_ok(
         &words("compare panda-stereo --starts random:1 --space image --no-plots --out cmp"),
         &dir,
     );
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let table = String::from_utf8(out.stdout).unwrap();
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("cmp/compare.json")).unwrap()).unwrap();
     let names: Vec<&str> = report["controllers"]
@@ -120,4 +114,72 @@ fn panda_stereo_simulates_and_compares_three_laws_in_the_stereo_layout() {
         "{table}"
     );
     assert!(dir.join("cmp/compare.md").exists());
+}
+
+/// `sweep` of a Panda preset writes through the sweep of every rig: the
+/// shared `starts.csv` columns (the marker's start and image, then the
+/// shared outcome columns) with the arm's appended, and the shared
+/// `summary.json` keys with the arm's totals under `panda`; the starts are
+/// `compare`'s.
+#[test]
+fn panda_sweep_writes_the_shared_layout_with_the_arms_columns_appended() {
+    use fovservo_sim::arm::preset::{PandaRow, PANDA_COLUMNS};
+    use fovservo_sim::sweep::{read_rows, Row, SweepRow};
+    let dir = scratch("sweep");
+    let text = run_ok(&words("sweep panda-stereo --starts random:1 --out sw"), &dir);
+    assert!(text.contains("1 starts:  converged 1 (100.00%)"), "{text}");
+    assert!(text.contains("singular: 0 starts stopped"), "{text}");
+    let csv = std::fs::read_to_string(dir.join("sw/starts.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    let shared = Row::<3>::header();
+    assert!(
+        header.starts_with(&format!("{shared},{}", PANDA_COLUMNS.join(","))),
+        "{header}"
+    );
+    assert!(header.ends_with(",peak_torque6,peak_torque7"), "{header}");
+    let mut rows = Vec::new();
+    read_rows::<PandaRow>(csv.as_bytes(), |_, r| {
+        rows.push(r);
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(rows.len(), 1);
+    let r = rows[0];
+    assert_eq!(r.index(), 0);
+    assert!(
+        !r.singular && r.min_margin_px > 0.0 && r.min_sigma > 0.05,
+        "{r:?}"
+    );
+    assert_eq!(r.record().len(), PandaRow::columns().len());
+    let summary = common::read_json(&dir.join("sw/summary.json"));
+    let planar = common::read_json(&{
+        run_ok(
+            &words("sweep paper-case1 --starts random:2 --no-plots --quiet --out p"),
+            &dir,
+        );
+        dir.join("p/summary.json")
+    });
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    let mut expected = keys(&planar);
+    expected.push("panda".into());
+    assert_eq!(keys(&summary), expected);
+    assert_eq!(keys(&summary["sweep"]), keys(&planar["sweep"]));
+    assert_eq!(summary["total"], 1);
+    assert_eq!(summary["outcomes"]["converged"], 1);
+    assert_eq!(summary["sweep"]["controller"], "nf-second-order");
+    assert_eq!(summary["panda"]["singular"], 0);
+    assert_eq!(summary["panda"]["peak_torque_nm"].as_array().unwrap().len(), 7);
+    // The same start as `compare` draws.
+    run_ok(
+        &words(
+            "compare panda-stereo --starts random:1 --controllers nf-second-order --no-plots --quiet --out c",
+        ),
+        &dir,
+    );
+    let compare = common::read_json(&dir.join("c/compare.json"));
+    let nf = &compare["controllers"][0];
+    assert_eq!(
+        nf["time_to_converge"]["p50"], summary["time_to_converge"]["p50"],
+        "{nf}"
+    );
 }

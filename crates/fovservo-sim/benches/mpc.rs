@@ -6,11 +6,36 @@
 
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use fovservo::control::mpc::{Mpc, DEFAULT_HORIZON, DEFAULT_STEP};
-use fovservo::control::{ImageDynamics, PolytopeNf};
+use fovservo::control::{ImageDynamics, ImageFacets, PolytopeNf};
 use fovservo::stereo::{PrismNf, StereoRig, Vec3};
-use fovservo::{ChainNf, Fov, Mat2, Mechanism, NavigationFunction, PointMass, Rig, Vec2};
+use fovservo::{CameraMap, ChainNf, Fov, Mat2, Mechanism, NavigationFunction, PointMass, Rig, Vec2, VecN};
+
+/// A group of this file's benches, 30 samples each.
+fn group<'a>(c: &'a mut Criterion, name: &str) -> BenchmarkGroup<'a, WallTime> {
+    let mut g = c.benchmark_group(name);
+    g.sample_size(30);
+    g
+}
+
+/// The first-order MPC's step from the world point `x` on `rig`: the
+/// image and Jacobian, then the plan (planar and stereo alike).
+fn first_order<C: CameraMap<N>, const N: usize>(
+    g: &mut BenchmarkGroup<'_, WallTime>,
+    id: &str,
+    (rig, mpc, facets): (&C, &Mpc<N>, &ImageFacets<N>),
+    x: VecN<N>,
+) {
+    g.bench_function(id, |b| {
+        b.iter(|| {
+            let x = black_box(x);
+            let (y, dc) = rig.image_and_jacobian(x).unwrap();
+            mpc.plan_velocity(y, dc, facets).unwrap().command
+        })
+    });
+}
 
 fn bench(c: &mut Criterion) {
     let fov = Fov::new(-0.5, 0.5).unwrap();
@@ -30,15 +55,13 @@ fn bench(c: &mut Criterion) {
         Mat2::identity() * 2.0,
     )
     .unwrap();
-    let mut g = c.benchmark_group("baselines from a world point");
-    g.sample_size(30);
-    g.bench_function("mpc first order, horizon 10 (c, Dc, clarabel QP + SOC)", |b| {
-        b.iter(|| {
-            let x = black_box(x);
-            let (y, dc) = rig.image_and_jacobian(x).unwrap();
-            first.plan_velocity(y, dc, &facets).unwrap().command
-        })
-    });
+    let mut g = group(c, "baselines from a world point");
+    first_order(
+        &mut g,
+        "mpc first order, horizon 10 (c, Dc, clarabel QP + SOC)",
+        (&rig, &first, &facets),
+        x,
+    );
     g.bench_function(
         "mpc second order, point mass, horizon 10 (model, clarabel QP)",
         |b| {
@@ -61,15 +84,13 @@ fn bench(c: &mut Criterion) {
     let facets3 = prism.facets();
     let x3 = Vec3::new(0.1, -0.1, 1.5);
     let first3 = Mpc::<3>::velocity(prism.goal(), 1.0, DEFAULT_HORIZON, DEFAULT_STEP, Some(0.5)).unwrap();
-    let mut g = c.benchmark_group("stereo");
-    g.sample_size(30);
-    g.bench_function("mpc first order, horizon 10 (world point)", |b| {
-        b.iter(|| {
-            let x = black_box(x3);
-            let (y, dc) = stereo.image_and_jacobian(x).unwrap();
-            first3.plan_velocity(y, dc, &facets3).unwrap().command
-        })
-    });
+    let mut g = group(c, "stereo");
+    first_order(
+        &mut g,
+        "mpc first order, horizon 10 (world point)",
+        (&stereo, &first3, &facets3),
+        x3,
+    );
     g.finish();
 }
 

@@ -747,10 +747,10 @@ pub enum ReadOrCheck {
 }
 
 /// The fields of one `starts.csv` record, with readers that name the bad
-/// column (shared by the planar and the stereo rows).
-struct Fields<'a> {
-    record: &'a csv::StringRecord,
-    columns: &'a [String],
+/// column (shared by the planar, stereo and Panda rows).
+pub(crate) struct Fields<'a> {
+    pub(crate) record: &'a csv::StringRecord,
+    pub(crate) columns: &'a [String],
 }
 
 impl Fields<'_> {
@@ -766,7 +766,7 @@ impl Fields<'_> {
     }
 
     /// A number.
-    fn num(&self, i: usize) -> Result<f64, RowError> {
+    pub(crate) fn num(&self, i: usize) -> Result<f64, RowError> {
         self.get(i).parse::<f64>().map_err(|_| RowError::NotANumber {
             column: self.column(i),
             value: self.get(i).to_string(),
@@ -783,7 +783,7 @@ impl Fields<'_> {
     }
 
     /// A whole number.
-    fn count(&self, i: usize) -> Result<usize, RowError> {
+    pub(crate) fn count(&self, i: usize) -> Result<usize, RowError> {
         self.get(i).parse::<usize>().map_err(|_| RowError::NotACount {
             column: self.column(i),
             value: self.get(i).to_string(),
@@ -807,7 +807,7 @@ impl Fields<'_> {
     }
 
     /// `true`, `false` or empty.
-    fn flag(&self, i: usize) -> Result<Option<bool>, RowError> {
+    pub(crate) fn flag(&self, i: usize) -> Result<Option<bool>, RowError> {
         match self.get(i) {
             "" => Ok(None),
             "true" => Ok(Some(true)),
@@ -939,7 +939,7 @@ impl<const N: usize> SweepRow for Row<N> {
         Row::<N>::from_record(record)
     }
     fn add_to(&self, summary: &mut Summary<Self>) {
-        summary.add_fields(self);
+        summary.add_fields(self, self);
     }
 }
 
@@ -1153,11 +1153,10 @@ impl<R: SweepRow> Summary<R> {
     pub fn add(&mut self, r: &R) {
         r.add_to(self);
     }
-}
 
-impl<const N: usize> Summary<Row<N>> {
-    /// [`Summary::add`] for a row of either rig.
-    fn add_fields(&mut self, r: &Row<N>) {
+    /// [`Summary::add`] of `whole`, a row of any kind whose shared part
+    /// (what the summary folds) is `r`.
+    pub(crate) fn add_fields<const N: usize>(&mut self, r: &Row<N>, whole: &R) {
         self.total += 1;
         let outcome = r.outcome;
         let k = outcome_index(outcome);
@@ -1215,7 +1214,7 @@ impl<const N: usize> Summary<Row<N>> {
             Outcome::TimeLimit => r.final_image_error,
         };
         if self.worst[k].is_none_or(|w| value > w.value) {
-            self.worst[k] = Some(Worst { row: *r, value });
+            self.worst[k] = Some(Worst { row: *whole, value });
         }
     }
 }
@@ -1305,15 +1304,22 @@ pub fn run<L: SweepLoop<N>, S: SweepSpace<N> + Sync, const N: usize>(
     on_rows: impl FnMut(&[Row<N>], usize),
 ) -> Result<bool, StartError> {
     let goal_image = lp.goal_image();
-    run_indexed(
-        range,
-        stop,
-        |i| {
-            let row = start_row(lp, starts, i, goal_image, |s| lp.run_start(s).map(|r| (r, ())))?;
-            Ok(row.map(|(row, ())| row))
-        },
-        on_rows,
-    )
+    run_indexed(range, stop, |i| row(lp, starts, i, goal_image), on_rows)
+}
+
+/// The row of start `i` (None past the last start of a grid) on `lp`, as
+/// [`run`] gives it.
+///
+/// # Errors
+/// As [`start_row`].
+pub fn row<L: SweepLoop<N>, S: SweepSpace<N>, const N: usize>(
+    lp: &L,
+    starts: &Starts<'_, S, N>,
+    i: usize,
+    goal_image: VecN<N>,
+) -> Result<Option<Row<N>>, StartError> {
+    let row = start_row(lp, starts, i, goal_image, |s| lp.run_start(s).map(|r| (r, ())))?;
+    Ok(row.map(|(row, ())| row))
 }
 
 /// The row of start `i` (None past the last start of a grid) on `lp`,

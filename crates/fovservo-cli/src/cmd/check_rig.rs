@@ -173,25 +173,28 @@ pub fn run(args: Args) -> ExitCode {
 /// The certificate's four checks (and a planar rig's own three), in words.
 fn report_certificate<const N: usize>(r: &mut String, c: &NfCertificate<N>, nf: &str, seconds: f64) {
     if let Some(rc) = &c.rig {
-        let _ = writeln!(
-            r,
-            "  c(V) is the whole box (corner images within {:.1e}): {}",
-            rc.corner_error,
-            yes(rc.corner_error < 1e-6)
-        );
-        let _ = writeln!(
-            r,
-            "  det Dc of one sign on the lattice: [{:.4e}, {:.4e}]: {}",
-            rc.det_range.0,
-            rc.det_range.1,
-            yes(rc.det_range.0 * rc.det_range.1 > 0.0)
-        );
-        let _ = writeln!(
-            r,
-            "  c⁻¹(c(x)) = x on the lattice within {:.1e}: {}",
-            rc.round_trip_error,
-            yes(rc.round_trip_error < 1e-8)
-        );
+        for (check, holds) in [
+            (
+                format!(
+                    "c(V) is the whole box (corner images within {:.1e})",
+                    rc.corner_error
+                ),
+                rc.corner_error < 1e-6,
+            ),
+            (
+                format!(
+                    "det Dc of one sign on the lattice: [{:.4e}, {:.4e}]",
+                    rc.det_range.0, rc.det_range.1
+                ),
+                rc.det_range.0 * rc.det_range.1 > 0.0,
+            ),
+            (
+                format!("c⁻¹(c(x)) = x on the lattice within {:.1e}", rc.round_trip_error),
+                rc.round_trip_error < 1e-8,
+            ),
+        ] {
+            let _ = writeln!(r, "  {check}: {}", yes(holds));
+        }
     }
     let _ = writeln!(
         r,

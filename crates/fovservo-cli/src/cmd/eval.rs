@@ -10,8 +10,8 @@
 use std::io::{self, BufRead, Read, Write};
 use std::process::ExitCode;
 
-use fovservo::stereo::{StereoPullback, Vec3};
-use fovservo::{MatN, NavigationFunction, Pullback, Real, Unseen, Vec2, VecN};
+use fovservo::stereo::StereoPullback;
+use fovservo::{CameraMap, MatN, NavigationFunction, Pullback, Real, VecN};
 use fovservo_sim::scenario::ChainModel;
 use fovservo_sim::{AnyScenario, Model};
 use serde::Serialize;
@@ -168,118 +168,73 @@ fn parse(line: &str) -> Result<Input, String> {
     }
 }
 
-/// What `eval` needs of a camera map and its NF: the planar pullbacks and
-/// the stereo one alike.
-trait Evaluated<const N: usize> {
-    /// The image-space NF.
-    type Nf: NavigationFunction<N>;
-    /// A point and an image, as the messages name them.
-    const SHAPE: (&'static str, &'static str);
-    fn nf(&self) -> &Self::Nf;
-    fn image(&self, x: VecN<N>) -> Result<VecN<N>, Unseen>;
-    fn jacobian(&self, x: VecN<N>) -> Result<MatN<N>, Unseen>;
-    fn triangulate(&self, y: VecN<N>) -> Result<VecN<N>, fovservo::Error>;
-    fn visibility(&self, x: VecN<N>) -> Result<(), Unseen>;
-    fn check_image(&self, y: VecN<N>) -> Result<(), Unseen>;
-    /// The depth of x in each camera.
-    fn depths(&self, x: VecN<N>) -> [Real; 2];
-    fn task_hessian(&self, x: VecN<N>) -> Result<MatN<N>, fovservo::Error>;
-}
-
-impl<F: NavigationFunction<2>> Evaluated<2> for Pullback<F> {
-    type Nf = F;
-    const SHAPE: (&'static str, &'static str) = ("[x1, x2]", "[y1, y2]");
-    fn nf(&self) -> &F {
-        self.image_nf()
-    }
-    fn image(&self, x: Vec2) -> Result<Vec2, Unseen> {
-        self.rig().image(x)
-    }
-    fn jacobian(&self, x: Vec2) -> Result<MatN<2>, Unseen> {
-        self.rig().jacobian(x)
-    }
-    fn triangulate(&self, y: Vec2) -> Result<Vec2, fovservo::Error> {
-        self.rig().triangulate(y)
-    }
-    fn visibility(&self, x: Vec2) -> Result<(), Unseen> {
-        self.rig().visibility(x)
-    }
-    fn check_image(&self, y: Vec2) -> Result<(), Unseen> {
-        self.rig().check_image(y)
-    }
-    fn depths(&self, x: Vec2) -> [Real; 2] {
-        let d = self.rig().depths(x);
-        [d[0], d[1]]
-    }
-    fn task_hessian(&self, x: Vec2) -> Result<MatN<2>, fovservo::Error> {
-        self.hessian(x)
+/// A point and an image of an `n`-dimensional rig, as the messages name
+/// them.
+fn shape(n: usize) -> (&'static str, &'static str) {
+    if n == 3 {
+        ("[x, y, z]", "[y1, y2, y3]")
+    } else {
+        ("[x1, x2]", "[y1, y2]")
     }
 }
 
-impl Evaluated<3> for StereoPullback {
-    type Nf = fovservo::stereo::PrismNf;
-    const SHAPE: (&'static str, &'static str) = ("[x, y, z]", "[y1, y2, y3]");
-    fn nf(&self) -> &Self::Nf {
-        self.image_nf()
-    }
-    fn image(&self, x: Vec3) -> Result<Vec3, Unseen> {
-        self.rig().image(x)
-    }
-    fn jacobian(&self, x: Vec3) -> Result<MatN<3>, Unseen> {
-        self.rig().jacobian(x)
-    }
-    fn triangulate(&self, y: Vec3) -> Result<Vec3, fovservo::Error> {
-        self.rig().triangulate(y)
-    }
-    fn visibility(&self, x: Vec3) -> Result<(), Unseen> {
-        self.rig().visibility(x)
-    }
-    fn check_image(&self, y: Vec3) -> Result<(), Unseen> {
-        self.rig().check_image(y)
-    }
-    /// Both cameras of a rectified pair see the point at the same depth Z.
-    fn depths(&self, x: Vec3) -> [Real; 2] {
-        let z = self.rig().to_rig(x)[2];
-        [z, z]
-    }
-    fn task_hessian(&self, x: Vec3) -> Result<MatN<3>, fovservo::Error> {
-        self.hessian(x)
+/// The depth of `x` in each camera: the values of the camera map's
+/// behind-camera limits (a planar rig's one per camera; a rectified stereo
+/// pair's one, the depth Z both cameras see the point at).
+fn depths<C: CameraMap<N>, const N: usize>(rig: &C, x: VecN<N>) -> [Real; 2] {
+    let values = rig.limit_values(x);
+    let behind: Vec<Real> = rig
+        .limits()
+        .iter()
+        .zip(values)
+        .filter_map(|(l, v)| l.is_behind().then_some(v))
+        .collect();
+    match behind[..] {
+        [z] => [z, z],
+        [b1, b2] => [b1, b2],
+        _ => [Real::NAN; 2],
     }
 }
 
 /// Evaluates a rig scenario (planar or stereo) at a world point or an image
 /// point.
-fn eval_rig<const N: usize, P: Evaluated<N>>(phi: &P, input: Input, hessian: bool) -> EvalOut {
+fn eval_rig<const N: usize, C: CameraMap<N>, F: NavigationFunction<N>>(
+    phi: &Pullback<F, C, N>,
+    input: Input,
+    hessian: bool,
+) -> EvalOut {
+    let rig = phi.rig();
     let mut out = EvalOut::default();
     if hessian {
         out.hess_phi_image = Some(None);
         out.hess_phi_task = Some(None);
     }
-    let (point_shape, image_shape) = P::SHAPE;
+    let (point_shape, image_shape) = shape(N);
+    // An input vector of this rig's dimension, or a note naming the key.
+    let of_rig = |out: &mut EvalOut, key: &str, shape: &str, v: &[Real]| {
+        if v.len() == N {
+            return Some(VecN::<N>::from_column_slice(v));
+        }
+        out.note(format!(
+            "\"{key}\" must have {N} numbers {shape} for this rig, got {}",
+            v.len()
+        ));
+        out.invalid = true;
+        None
+    };
     let (x, mut y) = match input {
         Input::Point(x) => {
-            if x.len() != N {
-                out.note(format!(
-                    "\"x\" must have {N} numbers {point_shape} for this rig, got {}",
-                    x.len()
-                ));
-                out.invalid = true;
+            let Some(x) = of_rig(&mut out, "x", point_shape, &x) else {
                 return out;
-            }
-            (Some(VecN::<N>::from_column_slice(&x)), None)
+            };
+            (Some(x), None)
         }
         Input::Image(y) => {
-            if y.len() != N {
-                out.note(format!(
-                    "\"y\" must have {N} numbers {image_shape} for this rig, got {}",
-                    y.len()
-                ));
-                out.invalid = true;
+            let Some(y) = of_rig(&mut out, "y", image_shape, &y) else {
                 return out;
-            }
-            let y = VecN::<N>::from_column_slice(&y);
+            };
             out.y = vec_out(y.as_slice());
-            match phi.triangulate(y) {
+            match rig.triangulate(y) {
                 Ok(x) => {
                     out.triangulated = vec_out(x.as_slice());
                     (Some(x), Some(y))
@@ -293,32 +248,32 @@ fn eval_rig<const N: usize, P: Evaluated<N>>(phi: &P, input: Input, hessian: boo
     };
     if let Some(x) = x {
         out.x = vec_out(x.as_slice());
-        out.depths = vec_out(&phi.depths(x));
-        out.visible = Some(phi.visibility(x).is_ok());
-        if let Err(u) = phi.visibility(x) {
+        out.depths = vec_out(&depths(rig, x));
+        out.visible = Some(rig.visibility(x).is_ok());
+        if let Err(u) = rig.visibility(x) {
             out.note(u);
         }
         // Behind a camera the image is undefined; visibility has said so.
-        if let (None, Ok(yx)) = (y, phi.image(x)) {
+        if let (None, Ok(yx)) = (y, rig.image(x)) {
             y = Some(yx);
             out.y = vec_out(yx.as_slice());
-            out.triangulated = phi.triangulate(yx).ok().and_then(|t| vec_out(t.as_slice()));
+            out.triangulated = rig.triangulate(yx).ok().and_then(|t| vec_out(t.as_slice()));
         }
-        if let Ok(dc) = phi.jacobian(x) {
+        if let Ok(dc) = rig.jacobian(x) {
             out.dc = mat_out(&dc);
             out.det_dc = finite(fovservo::math::determinant(&dc));
         }
     } else if let Some(yv) = y {
-        out.visible = Some(phi.check_image(yv).is_ok());
+        out.visible = Some(rig.check_image(yv).is_ok());
     }
     let Some(y) = y else { return out };
-    let nf = phi.nf();
+    let nf = phi.image_nf();
     out.boundary_distance = finite(nf.boundary_distance(&y));
     match nf.value_and_gradient(&y) {
         Ok((v, g)) => {
             out.phi = finite(v);
             out.grad_phi_image = vec_out(g.as_slice());
-            if let Some(dc) = x.and_then(|x| phi.jacobian(x).ok()) {
+            if let Some(dc) = x.and_then(|x| rig.jacobian(x).ok()) {
                 out.grad_phi_task = vec_out((dc.transpose() * g).as_slice());
             }
         }
@@ -329,7 +284,7 @@ fn eval_rig<const N: usize, P: Evaluated<N>>(phi: &P, input: Input, hessian: boo
             Ok(h) => out.hess_phi_image = Some(hessian_out(&mut out, "hess_phi_image", &h)),
             Err(e) => out.note(format!("hess_phi_image: {e}")),
         }
-        match x.map(|x| phi.task_hessian(x)) {
+        match x.map(|x| phi.hessian(x)) {
             Some(Ok(h)) => out.hess_phi_task = Some(hessian_out(&mut out, "hess_phi_task", &h)),
             Some(Err(e)) => out.note(format!("hess_phi_task: {e}")),
             None => out.note("hess_phi_task: the image point has no world point"),

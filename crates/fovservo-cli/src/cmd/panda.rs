@@ -3,11 +3,11 @@
 //! Panda in the eye-to-hand stereo rig (crates/fovservo-sim/src/arm/).
 //!
 //! The arm's joint space is not the task space, so these presets are not
-//! TOML scenarios of the square scenario loop. `sweep` has its own fold
-//! (`fovservo_sim::arm::sim::sweep`, `summary.json` and `starts.csv`);
-//! `simulate` and `compare` run the arm through the shared sweep driver,
-//! summaries, JSON and stereo plots (`fovservo_sim::arm::preset`), in the
-//! stereo scenarios' layout (`compare`: the one layout of every rig).
+//! TOML scenarios of the square scenario loop. `sweep`, `simulate` and
+//! `compare` run the arm through the shared sweep driver, summaries, JSON
+//! and stereo plots (`fovservo_sim::arm::preset`), in the stereo
+//! scenarios' layout (`sweep`: the writer and fold of every rig, with the
+//! arm's columns appended; `compare`: the one layout of every rig).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -15,9 +15,10 @@ use std::process::ExitCode;
 
 use fovservo::NavigationFunction;
 use fovservo_sim::arm::law::{JointLaw, NfLaw};
-use fovservo_sim::arm::preset::{PandaLoop, PandaPreset, PandaSpace};
-use fovservo_sim::arm::servo::{Gains, PandaServo};
-use fovservo_sim::arm::sim::{sweep, Camera, PandaOutcome, PandaRun, RunSettings, StartSpace};
+use fovservo_sim::arm::panda::Q7;
+use fovservo_sim::arm::preset::{PandaLoop, PandaPreset, PandaRow, PandaSpace};
+use fovservo_sim::arm::servo::PandaServo;
+use fovservo_sim::arm::sim::{Camera, PandaOutcome, PandaRun};
 use fovservo_sim::closed_loop::{RunResult, Sample};
 use fovservo_sim::sweep::{
     parse_layout, run_indexed, start_row, Layout, Row, Space, StartError, StartSpec, Starts, Summary,
@@ -25,6 +26,7 @@ use fovservo_sim::sweep::{
 use serde_json::{json, Value};
 
 use crate::cmd::compare::{controller_json, markdown, start_margin, CommonStarts, ExtraColumn, Tally};
+use crate::cmd::sweep::{SweepExtra, WorstJson};
 use crate::plot::stereo::StereoTrajectory;
 use crate::report::{self, Header, Run};
 
@@ -55,10 +57,13 @@ pub const DESCRIPTIONS: [(&str, &str); 2] = [
     ),
 ];
 
-/// Runs the sweep of a Panda preset.
+/// Runs the sweep of a Panda preset through the sweep of every rig
+/// ([`crate::cmd::sweep::Job`]): the starts as `compare` draws them, the
+/// shared `starts.csv` columns and `summary.json` keys, and the arm's own
+/// columns ([`PandaRow`]) and totals (`summary.json`'s `panda`) appended.
 pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
-    let n = match parse_layout(&args.start.layout.starts) {
-        Ok(Layout::Random(n)) => n,
+    match parse_layout(&args.start.layout.starts) {
+        Ok(Layout::Random(_)) => {}
         Ok(_) => {
             return fail(
                 format!(
@@ -70,116 +75,146 @@ pub fn run_sweep(args: &crate::cmd::sweep::Args) -> ExitCode {
         }
         Err(e) => return fail(e, EXIT_INVALID),
     };
-    if !args.run.set.is_empty() || args.shard.is_some() || args.start.max_speed != 0.0 {
-        return fail(
-            format!(
-                "{} takes no --set, --shard or --max-speed (its starts are at rest)",
-                args.scenario
-            ),
-            EXIT_INVALID,
-        );
-    }
-    // `--space task` (the default of other scenarios) and `image` draw the
-    // same here: the marker's image uniform in the safe prism, the arm at
-    // its inverse kinematics nearest the ready posture.
-    let space = StartSpace::Image;
-    let sampled = args.scenario == "panda-stereo-sampled";
-    let gains = if sampled {
-        Gains::sampled()
-    } else {
-        Gains::default()
-    };
-    let servo = match PandaServo::preset(gains) {
-        Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
-    };
-    let settings = if sampled {
-        RunSettings::sampled(args.start.layout.seed)
-    } else {
-        RunSettings::continuous()
-    };
-    let (s, runs) = sweep(&servo, space, n, args.start.layout.seed, &settings);
-    let outdir = match args.run.out_dir(&format!("{}-sweep", args.scenario)) {
-        Ok(o) => o,
-        Err(e) => return fail(e, 1),
-    };
-    let mut csv = String::from(
-        "index,outcome,time_to_goal,min_fov_margin_px,final_pixel_error_px,min_sigma,min_limit_distance,energy_rise,certificate_room,unshielded_frames,shield_stops\n",
-    );
-    for (i, r) in runs.iter().enumerate() {
-        let _ = writeln!(
-            csv,
-            "{i},{},{},{},{},{},{},{},{},{},{}",
-            r.outcome.name(),
-            r.time_to_goal,
-            r.min_fov_margin_px,
-            r.final_pixel_error,
-            r.min_sigma,
-            r.min_limit_distance,
-            r.energy_rise,
-            r.certificate_room,
-            r.unshielded_frames,
-            r.stops
-        );
-    }
-    let converged_share = if s.runs > 0 {
-        s.converged as f64 / s.runs as f64
-    } else {
-        0.0
-    };
-    let summary = json!({
-        "scenario": args.scenario,
-        "seed": args.start.layout.seed,
-        "runs": s.runs,
-        "converged": s.converged,
-        "converged_share": converged_share,
-        "fov_exits": s.fov_exits,
-        "timeouts": s.timeouts,
-        "failed": s.failed,
-        "singular": s.singular,
-        "rank_floor": servo.rank_floor,
-        "refused_draws": s.refused_draws,
-        "min_fov_margin_px": s.min_fov_margin_px,
-        "median_time_to_goal_s": s.median_time_to_goal,
-        "max_final_error_px_converged": s.max_final_error_px,
-        "min_sigma_min_of_feature_jacobian": s.min_sigma,
-        "min_joint_limit_distance_rad": s.min_limit_distance,
-        "max_energy_rise": s.max_energy_rise,
-        "peak_torque_nm": s.peak_torque.as_slice(),
-        "runs_with_unshielded_frames": s.runs_with_unshielded_frames,
-        "unshielded_frames": s.unshielded_frames,
-        "shield_stops": s.stops,
-        "rest_posture": servo.rest.as_slice(),
+    let shard = args.shard.as_ref().map(|shard| {
+        format!(
+            "--shard {shard}: {} is not sharded (`fovservo merge` reads the rows of TOML scenarios only)",
+            args.scenario
+        )
     });
-    let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
-    let mut written = Vec::new();
-    if let Err(e) = outdir.write_all([("summary.json", &text), ("starts.csv", &csv)], &mut written) {
-        return fail(e, 1);
-    }
-    let dir = outdir.final_dir().to_path_buf();
-    if let Err(e) = outdir.commit(&written) {
-        return fail(e, 1);
-    }
-    let report = args.report.text(
-        || text,
-        || {
-            format!(
-                "{}: {} runs, {} converged ({:.1} %), {} FOV exits, {} timeouts, {} singular (σ_min(J) below {} m/rad); min FOV margin {:.2} px; median time to goal {:.2} s; written to {}\n",
-                args.scenario,
-                s.runs,
-                s.converged,
-                100.0 * converged_share,
-                s.fov_exits,
-                s.timeouts,
-                s.singular,
-                servo.rank_floor,
-                s.min_fov_margin_px,
-                s.median_time_to_goal,
-                dir.display()
-            )
+    let spec = match spec_at_rest(&args.scenario, &args.run.set, shard, &args.start) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let preset = match load(&args.scenario, args.start.layout.seed) {
+        Ok(p) => p,
+        Err(code) => return code,
+    };
+    let space = PandaSpace(&preset.servo);
+    let starts = Starts::new(&space, spec);
+    let lp = PandaLoop {
+        servo: &preset.servo,
+        law: &NfLaw,
+        settings: preset.settings,
+    };
+    let goal_image = preset.servo.pullback.image_nf().goal();
+    let job = crate::cmd::sweep::Job {
+        args,
+        shard: (1, 1),
+        name: preset.name.to_string(),
+        file: None,
+        law: NfLaw.name(),
+    };
+    let mut totals = PandaTotals::new(&preset.servo);
+    job.run(
+        starts.count(),
+        |i| {
+            let row = start_row(&lp, &starts, i, goal_image, |s| {
+                lp.run_traced(s, 0.0).map(|(r, _, panda)| (r, panda))
+            })?;
+            Ok(row.map(|(row, panda)| PandaRow::new(row, &panda)))
         },
-    );
-    finish(&report, ExitCode::SUCCESS)
+        &mut totals,
+        // The basin maps are the task-space scenarios'; the arm's sweep
+        // draws none.
+        |_, _, _| Ok(Vec::new()),
+    )
+}
+
+/// A Panda row as a worst start: the shared row's keys, then the arm's.
+impl WorstJson for PandaRow {
+    fn worst_json(&self) -> Value {
+        let mut v = self.row.worst_json();
+        v["singular"] = json!(self.singular);
+        v["min_margin_px"] = json!(self.min_margin_px);
+        v["final_image_error_px"] = json!(self.final_image_error_px);
+        v["min_sigma"] = json!(self.min_sigma);
+        v
+    }
+}
+
+/// A Panda sweep's own totals: `summary.json`'s `panda` and a line of the
+/// report.
+struct PandaTotals {
+    rank_floor: f64,
+    rest_posture: Q7,
+    singular: u64,
+    min_margin_px: f64,
+    max_final_error_px_converged: f64,
+    min_sigma: f64,
+    min_limit_distance: f64,
+    max_energy_rise: f64,
+    peak_torque: Q7,
+    runs_with_unshielded_frames: u64,
+    unshielded_frames: u64,
+    shield_stops: u64,
+}
+
+impl PandaTotals {
+    fn new(servo: &PandaServo) -> Self {
+        Self {
+            rank_floor: servo.rank_floor,
+            rest_posture: servo.rest,
+            singular: 0,
+            min_margin_px: f64::INFINITY,
+            max_final_error_px_converged: 0.0,
+            min_sigma: f64::INFINITY,
+            min_limit_distance: f64::INFINITY,
+            max_energy_rise: 0.0,
+            peak_torque: Q7::zeros(),
+            runs_with_unshielded_frames: 0,
+            unshielded_frames: 0,
+            shield_stops: 0,
+        }
+    }
+}
+
+impl SweepExtra<PandaRow> for PandaTotals {
+    fn add(&mut self, r: &PandaRow) {
+        self.singular += u64::from(r.singular);
+        self.min_margin_px = self.min_margin_px.min(r.min_margin_px);
+        if r.row.outcome == fovservo_sim::Outcome::Converged {
+            self.max_final_error_px_converged = self.max_final_error_px_converged.max(r.final_image_error_px);
+        }
+        self.min_sigma = self.min_sigma.min(r.min_sigma);
+        self.min_limit_distance = self.min_limit_distance.min(r.min_limit_distance);
+        self.max_energy_rise = self.max_energy_rise.max(r.energy_rise);
+        self.peak_torque = self.peak_torque.zip_map(&r.peak_torque, f64::max);
+        self.runs_with_unshielded_frames += u64::from(r.shield_unshielded_frames > 0);
+        self.unshielded_frames += r.shield_unshielded_frames as u64;
+        self.shield_stops += r.shield_stops as u64;
+    }
+
+    fn annotate(&self, summary: &mut Value) {
+        summary["panda"] = json!({
+            "singular": self.singular,
+            "singular_note": SINGULAR_NOTE,
+            "rank_floor": self.rank_floor,
+            "min_fov_margin_px": self.min_margin_px,
+            "max_final_error_px_converged": self.max_final_error_px_converged,
+            "min_sigma_min_of_feature_jacobian": self.min_sigma,
+            "min_joint_limit_distance_rad": self.min_limit_distance,
+            "max_energy_rise": self.max_energy_rise,
+            "peak_torque_nm": self.peak_torque.as_slice(),
+            "runs_with_unshielded_frames": self.runs_with_unshielded_frames,
+            "unshielded_frames": self.unshielded_frames,
+            "shield_stops": self.shield_stops,
+            "rest_posture": self.rest_posture.as_slice(),
+        });
+    }
+
+    fn report(&self) -> String {
+        format!(
+            "singular: {} starts stopped where σ_min of the feature Jacobian fell below the rank floor ({} m/rad), counted among integration_failed (the shared outcomes have no rank loss)\n\
+             the arm: smallest σ_min(J) {:.4} m/rad; least FOV margin {:.2} px; closest approach to a joint limit {:.4} rad; {} unshielded frames, {} shield stops\n",
+            self.singular,
+            self.rank_floor,
+            self.min_sigma,
+            self.min_margin_px,
+            self.min_limit_distance,
+            self.unshielded_frames,
+            self.shield_stops,
+        )
+    }
 }
 
 /// The error for a Panda preset given to a command that does not take it.
@@ -213,6 +248,32 @@ fn refuse_sets(name: &str, sets: &[String]) -> Result<(), ExitCode> {
         ),
         EXIT_INVALID,
     ))
+}
+
+/// The starts of `sweep` and `compare` on a Panda preset `name`, after
+/// the refusals: `--set` ([`refuse_sets`]), the command's own `refused`
+/// argument, and `--max-speed` other than 0 (the presets start at rest).
+fn spec_at_rest(
+    name: &str,
+    sets: &[String],
+    refused: Option<String>,
+    start: &crate::cmd::args::StartArgs,
+) -> Result<StartSpec, ExitCode> {
+    refuse_sets(name, sets)?;
+    if let Some(message) = refused {
+        return Err(fail(message, EXIT_INVALID));
+    }
+    let spec = start.spec(2).map_err(|e| fail(e, EXIT_INVALID))?;
+    if start.max_speed != 0.0 {
+        return Err(fail(
+            format!(
+                "--max-speed {}: {name} starts at rest (its certificate and inverse kinematics are for q̇ = 0)",
+                start.max_speed
+            ),
+            EXIT_INVALID,
+        ));
+    }
+    Ok(spec)
 }
 
 /// The pixel axes of the presets' cameras (f = 500 px, principal point at the centre).
@@ -459,31 +520,16 @@ pub fn run_simulate(args: &crate::cmd::simulate::Args) -> ExitCode {
 /// controller and the Panda's rank loss and pixel margin besides), with the
 /// stereo and time plots of four representative starts.
 pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
-    if let Err(code) = refuse_sets(&args.scenario, &args.run.set) {
-        return code;
-    }
-    if args.shield_classical {
-        return fail(
-            format!(
-                "--shield-classical is for planar scenarios; {} runs its shield with the NF law only",
-                args.scenario
-            ),
-            EXIT_INVALID,
-        );
-    }
-    let spec = match args.start.spec(2) {
+    let shield_classical = args.shield_classical.then(|| {
+        format!(
+            "--shield-classical is for planar scenarios; {} runs its shield with the NF law only",
+            args.scenario
+        )
+    });
+    let spec = match spec_at_rest(&args.scenario, &args.run.set, shield_classical, &args.start) {
         Ok(s) => s,
-        Err(e) => return fail(e, EXIT_INVALID),
+        Err(code) => return code,
     };
-    if args.start.max_speed != 0.0 {
-        return fail(
-            format!(
-                "--max-speed {}: {} starts at rest (its certificate and inverse kinematics are for q̇ = 0)",
-                args.start.max_speed, args.scenario
-            ),
-            EXIT_INVALID,
-        );
-    }
     if args.classical_jacobian != "current" {
         return fail(
             format!(

@@ -60,12 +60,20 @@ pub trait CompareRig<const N: usize> {
     type Space: SweepSpace<N> + Sync;
     /// A contender's closed loop.
     type Loop: SweepLoop<N>;
+    /// The simulation's geometry and NF.
+    type Model;
+    /// The simulation's plant.
+    type Plant;
     /// The scenario file as parsed.
     fn file(&self) -> &ScenarioFile;
+    /// The scenario's simulation.
+    fn sim(&self) -> &Simulation<Self::Model, Self::Plant, N>;
     /// The plant's order (1 kinematic, 2 a mass).
     fn order(&self) -> u8;
     /// Whether the camera is sampled.
-    fn sampled(&self) -> bool;
+    fn sampled(&self) -> bool {
+        self.sim().camera.sampling.is_some()
+    }
     /// The contenders, tuned to the scenario's NF law.
     ///
     /// # Errors
@@ -78,9 +86,13 @@ pub trait CompareRig<const N: usize> {
         self.file().name.clone().unwrap_or_else(|| "scenario".into())
     }
     /// The scenario's law.
-    fn law(&self) -> Law<N>;
+    fn law(&self) -> Law<N> {
+        self.sim().law
+    }
     /// The scenario's sampled-data shield, when on.
-    fn shield(&self) -> Option<Shield>;
+    fn shield(&self) -> Option<Shield> {
+        self.sim().shield
+    }
     /// The scenario's closed loop with `law` behind `shield`.
     fn loop_with(&self, law: Law<N>, shield: Option<Shield>) -> Self::Loop;
     /// The closed loop of `law`, and whether it runs with the shield
@@ -131,26 +143,22 @@ pub struct PlanarCompare<'a> {
 impl CompareRig<2> for PlanarCompare<'_> {
     type Space = fovservo_sim::Model;
     type Loop = AnyLoop;
+    type Model = fovservo_sim::Model;
+    type Plant = fovservo_sim::Plant;
     fn file(&self) -> &ScenarioFile {
         &self.scenario.file
     }
+    fn sim(&self) -> &Simulation {
+        &self.sim
+    }
     fn order(&self) -> u8 {
         self.sim.plant.order()
-    }
-    fn sampled(&self) -> bool {
-        self.sim.camera.sampling.is_some()
     }
     fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<2>>, CompareError> {
         contenders(&self.sim, jacobian)
     }
     fn space(&self) -> &fovservo_sim::Model {
         &self.sim.model
-    }
-    fn law(&self) -> Law<2> {
-        self.sim.law
-    }
-    fn shield(&self) -> Option<Shield> {
-        self.sim.shield
     }
     fn loop_with(&self, law: Law<2>, shield: Option<Shield>) -> AnyLoop {
         Simulation {
@@ -203,26 +211,22 @@ pub struct StereoCompare<'a> {
 impl CompareRig<3> for StereoCompare<'_> {
     type Space = fovservo::stereo::StereoPullback;
     type Loop = StereoLoop;
+    type Model = fovservo::stereo::StereoPullback;
+    type Plant = fovservo_sim::StereoPlant;
     fn file(&self) -> &ScenarioFile {
         &self.scenario.file
     }
+    fn sim(&self) -> &StereoSimulation {
+        &self.sim
+    }
     fn order(&self) -> u8 {
         self.sim.law.order()
-    }
-    fn sampled(&self) -> bool {
-        self.sim.camera.sampling.is_some()
     }
     fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<3>>, CompareError> {
         fovservo_sim::compare::stereo_contenders(&self.sim, jacobian)
     }
     fn space(&self) -> &fovservo::stereo::StereoPullback {
         &self.scenario.model
-    }
-    fn law(&self) -> Law<3> {
-        self.sim.law
-    }
-    fn shield(&self) -> Option<Shield> {
-        self.sim.shield
     }
     fn loop_with(&self, law: Law<3>, shield: Option<Shield>) -> StereoLoop {
         StereoLoop {

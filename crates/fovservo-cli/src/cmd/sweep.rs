@@ -12,7 +12,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use fovservo_sim::scenario::ScenarioFile;
-use fovservo_sim::sweep::{self, Layout, Row, Starts, Summary, SweepLoop, SweepSpace};
+use fovservo_sim::sweep::{self, Layout, Row, StartError, Starts, Summary, SweepLoop, SweepRow};
 use serde_json::{json, Value};
 
 pub use crate::cmd::args::StartArgs;
@@ -186,6 +186,26 @@ impl<const N: usize> WorstJson for Row<N> {
     }
 }
 
+/// What a kind of row adds to a sweep's `summary.json` and report beyond
+/// the shared fold: nothing for the planar and stereo rigs' [`Row`], the
+/// arm's own totals for a Panda preset.
+pub trait SweepExtra<R> {
+    /// Folds one row in.
+    fn add(&mut self, row: &R);
+    /// Appends its keys to `summary.json`.
+    fn annotate(&self, summary: &mut Value);
+    /// Its lines of the short report.
+    fn report(&self) -> String;
+}
+
+impl<const N: usize> SweepExtra<Row<N>> for () {
+    fn add(&mut self, _: &Row<N>) {}
+    fn annotate(&self, _: &mut Value) {}
+    fn report(&self) -> String {
+        String::new()
+    }
+}
+
 /// How the summary's quantiles are computed.
 pub const QUANTILE_NOTE: &str = "quantiles are exact order statistics (rank ceil(q n)) up to 200000 values (\"exact\": true); beyond, the centre of a log-histogram bin, 100 bins a decade (within 1.2%)";
 
@@ -241,6 +261,12 @@ pub fn summary_json<R: WorstJson>(s: &Summary<R>, meta: &Value) -> Value {
 
 /// Prints the short report of a summary.
 pub fn report(summary: &Value, written: &[PathBuf]) -> String {
+    report_with(summary, "", written)
+}
+
+/// [`report`] with `extra` lines (a kind of row's own, [`SweepExtra`])
+/// before the files written.
+fn report_with(summary: &Value, extra: &str, written: &[PathBuf]) -> String {
     let mut s = String::new();
     let total = summary["total"].as_u64().unwrap_or(0);
     s.push_str(&format!("{total} starts:"));
@@ -338,6 +364,7 @@ pub fn report(summary: &Value, written: &[PathBuf]) -> String {
     if summary["interrupted"].as_bool() == Some(true) {
         s.push_str("INTERRUPTED: the files hold the starts done so far.\n");
     }
+    s.push_str(extra);
     push_wrote(&mut s, written);
     s
 }
@@ -382,38 +409,46 @@ fn sweep_rig<R: CompareRig<N>, const N: usize>(args: &Args, shard: (usize, usize
         args,
         shard,
         name: rig.name(),
-        file: rig.file(),
+        file: Some(rig.file()),
         law: law.name(),
     };
-    job.run(&lp, &Starts::new(rig.space(), spec), |dir, kept, total| {
-        rig.sweep_plots(dir, &lp, kept, total)
-    })
+    let starts = Starts::new(rig.space(), spec);
+    let goal_image = lp.goal_image();
+    job.run(
+        starts.count(),
+        |i| sweep::row(&lp, &starts, i, goal_image),
+        &mut (),
+        |dir, kept, total| rig.sweep_plots(dir, &lp, kept, total),
+    )
 }
 
-/// One sweep as the command runs it: its arguments, shard and scenario.
-struct Job<'a> {
-    args: &'a Args,
-    shard: (usize, usize),
-    name: String,
-    file: &'a ScenarioFile,
-    law: &'static str,
+/// One sweep as the command runs it: its arguments, shard and scenario
+/// (its file, `None` for a preset built in code).
+pub struct Job<'a> {
+    /// The command's arguments.
+    pub args: &'a Args,
+    /// Shard `I` of `N`.
+    pub shard: (usize, usize),
+    /// The scenario's name.
+    pub name: String,
+    /// The scenario file.
+    pub file: Option<&'a ScenarioFile>,
+    /// The law's name.
+    pub law: &'static str,
 }
 
 impl Job<'_> {
-    /// Runs the shard on `lp` and writes `starts.csv`, `summary.json` and
+    /// Runs the shard of `count` candidates, start i by `one(i)`, and
+    /// writes `starts.csv`, `summary.json` (with `extra`'s keys) and
     /// (`draw(dir, kept rows, total)`) the plots; prints the report.
-    fn run<L, S, const N: usize>(
+    pub fn run<R: SweepRow + WorstJson>(
         &self,
-        lp: &L,
-        starts: &Starts<'_, S, N>,
-        draw: impl FnOnce(&Path, &[Row<N>], u64) -> Result<Vec<PathBuf>, String>,
-    ) -> ExitCode
-    where
-        L: SweepLoop<N>,
-        S: SweepSpace<N> + Sync,
-    {
+        count: usize,
+        one: impl Fn(usize) -> Result<Option<R>, StartError> + Sync,
+        extra: &mut impl SweepExtra<R>,
+        draw: impl FnOnce(&Path, &[R], u64) -> Result<Vec<PathBuf>, String>,
+    ) -> ExitCode {
         let args = self.args;
-        let count = starts.count();
         let (si, sn) = self.shard;
         let range = shard_range(count, si, sn);
         let outdir = match args.run.out_dir(&format!("{}-sweep", self.name)) {
@@ -427,7 +462,7 @@ impl Job<'_> {
         };
         let meta = json!({
             "scenario": self.name,
-            "scenario_toml": toml::to_string(self.file).unwrap_or_default(),
+            "scenario_toml": self.file.map(|f| toml::to_string(f).unwrap_or_default()),
             "controller": self.law,
             "starts": args.start.layout.starts,
             "layout": layout,
@@ -439,20 +474,21 @@ impl Job<'_> {
         });
 
         let stop = stop_on_interrupt();
-        let mut csv = match RowsFile::create::<Row<N>>(&outdir) {
+        let mut csv = match RowsFile::create::<R>(&outdir) {
             Ok(f) => f,
             Err(e) => return fail(e, 1),
         };
         let bar = progress(args.report.quiet, range.end - range.start);
         let stride = (range.end - range.start).div_ceil(PLOT_ROWS).max(1);
         let mut summary = Summary::default();
-        let mut kept: Vec<Row<N>> = Vec::new();
+        let mut kept: Vec<R> = Vec::new();
         let mut write_error: Option<io::Error> = None;
         let started = Instant::now();
-        let result = sweep::run(lp, starts, range.clone(), stop, |rows, done| {
+        let result = sweep::run_indexed(range.clone(), stop, one, |rows, done| {
             for r in rows {
                 summary.add(r);
-                if (r.index - range.start) % stride == 0 {
+                extra.add(r);
+                if (r.index() - range.start) % stride == 0 {
                     kept.push(*r);
                 }
                 if write_error.is_none() {
@@ -482,6 +518,7 @@ impl Job<'_> {
         out["interrupted"] = json!(interrupted);
         out["elapsed_s"] = json!(elapsed);
         out["starts_per_second"] = json!(summary.total as f64 / elapsed.max(1e-9));
+        extra.annotate(&mut out);
         let text = serde_json::to_string_pretty(&out).unwrap_or_default();
         let files = || -> Result<Vec<PathBuf>, String> {
             let mut written = vec![csv_path, outdir.write("summary.json", text.as_bytes())?];
@@ -494,9 +531,10 @@ impl Job<'_> {
             Ok(w) => w,
             Err(e) => return fail(e, 1),
         };
-        let text = args
-            .report
-            .text(|| format!("{text}\n"), || report(&out, &written));
+        let text = args.report.text(
+            || format!("{text}\n"),
+            || report_with(&out, &extra.report(), &written),
+        );
         finish(
             &text,
             if interrupted {

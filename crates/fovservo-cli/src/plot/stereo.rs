@@ -304,25 +304,19 @@ pub fn stereo_plots_px(
     let runs = &runs_rig[..];
     let goal_y = phi.image_nf().goal();
     let (top, side) = safe_set_views(phi);
+    // Rig coordinate k (x across, y down the rows) against the depth z.
+    let view = |title: &str, axis: &str, region: Vec<Vec2>, k: usize| Panel {
+        title: title.into(),
+        axes: (axis.into(), "rig z (depth) [m]".into()),
+        region,
+        region_label: "safe set",
+        goal: Vec2::new(goal_x[k], goal_x[2]),
+        project: Box::new(move |s| Vec2::new(s.x[k], s.x[2])),
+        rows_down: false,
+    };
     let views = [
-        Panel {
-            title: "top view".into(),
-            axes: ("rig x [m]".into(), "rig z (depth) [m]".into()),
-            region: top,
-            region_label: "safe set",
-            goal: Vec2::new(goal_x[0], goal_x[2]),
-            project: Box::new(|s| Vec2::new(s.x[0], s.x[2])),
-            rows_down: false,
-        },
-        Panel {
-            title: "side view".into(),
-            axes: ("rig y (down the rows) [m]".into(), "rig z (depth) [m]".into()),
-            region: side,
-            region_label: "safe set",
-            goal: Vec2::new(goal_x[1], goal_x[2]),
-            project: Box::new(|s| Vec2::new(s.x[1], s.x[2])),
-            rows_down: false,
-        },
+        view("top view", "rig x [m]", top, 0),
+        view("side view", "rig y (down the rows) [m]", side, 1),
     ];
     // Image coordinates: pixels (u = f·y + c) when known.
     let (f, [cu, cv], unit) = match pixels {

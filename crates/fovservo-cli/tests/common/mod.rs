@@ -67,3 +67,11 @@ pub fn assert_files(dir: &Path, names: &str) {
         assert!(dir.join(f).is_file(), "{f} missing in {}", dir.display());
     }
 }
+
+/// `fovservo args…` run to its end in `cwd`, which must succeed (else the
+/// test fails with its stderr); its stdout.
+pub fn run_ok(args: &[&str], cwd: &Path) -> String {
+    let o = run(args, cwd);
+    assert!(o.status.success(), "{}", stderr(&o));
+    String::from_utf8(o.stdout).unwrap()
+}

@@ -19,6 +19,10 @@
 //! certificate); [`PandaSpace`] rejects the others, so the shared
 //! rejection sampler draws again, and the starts stay a pure function of
 //! their index.
+//!
+//! A sweep's row is a [`PandaRow`]: the shared [`Row`] of the marker, then
+//! the arm's own columns, so that `fovservo sweep` writes `starts.csv` and
+//! `summary.json` through the writer and fold of every rig.
 
 use fovservo::camera_map::FovLimit;
 use fovservo::stereo::{StereoPullback, Vec3};
@@ -30,7 +34,7 @@ use super::servo::{inverse_kinematics, Gains, PandaServo, Refusal, READY};
 use super::sim::{run_with, Camera, PandaOutcome, PandaRun, RunSettings, TraceRow};
 use crate::closed_loop::{Exit, Failure, Metrics, Outcome, RunError, RunResult, Sample, Start};
 use crate::ode::OdeError;
-use crate::sweep::{Space, SweepLoop, SweepSpace};
+use crate::sweep::{Fields, Row, RowError, Space, Summary, SweepLoop, SweepRow, SweepSpace};
 
 /// The presets' names.
 pub const PRESETS: [&str; 2] = ["panda-stereo", "panda-stereo-sampled"];
@@ -300,5 +304,143 @@ impl SweepLoop<3> for PandaLoop<'_> {
 
     fn run_start(&self, start: Start<3>) -> Result<RunResult<3>, RunError> {
         self.run_traced(start, 0.0).map(|(r, _, _)| r)
+    }
+}
+
+/// The arm's columns of `starts.csv`, after the shared [`Row`]'s and
+/// before the peak torques `peak_torque1..peak_torque7`.
+pub const PANDA_COLUMNS: [&str; 9] = [
+    "singular",
+    "min_margin_px",
+    "final_image_error_px",
+    "min_sigma",
+    "min_limit_distance",
+    "energy_rise",
+    "certificate_room",
+    "shield_unshielded_frames",
+    "shield_stops",
+];
+
+/// One start of a Panda sweep: the shared row of the marker (its columns
+/// first, as in every rig's `starts.csv`), then the arm's own report
+/// ([`PANDA_COLUMNS`], then the peak torque of each joint).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PandaRow {
+    /// The shared row: the marker's start, image and run.
+    pub row: Row<3>,
+    /// The run stopped where σ_min of the feature Jacobian fell below the
+    /// rank floor (its outcome is then `integration_failed`: the shared
+    /// outcomes have no rank loss).
+    pub singular: bool,
+    /// The smallest FOV margin along the motion \[px\].
+    pub min_margin_px: f64,
+    /// The largest pixel error at the end \[px\].
+    pub final_image_error_px: f64,
+    /// The smallest σ_min(J) along the motion \[m/rad\].
+    pub min_sigma: f64,
+    /// The smallest distance of a joint to its limit along the motion \[rad\].
+    pub min_limit_distance: f64,
+    /// The largest rise of E above E(0) at step ends.
+    pub energy_rise: f64,
+    /// The certificate's room `α ψ(1) − E(0)` at the start.
+    pub certificate_room: f64,
+    /// Sampled loop: frames whose command did not keep the shield's check.
+    pub shield_unshielded_frames: usize,
+    /// Sampled loop: frames on which the shield applied a stop.
+    pub shield_stops: usize,
+    /// Peak |τ_i| per joint \[N m\].
+    pub peak_torque: Q7,
+}
+
+impl PandaRow {
+    /// The row of a run: its shared row and the Panda's report of it.
+    pub fn new(row: Row<3>, r: &PandaRun) -> Self {
+        Self {
+            row,
+            singular: matches!(r.outcome, PandaOutcome::Singular(_)),
+            min_margin_px: r.min_fov_margin_px,
+            final_image_error_px: r.final_pixel_error,
+            min_sigma: r.min_sigma,
+            min_limit_distance: r.min_limit_distance,
+            energy_rise: r.energy_rise,
+            certificate_room: r.certificate_room,
+            shield_unshielded_frames: r.unshielded_frames,
+            shield_stops: r.stops,
+            peak_torque: r.peak_torque,
+        }
+    }
+}
+
+impl SweepRow for PandaRow {
+    fn columns() -> Vec<String> {
+        let mut c = Row::<3>::columns();
+        c.extend(PANDA_COLUMNS.iter().map(|s| s.to_string()));
+        c.extend((1..=7).map(|k| format!("peak_torque{k}")));
+        c
+    }
+
+    fn index(&self) -> usize {
+        self.row.index
+    }
+
+    fn record(&self) -> Vec<String> {
+        let mut fields = self.row.record();
+        fields.push(self.singular.to_string());
+        fields.extend(
+            [
+                self.min_margin_px,
+                self.final_image_error_px,
+                self.min_sigma,
+                self.min_limit_distance,
+                self.energy_rise,
+                self.certificate_room,
+            ]
+            .map(|v| v.to_string()),
+        );
+        fields.extend([self.shield_unshielded_frames, self.shield_stops].map(|n| n.to_string()));
+        fields.extend(self.peak_torque.iter().map(f64::to_string));
+        fields
+    }
+
+    fn from_record(record: &csv::StringRecord) -> Result<Self, RowError> {
+        let columns = Self::columns();
+        if record.len() != columns.len() {
+            return Err(RowError::FieldCount {
+                expected: columns.len(),
+                got: record.len(),
+            });
+        }
+        let shared = Row::<3>::columns().len();
+        let row = Row::<3>::from_record(&record.iter().take(shared).collect())?;
+        let f = Fields {
+            record,
+            columns: &columns,
+        };
+        let singular = f.flag(shared)?.ok_or_else(|| RowError::NotAName {
+            column: columns[shared].clone(),
+            value: String::new(),
+            allowed: "true, false".into(),
+        })?;
+        let mut peak_torque = Q7::zeros();
+        for (k, t) in peak_torque.iter_mut().enumerate() {
+            *t = f.num(shared + PANDA_COLUMNS.len() + k)?;
+        }
+        Ok(Self {
+            row,
+            singular,
+            min_margin_px: f.num(shared + 1)?,
+            final_image_error_px: f.num(shared + 2)?,
+            min_sigma: f.num(shared + 3)?,
+            min_limit_distance: f.num(shared + 4)?,
+            energy_rise: f.num(shared + 5)?,
+            certificate_room: f.num(shared + 6)?,
+            shield_unshielded_frames: f.count(shared + 7)?,
+            shield_stops: f.count(shared + 8)?,
+            peak_torque,
+        })
+    }
+
+    fn add_to(&self, summary: &mut Summary<Self>) {
+        summary.add_fields(&self.row, self);
     }
 }
