@@ -7,11 +7,12 @@ use std::fmt::Write as _;
 use std::io::{self, IsTerminal};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
 
 use fovservo::ClassicalJacobian;
 use fovservo_sim::closed_loop::Outcome;
 use fovservo_sim::compare::Contender;
-use fovservo_sim::sweep::{self, Starts, Summary};
+use fovservo_sim::sweep::{self, StartError, Starts, Summary, SweepLoop};
 use serde_json::{json, Value};
 
 use crate::cmd::args::{RunArgs, StartArgs};
@@ -52,6 +53,42 @@ pub struct Args {
     /// (comma-separated, e.g. nf-second-order,classical-pd) [default: all].
     #[arg(long, value_delimiter = ',', value_name = "NAMES")]
     pub controllers: Vec<String>,
+}
+
+/// One contender's runs over the starts `0..count`, stopped by `stop`
+/// (`quiet`: no progress bar); `one(i)` gives start i's row and what else
+/// the caller keeps of the run. The rows fold into the contender's summary
+/// and [`Tally`] (with `margin(row)`, the start's FOV margin) and into the
+/// starts `common` to all contenders; `each` sees every row too. Also
+/// whether the stop cut it short.
+///
+/// # Errors
+/// The first start that cannot be run.
+pub fn run_contender<T: Send, const N: usize>(
+    (count, stop, quiet): (usize, &AtomicBool, bool),
+    common: &mut CommonStarts,
+    one: impl Fn(usize) -> Result<Option<(sweep::Row<N>, T)>, StartError> + Sync,
+    margin: impl Fn(&sweep::Row<N>) -> Option<f64>,
+    mut each: impl FnMut(&sweep::Row<N>, &T),
+) -> Result<(Summary<sweep::Row<N>>, Tally, bool), StartError> {
+    let mut summary = Summary::default();
+    let mut tally = Tally::default();
+    let bar = crate::cmd::sweep::progress(quiet, count);
+    let r = sweep::run_indexed(0..count, stop, one, |rows, done| {
+        if let Some(b) = &bar {
+            b.inc(done as u64);
+        }
+        for (row, kept) in rows {
+            summary.add(row);
+            common.add(row.index, row.outcome, row.time_to_converge);
+            tally.add(row, margin(row));
+            each(row, kept);
+        }
+    });
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    r.map(|stopped| (summary, tally, stopped))
 }
 
 /// Which of the `available` controllers (by name) `--controllers` keeps:
@@ -524,35 +561,27 @@ pub fn compare<R: CompareRig<N>, const N: usize>(rig: &R, args: &Args) -> ExitCo
         }
         common.begin();
         let (lp, shielded) = rig.with_law(c.law, args.shield_classical);
-        let mut summary = Summary::default();
-        // How much closer to a FOV limit than its start a run went, at
-        // most, over the starts that stayed in view (the smallest margin
-        // alone is the start's own for the start nearest an edge).
-        let mut tally = Tally::default();
         if !args.quiet && io::stderr().is_terminal() {
             eprintln!("running {} …", c.law.name());
         }
-        let bar = crate::cmd::sweep::progress(args.quiet, starts.count());
-        let r = sweep::run(&lp, &starts, 0..starts.count(), stop, |rows, done| {
-            if let Some(b) = &bar {
-                b.inc(done as u64);
-            }
-            for row in rows {
-                summary.add(row);
-                common.add(row.index, row.outcome, row.time_to_converge);
-                tally.add(row, rig.start_margin(row));
+        let goal_image = lp.goal_image();
+        let (summary, tally) = match run_contender(
+            (starts.count(), stop, args.quiet),
+            &mut common,
+            |i| sweep::row(&lp, &starts, i, goal_image).map(|r| r.map(|row| (row, ()))),
+            |row| rig.start_margin(row),
+            |row, ()| {
                 if first_exit.is_none() && row.exit_limit.is_some() {
                     first_exit = Some(row.index);
                 }
+            },
+        ) {
+            Ok((summary, tally, stopped)) => {
+                interrupted |= stopped;
+                (summary, tally)
             }
-        });
-        if let Some(b) = bar {
-            b.finish_and_clear();
-        }
-        match r {
-            Ok(stopped) => interrupted |= stopped,
             Err(e) => return fail(e, 1),
-        }
+        };
         let mut entry = controller_json(&summary, c.law.name(), &c.tuning, shielded, interrupted);
         tally.annotate(&mut entry, c.fallback);
         results.push(entry);

@@ -20,12 +20,12 @@ use fovservo_sim::arm::preset::{PandaLoop, PandaPreset, PandaRow, PandaSpace};
 use fovservo_sim::arm::servo::PandaServo;
 use fovservo_sim::arm::sim::{Camera, PandaOutcome, PandaRun};
 use fovservo_sim::closed_loop::{RunResult, Sample};
-use fovservo_sim::sweep::{
-    parse_layout, run_indexed, start_row, Layout, Row, Space, StartError, StartSpec, Starts, Summary,
-};
+use fovservo_sim::sweep::{parse_layout, start_row, Layout, Space, StartSpec, Starts};
 use serde_json::{json, Value};
 
-use crate::cmd::compare::{controller_json, markdown, start_margin, CommonStarts, ExtraColumn, Tally};
+use crate::cmd::compare::{
+    controller_json, markdown, run_contender, start_margin, CommonStarts, ExtraColumn,
+};
 use crate::cmd::sweep::{SweepExtra, WorstJson};
 use crate::plot::stereo::StereoTrajectory;
 use crate::report::{self, Header, Run};
@@ -579,40 +579,29 @@ pub fn run_compare(args: &crate::cmd::compare::Args) -> ExitCode {
             law: law.as_ref(),
             settings: preset.settings,
         };
-        let mut summary: Summary<Row<3>> = Summary::default();
-        let mut tally = Tally::default();
         let mut singular = 0u64;
         let (mut min_sigma, mut min_px) = (f64::INFINITY, f64::INFINITY);
-        let bar = crate::cmd::sweep::progress(args.quiet, starts.count());
-        let r: Result<bool, StartError> = run_indexed(
-            0..starts.count(),
-            stop,
+        let (summary, tally) = match run_contender(
+            (starts.count(), stop, args.quiet),
+            &mut common,
             |i| {
                 start_row(&lp, &starts, i, goal_image, |s| {
                     lp.run_traced(s, 0.0).map(|(r, _, panda)| (r, panda))
                 })
             },
-            |rows, done| {
-                if let Some(b) = &bar {
-                    b.inc(done as u64);
-                }
-                for (row, panda) in rows {
-                    summary.add(row);
-                    common.add(row.index, row.outcome, row.time_to_converge);
-                    tally.add(row, Some(start_margin(&rig, row)));
-                    singular += u64::from(matches!(panda.outcome, PandaOutcome::Singular(_)));
-                    min_sigma = min_sigma.min(panda.min_sigma);
-                    min_px = min_px.min(panda.min_fov_margin_px);
-                }
+            |row| Some(start_margin(&rig, row)),
+            |_, panda: &PandaRun| {
+                singular += u64::from(matches!(panda.outcome, PandaOutcome::Singular(_)));
+                min_sigma = min_sigma.min(panda.min_sigma);
+                min_px = min_px.min(panda.min_fov_margin_px);
             },
-        );
-        if let Some(b) = bar {
-            b.finish_and_clear();
-        }
-        match r {
-            Ok(stopped) => interrupted |= stopped,
+        ) {
+            Ok((summary, tally, stopped)) => {
+                interrupted |= stopped;
+                (summary, tally)
+            }
             Err(e) => return fail(e, 1),
-        }
+        };
         let shielded = law.shielded() && preset.settings.camera != Camera::Continuous;
         let mut j = controller_json(
             &summary,
