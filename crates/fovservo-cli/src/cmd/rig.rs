@@ -56,18 +56,16 @@ pub fn with_rig<J: RigJob>(scenario: &AnyScenario, job: J) -> Result<J::Out, Sce
 /// What the commands need of a scenario, on either rig (`N`: 2 planar, 3
 /// the stereo pair): one body of `compare`, `sweep` and `robustness` serves both.
 pub trait CompareRig<const N: usize> {
-    /// Where the starts are drawn.
+    /// The simulation's geometry and NF, where the starts are drawn.
     type Space: SweepSpace<N> + Sync;
     /// A contender's closed loop.
     type Loop: SweepLoop<N>;
-    /// The simulation's geometry and NF.
-    type Model;
     /// The simulation's plant.
     type Plant;
     /// The scenario file as parsed.
     fn file(&self) -> &ScenarioFile;
     /// The scenario's simulation.
-    fn sim(&self) -> &Simulation<Self::Model, Self::Plant, N>;
+    fn sim(&self) -> &Simulation<Self::Space, Self::Plant, N>;
     /// The plant's order (1 kinematic, 2 a mass).
     fn order(&self) -> u8;
     /// Whether the camera is sampled.
@@ -80,7 +78,9 @@ pub trait CompareRig<const N: usize> {
     /// As [`fovservo_sim::compare::contenders`].
     fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<N>>, CompareError>;
     /// The safe set the starts are drawn from.
-    fn space(&self) -> &Self::Space;
+    fn space(&self) -> &Self::Space {
+        &self.sim().model
+    }
     /// The scenario's name (`scenario` when the file has none).
     fn name(&self) -> String {
         self.file().name.clone().unwrap_or_else(|| "scenario".into())
@@ -143,7 +143,6 @@ pub struct PlanarCompare<'a> {
 impl CompareRig<2> for PlanarCompare<'_> {
     type Space = fovservo_sim::Model;
     type Loop = AnyLoop;
-    type Model = fovservo_sim::Model;
     type Plant = fovservo_sim::Plant;
     fn file(&self) -> &ScenarioFile {
         &self.scenario.file
@@ -156,9 +155,6 @@ impl CompareRig<2> for PlanarCompare<'_> {
     }
     fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<2>>, CompareError> {
         contenders(&self.sim, jacobian)
-    }
-    fn space(&self) -> &fovservo_sim::Model {
-        &self.sim.model
     }
     fn loop_with(&self, law: Law<2>, shield: Option<Shield>) -> AnyLoop {
         Simulation {
@@ -211,7 +207,6 @@ pub struct StereoCompare<'a> {
 impl CompareRig<3> for StereoCompare<'_> {
     type Space = fovservo::stereo::StereoPullback;
     type Loop = StereoLoop;
-    type Model = fovservo::stereo::StereoPullback;
     type Plant = fovservo_sim::StereoPlant;
     fn file(&self) -> &ScenarioFile {
         &self.scenario.file
@@ -224,9 +219,6 @@ impl CompareRig<3> for StereoCompare<'_> {
     }
     fn contenders(&self, jacobian: ClassicalJacobian) -> Result<Vec<Contender<3>>, CompareError> {
         fovservo_sim::compare::stereo_contenders(&self.sim, jacobian)
-    }
-    fn space(&self) -> &fovservo::stereo::StereoPullback {
-        &self.scenario.model
     }
     fn loop_with(&self, law: Law<3>, shield: Option<Shield>) -> StereoLoop {
         StereoLoop {

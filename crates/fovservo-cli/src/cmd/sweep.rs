@@ -340,15 +340,19 @@ fn report_with(summary: &Value, extra: &str, written: &[PathBuf]) -> String {
             "time_limit: still on its way to the goal when the simulation's end time (sim.t_end) came.\n",
         );
     }
-    if let Some(n) = summary["outcomes"]["integration_failed"]
-        .as_u64()
-        .filter(|n| *n > 0)
-    {
-        let worst = &summary["worst"]["integration_failed"];
-        let why = worst["failure"]
-            .as_str()
-            .and_then(fovservo_sim::closed_loop::FailureKind::parse)
-            .map_or("", |k| k.describe());
+    let worst = &summary["worst"]["integration_failed"];
+    // A failure of a kind the integrator names (a Panda run stopped at the
+    // rank floor has none: its own report line says so).
+    let why = worst["failure"]
+        .as_str()
+        .and_then(fovservo_sim::closed_loop::FailureKind::parse)
+        .map(|k| k.describe());
+    if let (Some(n), Some(why)) = (
+        summary["outcomes"]["integration_failed"]
+            .as_u64()
+            .filter(|n| *n > 0),
+        why,
+    ) {
         s.push_str(&format!(
             "integration_failed: for {n} starts the integrator could not go on (starts.csv's failure column says why; \
              the earliest, start {} at t = {} s: {why}); their other columns hold the run up to there.\n",
@@ -531,10 +535,10 @@ impl Job<'_> {
             Ok(w) => w,
             Err(e) => return fail(e, 1),
         };
-        let text = args.report.text(
-            || format!("{text}\n"),
-            || report_with(&out, &extra.report(), &written),
-        );
+        let extra = extra.report();
+        let text = args
+            .report
+            .text(|| format!("{text}\n"), || report_with(&out, &extra, &written));
         finish(
             &text,
             if interrupted {
