@@ -17,9 +17,9 @@
 //! keeps the local rate there, and the energy `αP(φ) + ½q̇ᵀMq̇` still never rises.
 //!
 //! **Shaped damping** ([`SecondOrder::with_shaped_damping`]): the damping
-//! grows with the push, `B(φ) = √(1 + c√φ) B`, so that the damping ratio
-//! stays what it is at the goal where the shaping stiffens the law; any
-//! positive definite damping keeps `dE/dt = −q̇ᵀB(φ)q̇ ≤ 0`.
+//! grows with the push, `B(φ) = √(1 + c√φ) B`, aiming to keep the goal's
+//! damping ratio where the shaping stiffens the law; any positive definite
+//! damping keeps `dE/dt = −q̇ᵀB(φ)q̇ ≤ 0`.
 //!
 //! A torque limit scales the whole torque (gravity compensation included);
 //! the energy argument then no longer holds exactly, which the simulator
@@ -288,8 +288,8 @@ impl<const N: usize> SecondOrder<N> {
     ///
     /// with c the shaping ([`SecondOrder::with_shaping`]). The shaping makes
     /// the push `1 + c√φ` times the unshaped one away from the goal; a
-    /// damping critical for a stiffness K scales as √K, so this factor keeps
-    /// the damping ratio of the goal's linearisation where the push has
+    /// damping critical for a stiffness K scales as √K, so this factor aims to
+    /// keep the damping ratio of the goal's linearisation where the push has
     /// grown, instead of leaving the far field underdamped. With c = 0 the
     /// factor is 1 and the law is the plain one.
     ///
