@@ -345,11 +345,8 @@ impl<const N: usize> SecondOrder<N> {
 
     /// The damping at φ: `B(φ) = damping_scale(φ) B`.
     pub fn damping_at(&self, phi: Real) -> MatN<N> {
-        if self.shaped_damping {
-            self.damping * self.damping_scale(phi)
-        } else {
-            self.damping
-        }
+        // The factor is exactly 1 when off, and B × 1 is B to the bit.
+        self.damping * self.damping_scale(phi)
     }
 
     /// The law with its damping held at `B(φ)` ([`SecondOrder::damping_at`]),
