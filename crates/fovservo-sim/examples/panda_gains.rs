@@ -9,7 +9,8 @@
 //! ```
 //!
 //! Keys: `k` (the prism NF's exponent), `form` (`affine` or `paper`),
-//! `alpha`, `damping`, `shaping`, `barrier` (`true`/`false`), `border_px`.
+//! `alpha`, `damping`, `shaping`, `shaped_damping` and `barrier` (`true`/`false`),
+//! `border_px`, `rank_gain`, `rank_zone` (the rank barrier, `RankBarrier`).
 use fovservo::nav::Form;
 use fovservo_sim::arm::preset::{PandaLoop, PandaPreset, PandaSpace};
 use fovservo_sim::arm::servo::{Gains, PandaServo};
@@ -29,8 +30,15 @@ fn gains_with(mut g: Gains, key: &str, value: &str) -> Result<Gains, String> {
         "damping" => g.damping = number()?,
         "shaping" => g.shaping = number()?,
         "border_px" => g.border_px = number()?,
+        "rank_gain" => g.rank_gain = number()?,
+        "rank_zone" => g.rank_zone = number()?,
         "barrier" => {
             g.barrier = value
+                .parse()
+                .map_err(|_| format!("{key}={value}: true or false"))?
+        }
+        "shaped_damping" => {
+            g.shaped_damping = value
                 .parse()
                 .map_err(|_| format!("{key}={value}: true or false"))?
         }
@@ -43,7 +51,7 @@ fn gains_with(mut g: Gains, key: &str, value: &str) -> Result<Gains, String> {
         }
         _ => {
             return Err(format!(
-                "{key}: not a key (k, form, alpha, damping, shaping, barrier, border_px)"
+                "{key}: not a key (k, form, alpha, damping, shaping, shaped_damping, barrier, border_px, rank_gain, rank_zone)"
             ))
         }
     }
@@ -88,7 +96,14 @@ fn main() -> Result<(), String> {
             .into_par_iter()
             .filter_map(|i| starts.start(i))
             .filter_map(|s| lp.run_traced(s, 0.0).ok())
-            .map(|(r, _, _)| (r.outcome, r.metrics.time_to_converge, r.metrics.path_ratio))
+            .map(|(r, _, p)| {
+                (
+                    r.outcome,
+                    r.metrics.time_to_converge,
+                    r.metrics.path_ratio,
+                    p.outcome,
+                )
+            })
             .collect();
         let mut times: Vec<f64> = runs
             .iter()
@@ -98,14 +113,19 @@ fn main() -> Result<(), String> {
         times.sort_by(f64::total_cmp);
         let mut ratios: Vec<f64> = runs.iter().map(|r| r.2).collect();
         ratios.sort_by(f64::total_cmp);
+        let mut outcomes = std::collections::BTreeMap::new();
+        for r in &runs {
+            *outcomes.entry(format!("{:?}", r.3)).or_insert(0usize) += 1;
+        }
         let median = |v: &[f64]| v.get(v.len().saturating_sub(1) / 2).copied().unwrap_or(f64::NAN);
         println!(
-            "  {:<14} runs {:>3}  converged {:>3}  median time {:.3} s  median path ratio {:.3}  ({})",
+            "  {:<14} runs {:>3}  converged {:>3}  median time {:.3} s  median path ratio {:.3}  {:?}  ({})",
             law.name(),
             runs.len(),
             times.len(),
             median(&times),
             median(&ratios),
+            outcomes,
             law.tuning(&preset.servo)
         );
     }

@@ -149,6 +149,127 @@ fn a_run_that_crosses_the_rank_floor_ends_there_as_singular() {
 }
 
 #[test]
+fn the_rank_barrier_keeps_that_run_above_the_floor() {
+    // The start and floor of the test above, now with the barrier on: R → ∞
+    // at the floor and R ≤ E(0) along the motion (proven in continuous
+    // time), so the run that crossed the floor no longer does.
+    let plain = PandaServo::preset(Gains::default()).unwrap();
+    let (starts, _) = random_starts_in(&plain, StartSpace::Image, 6, 2);
+    let settings = RunSettings::continuous();
+    let (q0, low) = starts
+        .iter()
+        .find_map(|q| {
+            let r = run(&plain, *q, Q7::zeros(), &settings).unwrap();
+            let s0 = sigma_min(&plain.panda.feature_jacobian(*q));
+            (r.min_sigma < s0 - 1e-3).then_some((*q, r.min_sigma))
+        })
+        .expect("a start whose σ_min falls");
+    let s0 = sigma_min(&plain.panda.feature_jacobian(q0));
+    let floor = 0.5 * (low + s0);
+    let servo = PandaServo::preset(Gains {
+        rank_floor: floor,
+        rank_zone: 0.5 * (s0 - floor),
+        rank_gain: 1e-3,
+        ..Gains::default()
+    })
+    .unwrap();
+    let r = run_with(&servo, &NfLaw, q0, Q7::zeros(), &settings).unwrap();
+    assert!(!matches!(r.outcome, PandaOutcome::Singular(_)), "{:?}", r.outcome);
+    assert!(
+        r.min_sigma > floor,
+        "σ_min {} against the floor {floor}",
+        r.min_sigma
+    );
+    assert!(r.energy_rise < 1e-6, "{}", r.energy_rise);
+}
+
+#[test]
+fn the_rank_barriers_gradient_and_the_jacobians_derivatives_match_finite_differences() {
+    let servo = PandaServo::preset(Gains::default()).unwrap();
+    let (starts, _) = random_starts_in(&servo, StartSpace::Joints, 8, 4);
+    let h = 1e-6;
+    for q in &starts {
+        let (j, dj) = servo.panda.marker_jacobian_and_derivatives(q);
+        assert!((j - servo.panda.feature_jacobian(*q)).amax() < 1e-15);
+        for (k, djk) in dj.iter().enumerate() {
+            let e = Q7::from_fn(|r, _| if r == k { h } else { 0.0 });
+            let fd = (servo.panda.feature_jacobian(q + e) - servo.panda.feature_jacobian(q - e)) / (2.0 * h);
+            assert!((fd - djk).amax() < 1e-7, "∂J/∂q{}: {fd} against {djk}", k + 1);
+        }
+    }
+    // A barrier whose zone holds every start, so that it acts on all three
+    // singular values at some of them.
+    let s_min = starts
+        .iter()
+        .map(|q| sigma_min(&servo.panda.feature_jacobian(*q)))
+        .fold(f64::INFINITY, f64::min);
+    let barrier = fovservo_sim::arm::servo::RankBarrier {
+        floor: 0.5 * s_min,
+        zone: 2.0,
+        gain: 1e-3,
+    };
+    for q in &starts {
+        let (v, g) = barrier.value_and_gradient(&servo.panda, q).unwrap();
+        assert!(v > 0.0);
+        for k in 0..7 {
+            let e = Q7::from_fn(|r, _| if r == k { h } else { 0.0 });
+            let up = barrier.value_and_gradient(&servo.panda, &(q + e)).unwrap().0;
+            let down = barrier.value_and_gradient(&servo.panda, &(q - e)).unwrap().0;
+            let fd = (up - down) / (2.0 * h);
+            assert!(
+                (fd - g[k]).abs() < 1e-5 * (1.0 + g[k].abs()),
+                "∂R/∂q{}: {fd} against {}",
+                k + 1,
+                g[k]
+            );
+        }
+    }
+    // Below the floor: no value; above the zone: exactly zero.
+    let below = fovservo_sim::arm::servo::RankBarrier {
+        floor: 10.0,
+        ..barrier
+    };
+    assert!(below.value_and_gradient(&servo.panda, &starts[0]).is_none());
+    let above = fovservo_sim::arm::servo::RankBarrier {
+        zone: 1e-9,
+        floor: 1e-9,
+        ..barrier
+    };
+    assert_eq!(
+        above.value_and_gradient(&servo.panda, &starts[0]),
+        Some((0.0, Q7::zeros()))
+    );
+}
+
+#[test]
+fn the_rank_barrier_refuses_a_goal_inside_its_zone_and_bad_gains_by_name() {
+    let sigma = sigma_min(
+        &PandaServo::preset(Gains::default())
+            .unwrap()
+            .panda
+            .feature_jacobian(PandaServo::preset(Gains::default()).unwrap().rest),
+    );
+    let refused = |g: Gains| PandaServo::preset(g).map(|_| ()).unwrap_err().to_string();
+    let e = refused(Gains {
+        rank_gain: 1e-3,
+        rank_zone: sigma,
+        ..Gains::default()
+    });
+    assert!(e.contains("below the floor"), "{e}");
+    let e = refused(Gains {
+        rank_gain: -1.0,
+        ..Gains::default()
+    });
+    assert!(e.contains("rank_gain = -1"), "{e}");
+    let e = refused(Gains {
+        rank_gain: 1e-3,
+        rank_zone: f64::NAN,
+        ..Gains::default()
+    });
+    assert!(e.contains("rank_zone = NaN"), "{e}");
+}
+
+#[test]
 fn the_three_laws_run_the_same_starts_of_the_shared_sweep_path() {
     let preset = PandaPreset::get("panda-stereo", 1).unwrap().unwrap();
     let laws = preset.contenders().unwrap();

@@ -272,6 +272,39 @@ impl<const D: usize> SerialChain<D> {
         j
     }
 
+    /// The derivatives `∂J/∂q_k` (each 3 × D, k = 1..D) of the linear
+    /// Jacobian `J` ([`SerialChain::point_jacobian_from`]) of a point fixed
+    /// in `link`, from its columns `J_j = z_j × (p − p_j)`:
+    ///
+    /// ```text
+    /// ∂J_j/∂q_k = z_k × J_j    (k ≤ j)        ∂J_j/∂q_k = z_j × J_k    (k > j)
+    /// ```
+    ///
+    /// Turning joint k turns everything beyond it rigidly about `z_k`
+    /// through `p_k`. For k ≤ j that carries `z_j` and `p − p_j` along,
+    /// `∂z_j = z_k × z_j` and `∂(p − p_j) = z_k × (p − p_j)`, so
+    /// `∂J_j = (z_k × z_j) × r + z_j × (z_k × r) = z_k × (z_j × r)` with
+    /// `r = p − p_j` (the Jacobi identity). For k > j only p moves, by
+    /// `J_k`, so `∂J_j = z_j × J_k`. Columns beyond `link` are zero, and so
+    /// are their derivatives (both formulas give 0 there).
+    pub fn point_jacobian_derivatives(
+        kin: &Kinematics<D>,
+        jac: &SMatrix<f64, 3, D>,
+    ) -> [SMatrix<f64, 3, D>; D] {
+        let axis = |c: usize| Vec3::new(kin.twists[c][0], kin.twists[c][1], kin.twists[c][2]);
+        let column = |c: usize| Vec3::new(jac[(0, c)], jac[(1, c)], jac[(2, c)]);
+        core::array::from_fn(|k| {
+            SMatrix::<f64, 3, D>::from_fn(|row, j| {
+                let v = if k <= j {
+                    axis(k).cross(&column(j))
+                } else {
+                    axis(j).cross(&column(k))
+                };
+                v[row]
+            })
+        })
+    }
+
     /// The geometric Jacobian (6 × D, rows `(angular; linear)`) of the
     /// frame of `link` at the point `local` of it.
     pub fn geometric_jacobian(&self, q: &SVector<f64, D>, link: usize, local: Vec3) -> SMatrix<f64, 6, D> {

@@ -82,6 +82,15 @@ impl Panda {
         (p, SerialChain::<7>::point_jacobian_from(&kin, 6, p))
     }
 
+    /// The marker's Jacobian and its derivatives `∂J/∂q_k`
+    /// ([`SerialChain::point_jacobian_derivatives`]).
+    pub fn marker_jacobian_and_derivatives(&self, q: &Q7) -> (J37, [J37; 7]) {
+        let kin = self.chain.kinematics(q);
+        let p = kin.frames[6].apply(self.marker);
+        let j = SerialChain::<7>::point_jacobian_from(&kin, 6, p);
+        (j, SerialChain::<7>::point_jacobian_derivatives(&kin, &j))
+    }
+
     /// A lower bound of `λ_min(M(q))` that holds at every q (proven):
     /// `μ / 4` with μ the least eigenvalue of the links' rotational inertias
     /// about their centres of mass.

@@ -3,10 +3,11 @@
 //!
 //! # The law
 //! ```text
-//! V(q) = α ψ(φ(q)) + P(q) + L(q)          φ(q) = φ̃(c(fk(q))), ψ the barrier potential of SecondOrder
-//! τ    = −α ψ'(φ) J(q)ᵀ Dcᵀ ∇φ̃ − ∇P(q) − ∇L(q) − B q̇ + g(q)
+//! V(q) = α ψ(φ(q)) + P(q) + L(q) + R(q)   φ(q) = φ̃(c(fk(q))), ψ the barrier potential of SecondOrder
+//! τ    = −α ψ'(φ) J(q)ᵀ Dcᵀ ∇φ̃ − ∇P(q) − ∇L(q) − ∇R(q) − B q̇ + g(q)
 //! P(q) = ½ k_p ‖q − q*‖²                  posture: q* a configuration with fk(q*) = the goal point
 //! L(q) = k_l Σ_i [ℓ(q_i − q_i,min) + ℓ(q_i,max − q_i)],   ℓ(s) = (1/s − 1/w)² for s < w, 0 for s ≥ w
+//! R(q) = k_σ Σ_i ℓ(σ_i(J(q)) − σ_f)      the rank barrier (RankBarrier; zone w_σ, off when k_σ = 0)
 //! E    = V(q) + ½ q̇ᵀ M(q) q̇,              dE/dt = −q̇ᵀ B q̇ ≤ 0       (q̇ᵀ(Ṁ − 2C)q̇ = 0)
 //! ```
 //!
@@ -66,16 +67,28 @@
 //! A rest posture q* inside the zone-free interior keeps L out of the
 //! equilibrium (checked by [`PandaServo::new`]).
 //!
-//! # Rank of the feature Jacobian (checked at the goal and start; evidence along the motion)
+//! # Rank of the feature Jacobian (with the rank barrier: proven along the motion)
 //! Where `J(q)` (3 × 7) loses rank, `Jᵀ∇_xφ` can vanish with `∇_xφ ≠ 0`: a
 //! spurious equilibrium off the goal. [`PandaServo::new`] refuses a goal
-//! whose `σ_min(J(q*))` is below the floor, [`PandaServo::check_start`] a
+//! whose `σ_min(J(q*))` is below the floor σ_f, [`PandaServo::check_start`] a
 //! start whose `σ_min(J(q₀))` is, and the closed loop records the smallest
-//! `σ_min(J)` met along every run, so a sweep reports how far the reachable
-//! motion stayed from rank loss. That last number is evidence, not a
-//! certificate over the whole sublevel set `{V ≤ E(0)}`.
+//! `σ_min(J)` met along every run and ends a run that crosses the floor
+//! (`singular`).
 //!
-//! No certificate over that set can exist here: the example
+//! **With the rank barrier** ([`RankBarrier`], `k_σ > 0`) R joins V as the
+//! posture and the limits do: it is C¹ with a locally Lipschitz gradient
+//! above the floor, so `−∇R` does work `−dR/dt`, `dE/dt = −q̇ᵀBq̇` still,
+//! and `R(q(t)) ≤ E(0) < ∞` for a start above the floor. Since `R → ∞` as
+//! `σ_min → σ_f`, **no run crosses the floor** (proven, in continuous time
+//! with the exact camera, like the joint limits). The goal is refused
+//! unless `σ_min(J(q*)) ≥ σ_f + w_σ`, so R and ∇R vanish there and q* stays
+//! the minimum of V. As with the limit barrier, equilibria inside the zone,
+//! where ∇R balances the NF, are not excluded (the sweeps count them as
+//! timeouts), and a sampled camera's held torque makes the bound evidence
+//! (the run monitor stays). Without it (k_σ = 0) the monitor's number is
+//! evidence, not a certificate over the whole sublevel set `{V ≤ E(0)}`.
+//!
+//! No certificate over that set can exist without the barrier: the example
 //! `panda_rank_witness` finds, for each of 50 starts of either preset, a
 //! configuration with `V(q) ≤ E(0)` inside the joint box where
 //! `σ_min(J) < 0.0012` m/rad (measured; docs/panda.md, "Rank"). V bounds
@@ -131,6 +144,67 @@ impl LimitBarrier {
     /// Whether `q` is more than the zone away from every limit (L = 0, ∇L = 0).
     pub fn outside_zone(&self, q: &Q7) -> bool {
         (0..7).all(|i| q[i] - self.lower[i] >= self.zone && self.upper[i] - q[i] >= self.zone)
+    }
+}
+
+/// The rank barrier `R(q)` (module docs, "Rank of the feature Jacobian"):
+/// with `σ_i` the singular values of the marker's Jacobian J (3 × 7) and
+/// σ_f the floor,
+///
+/// ```text
+/// R(q) = k_σ Σ_i ℓ(σ_i − σ_f),   ℓ(s) = (1/s − 1/w)² for s < w, 0 for s ≥ w   (w the zone)
+/// ∇R   = 2 ⟨G J, ∂J/∂q_k⟩_F (k = 1..7),   G = V diag(f'(λ_i)) Vᵀ,   J Jᵀ = V diag(λ_i) Vᵀ
+/// f(λ) = k_σ ℓ(√λ − σ_f),   f'(λ) = −k_σ (1/s − 1/w) / (s² √λ),   s = √λ − σ_f
+/// ```
+///
+/// R is `F(J Jᵀ)` for the spectral function `F(A) = Σ f(λ_i(A))`. F is
+/// differentiable with gradient `G = f'(A)` wherever f is, also where
+/// eigenvalues coincide (Lewis, "Convex analysis on the Hermitian
+/// matrices", 1996), and `A ↦ f'(A)` is Lipschitz in the Frobenius norm
+/// with f′'s constant (Kittaneh, 1985); `∂(J Jᵀ)/∂q_k = J_k' Jᵀ + J J_k'ᵀ`
+/// with `J_k' = ∂J/∂q_k` ([`Panda::marker_jacobian_and_derivatives`]), so
+/// `∂R/∂q_k = tr(G ∂(J Jᵀ)/∂q_k) = 2 ⟨G J, J_k'⟩_F`. So R is C¹ with a
+/// locally Lipschitz gradient where every σ_i > σ_f, 0 (with ∇R = 0)
+/// where every σ_i ≥ σ_f + w, and `R → ∞` as σ_min → σ_f.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RankBarrier {
+    /// The floor σ_f \[m/rad\].
+    pub floor: f64,
+    /// Width w of the zone above the floor where the barrier acts \[m/rad\].
+    pub zone: f64,
+    /// k_σ \[J m²/rad²\]; 0 turns the barrier off.
+    pub gain: f64,
+}
+
+impl RankBarrier {
+    /// `R(q)` and `∇R(q)`; `None` at or below the floor (with the barrier on).
+    #[inline]
+    pub fn value_and_gradient(&self, panda: &Panda, q: &Q7) -> Option<(f64, Q7)> {
+        if self.gain == 0.0 {
+            return Some((0.0, Q7::zeros()));
+        }
+        let (j, dj) = panda.marker_jacobian_and_derivatives(q);
+        let eig = (j * j.transpose()).symmetric_eigen();
+        let mut value = 0.0;
+        let mut slopes = Vec3::zeros();
+        for (i, &lambda) in eig.eigenvalues.iter().enumerate() {
+            let sigma = lambda.max(0.0).sqrt();
+            let s = sigma - self.floor;
+            if s <= 0.0 {
+                return None;
+            }
+            if s < self.zone {
+                let r = 1.0 / s - 1.0 / self.zone;
+                value += self.gain * r * r;
+                slopes[i] = -self.gain * r / (s * s * sigma);
+            }
+        }
+        if value == 0.0 {
+            return Some((0.0, Q7::zeros()));
+        }
+        let v = &eig.eigenvectors;
+        let gj = v * Mat3::from_diagonal(&slopes) * v.transpose() * j;
+        Some((value, Q7::from_fn(|k, _| 2.0 * gj.dot(&dj[k]))))
     }
 }
 
@@ -201,6 +275,10 @@ pub struct Gains {
     pub limit_zone: f64,
     /// The floor on σ_min(J) \[m/rad\].
     pub rank_floor: f64,
+    /// The rank barrier's gain k_σ \[J m²/rad²\] ([`RankBarrier`]; 0: off).
+    pub rank_gain: f64,
+    /// The rank barrier's zone above the floor \[m/rad\].
+    pub rank_zone: f64,
     /// Descend the barrier potential ψ(φ) (true) or φ itself.
     pub barrier: bool,
     /// The potential's shaping c ≥ 0 ([`SecondOrder::with_shaping`]:
@@ -209,6 +287,12 @@ pub struct Gains {
     /// P∘φ is an NF of the same set, so the energy argument is unchanged
     /// with αP(φ) in place of αψ(φ) (proven: the core's docs).
     pub shaping: f64,
+    /// Shape the damping with the push, `B(φ) = √(1 + c√φ) B`
+    /// ([`SecondOrder::with_shaped_damping`]): positive definite, so
+    /// `dE/dt = −q̇ᵀB(φ)q̇ ≤ 0` and the energy argument is unchanged (proven:
+    /// the core's docs); the sampled loop holds the frame's `B(φ)` in its
+    /// hold-consistent damping ([`PandaServo::held_damping`]).
+    pub shaped_damping: bool,
     /// A border \[px\] taken off every image edge of the safe set: a marker
     /// seen as a blob of this radius is measured whole only while its
     /// centre keeps this far from the edges (a clipped blob's centroid is
@@ -245,8 +329,11 @@ impl Default for Gains {
             limit_gain: 0.02,
             limit_zone: 0.2,
             rank_floor: 0.05,
+            rank_gain: 0.0,
+            rank_zone: 0.05,
             barrier: false,
             shaping: 0.0,
+            shaped_damping: false,
             border_px: 0.0,
             nf_k: 2.5,
             nf_form: Form::Affine,
@@ -273,6 +360,8 @@ pub struct PandaServo {
     pub rest: Q7,
     /// The floor on σ_min(J).
     pub rank_floor: f64,
+    /// The rank barrier `R(q)` (its floor is `rank_floor`).
+    pub rank: RankBarrier,
 }
 
 /// The Panda's "ready" posture, the seed of the goal's inverse kinematics.
@@ -338,7 +427,8 @@ impl PandaServo {
         let pullback = StereoPullback::new(rig, nf)?;
         let law = SecondOrder::new(gains.alpha, M7::identity() * gains.damping, None)?
             .with_barrier(gains.barrier)
-            .with_shaping(gains.shaping)?;
+            .with_shaping(gains.shaping)?
+            .with_shaped_damping(gains.shaped_damping);
         let limits = LimitBarrier {
             lower: panda.lower(),
             upper: panda.upper(),
@@ -353,6 +443,25 @@ impl PandaServo {
                 floor: gains.rank_floor,
             });
         }
+        let rank = RankBarrier {
+            floor: gains.rank_floor,
+            zone: gains.rank_zone,
+            gain: gains.rank_gain,
+        };
+        if rank.gain != 0.0 {
+            for (name, value) in [("rank_gain", rank.gain), ("rank_zone", rank.zone)] {
+                if !(value > 0.0 && value.is_finite()) {
+                    return Err(Refusal::Core(Error::NotPositive { name, value }));
+                }
+            }
+            // The goal outside the zone: R = 0 and ∇R = 0 there.
+            if sigma < gains.rank_floor + rank.zone {
+                return Err(Refusal::RankLoss {
+                    sigma,
+                    floor: gains.rank_floor + rank.zone,
+                });
+            }
+        }
         Ok(Self {
             panda,
             pullback,
@@ -362,6 +471,7 @@ impl PandaServo {
             posture_gain: posture_gains(&panda, rest, gains),
             rest,
             rank_floor: gains.rank_floor,
+            rank,
         })
     }
 
@@ -374,13 +484,14 @@ impl PandaServo {
         Self::new(Panda::vendored(), rig, calibration, Vec3::from(GOAL), gains)
     }
 
-    /// `V(q)` without the NF (posture and limits), and its gradient.
+    /// `V(q)` without the NF (posture, limits and rank), and its gradient.
     #[inline]
     fn shaping(&self, q: &Q7) -> Option<(f64, Q7)> {
         let (l, gl) = self.limits.value_and_gradient(q)?;
+        let (r, gr) = self.rank.value_and_gradient(&self.panda, q)?;
         let d = q - self.rest;
         let kd = self.posture_gain.component_mul(&d);
-        Some((l + 0.5 * kd.dot(&d), gl + kd))
+        Some((l + r + 0.5 * kd.dot(&d), gl + gr + kd))
     }
 
     /// The torque at an image `y` with Jacobian `Dc` (measured or exact).
@@ -391,20 +502,22 @@ impl PandaServo {
     pub fn torque_at_image(&self, y: Vec3, dc: Mat3, q: &Q7, q_dot: &Q7) -> Result<(Q7, f64), Error> {
         let at = self.pullback.evaluate_image(y, dc)?;
         let (_, grad_shape) = self.shaping(q).ok_or(Error::NotRepresentable {
-            what: "the joint-limit barrier at a limit",
+            what: "the joint-limit or rank barrier at its bound",
         })?;
         let j = self.panda.feature_jacobian(*q);
         let grad =
             j.transpose() * at.grad_task * self.law.gradient_scale(at.phi) + grad_shape / self.law.alpha();
         Ok((
-            self.law.torque_from(grad, *q_dot, self.panda.gravity(*q))?,
+            self.law
+                .held_at(at.phi)
+                .torque_from(grad, *q_dot, self.panda.gravity(*q))?,
             at.phi,
         ))
     }
 
     /// The classical IBVS law as a force with damping, in joint space, with
-    /// the NF law's posture and limit terms:
-    /// `τ = −λ (Dc J)⁺ (y − y*) − ∇P − ∇L − B q̇ + g(q)` with `(Dc J)⁺` the
+    /// the NF law's posture, limit and rank terms:
+    /// `τ = −λ (Dc J)⁺ (y − y*) − ∇P − ∇L − ∇R − B q̇ + g(q)` with `(Dc J)⁺` the
     /// 7 × 3 Moore–Penrose inverse (no FOV guarantee; the baseline of
     /// `fovservo compare` and of the MuJoCo cross-check). The posture acts
     /// on joint 7 only, in the null space of J (module docs), so it does not
@@ -426,7 +539,7 @@ impl PandaServo {
             what: "the classical law's pseudo-inverse at a singular Dc J",
         })?;
         let (_, grad_shape) = self.shaping(q).ok_or(Error::NotRepresentable {
-            what: "the joint-limit barrier at a limit",
+            what: "the joint-limit or rank barrier at its bound",
         })?;
         let e = y - self.pullback.image_nf().goal();
         Ok(
@@ -459,7 +572,7 @@ impl PandaServo {
     pub fn certificate(&self, q: &Q7, q_dot: &Q7) -> Result<Certificate, Error> {
         let phi = self.pullback.value(self.panda.feature_point(*q))?;
         let (shape, _) = self.shaping(q).ok_or(Error::NotRepresentable {
-            what: "the joint-limit barrier at a limit",
+            what: "the joint-limit or rank barrier at its bound",
         })?;
         let kinetic = 0.5 * q_dot.dot(&(self.panda.mass_matrix(*q) * q_dot));
         Ok(self.law.certificate_from(phi, kinetic + shape))
