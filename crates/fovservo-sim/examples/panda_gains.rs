@@ -9,8 +9,8 @@
 //! ```
 //!
 //! Keys: `k` (the prism NF's exponent), `form` (`affine` or `paper`),
-//! `alpha`, `damping`, `shaping`, `shaped_damping` and `barrier` (`true`/`false`),
-//! `border_px`, `rank_gain`, `rank_zone` (the rank barrier, `RankBarrier`).
+//! `alpha`, `damping`, `shaping`, `barrier` (`true`/`false`), `border_px`,
+//! `rank_gain`, `rank_zone` (the rank barrier, `RankBarrier`).
 use fovservo::nav::Form;
 use fovservo_sim::arm::preset::{PandaLoop, PandaPreset, PandaSpace};
 use fovservo_sim::arm::servo::{Gains, PandaServo};
@@ -37,11 +37,6 @@ fn gains_with(mut g: Gains, key: &str, value: &str) -> Result<Gains, String> {
                 .parse()
                 .map_err(|_| format!("{key}={value}: true or false"))?
         }
-        "shaped_damping" => {
-            g.shaped_damping = value
-                .parse()
-                .map_err(|_| format!("{key}={value}: true or false"))?
-        }
         "form" => {
             g.nf_form = match value {
                 "affine" => Form::Affine,
@@ -49,11 +44,9 @@ fn gains_with(mut g: Gains, key: &str, value: &str) -> Result<Gains, String> {
                 _ => return Err(format!("form={value}: affine or paper")),
             }
         }
-        _ => {
-            return Err(format!(
-                "{key}: not a key (k, form, alpha, damping, shaping, shaped_damping, barrier, border_px, rank_gain, rank_zone)"
-            ))
-        }
+        _ => return Err(format!(
+            "{key}: not a key (k, form, alpha, damping, shaping, barrier, border_px, rank_gain, rank_zone)"
+        )),
     }
     Ok(g)
 }

@@ -103,7 +103,7 @@ fn the_held_damping_takes_each_mode_to_its_continuous_decay_over_the_hold() {
         let v: Q7 = eig.eigenvectors.column(k).into();
         let lambda = eig.eigenvalues[k];
         // At frozen q: v → v − h M⁻¹ τ_d = e^{−b h/λ} v.
-        let after = v - minv * s.held_damping(b, &q, &v, h) * h;
+        let after = v - minv * s.held_damping(&q, &v, h) * h;
         let expected = v * (-b * h / lambda).exp();
         assert!(
             (after - expected).norm() < 1e-9,

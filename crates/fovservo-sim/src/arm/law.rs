@@ -5,7 +5,7 @@
 //! the closed loops of [`super::sim`] run any of them.
 //!
 //! ```text
-//! nf         τ = −α ψ'(φ) Jᵀ Dcᵀ ∇φ̃ − ∇P − ∇L − ∇R − B(φ) q̇ + g(q)              (super::servo)
+//! nf         τ = −α ψ'(φ) Jᵀ Dcᵀ ∇φ̃ − ∇P − ∇L − ∇R − B q̇ + g(q)                 (super::servo)
 //! classical  τ = −λ (Dc J)⁺ (y − y*) − ∇P − ∇L − ∇R − B q̇ + g(q)               (Dc J: 3 × 7, (Dc J)⁺ its Moore–Penrose inverse)
 //! cbf-qp     τ = argmin ‖τ − τ_classical‖²  s.t.  (Gᵀ w_j)ᵀ τ ≥ −w_jᵀ ÿ₀ − 2γ ḣ_j − γ² h_j  on every facet j
 //!            G = Dc J M⁻¹ (3 × 7), ÿ₀ the image acceleration at τ = 0          (fovservo::control::cbf, exact QP in ℝ⁷)
@@ -43,7 +43,7 @@
 use fovservo::control::cbf::{exponential_barrier_rows, project};
 use fovservo::control::{ImageDynamics, PolytopeNf};
 use fovservo::stereo::{Mat3, Vec3};
-use fovservo::{Error, Mechanism, NavigationFunction};
+use fovservo::{Error, Mechanism};
 
 use super::panda::{J37, Q7};
 use super::servo::PandaServo;
@@ -62,13 +62,6 @@ pub trait JointLaw: Send + Sync {
     /// singular `Dc J`, at a joint limit), [`Error::Infeasible`] for a QP
     /// with no solution.
     fn torque(&self, servo: &PandaServo, y: Vec3, dc: Mat3, q: &Q7, q_dot: &Q7) -> Result<Q7, Error>;
-    /// The joint damping b \[N m s/rad\] of its `−b q̇` term at image `y`
-    /// (`B = b I`): the servo's B for every law but the NF law with the
-    /// shaped damping, whose b grows with φ(y). The sampled loop replaces
-    /// `−b q̇` by the hold-consistent damping with this b.
-    fn damping_coefficient(&self, servo: &PandaServo, _y: Vec3) -> f64 {
-        servo.law.damping()[(0, 0)]
-    }
     /// Whether it solves an optimisation (its failed solves are counted and
     /// replaced by [`PandaServo::fallback`]).
     fn is_optimising(&self) -> bool {
@@ -109,16 +102,6 @@ impl JointLaw for NfLaw {
     fn torque(&self, servo: &PandaServo, y: Vec3, dc: Mat3, q: &Q7, q_dot: &Q7) -> Result<Q7, Error> {
         servo.torque_at_image(y, dc, q, q_dot).map(|(t, _)| t)
     }
-    /// `b √(1 + c√φ(y))` with the shaped damping (its torque's
-    /// [`fovservo::SecondOrder::held_at`]), b otherwise; b where φ(y) is
-    /// undefined (the law then has no torque either).
-    fn damping_coefficient(&self, servo: &PandaServo, y: Vec3) -> f64 {
-        let b = servo.law.damping()[(0, 0)];
-        match servo.pullback.image_nf().value(&y) {
-            Ok(phi) if servo.law.shaped_damping() => b * servo.law.damping_scale(phi),
-            _ => b,
-        }
-    }
     fn has_certificate(&self) -> bool {
         true
     }
@@ -128,7 +111,7 @@ impl JointLaw for NfLaw {
 }
 
 /// Classical IBVS in joint space with the NF law's posture, limit and rank
-/// barriers, damping B and gravity compensation ([`PandaServo::classical_torque_at_image`]).
+/// barriers, damping and gravity compensation ([`PandaServo::classical_torque_at_image`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClassicalLaw {
     /// λ \[N m per unit of normalised image error\].

@@ -275,7 +275,9 @@ pub struct Gains {
     pub limit_zone: f64,
     /// The floor on σ_min(J) \[m/rad\].
     pub rank_floor: f64,
-    /// The rank barrier's gain k_σ \[J m²/rad²\] ([`RankBarrier`]; 0: off).
+    /// The rank barrier's gain k_σ \[J m²/rad²\] ([`RankBarrier`]; 0: off;
+    /// 0.01 in both presets, where it ends the runs that crossed the floor:
+    /// docs/panda.md).
     pub rank_gain: f64,
     /// The rank barrier's zone above the floor \[m/rad\].
     pub rank_zone: f64,
@@ -287,12 +289,6 @@ pub struct Gains {
     /// P∘φ is an NF of the same set, so the energy argument is unchanged
     /// with αP(φ) in place of αψ(φ) (proven: the core's docs).
     pub shaping: f64,
-    /// Shape the damping with the push, `B(φ) = √(1 + c√φ) B`
-    /// ([`SecondOrder::with_shaped_damping`]): positive definite, so
-    /// `dE/dt = −q̇ᵀB(φ)q̇ ≤ 0` and the energy argument is unchanged (proven:
-    /// the core's docs); the sampled loop holds the frame's `B(φ)` in its
-    /// hold-consistent damping ([`PandaServo::held_damping`]).
-    pub shaped_damping: bool,
     /// A border \[px\] taken off every image edge of the safe set: a marker
     /// seen as a blob of this radius is measured whole only while its
     /// centre keeps this far from the edges (a clipped blob's centroid is
@@ -308,10 +304,12 @@ pub struct Gains {
 impl Gains {
     /// The `panda-stereo-sampled` preset's gains: a 30 Hz camera one frame
     /// late cannot carry the continuous preset's stiffness (α = 400, B = 12
-    /// leaves the view in most sampled runs, measured), so α = 60, B = 6.
+    /// leaves the view in most sampled runs, measured), so α = 80, B = 6
+    /// (α = 120 left the view once in 50 `compare` starts, α = 60 was 15 %
+    /// slower: docs/panda.md).
     pub fn sampled() -> Self {
         Self {
-            alpha: 60.0,
+            alpha: 80.0,
             damping: 6.0,
             border_px: 12.0,
             ..Self::default()
@@ -329,11 +327,10 @@ impl Default for Gains {
             limit_gain: 0.02,
             limit_zone: 0.2,
             rank_floor: 0.05,
-            rank_gain: 0.0,
+            rank_gain: 0.01,
             rank_zone: 0.05,
             barrier: false,
             shaping: 0.0,
-            shaped_damping: false,
             border_px: 0.0,
             nf_k: 2.5,
             nf_form: Form::Affine,
@@ -427,8 +424,7 @@ impl PandaServo {
         let pullback = StereoPullback::new(rig, nf)?;
         let law = SecondOrder::new(gains.alpha, M7::identity() * gains.damping, None)?
             .with_barrier(gains.barrier)
-            .with_shaping(gains.shaping)?
-            .with_shaped_damping(gains.shaped_damping);
+            .with_shaping(gains.shaping)?;
         let limits = LimitBarrier {
             lower: panda.lower(),
             upper: panda.upper(),
@@ -508,9 +504,7 @@ impl PandaServo {
         let grad =
             j.transpose() * at.grad_task * self.law.gradient_scale(at.phi) + grad_shape / self.law.alpha();
         Ok((
-            self.law
-                .held_at(at.phi)
-                .torque_from(grad, *q_dot, self.panda.gravity(*q))?,
+            self.law.torque_from(grad, *q_dot, self.panda.gravity(*q))?,
             at.phi,
         ))
     }

@@ -358,34 +358,28 @@ impl PandaServo {
     ) -> (SampledCommand, bool) {
         let mut failed_solve = false;
         let hold = shield.map(|s| s.hold);
-        // The frame's marker moved to now by the model (latency compensation).
-        let frame = pixels.and_then(|p| {
+        let damping = |q: &Q7, q_dot: &Q7| match hold {
+            Some(h) => self.held_damping(q, q_dot, h),
+            None => self.law.damping() * q_dot,
+        };
+        // The law's own damping −B q̇ is replaced by the hold-consistent one.
+        let swap = self.law.damping() * q_dot - damping(q, q_dot);
+        let base = self.panda.gravity(*q) - damping(q, q_dot);
+        let law = pixels.and_then(|p| {
             let y = self.normalise(p).ok()?;
             let x = self.pullback.rig().triangulate(y).ok()?;
             let now = x + self.panda.feature_point(*q) - self.panda.feature_point(*q_frame);
-            self.pullback.rig().image_and_jacobian(now).ok()
-        });
-        // The damping b the law applies at this frame (B = b I); the brake
-        // of a frame without a usable image damps with the law's own b.
-        let b = frame.map_or(self.law.damping()[(0, 0)], |(y, _)| {
-            joint_law.damping_coefficient(self, y)
-        });
-        let damping = |q: &Q7, q_dot: &Q7| match hold {
-            Some(h) => self.held_damping(b, q, q_dot, h),
-            None => q_dot * b,
-        };
-        // The law's own damping −b q̇ is replaced by the hold-consistent one.
-        let swap = q_dot * b - damping(q, q_dot);
-        let base = self.panda.gravity(*q) - damping(q, q_dot);
-        let law = frame.and_then(|(y_now, dc)| match joint_law.torque(self, y_now, dc, q, q_dot) {
-            Ok(t) => Some(t + swap),
-            Err(fovservo::Error::Infeasible { .. } | fovservo::Error::SolverFailed { .. })
-                if joint_law.is_optimising() =>
-            {
-                failed_solve = true;
-                None
+            let (y_now, dc) = self.pullback.rig().image_and_jacobian(now).ok()?;
+            match joint_law.torque(self, y_now, dc, q, q_dot) {
+                Ok(t) => Some(t + swap),
+                Err(fovservo::Error::Infeasible { .. } | fovservo::Error::SolverFailed { .. })
+                    if joint_law.is_optimising() =>
+                {
+                    failed_solve = true;
+                    None
+                }
+                Err(_) => None,
             }
-            Err(_) => None,
         });
         let used_frame = law.is_some();
         let tau = law.unwrap_or(base);
@@ -454,9 +448,8 @@ impl PandaServo {
         )
     }
 
-    /// The damping torque for a hold of `h` \[s\], consistent with a
-    /// continuous damping `B = b I` (the law's b at the frame,
-    /// [`JointLaw::damping_coefficient`]): with `M(q) = V Λ Vᵀ`,
+    /// The damping torque for a hold of `h` \[s\], consistent with the
+    /// continuous damping `B = b I` of the law: with `M(q) = V Λ Vᵀ`,
     ///
     /// ```text
     /// τ_d = V diag(λ_i (1 − e^{−b h / λ_i}) / h) Vᵀ q̇
@@ -471,7 +464,8 @@ impl PandaServo {
     /// (b = 6 N m s/rad, h = 1/30 s) that is any mode lighter than 0.1
     /// kg m², and it made the wrist chatter out of the view (measured: start
     /// 147 of `panda-stereo-sampled`, |q̇| from 5 to 300 rad/s in 0.3 s).
-    pub fn held_damping(&self, b: f64, q: &Q7, q_dot: &Q7, h: f64) -> Q7 {
+    pub fn held_damping(&self, q: &Q7, q_dot: &Q7, h: f64) -> Q7 {
+        let b = self.law.damping()[(0, 0)];
         let eig = self.panda.mass_matrix(*q).symmetric_eigen();
         let factors = eig.eigenvalues.map(|l| {
             if l > 0.0 {
