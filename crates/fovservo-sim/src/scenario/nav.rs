@@ -55,6 +55,14 @@ pub(crate) fn default_nav(file: &ScenarioFile, rig: &Rig, goal: &[f64]) -> Resul
     })
 }
 
+/// The NF's form (`nav.form`) and its exponent `nav.k`, which the chain
+/// and prism NFs require, in that order; `allowed` says what k may be.
+fn form_and_exponent(nav: &NavSection, allowed: &str) -> Result<(fovservo::Form, f64), ScenarioError> {
+    let form = nav.form()?;
+    let k = required("nav.k", nav.k, allowed)?;
+    Ok((form, k))
+}
+
 pub(crate) fn planar_goal(g: &GoalSection, rig: Option<&Rig>) -> Result<Vec<f64>, ScenarioError> {
     match (&g.image, &g.point, rig) {
         (Some(_), Some(_), _) => Err(ScenarioError::new(
@@ -111,10 +119,8 @@ pub(crate) fn rig_nav(rig: Rig, nav: &NavSection, goal: &[f64]) -> Result<Model,
     match (nav.kind.as_str(), rig.kind()) {
         ("chain", RigKind::Parallel { .. }) => {
             unused("nav.gain", nav.gain.is_some(), "by the chain NF")?;
-            let form = nav.form()?;
-            let k = required(
-                "nav.k",
-                nav.k,
+            let (form, k) = form_and_exponent(
+                nav,
                 "the chain exponent, a number > 3.5 (form = \"affine\": ≥ 1.5)",
             )?;
             let collar = required(
@@ -238,10 +244,8 @@ pub(crate) fn image_chain(nav: &NavSection, goal: &[f64]) -> Result<Model, Scena
     ])?;
     let lower = required("nav.lower", nav.lower, "y_0, the chain's lower end")?;
     let upper = required("nav.upper", nav.upper, "y_{n+1}, the chain's upper end")?;
-    let form = nav.form()?;
-    let k = required(
-        "nav.k",
-        nav.k,
+    let (form, k) = form_and_exponent(
+        nav,
         "the chain exponent, a number > (2n + 3)/2 (form = \"affine\": ≥ (n + 1)/2)",
     )?;
     let collars = nav
@@ -352,10 +356,8 @@ pub(crate) fn prism_nf(nav: &NavSection, rig: &StereoRig, goal: Vec3) -> Result<
         ],
         "by the prism NF (it takes k and collar)",
     )?;
-    let form = nav.form()?;
-    let k = required(
-        "nav.k",
-        nav.k,
+    let (form, k) = form_and_exponent(
+        nav,
         "the exponent k, a number ≥ 5 (form = \"affine\": ≥ 2.5; the prism NF's proof needs it)",
     )?;
     if form == fovservo::Form::Affine && !(k.is_finite() && k >= 2.5) {
