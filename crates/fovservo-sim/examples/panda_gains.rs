@@ -8,6 +8,9 @@
 //! cargo run --release -p fovservo-sim --example panda_gains -- PRESET N SEED [KEY=VALUE ...]
 //! ```
 //!
+//! The starts are compare's task-space ones; `SPACE=image` draws them in
+//! the image (`compare --space image`).
+//!
 //! Keys: `k` (the prism NF's exponent), `form` (`affine` or `paper`),
 //! `alpha`, `damping`, `shaping`, `barrier` (`true`/`false`), `border_px`,
 //! `rank_gain`, `rank_zone` (the rank barrier, `RankBarrier`).
@@ -44,9 +47,11 @@ fn gains_with(mut g: Gains, key: &str, value: &str) -> Result<Gains, String> {
                 _ => return Err(format!("form={value}: affine or paper")),
             }
         }
-        _ => return Err(format!(
+        _ => {
+            return Err(format!(
             "{key}: not a key (k, form, alpha, damping, shaping, barrier, border_px, rank_gain, rank_zone)"
-        )),
+        ))
+        }
     }
     Ok(g)
 }
@@ -73,7 +78,11 @@ fn main() -> Result<(), String> {
     let space = PandaSpace(&preset.servo);
     let spec = StartSpec {
         layout: parse_layout(&format!("random:{n}"))?,
-        space: Space::Task,
+        space: if std::env::var("SPACE").is_ok_and(|v| v == "image") {
+            Space::Image
+        } else {
+            Space::Task
+        },
         seed,
         max_speed: 0.0,
     };
