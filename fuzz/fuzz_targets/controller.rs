@@ -110,14 +110,7 @@ fn stereo(f: &[f64]) {
         .with_barrier(true);
     for rg in [rig, posed] {
         let phi = StereoPullback::new(rg, prism).unwrap();
-        let classical = Classical::<3>::new(
-            1.0,
-            ClassicalJacobian::Mean,
-            prism.goal(),
-            rg.jacobian(phi.goal_point()).unwrap(),
-            None,
-        )
-        .unwrap();
+        let classical = Classical::<3>::for_point(&rg, prism.goal(), 1.0, ClassicalJacobian::Mean, None).unwrap();
         for y in [a, b] {
             if let Ok((v, g)) = prism.value_and_gradient(&y) {
                 assert!(v.is_finite() && fin(&g));

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fovservo
-from conftest import reference
+from conftest import ROOT, reference
 
 REL_TOL = 1e-9
 ABS_TOL = 1e-12
@@ -50,22 +50,9 @@ def close(got, want, what):
 
 
 DATA = reference()
-PLANAR_PAIRS = [
-    ("y", "y"),
-    ("dc", "Dc"),
-    ("det_dc", "det_Dc"),
-    ("triangulated", "cinv_y"),
-    ("depths", "depths"),
-    ("phi", "phitilde"),
-    ("grad_phi_image", "grad_y_phitilde"),
-    ("grad_phi_task", "grad_x_phi"),
-    ("boundary_distance", "boundary_distance"),
-]
-CHAIN_PAIRS = [
-    ("phi", "phitilde"),
-    ("grad_phi_image", "grad_y_phitilde"),
-    ("boundary_distance", "boundary_distance"),
-]
+# The eval keys compared with the reference outputs, by case (shared with
+# the CLI's test).
+KEYS = json.loads((ROOT / "crates" / "fovservo" / "tests" / "data" / "eval_keys.json").read_text())
 
 
 @pytest.mark.parametrize("pset", DATA["param_sets"], ids=lambda s: s["id"])
@@ -73,7 +60,7 @@ def test_reference_vectors(pset):
     case = pset["case"]
     sc = fovservo.Scenario.from_toml(scenario_toml(case, pset["params"]))
     key = "y" if case == "chain" else "x"
-    pairs = CHAIN_PAIRS if case == "chain" else PLANAR_PAIRS
+    pairs = KEYS["chain" if case == "chain" else "rig"]
     vectors = [v for v in DATA["vectors"] if v["param_set"] == pset["id"]]
     assert vectors
     for v in vectors:

@@ -15,6 +15,12 @@ fn reference() -> Value {
     serde_json::from_str(include_str!("../../fovservo/tests/data/public.json")).unwrap()
 }
 
+/// The eval output keys compared with the reference outputs, by case
+/// (shared with the Python package's test).
+fn eval_keys() -> Value {
+    serde_json::from_str(include_str!("../../fovservo/tests/data/eval_keys.json")).unwrap()
+}
+
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap()
 }
@@ -109,6 +115,7 @@ fn close(got: &Value, want: &Value, what: &str, failures: &mut Vec<String>) {
 #[test]
 fn eval_matches_every_reference_vector() {
     let data = reference();
+    let keys = eval_keys();
     let mut failures = Vec::new();
     let mut compared = 0;
     for set in data["param_sets"].as_array().unwrap() {
@@ -132,27 +139,12 @@ fn eval_matches_every_reference_vector() {
             let vid = v["id"].as_str().unwrap();
             let o = &v["outputs"];
             assert!(got["error"].is_null(), "{vid}: {}", got["error"]);
-            let pairs: &[(&str, &str)] = if case == "chain" {
-                &[
-                    ("phi", "phitilde"),
-                    ("grad_phi_image", "grad_y_phitilde"),
-                    ("boundary_distance", "boundary_distance"),
-                ]
-            } else {
-                &[
-                    ("y", "y"),
-                    ("dc", "Dc"),
-                    ("det_dc", "det_Dc"),
-                    ("triangulated", "cinv_y"),
-                    ("depths", "depths"),
-                    ("phi", "phitilde"),
-                    ("grad_phi_image", "grad_y_phitilde"),
-                    ("grad_phi_task", "grad_x_phi"),
-                    ("boundary_distance", "boundary_distance"),
-                ]
-            };
-            for (mine, theirs) in pairs {
-                close(&got[*mine], &o[*theirs], &format!("{vid} {mine}"), &mut failures);
+            let pairs = keys[if case == "chain" { "chain" } else { "rig" }]
+                .as_array()
+                .unwrap();
+            for pair in pairs {
+                let (mine, theirs) = (pair[0].as_str().unwrap(), pair[1].as_str().unwrap());
+                close(&got[mine], &o[theirs], &format!("{vid} {mine}"), &mut failures);
                 compared += 1;
             }
             let visible = if case == "chain" {

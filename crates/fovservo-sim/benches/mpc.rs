@@ -1,6 +1,7 @@
 //! Per-step cost of the image MPC baseline (clarabel each call; it
 //! allocates), from the same Case 1 world point as the core's step bench
-//! (`crates/fovservo/benches/step.rs`), and from the stereo point.
+//! (`crates/fovservo/benches/step.rs`, whose fixtures it shares), and from
+//! the stereo point.
 //!
 //! `cargo bench -p fovservo-sim --bench mpc`
 
@@ -9,9 +10,13 @@ use std::hint::black_box;
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use fovservo::control::mpc::{Mpc, DEFAULT_HORIZON, DEFAULT_STEP};
-use fovservo::control::{ImageDynamics, ImageFacets, PolytopeNf};
-use fovservo::stereo::{PrismNf, StereoRig, Vec3};
-use fovservo::{CameraMap, ChainNf, Fov, Mat2, Mechanism, NavigationFunction, PointMass, Rig, Vec2, VecN};
+use fovservo::control::{ImageFacets, PolytopeNf};
+use fovservo::stereo::Vec3;
+use fovservo::{CameraMap, Form, Mat2, Mechanism, NavigationFunction, PointMass, Vec2, VecN};
+
+/// The core's step-bench fixtures: the same rigs, NFs and points.
+#[path = "../../fovservo/benches/common/mod.rs"]
+mod common;
 
 /// A group of this file's benches, 30 samples each.
 fn group<'a>(c: &'a mut Criterion, name: &str) -> BenchmarkGroup<'a, WallTime> {
@@ -38,11 +43,10 @@ fn first_order<C: CameraMap<N>, const N: usize>(
 }
 
 fn bench(c: &mut Criterion) {
-    let fov = Fov::new(-0.5, 0.5).unwrap();
-    let rig = Rig::parallel(1.0, fov).unwrap();
-    let chain = ChainNf::<2>::new(-0.5, 0.5, &[0.0, 0.1, 0.0], 4.0, Vec2::new(-0.1, 0.15)).unwrap();
+    let rig = common::case1_rig();
+    let chain = common::case1_chain(4.0, Form::Paper);
     let facets = chain.facets();
-    let x = Vec2::new(0.3, 3.0);
+    let x = Vec2::from(common::CASE1_POINT);
     let v = Vec2::new(0.1, -0.2);
     let mass = PointMass::new(1.0, Vec2::zeros()).unwrap();
     let first = Mpc::velocity(chain.goal(), 1.0, DEFAULT_HORIZON, DEFAULT_STEP, Some(0.5)).unwrap();
@@ -67,8 +71,7 @@ fn bench(c: &mut Criterion) {
         |b| {
             b.iter(|| {
                 let (x, v) = (black_box(x), black_box(v));
-                let (y, dc) = rig.image_and_jacobian(x).unwrap();
-                let model = ImageDynamics::new(dc, &rig.image_hessians(x).unwrap(), &mass, x, v).unwrap();
+                let (y, _, model) = common::point_mass_model(&rig, &mass, x, v);
                 second
                     .plan_force(y, &model, mass.gravity(x), &facets)
                     .unwrap()
@@ -78,11 +81,9 @@ fn bench(c: &mut Criterion) {
     );
     g.finish();
 
-    let (cols, rows) = (Fov::new(-0.64, 0.64).unwrap(), Fov::new(-0.48, 0.48).unwrap());
-    let stereo = StereoRig::new(0.2, cols, rows).unwrap();
-    let prism = PrismNf::new(cols, rows, 0.05, 8.0, Vec3::new(-0.1, 0.1, 0.05)).unwrap();
+    let (stereo, prism) = common::stereo_basic();
     let facets3 = prism.facets();
-    let x3 = Vec3::new(0.1, -0.1, 1.5);
+    let x3 = Vec3::from(common::STEREO_POINT);
     let first3 = Mpc::<3>::velocity(prism.goal(), 1.0, DEFAULT_HORIZON, DEFAULT_STEP, Some(0.5)).unwrap();
     let mut g = group(c, "stereo");
     first_order(

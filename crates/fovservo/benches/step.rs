@@ -9,7 +9,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 
 mod common;
 use fovservo::control::cbf::{project, Constraints};
-use fovservo::control::{CbfForce, CbfVelocity, ImageDynamics, PolytopeNf};
+use fovservo::control::{CbfForce, CbfVelocity, PolytopeNf};
 use fovservo::stereo::{StereoPullback, Vec3};
 use fovservo::{
     BoxNf, Classical, ClassicalJacobian, FirstOrder, Form, Fov, Mat2, Mechanism, Metric, NavigationFunction,
@@ -98,8 +98,7 @@ fn bench(c: &mut Criterion) {
         |b| {
             b.iter(|| {
                 let (x, v) = (black_box(x), black_box(v));
-                let (y, dc) = rig.image_and_jacobian(x).unwrap();
-                let model = ImageDynamics::new(dc, &rig.image_hessians(x).unwrap(), &mass, x, v).unwrap();
+                let (y, dc, model) = common::point_mass_model(&rig, &mass, x, v);
                 cbf2.torque(y, dc, v, mass.gravity(x), &model, &facets)
             })
         },
@@ -122,14 +121,8 @@ fn bench(c: &mut Criterion) {
     let first3 = FirstOrder::<3>::new(1.0, Metric::Image, Some(0.5))
         .unwrap()
         .with_barrier(true);
-    let classical3 = Classical::<3>::new(
-        1.0,
-        ClassicalJacobian::Current,
-        prism.goal(),
-        stereo.jacobian(phi3.goal_point()).unwrap(),
-        None,
-    )
-    .unwrap();
+    let classical3 =
+        Classical::<3>::for_point(&stereo, prism.goal(), 1.0, ClassicalJacobian::Current, None).unwrap();
     let mut g = c.benchmark_group("stereo");
     g.bench_function("prism value+gradient (image point)", |b| {
         b.iter(|| prism.value_and_gradient(black_box(&y3)))

@@ -1,9 +1,10 @@
-//! The fixtures both step benches use (`step.rs`, timed by criterion, and
-//! `step_counts.rs`, counted by callgrind), written once so that both
-//! measure the same steps.
+//! The fixtures the step benches use (`step.rs`, timed by criterion,
+//! `step_counts.rs`, counted by callgrind, and the simulator's `mpc.rs`),
+//! written once so that all measure the same steps.
 
+use fovservo::control::ImageDynamics;
 use fovservo::stereo::{PrismNf, StereoRig, Vec3};
-use fovservo::{ChainNf, Form, Fov, Rig, Vec2};
+use fovservo::{ChainNf, Form, Fov, Mat2, PointMass, Rig, Vec2};
 
 /// The paper's Case 1 rig (δ = 1 m, y ∈ [−0.5, 0.5]).
 pub fn case1_rig() -> Rig {
@@ -31,3 +32,13 @@ pub fn stereo_basic() -> (StereoRig, PrismNf) {
 
 /// The world point of the stereo steps, (0.1, −0.1, 1.5) m.
 pub const STEREO_POINT: [f64; 3] = [0.1, -0.1, 1.5];
+
+/// What a second-order baseline (CBF-QP, MPC) computes each step before
+/// its QP: the image, its Jacobian and the image dynamics of the point mass
+/// `mass` at `x` with rate `v` on `rig`.
+#[allow(dead_code)] // step_counts.rs counts no second-order baseline
+pub fn point_mass_model(rig: &Rig, mass: &PointMass, x: Vec2, v: Vec2) -> (Vec2, Mat2, ImageDynamics<2>) {
+    let (y, dc) = rig.image_and_jacobian(x).unwrap();
+    let model = ImageDynamics::new(dc, &rig.image_hessians(x).unwrap(), mass, x, v).unwrap();
+    (y, dc, model)
+}
