@@ -66,17 +66,16 @@ fn bench(c: &mut Criterion) {
         (&rig, &first, &facets),
         x,
     );
-    g.bench_function(
+    common::point_mass_step(
+        &mut g,
         "mpc second order, point mass, horizon 10 (model, clarabel QP)",
-        |b| {
-            b.iter(|| {
-                let (x, v) = (black_box(x), black_box(v));
-                let (y, _, model) = common::point_mass_model(&rig, &mass, x, v);
-                second
-                    .plan_force(y, &model, mass.gravity(x), &facets)
-                    .unwrap()
-                    .command
-            })
+        (&rig, &mass),
+        (x, v),
+        |x, _, y, _, model| {
+            second
+                .plan_force(y, model, mass.gravity(x), &facets)
+                .unwrap()
+                .command
         },
     );
     g.finish();

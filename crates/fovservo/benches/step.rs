@@ -93,15 +93,12 @@ fn bench(c: &mut Criterion) {
             cbf.velocity(y, dc, &facets)
         })
     });
-    g.bench_function(
+    common::point_mass_step(
+        &mut g,
         "cbf-qp second order, point mass (c, Dc, ∇²c, model, QP with 4 torque bounds)",
-        |b| {
-            b.iter(|| {
-                let (x, v) = (black_box(x), black_box(v));
-                let (y, dc, model) = common::point_mass_model(&rig, &mass, x, v);
-                cbf2.torque(y, dc, v, mass.gravity(x), &model, &facets)
-            })
-        },
+        (&rig, &mass),
+        (x, v),
+        |x, v, y, dc, model| cbf2.torque(y, dc, v, mass.gravity(x), model, &facets),
     );
     let mut active = Constraints::<2>::new();
     active.push(Vec2::new(1.0, 0.2), 1.0).unwrap();

@@ -2,6 +2,10 @@
 //! `step_counts.rs`, counted by callgrind, and the simulator's `mpc.rs`),
 //! written once so that all measure the same steps.
 
+use std::hint::black_box;
+
+use criterion::measurement::WallTime;
+use criterion::BenchmarkGroup;
 use fovservo::control::ImageDynamics;
 use fovservo::stereo::{PrismNf, StereoRig, Vec3};
 use fovservo::{ChainNf, Form, Fov, Mat2, PointMass, Rig, Vec2};
@@ -33,12 +37,24 @@ pub fn stereo_basic() -> (StereoRig, PrismNf) {
 /// The world point of the stereo steps, (0.1, −0.1, 1.5) m.
 pub const STEREO_POINT: [f64; 3] = [0.1, -0.1, 1.5];
 
-/// What a second-order baseline (CBF-QP, MPC) computes each step before
-/// its QP: the image, its Jacobian and the image dynamics of the point mass
-/// `mass` at `x` with rate `v` on `rig`.
+/// Times (criterion, as `id` in `g`) one step of a second-order baseline
+/// (CBF-QP, MPC) from the point mass `mass` at `x` with rate `v` on `rig`:
+/// the image `y`, its Jacobian `dc` and the image dynamics `model`, then
+/// `step(x, v, y, dc, model)`, the QP.
 #[allow(dead_code)] // step_counts.rs counts no second-order baseline
-pub fn point_mass_model(rig: &Rig, mass: &PointMass, x: Vec2, v: Vec2) -> (Vec2, Mat2, ImageDynamics<2>) {
-    let (y, dc) = rig.image_and_jacobian(x).unwrap();
-    let model = ImageDynamics::new(dc, &rig.image_hessians(x).unwrap(), mass, x, v).unwrap();
-    (y, dc, model)
+pub fn point_mass_step<R>(
+    g: &mut BenchmarkGroup<'_, WallTime>,
+    id: &str,
+    (rig, mass): (&Rig, &PointMass),
+    (x, v): (Vec2, Vec2),
+    step: impl Fn(Vec2, Vec2, Vec2, Mat2, &ImageDynamics<2>) -> R,
+) {
+    g.bench_function(id, |b| {
+        b.iter(|| {
+            let (x, v) = (black_box(x), black_box(v));
+            let (y, dc) = rig.image_and_jacobian(x).unwrap();
+            let model = ImageDynamics::new(dc, &rig.image_hessians(x).unwrap(), mass, x, v).unwrap();
+            step(x, v, y, dc, &model)
+        })
+    });
 }
