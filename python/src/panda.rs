@@ -147,7 +147,7 @@ impl PandaServo {
     /// The floor on σ_min of the feature Jacobian [m/rad].
     #[getter]
     fn rank_floor(&self) -> f64 {
-        self.preset.servo.rank_floor
+        self.preset.servo.rank.floor
     }
 
     /// The goal's pixels `[[u_left, v_left], [u_right, v_right]]`.
@@ -259,7 +259,7 @@ impl PandaServo {
         d.set_item("phi", phi)?;
         d.set_item("fov_margin_px", p.as_ref().map(|p| s.fov_margin_px(p)))?;
         d.set_item("sigma_min", sigma)?;
-        d.set_item("below_rank_floor", sigma < s.rank_floor)?;
+        d.set_item("below_rank_floor", sigma < s.rank.floor)?;
         Ok(d)
     }
 

@@ -95,7 +95,7 @@ fn main() {
             .pullback
             .value(servo.panda.feature_point(best.0))
             .unwrap_or(f64::NAN);
-        let below = best.1 < servo.rank_floor;
+        let below = best.1 < servo.rank.floor;
         witnesses += usize::from(below);
         lowest = lowest.min(best.1);
         let q: Vec<String> = best.0.iter().map(|v| format!("{v:.4}")).collect();
@@ -111,6 +111,6 @@ fn main() {
     println!(
         "{preset}: {witnesses} of {} starts have a configuration in their sublevel set below the rank floor {}; lowest sigma_min found {lowest:.5} m/rad",
         starts.len(),
-        servo.rank_floor
+        servo.rank.floor
     );
 }

@@ -125,7 +125,12 @@ fn the_cbf_torque_keeps_every_facet_condition_on_the_arms_own_motion() {
 
 #[test]
 fn a_run_that_crosses_the_rank_floor_ends_there_as_singular() {
-    let mut servo = PandaServo::preset(Gains::default()).unwrap();
+    // The monitor alone: the rank barrier off.
+    let mut servo = PandaServo::preset(Gains {
+        rank_gain: 0.0,
+        ..Gains::default()
+    })
+    .unwrap();
     let (starts, _) = random_starts_in(&servo, StartSpace::Image, 6, 2);
     let settings = RunSettings::continuous();
     // A start along whose run σ_min(J) falls below its start value.
@@ -138,13 +143,13 @@ fn a_run_that_crosses_the_rank_floor_ends_there_as_singular() {
         })
         .expect("a start whose σ_min falls");
     let s0 = sigma_min(&servo.panda.feature_jacobian(q0));
-    servo.rank_floor = 0.5 * (low + s0);
+    servo.rank.floor = 0.5 * (low + s0);
     let r = run_with(&servo, &NfLaw, q0, Q7::zeros(), &settings).unwrap();
     let PandaOutcome::Singular(t) = r.outcome else {
         panic!("{:?}", r.outcome)
     };
     assert!(t > 0.0 && t < settings.t_end);
-    assert!(r.min_sigma < servo.rank_floor && r.min_sigma > low - 1e-9);
+    assert!(r.min_sigma < servo.rank.floor && r.min_sigma > low - 1e-9);
     assert_eq!(r.outcome.name(), "singular");
 }
 
@@ -153,7 +158,11 @@ fn the_rank_barrier_keeps_that_run_above_the_floor() {
     // The start and floor of the test above, now with the barrier on: R → ∞
     // at the floor and R ≤ E(0) along the motion (proven in continuous
     // time), so the run that crossed the floor no longer does.
-    let plain = PandaServo::preset(Gains::default()).unwrap();
+    let plain = PandaServo::preset(Gains {
+        rank_gain: 0.0,
+        ..Gains::default()
+    })
+    .unwrap();
     let (starts, _) = random_starts_in(&plain, StartSpace::Image, 6, 2);
     let settings = RunSettings::continuous();
     let (q0, low) = starts
@@ -181,6 +190,33 @@ fn the_rank_barrier_keeps_that_run_above_the_floor() {
         r.min_sigma
     );
     assert!(r.energy_rise < 1e-6, "{}", r.energy_rise);
+}
+
+#[test]
+fn runs_from_starts_near_the_floor_keep_the_rank_barriers_explicit_bound() {
+    // The preset's barrier; the joint-space starts nearest the floor that
+    // the certificate (which counts R) accepts, at rest.
+    let servo = PandaServo::preset(Gains::default()).unwrap();
+    let (mut starts, _) = random_starts_in(&servo, StartSpace::Joints, 200, 21);
+    let sigma = |q: &Q7| sigma_min(&servo.panda.feature_jacobian(*q));
+    starts.sort_by(|a, b| sigma(a).total_cmp(&sigma(b)));
+    let settings = RunSettings::continuous();
+    let mut in_zone = 0;
+    for q0 in starts.iter().take(3) {
+        let e0 = servo.certificate(q0, &Q7::zeros()).unwrap().energy;
+        let bound = servo.rank.floor_kept(e0);
+        assert!(bound > servo.rank.floor && bound <= sigma(q0) + 1e-12);
+        in_zone += usize::from(sigma(q0) < servo.rank.floor + servo.rank.zone);
+        let r = run_with(&servo, &NfLaw, *q0, Q7::zeros(), &settings).unwrap();
+        assert!(!matches!(r.outcome, PandaOutcome::Singular(_)), "{:?}", r.outcome);
+        assert!(
+            r.min_sigma >= bound - 1e-9,
+            "σ_min {} below the bound {bound} (E(0) = {e0})",
+            r.min_sigma
+        );
+        assert!(r.energy_rise < 1e-6, "{}", r.energy_rise);
+    }
+    assert!(in_zone > 0, "no start inside the barrier's zone");
 }
 
 #[test]
@@ -255,7 +291,12 @@ fn the_rank_barrier_refuses_a_goal_inside_its_zone_and_bad_gains_by_name() {
         rank_zone: sigma,
         ..Gains::default()
     });
-    assert!(e.contains("below the floor"), "{e}");
+    assert!(e.contains("inside the rank barrier's zone"), "{e}");
+    let e = refused(Gains {
+        rank_floor: f64::NAN,
+        ..Gains::default()
+    });
+    assert!(e.contains("rank_floor = NaN"), "{e}");
     let e = refused(Gains {
         rank_gain: -1.0,
         ..Gains::default()

@@ -152,7 +152,7 @@ struct PandaTotals {
 impl PandaTotals {
     fn new(servo: &PandaServo) -> Self {
         Self {
-            rank_floor: servo.rank_floor,
+            rank_floor: servo.rank.floor,
             rest_posture: servo.rest,
             singular: 0,
             min_margin_px: f64::INFINITY,
@@ -729,7 +729,7 @@ pub fn show(name: &str) -> Result<String, ExitCode> {
     let _ = writeln!(t, "\n[rig]\nkind = \"stereo\"\nbaseline = {}\ncolumns = [{}, {}]\nrows = [{}, {}]   # normalised, after the border", rig.baseline(), rig.columns().min(), rig.columns().max(), rig.rows().min(), rig.rows().max());
     let _ = writeln!(t, "pose_translation = [0.45, -1.0, 0.5]   # [m]; rows point down (−z), the optical axis along +y\nintrinsics = {{ focal = 500.0, width = 640.0, height = 480.0 }}");
     let _ = writeln!(t, "\n[nf]\nkind = \"prism\"\nform = \"{}\"\ncollar = {}\nk = {}\n\n[goal]\npoint = {}   # [m]\nimage = {}\nrest_posture = {}   # q*, the IK of the goal nearest \"ready\"", if nf.form() == fovservo::Form::Affine { "affine" } else { "paper" }, nf.collar(), nf.k(), list(goal.as_slice()), list(nf.goal().as_slice()), list(s.rest.as_slice()));
-    let _ = writeln!(t, "\n[controller]\nkind = \"nf-second-order\"\nalpha = {}\ndamping = {}   # B = b I [N m s/rad]\nbarrier = {}\nposture = {}   # [N m/rad] on joint 7\nlimit_gain = {}\nlimit_zone = {}   # [rad]\nrank_floor = {}   # σ_min(J) [m/rad]; a run that crosses it ends as singular\nrank_gain = {}   # the rank barrier k_σ Σ ℓ(σ_i(J) − σ_f) in V [J m²/rad²]; 0: off\nrank_zone = {}   # [m/rad] above the floor", s.law.alpha(), s.law.damping()[(0, 0)], s.law.barrier(), s.posture_gain.max(), s.limits.gain, s.limits.zone, s.rank_floor, s.rank.gain, s.rank.zone);
+    let _ = writeln!(t, "\n[controller]\nkind = \"nf-second-order\"\nalpha = {}\ndamping = {}   # B = b I [N m s/rad]\nbarrier = {}\nposture = {}   # [N m/rad] on joint 7\nlimit_gain = {}\nlimit_zone = {}   # [rad]\nrank_floor = {}   # σ_min(J) [m/rad]; a run that crosses it ends as singular\nrank_gain = {}   # the rank barrier k_σ Σ ℓ(σ_i(J) − σ_f) in V [J m²/rad²]; 0: off\nrank_zone = {}   # [m/rad] above the floor", s.law.alpha(), s.law.damping()[(0, 0)], s.law.barrier(), s.posture_gain.max(), s.limits.gain, s.limits.zone, s.rank.floor, s.rank.gain, s.rank.zone);
     match camera {
         Camera::Continuous => {
             let _ = writeln!(

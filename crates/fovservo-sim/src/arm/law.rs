@@ -89,12 +89,15 @@ impl JointLaw for NfLaw {
     }
     fn tuning(&self, servo: &PandaServo) -> String {
         format!(
-            "α = {} J, B = {} N m s/rad, posture {} N m/rad on joint 7, limit barrier k_l = {} in {} rad; slowest local frequency {:.4} rad/s",
+            "α = {} J, B = {} N m s/rad, posture {} N m/rad on joint 7, limit barrier k_l = {} in {} rad, rank barrier k_σ = {} in {} m/rad above σ_f = {} m/rad; slowest local frequency {:.4} rad/s",
             servo.law.alpha(),
             servo.law.damping()[(0, 0)],
             servo.posture_gain.max(),
             servo.limits.gain,
             servo.limits.zone,
+            servo.rank.gain,
+            servo.rank.zone,
+            servo.rank.floor,
             goal_frequency(servo).unwrap_or(f64::NAN)
         )
     }
@@ -143,7 +146,7 @@ impl JointLaw for ClassicalLaw {
     }
     fn tuning(&self, servo: &PandaServo) -> String {
         format!(
-            "λ = {:.4} (the NF's slowest local frequency {:.4} rad/s), (Dc J)⁺ at the current point, the NF's B, posture, limit barrier and g(q)",
+            "λ = {:.4} (the NF's slowest local frequency {:.4} rad/s), (Dc J)⁺ at the current point, the NF's B, posture, limit and rank barriers and g(q)",
             self.gain,
             goal_frequency(servo).unwrap_or(f64::NAN)
         )

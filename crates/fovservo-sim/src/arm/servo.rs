@@ -19,10 +19,10 @@
 //! `−∇P` does work `−dP/dt`, so P joins the energy and `dE/dt = −q̇ᵀBq̇`
 //! exactly as for the law without it (the computation of
 //! [`fovservo::SecondOrder`]'s docs with `αψ` replaced by V; gravity is
-//! cancelled by the model's g(q)). Because `P, L ≥ 0`,
+//! cancelled by the model's g(q)). Because `P, L, R ≥ 0`,
 //! `α ψ(φ(q(t))) ≤ E(t) ≤ E(0)`: **a start with `E(0) < α ψ(1)` never
 //! reaches the FOV boundary** — the certificate of
-//! [`PandaServo::certificate`], with P and L counted in E(0).
+//! [`PandaServo::certificate`], with P, L and R counted in E(0).
 //!
 //! The stiffness `k_i` is put only on the joints whose column of `J`
 //! vanishes ([`Gains::posture`]; joint 7 for the marker on the flange axis,
@@ -157,15 +157,25 @@ impl LimitBarrier {
 /// f(λ) = k_σ ℓ(√λ − σ_f),   f'(λ) = −k_σ (1/s − 1/w) / (s² √λ),   s = √λ − σ_f
 /// ```
 ///
-/// R is `F(J Jᵀ)` for the spectral function `F(A) = Σ f(λ_i(A))`. F is
+/// R is `F(J Jᵀ)` for the spectral function `F(A) = Σ f(λ_i(A))` (f is
+/// convex: ℓ is convex and non-increasing, `√λ − σ_f` concave). F is
 /// differentiable with gradient `G = f'(A)` wherever f is, also where
-/// eigenvalues coincide (Lewis, "Convex analysis on the Hermitian
-/// matrices", 1996), and `A ↦ f'(A)` is Lipschitz in the Frobenius norm
-/// with f′'s constant (Kittaneh, 1985); `∂(J Jᵀ)/∂q_k = J_k' Jᵀ + J J_k'ᵀ`
+/// eigenvalues coincide (Lewis, "Derivatives of spectral functions", Math.
+/// Oper. Res. 1996), and `A ↦ f'(A)` is Lipschitz in the Frobenius norm
+/// with the constant of f′ on an interval holding both spectra (Kittaneh,
+/// 1985), so locally Lipschitz here; `∂(J Jᵀ)/∂q_k = J_k' Jᵀ + J J_k'ᵀ`
 /// with `J_k' = ∂J/∂q_k` ([`Panda::marker_jacobian_and_derivatives`]), so
 /// `∂R/∂q_k = tr(G ∂(J Jᵀ)/∂q_k) = 2 ⟨G J, J_k'⟩_F`. So R is C¹ with a
 /// locally Lipschitz gradient where every σ_i > σ_f, 0 (with ∇R = 0)
 /// where every σ_i ≥ σ_f + w, and `R → ∞` as σ_min → σ_f.
+///
+/// **The floor it keeps** (proven, continuous time, exact camera): along a
+/// motion with `E(t) ≤ E(0)`, `k_σ ℓ(σ_min − σ_f) ≤ R ≤ E(0)`, so
+/// `1/s − 1/w ≤ √(E(0)/k_σ)` with `s = σ_min − σ_f`, i.e.
+///
+/// ```text
+/// σ_min(J(q(t))) ≥ σ_f + 1 / (1/w + √(E(0)/k_σ))        (RankBarrier::floor_kept)
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RankBarrier {
     /// The floor σ_f \[m/rad\].
@@ -177,6 +187,17 @@ pub struct RankBarrier {
 }
 
 impl RankBarrier {
+    /// The least σ_min(J) a motion with energy at most `energy` (the start's
+    /// E(0)) can reach: `σ_f + 1/(1/w + √(E/k_σ))` (the type's docs); the
+    /// floor itself with the barrier off.
+    pub fn floor_kept(&self, energy: f64) -> f64 {
+        if self.gain > 0.0 {
+            self.floor + 1.0 / (1.0 / self.zone + (energy.max(0.0) / self.gain).sqrt())
+        } else {
+            self.floor
+        }
+    }
+
     /// `R(q)` and `∇R(q)`; `None` at or below the floor (with the barrier on).
     #[inline]
     pub fn value_and_gradient(&self, panda: &Panda, q: &Q7) -> Option<(f64, Q7)> {
@@ -218,6 +239,14 @@ pub enum Refusal {
         sigma: f64,
         /// The floor.
         floor: f64,
+    },
+    /// The goal inside the rank barrier's zone.
+    #[error("the goal's smallest singular value of the feature Jacobian {sigma:.3e} m/rad is inside the rank barrier's zone (below rank_floor + rank_zone = {edge:.3e} m/rad): lower rank_zone, or move the goal away from a singularity")]
+    GoalInRankZone {
+        /// σ_min(J(q*)).
+        sigma: f64,
+        /// σ_f + w_σ.
+        edge: f64,
     },
     /// Outside the joint limits (or inside the barrier zone, for a goal).
     #[error("joint {joint} at {value:.4} rad is outside the allowed range [{lower:.4}, {upper:.4}] rad")]
@@ -276,8 +305,8 @@ pub struct Gains {
     /// The floor on σ_min(J) \[m/rad\].
     pub rank_floor: f64,
     /// The rank barrier's gain k_σ \[J m²/rad²\] ([`RankBarrier`]; 0: off;
-    /// 0.01 in both presets, where it ends the runs that crossed the floor:
-    /// docs/panda.md).
+    /// 0.01 in both presets, where it removes the floor crossings of the
+    /// runs without it: docs/panda.md).
     pub rank_gain: f64,
     /// The rank barrier's zone above the floor \[m/rad\].
     pub rank_zone: f64,
@@ -355,9 +384,9 @@ pub struct PandaServo {
     pub posture_gain: Q7,
     /// q*: the rest posture on the goal's self-motion manifold.
     pub rest: Q7,
-    /// The floor on σ_min(J).
-    pub rank_floor: f64,
-    /// The rank barrier `R(q)` (its floor is `rank_floor`).
+    /// The rank barrier `R(q)`; its floor σ_f is also the run monitor's
+    /// (a run that falls below it ends as singular), with the barrier on or
+    /// off.
     pub rank: RankBarrier,
 }
 
@@ -409,8 +438,11 @@ impl PandaServo {
     /// from [`READY`] for the rest posture q*.
     ///
     /// # Errors
-    /// [`Refusal`]: the goal out of view or reach, q* in a limit zone, or
-    /// `σ_min(J(q*))` below the floor.
+    /// [`Refusal`]: the goal out of view or reach, q* in a limit zone,
+    /// `σ_min(J(q*))` at or below the floor or (with the rank barrier) inside
+    /// its zone ([`Refusal::GoalInRankZone`]), a `rank_floor`, `rank_gain` or
+    /// `rank_zone` that is not a positive finite number (`Error::NotPositive`
+    /// naming it; `rank_gain = 0` turns the barrier off).
     pub fn new(
         panda: Panda,
         rig: StereoRig,
@@ -432,8 +464,14 @@ impl PandaServo {
             gain: gains.limit_gain,
         };
         let rest = inverse_kinematics(&panda, &limits, goal, Q7::from_column_slice(&READY))?;
+        if !(gains.rank_floor > 0.0 && gains.rank_floor.is_finite()) {
+            return Err(Refusal::Core(Error::NotPositive {
+                name: "rank_floor",
+                value: gains.rank_floor,
+            }));
+        }
         let sigma = sigma_min(&panda.feature_jacobian(rest));
-        if sigma < gains.rank_floor {
+        if sigma <= gains.rank_floor {
             return Err(Refusal::RankLoss {
                 sigma,
                 floor: gains.rank_floor,
@@ -451,10 +489,10 @@ impl PandaServo {
                 }
             }
             // The goal outside the zone: R = 0 and ∇R = 0 there.
-            if sigma < gains.rank_floor + rank.zone {
-                return Err(Refusal::RankLoss {
+            if sigma < rank.floor + rank.zone {
+                return Err(Refusal::GoalInRankZone {
                     sigma,
-                    floor: gains.rank_floor + rank.zone,
+                    edge: rank.floor + rank.zone,
                 });
             }
         }
@@ -466,7 +504,6 @@ impl PandaServo {
             limits,
             posture_gain: posture_gains(&panda, rest, gains),
             rest,
-            rank_floor: gains.rank_floor,
             rank,
         })
     }
@@ -559,7 +596,7 @@ impl PandaServo {
         self.torque_at_image(y, dc, q, q_dot)
     }
 
-    /// The energy certificate: `E = α ψ(φ) + P + L + ½ q̇ᵀMq̇` against `α ψ(1)`.
+    /// The energy certificate: `E = α ψ(φ) + P + L + R + ½ q̇ᵀMq̇` against `α ψ(1)`.
     ///
     /// # Errors
     /// [`Error`] when the marker is out of view or q at a limit.
@@ -588,10 +625,10 @@ impl PandaServo {
             }
         }
         let sigma = sigma_min(&self.panda.feature_jacobian(*q));
-        if sigma < self.rank_floor {
+        if sigma <= self.rank.floor {
             return Err(Refusal::RankLoss {
                 sigma,
-                floor: self.rank_floor,
+                floor: self.rank.floor,
             });
         }
         let c = self.certificate(q, q_dot)?;

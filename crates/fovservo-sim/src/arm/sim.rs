@@ -149,8 +149,9 @@ pub struct PandaRun {
     pub min_limit_distance: f64,
     /// Peak |τ_i| per joint \[N m\].
     pub peak_torque: Q7,
-    /// The largest rise of E above E(0) at step ends (0 in exact arithmetic
-    /// for the continuous law: the integration error).
+    /// The largest rise of E above E(0): at step ends with the continuous
+    /// camera (0 in exact arithmetic: the integration error), at the frames
+    /// with the sampled one (the held torque can raise E).
     pub energy_rise: f64,
     /// The certificate's room `α ψ(1) − E(0)` at the start.
     pub certificate_room: f64,
@@ -671,7 +672,7 @@ pub fn run_with(
             });
             next_trace += settings.trace_dt;
         }
-        if sigma < servo.rank_floor {
+        if sigma < servo.rank.floor {
             report.outcome = PandaOutcome::Singular(t);
             return false;
         }
@@ -721,6 +722,11 @@ pub fn run_with(
                 }
                 let s = ode.y();
                 let (q, qd): (Q7, Q7) = (s.column(0).into(), s.column(1).into());
+                // E at the frame: the held torque is not the continuous law,
+                // so nothing keeps it from rising here.
+                if let Ok(c) = servo.certificate(&q, &qd) {
+                    report.energy_rise = report.energy_rise.max(c.energy - e0);
+                }
                 // Take this frame.
                 let mut p = servo.pixels(servo.panda.feature_point(q)).ok();
                 if let Some(p) = p.as_mut() {
