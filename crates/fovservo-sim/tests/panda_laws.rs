@@ -123,26 +123,32 @@ fn the_cbf_torque_keeps_every_facet_condition_on_the_arms_own_motion() {
     assert!(active > 0, "no state where the filter acted");
 }
 
-#[test]
-fn a_run_that_crosses_the_rank_floor_ends_there_as_singular() {
-    // The monitor alone: the rank barrier off.
-    let mut servo = PandaServo::preset(Gains {
+/// The preset without the rank barrier (the monitor alone), a start along
+/// whose continuous run σ_min(J) falls by more than 1e-3 below its start
+/// value σ₀, the lowest σ_min of that run, and σ₀.
+fn a_start_whose_sigma_falls() -> (PandaServo, Q7, f64, f64) {
+    let servo = PandaServo::preset(Gains {
         rank_gain: 0.0,
         ..Gains::default()
     })
     .unwrap();
     let (starts, _) = random_starts_in(&servo, StartSpace::Image, 6, 2);
-    let settings = RunSettings::continuous();
-    // A start along whose run σ_min(J) falls below its start value.
     let (q0, low) = starts
         .iter()
         .find_map(|q| {
-            let r = run(&servo, *q, Q7::zeros(), &settings).unwrap();
+            let r = run(&servo, *q, Q7::zeros(), &RunSettings::continuous()).unwrap();
             let s0 = sigma_min(&servo.panda.feature_jacobian(*q));
             (r.min_sigma < s0 - 1e-3).then_some((*q, r.min_sigma))
         })
         .expect("a start whose σ_min falls");
     let s0 = sigma_min(&servo.panda.feature_jacobian(q0));
+    (servo, q0, low, s0)
+}
+
+#[test]
+fn a_run_that_crosses_the_rank_floor_ends_there_as_singular() {
+    let (mut servo, q0, low, s0) = a_start_whose_sigma_falls();
+    let settings = RunSettings::continuous();
     servo.rank.floor = 0.5 * (low + s0);
     let r = run_with(&servo, &NfLaw, q0, Q7::zeros(), &settings).unwrap();
     let PandaOutcome::Singular(t) = r.outcome else {
@@ -158,22 +164,8 @@ fn the_rank_barrier_keeps_that_run_above_the_floor() {
     // The start and floor of the test above, now with the barrier on: R → ∞
     // at the floor and R ≤ E(0) along the motion (proven in continuous
     // time), so the run that crossed the floor no longer does.
-    let plain = PandaServo::preset(Gains {
-        rank_gain: 0.0,
-        ..Gains::default()
-    })
-    .unwrap();
-    let (starts, _) = random_starts_in(&plain, StartSpace::Image, 6, 2);
+    let (_, q0, low, s0) = a_start_whose_sigma_falls();
     let settings = RunSettings::continuous();
-    let (q0, low) = starts
-        .iter()
-        .find_map(|q| {
-            let r = run(&plain, *q, Q7::zeros(), &settings).unwrap();
-            let s0 = sigma_min(&plain.panda.feature_jacobian(*q));
-            (r.min_sigma < s0 - 1e-3).then_some((*q, r.min_sigma))
-        })
-        .expect("a start whose σ_min falls");
-    let s0 = sigma_min(&plain.panda.feature_jacobian(q0));
     let floor = 0.5 * (low + s0);
     let servo = PandaServo::preset(Gains {
         rank_floor: floor,
