@@ -11,7 +11,7 @@ use fovservo::stereo::{Mat3, Vec3};
 use fovservo::Mechanism;
 use nalgebra::{SMatrix, SVector};
 
-use super::chain::SerialChain;
+use super::chain::{Kinematics, SerialChain};
 use super::urdf::{chain_from_urdf, JointLimits, UrdfError};
 
 /// The vendored URDF's text.
@@ -74,20 +74,26 @@ impl Panda {
         Q7::from_fn(|i, _| self.limits[i].effort)
     }
 
+    /// The link kinematics, the marker's world position and its Jacobian at once.
+    #[inline]
+    pub fn marker_kinematics(&self, q: &Q7) -> (Kinematics<7>, Vec3, J37) {
+        let kin = self.chain.kinematics(q);
+        let p = kin.frames[6].apply(self.marker);
+        let j = SerialChain::<7>::point_jacobian_from(&kin, 6, p);
+        (kin, p, j)
+    }
+
     /// The marker's world position and Jacobian at once.
     #[inline]
     pub fn marker_and_jacobian(&self, q: &Q7) -> (Vec3, J37) {
-        let kin = self.chain.kinematics(q);
-        let p = kin.frames[6].apply(self.marker);
-        (p, SerialChain::<7>::point_jacobian_from(&kin, 6, p))
+        let (_, p, j) = self.marker_kinematics(q);
+        (p, j)
     }
 
     /// The marker's Jacobian and its derivatives `∂J/∂q_k`
     /// ([`SerialChain::point_jacobian_derivatives`]).
     pub fn marker_jacobian_and_derivatives(&self, q: &Q7) -> (J37, [J37; 7]) {
-        let kin = self.chain.kinematics(q);
-        let p = kin.frames[6].apply(self.marker);
-        let j = SerialChain::<7>::point_jacobian_from(&kin, 6, p);
+        let (kin, _, j) = self.marker_kinematics(q);
         (j, SerialChain::<7>::point_jacobian_derivatives(&kin, &j))
     }
 

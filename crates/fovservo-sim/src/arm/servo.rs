@@ -103,6 +103,7 @@ use fovservo::stereo::{Mat3, PrismNf, StereoPullback, StereoRig, Vec3};
 use fovservo::Form;
 use fovservo::{Certificate, Error, Intrinsics, Mechanism, NavigationFunction, SecondOrder};
 
+use super::chain::SerialChain;
 use super::panda::{Panda, M7, Q7};
 
 /// The joint-limit barrier `L(q)` (module docs).
@@ -204,7 +205,7 @@ impl RankBarrier {
         if self.gain == 0.0 {
             return Some((0.0, Q7::zeros()));
         }
-        let (j, dj) = panda.marker_jacobian_and_derivatives(q);
+        let (kin, _, j) = panda.marker_kinematics(q);
         let eig = (j * j.transpose()).symmetric_eigen();
         let mut value = 0.0;
         let mut slopes = Vec3::zeros();
@@ -223,6 +224,8 @@ impl RankBarrier {
         if value == 0.0 {
             return Some((0.0, Q7::zeros()));
         }
+        // ∂J/∂q only inside the zone, where R acts.
+        let dj = SerialChain::<7>::point_jacobian_derivatives(&kin, &j);
         let v = &eig.eigenvectors;
         let gj = v * Mat3::from_diagonal(&slopes) * v.transpose() * j;
         Some((value, Q7::from_fn(|k, _| 2.0 * gj.dot(&dj[k]))))
